@@ -1,0 +1,75 @@
+"""Argument checking shared by the public classes (errors name the parameter)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import NonFiniteInputError, ParameterError
+
+
+def vector(name: str, value: ArrayLike, size: int | None = None, *, finite: bool = True) -> NDArray:
+    """``value`` as a float64 1-D array (a copy), checked for length and finiteness."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name!r} must be an array of numbers, got {value!r}") from exc
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ParameterError(f"{name!r} must be a 1-D array, got shape {arr.shape}")
+    if size is not None and arr.shape[0] != size:
+        raise ParameterError(f"{name!r} must have length {size}, got length {arr.shape[0]}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name!r} must be finite, got {arr}")
+    return arr
+
+
+def positive_vector(name: str, value: ArrayLike, size: int | None = None) -> NDArray:
+    arr = vector(name, value, size)
+    if np.any(arr <= 0.0):
+        raise ParameterError(f"{name!r} must be > 0 element-wise, got {arr}")
+    return arr
+
+
+def scalar(
+    name: str,
+    value: Any,
+    *,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+    high_open: bool = False,
+    allow_inf: bool = False,
+) -> float:
+    """``value`` as a float within [low, high] (open ends where asked)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name!r} must be a number, got {value!r}") from exc
+    if math.isnan(x) or (math.isinf(x) and not allow_inf):
+        raise ParameterError(f"{name!r} must be finite, got {x}")
+    below = x <= low if low_open else x < low
+    above = x >= high if high_open else x > high
+    if below or above:
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        raise ParameterError(f"{name!r} must be in {lo}{low}, {high}{hi}, got {x}")
+    return x
+
+
+def positive(name: str, value: Any, *, allow_inf: bool = False) -> float:
+    return scalar(name, value, low=0.0, low_open=True, allow_inf=allow_inf)
+
+
+def runtime_vector(name: str, value: ArrayLike, size: int) -> NDArray:
+    """A run-time input: wrong shape is a ParameterError, NaN/inf a NonFiniteInputError."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (size,):
+        raise ParameterError(f"{name!r} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteInputError(name, f"got {arr}")
+    return arr

@@ -1,0 +1,1 @@
+"""Benchmarks (``rehabctl bench``) and the independent numpy reference of eq. (12)."""

@@ -1,0 +1,93 @@
+"""Benchmark cases: each builds a controller and its independent numpy reference."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import constraints
+from ..control import VirtualConstraintController
+from ..dynamics import MassDamper
+from . import reference
+
+# Paper 000 Table I (per arm, joints 1..7): inertia [kg m^2], damping [kg m^2/s].
+TABLE_I_INERTIA = np.array([0.5, 0.5, 0.25, 0.25, 0.125, 0.05, 0.05])
+TABLE_I_DAMPING = np.array([2.5, 2.0, 1.0, 1.0, 1.0, 2.0, 2.0])
+
+
+@dataclass
+class Case:
+    name: str
+    description: str
+    controller: VirtualConstraintController
+    reference: Any
+    mass: NDArray
+    damping: NDArray
+    gains: NDArray
+    theta: NDArray
+    dtheta: NDArray
+    tau: NDArray
+    dt: float = 1e-3
+
+
+def ellipse(backend: str = "auto", inverse: str = "dynamic") -> Case:
+    """Paper 000 §III-A: 10 kg / 15 N s/m point mass in 3-D on the ellipse of eq. (20)."""
+    center, axes = (0.0, -0.45), (0.15, 0.20)
+    m, b = np.full(3, 10.0), np.full(3, 15.0)
+    gains = np.tile([25.0, 10.0], (2, 1))  # omega_n = 5 rad/s, zeta = 1
+    ctrl = VirtualConstraintController(
+        MassDamper(m, b), constraints.Ellipse(center, axes), gains, 1.0, inverse, backend=backend
+    )
+    return Case(
+        "ellipse",
+        "n=3, k=2: paper 000 eq. (20), RK4 step",
+        ctrl,
+        reference.EllipseRef(center, axes),
+        m,
+        b,
+        gains,
+        np.array([0.0, -0.25, 0.0]),
+        np.array([0.1, 0.0, 0.0]),
+        np.array([3.0, -2.0, 1.0]),
+    )
+
+
+def sine14(backend: str = "auto", inverse: str = "dynamic") -> Case:
+    """n=14 (two Table I arms), k=6 smooth trigonometric constraint: a stand-in of the size of
+    the bimanual relative-pose case with a hand-derivable oracle."""
+    rng = np.random.default_rng(14)
+    n, k = 14, 6
+    A = rng.normal(size=(k, n))
+    B = 0.3 * rng.normal(size=(k, n))
+    theta0 = rng.uniform(-0.5, 0.5, n)
+    c = A @ np.sin(theta0) + 0.5 * B @ (theta0**2)  # θ0 on Ω
+
+    def h(th, p):
+        Ap = ca.reshape(p[: k * n], n, k).T
+        Bp = ca.reshape(p[k * n : 2 * k * n], n, k).T
+        return ca.mtimes(Ap, ca.sin(th)) + 0.5 * ca.mtimes(Bp, th * th) - p[2 * k * n :]
+
+    con = constraints.Implicit(h, n, params=np.concatenate([A.ravel(), B.ravel(), c]))
+    m = np.tile(TABLE_I_INERTIA, 2)
+    b = np.tile(TABLE_I_DAMPING, 2)
+    gains = np.tile([100.0, 20.0], (k, 1))
+    ctrl = VirtualConstraintController(MassDamper(m, b), con, gains, 1.0, inverse, backend=backend)
+    return Case(
+        "sine14",
+        "n=14, k=6: trigonometric constraint, Table I dynamics, RK4 step",
+        ctrl,
+        reference.SineQuadraticRef(A, B, c),
+        m,
+        b,
+        gains,
+        theta0,
+        rng.normal(scale=0.1, size=n),
+        rng.normal(scale=2.0, size=n),
+    )
+
+
+CASES = {"ellipse": ellipse, "sine14": sine14}

@@ -1,0 +1,119 @@
+"""A plain-numpy implementation of eq. (12), independent of the symbolic graph.
+
+Hand-derived h, J and drift for two constraints, ``numpy.linalg`` for the inverses. It is the
+oracle the tests compare the compiled kernels against and the baseline of ``rehabctl bench``;
+no controller uses it. Keep it boring and obviously correct rather than fast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class EllipseRef:
+    """Paper 000 eq. (20): h = [((x1-c1)/a)^2 + ((x2-c2)/b)^2 - 1, x3 - z]."""
+
+    center: tuple[float, float]
+    semi_axes: tuple[float, float]
+    height: float = 0.0
+
+    def h(self, x: NDArray) -> NDArray:
+        (c1, c2), (a, b) = self.center, self.semi_axes
+        return np.array([((x[0] - c1) / a) ** 2 + ((x[1] - c2) / b) ** 2 - 1.0, x[2] - self.height])
+
+    def jacobian(self, x: NDArray) -> NDArray:
+        (c1, c2), (a, b) = self.center, self.semi_axes
+        return np.array([[2 * (x[0] - c1) / a**2, 2 * (x[1] - c2) / b**2, 0.0], [0.0, 0.0, 1.0]])
+
+    def drift(self, x: NDArray, v: NDArray) -> NDArray:
+        a, b = self.semi_axes
+        return np.array([2 * v[0] ** 2 / a**2 + 2 * v[1] ** 2 / b**2, 0.0])
+
+
+@dataclass(frozen=True)
+class SineQuadraticRef:
+    """h_i = Σ_j A_ij sin θ_j + ½ Σ_j B_ij θ_j² − c_i (a smooth nonlinear k×n test case)."""
+
+    A: NDArray
+    B: NDArray
+    c: NDArray
+
+    def h(self, x: NDArray) -> NDArray:
+        return self.A @ np.sin(x) + 0.5 * self.B @ (x * x) - self.c
+
+    def jacobian(self, x: NDArray) -> NDArray:
+        return self.A * np.cos(x) + self.B * x
+
+    def drift(self, x: NDArray, v: NDArray) -> NDArray:
+        return (-self.A * np.sin(x) + self.B) @ (v * v)
+
+
+def vcac_input(
+    constraint,
+    theta: NDArray,
+    dtheta: NDArray,
+    tau: NDArray,
+    gamma: float,
+    mass: NDArray,
+    damping: NDArray,
+    gains: NDArray,
+    inverse: str = "dynamic",
+    row_threshold: float = 1e-10,
+    max_correction: float = np.inf,
+) -> NDArray:
+    """u of eq. (12) for a diagonal mass–damper M = diag(m), C = b θ̇, G = 0."""
+    Minv = np.diag(1.0 / mass)
+    bias = damping * dtheta
+    h = constraint.h(theta)
+    J = constraint.jacobian(theta)
+    hdot = J @ dtheta
+    A = J @ Minv
+    lf2h = constraint.drift(theta, dtheta) - A @ bias
+    v = -gains[:, 0] * h - gains[:, 1] * hdot
+    if gamma == 0.0:
+        return tau.copy()
+    keep = np.sum(A * A, axis=1) > row_threshold  # eq. (26)
+    if not keep.any():
+        return tau.copy()
+    Ak, Jk = A[keep], J[keep]
+    if inverse == "dynamic":
+        Asharp = Jk.T @ np.linalg.inv(Jk @ Minv @ Jk.T)
+    else:
+        Asharp = np.linalg.pinv(Ak)
+    corr = Asharp @ (v[keep] - lf2h[keep]) - gamma * Asharp @ (Ak @ tau)
+    norm = np.linalg.norm(corr)
+    if norm > max_correction:
+        corr *= max_correction / norm
+    return tau + corr
+
+
+def rk4_step(
+    constraint,
+    theta: NDArray,
+    dtheta: NDArray,
+    tau: NDArray,
+    dt: float,
+    gamma: float,
+    mass: NDArray,
+    damping: NDArray,
+    gains: NDArray,
+    **kw,
+) -> tuple[NDArray, NDArray]:
+    """One RK4 step of M θ̈ + b θ̇ = u(θ, θ̇, τ) with τ held and u re-evaluated per stage."""
+
+    def f(th, dth):
+        u = vcac_input(constraint, th, dth, tau, gamma, mass, damping, gains, **kw)
+        return dth, (u - damping * dth) / mass
+
+    a1, b1 = f(theta, dtheta)
+    a2, b2 = f(theta + 0.5 * dt * a1, dtheta + 0.5 * dt * b1)
+    a3, b3 = f(theta + 0.5 * dt * a2, dtheta + 0.5 * dt * b2)
+    a4, b4 = f(theta + dt * a3, dtheta + dt * b3)
+    return (
+        theta + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4),
+        dtheta + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4),
+    )

@@ -1,0 +1,135 @@
+"""``rehabctl bench``: ns per step from C, from Python, and of the numpy oracle, same run."""
+
+from __future__ import annotations
+
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..kernels.codegen import CFLAGS, _compiler
+from . import reference
+from .cases import CASES, Case
+
+_C_MAIN = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "bench.h"
+static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];
+static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
+                          return t.tv_sec * 1e9 + t.tv_nsec; }
+int main(int argc, char **argv) {
+  long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
+  for (i = 0; i < BENCH_STEP_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
+  double best = 1e300;
+  for (r = 0; r < reps; ++r) {
+    double t0 = now();
+    for (i = 0; i < n; ++i) {
+      if (bench_step(in_, bench_params, out_, work_)) return 3;
+      for (j = 0; j < 2 * NDOF; ++j) in_[j] = out_[j]; /* feed the state back */
+    }
+    double dt = (now() - t0) / n;
+    if (dt < best) best = dt;
+  }
+  printf("%.3f\n", best);
+  return 0;
+}
+"""
+
+
+def _time_python(fn, number: int, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter_ns()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter_ns() - t0) / number)
+    return best
+
+
+def time_c(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
+    """Best-of-``repeat`` ns per step of the exported step kernel in a C loop (None: no cc)."""
+    comp = _compiler()
+    if comp is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        c_src, _ = case.controller.export_c(d, "bench")
+        (d / "main.c").write_text(f"#define NDOF {case.controller.n}\n" + _C_MAIN)
+        exe = d / "bench"
+        flags = [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
+        proc = subprocess.run(
+            [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode:
+            raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
+        k = case.controller.kernel("step")
+        k.call(case.theta, case.dtheta, case.tau, case.controller.strength, case.dt)
+        stdin = " ".join(repr(float(x)) for x in k.in_buf)
+        proc = subprocess.run(
+            [str(exe), str(steps), str(repeat)],
+            input=stdin,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return float(proc.stdout.strip())
+
+
+def run_case(case: Case, quick: bool = False) -> dict:
+    ctrl = case.controller
+    th, dth, tau, dt = case.theta, case.dtheta, case.tau, case.dt
+    n_py = 2_000 if quick else 20_000
+    k = ctrl.kernel("step")
+    k.call(th, dth, tau, ctrl.strength, dt)
+    py_kernel = _time_python(k, n_py, 5)
+    py_step = _time_python(lambda: ctrl.step(th, dth, tau, dt), n_py, 5)
+    ref_kw = dict(gamma=ctrl.strength, mass=case.mass, damping=case.damping, gains=case.gains)
+    ref_kw["inverse"] = ctrl.inverse
+    oracle = _time_python(
+        lambda: reference.rk4_step(case.reference, th, dth, tau, dt, **ref_kw),
+        max(n_py // 20, 100),
+        3,
+    )
+    c_ns = time_c(case, steps=20_000 if quick else 200_000, repeat=3 if quick else 5)
+    f = k.spec.function
+    return {
+        "case": case.name,
+        "description": case.description,
+        "n": ctrl.n,
+        "k": ctrl.k,
+        "backend": ctrl.backend,
+        "instructions": int(f.n_instructions()),
+        "c_ns": c_ns,
+        "python_kernel_ns": py_kernel,
+        "python_step_ns": py_step,
+        "numpy_oracle_ns": oracle,
+        "speedup_vs_oracle": oracle / py_step,
+    }
+
+
+def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
+    names = cases or list(CASES)
+    return [run_case(CASES[name](), quick=quick) for name in names]
+
+
+def check_agreement(case: Case, steps: int = 50) -> float:
+    """Max |difference| between kernel and oracle over a short trajectory (sanity for bench)."""
+    ctrl = case.controller
+    th, dth = case.theta.copy(), case.dtheta.copy()
+    kw = dict(gamma=ctrl.strength, mass=case.mass, damping=case.damping, gains=case.gains)
+    err = 0.0
+    for _ in range(steps):
+        a = ctrl.step(th, dth, case.tau, case.dt)
+        b = reference.rk4_step(
+            case.reference, th, dth, case.tau, case.dt, inverse=ctrl.inverse, **kw
+        )
+        err = max(err, float(np.max(np.abs(a[0] - b[0]))), float(np.max(np.abs(a[1] - b[1]))))
+        th, dth = a
+    return err

@@ -1,0 +1,137 @@
+"""The ``rehabctl`` command line (typer)."""
+
+from __future__ import annotations
+
+import importlib
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+app = typer.Typer(
+    help="rehabctl: constrained admittance control for rehabilitation robots — benchmarks, "
+    "C export and reproductions of the papers' experiments.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+console = Console()
+
+
+def _load_controller(spec: str):
+    """A preset name from rehabctl.bench.cases or 'package.module:function'."""
+    from .bench.cases import CASES
+
+    if spec in CASES:
+        return CASES[spec]().controller
+    if ":" not in spec:
+        raise typer.BadParameter(
+            f"unknown controller {spec!r}: use one of {sorted(CASES)} or 'module:function'"
+        )
+    mod, _, fn = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(mod), fn)()
+    except (ImportError, AttributeError) as exc:
+        raise typer.BadParameter(f"cannot load {spec!r}: {exc}") from exc
+
+
+@app.command()
+def bench(
+    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    case: Annotated[
+        list[str] | None, typer.Option("--case", help="Only these cases (repeatable).")
+    ] = None,
+    quick: Annotated[bool, typer.Option(help="Fewer iterations (smoke run).")] = False,
+) -> None:
+    """Time one controller step: compiled kernel from C and from Python, and the numpy oracle.
+
+    All numbers come from the same run on this machine (ns per step, best of several
+    repetitions); compare ratios, not absolute times, across machines.
+    """
+    from .bench import runner
+
+    with console.status("benchmarking…", spinner="dots") if not json_out else _null():
+        results = runner.run(case or None, quick=quick)
+    if json_out:
+        typer.echo(json.dumps(results, indent=2))
+        return
+    table = Table(title="rehabctl bench — ns per step (lower is better)")
+    for col in (
+        "case",
+        "n",
+        "k",
+        "backend",
+        "C",
+        "Python kernel",
+        "Python step()",
+        "numpy oracle",
+        "oracle/step",
+    ):
+        table.add_column(col, justify="right" if col not in ("case", "backend") else "left")
+    for r in results:
+        c = "—" if r["c_ns"] is None else f"{r['c_ns']:.0f}"
+        table.add_row(
+            r["case"],
+            str(r["n"]),
+            str(r["k"]),
+            r["backend"],
+            c,
+            f"{r['python_kernel_ns']:.0f}",
+            f"{r['python_step_ns']:.0f}",
+            f"{r['numpy_oracle_ns']:.0f}",
+            f"{r['speedup_vs_oracle']:.0f}×",
+        )
+    console.print(table)
+
+
+class _null:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False
+
+
+@app.command()
+def export(
+    controller: Annotated[
+        str,
+        typer.Argument(
+            help="Preset ('ellipse', 'sine14') or 'module:function' returning a controller."
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", help="Folder for the .c/.h pair.")] = Path("export"),
+    prefix: Annotated[str, typer.Option(help="C symbol prefix and file name.")] = "vcac",
+) -> None:
+    """Write a controller's kernels as a dependency-free C99 .c/.h pair.
+
+    The header documents the calling convention: packed input/output buffers, the parameter
+    vector (defaults in PREFIX_params) and caller-owned work memory; no allocation.
+    """
+    ctrl = _load_controller(controller)
+    c, h = ctrl.export_c(out, prefix)
+    console.print(f"wrote [bold]{c}[/] and [bold]{h}[/] ({ctrl!r})")
+
+
+@app.command()
+def info() -> None:
+    """Versions, kernel backend and cache folder."""
+    import casadi
+    import mujoco
+
+    from . import __version__
+    from .kernels.codegen import _compiler, _fastcall, cache_dir
+
+    comp = _compiler()
+    console.print(
+        f"rehabctl {__version__}, casadi {casadi.__version__}, mujoco {mujoco.__version__}"
+    )
+    console.print(f"C compiler: {comp[1] if comp else 'none (interpreted kernels)'}")
+    console.print(f"fast Python call path: {'yes' if _fastcall else 'no (ctypes)'}")
+    console.print(f"kernel cache: {cache_dir() / 'kernels'}")
+
+
+def main() -> None:  # pragma: no cover
+    app()

@@ -1,0 +1,148 @@
+"""Equality constraints of common shapes: affine sets, planes, spheres, circles, ellipses."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validate import positive, scalar, vector
+from ..errors import ParameterError
+from .base import Constraint
+
+
+def _unit(name: str, value: ArrayLike, size: int) -> np.ndarray:
+    v = vector(name, value, size)
+    norm = float(np.linalg.norm(v))
+    if norm < 1e-12:
+        raise ParameterError(f"{name!r} must be a non-zero vector, got {v}")
+    return v / norm
+
+
+class Affine(Constraint):
+    """h(θ) = A θ − b with A (k×n) of full row rank: a point, a line, a plane, … in Rⁿ."""
+
+    def __init__(self, A: ArrayLike, b: ArrayLike) -> None:
+        A_ = np.array(A, dtype=float)
+        if A_.ndim == 1:
+            A_ = A_.reshape(1, -1)
+        if A_.ndim != 2 or not np.all(np.isfinite(A_)):
+            raise ParameterError(f"'A' must be a finite 2-D array (k, n), got shape {A_.shape}")
+        k, n = A_.shape
+        b_ = vector("b", b, k)
+        if np.linalg.matrix_rank(A_) < k:
+            raise ParameterError(f"'A' must have full row rank {k} (independent rows)")
+        self._shape = (k, n)
+        super().__init__(n, k, np.concatenate([A_.ravel(), b_]))
+
+    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        k, n = self._shape
+        A = ca.reshape(p[: k * n], n, k).T  # row-major storage
+        return ca.mtimes(A, theta) - p[k * n :]
+
+
+class Plane(Constraint):
+    """h(θ) = n̂ᵀ(θ − point): a hyperplane through ``point`` with normal ``normal`` (k = 1).
+
+    h is the signed distance (‖n̂‖ = 1).
+    """
+
+    def __init__(self, point: ArrayLike, normal: ArrayLike) -> None:
+        q = vector("point", point)
+        nrm = _unit("normal", normal, q.shape[0])
+        super().__init__(q.shape[0], 1, np.concatenate([q, nrm]), ["plane"])
+
+    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        q, nrm = p[: self.n], p[self.n :]
+        return ca.dot(nrm, theta - q)
+
+
+class Sphere(Constraint):
+    """h(θ) = (‖θ − c‖² − r²)/(2r): a sphere (circle for n = 2) of radius r, k = 1.
+
+    Scaled so that ∇h is the unit outward normal on the surface and h ≈ the signed distance
+    near it. (‖θ − c‖ − r would not be smooth at the centre.)
+    """
+
+    def __init__(self, center: ArrayLike, radius: float) -> None:
+        c = vector("center", center)
+        r = positive("radius", radius)
+        super().__init__(c.shape[0], 1, np.concatenate([c, [r]]), ["sphere"])
+
+    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        c, r = p[: self.n], p[self.n]
+        return (ca.sumsqr(theta - c) - r**2) / (2 * r)
+
+
+class Ellipse(Constraint):
+    """The elliptical path of paper 000 eq. (20), in the plane x₃ = ``plane_height``.
+
+        h₁ = ((x₁ − x₁c)/a)² + ((x₂ − x₂c)/b)² − 1,    h₂ = x₃ − plane_height.
+
+    Args:
+        center: (x₁c, x₂c) [m].
+        semi_axes: (a, b) > 0 along x₁ and x₂ [m] (before ``angle``).
+        plane_height: x₃ of the plane [m] (only for ``dim = 3``).
+        angle: rotation of the ellipse about x₃ [rad]; the paper's target ellipse is the
+            constraint ellipse turned by 90°.
+        dim: 3 (paper: θ ∈ R³, k = 2) or 2 (θ ∈ R², k = 1).
+    """
+
+    def __init__(
+        self,
+        center: ArrayLike,
+        semi_axes: ArrayLike,
+        plane_height: float = 0.0,
+        angle: float = 0.0,
+        dim: int = 3,
+    ) -> None:
+        c = vector("center", center, 2)
+        ax = vector("semi_axes", semi_axes, 2)
+        if np.any(ax <= 0):
+            raise ParameterError(f"'semi_axes' must be > 0, got {ax}")
+        z = scalar("plane_height", plane_height)
+        phi = scalar("angle", angle)
+        if dim not in (2, 3):
+            raise ParameterError(f"'dim' must be 2 or 3, got {dim!r}")
+        self.center, self.semi_axes, self.plane_height, self.angle = c, ax, z, phi
+        params = np.concatenate([c, ax, [np.cos(phi), np.sin(phi)], [z] if dim == 3 else []])
+        names = ["h1 (ellipse)", "h2 (plane)"] if dim == 3 else ["h1 (ellipse)"]
+        super().__init__(dim, dim - 1, params, names)
+
+    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        c, ax, cs, sn = p[0:2], p[2:4], p[4], p[5]
+        d = theta[0:2] - c
+        u = cs * d[0] + sn * d[1]  # coordinates in the ellipse's own axes
+        w = -sn * d[0] + cs * d[1]
+        h1 = (u / ax[0]) ** 2 + (w / ax[1]) ** 2 - 1.0
+        return h1 if self.n == 2 else ca.vertcat(h1, theta[2] - p[6])
+
+    def points(self, count: int = 200) -> np.ndarray:
+        """``count`` points on the ellipse, shape (count, dim), for plots and operators."""
+        t = np.linspace(0.0, 2 * np.pi, count)
+        u, w = self.semi_axes[0] * np.cos(t), self.semi_axes[1] * np.sin(t)
+        cs, sn = np.cos(self.angle), np.sin(self.angle)
+        xy = self.center + np.stack([cs * u - sn * w, sn * u + cs * w], axis=1)
+        if self.n == 2:
+            return xy
+        return np.column_stack([xy, np.full(count, self.plane_height)])
+
+
+class Circle(Constraint):
+    """A circle of radius r about ``center`` in the plane with normal ``normal`` (θ ∈ R³, k = 2).
+
+    h₁ = (‖P(θ − c)‖² − r²)/(2r),   h₂ = n̂ᵀ(θ − c),   P = I − n̂n̂ᵀ.
+    """
+
+    def __init__(self, center: ArrayLike, radius: float, normal: ArrayLike = (0, 0, 1)) -> None:
+        c = vector("center", center, 3)
+        r = positive("radius", radius)
+        nrm = _unit("normal", normal, 3)
+        super().__init__(3, 2, np.concatenate([c, [r], nrm]), ["h1 (circle)", "h2 (plane)"])
+
+    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        c, r, nrm = p[0:3], p[3], p[4:7]
+        d = theta - c
+        dn = ca.dot(nrm, d)
+        inplane = d - dn * nrm
+        return ca.vertcat((ca.sumsqr(inplane) - r**2) / (2 * r), dn)

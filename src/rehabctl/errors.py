@@ -1,0 +1,40 @@
+"""Exception and warning types.
+
+Every error a user can trigger names the parameter and what was expected. The classes derive
+from the builtin types a caller would naturally catch (``ValueError`` for bad values), so
+``except ValueError`` keeps working.
+"""
+
+from __future__ import annotations
+
+
+class RehabctlError(Exception):
+    """Base class of every error raised by rehabctl."""
+
+
+class ParameterError(RehabctlError, ValueError):
+    """A configuration parameter has the wrong shape, type or value."""
+
+
+class NonFiniteInputError(RehabctlError, ValueError):
+    """A run-time input (state, force, time step) contains NaN or ±inf.
+
+    The call had no effect: no state was changed and no output written.
+    """
+
+    def __init__(self, argument: str, detail: str = "") -> None:
+        self.argument = argument
+        msg = f"{argument!r} must be finite (no NaN or inf)"
+        super().__init__(msg + (f": {detail}" if detail else ""))
+
+
+class KernelError(RehabctlError, RuntimeError):
+    """Generating, compiling or loading a compiled kernel failed."""
+
+
+class NumericalError(RehabctlError, ArithmeticError):
+    """A kernel produced a non-finite result; the output was discarded."""
+
+
+class CompilerUnavailableWarning(RuntimeWarning):
+    """No working C compiler: kernels run in CasADi's (slower) interpreter instead."""

@@ -1,0 +1,482 @@
+"""Code generation, compilation, caching and calling of CasADi kernels (see package doc)."""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import CompilerUnavailableWarning, KernelError, NonFiniteInputError
+
+CFLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-fno-fast-math")
+_STATUS_NONFINITE_OUTPUT = -1
+_STATUS_CASADI_FAILED = -2
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named block of a packed buffer. ``finite`` inputs are checked for NaN/inf."""
+
+    name: str
+    size: int
+    finite: bool = True
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """A CasADi function ``f(*inputs, p) -> outputs`` with dense column-vector ports."""
+
+    name: str
+    function: ca.Function
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+    n_params: int
+    doc: str = ""
+
+    def __post_init__(self) -> None:
+        f = self.function
+        if f.n_in() != len(self.inputs) + 1 or f.n_out() != len(self.outputs):
+            raise KernelError(f"kernel {self.name!r}: ports do not match the CasADi function")
+        for i, port in enumerate(self.inputs):
+            if f.numel_in(i) != port.size:
+                raise KernelError(f"kernel {self.name!r}: input {port.name!r} size mismatch")
+        if f.numel_in(len(self.inputs)) != self.n_params:
+            raise KernelError(f"kernel {self.name!r}: parameter size mismatch")
+        for i, port in enumerate(self.outputs):
+            if f.numel_out(i) != port.size or not f.sparsity_out(i).is_dense():
+                raise KernelError(f"kernel {self.name!r}: output {port.name!r} must be dense")
+
+    @property
+    def n_in(self) -> int:
+        return sum(p.size for p in self.inputs)
+
+    @property
+    def n_out(self) -> int:
+        return sum(p.size for p in self.outputs)
+
+    def offsets(self, ports: Sequence[Port]) -> list[int]:
+        off, out = 0, []
+        for p in ports:
+            out.append(off)
+            off += p.size
+        return out
+
+    @property
+    def sz_work(self) -> int:
+        return int(self.function.sz_w()) + self.n_out
+
+
+def cache_dir() -> Path:
+    """Where compiled kernels live: ``$REHABCTL_CACHE_DIR`` or ``$XDG_CACHE_HOME/rehabctl``."""
+    env = os.environ.get("REHABCTL_CACHE_DIR")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "rehabctl"
+
+
+# ----------------------------------------------------------------------------- C generation
+def _casadi_source(specs: Sequence[KernelSpec], prefix: str) -> str:
+    cg = ca.CodeGenerator(
+        f"{prefix}_casadi",
+        {"casadi_real": "double", "casadi_int": "long long int", "with_header": False},
+    )
+    for s in specs:
+        xs = s.function.sx_in()  # same graph under a prefixed C symbol name, with common
+        outs = s.function.call(xs)  # subexpressions merged (inlined stages repeat work)
+        cg.add(
+            ca.Function(_casadi_name(prefix, s), xs, ca.cse(outs) if hasattr(ca, "cse") else outs)
+        )
+    return cg.dump()
+
+
+def _casadi_name(prefix: str, spec: KernelSpec) -> str:
+    return f"{prefix}_{spec.name}_casadi"
+
+
+def _wrapper_source(spec: KernelSpec, prefix: str) -> str:
+    f = spec.function
+    name = f"{prefix}_{spec.name}"
+    in_off = spec.offsets(spec.inputs)
+    out_off = spec.offsets(spec.outputs)
+    lines = [
+        f"int {name}(const double *in, const double *p, double *out, double *work) {{",
+        f"  const casadi_real *arg[{max(int(f.sz_arg()), 1)}];",
+        f"  casadi_real *res[{max(int(f.sz_res()), 1)}];",
+        f"  casadi_int iw[{max(int(f.sz_iw()), 1)}];",
+        f"  double *tmp = work + {int(f.sz_w())};",
+        "  long long i;",
+    ]
+    for idx, (port, off) in enumerate(zip(spec.inputs, in_off, strict=True)):
+        if port.finite and port.size:
+            lines.append(
+                f"  for (i = {off}; i < {off + port.size}; ++i) "
+                f"if (!isfinite(in[i])) return {idx + 1}; /* {port.name} */"
+            )
+    for idx, off in enumerate(in_off):
+        lines.append(f"  arg[{idx}] = in + {off};")
+    lines.append(f"  arg[{len(spec.inputs)}] = p;")
+    for idx, off in enumerate(out_off):
+        lines.append(f"  res[{idx}] = tmp + {off};")
+    lines += [
+        f"  if ({_casadi_name(prefix, spec)}(arg, res, iw, work, 0)) "
+        f"return {_STATUS_CASADI_FAILED};",
+        f"  for (i = 0; i < {spec.n_out}; ++i) "
+        f"if (!isfinite(tmp[i])) return {_STATUS_NONFINITE_OUTPUT};",
+        f"  for (i = 0; i < {spec.n_out}; ++i) out[i] = tmp[i];",
+        "  return 0;",
+        "}",
+    ]
+    return "\n".join(lines)
+
+
+def _header_source(
+    specs: Sequence[KernelSpec], prefix: str, params: NDArray | None, note: str
+) -> str:
+    P = prefix.upper()
+    out = [
+        f"/* {prefix}.h — generated by rehabctl; dependency-free C99 (needs only <math.h>).",
+        " *",
+        " * Calling convention of every function below:",
+        " *   int f(const double *in, const double *p, double *out, double *work);",
+        " *   in   : the input ports packed back to back (offsets: *_IN_<PORT>)",
+        " *   p    : the parameter vector (length " + f"{P}_N_PARAMS; defaults: {prefix}_params)",
+        " *   out  : the output ports packed back to back (offsets: *_OUT_<PORT>)",
+        " *   work : scratch of *_SZ_WORK doubles (caller-owned: no allocation, re-entrant)",
+        " * Returns 0 on success; i > 0 when input port i (1-based) holds NaN/inf; -1 when a",
+        " * result is not finite. On any non-zero return `out` is left untouched.",
+    ]
+    if note:
+        out += [" *", *[f" * {line}" for line in note.splitlines()]]
+    out += [
+        " */",
+        f"#ifndef {P}_H",
+        f"#define {P}_H",
+        "#ifdef __cplusplus",
+        'extern "C" {',
+        "#endif",
+        "",
+    ]
+    n_params = specs[0].n_params if specs else 0
+    out.append(f"#define {P}_N_PARAMS {n_params}")
+    if params is not None:
+        out.append(f"extern const double {prefix}_params[{max(n_params, 1)}];")
+    for s in specs:
+        S = f"{P}_{s.name.upper()}"
+        out += ["", f"/* {s.name}: {s.doc} */" if s.doc else f"/* {s.name} */"]
+        out.append(f"#define {S}_N_IN {s.n_in}")
+        for port, off in zip(s.inputs, s.offsets(s.inputs), strict=True):
+            out.append(f"#define {S}_IN_{port.name.upper()} {off} /* size {port.size} */")
+        out.append(f"#define {S}_N_OUT {s.n_out}")
+        for port, off in zip(s.outputs, s.offsets(s.outputs), strict=True):
+            out.append(f"#define {S}_OUT_{port.name.upper()} {off} /* size {port.size} */")
+        out.append(f"#define {S}_SZ_WORK {max(s.sz_work, 1)}")
+        out.append(
+            f"int {prefix}_{s.name}(const double *in, const double *p, double *out, double *work);"
+        )
+    out += ["", "#ifdef __cplusplus", "}", "#endif", f"#endif /* {P}_H */", ""]
+    return "\n".join(out)
+
+
+def _c_double(v: float) -> str:
+    v = float(v)
+    if np.isnan(v):
+        raise KernelError("parameters must not be NaN")
+    if np.isinf(v):
+        return "HUGE_VAL" if v > 0 else "-HUGE_VAL"  # <math.h>, C99
+    return repr(v)
+
+
+def generate_source(
+    specs: Sequence[KernelSpec], prefix: str, params: NDArray | None = None, header: str = ""
+) -> str:
+    parts = [_casadi_source(specs, prefix), "/* ---- rehabctl packed-buffer wrappers ---- */"]
+    if header:
+        parts.append(f'#include "{header}"')
+    else:
+        parts.append("#include <math.h>")
+    if params is not None:
+        vals = ", ".join(_c_double(v) for v in params) if len(params) else "0.0"
+        parts.append(f"const double {prefix}_params[{max(len(params), 1)}] = {{{vals}}};")
+    parts += [_wrapper_source(s, prefix) for s in specs]
+    return "\n\n".join(parts) + "\n"
+
+
+# ----------------------------------------------------------------------------- compilation
+@cache
+def _compiler() -> tuple[str, str] | None:
+    """(path, version banner) of the C compiler, or None."""
+    if os.environ.get("REHABCTL_KERNELS", "").lower() == "interpreted":
+        return None
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if not cc or not shutil.which(cc):
+        return None
+    try:
+        ver = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if ver.returncode != 0:
+        return None
+    return cc, ver.stdout.splitlines()[0] if ver.stdout else ""
+
+
+_warned = False
+
+
+def _warn_interpreted(reason: str) -> None:
+    global _warned
+    if not _warned:
+        warnings.warn(
+            f"{reason}; rehabctl kernels run in CasADi's interpreter (correct, but ~10-100x "
+            "slower). Install a C compiler (e.g. gcc) for real-time performance.",
+            CompilerUnavailableWarning,
+            stacklevel=3,
+        )
+        _warned = True
+
+
+def _compile(source: str, key: str) -> Path:
+    cc, _ = _compiler()  # type: ignore[misc]
+    folder = cache_dir() / "kernels"
+    lib = folder / f"{key}.so"
+    if lib.exists():
+        return lib
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        src = Path(tmp) / f"{key}.c"
+        src.write_text(source)
+        out = Path(tmp) / f"{key}.so"
+        proc = subprocess.run(
+            [cc, *CFLAGS, str(src), "-o", str(out), "-lm"],
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
+        if proc.returncode != 0:
+            raise KernelError(f"C compilation failed ({cc}):\n{proc.stderr[-4000:]}")
+        shutil.copy(src, folder / f"{key}.c")  # kept for inspection
+        os.replace(out, lib)  # atomic: concurrent builders never see a partial library
+    return lib
+
+
+# ----------------------------------------------------------------------------- calling
+try:  # optional C front end (see _fastcall.c); ctypes alone works too, ~5x slower per call
+    from . import _fastcall  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover - depends on the installation
+    _fastcall = None
+
+
+def _as_port(port: Port, value) -> NDArray:
+    """``value`` as a float64 vector of the port's size, or a ParameterError naming it."""
+    from ..errors import ParameterError
+
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{port.name!r} must be an array of numbers, got {value!r}") from exc
+    if arr.shape != (port.size,) and not (port.size == 1 and arr.shape == ()):
+        raise ParameterError(f"{port.name!r} must have shape ({port.size},), got {arr.shape}")
+    return arr.reshape(port.size)
+
+
+@dataclass(eq=False)
+class Kernel:
+    """One kernel bound to its own preallocated buffers.
+
+    Write inputs into ``inputs[name]`` (views into the packed buffer ``in_buf``), call
+    ``kernel()`` (returns the status code, see the package doc), read ``outputs[name]``.
+    ``params`` is shared by all kernels of one library. No allocation happens per call.
+    """
+
+    spec: KernelSpec
+    params: NDArray
+    backend: str
+    in_buf: NDArray = field(init=False)
+    out_buf: NDArray = field(init=False)
+    inputs: dict[str, NDArray] = field(init=False)
+    outputs: dict[str, NDArray] = field(init=False)
+
+    def __post_init__(self) -> None:
+        s = self.spec
+        self.in_buf = np.zeros(max(s.n_in, 1))
+        self.out_buf = np.zeros(max(s.n_out, 1))
+        self._work = np.zeros(max(s.sz_work, 1))
+        self.inputs = {
+            p.name: self.in_buf[o : o + p.size]
+            for p, o in zip(s.inputs, s.offsets(s.inputs), strict=True)
+        }
+        self.outputs = {
+            p.name: self.out_buf[o : o + p.size]
+            for p, o in zip(s.outputs, s.offsets(s.outputs), strict=True)
+        }
+        self._fn = None
+        self._ptrs: tuple = ()
+        self._caller = None
+
+    def _bind(self, cfunc) -> None:
+        cfunc.argtypes = [ctypes.c_void_p] * 4
+        cfunc.restype = ctypes.c_int
+        self._fn = cfunc
+        self._ptrs = (
+            self.in_buf.ctypes.data,
+            self.params.ctypes.data,
+            self.out_buf.ctypes.data,
+            self._work.ctypes.data,
+        )
+        if _fastcall is not None:
+            s = self.spec
+            self._caller = _fastcall.Caller(
+                ctypes.cast(cfunc, ctypes.c_void_p).value,
+                self.in_buf,
+                self.params,
+                self.out_buf,
+                self._work,
+                tuple(s.offsets(s.inputs)),
+                tuple(p.size for p in s.inputs),
+            )
+
+    def __call__(self) -> int:
+        if self._caller is not None:
+            return self._caller()
+        if self._fn is not None:
+            return self._fn(*self._ptrs)
+        return self._interpret()
+
+    def call(self, *args) -> int:
+        """Copy ``args`` into the first input ports, call, return the status (no allocation
+        when the arguments are float64 arrays of the ports' sizes, or floats for size 1)."""
+        if self._caller is not None:
+            status = self._caller(*args)
+            if status > -1000:
+                return status
+        ports = self.spec.inputs
+        if len(args) > len(ports):
+            raise TypeError(f"kernel {self.spec.name!r} takes at most {len(ports)} inputs")
+        for port, value in zip(ports, args, strict=False):
+            self.inputs[port.name][:] = _as_port(port, value)
+        return self()
+
+    def _interpret(self) -> int:
+        s = self.spec
+        for i, port in enumerate(s.inputs):
+            if port.finite and not np.all(np.isfinite(self.inputs[port.name])):
+                return i + 1
+        res = s.function(*[self.inputs[p.name] for p in s.inputs], self.params)
+        res = res if isinstance(res, list | tuple) else [res]
+        vals = [np.asarray(r, dtype=float).ravel(order="F") for r in res]
+        if not all(np.all(np.isfinite(v)) for v in vals):
+            return _STATUS_NONFINITE_OUTPUT
+        for port, v in zip(s.outputs, vals, strict=True):
+            self.outputs[port.name][:] = v
+        return 0
+
+    def raise_for_status(self, status: int) -> None:
+        """Turn a non-zero status into the matching exception."""
+        from ..errors import NumericalError
+
+        if status > 0:
+            port = self.spec.inputs[status - 1].name
+            raise NonFiniteInputError(port, f"got {self.inputs[port]}")
+        if status == _STATUS_NONFINITE_OUTPUT:
+            raise NumericalError(
+                f"kernel {self.spec.name!r} produced a non-finite result; output discarded"
+            )
+        if status != 0:
+            raise KernelError(f"kernel {self.spec.name!r} failed with status {status}")
+
+
+@dataclass(eq=False)
+class KernelLibrary:
+    """The kernels built from one set of specs, sharing one parameter buffer."""
+
+    kernels: dict[str, Kernel]
+    params: NDArray
+    backend: str
+    path: Path | None
+    key: str
+
+    def __getitem__(self, name: str) -> Kernel:
+        return self.kernels[name]
+
+
+def _key(source: str, compiler: tuple[str, str]) -> str:
+    h = hashlib.sha256()
+    for part in (source, *compiler, " ".join(CFLAGS), ca.__version__):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()[:24]
+
+
+def build(specs: Sequence[KernelSpec], params: NDArray, backend: str = "auto") -> KernelLibrary:
+    """Compile ``specs`` into one library (cached) and bind each to preallocated buffers.
+
+    Args:
+        specs: the kernels; all take the same parameter vector.
+        params: initial parameter values (copied into the shared buffer).
+        backend: ``"auto"`` (compiled if a C compiler works, else interpreted with one
+            warning), ``"compiled"`` (error without a compiler) or ``"interpreted"``.
+    """
+    if backend not in ("auto", "compiled", "interpreted"):
+        raise KernelError(f"'backend' must be 'auto', 'compiled' or 'interpreted', got {backend!r}")
+    pbuf = np.array(params, dtype=float).copy() if len(params) else np.zeros(1)
+    compiler = _compiler() if backend != "interpreted" else None
+    if compiler is None and backend == "compiled":
+        raise KernelError("backend='compiled' but no working C compiler was found")
+    if compiler is None:
+        if backend == "auto":
+            _warn_interpreted("no working C compiler found")
+        kernels = {s.name: Kernel(s, pbuf, "interpreted") for s in specs}
+        return KernelLibrary(kernels, pbuf, "interpreted", None, "")
+    # The prefix is part of the source, so derive it from a structural hash first.
+    probe = hashlib.sha256(
+        "|".join(s.name + s.function.serialize() for s in specs).encode()
+    ).hexdigest()[:12]
+    prefix = f"rc{probe}"
+    source = generate_source(specs, prefix)
+    key = _key(source, compiler)
+    lib_path = _compile(source, key)
+    try:
+        lib = ctypes.CDLL(str(lib_path))
+    except OSError as exc:
+        raise KernelError(f"could not load compiled kernel {lib_path}: {exc}") from exc
+    kernels = {}
+    for s in specs:
+        k = Kernel(s, pbuf, "compiled")
+        k._bind(getattr(lib, f"{prefix}_{s.name}"))
+        k._lib = lib  # keep the library alive as long as the kernel
+        kernels[s.name] = k
+    return KernelLibrary(kernels, pbuf, "compiled", lib_path, key)
+
+
+def export_c(
+    specs: Sequence[KernelSpec],
+    directory: str | os.PathLike,
+    prefix: str,
+    params: NDArray | None = None,
+    note: str = "",
+) -> tuple[Path, Path]:
+    """Write ``prefix.c`` and ``prefix.h``: the kernels as dependency-free C99.
+
+    ``params`` (optional) is written as ``const double prefix_params[]`` for convenience.
+    """
+    if not prefix.isidentifier():
+        raise KernelError(f"'prefix' must be a C identifier, got {prefix!r}")
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    h = out / f"{prefix}.h"
+    c = out / f"{prefix}.c"
+    h.write_text(_header_source(specs, prefix, params, note))
+    c.write_text(generate_source(specs, prefix, params, header=h.name))
+    return c, h
