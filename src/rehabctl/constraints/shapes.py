@@ -30,6 +30,8 @@ class Affine(Constraint):
             raise ParameterError(f"'A' must be a finite 2-D array (k, n), got shape {A_.shape}")
         k, n = A_.shape
         b_ = vector("b", b, k)
+        if k > n:
+            raise ParameterError(f"a constraint needs k <= n rows, got k = {k} > n = {n}")
         if np.linalg.matrix_rank(A_) < k:
             raise ParameterError(f"'A' must have full row rank {k} (independent rows)")
         self._shape = (k, n)

@@ -1,0 +1,75 @@
+"""Virtual dynamics: exact ZOH of the mass–damper, rigid-body form, bounds."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from rehabctl import MassDamper, ParameterError, RigidBody, VirtualBounds
+from rehabctl.dynamics.models import spd_solve
+
+
+def test_mass_damper_zoh_is_exact(rng):
+    m, b = np.array([10.0, 2.0, 0.5]), np.array([15.0, 1.0, 4.0])
+    dyn = MassDamper(m, b)
+    th, dth, u = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    dt = 0.037
+    th1, dth1 = dyn.step(th, dth, u, dt)
+    for i in range(3):  # independent oracle: matrix exponential of the augmented system
+        A = np.array([[0, 1, 0], [0, -b[i] / m[i], 1 / m[i]], [0, 0, 0]])
+        z = expm(A * dt) @ np.array([th[i], dth[i], u[i]])
+        assert th1[i] == pytest.approx(z[0], abs=1e-13)
+        assert dth1[i] == pytest.approx(z[1], abs=1e-13)
+
+
+def test_rigid_body_equals_mass_damper():
+    m, b = np.array([2.0, 3.0]), np.array([0.5, 1.5])
+    rb = RigidBody(2, lambda th: ca.diag(ca.DM(m)), lambda th, dth: ca.DM(b) * dth)
+    md = MassDamper(m, b)
+    th, dth, u = np.array([0.1, 0.2]), np.array([-0.3, 0.4]), np.array([1.0, -2.0])
+    np.testing.assert_allclose(rb.acceleration(th, dth, u), md.acceleration(th, dth, u), rtol=1e-14)
+    np.testing.assert_allclose(rb.mass_matrix(th), np.diag(m))
+
+
+def test_spd_solve_against_numpy(rng):
+    for k in (1, 2, 3, 6):
+        X = rng.normal(size=(k, k))
+        G = X @ X.T + k * np.eye(k)
+        B = rng.normal(size=(k, 2))
+        Gs, Bs = ca.SX.sym("G", k, k), ca.SX.sym("B", k, 2)
+        f = ca.Function("f", [Gs, Bs], [spd_solve(Gs, Bs)])
+        np.testing.assert_allclose(np.array(f(G, B)), np.linalg.solve(G, B), rtol=1e-12, atol=1e-12)
+
+
+def test_bounds_clamp_and_remove_outward_velocity():
+    dyn = MassDamper([1.0, 1.0], [1.0, 1.0], bounds=VirtualBounds([-1.0, -np.inf], [0.1, np.inf]))
+    th, dth = dyn.step([0.09, 0.0], [5.0, 5.0], [0.0, 0.0], 0.1)
+    assert th[0] == 0.1 and dth[0] == 0.0  # stopped at the bound
+    assert th[1] > 0.0 and dth[1] > 0.0  # unbounded coordinate untouched
+
+
+@pytest.mark.parametrize(
+    "make, words",
+    [
+        (lambda: MassDamper([1.0, -1.0], [1.0, 1.0]), "mass"),
+        (lambda: MassDamper([1.0, 1.0], [1.0, 0.0]), "damping"),
+        (lambda: MassDamper([1.0, 1.0], [1.0, 1.0, 1.0]), "damping"),
+        (lambda: MassDamper([1.0, np.nan], [1.0, 1.0]), "mass"),
+        (lambda: VirtualBounds([0.0, 1.0], [1.0, 0.0]), "lower"),
+        (lambda: MassDamper([1.0], [1.0], bounds=VirtualBounds([0, 0], [1, 1])), "bounds"),
+        (lambda: RigidBody(2, lambda th: ca.SX.eye(3)), "mass_matrix"),
+    ],
+)
+def test_bad_parameters(make, words):
+    with pytest.raises(ParameterError, match=words):
+        make()
+
+
+def test_step_rejects_nonfinite_and_bad_dt():
+    dyn = MassDamper([1.0], [1.0])
+    with pytest.raises(ValueError, match="u"):
+        dyn.step([0.0], [0.0], [np.inf], 0.1)
+    with pytest.raises(ValueError, match="dt"):
+        dyn.step([0.0], [0.0], [0.0], -0.1)

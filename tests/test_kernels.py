@@ -1,0 +1,162 @@
+"""Kernel generation, compilation cache, C export and the interpreter fallback."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import warnings
+
+import numpy as np
+import pytest
+
+import rehabctl as rc
+from rehabctl import constraints
+from rehabctl.kernels import codegen
+
+needs_cc = pytest.mark.skipif(codegen._compiler() is None, reason="no C compiler")
+
+
+def ellipse_controller(**kw):
+    return rc.VirtualConstraintController(
+        rc.MassDamper([10.0] * 3, [15.0] * 3),
+        constraints.Ellipse((0.0, -0.45), (0.15, 0.2)),
+        (25.0, 10.0),
+        0.7,
+        **kw,
+    )
+
+
+@needs_cc
+def test_compiled_library_is_cached_by_content():
+    a = ellipse_controller()
+    b = ellipse_controller()
+    assert a.backend == "compiled" and a._lib.path == b._lib.path
+    # different numbers, same structure → same library; different structure → another one
+    c = rc.VirtualConstraintController(
+        rc.MassDamper([1.0] * 3, [2.0] * 3), constraints.Ellipse((1.0, 0.0), (0.3, 0.1)), (4.0, 4.0)
+    )
+    assert c._lib.path == a._lib.path
+    d = ellipse_controller(inverse="moore-penrose")
+    assert d._lib.path != a._lib.path
+    assert a._lib.path.with_suffix(".c").exists()  # the source is kept for inspection
+
+
+@needs_cc
+def test_c_reports_nonfinite_input_port_and_leaves_output():
+    c = ellipse_controller()
+    k = c.kernel("law")
+    assert k.call(np.zeros(3), np.zeros(3), np.ones(3), 0.7) == 0
+    before = k.out_buf.copy()
+    assert k.call(np.zeros(3), np.array([0.0, np.nan, 0.0]), np.ones(3), 0.7) == 2
+    assert k.call(np.zeros(3), np.zeros(3), np.array([np.inf, 0, 0]), 0.7) == 3
+    np.testing.assert_array_equal(k.out_buf, before)
+    with pytest.raises(rc.NonFiniteInputError, match="tau"):
+        k.raise_for_status(3)
+
+
+def test_interpreter_fallback_warns_once(monkeypatch):
+    monkeypatch.setattr(codegen, "_compiler", lambda: None)
+    monkeypatch.setattr(codegen, "_warned", False)
+    with pytest.warns(rc.CompilerUnavailableWarning, match="interpreter"):
+        a = ellipse_controller()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        b = ellipse_controller()  # no second warning
+    assert a.backend == b.backend == "interpreted"
+    th, dth = a.step([-0.2, -0.45, 0.0], [0, 0, 0], [1.0, 2.0, 3.0], 1e-3)
+    assert np.all(np.isfinite(th))
+    with pytest.raises(rc.NonFiniteInputError, match="dtheta"):
+        a.step([-0.2, -0.45, 0.0], [0, np.nan, 0], [1.0, 2.0, 3.0], 1e-3)
+    with pytest.raises(rc.KernelError, match="compiler"):
+        ellipse_controller(backend="compiled")
+
+
+_MAIN = r"""
+#include <stdio.h>
+#include "vcac_ellipse.h"
+int main(void) {
+  double in[VCAC_ELLIPSE_STEP_N_IN], out[VCAC_ELLIPSE_STEP_N_OUT], work[VCAC_ELLIPSE_STEP_SZ_WORK];
+  double lin[VCAC_ELLIPSE_LAW_N_IN], lout[VCAC_ELLIPSE_LAW_N_OUT], lwork[VCAC_ELLIPSE_LAW_SZ_WORK];
+  int i, s;
+  for (i = 0; i < VCAC_ELLIPSE_STEP_N_IN; ++i) if (scanf("%lf", &in[i]) != 1) return 9;
+  for (i = 0; i < VCAC_ELLIPSE_LAW_N_IN; ++i) lin[i] = in[i];
+  s = vcac_ellipse_step(in, vcac_ellipse_params, out, work);
+  if (s) return 10 + s;
+  for (i = 0; i < VCAC_ELLIPSE_STEP_N_OUT; ++i) printf("%.17g\n", out[i]);
+  s = vcac_ellipse_law(lin, vcac_ellipse_params, lout, lwork);
+  if (s) return 20 + s;
+  for (i = 0; i < VCAC_ELLIPSE_LAW_N_OUT; ++i) printf("%.17g\n", lout[i]);
+  in[VCAC_ELLIPSE_STEP_IN_TAU + 1] = 1.0 / 0.0;  /* a non-finite force is refused */
+  printf("%d\n", vcac_ellipse_step(in, vcac_ellipse_params, out, work));
+  return 0;
+}
+"""
+
+
+@needs_cc
+def test_exported_c_compiles_standalone_and_matches_python(tmp_path):
+    ctrl = ellipse_controller(max_correction=200.0)
+    c_file, h_file = ctrl.export_c(tmp_path, "vcac_ellipse")
+    text = h_file.read_text()
+    assert "VCAC_ELLIPSE_STEP_IN_TAU" in text and "Calling convention" in text
+    (tmp_path / "main.c").write_text(_MAIN)
+    exe = tmp_path / "main"
+    cc = codegen._compiler()[0]
+    subprocess.run(
+        [cc, "-std=c99", "-O2", "-Wall", "-Werror", "-Wno-unused-function", "-Wno-unused-variable",
+         "-Wno-unused-but-set-variable", str(tmp_path / "main.c"), str(c_file), "-o", str(exe), "-lm"],
+        check=True,
+    )
+    th, dth, tau = np.array([-0.21, -0.44, 0.02]), np.array([0.1, -0.2, 0.05]), np.array([5.0, -3.0, 2.0])
+    dt = 1e-3
+    stdin = " ".join(repr(float(v)) for v in (*th, *dth, *tau, 0.7, dt))
+    proc = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True)
+    vals = np.array([float(v) for v in proc.stdout.split()])
+    step_n, law_n = 3 + 3 + 3 + 3, 3 + 2 + 2 + 3 + 3 + 2 + 2
+    th1, dth1 = ctrl.step(th, dth, tau, dt)
+    np.testing.assert_allclose(vals[0:3], th1, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(vals[3:6], dth1, rtol=0, atol=1e-15)
+    terms = ctrl.evaluate(th, dth, tau)
+    law = vals[step_n : step_n + law_n]
+    np.testing.assert_allclose(law[0:3], terms.u, atol=1e-13)
+    np.testing.assert_allclose(law[3:5], terms.h, atol=1e-15)
+    np.testing.assert_allclose(law[7:10], terms.restoring, atol=1e-13)
+    np.testing.assert_allclose(law[10:13], terms.removed, atol=1e-13)
+    assert int(vals[-1]) == 3  # port 3 (tau) reported
+
+
+def test_export_cli(tmp_path):
+    from typer.testing import CliRunner
+
+    from rehabctl.cli import app
+
+    res = CliRunner().invoke(app, ["export", "ellipse", "--out", str(tmp_path), "--prefix", "ell"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "ell.c").exists() and (tmp_path / "ell.h").exists()
+    res = CliRunner().invoke(app, ["export", "no-such-thing", "--out", str(tmp_path)])
+    assert res.exit_code != 0 and "unknown controller" in res.output
+
+
+def test_kernel_call_converts_and_names_bad_arguments():
+    c = ellipse_controller()
+    k = c.kernel("h")
+    assert k.call([0.0, -0.25, 0.0]) == 0  # a list is converted
+    assert k.outputs["h"][0] == pytest.approx(0.0)
+    with pytest.raises(rc.ParameterError, match="theta"):
+        k.call(np.zeros(4))
+    with pytest.raises(rc.ParameterError, match="theta"):
+        k.call(np.zeros((3, 1)))
+
+
+def test_bench_json_smoke():
+    from rehabctl.bench import runner
+
+    (r,) = runner.run(["ellipse"], quick=True)
+    for key in ("c_ns", "python_kernel_ns", "python_step_ns", "numpy_oracle_ns"):
+        assert key in r
+    assert r["n"] == 3 and r["k"] == 2
+    assert r["c_ns"] is None or r["c_ns"] > 0
+
+
+def test_no_compiler_available_path_exists():
+    assert shutil.which("cc") is None or codegen._compiler() is not None
