@@ -267,7 +267,8 @@ def test_restoring_force_independent_of_gamma(rng):
     r = [ctrl(g).evaluate(th, dth, tau).restoring for g in (0.3, 0.7, 1.0)]
     np.testing.assert_allclose(r[0], r[1], atol=1e-12)
     np.testing.assert_allclose(r[0], r[2], atol=1e-12)
-    assert np.array_equal(ctrl(0.0).evaluate(th, dth, tau).u, tau)
+    t0 = ctrl(0.0).evaluate(th, dth, tau)
+    assert np.array_equal(t0.u, tau) and np.array_equal(t0.restoring, np.zeros(3))
 
 
 # ------------------------------------------------------------------ critical points, saturation

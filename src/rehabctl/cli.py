@@ -116,6 +116,59 @@ def export(
 
 
 @app.command()
+def reproduce(
+    experiment: Annotated[
+        str, typer.Argument(help="An experiment name (see `rehabctl reproduce list`) or 'all'.")
+    ] = "all",
+    out: Annotated[Path, typer.Option("--out", help="Results folder.")] = Path("results"),
+    seed: Annotated[int | None, typer.Option(help="Override the experiments' seed.")] = None,
+    robot: Annotated[
+        bool,
+        typer.Option(
+            "--robot/--virtual",
+            help="Robot in the loop (MuJoCo) where the experiment has it, or virtual dynamics only.",
+        ),
+    ] = False,
+) -> None:
+    """Reproduce the papers' experiments: figures (PNG), metrics.json, Parquet, report.
+
+    `all` runs every reproduction and writes RESULTS/index.md and index.html.
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .experiments import REGISTRY, write, write_index
+
+    if experiment == "list":
+        for name, mod in REGISTRY.items():
+            console.print(f"[bold]{name}[/]: {(mod.__doc__ or '').strip().splitlines()[0]}")
+        return
+    names = list(REGISTRY) if experiment == "all" else [experiment]
+    for name in names:
+        if name not in REGISTRY:
+            raise typer.BadParameter(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
+    results = []
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(), console=console,
+    ) as bar:
+        for name in names:
+            mod = REGISTRY[name]
+            cfg = mod.default_config(seed=seed, robot=robot)
+            task = bar.add_task(name, total=mod.n_trials(cfg))
+            res = mod.run(cfg, progress=lambda what, t=task: bar.update(t, advance=1, description=f"{name}: {what}"))
+            write(res, out / name)
+            results.append(res)
+            bar.update(task, description=f"{name}: done")
+    for r in results:
+        ok = sum(c.holds for c in r.claims)
+        colour = "green" if r.all_hold else "red"
+        console.print(f"[{colour}]{r.name}: {ok}/{len(r.claims)} claims hold[/] → {out / r.name / 'report.md'}")
+    if experiment == "all":
+        md, page = write_index(results, out)
+        console.print(f"index: {md} and {page}")
+
+
+@app.command()
 def info() -> None:
     """Versions, kernel backend and cache folder."""
     import casadi

@@ -60,7 +60,7 @@ class LawTerms:
     u: NDArray  # command to the virtual dynamics
     h: NDArray  # constraint value, (k,)
     hdot: NDArray  # J θ̇, (k,)
-    restoring: NDArray  # A#(v − L_f²h): the restoring field (independent of γ > 0)
+    restoring: NDArray  # A#(v − L_f²h) as applied: the restoring field (same for all γ > 0; 0 at γ = 0)
     removed: NDArray  # −γ A#Aτ: the part of the operator's force taken away
     transversal_force: NDArray  # N τ of eq. (25), (k,)
     masked_rows: int  # rows of A dropped as numerically zero
@@ -229,7 +229,7 @@ class VirtualConstraintController:
             "u": u,
             "h": h,
             "hdot": hdot,
-            "restoring": scale * restoring,
+            "restoring": ca.if_else(active, scale * restoring, 0.0),  # as applied (0 for γ = 0)
             "removed": -scale * gamma * projected,
             "ntau": ntau,
             "masked": self.k - ca.sum1(mask),
@@ -468,6 +468,15 @@ class VirtualConstraintController:
         if status:
             k.raise_for_status(status)
         return k.outputs["ntau"].copy()
+
+    # ------------------------------------------------------------------ composition
+    def function(self, name: str = "step") -> ca.Function:
+        """The symbolic CasADi function behind a kernel, for composing larger loops.
+
+        ``step``: (θ, θ̇, τ, γ, dt, p) → (θ⁺, θ̇⁺, u, info); ``law``: (θ, θ̇, τ, γ, p) → (u, h,
+        ḣ, restoring, removed, Nτ, info); ``p`` is :attr:`params` (layout :attr:`param_slices`).
+        """
+        return self._lib[name].spec.function
 
     # ------------------------------------------------------------------ export
     def kernel(self, name: str = "step"):

@@ -44,9 +44,14 @@ class KernelSpec:
     outputs: tuple[Port, ...]
     n_params: int
     doc: str = ""
+    rollout: bool = False  # also generate NAME_rollout: iterate the first input/output port
 
     def __post_init__(self) -> None:
         f = self.function
+        if self.rollout and (
+            not self.inputs or not self.outputs or self.inputs[0].size != self.outputs[0].size
+        ):
+            raise KernelError(f"kernel {self.name!r}: a rollout needs state in = state out")
         if f.n_in() != len(self.inputs) + 1 or f.n_out() != len(self.outputs):
             raise KernelError(f"kernel {self.name!r}: ports do not match the CasADi function")
         for i, port in enumerate(self.inputs):
@@ -76,6 +81,16 @@ class KernelSpec:
     @property
     def sz_work(self) -> int:
         return int(self.function.sz_w()) + self.n_out
+
+    @property
+    def rollout_sizes(self) -> tuple[int, int, int]:
+        """(state, per-step input, per-step output) sizes of the rollout form."""
+        nx = self.inputs[0].size
+        return nx, self.n_in - nx, self.n_out - nx
+
+    @property
+    def sz_work_rollout(self) -> int:
+        return self.sz_work + self.n_in + self.n_out
 
 
 def cache_dir() -> Path:
@@ -140,6 +155,27 @@ def _wrapper_source(spec: KernelSpec, prefix: str) -> str:
         "}",
     ]
     return "\n".join(lines)
+
+
+def _rollout_source(spec: KernelSpec, prefix: str) -> str:
+    name = f"{prefix}_{spec.name}"
+    nx, nw, ny = spec.rollout_sizes
+    return f"""int {name}_rollout(long long n, const double *x0, const double *w, const double *p,
+    double *y, double *work, long long *done) {{
+  double *in = work + {spec.sz_work}, *out = in + {spec.n_in};
+  long long k, i;
+  int s;
+  for (i = 0; i < {nx}; ++i) in[i] = x0[i];
+  for (k = 0; k < n; ++k) {{
+    for (i = 0; i < {nw}; ++i) in[{nx} + i] = w[k * {nw} + i];
+    s = {name}(in, p, out, work);
+    if (s) {{ *done = k; return s; }}
+    for (i = 0; i < {ny}; ++i) y[k * {ny} + i] = out[{nx} + i];
+    for (i = 0; i < {nx}; ++i) in[i] = out[i];
+  }}
+  *done = n;
+  return 0;
+}}"""
 
 
 def _header_source(
@@ -211,6 +247,7 @@ def generate_source(
         vals = ", ".join(_c_double(v) for v in params) if len(params) else "0.0"
         parts.append(f"const double {prefix}_params[{max(len(params), 1)}] = {{{vals}}};")
     parts += [_wrapper_source(s, prefix) for s in specs]
+    parts += [_rollout_source(s, prefix) for s in specs if s.rollout]
     return "\n\n".join(parts) + "\n"
 
 
@@ -324,6 +361,7 @@ class Kernel:
         self._fn = None
         self._ptrs: tuple = ()
         self._caller = None
+        self._rollout_fn = None
 
     def _bind(self, cfunc) -> None:
         cfunc.argtypes = [ctypes.c_void_p] * 4
@@ -367,6 +405,44 @@ class Kernel:
         for port, value in zip(ports, args, strict=False):
             self.inputs[port.name][:] = _as_port(port, value)
         return self()
+
+    def rollout(self, x0: NDArray, w: NDArray) -> tuple[NDArray, int]:
+        """Iterate the kernel ``len(w)`` times from state ``x0`` (rollout specs only).
+
+        Args:
+            x0: initial state (the first input port).
+            w: per-step values of the other input ports, shape (steps, n_in − n_state).
+        Returns:
+            (y, status): per-step values of the other output ports, shape (steps, ·), and the
+            status of the first failing step (0 if all succeeded; ``y`` rows after it are 0).
+        """
+        s = self.spec
+        if not s.rollout:
+            raise KernelError(f"kernel {s.name!r} was not generated with rollout=True")
+        nx, nw, ny = s.rollout_sizes
+        x0 = np.ascontiguousarray(x0, dtype=np.float64)
+        w = np.ascontiguousarray(w, dtype=np.float64)
+        if x0.shape != (nx,) or w.ndim != 2 or w.shape[1] != nw:
+            raise KernelError(f"rollout needs x0 ({nx},) and w (steps, {nw})")
+        steps = w.shape[0]
+        y = np.zeros((steps, ny))
+        if self._rollout_fn is not None:
+            work = np.zeros(s.sz_work_rollout)
+            done = ctypes.c_longlong(0)
+            status = self._rollout_fn(
+                steps, x0.ctypes.data, w.ctypes.data, self.params.ctypes.data,
+                y.ctypes.data, work.ctypes.data, ctypes.byref(done),
+            )
+            return y, int(status)
+        self.in_buf[:nx] = x0
+        for k in range(steps):
+            self.in_buf[nx : s.n_in] = w[k]
+            status = self()
+            if status:
+                return y, status
+            y[k] = self.out_buf[nx : s.n_out]
+            self.in_buf[:nx] = self.out_buf[:nx]
+        return y, 0
 
     def _interpret(self) -> int:
         s = self.spec
@@ -455,6 +531,11 @@ def build(specs: Sequence[KernelSpec], params: NDArray, backend: str = "auto") -
     for s in specs:
         k = Kernel(s, pbuf, "compiled")
         k._bind(getattr(lib, f"{prefix}_{s.name}"))
+        if s.rollout:
+            fn = getattr(lib, f"{prefix}_{s.name}_rollout")
+            fn.argtypes = [ctypes.c_longlong, *([ctypes.c_void_p] * 5), ctypes.c_void_p]
+            fn.restype = ctypes.c_int
+            k._rollout_fn = fn
         k._lib = lib  # keep the library alive as long as the kernel
         kernels[s.name] = k
     return KernelLibrary(kernels, pbuf, "compiled", lib_path, key)

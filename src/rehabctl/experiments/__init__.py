@@ -1,0 +1,12 @@
+"""Reproductions of the papers' experiments: data (parameters, seeds) plus one function each.
+
+Each module exposes ``NAME`` and ``run(config, progress) -> ExperimentResult``; the registry
+below is what ``rehabctl reproduce`` runs.
+"""
+
+from . import vcac_ellipse
+from .results import Claim, ExperimentResult, write, write_index
+
+REGISTRY = {vcac_ellipse.NAME: vcac_ellipse}
+
+__all__ = ["REGISTRY", "Claim", "ExperimentResult", "write", "write_index"]

@@ -1,0 +1,129 @@
+"""Virtual-only closed loop: operator ↔ constrained virtual dynamics, with perfect tracking.
+
+This is the loop paper 000 analyses ("assuming satisfactory tracking performance, only the
+virtual dynamics are considered"): the operator's force acts directly on the virtual point,
+τ = F(t, θ, θ̇). A whole trial is one compiled rollout (state fed back in C), so a 30 s trial at
+1 kHz takes milliseconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import positive, vector
+from ..control.vcac import VirtualConstraintController
+from ..errors import NumericalError, ParameterError
+from ..kernels import KernelSpec, Port, build
+from .operator import ImpedanceOperator
+
+
+@dataclass
+class Trace:
+    """Per-step log of a virtual trial (rows: the state at the start of each step)."""
+
+    t: NDArray
+    gamma: NDArray
+    theta: NDArray
+    dtheta: NDArray
+    tau: NDArray  # operator force
+    u: NDArray  # command to the virtual dynamics
+    h: NDArray
+    hdot: NDArray
+    restoring: NDArray
+    removed: NDArray
+    transversal_force: NDArray  # N τ
+    masked_rows: NDArray
+    saturated: NDArray
+    at_bound: NDArray
+
+    def columns(self, prefix_names: dict[str, list[str]] | None = None) -> dict[str, NDArray]:
+        """Flat named columns for a table (Parquet)."""
+        out: dict[str, NDArray] = {"t": self.t, "gamma": self.gamma}
+        for name in ("theta", "dtheta", "tau", "u", "h", "hdot", "restoring", "removed",
+                     "transversal_force"):
+            arr = getattr(self, name)
+            for i in range(arr.shape[1]):
+                out[f"{name}_{i + 1}"] = arr[:, i]
+        out["masked_rows"] = self.masked_rows
+        out["saturated"] = self.saturated
+        out["at_bound"] = self.at_bound
+        return out
+
+
+class VirtualLoop:
+    """Operator force on the virtual point, eq. (12), integration — as one rollout kernel.
+
+    The operator acts in the controller's coordinates (task space, ``operator.dim == n``).
+    """
+
+    def __init__(self, controller: VirtualConstraintController, operator: ImpedanceOperator, dt: float):
+        if operator.dim != controller.n:
+            raise ParameterError(
+                f"the operator acts in {operator.dim}-D but the controller has n = {controller.n}"
+            )
+        self.controller, self.operator = controller, operator
+        self.dt = positive("dt", dt)
+        n, k = controller.n, controller.k
+        step_f, law_f = controller.function("step"), controller.function("law")
+        n_p = step_f.numel_in(5)
+        x = ca.SX.sym("x", 2 * n)
+        w = ca.SX.sym("w", 2 + n)  # (t, γ, noise)
+        p = ca.SX.sym("p", n_p)
+        th, dth = x[:n], x[n:]
+        t, gamma, noise = w[0], w[1], w[2:]
+        tau = operator.expression(t, th, dth, noise)
+        th1, dth1, _, info = step_f(th, dth, tau, gamma, self.dt, p)
+        u, h, hdot, restoring, removed, ntau, _ = law_f(th, dth, tau, gamma, p)
+        y = ca.vertcat(th, dth, tau, u, h, hdot, restoring, removed, ntau, info)
+        self._sizes = [("theta", n), ("dtheta", n), ("tau", n), ("u", n), ("h", k), ("hdot", k),
+                       ("restoring", n), ("removed", n), ("transversal_force", k),
+                       ("masked_rows", 1), ("saturated", 1), ("at_bound", 1)]
+        spec = KernelSpec(
+            "loop",
+            ca.Function("loop", [x, w, p], [ca.vertcat(th1, dth1), y]),
+            (Port("x", 2 * n), Port("w", 2 + n)),
+            (Port("x", 2 * n), Port("y", int(y.shape[0]))),
+            n_p,
+            doc="virtual closed loop: operator + eq. (12) + integration",
+            rollout=True,
+        )
+        self._lib = build([spec], controller.params, controller.backend)
+        self._kernel = self._lib["loop"]
+
+    @property
+    def backend(self) -> str:
+        return self._lib.backend
+
+    def run(
+        self,
+        theta0: ArrayLike,
+        duration: float,
+        gamma: float | ArrayLike,
+        seed: int,
+        dtheta0: ArrayLike | None = None,
+    ) -> Trace:
+        """Simulate ``duration`` seconds from rest at ``theta0`` (γ constant or one per step)."""
+        n = self.controller.n
+        th0 = vector("theta0", theta0, n)
+        dth0 = np.zeros(n) if dtheta0 is None else vector("dtheta0", dtheta0, n)
+        steps = int(round(positive("duration", duration) / self.dt))
+        t = np.arange(steps) * self.dt
+        g = np.broadcast_to(np.asarray(gamma, dtype=float), (steps,)).copy()
+        if np.any(~np.isfinite(g)) or np.any((g < 0) | (g > 1)):
+            raise ParameterError("'gamma' must lie in [0, 1]")
+        self._lib.params[:] = self.controller.params  # pick up run-time parameter changes
+        w = np.column_stack([t, g, self.operator.noise_sequence(steps, self.dt, seed)])
+        y, status = self._kernel.rollout(np.concatenate([th0, dth0]), w)
+        if status:
+            raise NumericalError(f"virtual loop failed with status {status}")
+        cols, off = {}, 0
+        for name, size in self._sizes:
+            cols[name] = y[:, off : off + size]
+            off += size
+        for name in ("masked_rows", "saturated", "at_bound"):
+            cols[name] = cols[name][:, 0]
+        return Trace(t=t, gamma=g, **cols)
