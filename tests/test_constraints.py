@@ -16,9 +16,7 @@ vec3 = st.lists(finite, min_size=3, max_size=3).map(np.array)
 
 
 def fd_jacobian(c, x, eps=1e-6):
-    return np.column_stack(
-        [(c.h(x + eps * e) - c.h(x - eps * e)) / (2 * eps) for e in np.eye(c.n)]
-    )
+    return np.column_stack([(c.h(x + eps * e) - c.h(x - eps * e)) / (2 * eps) for e in np.eye(c.n)])
 
 
 def fd_drift(c, x, v, eps=1e-5):
@@ -54,9 +52,7 @@ SHAPES = [
     constraints.Interval(0, -0.1, 0.2, n=3, profile="exp", scale=0.1),
     constraints.Box([-0.1, -np.inf, -0.2], [0.1, np.inf, 0.2]),
     constraints.Implicit(lambda x: ca.sin(x[0]) * x[1] + x[2] ** 3, n=3),
-    constraints.stack(
-        constraints.Plane([0, 0, 0], [0, 0, 1]), constraints.Sphere([0, 0, 0], 1.0)
-    ),
+    constraints.stack(constraints.Plane([0, 0, 0], [0, 0, 1]), constraints.Sphere([0, 0, 0], 1.0)),
 ]
 
 
@@ -147,7 +143,12 @@ def test_with_params_changes_values_not_structure():
         (lambda: constraints.Interval(0, 1, 0, n=3), "lower"),
         (lambda: constraints.Interval(0, 0, 1, n=3, profile="quartic"), "profile"),
         (lambda: constraints.Segment([0, 0, 0], [0, 0, 0]), "distinct"),
-        (lambda: constraints.stack(constraints.Plane([0, 0], [1, 0]), constraints.Plane([0, 0, 0], [1, 0, 0])), "share n"),
+        (
+            lambda: constraints.stack(
+                constraints.Plane([0, 0], [1, 0]), constraints.Plane([0, 0, 0], [1, 0, 0])
+            ),
+            "share n",
+        ),
     ],
 )
 def test_bad_parameters_are_named(make, words):

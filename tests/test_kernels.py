@@ -63,7 +63,7 @@ def test_interpreter_fallback_warns_once(monkeypatch):
         warnings.simplefilter("error")
         b = ellipse_controller()  # no second warning
     assert a.backend == b.backend == "interpreted"
-    th, dth = a.step([-0.2, -0.45, 0.0], [0, 0, 0], [1.0, 2.0, 3.0], 1e-3)
+    th, _dth = a.step([-0.2, -0.45, 0.0], [0, 0, 0], [1.0, 2.0, 3.0], 1e-3)
     assert np.all(np.isfinite(th))
     with pytest.raises(rc.NonFiniteInputError, match="dtheta"):
         a.step([-0.2, -0.45, 0.0], [0, np.nan, 0], [1.0, 2.0, 3.0], 1e-3)
@@ -103,11 +103,28 @@ def test_exported_c_compiles_standalone_and_matches_python(tmp_path):
     exe = tmp_path / "main"
     cc = codegen._compiler()[0]
     subprocess.run(
-        [cc, "-std=c99", "-O2", "-Wall", "-Werror", "-Wno-unused-function", "-Wno-unused-variable",
-         "-Wno-unused-but-set-variable", str(tmp_path / "main.c"), str(c_file), "-o", str(exe), "-lm"],
+        [
+            cc,
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Werror",
+            "-Wno-unused-function",
+            "-Wno-unused-variable",
+            "-Wno-unused-but-set-variable",
+            str(tmp_path / "main.c"),
+            str(c_file),
+            "-o",
+            str(exe),
+            "-lm",
+        ],
         check=True,
     )
-    th, dth, tau = np.array([-0.21, -0.44, 0.02]), np.array([0.1, -0.2, 0.05]), np.array([5.0, -3.0, 2.0])
+    th, dth, tau = (
+        np.array([-0.21, -0.44, 0.02]),
+        np.array([0.1, -0.2, 0.05]),
+        np.array([5.0, -3.0, 2.0]),
+    )
     dt = 1e-3
     stdin = " ".join(repr(float(v)) for v in (*th, *dth, *tau, 0.7, dt))
     proc = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True)

@@ -281,7 +281,9 @@ def test_ellipse_centre_is_safe():
     assert np.all(np.isfinite(t.u))
     # 1 µm off the centre ‖A₁‖² ≈ 8e-11 is below the 1e-10 threshold (masked); at 0.1 mm the
     # row is live and the unsaturated correction would be ≈ 250/‖J₁‖ ≈ 2.8e4 N: saturated at 50 N
-    assert c.evaluate(centre + np.array([1e-6, 0.0, 0.0]), np.zeros(3), np.zeros(3)).masked_rows == 1
+    assert (
+        c.evaluate(centre + np.array([1e-6, 0.0, 0.0]), np.zeros(3), np.zeros(3)).masked_rows == 1
+    )
     near = centre + np.array([1e-4, 0.0, 0.0])
     t = c.evaluate(near, np.zeros(3), np.zeros(3))
     assert t.saturated and np.linalg.norm(t.u) == pytest.approx(50.0, rel=1e-12)
@@ -363,9 +365,13 @@ def test_bad_configuration(kw, words):
 
 def test_bad_gains_and_mismatched_sizes():
     with pytest.raises(rc.ParameterError, match="gains"):
-        rc.VirtualConstraintController(rc.MassDamper(M3, B3), constraints.Ellipse(CENTER, AXES), (25.0, -1.0))
+        rc.VirtualConstraintController(
+            rc.MassDamper(M3, B3), constraints.Ellipse(CENTER, AXES), (25.0, -1.0)
+        )
     with pytest.raises(rc.ParameterError, match="gains"):
-        rc.VirtualConstraintController(rc.MassDamper(M3, B3), constraints.Ellipse(CENTER, AXES), np.ones((3, 2)))
+        rc.VirtualConstraintController(
+            rc.MassDamper(M3, B3), constraints.Ellipse(CENTER, AXES), np.ones((3, 2))
+        )
     with pytest.raises(rc.ParameterError, match="n = 2"):
         rc.VirtualConstraintController(
             rc.MassDamper([1.0, 1.0], [1.0, 1.0]), constraints.Ellipse(CENTER, AXES), (1.0, 1.0)
@@ -389,7 +395,9 @@ def test_nonlinear_transversal_law():
     import casadi as ca
 
     sat = lambda h, hd: -20.0 * ca.tanh(h) - 8.0 * hd  # noqa: E731
-    c = rc.VirtualConstraintController(rc.MassDamper(M3, B3), constraints.Ellipse(CENTER, AXES), sat)
+    c = rc.VirtualConstraintController(
+        rc.MassDamper(M3, B3), constraints.Ellipse(CENTER, AXES), sat
+    )
     th, dth = np.array([-0.25, -0.45, 0.05]), np.zeros(3)
     for _ in range(4000):
         th, dth = c.step(th, dth, np.zeros(3), DT)

@@ -148,21 +148,30 @@ def reproduce(
             raise typer.BadParameter(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
     results = []
     with Progress(
-        TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(), console=console,
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=console,
     ) as bar:
         for name in names:
             mod = REGISTRY[name]
             cfg = mod.default_config(seed=seed, robot=robot)
             task = bar.add_task(name, total=mod.n_trials(cfg))
-            res = mod.run(cfg, progress=lambda what, t=task: bar.update(t, advance=1, description=f"{name}: {what}"))
+
+            def tick(what: str, task=task, name=name) -> None:
+                bar.update(task, advance=1, description=f"{name}: {what}")
+
+            res = mod.run(cfg, progress=tick)
             write(res, out / name)
             results.append(res)
             bar.update(task, description=f"{name}: done")
     for r in results:
         ok = sum(c.holds for c in r.claims)
         colour = "green" if r.all_hold else "red"
-        console.print(f"[{colour}]{r.name}: {ok}/{len(r.claims)} claims hold[/] → {out / r.name / 'report.md'}")
+        console.print(
+            f"[{colour}]{r.name}: {ok}/{len(r.claims)} claims hold[/] → {out / r.name / 'report.md'}"
+        )
     if experiment == "all":
         md, page = write_index(results, out)
         console.print(f"index: {md} and {page}")

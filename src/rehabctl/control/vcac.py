@@ -60,7 +60,9 @@ class LawTerms:
     u: NDArray  # command to the virtual dynamics
     h: NDArray  # constraint value, (k,)
     hdot: NDArray  # J θ̇, (k,)
-    restoring: NDArray  # A#(v − L_f²h) as applied: the restoring field (same for all γ > 0; 0 at γ = 0)
+    restoring: (
+        NDArray  # A#(v − L_f²h) as applied: the restoring field (same for all γ > 0; 0 at γ = 0)
+    )
     removed: NDArray  # −γ A#Aτ: the part of the operator's force taken away
     transversal_force: NDArray  # N τ of eq. (25), (k,)
     masked_rows: int  # rows of A dropped as numerically zero

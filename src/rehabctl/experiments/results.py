@@ -31,7 +31,12 @@ class Claim:
     source: str = ""
 
     def as_dict(self) -> dict:
-        return {"claim": self.text, "holds": self.holds, "evidence": self.evidence, "source": self.source}
+        return {
+            "claim": self.text,
+            "holds": self.holds,
+            "evidence": self.evidence,
+            "source": self.source,
+        }
 
 
 @dataclass
@@ -119,7 +124,12 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
         lines.append(f"| {c.text} | {mark} | {c.evidence} |")
     lines.append("")
     for stem in result.figures:
-        lines += [f"![{stem}]({image_prefix}{stem}.png)", "", f"*{result.captions.get(stem, stem)}*", ""]
+        lines += [
+            f"![{stem}]({image_prefix}{stem}.png)",
+            "",
+            f"*{result.captions.get(stem, stem)}*",
+            "",
+        ]
     if result.notes:
         lines += [f"{h}# Notes", ""] + [f"* {n}" for n in result.notes] + [""]
     lines += [

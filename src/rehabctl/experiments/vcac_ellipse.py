@@ -17,15 +17,17 @@ from dataclasses import asdict, dataclass, field, replace
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import itertools
 
-from .. import constraints  # noqa: E402
-from ..control import LinearTransversal, VirtualConstraintController  # noqa: E402
-from ..dynamics import MassDamper  # noqa: E402
-from ..sim.operator import BandLimitedNoise, EllipseIntent, ImpedanceOperator  # noqa: E402
-from ..sim.virtual import Trace, VirtualLoop  # noqa: E402
-from .results import Claim, ExperimentResult  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .. import constraints
+from ..control import LinearTransversal, VirtualConstraintController
+from ..dynamics import MassDamper
+from ..sim.operator import BandLimitedNoise, EllipseIntent, ImpedanceOperator
+from ..sim.virtual import Trace, VirtualLoop
+from .results import Claim, ExperimentResult
 
 NAME = "vcac-ellipse"
 
@@ -119,7 +121,9 @@ def trial_metrics(tr: Trace, cfg: EllipseConfig, target: constraints.Ellipse, co
         "max_abs_h2": float(np.max(np.abs(tr.h[late, 1]))),
         "max_abs_h_converged": float(np.max(np.abs(tr.h[conv]))),
         "rms_deviation_m": float(np.sqrt(np.mean(dev[late] ** 2))),
-        "rms_distance_to_target_m": float(np.sqrt(np.mean(distance_to(target, tr.theta)[late] ** 2))),
+        "rms_distance_to_target_m": float(
+            np.sqrt(np.mean(distance_to(target, tr.theta)[late] ** 2))
+        ),
         "mean_transversal_operator_force_N": float(np.mean(ntau[late])),
         "peak_transversal_operator_force_N": float(np.max(ntau[late])),
         "mean_restoring_force_N": float(np.mean(np.linalg.norm(tr.restoring[late], axis=1))),
@@ -143,7 +147,9 @@ def _restoring_is_state_function(ctrl: VirtualConstraintController, tr: Trace, g
     return worst
 
 
-def run(cfg: EllipseConfig | None = None, progress: Callable[[str], None] | None = None) -> ExperimentResult:
+def run(
+    cfg: EllipseConfig | None = None, progress: Callable[[str], None] | None = None
+) -> ExperimentResult:
     """All trials (virtual only: perfect tracking, as the paper assumes)."""
     cfg = cfg or EllipseConfig()
     if cfg.robot:
@@ -162,7 +168,11 @@ def run(cfg: EllipseConfig | None = None, progress: Callable[[str], None] | None
             progress(f"γ = {g}")
     per = {f"{g:g}": trial_metrics(traces[g], cfg, target, con) for g in cfg.gammas}
     positive = [g for g in cfg.gammas if g > 0]
-    worst_restoring = _restoring_is_state_function(ctrl, traces[positive[0]], positive) if len(positive) > 1 else 0.0
+    worst_restoring = (
+        _restoring_is_state_function(ctrl, traces[positive[0]], positive)
+        if len(positive) > 1
+        else 0.0
+    )
     metrics = {"per_gamma": per, "restoring_state_function_max_diff_N": worst_restoring}
     return ExperimentResult(
         name=NAME,
@@ -177,7 +187,10 @@ def run(cfg: EllipseConfig | None = None, progress: Callable[[str], None] | None
         parameters={"config": asdict(cfg), "operator_model": op.describe(), "mode": "virtual"},
         metrics=metrics,
         claims=claims(per, cfg, worst_restoring),
-        figures={"fig4_transversal": figure4(traces, cfg), "fig5_trajectories": figure5(traces, cfg, ctrl)},
+        figures={
+            "fig4_transversal": figure4(traces, cfg),
+            "fig5_trajectories": figure5(traces, cfg, ctrl),
+        },
         captions={
             "fig4_transversal": "Transversal states h₁, h₂ of eq. (20) and transversal operator "
             "force N(x)τ (eq. 25) per γ (cf. paper Fig. 4).",
@@ -202,43 +215,55 @@ def claims(per: dict, cfg: EllipseConfig, worst_restoring: float) -> list[Claim]
     out = []
     if "1" in per:
         v = per["1"]["max_abs_h_converged"]
-        out.append(Claim(
-            "γ = 1 keeps the state on the constraint whatever the operator does "
-            f"(max |h| < 1e-6 after t = {cfg.converged:g} s)",
-            v < 1e-6, f"max |h| = {v:.2e}", "paper 000 §IV-A, Fig. 4 right",
-        ))
+        out.append(
+            Claim(
+                "γ = 1 keeps the state on the constraint whatever the operator does "
+                f"(max |h| < 1e-6 after t = {cfg.converged:g} s)",
+                v < 1e-6,
+                f"max |h| = {v:.2e}",
+                "paper 000 §IV-A, Fig. 4 right",
+            )
+        )
     dev = [per[g]["rms_deviation_m"] for g in gs]
-    out.append(Claim(
-        "RMS deviation from the constraint decreases strictly with γ",
-        all(a > b for a, b in zip(dev, dev[1:], strict=False)),
-        ", ".join(f"γ={g}: {d * 1e3:.3g} mm" for g, d in zip(gs, dev, strict=True)),
-        "paper 000 Fig. 5",
-    ))
+    out.append(
+        Claim(
+            "RMS deviation from the constraint decreases strictly with γ",
+            all(a > b for a, b in itertools.pairwise(dev)),
+            ", ".join(f"γ={g}: {d * 1e3:.3g} mm" for g, d in zip(gs, dev, strict=True)),
+            "paper 000 Fig. 5",
+        )
+    )
     f = [per[g]["mean_transversal_operator_force_N"] for g in gs]
-    out.append(Claim(
-        "the operator's transversal force grows with γ for the same intent",
-        all(a < b for a, b in zip(f, f[1:], strict=False)),
-        ", ".join(f"γ={g}: {x:.2f} N" for g, x in zip(gs, f, strict=True)),
-        "paper 000 §IV-A, Fig. 5",
-    ))
-    out.append(Claim(
-        "the restoring force is the same function of the state for every γ > 0 (eq. 12)",
-        worst_restoring < 1e-9,
-        f"max difference over 300 logged states: {worst_restoring:.1e} N",
-        "paper 000 §IV-A",
-    ))
+    out.append(
+        Claim(
+            "the operator's transversal force grows with γ for the same intent",
+            all(a < b for a, b in itertools.pairwise(f)),
+            ", ".join(f"γ={g}: {x:.2f} N" for g, x in zip(gs, f, strict=True)),
+            "paper 000 §IV-A, Fig. 5",
+        )
+    )
+    out.append(
+        Claim(
+            "the restoring force is the same function of the state for every γ > 0 (eq. 12)",
+            worst_restoring < 1e-9,
+            f"max difference over 300 logged states: {worst_restoring:.1e} N",
+            "paper 000 §IV-A",
+        )
+    )
     if "0" in per:
         p0 = per["0"]
         ok = p0["mean_restoring_force_N"] == 0.0 and p0["rms_distance_to_target_m"] < 0.01
-        out.append(Claim(
-            "γ = 0 has no restoring force and follows the target (RMS distance to the target "
-            "ellipse < 1 cm)",
-            ok,
-            f"mean restoring force {p0['mean_restoring_force_N']:.1e} N; RMS distance to target "
-            f"{p0['rms_distance_to_target_m'] * 1e3:.2f} mm (to the constraint "
-            f"{p0['rms_deviation_m'] * 1e3:.1f} mm)",
-            "paper 000 Fig. 5 (γ = 0)",
-        ))
+        out.append(
+            Claim(
+                "γ = 0 has no restoring force and follows the target (RMS distance to the target "
+                "ellipse < 1 cm)",
+                ok,
+                f"mean restoring force {p0['mean_restoring_force_N']:.1e} N; RMS distance to target "
+                f"{p0['rms_distance_to_target_m'] * 1e3:.2f} mm (to the constraint "
+                f"{p0['rms_deviation_m'] * 1e3:.1f} mm)",
+                "paper 000 Fig. 5 (γ = 0)",
+            )
+        )
     return out
 
 
@@ -285,10 +310,28 @@ def figure5(traces: dict[float, Trace], cfg: EllipseConfig, ctrl: VirtualConstra
         nrm = J / np.maximum(np.linalg.norm(J, axis=1, keepdims=True), 1e-12)
         ntau = nrm * tr.transversal_force[idx, :1]
         r = tr.restoring[idx, :2]
-        ax.quiver(p[:, 0], p[:, 1], r[:, 0] * scale, r[:, 1] * scale, color="red", angles="xy",
-                  scale_units="xy", scale=1, width=0.006)
-        ax.quiver(p[:, 0], p[:, 1], ntau[:, 0] * scale, ntau[:, 1] * scale, color="orange",
-                  angles="xy", scale_units="xy", scale=1, width=0.006)
+        ax.quiver(
+            p[:, 0],
+            p[:, 1],
+            r[:, 0] * scale,
+            r[:, 1] * scale,
+            color="red",
+            angles="xy",
+            scale_units="xy",
+            scale=1,
+            width=0.006,
+        )
+        ax.quiver(
+            p[:, 0],
+            p[:, 1],
+            ntau[:, 0] * scale,
+            ntau[:, 1] * scale,
+            color="orange",
+            angles="xy",
+            scale_units="xy",
+            scale=1,
+            width=0.006,
+        )
         ax.set_aspect("equal")
         ax.set_title(f"γ = {g:g}")
         ax.set_xlabel("x₁ [m]")

@@ -430,8 +430,13 @@ class Kernel:
             work = np.zeros(s.sz_work_rollout)
             done = ctypes.c_longlong(0)
             status = self._rollout_fn(
-                steps, x0.ctypes.data, w.ctypes.data, self.params.ctypes.data,
-                y.ctypes.data, work.ctypes.data, ctypes.byref(done),
+                steps,
+                x0.ctypes.data,
+                w.ctypes.data,
+                self.params.ctypes.data,
+                y.ctypes.data,
+                work.ctypes.data,
+                ctypes.byref(done),
             )
             return y, int(status)
         self.in_buf[:nx] = x0

@@ -55,7 +55,7 @@ class Intent(ABC):
 class EllipseIntent(Intent):
     """An intent point going round an ellipse in the plane x₃ = height at constant angular rate.
 
-        p*(t) = c + R(ψ)(a cos φ(t), b sin φ(t)),  φ(t) = φ₀ + 2π t / T  (counter-clockwise).
+    p*(t) = c + R(ψ)(a cos φ(t), b sin φ(t)),  φ(t) = φ₀ + 2π t / T  (counter-clockwise).
     """
 
     def __init__(
@@ -84,7 +84,9 @@ class EllipseIntent(Intent):
         cs, sn = np.cos(self.angle), np.sin(self.angle)
         u, v = a * ca.cos(phi), b * ca.sin(phi)
         du, dv = -a * w * ca.sin(phi), b * w * ca.cos(phi)
-        p = ca.vertcat(self.center[0] + cs * u - sn * v, self.center[1] + sn * u + cs * v, self.height)
+        p = ca.vertcat(
+            self.center[0] + cs * u - sn * v, self.center[1] + sn * u + cs * v, self.height
+        )
         vel = ca.vertcat(cs * du - sn * dv, sn * du + cs * dv, 0.0)
         return p, vel
 

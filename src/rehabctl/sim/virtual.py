@@ -43,8 +43,17 @@ class Trace:
     def columns(self, prefix_names: dict[str, list[str]] | None = None) -> dict[str, NDArray]:
         """Flat named columns for a table (Parquet)."""
         out: dict[str, NDArray] = {"t": self.t, "gamma": self.gamma}
-        for name in ("theta", "dtheta", "tau", "u", "h", "hdot", "restoring", "removed",
-                     "transversal_force"):
+        for name in (
+            "theta",
+            "dtheta",
+            "tau",
+            "u",
+            "h",
+            "hdot",
+            "restoring",
+            "removed",
+            "transversal_force",
+        ):
             arr = getattr(self, name)
             for i in range(arr.shape[1]):
                 out[f"{name}_{i + 1}"] = arr[:, i]
@@ -60,7 +69,9 @@ class VirtualLoop:
     The operator acts in the controller's coordinates (task space, ``operator.dim == n``).
     """
 
-    def __init__(self, controller: VirtualConstraintController, operator: ImpedanceOperator, dt: float):
+    def __init__(
+        self, controller: VirtualConstraintController, operator: ImpedanceOperator, dt: float
+    ):
         if operator.dim != controller.n:
             raise ParameterError(
                 f"the operator acts in {operator.dim}-D but the controller has n = {controller.n}"
@@ -79,9 +90,20 @@ class VirtualLoop:
         th1, dth1, _, info = step_f(th, dth, tau, gamma, self.dt, p)
         u, h, hdot, restoring, removed, ntau, _ = law_f(th, dth, tau, gamma, p)
         y = ca.vertcat(th, dth, tau, u, h, hdot, restoring, removed, ntau, info)
-        self._sizes = [("theta", n), ("dtheta", n), ("tau", n), ("u", n), ("h", k), ("hdot", k),
-                       ("restoring", n), ("removed", n), ("transversal_force", k),
-                       ("masked_rows", 1), ("saturated", 1), ("at_bound", 1)]
+        self._sizes = [
+            ("theta", n),
+            ("dtheta", n),
+            ("tau", n),
+            ("u", n),
+            ("h", k),
+            ("hdot", k),
+            ("restoring", n),
+            ("removed", n),
+            ("transversal_force", k),
+            ("masked_rows", 1),
+            ("saturated", 1),
+            ("at_bound", 1),
+        ]
         spec = KernelSpec(
             "loop",
             ca.Function("loop", [x, w, p], [ca.vertcat(th1, dth1), y]),
@@ -110,7 +132,7 @@ class VirtualLoop:
         n = self.controller.n
         th0 = vector("theta0", theta0, n)
         dth0 = np.zeros(n) if dtheta0 is None else vector("dtheta0", dtheta0, n)
-        steps = int(round(positive("duration", duration) / self.dt))
+        steps = round(positive("duration", duration) / self.dt)
         t = np.arange(steps) * self.dt
         g = np.broadcast_to(np.asarray(gamma, dtype=float), (steps,)).copy()
         if np.any(~np.isfinite(g)) or np.any((g < 0) | (g > 1)):
