@@ -136,7 +136,7 @@ def urdf_joint_limits(relative: str | Path) -> dict[str, UrdfJointLimit]:
     """
     root = ET.parse(asset_path(relative)).getroot()
     out: dict[str, UrdfJointLimit] = {}
-    for j in root.iter("joint"):
+    for j in root.findall("joint"):  # not the <joint> references inside <transmission>
         lim = j.find("limit")
 
         def attr(name: str, lim: ET.Element | None = lim) -> float | None:

@@ -370,7 +370,9 @@ def _resolve_frame(
         return "body", bid, _IDENTITY
     kinds = ("site", "body") if frame_type is None else (frame_type,)
     listing = "; ".join(f"{k}s: {_names(model, k)}" for k in kinds)
-    raise ParameterError(f"'frame' {frame!r} is not a {' or '.join(kinds)} of the model ({listing})")
+    raise ParameterError(
+        f"'frame' {frame!r} is not a {' or '.join(kinds)} of the model ({listing})"
+    )
 
 
 def _names(model: mujoco.MjModel, kind: str, limit: int = 40) -> str:
@@ -386,9 +388,7 @@ def _names(model: mujoco.MjModel, kind: str, limit: int = 40) -> str:
 
 def _resolve_joints(model: mujoco.MjModel, joints: Sequence[int | str]) -> tuple[int, ...]:
     if isinstance(joints, str | bytes) or not isinstance(joints, Sequence | np.ndarray):
-        raise ParameterError(
-            f"'joints' must be a sequence of joint ids or names, got {joints!r}"
-        )
+        raise ParameterError(f"'joints' must be a sequence of joint ids or names, got {joints!r}")
     ids: list[int] = []
     for item in joints:
         if isinstance(item, str):
@@ -444,7 +444,9 @@ def forward_kinematics(
         ParameterError: unknown frame or joint names (the message lists the available ones),
             a ball/free joint in ``joints``, a joint listed twice, a wrong-length ``qpos``.
     """
-    chain = KinematicChain(model, frame, joints, qpos=qpos, frame_type=frame_type, zero_tol=zero_tol)
+    chain = KinematicChain(
+        model, frame, joints, qpos=qpos, frame_type=frame_type, zero_tol=zero_tol
+    )
     q = ca.SX.sym("q", chain.n)
     p, R, J = chain.expressions(q)
     fname = name or f"fk_{_c_name(frame)}"
@@ -469,7 +471,9 @@ def geometric_jacobian(
     slide [z_k; 0], for a joint that does not move the frame 0 — the same as MuJoCo's
     ``mj_jacSite`` (``jacp`` over ``jacr``) restricted to the columns of ``joints``.
     """
-    chain = KinematicChain(model, frame, joints, qpos=qpos, frame_type=frame_type, zero_tol=zero_tol)
+    chain = KinematicChain(
+        model, frame, joints, qpos=qpos, frame_type=frame_type, zero_tol=zero_tol
+    )
     q = ca.SX.sym("q", chain.n)
     _, _, J = chain.expressions(q)
     return ca.Function(name or f"jac_{_c_name(frame)}", [q], [J], ["q"], ["J"])

@@ -19,7 +19,7 @@ Common treatment:
 * Force/torque sensing (Panda, UR10): a rigid ``handle`` body (default 0.2 kg, a cylinder of
   length 0.10 m and radius 0.02 m along the mounting frame's +z axis, centre of mass at its
   middle) is welded to the flange. Site ``ft_sensor`` is the handle's mounting frame (coincident
-  with the flange), site ``handle`` is the grip point (the handle's centre of mass, where the
+  with the flange), site ``grip`` is the grip point (the handle's centre of mass, where the
   operator's force acts). Sensors ``ft_force``/``ft_torque`` are MuJoCo ``force``/``torque``
   sensors at ``ft_sensor``: they report the wrench that the flange exerts *on the handle*,
   expressed in the ``ft_sensor`` frame, the torque taken about the ``ft_sensor`` origin. In static
@@ -56,7 +56,7 @@ FORCE_SENSOR = "ft_force"
 TORQUE_SENSOR = "ft_torque"
 SENSOR_SITE = "ft_sensor"
 HANDLE_BODY = "handle"
-HANDLE_SITE = "handle"
+HANDLE_SITE = "grip"
 FLANGE_SITE = "flange"
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 2, 1
 
@@ -160,7 +160,7 @@ class Robot:
             f"{self.name}: nbody={m.nbody} njnt={m.njnt} nq={m.nq} nv={m.nv} nu={m.nu} "
             f"ngeom={m.ngeom} nsite={m.nsite} nsensor={m.nsensor} "
             f"mass={float(np.sum(m.body_mass)):.3f} kg timestep={m.opt.timestep:g} s "
-            f"arm joints={self.n} torque limits={list(np.round(self.torque_limits, 3))} N·m"
+            f"arm joints={self.n} torque limits={self.torque_limits.tolist()} N·m"
         )
 
 
@@ -172,7 +172,9 @@ def _robot_collisions(spec: mujoco.MjSpec) -> None:
             g.contype, g.conaffinity = _ROBOT_CONTYPE, _ROBOT_CONAFFINITY
 
 
-def _add_handle(spec: mujoco.MjSpec, parent: str, mass: float, length: float, radius: float) -> None:
+def _add_handle(
+    spec: mujoco.MjSpec, parent: str, mass: float, length: float, radius: float
+) -> None:
     """A rigid handle along the parent's +z axis, with the F/T sensor at its mounting frame."""
     body = spec.body(parent)
     h = body.add_body(name=HANDLE_BODY)
@@ -200,6 +202,17 @@ def _add_handle(spec: mujoco.MjSpec, parent: str, mass: float, length: float, ra
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=SENSOR_SITE,
         )
+
+
+def _delete_joints(spec: mujoco.MjSpec, names: Sequence[str]) -> None:
+    """Weld joints (delete them) together with the equality constraints that couple them (URDF
+    ``<mimic>`` becomes a joint equality in MuJoCo)."""
+    gone = set(names)
+    for eq in list(spec.equalities):
+        if eq.type == mujoco.mjtEq.mjEQ_JOINT and {eq.name1, eq.name2} & gone:
+            spec.delete(eq)
+    for name in names:
+        spec.delete(spec.joint(name))
 
 
 def _add_motors(spec: mujoco.MjSpec, joints: Sequence[str], effort: NDArray) -> None:
@@ -307,8 +320,7 @@ def panda(
     m, L, r = _handle_args(handle_mass, handle_length, handle_radius)
     spec = urdf_spec(PANDA_URDF)
     if gripper:
-        for j in ("panda_finger_joint1", "panda_finger_joint2"):
-            spec.delete(spec.joint(j))
+        _delete_joints(spec, ("panda_finger_joint1", "panda_finger_joint2"))
         mount = "panda_hand_tcp"
     else:
         spec.delete(spec.body("panda_hand"))
@@ -350,7 +362,7 @@ def ur10(
     Six revolute joints (effort 330/330/150/54/54/54 N·m from the URDF, ranges ±2π except the
     elbow ±π). The collision meshes (STL) are resolved to the installed files. Site ``flange`` is
     the URDF's ``tool0`` frame (its z axis points out of the tool flange); the F/T handle is
-    mounted there; :attr:`Robot.ee_site` is the grip point ``handle``.
+    mounted there; :attr:`Robot.ee_site` is the grip point ``grip``.
     """
     m, L, r = _handle_args(handle_mass, handle_length, handle_radius)
     spec = urdf_spec(UR10_URDF)
@@ -402,9 +414,7 @@ def human_arms(*, base_height: float = 1.0, visual: bool = True) -> Robot:
     spec.compiler.boundmass = HUMAN_BOUNDMASS
     spec.compiler.boundinertia = HUMAN_BOUNDINERTIA
     keep = set(HUMAN_JOINTS)
-    for j in list(spec.joints):
-        if j.name not in keep:
-            spec.delete(j)
+    _delete_joints(spec, [j.name for j in spec.joints if j.name not in keep])
     pelvis = spec.body("middle_pelvis")
     pelvis.pos = [0.0, 0.0, height]
     pelvis.quat = [np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0]
