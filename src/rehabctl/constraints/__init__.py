@@ -3,10 +3,12 @@
 Every constraint states only h(θ; p); J = ∂h/∂θ and the drift term come from automatic
 differentiation. Shapes: :class:`Affine`, :class:`Plane`, :class:`Sphere`, :class:`Circle`,
 :class:`Ellipse`; regions: :class:`Interval`, :class:`Box`; paths: :class:`Segment`; any user
-expression: :class:`Implicit`; several at once: :class:`Stack` (or ``c1 & c2``).
+expression: :class:`Implicit`; kinematic: :class:`FramePose`, :class:`RelativePose`
+(eq. 21–24); several at once: :class:`Stack` (or ``c1 & c2``).
 """
 
 from .base import Constraint, Implicit, Stack, directional_derivatives, stack
+from .kinematic import FramePose, RelativePose, so3_log, zyx_angles
 from .regions import Box, Interval, Segment, interval_function
 from .shapes import Affine, Circle, Ellipse, Plane, Sphere
 
@@ -16,13 +18,17 @@ __all__ = [
     "Circle",
     "Constraint",
     "Ellipse",
+    "FramePose",
     "Implicit",
     "Interval",
     "Plane",
+    "RelativePose",
     "Segment",
     "Sphere",
     "Stack",
     "directional_derivatives",
     "interval_function",
+    "so3_log",
     "stack",
+    "zyx_angles",
 ]

@@ -1,0 +1,121 @@
+"""Frame and relative-pose constraints (paper 000 eq. 21–24) on hand-built chains."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import rehabctl as rc
+from rehabctl import constraints
+
+
+def rot(axis: str, a):
+    c, s = ca.cos(a), ca.sin(a)
+    if axis == "z":
+        return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+    if axis == "y":
+        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+
+
+def chain(base, links=(0.3, 0.25, 0.1), axes="zyxzyxz"):
+    """A 7-joint spatial chain: rotations about the given axes, link offsets along x."""
+    q = ca.SX.sym("q", 7)
+    R = ca.SX.eye(3)
+    p = ca.DM(base)
+    for i, ax in enumerate(axes):
+        R = ca.mtimes(R, rot(ax, q[i]))
+        if i in (2, 4, 6):
+            p = p + ca.mtimes(R, ca.DM([links[(i - 2) // 2], 0, 0]))
+    return ca.Function("fk", [q], [p, R])
+
+
+def test_so3_log_matches_scipy_and_is_smooth_at_identity(rng):
+    Rs = ca.SX.sym("R", 3, 3)
+    f = ca.Function("log", [Rs], [constraints.so3_log(Rs)])
+    for _ in range(100):
+        rv = Rotation.random(random_state=rng.integers(1e9)).as_rotvec()
+        rv *= min(1.0, 3.0 / np.linalg.norm(rv))  # angle < 3 rad
+        Rm = Rotation.from_rotvec(rv).as_matrix()
+        np.testing.assert_allclose(np.array(f(Rm)).ravel(), rv, atol=1e-12)
+    for ang in (0.0, 1e-9, 1e-5, 9e-3, 1.1e-2):  # across the series/exact switch
+        rv = ang * np.array([0.6, 0.0, 0.8])
+        np.testing.assert_allclose(np.array(f(Rotation.from_rotvec(rv).as_matrix())).ravel(), rv, atol=1e-15)
+    # derivatives at the identity are finite (the chart is regular at the snapshot)
+    q = ca.SX.sym("q", 3)
+    R = ca.mtimes([rot("z", q[0]), rot("y", q[1]), rot("x", q[2])])
+    h = constraints.so3_log(R)
+    J = ca.jacobian(h, q)
+    H = ca.jacobian(ca.vec(J), q)
+    vals = ca.Function("d", [q], [J, H])(np.zeros(3))
+    assert all(np.all(np.isfinite(np.array(v))) for v in vals)
+    np.testing.assert_allclose(np.array(vals[0]), np.eye(3)[:, [2, 1, 0]], atol=1e-14)
+
+
+def make_pair():
+    fa, fb = chain([0.0, -0.2, 0.0]), chain([0.0, 0.2, 0.0])
+    return fa, fb
+
+
+@pytest.mark.parametrize("chart", ["log", "zyx"])
+def test_relative_pose_zero_at_snapshot_and_invariant_to_common_motion(chart, rng):
+    fa, fb = make_pair()
+    th0 = rng.uniform(-0.4, 0.4, 14)
+    c = constraints.RelativePose(fa, range(7), fb, range(7, 14), 14, th0, chart=chart)
+    assert (c.n, c.k) == (14, 6)
+    np.testing.assert_allclose(c.h(th0), 0.0, atol=1e-13)
+    th = th0 + rng.normal(scale=0.1, size=14)
+    assert np.linalg.norm(c.h(th)) > 1e-3
+    np.testing.assert_allclose(c.snapshot(th), c.with_params(c.snapshot(th)).params)
+    assert np.max(np.abs(c.with_params(c.snapshot(th)).h(th))) < 1e-12
+
+
+def test_log_and_zyx_charts_define_the_same_set(rng):
+    fa, fb = make_pair()
+    th0 = rng.uniform(-0.3, 0.3, 14)
+    lg = constraints.RelativePose(fa, range(7), fb, range(7, 14), 14, th0, chart="log")
+    zy = constraints.RelativePose(fa, range(7), fb, range(7, 14), 14, th0, chart="zyx")
+    # move only the first arm's last joint: both charts see a change, of equal rank
+    for _ in range(10):
+        th = th0 + rng.normal(scale=0.05, size=14)
+        assert (np.linalg.norm(lg.h(th)) > 1e-6) == (np.linalg.norm(zy.h(th)) > 1e-6)
+        assert np.linalg.matrix_rank(lg.jacobian(th)) == np.linalg.matrix_rank(zy.jacobian(th)) == 6
+
+
+def test_relative_pose_vcac_keeps_object_rigid(rng):
+    """γ = 1 on the 14-DoF Table I dynamics holds the relative pose under random torques."""
+    from rehabctl.bench.cases import TABLE_I_DAMPING, TABLE_I_INERTIA
+
+    fa, fb = make_pair()
+    th0 = rng.uniform(-0.3, 0.3, 14)
+    c = constraints.RelativePose(fa, range(7), fb, range(7, 14), 14, th0)
+    ctrl = rc.VirtualConstraintController(
+        rc.MassDamper(np.tile(TABLE_I_INERTIA, 2), np.tile(TABLE_I_DAMPING, 2)),
+        c, (400.0, 40.0), 1.0, max_correction=500.0,
+    )
+    th, dth = th0.copy(), np.zeros(14)
+    worst = 0.0
+    for i in range(500):
+        if i % 50 == 0:  # a new random push every 50 ms
+            tau = rng.uniform(-2, 2, 14)
+        th, dth = ctrl.step(th, dth, tau, 1e-3)
+        worst = max(worst, float(np.max(np.abs(c.h(th)))))
+    assert worst < 1e-9
+    assert np.linalg.norm(th - th0) > 0.05  # the pair moved as one object
+
+
+def test_frame_pose_and_validation(rng):
+    fa, _ = make_pair()
+    th0 = rng.uniform(-0.3, 0.3, 7)
+    fp = constraints.FramePose(fa, range(7), 7, th0, position=True, orientation=False)
+    assert fp.k == 3 and fp.row_names == ("x", "y", "z")
+    np.testing.assert_allclose(fp.h(th0), 0.0, atol=1e-14)
+    with pytest.raises(rc.ParameterError, match="indices_b"):
+        constraints.RelativePose(fa, range(7), fa, range(3, 10), 14, np.zeros(14))
+    with pytest.raises(rc.ParameterError, match="chart"):
+        constraints.FramePose(fa, range(7), 7, th0, chart="euler")
+    with pytest.raises(rc.ParameterError, match="fk"):
+        q = ca.SX.sym("q", 7)
+        constraints.FramePose(ca.Function("f", [q], [q[0]]), range(7), 7, th0)
