@@ -50,12 +50,15 @@ def bench(
     All numbers come from the same run on this machine (ns per step, best of several
     repetitions); compare ratios, not absolute times, across machines.
     """
-    from .bench import runner
+    from .bench import runner, trials
 
     with console.status("benchmarking…", spinner="dots") if not json_out else _null():
         results = runner.run(case or None, quick=quick)
+        trial_results = (
+            [] if case else [fn(duration=3.0 if quick else 30.0) for fn in trials.TRIALS.values()]
+        )
     if json_out:
-        typer.echo(json.dumps(results, indent=2))
+        typer.echo(json.dumps({"steps": results, "trials": trial_results}, indent=2))
         return
     table = Table(title="rehabctl bench — ns per step (lower is better)")
     for col in (
@@ -84,6 +87,15 @@ def bench(
             f"{r['speedup_vs_oracle']:.0f}×",
         )
     console.print(table)
+    if trial_results:
+        tt = Table(title="whole trials (1 kHz)")
+        for col in ("trial", "simulated [s]", "wall [s]", "× real time"):
+            tt.add_column(col, justify="left" if col == "trial" else "right")
+        for r in trial_results:
+            tt.add_row(
+                r["trial"], f"{r['simulated_s']:g}", f"{r['wall_s']:.3f}", f"{r['x_real_time']:.0f}"
+            )
+        console.print(tt)
 
 
 class _null:

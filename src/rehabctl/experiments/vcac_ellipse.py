@@ -133,7 +133,7 @@ def trial_metrics(tr: Trace, cfg: EllipseConfig, target: constraints.Ellipse, co
     }
 
 
-def _restoring_is_state_function(ctrl: VirtualConstraintController, tr: Trace, gammas) -> float:
+def restoring_is_state_function(ctrl: VirtualConstraintController, tr: Trace, gammas) -> float:
     """Max |restoring(x; γ) − restoring(x; γ')| over logged states, for every γ, γ' > 0."""
     idx = np.linspace(0, len(tr.t) - 1, 300).astype(int)
     worst = 0.0
@@ -169,7 +169,7 @@ def run(
     per = {f"{g:g}": trial_metrics(traces[g], cfg, target, con) for g in cfg.gammas}
     positive = [g for g in cfg.gammas if g > 0]
     worst_restoring = (
-        _restoring_is_state_function(ctrl, traces[positive[0]], positive)
+        restoring_is_state_function(ctrl, traces[positive[0]], positive)
         if len(positive) > 1
         else 0.0
     )
@@ -293,7 +293,12 @@ def figure4(traces: dict[float, Trace], cfg: EllipseConfig):
     return fig
 
 
-def figure5(traces: dict[float, Trace], cfg: EllipseConfig, ctrl: VirtualConstraintController):
+def figure5(
+    traces: dict[float, Trace],
+    cfg: EllipseConfig,
+    ctrl: VirtualConstraintController,
+    ee: dict[float, np.ndarray] | None = None,
+):
     gs = list(traces)
     con = constraints.Ellipse(cfg.center, cfg.constraint_axes)
     tgt = constraints.Ellipse(cfg.center, cfg.target_axes)
@@ -304,6 +309,8 @@ def figure5(traces: dict[float, Trace], cfg: EllipseConfig, ctrl: VirtualConstra
         ax.plot(*con.points(400)[:, :2].T, color="red", lw=1.5, label="constraint")
         ax.plot(*tgt.points(400)[:, :2].T, color="green", lw=1.5, label="target")
         ax.plot(tr.theta[:, 0], tr.theta[:, 1], color="C0", lw=1.0, label="trajectory")
+        if ee is not None:
+            ax.plot(ee[g][:, 0], ee[g][:, 1], color="0.4", lw=0.7, ls="--", label="robot grip")
         idx = np.arange(int(cfg.settle / cfg.dt), len(tr.t), int(0.75 / cfg.dt))
         p = tr.theta[idx]
         J = np.array([con.jacobian(x)[0, :2] for x in p])

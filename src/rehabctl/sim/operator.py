@@ -127,7 +127,7 @@ class BandLimitedNoise:
         rng = np.random.default_rng(seed)
         warm = int(5 / (self.cutoff_hz * dt))  # discard the filter's start-up transient
         white = rng.normal(scale=self.std / gain, size=(steps + warm, dim))
-        return signal.sosfilt(sos, white, axis=0)[warm:]
+        return np.ascontiguousarray(signal.sosfilt(sos, white, axis=0)[warm:])
 
 
 @dataclass
@@ -171,6 +171,23 @@ class ImpedanceOperator:
             ts, xs, vs, ns = ca.SX.sym("t"), ca.SX.sym("x", d), ca.SX.sym("v", d), ca.SX.sym("n", d)
             self._f = ca.Function("operator", [ts, xs, vs, ns], [self.expression(ts, xs, vs, ns)])
         return np.array(self._f(t, x, xdot, noise)).ravel()
+
+    def kernel(self):
+        """A compiled kernel ``(t, x, xdot, noise) -> force`` for loops stepped from Python."""
+        from ..kernels import KernelSpec, Port, build
+
+        d = self.dim
+        ts, xs, vs, ns = ca.SX.sym("t"), ca.SX.sym("x", d), ca.SX.sym("v", d), ca.SX.sym("n", d)
+        p = ca.SX.sym("p", 0)
+        spec = KernelSpec(
+            "operator",
+            ca.Function("operator", [ts, xs, vs, ns, p], [self.expression(ts, xs, vs, ns)]),
+            (Port("t", 1), Port("x", d), Port("xdot", d), Port("noise", d)),
+            (Port("force", d),),
+            0,
+            doc="simulated operator force",
+        )
+        return build([spec], np.zeros(0))["operator"]
 
     def noise_sequence(self, steps: int, dt: float, seed: int) -> NDArray:
         return self.noise.sample(steps, dt, self.dim, seed)
