@@ -1,0 +1,795 @@
+"""The admittance-type guiding virtual fixture (paper 002 §III, eq. 5–8 and 17–27).
+
+A proxy of mass m is constrained to the arc-length path φ(s) and pushed by the tangential
+component of the measured human force (eq. 7–8), plus a virtual assist/resist force:
+
+    m s̈ + b ṡ = F_∥ + F_a,      F_∥ = φ′(s)ᵀ F̂_h,                              (7, 8)
+
+s ∈ [0, L] with the velocity zeroed at the ends of an open path (the paper is silent on ends;
+its Fig. 7 path is closed), s modulo L on a closed path. The proxy gives the reference
+
+    x_d = φ(s),   ẋ_d = φ′ ṡ,   ẍ_d = φ″ ṡ² + φ′ s̈                               (5)
+
+that the robot tracks through the Cartesian impedance of eq. (15),
+M_A x̃̈ + (K_D + C_A) x̃̇ + F_el(x̃) = F_h with x̃ = x − x_d. The elastic force (eq. 24–26) is
+
+    F_el = F_el,∥ + F_el,⊥,   x̃_∥ = t̂ t̂ᵀ x̃,  x̃_⊥ = (I − t̂ t̂ᵀ) x̃,  t̂ = φ′(s),      (24)
+    F_el,∥ = κ x̃_∥                                                              (25)
+    F_el,⊥ = χ δ² / (δ² − ‖x̃_⊥‖²) · x̃_⊥    (a band / channel of radius δ)          (26)
+
+with the potential U_el = ½ κ ‖x̃_∥‖² + (χ δ²/2) log(δ² / (δ² − ‖x̃_⊥‖²)), eq. (27), F_el = ∇U_el
+(eq. 16). F_el points *along* x̃: the force the robot applies to the user is −F_el.
+
+Saturation (DESIGN.md item 9). Eq. (26) is singular at ‖x̃_⊥‖ = δ and gives a negative
+stiffness beyond it, and a sampled loop can reach or cross δ. The barrier's magnitude
+f(z) = χ δ² z / (δ² − z²) is therefore used only up to the saturation radius z_s < δ where it
+equals ``max_force`` F_max,
+
+    z_s = 2 F_max δ / (χ δ + √(χ² δ² + 4 F_max²)),
+
+and is F_max (same direction, positive stiffness F_max/z) beyond; ``barrier_saturated`` is
+flagged for z ≥ z_s and ``breached`` for z ≥ δ. The tangential spring is likewise limited to
+``max_tangential_force`` (default F_max). The potentials used (:meth:`GuidingFixture.potential`,
+:meth:`GuidingFixture.storage`) are those of the saturated forces: eq. (27) for z ≤ z_s,
+continued linearly with slope F_max beyond, so F_el = ∇U_el holds everywhere and U_el is finite.
+A measured force whose norm exceeds ``force_range`` (a faulty reading: far beyond what a person
+exerts on a handle) is scaled down to it and flagged ``force_clipped``. Every computation
+is scaled so that no finite input produces NaN or inf.
+
+Discrete time. :meth:`GuidingFixture.step` evaluates all outputs at the current proxy state
+(s_k, ṡ_k) and the measurement (x_k, F̂_h,k) — the reference and the error refer to the same
+instant — and then advances the proxy to t_k + dt. Integrators:
+
+* ``"zoh"`` (default): F_∥ + F_a held over the step and the exact solution of the linear
+  mass–damper, with α = b/m, E = e^{−α dt}, v = (F_∥ + F_a)/b:
+  ṡ⁺ = v + E (ṡ − v),  s⁺ = s + v dt + (ṡ − v)(1 − E)/α  (expm1 for accuracy).
+  Exact for a held tangential force, unconditionally stable for any m, b > 0 and dt (also in
+  the admittance limit m → 0 of §III, where explicit schemes need dt < 2.8 m/b), and it
+  dissipates exactly like the continuous damper. The tangent is frozen at s_k over the step;
+  the path drift that makes ZOH unsuitable for the constraints of DESIGN.md item 11 does not
+  exist here: x_d = φ(s) is on the path for every s by construction.
+* ``"rk4"``: F̂_h held in Cartesian space and φ′(s) re-evaluated at every stage (four path
+  look-ups; for a constant Cartesian force on a curved path; needs dt·b/m < 2.8).
+
+Passivity (eq. 17–20). The storage function is
+S = ½ m ṡ² + ½ x̃̇ᵀ M_A x̃̇ + U_el(x̃), x̃̇ = ẋ − φ′ṡ. Two terms the paper omits appear in Ṡ:
+the virtual force (Ṡ gains F_a ṡ, so an assist force injects energy, as it must) and, because
+the split of eq. (24) uses the tangent at the *current* s, ∂U_el/∂t̂ · ṫ with ṫ = φ″ṡ:
+
+    Ṡ = −b ṡ² − x̃̇ᵀ K_D x̃̇ + ẋᵀ F_h + F_a ṡ + (f_∥ x̃_⊥ − x̃_∥ F_el,⊥)ᵀ φ″ ṡ,
+
+(f_∥ = t̂ᵀF_el,∥, x̃_∥ = t̂ᵀx̃ as scalars). The last term (``curvature_power``) vanishes on a
+straight path, at x̃_∥ = 0, or for an isotropic spring (κ = χδ²/(δ² − z²)); it is not sign
+definite, so eq. (20) holds exactly only up to it. It is reported so experiments can log it.
+
+Paper notes. Eq. (24) prints x̃_∥ = φ′ᵀx̃ (a scalar) but uses it as a vector in eq. (25); here
+x̃_∥ = t̂ t̂ᵀ x̃. Eq. (24) writes φ′(s̄) (the equilibrium point); in the loop it is the proxy's s.
+Eq. (10) prints +K′_D x̃̇ + F′_el + C′_A x̃̇, which with eq. (9) gives x̃̈ − (K′_D + C′_A) x̃̇ − F′_el
+= M_A⁻¹F_h, the sign-reversed (unstable) version of eq. (11): the three terms must enter eq. (10)
+with a minus sign (not implemented here: the impedance controller is another module).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import runtime_vector, scalar
+from ..errors import ParameterError
+from ..kernels import KernelLibrary, KernelSpec, Port, build, export_c
+from ..paths import Path
+
+Integrator = Literal["zoh", "rk4"]
+INTEGRATORS = ("zoh", "rk4")
+PARAMS = (
+    "mass",
+    "damping",
+    "chi",
+    "delta",
+    "kappa",
+    "max_force",
+    "max_tangential_force",
+    "force_range",
+    "f_assist",
+)
+INFO = (
+    "s_ddot",
+    "tangential_force",
+    "normal_deviation",
+    "tangential_deviation",
+    "barrier_saturated",
+    "breached",
+    "tangential_saturated",
+    "force_clipped",
+    "at_end",
+    "laps",
+)
+_OFF = 2 + 5 * 3  # offset of `info` in the step kernel's packed outputs
+_I = {name: _OFF + i for i, name in enumerate(INFO)}
+_SAT, _BREACH, _CLIP, _LAPS = (
+    _I[n] for n in ("barrier_saturated", "breached", "force_clipped", "laps")
+)
+_TINY = 1e-300  # floor of scale factors (keeps 0/0 out of every branch)
+_KAPPA_FLOOR = 1e-12  # κ = 0 is allowed; the saturation length uses max(κ, this)
+_FORCE_LIMIT = 1e6  # sanity bound on force parameters [N] (keeps every product finite)
+
+
+def saturation_radius(chi: float, delta: float, max_force: float) -> float:
+    """z_s: where χδ²z/(δ² − z²) = F_max, i.e. 2F_max δ/(χδ + √(χ²δ² + 4F_max²)) < δ."""
+    return (
+        2.0 * max_force * delta / (chi * delta + math.sqrt((chi * delta) ** 2 + 4 * max_force**2))
+    )
+
+
+def _max3(v: ca.SX) -> ca.SX:
+    return ca.fmax(ca.fmax(ca.fabs(v[0]), ca.fabs(v[1])), ca.fabs(v[2]))
+
+
+def elastic_terms(xt: ca.SX, t: ca.SX, p: dict[str, ca.SX]) -> dict[str, ca.SX]:
+    """Eq. (24)–(27) with saturation, as CasADi expressions of x̃ (3) and the unit tangent t.
+
+    Returns the force ``F`` (= F_par + F_perp), its parts, the scalar deviations ``y`` = t̂ᵀx̃
+    and ``z`` = ‖x̃_⊥‖, the potentials ``U_par``, ``U_perp`` and the saturation flags (0/1).
+    Computed on x̃ scaled by its largest component, so no finite x̃ overflows to NaN.
+    """
+    chi, delta, kappa = p["chi"], p["delta"], p["kappa"]
+    fmax, ftmax = p["max_force"], p["max_tangential_force"]
+    scale = ca.fmax(_max3(xt), _TINY)
+    xh = xt / scale
+    yh = ca.dot(t, xh)
+    ph = xh - t * yh  # x̃_⊥ / scale
+    nh = ca.norm_2(ph)
+    y = scale * yh
+    z = scale * nh
+    normal = ph / ca.fmax(nh, _TINY)  # unit normal direction (0 when x̃_⊥ = 0)
+    d2 = delta * delta
+    zs = 2.0 * fmax * delta / (chi * delta + ca.sqrt(chi * chi * d2 + 4.0 * fmax * fmax))
+    inside = z < zs
+    zc = ca.fmin(z, zs)
+    f_perp = ca.if_else(inside, chi * d2 * zc / (d2 - zc * zc), fmax)  # eq. (26), saturated
+    u_zs = -0.5 * chi * d2 * ca.log1p(-zs * zs / d2)
+    U_perp = ca.if_else(inside, -0.5 * chi * d2 * ca.log1p(-zc * zc / d2), u_zs + fmax * (z - zs))
+    ylim = ftmax / ca.fmax(kappa, _KAPPA_FLOOR)
+    yc = ca.fmin(ca.fmax(y, -ylim), ylim)
+    f_par = kappa * yc  # eq. (25), saturated at ±max_tangential_force
+    lin = ca.fabs(y) <= ylim
+    U_par = ca.if_else(lin, 0.5 * kappa * yc * yc, ftmax * ca.fabs(y) - 0.5 * kappa * ylim * ylim)
+    F_par = f_par * t
+    F_perp = f_perp * normal
+    return {
+        "F": F_par + F_perp,
+        "F_par": F_par,
+        "F_perp": F_perp,
+        "f_par": f_par,
+        "x_perp": scale * ph,
+        "y": y,
+        "z": z,
+        "U_par": U_par,
+        "U_perp": U_perp,
+        "barrier_saturated": ca.if_else(inside, 0.0, 1.0),
+        "breached": ca.if_else(z >= delta, 1.0, 0.0),
+        "tangential_saturated": ca.if_else(lin, 0.0, 1.0),
+    }
+
+
+@dataclass(frozen=True)
+class ElasticTerms:
+    """Eq. (24)–(27) at one (s, x): force, potential, deviations and flags."""
+
+    force: NDArray  # F_el [N], along x̃ (the robot pushes the user with −F_el)
+    potential: float  # U_el = U_par + U_perp [J]
+    potential_tangential: float
+    potential_normal: float
+    normal_deviation: float  # ‖x̃_⊥‖ [m]
+    tangential_deviation: float  # t̂ᵀx̃ [m]
+    barrier_saturated: bool
+    breached: bool
+    tangential_saturated: bool
+
+
+@dataclass(frozen=True)
+class Storage:
+    """Eq. (17) and its parts at one instant [J]; ``curvature_power`` [W] (module doc)."""
+
+    total: float
+    proxy_kinetic: float  # ½ m ṡ²
+    error_kinetic: float  # ½ x̃̇ᵀ M_A x̃̇
+    potential_tangential: float
+    potential_normal: float
+    curvature_power: float
+
+
+class FixtureOutput:
+    """What :meth:`GuidingFixture.step` returns, evaluated at the state *before* the step.
+
+    Arrays (3,): ``x_d``, ``xd_dot``, ``xd_ddot`` (eq. 5), ``elastic_force`` (F_el of eq. 24,
+    saturated), ``tangent`` (t̂ = φ′(s)/‖φ′(s)‖). Scalars: ``s``, ``s_dot`` (the proxy state
+    at which they hold), ``s_ddot``, ``tangential_force`` (F_∥ of eq. 8, N),
+    ``normal_deviation`` ‖x̃_⊥‖ and ``tangential_deviation`` t̂ᵀx̃ [m], and the flags. Pass one
+    instance as ``out=`` to :meth:`GuidingFixture.step` to have it filled in place (no
+    allocation); the arrays are views into one buffer that the next such step overwrites.
+    """
+
+    __slots__ = ("_buf", "elastic_force", "s", "s_dot", "tangent", "x_d", "xd_ddot", "xd_dot")
+
+    _N = _OFF + len(INFO)  # the step kernel's packed outputs
+
+    def __init__(self) -> None:
+        self._buf = np.zeros(self._N)
+        b = self._buf
+        self.x_d, self.xd_dot, self.xd_ddot = b[2:5], b[5:8], b[8:11]
+        self.elastic_force, self.tangent = b[11:14], b[14:17]
+        self.s = self.s_dot = 0.0
+
+    def _info(self, name: str) -> float:
+        return float(self._buf[_I[name]])
+
+    @property
+    def s_ddot(self) -> float:
+        """s̈ [m/s²] (0 while resting against an end of an open path)."""
+        return self._info("s_ddot")
+
+    @property
+    def tangential_force(self) -> float:
+        """F_∥ = t̂ᵀF̂_h [N] (eq. 8; of the clipped reading if ``force_clipped``)."""
+        return self._info("tangential_force")
+
+    @property
+    def normal_deviation(self) -> float:
+        """‖x̃_⊥‖ [m]."""
+        return self._info("normal_deviation")
+
+    @property
+    def tangential_deviation(self) -> float:
+        """t̂ᵀx̃ [m]."""
+        return self._info("tangential_deviation")
+
+    @property
+    def barrier_saturated(self) -> bool:
+        """‖x̃_⊥‖ ≥ z_s: the barrier force is at ``max_force``."""
+        return bool(self._buf[_I["barrier_saturated"]])
+
+    @property
+    def breached(self) -> bool:
+        """‖x̃_⊥‖ ≥ δ: outside the channel."""
+        return bool(self._buf[_I["breached"]])
+
+    @property
+    def tangential_saturated(self) -> bool:
+        return bool(self._buf[_I["tangential_saturated"]])
+
+    @property
+    def force_clipped(self) -> bool:
+        """‖F̂_h‖ > ``force_range``: the reading was scaled down to it."""
+        return bool(self._buf[_I["force_clipped"]])
+
+    @property
+    def at_end(self) -> bool:
+        """The proxy hit an end of an open path during the step (velocity zeroed)."""
+        return bool(self._buf[_I["at_end"]])
+
+    @property
+    def restoring_force(self) -> NDArray:
+        """−F_el: the force the fixture applies to the user (towards the path) [N]."""
+        return -self.elastic_force
+
+    @property
+    def safety_event(self) -> bool:
+        """The barrier saturated, the channel was breached or the force reading was clipped."""
+        b = self._buf
+        return bool(b[_SAT] or b[_BREACH] or b[_CLIP])
+
+    def copy(self) -> FixtureOutput:
+        new = FixtureOutput()
+        new._buf[:] = self._buf
+        new.s, new.s_dot = self.s, self.s_dot
+        return new
+
+    def __repr__(self) -> str:
+        return (
+            f"FixtureOutput(s={self.s:.6g}, s_dot={self.s_dot:.6g}, x_d={self.x_d}, "
+            f"elastic_force={self.elastic_force}, safety_event={self.safety_event})"
+        )
+
+
+class GuidingFixture:
+    """Proxy on a path (eq. 7–8), reference (eq. 5) and band-type elastic force (eq. 24–27).
+
+    Args:
+        path: the arc-length path (:class:`rehabctl.paths.Path`), open or closed.
+        mass: proxy mass m > 0 [kg] (paper: 5, also 1).
+        damping: proxy damping b > 0 [N·s/m] (paper: 15, also 3).
+        chi: χ > 0, stiffness of the barrier for small deviations [N/m] (paper: 100–2500).
+        delta: δ > 0, radius of the channel [m] (paper: 0.01–0.03).
+        kappa: κ ≥ 0, tangential spring [N/m] (eq. 25; not printed in the paper).
+        f_assist: F_a [N] along +φ′ (increasing s): > 0 assists motion in the recorded
+            direction, < 0 resists it (paper: ±1 N); settable at run time.
+        max_force: F_max, saturation of the barrier force [N] (default 50 N, below the
+            quasi-static contact limits of ISO/TS 15066 for the hand and arm).
+        max_tangential_force: saturation of κx̃_∥ [N] (default ``max_force``).
+        force_range: largest credible ‖F̂_h‖ [N]; larger readings are scaled to it and flagged.
+        integrator: ``"zoh"`` (default, exact for a held tangential force) or ``"rk4"``.
+        s0, s_dot0: initial proxy state [m, m/s].
+        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"`` (:func:`rehabctl.kernels.build`).
+
+    All parameters except ``path`` and ``integrator`` can be changed at run time through the
+    properties of the same name (validated; no recompilation). Bad arguments raise
+    :class:`~rehabctl.errors.ParameterError` and non-finite run-time inputs
+    :class:`~rehabctl.errors.NonFiniteInputError`, both naming the argument, and change nothing.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        mass: float,
+        damping: float,
+        chi: float,
+        delta: float,
+        kappa: float,
+        f_assist: float = 0.0,
+        max_force: float = 50.0,
+        *,
+        max_tangential_force: float | None = None,
+        force_range: float = 1000.0,
+        integrator: Integrator = "zoh",
+        s0: float = 0.0,
+        s_dot0: float = 0.0,
+        backend: str = "auto",
+    ) -> None:
+        if not isinstance(path, Path):
+            raise ParameterError(f"'path' must be a rehabctl.paths.Path, got {path!r}")
+        if integrator not in INTEGRATORS:
+            raise ParameterError(f"'integrator' must be one of {INTEGRATORS}, got {integrator!r}")
+        self.path = path
+        self.integrator: Integrator = integrator
+        self._index = {name: i for i, name in enumerate(PARAMS)}
+        self._params = np.zeros(len(PARAMS))  # validated by the setters below, before compiling
+        self.force_range = force_range
+        self.mass = mass
+        self.damping = damping
+        self.chi = chi
+        self.delta = delta
+        self.kappa = kappa
+        self.max_force = max_force
+        self.max_tangential_force = (
+            max_force if max_tangential_force is None else max_tangential_force
+        )
+        self.f_assist = f_assist
+        self._lib: KernelLibrary = build(self._specs(), self._params, backend)
+        self._params = self._lib.params  # shared by every kernel; written by the setters
+        self._k_step = self._lib["step"]
+        self._k_elastic = self._lib["elastic"]
+        self._k_storage = self._lib["storage"]
+        self._k_path = self._lib["path"]
+        self._state = np.zeros(2)
+        self.laps = 0
+        self.safety_events = 0
+        self.reset(s0, s_dot0)
+
+    # ------------------------------------------------------------------ symbolic graph
+    def _specs(self) -> list[KernelSpec]:
+        L = self.path.length
+        closed = self.path.closed
+        path_fn = self.path.casadi_function("arc_length_path")
+        pv = ca.SX.sym("p", len(PARAMS))
+        p = {name: pv[i] for i, name in enumerate(PARAMS)}
+        state = ca.SX.sym("state", 2)
+        x = ca.SX.sym("x", 3)
+        force = ca.SX.sym("force", 3)
+        dt_in = ca.SX.sym("dt")
+        s, sd = state[0], state[1]
+        m, b, fa = p["mass"], p["damping"], p["f_assist"]
+
+        def geometry(sv):
+            phi, d1, d2 = path_fn(sv)
+            return phi, d1, d2, d1 / ca.norm_2(d1)
+
+        phi, d1, d2, t = geometry(s)
+        # measured force, scaled down to force_range if beyond it (a faulty reading)
+        fscale = ca.fmax(_max3(force), _TINY)
+        fh = force / fscale
+        fnh = ca.norm_2(fh)
+        clipped = fscale * fnh > p["force_range"]
+        fc = ca.if_else(clipped, (p["force_range"] / ca.fmax(fnh, _TINY)) * fh, force)
+        f_tan = ca.dot(t, fc)  # eq. (8)
+        acc = (f_tan + fa - b * sd) / m  # eq. (7)
+        dt = ca.fmax(dt_in, 0.0)
+        if self.integrator == "zoh":
+            alpha = b / m
+            em1 = ca.expm1(-alpha * dt)  # E − 1 ∈ (−1, 0]
+            v_ss = (f_tan + fa) / b
+            sd1 = v_ss + (1.0 + em1) * (sd - v_ss)
+            s1 = s + v_ss * dt - (sd - v_ss) * em1 / alpha
+        else:
+
+            def rhs(sv, vv):
+                tv = geometry(sv)[3]
+                return vv, (ca.dot(tv, fc) + fa - b * vv) / m
+
+            k1 = (sd, acc)
+            k2 = rhs(s + 0.5 * dt * k1[0], sd + 0.5 * dt * k1[1])
+            k3 = rhs(s + 0.5 * dt * k2[0], sd + 0.5 * dt * k2[1])
+            k4 = rhs(s + dt * k3[0], sd + dt * k3[1])
+            s1 = s + dt / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            sd1 = sd + dt / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        if closed:
+            laps = ca.floor(s1 / L)
+            s1c = ca.fmin(ca.fmax(s1 - L * laps, 0.0), L)
+            sd1c = sd1
+            at_end = ca.SX(0.0)
+            acc_out = acc
+        else:
+            out_of_range = ca.logic_or(s1 > L, s1 < 0.0)
+            s1c = ca.fmin(ca.fmax(s1, 0.0), L)
+            sd1c = ca.if_else(out_of_range, 0.0, sd1)
+            at_end = ca.if_else(out_of_range, 1.0, 0.0)
+            laps = ca.SX(0.0)
+            pushed_out = ca.logic_or(
+                ca.logic_and(ca.logic_and(s >= L, acc > 0), sd >= 0),
+                ca.logic_and(ca.logic_and(s <= 0.0, acc < 0), sd <= 0),
+            )
+            acc_out = ca.if_else(pushed_out, 0.0, acc)  # resting against an end
+        xd_dot = d1 * sd  # eq. (5) and below
+        xd_ddot = d2 * sd * sd + d1 * acc_out
+        el = elastic_terms(x - phi, t, p)
+        info = ca.vertcat(
+            acc_out,
+            f_tan,
+            el["z"],
+            el["y"],
+            el["barrier_saturated"],
+            el["breached"],
+            el["tangential_saturated"],
+            ca.if_else(clipped, 1.0, 0.0),
+            at_end,
+            laps,
+        )
+        step = KernelSpec(
+            "step",
+            ca.Function(
+                "step",
+                [state, x, force, dt_in, pv],
+                [ca.vertcat(s1c, sd1c), phi, xd_dot, xd_ddot, el["F"], t, info],
+            ),
+            (Port("state", 2), Port("x", 3), Port("force", 3), Port("dt", 1)),
+            (
+                Port("state", 2),
+                Port("x_d", 3),
+                Port("xd_dot", 3),
+                Port("xd_ddot", 3),
+                Port("elastic_force", 3),
+                Port("tangent", 3),
+                Port("info", len(INFO)),
+            ),
+            len(PARAMS),
+            doc=f"one {self.integrator} step of the proxy (eq. 7-8); outputs at the state "
+            "before the step; info = " + ", ".join(INFO),
+        )
+        s_in = ca.SX.sym("s")
+        phi_s, _, _, t_s = geometry(s_in)
+        el_s = elastic_terms(x - phi_s, t_s, p)
+        elastic = KernelSpec(
+            "elastic",
+            ca.Function(
+                "elastic",
+                [s_in, x, pv],
+                [
+                    el_s["F"],
+                    ca.vertcat(el_s["U_par"], el_s["U_perp"]),
+                    ca.vertcat(
+                        el_s["z"],
+                        el_s["y"],
+                        el_s["barrier_saturated"],
+                        el_s["breached"],
+                        el_s["tangential_saturated"],
+                    ),
+                ],
+            ),
+            (Port("s", 1), Port("x", 3)),
+            (Port("force", 3), Port("potential", 2), Port("info", 5)),
+            len(PARAMS),
+            doc="eq. (24)-(27) with saturation; info = z, y, barrier_saturated, breached, "
+            "tangential_saturated",
+        )
+        x_dot = ca.SX.sym("x_dot", 3)
+        inertia_v = ca.SX.sym("inertia", 9)
+        inertia = ca.reshape(inertia_v, 3, 3)
+        xe_dot = x_dot - d1 * sd
+        t_dot = sd * (d2 - t * ca.dot(t, d2)) / ca.norm_2(d1)  # d t̂/dt
+        curv_power = ca.dot(el["f_par"] * el["x_perp"] - el["y"] * el["F_perp"], t_dot)
+        k_proxy = 0.5 * m * sd * sd
+        k_err = 0.5 * ca.dot(xe_dot, ca.mtimes(inertia, xe_dot))
+        storage = KernelSpec(
+            "storage",
+            ca.Function(
+                "storage",
+                [state, x, x_dot, inertia_v, pv],
+                [
+                    ca.vertcat(
+                        k_proxy + k_err + el["U_par"] + el["U_perp"],
+                        k_proxy,
+                        k_err,
+                        el["U_par"],
+                        el["U_perp"],
+                        curv_power,
+                    )
+                ],
+            ),
+            (Port("state", 2), Port("x", 3), Port("x_dot", 3), Port("inertia", 9)),
+            (Port("values", 6),),
+            len(PARAMS),
+            doc="storage function eq. (17): total, proxy kinetic, error kinetic, U_par, "
+            "U_perp, curvature power",
+        )
+        phi_p, d1_p, d2_p = path_fn(s_in)
+        path = KernelSpec(
+            "path",
+            ca.Function("path", [s_in, pv], [phi_p, d1_p, d2_p]),
+            (Port("s", 1),),
+            (Port("phi", 3), Port("dphi", 3), Port("ddphi", 3)),
+            len(PARAMS),
+            doc="phi(s), phi'(s), phi''(s) of the arc-length path",
+        )
+        return [step, elastic, storage, path]
+
+    # ------------------------------------------------------------------ parameters
+    def _get(self, name: str) -> float:
+        return float(self._params[self._index[name]])
+
+    def _set(self, name: str, value: float) -> None:
+        self._params[self._index[name]] = value
+
+    @property
+    def mass(self) -> float:
+        """m [kg]."""
+        return self._get("mass")
+
+    @mass.setter
+    def mass(self, value: float) -> None:
+        self._set("mass", scalar("mass", value, low=0.0, low_open=True))
+
+    @property
+    def damping(self) -> float:
+        """b [N·s/m]."""
+        return self._get("damping")
+
+    @damping.setter
+    def damping(self, value: float) -> None:
+        self._set("damping", scalar("damping", value, low=0.0, low_open=True))
+
+    @property
+    def chi(self) -> float:
+        """χ [N/m]."""
+        return self._get("chi")
+
+    @chi.setter
+    def chi(self, value: float) -> None:
+        self._set("chi", scalar("chi", value, low=0.0, low_open=True, high=1e9))
+
+    @property
+    def delta(self) -> float:
+        """δ [m]."""
+        return self._get("delta")
+
+    @delta.setter
+    def delta(self, value: float) -> None:
+        self._set("delta", scalar("delta", value, low=0.0, low_open=True, high=1e3))
+
+    @property
+    def kappa(self) -> float:
+        """κ [N/m]."""
+        return self._get("kappa")
+
+    @kappa.setter
+    def kappa(self, value: float) -> None:
+        self._set("kappa", scalar("kappa", value, low=0.0, high=1e9))
+
+    @property
+    def max_force(self) -> float:
+        """F_max, saturation of the barrier force [N]."""
+        return self._get("max_force")
+
+    @max_force.setter
+    def max_force(self, value: float) -> None:
+        self._set(
+            "max_force", scalar("max_force", value, low=0.0, low_open=True, high=_FORCE_LIMIT)
+        )
+
+    @property
+    def max_tangential_force(self) -> float:
+        """Saturation of the tangential spring force [N]."""
+        return self._get("max_tangential_force")
+
+    @max_tangential_force.setter
+    def max_tangential_force(self, value: float) -> None:
+        v = scalar("max_tangential_force", value, low=0.0, low_open=True, high=_FORCE_LIMIT)
+        self._set("max_tangential_force", v)
+
+    @property
+    def force_range(self) -> float:
+        """Largest credible ‖F̂_h‖ [N]; larger readings are scaled to it and flagged."""
+        return self._get("force_range")
+
+    @force_range.setter
+    def force_range(self, value: float) -> None:
+        v = scalar("force_range", value, low=0.0, low_open=True, high=_FORCE_LIMIT)
+        if abs(self._get("f_assist")) > v:
+            raise ParameterError(f"'force_range' ({v} N) must be >= |f_assist|")
+        self._set("force_range", v)
+
+    @property
+    def f_assist(self) -> float:
+        """F_a [N] along +φ′: > 0 assists, < 0 resists motion in the recorded direction."""
+        return self._get("f_assist")
+
+    @f_assist.setter
+    def f_assist(self, value: float) -> None:
+        r = self.force_range
+        self._set("f_assist", scalar("f_assist", value, low=-r, high=r))
+
+    @property
+    def saturation_radius(self) -> float:
+        """z_s [m]: the barrier force reaches ``max_force`` at ‖x̃_⊥‖ = z_s < δ."""
+        return saturation_radius(self.chi, self.delta, self.max_force)
+
+    @property
+    def params(self) -> dict[str, float]:
+        """All kernel parameters by name (a copy)."""
+        return {name: self._get(name) for name in PARAMS}
+
+    @property
+    def backend(self) -> str:
+        return self._lib.backend
+
+    # ------------------------------------------------------------------ state
+    @property
+    def state(self) -> tuple[float, float]:
+        """(s, ṡ) [m, m/s] of the proxy (after the last step)."""
+        return float(self._state[0]), float(self._state[1])
+
+    @property
+    def s(self) -> float:
+        return float(self._state[0])
+
+    @property
+    def s_dot(self) -> float:
+        return float(self._state[1])
+
+    def reset(self, s: float = 0.0, s_dot: float = 0.0) -> None:
+        """Set the proxy state. s must lie in [0, L] on an open path (it is wrapped on a closed
+        one); an outward velocity at an end of an open path is set to 0. Resets ``laps``."""
+        L = self.path.length
+        sv = scalar("s", s)
+        vv = scalar("s_dot", s_dot, low=-1e3, high=1e3)
+        if self.path.closed:
+            sv = float(np.mod(sv, L))
+        else:
+            if not 0.0 <= sv <= L:
+                raise ParameterError(f"'s' must be in [0, {L}] m on this open path, got {sv}")
+            if (sv >= L and vv > 0.0) or (sv <= 0.0 and vv < 0.0):
+                vv = 0.0
+        self._state[0], self._state[1] = sv, vv
+        self.laps = 0
+
+    # ------------------------------------------------------------------ run time
+    def step(
+        self, x: ArrayLike, force: ArrayLike, dt: float, out: FixtureOutput | None = None
+    ) -> FixtureOutput:
+        """Evaluate the fixture at the measured position ``x`` [m] and force ``force`` (F̂_h)
+        [N], then advance the proxy by ``dt`` [s].
+
+        Returns the reference (eq. 5), the elastic force (eq. 24, saturated) and the flags, all
+        at the state *before* the step (see :class:`FixtureOutput`); the new state is
+        :attr:`state`. With ``out`` given it is filled in place and returned.
+        """
+        try:
+            h = float(dt)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"'dt' must be a number, got {dt!r}") from exc
+        if not 0.0 < h < math.inf:
+            raise ParameterError(f"'dt' must be a finite time step > 0 s, got {dt!r}")
+        k = self._k_step
+        status = k.call(self._state, x, force, h)
+        if status:
+            k.raise_for_status(status)
+        res = FixtureOutput() if out is None else out
+        buf = res._buf
+        np.copyto(buf, k.out_buf)
+        res.s, res.s_dot = float(self._state[0]), float(self._state[1])
+        self._state[:] = buf[:2]
+        laps = buf[_LAPS]
+        if laps:
+            self.laps += int(laps)
+        if buf[_SAT] or buf[_BREACH] or buf[_CLIP]:
+            self.safety_events += 1
+        return res
+
+    def elastic(self, x: ArrayLike, s: float | None = None) -> ElasticTerms:
+        """Eq. (24)–(27) (saturated) at position ``x`` and arc length ``s`` (default: the
+        proxy's)."""
+        k = self._k_elastic
+        sv = self.s if s is None else scalar("s", s)
+        status = k.call(sv, x)
+        if status:
+            k.raise_for_status(status)
+        o = k.outputs
+        u, info = o["potential"], o["info"]
+        return ElasticTerms(
+            force=o["force"].copy(),
+            potential=float(u[0] + u[1]),
+            potential_tangential=float(u[0]),
+            potential_normal=float(u[1]),
+            normal_deviation=float(info[0]),
+            tangential_deviation=float(info[1]),
+            barrier_saturated=bool(info[2]),
+            breached=bool(info[3]),
+            tangential_saturated=bool(info[4]),
+        )
+
+    def potential(self, x: ArrayLike, s: float | None = None) -> float:
+        """U_el (eq. 27 with the tangential spring; continued linearly past saturation) [J]."""
+        return self.elastic(x, s).potential
+
+    def storage(
+        self,
+        x: ArrayLike,
+        x_dot: ArrayLike,
+        cartesian_inertia: ArrayLike,
+        state: tuple[float, float] | None = None,
+    ) -> Storage:
+        """The storage function S of eq. (17) at the proxy state (default: the current one),
+        the robot position ``x``, velocity ``x_dot`` and Cartesian inertia M_A (3×3) [J]."""
+        st = self.state if state is None else state
+        sv = np.array([scalar("s", st[0]), scalar("s_dot", st[1])])
+        M = np.asarray(cartesian_inertia, dtype=np.float64)
+        if M.shape != (3, 3):
+            raise ParameterError(f"'cartesian_inertia' must have shape (3, 3), got {M.shape}")
+        x = runtime_vector("x", x, 3)
+        x_dot = runtime_vector("x_dot", x_dot, 3)
+        inertia = runtime_vector("cartesian_inertia", M.ravel(order="F"), 9)
+        k = self._k_storage
+        status = k.call(sv, x, x_dot, inertia)
+        if status:
+            k.raise_for_status(status)
+        v = k.outputs["values"]
+        return Storage(*(float(a) for a in v))
+
+    def reference(self, s: float | None = None) -> tuple[NDArray, NDArray, NDArray]:
+        """(φ, φ′, φ″) at s (default: the proxy's) from the compiled path kernel."""
+        k = self._k_path
+        status = k.call(self.s if s is None else scalar("s", s))
+        if status:
+            k.raise_for_status(status)
+        o = k.outputs
+        return o["phi"].copy(), o["dphi"].copy(), o["ddphi"].copy()
+
+    # ------------------------------------------------------------------ export
+    def kernel(self, name: str = "step"):
+        """The underlying :class:`rehabctl.kernels.Kernel` (``step``, ``elastic``, ``storage``,
+        ``path``) for zero-copy loops."""
+        return self._lib[name]
+
+    def export_c(self, directory: str, prefix: str = "fixture") -> tuple:
+        """Write ``prefix.c``/``prefix.h`` (dependency-free C99); the current parameters become
+        ``prefix_params``, the path is compiled in."""
+        note = (
+            f"Guiding virtual fixture (paper 002 eq. 5-8, 24-27), integrator = "
+            f"{self.integrator}; path: {self.path!r}.\n"
+            "Parameter layout p[i]: " + ", ".join(f"{i}: {n}" for i, n in enumerate(PARAMS))
+        )
+        specs = [k.spec for k in self._lib.kernels.values()]
+        return export_c(specs, directory, prefix, self._lib.params, note)
+
+    def __repr__(self) -> str:
+        p = self.params
+        return (
+            f"GuidingFixture({self.path!r}, m={p['mass']}, b={p['damping']}, chi={p['chi']}, "
+            f"delta={p['delta']}, kappa={p['kappa']}, f_assist={p['f_assist']}, "
+            f"max_force={p['max_force']}, integrator={self.integrator!r}, "
+            f"backend={self.backend!r})"
+        )
