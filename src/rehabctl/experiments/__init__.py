@@ -4,9 +4,9 @@ Each module exposes ``NAME`` and ``run(config, progress) -> ExperimentResult``; 
 below is what ``rehabctl reproduce`` runs.
 """
 
-from . import vcac_ellipse
+from . import vcac_bimanual, vcac_ellipse
 from .results import Claim, ExperimentResult, write, write_index
 
-REGISTRY = {vcac_ellipse.NAME: vcac_ellipse}
+REGISTRY = {vcac_ellipse.NAME: vcac_ellipse, vcac_bimanual.NAME: vcac_bimanual}
 
 __all__ = ["REGISTRY", "Claim", "ExperimentResult", "write", "write_index"]

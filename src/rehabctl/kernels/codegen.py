@@ -406,15 +406,16 @@ class Kernel:
             self.inputs[port.name][:] = _as_port(port, value)
         return self()
 
-    def rollout(self, x0: NDArray, w: NDArray) -> tuple[NDArray, int]:
+    def rollout(self, x0: NDArray, w: NDArray) -> tuple[NDArray, int, NDArray]:
         """Iterate the kernel ``len(w)`` times from state ``x0`` (rollout specs only).
 
         Args:
             x0: initial state (the first input port).
             w: per-step values of the other input ports, shape (steps, n_in − n_state).
         Returns:
-            (y, status): per-step values of the other output ports, shape (steps, ·), and the
-            status of the first failing step (0 if all succeeded; ``y`` rows after it are 0).
+            (y, status, x): per-step values of the other output ports, shape (steps, ·), the
+            status of the first failing step (0 if all succeeded; ``y`` rows after it are 0),
+            and the state after the last successful step.
         """
         s = self.spec
         if not s.rollout:
@@ -438,16 +439,16 @@ class Kernel:
                 work.ctypes.data,
                 ctypes.byref(done),
             )
-            return y, int(status)
+            return y, int(status), work[s.sz_work : s.sz_work + nx].copy()
         self.in_buf[:nx] = x0
         for k in range(steps):
             self.in_buf[nx : s.n_in] = w[k]
             status = self()
             if status:
-                return y, status
+                return y, status, self.in_buf[:nx].copy()
             y[k] = self.out_buf[nx : s.n_out]
             self.in_buf[:nx] = self.out_buf[:nx]
-        return y, 0
+        return y, 0, self.in_buf[:nx].copy()
 
     def _interpret(self) -> int:
         s = self.spec

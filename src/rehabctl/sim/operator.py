@@ -157,6 +157,10 @@ class ImpedanceOperator:
     def dim(self) -> int:
         return self.intent.dim
 
+    @property
+    def noise_dim(self) -> int:
+        return self.intent.dim
+
     def expression(self, t: ca.SX, x: ca.SX, xdot: ca.SX, noise: ca.SX) -> ca.SX:
         """F(t, x, ẋ, n) as a CasADi expression."""
         p, v = self.intent.expression(t)

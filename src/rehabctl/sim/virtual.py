@@ -39,6 +39,8 @@ class Trace:
     masked_rows: NDArray
     saturated: NDArray
     at_bound: NDArray
+    final_theta: NDArray | None = None  # state after the last step
+    final_dtheta: NDArray | None = None
 
     def columns(self, prefix_names: dict[str, list[str]] | None = None) -> dict[str, NDArray]:
         """Flat named columns for a table (Parquet)."""
@@ -66,7 +68,10 @@ class Trace:
 class VirtualLoop:
     """Operator force on the virtual point, eq. (12), integration — as one rollout kernel.
 
-    The operator acts in the controller's coordinates (task space, ``operator.dim == n``).
+    The operator acts in the controller's coordinates (``operator.dim == n``): any object with
+    ``expression(t, θ, θ̇, noise) -> τ`` (CasADi), ``noise_dim`` and
+    ``noise_sequence(steps, dt, seed)`` — a task-space :class:`ImpedanceOperator`, or a
+    joint-space operator that maps hand forces through Jacobians.
     """
 
     def __init__(
@@ -81,8 +86,9 @@ class VirtualLoop:
         n, k = controller.n, controller.k
         step_f, law_f = controller.function("step"), controller.function("law")
         n_p = step_f.numel_in(5)
+        nn = int(getattr(operator, "noise_dim", operator.dim))
         x = ca.SX.sym("x", 2 * n)
-        w = ca.SX.sym("w", 2 + n)  # (t, γ, noise)
+        w = ca.SX.sym("w", 2 + nn)  # (t, γ, noise)
         p = ca.SX.sym("p", n_p)
         th, dth = x[:n], x[n:]
         t, gamma, noise = w[0], w[1], w[2:]
@@ -107,7 +113,7 @@ class VirtualLoop:
         spec = KernelSpec(
             "loop",
             ca.Function("loop", [x, w, p], [ca.vertcat(th1, dth1), y]),
-            (Port("x", 2 * n), Port("w", 2 + n)),
+            (Port("x", 2 * n), Port("w", 2 + nn)),
             (Port("x", 2 * n), Port("y", int(y.shape[0]))),
             n_p,
             doc="virtual closed loop: operator + eq. (12) + integration",
@@ -127,19 +133,32 @@ class VirtualLoop:
         gamma: float | ArrayLike,
         seed: int,
         dtheta0: ArrayLike | None = None,
+        t0: float = 0.0,
+        noise: NDArray | None = None,
     ) -> Trace:
-        """Simulate ``duration`` seconds from rest at ``theta0`` (γ constant or one per step)."""
+        """Simulate ``duration`` seconds from ``theta0`` (at rest unless ``dtheta0``).
+
+        Args:
+            gamma: constant, or one value per step.
+            seed: the operator's noise seed (ignored when ``noise`` is given).
+            t0: time of the first step [s] (for trials run in segments, e.g. around a switch).
+            noise: precomputed operator noise, shape (steps, noise_dim).
+        """
         n = self.controller.n
         th0 = vector("theta0", theta0, n)
         dth0 = np.zeros(n) if dtheta0 is None else vector("dtheta0", dtheta0, n)
         steps = round(positive("duration", duration) / self.dt)
-        t = np.arange(steps) * self.dt
+        t = t0 + np.arange(steps) * self.dt
         g = np.broadcast_to(np.asarray(gamma, dtype=float), (steps,)).copy()
         if np.any(~np.isfinite(g)) or np.any((g < 0) | (g > 1)):
             raise ParameterError("'gamma' must lie in [0, 1]")
         self._lib.params[:] = self.controller.params  # pick up run-time parameter changes
-        w = np.column_stack([t, g, self.operator.noise_sequence(steps, self.dt, seed)])
-        y, status = self._kernel.rollout(np.concatenate([th0, dth0]), w)
+        if noise is None:
+            noise = self.operator.noise_sequence(steps, self.dt, seed)
+        if noise.shape[0] != steps:
+            raise ParameterError(f"'noise' must have {steps} rows, got {noise.shape[0]}")
+        w = np.column_stack([t, g, noise])
+        y, status, x_end = self._kernel.rollout(np.concatenate([th0, dth0]), w)
         if status:
             raise NumericalError(f"virtual loop failed with status {status}")
         cols, off = {}, 0
@@ -148,4 +167,4 @@ class VirtualLoop:
             off += size
         for name in ("masked_rows", "saturated", "at_bound"):
             cols[name] = cols[name][:, 0]
-        return Trace(t=t, gamma=g, **cols)
+        return Trace(t=t, gamma=g, **cols, final_theta=x_end[:n], final_dtheta=x_end[n:])
