@@ -14,6 +14,7 @@ settings.register_profile("ci", max_examples=60, deadline=None, derandomize=True
 settings.register_profile("dev", max_examples=30, deadline=None)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering where available
 _CACHE = tempfile.mkdtemp(prefix="rehabctl-test-cache-")
 os.environ.setdefault("REHABCTL_CACHE_DIR", _CACHE)
 

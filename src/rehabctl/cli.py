@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich.console import Console
 from rich.table import Table
+
+# Headless offscreen rendering (MuJoCo reads this when it is first imported).
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 app = typer.Typer(
     help="rehabctl: constrained admittance control for rehabilitation robots — benchmarks, "

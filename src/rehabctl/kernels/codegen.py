@@ -20,7 +20,18 @@ from numpy.typing import NDArray
 
 from ..errors import CompilerUnavailableWarning, KernelError, NonFiniteInputError
 
-CFLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-fno-fast-math")
+CFLAGS = ("-fPIC", "-shared", "-std=c99", "-fno-fast-math")
+
+
+def opt_flag(source: str) -> str:
+    """Optimisation level by source size: straight-line kernels gain little from -O3 once they
+    are large, while compile time grows (measured: a 14-DoF relative-pose RK4 step, 640 kB of C,
+    compiles in 5 s at -O1 and 11 s at -O3 and runs no faster)."""
+    if len(source) < 150_000:
+        return "-O3"
+    return "-O2" if len(source) < 400_000 else "-O1"
+
+
 _STATUS_NONFINITE_OUTPUT = -1
 _STATUS_CASADI_FAILED = -2
 
@@ -296,7 +307,7 @@ def _compile(source: str, key: str) -> Path:
         src.write_text(source)
         out = Path(tmp) / f"{key}.so"
         proc = subprocess.run(
-            [cc, *CFLAGS, str(src), "-o", str(out), "-lm"],
+            [cc, opt_flag(source), *CFLAGS, str(src), "-o", str(out), "-lm"],
             capture_output=True,
             text=True,
             timeout=900,
@@ -495,7 +506,7 @@ class KernelLibrary:
 
 def _key(source: str, compiler: tuple[str, str]) -> str:
     h = hashlib.sha256()
-    for part in (source, *compiler, " ".join(CFLAGS), ca.__version__):
+    for part in (source, *compiler, opt_flag(source), " ".join(CFLAGS), ca.__version__):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:24]

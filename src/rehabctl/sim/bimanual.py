@@ -101,7 +101,9 @@ class BimanualOperator:
         def sine(spec):
             return spec[0] * ca.sin(2 * np.pi * tau / spec[1])
 
-        c = ca.DM(k.center) + blend * ca.vertcat(sine(k.fore_aft), sine(k.lateral), sine(k.vertical))
+        c = ca.DM(k.center) + blend * ca.vertcat(
+            sine(k.fore_aft), sine(k.lateral), sine(k.vertical)
+        )
         R = _rot_zy(blend * sine(k.yaw), blend * sine(k.pitch))
         return c, R
 
@@ -136,7 +138,11 @@ class BimanualOperator:
         dt = 1e-4  # intent velocity by a central difference of the closed-form intent
         v_star = (self.intent(t + dt, side)[0] - self.intent(t - dt, side)[0]) / (2 * dt)
         F = self.stiffness * (p_star - p) + self.damping * (v_star - twist[0:3]) + noise[0:3]
-        T = self.rot_stiffness * so3_log(ca.mtimes(R_star, R.T)) - self.rot_damping * twist[3:6] + noise[3:6]
+        T = (
+            self.rot_stiffness * so3_log(ca.mtimes(R_star, R.T))
+            - self.rot_damping * twist[3:6]
+            + noise[3:6]
+        )
         F = ca.if_else(ca.norm_2(F) > self.max_force, self.max_force / ca.norm_2(F), 1.0) * F
         T = ca.if_else(ca.norm_2(T) > self.max_torque, self.max_torque / ca.norm_2(T), 1.0) * T
         return ca.vertcat(F, T), J

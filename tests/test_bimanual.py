@@ -1,0 +1,79 @@
+"""The bimanual virtual-object reproduction (paper 000 §IV-B) on short runs."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rehabctl.experiments import vcac_bimanual as vb
+from rehabctl.sim.bimanual import ObjectTask
+
+
+def short(robot: bool = False) -> vb.BimanualConfig:
+    # the tray's pitch peaks 2.5 s after the grasp: one wrist-limit contact inside the window
+    task = replace(ObjectTask(), t_grasp=2.0, t_release=6.5)
+    return replace(vb.BimanualConfig(), duration=9.0, t_on=2.0, t_off=6.5, task=task, robot=robot)
+
+
+@pytest.fixture(scope="module")
+def virtual_result():
+    return vb.run(short())
+
+
+def test_virtual_claims(virtual_result):
+    res = virtual_result
+    bad = [c for c in res.claims if not c.holds]
+    assert not bad, bad
+    m = res.metrics
+    assert m["max_abs_h_away_from_limits"] < 1e-6
+    assert m["max_abs_h_with_limit_contact"] > 1e-3  # the wrist limit breaks the constraint
+    assert "right_wrist_Z" in m["joints_at_limit"]
+    assert m["recovery_max_error_vs_closed_form"] < 1e-8  # then ë = v again, exactly
+    assert abs(m["tangent_work_dynamic_J"]) < 1e-9 < abs(m["tangent_work_moore_penrose_J"])
+    assert m["tangent_space_dimension"] == 8
+
+
+def test_model_has_the_exo_wrist_limit():
+    robot = vb.exo_arms(vb.BimanualConfig())
+    j = robot.joint_names.index(vb.WRIST_FLEXION)
+    assert robot.joint_ranges[j, 0] == pytest.approx(np.radians(-30.0))
+    assert robot.model.jnt_range[robot.joint_ids[j], 0] == pytest.approx(np.radians(-30.0))
+
+
+def test_fk_of_the_wrists_matches_mujoco():
+    import mujoco
+
+    robot = vb.exo_arms(vb.BimanualConfig())
+    rng = np.random.default_rng(4)
+    d = mujoco.MjData(robot.model)
+    for _ in range(5):
+        q = rng.uniform(robot.joint_ranges[:, 0], robot.joint_ranges[:, 1])
+        d.qpos[:] = robot.qpos(q)
+        mujoco.mj_kinematics(robot.model, d)
+        for side, sl in (("right", slice(0, 7)), ("left", slice(7, 14))):
+            p, R = vb.wrist_fk(robot, side)(q[sl])
+            np.testing.assert_allclose(
+                np.array(p).ravel(), d.site(f"{side}_wrist").xpos, atol=1e-12
+            )
+            np.testing.assert_allclose(
+                np.array(R), d.site(f"{side}_wrist").xmat.reshape(3, 3), atol=1e-12
+            )
+
+
+def test_exo_in_the_loop_short():
+    cfg = replace(
+        short(robot=True),
+        duration=4.0,
+        t_on=1.5,
+        t_off=3.5,
+        task=replace(ObjectTask(), t_grasp=1.5, t_release=3.5),
+    )
+    res = vb.run(cfg)
+    m = res.metrics
+    assert res.parameters["mode"] == "exo"
+    assert m["max_abs_h_away_from_limits"] < 1e-6  # the virtual state, fed by fused sensors
+    assert m["joint_tracking_error_max_rad"] < 0.05
+    assert m["fused_torque_error_rms_Nm"] < 0.5  # sensor noise and cuff dynamics
+    assert "q_1" in res.series["trial"]
