@@ -87,8 +87,8 @@ def bench(
             c,
             f"{r['python_kernel_ns']:.0f}",
             f"{r['python_step_ns']:.0f}",
-            f"{r['numpy_oracle_ns']:.0f}",
-            f"{r['speedup_vs_oracle']:.0f}×",
+            "—" if r["numpy_oracle_ns"] is None else f"{r['numpy_oracle_ns']:.0f}",
+            "—" if r["speedup_vs_oracle"] is None else f"{r['speedup_vs_oracle']:.0f}×",
         )
     console.print(table)
     if trial_results:

@@ -90,4 +90,35 @@ def sine14(backend: str = "auto", inverse: str = "dynamic") -> Case:
     )
 
 
-CASES = {"ellipse": ellipse, "sine14": sine14}
+def relpose14(backend: str = "auto", inverse: str = "dynamic", integrator: str = "rk4") -> Case:
+    """Paper 000 §III-B: relative wrist pose of two 7-joint human-model arms (FK of both chains,
+    J and drift by AD, eq. 12), Table I dynamics. No numpy oracle (FK would be MuJoCo's)."""
+    from dataclasses import replace
+
+    from ..experiments import vcac_bimanual as vb
+
+    cfg = replace(vb.BimanualConfig(), integrator=integrator, inverse=inverse)
+    robot, _, ctrl, _ = vb.build(cfg)
+    ctrl.strength = 1.0
+    rng = np.random.default_rng(7)
+    return Case(
+        f"relpose14-{integrator}",
+        f"n=14, k=6: relative pose (SO(3) log), Table I, {integrator} step",
+        ctrl,
+        None,
+        np.tile(TABLE_I_INERTIA, 2),
+        np.tile(TABLE_I_DAMPING, 2),
+        ctrl.gains,
+        np.array(robot.home),
+        rng.normal(scale=0.1, size=14),
+        rng.normal(scale=2.0, size=14),
+    )
+
+
+CASES = {
+    "ellipse": ellipse,
+    "sine14": sine14,
+    "relpose14-zoh": lambda **kw: relpose14(integrator="zoh", **kw),
+    "relpose14-midpoint": lambda **kw: relpose14(integrator="midpoint", **kw),
+    "relpose14-rk4": lambda **kw: relpose14(integrator="rk4", **kw),
+}

@@ -92,11 +92,13 @@ def run_case(case: Case, quick: bool = False) -> dict:
     py_step = _time_python(lambda: ctrl.step(th, dth, tau, dt), n_py, 5)
     ref_kw = dict(gamma=ctrl.strength, mass=case.mass, damping=case.damping, gains=case.gains)
     ref_kw["inverse"] = ctrl.inverse
-    oracle = _time_python(
-        lambda: reference.rk4_step(case.reference, th, dth, tau, dt, **ref_kw),
-        max(n_py // 20, 100),
-        3,
-    )
+    oracle = None
+    if case.reference is not None:
+        oracle = _time_python(
+            lambda: reference.rk4_step(case.reference, th, dth, tau, dt, **ref_kw),
+            max(n_py // 20, 100),
+            3,
+        )
     c_ns = time_c(case, steps=20_000 if quick else 200_000, repeat=3 if quick else 5)
     f = k.spec.function
     return {
@@ -110,7 +112,9 @@ def run_case(case: Case, quick: bool = False) -> dict:
         "python_kernel_ns": py_kernel,
         "python_step_ns": py_step,
         "numpy_oracle_ns": oracle,
-        "speedup_vs_oracle": oracle / py_step,
+        "law_instructions": int(ctrl.function("law").n_instructions()),
+        "integrator": ctrl.integrator,
+        "speedup_vs_oracle": None if oracle is None else oracle / py_step,
     }
 
 
