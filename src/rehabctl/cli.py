@@ -76,7 +76,10 @@ def bench(
         "numpy oracle",
         "oracle/step",
     ):
-        table.add_column(col, justify="right" if col not in ("case", "backend") else "left")
+        if col == "case":
+            table.add_column(col, no_wrap=True, min_width=18)
+        else:
+            table.add_column(col, justify="left" if col == "backend" else "right")
     for r in results:
         c = "—" if r["c_ns"] is None else f"{r['c_ns']:.0f}"
         table.add_row(
