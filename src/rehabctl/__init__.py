@@ -25,6 +25,18 @@ from .errors import (
 
 __version__ = "0.1.0"
 
+# Heavier subpackages (MuJoCo models, simulation, experiments) load on first use.
+_LAZY = ("bench", "experiments", "paths", "placement", "robots", "safety", "sim")
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'rehabctl' has no attribute {name!r}")
+
+
 __all__ = [
     "CompilerUnavailableWarning",
     "Constraint",
