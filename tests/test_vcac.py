@@ -425,3 +425,45 @@ def test_table_one_joint_space_case_stays_on_constraint(rng):
         worst = max(worst, float(np.max(np.abs(case.reference.h(th)))))
     assert worst < 1e-9
     assert np.linalg.norm(th - case.theta) > 0.05
+
+
+def test_rigid_body_dynamics_two_link_arm(rng):
+    """VCAC on a 2-link planar arm M(θ)θ̈ + C + G = u: the hand kept on a circle (γ = 1)."""
+    import casadi as ca
+
+    m1, m2, l1, l2, g0 = 1.0, 0.8, 0.4, 0.35, 9.81
+    lc1, lc2, I1, I2 = l1 / 2, l2 / 2, m1 * l1**2 / 12, m2 * l2**2 / 12
+
+    def M(th):
+        c2 = ca.cos(th[1])
+        a = I1 + I2 + m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c2)
+        b = I2 + m2 * (lc2**2 + l1 * lc2 * c2)
+        return ca.vertcat(ca.horzcat(a, b), ca.horzcat(b, I2 + m2 * lc2**2))
+
+    def bias(th, dth):
+        hh = m2 * l1 * lc2 * ca.sin(th[1])
+        C = ca.vertcat(-hh * (2 * dth[0] * dth[1] + dth[1] ** 2), hh * dth[0] ** 2)
+        G = ca.vertcat(
+            (m1 * lc1 + m2 * l1) * g0 * ca.cos(th[0]) + m2 * lc2 * g0 * ca.cos(th[0] + th[1]),
+            m2 * lc2 * g0 * ca.cos(th[0] + th[1]),
+        )
+        return C + G + 0.5 * dth  # plus a little virtual damping
+
+    arm = rc.RigidBody(2, M, bias)
+    # the hand on a circle of radius 0.5 m about the shoulder: k = 1 (1 DoF left, the swing)
+    hand = lambda th: ca.vertcat(  # noqa: E731
+        l1 * ca.cos(th[0]) + l2 * ca.cos(th[0] + th[1]),
+        l1 * ca.sin(th[0]) + l2 * ca.sin(th[0] + th[1]),
+    )
+    circle = constraints.Implicit(lambda th: ca.sumsqr(hand(th)) - 0.5**2, n=2)
+    c = rc.VirtualConstraintController(arm, circle, (100.0, 20.0), 1.0)
+    th0 = np.array([0.3, 0.0])
+    # start on the circle: solve the elbow angle for |hand| = 0.5
+    th0[1] = np.arccos((0.5**2 - l1**2 - l2**2) / (2 * l1 * l2))
+    assert abs(circle.h(th0)[0]) < 1e-12
+    th, dth, worst = th0.copy(), np.zeros(2), 0.0
+    for _ in range(2000):  # 2 s of gravity plus random shoulder/elbow torques
+        th, dth = c.step(th, dth, rng.uniform(-2, 2, 2), 1e-3)
+        worst = max(worst, abs(float(circle.h(th)[0])))
+    assert worst < 1e-9
+    assert abs(th[0] - th0[0]) > 0.05  # it swung under gravity, along the circle
