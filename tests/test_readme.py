@@ -1,0 +1,23 @@
+"""The README's example runs as printed (in a scratch folder)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+
+def test_readme_example_runs(tmp_path, monkeypatch, capsys):
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks, "the README has a Python example"
+    monkeypatch.chdir(tmp_path)
+    exec(compile(blocks[0], "README.md", "exec"), {})
+    assert (tmp_path / "export" / "vcac_ellipse.h").exists()
+    h = [float(v) for v in re.findall(r"[-+0-9.e]+", capsys.readouterr().out)]
+    assert max(abs(v) for v in h) < 1e-8  # the point stayed on Ω
+
+
+def test_readme_names_the_two_setup_commands():
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    assert "pip install . && rehabctl reproduce all" in text
+    assert 'pip install -e ".[test]" && pytest' in text
