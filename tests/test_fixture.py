@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.interpolate import BSpline
@@ -287,6 +287,7 @@ finite = st.floats(allow_nan=False, allow_infinity=False)
 vec3 = st.lists(finite, min_size=3, max_size=3).map(np.array)
 
 
+@example(np.array([0.0, 1.79575898e308, 1.79575898e308]), np.zeros(3), 1.0, 0.0, 0.0, False)
 @given(vec3, vec3, st.floats(1e-6, 1.0), st.floats(0, 1), st.floats(-10, 10), st.booleans())
 def test_never_nan_for_any_finite_input(loop, x, force, dt, frac, s_dot, near):
     path = loop

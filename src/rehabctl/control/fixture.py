@@ -114,6 +114,7 @@ _I = {name: _OFF + i for i, name in enumerate(INFO)}
 _SAT, _BREACH, _CLIP, _LAPS = (
     _I[n] for n in ("barrier_saturated", "breached", "force_clipped", "laps")
 )
+_ERROR_RANGE = 10.0  # m: no handle is ten metres off its path
 _TINY = 1e-300  # floor of scale factors (keeps 0/0 out of every branch)
 _KAPPA_FLOOR = 1e-12  # κ = 0 is allowed; the saturation length uses max(κ, this)
 _FORCE_LIMIT = 1e6  # sanity bound on force parameters [N] (keeps every product finite)
@@ -436,7 +437,16 @@ class GuidingFixture:
             acc_out = ca.if_else(pushed_out, 0.0, acc)  # resting against an end
         xd_dot = d1 * sd  # eq. (5) and below
         xd_ddot = d2 * sd * sd + d1 * acc_out
-        el = elastic_terms(x - phi, t, p)
+        # A position error beyond _ERROR_RANGE is a faulty reading (it also breaches the band):
+        # scale it down so the norms below cannot overflow (x itself may be as large as 1e308).
+        err = x - phi
+        escale = ca.fmax(_max3(err), _TINY)
+        eh = err / escale
+        enh = ca.norm_2(eh)
+        err = ca.if_else(
+            escale * enh > _ERROR_RANGE, (_ERROR_RANGE / ca.fmax(enh, _TINY)) * eh, err
+        )
+        el = elastic_terms(err, t, p)
         info = ca.vertcat(
             acc_out,
             f_tan,
