@@ -18,7 +18,7 @@ import numpy as np
 from ..kernels import KernelSpec, Port
 from ..kernels import build as build_kernels
 from ..sim.exo import ExoGains, Exoskeleton
-from ..sim.virtual import Trace
+from ..sim.virtual import TraceRecorder
 from .vcac_bimanual import BimanualConfig, analyse, build, result
 
 
@@ -44,11 +44,8 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
     opk = operator_kernel(op)
     steps = round(cfg.duration / cfg.dt)
     noise = op.noise_sequence(steps, cfg.dt, cfg.seed)
-    n, k = 14, 6
-    keys_n = ("theta", "dtheta", "tau", "u", "restoring", "removed", "q", "tau_true")
-    log = {key: np.zeros((steps, n)) for key in keys_n}
-    log.update({key: np.zeros((steps, k)) for key in ("h", "hdot", "transversal_force")})
-    gamma, masked, saturated, at_bound = (np.zeros(steps) for _ in range(4))
+    n = 14
+    rec = TraceRecorder(steps, cfg.dt, n, 6, extra={"q": n, "tau_true": n})
     exo.reset(robot.home)
     theta, dtheta = np.array(robot.home, dtype=float), np.zeros(n)
     snapshot = con.params
@@ -66,55 +63,21 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
             ctrl.strength = 0.0
             if progress:
                 progress("object held (γ = 1)")
-        t = i * cfg.dt
-        opk.call(t, exo.q, exo.dq, noise[i])
+        opk.call(i * cfg.dt, exo.q, exo.dq, noise[i])
         wr, wl = opk.outputs["right"].copy(), opk.outputs["left"].copy()
         tau_meas = exo.fused_torque()
         terms = ctrl.evaluate(theta, dtheta, tau_meas)
-        for key, val in (
-            ("theta", theta),
-            ("dtheta", dtheta),
-            ("tau", tau_meas),
-            ("u", terms.u),
-            ("restoring", terms.restoring),
-            ("removed", terms.removed),
-            ("q", exo.q),
-            ("tau_true", opk.outputs["tau"]),
-            ("h", terms.h),
-            ("hdot", terms.hdot),
-            ("transversal_force", terms.transversal_force),
-        ):
-            log[key][i] = val
-        gamma[i], masked[i], saturated[i] = ctrl.strength, terms.masked_rows, terms.saturated
+        rec.record(
+            i, ctrl.strength, theta, dtheta, tau_meas, terms, q=exo.q, tau_true=opk.outputs["tau"]
+        )
         theta, dtheta = ctrl.step(theta, dtheta, tau_meas, cfg.dt, out=out)
         theta, dtheta = theta.copy(), dtheta.copy()
-        at_bound[i] = ctrl.last_step_info["at_bound"]
+        rec.mark_bound(i, ctrl.last_step_info["at_bound"])
         exo.apply(exo.track(theta, dtheta), wr, wl)
     if progress:
         progress("released")
-    tr = Trace(
-        t=np.arange(steps) * cfg.dt,
-        gamma=gamma,
-        masked_rows=masked,
-        saturated=saturated,
-        at_bound=at_bound,
-        final_theta=theta,
-        final_dtheta=dtheta,
-        **{
-            key: log[key]
-            for key in (
-                "theta",
-                "dtheta",
-                "tau",
-                "u",
-                "h",
-                "hdot",
-                "restoring",
-                "removed",
-                "transversal_force",
-            )
-        },
-    )
+    tr = rec.trace(theta, dtheta)
+    log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
     metrics, _ = analyse(cfg, robot, ctrl, tr, None)
     err = np.abs(log["q"] - log["theta"])
     held = (tr.t >= cfg.t_on) & (tr.t < cfg.t_off)

@@ -17,7 +17,7 @@ import numpy as np
 from .. import constraints
 from ..robots import ur10
 from ..sim.arm import ArmGains, TaskSpaceArm
-from ..sim.virtual import Trace
+from ..sim.virtual import TraceRecorder
 from .results import Claim, ExperimentResult
 from .vcac_ellipse import (
     NAME,
@@ -39,63 +39,25 @@ TASK_ORIGIN = (0.688, 0.164 + 0.45, 0.597)
 
 def robot_trial(cfg: EllipseConfig, gamma: float, arm: TaskSpaceArm, ctrl, op_kernel, noise):
     steps = round(cfg.duration / cfg.dt)
-    n, k = 3, 2
-    names = ("theta", "dtheta", "tau", "u", "restoring", "removed", "ee", "ee_vel", "force_true")
-    log = {key: np.zeros((steps, n)) for key in names}
-    log.update({key: np.zeros((steps, k)) for key in ("h", "hdot", "transversal_force")})
-    masked, saturated = np.zeros(steps), np.zeros(steps)
+    rec = TraceRecorder(steps, cfg.dt, 3, 2, extra={"ee": 3, "ee_vel": 3, "force_true": 3})
     ctrl.strength = gamma
     arm.reset(cfg.start)
     theta, dtheta = np.array(cfg.start, dtype=float), np.zeros(3)
     out = (np.zeros(3), np.zeros(3))
     for i in range(steps):
-        t = i * cfg.dt
         x_ee, v_ee = arm.grip_task(), arm.grip_velocity()
-        op_kernel.call(t, x_ee, v_ee, noise[i])
+        op_kernel.call(i * cfg.dt, x_ee, v_ee, noise[i])
         force_true = op_kernel.outputs["force"].copy()
         f_meas = arm.measured_force()
         terms = ctrl.evaluate(theta, dtheta, f_meas)
-        for key, val in (
-            ("theta", theta),
-            ("dtheta", dtheta),
-            ("tau", f_meas),
-            ("u", terms.u),
-            ("restoring", terms.restoring),
-            ("removed", terms.removed),
-            ("ee", x_ee),
-            ("ee_vel", v_ee),
-            ("force_true", force_true),
-            ("h", terms.h),
-            ("hdot", terms.hdot),
-            ("transversal_force", terms.transversal_force),
-        ):
-            log[key][i] = val
-        masked[i], saturated[i] = terms.masked_rows, terms.saturated
+        rec.record(
+            i, gamma, theta, dtheta, f_meas, terms, ee=x_ee, ee_vel=v_ee, force_true=force_true
+        )
         theta, dtheta = ctrl.step(theta, dtheta, f_meas, cfg.dt, out=out)
         theta, dtheta = theta.copy(), dtheta.copy()
         arm.apply(arm.track(theta, dtheta), force_true)
-    trace = Trace(
-        t=np.arange(steps) * cfg.dt,
-        gamma=np.full(steps, gamma),
-        masked_rows=masked,
-        saturated=saturated,
-        at_bound=np.zeros(steps),
-        **{
-            key: log[key]
-            for key in (
-                "theta",
-                "dtheta",
-                "tau",
-                "u",
-                "h",
-                "hdot",
-                "restoring",
-                "removed",
-                "transversal_force",
-            )
-        },
-    )
-    return trace, log
+    log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
+    return rec.trace(theta, dtheta), log
 
 
 def run_robot(

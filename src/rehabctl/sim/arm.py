@@ -31,6 +31,7 @@ from ..errors import NumericalError, ParameterError
 from ..kernels import KernelSpec, Port, build
 from ..robots.kinematics import forward_kinematics
 from ..robots.models import Robot
+from .model_dynamics import ModelDynamics
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -79,7 +80,7 @@ class TaskSpaceArm:
         self.gains = gains or ArmGains()
         self.dt = float(self.model.opt.timestep)
         self.data = robot.make_data(q0)  # the simulator
-        self._ctl = mujoco.MjData(self.model)  # the controller's own model copy
+        self._dyn = ModelDynamics(self.model, robot.qpos_ids, robot.dof_ids)  # controller's own
         self._ik = mujoco.MjData(self.model)  # reference configuration for IK
         m = self.model
         self._q, self._v, self._a = robot.qpos_ids, robot.dof_ids, robot.actuator_ids
@@ -94,8 +95,6 @@ class TaskSpaceArm:
         self.dq_ref = np.zeros(6)
         self.R_des = self.data.site_xmat[self._site].reshape(3, 3).copy()
         self._jac = np.zeros((6, m.nv))
-        self._M = np.zeros((m.nv, m.nv))
-        self._bias = np.zeros(m.nv)
         self._vel6 = np.zeros(6)
         self.saturated_steps = 0
         self._kernel = self._build_kernel()
@@ -213,27 +212,10 @@ class TaskSpaceArm:
 
     def track(self, x_ref: NDArray, dx_ref: NDArray) -> NDArray:
         """Update the joint reference by differential IK and return the joint torques."""
-        m, c = self.model, self._ctl
         q, dq = self.data.qpos[self._q], self.data.qvel[self._v]
-        c.qpos[self._q], c.qvel[self._v] = q, dq
-        # only what M(q) and b(q, q̇) need (mj_forward would also run collision detection)
-        mujoco.mj_kinematics(m, c)
-        mujoco.mj_comPos(m, c)
-        mujoco.mj_crb(m, c)
-        mujoco.mj_comVel(m, c)
-        mujoco.mj_rne(m, c, 0, self._bias)
-        mujoco.mj_fullM(m, c, self._M)
+        M, bias = self._dyn.compute(q, dq)
         k = self._kernel
-        status = k.call(
-            self.q_ref,
-            self.dq_ref,
-            q[:],
-            dq[:],
-            self._M[np.ix_(self._v, self._v)].ravel(),
-            self._bias[self._v],
-            x_ref,
-            dx_ref,
-        )
+        status = k.call(self.q_ref, self.dq_ref, q, dq, M.ravel(), bias, x_ref, dx_ref)
         if status:
             k.raise_for_status(status)
         o = k.outputs

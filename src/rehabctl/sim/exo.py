@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from ..errors import NumericalError
 from ..robots.models import Robot
+from .model_dynamics import ModelDynamics
 
 SEGMENTS = ("upperarm", "lowerarm", "hand")
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -78,7 +79,7 @@ class Exoskeleton:
         m = self.model = self.robot.model
         self.dt = float(m.opt.timestep)
         self.data = mujoco.MjData(m)
-        self._ctl = mujoco.MjData(m)
+        self._dyn = ModelDynamics(m, self.robot.qpos_ids, self.robot.dof_ids)  # controller's own
         self._q, self._v, self._a = self.robot.qpos_ids, self.robot.dof_ids, self.robot.actuator_ids
         self._sites = [m.site(f"{c}_ft").id for c in self.cuffs]
         self._bodies = [m.body(c).id for c in self.cuffs]
@@ -97,8 +98,6 @@ class Exoskeleton:
         self._noise_scale = np.array([[g.force_noise] * 3, [g.torque_noise] * 3])
         self._hands = [m.body(f"{side}_hand_cuff").id for side in ("right", "left")]
         self._jac = np.zeros((6, m.nv))
-        self._M = np.zeros((m.nv, m.nv))
-        self._bias = np.zeros(m.nv)
         self._rng = np.random.default_rng(seed)
         self._dtheta_prev = np.zeros(self.robot.n)
         self._tau_max = np.asarray(self.robot.torque_limits)
@@ -138,21 +137,13 @@ class Exoskeleton:
 
     def track(self, theta: NDArray, dtheta: NDArray) -> NDArray:
         """Computed-torque joint command towards the virtual state (controller's own model)."""
-        m, c, g = self.model, self._ctl, self.gains
+        g = self.gains
         q, dq = self.data.qpos[self._q], self.data.qvel[self._v]
-        c.qpos[:] = self.data.qpos
-        c.qvel[:] = self.data.qvel
-        mujoco.mj_kinematics(m, c)
-        mujoco.mj_comPos(m, c)
-        mujoco.mj_crb(m, c)
-        mujoco.mj_comVel(m, c)
-        mujoco.mj_rne(m, c, 0, self._bias)
-        mujoco.mj_fullM(m, c, self._M)
+        M, bias = self._dyn.compute(q, dq)
         ddtheta = (dtheta - self._dtheta_prev) / self.dt
         self._dtheta_prev = dtheta.copy()
         kp, kd = g.omega_n**2, 2 * g.zeta * g.omega_n
-        M = self._M[np.ix_(self._v, self._v)]
-        tau = M @ (ddtheta + kd * (dtheta - dq) + kp * (theta - q)) + self._bias[self._v]
+        tau = M @ (ddtheta + kd * (dtheta - dq) + kp * (theta - q)) + bias
         clipped = np.clip(tau, -self._tau_max, self._tau_max)
         self.saturated_steps += int(np.any(clipped != tau))
         return clipped

@@ -65,6 +65,48 @@ class Trace:
         return out
 
 
+class TraceRecorder:
+    """A preallocated per-step log for loops stepped from Python (robot/exoskeleton in the
+    loop): the controller's terms of eq. (12) at each step plus named extra signals."""
+
+    _N = ("theta", "dtheta", "tau", "u", "restoring", "removed")
+    _K = ("h", "hdot", "transversal_force")
+
+    def __init__(self, steps: int, dt: float, n: int, k: int, extra: dict[str, int] | None = None):
+        self.dt = dt
+        self.t = np.arange(steps) * dt
+        self.data = {key: np.zeros((steps, n)) for key in self._N}
+        self.data.update({key: np.zeros((steps, k)) for key in self._K})
+        self.flags = {
+            key: np.zeros(steps) for key in ("gamma", "masked_rows", "saturated", "at_bound")
+        }
+        self.extra = {key: np.zeros((steps, size)) for key, size in (extra or {}).items()}
+
+    def record(self, i: int, gamma: float, theta, dtheta, tau, terms, **extra) -> None:
+        """Row i: the state, the measured force and the law's terms (a :class:`LawTerms`)."""
+        d = self.data
+        d["theta"][i], d["dtheta"][i], d["tau"][i] = theta, dtheta, tau
+        d["u"][i], d["restoring"][i], d["removed"][i] = terms.u, terms.restoring, terms.removed
+        d["h"][i], d["hdot"][i] = terms.h, terms.hdot
+        d["transversal_force"][i] = terms.transversal_force
+        f = self.flags
+        f["gamma"][i], f["masked_rows"][i], f["saturated"][i] = (
+            gamma,
+            terms.masked_rows,
+            terms.saturated,
+        )
+        for key, val in extra.items():
+            self.extra[key][i] = val
+
+    def mark_bound(self, i: int, at_bound: bool) -> None:
+        self.flags["at_bound"][i] = at_bound
+
+    def trace(self, final_theta=None, final_dtheta=None) -> Trace:
+        return Trace(
+            t=self.t, **self.flags, **self.data, final_theta=final_theta, final_dtheta=final_dtheta
+        )
+
+
 class VirtualLoop:
     """Operator force on the virtual point, eq. (12), integration — as one rollout kernel.
 
