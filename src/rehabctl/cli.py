@@ -145,9 +145,10 @@ def reproduce(
         bool,
         typer.Option(
             "--robot/--virtual",
-            help="Robot in the loop (MuJoCo) where the experiment has it, or virtual dynamics only.",
+            help="Robot in the loop (MuJoCo physics, the default) where the experiment has it, "
+            "or the virtual dynamics only (perfect tracking, as the paper's analysis assumes).",
         ),
-    ] = False,
+    ] = True,
 ) -> None:
     """Reproduce the papers' experiments: figures (PNG), metrics.json, Parquet, report.
 
