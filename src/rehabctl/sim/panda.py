@@ -250,7 +250,9 @@ class PassivityBalance:
 
     margin_k = human + assist + curvature + sensing + tolerance − stored ≥ 0 is the passivity
     inequality; residual_k = stored − (human + assist + curvature + sensing − dissipated) is
-    what the discretisation leaves of the energy balance.
+    what the discretisation leaves of the energy balance (first order in the time step).
+    ``worst_excess_J`` in :meth:`summary` is max_{k ≥ 1}(stored − supplied): ≤ 0 means the
+    inequality holds without any tolerance.
     """
 
     stored: NDArray
@@ -282,7 +284,9 @@ class PassivityBalance:
             "holds": self.holds,
             "tolerance_J": self.tolerance,
             "min_margin_J": float(np.min(self.margin)),
-            "max_violation_without_tolerance_J": float(np.max(self.stored - self.supplied)),
+            "worst_excess_J": float(np.max((self.stored - self.supplied)[1:]))
+            if len(self.stored) > 1
+            else 0.0,
             "max_abs_residual_J": float(np.max(np.abs(self.residual))),
             "final_stored_J": float(self.stored[-1]),
             "final_human_work_J": float(self.human[-1]),

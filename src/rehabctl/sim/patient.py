@@ -86,6 +86,27 @@ class PatientPlan:
     def steps(self) -> int:
         return len(self.t)
 
+    def resampled(self, dt: float) -> PatientPlan:
+        """The same plan on a grid of step ``dt`` over the same span (linear interpolation of
+        every signal): the same continuous-time patient for a time-step convergence study."""
+        h = positive("dt", dt)
+        t = np.arange(round(self.t[-1] / h) + 1) * h
+
+        def f(a: NDArray) -> NDArray:
+            return np.stack([np.interp(t, self.t, a[:, i]) for i in range(a.shape[1])], axis=1)
+
+        return PatientPlan(
+            t,
+            np.interp(t, self.t, self.progress),
+            f(self.intent),
+            f(self.intent_velocity),
+            f(self.deviation),
+            f(self.noise),
+            f(self.drive),
+            h,
+            self.seed,
+        )
+
 
 @dataclass(frozen=True)
 class PatientModel:

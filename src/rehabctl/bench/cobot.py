@@ -1,0 +1,115 @@
+"""Timing of the paper 002 controller (guiding fixture + Cartesian impedance) from Python.
+
+* :func:`step_timing` — µs per 1 kHz controller tick, best of ``repeat`` runs of ``number``
+  calls, at a state taken from a running trial: the whole tick
+  (:meth:`~rehabctl.control.impedance.FixtureImpedanceController.step`: sense → fixture →
+  impedance, M and b given) and its parts, the controller's own model (M, b from MuJoCo), and
+  one simulated tick of the loop (simulator, controller, patient, logging).
+* :func:`trial` — wall time of one Panda-in-the-loop trial, in the format of
+  :data:`rehabctl.bench.trials.TRIALS`.
+
+Numbers depend on the machine and its load; compare ratios, not absolute times.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+def _best(fn, number: int, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter_ns()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter_ns() - t0) / number)
+    return best / 1e3
+
+
+def _runner(duration: float = 1.0):
+    from ..experiments import cobot_fixture as cf
+
+    cfg = cf.default_config()
+    runner = cf.TrialRunner(cfg)
+    fx = runner.controller.fixture
+    fx.chi, fx.delta = 500.0, 0.02
+    plan = cfg.patient.plan(runner.path, cfg.s0, duration, cfg.dt, seed=0)
+    runner.loop.run(runner.q0, plan, s0=cfg.s0)
+    return cfg, runner
+
+
+def step_timing(number: int = 5000, repeat: int = 7) -> dict:
+    """µs per call of the controller tick and its parts (see the module doc)."""
+    from ..sim.panda import ControllerModel
+
+    cfg, runner = _runner()
+    sim, ctl = runner.loop.sim, runner.controller
+    imp, fx = ctl.impedance, ctl.fixture
+    dyn = ControllerModel(runner.robot)
+    sim.begin_tick()  # the state at the end of the 1 s trial (moving, interacting)
+    q, dq, w = sim.q.copy(), sim.dq.copy(), sim.wrench.copy()
+    M, b = (a.copy() for a in dyn.update(q, dq))
+    dt = cfg.dt
+    out = ctl.fixture_output
+    s_state = fx.state
+    sensed = imp.sense(q, dq, w)
+    x, f = sensed.x.copy(), sensed.force.copy()
+    res = {
+        "controller_step_us": _best(lambda: ctl.step(q, dq, w, M, b, dt), number, repeat),
+        "sense_us": _best(lambda: imp.sense(q, dq, w), number, repeat),
+        "fixture_step_us": _best(lambda: fx.step(x, f, dt, out), number, repeat),
+        "impedance_torque_us": _best(
+            lambda: imp.torque(q, dq, M, b, out.xd_dot, out.xd_ddot, out.elastic_force, dt),
+            number,
+            repeat,
+        ),
+        "kernels_only_us": _best(
+            lambda: (imp.kernel("sense")(), fx.kernel("step")(), imp.kernel("control")()),
+            number,
+            repeat,
+        ),
+        "controller_model_us": _best(lambda: dyn.update(q, dq), number, repeat),
+        "backend": imp.backend,
+    }
+    fx.reset(*s_state)
+    duration = 2.0
+    plan = cfg.patient.plan(runner.path, cfg.s0, duration, dt, seed=1)
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        runner.loop.run(runner.q0, plan, s0=cfg.s0)
+        best = min(best, time.perf_counter() - t0)
+    res["simulated_tick_us"] = 1e6 * best / plan.steps
+    res["controller_tick_with_model_us"] = res["controller_step_us"] + res["controller_model_us"]
+    return res
+
+
+def trial(duration: float = 10.0) -> dict:
+    """Wall time of one Panda-in-the-loop trial (χ = 500 N/m, δ = 0.02 m, m = 5, b = 15)."""
+    from ..experiments import cobot_fixture as cf
+
+    cfg = cf.default_config()
+    runner = cf.TrialRunner(cfg)
+    fx = runner.controller.fixture
+    fx.chi, fx.delta = 500.0, 0.02
+    plan = cfg.patient.plan(runner.path, cfg.s0, duration, cfg.dt, seed=0)
+    t0 = time.perf_counter()
+    runner.loop.run(runner.q0, plan, s0=cfg.s0)
+    wall = time.perf_counter() - t0
+    return {
+        "trial": "cobot-fixture Panda in the loop",
+        "simulated_s": duration,
+        "wall_s": wall,
+        "x_real_time": duration / wall,
+    }
+
+
+def main() -> None:  # pragma: no cover - manual use: python -m rehabctl.bench.cobot
+    r = step_timing()
+    for k, v in r.items():
+        print(f"{k:32s} {v:.2f}" if isinstance(v, float) else f"{k:32s} {v}")
+    print(trial())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

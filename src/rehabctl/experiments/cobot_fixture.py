@@ -1,0 +1,931 @@
+"""Paper 002 §IV: a guiding virtual fixture on a Franka Panda in MuJoCo, simulated patient.
+
+The therapist's demonstration is a figure-eight (lemniscate of Gerono, 0.30 m × 0.15 m in the
+horizontal plane at (0.5, 0, 0.3) m in the Panda's base frame, one 8 s loop sampled at 1 kHz
+with 0.5 mm noise, :func:`rehabctl.paths.figure_eight_demonstration`), fitted by the smoothing
+spline of eq. (28)–(29) (2 Hz cut-off) and reparameterised by arc length (closed path,
+L ≈ 0.91 m). The Panda (MuJoCo, URDF torque limits 87/87/87/87/12/12/12 N·m, F/T sensor under
+a 0.2 kg handle) runs the controller at 1 kHz: the proxy of eq. (7)–(8) driven by the measured
+force, the band-type elastic force of eq. (24)–(27) (κ = 1000 N/m tangentially, saturated at
+50 N), the Cartesian impedance of eq. (9)–(15) with the sign fixes, orientation held (handle
+pointing down, flange axes parallel to the base axes), and the null-space joint-range objective
+of eq. (30)–(32) with the square. M(q) and b(q, q̇) come from the controller's own model; it
+sees only q, q̇ and the F/T wrench.
+
+The patient (:mod:`rehabctl.sim.patient`) is an impedance towards an intent point that runs
+along the path at 0.1 m/s and drifts off it (15 mm per axis below 0.5 Hz), with force noise
+and saturation. A trial is the 1 s start ramp plus one lap of the intent (10.1 s); statistics
+use t ≥ 1 s. Conditions: χ ∈ {100, 500, 2500} N/m × δ ∈ {0.01, 0.02, 0.03} m with m = 5 kg,
+b = 15 N·s/m (the sweep, Fig. 8–11); m = 1 kg, b = 3 N·s/m at χ = 500 N/m, δ = 0.03 m
+(Fig. 12); F_a = ±1 N at the same χ, δ with m = 5, b = 15 (Fig. 13). Ten repetitions each;
+repetition r uses patient seed 1000·seed + r in every condition (common random numbers), so
+conditions are compared on the same patients. Repetitions run in parallel worker processes.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field, replace
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .. import paths
+from ..control.fixture import GuidingFixture, saturation_radius
+from ..control.impedance import CartesianImpedance, FixtureImpedanceController, ImpedanceGains
+from ..robots import panda
+from ..sim.panda import PandaFixtureLoop, TrialLog, inverse_kinematics, passivity_balance
+from ..sim.patient import PatientModel
+from .results import Claim, ExperimentResult
+
+NAME = "cobot-fixture"
+
+#: handle pointing down: flange x along base x, flange z along −base z (axes parallel to the base)
+ORIENTATION = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
+GROUPS = ("sweep", "light", "assist")
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """The simulated therapist recording and its fit (eq. 28–29)."""
+
+    width: float = 0.30  # m
+    height: float = 0.15  # m
+    center: tuple[float, float, float] = (0.5, 0.0, 0.3)  # m, Panda base frame
+    plane: str = "horizontal"
+    period: float = 8.0  # s per loop
+    noise: float = 5e-4  # m
+    speed_variation: float = 0.4
+    cutoff_hz: float = 2.0  # smoothing of eq. (29) via lam_from_cutoff
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class CobotConfig:
+    chis: tuple[float, ...] = (100.0, 500.0, 2500.0)  # N/m
+    deltas: tuple[float, ...] = (0.01, 0.02, 0.03)  # m
+    repetitions: int = 10
+    mass: float = 5.0  # kg, proxy (sweep)
+    damping: float = 15.0  # N s/m
+    light_mass: float = 1.0  # kg (Fig. 12)
+    light_damping: float = 3.0  # N s/m
+    condition_chi: float = 500.0  # N/m: χ of the m, b and assist comparisons (not printed)
+    condition_delta: float = 0.03  # m (Fig. 12: δ = 0.03 m)
+    assist: tuple[float, ...] = (1.0, -1.0)  # N (Fig. 13)
+    kappa: float = 1000.0  # N/m, tangential spring (eq. 25; not printed)
+    max_force: float = 50.0  # N, saturation of the barrier (DESIGN item 9)
+    laps: float = 1.0  # intent laps per trial after the ramp
+    s0: float = 0.0  # m, start on the path
+    dt: float = 1e-3  # s (1 kHz)
+    seed: int = 0
+    workers: int = 2
+    passivity_tolerance: float = 0.01  # J (see the report notes)
+    assist_tolerance: float = 0.15  # N
+    series_every: int = 10  # Parquet and box-plot samples every 10 ms
+    convergence_check: bool = True  # re-run one trial at dt/2 (passivity residual ∝ dt)
+    demo: DemoConfig = field(default_factory=DemoConfig)
+    patient: PatientModel = field(default_factory=PatientModel)
+    gains: ImpedanceGains = field(default_factory=ImpedanceGains)
+
+
+def default_config(seed: int | None = None, robot: bool = True) -> CobotConfig:
+    """The paper's conditions. The robot is always in the loop (``robot`` is accepted for the
+    ``reproduce`` interface and ignored)."""
+    cfg = CobotConfig()
+    return replace(cfg, seed=cfg.seed if seed is None else int(seed))
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    group: str  # "sweep", "light" or "assist"
+    chi: float
+    delta: float
+    mass: float
+    damping: float
+    f_assist: float
+    rep: int
+    seed: int
+
+    @property
+    def label(self) -> str:
+        extra = f"_fa{self.f_assist:+g}" if self.f_assist else ""
+        return (
+            f"{self.group}_chi{self.chi:g}_delta{self.delta:g}_m{self.mass:g}_b{self.damping:g}"
+            f"{extra}_r{self.rep}"
+        )
+
+
+def trial_specs(cfg: CobotConfig) -> list[TrialSpec]:
+    """Every trial: the χ × δ sweep, then the light-proxy and the assist/resist trials."""
+    seeds = [1000 * cfg.seed + r for r in range(cfg.repetitions)]
+    out = [
+        TrialSpec("sweep", c, d, cfg.mass, cfg.damping, 0.0, r, s)
+        for c, d in itertools.product(cfg.chis, cfg.deltas)
+        for r, s in enumerate(seeds)
+    ]
+    c, d = cfg.condition_chi, cfg.condition_delta
+    out += [
+        TrialSpec("light", c, d, cfg.light_mass, cfg.light_damping, 0.0, r, s)
+        for r, s in enumerate(seeds)
+    ]
+    out += [
+        TrialSpec("assist", c, d, cfg.mass, cfg.damping, fa, r, s)
+        for fa in cfg.assist
+        for r, s in enumerate(seeds)
+    ]
+    return out
+
+
+def n_trials(cfg: CobotConfig) -> int:
+    """Progress ticks of :func:`run`: every trial, plus the time-step convergence check."""
+    return len(trial_specs(cfg)) + (1 if cfg.convergence_check else 0)
+
+
+def build_demonstration(d: DemoConfig) -> paths.Demonstration:
+    return paths.figure_eight_demonstration(
+        width=d.width,
+        height=d.height,
+        center=d.center,
+        plane=d.plane,  # type: ignore[arg-type]
+        period=d.period,
+        noise=d.noise,
+        speed_variation=d.speed_variation,
+        closed=True,
+        seed=d.seed,
+    )
+
+
+def build_path(d: DemoConfig) -> paths.Path:
+    demo = build_demonstration(d)
+    return paths.path_from_demonstration(
+        demo.positions, demo.sample_period, cutoff=d.cutoff_hz, closed=True
+    )
+
+
+def trial_duration(cfg: CobotConfig, path_length: float) -> float:
+    """T_r + laps·L/v, rounded to whole steps [s]."""
+    p = cfg.patient
+    T = p.ramp_time + cfg.laps * path_length / p.speed
+    return round(T / cfg.dt) * cfg.dt
+
+
+class TrialRunner:
+    """Everything one process needs to run trials: path, robot, kernels, loop, start pose."""
+
+    def __init__(self, cfg: CobotConfig) -> None:
+        self.cfg = cfg
+        self.path = build_path(cfg.demo)
+        self.robot = panda()
+        R_d = np.array(ORIENTATION)
+        imp = CartesianImpedance.from_robot(self.robot, R_d, cfg.gains)
+        fx = GuidingFixture(
+            self.path,
+            cfg.mass,
+            cfg.damping,
+            cfg.chis[0],
+            cfg.deltas[0],
+            cfg.kappa,
+            max_force=cfg.max_force,
+        )
+        self.controller = FixtureImpedanceController(fx, imp)
+        self.loop = PandaFixtureLoop(self.robot, self.controller, cfg.patient)
+        self.q0 = inverse_kinematics(self.robot, self.path.position(cfg.s0), R_d)
+        self.duration = trial_duration(cfg, self.path.length)
+        self.K_D = imp.damping_matrix
+
+    def run(self, spec: TrialSpec) -> dict:
+        cfg = self.cfg
+        fx = self.controller.fixture
+        fx.f_assist = 0.0
+        fx.mass, fx.damping = spec.mass, spec.damping
+        fx.chi, fx.delta = spec.chi, spec.delta
+        fx.f_assist = spec.f_assist
+        plan = cfg.patient.plan(self.path, cfg.s0, self.duration, cfg.dt, spec.seed)
+        t0 = time.perf_counter()
+        log = self.loop.run(self.q0, plan, s0=cfg.s0)
+        wall = time.perf_counter() - t0
+        bal = passivity_balance(log, spec.damping, self.K_D, spec.f_assist, cfg.passivity_tolerance)
+        return summarize(spec, log, bal, cfg, wall, self.robot.torque_limits)
+
+
+def _normal_force(log: TrialLog, force: np.ndarray) -> np.ndarray:
+    t = log.tangent
+    return np.linalg.norm(force - t * np.sum(t * force, axis=1, keepdims=True), axis=1)
+
+
+def summarize(
+    spec: TrialSpec, log: TrialLog, bal, cfg: CobotConfig, wall: float, torque_limits
+) -> dict:
+    """Scalar metrics, box-plot samples and the down-sampled series of one trial."""
+    win = log.t >= cfg.patient.ramp_time
+    nd = log.normal_deviation
+    fn_meas = _normal_force(log, log.f_meas)
+    fn_true = _normal_force(log, log.f_true)
+    f_tan_true = np.sum(log.tangent * log.f_true, axis=1)
+    fmeas_norm = np.linalg.norm(log.f_meas, axis=1)
+    ratio = np.max(np.abs(log.tau) / np.asarray(torque_limits), axis=1)
+    metrics = {
+        "normal_deviation_mean_m": float(np.mean(nd[win])),
+        "normal_deviation_max_m": float(np.max(nd)),
+        "normal_deviation_p95_m": float(np.percentile(nd[win], 95)),
+        "tangential_deviation_mean_abs_m": float(np.mean(np.abs(log.tangential_deviation[win]))),
+        "normal_force_mean_N": float(np.mean(fn_meas[win])),
+        "normal_force_peak_N": float(np.max(fn_meas[win])),
+        "normal_force_true_mean_N": float(np.mean(fn_true[win])),
+        "normal_force_true_peak_N": float(np.max(fn_true[win])),
+        "force_peak_N": float(np.max(fmeas_norm[win])),
+        "tangential_force_mean_N": float(np.mean(log.f_tan[win])),
+        "tangential_force_mean_abs_N": float(np.mean(np.abs(log.f_tan[win]))),
+        "tangential_force_true_mean_N": float(np.mean(f_tan_true[win])),
+        "proxy_speed_mean_m_per_s": float(np.mean(log.s_dot[win])),
+        "barrier_saturated_steps": int(np.sum(log.barrier_saturated)),
+        "breached_steps": int(np.sum(log.breached)),
+        "force_clipped_steps": int(np.sum(log.force_clipped)),
+        "torque_saturated_steps": int(np.sum(log.torque_saturated)),
+        "max_torque_ratio": float(np.max(ratio)),
+        "w_start": float(log.w[0]),
+        "w_max": float(np.max(log.w)),
+        "orientation_error_max_rad": float(np.max(log.orientation_error)),
+        "force_measurement_error_rms_N": float(
+            np.sqrt(np.mean(np.sum((log.f_meas - log.f_true)[win] ** 2, axis=1)))
+        ),
+        "passivity": bal.summary(),
+        "wall_s": wall,
+        "simulated_s": float(log.steps * log.dt),
+    }
+    e = cfg.series_every
+    sl = slice(0, None, e)
+    samples = {
+        "normal_deviation": nd[win][::e],
+        "normal_force": fn_meas[win][::e],
+        "tangential_force": log.f_tan[win][::e],
+    }
+    series = {"t": log.t[sl], "s": log.s[sl], "s_dot": log.s_dot[sl]}
+    for name, arr in (("x", log.x), ("x_d", log.x_d), ("f_meas", log.f_meas)):
+        for i in range(3):
+            series[f"{name}_{i + 1}"] = arr[sl, i]
+    for i in range(3):
+        series[f"f_true_{i + 1}"] = log.f_true[sl, i]
+        series[f"intent_{i + 1}"] = log.intent[sl, i]
+    series.update(
+        {
+            "normal_deviation": nd[sl],
+            "tangential_force": log.f_tan[sl],
+            "normal_force": fn_meas[sl],
+            "storage": log.storage[sl, 0],
+            "stored_minus_initial": bal.stored[sl],
+            "human_work": bal.human[sl],
+            "supplied": bal.supplied[sl],
+            "dissipated": bal.dissipated[sl],
+            "passivity_margin": bal.margin[sl],
+            "balance_residual": bal.residual[sl],
+            "w": log.w[sl],
+            "safety_event": np.maximum(
+                np.maximum(log.barrier_saturated, log.breached), log.force_clipped
+            )[sl],
+        }
+    )
+    return {
+        "spec": asdict(spec),
+        "label": spec.label,
+        "metrics": metrics,
+        "samples": samples,
+        "series": series,
+    }
+
+
+# ----------------------------------------------------------------------------- parallel runs
+_RUNNER: TrialRunner | None = None
+
+
+def _init_worker(cfg: CobotConfig) -> None:
+    global _RUNNER
+    _RUNNER = TrialRunner(cfg)
+
+
+def _run_in_worker(spec: TrialSpec) -> dict:
+    assert _RUNNER is not None
+    return _RUNNER.run(spec)
+
+
+def run_trials(
+    cfg: CobotConfig,
+    specs: list[TrialSpec],
+    progress: Callable[[str], None] | None = None,
+    runner: TrialRunner | None = None,
+) -> tuple[dict[str, dict], dict[str, float]]:
+    """Run ``specs`` on ``cfg.workers`` processes (in this process for 1 worker); returns the
+    summaries by label and the wall time of each group [s]."""
+    results: dict[str, dict] = {}
+    walls: dict[str, float] = {}
+    workers = max(1, min(int(cfg.workers), os.cpu_count() or 1, len(specs)))
+    phases = [[s for s in specs if s.group == g] for g in GROUPS]
+    phases = [p for p in phases if p]
+
+    def done(res: dict) -> None:
+        results[res["label"]] = res
+        if progress:
+            progress(res["label"])
+
+    if workers == 1:
+        runner = runner or TrialRunner(cfg)
+        for phase in phases:
+            t0 = time.perf_counter()
+            for s in phase:
+                done(runner.run(s))
+            walls[phase[0].group] = time.perf_counter() - t0
+        return results, walls
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_init_worker, initargs=(cfg,)
+    ) as ex:
+        for phase in phases:
+            t0 = time.perf_counter()
+            futures = [ex.submit(_run_in_worker, s) for s in phase]
+            for f in as_completed(futures):
+                done(f.result())
+            walls[phase[0].group] = time.perf_counter() - t0
+    return results, walls
+
+
+# ----------------------------------------------------------------------------- aggregation
+def _mean(xs) -> float:
+    return float(np.mean(xs)) if len(xs) else math.nan
+
+
+def condition_metrics(results: dict[str, dict], specs: list[TrialSpec]) -> dict[str, dict]:
+    """Per condition (group, χ, δ, m, b, F_a): means over repetitions and extremes."""
+    keyf = lambda s: (s.group, s.chi, s.delta, s.mass, s.damping, s.f_assist)  # noqa: E731
+    out: dict[str, dict] = {}
+    for key, grp in itertools.groupby(sorted(specs, key=keyf), key=keyf):
+        ms = [results[s.label]["metrics"] for s in grp]
+        g, c, d, m, b, fa = key
+        name = f"{g}_chi{c:g}_delta{d:g}_m{m:g}_b{b:g}" + (f"_fa{fa:+g}" if fa else "")
+        pas = [x["passivity"] for x in ms]
+        out[name] = {
+            "group": g,
+            "chi": c,
+            "delta": d,
+            "mass": m,
+            "damping": b,
+            "f_assist": fa,
+            "repetitions": len(ms),
+            "normal_deviation_mean_m": _mean([x["normal_deviation_mean_m"] for x in ms]),
+            "normal_deviation_max_m": float(max(x["normal_deviation_max_m"] for x in ms)),
+            "normal_force_mean_N": _mean([x["normal_force_mean_N"] for x in ms]),
+            "normal_force_peak_mean_N": _mean([x["normal_force_peak_N"] for x in ms]),
+            "normal_force_peak_median_N": float(np.median([x["normal_force_peak_N"] for x in ms])),
+            "normal_force_peak_max_N": float(max(x["normal_force_peak_N"] for x in ms)),
+            "tangential_force_mean_N": _mean([x["tangential_force_mean_N"] for x in ms]),
+            "tangential_force_mean_abs_N": _mean([x["tangential_force_mean_abs_N"] for x in ms]),
+            "proxy_speed_mean_m_per_s": _mean([x["proxy_speed_mean_m_per_s"] for x in ms]),
+            "breached_steps": int(sum(x["breached_steps"] for x in ms)),
+            "barrier_saturated_steps": int(sum(x["barrier_saturated_steps"] for x in ms)),
+            "torque_saturated_steps": int(sum(x["torque_saturated_steps"] for x in ms)),
+            "max_torque_ratio": float(max(x["max_torque_ratio"] for x in ms)),
+            "w_max": float(max(x["w_max"] for x in ms)),
+            "orientation_error_max_rad": float(max(x["orientation_error_max_rad"] for x in ms)),
+            "passivity_min_margin_J": float(min(p["min_margin_J"] for p in pas)),
+            "passivity_max_abs_residual_J": float(max(p["max_abs_residual_J"] for p in pas)),
+            "passivity_all_hold": bool(all(p["holds"] for p in pas)),
+        }
+    return out
+
+
+def _cond(per: dict, group: str, chi, delta, m, b, fa=0.0) -> dict:
+    name = f"{group}_chi{chi:g}_delta{delta:g}_m{m:g}_b{b:g}" + (f"_fa{fa:+g}" if fa else "")
+    return per[name]
+
+
+def claims(
+    cfg: CobotConfig, per: dict, results: dict[str, dict], convergence: dict | None = None
+) -> list[Claim]:
+    out: list[Claim] = []
+    src = "paper 002 §IV-C"
+    # 1. the channel is never left
+    worst = {}
+    for r in results.values():
+        d = r["spec"]["delta"]
+        worst[d] = max(worst.get(d, 0.0), r["metrics"]["normal_deviation_max_m"])
+    breaches = sum(r["metrics"]["breached_steps"] for r in results.values())
+    saturated = sum(r["metrics"]["barrier_saturated_steps"] for r in results.values())
+    out.append(
+        Claim(
+            "‖x̃⊥‖ < δ always (every tick of every trial)",
+            all(v < d for d, v in worst.items()) and breaches == 0,
+            "; ".join(f"δ = {d * 1e3:g} mm: max {v * 1e3:.2f} mm" for d, v in sorted(worst.items()))
+            + f"; ticks with ‖x̃⊥‖ ≥ δ: {breaches}, with the barrier saturated: {saturated} "
+            f"(of {sum(round(r['metrics']['simulated_s'] / cfg.dt) for r in results.values())})",
+            src + ", Fig. 8",
+        )
+    )
+    m, b = cfg.mass, cfg.damping
+    # 2. mean deviation decreases with χ
+    ok, ev = True, []
+    for d in cfg.deltas:
+        v = [_cond(per, "sweep", c, d, m, b)["normal_deviation_mean_m"] for c in cfg.chis]
+        ok &= all(x > y for x, y in itertools.pairwise(v))
+        ev.append(f"δ = {d * 1e3:g} mm: " + " > ".join(f"{x * 1e3:.2f}" for x in v) + " mm")
+    out.append(
+        Claim(
+            "the mean deviation ‖x̃⊥‖ decreases as χ grows, for each δ (mean over 10 repetitions "
+            f"of the per-trial mean; χ = {', '.join(f'{c:g}' for c in cfg.chis)} N/m)",
+            bool(ok),
+            "; ".join(ev),
+            src + ", Fig. 9",
+        )
+    )
+    # 3. peak forces are largest for the smallest χ
+    ok, ev = True, []
+    c0 = min(cfg.chis)
+    for d in cfg.deltas:
+        v = {c: _cond(per, "sweep", c, d, m, b)["normal_force_peak_mean_N"] for c in cfg.chis}
+        ok &= all(v[c0] > v[c] for c in cfg.chis if c != c0)
+        ev.append(f"δ = {d * 1e3:g} mm: " + ", ".join(f"χ={c:g}: {x:.2f} N" for c, x in v.items()))
+    out.append(
+        Claim(
+            f"peak normal forces are largest for the smallest χ ({c0:g} N/m), for each δ (mean "
+            "over repetitions of the per-trial peak of ‖F̂⊥‖)",
+            bool(ok),
+            "; ".join(ev),
+            src + ", Fig. 11",
+        )
+    )
+    c, d = cfg.condition_chi, cfg.condition_delta
+    std = _cond(per, "sweep", c, d, m, b) if c in cfg.chis and d in cfg.deltas else None
+    # 4. light proxy
+    if std is not None and cfg.repetitions:
+        lt = _cond(per, "light", c, d, cfg.light_mass, cfg.light_damping)
+        out.append(
+            Claim(
+                f"m = {cfg.light_mass:g} kg, b = {cfg.light_damping:g} N·s/m lowers the "
+                f"tangential user force vs m = {m:g} kg, b = {b:g} N·s/m (mean |F∥|, χ = {c:g} "
+                f"N/m, δ = {d:g} m)",
+                lt["tangential_force_mean_abs_N"] < std["tangential_force_mean_abs_N"],
+                f"mean |F∥| {lt['tangential_force_mean_abs_N']:.3f} N vs "
+                f"{std['tangential_force_mean_abs_N']:.3f} N; mean F∥ "
+                f"{lt['tangential_force_mean_N']:.3f} N vs {std['tangential_force_mean_N']:.3f} N",
+                src + ", Fig. 12",
+            )
+        )
+        # 5. assist / resist
+        ok, ev = True, []
+        for fa in cfg.assist:
+            a = _cond(per, "assist", c, d, m, b, fa)
+            shift = a["tangential_force_mean_N"] - std["tangential_force_mean_N"]
+            ok &= abs(shift + fa) <= cfg.assist_tolerance
+            ev.append(f"F_a = {fa:+g} N: shift {shift:+.4f} N (expected {-fa:+g} N)")
+        out.append(
+            Claim(
+                "±1 N assist/resist shifts the mean tangential user force by ∓1 N "
+                f"(± {cfg.assist_tolerance:g} N)",
+                bool(ok),
+                "; ".join(ev),
+                src + ", Fig. 13",
+            )
+        )
+    # 6. passivity
+    pas = [r["metrics"]["passivity"] for r in results.values()]
+    conv = ""
+    if convergence:
+        conv = (
+            f"; on {convergence['trial']}: without the URDF's joint damping (unmodelled by the "
+            f"controller) halving dt divides the residual by {convergence['ratio']:.2f} (first "
+            "order: discretisation); the joint damping adds "
+            f"{convergence['joint_damping_share_J'] * 1e3:+.2f} mJ"
+        )
+    out.append(
+        Claim(
+            "passivity: S(t) − S(0) ≤ ∫ẋᵀF_h dt + ∫F_a ṡ dt + ∫P_curv dt + ∫P_sens dt + "
+            f"{cfg.passivity_tolerance:g} J at every tick of every trial",
+            all(p["holds"] for p in pas),
+            f"{sum(p['holds'] for p in pas)}/{len(pas)} trials; max over trials and ticks "
+            f"t > 0 of S(t) − S(0) − supplied: {max(p['worst_excess_J'] for p in pas):+.2e} J "
+            f"(≤ 0: holds without the tolerance); energy-balance residual ≤ "
+            f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ{conv}",
+            "paper 002 §III-A, eq. (17)-(20)",
+        )
+    )
+    return out
+
+
+# ----------------------------------------------------------------------------- figures
+def _channel(path: paths.Path, delta: float, n: int = 1500):
+    s, p = path.sample(n)
+    t = path.tangent(s)
+    nrm = np.cross([0.0, 0.0, 1.0], t)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return p, p + delta * nrm, p - delta * nrm
+
+
+def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
+    nr, nc = len(cfg.deltas), len(cfg.chis)
+    fig, axes = plt.subplots(nr, nc, figsize=(4.2 * nc, 2.6 * nr), squeeze=False)
+    for i, d in enumerate(cfg.deltas):
+        p, lo, hi = _channel(path, d)
+        for j, c in enumerate(cfg.chis):
+            ax = axes[i, j]
+            ax.fill(np.r_[lo[:, 0], hi[::-1, 0]], np.r_[lo[:, 1], hi[::-1, 1]], color="0.92", lw=0)
+            ax.plot(lo[:, 0], lo[:, 1], color="0.6", lw=0.5)
+            ax.plot(hi[:, 0], hi[:, 1], color="0.6", lw=0.5)
+            for r in range(cfg.repetitions):
+                key = TrialSpec("sweep", c, d, cfg.mass, cfg.damping, 0.0, r, 0).label
+                if key not in results:
+                    continue
+                sr = results[key]["series"]
+                ax.plot(sr["x_1"], sr["x_2"], lw=0.5, color="C0" if r else "C3", alpha=0.6)
+            ax.plot(p[:, 0], p[:, 1], color="k", lw=0.8, ls="--")
+            ax.set_aspect("equal")
+            ax.set_title(f"χ = {c:g} N/m, δ = {d * 100:g} cm", fontsize=9)
+            ax.tick_params(labelsize=7)
+    fig.suptitle(
+        "Executed grip paths (blue; repetition 0 red), reference (dashed), channel ±δ "
+        "in the plane (cf. paper 002 Fig. 8)"
+    )
+    fig.tight_layout()
+    return fig
+
+
+def _box_by_chi(ax, cfg, data: dict, ylabel: str, scale: float = 1.0, deltas_line=False):
+    width = 0.8 / len(cfg.deltas)
+    handles = []
+    for k, d in enumerate(cfg.deltas):
+        pos = [j + (k - (len(cfg.deltas) - 1) / 2) * width for j in range(len(cfg.chis))]
+        vals = [np.asarray(data[(c, d)]) * scale for c in cfg.chis]
+        bp = ax.boxplot(
+            vals,
+            positions=pos,
+            widths=width * 0.85,
+            patch_artist=True,
+            showfliers=False,
+            medianprops={"color": "k"},
+        )
+        for patch in bp["boxes"]:
+            patch.set_facecolor(f"C{k}")
+            patch.set_alpha(0.7)
+        handles.append(bp["boxes"][0])
+        if deltas_line:
+            ax.axhline(d * scale, color=f"C{k}", ls=":", lw=1)
+    ax.set_xticks(range(len(cfg.chis)), [f"χ = {c:g}" for c in cfg.chis])
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(handles, [f"δ = {d * 100:g} cm" for d in cfg.deltas], fontsize=8)
+
+
+def _gather(cfg, results, key: str, per_trial: str | None = None) -> dict:
+    out: dict = {}
+    for r in results.values():
+        s = r["spec"]
+        if s["group"] != "sweep":
+            continue
+        v = [r["metrics"][per_trial]] if per_trial else list(r["samples"][key])
+        out.setdefault((s["chi"], s["delta"]), []).extend(v)
+    return out
+
+
+def figure_box(cfg, results, which: str):
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    if which == "deviation":
+        _box_by_chi(ax, cfg, _gather(cfg, results, "normal_deviation"), "‖x̃⊥‖ [mm]", 1e3, True)
+        ax.set_title("Deviation from the path in the normal direction (cf. Fig. 9); dotted: δ")
+    elif which == "normal_force":
+        _box_by_chi(ax, cfg, _gather(cfg, results, "normal_force"), "‖F̂⊥‖ [N]")
+        ax.set_title("Normal force exchanged, all samples (cf. Fig. 10)")
+    else:
+        _box_by_chi(ax, cfg, _gather(cfg, results, "", "normal_force_peak_N"), "peak ‖F̂⊥‖ [N]")
+        ax.set_title("Peak normal force per trial (cf. Fig. 11)")
+    fig.tight_layout()
+    return fig
+
+
+def _samples(results, group: str, m: float, b: float, fa: float, chi: float, delta: float):
+    vals = []
+    for r in results.values():
+        s = r["spec"]
+        if (s["group"], s["mass"], s["damping"], s["f_assist"], s["chi"], s["delta"]) == (
+            group,
+            m,
+            b,
+            fa,
+            chi,
+            delta,
+        ):
+            vals.extend(r["samples"]["tangential_force"])
+    return np.asarray(vals)
+
+
+def figure12(cfg, results):
+    c, d = cfg.condition_chi, cfg.condition_delta
+    std = _samples(results, "sweep", cfg.mass, cfg.damping, 0.0, c, d)
+    lt = _samples(results, "light", cfg.light_mass, cfg.light_damping, 0.0, c, d)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.boxplot([std, lt], showfliers=False, patch_artist=True, medianprops={"color": "k"})
+    ax.set_xticks(
+        [1, 2],
+        [
+            f"m = {cfg.mass:g} kg, b = {cfg.damping:g}",
+            f"m = {cfg.light_mass:g}, b = {cfg.light_damping:g}",
+        ],
+    )
+    ax.set_ylabel("F∥ = φ′ᵀF̂_h [N]")
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_title(f"Tangential user force (χ = {c:g} N/m, δ = {d:g} m; cf. Fig. 12)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def figure13(cfg, results):
+    c, d = cfg.condition_chi, cfg.condition_delta
+    groups = [("standard", _samples(results, "sweep", cfg.mass, cfg.damping, 0.0, c, d))]
+    for fa in cfg.assist:
+        name = f"{'assist' if fa > 0 else 'resist'} {fa:+g} N"
+        groups.append((name, _samples(results, "assist", cfg.mass, cfg.damping, fa, c, d)))
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ax.boxplot(
+        [g[1] for g in groups], showfliers=False, patch_artist=True, medianprops={"color": "k"}
+    )
+    ax.set_xticks(range(1, len(groups) + 1), [g[0] for g in groups])
+    for k, (_, v) in enumerate(groups):
+        ax.plot(k + 1, np.mean(v), "D", color="C3", ms=5)
+    ax.set_ylabel("F∥ [N]  (◆ mean)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_title(
+        "Tangential user force with a virtual assist/resist force (cf. Fig. 13)", fontsize=10
+    )
+    fig.tight_layout()
+    return fig
+
+
+def figure_passivity(cfg, results):
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    label = next(
+        (
+            k
+            for k, r in results.items()
+            if r["spec"]["group"] == "assist" and r["spec"]["f_assist"] > 0
+        ),
+        next(iter(results)),
+    )
+    sr = results[label]["series"]
+    ax = axes[0]
+    ax.plot(sr["t"], sr["stored_minus_initial"], label="S(t) − S(0)")
+    ax.plot(sr["t"], sr["human_work"], label="∫ẋᵀF_h dt")
+    ax.plot(sr["t"], sr["supplied"], label="+ assist, curvature, sensing", ls="--")
+    ax.plot(sr["t"], sr["dissipated"], label="dissipated ∫(bṡ² + x̃̇ᵀK_Dx̃̇)", lw=0.8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("energy [J]")
+    ax.set_title(label, fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    labels = list(results)
+    pas = [results[k]["metrics"]["passivity"] for k in labels]
+    ax = axes[1]
+    ax.plot([p["worst_excess_J"] for p in pas], ".", ms=4)
+    ax.axhline(cfg.passivity_tolerance, color="k", ls=":", label="tolerance")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_xlabel("trial")
+    ax.set_ylabel("max_{t>0} [S(t) − S(0) − supplied]  [J]")
+    ax.set_title("Passivity inequality per trial (≤ tolerance required)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax = axes[2]
+    ax.semilogy([max(p["max_abs_residual_J"], 1e-12) for p in pas], ".", ms=4)
+    ax.set_xlabel("trial")
+    ax.set_ylabel("max |energy-balance residual| [J]")
+    ax.set_title("Discretisation residual per trial", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    return fig
+
+
+def dt_convergence(runner: TrialRunner, spec: TrialSpec) -> dict:
+    """Where the energy-balance residual comes from, on one trial with the same
+    continuous-time patient: (A) the trial as run (dt, the URDF's joint damping, which the
+    controller's rigid-body model does not contain); (B) dt without joint damping (the
+    controller's model is then exact); (C) as B at dt/2. ratio = max|r_B| / max|r_C| ≈ 2 shows
+    that B's residual is first-order discretisation; r_A − r_B at the end is the share of the
+    unmodelled joint damping."""
+    cfg = runner.cfg
+    plan = cfg.patient.plan(runner.path, cfg.s0, runner.duration, cfg.dt, spec.seed)
+    runs = {}
+    for name, h, damped in (("A", cfg.dt, True), ("B", cfg.dt, False), ("C", cfg.dt / 2, False)):
+        robot = panda()
+        robot.model.opt.timestep = h
+        if not damped:
+            robot.model.dof_damping[:] = 0.0
+        imp = CartesianImpedance.from_robot(robot, np.array(ORIENTATION), cfg.gains)
+        fx = GuidingFixture(
+            runner.path,
+            spec.mass,
+            spec.damping,
+            spec.chi,
+            spec.delta,
+            cfg.kappa,
+            spec.f_assist,
+            cfg.max_force,
+        )
+        loop = PandaFixtureLoop(robot, FixtureImpedanceController(fx, imp), cfg.patient)
+        log = loop.run(runner.q0, plan if h == cfg.dt else plan.resampled(h), s0=cfg.s0)
+        r = passivity_balance(log, spec.damping, imp.damping_matrix, spec.f_assist, 0.0).residual
+        runs[name] = {
+            "dt_s": h,
+            "joint_damping": damped,
+            "max_abs_residual_J": float(np.max(np.abs(r))),
+            "final_residual_J": float(r[-1]),
+        }
+    b, c = runs["B"]["max_abs_residual_J"], runs["C"]["max_abs_residual_J"]
+    return {
+        "trial": spec.label,
+        "runs": runs,
+        "ratio": b / c if c > 0 else math.inf,
+        "joint_damping_share_J": runs["A"]["final_residual_J"] - runs["B"]["final_residual_J"],
+        "joint_damping_Nms_per_rad": float(np.max(runner.robot.model.dof_damping)),
+    }
+
+
+def barrier_shell(cfg: CobotConfig) -> dict:
+    """Per (χ, δ): the saturation radius z_s and the energy F_max(δ − z_s) the saturated barrier
+    can absorb between z_s and δ (a moving robot with more normal kinetic energy crosses δ)."""
+    out = {}
+    for c, d in itertools.product(cfg.chis, cfg.deltas):
+        zs = saturation_radius(c, d, cfg.max_force)
+        out[f"chi{c:g}_delta{d:g}"] = {
+            "saturation_radius_m": zs,
+            "shell_m": d - zs,
+            "shell_energy_J": cfg.max_force * (d - zs),
+        }
+    return out
+
+
+# ----------------------------------------------------------------------------- entry point
+def run(
+    cfg: CobotConfig | None = None, progress: Callable[[str], None] | None = None
+) -> ExperimentResult:
+    cfg = cfg or CobotConfig()
+    t_all = time.perf_counter()
+    runner = TrialRunner(cfg)  # compiles every kernel once (disk cache) before the workers
+    specs = trial_specs(cfg)
+    results, walls = run_trials(cfg, specs, progress, runner)
+    per = condition_metrics(results, specs)
+    worst = max(
+        (s for s in specs if s.group == "sweep"), key=lambda s: (-s.chi, -s.delta, -s.rep)
+    )  # smallest χ and δ, repetition 0: the harshest barrier
+    convergence = dt_convergence(runner, worst) if cfg.convergence_check else None
+    if progress and convergence:
+        progress("time-step convergence check")
+    out_claims = claims(cfg, per, results, convergence)
+    total_wall = time.perf_counter() - t_all
+    sim_s = sum(r["metrics"]["simulated_s"] for r in results.values())
+    trial_wall = sum(r["metrics"]["wall_s"] for r in results.values())
+    workers = max(1, min(int(cfg.workers), os.cpu_count() or 1, len(specs)))
+    metrics = {
+        "conditions": per,
+        "trials": {k: r["metrics"] for k, r in results.items()},
+        "timing": {
+            "workers": workers,
+            "wall_s_by_group": walls,
+            "wall_s_total": total_wall,
+            "trial_duration_s": runner.duration,
+            "simulated_s_total": sim_s,
+            "mean_trial_wall_s": trial_wall / max(len(results), 1),
+            "mean_step_us": 1e6 * trial_wall / max(sim_s / cfg.dt, 1),
+        },
+        "path": {
+            "length_m": runner.path.length,
+            "segments": runner.path.n_segments,
+            **{k: v for k, v in runner.path.metadata.items() if isinstance(v, int | float)},
+        },
+        "start_configuration_rad": runner.q0.tolist(),
+        "passivity_dt_convergence": convergence,
+        "barrier_saturation_shell": barrier_shell(cfg),
+    }
+    figures = {
+        "fig8_paths": figure8(cfg, runner.path, results),
+        "fig9_deviation": figure_box(cfg, results, "deviation"),
+        "fig10_normal_force": figure_box(cfg, results, "normal_force"),
+        "fig11_peak_force": figure_box(cfg, results, "peak"),
+    }
+    if cfg.condition_chi in cfg.chis and cfg.condition_delta in cfg.deltas and cfg.repetitions:
+        figures["fig12_tangential_mb"] = figure12(cfg, results)
+        figures["fig13_assist"] = figure13(cfg, results)
+    figures["passivity"] = figure_passivity(cfg, results)
+    p = cfg.patient
+    g = cfg.gains
+    shell = barrier_shell(cfg)
+    c0, d0 = min(cfg.chis), min(cfg.deltas)
+    sh0 = shell[f"chi{c0:g}_delta{d0:g}"]
+    c1 = max(cfg.chis)
+    sh1 = shell[f"chi{c1:g}_delta{d0:g}"]
+    return ExperimentResult(
+        name=NAME,
+        title="Guiding virtual fixture on a Franka Panda, simulated patient (paper 002, Fig. 8–13)",
+        summary=(
+            f"A figure-eight demonstrated once (simulated therapist, {cfg.demo.noise * 1e3:g} mm "
+            f"noise), fitted by a smoothing spline and parameterised by arc length "
+            f"(L = {runner.path.length:.3f} m), is the path of the admittance guiding fixture on "
+            "a Franka Panda in MuJoCo at 1 kHz (Cartesian impedance eq. 9–15 sign-corrected, "
+            "orientation held, null-space joint-range objective eq. 30–32, M and b from the "
+            "controller's own model, F/T sensing with handle compensation). A simulated patient "
+            f"(impedance {p.stiffness:g} N/m, {p.damping:g} N·s/m towards an intent moving at "
+            f"{p.speed:g} m/s along the path and drifting off it by {p.deviation_std * 1e3:g} mm "
+            f"per axis) does one lap per trial ({runner.duration:.2f} s). χ × δ = "
+            f"{list(cfg.chis)} N/m × {list(cfg.deltas)} m with m = {cfg.mass:g} kg, b = "
+            f"{cfg.damping:g} N·s/m; m = {cfg.light_mass:g}, b = {cfg.light_damping:g}; "
+            f"F_a = {list(cfg.assist)} N; {cfg.repetitions} repetitions each "
+            f"({len(specs)} trials on {workers} worker processes, "
+            f"{total_wall:.0f} s wall)."
+        ),
+        parameters={
+            "config": asdict(cfg),
+            "patient_model": p.describe(),
+            "orientation_R_d": [list(r) for r in ORIENTATION],
+            "impedance": {
+                "K_D_N_s_per_m": np.asarray(runner.K_D).tolist(),
+                "orientation_frequency_rad_per_s": g.orientation_frequency,
+                "orientation_zeta": g.orientation_zeta,
+                "nullspace_gain_Nm": g.nullspace_gain,
+                "nullspace_damping_Nms_per_rad": g.nullspace_damping,
+                "cartesian_coriolis": "C_A = 1/2 dM_A/dt (backward difference)"
+                if g.cartesian_coriolis
+                else "C_A = 0",
+            },
+            "fixture": {
+                "kappa_N_per_m": cfg.kappa,
+                "max_force_N": cfg.max_force,
+                "integrator": "zoh",
+            },
+            "robot": runner.robot.summary(),
+            "trial_duration_s": runner.duration,
+            "statistics_window": f"t >= {p.ramp_time:g} s (after the patient's start ramp)",
+        },
+        metrics=metrics,
+        claims=out_claims,
+        figures=figures,
+        captions={
+            "fig8_paths": "Executed grip paths in the horizontal plane for every χ, δ "
+            "(10 repetitions), reference path and channel ±δ (cf. paper Fig. 8).",
+            "fig9_deviation": "‖x̃⊥‖ (samples every 10 ms, t ≥ 1 s, 10 repetitions) per χ, δ "
+            "(cf. Fig. 9). Whiskers 1.5 IQR, outliers hidden.",
+            "fig10_normal_force": "Normal component of the measured user force ‖F̂⊥‖ (cf. Fig. 10).",
+            "fig11_peak_force": "Peak ‖F̂⊥‖ of each trial, 10 per box (cf. Fig. 11).",
+            "fig12_tangential_mb": "Tangential user force F∥ = φ′ᵀF̂_h for the two proxy "
+            "dynamics (cf. Fig. 12).",
+            "fig13_assist": "Tangential user force with F_a = 0, +1 N (assist), −1 N (resist) "
+            "(cf. Fig. 13).",
+            "passivity": "Left: energy balance of one assisted trial. Right: per trial, the "
+            "largest energy-balance residual and the smallest passivity margin.",
+        },
+        series={k: r["series"] for k, r in results.items()},
+        notes=[
+            "The patient is a model, not a person: an impedance towards an intent that moves at "
+            "its own pace and drifts off the path; its parameters were fixed before running "
+            "and are listed in metrics.json. Claims that depend on human behaviour (peak "
+            "forces, 'bouncing between the walls') test this model, not the paper's subject.",
+            "Not printed in the paper and chosen here: κ = 1000 N/m, K_D = 40 N·s/m · I, "
+            "orientation loop ωₒ = 40 rad/s, k₀ = 1000 N·m, null-space damping 2 N·m·s/rad, "
+            "barrier saturation 50 N, the figure-eight's size and position, and χ = 500 N/m "
+            "for the m, b and assist comparisons.",
+            "Eq. (10) is implemented with the minus signs (as printed it is unstable), with the "
+            "dynamically consistent J† of the 6-D task instead of J⁻¹, and C_A = ½Ṁ_A (a valid "
+            "choice satisfying the skew-symmetry condition, not implied by it); eq. (32) with "
+            "the square; eq. (30) is the torque projector I − JᵀJ†ᵀ added to eq. (9).",
+            "Passivity is checked with the terms eq. (20) omits accounted explicitly: the "
+            "assist force's energy ∫F_a ṡ dt, the curvature term ∫(f∥x̃⊥ − x̃∥F⊥)ᵀφ″ṡ dt "
+            "(Storage.curvature_power) and ∫ṡ φ′ᵀ(F̂_h − F_h) dt (the proxy is driven by the "
+            "sensor: handle inertia, one sample of delay). What remains, the energy-balance "
+            "residual, is the discretisation error (1 ms ZOH of the torques, the semi-implicit "
+            "integrator, the backward difference of M_A) plus the effect of the URDF's joint "
+            "damping, which the controller's rigid-body model leaves out; it is reported per "
+            "trial and split in metrics.json (passivity_dt_convergence). The "
+            f"tolerance {cfg.passivity_tolerance:g} J is fixed a priori (about 0.5% of the "
+            "user's work in one lap) and the largest violation without it is reported too.",
+            "Normal force and peak force use the measured force F̂_h (as the paper's sensor); "
+            "the true patient force statistics are in metrics.json as well.",
+            f"The barrier is saturated at {cfg.max_force:g} N (DESIGN item 9), so the channel "
+            "wall is finite: between the saturation radius z_s and δ it can absorb only "
+            f"F_max(δ − z_s) = {sh0['shell_energy_J'] * 1e3:.1f} mJ at χ = {c0:g} N/m, "
+            f"δ = {d0 * 1e3:g} mm (z_s = {sh0['saturation_radius_m'] * 1e3:.3f} mm), against "
+            f"{sh1['shell_energy_J'] * 1e3:.0f} mJ at χ = {c1:g} N/m. A robot reaching z_s with "
+            "more normal kinetic energy ½ v⊥ᵀM_A v⊥ than that crosses δ; such ticks are "
+            "flagged as safety events and counted in the first claim.",
+            "Peak forces: for this patient the normal force is, quasi-statically, the hand's "
+            "spring K_h(d − z) towards an intent deviating by d, balanced by the barrier at a "
+            "deviation z: a stiffer barrier keeps z smaller and the hand's spring more "
+            "stretched, so peaks grow with χ. The paper's opposite finding (small χ: the user "
+            "drifts freely, hits the wall and bounces) needs a user who reacts to the wall, "
+            "which this passive impedance model does not do; the model was not changed to "
+            "reproduce it.",
+            "Time-law: the patient's intent moves at its own pace, so the proxy speed, and with "
+            "it the mean tangential force (b·v ≈ 1.5 N for b = 15 N·s/m), is nearly the same in "
+            "every condition; the assist/resist shift is then −F_a almost exactly.",
+        ],
+    )
