@@ -54,16 +54,19 @@ def bench(
     All numbers come from the same run on this machine (ns per step, best of several
     repetitions); compare ratios, not absolute times, across machines.
     """
-    from .bench import runner, trials
+    from .bench import cobot, runner, trials
 
     with console.status("benchmarking…", spinner="dots") if not json_out else _null():
         results = runner.run(case or None, quick=quick)
         trial_results = (
             [] if case else [fn(duration=3.0 if quick else 30.0) for fn in trials.TRIALS.values()]
         )
+        cobot_step = {} if case else cobot.step_timing(number=500 if quick else 5000)
     if json_out:
-        typer.echo(json.dumps({"steps": results, "trials": trial_results}, indent=2))
+        payload = {"steps": results, "trials": trial_results, "cobot_tick": cobot_step}
+        typer.echo(json.dumps(payload, indent=2))
         return
+    out = Console(width=max(console.width, 110))  # the tables are wider than 80 columns
     table = Table(title="rehabctl bench — ns per step (lower is better)")
     for col in (
         "case",
@@ -93,7 +96,7 @@ def bench(
             "—" if r["numpy_oracle_ns"] is None else f"{r['numpy_oracle_ns']:.0f}",
             "—" if r["speedup_vs_oracle"] is None else f"{r['speedup_vs_oracle']:.0f}×",
         )
-    console.print(table)
+    out.print(table)
     if trial_results:
         tt = Table(title="whole trials (1 kHz)")
         for col in ("trial", "simulated [s]", "wall [s]", "× real time"):
@@ -102,7 +105,15 @@ def bench(
             tt.add_row(
                 r["trial"], f"{r['simulated_s']:g}", f"{r['wall_s']:.3f}", f"{r['x_real_time']:.0f}"
             )
-        console.print(tt)
+        out.print(tt)
+    if cobot_step:
+        ct = Table(title="paper 002 controller tick from Python (µs)")
+        ct.add_column("part", no_wrap=True)
+        ct.add_column("µs", justify="right")
+        for key, val in cobot_step.items():
+            if isinstance(val, float):
+                ct.add_row(key.removesuffix("_us"), f"{val:.2f}")
+        out.print(ct)
 
 
 class _null:
@@ -213,6 +224,36 @@ def info() -> None:
     console.print(f"C compiler: {comp[1] if comp else 'none (interpreted kernels)'}")
     console.print(f"fast Python call path: {'yes' if _fastcall else 'no (ctypes)'}")
     console.print(f"kernel cache: {cache_dir() / 'kernels'}")
+
+
+@app.command()
+def soak(
+    steps: Annotated[int, typer.Option(help="Fuzzed cycles in total (split over targets).")] = (
+        10_000_000
+    ),
+    target: Annotated[
+        list[str] | None,
+        typer.Option("--target", help="Only these targets (repeatable); default: all."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the scenario generator.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+) -> None:
+    """Fuzz the safety layer: NaN/inf/1e9 wrenches, spikes, sign flips, frozen samples,
+    bad readings, γ flipping, stops and resets, singular and flat constraints — and check
+    every command (finite, within its limits, stops in time). Exit code 1 on any violation."""
+    from .safety import fuzz
+
+    names = target or list(fuzz.TARGETS)
+    for name in names:
+        if name not in fuzz.TARGETS:
+            raise typer.BadParameter(f"unknown target {name!r}; known: {', '.join(fuzz.TARGETS)}")
+    results = fuzz.run_soak(steps, names, seed, console=None if json_out else console)
+    if json_out:
+        typer.echo(json.dumps([r.as_dict() for r in results], indent=2))
+    else:
+        console.print(fuzz.soak_table(results))
+    if any(r.violations for r in results):
+        raise typer.Exit(1)
 
 
 def main() -> None:  # pragma: no cover

@@ -49,4 +49,14 @@ def ellipse_robot(duration: float = 30.0) -> dict:
     }
 
 
-TRIALS = {"ellipse-virtual": ellipse_virtual, "ellipse-robot": ellipse_robot}
+def cobot_panda(duration: float = 10.0) -> dict:
+    from . import cobot
+
+    return cobot.trial(duration)
+
+
+TRIALS = {
+    "ellipse-virtual": ellipse_virtual,
+    "ellipse-robot": ellipse_robot,
+    "cobot-panda": cobot_panda,
+}

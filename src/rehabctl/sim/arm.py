@@ -80,7 +80,7 @@ class TaskSpaceArm:
         self.gains = gains or ArmGains()
         self.dt = float(self.model.opt.timestep)
         self.data = robot.make_data(q0)  # the simulator
-        self._dyn = ModelDynamics(self.model, robot.qpos_ids, robot.dof_ids)  # controller's own
+        self._dyn = ModelDynamics(robot)  # controller's own
         self._ik = mujoco.MjData(self.model)  # reference configuration for IK
         m = self.model
         self._q, self._v, self._a = robot.qpos_ids, robot.dof_ids, robot.actuator_ids
@@ -213,7 +213,7 @@ class TaskSpaceArm:
     def track(self, x_ref: NDArray, dx_ref: NDArray) -> NDArray:
         """Update the joint reference by differential IK and return the joint torques."""
         q, dq = self.data.qpos[self._q], self.data.qvel[self._v]
-        M, bias = self._dyn.compute(q, dq)
+        M, bias = self._dyn.update(q, dq)
         k = self._kernel
         status = k.call(self.q_ref, self.dq_ref, q, dq, M.ravel(), bias, x_ref, dx_ref)
         if status:

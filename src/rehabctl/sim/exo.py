@@ -79,7 +79,7 @@ class Exoskeleton:
         m = self.model = self.robot.model
         self.dt = float(m.opt.timestep)
         self.data = mujoco.MjData(m)
-        self._dyn = ModelDynamics(m, self.robot.qpos_ids, self.robot.dof_ids)  # controller's own
+        self._dyn = ModelDynamics(self.robot)  # controller's own
         self._q, self._v, self._a = self.robot.qpos_ids, self.robot.dof_ids, self.robot.actuator_ids
         self._sites = [m.site(f"{c}_ft").id for c in self.cuffs]
         self._bodies = [m.body(c).id for c in self.cuffs]
@@ -139,7 +139,7 @@ class Exoskeleton:
         """Computed-torque joint command towards the virtual state (controller's own model)."""
         g = self.gains
         q, dq = self.data.qpos[self._q], self.data.qvel[self._v]
-        M, bias = self._dyn.compute(q, dq)
+        M, bias = self._dyn.update(q, dq)
         ddtheta = (dtheta - self._dtheta_prev) / self.dt
         self._dtheta_prev = dtheta.copy()
         kp, kd = g.omega_n**2, 2 * g.zeta * g.omega_n

@@ -10,26 +10,41 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from ..robots.models import Robot
+
 
 class ModelDynamics:
-    """Joint-space inertia and bias forces of the DoFs ``dofs`` of ``model`` (own MjData)."""
+    """M(q) and b(q, q̇) of the robot's actuated joints, from a private ``MjData``.
 
-    def __init__(self, model: mujoco.MjModel, qpos_ids: NDArray, dofs: NDArray) -> None:
-        self.model = model
-        self._data = mujoco.MjData(model)
-        self._q, self._v = np.asarray(qpos_ids), np.asarray(dofs)
+    :meth:`update` runs only the passes M and b need (no collision detection); the returned
+    arrays are views overwritten by the next call (no allocation per call).
+    """
+
+    def __init__(self, robot: Robot) -> None:
+        self.model = robot.model
+        self._d = mujoco.MjData(self.model)
+        self._q = np.asarray(robot.qpos_ids)
+        self._v = np.asarray(robot.dof_ids)
+        nv = self.model.nv
+        self._M = np.zeros((nv, nv))
+        self._b = np.zeros(nv)
+        self._full = robot.n == nv and np.array_equal(self._v, np.arange(nv))
+        self.M = self._M if self._full else np.zeros((robot.n, robot.n))
+        self.bias = self._b if self._full else np.zeros(robot.n)
         self._ix = np.ix_(self._v, self._v)
-        self._M = np.zeros((model.nv, model.nv))
-        self._bias = np.zeros(model.nv)
 
-    def compute(self, q: NDArray, dq: NDArray) -> tuple[NDArray, NDArray]:
-        """(M, b) at (q, q̇) — only the passes they need (no collision detection)."""
-        m, d = self.model, self._data
-        d.qpos[self._q], d.qvel[self._v] = q, dq
+    def update(self, q: NDArray, dq: NDArray) -> tuple[NDArray, NDArray]:
+        """(M, b) at (q, q̇), joint order of the robot."""
+        m, d = self.model, self._d
+        d.qpos[self._q] = q
+        d.qvel[self._v] = dq
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_crb(m, d)
         mujoco.mj_comVel(m, d)
-        mujoco.mj_rne(m, d, 0, self._bias)
+        mujoco.mj_rne(m, d, 0, self._b)
         mujoco.mj_fullM(m, d, self._M)
-        return self._M[self._ix], self._bias[self._v]
+        if not self._full:
+            self.M[:] = self._M[self._ix]
+            self.bias[:] = self._b[self._v]
+        return self.M, self.bias

@@ -31,6 +31,7 @@ from .._validate import vector
 from ..control.impedance import FixtureImpedanceController, joint_range_objective
 from ..errors import NumericalError, ParameterError
 from ..robots.models import Robot
+from .model_dynamics import ModelDynamics
 from .patient import PatientModel, PatientPlan
 
 
@@ -42,39 +43,7 @@ def _index(ids: NDArray) -> slice | NDArray:
     return ids
 
 
-class ControllerModel:
-    """M(q) and b(q, q̇) of the controller's own copy of the robot model.
-
-    :meth:`update` writes q, q̇ into a private ``MjData`` and runs only what M and b need; the
-    returned arrays are views overwritten by the next call.
-    """
-
-    def __init__(self, robot: Robot) -> None:
-        self.model = robot.model
-        self._d = mujoco.MjData(self.model)
-        self._q, self._v = _index(robot.qpos_ids), _index(robot.dof_ids)
-        nv = self.model.nv
-        self._M = np.zeros((nv, nv))
-        self._b = np.zeros(nv)
-        self._full = robot.n == nv
-        self.M = self._M if self._full else np.zeros((robot.n, robot.n))
-        self.bias = self._b if self._full else np.zeros(robot.n)
-        self._ix = np.ix_(robot.dof_ids, robot.dof_ids)
-
-    def update(self, q: NDArray, dq: NDArray) -> tuple[NDArray, NDArray]:
-        m, d = self.model, self._d
-        d.qpos[self._q] = q
-        d.qvel[self._v] = dq
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
-        mujoco.mj_comVel(m, d)
-        mujoco.mj_rne(m, d, 0, self._b)
-        mujoco.mj_fullM(m, d, self._M)
-        if not self._full:
-            self.M[:] = self._M[self._ix]
-            self.bias[:] = self._b[self._v]
-        return self.M, self.bias
+ControllerModel = ModelDynamics  # the controller's own model (shared with the other loops)
 
 
 class PandaSim:
