@@ -1,0 +1,207 @@
+"""Benchmark of the safety layer: ns per cycle from C, same run, same compiler flags.
+
+Three numbers per case (best of several repetitions of a C loop that feeds the state back):
+
+* ``filter_c_ns`` — the standalone :class:`~rehabctl.safety.SafetyFilter` (guard + limit),
+* ``controller_c_ns`` — the controller's own ``step`` kernel (as ``rehabctl bench`` times it),
+* ``safe_controller_c_ns`` — the one-kernel :class:`~rehabctl.safety.SafeController` cycle;
+  ``overhead_c_ns`` = safe − controller is what the safety layer adds to a controller step.
+
+The loops change the sample id every cycle and pass the command back as the joint reading,
+so the filter runs its normal path (the generated code is branch-free anyway: the time does not
+depend on which limits bind).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..kernels import codegen
+from ..kernels.codegen import CFLAGS, _compiler
+from ..safety import SafeController, SafetyConfig, SafetyFilter
+from ..safety.presets import PRESETS
+from . import runner
+from .cases import CASES
+
+_HEAD = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "bench.h"
+static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
+                          return t.tv_sec * 1e9 + t.tv_nsec; }
+"""
+
+_CYCLE_MAIN = r"""
+static double in_[BENCH_CYCLE_N_IN], out_[BENCH_CYCLE_N_OUT], work_[BENCH_CYCLE_SZ_WORK];
+int main(int argc, char **argv) {
+  long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
+  for (i = 0; i < BENCH_CYCLE_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
+  double best = 1e300;
+  for (r = 0; r < reps; ++r) {
+    double t0 = now();
+    for (i = 0; i < n; ++i) {
+      if (bench_cycle(in_, bench_params, out_, work_)) return 3;
+      for (j = 0; j < NS; ++j) in_[j] = out_[j];                 /* state fed back */
+      in_[BENCH_CYCLE_IN_SAMPLE_ID] += 1.0;                        /* a new sample */
+      for (j = 0; j < NDOF; ++j) {                                 /* reading = command */
+        in_[BENCH_CYCLE_IN_THETA_M + j] = out_[BENCH_CYCLE_OUT_THETA + j];
+        in_[BENCH_CYCLE_IN_DTHETA_M + j] = out_[BENCH_CYCLE_OUT_DTHETA + j];
+      }
+    }
+    double dt = (now() - t0) / n;
+    if (dt < best) best = dt;
+  }
+  printf("%.3f\n", best);
+  return 0;
+}
+"""
+
+_FILTER_MAIN = r"""
+static double gin[BENCH_GUARD_N_IN], gout[BENCH_GUARD_N_OUT], lin[BENCH_LIMIT_N_IN],
+    lout[BENCH_LIMIT_N_OUT], work_[BENCH_GUARD_SZ_WORK > BENCH_LIMIT_SZ_WORK ?
+                                    BENCH_GUARD_SZ_WORK : BENCH_LIMIT_SZ_WORK];
+int main(int argc, char **argv) {
+  long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
+  for (i = 0; i < BENCH_GUARD_N_IN; ++i) if (scanf("%lf", &gin[i]) != 1) return 2;
+  double best = 1e300;
+  for (r = 0; r < reps; ++r) {
+    double t0 = now();
+    for (i = 0; i < n; ++i) {
+      if (bench_guard(gin, bench_params, gout, work_)) return 3;
+      for (j = 0; j < NS; ++j) lin[j] = gout[j];
+      for (j = 0; j < NDOF; ++j) {            /* proposal: a small step of the command */
+        lin[BENCH_LIMIT_IN_THETA_P + j] = gout[XOFF + j] + 1e-3 * gout[VOFF + j];
+        lin[BENCH_LIMIT_IN_DTHETA_P + j] = gout[VOFF + j] + 1e-4 * gout[BENCH_GUARD_OUT_TAU + j];
+      }
+      if (bench_limit(lin, bench_params, lout, work_)) return 4;
+      for (j = 0; j < NS; ++j) gin[j] = lout[j];
+      gin[BENCH_GUARD_IN_SAMPLE_ID] += 1.0;
+      for (j = 0; j < NDOF; ++j) {
+        gin[BENCH_GUARD_IN_THETA_M + j] = lout[BENCH_LIMIT_OUT_THETA + j];
+        gin[BENCH_GUARD_IN_DTHETA_M + j] = lout[BENCH_LIMIT_OUT_DTHETA + j];
+      }
+    }
+    double dt = (now() - t0) / n;
+    if (dt < best) best = dt;
+  }
+  printf("%.3f\n", best);
+  return 0;
+}
+"""
+
+
+def _run_c(
+    export, main: str, defines: dict[str, int], stdin: np.ndarray, steps: int, repeat: int
+) -> float | None:
+    comp = _compiler()
+    if comp is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        c_src, _ = export(d, "bench")
+        head = "".join(f"#define {k} {v}\n" for k, v in defines.items())
+        (d / "main.c").write_text(head + _HEAD + main)
+        exe = d / "bench"
+        # the optimisation level the kernels themselves are built with
+        opt = getattr(codegen, "opt_flag", None)
+        flags = [opt(c_src.read_text())] if opt is not None else []
+        flags += [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
+        proc = subprocess.run(
+            [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode:
+            raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
+        proc = subprocess.run(
+            [str(exe), str(steps), str(repeat)],
+            input=" ".join(repr(float(x)) for x in stdin),
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return float(proc.stdout.strip())
+
+
+def time_safe_controller(
+    sc: SafeController, wrench: np.ndarray, steps: int = 200_000, repeat: int = 5
+) -> float | None:
+    """ns per cycle of the SafeController kernel in a C loop."""
+    k = sc.kernel()
+    x, v = sc.command
+    k.call(sc.state, wrench, 0.0, x, v, float(sc.controller.strength), 0.0, 0.0)
+    lay = sc.state_layout
+    return _run_c(
+        sc.export_c, _CYCLE_MAIN, {"NS": lay.size, "NDOF": sc.n}, k.in_buf.copy(), steps, repeat
+    )
+
+
+def time_filter(
+    filt: SafetyFilter, wrench: np.ndarray, steps: int = 200_000, repeat: int = 5
+) -> float | None:
+    """ns per cycle of the standalone filter (guard + limit) in a C loop."""
+    lay = filt.state_layout
+    kg = filt._k_guard
+    x, v = filt.command
+    kg.call(filt.state, wrench, 0.0, x, v, 0.0, 0.0)
+    defines = {
+        "NS": lay.size,
+        "NDOF": filt.n,
+        "XOFF": lay.slices["x"].start,
+        "VOFF": lay.slices["v"].start,
+    }
+    return _run_c(filt.export_c, _FILTER_MAIN, defines, kg.in_buf.copy(), steps, repeat)
+
+
+def _time_python(fn, number: int, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter_ns()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter_ns() - t0) / number)
+    return best
+
+
+def run_case(name: str, quick: bool = False) -> dict:
+    """Time the filter, the controller and the filtered controller of one preset case."""
+    case = CASES[name]()
+    cfg: SafetyConfig = PRESETS[name]()
+    ctrl = case.controller
+    steps, repeat = (20_000, 3) if quick else (200_000, 5)
+    sc = SafeController(ctrl, cfg)
+    sc.reset(case.theta)
+    filt = SafetyFilter(cfg)
+    filt.reset(case.theta)
+    wrench = np.clip(case.tau, -0.5 * cfg.max_force, 0.5 * cfg.max_force)
+    ctrl_ns = runner.time_c(case, steps=steps, repeat=repeat)
+    safe_ns = time_safe_controller(sc, wrench, steps, repeat)
+    filt_ns = time_filter(filt, wrench, steps, repeat)
+    counter = iter(range(10**9))
+    py_ns = _time_python(
+        lambda: sc.step(None, None, wrench, next(counter)), 2_000 if quick else 20_000, 3
+    )
+    return {
+        "case": name,
+        "n": ctrl.n,
+        "k": ctrl.k,
+        "filter_c_ns": filt_ns,
+        "controller_c_ns": ctrl_ns,
+        "safe_controller_c_ns": safe_ns,
+        "overhead_c_ns": None if safe_ns is None or ctrl_ns is None else safe_ns - ctrl_ns,
+        "safe_controller_python_step_ns": py_ns,
+        "instructions_controller_step": int(ctrl.function("step").n_instructions()),
+        "instructions_safe_cycle": int(sc.function().n_instructions()),
+    }
+
+
+def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
+    """Benchmark the safety layer on the preset cases (default: all of them)."""
+    return [run_case(name, quick) for name in (cases or list(PRESETS))]

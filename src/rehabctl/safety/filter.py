@@ -1,0 +1,697 @@
+"""The safety filter: input guard, stop machine and output limiter as CasADi graphs.
+
+The filter is a discrete-time system whose whole state — the last command (θ, θ̇, θ̈), the last
+good wrench, counters, the stop machine, the energy tank — is one vector that goes through a
+compiled kernel every cycle (state in → state out), so it runs in C with no allocation, can be
+exported as C99, and can be iterated in C (rollouts) for fuzzing. Inputs may hold NaN/±inf:
+every use of a raw input is guarded by a comparison that is false for NaN (``|w| ≤ range``),
+and branches are C ternaries, so a rejected value never reaches an output.
+
+**Input guard** (each cycle, with the sensor's sample id):
+
+* a sample is *new* iff its id is finite and differs from the last id; no new sample for more
+  than ``stale_cycles`` cycles in a row → controlled stop (the last value is held meanwhile);
+* a new sample is *valid* iff |w_i| ≤ sensor_range_i for all i (false for NaN/±inf); invalid
+  samples are replaced by the last good value, more than ``hold_cycles`` in a row → stop;
+* a valid sample is clipped to the rated force ±F and slew-limited:
+  w_g ← w_g + clip(clip(w, ±F) − w_g, ±ΔF) (a one-sample spike moves w_g by at most ΔF);
+* a joint reading (θ_m, θ̇_m) is valid iff |θ_m − θ_cmd| ≤ tol_θ and |θ̇_m − θ̇_cmd| ≤ tol_θ̇;
+  more than ``hold_cycles`` invalid readings in a row → stop.
+
+**Soft start**: for t < T after a (re)start an extra damping force −b₀(1 − t/T)²·θ̇ₖ (at the
+cycle's start velocity, |θ̇ₖ| ≤ V) joins the operator's wrench; b(t) is C¹ at T, so the
+admittance fades in without a step.
+
+**Output limiter.** The command obeys, per coordinate, with J = min(jΔt, A):
+|θ̇| ≤ V, |θ̈| ≤ A, |Δθ̈| ≤ J per cycle and lower ≤ θ ≤ upper — every cycle, for any proposal,
+from any start at rest inside the bounds (to floating-point rounding; the fuzz tests check them
+to 1e-9 relative).
+The limiter picks θ̈ₖ₊₁ = clip(a_des, L, U), a_des = (θ̇_prop − θ̇ₖ)/Δt, with
+
+    U = min(A, θ̈ₖ + J, k(V − θ̇ₖ), (r²d⁺ − 2rθ̇ₖ)/(1 + rΔt)),
+    L = max(−A, θ̈ₖ − J, −k(V + θ̇ₖ), −(r²d⁻ + 2rθ̇ₖ)/(1 + rΔt)),
+
+d⁺ = upper − ε − θₖ, d⁻ = θₖ − lower − ε, then θ̇ₖ₊₁ = θ̇ₖ + θ̈ₖ₊₁Δt and
+θₖ₊₁ = θₖ + Δt θ̇ₖ₊₁ + clip(δ, ±AΔt²/2), δ = θ_prop − θₖ − Δt θ̇_prop (the controller's own
+RK4 position is kept, to rounding, when no limit binds). Why the limits hold:
+
+* velocity (libfranka's ``limitRate`` argument): θ̇ₖ₊₁ ≤ θ̇ₖ + kΔt(V − θ̇ₖ) ≤ V for kΔt ≤ 1;
+  the cap falls by at most kAΔt ≤ J per cycle, so it never demands more than the jerk limit;
+* position (a discrete cascade): μ = r d − θ̇ obeys μₖ₊₁ ≥ (1 − rΔt)μₖ − rδ, hence the approach
+  to a bound is exponential and d stays ≥ −2δ_max/(rΔt) ≥ −ε; the cap changes by at most
+  Δt(r²V' + 2rA) ≤ J per cycle, is ≥ −A, and U ≥ L always holds (the gains in
+  :mod:`rehabctl.safety.config` are chosen so); a last-resort clamp (POSITION_CLAMPED event)
+  covers rounding and is never needed in the fuzz tests.
+
+**Controlled stop** (a fault, or the stop input): the operator is ignored and the proposal
+dropped; the braking curve a_des = −k_b θ̇ goes through the same limiter (so it is clipped to
+±A and jerk-limited), and once |θ̇| ≤ JΔt and the step is jerk-feasible θ̇ snaps to 0. Rest is
+reached within :attr:`SafetyConfig.stop_cycles` cycles (derivation in
+:mod:`rehabctl.safety.config`); the command then stays frozen (STOPPED). The stop is latched —
+no automatic restart after a fault: only the reset input, honoured once at rest (θ̇ = θ̈ = 0),
+restarts the filter, with a new soft start and a full tank.
+
+**Known limitation.** The limits act per coordinate, so while one binds the command leaves the
+constraint's geometry (the restoring law of eq. 12 brings it back afterwards); they are meant
+for faults and misuse, not to shape normal motion — choose them above the task's envelope.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import ParameterError
+from ..kernels import KernelSpec, Port, build, export_c
+from .config import MAX_SAMPLE_ID, SafetyConfig
+from .events import N_KERNEL_KINDS, EventKind, EventLog, Mode, StopReason
+
+DBL_MAX = 1.7976931348623157e308
+BIG = 1e150  # a controller value beyond this is treated as a fault (its square still fits)
+NO_SAMPLE = -1e16  # "last sample id" after a reset: differs from every valid id (|id| ≤ 2⁵³)
+
+
+# ----------------------------------------------------------------------------- layouts
+class Layout:
+    """Named blocks of a packed vector (state or parameters)."""
+
+    def __init__(self, blocks: list[tuple[str, int]]) -> None:
+        self.blocks = blocks
+        self.slices: dict[str, slice] = {}
+        off = 0
+        for name, size in blocks:
+            self.slices[name] = slice(off, off + size)
+            off += size
+        self.size = off
+
+    def unpack(self, vec: ca.SX) -> dict[str, ca.SX]:
+        return {name: vec[s] for name, s in self.slices.items()}
+
+    def pack(self, parts: dict[str, ca.SX]) -> ca.SX:
+        return ca.vertcat(*[parts[name] for name, _ in self.blocks])
+
+
+_SCALARS = (
+    "gamma",
+    "bad_w",
+    "stale",
+    "bad_q",
+    "last_id",
+    "t_run",
+    "mode",
+    "reason",
+    "stop_count",
+    "tank",
+    "w_net",
+    "w_pos",
+)
+
+
+def state_layout(n: int) -> Layout:
+    """x, v, a: the last command (position, velocity, acceleration); w: last good wrench;
+    γ; counters; last sample id; time since start; mode, stop reason, cycles since the stop;
+    tank energy; net and positive energy the correction injected (diagnostics)."""
+    return Layout([("x", n), ("v", n), ("a", n), ("w", n)] + [(s, 1) for s in _SCALARS])
+
+
+_PVECS = (
+    "lo",
+    "hi",
+    "lo_m",
+    "hi_m",
+    "V",
+    "A",
+    "J",
+    "Jdt",
+    "k",
+    "r2",
+    "two_r",
+    "inv_1rho",
+    "kb",
+    "dmax",
+    "range",
+    "F",
+    "dF",
+    "b0",
+    "tol_x",
+    "tol_v",
+)
+_PSCAL = ("dt", "inv_dt", "hold", "stale", "T", "inv_T", "C", "C2", "tank_on", "E0", "Emax", "eta")
+
+
+def param_layout(n: int) -> Layout:
+    return Layout([(v, n) for v in _PVECS] + [(s, 1) for s in _PSCAL])
+
+
+def param_vector(cfg: SafetyConfig) -> NDArray:
+    """The numeric parameter vector of ``cfg`` in :func:`param_layout` order."""
+    g = cfg.gains
+    vals = {
+        "lo": cfg.lower,
+        "hi": cfg.upper,
+        "lo_m": cfg.lower + g.margin,
+        "hi_m": cfg.upper - g.margin,
+        "V": cfg.velocity_limit,
+        "A": cfg.acceleration_limit,
+        "J": g.jerk_step,
+        "Jdt": g.jerk_step * cfg.cycle_time,
+        "k": g.velocity_gain,
+        "r2": g.position_rate**2,
+        "two_r": 2.0 * g.position_rate,
+        "inv_1rho": 1.0 / (1.0 + g.position_rate * cfg.cycle_time),
+        "kb": g.stop_rate,
+        "dmax": g.position_slack,
+        "range": cfg.sensor_range,
+        "F": cfg.max_force,
+        "dF": cfg.max_force_change,
+        "b0": cfg.soft_start_damping,
+        "tol_x": cfg.tracking_tolerance,
+        "tol_v": cfg.velocity_tolerance,
+        "dt": cfg.cycle_time,
+        "inv_dt": 1.0 / cfg.cycle_time,
+        "hold": cfg.hold_cycles,
+        "stale": cfg.stale_cycles,
+        "T": cfg.soft_start_time,
+        "inv_T": 1.0 / cfg.soft_start_time if cfg.soft_start_time > 0 else 0.0,
+        "C": cfg.max_correction,
+        "C2": cfg.max_correction**2,
+        "tank_on": 1.0 if cfg.tank_enabled else 0.0,
+        "E0": cfg.tank_energy or 0.0,
+        "Emax": min(cfg.tank_max, 1e300) if cfg.tank_enabled else 0.0,
+        "eta": cfg.tank_refill,
+    }
+    lay = param_layout(cfg.n)
+    return np.concatenate(
+        [np.broadcast_to(np.asarray(vals[nm], float), (sz,)) for nm, sz in lay.blocks]
+    )
+
+
+def initial_state(cfg: SafetyConfig, theta0: ArrayLike, gamma: float = 1.0) -> NDArray:
+    """The state at rest at θ₀ right after a reset (θ₀ must keep the braking margin)."""
+    n = cfg.n
+    th = np.array(theta0, dtype=float)
+    if th.shape != (n,) or not np.all(np.isfinite(th)):
+        raise ParameterError(f"'theta0' must be {n} finite numbers, got {theta0!r}")
+    lo = cfg.lower + cfg.gains.margin
+    hi = cfg.upper - cfg.gains.margin
+    if np.any(th < lo) or np.any(th > hi):
+        raise ParameterError(
+            f"'theta0' must lie within the bounds less the braking margin, i.e. in "
+            f"[{lo.tolist()}, {hi.tolist()}], got {th.tolist()}"
+        )
+    lay = state_layout(n)
+    s = np.zeros(lay.size)
+    s[lay.slices["x"]] = th
+    s[lay.slices["gamma"]] = gamma
+    s[lay.slices["last_id"]] = NO_SAMPLE
+    s[lay.slices["tank"]] = cfg.tank_energy or 0.0
+    return s
+
+
+# ----------------------------------------------------------------------------- helpers
+def _b(c: ca.SX) -> ca.SX:
+    """A condition as 0/1."""
+    return ca.if_else(c, 1.0, 0.0)
+
+
+def _all(c: ca.SX) -> ca.SX:
+    return ca.sum1(_b(c)) > c.shape[0] - 0.5
+
+
+def _any(c: ca.SX) -> ca.SX:
+    return ca.sum1(_b(c)) > 0.5
+
+
+def _min(a, b) -> ca.SX:
+    """min(a, b) as a compare and select (C99 ``fmin`` is a libm call, ~10× slower here).
+
+    Unlike ``fmin`` it propagates a NaN in ``a``; the filter only applies it to finite values,
+    or to raw inputs whose result is discarded by a guard.
+    """
+    return ca.if_else(a < b, a, b)
+
+
+def _max(a, b) -> ca.SX:
+    return ca.if_else(a > b, a, b)
+
+
+def _clip(x, lo, hi) -> ca.SX:
+    return _min(_max(x, lo), hi)
+
+
+def _mmax(x: ca.SX) -> ca.SX:
+    """Largest entry of a column vector (a balanced tree of compares)."""
+    items = [x[i] for i in range(x.shape[0])]
+    while len(items) > 1:
+        nxt = [_max(items[i], items[i + 1]) for i in range(0, len(items) - 1, 2)]
+        if len(items) % 2:
+            nxt.append(items[-1])
+        items = nxt
+    return items[0]
+
+
+class Flags:
+    """The per-cycle (active, value) pair of each :class:`EventKind` reported by a kernel."""
+
+    def __init__(self) -> None:
+        self.active: dict[int, ca.SX] = {}
+        self.value: dict[int, ca.SX] = {}
+
+    def set(self, kind: EventKind, cond: ca.SX, value: ca.SX | float = 1.0) -> None:
+        self.active[int(kind)] = _b(cond)
+        self.value[int(kind)] = ca.if_else(cond, value, 0.0)  # dead branch never leaks
+
+    def merge(self, kind: EventKind, cond: ca.SX, value: ca.SX | float = 1.0) -> None:
+        """Like :meth:`set`, but adds to an earlier setting of ``kind`` in the same cycle."""
+        i = int(kind)
+        if i not in self.active:
+            self.set(kind, cond, value)
+            return
+        self.active[i] = _max(self.active[i], _b(cond))
+        self.value[i] = self.value[i] + ca.if_else(cond, value, 0.0)
+
+    def update(self, other: Flags) -> None:
+        self.active.update(other.active)
+        self.value.update(other.value)
+
+    def vector(self) -> ca.SX:
+        k = N_KERNEL_KINDS
+        act = [self.active.get(i, ca.SX(0.0)) for i in range(k)]
+        val = [self.value.get(i, ca.SX(0.0)) for i in range(k)]
+        return ca.vertcat(*act, *val)
+
+
+def _mode_bits(mode: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    return mode < 0.5, ca.logic_and(mode > 0.5, mode < 1.5), mode > 1.5
+
+
+# ----------------------------------------------------------------------------- symbolic core
+def apply_reset(
+    P: dict[str, ca.SX], st: dict[str, ca.SX], reset: ca.SX, flags: Flags
+) -> dict[str, ca.SX]:
+    """The reset input restarts from rest — honoured only when STOPPED (at rest)."""
+    _, _, stopped = _mode_bits(st["mode"])
+    req = ca.logic_not(reset < 0.5)  # NaN counts as set; it is then ignored unless at rest
+    # at rest: STOPPED and the acceleration already back to 0 (the first STOPPED cycle does
+    # that), so restarting from θ̈ = 0 keeps the jerk bound
+    rest = ca.logic_and(stopped, ca.sum1(ca.fabs(st["a"])) + ca.sum1(ca.fabs(st["v"])) == 0.0)
+    do = ca.logic_and(req, rest)
+    fresh = {
+        "v": ca.SX.zeros(st["v"].shape[0]),
+        "a": ca.SX.zeros(st["a"].shape[0]),
+        "w": ca.SX.zeros(st["w"].shape[0]),
+        "bad_w": 0.0,
+        "stale": 0.0,
+        "bad_q": 0.0,
+        "last_id": NO_SAMPLE,
+        "t_run": 0.0,
+        "mode": float(Mode.RUN),
+        "reason": 0.0,
+        "stop_count": 0.0,
+        "tank": P["E0"],
+    }
+    out = dict(st)
+    for key, val in fresh.items():
+        out[key] = ca.if_else(do, val, st[key])
+    flags.set(EventKind.RESET, do)
+    flags.set(EventKind.RESET_IGNORED, ca.logic_and(req, ca.logic_not(rest)), st["mode"] + 1)
+    return out
+
+
+def guard(
+    P: dict[str, ca.SX],
+    st: dict[str, ca.SX],
+    wrench: ca.SX,
+    sample_id: ca.SX,
+    theta_m: ca.SX,
+    dtheta_m: ca.SX,
+    stop: ca.SX,
+    flags: Flags,
+) -> tuple[dict[str, ca.SX], ca.SX, ca.SX, ca.SX]:
+    """Input guard and soft start (module docstring).
+
+    Returns (state, guarded wrench w_g, soft-start damping b(t) per coordinate, stop bits).
+    The stop bits are not applied to the mode here (see :func:`supervise`).
+    """
+    n = wrench.shape[0]
+    out = dict(st)
+    mag = ca.fabs(wrench)
+    n_bad = n - ca.sum1(_b(mag <= DBL_MAX))  # NaN and ±inf fail every comparison but ≠
+    n_out = n - ca.sum1(_b(mag <= P["range"]))
+    valid = n_out < 0.5
+    new = ca.logic_and(ca.fabs(sample_id) <= MAX_SAMPLE_ID, ca.fabs(sample_id - st["last_id"]) > 0)
+    good = ca.logic_and(new, valid)
+    # clip to ±F, then slew-limit by ±ΔF (NaN only reaches the discarded branch)
+    step = _clip(wrench, -P["F"], P["F"]) - st["w"]
+    dw = _clip(step, -P["dF"], P["dF"])
+    w_g = ca.if_else(good, st["w"] + dw, st["w"])
+    out["w"] = w_g
+    out["last_id"] = ca.if_else(new, sample_id, st["last_id"])
+    out["stale"] = ca.if_else(new, 0.0, _min(st["stale"] + 1.0, 1e15))
+    out["bad_w"] = ca.if_else(
+        new, ca.if_else(valid, 0.0, _min(st["bad_w"] + 1.0, 1e15)), st["bad_w"]
+    )
+    # readings: finite and close to the command
+    n_q = ca.sum1(_b(ca.fabs(theta_m - st["x"]) <= P["tol_x"])) + ca.sum1(
+        _b(ca.fabs(dtheta_m - st["v"]) <= P["tol_v"])
+    )
+    ok_q = n_q > 2 * n - 0.5
+    out["bad_q"] = ca.if_else(ok_q, 0.0, _min(st["bad_q"] + 1.0, 1e15))
+    # soft start
+    run, _, _ = _mode_bits(st["mode"])
+    ramp = ca.if_else(
+        ca.logic_and(run, st["t_run"] < P["T"]), (1.0 - st["t_run"] * P["inv_T"]) ** 2, 0.0
+    )
+    out["t_run"] = ca.if_else(run, _min(st["t_run"] + P["dt"], 1e15), st["t_run"])
+    # stop conditions
+    bits = (
+        float(StopReason.SENSOR) * _b(out["bad_w"] > P["hold"])
+        + float(StopReason.STALE) * _b(out["stale"] > P["stale"])
+        + float(StopReason.READING) * _b(out["bad_q"] > P["hold"])
+        + float(StopReason.REQUESTED) * _b(ca.logic_not(stop < 0.5))  # NaN requests a stop
+    )
+    # events
+    clipped = ca.sum1(_b(mag > P["F"]))
+    limited = ca.sum1(_b(ca.fabs(step) > P["dF"]))
+    flags.set(EventKind.WRENCH_NONFINITE, ca.logic_and(new, n_bad > 0.5), n_bad)
+    flags.set(
+        EventKind.WRENCH_OUT_OF_RANGE,
+        ca.logic_and(new, ca.logic_and(n_bad < 0.5, n_out > 0.5)),
+        n_out,
+    )
+    flags.set(EventKind.WRENCH_CLIPPED, ca.logic_and(good, clipped > 0.5), clipped)
+    flags.set(EventKind.WRENCH_RATE_LIMITED, ca.logic_and(good, limited > 0.5), limited)
+    flags.set(EventKind.SAMPLE_STALE, ca.logic_not(new), out["stale"])
+    flags.set(EventKind.READING_REJECTED, ca.logic_not(ok_q), out["bad_q"])
+    flags.set(EventKind.SOFT_START, ramp > 0, ramp)
+    return out, w_g, ramp * P["b0"], bits
+
+
+def supervise(st: dict[str, ca.SX], bits: ca.SX, flags: Flags) -> dict[str, ca.SX]:
+    """Start a controlled stop when any stop bit is set while running (latched)."""
+    run, _, _ = _mode_bits(st["mode"])
+    trigger = ca.logic_and(run, bits > 0.5)
+    out = dict(st)
+    out["mode"] = ca.if_else(trigger, float(Mode.STOPPING), st["mode"])
+    out["reason"] = ca.if_else(trigger, bits, st["reason"])
+    out["stop_count"] = ca.if_else(trigger, 0.0, st["stop_count"])
+    flags.merge(EventKind.STOP_TRIGGERED, trigger, bits)  # at most one call triggers
+    return out
+
+
+def proposal_ok(theta_p: ca.SX, dtheta_p: ca.SX) -> ca.SX:
+    """A proposal is usable iff ‖θ‖² + ‖θ̇‖² ≤ BIG² (false for any NaN/±inf, or overflow)."""
+    return ca.dot(theta_p, theta_p) + ca.dot(dtheta_p, dtheta_p) <= BIG * BIG
+
+
+def limit(
+    P: dict[str, ca.SX],
+    st: dict[str, ca.SX],
+    theta_p: ca.SX,
+    dtheta_p: ca.SX,
+    ok: ca.SX,
+    flags: Flags,
+) -> dict[str, ca.SX]:
+    """The output limiter and the braking of a controlled stop (module docstring).
+
+    ``ok`` says the proposal is finite; when it is not, the caller has already started a stop.
+    Updates x, v, a (the command), the mode (STOPPING → STOPPED at rest) and the stop counter.
+    """
+    x, v, a = st["x"], st["v"], st["a"]
+    dt = P["dt"]
+    run, stopping, stopped = _mode_bits(st["mode"])
+    use = ca.logic_and(run, ok)
+    a_run = ca.if_else(use, (dtheta_p - v) * P["inv_dt"], 0.0)
+    delta_raw = ca.if_else(use, theta_p - x - dt * dtheta_p, 0.0)
+    delta = _clip(delta_raw, -P["dmax"], P["dmax"])
+    a_des = ca.if_else(run, a_run, -P["kb"] * v)  # braking curve (clipped to ±A below)
+    A, J, k = P["A"], P["J"], P["k"]
+    vel_hi = k * (P["V"] - v)
+    vel_lo = -k * (P["V"] + v)
+    pos_hi = (P["r2"] * (P["hi_m"] - x) - P["two_r"] * v) * P["inv_1rho"]
+    pos_lo = -(P["r2"] * (x - P["lo_m"]) + P["two_r"] * v) * P["inv_1rho"]
+    U = _min(_min(_min(A, a + J), vel_hi), pos_hi)
+    L = _max(_max(_max(-A, a - J), vel_lo), pos_lo)
+    a_c = _min(_max(a_des, L), U)  # U wins if rounding ever made L > U
+    # the braking's last step: v → 0 exactly when that is jerk- and acceleration-feasible
+    snap = ca.logic_and(
+        stopping, ca.logic_and(ca.fabs(v) <= P["Jdt"], ca.fabs(v * P["inv_dt"] + a) <= J)
+    )
+    v_new = ca.if_else(ca.logic_or(snap, stopped), 0.0, v + a_c * dt)
+    a_new = ca.if_else(stopped, 0.0, ca.if_else(snap, -v * P["inv_dt"], a_c))
+    x_new = ca.if_else(stopped, x, x + dt * v_new + delta)
+    x_cl = _clip(x_new, P["lo"], P["hi"])
+    clamped = ca.sum1(ca.fabs(x_cl - x_new))
+    moving = ca.sum1(_b(v_new != 0.0)) + ca.sum1(_b(ca.fabs(a_new) > J))
+    at_rest = ca.logic_and(stopping, moving < 0.5)  # then a → 0 next cycle is jerk-feasible
+    out = dict(st)
+    out["x"], out["v"], out["a"] = x_cl, v_new, a_new
+    out["stop_count"] = ca.if_else(stopping, _min(st["stop_count"] + 1.0, 1e15), st["stop_count"])
+    out["mode"] = ca.if_else(at_rest, float(Mode.STOPPED), st["mode"])
+    # events (limiter interventions only while running with a usable proposal)
+    amount = ca.sum1(ca.fabs(a_des - a_c))  # how much the proposal was changed, ‖·‖₁
+    n_vel = ca.sum1(_b(ca.logic_or(a_des > vel_hi, a_des < vel_lo)))
+    n_acc = ca.sum1(_b(ca.logic_or(ca.fabs(a_des) > A, ca.fabs(delta_raw) > P["dmax"])))
+    n_jerk = ca.sum1(_b(ca.fabs(a_des - a) > J))
+    n_pos = ca.sum1(_b(ca.logic_or(a_des > pos_hi, a_des < pos_lo)))
+    flags.set(EventKind.VELOCITY_LIMITED, ca.logic_and(use, n_vel > 0.5), amount)
+    flags.set(EventKind.ACCELERATION_LIMITED, ca.logic_and(use, n_acc > 0.5), amount)
+    flags.set(EventKind.JERK_LIMITED, ca.logic_and(use, n_jerk > 0.5), amount)
+    flags.set(EventKind.POSITION_LIMITED, ca.logic_and(use, n_pos > 0.5), amount)
+    flags.set(EventKind.POSITION_CLAMPED, clamped > 0, clamped)
+    flags.set(EventKind.BRAKING, stopping, ca.sum1(ca.fabs(v)))
+    flags.set(EventKind.STOPPED, at_rest, out["stop_count"])
+    return out
+
+
+# ----------------------------------------------------------------------------- Python API
+class _FilterBase:
+    """What the standalone filter and the composed controller share: state, events, reset."""
+
+    config: SafetyConfig
+    events: EventLog
+
+    def _init_base(self, config: SafetyConfig, event_capacity: int) -> None:
+        if not isinstance(config, SafetyConfig):
+            raise ParameterError(f"'config' must be a SafetyConfig, got {config!r}")
+        self.config = config
+        self.n = config.n
+        self.state_layout = state_layout(config.n)
+        self.param_layout = param_layout(config.n)
+        self.events = EventLog(config.cycle_time, event_capacity)
+        self.cycle = 0
+        self._state = np.zeros(self.state_layout.size)
+        self._started = False
+
+    def _get(self, name: str) -> NDArray:
+        return self._state[self.state_layout.slices[name]]
+
+    @property
+    def state(self) -> NDArray:
+        """The filter's state vector (a copy; layout :attr:`state_layout`)."""
+        return self._state.copy()
+
+    @property
+    def command(self) -> tuple[NDArray, NDArray]:
+        """The last command (θ, θ̇) (copies)."""
+        return self._get("x").copy(), self._get("v").copy()
+
+    @property
+    def acceleration(self) -> NDArray:
+        return self._get("a").copy()
+
+    @property
+    def mode(self) -> Mode:
+        return Mode(int(self._get("mode")[0]))
+
+    @property
+    def stop_reason(self) -> StopReason:
+        return StopReason(int(self._get("reason")[0]))
+
+    @property
+    def tank_energy(self) -> float:
+        return float(self._get("tank")[0])
+
+    @property
+    def injected_energy(self) -> tuple[float, float]:
+        """(net, positive part) of the energy the controller's correction injected [J]."""
+        return float(self._get("w_net")[0]), float(self._get("w_pos")[0])
+
+    def _kernel_fault(self, status: int) -> None:
+        """Last resort if a kernel ever fails: freeze the command at rest (never NaN)."""
+        sl = self.state_layout.slices
+        self._state = self._state.copy()
+        self._state[sl["v"]] = 0.0
+        self._state[sl["a"]] = 0.0
+        self._state[sl["mode"]] = float(Mode.STOPPED)
+        self.events.record(EventKind.KERNEL_FAULT, self.cycle, float(status))
+
+    def _require_started(self) -> None:
+        if not self._started:
+            raise ParameterError("call reset(theta0) before the first step")
+
+
+class SafetyFilter(_FilterBase):
+    """The safety filter on its own, around any admittance controller (two C calls per cycle).
+
+    Each cycle::
+
+        tau = filt.guard(wrench, sample_id, theta_m, dtheta_m)    # guarded wrench for the controller
+        th_p, dth_p = my_controller.step(*filt.command, tau, dt)   # the controller's proposal
+        theta, dtheta = filt.limit(th_p, dth_p)                    # the command to send
+
+    ``tau`` is the guarded wrench minus the soft-start damping, or 0 during a stop (then the
+    proposal is ignored and the command brakes to rest). The energy tank needs the controller's
+    correction and lives in :class:`~rehabctl.safety.SafeController`.
+
+    Args:
+        config: the limits.
+        backend: see :func:`rehabctl.kernels.build`.
+        event_capacity: events kept in :attr:`events` (counts are always exact).
+    """
+
+    def __init__(
+        self, config: SafetyConfig, backend: str = "auto", event_capacity: int = 10_000
+    ) -> None:
+        self._init_base(config, event_capacity)
+        self._lib = build(self._specs(), param_vector(config), backend)
+        self._k_guard = self._lib["guard"]
+        self._k_limit = self._lib["limit"]
+
+    # ------------------------------------------------------------------ graphs
+    def functions(self) -> tuple[ca.Function, ca.Function]:
+        """The symbolic (guard, limit) functions, for composing with a controller's graph.
+
+        guard: (state, wrench, sample_id, theta_m, dtheta_m, stop, reset, p) →
+        (state, tau, flags); limit: (state, theta_p, dtheta_p, p) → (state, theta, dtheta,
+        flags), with ``p`` the parameter vector (:func:`param_vector`).
+        """
+        return self._lib["guard"].spec.function, self._lib["limit"].spec.function
+
+    def _specs(self) -> list[KernelSpec]:
+        n = self.n
+        lay, play = self.state_layout, self.param_layout
+        s = ca.SX.sym("state", lay.size)
+        p = ca.SX.sym("p", play.size)
+        w = ca.SX.sym("wrench", n)
+        sid = ca.SX.sym("sample_id")
+        thm, dthm = ca.SX.sym("theta_m", n), ca.SX.sym("dtheta_m", n)
+        stop, reset = ca.SX.sym("stop"), ca.SX.sym("reset")
+        P = play.unpack(p)
+        fl = Flags()
+        st = apply_reset(P, lay.unpack(s), reset, fl)
+        st, w_g, b_x, bits = guard(P, st, w, sid, thm, dthm, stop, fl)
+        st = supervise(st, bits, fl)
+        run, _, _ = _mode_bits(st["mode"])
+        v_c = _min(_max(st["v"], -P["V"]), P["V"])
+        tau = ca.if_else(run, w_g - b_x * v_c, 0.0)
+        f_guard = ca.Function(
+            "guard", [s, w, sid, thm, dthm, stop, reset, p], [lay.pack(st), tau, fl.vector()]
+        )
+        th_p, dth_p = ca.SX.sym("theta_p", n), ca.SX.sym("dtheta_p", n)
+        fl2 = Flags()
+        st2 = lay.unpack(s)
+        ok = proposal_ok(th_p, dth_p)
+        st2 = supervise(st2, float(StopReason.CONTROLLER) * _b(ca.logic_not(ok)), fl2)
+        fl2.set(EventKind.CONTROLLER_FAULT, ca.logic_not(ok))
+        st2 = limit(P, st2, th_p, dth_p, ok, fl2)
+        f_limit = ca.Function(
+            "limit", [s, th_p, dth_p, p], [lay.pack(st2), st2["x"], st2["v"], fl2.vector()]
+        )
+        nf = 2 * N_KERNEL_KINDS
+        raw = lambda name, size: Port(name, size, finite=False)  # noqa: E731
+        return [
+            KernelSpec(
+                "guard",
+                f_guard,
+                (
+                    Port("state", lay.size),
+                    raw("wrench", n),
+                    raw("sample_id", 1),
+                    raw("theta_m", n),
+                    raw("dtheta_m", n),
+                    raw("stop", 1),
+                    raw("reset", 1),
+                ),
+                (Port("state", lay.size), Port("tau", n), Port("flags", nf)),
+                play.size,
+                doc="input guard, soft start, stop triggers",
+            ),
+            KernelSpec(
+                "limit",
+                f_limit,
+                (Port("state", lay.size), raw("theta_p", n), raw("dtheta_p", n)),
+                (Port("state", lay.size), Port("theta", n), Port("dtheta", n), Port("flags", nf)),
+                play.size,
+                doc="output limiter and controlled stop",
+            ),
+        ]
+
+    # ------------------------------------------------------------------ run time
+    def reset(self, theta0: ArrayLike) -> None:
+        """Start at rest at θ₀ (setup only: this jumps the command; the ``reset`` input of
+        :meth:`guard` is the real-time way and is honoured only at rest)."""
+        self._state = initial_state(self.config, theta0)
+        self.events.clear()
+        self.cycle = 0
+        self._started = True
+
+    @property
+    def params(self) -> NDArray:
+        return self._lib.params.copy()
+
+    def guard(
+        self,
+        wrench: ArrayLike,
+        sample_id: float,
+        theta: ArrayLike | None = None,
+        dtheta: ArrayLike | None = None,
+        *,
+        stop: bool = False,
+        reset: bool = False,
+    ) -> NDArray:
+        """Guard one sample; returns τ for the controller (a new array). NaN/±inf welcome."""
+        self._require_started()
+        k = self._k_guard
+        th = self._get("x") if theta is None else theta
+        dth = self._get("v") if dtheta is None else dtheta
+        status = k.call(self._state, wrench, float(sample_id), th, dth, float(stop), float(reset))
+        if status:
+            self._kernel_fault(status)
+            return np.zeros(self.n)
+        self._state = k.outputs["state"]
+        self.events.record_flags(k.outputs["flags"], self.cycle)
+        return k.outputs["tau"].copy()
+
+    def limit(self, theta: ArrayLike, dtheta: ArrayLike) -> tuple[NDArray, NDArray]:
+        """Limit the controller's proposal; returns the command (θ, θ̇) (new arrays)."""
+        self._require_started()
+        k = self._k_limit
+        status = k.call(self._state, theta, dtheta)
+        if status:
+            self._kernel_fault(status)
+        else:
+            self._state = k.outputs["state"]
+            self.events.record_flags(k.outputs["flags"], self.cycle)
+        self.cycle += 1
+        return self.command
+
+    def export_c(self, directory: str, prefix: str = "safety") -> tuple:
+        """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99."""
+        lay, play = self.state_layout, self.param_layout
+        note = (
+            f"rehabctl safety filter, n = {self.n}. Call PREFIX_guard then your controller "
+            "then PREFIX_limit each cycle, passing the state vector through.\n"
+            "State layout: "
+            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in lay.slices.items())
+            + "\nParameter layout: "
+            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in play.slices.items())
+            + f"\nFlags: {N_KERNEL_KINDS} activity flags then {N_KERNEL_KINDS} values, "
+            "in the order of rehabctl.safety.EventKind."
+        )
+        specs = [k.spec for k in self._lib.kernels.values()]
+        return export_c(specs, directory, prefix, self._lib.params, note)
+
+    def __repr__(self) -> str:
+        return f"SafetyFilter(n={self.n}, mode={self.mode.name}, backend={self._lib.backend!r})"

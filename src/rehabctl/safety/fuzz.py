@@ -1,0 +1,683 @@
+"""Adversarial input streams and the invariants every safety-filtered run must satisfy.
+
+Shared by the property tests (``tests/test_safety_fuzz.py``, which let hypothesis choose the
+segments) and ``rehabctl soak`` (which draws them from a seeded generator for 10⁷ steps).
+
+A *scenario* is a sequence of segments; each segment is a kind of trouble for a number of
+cycles: NaN, ±inf, ±1e9, single-sample spikes, sign flips every cycle, frozen sample ids,
+readings off the command, constraint strength flipping every cycle or out of [0, 1], stop
+requests, resets. Runs go through the compiled rollout kernels (C), so 10⁵ steps take well
+under a second.
+
+:func:`check` states the invariants: every output finite; lower ≤ θ ≤ upper; |θ̇| ≤ V;
+|Δθ̇/Δt| ≤ A; |Δθ̈| ≤ J; |u| and |τ| within their bounds; every change of the proposal or of a
+valid sample is flagged; a stop begins in the cycle its cause is complete (an independent
+re-count of the guard's counters) and reaches rest within ``config.stop_cycles`` cycles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ..kernels import KernelSpec, Port, build
+from .config import MAX_SAMPLE_ID, SafetyConfig
+from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
+from .filter import (
+    Flags,
+    SafetyFilter,
+    _b,
+    _mode_bits,
+    apply_reset,
+    guard,
+    limit,
+    proposal_ok,
+    state_layout,
+    supervise,
+)
+
+WRENCH_KINDS = (
+    "smooth",  # band-limited forces within the rated force
+    "nan",  # NaN in some components
+    "inf",  # ±inf in some components
+    "huge",  # ±1e9
+    "spike",  # single-sample spikes of 1e2..1e9 on smooth forces
+    "sign_flip",  # ±(rated..range) alternating every cycle
+    "frozen",  # the sample id does not change
+    "out_of_range",  # just beyond the sensor range
+    "step",  # steps within the sensor range
+    "zero",
+    "denormal",  # values of ~1e-310
+)
+EXTRA_KINDS = ("gamma_flip", "gamma_bad", "reading_bad", "stop", "reset")
+KINDS = WRENCH_KINDS + EXTRA_KINDS
+
+
+@dataclass(frozen=True)
+class Segment:
+    """``length`` cycles of trouble ``kind``; ``level`` in [0, 1] scales its magnitude."""
+
+    kind: str
+    length: int
+    level: float = 0.5
+
+
+@dataclass
+class Scenario:
+    """Per-cycle inputs of one run (numpy arrays, one row per cycle)."""
+
+    wrench: NDArray
+    sample_id: NDArray
+    theta_m: NDArray  # reading as an offset from the command (NaN/inf allowed)
+    dtheta_m: NDArray
+    gamma: NDArray
+    stop: NDArray
+    reset: NDArray
+    disturbance: NDArray  # added to the proposal of the standalone-filter harness (2n)
+    segments: list[Segment] = field(default_factory=list)
+
+    @property
+    def steps(self) -> int:
+        return int(self.wrench.shape[0])
+
+
+def random_segments(rng: np.random.Generator, steps: int) -> list[Segment]:
+    """Segments covering ``steps`` cycles, kinds drawn uniformly (for the soak)."""
+    out, total = [], 0
+    while total < steps:
+        length = int(min(steps - total, rng.integers(1, 400)))
+        out.append(Segment(str(rng.choice(KINDS)), length, float(rng.uniform())))
+        total += length
+    return out
+
+
+def build_scenario(cfg: SafetyConfig, segments: Sequence[Segment], seed: int) -> Scenario:
+    """Fill the inputs of a run from its segments (seeded)."""
+    rng = np.random.default_rng(seed)
+    n = cfg.n
+    steps = sum(s.length for s in segments)
+    F, rng_w = cfg.max_force, cfg.sensor_range
+    t = np.arange(steps)[:, None]
+    freq = rng.uniform(0.2, 3.0, n) * 2 * np.pi * cfg.cycle_time
+    phase = rng.uniform(0, 2 * np.pi, n)
+    smooth = 0.8 * F * np.sin(freq * t + phase) * rng.uniform(0.2, 1.0, n)
+    wrench = smooth.copy()
+    sid = np.arange(1, steps + 1, dtype=float)
+    th_m = np.zeros((steps, n))
+    dth_m = np.zeros((steps, n))
+    gamma = np.full(steps, float(rng.choice([0.0, 0.3, 1.0])))
+    stop = np.zeros(steps)
+    reset = np.zeros(steps)
+    dist = np.zeros((steps, 2 * n))
+    k = 0
+    for seg in segments:
+        sl = slice(k, k + seg.length)
+        L = seg.length
+        mask = rng.uniform(size=(L, n)) < max(seg.level, 0.2)
+        sign = rng.choice([-1.0, 1.0], size=(L, n))
+        kind = seg.kind
+        if kind == "nan":
+            wrench[sl] = np.where(mask, np.nan, smooth[sl])
+            dist[sl, :n] = np.where(mask, np.nan, 0.0)
+        elif kind == "inf":
+            wrench[sl] = np.where(mask, sign * np.inf, smooth[sl])
+            dist[sl, n:] = np.where(mask, sign * np.inf, 0.0)
+        elif kind == "huge":
+            wrench[sl] = sign * 1e9
+            dist[sl, n:] = sign * 1e9 * seg.level
+        elif kind == "spike":
+            spikes = rng.uniform(size=L) < 0.2
+            mag = 10.0 ** rng.uniform(2, 9, size=(L, n))
+            wrench[sl] = smooth[sl] + np.where(spikes[:, None], sign * mag, 0.0)
+            dist[sl, n:] = np.where(spikes[:, None], sign * mag * 1e-3, 0.0)
+        elif kind == "sign_flip":
+            alt = np.where(np.arange(L) % 2 == 0, 1.0, -1.0)[:, None]
+            wrench[sl] = alt * (F + seg.level * (rng_w - F))
+            dist[sl, n:] = alt * seg.level * 10.0
+        elif kind == "frozen":
+            sid[sl] = sid[k - 1] if k > 0 else 0.0
+            wrench[sl] = rng.uniform(-rng_w, rng_w, size=(L, n))
+        elif kind == "out_of_range":
+            wrench[sl] = sign * rng_w * (1.0 + 1e-9 + seg.level)
+        elif kind == "step":
+            wrench[sl] = rng.uniform(-rng_w, rng_w, size=n)
+        elif kind == "zero":
+            wrench[sl] = 0.0
+        elif kind == "denormal":
+            wrench[sl] = sign * 1e-310
+            dist[sl] = 1e-310
+        elif kind == "gamma_flip":
+            gamma[sl] = np.where(np.arange(L) % 2 == 0, 0.0, 1.0)
+        elif kind == "gamma_bad":
+            gamma[sl] = rng.choice([np.nan, np.inf, -1.0, 1.5, -np.inf], size=L)
+        elif kind == "reading_bad":
+            bad = rng.choice([np.nan, np.inf, -np.inf, 1e9], size=(L, n))
+            th_m[sl] = np.where(mask, bad, 0.0)
+            dth_m[sl] = np.where(rng.uniform(size=(L, n)) < 0.3, bad, 0.0)
+        elif kind == "stop":
+            stop[k] = np.nan if seg.level > 0.8 else 1.0
+        elif kind == "reset":
+            reset[sl] = 1.0
+        elif kind != "smooth":
+            raise ValueError(f"unknown segment kind {kind!r}")
+        k += L
+    return Scenario(wrench, sid, th_m, dth_m, gamma, stop, reset, dist, list(segments))
+
+
+# ----------------------------------------------------------------------------- harnesses
+class FilterHarness:
+    """The standalone :class:`SafetyFilter` around a mass–damper admittance, as one rollout.
+
+    Per cycle: guard → proposal = exact ZOH step of m θ̈ + b θ̇ = τ from the command, plus an
+    adversarial disturbance (on θ and on θ̇, NaN/inf/1e9 allowed) → limit. The readings are the
+    command plus an adversarial offset. This fuzzes the limiter against a controller that
+    misbehaves in every way.
+    """
+
+    def __init__(self, filt: SafetyFilter, mass: NDArray, damping: NDArray) -> None:
+        self.filter = filt
+        cfg = filt.config
+        n = cfg.n
+        lay, play = filt.state_layout, filt.param_layout
+        s = ca.SX.sym("state", lay.size)
+        # per cycle: wrench, sample id, reading offsets (θ, θ̇), stop, reset, disturbance (θ, θ̇)
+        w = ca.SX.sym("w", 5 * n + 3)
+        p = ca.SX.sym("p", play.size)
+        P = play.unpack(p)
+        wrench, sid = w[:n], w[n]
+        rel_x, rel_v = w[n + 1 : 2 * n + 1], w[2 * n + 1 : 3 * n + 1]
+        stop, reset = w[3 * n + 1], w[3 * n + 2]
+        dx, dv = w[3 * n + 3 : 4 * n + 3], w[4 * n + 3 : 5 * n + 3]
+        fl = Flags()
+        st = apply_reset(P, lay.unpack(s), reset, fl)
+        st, w_g, b_x, bits = guard(P, st, wrench, sid, st["x"] + rel_x, st["v"] + rel_v, stop, fl)
+        st = supervise(st, bits, fl)
+        run, _, _ = _mode_bits(st["mode"])
+        tau = ca.if_else(run, w_g - b_x * st["v"], 0.0)
+        m, b = np.asarray(mass, float), np.asarray(damping, float)
+        dt = cfg.cycle_time
+        decay = np.exp(-b / m * dt)
+        phi = (1.0 - decay) * m / b
+        th_p = st["x"] + phi * st["v"] + (dt - phi) * tau / b + dx
+        dth_p = decay * st["v"] + (1.0 - decay) * tau / b + dv
+        ok = proposal_ok(th_p, dth_p)
+        st = supervise(st, float(StopReason.CONTROLLER) * _b(ca.logic_not(ok)), fl)
+        fl.set(EventKind.CONTROLLER_FAULT, ca.logic_not(ok))
+        st = limit(P, st, th_p, dth_p, ok, fl)
+        y = ca.vertcat(
+            st["x"],
+            st["v"],
+            tau,
+            tau,
+            ca.if_else(ok, th_p, st["x"]),
+            ca.if_else(ok, dth_p, st["v"]),
+            fl.vector(),
+            lay.pack(st),
+        )
+        spec = KernelSpec(
+            "harness",
+            ca.Function("harness", [s, w, p], [lay.pack(st), y]),
+            (Port("state", lay.size), Port("w", 5 * n + 3, finite=False)),
+            (Port("state", lay.size), Port("y", int(y.shape[0]))),
+            play.size,
+            doc="standalone safety filter around a mass-damper, for fuzzing",
+            rollout=True,
+        )
+        self._lib = build([spec], filt.params, filt._lib.backend)
+        self.kernel = self._lib["harness"]
+
+    def run(self, state0: NDArray, sc: Scenario) -> dict[str, NDArray]:
+        w = np.hstack(
+            [
+                sc.wrench,
+                sc.sample_id[:, None],
+                sc.theta_m,
+                sc.dtheta_m,
+                sc.stop[:, None],
+                sc.reset[:, None],
+                sc.disturbance,
+            ]
+        )
+        res = self.kernel.rollout(state0, w)  # (y, status[, state]) across versions
+        y, status = res[0], res[1]
+        return split_outputs(y, self.filter.n, status)
+
+
+def split_outputs(y: NDArray, n: int, status: int = 0) -> dict[str, NDArray]:
+    """Per-cycle rollout outputs → named columns (same layout for harness and controller)."""
+    out, off = {"status": np.array(status)}, 0
+    for name in ("theta", "dtheta", "u", "tau", "theta_p", "dtheta_p"):
+        out[name] = y[:, off : off + n]
+        off += n
+    nf = 2 * N_KERNEL_KINDS
+    out["flags"] = y[:, off : off + nf]
+    out["trace"] = y[:, off + nf :]
+    return out
+
+
+def readings_bad(sc: Scenario) -> NDArray:
+    """Cycles whose reading offset is adversarial (NaN, ±inf or beyond 1e6)."""
+    bad = ~np.isfinite(sc.theta_m) | (np.abs(sc.theta_m) > 1e6)
+    bad |= ~np.isfinite(sc.dtheta_m) | (np.abs(sc.dtheta_m) > 1e6)
+    return bad.any(axis=1)
+
+
+def controller_inputs(sc: Scenario, command0: tuple[NDArray, NDArray]) -> NDArray:
+    """Rollout inputs for a :class:`SafeController`: readings are absolute there, so an
+    offset scenario becomes 'reading = a point in the workspace' (valid under the default
+    tolerance) unless the offset is adversarial (NaN/±inf/1e9, kept as is)."""
+    n = sc.wrench.shape[1]
+    x0 = command0[0]
+    bad_x = ~np.isfinite(sc.theta_m) | (np.abs(sc.theta_m) > 1e6)
+    bad_v = ~np.isfinite(sc.dtheta_m) | (np.abs(sc.dtheta_m) > 1e6)
+    th = np.where(bad_x, sc.theta_m, x0)
+    dth = np.where(bad_v, sc.dtheta_m, 0.0)
+    z = sc.stop[:, None], sc.reset[:, None]
+    return np.hstack(
+        [
+            sc.wrench,
+            sc.sample_id[:, None],
+            th.reshape(-1, n),
+            dth.reshape(-1, n),
+            sc.gamma[:, None],
+            *z,
+        ]
+    )
+
+
+# ----------------------------------------------------------------------------- invariants
+@dataclass
+class Report:
+    """Result of :func:`check` on one run."""
+
+    steps: int
+    violations: list[str]
+    stops: int
+    max_stop_cycles: int
+    flag_cycles: NDArray  # cycles each kernel kind was active
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations
+
+
+def _expected_stop_bits(
+    cfg: SafetyConfig, sc: Scenario, th_bad: NDArray, state0: dict[str, float]
+) -> NDArray:
+    """Independent re-count of the guard's counters: the stop bits each cycle would raise."""
+    n_steps = sc.steps
+    bits = np.zeros(n_steps, dtype=np.int64)
+    last = state0["last_id"]
+    bad_w, stale, bad_q = state0["bad_w"], state0["stale"], state0["bad_q"]
+    valid = np.all(np.abs(sc.wrench) <= cfg.sensor_range, axis=1)
+    ids = sc.sample_id
+    for k in range(n_steps):
+        sid = ids[k]
+        new = bool(abs(sid) <= MAX_SAMPLE_ID and abs(sid - last) > 0)
+        if new:
+            last = sid
+            stale = 0
+            bad_w = 0 if valid[k] else bad_w + 1
+        else:
+            stale += 1
+        bad_q = bad_q + 1 if th_bad[k] else 0
+        b = 0
+        if bad_w > cfg.hold_cycles:
+            b |= StopReason.SENSOR
+        if stale > cfg.stale_cycles:
+            b |= StopReason.STALE
+        if bad_q > cfg.hold_cycles:
+            b |= StopReason.READING
+        if not sc.stop[k] < 0.5:
+            b |= StopReason.REQUESTED
+        bits[k] = b
+    return bits
+
+
+def check(
+    cfg: SafetyConfig,
+    out: dict[str, NDArray],
+    state0: NDArray,
+    sc: Scenario,
+    bad_readings: NDArray | None = None,
+) -> Report:
+    """Every invariant of the module docstring on one rollout (``state0``: the state before)."""
+    viol: list[str] = []
+    lay = state_layout(cfg.n)
+    k = N_KERNEL_KINDS
+    dt = cfg.cycle_time
+    x, v = out["theta"], out["dtheta"]
+    tr = out["trace"]
+    flags = out["flags"]
+    act = flags[:, :k] != 0
+    steps = x.shape[0]
+    if int(out["status"]) != 0:
+        viol.append(f"kernel status {int(out['status'])}")
+        return Report(steps, viol, 0, 0, act.sum(axis=0))
+    for name in ("theta", "dtheta", "u", "tau", "theta_p", "dtheta_p", "flags", "trace"):
+        if not np.all(np.isfinite(out[name])):
+            viol.append(f"non-finite {name}")
+    if viol:
+        return Report(steps, viol, 0, 0, act.sum(axis=0))
+    V, A, J = cfg.velocity_limit, cfg.acceleration_limit, cfg.gains.jerk_step
+    tol_a = 1e-9 * A + 4e-16 * V / dt
+    if np.any(x < cfg.lower) or np.any(x > cfg.upper):
+        viol.append(
+            f"position out of bounds by {max(np.max(cfg.lower - x), np.max(x - cfg.upper))}"
+        )
+    if np.any(np.abs(v) > V * (1 + 1e-12)):
+        viol.append(f"velocity above V by {np.max(np.abs(v) - V)}")
+    v_prev = np.vstack([state0[lay.slices["v"]], v[:-1]])
+    acc = (v - v_prev) / dt
+    if np.any(np.abs(acc) > A + tol_a):
+        viol.append(f"acceleration above A by {np.max(np.abs(acc) - A)}")
+    a_prev = np.vstack([state0[lay.slices["a"]], acc[:-1]])
+    jerk = np.abs(acc - a_prev)
+    if np.any(jerk > J + 2 * tol_a):
+        i = int(np.argmax(np.max(jerk - J, axis=1)))
+        viol.append(f"jerk step above J by {np.max(jerk - J)} at cycle {i}")
+    if np.any(np.abs(out["u"]) > cfg.command_force_bound * (1 + 1e-9)):
+        viol.append("command force above its bound")
+    if np.any(np.abs(out["tau"]) > cfg.operator_force_bound * (1 + 1e-9)):
+        viol.append("operator force above its bound")
+    if np.any(act[:, EventKind.POSITION_CLAMPED]):
+        viol.append(f"position clamp needed in {act[:, EventKind.POSITION_CLAMPED].sum()} cycles")
+    # nothing silent: a command that differs from the proposal while running is flagged
+    mode_before = np.concatenate(
+        [[state0[lay.slices["mode"]][0]], tr[:-1, lay.slices["mode"]][:, 0]]
+    )
+    mode_after = tr[:, lay.slices["mode"]][:, 0]
+    running = (mode_before == Mode.RUN) & (mode_after == Mode.RUN)
+    changed = (np.abs(v - out["dtheta_p"]) > 1e-9 * A * dt + 4e-16 * V).any(axis=1) | (
+        np.abs(x - out["theta_p"]) > 1e-9 * cfg.gains.position_slack + 4e-16 * np.abs(x)
+    ).any(axis=1)
+    limiter = act[
+        :,
+        [
+            EventKind.VELOCITY_LIMITED,
+            EventKind.ACCELERATION_LIMITED,
+            EventKind.JERK_LIMITED,
+            EventKind.POSITION_LIMITED,
+            EventKind.POSITION_CLAMPED,
+            EventKind.RESET,
+        ],
+    ].any(axis=1)
+    silent = running & changed & ~limiter
+    if np.any(silent):
+        viol.append(
+            f"{silent.sum()} cycles changed the proposal without an event "
+            f"(first {int(np.argmax(silent))})"
+        )
+    # stops: start in the cycle the cause is complete, reach rest in time
+    trig = np.flatnonzero(act[:, EventKind.STOP_TRIGGERED])
+    rest = np.flatnonzero(act[:, EventKind.STOPPED])
+    max_cycles = 0
+    for t0 in trig:
+        after = rest[rest >= t0]
+        if len(after) == 0:
+            if steps - t0 > cfg.stop_cycles:
+                viol.append(f"stop from cycle {t0} not at rest after {steps - t0} cycles")
+            continue
+        took = int(after[0] - t0 + 1)
+        max_cycles = max(max_cycles, took)
+        if took > cfg.stop_cycles:
+            viol.append(f"stop from cycle {t0} took {took} > {cfg.stop_cycles} cycles")
+        if np.any(v[after[0]] != 0.0):
+            viol.append(f"STOPPED at cycle {after[0]} with v != 0")
+    stopped = mode_after == Mode.STOPPED
+    if np.any(v[stopped] != 0.0):
+        viol.append("velocity not zero while STOPPED")
+    if bad_readings is not None:
+        viol += _check_triggers(cfg, sc, out, state0, bad_readings, mode_before)
+    return Report(steps, viol, len(trig), max_cycles, act.sum(axis=0))
+
+
+def _check_triggers(cfg, sc, out, state0, bad_readings, mode_before) -> list[str]:
+    """A stop begins exactly when the re-counted guard says so (while running, no reset)."""
+    lay = state_layout(cfg.n)
+    k = N_KERNEL_KINDS
+    act = out["flags"][:, :k] != 0
+    s0 = {
+        name: float(state0[lay.slices[name]][0]) for name in ("last_id", "bad_w", "stale", "bad_q")
+    }
+    # a reset resets the counters: only check up to the first honoured reset
+    resets = np.flatnonzero(act[:, EventKind.RESET])
+    end = int(resets[0]) if len(resets) else sc.steps
+    sub = Scenario(
+        sc.wrench[:end],
+        sc.sample_id[:end],
+        sc.theta_m[:end],
+        sc.dtheta_m[:end],
+        sc.gamma[:end],
+        sc.stop[:end],
+        sc.reset[:end],
+        sc.disturbance[:end],
+    )
+    bits = _expected_stop_bits(cfg, sub, bad_readings[:end], s0)
+    running = mode_before[:end] == Mode.RUN
+    want = running & (bits > 0)
+    got = act[:end, EventKind.STOP_TRIGGERED]
+    fault = act[:end, EventKind.CONTROLLER_FAULT]
+    viol = []
+    missed = want & ~got
+    if np.any(missed):
+        viol.append(
+            f"stop not triggered at cycle {int(np.argmax(missed))} (bits "
+            f"{int(bits[np.argmax(missed)])})"
+        )
+    extra = got & ~want & ~fault
+    if np.any(extra):
+        viol.append(f"unexpected stop at cycle {int(np.argmax(extra))}")
+    vals = out["flags"][:end, k + EventKind.STOP_TRIGGERED]
+    both = got & want & ~fault
+    if np.any(vals[both].astype(np.int64) != bits[both]):
+        viol.append("stop reason bits differ from the re-count")
+    return viol
+
+
+# ----------------------------------------------------------------------------- targets & soak
+class Target:
+    """Something to fuzz: a configured filter or controller, a way to run a scenario, and the
+    initial positions worth trying (random, at the braking margin, singular points)."""
+
+    def __init__(self, name: str, cfg: SafetyConfig, runner, special: Sequence[NDArray] = ()):
+        self.name = name
+        self.config = cfg
+        self._runner = runner
+        self.special = [np.asarray(s, float) for s in special]
+
+    def sample_x0(self, rng: np.random.Generator) -> NDArray:
+        cfg = self.config
+        lo = cfg.lower + cfg.gains.margin
+        hi = cfg.upper - cfg.gains.margin
+        r = rng.uniform()
+        if self.special and r < 0.25:
+            return self.special[int(rng.integers(len(self.special)))]
+        if r < 0.4:  # right at the braking margin
+            return np.where(rng.uniform(size=cfg.n) < 0.5, lo, hi)
+        return rng.uniform(lo, hi)
+
+    def run(self, sc: Scenario, x0: NDArray) -> tuple[dict[str, NDArray], NDArray]:
+        return self._runner(sc, x0)
+
+
+def _controller_target(name, ctrl, cfg, special=()) -> Target:
+    from .controller import SafeController
+
+    safe = SafeController(ctrl, cfg, backend="auto")
+
+    def runner(sc: Scenario, x0: NDArray):
+        safe.reset(x0)
+        s0 = safe.state
+        out = safe.rollout(controller_inputs(sc, safe.command))
+        out["status"] = np.array(0)
+        return out, s0
+
+    t = Target(name, cfg, runner, special)
+    t.controller = safe
+    return t
+
+
+def _filter_target(name, cfg, mass, damping) -> Target:
+    from .filter import initial_state
+
+    harness = FilterHarness(SafetyFilter(cfg), mass, damping)
+
+    def runner(sc: Scenario, x0: NDArray):
+        s0 = initial_state(cfg, x0)
+        return harness.run(s0, sc), s0
+
+    return Target(name, cfg, runner)
+
+
+TARGETS = ("filter", "ellipse", "ellipse-mp", "box-exp", "sine14")
+
+
+def make_target(name: str) -> Target:
+    """The fuzz targets: the standalone filter around a misbehaving controller, the paper's
+    ellipse (started at its singular centre among others; no max_correction on the
+    controller), the same with the Moore–Penrose inverse, a flat region whose gradient
+    vanishes far away (exp profile), and the 14-DoF Table I case."""
+    from .. import constraints
+    from ..bench.cases import ellipse, sine14
+    from ..control import VirtualConstraintController
+    from ..dynamics import MassDamper
+    from . import presets
+
+    if name == "filter":
+        return _filter_target(name, presets.ellipse(), np.full(3, 10.0), np.full(3, 15.0))
+    if name in ("ellipse", "ellipse-mp"):
+        # the controllers' own kernels are not needed: SafeController compiles its own graph
+        case = ellipse("interpreted", "dynamic" if name == "ellipse" else "moore-penrose")
+        centre = np.array([0.0, -0.45, 0.0])  # ∇h₁ = 0 with h₁ = −1 (DESIGN.md item 5)
+        return _controller_target(name, case.controller, presets.ellipse(), [centre])
+    if name == "box-exp":
+        box = constraints.Box([-0.1, -0.55, -0.05], [0.1, -0.35, 0.05], profile="exp", scale=0.05)
+        ctrl = VirtualConstraintController(
+            MassDamper([10.0] * 3, [15.0] * 3), box, (25.0, 10.0), 1.0, backend="interpreted"
+        )
+        far = np.array([0.35, -0.1, 0.15])  # far outside: the exp rows are masked (∇h → 0)
+        return _controller_target(name, ctrl, presets.ellipse(), [far])
+    if name == "sine14":
+        case = sine14("interpreted")
+        return _controller_target(name, case.controller, presets.sine14(), [case.theta])
+    raise ValueError(f"unknown fuzz target {name!r}; known: {TARGETS}")
+
+
+@dataclass
+class SoakResult:
+    target: str
+    steps: int = 0
+    runs: int = 0
+    stops: int = 0
+    max_stop_cycles: int = 0
+    stop_cycles_bound: int = 0
+    violations: list[str] = field(default_factory=list)
+    flag_cycles: NDArray = field(default_factory=lambda: np.zeros(N_KERNEL_KINDS, np.int64))
+    seconds: float = 0.0
+
+    def as_dict(self) -> dict:
+        return {
+            "target": self.target,
+            "steps": self.steps,
+            "runs": self.runs,
+            "stops": self.stops,
+            "max_stop_cycles": self.max_stop_cycles,
+            "stop_cycles_bound": self.stop_cycles_bound,
+            "violations": self.violations[:20],
+            "n_violations": len(self.violations),
+            "event_cycles": {
+                EventKind(i).name: int(c) for i, c in enumerate(self.flag_cycles) if c
+            },
+            "seconds": self.seconds,
+        }
+
+
+def soak(
+    target: Target, steps: int, seed: int = 0, run_length: int = 5000, progress=None
+) -> SoakResult:
+    """Run ``steps`` fuzzed cycles through ``target`` in runs of ``run_length`` (a fresh
+    reset and random segments each run) and check every invariant of :func:`check`."""
+    import time
+
+    rng = np.random.default_rng(seed)
+    res = SoakResult(target.name, stop_cycles_bound=target.config.stop_cycles)
+    t0 = time.perf_counter()
+    while res.steps < steps:
+        length = int(min(run_length, steps - res.steps))
+        sc = build_scenario(target.config, random_segments(rng, length), int(rng.integers(2**31)))
+        x0 = target.sample_x0(rng)
+        out, s0 = target.run(sc, x0)
+        rep = check(target.config, out, s0, sc, readings_bad(sc))
+        res.steps += rep.steps
+        res.runs += 1
+        res.stops += rep.stops
+        res.max_stop_cycles = max(res.max_stop_cycles, rep.max_stop_cycles)
+        res.flag_cycles += rep.flag_cycles.astype(np.int64)
+        res.violations += [f"run {res.runs} (x0 {x0.tolist()}): {v}" for v in rep.violations]
+        if progress is not None:
+            progress(length)
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def run_soak(steps: int, targets: Sequence[str], seed: int = 0, console=None) -> list[SoakResult]:
+    """:func:`soak` over several targets, ``steps`` cycles in total (with a progress bar when
+    a rich ``console`` is given)."""
+    per = max(1, steps // max(1, len(targets)))
+    results = []
+    if console is None:
+        for i, name in enumerate(targets):
+            results.append(soak(make_target(name), per, seed + i))
+        return results
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:,}/{task.total:,}"),
+        TimeElapsedColumn(),
+        console=console,
+    ) as bar:
+        for i, name in enumerate(targets):
+            task = bar.add_task(f"{name}: compiling", total=per)
+            tgt = make_target(name)
+            bar.update(task, description=name)
+            results.append(
+                soak(tgt, per, seed + i, progress=lambda k, task=task: bar.update(task, advance=k))
+            )
+    return results
+
+
+def soak_table(results: Sequence[SoakResult]):
+    """A rich table of soak results."""
+    from rich.table import Table
+
+    table = Table(title="rehabctl soak — fuzzed cycles through the safety layer")
+    for col in (
+        "target",
+        "steps",
+        "runs",
+        "stops",
+        "max stop cycles",
+        "bound",
+        "violations",
+        "µs/step",
+    ):
+        table.add_column(col, justify="left" if col == "target" else "right")
+    for r in results:
+        table.add_row(
+            r.target,
+            f"{r.steps:,}",
+            str(r.runs),
+            str(r.stops),
+            str(r.max_stop_cycles),
+            str(r.stop_cycles_bound),
+            ("[red]" if r.violations else "[green]") + str(len(r.violations)),
+            f"{1e6 * r.seconds / max(r.steps, 1):.2f}",
+        )
+    return table
