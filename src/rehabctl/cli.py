@@ -256,5 +256,280 @@ def soak(
         raise typer.Exit(1)
 
 
+# ----------------------------------------------------------------------------- placement
+placement_app = typer.Typer(
+    help="Workspace payload maps and exercise placement (paper 002 §II, eq. 3, Fig. 2–3).",
+    no_args_is_help=True,
+)
+app.add_typer(placement_app, name="placement")
+_ORIENTATIONS = ("down", "horizontal", "up")
+
+
+def _bar():
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} points"),
+        TimeElapsedColumn(),
+        console=console,
+    )
+
+
+def _check_orientations(names: list[str] | None) -> list[str]:
+    names = names or list(_ORIENTATIONS)
+    for n in names:
+        if n not in _ORIENTATIONS:
+            raise typer.BadParameter(f"unknown orientation {n!r}; use {', '.join(_ORIENTATIONS)}")
+    return names
+
+
+@placement_app.command("map")
+def placement_map(
+    orientation: Annotated[
+        list[str] | None,
+        typer.Option("--orientation", "-o", help="down, horizontal, up (repeatable; default all)."),
+    ] = None,
+    grid: Annotated[tuple[int, int, int], typer.Option(help="Points along x, y, z.")] = (
+        40,
+        40,
+        20,
+    ),
+    x: Annotated[tuple[float, float], typer.Option(help="x range [m].")] = (-0.9, 0.9),
+    y: Annotated[tuple[float, float], typer.Option(help="y range [m].")] = (-0.9, 0.9),
+    z: Annotated[tuple[float, float], typer.Option(help="z range [m].")] = (-0.3, 1.2),
+    workers: Annotated[int | None, typer.Option(help="Processes (default: all cores).")] = None,
+    redundancy: Annotated[str, typer.Option(help="'payload' or 'first' IK solution.")] = "payload",
+    out: Annotated[Path, typer.Option("--out", help="Folder for map_*.npz and figures.")] = Path(
+        "results/placement-maps"
+    ),
+) -> None:
+    """Payload maps of the Panda on a 3-D grid per flange orientation: NPZ files and figures."""
+    from .placement import WorkspaceGrid, compute_map, workflow
+    from .placement.figures import figure_map_3d, figure_map_slices
+    from .robots import panda
+
+    g = WorkspaceGrid((*x, grid[0]), (*y, grid[1]), (*z, grid[2]))
+    robot, maps = panda(), {}
+    with _bar() as bar:
+        for o in _check_orientations(orientation):
+            task = bar.add_task(f"map {o}", total=g.size)
+            maps[o] = compute_map(
+                robot,
+                g,
+                o,
+                workers=workers,
+                redundancy=redundancy,
+                progress=lambda d, t, task=task: bar.update(task, completed=d),
+            )
+    paths = workflow.save_maps(maps, out)
+    figure_map_slices(maps).savefig(out / "map_slices.png", dpi=130, bbox_inches="tight")
+    figure_map_3d(maps).savefig(out / "map_3d.png", dpi=130, bbox_inches="tight")
+    table = Table(title=f"payload maps {g.shape} → {out}")
+    for col in (
+        "orientation",
+        "reached",
+        "at limit",
+        "unreachable",
+        "beyond reach",
+        "max F_z [N]",
+        "median F_z [N]",
+        "seconds",
+    ):
+        table.add_column(col, justify="left" if col == "orientation" else "right")
+    for o, m in maps.items():
+        s = m.summary()
+        table.add_row(
+            o,
+            str(s["ok"]),
+            str(s["at_limit"]),
+            str(s["unreachable"]),
+            str(s["beyond_reach"]),
+            f"{s.get('fz_down_max_N', float('nan')):.1f}",
+            f"{s.get('fz_down_median_N', float('nan')):.1f}",
+            f"{s['seconds']:.1f}",
+        )
+    console.print(table)
+    console.print("files: " + ", ".join(str(p) for p in paths))
+
+
+@placement_app.command("optimise")
+def placement_optimise(
+    path_file: Annotated[
+        Path, typer.Argument(help="Path points: .npy, .csv (x,y,z rows) or a rehabctl.path .json.")
+    ],
+    maps_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--maps",
+            help="Folder of map_*.npz (from "
+            "`placement map`); default: compute a layer at the path height.",
+        ),
+    ] = None,
+    index: Annotated[str, typer.Option(help="payload, payload-eq3 or manipulability.")] = "payload",
+    orientation: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--orientation", "-o", help="Orientations to search (repeatable; default all)."
+        ),
+    ] = None,
+    n_points: Annotated[int | None, typer.Option(help="Resample the path to N points.")] = None,
+    step: Annotated[float, typer.Option(help="Grid step of computed maps [m].")] = 0.03,
+    workers: Annotated[int | None, typer.Option(help="Processes (default: all cores).")] = None,
+    seed: Annotated[int, typer.Option(help="Optimiser seed.")] = 0,
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for placement.json and the figure.")
+    ] = Path("results/placement"),
+) -> None:
+    """Best placement (x, y shift, rotation about the centroid, orientation) of an exercise path:
+    max of π = min_k P(φ_k), differential evolution checked against a brute-force grid."""
+    import math
+
+    from .errors import ParameterError
+    from .placement import (
+        SearchOptions,
+        evaluate_path,
+        load_path_points,
+        optimise_placement,
+        workflow,
+    )
+    from .placement.figures import figure_placement
+    from .robots import panda
+
+    try:
+        points = load_path_points(path_file, n_points)
+    except ParameterError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    names, robot = _check_orientations(orientation), panda()
+    if maps_dir is not None:
+        maps = {o: m for o, m in workflow.load_maps(maps_dir).items() if o in names}
+        bad = [o for o, m in maps.items() if not workflow.covers(m, points)]
+        if not maps or bad:
+            raise typer.BadParameter(
+                f"maps in {maps_dir} miss orientations {names} or do not "
+                f"cover the path's heights ({bad})"
+            )
+    else:
+        with _bar() as bar:
+            tasks = {}
+
+            def cb(o: str, d: int, t: int) -> None:
+                if o not in tasks:
+                    tasks[o] = bar.add_task(f"layer {o}", total=t)
+                bar.update(tasks[o], completed=d)
+
+            maps = workflow.maps_for_path(
+                robot, points, names, step=step, workers=workers, progress=cb
+            )
+    with console.status("optimising…"):
+        res = optimise_placement(points, maps, index=index, options=SearchOptions(seed=seed))
+    out.mkdir(parents=True, exist_ok=True)
+    data = res.as_dict()
+    if res.best is not None:
+        ev = evaluate_path(
+            robot,
+            res.best.apply(points, res.centroid),
+            maps[res.best.orientation].rotation,
+            pmap=maps[res.best.orientation],
+        )
+        data["recomputed_pi"] = ev.pi(index)
+    (out / "placement.json").write_text(json.dumps(data, indent=2) + "\n")
+    figure_placement(res, maps, points, index=index).savefig(
+        out / "placement.png", dpi=130, bbox_inches="tight"
+    )
+    table = Table(title=f"placement of {path_file.name} ({len(points)} points), index {index}")
+    for col in ("orientation", "π optimiser", "π grid", "Δx [m]", "Δy [m]", "ψ [°]", "≥ grid"):
+        table.add_column(col, justify="left" if col == "orientation" else "right")
+    for o, r in res.per_orientation.items():
+        b = r.best
+        table.add_row(
+            o,
+            "—" if r.pi is None else f"{r.pi:.3f}",
+            "—" if r.grid_pi is None else f"{r.grid_pi:.3f}",
+            *(
+                ("—",) * 3
+                if b is None
+                else (f"{b.dx:+.3f}", f"{b.dy:+.3f}", f"{math.degrees(b.psi):+.1f}")
+            ),
+            "yes" if r.beats_grid else "[red]no[/]",
+        )
+    console.print(table)
+    if res.best is None:
+        console.print("[red]no feasible placement[/]")
+    else:
+        console.print(
+            f"π_opt = {res.pi_opt:.3f} ({res.best.orientation}); re-computed by IK at "
+            f"every point: {data.get('recomputed_pi')}"
+        )
+        for p, v in res.runner_ups:
+            console.print(
+                f"  runner-up {p.orientation}: Δ=({p.dx:+.3f}, {p.dy:+.3f}) m, "
+                f"ψ={math.degrees(p.psi):+.1f}°, π={v:.3f}"
+            )
+    console.print(f"→ {out / 'placement.json'}, {out / 'placement.png'}")
+
+
+@placement_app.command("reproduce")
+def placement_reproduce(
+    fine: Annotated[bool, typer.Option("--fine", help="40×40×20 maps and a 0.02 m layer.")] = False,
+    out: Annotated[Path, typer.Option("--out", help="Results folder.")] = Path("results"),
+    seed: Annotated[int | None, typer.Option(help="Override the seed.")] = None,
+) -> None:
+    """`rehabctl reproduce cobot-placement`, optionally with the fine maps."""
+    from .experiments import cobot_placement as cp
+    from .experiments import write
+
+    cfg = cp.default_config(seed=seed, fine=fine)
+    from rich.progress import Progress
+
+    with Progress(console=console) as bar:
+        task = bar.add_task(cp.NAME, total=cp.n_trials(cfg))
+        res = cp.run(cfg, progress=lambda w: bar.update(task, advance=1, description=w))
+    report = write(res, out / cp.NAME)
+    ok = sum(c.holds for c in res.claims)
+    console.print(f"{cp.NAME}: {ok}/{len(res.claims)} claims hold → {report}")
+
+
+@placement_app.command("bench")
+def placement_bench(
+    quick: Annotated[bool, typer.Option(help="A 20×20×10 map grid, fewer samples.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+) -> None:
+    """Payload index points/s/core (warm-started IK), map times, PoseIK against mink."""
+    from .bench import placement as pb
+
+    with console.status("benchmarking…") if not json_out else _null():
+        r = pb.run(quick=quick)
+    if json_out:
+        typer.echo(json.dumps(r, indent=2))
+        return
+    t = Table(title=f"payload index, warm-started IK ({r['cores']} cores)")
+    for col in ("orientation", "spacing [m]", "reached", "it/point", "points/s/core"):
+        t.add_column(col, justify="left" if col == "orientation" else "right")
+    for row in r["throughput"]:
+        t.add_row(
+            row["orientation"],
+            f"{row['spacing_m']:.3f}",
+            f"{row['reached']}/{row['points']}",
+            f"{row['iterations_per_point']:.2f}",
+            f"{row['points_per_second_per_core']:.0f}",
+        )
+    console.print(t)
+    t = Table(title="whole maps")
+    for col in ("orientation", "grid", "workers", "seconds", "points/s"):
+        t.add_column(col, justify="left" if col == "orientation" else "right")
+    for row in r["maps"]:
+        t.add_row(
+            row["orientation"],
+            "×".join(map(str, row["grid"])),
+            str(row["workers"]),
+            f"{row['seconds']:.1f}",
+            f"{row['points_per_second']:.0f}",
+        )
+    console.print(t)
+    console.print(f"mink: {r['mink']}")
+
+
 def main() -> None:  # pragma: no cover
     app()

@@ -4,13 +4,14 @@ Each module exposes ``NAME`` and ``run(config, progress) -> ExperimentResult``; 
 below is what ``rehabctl reproduce`` runs.
 """
 
-from . import cobot_fixture, vcac_bimanual, vcac_ellipse
+from . import cobot_fixture, cobot_placement, vcac_bimanual, vcac_ellipse
 from .results import Claim, ExperimentResult, write, write_index
 
 REGISTRY = {
     vcac_ellipse.NAME: vcac_ellipse,
     vcac_bimanual.NAME: vcac_bimanual,
     cobot_fixture.NAME: cobot_fixture,
+    cobot_placement.NAME: cobot_placement,
 }
 
 __all__ = ["REGISTRY", "Claim", "ExperimentResult", "write", "write_index"]

@@ -1,0 +1,158 @@
+"""Exercise paths for the placement optimiser: files and the figure-eight of the reproduction.
+
+:func:`load_path_points` reads a discretised path, points in the robot base frame [m]:
+
+* ``.npy``: an (N, 3) float array;
+* ``.csv`` / ``.txt``: N rows ``x,y,z`` (comma- or whitespace-separated; an optional first
+  header line such as ``x,y,z`` and ``#`` comment lines are skipped);
+* ``.json``: a :class:`rehabctl.paths.Path` file (format ``rehabctl.path``), sampled at
+  ``n_points`` points evenly spaced in arc length (a closed path without repeating the start).
+
+Tabulated points are used as given (they should be evenly spaced along the path: their mean is
+taken as the centre of gravity). ``n_points`` resamples them by arc length (piecewise linear).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path as _FsPath
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ParameterError
+from .optimise import path_points
+
+DEFAULT_SAMPLES = 120
+
+
+def resample(points: NDArray, n: int, closed: bool = False) -> NDArray:
+    """``n`` points evenly spaced in arc length along the polyline (closed: back to start,
+    the start not repeated)."""
+    if not isinstance(n, int | np.integer) or n < 2:
+        raise ParameterError(f"'n_points' must be an integer >= 2, got {n!r}")
+    P = np.vstack([points, points[:1]]) if closed else points
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0.0:
+        raise ParameterError("the path has zero length")
+    t = np.linspace(0.0, s[-1], int(n) + (1 if closed else 0))[: int(n)]
+    return np.column_stack([np.interp(t, s, P[:, k]) for k in range(3)])
+
+
+def load_path_points(file: str | os.PathLike, n_points: int | None = None) -> NDArray:
+    """The (N, 3) points of a path file (module doc)."""
+    f = _FsPath(file)
+    if not f.is_file():
+        raise ParameterError(f"path file {os.fspath(file)!r} does not exist")
+    ext = f.suffix.lower()
+    if ext == ".npy":
+        pts = path_points(np.load(f, allow_pickle=False))
+    elif ext in (".csv", ".txt"):
+        pts = path_points(_read_table(f))
+    elif ext == ".json":
+        return _read_rehabctl_path(f, n_points or DEFAULT_SAMPLES)
+    else:
+        raise ParameterError(
+            f"path file {os.fspath(file)!r}: unknown extension {ext!r} (use .npy, .csv, .txt or "
+            ".json)"
+        )
+    return resample(pts, n_points) if n_points else pts
+
+
+def _read_table(f: _FsPath) -> NDArray:
+    rows = []
+    for line in f.read_text().splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.replace(",", " ").split()
+        try:
+            rows.append([float(p) for p in parts])
+        except ValueError:
+            if rows:
+                raise ParameterError(f"{os.fspath(f)!r}: cannot read row {line!r}") from None
+            continue  # a header line
+    if not rows:
+        raise ParameterError(f"{os.fspath(f)!r} holds no points")
+    return np.array(rows, dtype=np.float64)
+
+
+def _read_rehabctl_path(f: _FsPath, n: int) -> NDArray:
+    try:
+        from ..paths import Path as ExercisePath
+    except ImportError as exc:  # pragma: no cover - the paths package is part of rehabctl
+        raise ParameterError("reading .json paths needs rehabctl.paths") from exc
+    path = ExercisePath.load(f)
+    m = int(n) + (1 if path.closed else 0)
+    _, pts = path.sample(m)
+    return path_points(pts[: int(n)])
+
+
+def figure_eight(
+    n_points: int = DEFAULT_SAMPLES,
+    *,
+    width: float = 0.30,
+    height: float = 0.15,
+    center: tuple[float, float, float] = (0.5, 0.0, 0.3),
+) -> tuple[NDArray, dict[str, Any]]:
+    """The reproduction's exercise: a horizontal figure-eight (lemniscate of Gerono,
+    ``width`` × ``height`` m) sampled evenly in arc length, and a description of its source.
+
+    Uses :mod:`rehabctl.paths` (a noise-free simulated demonstration fitted with the smoothing
+    spline and arc-length parameterised, as a therapist's recording would be) when it is
+    available, else the analytic curve resampled by arc length.
+    """
+    try:
+        from ..paths import figure_eight_demonstration, path_from_demonstration
+    except ImportError:
+        figure_eight_demonstration = None
+    c = tuple(float(v) for v in center)
+    if figure_eight_demonstration is not None:
+        demo = figure_eight_demonstration(
+            width=width, height=height, center=c, plane="horizontal", noise=0.0, seed=0
+        )
+        path = path_from_demonstration(demo.positions, demo.sample_period, closed=True)
+        _, pts = path.sample(int(n_points) + 1)
+        info = {
+            "source": "rehabctl.paths.figure_eight_demonstration (noise 0) → "
+            "path_from_demonstration (closed), sampled evenly in arc length",
+            "length_m": float(path.length),
+        }
+        return path_points(pts[: int(n_points)]), {**info, **_describe(width, height, c)}
+    th = np.linspace(0.0, 2 * np.pi, 4000, endpoint=False)
+    dense = np.column_stack(
+        [
+            c[0] + 0.5 * width * np.cos(th),
+            c[1] + 0.5 * height * np.sin(2 * th),
+            np.full_like(th, c[2]),
+        ]
+    )
+    pts = resample(dense, int(n_points), closed=True)
+    info = {"source": "analytic lemniscate of Gerono resampled by arc length"}
+    return pts, {**info, **_describe(width, height, c)}
+
+
+def _describe(width: float, height: float, center: tuple[float, float, float]) -> dict[str, Any]:
+    return {
+        "curve": "lemniscate of Gerono (figure-eight), horizontal plane",
+        "width_m": width,
+        "height_m": height,
+        "center_m": list(center),
+    }
+
+
+def save_points(points: NDArray, file: str | os.PathLike) -> None:
+    """Write points as ``.npy`` or ``.csv`` (with an ``x,y,z`` header) by extension."""
+    P = path_points(points)
+    f = _FsPath(file)
+    if f.suffix.lower() == ".npy":
+        np.save(f, P)
+    elif f.suffix.lower() == ".csv":
+        np.savetxt(f, P, delimiter=",", header="x,y,z", comments="")
+    else:
+        raise ParameterError(f"'file' must end in .npy or .csv, got {os.fspath(file)!r}")
+
+
+__all__ = ["figure_eight", "load_path_points", "resample", "save_points"]
