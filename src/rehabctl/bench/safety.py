@@ -205,3 +205,27 @@ def run_case(name: str, quick: bool = False) -> dict:
 def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
     """Benchmark the safety layer on the preset cases (default: all of them)."""
     return [run_case(name, quick) for name in (cases or list(PRESETS))]
+
+
+def table(results: list[dict]):
+    """A rich table of :func:`run` results (for ``rehabctl bench``)."""
+    from rich.table import Table
+
+    t = Table(title="rehabctl bench — safety layer, ns per cycle from C (lower is better)")
+    cols = ("case", "n", "filter", "controller step", "safe controller", "overhead")
+    for col in cols:
+        t.add_column(col, justify="left" if col == "case" else "right")
+
+    def fmt(x):
+        return "—" if x is None else f"{x:.0f}"
+
+    for r in results:
+        t.add_row(
+            r["case"],
+            str(r["n"]),
+            fmt(r["filter_c_ns"]),
+            fmt(r["controller_c_ns"]),
+            fmt(r["safe_controller_c_ns"]),
+            fmt(r["overhead_c_ns"]),
+        )
+    return t

@@ -103,7 +103,7 @@ def _num(
     return x
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LimiterGains:
     """Gains of the output limiter, derived from a :class:`SafetyConfig` (module docstring)."""
 
@@ -117,7 +117,7 @@ class LimiterGains:
     max_stop_rate: NDArray  # the fastest k_b the limits allow
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # eq=False: array fields make == and hash() ill-defined
 class SafetyConfig:
     """Limits and timings of the safety filter (validated on construction).
 
