@@ -24,12 +24,12 @@ CFLAGS = ("-fPIC", "-shared", "-std=c99", "-fno-fast-math")
 
 
 def opt_flag(source: str) -> str:
-    """Optimisation level by source size: straight-line kernels gain little from -O3 once they
-    are large, while compile time grows (measured: a 14-DoF relative-pose RK4 step, 640 kB of C,
-    compiles in 5 s at -O1 and 11 s at -O3 and runs no faster)."""
-    if len(source) < 150_000:
-        return "-O3"
-    return "-O2" if len(source) < 400_000 else "-O1"
+    """Optimisation level by source size: -O3 for small kernels (the 3-D ellipse step gains
+    ~10 %), -O2 for large straight-line kernels, where -O3 only adds compile time (measured:
+    a 14-DoF relative-pose RK4 step, 640 kB of C, 10 s at -O2 and 11 s at -O3, same speed).
+    -O1 would halve compile time again but slows the safety filter's compare-and-select
+    chains twofold (2.1 vs 0.9 µs on the 14-DoF case)."""
+    return "-O3" if len(source) < 150_000 else "-O2"
 
 
 _STATUS_NONFINITE_OUTPUT = -1
