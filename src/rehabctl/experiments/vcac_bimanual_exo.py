@@ -5,6 +5,11 @@ EXO-UL8-like exoskeleton: the operator's hands push on the wrist cuffs of the Mu
 six cuff F/T sensors (with noise) are fused into joint torques τ = Σ J_sᵀ W_s, which drive the
 admittance, and a computed-torque controller makes the physical joints follow the virtual ones
 within the simulator's physical joint limits.
+
+The safety filter (:class:`~rehabctl.safety.SafetyFilter`, limits from :func:`safety_config`)
+sits in the loop: the fused joint torques go through its input guard before the controller,
+the controller's proposed virtual joint state through its output limiter before the
+exoskeleton tracks it. Every intervention is an event counted in ``metrics["safety"]``.
 """
 
 from __future__ import annotations
@@ -17,9 +22,18 @@ import numpy as np
 
 from ..kernels import KernelSpec, Port
 from ..kernels import build as build_kernels
+from ..safety import SafetyConfig, SafetyFilter
 from ..sim.exo import ExoGains, Exoskeleton
 from ..sim.virtual import TraceRecorder
+from .results import Claim
 from .vcac_bimanual import BimanualConfig, analyse, build, result
+from .vcac_ellipse_robot import interventions
+
+#: How far the filter's joint bounds lie outside the model's joint ranges [rad]: the virtual
+#: dynamics already stop each joint inelastically at its range (VirtualBounds), so the filter's
+#: bounds, with their braking zone (margin 2AΔt/r ≈ 9 mm plus the cascade's reach, < 5 mm at
+#: 1 rad/s), must lie outside them or the two would fight at every limit contact.
+BOUND_MARGIN = 0.05
 
 
 def operator_kernel(op):
@@ -37,16 +51,72 @@ def operator_kernel(op):
     return build_kernels([spec], np.zeros(0))["bimanual_operator"]
 
 
-def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
-    robot, con, ctrl, op = build(cfg)
+def safety_config(cfg: BimanualConfig, robot) -> SafetyConfig:
+    """The safety filter's limits for this task (14 virtual joints, rad and N·m), stated.
+
+    The envelope of the nominal trial (35 s, logged virtual joint states and fused torques):
+    |θ̇| < 0.72 rad/s; |θ̈| < 10 rad/s² except at the limit contacts, where the dynamics'
+    inelastic stop zeroes a joint's velocity in one cycle (|θ̈| up to 474 rad/s² = v/Δt);
+    |Δθ̈|/Δt up to 9·10³ rad/s³ away from contacts (noisy fused torques on Table I's small
+    inertias), 5·10⁵ at them; |τ| < 19.3 N·m, changing by < 2 N·m per cycle except at the
+    grasp (t = 5 s), where the held object's load steps in by 19.4 N·m in one cycle; the
+    exoskeleton within 0.03 rad of the virtual joints. The limits:
+
+    * joint bounds: the model's joint ranges widened by :data:`BOUND_MARGIN` (the dynamics'
+      bounds act first; the filter's are the backstop should they ever be passed);
+    * V = 2 rad/s (2.8×); A = 2000 rad/s² = V/Δt and no jerk limit: the filter must admit the
+      dynamics' inelastic stops at the joint ranges (a velocity step of up to V in one cycle,
+      and the step's position change up to AΔt²/2 = 1 mm), or it would fight them;
+    * reading range ±100 N·m, rated 40 N·m (2× the peak), slew 40 N·m per cycle (2× the
+      grasp step); the exoskeleton's joints within 0.1 rad of the command (3.4× the error);
+    * no soft start (T = 0): its damping would change the controller's input and thus h.
+    """
+    r = np.asarray(robot.joint_ranges, dtype=float)
+    return SafetyConfig(
+        n=r.shape[0],
+        cycle_time=cfg.dt,
+        lower=r[:, 0] - BOUND_MARGIN,
+        upper=r[:, 1] + BOUND_MARGIN,
+        velocity_limit=2.0,
+        acceleration_limit=2000.0,
+        jerk_limit=np.inf,
+        sensor_range=100.0,
+        max_force=40.0,
+        max_force_change=40.0,
+        hold_cycles=10,
+        stale_cycles=20,
+        max_correction=cfg.max_correction,
+        soft_start_time=0.0,
+        soft_start_damping=0.0,
+        tracking_tolerance=0.1,
+    )
+
+
+def exo_trial(
+    cfg: BimanualConfig,
+    robot,
+    con,
+    ctrl,
+    op,
+    safety: SafetyConfig | None = None,
+    *,
+    use_safety: bool = True,
+    progress: Callable[[str], None] | None = None,
+):
+    """The loop; returns (trace, log, snapshot, exo). ``log["safety"]`` is the filter's
+    :meth:`EventLog.summary` (None with ``use_safety=False``, the pass-through reference)."""
     gains = ExoGains()
     exo = Exoskeleton(robot, gains, seed=cfg.seed + 1)
     opk = operator_kernel(op)
     steps = round(cfg.duration / cfg.dt)
     noise = op.noise_sequence(steps, cfg.dt, cfg.seed)
     n = 14
-    rec = TraceRecorder(steps, cfg.dt, n, 6, extra={"q": n, "tau_true": n})
+    rec = TraceRecorder(steps, cfg.dt, n, 6, extra={"q": n, "tau_true": n, "tau_meas": n})
     exo.reset(robot.home)
+    filt = None
+    if use_safety:
+        filt = SafetyFilter(safety or safety_config(cfg, robot))
+        filt.reset(robot.home)
     theta, dtheta = np.array(robot.home, dtype=float), np.zeros(n)
     snapshot = con.params
     ctrl.strength = 0.0
@@ -66,18 +136,41 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
         opk.call(i * cfg.dt, exo.q, exo.dq, noise[i])
         wr, wl = opk.outputs["right"].copy(), opk.outputs["left"].copy()
         tau_meas = exo.fused_torque()
-        terms = ctrl.evaluate(theta, dtheta, tau_meas)
+        tau = tau_meas if filt is None else filt.guard(tau_meas, float(i), exo.q, exo.dq)
+        terms = ctrl.evaluate(theta, dtheta, tau)
         rec.record(
-            i, ctrl.strength, theta, dtheta, tau_meas, terms, q=exo.q, tau_true=opk.outputs["tau"]
+            i,
+            ctrl.strength,
+            theta,
+            dtheta,
+            tau,
+            terms,
+            q=exo.q,
+            tau_true=opk.outputs["tau"],
+            tau_meas=tau_meas,
         )
-        theta, dtheta = ctrl.step(theta, dtheta, tau_meas, cfg.dt, out=out)
-        theta, dtheta = theta.copy(), dtheta.copy()
+        theta, dtheta = ctrl.step(theta, dtheta, tau, cfg.dt, out=out)
+        if filt is None:
+            theta, dtheta = theta.copy(), dtheta.copy()
+        else:
+            theta, dtheta = filt.limit(theta, dtheta)
         rec.mark_bound(i, ctrl.last_step_info["at_bound"])
         exo.apply(exo.track(theta, dtheta), wr, wl)
-    if progress:
-        progress("released")
     tr = rec.trace(theta, dtheta)
     log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
+    log["safety"] = filt.events.summary() if filt is not None else None
+    log["safety_events"] = list(filt.events.events) if filt is not None else None
+    return tr, log, snapshot, exo
+
+
+def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
+    robot, con, ctrl, op = build(cfg)
+    gains = ExoGains()
+    scfg = safety_config(cfg, robot)
+    n = 14
+    tr, log, snapshot, exo = exo_trial(cfg, robot, con, ctrl, op, scfg, progress=progress)
+    if progress:
+        progress("released")
     metrics, _ = analyse(cfg, robot, ctrl, tr, None)
     err = np.abs(log["q"] - log["theta"])
     held = (tr.t >= cfg.t_on) & (tr.t < cfg.t_off)
@@ -91,6 +184,7 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
             "torque_saturated_steps": exo.saturated_steps,
             "exo_gains": asdict(gains),
             "physical_relative_pose_max_abs_h_held": None,
+            "safety": log["safety"],
         }
     )
     # the physical hands: relative pose of the simulated exoskeleton w.r.t. the snapshot
@@ -99,7 +193,17 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
     rel_q = relative_coordinates(con, snapshot, log["q"][held][::10])
     metrics["physical_relative_pose_max_abs_h_held"] = float(np.abs(rel_q).max())
     extra = {f"q_{j + 1}": log["q"][:, j] for j in range(n)}
-    return result(
+    fired = interventions(log["safety"])
+    claim = Claim(
+        "the nominal trial needs no safety intervention (the filter's limits lie above the "
+        "task's envelope; every event of an intervention kind would be counted)",
+        not fired,
+        f"{log['safety']['events']} events"
+        + (f" ({', '.join(f'{k} ×{c}' for k, c in fired.items())})" if fired else "")
+        + f"; no soft start; joint bounds the model's ranges ± {BOUND_MARGIN} rad",
+        "issue: safety layer, events",
+    )
+    res = result(
         cfg,
         robot,
         con,
@@ -111,6 +215,11 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
         extra_series=extra,
         notes=[
             "The physical relative pose deviates by the joint tracking error; "
-            "metrics.json reports it (physical_relative_pose_max_abs_h_held)."
+            "metrics.json reports it (physical_relative_pose_max_abs_h_held).",
+            "The safety filter sits between the fused torques and the controller and between "
+            "the controller and the exoskeleton; its events are in metrics.json (safety).",
         ],
     )
+    res.claims.append(claim)
+    res.parameters["safety"] = scfg.describe()
+    return res

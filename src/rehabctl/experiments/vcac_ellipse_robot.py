@@ -5,6 +5,13 @@ arm in MuJoCo — a stand-in for the V-Rex's Kawasaki industrial manipulator: di
 the virtual point (tool pointing down), computed-torque joint tracking at 1 kHz, and the
 operator's force measured by the simulated F/T sensor at the handle (that reading, not the true
 force, feeds the admittance controller). The operator model acts on the real handle.
+
+The safety filter (:class:`~rehabctl.safety.SafetyFilter`, limits from :func:`safety_config`)
+sits in the loop as on a real device: the F/T reading goes through its input guard before the
+controller, and the controller's proposed (θ, θ̇) through its output limiter before the arm
+tracks it. Its limits lie above the task's envelope, so in nominal trials it passes the
+proposal through (to rounding) and every intervention it makes is an event counted in
+``metrics["per_gamma"][γ]["safety"]``.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import numpy as np
 
 from .. import constraints
 from ..robots import ur10
+from ..safety import EventKind, SafetyConfig, SafetyFilter
 from ..sim.arm import ArmGains, TaskSpaceArm
 from ..sim.virtual import TraceRecorder
 from .results import Claim, ExperimentResult
@@ -36,10 +44,94 @@ from .vcac_ellipse import (
 #: (0.688, 0.164, 0.597) m, 0.7 m in front of the base, tool pointing down.
 TASK_ORIGIN = (0.688, 0.164 + 0.45, 0.597)
 
+#: Kinds that are not an intervention on nominal data (none: no soft start is configured, so
+#: every event of a nominal trial is the filter changing a signal).
+NON_INTERVENTION_KINDS: frozenset[EventKind] = frozenset()
 
-def robot_trial(cfg: EllipseConfig, gamma: float, arm: TaskSpaceArm, ctrl, op_kernel, noise):
+
+def safety_config(cfg: EllipseConfig) -> SafetyConfig:
+    """The safety filter's limits for this task (task-space point, m and N), stated, not tuned.
+
+    The envelope of the nominal trials (all four γ, 30 s, logged virtual-point states): |θ̇| <
+    0.13 m/s, |θ̈| < 1.1 m/s², |Δθ̈| < 1.09 m/s² per cycle (the first cycle: for γ > 0 the
+    start lies 5 cm off the constraint and eq. 12's restoring force acts at once, a step from
+    rest to 1.09 m/s²; < 0.22 m/s² per cycle for γ = 0 and < 0.04 afterwards), measured force
+    < 19 N, change < 2.2 N per cycle, the virtual point inside x ∈ [−0.22, 0.21],
+    y ∈ [−0.64, −0.26], |z| < 0.02 m. The limits:
+
+    * sensor range ±500 N, rated force 100 N: well above the operator model's 60 N saturation;
+      slew 5 N per cycle (5 kN/s), 2.3× the largest nominal change;
+    * V = 0.5 m/s (3.8×), A = 5 m/s² (4.5×), j = 2500 m/s³, i.e. 2.5 m/s² per cycle (2.3× the
+      first-cycle step; 500 m/s³ would jerk-limit the first two cycles of every γ > 0 trial);
+    * workspace box: the ellipses (x ∈ ±0.2, y ∈ [−0.65, −0.25], z = 0) plus 0.2 m each way;
+    * readings: the grip point within 5 cm and 0.5 m/s of the command (tracking error < 2 cm);
+    * no soft start (T = 0): a soft start's extra damping would change the controller's input
+      during the settle time (2 s) and so the reproduced results; the trials start at rest
+      with the operator's force building up continuously, so there is no step to soften.
+    """
+    return SafetyConfig(
+        n=3,
+        cycle_time=cfg.dt,
+        lower=[-0.4, -0.85, -0.2],
+        upper=[0.4, -0.05, 0.2],
+        velocity_limit=0.5,
+        acceleration_limit=5.0,
+        jerk_limit=2500.0,
+        sensor_range=500.0,
+        max_force=100.0,
+        max_force_change=5.0,
+        hold_cycles=10,
+        stale_cycles=20,
+        max_correction=cfg.max_correction,
+        soft_start_time=0.0,
+        soft_start_damping=0.0,
+        tracking_tolerance=0.05,
+        velocity_tolerance=0.5,
+    )
+
+
+def interventions(summary: dict, allowed: frozenset[EventKind] = NON_INTERVENTION_KINDS) -> dict:
+    """Episodes per kind of intervention in an :meth:`EventLog.summary` (kinds with any)."""
+    skip = {k.name for k in allowed}
+    return {
+        name: c["events"]
+        for name, c in summary["by_kind"].items()
+        if name not in skip and (c["events"] or c["cycles"])
+    }
+
+
+def robot_trial(
+    cfg: EllipseConfig,
+    gamma: float,
+    arm: TaskSpaceArm,
+    ctrl,
+    op_kernel,
+    noise,
+    safety: SafetyConfig | SafetyFilter | None = None,
+    *,
+    use_safety: bool = True,
+    force_fault: Callable[[int, np.ndarray], np.ndarray] | None = None,
+):
+    """One trial; returns (trace, log). With the filter, ``log["safety"]`` is its
+    :meth:`EventLog.summary` and ``log["safety_events"]`` its events (a snapshot list).
+
+    Args:
+        safety: the filter's limits (default :func:`safety_config`) or a built filter.
+        use_safety: False runs without the filter (the reference for the pass-through test).
+        force_fault: (cycle, reading) → reading: corrupts the F/T reading (fault injection).
+    """
     steps = round(cfg.duration / cfg.dt)
-    rec = TraceRecorder(steps, cfg.dt, 3, 2, extra={"ee": 3, "ee_vel": 3, "force_true": 3})
+    rec = TraceRecorder(
+        steps, cfg.dt, 3, 2, extra={"ee": 3, "ee_vel": 3, "force_true": 3, "force_meas": 3}
+    )
+    filt = None
+    if use_safety:
+        filt = (
+            safety
+            if isinstance(safety, SafetyFilter)
+            else SafetyFilter(safety or safety_config(cfg))
+        )
+        filt.reset(cfg.start)
     ctrl.strength = gamma
     arm.reset(cfg.start)
     theta, dtheta = np.array(cfg.start, dtype=float), np.zeros(3)
@@ -49,14 +141,31 @@ def robot_trial(cfg: EllipseConfig, gamma: float, arm: TaskSpaceArm, ctrl, op_ke
         op_kernel.call(i * cfg.dt, x_ee, v_ee, noise[i])
         force_true = op_kernel.outputs["force"].copy()
         f_meas = arm.measured_force()
-        terms = ctrl.evaluate(theta, dtheta, f_meas)
+        if force_fault is not None:
+            f_meas = force_fault(i, f_meas)
+        tau = f_meas if filt is None else filt.guard(f_meas, float(i), x_ee, v_ee)
+        terms = ctrl.evaluate(theta, dtheta, tau)
         rec.record(
-            i, gamma, theta, dtheta, f_meas, terms, ee=x_ee, ee_vel=v_ee, force_true=force_true
+            i,
+            gamma,
+            theta,
+            dtheta,
+            tau,
+            terms,
+            ee=x_ee,
+            ee_vel=v_ee,
+            force_true=force_true,
+            force_meas=f_meas,
         )
-        theta, dtheta = ctrl.step(theta, dtheta, f_meas, cfg.dt, out=out)
-        theta, dtheta = theta.copy(), dtheta.copy()
+        theta, dtheta = ctrl.step(theta, dtheta, tau, cfg.dt, out=out)
+        if filt is None:
+            theta, dtheta = theta.copy(), dtheta.copy()
+        else:
+            theta, dtheta = filt.limit(theta, dtheta)
         arm.apply(arm.track(theta, dtheta), force_true)
     log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
+    log["safety"] = filt.events.summary() if filt is not None else None
+    log["safety_events"] = list(filt.events.events) if filt is not None else None
     return rec.trace(theta, dtheta), log
 
 
@@ -73,9 +182,11 @@ def run_robot(
     steps = round(cfg.duration / cfg.dt)
     noise = op.noise_sequence(steps, cfg.dt, cfg.seed)
     traces, logs, per = {}, {}, {}
+    scfg = safety_config(cfg)
+    filt = SafetyFilter(scfg)
     for g in cfg.gammas:
         arm = TaskSpaceArm(robot, TASK_ORIGIN, gains=gains)
-        tr, log = robot_trial(cfg, g, arm, ctrl, opk, noise)
+        tr, log = robot_trial(cfg, g, arm, ctrl, opk, noise, filt)
         traces[g], logs[g] = tr, log
         m = trial_metrics(tr, cfg, target, con)
         late = tr.t >= cfg.settle
@@ -92,6 +203,7 @@ def run_robot(
                 "ee_rms_deviation_m": float(np.sqrt(np.mean(ee_dev[late] ** 2))),
                 "force_measurement_error_rms_N": float(np.sqrt(np.mean(ferr[late] ** 2))),
                 "torque_saturated_steps": arm.saturated_steps,
+                "safety": log["safety"],
             }
         )
         per[f"{g:g}"] = m
@@ -116,6 +228,21 @@ def run_robot(
                 "paper 000 §IV-A (V-Rex)",
             )
         )
+    fired = {k: interventions(per[k]["safety"]) for k in per}
+    out_claims.append(
+        Claim(
+            "nominal trials need no safety intervention (the filter's limits lie above the "
+            "task's envelope; every event of an intervention kind would be counted)",
+            not any(fired.values()),
+            "; ".join(
+                f"γ = {k}: {per[k]['safety']['events']} events"
+                + (f" ({', '.join(f'{n} ×{c}' for n, c in fired[k].items())})" if fired[k] else "")
+                for k in per
+            )
+            + f" (no soft start; stop bound {scfg.stop_cycles} cycles)",
+            "issue: safety layer, events",
+        )
+    )
     series = {}
     for g in cfg.gammas:
         cols = traces[g].columns()
@@ -131,7 +258,8 @@ def run_robot(
             f"{cfg.damping} N·s/m) is the reference of a UR10 in MuJoCo: differential IK, "
             f"computed-torque tracking (ωₙ = {gains.omega_n} rad/s) at {1 / cfg.dt:g} Hz; the "
             "operator pushes the real handle and the admittance controller sees the simulated "
-            "F/T sensor's reading (handle weight compensated)."
+            "F/T sensor's reading (handle weight compensated), through the safety filter's "
+            "input guard; the filter's output limiter sits between the controller and the arm."
         ),
         parameters={
             "config": asdict(cfg),
@@ -140,6 +268,7 @@ def run_robot(
             "robot": robot.summary(),
             "task_origin_m": list(TASK_ORIGIN),
             "arm_gains": asdict(gains),
+            "safety": scfg.describe(),
         },
         metrics={"per_gamma": per, "restoring_state_function_max_diff_N": worst},
         claims=out_claims,
