@@ -402,12 +402,20 @@ def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> li
 
 
 def _fmt(v) -> str:
-    return "—" if v is None else f"{v:.2f}"
+    return "—" if v is None else f"{v:.5g}"
 
 
 def _notes(cfg: PlacementConfig, metrics: dict) -> list[str]:
     ms = metrics["maps"]
+    per = metrics["placement_payload"]["per_orientation"]
+    flat = ", ".join(
+        f"{o} {r['grid_near_optimal']}/{r['grid_feasible']}" for o, r in per.items() if r["pi"]
+    )
     return [
+        f"Brute-force placements within 1 % of the optimiser's π (of the feasible ones): {flat}. "
+        "Where many are, the optimum is a broad plateau and a designer can choose among "
+        "near-optimal placements (the runner-ups list distinct ones); where none are, it is a "
+        "narrow peak between grid nodes.",
         "Eq. (3) as printed, (τ_max − |g_i|)/|J_3,i|, is the bound for a load of either sign; "
         "the index used here is the exact bound for the downward load of the patient's arm, "
         "(τ_max − sgn(J_3,i) g_i)/|J_3,i| (≥ eq. 3, equal where the load adds to gravity); both "

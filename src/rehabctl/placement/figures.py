@@ -177,7 +177,7 @@ def figure_placement(
         if r.best is not None:
             P = r.best.apply(points, result.centroid)
             ax.plot(*np.vstack([P, P[:1]])[:, :2].T, color="red", lw=1.6)
-            title = f"{name}: π = {r.pi:.1f}"
+            title = f"{name}: π = {r.pi:.4g}"
         else:
             title = f"{name}: no feasible placement"
         ax.set_title(f"{title} (z = {z[k]:.2f} m)", fontsize=9)
@@ -206,7 +206,7 @@ def figure_placement(
     fig.colorbar(im, ax=axes[0].tolist(), shrink=0.7, label=_UNITS.get(index, index))
     fig.suptitle(
         f"Placement of the exercise (cf. paper 002 Fig. 3); index: {index}; "
-        f"π_opt = {result.pi_opt:.2f}"
+        f"π_opt = {result.pi_opt:.4g}"
         if result.pi_opt is not None
         else "no feasible placement",
         fontsize=10,

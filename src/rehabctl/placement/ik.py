@@ -2,14 +2,16 @@
 
 Why not ``mink`` for the maps. ``mink`` (the maintained differential-IK library for MuJoCo)
 solves one QP per iteration with the joint limits as velocity-damper inequalities. Measured on
-this machine for the Panda, flange down, warm-started along a 4.5 cm serpentine grid: 142 µs
-per iteration and 21.5 iterations per point (the limit dampers slow the approach), ≈ 330 points/s
-— an order of magnitude short of the 2,000 points/s per core the maps need, and 50 of 264
-reachable points not converged within 100 iterations. :class:`PoseIK` below is a
-Levenberg–Marquardt iteration on MuJoCo's own Jacobians (``mj_jacSite``) with an active set for
-the limits (≈ 25 µs per iteration, ≈ 4–5 iterations per warm-started point). It is validated
-against ``mink`` (:class:`MinkIK`, used in the tests and the benchmark) on samples: both reach
-the same points and agree on the reached poses to the stated tolerances.
+this machine for the Panda, handle down: 142 µs per iteration and 21.5 iterations per point
+when warm-started along a 4.5 cm serpentine grid (the limit dampers slow the approach), ≈ 330
+points/s — short of the 2,000 points/s per core the maps need — with 50 of 264 reachable points
+not converged within 100 iterations; on random targets from the home pose 16 ms per solve
+(``rehabctl placement bench``). :class:`PoseIK` below is a Levenberg–Marquardt iteration on
+MuJoCo's own Jacobians (``mj_jacSite``) with an active set for the limits: ≈ 30–40 µs per
+iteration, 2–3 iterations per warm-started point (5,000–9,000 points/s per core with F_z,max),
+0.7 ms per solve from the home pose. It is validated against ``mink`` (:class:`MinkIK`, in the
+tests and the benchmark): from the same seeds both reach the same targets (of 40 random
+targets, PoseIK reached 19, mink 17, every one mink reached PoseIK reached too) to 1e-4 m.
 
 Iteration (one step from q, target (p*, R*) of the site):
 
@@ -177,25 +179,14 @@ class PoseIK:
         mujoco.mj_kinematics(self._model, self.data)
         mujoco.mj_comPos(self._model, self.data)
 
-    def solve_unchecked(
-        self,
-        p: NDArray,
-        R: NDArray,
-        q: NDArray,
-        *,
-        null_floor: float = 0.0,
-        null_gain: float | None = None,
-        max_iter: int | None = None,
-    ) -> IKSolution:
+    def solve_unchecked(self, p: NDArray, R: NDArray, q: NDArray) -> IKSolution:
         """:meth:`solve` without argument checks (p (3,), R (3, 3), q inside the limits).
 
-        ``null_floor`` keeps the joint-limit step at least this fraction of its full size;
-        ``null_gain``/``max_iter`` override the options. On return
-        :attr:`data` holds the kinematics (``mj_kinematics`` + ``mj_comPos``) of the returned q.
+        On return :attr:`data` holds the kinematics (``mj_kinematics`` + ``mj_comPos``) of the
+        returned q.
         """
         o = self.options
-        beta = o.null_gain if null_gain is None else null_gain
-        max_it = o.max_iter if max_iter is None else max_iter
+        beta, max_it = o.null_gain, o.max_iter
         w = o.rotation_weight
         lo, hi, dofs = self._lo, self._hi, self.arm.dof_ids
         n = len(q)
@@ -231,7 +222,7 @@ class PoseIK:
             e[3:] *= w
             ee = e @ e
             lam = 0.5 * ee + o.damping
-            fade = max(null_floor, min(1.0, math.sqrt(ee) / 0.01))
+            fade = min(1.0, math.sqrt(ee) / 0.01)
             z = (-beta * fade) * self._null * (q - self._mid)
             H = J.T @ J + lam * eye
             dq = z + _spd_solve(H, J.T @ (e - J @ z))

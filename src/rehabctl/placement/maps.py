@@ -19,7 +19,8 @@ found from all seeds below, the one with the largest F_z,max is kept, and improv
 propagate good branches between neighbours. The index is then "the largest vertical load over
 the configurations found for this pose" — an upper envelope over the branches explored, not a
 proven maximum over the whole self-motion. ``redundancy="first"`` keeps a plain IK's first
-solution away from the limits.
+solution away from the limits. The manipulability stored beside it is m(q) at the same kept
+configuration.
 
 Traversal (warm starts). The map is cut into z-layers, and a layer into x-slabs when the grid
 has fewer than ``MIN_TASKS`` layers (:func:`slabs_per_layer`); each is one task, solved in
@@ -72,7 +73,7 @@ from .payload import PayloadIndex, Status
 MAP_FORMAT = "rehabctl.payload_map"
 MAP_VERSION = 1
 #: random IK restarts for the points reached only at a joint limit
-RESTARTS = 12
+RESTARTS = 32
 #: redundancy resolutions of the maps (see :class:`LayerSolver`)
 REDUNDANCY = ("payload", "first")
 #: improvement passes of the ``"payload"`` redundancy resolution
