@@ -55,6 +55,7 @@ def bench(
     repetitions); compare ratios, not absolute times, across machines.
     """
     from .bench import cobot, runner, trials
+    from .bench import safety as safety_bench
 
     with console.status("benchmarking…", spinner="dots") if not json_out else _null():
         results = runner.run(case or None, quick=quick)
@@ -62,8 +63,14 @@ def bench(
             [] if case else [fn(duration=3.0 if quick else 30.0) for fn in trials.TRIALS.values()]
         )
         cobot_step = {} if case else cobot.step_timing(number=500 if quick else 5000)
+        safety_results = [] if case else safety_bench.run(quick=quick)
     if json_out:
-        payload = {"steps": results, "trials": trial_results, "cobot_tick": cobot_step}
+        payload = {
+            "steps": results,
+            "trials": trial_results,
+            "cobot_tick": cobot_step,
+            "safety": safety_results,
+        }
         typer.echo(json.dumps(payload, indent=2))
         return
     out = Console(width=max(console.width, 110))  # the tables are wider than 80 columns
@@ -114,6 +121,8 @@ def bench(
             if isinstance(val, float):
                 ct.add_row(key.removesuffix("_us"), f"{val:.2f}")
         out.print(ct)
+    if safety_results:
+        out.print(safety_bench.table(safety_results))
 
 
 class _null:
