@@ -91,8 +91,11 @@ def _provenance() -> dict:
 def write(result: ExperimentResult, folder: Path) -> Path:
     """Write a result to ``folder`` (created); returns the report path."""
     folder.mkdir(parents=True, exist_ok=True)
+    import matplotlib.pyplot as plt
+
     for stem, fig in result.figures.items():
         fig.savefig(folder / f"{stem}.png", dpi=130, bbox_inches="tight")
+        plt.close(fig)  # written: free it (a full run makes dozens)
     series_dir = folder / "series"
     if result.series:
         series_dir.mkdir(exist_ok=True)
