@@ -17,13 +17,10 @@ import time
 
 
 def _best(fn, number: int, repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter_ns()
-        for _ in range(number):
-            fn()
-        best = min(best, (time.perf_counter_ns() - t0) / number)
-    return best / 1e3
+    """µs per call (best of ``repeat``)."""
+    from .runner import best_ns
+
+    return best_ns(fn, number, repeat) / 1e3
 
 
 def _runner(duration: float = 1.0):

@@ -41,7 +41,8 @@ int main(int argc, char **argv) {
 """
 
 
-def _time_python(fn, number: int, repeat: int) -> float:
+def best_ns(fn, number: int, repeat: int) -> float:
+    """Best of ``repeat`` runs of ``number`` calls of ``fn``, in ns per call."""
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter_ns()
@@ -88,13 +89,13 @@ def run_case(case: Case, quick: bool = False) -> dict:
     n_py = 2_000 if quick else 20_000
     k = ctrl.kernel("step")
     k.call(th, dth, tau, ctrl.strength, dt)
-    py_kernel = _time_python(k, n_py, 5)
-    py_step = _time_python(lambda: ctrl.step(th, dth, tau, dt), n_py, 5)
+    py_kernel = best_ns(k, n_py, 5)
+    py_step = best_ns(lambda: ctrl.step(th, dth, tau, dt), n_py, 5)
     ref_kw = dict(gamma=ctrl.strength, mass=case.mass, damping=case.damping, gains=case.gains)
     ref_kw["inverse"] = ctrl.inverse
     oracle = None
     if case.reference is not None:
-        oracle = _time_python(
+        oracle = best_ns(
             lambda: reference.rk4_step(case.reference, th, dth, tau, dt, **ref_kw),
             max(n_py // 20, 100),
             3,

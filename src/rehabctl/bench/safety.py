@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import subprocess
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -160,16 +159,6 @@ def time_filter(
     return _run_c(filt.export_c, _FILTER_MAIN, defines, kg.in_buf.copy(), steps, repeat)
 
 
-def _time_python(fn, number: int, repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter_ns()
-        for _ in range(number):
-            fn()
-        best = min(best, (time.perf_counter_ns() - t0) / number)
-    return best
-
-
 def run_case(name: str, quick: bool = False) -> dict:
     """Time the filter, the controller and the filtered controller of one preset case."""
     case = CASES[name]()
@@ -185,7 +174,7 @@ def run_case(name: str, quick: bool = False) -> dict:
     safe_ns = time_safe_controller(sc, wrench, steps, repeat)
     filt_ns = time_filter(filt, wrench, steps, repeat)
     counter = iter(range(10**9))
-    py_ns = _time_python(
+    py_ns = runner.best_ns(
         lambda: sc.step(None, None, wrench, next(counter)), 2_000 if quick else 20_000, 3
     )
     return {

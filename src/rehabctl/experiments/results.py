@@ -20,6 +20,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .._json import jsonable
+
 
 @dataclass
 class Claim:
@@ -55,20 +57,6 @@ class ExperimentResult:
     @property
     def all_hold(self) -> bool:
         return all(c.holds for c in self.claims)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return str(x)
-    return x
 
 
 def _provenance() -> dict:
@@ -112,7 +100,7 @@ def write(result: ExperimentResult, folder: Path) -> Path:
         "notes": result.notes,
         "provenance": _provenance(),
     }
-    (folder / "metrics.json").write_text(json.dumps(_jsonable(payload), indent=2) + "\n")
+    (folder / "metrics.json").write_text(json.dumps(jsonable(payload), indent=2) + "\n")
     report = folder / "report.md"
     report.write_text(markdown_section(result, level=1, image_prefix=""))
     return report

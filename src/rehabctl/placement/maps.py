@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._json import jsonable
 from .._validate import vector
 from ..errors import ParameterError
 from .arm import Arm, as_arm
@@ -218,7 +219,7 @@ class PayloadMap:
             rotation_error=self.rotation_error,
             iterations=self.iterations,
             orientation=np.array(self.orientation),
-            meta=np.array(json.dumps(_jsonable(meta))),
+            meta=np.array(json.dumps(jsonable(meta))),
         )
 
     @classmethod
@@ -257,18 +258,6 @@ class PayloadMap:
             "manipulability": self.manipulability.ravel(),
             "binding_joint": self.binding_joint.ravel().astype(np.int16),
         }
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
 
 
 # ----------------------------------------------------------------------------- one layer
