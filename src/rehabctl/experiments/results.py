@@ -110,9 +110,12 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
     h = "#" * level
     lines = [f"{h} {result.title}", "", result.summary, ""]
     lines += [f"{h}# Claims", "", "| claim | holds | evidence |", "|---|---|---|"]
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")  # a literal | would split the table cell
+
     for c in result.claims:
         mark = "yes" if c.holds else "**no**"
-        lines.append(f"| {c.text} | {mark} | {c.evidence} |")
+        lines.append(f"| {cell(c.text)} | {mark} | {cell(c.evidence)} |")
     lines.append("")
     for stem in result.figures:
         lines += [
