@@ -77,3 +77,5 @@ def test_exo_in_the_loop_short():
     assert m["joint_tracking_error_max_rad"] < 0.05
     assert m["fused_torque_error_rms_Nm"] < 0.5  # sensor noise and cuff dynamics
     assert "q_1" in res.series["trial"]
+    # the inverse comparison is part of every mode's outputs (virtual run of the same task)
+    assert abs(m["tangent_work_dynamic_J"]) < 1e-9 < abs(m["tangent_work_moore_penrose_J"])

@@ -61,7 +61,9 @@ def default_config(seed: int | None = None, robot: bool = False) -> BimanualConf
 
 
 def n_trials(cfg: BimanualConfig) -> int:
-    return 3  # free / held / released segments, plus the Moore–Penrose comparison
+    """Progress ticks: free / held / Moore–Penrose (virtual); free / held / released /
+    inverse comparison (exoskeleton)."""
+    return 4 if cfg.robot else 3
 
 
 def exo_arms(cfg: BimanualConfig) -> Robot:
@@ -322,15 +324,18 @@ def analyse(cfg: BimanualConfig, robot: Robot, ctrl, tr: Trace, mp: Trace | None
     }
     if mp is not None:
         lim_mp = at_limit_mask(robot, mp.theta).any(axis=1)
-        w_other, _ = tangent_work(mp_ctrl, mp, ~lim_mp & (mp.t > cfg.t_on + 2.0), cfg.dt)
+        # after the switch transient (2 s, or 40 % of a shorter window)
+        settled = mp.t > cfg.t_on + min(2.0, 0.4 * (cfg.t_off - cfg.t_on))
+        w_other, _ = tangent_work(mp_ctrl, mp, ~lim_mp & settled, cfg.dt)
         key = (
             "tangent_work_moore_penrose_J"
             if mp_ctrl.inverse == "moore-penrose"
             else "tangent_work_dynamic_J"
         )
         metrics[key] = w_other
-        metrics["max_abs_h_other_inverse_away_from_limits"] = float(
-            np.abs(mp.h[~lim_mp & (mp.t > cfg.t_on + 2.0)]).max()
+        away = ~lim_mp & settled
+        metrics["max_abs_h_other_inverse_away_from_limits"] = (
+            float(np.abs(mp.h[away]).max()) if away.any() else None
         )
     return metrics, {
         "contacts": contacts,

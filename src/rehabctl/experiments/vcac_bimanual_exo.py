@@ -163,6 +163,26 @@ def exo_trial(
     return tr, log, snapshot, exo
 
 
+def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
+    """Work of the constraint forces along Ω, dynamic vs Moore–Penrose inverse, on the
+    virtual-only run of the same task (a property of the law, not of the exoskeleton)."""
+    from dataclasses import replace
+
+    from .vcac_bimanual import run_virtual
+
+    _, con_v, ctrl_v, op_v = build(replace(cfg, inverse="dynamic", robot=False))
+    _, _, ctrl_mp, _ = build(replace(cfg, inverse="moore-penrose", robot=False))
+    tr, _, mp = run_virtual(cfg, robot, ctrl_v, con_v, op_v, inverse_ctrl=ctrl_mp)
+    m, _ = analyse(cfg, robot, ctrl_v, tr, mp, ctrl_mp)
+    if progress:
+        progress("inverse comparison (virtual)")
+    return {
+        "tangent_work_dynamic_J": m["tangent_work_dynamic_J"],
+        "tangent_work_moore_penrose_J": m["tangent_work_moore_penrose_J"],
+        "inverse_comparison_mode": "virtual-only run of the same task and seed",
+    }
+
+
 def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
     robot, con, ctrl, op = build(cfg)
     gains = ExoGains()
@@ -192,6 +212,7 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
 
     rel_q = relative_coordinates(con, snapshot, log["q"][held][::10])
     metrics["physical_relative_pose_max_abs_h_held"] = float(np.abs(rel_q).max())
+    metrics.update(inverse_comparison(cfg, robot, progress))
     extra = {f"q_{j + 1}": log["q"][:, j] for j in range(n)}
     fired = interventions(log["safety"])
     claim = Claim(
