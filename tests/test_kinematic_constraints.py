@@ -42,7 +42,9 @@ def test_so3_log_matches_scipy_and_is_smooth_at_identity(rng):
         np.testing.assert_allclose(np.array(f(Rm)).ravel(), rv, atol=1e-12)
     for ang in (0.0, 1e-9, 1e-5, 9e-3, 1.1e-2):  # across the series/exact switch
         rv = ang * np.array([0.6, 0.0, 0.8])
-        np.testing.assert_allclose(np.array(f(Rotation.from_rotvec(rv).as_matrix())).ravel(), rv, atol=1e-15)
+        np.testing.assert_allclose(
+            np.array(f(Rotation.from_rotvec(rv).as_matrix())).ravel(), rv, atol=1e-15
+        )
     # derivatives at the identity are finite (the chart is regular at the snapshot)
     q = ca.SX.sym("q", 3)
     R = ca.mtimes([rot("z", q[0]), rot("y", q[1]), rot("x", q[2])])
@@ -93,7 +95,10 @@ def test_relative_pose_vcac_keeps_object_rigid(rng):
     c = constraints.RelativePose(fa, range(7), fb, range(7, 14), 14, th0)
     ctrl = rc.VirtualConstraintController(
         rc.MassDamper(np.tile(TABLE_I_INERTIA, 2), np.tile(TABLE_I_DAMPING, 2)),
-        c, (400.0, 40.0), 1.0, max_correction=500.0,
+        c,
+        (400.0, 40.0),
+        1.0,
+        max_correction=500.0,
     )
     th, dth = th0.copy(), np.zeros(14)
     worst = 0.0

@@ -110,6 +110,7 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
     h = "#" * level
     lines = [f"{h} {result.title}", "", result.summary, ""]
     lines += [f"{h}# Claims", "", "| claim | holds | evidence |", "|---|---|---|"]
+
     def cell(text: str) -> str:
         return text.replace("|", "\\|")  # a literal | would split the table cell
 
