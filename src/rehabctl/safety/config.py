@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._validate import scalar
 from ..errors import ParameterError
 
 #: Largest sample id that is still an exact integer in float64 (2⁵³).
@@ -91,16 +92,8 @@ def _num(
     low_open: bool = False,
     allow_inf: bool = False,
 ) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name!r} must be a number, got {value!r}") from exc
-    if math.isnan(x) or (math.isinf(x) and not allow_inf) or x == -math.inf:
-        raise ParameterError(f"{name!r} must be a finite number, got {x}")
-    if (x <= low if low_open else x < low) or x > high:
-        lo = "(" if low_open else "["
-        raise ParameterError(f"{name!r} must be in {lo}{low}, {high}], got {x}")
-    return x
+    """A number in [low, high] (``(low, high]`` with ``low_open``); +inf only if allowed."""
+    return scalar(name, value, low=low, high=high, low_open=low_open, allow_inf=allow_inf)
 
 
 @dataclass(frozen=True, eq=False)
