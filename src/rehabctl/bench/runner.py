@@ -13,15 +13,21 @@ from ..kernels.codegen import CFLAGS, _compiler, opt_flag
 from . import reference
 from .cases import CASES, Case
 
-_C_MAIN = r"""
+#: Includes and a monotonic clock for the C timing loops (shared by the benchmarks).
+C_HEAD = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
 #include "bench.h"
-static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
                           return t.tv_sec * 1e9 + t.tv_nsec; }
+"""
+
+_C_MAIN = (
+    C_HEAD
+    + r"""
+static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];
 int main(int argc, char **argv) {
   long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
   for (i = 0; i < BENCH_STEP_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
@@ -39,6 +45,7 @@ int main(int argc, char **argv) {
   return 0;
 }
 """
+)
 
 
 def best_ns(fn, number: int, repeat: int) -> float:

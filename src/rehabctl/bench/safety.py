@@ -27,16 +27,6 @@ from ..safety.presets import PRESETS
 from . import runner
 from .cases import CASES
 
-_HEAD = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "bench.h"
-static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
-                          return t.tv_sec * 1e9 + t.tv_nsec; }
-"""
-
 _CYCLE_MAIN = r"""
 static double in_[BENCH_CYCLE_N_IN], out_[BENCH_CYCLE_N_OUT], work_[BENCH_CYCLE_SZ_WORK];
 int main(int argc, char **argv) {
@@ -106,7 +96,7 @@ def _run_c(
         d = Path(tmp)
         c_src, _ = export(d, "bench")
         head = "".join(f"#define {k} {v}\n" for k, v in defines.items())
-        (d / "main.c").write_text(head + _HEAD + main)
+        (d / "main.c").write_text(head + runner.C_HEAD + main)
         exe = d / "bench"
         # the optimisation level the kernels themselves are built with
         opt = getattr(codegen, "opt_flag", None)

@@ -77,6 +77,13 @@ def _indices(name: str, idx: Sequence[int], size: int, n: int) -> tuple[int, ...
     return out
 
 
+def _theta0(theta0: ArrayLike, n: int) -> NDArray:
+    th0 = np.asarray(theta0, dtype=float)
+    if th0.shape != (n,):
+        raise ParameterError(f"'theta0' must have shape ({n},), got {th0.shape}")
+    return th0
+
+
 def _chart(chart: str) -> Chart:
     if chart not in ("log", "zyx"):
         raise ParameterError(f"'chart' must be 'log' or 'zyx', got {chart!r}")
@@ -157,9 +164,7 @@ class FramePose(_PoseBase):
     ) -> None:
         self.fk = fk
         self.indices = _indices("indices", indices, _check_fk("fk", fk), n)
-        th0 = np.asarray(theta0, dtype=float)
-        if th0.shape != (n,):
-            raise ParameterError(f"'theta0' must have shape ({n},), got {th0.shape}")
+        th0 = _theta0(theta0, n)
         self._n = n
         self.chart, self.position, self.orientation = _chart(chart), position, orientation
         params = _pose_params(*self._pose(th0), self.chart, position, orientation)
@@ -207,9 +212,7 @@ class RelativePose(_PoseBase):
         self.indices_b = _indices("indices_b", indices_b, _check_fk("fk_b", fk_b), n)
         if set(self.indices_a) & set(self.indices_b):
             raise ParameterError("'indices_a' and 'indices_b' must not overlap")
-        th0 = np.asarray(theta0, dtype=float)
-        if th0.shape != (n,):
-            raise ParameterError(f"'theta0' must have shape ({n},), got {th0.shape}")
+        th0 = _theta0(theta0, n)
         self.chart = _chart(chart)
         params = _pose_params(*self._pose(th0), self.chart, position, orientation)
         self._setup(n, chart, position, orientation, params, "")
