@@ -124,3 +124,92 @@ def test_frame_pose_and_validation(rng):
     with pytest.raises(rc.ParameterError, match="fk"):
         q = ca.SX.sym("q", 7)
         constraints.FramePose(ca.Function("f", [q], [q[0]]), range(7), 7, th0)
+
+
+# ----------------------------------------------------------------------------- closed-form derivatives
+def _rotation_angle(c, th):
+    """Angle [rad] of the relative rotation from the snapshot."""
+    _, R = c.relative_pose(th)
+    R0 = np.asarray(c.params[3:12]).reshape(3, 3)
+    return float(np.linalg.norm(Rotation.from_matrix(R0.T @ R).as_rotvec()))
+
+
+def _ad_derivatives(c, th, dth):
+    """The default AD route (Constraint.derivatives) on the same constraint."""
+    ths, dths = ca.SX.sym("th", c.n), ca.SX.sym("dth", c.n)
+    p = ca.SX.sym("p", c.n_params)
+    f = ca.Function("ad", [ths, dths, p], list(constraints.Constraint.derivatives(c, ths, dths, p)))
+    return [np.array(x) for x in f(th, dth, c.params)]
+
+
+def _geo_derivatives(c, th, dth):
+    return [c.h(th)[:, None], c.jacobian(th), c.hdot(th, dth)[:, None], c.drift(th, dth)[:, None]]
+
+
+@pytest.mark.parametrize("chart", ["log", "zyx"])
+@pytest.mark.parametrize("rows", [(True, True), (True, False), (False, True)])
+def test_relative_pose_closed_form_derivatives_equal_ad(chart, rows, rng):
+    """With motion functions, (h, J, ḣ, drift) come from geometric Jacobians, bias accelerations
+    and a closed-form log chart; they must equal AD of h to rounding (1e-12; measured ~1e-14),
+    on every branch of the chart: relative rotations from 0 to 2.5 rad, across the series
+    switches of so3_log (θ = 0.01) and β (θ = 0.1)."""
+    fa, fb = make_pair()
+    ma, mb = constraints.motion_from_fk(fa), constraints.motion_from_fk(fb)
+    th0 = rng.uniform(-0.4, 0.4, 14)
+    kw = dict(chart=chart, position=rows[0], orientation=rows[1])
+    geo = constraints.RelativePose(ma, range(7), mb, range(7, 14), 14, th0, **kw)
+    ad = constraints.RelativePose(fa, range(7), fb, range(7, 14), 14, th0, **kw)
+    np.testing.assert_array_equal(geo.params, ad.params)
+    direction = rng.normal(size=14)
+    direction /= np.linalg.norm(direction)
+    angles = []
+    for scale in (0.0, 1e-7, 1e-3, 0.02, 0.08, 0.3, 1.2):
+        th = th0 + scale * direction
+        dth = rng.normal(scale=1.5, size=14)
+        if chart == "log" and rows == (True, True):
+            angles.append(_rotation_angle(geo, th))
+        for a, b in zip(_geo_derivatives(geo, th, dth), _ad_derivatives(ad, th, dth), strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    if chart == "log" and rows == (True, True):  # the sweep really crossed both switches
+        assert min(a for a in angles if a > 0) < 0.01 and any(0.01 < a < 0.1 for a in angles)
+        assert max(angles) > 0.1
+
+
+@pytest.mark.parametrize("chart", ["log", "zyx"])
+def test_frame_pose_closed_form_derivatives_equal_ad(chart, rng):
+    fa, _ = make_pair()
+    th0 = rng.uniform(-0.4, 0.4, 7)
+    geo = constraints.FramePose(constraints.motion_from_fk(fa), range(7), 7, th0, chart=chart)
+    ad = constraints.FramePose(fa, range(7), 7, th0, chart=chart)
+    for scale in (0.0, 1e-6, 0.05, 0.5):
+        th, dth = th0 + scale * rng.normal(size=7), rng.normal(size=7)
+        for a, b in zip(_geo_derivatives(geo, th, dth), _ad_derivatives(ad, th, dth), strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_motion_from_fk_is_the_geometric_motion(rng):
+    """J = [∂p/∂q; Jω] with Jω q̇ = ω, ω from Ṙ Rᵀ by finite differences (to 1e-7)."""
+    fa, _ = make_pair()
+    f = constraints.motion_from_fk(fa)
+    assert constraints.motion_from_fk(f) is f  # already a motion function
+    q, dq = rng.uniform(-1, 1, 7), rng.normal(size=7)
+    p, R, J, twist, bias = (np.array(x) for x in f(q, dq))
+    eps = 1e-6
+    Rp, Rm = (np.array(fa(q + s * eps * dq)[1]) for s in (1, -1))
+    W = (Rp - Rm) / (2 * eps) @ R.T
+    omega = np.array([W[2, 1], W[0, 2], W[1, 0]])
+    np.testing.assert_allclose(twist.ravel()[3:], omega, atol=1e-7)
+    np.testing.assert_allclose(twist.ravel(), J @ dq, atol=1e-14)
+    Jp, Jm = (np.array(f(q + s * eps * dq, dq)[2]) for s in (1, -1))
+    np.testing.assert_allclose(bias.ravel(), (Jp - Jm) / (2 * eps) @ dq, atol=1e-6)
+
+
+def test_fk_signature_errors_name_both_forms():
+    q, dq = ca.SX.sym("q", 7), ca.SX.sym("dq", 7)
+    bad = ca.Function("f", [q, dq], [q[:3], ca.SX.eye(3)])
+    with pytest.raises(rc.ParameterError, match=r"frame_motion.*2 inputs, 2 outputs"):
+        constraints.FramePose(bad, range(7), 7, np.zeros(7))
+    R = ca.SX.eye(3)
+    wrong_j = ca.Function("m", [q, dq], [q[:3], R, ca.SX.zeros(6, 6), q[:6], q[:6]])
+    with pytest.raises(rc.ParameterError, match=r"sizes"):
+        constraints.FramePose(wrong_j, range(7), 7, np.zeros(7))

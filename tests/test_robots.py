@@ -23,6 +23,7 @@ from rehabctl.robots import (
     KinematicChain,
     asset_path,
     forward_kinematics,
+    frame_motion,
     geometric_jacobian,
     human_arms,
     panda,
@@ -407,6 +408,75 @@ def test_fk_generic_tree_free_ball_slide_ref_oblique_axes(rng):
     # the fixed joints really are taken from qpos: another configuration moves the tip
     f0 = forward_kinematics(m, "tip", joints)
     assert np.abs(np.array(f0(qpos[adr])[0]).ravel() - p_mj).max() > 1e-3
+
+
+def _mujoco_motion(m, d, frame: str, qpos, qvel):
+    """MuJoCo's twist and classical acceleration (q̈ = 0, no gravity) of a site, (lin; ang)."""
+    d.qpos[:], d.qvel[:], d.qacc[:] = qpos, qvel, 0.0
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    mujoco.mj_comVel(m, d)
+    mujoco.mj_rnePostConstraint(m, d)  # cacc from qacc = 0
+    sid = m.site(frame).id
+    vel, acc = np.zeros(6), np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
+    mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_SITE, sid, acc, 0)
+    return np.r_[vel[3:], vel[:3]], np.r_[acc[3:], acc[:3]]
+
+
+@pytest.mark.parametrize("name", ["panda", "ur10", "human_arms"])
+def test_frame_motion_matches_mujoco_and_ad(robots, name, rng):
+    """twist = J q̇ and bias = J̇ q̇ against MuJoCo (mj_objectVelocity/Acceleration with q̈ = 0
+    and gravity off) and against AD of J q̇ — both exact, so to 1e-12."""
+    r = robots[name]
+    m = r.model
+    gravity = m.opt.gravity.copy()
+    m.opt.gravity[:] = 0.0
+    try:
+        d = mujoco.MjData(m)
+        for site_name in r.ee_sites:
+            f = frame_motion(m, site_name, r.joint_ids)
+            q, dq = ca.SX.sym("q", r.n), ca.SX.sym("dq", r.n)
+            _, _, J, _, _ = f(q, dq)
+            ad = ca.Function("ad", [q, dq], [ca.jtimes(ca.mtimes(J, dq), q, dq)])
+            for _ in range(5):
+                qv, dqv = _random_q(r, rng), rng.normal(scale=2.0, size=r.n)
+                p, R, Jn, twist, bias = (np.array(x) for x in f(qv, dqv))
+                qpos, qvel = np.array(m.qpos0), np.zeros(m.nv)
+                qpos[r.qpos_ids], qvel[r.dof_ids] = qv, dqv
+                v_mj, a_mj = _mujoco_motion(m, d, site_name, qpos, qvel)
+                np.testing.assert_allclose(twist.ravel(), Jn @ dqv, atol=FK_TOL)
+                np.testing.assert_allclose(twist.ravel(), v_mj, atol=FK_TOL)
+                np.testing.assert_allclose(bias.ravel(), a_mj, atol=FK_TOL)
+                np.testing.assert_allclose(bias.ravel(), np.array(ad(qv, dqv)).ravel(), atol=FK_TOL)
+                p_fk, R_fk = forward_kinematics(m, site_name, r.joint_ids)(qv)
+                assert np.array_equal(p, np.array(p_fk)) and np.array_equal(R, np.array(R_fk))
+    finally:
+        m.opt.gravity[:] = gravity
+
+
+def test_frame_motion_slide_and_oblique_axes(rng):
+    """The slide rule (Coriolis 2 ω × z q̇) and oblique hinge axes, on the generic tree."""
+    m = mujoco.MjModel.from_xml_string(_GENERIC)
+    m.opt.gravity[:] = 0.0
+    d = mujoco.MjData(m)
+    joints = ["hinge_c", "slide", "hinge_a", "hinge_b"]
+    adr = [m.joint(j).qposadr[0] for j in joints]
+    dof = [m.joint(j).dofadr[0] for j in joints]
+    for _ in range(5):
+        qpos = rng.normal(size=m.nq)
+        qpos[3:7] /= np.linalg.norm(qpos[3:7])
+        b = m.joint("ball").qposadr[0]
+        qpos[b : b + 4] /= np.linalg.norm(qpos[b : b + 4])
+        qvel = np.zeros(m.nv)
+        qvel[dof] = rng.normal(scale=2.0, size=4)
+        f = frame_motion(m, "tip", joints, qpos=qpos)
+        _, _, _, twist, bias = (np.array(x).ravel() for x in f(qpos[adr], qvel[dof]))
+        v_mj, a_mj = _mujoco_motion(m, d, "tip", qpos, qvel)
+        np.testing.assert_allclose(twist, v_mj, atol=FK_TOL)
+        np.testing.assert_allclose(bias, a_mj, atol=FK_TOL)
+    with pytest.raises(ParameterError, match="'dq' must be a \\(4, 1\\)"):
+        KinematicChain(m, "tip", joints).motion(ca.SX.sym("q", 4), ca.SX.sym("dq", 3))
 
 
 def test_fk_is_compact(robots):

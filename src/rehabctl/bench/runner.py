@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..kernels.codegen import CFLAGS, _compiler, opt_flag
+from ..kernels.codegen import _compiler, compile_flags
 from . import reference
 from .cases import CASES, Case
 
@@ -69,7 +69,7 @@ def time_c(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
         c_src, _ = case.controller.export_c(d, "bench")
         (d / "main.c").write_text(f"#define NDOF {case.controller.n}\n" + _C_MAIN)
         exe = d / "bench"
-        flags = [opt_flag(c_src.read_text()), *(f for f in CFLAGS if f not in ("-shared", "-fPIC"))]
+        flags = [f for f in compile_flags(c_src.read_text()) if f not in ("-shared", "-fPIC")]
         proc = subprocess.run(
             [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
             capture_output=True,

@@ -20,8 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..kernels import codegen
-from ..kernels.codegen import CFLAGS, _compiler
+from ..kernels.codegen import _compiler, compile_flags
 from ..safety import SafeController, SafetyConfig, SafetyFilter
 from ..safety.presets import PRESETS
 from . import runner
@@ -98,10 +97,8 @@ def _run_c(
         head = "".join(f"#define {k} {v}\n" for k, v in defines.items())
         (d / "main.c").write_text(head + runner.C_HEAD + main)
         exe = d / "bench"
-        # the optimisation level the kernels themselves are built with
-        opt = getattr(codegen, "opt_flag", None)
-        flags = [opt(c_src.read_text())] if opt is not None else []
-        flags += [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
+        # the flags the kernels themselves are built with
+        flags = [f for f in compile_flags(c_src.read_text()) if f not in ("-shared", "-fPIC")]
         proc = subprocess.run(
             [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
             capture_output=True,

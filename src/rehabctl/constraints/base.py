@@ -68,6 +68,20 @@ class Constraint(ABC):
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
         """h(θ; p) as a (k, 1) CasADi expression of the symbols θ (n) and p (n_params)."""
 
+    def derivatives(
+        self, theta: ca.SX, dtheta: ca.SX, p: ca.SX
+    ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        """(h, J, ḣ, (∂(Jθ̇)/∂θ) θ̇) as CasADi expressions — what the control laws consume.
+
+        The default differentiates :meth:`expression` by AD (J by ``jacobian``, ḣ and the
+        drift by forward-over-forward ``jtimes``). Subclasses with cheaper closed forms (the
+        kinematic constraints: geometric Jacobians and a bias-acceleration recursion) override
+        it; the tests check every override against this default.
+        """
+        h = ca.SX(self.expression(theta, p))
+        J, hdot, drift = directional_derivatives(h, theta, dtheta)
+        return h, J, hdot, drift
+
     # -- structure and parameters ----------------------------------------------------------
     @property
     def params(self) -> NDArray:
@@ -94,12 +108,11 @@ class Constraint(ABC):
         th = ca.SX.sym("theta", self.n)
         dth = ca.SX.sym("dtheta", self.n)
         p = ca.SX.sym("p", self.n_params)
-        h = ca.SX(self.expression(th, p))
+        h, J, hdot, drift = (ca.SX(e) for e in self.derivatives(th, dth, p))
         if h.shape != (self.k, 1):
             raise ParameterError(
                 f"{type(self).__name__}.expression must return shape ({self.k}, 1), got {h.shape}"
             )
-        J, hdot, drift = directional_derivatives(h, th, dth)
         return ca.Function("constraint", [th, dth, p], [h, J, hdot, drift])
 
     def _eval(self, theta: ArrayLike, dtheta: ArrayLike | None) -> list[NDArray]:
@@ -213,6 +226,13 @@ class Stack(Constraint):
             rows.append(c.expression(theta, p[offset : offset + c.n_params]))
             offset += c.n_params
         return ca.vertcat(*rows)
+
+    def derivatives(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX):
+        parts, offset = [], 0
+        for c in self.parts:  # each part's own (possibly closed-form) derivatives
+            parts.append(c.derivatives(theta, dtheta, p[offset : offset + c.n_params]))
+            offset += c.n_params
+        return tuple(ca.vertcat(*[d[i] for d in parts]) for i in range(4))
 
 
 def stack(*constraints: Constraint) -> Stack:

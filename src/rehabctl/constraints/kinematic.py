@@ -1,9 +1,17 @@
 """Kinematic constraints from forward kinematics: frame poses and relative poses (paper 000
 §III-B, eq. 21–24).
 
-Forward kinematics enters as CasADi functions ``fk(q) -> (p, R)`` (position [m], rotation
-matrix, world frame) of a chain's joint vector — e.g. from :mod:`rehabctl.robots.kinematics`,
-built from a MuJoCo model — so any robot works. The constrained coordinates are a selection of
+Forward kinematics enters as CasADi functions of a chain's joint vector, so any robot works:
+
+* ``fk(q) -> (p, R)`` (position [m], rotation matrix, world frame), e.g.
+  :func:`rehabctl.robots.forward_kinematics`: J and the drift by AD of the whole h;
+* ``motion(q, dq) -> (p, R, J, twist, bias)``, e.g. :func:`rehabctl.robots.frame_motion` (from a
+  MuJoCo model, O(n) recursion) or :func:`motion_from_fk` (any ``fk``, by AD of the chain):
+  J, ḣ and the drift in closed form from the frames' geometric Jacobians, twists and bias
+  accelerations (:func:`_relative_motion`, :func:`_pose_derivatives`); only the 3-D chart is
+  differentiated. Same numbers to ~1e-15, 3.4× fewer instructions for the 14-DoF relative
+  pose with the log chart (1,800 vs 6,150), which is what puts its step under 2 µs.
+ The constrained coordinates are a selection of
 θ (``indices``), so two arms can share one θ ∈ R¹⁴.
 
 Orientation charts (DESIGN.md item 6) — any chart valid over the motion gives the same Ω:
@@ -45,7 +53,9 @@ def so3_log(R: ca.SX) -> ca.SX:
     s2 = ca.sumsqr(w)
     small = s2 < _SMALL
     t = s2 / (c * c)
-    series = (1.0 - t / 3.0 + t * t / 5.0 - t**3 / 7.0 + t**4 / 9.0) / c
+    # Horner form with reciprocal constants (x/3.0 would compile to a division)
+    poly = 1.0 + t * (-1.0 / 3.0 + t * (1.0 / 5.0 + t * (-1.0 / 7.0 + t * (1.0 / 9.0))))
+    series = poly / c
     s2_safe = ca.if_else(small, 1.0, s2)  # keeps the unused branch finite
     s = ca.sqrt(s2_safe)
     exact = ca.atan2(s, c) / s
@@ -60,14 +70,207 @@ def zyx_angles(R: ca.SX) -> ca.SX:
     )
 
 
-def _check_fk(name: str, fk: ca.Function) -> int:
-    if not isinstance(fk, ca.Function) or fk.n_in() != 1 or fk.n_out() != 2:
+def _check_fk(name: str, fk: ca.Function) -> tuple[int, bool]:
+    """(chain size, has motion): ``q -> (p, R)`` or ``(q, dq) -> (p, R, J, twist, bias)``."""
+    if not isinstance(fk, ca.Function):
         raise ParameterError(f"{name!r} must be a casadi.Function q -> (p, R)")
-    if fk.size_out(0) not in ((3, 1),) or fk.size_out(1) != (3, 3):
+    if fk.n_in() == 1 and fk.n_out() == 2:
+        motion = False
+    elif fk.n_in() == 2 and fk.n_out() == 5:
+        motion = True
+    else:
         raise ParameterError(
-            f"{name!r} must return p (3,) and R (3, 3), got {fk.size_out(0)}, {fk.size_out(1)}"
+            f"{name!r} must be a casadi.Function q -> (p, R) (forward_kinematics) or "
+            f"(q, dq) -> (p, R, J, twist, bias) (frame_motion); got {fk.n_in()} inputs, "
+            f"{fk.n_out()} outputs"
         )
-    return int(fk.numel_in(0))
+    n = int(fk.numel_in(0))
+    want = [(3, 1), (3, 3)] + ([(6, n), (6, 1), (6, 1)] if motion else [])
+    got = [fk.size_out(i) for i in range(fk.n_out())]
+    if got != want or (motion and fk.size_in(1) != (n, 1)):
+        raise ParameterError(f"{name!r} must return outputs of sizes {want}, got {got}")
+    return n, motion
+
+
+def motion_from_fk(fk: ca.Function) -> ca.Function:
+    """``(q, dq) -> (p, R, J, twist, bias)`` from any ``q -> (p, R)`` by AD of the chain alone.
+
+    J = [∂p/∂q; Jω] with column j of Jω = ((∂R/∂q_j) Rᵀ)^∨, twist = J q̇, bias = J̇ q̇ (by
+    ``jtimes``). For chains without a MuJoCo model; :func:`rehabctl.robots.frame_motion` gives
+    the same from a model by an O(n) recursion at a fraction of the instructions.
+    """
+    n, motion = _check_fk("fk", fk)
+    if motion:
+        return fk
+    q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+    p, R = fk(q)
+    cols = []
+    for j in range(n):
+        W = ca.mtimes(ca.jacobian(ca.vec(R), q[j]).reshape((3, 3)), R.T)
+        cols.append(0.5 * ca.vertcat(W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]))
+    J = ca.vertcat(ca.jacobian(p, q), ca.horzcat(*cols))
+    twist = ca.mtimes(J, dq)
+    return ca.Function(
+        f"motion_{fk.name()}",
+        [q, dq],
+        [p, R, J, twist, ca.jtimes(twist, q, dq)],
+        ["q", "dq"],
+        ["p", "R", "J", "twist", "bias"],
+    )
+
+
+class _Chain:
+    """One forward-kinematics function placed in θ (its joints at ``indices``)."""
+
+    def __init__(self, name: str, fk: ca.Function, indices: Sequence[int], n: int) -> None:
+        size, self.has_motion = _check_fk(name, fk)
+        self.fk = fk
+        self.indices = _indices(name.replace("fk", "indices"), indices, size, n)
+
+    def pose(self, theta: NDArray) -> tuple[NDArray, NDArray]:
+        q = theta[list(self.indices)]
+        out = self.fk(q, np.zeros_like(q)) if self.has_motion else self.fk(q)
+        return np.array(out[0]).ravel(), np.array(out[1])
+
+    def _select(self, x: ca.SX) -> ca.SX:
+        return ca.vertcat(*[x[i] for i in self.indices])
+
+    def symbolic_pose(self, theta: ca.SX) -> tuple[ca.SX, ca.SX]:
+        q = self._select(theta)
+        out = self.fk(q, ca.SX.zeros(q.shape)) if self.has_motion else self.fk(q)
+        return out[0], out[1]
+
+    def motion(self, theta: ca.SX, dtheta: ca.SX, n: int):
+        """(p, R, J (6×n, zero outside this chain's columns), twist, bias)."""
+        p, R, Jq, V, A = self.fk(self._select(theta), self._select(dtheta))
+        J = ca.SX.zeros(6, n)
+        for j, col in enumerate(self.indices):
+            J[:, col] = Jq[:, j]
+        return p, R, J, V, A
+
+
+def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
+    return ca.cross(a, b, 1)
+
+
+def _relative_motion(frame_a, frame_b):
+    """Pose and motion of frame B relative to frame A (``frame_a = None``: the world).
+
+    Each frame is (p, R, J, V, A) from :meth:`rehabctl.robots.KinematicChain.motion` with J
+    placed in θ's columns. Returns (r, R_AB, J_r, ṙ, r̈, (Rot, J_ω), ξ̇, ξ̈), J_ξ = Rot · J_ω, where r = R_Aᵀ(p_B − p_A)
+    and ξ is the rotation of B relative to A in B's frame, δR_AB = R_AB [δξ]× (right
+    perturbation). With d = p_B − p_A:
+
+        ṙ = R_Aᵀ(ḋ − ω_A × d),   r̈ = R_Aᵀ(d̈ − α_A × d − 2 ω_A × ḋ + ω_A × (ω_A × d)),
+        ξ̇ = R_Bᵀ(ω_B − ω_A),     ξ̈ = R_Bᵀ(α_B − α_A − ω_A × ω_B),
+
+    the last from exp(−[a]×) exp([b]×) = exp([b − a − ½ a × b]×) + O(3) (Baker–Campbell–Hausdorff)
+    with a, b the frames' world rotation increments.
+    """
+    pb, Rb, Jb, Vb, Ab = frame_b
+    if frame_a is None:
+        RbT = Rb.T
+        return (
+            pb,
+            Rb,
+            Jb[:3, :],
+            Vb[:3],
+            Ab[:3],
+            (RbT, Jb[3:, :]),
+            ca.mtimes(RbT, Vb[3:]),
+            ca.mtimes(RbT, Ab[3:]),
+        )
+    pa, Ra, Ja, Va, Aa = frame_a
+    RaT, RbT = Ra.T, Rb.T
+    d, dd, ddd = pb - pa, Vb[:3] - Va[:3], Ab[:3] - Aa[:3]
+    wa, wb = Va[3:], Vb[3:]
+    r = ca.mtimes(RaT, d)
+    rdot = ca.mtimes(RaT, dd - _cross(wa, d))
+    rddot = ca.mtimes(
+        RaT, ddd - _cross(Aa[3:], d) - 2.0 * _cross(wa, dd) + _cross(wa, _cross(wa, d))
+    )
+    # [d]× J_Aω column by column (J_A and J_B have disjoint columns, so sums are cheap)
+    Jd = ca.horzcat(*[_cross(d, Ja[3:, j]) for j in range(Ja.shape[1])])
+    Jr = ca.mtimes(RaT, Jb[:3, :] - Ja[:3, :] + Jd)
+    xidot = ca.mtimes(RbT, wb - wa)
+    xiddot = ca.mtimes(RbT, Ab[3:] - Aa[3:] - _cross(wa, wb))
+    return r, ca.mtimes(RaT, Rb), Jr, rdot, rddot, (RbT, Jb[3:, :] - Ja[3:, :]), xidot, xiddot
+
+
+def _beta(x: ca.SX) -> ca.SX:
+    """β(θ²) = 1/θ² − (1 + cos θ)/(2θ sin θ), the [φ]×² coefficient of J_r⁻¹ (θ ∈ [0, π)).
+
+    Below θ² = 0.01 its series 1/12 + x/720 + x²/30240 + x³/1209600 + x⁴/47900160 (from the
+    Bernoulli numbers of (θ/2) cot(θ/2)) is exact to ~1e-20; above, the closed form loses at
+    most three digits to cancellation.
+    """
+    small = x < 1e-2
+    series = 1.0 / 12.0 + x * (
+        1.0 / 720.0 + x * (1.0 / 30240.0 + x * (1.0 / 1209600.0 + x / 47900160.0))
+    )
+    xs = ca.if_else(small, 1.0, x)  # keeps the unused branch finite
+    th = ca.sqrt(xs)
+    exact = 1.0 / xs - (1.0 + ca.cos(th)) / (2.0 * th * ca.sin(th))
+    return ca.if_else(small, series, exact)
+
+
+def _log_chart(Mrel: ca.SX, xidot: ca.SX, xiddot: ca.SX):
+    """φ = log(M)^∨ and its motion under the right increment ξ(t) (M exp([ξ]×), ξ(0) = 0).
+
+    φ̇ = J_r⁻¹(φ) ξ̇ with J_r⁻¹(φ) = I + ½[φ]× + β(θ²)[φ]×², and
+    φ̈ = J_r⁻¹ ξ̈ + ½ φ̇ × u + 2β′(θ²)(φ·φ̇) φ × (φ × u) + β (φ̇ × (φ × u) + φ × (φ̇ × u)),
+    u = ξ̇ (the derivative of J_r⁻¹(φ(t)) u along the motion; the body angular velocity of
+    M exp([ξ]×) is ξ̇ with derivative ξ̈ at t = 0). Returns (φ, J_r⁻¹, φ̇, φ̈).
+    """
+    phi = so3_log(Mrel)
+    x = ca.sumsqr(phi)
+    xs = ca.SX.sym("x")
+    beta_fn = _beta(xs)
+    beta, dbeta = ca.substitute([beta_fn, ca.jacobian(beta_fn, xs)], [xs], [x])
+    S = ca.skew(phi)
+    Jinv = ca.SX.eye(3) + 0.5 * S + beta * (ca.mtimes(phi, phi.T) - x * ca.SX.eye(3))
+    u = xidot
+    phidot = ca.mtimes(Jinv, u)
+    pu = _cross(phi, u)
+    phiddot = (
+        ca.mtimes(Jinv, xiddot)
+        + 0.5 * _cross(phidot, u)
+        + 2.0 * dbeta * ca.dot(phi, phidot) * _cross(phi, pu)
+        + beta * (_cross(phidot, pu) + _cross(phi, _cross(phidot, u)))
+    )
+    return phi, Jinv, phidot, phiddot
+
+
+def _pose_derivatives(motion, par: ca.SX, chart: Chart, position: bool, orientation: bool):
+    """(h, J, ḣ, drift) of the pose residual from :func:`_relative_motion`'s output.
+
+    Position rows are r − p₀ with the closed forms above. Orientation rows L(ξ) =
+    α(R_AB exp([ξ]×)) − α₀: for the log chart in closed form (:func:`_log_chart`); for ZYX by
+    AD in the 3-vector ξ at 0 (exp replaced by I + W + ½W², equal to second order):
+    J = L′ J_ξ, ḣ = L′ ξ̇, drift = L′ ξ̈ + ξ̇ᵀ L″ ξ̇. AD through the whole chain instead costs
+    about 2.5× the instructions (it differentiates the FK k times).
+    """
+    r, Rrel, Jr, rdot, rddot, (Rot, Jw), xidot, xiddot = motion
+    parts = []
+    if position:
+        parts.append((r - par[0:3], Jr, rdot, rddot))
+    if orientation:
+        o = 3 if position else 0
+        if chart == "log":
+            R0 = ca.reshape(par[o : o + 9], 3, 3).T
+            L, dL, Ldot, Lddot = _log_chart(ca.mtimes(R0.T, Rrel), xidot, xiddot)
+        else:
+            xi = ca.SX.sym("xi", 3)
+            W = ca.skew(xi)
+            Lx = zyx_angles(ca.mtimes(Rrel, ca.SX.eye(3) + W + 0.5 * ca.mtimes(W, W)))
+            dLx = ca.jacobian(Lx, xi)
+            second = ca.jtimes(ca.jtimes(Lx, xi, xidot), xi, xidot)
+            L, dL, second = ca.substitute([Lx, dLx, second], [xi], [ca.SX.zeros(3)])
+            L = L - par[o : o + 3]
+            Ldot, Lddot = ca.mtimes(dL, xidot), ca.mtimes(dL, xiddot) + second
+        # J_ξ = Rot · Jw: multiply the 3×3 factors first (27 products, not 3·3·n)
+        parts.append((L, ca.mtimes(ca.mtimes(dL, Rot), Jw), Ldot, Lddot))
+    return tuple(ca.vertcat(*[q[i] for q in parts]) for i in range(4))
 
 
 def _indices(name: str, idx: Sequence[int], size: int, n: int) -> tuple[int, ...]:
@@ -162,22 +365,27 @@ class FramePose(_PoseBase):
         position: bool = True,
         orientation: bool = True,
     ) -> None:
-        self.fk = fk
-        self.indices = _indices("indices", indices, _check_fk("fk", fk), n)
+        self._chain = _Chain("fk", fk, indices, n)
+        self.fk, self.indices = fk, self._chain.indices
         th0 = _theta0(theta0, n)
-        self._n = n
         self.chart, self.position, self.orientation = _chart(chart), position, orientation
         params = _pose_params(*self._pose(th0), self.chart, position, orientation)
         self._setup(n, chart, position, orientation, params, "")
 
     def _pose(self, theta: NDArray) -> tuple[NDArray, NDArray]:
-        p, R = self.fk(theta[list(self.indices)])
-        return np.array(p).ravel(), np.array(R)
+        return self._chain.pose(theta)
+
+    def _residual(self, p: ca.SX):
+        return lambda pose: _pose_residual(*pose, p, self.chart, self.position, self.orientation)
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        q = ca.vertcat(*[theta[i] for i in self.indices])
-        pos, R = self.fk(q)
-        return _pose_residual(pos, R, p, self.chart, self.position, self.orientation)
+        return self._residual(p)(self._chain.symbolic_pose(theta))
+
+    def derivatives(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX):
+        if not self._chain.has_motion:
+            return super().derivatives(theta, dtheta, p)
+        motion = _relative_motion(None, self._chain.motion(theta, dtheta, self.n))
+        return _pose_derivatives(motion, p, self.chart, self.position, self.orientation)
 
 
 class RelativePose(_PoseBase):
@@ -207,9 +415,9 @@ class RelativePose(_PoseBase):
         position: bool = True,
         orientation: bool = True,
     ) -> None:
+        self._chains = (_Chain("fk_a", fk_a, indices_a, n), _Chain("fk_b", fk_b, indices_b, n))
         self.fk_a, self.fk_b = fk_a, fk_b
-        self.indices_a = _indices("indices_a", indices_a, _check_fk("fk_a", fk_a), n)
-        self.indices_b = _indices("indices_b", indices_b, _check_fk("fk_b", fk_b), n)
+        self.indices_a, self.indices_b = (c.indices for c in self._chains)
         if set(self.indices_a) & set(self.indices_b):
             raise ParameterError("'indices_a' and 'indices_b' must not overlap")
         th0 = _theta0(theta0, n)
@@ -222,20 +430,27 @@ class RelativePose(_PoseBase):
         return Ra.T @ (pb - pa), Ra.T @ Rb
 
     def _pose(self, theta: NDArray) -> tuple[NDArray, NDArray]:
-        pa, Ra = (np.array(v) for v in self.fk_a(theta[list(self.indices_a)]))
-        pb, Rb = (np.array(v) for v in self.fk_b(theta[list(self.indices_b)]))
-        p, R = self._relative(pa.ravel(), Ra, pb.ravel(), Rb)
-        return p, R
+        (pa, Ra), (pb, Rb) = (c.pose(theta) for c in self._chains)
+        return self._relative(pa, Ra, pb, Rb)
 
     def relative_pose(self, theta: ArrayLike) -> tuple[NDArray, NDArray]:
         """(p_AB, R_AB) at θ, in frame A."""
         return self._pose(np.asarray(theta, dtype=float))
 
+    def _residual(self, p: ca.SX):
+        def residual(pose_a, pose_b):
+            (pa, Ra), (pb, Rb) = pose_a, pose_b
+            rel_p, rel_R = ca.mtimes(Ra.T, pb - pa), ca.mtimes(Ra.T, Rb)
+            return _pose_residual(rel_p, rel_R, p, self.chart, self.position, self.orientation)
+
+        return residual
+
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        qa = ca.vertcat(*[theta[i] for i in self.indices_a])
-        qb = ca.vertcat(*[theta[i] for i in self.indices_b])
-        pa, Ra = self.fk_a(qa)
-        pb, Rb = self.fk_b(qb)
-        rel_p = ca.mtimes(Ra.T, pb - pa)
-        rel_R = ca.mtimes(Ra.T, Rb)
-        return _pose_residual(rel_p, rel_R, p, self.chart, self.position, self.orientation)
+        return self._residual(p)(*(c.symbolic_pose(theta) for c in self._chains))
+
+    def derivatives(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX):
+        if not all(c.has_motion for c in self._chains):
+            return super().derivatives(theta, dtheta, p)
+        a, b = (c.motion(theta, dtheta, self.n) for c in self._chains)
+        motion = _relative_motion(a, b)
+        return _pose_derivatives(motion, p, self.chart, self.position, self.orientation)

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import scalar
-from ..constraints.base import Constraint, directional_derivatives
+from ..constraints.base import Constraint
 from ..dynamics.bounds import VirtualBounds
 from ..dynamics.models import VirtualDynamics, spd_solve
 from ..errors import ParameterError
@@ -198,28 +198,35 @@ class VirtualConstraintController:
     def _terms(self, s: _Sym, theta: ca.SX, dtheta: ca.SX) -> dict[str, ca.SX]:
         """Eq. (12) at (theta, dtheta) with the held τ and γ of ``s``."""
         dyn = self.dynamics.terms(theta, dtheta, s.p_dyn)
-        h = ca.SX(self.constraint.expression(theta, s.p_con))
-        J, hdot, drift = directional_derivatives(h, theta, dtheta)
+        h, J, hdot, drift = self.constraint.derivatives(theta, dtheta, s.p_con)
         A = ca.mtimes(J, dyn.Minv)  # L_g L_f h  (with g = [0; +M⁻¹])
         lf2h = drift - ca.mtimes(A, dyn.bias)  # L_f² h
         v = self.law.expression(h, hdot, s.p_law)
         gamma = ca.fmin(ca.fmax(s.gamma, 0.0), 1.0)  # the Python API rejects others; C clamps
-        mask = ca.if_else(ca.sum2(A * A) > s.row_threshold, 1.0, 0.0)  # eq. (26)
-        Am = A * ca.repmat(mask, 1, self.n)
-        if self.inverse == "dynamic":
-            Jm = J * ca.repmat(mask, 1, self.n)
-            G = ca.mtimes([Jm, dyn.Minv, Jm.T])
-            R = Jm.T  # A# = Jᵀ (J M⁻¹ Jᵀ)⁻¹
-        else:
-            G = ca.mtimes(Am, Am.T)
-            R = Am.T  # A# = Aᵀ (A Aᵀ)⁻¹
-        G = G + ca.diag(1.0 - mask) + s.damping * ca.SX.eye(self.k)  # masked rows → identity
-        rhs = ca.horzcat(mask * (v - lf2h), mask * ca.mtimes(A, s.tau))
-        Y = spd_solve(G, rhs)
-        restoring = ca.mtimes(R, Y[:, 0])
-        projected = ca.mtimes(R, Y[:, 1])  # A# A τ
+        # Right inverse A# = R (G)⁻¹: dynamic R = Jᵀ, G = J M⁻¹ Jᵀ = A Jᵀ; Moore–Penrose R = Aᵀ,
+        # G = A Aᵀ. Only G's lower triangle is read (spd_solve), so only it is computed.
+        R = J.T if self.inverse == "dynamic" else A.T
+        G = ca.mtimes(A, R)
+        # Eq. (26): drop rows with ‖A_i‖² ≤ threshold. Masked rows and columns of G become the
+        # identity and their right-hand sides 0, so their Y_i = 0 and Rᵀ needs no masking.
+        mask = ca.if_else(ca.sum2(A * A) > s.row_threshold, 1.0, 0.0)
+        G = G * ca.mtimes(mask, mask.T) + ca.diag(1.0 - mask) + s.damping * ca.SX.eye(self.k)
         active = gamma > 0  # sgn(γ) for γ ∈ [0, 1]
-        correction = ca.if_else(active, restoring, 0.0) - gamma * projected
+        restoring_rhs = mask * (v - lf2h)
+        removed_rhs = mask * ca.mtimes(A, s.tau)  # A τ
+        # One solve for the applied correction (the step needs only this column); the two
+        # terms separately for logging (the law kernel). The factorisation is shared.
+        Y = spd_solve(
+            G,
+            ca.horzcat(
+                ca.if_else(active, restoring_rhs, 0.0) - gamma * removed_rhs,
+                restoring_rhs,
+                removed_rhs,
+            ),
+        )
+        correction = ca.mtimes(R, Y[:, 0])  # A#(sgn γ (v − L_f²h) − γ A τ)
+        restoring = ca.mtimes(R, Y[:, 1])
+        projected = ca.mtimes(R, Y[:, 2])  # A# A τ
         norm = ca.norm_2(correction)
         saturated = norm > s.max_correction
         scale = ca.if_else(saturated, s.max_correction / norm, 1.0)

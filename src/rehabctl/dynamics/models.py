@@ -146,7 +146,9 @@ class MassDamper(VirtualDynamics):
             raise ParameterError(
                 f"'bounds' must have n = {self.n} coordinates, got {self.bounds.n}"
             )
-        self._params = np.concatenate([m, b])
+        # (m, b) and their quotients, so the kernels multiply instead of divide (a division costs
+        # ~10 multiplications of throughput, and there are 4n of them per law evaluation)
+        self._params = np.concatenate([m, b, 1.0 / m, b / m, m / b, 1.0 / b])
         self._params.setflags(write=False)
 
     def __repr__(self) -> str:
@@ -157,17 +159,18 @@ class MassDamper(VirtualDynamics):
         return self._params
 
     def terms(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX) -> DynamicsTerms:
-        m, b = p[: self.n], p[self.n : 2 * self.n]
-        return DynamicsTerms(M=ca.diag(m), Minv=ca.diag(1.0 / m), bias=b * dtheta)
+        n = self.n
+        m, b, minv = p[:n], p[n : 2 * n], p[2 * n : 3 * n]
+        return DynamicsTerms(M=ca.diag(m), Minv=ca.diag(minv), bias=b * dtheta)
 
     def zoh_step(
         self, theta: ca.SX, dtheta: ca.SX, u: ca.SX, dt: ca.SX, p: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
-        m, b = p[: self.n], p[self.n : 2 * self.n]
-        alpha = b / m
+        n = self.n
+        alpha, inv_alpha, inv_b = p[3 * n : 4 * n], p[4 * n : 5 * n], p[5 * n : 6 * n]
         decay = ca.exp(-alpha * dt)
-        phi = (1.0 - decay) / alpha
-        v_ss = u / b  # steady-state velocity under constant u
+        phi = (1.0 - decay) * inv_alpha
+        v_ss = u * inv_b  # steady-state velocity under constant u
         return theta + phi * dtheta + (dt - phi) * v_ss, decay * dtheta + (1.0 - decay) * v_ss
 
 
@@ -230,6 +233,13 @@ class RigidBody(VirtualDynamics):
         )
 
 
+def reciprocal(x: ca.SX) -> ca.SX:
+    """1/x for reuse in products. CasADi rewrites x·(1/y) as x/y on the fly, which turns one
+    division and k multiplications into k divisions; the (finite) cap keeps the reciprocal a
+    value of its own."""
+    return ca.fmin(1.0 / x, 1e300)
+
+
 def spd_solve(G: ca.SX, B: ca.SX, pivot_floor: float = 1e-300) -> ca.SX:
     """G⁻¹B for symmetric positive definite G, by a symbolic LDLᵀ factorisation.
 
@@ -245,7 +255,7 @@ def spd_solve(G: ca.SX, B: ca.SX, pivot_floor: float = 1e-300) -> ca.SX:
     for j in range(k):
         s = G[j, j] - sum((L[j][i] * L[j][i] * d[i] for i in range(j)), ca.SX(0))
         d[j] = ca.fmax(s, pivot_floor)
-        dinv[j] = 1.0 / d[j]
+        dinv[j] = reciprocal(d[j])
         for r in range(j + 1, k):
             t = G[r, j] - sum((L[r][i] * L[j][i] * d[i] for i in range(j)), ca.SX(0))
             L[r][j] = t * dinv[j]

@@ -26,7 +26,7 @@ from ..bench.cases import TABLE_I_DAMPING, TABLE_I_INERTIA
 from ..control import LinearTransversal, VirtualConstraintController
 from ..dynamics import MassDamper, VirtualBounds
 from ..robots import human_arms
-from ..robots.kinematics import forward_kinematics
+from ..robots.kinematics import forward_kinematics, frame_motion
 from ..robots.models import Robot
 from ..sim.bimanual import BimanualOperator, ObjectTask
 from ..sim.virtual import Trace, VirtualLoop
@@ -48,7 +48,11 @@ class BimanualConfig:
     wrist_flexion_lower_deg: float = -30.0  # paper 000 §V-B
     chart: str = "log"
     inverse: str = "dynamic"
-    integrator: str = "rk4"
+    # midpoint: the same claim metric as RK4 (max |h| away from limits 1.06e-7 vs 9.98e-8 on the
+    # default trial, threshold 1e-6) at half the cost (1.3 vs 3.1 µs per step from C), so the
+    # benchmarked step (`rehabctl bench`, relpose14-midpoint) is the one this reproduction runs.
+    # ZOH is cheaper still (0.8 µs) but lets h drift to 1.8e-4.
+    integrator: str = "midpoint"
     h_tol: float = 1e-6  # claim threshold on |h_i| during γ = 1 away from limits
     seed: int = 0
     robot: bool = False  # exoskeleton in the loop (MuJoCo) instead of perfect tracking
@@ -86,9 +90,16 @@ def wrist_fk(robot: Robot, side: str, jacobian: bool = False):
     return forward_kinematics(robot.model, f"{side}_wrist", joints, jacobian=jacobian)
 
 
+def wrist_motion(robot: Robot, side: str):
+    """(q, dq) -> (p, R, J, twist, bias) of a wrist: the constraint's closed-form derivatives."""
+    idx = robot.groups[side]
+    joints = [int(robot.joint_ids[i]) for i in idx]
+    return frame_motion(robot.model, f"{side}_wrist", joints)
+
+
 def build(cfg: BimanualConfig):
     robot = exo_arms(cfg)
-    fk_r, fk_l = wrist_fk(robot, "right"), wrist_fk(robot, "left")
+    fk_r, fk_l = wrist_motion(robot, "right"), wrist_motion(robot, "left")
     home = np.array(robot.home)
     con = constraints.RelativePose(fk_r, range(7), fk_l, range(7, 14), 14, home, chart=cfg.chart)
     bounds = VirtualBounds(robot.joint_ranges[:, 0], robot.joint_ranges[:, 1])
@@ -104,8 +115,8 @@ def build(cfg: BimanualConfig):
         max_correction=cfg.max_correction,
     )
     rest = []
-    for fk in (fk_r, fk_l):
-        p, R = fk(home[:7] if fk is fk_r else home[7:])
+    for fk, q in ((fk_r, home[:7]), (fk_l, home[7:])):
+        p, R = fk(q, np.zeros(7))[:2]
         rest.append((np.array(p).ravel(), np.array(R)))
     op = BimanualOperator(
         wrist_fk(robot, "right", True), wrist_fk(robot, "left", True), rest[0], rest[1], cfg.task

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ..errors import CompilerUnavailableWarning, KernelError, NonFiniteInputError
 
-CFLAGS = ("-fPIC", "-shared", "-std=c99", "-fno-fast-math")
+CFLAGS = ("-fPIC", "-shared", "-std=c99", "-fno-fast-math", "-ffp-contract=off")
 
 
 def opt_flag(source: str) -> str:
@@ -30,6 +30,65 @@ def opt_flag(source: str) -> str:
     -O1 would halve compile time again but slows the safety filter's compare-and-select
     chains twofold (2.1 vs 0.9 µs on the 14-DoF case)."""
     return "-O3" if len(source) < 150_000 else "-O2"
+
+
+def arch_flags() -> tuple[str, ...]:
+    """Target flags: ``-march=native`` where the compiler takes it (``REHABCTL_MARCH`` overrides:
+    a value such as ``x86-64-v3``, or empty for the compiler's default target).
+
+    Measured on the 14-DoF relative-pose midpoint step (Xeon with AVX-512, gcc 12): 1.83 µs
+    with the default SSE2 target, 1.28 µs with ``-mavx2`` or ``-march=native`` — mostly the
+    SSE/AVX transition cost around glibc's AVX2 ``sin``/``cos``/``exp``, plus three-operand
+    encodings. FP contraction stays off (``-ffp-contract=off``), so every target computes the
+    same IEEE operations and results do not depend on the machine. Native code is tied to the
+    CPU, so the CPU's identity is part of the kernel cache key (:func:`cpu_id`).
+    """
+    return _arch_flags(os.environ.get("REHABCTL_MARCH", "native"))
+
+
+@cache
+def _arch_flags(march: str) -> tuple[str, ...]:
+    if not march:
+        return ()
+    comp = _compiler()
+    if comp is None:
+        return ()
+    flag = f"-march={march}"
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "probe.c"
+        src.write_text("int main(void) { return 0; }\n")
+        try:
+            proc = subprocess.run(
+                [comp[0], flag, str(src), "-o", str(Path(tmp) / "probe")],
+                capture_output=True,
+                timeout=60,
+            )
+        except (OSError, subprocess.SubprocessError):
+            return ()
+    return (flag,) if proc.returncode == 0 else ()
+
+
+@cache
+def cpu_id() -> str:
+    """The CPU model and feature flags (Linux ``/proc/cpuinfo``), or the platform's name."""
+    import platform
+
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return f"{platform.machine()} {platform.processor()}"
+    wanted = ("model name", "flags", "cpu model", "features", "isa")
+    keep = [
+        ln
+        for ln in text.split("\n\n")[0].splitlines()
+        if ln.split(":")[0].strip().lower() in wanted
+    ]
+    return "\n".join(keep) or f"{platform.machine()} {platform.processor()}"
+
+
+def compile_flags(source: str) -> list[str]:
+    """Every flag a kernel library is compiled with (also used by the C benchmarks)."""
+    return [opt_flag(source), *arch_flags(), *CFLAGS]
 
 
 _STATUS_NONFINITE_OUTPUT = -1
@@ -307,7 +366,7 @@ def _compile(source: str, key: str) -> Path:
         src.write_text(source)
         out = Path(tmp) / f"{key}.so"
         proc = subprocess.run(
-            [cc, opt_flag(source), *CFLAGS, str(src), "-o", str(out), "-lm"],
+            [cc, *compile_flags(source), str(src), "-o", str(out), "-lm"],
             capture_output=True,
             text=True,
             timeout=900,
@@ -506,7 +565,9 @@ class KernelLibrary:
 
 def _key(source: str, compiler: tuple[str, str]) -> str:
     h = hashlib.sha256()
-    for part in (source, *compiler, opt_flag(source), " ".join(CFLAGS), ca.__version__):
+    flags = compile_flags(source)
+    machine = cpu_id() if any(f.startswith("-march") for f in flags) else ""
+    for part in (source, *compiler, " ".join(flags), machine, ca.__version__):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:24]

@@ -17,7 +17,7 @@ from .assets import (
     urdf_joint_limits,
     urdf_spec,
 )
-from .kinematics import KinematicChain, forward_kinematics, geometric_jacobian
+from .kinematics import KinematicChain, forward_kinematics, frame_motion, geometric_jacobian
 from .models import Robot, human_arms, panda, ur10
 
 __all__ = [
@@ -27,6 +27,7 @@ __all__ = [
     "UrdfJointLimit",
     "asset_path",
     "forward_kinematics",
+    "frame_motion",
     "geometric_jacobian",
     "human_arms",
     "panda",

@@ -281,25 +281,74 @@ class KinematicChain:
     # ------------------------------------------------------------------------- symbolic
     def expressions(self, q: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(p (3×1), R (3×3), J (6×n)) of the frame as SX expressions of the vector ``q``."""
+        p, R, J, _, _ = self._recurse(q, None)
+        return p, R, J
+
+    def motion(self, q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+        """(p, R, J, J q̇, J̇ q̇) of the frame as SX expressions of ``q`` and ``dq``.
+
+        J q̇ = (v, ω) is the frame's twist and J̇ q̇ = (a, α) its classical acceleration at q̈ = 0
+        (linear acceleration of the frame origin and angular acceleration, world frame) — the
+        velocity-product term of p̈ = J q̈ + J̇ q̇. Both come from one forward recursion over the
+        chain (O(n), no differentiation): with d the world offset of a rigid segment, ω and α
+        the running angular velocity and acceleration,
+
+        * rigid segment: v ← v + ω × d,  a ← a + α × d + ω × (ω × d)
+        * hinge about z (z̊ = ω × z):  ω ← ω + z q̇,  α ← α + (ω × z) q̇
+        * slide along z by q:  v ← v + z q̇,  a ← a + 2 (ω × z) q̇ (after the segment z q)
+
+        This is what a constraint needs for its drift (∂(Jθ̇)/∂θ)θ̇ without differentiating
+        the chain twice (see :class:`rehabctl.constraints.RelativePose`).
+        """
+        dq = ca.SX(dq)
+        if dq.shape != (self.n, 1):
+            raise ParameterError(f"'dq' must be a ({self.n}, 1) SX vector, got shape {dq.shape}")
+        p, R, J, twist, bias = self._recurse(q, dq)
+        return p, R, J, twist, bias
+
+    def _recurse(self, q: ca.SX, dq: ca.SX | None):
         q = ca.SX(q)
         if q.shape != (self.n, 1):
             raise ParameterError(f"'q' must be a ({self.n}, 1) SX vector, got shape {q.shape}")
         R: list[list[Num]] = [[1.0 if i == j else 0.0 for j in range(3)] for i in range(3)]
         p: list[Num] = [0.0, 0.0, 0.0]
+        zero = [0.0, 0.0, 0.0]
+        w, v, dw, a = list(zero), list(zero), list(zero), list(zero)  # ω, v, α, a (world)
+        moving = dq is not None
         joints: list[tuple[_Var, list[Num], list[Num]]] = []
         for op in self._ops:
             if isinstance(op, _Const):
-                p = [
-                    _add(p[i], _lincomb([(R[i][k], float(op.p[k])) for k in range(3)]))
-                    for i in range(3)
-                ]
+                d = [_lincomb([(R[i][k], float(op.p[k])) for k in range(3)]) for i in range(3)]
+                p = [_add(p[i], d[i]) for i in range(3)]
+                if moving:
+                    wd = _cross(w, d)
+                    v = [_add(v[i], wd[i]) for i in range(3)]
+                    a = _sum3(a, _cross(dw, d), _cross(w, wd))
                 R = [
                     [_lincomb([(R[i][k], float(op.R[k, j])) for k in range(3)]) for j in range(3)]
                     for i in range(3)
                 ]
                 continue
-            joints.append((op, [R[i][2] for i in range(3)], list(p)))
+            z = [R[i][2] for i in range(3)]
+            joints.append((op, z, list(p)))
             x = q[op.index]
+            if moving:
+                rate = dq[op.index]
+                wz = _cross(w, z)
+                if op.kind == _HINGE:
+                    dw = [_add(dw[i], _lincomb([(wz[i], rate)])) for i in range(3)]
+                    w = [_add(w[i], _lincomb([(z[i], rate)])) for i in range(3)]
+                else:
+                    # the segment z·q moves with ω (rigid-segment rule) and slides at q̇
+                    seg = [_lincomb([(z[i], x)]) for i in range(3)]
+                    ws = _cross(w, seg)
+                    v = _sum3(v, ws, [_lincomb([(z[i], rate)]) for i in range(3)])
+                    a = _sum3(
+                        a,
+                        _cross(dw, seg),
+                        _cross(w, ws),
+                        [_lincomb([(wz[i], 2.0 * rate)]) for i in range(3)],
+                    )
             if op.kind == _HINGE:
                 c, s = ca.cos(x), ca.sin(x)
                 R = [
@@ -316,9 +365,9 @@ class KinematicChain:
         for op, z, o in joints:
             if op.kind == _HINGE:
                 d = [_lincomb([(p[i], 1.0)], [(o[i], 1.0)]) for i in range(3)]
-                v = _cross(z, d)
+                col = _cross(z, d)
                 for i in range(3):
-                    J[i][op.index] = v[i]
+                    J[i][op.index] = col[i]
                     J[3 + i][op.index] = z[i]
             else:
                 for i in range(3):
@@ -326,7 +375,16 @@ class KinematicChain:
         p_sx = _to_sx(p)
         R_sx = ca.reshape(_to_sx([R[i][j] for j in range(3) for i in range(3)]), 3, 3)
         J_sx = ca.reshape(_to_sx([J[i][k] for k in range(self.n) for i in range(6)]), 6, self.n)
-        return p_sx, R_sx, J_sx
+        if not moving:
+            return p_sx, R_sx, J_sx, None, None
+        return p_sx, R_sx, J_sx, _to_sx(v + w), _to_sx(a + dw)
+
+
+def _sum3(*vectors: Sequence[Num]) -> list[Num]:
+    out = list(vectors[0])
+    for vec in vectors[1:]:
+        out = [_add(out[i], vec[i]) for i in range(3)]
+    return out
 
 
 def _add(a: Num, b: Num) -> Num:
@@ -453,6 +511,39 @@ def forward_kinematics(
     if jacobian:
         return ca.Function(fname, [q], [p, R, J], ["q"], ["p", "R", "J"])
     return ca.Function(fname, [q], [p, R], ["q"], ["p", "R"])
+
+
+def frame_motion(
+    model: mujoco.MjModel,
+    frame: str,
+    joints: Sequence[int | str],
+    *,
+    qpos: ArrayLike | None = None,
+    frame_type: FrameType | None = None,
+    zero_tol: float = 1e-15,
+    name: str | None = None,
+) -> ca.Function:
+    """``f(q, dq) -> (p, R, J, twist, bias)``: a frame's pose and its first- and second-order
+    motion, for constraints that need ḣ and ḧ (e.g. :class:`rehabctl.constraints.RelativePose`).
+
+    ``p``, ``R``, ``J`` as in :func:`forward_kinematics` / :func:`geometric_jacobian`;
+    ``twist`` = J q̇ = (v [m/s], ω [rad/s]) and ``bias`` = J̇ q̇ = (a [m/s²], α [rad/s²]): the
+    classical acceleration of the frame origin and the angular acceleration at q̈ = 0, world
+    frame, from one O(n) recursion (see :meth:`KinematicChain.motion`). Differentiating the
+    FK twice by AD gives the same numbers at several times the instructions.
+    """
+    chain = KinematicChain(
+        model, frame, joints, qpos=qpos, frame_type=frame_type, zero_tol=zero_tol
+    )
+    q, dq = ca.SX.sym("q", chain.n), ca.SX.sym("dq", chain.n)
+    outs = chain.motion(q, dq)
+    return ca.Function(
+        name or f"motion_{_c_name(frame)}",
+        [q, dq],
+        list(outs),
+        ["q", "dq"],
+        ["p", "R", "J", "twist", "bias"],
+    )
 
 
 def geometric_jacobian(
