@@ -193,7 +193,7 @@ def test_motion_from_fk_is_the_geometric_motion(rng):
     f = constraints.motion_from_fk(fa)
     assert constraints.motion_from_fk(f) is f  # already a motion function
     q, dq = rng.uniform(-1, 1, 7), rng.normal(size=7)
-    p, R, J, twist, bias = (np.array(x) for x in f(q, dq))
+    _, R, J, twist, bias = (np.array(x) for x in f(q, dq))
     eps = 1e-6
     Rp, Rm = (np.array(fa(q + s * eps * dq)[1]) for s in (1, -1))
     W = (Rp - Rm) / (2 * eps) @ R.T
