@@ -8,7 +8,7 @@ import pytest
 from scipy.linalg import expm
 
 from rehabctl import MassDamper, ParameterError, RigidBody, VirtualBounds
-from rehabctl.dynamics.models import spd_solve
+from rehabctl.dynamics.models import reciprocal, spd_solve
 
 
 def test_mass_damper_zoh_is_exact(rng):
@@ -22,6 +22,29 @@ def test_mass_damper_zoh_is_exact(rng):
         z = expm(A * dt) @ np.array([th[i], dth[i], u[i]])
         assert th1[i] == pytest.approx(z[0], abs=1e-13)
         assert dth1[i] == pytest.approx(z[1], abs=1e-13)
+
+
+def test_kernels_multiply_by_precomputed_quotients():
+    """The mass–damper's parameters carry 1/m, b/m, m/b, 1/b, so neither the law nor the ZOH
+    step divides; spd_solve's pivots are reciprocals CasADi cannot fold back into divisions."""
+    dyn = MassDamper([2.0, 4.0], [1.0, 8.0])
+    np.testing.assert_allclose(
+        dyn.params, [2, 4, 1, 8, 0.5, 0.25, 0.5, 2, 2, 0.5, 1, 0.125], rtol=1e-15
+    )
+    th, dth, u = (ca.SX.sym(x, 2) for x in ("th", "dth", "u"))
+    dt = ca.SX.sym("dt")
+    p = ca.SX.sym("p", dyn.n_params)
+    t = dyn.terms(th, dth, p)
+    f = ca.Function("f", [th, dth, u, dt, p], [*dyn.zoh_step(th, dth, u, dt, p), t.acceleration(u)])
+    ops = {f.instruction_id(i) for i in range(f.n_instructions())}
+    assert ca.OP_DIV not in ops and ca.OP_INV not in ops
+    G, B = ca.SX.sym("G", 3, 3), ca.SX.sym("B", 3, 2)
+    g = ca.Function("g", [G, B], [spd_solve(G, B)])
+    divisions = [g.instruction_id(i) for i in range(g.n_instructions())].count(ca.OP_INV)
+    assert divisions == 3  # one per pivot, no OP_DIV
+    x = ca.SX.sym("x")
+    assert "fmin" in str(ca.SX.sym("y") * reciprocal(x))
+    assert float(ca.Function("r", [x], [reciprocal(x)])(0.0)) == 1e300  # finite at 0
 
 
 def test_rigid_body_equals_mass_damper():

@@ -177,3 +177,35 @@ def test_bench_json_smoke():
 
 def test_no_compiler_available_path_exists():
     assert shutil.which("cc") is None or codegen._compiler() is not None
+
+
+@needs_cc
+def test_target_flags_key_the_cache_and_can_be_turned_off(monkeypatch):
+    """-march=native kernels are tied to the CPU: its identity and the flags enter the cache
+    key; REHABCTL_MARCH='' builds for the compiler's default target, a bad value is ignored."""
+    src = "int f(void) { return 0; }"
+    cc = codegen._compiler()
+    native = codegen._key(src, cc)
+    assert codegen.arch_flags() == ("-march=native",)
+    assert "-ffp-contract=off" in codegen.compile_flags(src)
+    monkeypatch.setenv("REHABCTL_MARCH", "")
+    assert codegen.arch_flags() == () and codegen._key(src, cc) != native
+    monkeypatch.setenv("REHABCTL_MARCH", "no-such-cpu")
+    assert codegen.arch_flags() == ()
+    assert codegen.cpu_id()  # reads something on this machine
+    monkeypatch.setattr(codegen, "cpu_id", lambda: "another cpu")
+    monkeypatch.setenv("REHABCTL_MARCH", "native")
+    assert codegen._key(src, cc) != native  # same flags, other machine: other library
+
+
+@needs_cc
+def test_portable_and_native_kernels_compute_the_same_numbers(monkeypatch, tmp_path):
+    """FP contraction is off, so the target changes speed, not results (bit-identical)."""
+    monkeypatch.setenv("REHABCTL_CACHE_DIR", str(tmp_path))
+    args = (np.array([-0.21, -0.44, 0.02]), np.array([0.1, -0.2, 0.05]), np.array([5, -3, 2.0]))
+    native = ellipse_controller().step(*args, 1e-3)
+    monkeypatch.setenv("REHABCTL_MARCH", "")
+    portable = ellipse_controller()
+    assert portable.backend == "compiled"
+    for a, b in zip(native, portable.step(*args, 1e-3), strict=True):
+        np.testing.assert_array_equal(a, b)

@@ -91,8 +91,10 @@ def sine14(backend: str = "auto", inverse: str = "dynamic") -> Case:
 
 
 def relpose14(backend: str = "auto", inverse: str = "dynamic", integrator: str = "rk4") -> Case:
-    """Paper 000 §III-B: relative wrist pose of two 7-joint human-model arms (FK of both chains,
-    J and drift by AD, eq. 12), Table I dynamics. No numpy oracle (FK would be MuJoCo's)."""
+    """Paper 000 §III-B: relative wrist pose of two 7-joint human-model arms — FK of both chains,
+    J and drift in closed form (frame_motion), eq. 12 — on Table I dynamics; the bimanual
+    reproduction's own configuration. No numpy oracle (FK would be MuJoCo's; the constraint's
+    derivatives are checked against AD and MuJoCo in the tests)."""
     from dataclasses import replace
 
     from ..experiments import vcac_bimanual as vb

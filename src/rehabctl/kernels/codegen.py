@@ -263,6 +263,10 @@ def _header_source(
         " *   work : scratch of *_SZ_WORK doubles (caller-owned: no allocation, re-entrant)",
         " * Returns 0 on success; i > 0 when input port i (1-based) holds NaN/inf; -1 when a",
         " * result is not finite. On any non-zero return `out` is left untouched.",
+        " *",
+        " * Build flags as rehabctl uses them: -std=c99 -O2 -march=native -ffp-contract=off",
+        " * (never -ffast-math: it removes the NaN/inf checks). Without -march (or at least",
+        " * -mavx2) on x86-64, calls into glibc's AVX math cost ~1.4x the time per step.",
     ]
     if note:
         out += [" *", *[f" * {line}" for line in note.splitlines()]]
