@@ -22,3 +22,13 @@ os.environ.setdefault("REHABCTL_CACHE_DIR", _CACHE)
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Experiments return open matplotlib figures (written and closed by results.write); tests
+    that only inspect them must not accumulate them."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")

@@ -186,12 +186,12 @@ def test_target_flags_key_the_cache_and_can_be_turned_off(monkeypatch):
     src = "int f(void) { return 0; }"
     cc = codegen._compiler()
     native = codegen._key(src, cc)
-    assert codegen.arch_flags() == ("-march=native",)
+    assert codegen.arch_flags() == ("-march=native", "-fno-semantic-interposition")
     assert "-ffp-contract=off" in codegen.compile_flags(src)
     monkeypatch.setenv("REHABCTL_MARCH", "")
-    assert codegen.arch_flags() == () and codegen._key(src, cc) != native
+    assert "-march=native" not in codegen.arch_flags() and codegen._key(src, cc) != native
     monkeypatch.setenv("REHABCTL_MARCH", "no-such-cpu")
-    assert codegen.arch_flags() == ()
+    assert codegen.arch_flags() == ("-fno-semantic-interposition",)
     assert codegen.cpu_id()  # reads something on this machine
     monkeypatch.setattr(codegen, "cpu_id", lambda: "another cpu")
     monkeypatch.setenv("REHABCTL_MARCH", "native")

@@ -33,39 +33,56 @@ def opt_flag(source: str) -> str:
 
 
 def arch_flags() -> tuple[str, ...]:
-    """Target flags: ``-march=native`` where the compiler takes it (``REHABCTL_MARCH`` overrides:
-    a value such as ``x86-64-v3``, or empty for the compiler's default target).
+    """Target and linkage flags the compiler accepts, beyond :data:`CFLAGS`.
 
-    Measured on the 14-DoF relative-pose midpoint step (Xeon with AVX-512, gcc 12): 1.83 µs
-    with the default SSE2 target, 1.28 µs with ``-mavx2`` or ``-march=native`` — mostly the
-    SSE/AVX transition cost around glibc's AVX2 ``sin``/``cos``/``exp``, plus three-operand
-    encodings. FP contraction stays off (``-ffp-contract=off``), so every target computes the
-    same IEEE operations and results do not depend on the machine. Native code is tied to the
-    CPU, so the CPU's identity is part of the kernel cache key (:func:`cpu_id`).
+    * ``-march=native`` (``REHABCTL_MARCH`` overrides: a value such as ``x86-64-v3``, or empty
+      for the compiler's default target). Measured on the 14-DoF relative-pose midpoint step
+      (Xeon with AVX-512, gcc 12): 1.83 µs with the default SSE2 target, 1.28 µs with
+      ``-mavx2`` or ``-march=native`` — mostly the SSE/AVX transition cost around glibc's AVX2
+      ``sin``/``cos``/``exp``, plus three-operand encodings. FP contraction stays off
+      (``-ffp-contract=off``), so every target computes the same IEEE operations and results
+      do not depend on the machine. Native code is tied to the CPU, so the CPU's identity is
+      part of the kernel cache key (:func:`cpu_id`).
+    * ``-fno-semantic-interposition``: CasADi's helpers (``casadi_fmax``, ``casadi_sq``, …) are
+      global functions; in a ``-fPIC`` shared library they could be interposed, so without this
+      flag they are called through the PLT instead of inlined — 1.62 vs 1.28 µs per step.
     """
     return _arch_flags(os.environ.get("REHABCTL_MARCH", "native"))
 
 
 @cache
 def _arch_flags(march: str) -> tuple[str, ...]:
-    if not march:
-        return ()
+    wanted = ([f"-march={march}"] if march else []) + ["-fno-semantic-interposition"]
+    return tuple(flag for flag in wanted if _accepts(flag))
+
+
+@cache
+def _accepts(flag: str) -> bool:
+    """Whether the C compiler builds a shared library with ``flag`` (without warnings)."""
     comp = _compiler()
     if comp is None:
-        return ()
-    flag = f"-march={march}"
+        return False
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "probe.c"
-        src.write_text("int main(void) { return 0; }\n")
+        src.write_text("double probe(double x) { return x * x; }\n")
         try:
             proc = subprocess.run(
-                [comp[0], flag, str(src), "-o", str(Path(tmp) / "probe")],
+                [
+                    comp[0],
+                    flag,
+                    "-Werror",
+                    "-fPIC",
+                    "-shared",
+                    str(src),
+                    "-o",
+                    str(Path(tmp) / "p.so"),
+                ],
                 capture_output=True,
                 timeout=60,
             )
         except (OSError, subprocess.SubprocessError):
-            return ()
-    return (flag,) if proc.returncode == 0 else ()
+            return False
+    return proc.returncode == 0
 
 
 @cache
@@ -264,9 +281,10 @@ def _header_source(
         " * Returns 0 on success; i > 0 when input port i (1-based) holds NaN/inf; -1 when a",
         " * result is not finite. On any non-zero return `out` is left untouched.",
         " *",
-        " * Build flags as rehabctl uses them: -std=c99 -O2 -march=native -ffp-contract=off",
-        " * (never -ffast-math: it removes the NaN/inf checks). Without -march (or at least",
-        " * -mavx2) on x86-64, calls into glibc's AVX math cost ~1.4x the time per step.",
+        " * Build flags as rehabctl uses them: -std=c99 -O2 -march=native -ffp-contract=off,",
+        " * plus -fno-semantic-interposition in a shared library (never -ffast-math: it",
+        " * removes the NaN/inf checks). Without -march (or at least -mavx2) on x86-64, calls",
+        " * into glibc's AVX math cost ~1.4x the time per step.",
     ]
     if note:
         out += [" *", *[f" * {line}" for line in note.splitlines()]]
