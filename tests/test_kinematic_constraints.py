@@ -213,3 +213,33 @@ def test_fk_signature_errors_name_both_forms():
     wrong_j = ca.Function("m", [q, dq], [q[:3], R, ca.SX.zeros(6, 6), q[:6], q[:6]])
     with pytest.raises(rc.ParameterError, match=r"sizes"):
         constraints.FramePose(wrong_j, range(7), 7, np.zeros(7))
+
+
+def test_stack_keeps_each_parts_closed_form_and_derivative_error_reports_it(rng):
+    """A relative pose (closed form) stacked with a joint interval (AD) is one constraint whose
+    derivatives equal AD of the stacked h; derivative_error is the check users run on their
+    own overrides."""
+    fa, fb = make_pair()
+    th0 = rng.uniform(-0.4, 0.4, 14)
+    rel = constraints.RelativePose(
+        constraints.motion_from_fk(fa),
+        range(7),
+        constraints.motion_from_fk(fb),
+        range(7, 14),
+        14,
+        th0,
+    )
+    both = rel & constraints.Interval(3, -0.2, 0.2, 14)
+    assert both.k == 7
+    th, dth = th0 + 0.1 * rng.normal(size=14), rng.normal(size=14)
+    err = both.derivative_error(th, dth)
+    assert set(err) == {"h", "J", "hdot", "drift"} and max(err.values()) < 1e-12
+    assert max(rel.derivative_error(th, dth).values()) < 1e-12
+
+    class Wrong(constraints.Implicit):  # an override with a wrong drift is caught
+        def derivatives(self, theta, dtheta, p):
+            h, J, hdot, drift = super().derivatives(theta, dtheta, p)
+            return h, J, hdot, 2 * drift
+
+    w = Wrong(lambda x: ca.sin(x[0]) * x[1], 2)
+    assert w.derivative_error([0.3, 0.5], [1.0, 1.0])["drift"] > 0.1

@@ -120,6 +120,24 @@ class Constraint(ABC):
         dth = np.zeros(self.n) if dtheta is None else runtime_vector("dtheta", dtheta, self.n)
         return [np.array(o) for o in self._graph(th, dth, self._params)]
 
+    def derivative_error(self, theta: ArrayLike, dtheta: ArrayLike) -> dict[str, float]:
+        """Max |difference| of (h, J, ḣ, drift) between :meth:`derivatives` and AD of
+        :meth:`expression` at one state — the check for a closed-form override (0 for the
+        default; rounding, ~1e-15, for a correct override)."""
+        th = runtime_vector("theta", theta, self.n)
+        dth = runtime_vector("dtheta", dtheta, self.n)
+        ths, dths = ca.SX.sym("theta", self.n), ca.SX.sym("dtheta", self.n)
+        p = ca.SX.sym("p", self.n_params)
+        ad = Constraint.derivatives(self, ths, dths, p)
+        f = ca.Function("ad", [ths, dths, p], list(ad))
+        ref = [np.array(o) for o in f(th, dth, self._params)]
+        own = self._eval(th, dth)
+        names = ("h", "J", "hdot", "drift")
+        return {
+            k: float(np.max(np.abs(a - b), initial=0.0))
+            for k, a, b in zip(names, own, ref, strict=True)
+        }
+
     def h(self, theta: ArrayLike) -> NDArray:
         """h(θ), shape (k,)."""
         return self._eval(theta, None)[0].ravel()
