@@ -209,3 +209,15 @@ def test_portable_and_native_kernels_compute_the_same_numbers(monkeypatch, tmp_p
     assert portable.backend == "compiled"
     for a, b in zip(native, portable.step(*args, 1e-3), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_info_cli_names_compiler_flags_and_cache():
+    from typer.testing import CliRunner
+
+    from rehabctl.cli import app
+
+    res = CliRunner().invoke(app, ["info"])
+    assert res.exit_code == 0, res.output
+    assert "kernel cache" in res.output and "casadi" in res.output
+    if codegen._compiler() is not None:
+        assert "-ffp-contract=off" in res.output

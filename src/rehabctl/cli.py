@@ -224,13 +224,16 @@ def info() -> None:
     import mujoco
 
     from . import __version__
-    from .kernels.codegen import _compiler, _fastcall, cache_dir
+    from .kernels.codegen import _compiler, _fastcall, cache_dir, compile_flags
 
     comp = _compiler()
     console.print(
         f"rehabctl {__version__}, casadi {casadi.__version__}, mujoco {mujoco.__version__}"
     )
     console.print(f"C compiler: {comp[1] if comp else 'none (interpreted kernels)'}")
+    if comp:
+        flags = " ".join(compile_flags("")).replace("-O3", "-O3/-O2 (by size)")
+        console.print(f"kernel flags: {flags}", markup=False)
     console.print(f"fast Python call path: {'yes' if _fastcall else 'no (ctypes)'}")
     console.print(f"kernel cache: {cache_dir() / 'kernels'}")
 
