@@ -45,6 +45,11 @@ def test_so3_log_matches_scipy_and_is_smooth_at_identity(rng):
         np.testing.assert_allclose(
             np.array(f(Rotation.from_rotvec(rv).as_matrix())).ravel(), rv, atol=1e-15
         )
+    for ang in (np.pi - 0.1, np.pi - 1e-3, np.pi - 1e-6):  # sin² is small near π too
+        rv = ang * np.array([0.6, 0.0, 0.8])
+        got = np.array(f(Rotation.from_rotvec(rv).as_matrix())).ravel()
+        np.testing.assert_allclose(got, rv, atol=1e-9 / (np.pi - ang))  # conditioning ~1/sin
+    assert not np.all(np.isfinite(np.array(f(np.diag([1.0, -1.0, -1.0])))))  # singular at π
     # derivatives at the identity are finite (the chart is regular at the snapshot)
     q = ca.SX.sym("q", 3)
     R = ca.mtimes([rot("z", q[0]), rot("y", q[1]), rot("x", q[2])])

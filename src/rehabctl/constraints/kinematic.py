@@ -46,12 +46,15 @@ def so3_log(R: ca.SX) -> ca.SX:
 
     With w = ½(R − Rᵀ)^∨ (‖w‖ = sin ϑ) and c = (tr R − 1)/2 = cos ϑ, log(R)^∨ = (ϑ / sin ϑ) w.
     ϑ/sin ϑ = atan2(s, c)/s is evaluated by its series in t = s²/c² near the identity (no
-    square root or arccos there, whose derivatives are singular at ϑ = 0).
+    square root or arccos there, whose derivatives are singular at ϑ = 0). At ϑ = π the chart
+    is singular (w = 0 for a half turn about any axis): the value is not finite there, which
+    the kernels report as an error instead of returning it.
     """
     w = 0.5 * ca.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1])
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
     s2 = ca.sumsqr(w)
-    small = s2 < _SMALL
+    # near the identity only: sin²ϑ is small near ϑ = π as well, where the series is wrong
+    small = ca.logic_and(s2 < _SMALL, c > 0)
     t = s2 / (c * c)
     # Horner form with reciprocal constants (x/3.0 would compile to a division)
     poly = 1.0 + t * (-1.0 / 3.0 + t * (1.0 / 5.0 + t * (-1.0 / 7.0 + t * (1.0 / 9.0))))
