@@ -90,7 +90,7 @@ def test_fuzzed_streams_keep_every_invariant_14dof(segs, seed, x0_seed):
 @pytest.mark.parametrize("name", fuzz.TARGETS)
 def test_seeded_soak(name):
     """The soak's own generator (random segments, fresh reset every 5000 cycles)."""
-    steps = 10_000 if name == "sine14" else 40_000
+    steps = 10_000 if name in ("sine14", "relpose14") else 40_000
     res = fuzz.soak(target(name), steps, seed=2024)
     STEPS["total"] += res.steps
     assert not res.violations, res.violations[:5]

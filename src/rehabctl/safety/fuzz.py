@@ -534,14 +534,16 @@ def _filter_target(name, cfg, mass, damping) -> Target:
     return Target(name, cfg, runner)
 
 
-TARGETS = ("filter", "ellipse", "ellipse-mp", "box-exp", "sine14")
+TARGETS = ("filter", "ellipse", "ellipse-mp", "box-exp", "sine14", "relpose14")
 
 
 def make_target(name: str) -> Target:
     """The fuzz targets: the standalone filter around a misbehaving controller, the paper's
     ellipse (started at its singular centre among others; no max_correction on the
     controller), the same with the Moore–Penrose inverse, a flat region whose gradient
-    vanishes far away (exp profile), and the 14-DoF Table I case."""
+    vanishes far away (exp profile), the 14-DoF Table I case, and the bimanual relative pose
+    (closed-form kinematic derivatives; random starts reach relative rotations near the log
+    chart's singularity at π, a half turn from the snapshot)."""
     from .. import constraints
     from ..bench.cases import ellipse, sine14
     from ..control import VirtualConstraintController
@@ -565,6 +567,13 @@ def make_target(name: str) -> Target:
     if name == "sine14":
         case = sine14("interpreted")
         return _controller_target(name, case.controller, presets.sine14(), [case.theta])
+    if name == "relpose14":
+        from ..bench.cases import relpose14
+
+        case = relpose14()
+        lo, hi = case.controller.dynamics.bounds.lower, case.controller.dynamics.bounds.upper
+        cfg = presets.sine14(lower=lo, upper=hi)
+        return _controller_target(name, case.controller, cfg, [case.theta])
     raise ValueError(f"unknown fuzz target {name!r}; known: {TARGETS}")
 
 
