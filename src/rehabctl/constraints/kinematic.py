@@ -11,8 +11,9 @@ Forward kinematics enters as CasADi functions of a chain's joint vector, so any 
   accelerations (:func:`_relative_motion`, :func:`_pose_derivatives`); only the 3-D chart is
   differentiated. Same numbers to ~1e-15, 3.4× fewer instructions for the 14-DoF relative
   pose with the log chart (1,800 vs 6,150), which is what puts its step under 2 µs.
- The constrained coordinates are a selection of
-θ (``indices``), so two arms can share one θ ∈ R¹⁴.
+
+The constrained coordinates are a selection of θ (``indices``), so two arms can share one
+θ ∈ R¹⁴.
 
 Orientation charts (DESIGN.md item 6) — any chart valid over the motion gives the same Ω:
 
@@ -159,10 +160,10 @@ def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
 def _relative_motion(frame_a, frame_b):
     """Pose and motion of frame B relative to frame A (``frame_a = None``: the world).
 
-    Each frame is (p, R, J, V, A) from :meth:`rehabctl.robots.KinematicChain.motion` with J
-    placed in θ's columns. Returns (r, R_AB, J_r, ṙ, r̈, (Rot, J_ω), ξ̇, ξ̈), J_ξ = Rot · J_ω, where r = R_Aᵀ(p_B − p_A)
-    and ξ is the rotation of B relative to A in B's frame, δR_AB = R_AB [δξ]× (right
-    perturbation). With d = p_B − p_A:
+    Each frame is (p, R, J, V, A) — pose, geometric Jacobian placed in θ's columns, twist J θ̇
+    and bias acceleration J̇ θ̇ (world frame). Returns (r, R_AB, J_r, ṙ, r̈, (Rot, J_ω), ξ̇, ξ̈)
+    with J_ξ = Rot · J_ω, where r = R_Aᵀ(p_B − p_A) and ξ is the rotation of B relative to A in
+    B's frame, δR_AB = R_AB [δξ]× (right perturbation). With d = p_B − p_A:
 
         ṙ = R_Aᵀ(ḋ − ω_A × d),   r̈ = R_Aᵀ(d̈ − α_A × d − 2 ω_A × ḋ + ω_A × (ω_A × d)),
         ξ̇ = R_Bᵀ(ω_B − ω_A),     ξ̈ = R_Bᵀ(α_B − α_A − ω_A × ω_B),
