@@ -560,7 +560,7 @@ def result(
             f"Two 7-joint arms (example-robot-data human model; right wrist flexion ≥ "
             f"{cfg.wrist_flexion_lower_deg:g}°), joint-space mass–dampers from Table I, the relative "
             f"wrist pose held by eq. (12) with the {cfg.chart} chart, inverse '{cfg.inverse}', "
-            f"ωₙ = {cfg.omega_n} rad/s. γ = 0 until {cfg.t_on:g} s, 1 until {cfg.t_off:g} s, then "
+            f"ωₙ = {cfg.omega_n} rad/s, {cfg.integrator} step at {1 / cfg.dt:g} Hz. γ = 0 until {cfg.t_on:g} s, 1 until {cfg.t_off:g} s, then "
             f"0; virtual joint bounds at the model's limits. Mode: {mode}."
         ),
         parameters={
