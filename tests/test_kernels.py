@@ -173,6 +173,14 @@ def test_bench_json_smoke():
         assert key in r
     assert r["n"] == 3 and r["k"] == 2
     assert r["c_ns"] is None or r["c_ns"] > 0
+    # the targets travel with the figures; the verdict is computed, not asserted here
+    assert r["targets"] == {"c_ns": 150.0, "python_step_ns": 1500.0, "speedup_vs_oracle": 20.0}
+    assert set(r["meets_targets"]) == set(r["targets"])
+    assert runner.meets({"c_ns": 140.0, "speedup_vs_oracle": 19.0}, r["targets"]) == {
+        "c_ns": True,
+        "python_step_ns": None,
+        "speedup_vs_oracle": False,
+    }
 
 
 def test_no_compiler_available_path_exists():

@@ -73,7 +73,7 @@ def bench(
         }
         typer.echo(json.dumps(payload, indent=2))
         return
-    out = Console(width=max(console.width, 110))  # the tables are wider than 80 columns
+    out = Console(width=max(console.width, 160))  # the tables are wider than 80 columns
     table = Table(title="rehabctl bench — ns per step (lower is better)")
     for col in (
         "case",
@@ -85,9 +85,10 @@ def bench(
         "Python step()",
         "numpy oracle",
         "oracle/step",
+        "targets",
     ):
-        if col == "case":
-            table.add_column(col, no_wrap=True, min_width=18)
+        if col in ("case", "targets"):
+            table.add_column(col, no_wrap=True, min_width=18 if col == "case" else 10)
         else:
             table.add_column(col, justify="left" if col == "backend" else "right")
     for r in results:
@@ -102,6 +103,7 @@ def bench(
             f"{r['python_step_ns']:.0f}",
             "—" if r["numpy_oracle_ns"] is None else f"{r['numpy_oracle_ns']:.0f}",
             "—" if r["speedup_vs_oracle"] is None else f"{r['speedup_vs_oracle']:.0f}×",
+            _targets_cell(r),
         )
     out.print(table)
     if trial_results:
@@ -123,6 +125,21 @@ def bench(
         out.print(ct)
     if safety_results:
         out.print(safety_bench.table(safety_results))
+
+
+_TARGET_LABELS = {"c_ns": "C", "python_step_ns": "step()", "speedup_vs_oracle": "oracle"}
+
+
+def _targets_cell(r: dict) -> str:
+    """e.g. 'C ≤ 2000 ✓, step() ≤ 4000 ✓' from the case's targets and verdicts."""
+    parts = []
+    for key, bound in r.get("targets", {}).items():
+        ok = r["meets_targets"].get(key)
+        mark = "?" if ok is None else ("✓" if ok else "✗")
+        op = "≥" if key == "speedup_vs_oracle" else "≤"
+        unit = "×" if key == "speedup_vs_oracle" else ""
+        parts.append(f"{_TARGET_LABELS.get(key, key)} {op} {bound:g}{unit} {mark}")
+    return ", ".join(parts) or "—"
 
 
 class _null:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -32,6 +32,9 @@ class Case:
     dtheta: NDArray
     tau: NDArray
     dt: float = 1e-3
+    # the issues' speed targets for this case: result key -> bound ("speedup_vs_oracle" is a
+    # lower bound, the ns figures upper bounds); reported by `rehabctl bench`, never a test
+    targets: dict[str, float] = field(default_factory=dict)
 
 
 def ellipse(backend: str = "auto", inverse: str = "dynamic") -> Case:
@@ -53,6 +56,7 @@ def ellipse(backend: str = "auto", inverse: str = "dynamic") -> Case:
         np.array([0.0, -0.25, 0.0]),
         np.array([0.1, 0.0, 0.0]),
         np.array([3.0, -2.0, 1.0]),
+        targets={"c_ns": 150.0, "python_step_ns": 1500.0, "speedup_vs_oracle": 20.0},
     )
 
 
@@ -87,6 +91,7 @@ def sine14(backend: str = "auto", inverse: str = "dynamic") -> Case:
         theta0,
         rng.normal(scale=0.1, size=n),
         rng.normal(scale=2.0, size=n),
+        targets={"speedup_vs_oracle": 20.0},
     )
 
 
@@ -114,6 +119,9 @@ def relpose14(backend: str = "auto", inverse: str = "dynamic", integrator: str =
         np.array(robot.home),
         rng.normal(scale=0.1, size=14),
         rng.normal(scale=2.0, size=14),
+        # the relative-pose step (FK of both chains, J, drift, eq. 12): ≤ 2 µs C, ≤ 4 µs Python;
+        # RK4 evaluates eq. (12) four times and is reported without a target
+        targets={} if integrator == "rk4" else {"c_ns": 2000.0, "python_step_ns": 4000.0},
     )
 
 

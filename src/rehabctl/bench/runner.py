@@ -109,7 +109,7 @@ def run_case(case: Case, quick: bool = False) -> dict:
         )
     c_ns = time_c(case, steps=20_000 if quick else 200_000, repeat=3 if quick else 5)
     f = k.spec.function
-    return {
+    out = {
         "case": case.name,
         "description": case.description,
         "n": ctrl.n,
@@ -124,6 +124,21 @@ def run_case(case: Case, quick: bool = False) -> dict:
         "integrator": ctrl.integrator,
         "speedup_vs_oracle": None if oracle is None else oracle / py_step,
     }
+    out["targets"] = dict(case.targets)
+    out["meets_targets"] = meets(out, case.targets)
+    return out
+
+
+def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
+    """Per target: met, missed, or None when the figure is unavailable (e.g. no C compiler)."""
+    verdict: dict[str, bool | None] = {}
+    for key, bound in targets.items():
+        value = result.get(key)
+        if value is None:
+            verdict[key] = None
+        else:
+            verdict[key] = value >= bound if key == "speedup_vs_oracle" else value <= bound
+    return verdict
 
 
 def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
