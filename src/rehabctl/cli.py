@@ -64,6 +64,8 @@ def bench(
         )
         cobot_step = {} if case else cobot.step_timing(number=500 if quick else 5000)
         safety_results = [] if case else safety_bench.run(quick=quick)
+        for r in trial_results:
+            r["meets_targets"] = runner.meets(r, r.get("targets", {}))
     if json_out:
         payload = {
             "steps": results,
@@ -108,11 +110,15 @@ def bench(
     out.print(table)
     if trial_results:
         tt = Table(title="whole trials (1 kHz)")
-        for col in ("trial", "simulated [s]", "wall [s]", "× real time"):
-            tt.add_column(col, justify="left" if col == "trial" else "right")
+        for col in ("trial", "simulated [s]", "wall [s]", "× real time", "targets"):
+            tt.add_column(col, justify="left" if col in ("trial", "targets") else "right")
         for r in trial_results:
             tt.add_row(
-                r["trial"], f"{r['simulated_s']:g}", f"{r['wall_s']:.3f}", f"{r['x_real_time']:.0f}"
+                r["trial"],
+                f"{r['simulated_s']:g}",
+                f"{r['wall_s']:.3f}",
+                f"{r['x_real_time']:.0f}",
+                _targets_cell(r),
             )
         out.print(tt)
     if cobot_step:
@@ -127,17 +133,24 @@ def bench(
         out.print(safety_bench.table(safety_results))
 
 
-_TARGET_LABELS = {"c_ns": "C", "python_step_ns": "step()", "speedup_vs_oracle": "oracle"}
+_TARGET_LABELS = {
+    "c_ns": "C",
+    "python_step_ns": "step()",
+    "speedup_vs_oracle": "oracle",
+    "x_real_time": "real time",
+}
 
 
 def _targets_cell(r: dict) -> str:
     """e.g. 'C ≤ 2000 ✓, step() ≤ 4000 ✓' from the case's targets and verdicts."""
+    from .bench import runner
+
     parts = []
     for key, bound in r.get("targets", {}).items():
         ok = r["meets_targets"].get(key)
         mark = "?" if ok is None else ("✓" if ok else "✗")
-        op = "≥" if key == "speedup_vs_oracle" else "≤"
-        unit = "×" if key == "speedup_vs_oracle" else ""
+        op = "≥" if key in runner.LOWER_BOUNDS else "≤"
+        unit = "×" if key in runner.LOWER_BOUNDS else ""
         parts.append(f"{_TARGET_LABELS.get(key, key)} {op} {bound:g}{unit} {mark}")
     return ", ".join(parts) or "—"
 

@@ -129,6 +129,9 @@ def run_case(case: Case, quick: bool = False) -> dict:
     return out
 
 
+LOWER_BOUNDS = ("speedup_vs_oracle", "x_real_time")  # the other targets are upper bounds
+
+
 def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
     """Per target: met, missed, or None when the figure is unavailable (e.g. no C compiler)."""
     verdict: dict[str, bool | None] = {}
@@ -137,7 +140,7 @@ def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
         if value is None:
             verdict[key] = None
         else:
-            verdict[key] = value >= bound if key == "speedup_vs_oracle" else value <= bound
+            verdict[key] = value >= bound if key in LOWER_BOUNDS else value <= bound
     return verdict
 
 

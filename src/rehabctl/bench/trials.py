@@ -23,6 +23,7 @@ def ellipse_virtual(duration: float = 30.0, repeat: int = 3) -> dict:
         "simulated_s": duration,
         "wall_s": best,
         "x_real_time": duration / best,
+        "targets": {"x_real_time": 300.0},  # a 30 s trial in ≤ 0.1 s
     }
 
 
@@ -46,13 +47,14 @@ def ellipse_robot(duration: float = 30.0) -> dict:
         "simulated_s": duration,
         "wall_s": wall,
         "x_real_time": duration / wall,
+        "targets": {"x_real_time": 10.0},
     }
 
 
 def cobot_panda(duration: float = 10.0) -> dict:
     from . import cobot
 
-    return cobot.trial(duration)
+    return {**cobot.trial(duration), "targets": {"x_real_time": 10.0}}
 
 
 TRIALS = {
