@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
 import os
@@ -57,15 +58,17 @@ def bench(
     from .bench import cobot, runner, trials
     from .bench import safety as safety_bench
 
-    with console.status("benchmarking…", spinner="dots") if not json_out else _null():
+    with (
+        console.status("benchmarking…", spinner="dots")
+        if not json_out
+        else contextlib.nullcontext()
+    ):
         results = runner.run(case or None, quick=quick)
         trial_results = (
             [] if case else [fn(duration=3.0 if quick else 30.0) for fn in trials.TRIALS.values()]
         )
         cobot_step = {} if case else cobot.step_timing(number=500 if quick else 5000)
         safety_results = [] if case else safety_bench.run(quick=quick)
-        for r in trial_results:
-            r["meets_targets"] = runner.meets(r, r.get("targets", {}))
     if json_out:
         payload = {
             "steps": results,
@@ -155,12 +158,17 @@ def _targets_cell(r: dict) -> str:
     return ", ".join(parts) or "—"
 
 
-class _null:
-    def __enter__(self):
-        return self
+def _bar(unit: str = ""):
+    """The progress bar of long commands: description, bar, done/total [unit], elapsed."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    def __exit__(self, *a):
-        return False
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}" + (f" {unit}" if unit else "")),
+        TimeElapsedColumn(),
+        console=console,
+    )
 
 
 @app.command()
@@ -204,8 +212,6 @@ def reproduce(
 
     `all` runs every reproduction and writes RESULTS/index.md and index.html.
     """
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .experiments import REGISTRY, write, write_index
 
     if experiment == "list":
@@ -217,13 +223,7 @@ def reproduce(
         if name not in REGISTRY:
             raise typer.BadParameter(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
     results = []
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as bar:
+    with _bar() as bar:
         for name in names:
             mod = REGISTRY[name]
             cfg = mod.default_config(seed=seed, robot=robot)
@@ -304,26 +304,15 @@ placement_app = typer.Typer(
     no_args_is_help=True,
 )
 app.add_typer(placement_app, name="placement")
-_ORIENTATIONS = ("down", "horizontal", "up")
-
-
-def _bar():
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    return Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total} points"),
-        TimeElapsedColumn(),
-        console=console,
-    )
 
 
 def _check_orientations(names: list[str] | None) -> list[str]:
-    names = names or list(_ORIENTATIONS)
+    from .placement.orientations import NAMES
+
+    names = names or list(NAMES)
     for n in names:
-        if n not in _ORIENTATIONS:
-            raise typer.BadParameter(f"unknown orientation {n!r}; use {', '.join(_ORIENTATIONS)}")
+        if n not in NAMES:
+            raise typer.BadParameter(f"unknown orientation {n!r}; use {', '.join(NAMES)}")
     return names
 
 
@@ -354,7 +343,7 @@ def placement_map(
 
     g = WorkspaceGrid((*x, grid[0]), (*y, grid[1]), (*z, grid[2]))
     robot, maps = panda(), {}
-    with _bar() as bar:
+    with _bar("points") as bar:
         for o in _check_orientations(orientation):
             task = bar.add_task(f"map {o}", total=g.size)
             maps[o] = compute_map(
@@ -453,7 +442,7 @@ def placement_optimise(
                 f"cover the path's heights ({bad})"
             )
     else:
-        with _bar() as bar:
+        with _bar("points") as bar:
             tasks = {}
 
             def cb(o: str, d: int, t: int) -> None:
@@ -541,7 +530,7 @@ def placement_bench(
     """Payload index points/s/core (warm-started IK), map times, PoseIK against mink."""
     from .bench import placement as pb
 
-    with console.status("benchmarking…") if not json_out else _null():
+    with console.status("benchmarking…") if not json_out else contextlib.nullcontext():
         r = pb.run(quick=quick)
     if json_out:
         typer.echo(json.dumps(r, indent=2))

@@ -23,14 +23,20 @@ def _best(fn, number: int, repeat: int) -> float:
     return best_ns(fn, number, repeat) / 1e3
 
 
-def _runner(duration: float = 1.0):
+def _setup(duration: float, seed: int = 0):
+    """The default trial runner at χ = 500 N/m, δ = 0.02 m and a patient plan of ``duration``."""
     from ..experiments import cobot_fixture as cf
 
     cfg = cf.default_config()
     runner = cf.TrialRunner(cfg)
     fx = runner.controller.fixture
     fx.chi, fx.delta = 500.0, 0.02
-    plan = cfg.patient.plan(runner.path, cfg.s0, duration, cfg.dt, seed=0)
+    plan = cfg.patient.plan(runner.path, cfg.s0, duration, cfg.dt, seed=seed)
+    return cfg, runner, plan
+
+
+def _runner(duration: float = 1.0):
+    cfg, runner, plan = _setup(duration)
     runner.loop.run(runner.q0, plan, s0=cfg.s0)
     return cfg, runner
 
@@ -69,36 +75,22 @@ def step_timing(number: int = 5000, repeat: int = 7) -> dict:
         "backend": imp.backend,
     }
     fx.reset(*s_state)
-    duration = 2.0
-    plan = cfg.patient.plan(runner.path, cfg.s0, duration, dt, seed=1)
-    best = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        runner.loop.run(runner.q0, plan, s0=cfg.s0)
-        best = min(best, time.perf_counter() - t0)
-    res["simulated_tick_us"] = 1e6 * best / plan.steps
+    plan = cfg.patient.plan(runner.path, cfg.s0, 2.0, dt, seed=1)
+    whole = _best(lambda: runner.loop.run(runner.q0, plan, s0=cfg.s0), 1, 3)
+    res["simulated_tick_us"] = whole / plan.steps
     res["controller_tick_with_model_us"] = res["controller_step_us"] + res["controller_model_us"]
     return res
 
 
 def trial(duration: float = 10.0) -> dict:
     """Wall time of one Panda-in-the-loop trial (χ = 500 N/m, δ = 0.02 m, m = 5, b = 15)."""
-    from ..experiments import cobot_fixture as cf
+    from .trials import trial_result
 
-    cfg = cf.default_config()
-    runner = cf.TrialRunner(cfg)
-    fx = runner.controller.fixture
-    fx.chi, fx.delta = 500.0, 0.02
-    plan = cfg.patient.plan(runner.path, cfg.s0, duration, cfg.dt, seed=0)
+    cfg, runner, plan = _setup(duration)
     t0 = time.perf_counter()
     runner.loop.run(runner.q0, plan, s0=cfg.s0)
     wall = time.perf_counter() - t0
-    return {
-        "trial": "cobot-fixture Panda in the loop",
-        "simulated_s": duration,
-        "wall_s": wall,
-        "x_real_time": duration / wall,
-    }
+    return trial_result("cobot-fixture Panda in the loop", duration, wall, {"x_real_time": 10.0})
 
 
 def main() -> None:  # pragma: no cover - manual use: python -m rehabctl.bench.cobot

@@ -24,9 +24,7 @@ static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
                           return t.tv_sec * 1e9 + t.tv_nsec; }
 """
 
-_C_MAIN = (
-    C_HEAD
-    + r"""
+_STEP_MAIN = r"""
 static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];
 int main(int argc, char **argv) {
   long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
@@ -45,7 +43,39 @@ int main(int argc, char **argv) {
   return 0;
 }
 """
-)
+
+
+def run_c(
+    export, main: str, defines: dict[str, int], stdin: np.ndarray, steps: int, repeat: int
+) -> float | None:
+    """Export kernels with ``export(folder, "bench")``, compile ``main`` (after ``defines`` and
+    :data:`C_HEAD`) against them with the kernels' own flags, run it on ``stdin`` and return
+    the ns it prints (None without a C compiler)."""
+    comp = _compiler()
+    if comp is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        c_src, _ = export(d, "bench")
+        head = "".join(f"#define {k} {v}\n" for k, v in defines.items())
+        (d / "main.c").write_text(head + C_HEAD + main)
+        exe = d / "bench"
+        flags = compile_flags(c_src.read_text(), shared=False)
+        proc = subprocess.run(
+            [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode:
+            raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
+        proc = subprocess.run(
+            [str(exe), str(steps), str(repeat)],
+            input=" ".join(repr(float(x)) for x in stdin),
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return float(proc.stdout.strip())
 
 
 def best_ns(fn, number: int, repeat: int) -> float:
@@ -61,33 +91,10 @@ def best_ns(fn, number: int, repeat: int) -> float:
 
 def time_c(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
     """Best-of-``repeat`` ns per step of the exported step kernel in a C loop (None: no cc)."""
-    comp = _compiler()
-    if comp is None:
-        return None
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        c_src, _ = case.controller.export_c(d, "bench")
-        (d / "main.c").write_text(f"#define NDOF {case.controller.n}\n" + _C_MAIN)
-        exe = d / "bench"
-        flags = [f for f in compile_flags(c_src.read_text()) if f not in ("-shared", "-fPIC")]
-        proc = subprocess.run(
-            [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if proc.returncode:
-            raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
-        k = case.controller.kernel("step")
-        k.call(case.theta, case.dtheta, case.tau, case.controller.strength, case.dt)
-        stdin = " ".join(repr(float(x)) for x in k.in_buf)
-        proc = subprocess.run(
-            [str(exe), str(steps), str(repeat)],
-            input=stdin,
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        return float(proc.stdout.strip())
+    ctrl = case.controller
+    k = ctrl.kernel("step")
+    k.call(case.theta, case.dtheta, case.tau, ctrl.strength, case.dt)
+    return run_c(ctrl.export_c, _STEP_MAIN, {"NDOF": ctrl.n}, k.in_buf, steps, repeat)
 
 
 def run_case(case: Case, quick: bool = False) -> dict:
@@ -98,8 +105,13 @@ def run_case(case: Case, quick: bool = False) -> dict:
     k.call(th, dth, tau, ctrl.strength, dt)
     py_kernel = best_ns(k, n_py, 5)
     py_step = best_ns(lambda: ctrl.step(th, dth, tau, dt), n_py, 5)
-    ref_kw = dict(gamma=ctrl.strength, mass=case.mass, damping=case.damping, gains=case.gains)
-    ref_kw["inverse"] = ctrl.inverse
+    ref_kw = dict(
+        gamma=ctrl.strength,
+        mass=case.mass,
+        damping=case.damping,
+        gains=case.gains,
+        inverse=ctrl.inverse,
+    )
     oracle = None
     if case.reference is not None:
         oracle = best_ns(
@@ -147,19 +159,3 @@ def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
 def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
     names = cases or list(CASES)
     return [run_case(CASES[name](), quick=quick) for name in names]
-
-
-def check_agreement(case: Case, steps: int = 50) -> float:
-    """Max |difference| between kernel and oracle over a short trajectory (sanity for bench)."""
-    ctrl = case.controller
-    th, dth = case.theta.copy(), case.dtheta.copy()
-    kw = dict(gamma=ctrl.strength, mass=case.mass, damping=case.damping, gains=case.gains)
-    err = 0.0
-    for _ in range(steps):
-        a = ctrl.step(th, dth, case.tau, case.dt)
-        b = reference.rk4_step(
-            case.reference, th, dth, case.tau, case.dt, inverse=ctrl.inverse, **kw
-        )
-        err = max(err, float(np.max(np.abs(a[0] - b[0]))), float(np.max(np.abs(a[1] - b[1]))))
-        th, dth = a
-    return err

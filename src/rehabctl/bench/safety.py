@@ -14,13 +14,8 @@ depend on which limits bind).
 
 from __future__ import annotations
 
-import subprocess
-import tempfile
-from pathlib import Path
-
 import numpy as np
 
-from ..kernels.codegen import _compiler, compile_flags
 from ..safety import SafeController, SafetyConfig, SafetyFilter
 from ..safety.presets import PRESETS
 from . import runner
@@ -85,37 +80,6 @@ int main(int argc, char **argv) {
 """
 
 
-def _run_c(
-    export, main: str, defines: dict[str, int], stdin: np.ndarray, steps: int, repeat: int
-) -> float | None:
-    comp = _compiler()
-    if comp is None:
-        return None
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        c_src, _ = export(d, "bench")
-        head = "".join(f"#define {k} {v}\n" for k, v in defines.items())
-        (d / "main.c").write_text(head + runner.C_HEAD + main)
-        exe = d / "bench"
-        # the flags the kernels themselves are built with
-        flags = [f for f in compile_flags(c_src.read_text()) if f not in ("-shared", "-fPIC")]
-        proc = subprocess.run(
-            [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if proc.returncode:
-            raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
-        proc = subprocess.run(
-            [str(exe), str(steps), str(repeat)],
-            input=" ".join(repr(float(x)) for x in stdin),
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        return float(proc.stdout.strip())
-
-
 def time_safe_controller(
     sc: SafeController, wrench: np.ndarray, steps: int = 200_000, repeat: int = 5
 ) -> float | None:
@@ -124,7 +88,7 @@ def time_safe_controller(
     x, v = sc.command
     k.call(sc.state, wrench, 0.0, x, v, float(sc.controller.strength), 0.0, 0.0)
     lay = sc.state_layout
-    return _run_c(
+    return runner.run_c(
         sc.export_c, _CYCLE_MAIN, {"NS": lay.size, "NDOF": sc.n}, k.in_buf.copy(), steps, repeat
     )
 
@@ -143,7 +107,7 @@ def time_filter(
         "XOFF": lay.slices["x"].start,
         "VOFF": lay.slices["v"].start,
     }
-    return _run_c(filt.export_c, _FILTER_MAIN, defines, kg.in_buf.copy(), steps, repeat)
+    return runner.run_c(filt.export_c, _FILTER_MAIN, defines, kg.in_buf.copy(), steps, repeat)
 
 
 def run_case(name: str, quick: bool = False) -> dict:

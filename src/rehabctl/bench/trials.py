@@ -5,6 +5,21 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+from .runner import best_ns, meets
+
+
+def trial_result(trial: str, simulated_s: float, wall_s: float, targets: dict) -> dict:
+    """One row of the trial table, with its targets and the verdicts (see runner.meets)."""
+    row = {
+        "trial": trial,
+        "simulated_s": simulated_s,
+        "wall_s": wall_s,
+        "x_real_time": simulated_s / wall_s,
+        "targets": dict(targets),
+    }
+    row["meets_targets"] = meets(row, targets)
+    return row
+
 
 def ellipse_virtual(duration: float = 30.0, repeat: int = 3) -> dict:
     """Best-of-``repeat`` wall time of one virtual-only ellipse trial (compiled rollout)."""
@@ -13,18 +28,9 @@ def ellipse_virtual(duration: float = 30.0, repeat: int = 3) -> dict:
 
     cfg = replace(ve.EllipseConfig(), duration=duration)
     loop = VirtualLoop(ve.build_controller(cfg), ve.build_operator(cfg), cfg.dt)
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        loop.run(cfg.start, cfg.duration, 1.0, seed=cfg.seed)
-        best = min(best, time.perf_counter() - t0)
-    return {
-        "trial": "vcac-ellipse virtual",
-        "simulated_s": duration,
-        "wall_s": best,
-        "x_real_time": duration / best,
-        "targets": {"x_real_time": 300.0},  # a 30 s trial in ≤ 0.1 s
-    }
+    best = best_ns(lambda: loop.run(cfg.start, cfg.duration, 1.0, seed=cfg.seed), 1, repeat)
+    # a 30 s trial in ≤ 0.1 s
+    return trial_result("vcac-ellipse virtual", duration, best / 1e9, {"x_real_time": 300.0})
 
 
 def ellipse_robot(duration: float = 30.0) -> dict:
@@ -42,19 +48,13 @@ def ellipse_robot(duration: float = 30.0) -> dict:
     t0 = time.perf_counter()
     vr.robot_trial(cfg, 1.0, arm, ctrl, opk, noise)
     wall = time.perf_counter() - t0
-    return {
-        "trial": "vcac-ellipse UR10 in the loop",
-        "simulated_s": duration,
-        "wall_s": wall,
-        "x_real_time": duration / wall,
-        "targets": {"x_real_time": 10.0},
-    }
+    return trial_result("vcac-ellipse UR10 in the loop", duration, wall, {"x_real_time": 10.0})
 
 
 def cobot_panda(duration: float = 10.0) -> dict:
     from . import cobot
 
-    return {**cobot.trial(duration), "targets": {"x_real_time": 10.0}}
+    return cobot.trial(duration)
 
 
 TRIALS = {

@@ -18,9 +18,16 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import CompilerUnavailableWarning, KernelError, NonFiniteInputError
+from ..errors import (
+    CompilerUnavailableWarning,
+    KernelError,
+    NonFiniteInputError,
+    NumericalError,
+    ParameterError,
+)
 
-CFLAGS = ("-fPIC", "-shared", "-std=c99", "-fno-fast-math", "-ffp-contract=off")
+CFLAGS = ("-std=c99", "-fno-fast-math", "-ffp-contract=off")  # code generation
+SHARED_FLAGS = ("-fPIC", "-shared")  # linkage of the kernel libraries
 
 
 def opt_flag(source: str) -> str:
@@ -103,9 +110,10 @@ def cpu_id() -> str:
     return "\n".join(keep) or f"{platform.machine()} {platform.processor()}"
 
 
-def compile_flags(source: str) -> list[str]:
-    """Every flag a kernel library is compiled with (also used by the C benchmarks)."""
-    return [opt_flag(source), *arch_flags(), *CFLAGS]
+def compile_flags(source: str, shared: bool = True) -> list[str]:
+    """Every flag a kernel library is compiled with; ``shared=False``: the same code generation
+    for an executable (the C benchmarks)."""
+    return [opt_flag(source), *arch_flags(), *(SHARED_FLAGS if shared else ()), *CFLAGS]
 
 
 _STATUS_NONFINITE_OUTPUT = -1
@@ -409,7 +417,6 @@ except ImportError:  # pragma: no cover - depends on the installation
 
 def _as_port(port: Port, value) -> NDArray:
     """``value`` as a float64 vector of the port's size, or a ParameterError naming it."""
-    from ..errors import ParameterError
 
     try:
         arr = np.asarray(value, dtype=np.float64)
@@ -558,8 +565,6 @@ class Kernel:
 
     def raise_for_status(self, status: int) -> None:
         """Turn a non-zero status into the matching exception."""
-        from ..errors import NumericalError
-
         if status > 0:
             port = self.spec.inputs[status - 1].name
             raise NonFiniteInputError(port, f"got {self.inputs[port]}")
