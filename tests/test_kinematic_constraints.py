@@ -126,6 +126,8 @@ def test_frame_pose_and_validation(rng):
         constraints.RelativePose(fa, range(7), fa, range(3, 10), 14, np.zeros(14))
     with pytest.raises(rc.ParameterError, match="chart"):
         constraints.FramePose(fa, range(7), 7, th0, chart="euler")
+    with pytest.raises(rc.ParameterError, match="'position', 'orientation' or both"):
+        constraints.FramePose(fa, range(7), 7, th0, position=False, orientation=False)
     with pytest.raises(rc.ParameterError, match="fk"):
         q = ca.SX.sym("q", 7)
         constraints.FramePose(ca.Function("f", [q], [q[0]]), range(7), 7, th0)

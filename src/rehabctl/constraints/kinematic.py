@@ -329,33 +329,65 @@ def _pose_params(
     return np.concatenate(parts)
 
 
+def _compose(poses):
+    """The pose the residual sees: a frame's own (one chain), or B in A's frame (two):
+    (R_Aᵀ(p_B − p_A), R_Aᵀ R_B). numpy arrays or CasADi expressions."""
+    if len(poses) == 1:
+        return poses[0]
+    (pa, Ra), (pb, Rb) = poses
+    return Ra.T @ (pb - pa), Ra.T @ Rb
+
+
 class _PoseBase(Constraint):
+    """h = [p − p₀; α(R) − α₀] of the pose :func:`_compose` makes of one or two chains."""
+
     _labels = ("x", "y", "z", "α1", "α2", "α3")
 
-    def _setup(self, n: int, chart: str, position: bool, orientation: bool, params, prefix: str):
+    def __init__(
+        self,
+        chains: Sequence[_Chain],
+        n: int,
+        theta0: ArrayLike,
+        chart: str,
+        position: bool,
+        orientation: bool,
+    ) -> None:
         if not (position or orientation):
             raise ParameterError("constrain 'position', 'orientation' or both")
+        self._chains = tuple(chains)
+        th0 = _theta0(theta0, n)
         self.chart = _chart(chart)
         self.position, self.orientation = bool(position), bool(orientation)
-        k = 3 * (self.position + self.orientation)
-        labels = [
-            lab
-            for lab, on in zip(self._labels, [position] * 3 + [orientation] * 3, strict=True)
-            if on
-        ]
-        super().__init__(n, k, params, [f"{prefix}{lab}" for lab in labels])
+        on = [self.position] * 3 + [self.orientation] * 3
+        labels = [lab for lab, keep in zip(self._labels, on, strict=True) if keep]
+        super().__init__(n, len(labels), self.snapshot(th0), labels)
+
+    def _pose(self, theta: NDArray) -> tuple[NDArray, NDArray]:
+        return _compose([c.pose(theta) for c in self._chains])
 
     def snapshot(self, theta: ArrayLike) -> NDArray:
         """Parameters that make h(θ) = 0 at this θ (for ``set_constraint_params``)."""
         p, R = self._pose(np.asarray(theta, dtype=float))
         return _pose_params(p, R, self.chart, self.position, self.orientation)
 
+    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        pose = _compose([c.symbolic_pose(theta) for c in self._chains])
+        return _pose_residual(*pose, p, self.chart, self.position, self.orientation)
+
+    def derivatives(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX):
+        if not all(c.has_motion for c in self._chains):
+            return super().derivatives(theta, dtheta, p)
+        frames = [c.motion(theta, dtheta, self.n) for c in self._chains]
+        motion = _relative_motion(*([None] * (2 - len(frames))), *frames)
+        return _pose_derivatives(motion, p, self.chart, self.position, self.orientation)
+
 
 class FramePose(_PoseBase):
     """Hold one frame's position and/or orientation: h = [p(θ) − p₀; α(R(θ))] (k = 3 or 6).
 
     Args:
-        fk: ``q -> (p, R)`` of the chain; ``indices``: where q sits in θ ∈ Rⁿ.
+        fk: ``q -> (p, R)`` of the chain (or a ``frame_motion`` function, see the module doc);
+            ``indices``: where q sits in θ ∈ Rⁿ.
         theta0: configuration whose pose is the target (the snapshot).
     """
 
@@ -369,27 +401,7 @@ class FramePose(_PoseBase):
         position: bool = True,
         orientation: bool = True,
     ) -> None:
-        self._chain = _Chain("fk", fk, indices, n)
-        self.fk, self.indices = fk, self._chain.indices
-        th0 = _theta0(theta0, n)
-        self.chart, self.position, self.orientation = _chart(chart), position, orientation
-        params = _pose_params(*self._pose(th0), self.chart, position, orientation)
-        self._setup(n, chart, position, orientation, params, "")
-
-    def _pose(self, theta: NDArray) -> tuple[NDArray, NDArray]:
-        return self._chain.pose(theta)
-
-    def _residual(self, p: ca.SX):
-        return lambda pose: _pose_residual(*pose, p, self.chart, self.position, self.orientation)
-
-    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        return self._residual(p)(self._chain.symbolic_pose(theta))
-
-    def derivatives(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX):
-        if not self._chain.has_motion:
-            return super().derivatives(theta, dtheta, p)
-        motion = _relative_motion(None, self._chain.motion(theta, dtheta, self.n))
-        return _pose_derivatives(motion, p, self.chart, self.position, self.orientation)
+        super().__init__([_Chain("fk", fk, indices, n)], n, theta0, chart, position, orientation)
 
 
 class RelativePose(_PoseBase):
@@ -399,7 +411,8 @@ class RelativePose(_PoseBase):
         T_AB(θ) = T_A(θ_A)⁻¹ T_B(θ_B),  h = [p_AB(θ) − p₀; α(R_AB(θ)) − α₀]   (k = 6).
 
     Args:
-        fk_a, fk_b: ``q -> (p, R)`` of each chain (e.g. right and left arm).
+        fk_a, fk_b: ``q -> (p, R)`` of each chain (e.g. right and left arm), or ``frame_motion``
+            functions (closed-form derivatives, see the module doc).
         indices_a, indices_b: where each chain's joints sit in θ ∈ Rⁿ.
         n: size of θ.
         theta0: configuration whose relative pose is the snapshot (p₀, α₀); re-take it at run
@@ -419,42 +432,11 @@ class RelativePose(_PoseBase):
         position: bool = True,
         orientation: bool = True,
     ) -> None:
-        self._chains = (_Chain("fk_a", fk_a, indices_a, n), _Chain("fk_b", fk_b, indices_b, n))
-        self.fk_a, self.fk_b = fk_a, fk_b
-        self.indices_a, self.indices_b = (c.indices for c in self._chains)
-        if set(self.indices_a) & set(self.indices_b):
+        a, b = _Chain("fk_a", fk_a, indices_a, n), _Chain("fk_b", fk_b, indices_b, n)
+        if set(a.indices) & set(b.indices):
             raise ParameterError("'indices_a' and 'indices_b' must not overlap")
-        th0 = _theta0(theta0, n)
-        self.chart = _chart(chart)
-        params = _pose_params(*self._pose(th0), self.chart, position, orientation)
-        self._setup(n, chart, position, orientation, params, "")
-
-    @staticmethod
-    def _relative(pa, Ra, pb, Rb):
-        return Ra.T @ (pb - pa), Ra.T @ Rb
-
-    def _pose(self, theta: NDArray) -> tuple[NDArray, NDArray]:
-        (pa, Ra), (pb, Rb) = (c.pose(theta) for c in self._chains)
-        return self._relative(pa, Ra, pb, Rb)
+        super().__init__([a, b], n, theta0, chart, position, orientation)
 
     def relative_pose(self, theta: ArrayLike) -> tuple[NDArray, NDArray]:
         """(p_AB, R_AB) at θ, in frame A."""
         return self._pose(np.asarray(theta, dtype=float))
-
-    def _residual(self, p: ca.SX):
-        def residual(pose_a, pose_b):
-            (pa, Ra), (pb, Rb) = pose_a, pose_b
-            rel_p, rel_R = ca.mtimes(Ra.T, pb - pa), ca.mtimes(Ra.T, Rb)
-            return _pose_residual(rel_p, rel_R, p, self.chart, self.position, self.orientation)
-
-        return residual
-
-    def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        return self._residual(p)(*(c.symbolic_pose(theta) for c in self._chains))
-
-    def derivatives(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX):
-        if not all(c.has_motion for c in self._chains):
-            return super().derivatives(theta, dtheta, p)
-        a, b = (c.motion(theta, dtheta, self.n) for c in self._chains)
-        motion = _relative_motion(a, b)
-        return _pose_derivatives(motion, p, self.chart, self.position, self.orientation)
