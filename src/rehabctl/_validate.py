@@ -61,6 +61,18 @@ def scalar(
     return x
 
 
+def time_step(value: Any, name: str = "dt") -> float:
+    """A time step [s]: a finite number > 0, else a ParameterError naming it (run-time path:
+    one float conversion and one comparison)."""
+    try:
+        h = float(value)
+    except (TypeError, ValueError):
+        h = math.nan
+    if not 0.0 < h < math.inf:
+        raise ParameterError(f"{name!r} must be a finite time step > 0 s, got {value!r}")
+    return h
+
+
 def positive(name: str, value: Any, *, allow_inf: bool = False) -> float:
     return scalar(name, value, low=0.0, low_open=True, allow_inf=allow_inf)
 

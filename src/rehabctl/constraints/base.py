@@ -234,7 +234,7 @@ class Stack(Constraint):
         super().__init__(
             parts[0].n,
             sum(c.k for c in parts),
-            np.concatenate([c.params for c in parts]) if parts else (),
+            np.concatenate([c.params for c in parts]),
             names,
         )
 

@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._validate import vector
 from ..errors import ParameterError
 from .base import Constraint
 
@@ -284,13 +285,6 @@ def _indices(name: str, idx: Sequence[int], size: int, n: int) -> tuple[int, ...
     return out
 
 
-def _theta0(theta0: ArrayLike, n: int) -> NDArray:
-    th0 = np.asarray(theta0, dtype=float)
-    if th0.shape != (n,):
-        raise ParameterError(f"'theta0' must have shape ({n},), got {th0.shape}")
-    return th0
-
-
 def _chart(chart: str) -> Chart:
     if chart not in ("log", "zyx"):
         raise ParameterError(f"'chart' must be 'log' or 'zyx', got {chart!r}")
@@ -355,7 +349,7 @@ class _PoseBase(Constraint):
         if not (position or orientation):
             raise ParameterError("constrain 'position', 'orientation' or both")
         self._chains = tuple(chains)
-        th0 = _theta0(theta0, n)
+        th0 = vector("theta0", theta0, n)
         self.chart = _chart(chart)
         self.position, self.orientation = bool(position), bool(orientation)
         on = [self.position] * 3 + [self.orientation] * 3

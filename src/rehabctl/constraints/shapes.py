@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validate import positive, scalar, vector
+from .._validate import positive, positive_vector, scalar, vector
 from ..errors import ParameterError
 from .base import Constraint
 
@@ -99,9 +99,7 @@ class Ellipse(Constraint):
         dim: int = 3,
     ) -> None:
         c = vector("center", center, 2)
-        ax = vector("semi_axes", semi_axes, 2)
-        if np.any(ax <= 0):
-            raise ParameterError(f"'semi_axes' must be > 0, got {ax}")
+        ax = positive_vector("semi_axes", semi_axes, 2)
         z = scalar("plane_height", plane_height)
         phi = scalar("angle", angle)
         if dim not in (2, 3):

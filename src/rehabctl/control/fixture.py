@@ -79,7 +79,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import runtime_vector, scalar
+from .._validate import runtime_vector, scalar, time_step
 from ..errors import ParameterError
 from ..kernels import KernelLibrary, KernelSpec, Port, build, export_c
 from ..paths import Path
@@ -129,6 +129,16 @@ def saturation_radius(chi: float, delta: float, max_force: float) -> float:
 
 def _max3(v: ca.SX) -> ca.SX:
     return ca.fmax(ca.fmax(ca.fabs(v[0]), ca.fabs(v[1])), ca.fabs(v[2]))
+
+
+def _clip_norm(v: ca.SX, limit) -> tuple[ca.SX, ca.SX]:
+    """(v scaled down to ‖v‖ = limit if longer, whether it was). The norm is taken of v/max|v_i|,
+    so a reading as large as 1e308 cannot overflow it."""
+    scale = ca.fmax(_max3(v), _TINY)
+    unit = v / scale
+    norm = ca.norm_2(unit)
+    longer = scale * norm > limit
+    return ca.if_else(longer, (limit / ca.fmax(norm, _TINY)) * unit, v), longer
 
 
 def elastic_terms(xt: ca.SX, t: ca.SX, p: dict[str, ca.SX]) -> dict[str, ca.SX]:
@@ -392,11 +402,7 @@ class GuidingFixture:
 
         phi, d1, d2, t = geometry(s)
         # measured force, scaled down to force_range if beyond it (a faulty reading)
-        fscale = ca.fmax(_max3(force), _TINY)
-        fh = force / fscale
-        fnh = ca.norm_2(fh)
-        clipped = fscale * fnh > p["force_range"]
-        fc = ca.if_else(clipped, (p["force_range"] / ca.fmax(fnh, _TINY)) * fh, force)
+        fc, clipped = _clip_norm(force, p["force_range"])
         f_tan = ca.dot(t, fc)  # eq. (8)
         acc = (f_tan + fa - b * sd) / m  # eq. (7)
         dt = ca.fmax(dt_in, 0.0)
@@ -439,13 +445,7 @@ class GuidingFixture:
         xd_ddot = d2 * sd * sd + d1 * acc_out
         # A position error beyond _ERROR_RANGE is a faulty reading (it also breaches the band):
         # scale it down so the norms below cannot overflow (x itself may be as large as 1e308).
-        err = x - phi
-        escale = ca.fmax(_max3(err), _TINY)
-        eh = err / escale
-        enh = ca.norm_2(eh)
-        err = ca.if_else(
-            escale * enh > _ERROR_RANGE, (_ERROR_RANGE / ca.fmax(enh, _TINY)) * eh, err
-        )
+        err, _ = _clip_norm(x - phi, _ERROR_RANGE)
         el = elastic_terms(err, t, p)
         info = ca.vertcat(
             acc_out,
@@ -697,12 +697,7 @@ class GuidingFixture:
         at the state *before* the step (see :class:`FixtureOutput`); the new state is
         :attr:`state`. With ``out`` given it is filled in place and returned.
         """
-        try:
-            h = float(dt)
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(f"'dt' must be a number, got {dt!r}") from exc
-        if not 0.0 < h < math.inf:
-            raise ParameterError(f"'dt' must be a finite time step > 0 s, got {dt!r}")
+        h = time_step(dt)
         k = self._k_step
         status = k.call(self._state, x, force, h)
         if status:
@@ -715,7 +710,7 @@ class GuidingFixture:
         laps = buf[_LAPS]
         if laps:
             self.laps += int(laps)
-        if buf[_SAT] or buf[_BREACH] or buf[_CLIP]:
+        if res.safety_event:
             self.safety_events += 1
         return res
 

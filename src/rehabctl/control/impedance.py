@@ -58,14 +58,13 @@ simulator).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import positive, scalar, vector
+from .._validate import positive, positive_vector, scalar, time_step, vector
 from ..constraints.kinematic import so3_log
 from ..dynamics.models import spd_solve
 from ..errors import ParameterError
@@ -191,9 +190,7 @@ class CartesianImpedance:
         if fk.size_out(2) != (6, n) or sensor_fk.numel_in(0) != n:
             raise ParameterError(f"'fk' must give a 6×{n} Jacobian and 'sensor_fk' take q[{n}]")
         self.n = n
-        self.torque_limits = vector("torque_limits", torque_limits, n)
-        if np.any(self.torque_limits <= 0):
-            raise ParameterError(f"'torque_limits' must be > 0, got {self.torque_limits}")
+        self.torque_limits = positive_vector("torque_limits", torque_limits, n)
         r = np.array(joint_ranges, dtype=np.float64)
         if r.shape != (n, 2) or not np.all(np.isfinite(r)) or np.any(r[:, 1] <= r[:, 0]):
             raise ParameterError(f"'joint_ranges' must be ({n}, 2) with lower < upper")
@@ -439,12 +436,7 @@ class CartesianImpedance:
         Returns :attr:`tau` (a view overwritten by the next call); :attr:`cartesian_inertia`
         holds M_A (3×3 entries) and :meth:`info` the flags.
         """
-        try:
-            h = float(dt)
-        except (TypeError, ValueError):
-            h = math.nan
-        if not 0.0 < h < math.inf:
-            raise ParameterError(f"'dt' must be a finite time step > 0 s, got {dt!r}")
+        h = time_step(dt)
         Mflat = np.asarray(mass_matrix, dtype=np.float64).reshape(-1)
         k = self._k_control
         status = k.call(

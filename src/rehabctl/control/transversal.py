@@ -54,9 +54,6 @@ class LinearTransversal:
         k2 = p[1::2]
         return -k1 * h - k2 * hdot
 
-    def structure_key(self) -> str:
-        return f"linear(k={self.k})"
-
 
 class NonlinearTransversal:
     """A user law ``fn(h, hdot) -> v`` in CasADi operations (e.g. saturated PD).
@@ -88,9 +85,6 @@ class NonlinearTransversal:
 
     def expression(self, h: ca.SX, hdot: ca.SX, p: ca.SX) -> ca.SX:
         return self._f(h, hdot)
-
-    def structure_key(self) -> str:
-        return "nonlinear:" + self._f.serialize()
 
 
 TransversalLaw = LinearTransversal | NonlinearTransversal

@@ -39,7 +39,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import scalar
+from .._validate import scalar, time_step, vector
 from ..constraints.base import Constraint
 from ..dynamics.bounds import VirtualBounds
 from ..dynamics.models import VirtualDynamics, spd_solve
@@ -243,8 +243,7 @@ class VirtualConstraintController:
             "ntau": ntau,
             "masked": self.k - ca.sum1(mask),
             "saturated": ca.if_else(ca.logic_and(active, saturated), 1.0, 0.0),
-            "dyn_minv": dyn.Minv,
-            "dyn_bias": dyn.bias,
+            "dynamics": dyn,
         }
 
     def _integrate(self, s: _Sym) -> tuple[ca.SX, ca.SX, dict[str, ca.SX]]:
@@ -253,7 +252,7 @@ class VirtualConstraintController:
         accel = ca.Function(
             "accel",
             [s.theta, s.dtheta, s.tau, s.gamma, s.p],
-            [ca.mtimes(t0["dyn_minv"], t0["u"] - t0["dyn_bias"])],
+            [t0["dynamics"].acceleration(t0["u"])],
         )
 
         def rhs(th, dth):
@@ -385,11 +384,8 @@ class VirtualConstraintController:
 
     def set_constraint_params(self, params: ArrayLike) -> None:
         """Change the constraint's parameters at run time (e.g. a pose snapshot); no recompile."""
-        p = np.asarray(params, dtype=float)
-        size = self._slices["con"].stop - self._slices["con"].start
-        if p.shape != (size,) or not np.all(np.isfinite(p)):
-            raise ParameterError(f"'params' must be {size} finite numbers, got {p!r}")
-        self._lib.params[self._slices["con"]] = p
+        sl = self._slices["con"]
+        self._lib.params[sl] = vector("params", params, sl.stop - sl.start)
 
     @property
     def params(self) -> NDArray:
@@ -413,10 +409,9 @@ class VirtualConstraintController:
 
         Returns the new (θ, θ̇) — new arrays, or ``out`` filled in place (no allocation).
         """
-        if not dt > 0.0:  # also rejects NaN
-            raise ParameterError(f"'dt' must be a finite time step > 0 s, got {dt!r}")
+        h = time_step(dt)
         k = self._k_step
-        status = k.call(theta, dtheta, tau, self._strength, dt)
+        status = k.call(theta, dtheta, tau, self._strength, h)
         if status:
             k.raise_for_status(status)
         o = k.outputs

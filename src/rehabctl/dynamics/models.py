@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import positive_vector, runtime_vector, scalar
+from .._validate import positive_vector, runtime_vector, time_step
 from ..errors import ParameterError
 from .bounds import VirtualBounds
 
@@ -68,10 +68,6 @@ class VirtualDynamics(ABC):
     def n_params(self) -> int:
         return int(self.params.shape[0])
 
-    def structure_key(self) -> str:
-        """What determines the generated code (not the numeric parameter values)."""
-        return f"{type(self).__name__}(n={self.n})"
-
     # Convenience numeric evaluation (not for real-time loops: use a controller's kernel).
     @cached_property
     def _numeric(self) -> ca.Function:
@@ -102,7 +98,7 @@ class VirtualDynamics(ABC):
         th = runtime_vector("theta", theta, self.n)
         dth = runtime_vector("dtheta", dtheta, self.n)
         uu = runtime_vector("u", u, self.n)
-        h = scalar("dt", dt, low=0.0, low_open=True)
+        h = time_step(dt)
         out = self._numeric(th, dth, uu, h, self.params)
         th1 = np.array(out[3]).ravel()
         dth1 = np.array(out[4]).ravel()
@@ -222,9 +218,6 @@ class RigidBody(VirtualDynamics):
     @property
     def params(self) -> NDArray:
         return self._params
-
-    def structure_key(self) -> str:
-        return f"RigidBody(n={self.n}, M={self._fM.serialize()}, bias={self._fB.serialize()})"
 
     def terms(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX) -> DynamicsTerms:
         M = self._fM(theta)
