@@ -51,7 +51,7 @@ from scipy.sparse.linalg import spsolve
 
 from .._validate import positive, scalar
 from ..errors import ParameterError
-from .path import MAX_SPEED_ERROR, Path, _trimmed, speed_error
+from .path import MAX_SPEED_ERROR, Path, _breakpoints, _trimmed, speed_error
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 
@@ -135,8 +135,7 @@ class SmoothingFit:
         f = self.curve if curve is None else curve
         r = f(self.times) - self.samples
         data = float(np.sum(self.weights * np.sum(r**2, axis=1)))
-        k, n = f.k, len(f.t) - f.k - 1
-        br = np.unique(f.t[k : n + 1])
+        br = _breakpoints(f)
         h = np.diff(br)
         g = np.array([-1.0, 1.0]) / math.sqrt(3.0)
         u = (br[:-1, None] + 0.5 * h[:, None] * (g + 1.0)).ravel()
@@ -198,10 +197,9 @@ class _ArcLength:
     """s(u) of a curve on its base interval and its inverse u(s) (module doc, step 2)."""
 
     def __init__(self, curve: BSpline) -> None:
-        k, n = curve.k, len(curve.t) - curve.k - 1
         self.curve = curve
         self.d1 = curve.derivative(1)
-        self.br = np.unique(curve.t[k : n + 1])
+        self.br = _breakpoints(curve)
         h = np.diff(self.br)
         u = self.br[:-1, None] + 0.5 * h[:, None] * (_GL_X + 1.0)
         v = np.linalg.norm(self.d1(u.ravel()), axis=1).reshape(u.shape)
@@ -277,8 +275,7 @@ def reparameterize(
     L = arc.length
     m = max(2 * degree + 2, math.ceil(L / h0))
     while True:
-        s = np.linspace(0.0, L, m + 1)
-        s[-1] = L
+        s = np.linspace(0.0, L, m + 1)  # s[-1] == L exactly (numpy sets the end point)
         pts = curve(arc.u_of_s(s))
         if closed:
             pts[-1] = pts[0]

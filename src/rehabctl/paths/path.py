@@ -60,6 +60,12 @@ def _trimmed(spl: BSpline) -> tuple[NDArray, NDArray, int]:
     return np.asarray(spl.t, dtype=float), np.asarray(spl.c[:n], dtype=float), int(spl.k)
 
 
+def _breakpoints(spl: BSpline) -> NDArray:
+    """The distinct knots of the base interval [t[k], t[n]] of ``spl``."""
+    k, n = spl.k, len(spl.t) - spl.k - 1
+    return np.unique(spl.t[k : n + 1])
+
+
 def speed_error(derivative: BSpline, breakpoints: NDArray, per_segment: int = 16) -> float:
     """max |‖φ′‖ − 1| of ``derivative`` = φ′ at ``breakpoints`` and ``per_segment`` points
     inside every interval between them."""
@@ -180,8 +186,7 @@ class Path:
     @property
     def n_segments(self) -> int:
         """Number of polynomial pieces on [0, L]."""
-        k, n = self._k, len(self._c)
-        return int(np.count_nonzero(np.diff(self._t[k : n + 1]) > 0))
+        return len(_breakpoints(self._spl)) - 1
 
     # ------------------------------------------------------------------ evaluation
     def wrap(self, s: ArrayLike) -> NDArray:
@@ -225,8 +230,7 @@ class Path:
 
     def measure_speed_error(self, per_segment: int = 16) -> float:
         """max |‖φ′(s)‖ − 1| at the knots and ``per_segment`` points inside every piece."""
-        k, n = self._k, len(self._c)
-        return speed_error(self._d1, np.unique(self._t[k : n + 1]), per_segment)
+        return speed_error(self._d1, _breakpoints(self._spl), per_segment)
 
     def closest_arc_length(self, x: ArrayLike, samples_per_metre: float = 2000.0) -> float:
         """s* = argmin_s ‖x − φ(s)‖ (eq. 1), by dense search and Newton refinement.

@@ -27,14 +27,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import vector
 from ..errors import ParameterError
+from ..robots.models import _readonly
 
 _HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
-
-
-def _ro(a: ArrayLike, dtype: type = np.float64) -> NDArray:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,14 +84,14 @@ class Arm:
             name=robot.name,
             model=robot.model,
             site=site or robot.ee_site,
-            joint_ids=_ro(robot.joint_ids, np.int64),
-            qpos_ids=_ro(robot.qpos_ids, np.int64),
-            dof_ids=_ro(robot.dof_ids, np.int64),
-            lower=_ro(lim[:, 0]),
-            upper=_ro(lim[:, 1]),
-            torque_limits=_ro(robot.torque_limits),
-            home=_ro(robot.home),
-            qpos0=_ro(robot.qpos()),
+            joint_ids=_readonly(robot.joint_ids, np.int64),
+            qpos_ids=_readonly(robot.qpos_ids, np.int64),
+            dof_ids=_readonly(robot.dof_ids, np.int64),
+            lower=_readonly(lim[:, 0]),
+            upper=_readonly(lim[:, 1]),
+            torque_limits=_readonly(robot.torque_limits),
+            home=_readonly(robot.home),
+            qpos0=_readonly(robot.qpos()),
         )
 
     @property

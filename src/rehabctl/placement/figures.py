@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from .maps import PayloadMap
 from .optimise import PlacementResult
-from .payload import Status
+from .payload import Status, has_value
 
 _UNITS = {"payload": "F_z,max [N]", "payload-eq3": "eq. (3) [N]", "manipulability": "m(q) [-]"}
 _STATUS_CMAP = ListedColormap(
@@ -53,7 +53,7 @@ def _draw_plane(ax, m: PayloadMap, index: str, plane: str, k: int, vmin: float, 
         aspect="equal",
         interpolation="nearest",
     )
-    show = np.where((st == Status.OK) | (st == Status.AT_LIMIT), v, np.nan)
+    show = np.where(has_value(st), v, np.nan)
     im = ax.imshow(
         show.T,
         origin="lower",

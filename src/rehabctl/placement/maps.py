@@ -69,7 +69,7 @@ from ..errors import ParameterError
 from .arm import Arm, as_arm
 from .ik import IKOptions, IKSolution, PoseIK
 from .orientations import FlangeOrientation, orientation
-from .payload import PayloadIndex, Status
+from .payload import PayloadIndex, Status, has_value
 
 MAP_FORMAT = "rehabctl.payload_map"
 MAP_VERSION = 1
@@ -89,6 +89,9 @@ IMPROVEMENT = 1e-6
 BRANCH_TOL = 0.02
 #: a map is cut into at least this many tasks (z-layers, split into x-slabs if needed)
 MIN_TASKS = 8
+#: the value array of each index name (attributes of :class:`PayloadMap` and
+#: :class:`~.optimise.PathEvaluation`)
+INDEX_FIELDS = {"payload": "fz_down", "payload-eq3": "fz_eq3", "manipulability": "manipulability"}
 
 
 @dataclass(frozen=True)
@@ -161,11 +164,7 @@ class PayloadMap:
     def index(self, name: str = "payload") -> NDArray:
         """``"payload"`` (F_z,max downward), ``"payload-eq3"`` or ``"manipulability"``."""
         try:
-            return {
-                "payload": self.fz_down,
-                "payload-eq3": self.fz_eq3,
-                "manipulability": self.manipulability,
-            }[name]
+            return getattr(self, INDEX_FIELDS[name])
         except KeyError:
             raise ParameterError(
                 f"'index' must be 'payload', 'payload-eq3' or 'manipulability', got {name!r}"
@@ -173,8 +172,7 @@ class PayloadMap:
 
     def feasible(self, include_at_limit: bool = False) -> NDArray:
         """Points with a value: OK (and AT_LIMIT if asked)."""
-        ok = self.status == Status.OK
-        return ok | (self.status == Status.AT_LIMIT) if include_at_limit else ok
+        return has_value(self.status, include_at_limit)
 
     def counts(self) -> dict[str, int]:
         """Number of points per status."""
@@ -274,17 +272,25 @@ class _Layer:
     iters: NDArray
 
 
+#: rank of a candidate's status; any other status (reached without a value) ranks 0
+_RANK = {Status.OK: 2, Status.AT_LIMIT: 1, Status.UNREACHABLE: -1}
+
+
 @dataclass
 class _Candidate:
     """An IK solution at a point and the indices there, ranked for the redundancy choice."""
 
     sol: IKSolution
-    rank: int  #: 2 OK, 1 AT_LIMIT, 0 reached without a value, −1 not reached
     value: float  #: F_z,max (−inf without a value)
     status: Status
     fz_eq3: float = float("nan")
     manip: float = float("nan")
     binding: int = -1
+
+    @property
+    def rank(self) -> int:
+        """2 OK, 1 AT_LIMIT, 0 reached without a value, −1 not reached."""
+        return _RANK.get(self.status, 0)
 
     def better_than(self, other: _Candidate | None, by: str) -> bool:
         if other is None or self.rank > other.rank:
@@ -345,16 +351,14 @@ class LayerSolver:
         """IK from ``seed`` and the indices at the solution."""
         sol = self.ik.solve_unchecked(p, R, seed)
         if not sol.converged:
-            return _Candidate(sol, -1, -np.inf, Status.UNREACHABLE)
+            return _Candidate(sol, -np.inf, Status.UNREACHABLE)
         pt = self.payload.from_data(self.ik.data)
         if pt.status != Status.OK:
-            return _Candidate(sol, 0, -np.inf, pt.status, manip=pt.manipulability)
-        st = Status.AT_LIMIT if sol.at_limit else Status.OK
+            return _Candidate(sol, -np.inf, pt.status, manip=pt.manipulability)
         return _Candidate(
             sol,
-            1 if sol.at_limit else 2,
             pt.fz_down,
-            st,
+            Status.AT_LIMIT if sol.at_limit else Status.OK,
             fz_eq3=pt.fz_eq3,
             manip=pt.manipulability,
             binding=pt.binding_joint,
@@ -376,6 +380,18 @@ class LayerSolver:
                 if self.redundancy == "first" and c.rank == 2:
                     break
         return improved, spent
+
+    def solve_point(
+        self, p: NDArray, R: NDArray, seeds: list[NDArray], home: NDArray
+    ) -> tuple[_Candidate | None, int]:
+        """The best candidate from ``seeds``, then from ``home`` if none reached the point away
+        from the limits (None only without seeds and home); plus the iterations spent."""
+        c, spent = self.best_of(p, R, seeds)
+        if c is None or c.rank < 2:
+            c2, more = self.best_of(p, R, [home], c)
+            spent += more
+            c = c2 or c
+        return c, spent
 
     def solve(self, xs: NDArray, ys: NDArray, z: float, R: NDArray, seed: int = 0) -> _Layer:
         """The layer at height ``z``; ``seed`` seeds the random restarts."""
@@ -406,11 +422,7 @@ class LayerSolver:
                 prev = cands.get((ix - 1, iy))
                 if prev is not None and prev.rank >= 1 and not _same_branch(prev.sol.q, last):
                     seeds.append(prev.sol.q)
-                c, spent = self.best_of(p, R, seeds)
-                if c is None or c.rank < 2:
-                    c2, more = self.best_of(p, R, [home], c)
-                    spent += more
-                    c = c2 or c
+                c, spent = self.solve_point(p, R, seeds, home)
                 L.iters[ix, iy] += spent
                 if c is not None:
                     self._store(L, cands, ix, iy, c)
@@ -420,12 +432,16 @@ class LayerSolver:
         tried: dict[tuple[int, int, int, int], int] = {}
         rng = np.random.default_rng(seed)
         self._improve(L, cands, xs, ys, z, R, version, tried)
-        if self._probe(L, cands, xs, ys, z, R, rng, version):
+        # probes: random seeds at every UNREACHABLE point find regions (islands) the warm
+        # starts never entered; the next improvement pass grows them
+        if self._reseed(L, cands, xs, ys, z, R, rng, Status.UNREACHABLE, self.probes, version):
             self._improve(L, cands, xs, ys, z, R, version, tried)
-        self._restart(L, cands, xs, ys, z, R, rng)
+        # restarts: any solution away from the limits beats an AT_LIMIT one (UNREACHABLE
+        # points had their probes already)
+        self._reseed(L, cands, xs, ys, z, R, rng, Status.AT_LIMIT, self.restarts, version)
         return L
 
-    def _probe(
+    def _reseed(
         self,
         L: _Layer,
         cands: dict[tuple[int, int], _Candidate],
@@ -434,20 +450,22 @@ class LayerSolver:
         z: float,
         R: NDArray,
         rng: np.random.Generator,
+        status: Status,
+        count: int,
         version: NDArray,
     ) -> bool:
-        """``probes`` random seeds at every UNREACHABLE point: finds regions (islands) the
-        warm starts never entered; the next improvement pass grows them. True if any found."""
-        if self.probes == 0:
+        """``count`` random seeds (uniform in the limits) at every point of ``status``; True if
+        any point improved."""
+        if count == 0:
             return False
         lo, hi = np.asarray(self.arm.lower), np.asarray(self.arm.upper)
         found = False
-        for ix, iy in np.argwhere(L.status == Status.UNREACHABLE):
+        for ix, iy in np.argwhere(L.status == status):
             p = np.array([xs[ix], ys[iy], z])
-            seeds = [rng.uniform(lo, hi) for _ in range(self.probes)]
+            seeds = [rng.uniform(lo, hi) for _ in range(count)]
             c, spent = self.best_of(p, R, seeds, cands.get((ix, iy)))
             L.iters[ix, iy] += spent
-            if c is not None and c.rank >= 0:
+            if c is not None:
                 self._store(L, cands, ix, iy, c)
                 version[ix, iy] += 1
                 found = True
@@ -518,37 +536,6 @@ class LayerSolver:
                         changed = True
             if not changed:
                 break
-
-    def _restart(
-        self,
-        L: _Layer,
-        cands: dict[tuple[int, int], _Candidate],
-        xs: NDArray,
-        ys: NDArray,
-        z: float,
-        R: NDArray,
-        rng: np.random.Generator,
-    ) -> None:
-        """Random seeds (uniform in the limits) for the points still AT_LIMIT.
-
-        (UNREACHABLE points had their probes already.)"""
-        if self.restarts == 0:
-            return
-        lo, hi = np.asarray(self.arm.lower), np.asarray(self.arm.upper)
-        for ix, iy in np.argwhere(L.status == Status.AT_LIMIT):
-            p = np.array([xs[ix], ys[iy], z])
-            here = cands[ix, iy]
-            seeds = [rng.uniform(lo, hi) for _ in range(self.restarts)]
-            spent = 0
-            for s in seeds:  # any solution away from the limits beats an AT_LIMIT one
-                c, more = self.best_of(p, R, [s], here)
-                spent += more
-                if c is not None:
-                    self._store(L, cands, ix, iy, c)
-                    here = c
-                    if c.rank == 2 and self.redundancy == "first":
-                        break
-            L.iters[ix, iy] += spent
 
 
 def _same_branch(a: NDArray, b: NDArray) -> bool:

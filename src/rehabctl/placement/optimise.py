@@ -46,10 +46,10 @@ from scipy.optimize import differential_evolution, minimize
 from .._validate import positive
 from ..errors import ParameterError
 from .arm import as_arm
-from .maps import LayerSolver, PayloadMap
-from .payload import Status
+from .maps import INDEX_FIELDS, LayerSolver, PayloadMap
+from .payload import Status, has_value
 
-INDICES = ("payload", "payload-eq3", "manipulability")
+INDICES = tuple(INDEX_FIELDS)
 INTERPOLATIONS = ("corner-min", "linear")
 #: the score of a placement with infeasible points is −PENALTY·(1 + infeasible fraction)
 PENALTY = 1e6
@@ -499,13 +499,9 @@ class PathEvaluation:
 
     def pi(self, index: str = "payload", include_at_limit: bool = False) -> float | None:
         """min over the path, or None if some point has no value."""
-        ok = self.status == Status.OK
-        if include_at_limit:
-            ok |= self.status == Status.AT_LIMIT
-        if not np.all(ok):
+        if not np.all(has_value(self.status, include_at_limit)):
             return None
-        v = {"payload": self.fz_down, "payload-eq3": self.fz_eq3}.get(index, self.manipulability)
-        return float(np.min(v))
+        return float(np.min(getattr(self, INDEX_FIELDS.get(index, "manipulability"))))
 
 
 def evaluate_path(
@@ -543,9 +539,7 @@ def evaluate_path(
     last: NDArray | None = None
     for k in range(n):
         seeds = corners[k] + ([last] if last is not None else [])
-        c, _ = solver.best_of(P[k], R, seeds) if seeds else (None, 0)
-        if c is None or c.rank < 2:
-            c = solver.best_of(P[k], R, [home], c)[0] or c
+        c, _ = solver.solve_point(P[k], R, seeds, home)
         if c is None or c.rank < 0:
             continue
         out.status[k] = c.status

@@ -80,10 +80,8 @@ def _read_table(f: _FsPath) -> NDArray:
 
 
 def _read_rehabctl_path(f: _FsPath, n: int) -> NDArray:
-    try:
-        from ..paths import Path as ExercisePath
-    except ImportError as exc:  # pragma: no cover - the paths package is part of rehabctl
-        raise ParameterError("reading .json paths needs rehabctl.paths") from exc
+    from ..paths import Path as ExercisePath
+
     path = ExercisePath.load(f)
     m = int(n) + (1 if path.closed else 0)
     _, pts = path.sample(m)
@@ -100,38 +98,23 @@ def figure_eight(
     """The reproduction's exercise: a horizontal figure-eight (lemniscate of Gerono,
     ``width`` × ``height`` m) sampled evenly in arc length, and a description of its source.
 
-    Uses :mod:`rehabctl.paths` (a noise-free simulated demonstration fitted with the smoothing
-    spline and arc-length parameterised, as a therapist's recording would be) when it is
-    available, else the analytic curve resampled by arc length.
+    It is a noise-free simulated demonstration (:mod:`rehabctl.paths`) fitted with the
+    smoothing spline and arc-length parameterised, as a therapist's recording would be.
     """
-    try:
-        from ..paths import figure_eight_demonstration, path_from_demonstration
-    except ImportError:
-        figure_eight_demonstration = None
+    from ..paths import figure_eight_demonstration, path_from_demonstration
+
     c = tuple(float(v) for v in center)
-    if figure_eight_demonstration is not None:
-        demo = figure_eight_demonstration(
-            width=width, height=height, center=c, plane="horizontal", noise=0.0, seed=0
-        )
-        path = path_from_demonstration(demo.positions, demo.sample_period, closed=True)
-        _, pts = path.sample(int(n_points) + 1)
-        info = {
-            "source": "rehabctl.paths.figure_eight_demonstration (noise 0) → "
-            "path_from_demonstration (closed), sampled evenly in arc length",
-            "length_m": float(path.length),
-        }
-        return path_points(pts[: int(n_points)]), {**info, **_describe(width, height, c)}
-    th = np.linspace(0.0, 2 * np.pi, 4000, endpoint=False)
-    dense = np.column_stack(
-        [
-            c[0] + 0.5 * width * np.cos(th),
-            c[1] + 0.5 * height * np.sin(2 * th),
-            np.full_like(th, c[2]),
-        ]
+    demo = figure_eight_demonstration(
+        width=width, height=height, center=c, plane="horizontal", noise=0.0, seed=0
     )
-    pts = resample(dense, int(n_points), closed=True)
-    info = {"source": "analytic lemniscate of Gerono resampled by arc length"}
-    return pts, {**info, **_describe(width, height, c)}
+    path = path_from_demonstration(demo.positions, demo.sample_period, closed=True)
+    _, pts = path.sample(int(n_points) + 1)
+    info = {
+        "source": "rehabctl.paths.figure_eight_demonstration (noise 0) → "
+        "path_from_demonstration (closed), sampled evenly in arc length",
+        "length_m": float(path.length),
+    }
+    return path_points(pts[: int(n_points)]), {**info, **_describe(width, height, c)}
 
 
 def _describe(width: float, height: float, center: tuple[float, float, float]) -> dict[str, Any]:

@@ -67,9 +67,13 @@ class Status(IntEnum):
     OVERLOAD = 4  #: reached, but |g_i| > τ_max,i: the arm cannot hold itself
     UNBOUNDED = 5  #: reached, every |J_{3,i}| ≤ ε: no joint limits F_z (singular posture)
 
-    @property
-    def has_value(self) -> bool:
-        return self in (Status.OK, Status.AT_LIMIT)
+
+def has_value(status: ArrayLike, include_at_limit: bool = True) -> NDArray:
+    """Where :class:`Status` codes ``status`` have a value: OK, and AT_LIMIT unless
+    ``include_at_limit`` is False (a boolean array of ``status``'s shape)."""
+    s = np.asarray(status)
+    ok = s == Status.OK
+    return ok | (s == Status.AT_LIMIT) if include_at_limit else ok
 
 
 @dataclass(frozen=True)
@@ -130,8 +134,8 @@ class PayloadPoint:
     q: NDArray  #: arm configuration [rad]
     position: NDArray  #: grip point [m]
     rotation: NDArray  #: grip frame (3×3)
-    fz_down: float  #: F_z,max, downward load [N] (NaN unless ``status.has_value``)
-    fz_eq3: float  #: eq. (3) as printed [N] (NaN unless ``status.has_value``)
+    fz_down: float  #: F_z,max, downward load [N] (NaN unless :func:`has_value`)
+    fz_eq3: float  #: eq. (3) as printed [N] (NaN unless :func:`has_value`)
     binding_joint: int  #: the joint whose limit sets F_z,max (−1 if none)
     manipulability: float  #: √det(J Jᵀ)
     gravity: NDArray  #: g(q) [N·m]
