@@ -76,6 +76,8 @@ class VirtualDynamics(ABC):
         p = ca.SX.sym("p", self.n_params)
         t = self.terms(th, dth, p)
         th1, dth1 = self.zoh_step(th, dth, u, dt, p)
+        lo, hi = ca.DM(self.bounds.lower), ca.DM(self.bounds.upper)
+        th1, dth1 = VirtualBounds.apply(th1, dth1, lo, hi)  # the rule the kernels use
         return ca.Function(
             "dynamics", [th, dth, u, dt, p], [t.M, t.bias, t.acceleration(u), th1, dth1]
         )
@@ -100,12 +102,7 @@ class VirtualDynamics(ABC):
         uu = runtime_vector("u", u, self.n)
         h = time_step(dt)
         out = self._numeric(th, dth, uu, h, self.params)
-        th1 = np.array(out[3]).ravel()
-        dth1 = np.array(out[4]).ravel()
-        lo, hi = self.bounds.lower, self.bounds.upper
-        th1c = np.clip(th1, lo, hi)
-        blocked = ((th1c >= hi) & (dth1 > 0)) | ((th1c <= lo) & (dth1 < 0))
-        return th1c, np.where(blocked, 0.0, dth1)
+        return np.array(out[3]).ravel(), np.array(out[4]).ravel()
 
 
 class MassDamper(VirtualDynamics):
