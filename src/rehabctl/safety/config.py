@@ -83,19 +83,6 @@ def _count(name: str, value: Any) -> int:
     return int(value)
 
 
-def _num(
-    name: str,
-    value: Any,
-    low: float,
-    high: float,
-    *,
-    low_open: bool = False,
-    allow_inf: bool = False,
-) -> float:
-    """A number in [low, high] (``(low, high]`` with ``low_open``); +inf only if allowed."""
-    return scalar(name, value, low=low, high=high, low_open=low_open, allow_inf=allow_inf)
-
-
 @dataclass(frozen=True, eq=False)
 class LimiterGains:
     """Gains of the output limiter, derived from a :class:`SafetyConfig` (module docstring)."""
@@ -173,7 +160,7 @@ class SafetyConfig:
             raise ParameterError(f"'n' must be a positive integer, got {n!r}")
         s = object.__setattr__
         s(self, "n", int(n))
-        dt = _num("cycle_time", self.cycle_time, 0.0, 0.1, low_open=True)
+        dt = scalar("cycle_time", self.cycle_time, low=0.0, high=0.1, low_open=True)
         s(self, "cycle_time", dt)
         lo = _vec("lower", self.lower, n, low=-math.inf, low_open=False)
         hi = _vec("upper", self.upper, n, low=-math.inf, low_open=False)
@@ -208,20 +195,24 @@ class SafetyConfig:
         s(
             self,
             "max_correction",
-            _num("max_correction", self.max_correction, 0.0, 1e12, low_open=True),
+            scalar("max_correction", self.max_correction, low=0.0, high=1e12, low_open=True),
         )
-        s(self, "soft_start_time", _num("soft_start_time", self.soft_start_time, 0.0, 1e6))
+        s(
+            self,
+            "soft_start_time",
+            scalar("soft_start_time", self.soft_start_time, low=0.0, high=1e6),
+        )
         s(
             self,
             "soft_start_damping",
             _vec("soft_start_damping", self.soft_start_damping, n, low_open=False),
         )
         if self.tank_energy is not None:
-            e0 = _num("tank_energy", self.tank_energy, 0.0, 1e12)
+            e0 = scalar("tank_energy", self.tank_energy, low=0.0, high=1e12)
             s(self, "tank_energy", e0)
-            emax = _num("tank_max", self.tank_max, e0, math.inf, allow_inf=True)
+            emax = scalar("tank_max", self.tank_max, low=e0, high=math.inf, allow_inf=True)
             s(self, "tank_max", emax)
-        s(self, "tank_refill", _num("tank_refill", self.tank_refill, 0.0, 1.0))
+        s(self, "tank_refill", scalar("tank_refill", self.tank_refill, low=0.0, high=1.0))
         tol_x = hi - lo if self.tracking_tolerance is None else self.tracking_tolerance
         tol_v = 2.0 * V if self.velocity_tolerance is None else self.velocity_tolerance
         s(self, "tracking_tolerance", _vec("tracking_tolerance", tol_x, n))
@@ -253,7 +244,7 @@ class SafetyConfig:
             kb = kb_max
         else:
             lim = float(np.min(kb_max))
-            rate = _num("stop_rate", self.stop_rate, 0.0, lim, low_open=True)
+            rate = scalar("stop_rate", self.stop_rate, low=0.0, high=lim, low_open=True)
             object.__setattr__(self, "stop_rate", rate)
             kb = np.full_like(V, rate)
         # braking: reach the curve a = clip(-k_b v, ±A), decelerate at A down to A/k_b, then
@@ -284,6 +275,12 @@ class SafetyConfig:
     @property
     def tank_enabled(self) -> bool:
         return self.tank_energy is not None
+
+    @property
+    def margin_bounds(self) -> tuple[NDArray, NDArray]:
+        """(lower + ε, upper − ε): the bounds less the braking margin (where a start is allowed)."""
+        m = self.gains.margin
+        return self.lower + m, self.upper - m
 
     @property
     def operator_force_bound(self) -> NDArray:

@@ -64,7 +64,6 @@ from .filter import (
     _mode_bits,
     apply_reset,
     guard,
-    initial_state,
     limit,
     param_vector,
     proposal_ok,
@@ -264,8 +263,7 @@ class SafeController(_FilterBase):
 
         def accel(th, dth, u=None):
             u, aux = force(th, dth, u)
-            d = ctrl.dynamics.terms(th, dth, p_dyn)
-            return ca.mtimes(d.Minv, u - d.bias), aux
+            return ctrl.dynamics.terms(th, dth, p_dyn).acceleration(u), aux
 
         # stage 1 from linearity in τ (exact unless the law saturates itself; the net and the
         # finite check below see the value actually used)
@@ -340,10 +338,7 @@ class SafeController(_FilterBase):
         g = self._gamma_default if gamma is None else float(gamma)
         if not 0.0 <= g <= 1.0:
             raise ParameterError(f"'gamma' must be in [0, 1], got {gamma!r}")
-        self._state = initial_state(self.config, theta0, g)
-        self.events.clear()
-        self.cycle = 0
-        self._started = True
+        self._start(theta0, g)
 
     def step(
         self,
@@ -375,11 +370,7 @@ class SafeController(_FilterBase):
         status = k.call(
             self._state, wrench, float(sample_id), th, dth, float(g), float(stop), float(reset)
         )
-        if status:
-            self._kernel_fault(status)
-        else:
-            self._state = k.outputs["state"]
-            self.events.record_flags(k.outputs["flags"], self.cycle)
+        self._commit(k, status)
         self.cycle += 1
         return self.command
 
@@ -398,18 +389,10 @@ class SafeController(_FilterBase):
         (:data:`OUTPUTS`, ``flags`` and ``trace``: the state after each cycle).
         """
         self._require_started()
-        n = self.n
-        res = self._k.rollout(self._state.copy(), inputs)  # (y, status[, state])
-        y, status = res[0], res[1]
+        y, status, _ = self._k.rollout(self._state.copy(), inputs)
         if status:
             raise NumericalError(f"safety rollout failed with status {status}")
-        out, off = {}, 0
-        for name in OUTPUTS:
-            out[name] = y[:, off : off + n]
-            off += n
-        nf = 2 * N_KERNEL_KINDS
-        out["flags"] = y[:, off : off + nf]
-        out["trace"] = y[:, off + nf :]
+        out = split_outputs(y, self.n)
         self.events.ingest(out["flags"], self.cycle)
         self.cycle += len(inputs)
         if len(inputs):
@@ -434,6 +417,19 @@ class SafeController(_FilterBase):
             f"SafeController(n={self.n}, mode={self.mode.name}, "
             f"controller={self.controller!r}, backend={self.backend!r})"
         )
+
+
+def split_outputs(y: NDArray, n: int) -> dict[str, NDArray]:
+    """Per-cycle rollout outputs (steps, ·) → named columns (views): :data:`OUTPUTS` (n each),
+    ``flags`` (2K) and ``trace`` (the state after each cycle)."""
+    out, off = {}, 0
+    for name in OUTPUTS:
+        out[name] = y[:, off : off + n]
+        off += n
+    nf = 2 * N_KERNEL_KINDS
+    out["flags"] = y[:, off : off + nf]
+    out["trace"] = y[:, off + nf :]
+    return out
 
 
 def pack_inputs(

@@ -160,7 +160,10 @@ class EventLog:
     def record_flags(self, flags: NDArray, cycle: int) -> None:
         """Record one cycle's kernel ``flags`` port (K activity flags, then K values)."""
         k = N_KERNEL_KINDS
-        for i in np.flatnonzero(flags[:k]):
+        act = flags[:k]
+        if not np.count_nonzero(act):
+            return  # a quiet cycle allocates nothing
+        for i in np.flatnonzero(act):
             self.record(EventKind(int(i)), cycle, float(flags[k + i]))
 
     def ingest(self, flags: NDArray, cycle0: int) -> None:

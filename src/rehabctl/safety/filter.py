@@ -63,7 +63,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
-from ..kernels import KernelSpec, Port, build, export_c
+from ..kernels import Kernel, KernelSpec, Port, build, export_c
 from .config import MAX_SAMPLE_ID, SafetyConfig
 from .events import N_KERNEL_KINDS, EventKind, EventLog, Mode, StopReason
 
@@ -147,11 +147,12 @@ def param_layout(n: int) -> Layout:
 def param_vector(cfg: SafetyConfig) -> NDArray:
     """The numeric parameter vector of ``cfg`` in :func:`param_layout` order."""
     g = cfg.gains
+    lo_m, hi_m = cfg.margin_bounds
     vals = {
         "lo": cfg.lower,
         "hi": cfg.upper,
-        "lo_m": cfg.lower + g.margin,
-        "hi_m": cfg.upper - g.margin,
+        "lo_m": lo_m,
+        "hi_m": hi_m,
         "V": cfg.velocity_limit,
         "A": cfg.acceleration_limit,
         "J": g.jerk_step,
@@ -193,8 +194,7 @@ def initial_state(cfg: SafetyConfig, theta0: ArrayLike, gamma: float = 1.0) -> N
     th = np.array(theta0, dtype=float)
     if th.shape != (n,) or not np.all(np.isfinite(th)):
         raise ParameterError(f"'theta0' must be {n} finite numbers, got {theta0!r}")
-    lo = cfg.lower + cfg.gains.margin
-    hi = cfg.upper - cfg.gains.margin
+    lo, hi = cfg.margin_bounds
     if np.any(th < lo) or np.any(th > hi):
         raise ParameterError(
             f"'theta0' must lie within the bounds less the braking margin, i.e. in "
@@ -215,14 +215,6 @@ def _b(c: ca.SX) -> ca.SX:
     return ca.if_else(c, 1.0, 0.0)
 
 
-def _all(c: ca.SX) -> ca.SX:
-    return ca.sum1(_b(c)) > c.shape[0] - 0.5
-
-
-def _any(c: ca.SX) -> ca.SX:
-    return ca.sum1(_b(c)) > 0.5
-
-
 def _min(a, b) -> ca.SX:
     """min(a, b) as a compare and select (C99 ``fmin`` is a libm call, ~10× slower here).
 
@@ -238,17 +230,6 @@ def _max(a, b) -> ca.SX:
 
 def _clip(x, lo, hi) -> ca.SX:
     return _min(_max(x, lo), hi)
-
-
-def _mmax(x: ca.SX) -> ca.SX:
-    """Largest entry of a column vector (a balanced tree of compares)."""
-    items = [x[i] for i in range(x.shape[0])]
-    while len(items) > 1:
-        nxt = [_max(items[i], items[i + 1]) for i in range(0, len(items) - 1, 2)]
-        if len(items) % 2:
-            nxt.append(items[-1])
-        items = nxt
-    return items[0]
 
 
 class Flags:
@@ -270,10 +251,6 @@ class Flags:
             return
         self.active[i] = _max(self.active[i], _b(cond))
         self.value[i] = self.value[i] + ca.if_else(cond, value, 0.0)
-
-    def update(self, other: Flags) -> None:
-        self.active.update(other.active)
-        self.value.update(other.value)
 
     def vector(self) -> ca.SX:
         k = N_KERNEL_KINDS
@@ -433,7 +410,7 @@ def limit(
     pos_lo = -(P["r2"] * (x - P["lo_m"]) + P["two_r"] * v) * P["inv_1rho"]
     U = _min(_min(_min(A, a + J), vel_hi), pos_hi)
     L = _max(_max(_max(-A, a - J), vel_lo), pos_lo)
-    a_c = _min(_max(a_des, L), U)  # U wins if rounding ever made L > U
+    a_c = _clip(a_des, L, U)  # U wins if rounding ever made L > U
     # the braking's last step: v → 0 exactly when that is jerk- and acceleration-feasible
     snap = ca.logic_and(
         stopping, ca.logic_and(ca.fabs(v) <= P["Jdt"], ca.fabs(v * P["inv_dt"] + a) <= J)
@@ -518,6 +495,23 @@ class _FilterBase:
         """(net, positive part) of the energy the controller's correction injected [J]."""
         return float(self._get("w_net")[0]), float(self._get("w_pos")[0])
 
+    def _start(self, theta0: ArrayLike, gamma: float = 1.0) -> None:
+        """Start at rest at θ₀ with constraint strength γ (the body of the ``reset`` methods)."""
+        self._state = initial_state(self.config, theta0, gamma)
+        self.events.clear()
+        self.cycle = 0
+        self._started = True
+
+    def _commit(self, kernel: Kernel, status: int) -> bool:
+        """Take a kernel call's result: its output state and events, or on a failed call
+        (``status`` ≠ 0) :meth:`_kernel_fault`. Returns whether the call succeeded."""
+        if status:
+            self._kernel_fault(status)
+            return False
+        self._state = kernel.outputs["state"]
+        self.events.record_flags(kernel.outputs["flags"], self.cycle)
+        return True
+
     def _kernel_fault(self, status: int) -> None:
         """Last resort if a kernel ever fails: freeze the command at rest (never NaN)."""
         sl = self.state_layout.slices
@@ -584,7 +578,7 @@ class SafetyFilter(_FilterBase):
         st, w_g, b_x, bits = guard(P, st, w, sid, thm, dthm, stop, fl)
         st = supervise(st, bits, fl)
         run, _, _ = _mode_bits(st["mode"])
-        v_c = _min(_max(st["v"], -P["V"]), P["V"])
+        v_c = _clip(st["v"], -P["V"], P["V"])
         tau = ca.if_else(run, w_g - b_x * v_c, 0.0)
         f_guard = ca.Function(
             "guard", [s, w, sid, thm, dthm, stop, reset, p], [lay.pack(st), tau, fl.vector()]
@@ -632,10 +626,7 @@ class SafetyFilter(_FilterBase):
     def reset(self, theta0: ArrayLike) -> None:
         """Start at rest at θ₀ (setup only: this jumps the command; the ``reset`` input of
         :meth:`guard` is the real-time way and is honoured only at rest)."""
-        self._state = initial_state(self.config, theta0)
-        self.events.clear()
-        self.cycle = 0
-        self._started = True
+        self._start(theta0)
 
     @property
     def params(self) -> NDArray:
@@ -657,23 +648,15 @@ class SafetyFilter(_FilterBase):
         th = self._get("x") if theta is None else theta
         dth = self._get("v") if dtheta is None else dtheta
         status = k.call(self._state, wrench, float(sample_id), th, dth, float(stop), float(reset))
-        if status:
-            self._kernel_fault(status)
+        if not self._commit(k, status):
             return np.zeros(self.n)
-        self._state = k.outputs["state"]
-        self.events.record_flags(k.outputs["flags"], self.cycle)
         return k.outputs["tau"].copy()
 
     def limit(self, theta: ArrayLike, dtheta: ArrayLike) -> tuple[NDArray, NDArray]:
         """Limit the controller's proposal; returns the command (θ, θ̇) (new arrays)."""
         self._require_started()
         k = self._k_limit
-        status = k.call(self._state, theta, dtheta)
-        if status:
-            self._kernel_fault(status)
-        else:
-            self._state = k.outputs["state"]
-            self.events.record_flags(k.outputs["flags"], self.cycle)
+        self._commit(k, k.call(self._state, theta, dtheta))
         self.cycle += 1
         return self.command
 

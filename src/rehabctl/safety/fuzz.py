@@ -26,19 +26,9 @@ from numpy.typing import NDArray
 
 from ..kernels import KernelSpec, Port, build
 from .config import MAX_SAMPLE_ID, SafetyConfig
+from .controller import SafeController, pack_inputs, split_outputs
 from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
-from .filter import (
-    Flags,
-    SafetyFilter,
-    _b,
-    _mode_bits,
-    apply_reset,
-    guard,
-    limit,
-    proposal_ok,
-    state_layout,
-    supervise,
-)
+from .filter import SafetyFilter, _max, initial_state, proposal_ok, state_layout
 
 WRENCH_KINDS = (
     "smooth",  # band-limited forces within the rated force
@@ -183,44 +173,34 @@ class FilterHarness:
         cfg = filt.config
         n = cfg.n
         lay, play = filt.state_layout, filt.param_layout
+        f_guard, f_limit = filt.functions()
         s = ca.SX.sym("state", lay.size)
         # per cycle: wrench, sample id, reading offsets (θ, θ̇), stop, reset, disturbance (θ, θ̇)
         w = ca.SX.sym("w", 5 * n + 3)
         p = ca.SX.sym("p", play.size)
-        P = play.unpack(p)
         wrench, sid = w[:n], w[n]
         rel_x, rel_v = w[n + 1 : 2 * n + 1], w[2 * n + 1 : 3 * n + 1]
         stop, reset = w[3 * n + 1], w[3 * n + 2]
         dx, dv = w[3 * n + 3 : 4 * n + 3], w[4 * n + 3 : 5 * n + 3]
-        fl = Flags()
-        st = apply_reset(P, lay.unpack(s), reset, fl)
-        st, w_g, b_x, bits = guard(P, st, wrench, sid, st["x"] + rel_x, st["v"] + rel_v, stop, fl)
-        st = supervise(st, bits, fl)
-        run, _, _ = _mode_bits(st["mode"])
-        tau = ca.if_else(run, w_g - b_x * st["v"], 0.0)
+        x0, v0 = s[lay.slices["x"]], s[lay.slices["v"]]  # as after a reset (x kept, v is ±0)
+        s1, tau, fl1 = f_guard(s, wrench, sid, x0 + rel_x, v0 + rel_v, stop, reset, p)
+        x1, v1 = s1[lay.slices["x"]], s1[lay.slices["v"]]
         m, b = np.asarray(mass, float), np.asarray(damping, float)
         dt = cfg.cycle_time
         decay = np.exp(-b / m * dt)
         phi = (1.0 - decay) * m / b
-        th_p = st["x"] + phi * st["v"] + (dt - phi) * tau / b + dx
-        dth_p = decay * st["v"] + (1.0 - decay) * tau / b + dv
+        th_p = x1 + phi * v1 + (dt - phi) * tau / b + dx
+        dth_p = decay * v1 + (1.0 - decay) * tau / b + dv
+        s2, x2, v2, fl2 = f_limit(s1, th_p, dth_p, p)
         ok = proposal_ok(th_p, dth_p)
-        st = supervise(st, float(StopReason.CONTROLLER) * _b(ca.logic_not(ok)), fl)
-        fl.set(EventKind.CONTROLLER_FAULT, ca.logic_not(ok))
-        st = limit(P, st, th_p, dth_p, ok, fl)
+        k = N_KERNEL_KINDS  # merged flags: active if either stage was, values added
+        flags = ca.vertcat(_max(fl1[:k], fl2[:k]), fl1[k:] + fl2[k:])
         y = ca.vertcat(
-            st["x"],
-            st["v"],
-            tau,
-            tau,
-            ca.if_else(ok, th_p, st["x"]),
-            ca.if_else(ok, dth_p, st["v"]),
-            fl.vector(),
-            lay.pack(st),
+            x2, v2, tau, tau, ca.if_else(ok, th_p, x2), ca.if_else(ok, dth_p, v2), flags, s2
         )
         spec = KernelSpec(
             "harness",
-            ca.Function("harness", [s, w, p], [lay.pack(st), y]),
+            ca.Function("harness", [s, w, p], [s2, y]),
             (Port("state", lay.size), Port("w", 5 * n + 3, finite=False)),
             (Port("state", lay.size), Port("y", int(y.shape[0]))),
             play.size,
@@ -242,51 +222,29 @@ class FilterHarness:
                 sc.disturbance,
             ]
         )
-        res = self.kernel.rollout(state0, w)  # (y, status[, state]) across versions
-        y, status = res[0], res[1]
-        return split_outputs(y, self.filter.n, status)
+        y, status, _ = self.kernel.rollout(state0, w)
+        # the controller's column layout, with the rollout status in front
+        return {"status": np.array(status), **split_outputs(y, self.filter.n)}
 
 
-def split_outputs(y: NDArray, n: int, status: int = 0) -> dict[str, NDArray]:
-    """Per-cycle rollout outputs → named columns (same layout for harness and controller)."""
-    out, off = {"status": np.array(status)}, 0
-    for name in ("theta", "dtheta", "u", "tau", "theta_p", "dtheta_p"):
-        out[name] = y[:, off : off + n]
-        off += n
-    nf = 2 * N_KERNEL_KINDS
-    out["flags"] = y[:, off : off + nf]
-    out["trace"] = y[:, off + nf :]
-    return out
+def _bad_offset(x: NDArray) -> NDArray:
+    """Entries of a reading offset that are adversarial (NaN, ±inf or beyond 1e6)."""
+    return ~np.isfinite(x) | (np.abs(x) > 1e6)
 
 
 def readings_bad(sc: Scenario) -> NDArray:
     """Cycles whose reading offset is adversarial (NaN, ±inf or beyond 1e6)."""
-    bad = ~np.isfinite(sc.theta_m) | (np.abs(sc.theta_m) > 1e6)
-    bad |= ~np.isfinite(sc.dtheta_m) | (np.abs(sc.dtheta_m) > 1e6)
-    return bad.any(axis=1)
+    return (_bad_offset(sc.theta_m) | _bad_offset(sc.dtheta_m)).any(axis=1)
 
 
 def controller_inputs(sc: Scenario, command0: tuple[NDArray, NDArray]) -> NDArray:
     """Rollout inputs for a :class:`SafeController`: readings are absolute there, so an
     offset scenario becomes 'reading = a point in the workspace' (valid under the default
     tolerance) unless the offset is adversarial (NaN/±inf/1e9, kept as is)."""
+    th = np.where(_bad_offset(sc.theta_m), sc.theta_m, command0[0])
+    dth = np.where(_bad_offset(sc.dtheta_m), sc.dtheta_m, 0.0)
     n = sc.wrench.shape[1]
-    x0 = command0[0]
-    bad_x = ~np.isfinite(sc.theta_m) | (np.abs(sc.theta_m) > 1e6)
-    bad_v = ~np.isfinite(sc.dtheta_m) | (np.abs(sc.dtheta_m) > 1e6)
-    th = np.where(bad_x, sc.theta_m, x0)
-    dth = np.where(bad_v, sc.dtheta_m, 0.0)
-    z = sc.stop[:, None], sc.reset[:, None]
-    return np.hstack(
-        [
-            sc.wrench,
-            sc.sample_id[:, None],
-            th.reshape(-1, n),
-            dth.reshape(-1, n),
-            sc.gamma[:, None],
-            *z,
-        ]
-    )
+    return pack_inputs(n, sc.wrench, sc.sample_id, th, dth, sc.gamma, sc.stop, sc.reset)
 
 
 # ----------------------------------------------------------------------------- invariants
@@ -492,8 +450,7 @@ class Target:
 
     def sample_x0(self, rng: np.random.Generator) -> NDArray:
         cfg = self.config
-        lo = cfg.lower + cfg.gains.margin
-        hi = cfg.upper - cfg.gains.margin
+        lo, hi = cfg.margin_bounds
         r = rng.uniform()
         if self.special and r < 0.25:
             return self.special[int(rng.integers(len(self.special)))]
@@ -506,8 +463,6 @@ class Target:
 
 
 def _controller_target(name, ctrl, cfg, special=()) -> Target:
-    from .controller import SafeController
-
     safe = SafeController(ctrl, cfg, backend="auto")
 
     def runner(sc: Scenario, x0: NDArray):
@@ -523,8 +478,6 @@ def _controller_target(name, ctrl, cfg, special=()) -> Target:
 
 
 def _filter_target(name, cfg, mass, damping) -> Target:
-    from .filter import initial_state
-
     harness = FilterHarness(SafetyFilter(cfg), mass, damping)
 
     def runner(sc: Scenario, x0: NDArray):
