@@ -104,6 +104,17 @@ def default_config(seed: int | None = None, robot: bool = True) -> CobotConfig:
     return replace(cfg, seed=cfg.seed if seed is None else int(seed))
 
 
+def condition_name(group: str, chi, delta, mass, damping, f_assist=0.0) -> str:
+    """The key of a condition: ``{group}_chi{χ}_delta{δ}_m{m}_b{b}`` (+ ``_fa{±F_a}``)."""
+    extra = f"_fa{f_assist:+g}" if f_assist else ""
+    return f"{group}_chi{chi:g}_delta{delta:g}_m{mass:g}_b{damping:g}{extra}"
+
+
+def n_workers(cfg: CobotConfig, n_specs: int) -> int:
+    """Processes for ``n_specs`` trials: ``cfg.workers``, at most the CPUs and the trials."""
+    return max(1, min(int(cfg.workers), os.cpu_count() or 1, n_specs))
+
+
 @dataclass(frozen=True)
 class TrialSpec:
     group: str  # "sweep", "light" or "assist"
@@ -117,11 +128,10 @@ class TrialSpec:
 
     @property
     def label(self) -> str:
-        extra = f"_fa{self.f_assist:+g}" if self.f_assist else ""
-        return (
-            f"{self.group}_chi{self.chi:g}_delta{self.delta:g}_m{self.mass:g}_b{self.damping:g}"
-            f"{extra}_r{self.rep}"
+        name = condition_name(
+            self.group, self.chi, self.delta, self.mass, self.damping, self.f_assist
         )
+        return f"{name}_r{self.rep}"
 
 
 def trial_specs(cfg: CobotConfig) -> list[TrialSpec]:
@@ -205,7 +215,6 @@ class TrialRunner:
     def run(self, spec: TrialSpec) -> dict:
         cfg = self.cfg
         fx = self.controller.fixture
-        fx.f_assist = 0.0
         fx.mass, fx.damping = spec.mass, spec.damping
         fx.chi, fx.delta = spec.chi, spec.delta
         fx.f_assist = spec.f_assist
@@ -327,7 +336,7 @@ def run_trials(
     summaries by label and the wall time of each group [s]."""
     results: dict[str, dict] = {}
     walls: dict[str, float] = {}
-    workers = max(1, min(int(cfg.workers), os.cpu_count() or 1, len(specs)))
+    workers = n_workers(cfg, len(specs))
     phases = [[s for s in specs if s.group == g] for g in GROUPS]
     phases = [p for p in phases if p]
 
@@ -369,7 +378,7 @@ def condition_metrics(results: dict[str, dict], specs: list[TrialSpec]) -> dict[
     for key, grp in itertools.groupby(sorted(specs, key=keyf), key=keyf):
         ms = [results[s.label]["metrics"] for s in grp]
         g, c, d, m, b, fa = key
-        name = f"{g}_chi{c:g}_delta{d:g}_m{m:g}_b{b:g}" + (f"_fa{fa:+g}" if fa else "")
+        name = condition_name(*key)
         pas = [x["passivity"] for x in ms]
         out[name] = {
             "group": g,
@@ -402,8 +411,7 @@ def condition_metrics(results: dict[str, dict], specs: list[TrialSpec]) -> dict[
 
 
 def _cond(per: dict, group: str, chi, delta, m, b, fa=0.0) -> dict:
-    name = f"{group}_chi{chi:g}_delta{delta:g}_m{m:g}_b{b:g}" + (f"_fa{fa:+g}" if fa else "")
-    return per[name]
+    return per[condition_name(group, chi, delta, m, b, fa)]
 
 
 def claims(
@@ -786,7 +794,7 @@ def run(
     total_wall = time.perf_counter() - t_all
     sim_s = sum(r["metrics"]["simulated_s"] for r in results.values())
     trial_wall = sum(r["metrics"]["wall_s"] for r in results.values())
-    workers = max(1, min(int(cfg.workers), os.cpu_count() or 1, len(specs)))
+    workers = n_workers(cfg, len(specs))
     metrics = {
         "conditions": per,
         "trials": {k: r["metrics"] for k, r in results.items()},

@@ -263,7 +263,7 @@ def _consistency(maps: dict[str, pl.PayloadMap]) -> dict:
     bad_values = 0
     eq3_above = 0
     for m in maps.values():
-        has = (m.status == pl.Status.OK) | (m.status == pl.Status.AT_LIMIT)
+        has = m.feasible(include_at_limit=True)
         bad_values += int(np.sum(has != np.isfinite(m.fz_down)))
         bad_values += int(np.sum(has != np.isfinite(m.fz_eq3)))
         eq3_above += int(np.sum(m.fz_eq3[has] > m.fz_down[has] + 1e-9))

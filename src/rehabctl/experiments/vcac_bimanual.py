@@ -348,14 +348,7 @@ def analyse(cfg: BimanualConfig, robot: Robot, ctrl, tr: Trace, mp: Trace | None
         metrics["max_abs_h_other_inverse_away_from_limits"] = (
             float(np.abs(mp.h[away]).max()) if away.any() else None
         )
-    return metrics, {
-        "contacts": contacts,
-        "windows": windows,
-        "lim": lim,
-        "free": free,
-        "pr": pr,
-        "pl": pl,
-    }
+    return metrics
 
 
 def _slice(tr: Trace, mask: np.ndarray) -> Trace:
@@ -519,7 +512,7 @@ def run(
     tr, snapshot, mp = run_virtual(
         cfg, robot, ctrl, con, op, inverse_ctrl=ctrl_mp, progress=progress
     )
-    metrics, _ = analyse(cfg, robot, ctrl, tr, mp, ctrl_mp)
+    metrics = analyse(cfg, robot, ctrl, tr, mp, ctrl_mp)
     return result(cfg, robot, con, op, tr, snapshot, metrics, mode="virtual")
 
 

@@ -15,40 +15,28 @@ exoskeleton tracks it. Every intervention is an event counted in ``metrics["safe
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
-import casadi as ca
 import numpy as np
 
-from ..kernels import KernelSpec, Port
-from ..kernels import build as build_kernels
 from ..safety import SafetyConfig, SafetyFilter
 from ..sim.exo import ExoGains, Exoskeleton
 from ..sim.virtual import TraceRecorder
-from .results import Claim
-from .vcac_bimanual import BimanualConfig, analyse, build, result
-from .vcac_ellipse_robot import interventions
+from .vcac_bimanual import (
+    BimanualConfig,
+    analyse,
+    build,
+    relative_coordinates,
+    result,
+    run_virtual,
+)
+from .vcac_ellipse_robot import safety_claim
 
 #: How far the filter's joint bounds lie outside the model's joint ranges [rad]: the virtual
 #: dynamics already stop each joint inelastically at its range (VirtualBounds), so the filter's
 #: bounds, with their braking zone (margin 2AΔt/r ≈ 9 mm plus the cascade's reach, < 5 mm at
 #: 1 rad/s), must lie outside them or the two would fight at every limit contact.
 BOUND_MARGIN = 0.05
-
-
-def operator_kernel(op):
-    t, q, dq, n = ca.SX.sym("t"), ca.SX.sym("q", 14), ca.SX.sym("dq", 14), ca.SX.sym("n", 12)
-    wr, wl, Jr, Jl = op.wrenches(t, q, dq, n)
-    tau = ca.vertcat(ca.mtimes(Jr.T, wr), ca.mtimes(Jl.T, wl))
-    spec = KernelSpec(
-        "bimanual_operator",
-        ca.Function("bimanual_operator", [t, q, dq, n, ca.SX.sym("p", 0)], [wr, wl, tau]),
-        (Port("t", 1), Port("q", 14), Port("dq", 14), Port("noise", 12)),
-        (Port("right", 6), Port("left", 6), Port("tau", 14)),
-        0,
-        doc="the two-hand operator's wrist wrenches and their joint torques",
-    )
-    return build_kernels([spec], np.zeros(0))["bimanual_operator"]
 
 
 def safety_config(cfg: BimanualConfig, robot) -> SafetyConfig:
@@ -105,12 +93,11 @@ def exo_trial(
 ):
     """The loop; returns (trace, log, snapshot, exo). ``log["safety"]`` is the filter's
     :meth:`EventLog.summary` (None with ``use_safety=False``, the pass-through reference)."""
-    gains = ExoGains()
-    exo = Exoskeleton(robot, gains, seed=cfg.seed + 1)
-    opk = operator_kernel(op)
+    exo = Exoskeleton(robot, ExoGains(), seed=cfg.seed + 1)
+    opk = op.kernel()
     steps = round(cfg.duration / cfg.dt)
     noise = op.noise_sequence(steps, cfg.dt, cfg.seed)
-    n = 14
+    n = robot.n
     rec = TraceRecorder(steps, cfg.dt, n, 6, extra={"q": n, "tau_true": n, "tau_meas": n})
     exo.reset(robot.home)
     filt = None
@@ -122,6 +109,8 @@ def exo_trial(
     ctrl.strength = 0.0
     i_on, i_off = round(cfg.t_on / cfg.dt), round(cfg.t_off / cfg.dt)
     out = (np.zeros(n), np.zeros(n))
+    wr, wl = opk.outputs["right"], opk.outputs["left"]  # rewritten by each call
+    step_info = ctrl.kernel("step").outputs["info"]  # (masked rows, saturated, at bound)
     for i in range(steps):
         if i == i_on:
             snapshot = con.snapshot(theta)
@@ -133,10 +122,10 @@ def exo_trial(
             ctrl.strength = 0.0
             if progress:
                 progress("object held (γ = 1)")
-        opk.call(i * cfg.dt, exo.q, exo.dq, noise[i])
-        wr, wl = opk.outputs["right"].copy(), opk.outputs["left"].copy()
+        q, dq = exo.q, exo.dq
+        opk.call(i * cfg.dt, q, dq, noise[i])
         tau_meas = exo.fused_torque()
-        tau = tau_meas if filt is None else filt.guard(tau_meas, float(i), exo.q, exo.dq)
+        tau = tau_meas if filt is None else filt.guard(tau_meas, float(i), q, dq)
         terms = ctrl.evaluate(theta, dtheta, tau)
         rec.record(
             i,
@@ -145,16 +134,14 @@ def exo_trial(
             dtheta,
             tau,
             terms,
-            q=exo.q,
+            q=q,
             tau_true=opk.outputs["tau"],
             tau_meas=tau_meas,
         )
         theta, dtheta = ctrl.step(theta, dtheta, tau, cfg.dt, out=out)
-        if filt is None:
-            theta, dtheta = theta.copy(), dtheta.copy()
-        else:
+        if filt is not None:
             theta, dtheta = filt.limit(theta, dtheta)
-        rec.mark_bound(i, ctrl.last_step_info["at_bound"])
+        rec.mark_bound(i, step_info[2])
         exo.apply(exo.track(theta, dtheta), wr, wl)
     tr = rec.trace(theta, dtheta)
     log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
@@ -166,14 +153,10 @@ def exo_trial(
 def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
     """Work of the constraint forces along Ω, dynamic vs Moore–Penrose inverse, on the
     virtual-only run of the same task (a property of the law, not of the exoskeleton)."""
-    from dataclasses import replace
-
-    from .vcac_bimanual import run_virtual
-
     _, con_v, ctrl_v, op_v = build(replace(cfg, inverse="dynamic", robot=False))
     _, _, ctrl_mp, _ = build(replace(cfg, inverse="moore-penrose", robot=False))
     tr, _, mp = run_virtual(cfg, robot, ctrl_v, con_v, op_v, inverse_ctrl=ctrl_mp)
-    m, _ = analyse(cfg, robot, ctrl_v, tr, mp, ctrl_mp)
+    m = analyse(cfg, robot, ctrl_v, tr, mp, ctrl_mp)
     if progress:
         progress("inverse comparison (virtual)")
     return {
@@ -185,15 +168,15 @@ def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
 
 def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
     robot, con, ctrl, op = build(cfg)
-    gains = ExoGains()
     scfg = safety_config(cfg, robot)
-    n = 14
     tr, log, snapshot, exo = exo_trial(cfg, robot, con, ctrl, op, scfg, progress=progress)
     if progress:
         progress("released")
-    metrics, _ = analyse(cfg, robot, ctrl, tr, None)
+    metrics = analyse(cfg, robot, ctrl, tr, None)
     err = np.abs(log["q"] - log["theta"])
     held = (tr.t >= cfg.t_on) & (tr.t < cfg.t_off)
+    # the physical hands: relative pose of the simulated exoskeleton w.r.t. the snapshot
+    rel_q = relative_coordinates(con, snapshot, log["q"][held][::10])
     metrics.update(
         {
             "joint_tracking_error_max_rad": float(err.max()),
@@ -202,27 +185,17 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
                 np.sqrt(np.mean((log["tau"] - log["tau_true"]) ** 2))
             ),
             "torque_saturated_steps": exo.saturated_steps,
-            "exo_gains": asdict(gains),
-            "physical_relative_pose_max_abs_h_held": None,
+            "exo_gains": asdict(exo.gains),
+            "physical_relative_pose_max_abs_h_held": float(np.abs(rel_q).max()),
             "safety": log["safety"],
         }
     )
-    # the physical hands: relative pose of the simulated exoskeleton w.r.t. the snapshot
-    from .vcac_bimanual import relative_coordinates
-
-    rel_q = relative_coordinates(con, snapshot, log["q"][held][::10])
-    metrics["physical_relative_pose_max_abs_h_held"] = float(np.abs(rel_q).max())
     metrics.update(inverse_comparison(cfg, robot, progress))
-    extra = {f"q_{j + 1}": log["q"][:, j] for j in range(n)}
-    fired = interventions(log["safety"])
-    claim = Claim(
-        "the nominal trial needs no safety intervention (the filter's limits lie above the "
-        "task's envelope; every event of an intervention kind would be counted)",
-        not fired,
-        f"{log['safety']['events']} events"
-        + (f" ({', '.join(f'{k} ×{c}' for k, c in fired.items())})" if fired else "")
-        + f"; no soft start; joint bounds the model's ranges ± {BOUND_MARGIN} rad",
-        "issue: safety layer, events",
+    extra = {f"q_{j + 1}": log["q"][:, j] for j in range(robot.n)}
+    claim = safety_claim(
+        "the nominal trial needs",
+        {"": log["safety"]},
+        f"; no soft start; joint bounds the model's ranges ± {BOUND_MARGIN} rad",
     )
     res = result(
         cfg,

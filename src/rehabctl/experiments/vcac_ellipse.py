@@ -147,6 +147,17 @@ def restoring_is_state_function(ctrl: VirtualConstraintController, tr: Trace, ga
     return worst
 
 
+def restoring_check(ctrl: VirtualConstraintController, traces: dict[float, Trace], gammas) -> float:
+    """:func:`restoring_is_state_function` over the γ > 0 on the first one's trace (0 if fewer
+    than two)."""
+    positive = [g for g in gammas if g > 0]
+    return (
+        restoring_is_state_function(ctrl, traces[positive[0]], positive)
+        if len(positive) > 1
+        else 0.0
+    )
+
+
 def run(
     cfg: EllipseConfig | None = None, progress: Callable[[str], None] | None = None
 ) -> ExperimentResult:
@@ -167,12 +178,7 @@ def run(
         if progress:
             progress(f"γ = {g}")
     per = {f"{g:g}": trial_metrics(traces[g], cfg, target, con) for g in cfg.gammas}
-    positive = [g for g in cfg.gammas if g > 0]
-    worst_restoring = (
-        restoring_is_state_function(ctrl, traces[positive[0]], positive)
-        if len(positive) > 1
-        else 0.0
-    )
+    worst_restoring = restoring_check(ctrl, traces, cfg.gammas)
     metrics = {"per_gamma": per, "restoring_state_function_max_diff_N": worst_restoring}
     return ExperimentResult(
         name=NAME,
@@ -265,9 +271,6 @@ def claims(per: dict, cfg: EllipseConfig, worst_restoring: float) -> list[Claim]
             )
         )
     return out
-
-
-COLORS = {0.0: "#1f77b4", 0.3: "#2ca02c", 0.7: "#ff7f0e", 1.0: "#d62728"}
 
 
 def figure4(traces: dict[float, Trace], cfg: EllipseConfig):

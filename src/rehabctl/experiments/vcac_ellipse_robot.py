@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import constraints
 from ..robots import ur10
-from ..safety import EventKind, SafetyConfig, SafetyFilter
+from ..safety import SafetyConfig, SafetyFilter
 from ..sim.arm import ArmGains, TaskSpaceArm
 from ..sim.virtual import TraceRecorder
 from .results import Claim, ExperimentResult
@@ -36,17 +36,13 @@ from .vcac_ellipse import (
     distance_to,
     figure4,
     figure5,
-    restoring_is_state_function,
+    restoring_check,
     trial_metrics,
 )
 
 #: world position of the task frame: the ellipses' centre sits at the UR10's home grip point
 #: (0.688, 0.164, 0.597) m, 0.7 m in front of the base, tool pointing down.
 TASK_ORIGIN = (0.688, 0.164 + 0.45, 0.597)
-
-#: Kinds that are not an intervention on nominal data (none: no soft start is configured, so
-#: every event of a nominal trial is the filter changing a signal).
-NON_INTERVENTION_KINDS: frozenset[EventKind] = frozenset()
 
 
 def safety_config(cfg: EllipseConfig) -> SafetyConfig:
@@ -90,14 +86,35 @@ def safety_config(cfg: EllipseConfig) -> SafetyConfig:
     )
 
 
-def interventions(summary: dict, allowed: frozenset[EventKind] = NON_INTERVENTION_KINDS) -> dict:
-    """Episodes per kind of intervention in an :meth:`EventLog.summary` (kinds with any)."""
-    skip = {k.name for k in allowed}
-    return {
-        name: c["events"]
-        for name, c in summary["by_kind"].items()
-        if name not in skip and (c["events"] or c["cycles"])
-    }
+def interventions(summary: dict) -> dict:
+    """Episodes per kind of intervention in an :meth:`EventLog.summary` (it lists the kinds
+    with any; no soft start is configured, so every event of a nominal trial is the filter
+    changing a signal)."""
+    return {n: c["events"] for n, c in summary["by_kind"].items()}
+
+
+def safety_claim(subject: str, summaries: dict[str, dict], suffix: str) -> Claim:
+    """The claim that nominal trials need no safety intervention.
+
+    Args:
+        subject: the claim's subject with its verb ("nominal trials need").
+        summaries: label → :meth:`EventLog.summary`; the evidence lists each as
+            "<label>N events (KIND ×c, …)", joined by "; ".
+        suffix: appended to the evidence.
+    """
+    fired = {label: interventions(s) for label, s in summaries.items()}
+
+    def events(label: str) -> str:
+        kinds = ", ".join(f"{n} ×{c}" for n, c in fired[label].items())
+        return f"{label}{summaries[label]['events']} events" + (f" ({kinds})" if kinds else "")
+
+    return Claim(
+        f"{subject} no safety intervention (the filter's limits lie above the task's "
+        "envelope; every event of an intervention kind would be counted)",
+        not any(fired.values()),
+        "; ".join(events(label) for label in summaries) + suffix,
+        "issue: safety layer, events",
+    )
 
 
 def robot_trial(
@@ -136,10 +153,10 @@ def robot_trial(
     arm.reset(cfg.start)
     theta, dtheta = np.array(cfg.start, dtype=float), np.zeros(3)
     out = (np.zeros(3), np.zeros(3))
+    force_true = op_kernel.outputs["force"]  # rewritten by each call
     for i in range(steps):
         x_ee, v_ee = arm.grip_task(), arm.grip_velocity()
         op_kernel.call(i * cfg.dt, x_ee, v_ee, noise[i])
-        force_true = op_kernel.outputs["force"].copy()
         f_meas = arm.measured_force()
         if force_fault is not None:
             f_meas = force_fault(i, f_meas)
@@ -158,9 +175,7 @@ def robot_trial(
             force_meas=f_meas,
         )
         theta, dtheta = ctrl.step(theta, dtheta, tau, cfg.dt, out=out)
-        if filt is None:
-            theta, dtheta = theta.copy(), dtheta.copy()
-        else:
+        if filt is not None:
             theta, dtheta = filt.limit(theta, dtheta)
         arm.apply(arm.track(theta, dtheta), force_true)
     log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
@@ -209,12 +224,7 @@ def run_robot(
         per[f"{g:g}"] = m
         if progress:
             progress(f"γ = {g} (robot)")
-    positive = [g for g in cfg.gammas if g > 0]
-    worst = (
-        restoring_is_state_function(ctrl, traces[positive[0]], positive)
-        if len(positive) > 1
-        else 0.0
-    )
+    worst = restoring_check(ctrl, traces, cfg.gammas)
     out_claims = claims(per, cfg, worst)
     if "1" in per:
         p1 = per["1"]
@@ -228,19 +238,11 @@ def run_robot(
                 "paper 000 §IV-A (V-Rex)",
             )
         )
-    fired = {k: interventions(per[k]["safety"]) for k in per}
     out_claims.append(
-        Claim(
-            "nominal trials need no safety intervention (the filter's limits lie above the "
-            "task's envelope; every event of an intervention kind would be counted)",
-            not any(fired.values()),
-            "; ".join(
-                f"γ = {k}: {per[k]['safety']['events']} events"
-                + (f" ({', '.join(f'{n} ×{c}' for n, c in fired[k].items())})" if fired[k] else "")
-                for k in per
-            )
-            + f" (no soft start; stop bound {scfg.stop_cycles} cycles)",
-            "issue: safety layer, events",
+        safety_claim(
+            "nominal trials need",
+            {f"γ = {k}: ": per[k]["safety"] for k in per},
+            f" (no soft start; stop bound {scfg.stop_cycles} cycles)",
         )
     )
     series = {}

@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..constraints.kinematic import so3_log
-from .operator import BandLimitedNoise
+from ..kernels import KernelSpec, Port, build
+from .operator import BandLimitedNoise, saturate
 
 
 def _smoothstep(x: ca.SX) -> ca.SX:
@@ -143,9 +144,7 @@ class BimanualOperator:
             - self.rot_damping * twist[3:6]
             + noise[3:6]
         )
-        F = ca.if_else(ca.norm_2(F) > self.max_force, self.max_force / ca.norm_2(F), 1.0) * F
-        T = ca.if_else(ca.norm_2(T) > self.max_torque, self.max_torque / ca.norm_2(T), 1.0) * T
-        return ca.vertcat(F, T), J
+        return ca.vertcat(saturate(F, self.max_force), saturate(T, self.max_torque)), J
 
     def wrenches(self, t: ca.SX, theta: ca.SX, dtheta: ca.SX, noise: ca.SX):
         """((F_r; T_r), (F_l; T_l), J_r, J_l) at the wrists, world frame."""
@@ -153,10 +152,30 @@ class BimanualOperator:
         wl, Jl = self._hand(t, theta[7:14], dtheta[7:14], "left", noise[6:12])
         return wr, wl, Jr, Jl
 
+    @staticmethod
+    def _joint_torques(wr, wl, Jr, Jl) -> ca.SX:
+        return ca.vertcat(ca.mtimes(Jr.T, wr), ca.mtimes(Jl.T, wl))
+
     def expression(self, t: ca.SX, theta: ca.SX, dtheta: ca.SX, noise: ca.SX) -> ca.SX:
         """τ = J_rᵀ W_r + J_lᵀ W_l (14 joint torques)."""
-        wr, wl, Jr, Jl = self.wrenches(t, theta, dtheta, noise)
-        return ca.vertcat(ca.mtimes(Jr.T, wr), ca.mtimes(Jl.T, wl))
+        return self._joint_torques(*self.wrenches(t, theta, dtheta, noise))
+
+    def kernel(self):
+        """A compiled kernel ``(t, q, dq, noise) -> (right, left, tau)`` for loops stepped from
+        Python: the wrist wrenches and their joint torques (:meth:`expression`)."""
+        d, nd = self.dim, self.noise_dim
+        t, q, dq, n = ca.SX.sym("t"), ca.SX.sym("q", d), ca.SX.sym("dq", d), ca.SX.sym("n", nd)
+        wr, wl, Jr, Jl = self.wrenches(t, q, dq, n)
+        tau = self._joint_torques(wr, wl, Jr, Jl)
+        spec = KernelSpec(
+            "bimanual_operator",
+            ca.Function("bimanual_operator", [t, q, dq, n, ca.SX.sym("p", 0)], [wr, wl, tau]),
+            (Port("t", 1), Port("q", d), Port("dq", d), Port("noise", nd)),
+            (Port("right", 6), Port("left", 6), Port("tau", d)),
+            0,
+            doc="the two-hand operator's wrist wrenches and their joint torques",
+        )
+        return build([spec], np.zeros(0))["bimanual_operator"]
 
     def noise_sequence(self, steps: int, dt: float, seed: int) -> NDArray:
         f = self.force_noise.sample(steps, dt, 6, seed)
@@ -177,10 +196,3 @@ class BimanualOperator:
             "torque_noise": asdict(self.torque_noise),
             "task": asdict(self.task),
         }
-
-    def intent_numeric(self, t: float, side: str) -> tuple[NDArray, NDArray]:
-        ts = ca.SX.sym("t")
-        p, R = self.intent(ts, side)
-        f = ca.Function("intent", [ts], [p, R])
-        out = f(t)
-        return np.array(out[0]).ravel(), np.array(out[1])

@@ -30,6 +30,12 @@ from .._validate import positive, scalar, vector
 from ..errors import ParameterError
 
 
+def saturate(f: ca.SX, fmax) -> ca.SX:
+    """sat_{fmax}(f): f scaled so that ‖f‖ ≤ fmax."""
+    norm = ca.norm_2(f)
+    return ca.if_else(norm > fmax, fmax / norm, 1.0) * f
+
+
 class Intent(ABC):
     """Where the person wants the hand to be: p*(t), v*(t) in R^d as CasADi expressions."""
 
@@ -165,8 +171,7 @@ class ImpedanceOperator:
         """F(t, x, ẋ, n) as a CasADi expression."""
         p, v = self.intent.expression(t)
         f = self.stiffness * (p - x) + self.damping * (v - xdot) + noise
-        norm = ca.norm_2(f)
-        return ca.if_else(norm > self.max_force, self.max_force / norm, 1.0) * f
+        return saturate(f, self.max_force)
 
     def force(self, t: float, x: ArrayLike, xdot: ArrayLike, noise: ArrayLike) -> NDArray:
         """Numeric F (for loops that run outside a compiled rollout)."""

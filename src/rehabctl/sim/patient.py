@@ -47,7 +47,7 @@ from .._validate import positive, scalar
 from ..errors import ParameterError
 from ..kernels import KernelSpec, Port, build
 from ..paths import Path
-from .operator import BandLimitedNoise
+from .operator import BandLimitedNoise, saturate
 
 
 def ramp(t: NDArray, duration: float) -> NDArray:
@@ -176,9 +176,7 @@ class PatientModel:
         """Compiled ``(drive, x, x_dot) -> force``: F = sat(drive − K_h x − B_h ẋ)."""
         drive, x, xd = ca.SX.sym("drive", 3), ca.SX.sym("x", 3), ca.SX.sym("x_dot", 3)
         p = ca.SX.sym("p", 3)
-        f = drive - p[0] * x - p[1] * xd
-        norm = ca.norm_2(f)
-        force = ca.if_else(norm > p[2], p[2] / norm, 1.0) * f
+        force = saturate(drive - p[0] * x - p[1] * xd, p[2])
         spec = KernelSpec(
             "patient",
             ca.Function("patient", [drive, x, xd, p], [force]),

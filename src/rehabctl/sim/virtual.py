@@ -42,7 +42,7 @@ class Trace:
     final_theta: NDArray | None = None  # state after the last step
     final_dtheta: NDArray | None = None
 
-    def columns(self, prefix_names: dict[str, list[str]] | None = None) -> dict[str, NDArray]:
+    def columns(self) -> dict[str, NDArray]:
         """Flat named columns for a table (Parquet)."""
         out: dict[str, NDArray] = {"t": self.t, "gamma": self.gamma}
         for name in (
