@@ -81,6 +81,9 @@ def bench(
         ),
     ] = None,
     quick: Annotated[bool, typer.Option(help="Fewer iterations (smoke run).")] = False,
+    comparison: Annotated[
+        bool, typer.Option(help="Also time the comparison study's controllers (per tick).")
+    ] = True,
 ) -> None:
     """Time one controller step: compiled kernel from C and from Python, and the numpy oracle.
 
@@ -88,6 +91,7 @@ def bench(
     repetitions); compare ratios, not absolute times, across machines.
     """
     from .bench import cobot, runner, trials
+    from .bench import comparison as comparison_bench
     from .bench import safety as safety_bench
     from .bench import sessions as sessions_bench
 
@@ -102,6 +106,7 @@ def bench(
         )
         cobot_step = {} if case else cobot.step_timing(number=500 if quick else 5000)
         safety_results = [] if case else safety_bench.run(quick=quick)
+        compare = [] if case or not comparison else comparison_bench.run(quick=quick)
         sessions_results = [] if case else sessions_bench.run(quick=quick)
     if json_out:
         payload = {
@@ -110,6 +115,7 @@ def bench(
             "trials": trial_results,
             "cobot_tick": cobot_step,
             "safety": safety_results,
+            "comparison": compare,
             "cohort_throughput": sessions_results,
         }
         typer.echo(json.dumps(payload, indent=2))
@@ -175,6 +181,8 @@ def bench(
         out.print(ct)
     if safety_results:
         out.print(safety_bench.table(safety_results))
+    if compare:
+        out.print(comparison_bench.table(compare))
     if sessions_results:
         out.print(sessions_bench.table(sessions_results))
 
@@ -301,10 +309,12 @@ def reproduce(
             results.append(res)
             bar.update(task, description=f"{name}: done")
     for r in results:
-        ok = sum(c.holds for c in r.claims)
-        colour = "green" if r.all_hold else "red"
+        ok, total = r.paper_claims_holding  # paper claims only; own checks apart
+        own = r.own_checks
+        colour = "green" if ok == total else "red"
         console.print(
-            f"[{colour}]{r.name}: {ok}/{len(r.claims)} claims hold[/] → {out / r.name / 'report.md'}"
+            f"[{colour}]{r.name}: {ok}/{total} paper claims hold[/], "
+            f"{sum(c.holds for c in own)}/{len(own)} own checks → {out / r.name / 'report.md'}"
         )
     if experiment == "all":
         md, page = write_index(results, out)
@@ -380,9 +390,14 @@ from .sessions.cli import register as _register_sessions  # noqa: E402
 
 _register_sessions(app)  # patient, exercise, session, cohort
 
+# ----------------------------------------------------------------------------- studies
+from .study.cli import register as _register_study  # noqa: E402
+
+_register_study(app)  # study run|simulate|report|status|check|list|presets
+
 # ----------------------------------------------------------------------------- placement
 placement_app = typer.Typer(
-    help="Workspace payload maps and exercise placement (paper 002 §II, eq. 3, Fig. 2–3).",
+    help="Workspace payload maps and exercise placement (paper 002 §II, eq. 3, Fig. 2).",
     no_args_is_help=True,
 )
 app.add_typer(placement_app, name="placement")
@@ -653,8 +668,8 @@ def placement_reproduce(
         task = bar.add_task(cp.NAME, total=cp.n_trials(cfg))
         res = cp.run(cfg, progress=lambda w: bar.update(task, advance=1, description=w))
     report = write(res, out / cp.NAME)
-    ok = sum(c.holds for c in res.claims)
-    console.print(f"{cp.NAME}: {ok}/{len(res.claims)} claims hold → {report}")
+    ok, total = res.paper_claims_holding
+    console.print(f"{cp.NAME}: {ok}/{total} paper claims hold → {report}")
 
 
 @placement_app.command("bench")
@@ -695,6 +710,12 @@ def placement_bench(
         )
     console.print(t)
     console.print(f"mink: {r['mink']}")
+
+
+# ----------------------------------------------------------------------------- live (issue 12)
+from .live.cli import live as _live  # noqa: E402
+
+app.command("live")(_live)
 
 
 def main() -> None:  # pragma: no cover

@@ -8,7 +8,7 @@ where A# is a right inverse of A (A A# = I). Substituted into M θ̈ + C + G = u
 transversal error dynamics ë = (1 − γ) A τ + sgn(γ)(v − L_f²h) + L_f²h, i.e. ë = v for γ = 1 (any
 τ) and for γ > 0 with τ = 0 (eq. 16–17). Motions tangent to Ω are left to the operator.
 
-Right inverses (DESIGN.md item 4):
+Right inverses (docs/math.md, “Which generalized inverse”):
 
 * ``"dynamic"`` (default) — A# = Jᵀ(J M⁻¹ Jᵀ)⁻¹ (Gauss's principle). The correction lies in
   range(Jᵀ), so it does no work on any velocity tangent to Ω: the constrained system is
