@@ -75,6 +75,117 @@ def test_bad_values_are_one_line_exit_2(args, words):
     assert_one_line_error(run(args), *words)
 
 
+# The use layers' commands (live, patient, exercise, session, cohort, study): "{db}" is a
+# SQLite database that must not be created (nothing is written before the checks), "{file}"
+# a file where a folder is expected.
+USE_CASES = {
+    "live: unknown robot": (["live", "--robot", "kuka"], ["--robot", "kuka"]),
+    "live: port out of range": (["live", "--port", "70000"], ["--port", "65535"]),
+    "live: out is a file": (["live", "--out", "{file}"], ["--out", "is a file"]),
+    "live: out not writable": (["live", "--out", "/proc/rehabctl-live"], ["--out", "writable"]),
+    "live: bench 0 s": (["live", "--bench", "0"], ["--bench", "> 0"]),
+    "patient add: unknown side": (["patient", "add", "P-1", "--side", "up"], ["--side", "up"]),
+    "patient add: negative seed": (
+        ["patient", "add", "P-1", "--virtual-seed", "-1"],
+        ["--virtual-seed", ">= 0"],
+    ),
+    "patient export: out is a file": (
+        ["patient", "export", "P-1", "--out", "{file}"],
+        ["--out", "is a file"],
+    ),
+    "patient export: unknown format": (
+        ["patient", "export", "P-1", "--format", "xml"],
+        ["--format", "xml"],
+    ),
+    "exercise add: unknown kind": (["exercise", "add", "e", "--kind", "yoga"], ["--kind"]),
+    "exercise add: missing path file": (
+        ["exercise", "add", "e", "--path", "/nonexistent/path.json"],
+        ["--path", "does not exist"],
+    ),
+    "exercise add: repetitions 0": (["exercise", "add", "e", "--repetitions", "0"], ["> 0"]),
+    "exercise add: speed < 0": (["exercise", "add", "e", "--speed", "-0.1"], ["--speed"]),
+    "exercise add: channel 0": (["exercise", "add", "e", "--channel", "0"], ["--channel"]),
+    "session run: repetitions 0": (
+        ["session", "run", "--patient", "P-1", "--exercise", "ellipse", "--repetitions", "0"],
+        ["--repetitions", "> 0"],
+    ),
+    "session run: unknown assistance": (
+        ["session", "run", "--patient", "P-1", "--exercise", "ellipse", "--assistance", "max"],
+        ["--assistance", "max"],
+    ),
+    "session list: limit 0": (["session", "list", "--limit", "0"], ["--limit", "> 0"]),
+    "session report: id 0": (["session", "report", "0"], ["> 0"]),
+    "session report: out is a file": (
+        ["session", "report", "1", "--out", "{file}"],
+        ["--out", "is a file"],
+    ),
+    "series dir is a file": (["patient", "list", "--series-dir", "{file}"], ["--series-dir"]),
+    "cohort simulate: patients 0": (["cohort", "simulate", "--patients", "0"], ["--patients"]),
+    "cohort simulate: sessions < 0": (["cohort", "simulate", "--sessions", "-1"], ["--sessions"]),
+    "cohort simulate: repetitions 0": (
+        ["cohort", "simulate", "--repetitions", "0"],
+        ["--repetitions"],
+    ),
+    "cohort simulate: negative seed": (["cohort", "simulate", "--seed", "-1"], ["--seed"]),
+    "cohort simulate: unknown engine": (
+        ["cohort", "simulate", "--engine", "spark"],
+        ["--engine", "spark"],
+    ),
+    "cohort simulate: workers 0": (["cohort", "simulate", "--workers", "0"], ["--workers"]),
+    "cohort simulate: unknown assistance": (
+        ["cohort", "simulate", "--assistance", "some"],
+        ["--assistance"],
+    ),
+    "cohort report: out is a file": (
+        ["cohort", "report", "--out", "{file}"],
+        ["--out", "is a file"],
+    ),
+    "study check: missing protocol file": (
+        ["study", "check", "/nonexistent/protocol.yaml"],
+        ["cannot be read"],
+    ),
+    "study check: unknown preset": (["study", "check", "nosuch"], ["nosuch", "preset"]),
+    "study check: participants 0": (
+        ["study", "check", "paper002", "--participants", "0"],
+        ["--participants"],
+    ),
+    "study run: negative seed": (
+        ["study", "run", "paper002", "--participant", "p1", "--virtual", "--seed", "-1"],
+        ["--seed", ">= 0"],
+    ),
+    "study simulate: participants 0": (
+        ["study", "simulate", "paper002", "--participants", "0"],
+        ["--participants"],
+    ),
+    "study simulate: negative seed": (
+        ["study", "simulate", "paper002", "--seed", "-4"],
+        ["--seed"],
+    ),
+    "study simulate: unknown engine": (
+        ["study", "simulate", "paper002", "--engine", "x"],
+        ["--engine"],
+    ),
+    "study simulate: workers 0": (
+        ["study", "simulate", "paper002", "--workers", "0"],
+        ["--workers"],
+    ),
+    "study report: out is a file": (
+        ["study", "report", "s", "--out", "{file}"],
+        ["--out", "is a file"],
+    ),
+}
+
+
+@pytest.mark.parametrize("args, words", USE_CASES.values(), ids=USE_CASES.keys())
+def test_use_layer_commands_check_values_first(args, words, a_file, tmp_path):
+    db = tmp_path / "therapy.db"
+    args = [a.format(file=a_file) for a in args]
+    if args[0] != "live":
+        args += ["--db", f"sqlite:///{db}"]
+    assert_one_line_error(run(args), *words)
+    assert not db.exists()  # nothing was written: the store was not even opened
+
+
 @pytest.mark.parametrize("command", [["reproduce", "vcac-ellipse"], ["export", "ellipse"]])
 def test_out_that_is_a_file(command, a_file):
     assert_one_line_error(run([*command, "--out", a_file]), "--out", "is a file")

@@ -134,6 +134,8 @@ def test_torque_targets_soak_without_violation(name, steps):
     assert not res.violations, res.violations[:5]
     assert res.stops > 0
     assert res.flag_cycles[EventKind.TORQUE_RATE_LIMITED] > 0
+    if name == "cobot-filter":  # the harness's arm pauses: stopped at rest, then restarted
+        assert res.flag_cycles[EventKind.STOPPED] > 0 and res.flag_cycles[EventKind.RESET] > 0
 
 
 def test_reproduction_loop_is_unchanged_where_the_filter_does_not_bind():

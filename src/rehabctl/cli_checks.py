@@ -9,8 +9,8 @@ Two parts:
   exit code 2 and no traceback. Anything else is a bug and keeps its traceback.
 * option callbacks (``typer.Option(callback=...)``) that check one value while the command
   line is parsed, i.e. before the command starts: :func:`non_negative`, :func:`positive`,
-  :func:`one_of`, :func:`c_identifier`, :func:`output_folder`, :func:`input_file`,
-  :func:`input_folder`, :func:`increasing`. Each raises ``typer.BadParameter`` with what was
+  :func:`within`, :func:`one_of`, :func:`c_identifier`, :func:`output_folder`,
+  :func:`not_a_file`, :func:`input_file`, :func:`input_folder`, :func:`increasing`. Each raises ``typer.BadParameter`` with what was
   expected; click adds the option's name.
 
 Use in a command::
@@ -46,9 +46,11 @@ __all__ = [
     "input_file",
     "input_folder",
     "non_negative",
+    "not_a_file",
     "one_of",
     "output_folder",
     "positive",
+    "within",
 ]
 
 
@@ -121,6 +123,18 @@ def positive(value: Any) -> Any:
     return value
 
 
+def within(low: float, high: float):
+    """A callback accepting numbers (or each of a list of numbers) in [low, high], e.g. a port."""
+
+    def check(value: Any) -> Any:
+        for v in _values(value):
+            if not low <= v <= high:
+                raise typer.BadParameter(f"must be in [{low:g}, {high:g}], got {v}")
+        return value
+
+    return check
+
+
 def increasing(value: Any) -> Any:
     """A (low, high) pair with low ≤ high, e.g. a coordinate range (equal: one layer)."""
     if value is not None and not value[0] <= value[1]:
@@ -183,6 +197,14 @@ def output_folder(value: Path | None) -> Path | None:
         raise typer.BadParameter(
             f"{where} {str(probe)!r} is not writable ({exc.strerror})"
         ) from exc
+    return value
+
+
+def not_a_file(value: Path | None) -> Path | None:
+    """A folder that may not exist yet, but is not a file (a folder read or created later,
+    e.g. where a database keeps its series files)."""
+    if value is not None and Path(value).exists() and not Path(value).is_dir():
+        raise typer.BadParameter(f"{str(value)!r} is a file, not a folder")
     return value
 
 

@@ -9,17 +9,31 @@ from typing import Annotated
 
 import typer
 
+from .. import cli_checks as check
+
+
+def _robots() -> tuple[str, ...]:
+    from ..devices import ROBOTS
+
+    return ROBOTS
+
 
 def live(
-    robot: Annotated[str, typer.Option(help="panda, ur10 or point.")] = "panda",
+    robot: Annotated[
+        str, typer.Option(help="panda, ur10 or point.", callback=check.one_of(_robots, "robot"))
+    ] = "panda",
     host: Annotated[
         str, typer.Option(help="Address to serve on (keep 127.0.0.1 unless you mean it).")
     ] = "127.0.0.1",
-    port: Annotated[int, typer.Option(help="Port (0: any free port).")] = 8080,
+    port: Annotated[
+        int, typer.Option(help="Port (0: any free port).", callback=check.within(0, 65535))
+    ] = 8080,
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", help="Results folder of this run (default results/live/<time>-<robot>)."
+            "--out",
+            help="Results folder of this run (default results/live/<time>-<robot>).",
+            callback=check.output_folder,
         ),
     ] = None,
     realtime: Annotated[
@@ -39,6 +53,7 @@ def live(
             "--bench",
             help="Benchmark instead of serving: SECONDS of loop timing with a headless browser "
             "attached, plus drag-to-display latency (writes bench.json).",
+            callback=check.positive,
         ),
     ] = None,
 ) -> None:
@@ -47,17 +62,8 @@ def live(
     Prints the URL; Ctrl-C brings the robot to a controlled stop, closes the recordings
     (series/live.parquet, metrics.json) and exits.
     """
-    from ..devices import ROBOTS
-
-    if robot not in ROBOTS:
-        raise typer.BadParameter(f"'--robot' must be one of {', '.join(ROBOTS)}, got {robot!r}")
-    if not 0 <= port <= 65535:
-        raise typer.BadParameter(f"'--port' must be in [0, 65535], got {port}")
-    if out is not None and out.exists() and not out.is_dir():
-        raise typer.BadParameter(f"'--out' {str(out)!r} is a file, expected a folder")
+    # the option values are checked while the command line is parsed (cli_checks callbacks)
     if bench is not None:
-        if not bench > 0:
-            raise typer.BadParameter(f"'--bench' must be > 0 seconds, got {bench}")
         import json
 
         from .bench import run as run_bench

@@ -280,10 +280,15 @@ def filter_target(config: TorqueSafetyConfig | None = None) -> TorqueTarget:
     def runner(sc: TorqueScenario, rng: np.random.Generator):
         t = np.arange(sc.steps)[:, None] * dt
         f, ph = rng.uniform(0.1, 1.0, n) * 2 * np.pi, rng.uniform(0, 2 * np.pi, n)
-        # true motion within the joint range, at most half the velocity limit
+        # true motion within the joint range, at most half the velocity limit, along a warped
+        # time φ(t) whose rate φ' ∈ [0, 1] pauses now and then: at rest (q̇ = 0 exactly) a
+        # stopped arm becomes STOPPED and a reset restarts it, so the running mode is fuzzed
+        # after a stop too (with an arm that never rests, the first stop lasts the whole run)
+        phi = _paused_time(rng, sc.steps, dt)[:, None]
+        rate = np.gradient(phi[:, 0], dt)[:, None]
         a = np.minimum(amp * rng.uniform(0.1, 1.0, n), 0.5 * config.velocity_limit / f)
-        q = mid + a * np.sin(f * t + ph)
-        dq = a * f * np.cos(f * t + ph)
+        q = mid + a * np.sin(f * phi + ph)
+        dq = a * f * np.cos(f * phi + ph) * rate
         q_read, dq_read = q + sc.q_offset, dq + sc.dq_offset
         tau_p = 0.8 * config.torque_limit * np.sin(2 * f * t + ph) + sc.tau_bad
         bias = 0.5 * config.torque_limit * np.cos(f * t) + sc.bias_bad
@@ -307,3 +312,18 @@ def filter_target(config: TorqueSafetyConfig | None = None) -> TorqueTarget:
         return out, s0, q_read, dq_read
 
     return TorqueTarget("cobot-filter", config, runner)
+
+
+def _paused_time(rng: np.random.Generator, steps: int, dt: float) -> NDArray:
+    """A warped time φ (s) of ``steps`` cycles: φ' = 1 while moving, 0 during pauses of
+    0.2–1 s (every 0.5–3 s), with linear 50 ms ramps between (so q̇ stays continuous and below
+    the unwarped motion's)."""
+    rate = np.ones(steps)
+    k = int(rng.uniform(0.5, 3.0) / dt)
+    while k < steps:
+        pause = int(rng.uniform(0.2, 1.0) / dt)
+        rate[k : k + pause] = 0.0
+        k += pause + int(rng.uniform(0.5, 3.0) / dt)
+    ramp = max(1, int(0.05 / dt))
+    rate = np.convolve(rate, np.full(ramp, 1.0 / ramp), mode="same")
+    return np.concatenate([[0.0], np.cumsum(rate[:-1]) * dt])

@@ -19,6 +19,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from .. import cli_checks as check
 from ..errors import NotFoundError, ParameterError, RehabctlError
 
 console = Console()
@@ -40,6 +41,7 @@ SeriesOpt = Annotated[
         help="Folder of the Parquet series (default: beside a SQLite "
         "file, else $REHABCTL_SERIES_DIR or the user data directory).",
         show_default=False,
+        callback=check.not_a_file,
     ),
 ]
 
@@ -51,6 +53,19 @@ session_app = typer.Typer(help="Therapy sessions: run, list, report, check.", no
 cohort_app = typer.Typer(
     help="Virtual-patient cohorts: simulate and compare.", no_args_is_help=True
 )
+
+
+def engines() -> tuple[str, ...]:
+    """The executors of ``--engine`` (read when the option is checked)."""
+    from ..engine.options import ENGINES
+
+    return ENGINES
+
+
+def _sides() -> tuple[str, ...]:
+    from .store import SIDES
+
+    return SIDES
 
 
 def register(app: typer.Typer) -> None:
@@ -115,13 +130,20 @@ def _open(db: str | None, series_dir: Path | None, warn: bool = True):
 def patient_add(
     code: Annotated[str, typer.Argument(help="Pseudonymous code, e.g. P-017 (never a name).")],
     side: Annotated[
-        str, typer.Option("--side", help="left, right, both, none, unknown.")
+        str,
+        typer.Option(
+            "--side",
+            help="left, right, both, none, unknown.",
+            callback=check.one_of(_sides, "side"),
+        ),
     ] = "unknown",
     notes: Annotated[str, typer.Option(help="Free notes (no identifying data).")] = "",
     virtual_seed: Annotated[
         int | None,
         typer.Option(
-            "--virtual-seed", help="Make it a seeded virtual patient (for `session run`)."
+            "--virtual-seed",
+            help="Make it a seeded virtual patient (for `session run`).",
+            callback=check.non_negative,
         ),
     ] = None,
     db: DbOpt = None,
@@ -167,8 +189,17 @@ def patient_list(db: DbOpt = None, series_dir: SeriesOpt = None) -> None:
 @clean_errors
 def patient_export(
     code: Annotated[str, typer.Argument(help="The patient's code.")],
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("export"),
-    fmt: Annotated[str, typer.Option("--format", help="csv, parquet or both.")] = "both",
+    out: Annotated[
+        Path, typer.Option("--out", help="Output folder.", callback=check.output_folder)
+    ] = Path("export"),
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            help="csv, parquet or both.",
+            callback=check.one_of(("csv", "parquet", "both"), "format"),
+        ),
+    ] = "both",
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -176,8 +207,6 @@ def patient_export(
     from .reports import export_patient
 
     formats = ("csv", "parquet") if fmt == "both" else (fmt,)
-    if fmt not in ("csv", "parquet", "both"):
-        raise ParameterError(f"'--format' must be csv, parquet or both, got {fmt!r}")
     with _open(db, series_dir) as store:
         files = export_patient(store, code, out, formats)
     console.print("wrote " + ", ".join(str(f) for f in files))
@@ -198,9 +227,20 @@ def _pairs(items: list[str] | None, what: str) -> dict[str, str]:
 @clean_errors
 def exercise_add(
     name: Annotated[str, typer.Argument(help="Exercise name.")],
-    kind: Annotated[str, typer.Option(help="fixture (guiding fixture) or vcac.")] = "fixture",
+    kind: Annotated[
+        str,
+        typer.Option(
+            help="fixture (guiding fixture) or vcac.",
+            callback=check.one_of(("fixture", "vcac"), "kind"),
+        ),
+    ] = "fixture",
     path: Annotated[
-        Path | None, typer.Option("--path", help="A rehabctl path file (.json) for a fixture.")
+        Path | None,
+        typer.Option(
+            "--path",
+            help="A rehabctl path file (.json) for a fixture.",
+            callback=check.input_file,
+        ),
     ] = None,
     ellipse: Annotated[
         str | None, typer.Option(help="cx,cy,a,b[,height] in metres (vcac, or a fixture path).")
@@ -211,9 +251,15 @@ def exercise_add(
     bounds: Annotated[
         list[str] | None, typer.Option("--bounds", help="Assistance bounds NAME=LOW:HIGH.")
     ] = None,
-    repetitions: Annotated[int, typer.Option(help="Repetitions per session.")] = 5,
-    speed: Annotated[float, typer.Option(help="Target speed along the path [m/s].")] = 0.1,
-    channel: Annotated[float | None, typer.Option(help="Channel radius [m] (vcac).")] = None,
+    repetitions: Annotated[
+        int, typer.Option(help="Repetitions per session.", callback=check.positive)
+    ] = 5,
+    speed: Annotated[
+        float, typer.Option(help="Target speed along the path [m/s].", callback=check.positive)
+    ] = 0.1,
+    channel: Annotated[
+        float | None, typer.Option(help="Channel radius [m] (vcac).", callback=check.positive)
+    ] = None,
     description: Annotated[str, typer.Option(help="Free text.")] = "",
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
@@ -331,8 +377,15 @@ def _virtual_patient(store, code: str):
 def session_run(
     patient: Annotated[str, typer.Option("--patient", help="Patient code.")],
     exercise: Annotated[str, typer.Option("--exercise", help="Exercise name.")],
-    repetitions: Annotated[int | None, typer.Option(help="Default: the exercise's.")] = None,
-    assistance: Annotated[str, typer.Option(help="fixed or adaptive.")] = "adaptive",
+    repetitions: Annotated[
+        int | None, typer.Option(help="Default: the exercise's.", callback=check.positive)
+    ] = None,
+    assistance: Annotated[
+        str,
+        typer.Option(
+            help="fixed or adaptive.", callback=check.one_of(("fixed", "adaptive"), "assistance")
+        ),
+    ] = "adaptive",
     robot: Annotated[
         bool, typer.Option("--robot/--virtual", help="Panda in the loop (fixture).")
     ] = False,
@@ -347,10 +400,6 @@ def session_run(
     from .adaptation import AssistAsNeeded
     from .simulate import ExerciseRuntime, practice
 
-    if assistance not in ("fixed", "adaptive"):
-        raise ParameterError(f"'--assistance' must be fixed or adaptive, got {assistance!r}")
-    if repetitions is not None and repetitions < 1:
-        raise ParameterError(f"'--repetitions' must be >= 1, got {repetitions}")
     with _open(db, series_dir) as store:
         ex = store.exercise(exercise)
         vp = _virtual_patient(store, patient)
@@ -407,7 +456,9 @@ def session_run(
 @clean_errors
 def session_list(
     patient: Annotated[str | None, typer.Option("--patient", help="Only this patient.")] = None,
-    limit: Annotated[int, typer.Option(help="Show at most the last N.")] = 50,
+    limit: Annotated[
+        int, typer.Option(help="Show at most the last N.", callback=check.positive)
+    ] = 50,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -443,8 +494,13 @@ def session_list(
 @session_app.command("report")
 @clean_errors
 def session_report_cmd(
-    session_id: Annotated[int, typer.Argument(help="Session id (see `session list`).")],
-    out: Annotated[Path | None, typer.Option("--out", help="Folder (default session-ID).")] = None,
+    session_id: Annotated[
+        int, typer.Argument(help="Session id (see `session list`).", callback=check.positive)
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Folder (default session-ID).", callback=check.output_folder),
+    ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -483,24 +539,42 @@ def session_check(
 @cohort_app.command("simulate")
 @clean_errors
 def cohort_simulate(
-    patients: Annotated[int, typer.Option("--patients", help="Virtual patients.")] = 20,
-    sessions: Annotated[int, typer.Option("--sessions", help="Sessions per patient.")] = 10,
+    patients: Annotated[
+        int, typer.Option("--patients", help="Virtual patients.", callback=check.positive)
+    ] = 20,
+    sessions: Annotated[
+        int, typer.Option("--sessions", help="Sessions per patient.", callback=check.positive)
+    ] = 10,
     repetitions: Annotated[
-        int | None, typer.Option(help="Per session (default: exercise's).")
+        int | None,
+        typer.Option(help="Per session (default: exercise's).", callback=check.positive),
     ] = None,
-    assistance: Annotated[str, typer.Option(help="fixed, adaptive or both.")] = "both",
+    assistance: Annotated[
+        str,
+        typer.Option(
+            help="fixed, adaptive or both.",
+            callback=check.one_of(("fixed", "adaptive", "both"), "assistance"),
+        ),
+    ] = "both",
     exercise: Annotated[str, typer.Option(help="Exercise name.")] = "figure-eight",
     robot: Annotated[bool, typer.Option("--robot/--virtual", help="Panda in the loop.")] = False,
     cohort: Annotated[
         str, typer.Option("--cohort", help="Cohort name (resumes if it exists).")
     ] = "default",
-    seed: Annotated[int, typer.Option(help="Root seed of the patients.")] = 0,
-    engine: Annotated[str, typer.Option(help="Executor: local or ray.")] = "local",
+    seed: Annotated[
+        int, typer.Option(help="Root seed of the patients.", callback=check.non_negative)
+    ] = 0,
+    engine: Annotated[
+        str, typer.Option(help="Executor: local or ray.", callback=check.one_of(engines, "engine"))
+    ] = "local",
     address: Annotated[
         str | None, typer.Option(help="Ray cluster address (with --engine ray).")
     ] = None,
     workers: Annotated[
-        int | None, typer.Option(help="Parallel tasks (default: the cores available).")
+        int | None,
+        typer.Option(
+            help="Parallel tasks (default: the cores available).", callback=check.positive
+        ),
     ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
@@ -512,8 +586,6 @@ def cohort_simulate(
     from .cohort import CONDITIONS, simulate_cohort
 
     conds = list(CONDITIONS) if assistance == "both" else [assistance]
-    if assistance not in (*CONDITIONS, "both"):
-        raise ParameterError(f"'--assistance' must be fixed, adaptive or both, got {assistance!r}")
     executor = executor_from_options(engine, address, workers)
     with executor, _open(db, series_dir) as store:
         ex = store.exercise(exercise)
@@ -553,7 +625,10 @@ def cohort_simulate(
 @clean_errors
 def cohort_report_cmd(
     cohort: Annotated[str, typer.Option("--cohort", help="Cohort name.")] = "default",
-    out: Annotated[Path | None, typer.Option("--out", help="Folder (default cohort-NAME).")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Folder (default cohort-NAME).", callback=check.output_folder),
+    ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:

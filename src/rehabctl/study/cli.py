@@ -22,15 +22,31 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
+from .. import cli_checks as check
 from ..errors import ParameterError
-from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console
+from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console, engines
 
 study_app = typer.Typer(
     help="User studies: protocols, participants, questionnaires, reports.", no_args_is_help=True
 )
 
+
+def _protocol(source: str) -> str:
+    """A protocol that loads and validates (a file or a preset), checked while parsing."""
+    from .protocol import load
+
+    try:
+        load(source)
+    except ParameterError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    return source
+
+
 ProtocolArg = Annotated[
-    str, typer.Argument(help="A protocol file (.yaml, .yml, .json) or a preset name.")
+    str,
+    typer.Argument(
+        help="A protocol file (.yaml, .yml, .json) or a preset name.", callback=_protocol
+    ),
 ]
 
 
@@ -61,7 +77,9 @@ def study_presets() -> None:
 @clean_errors
 def study_check(
     protocol: ProtocolArg,
-    participants: Annotated[int, typer.Option(help="Show the orders of this many.")] = 6,
+    participants: Annotated[
+        int, typer.Option(help="Show the orders of this many.", callback=check.positive)
+    ] = 6,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -118,7 +136,11 @@ def study_run(
         ),
     ] = False,
     seed: Annotated[
-        int | None, typer.Option(help="Virtual participant's seed (default: from the code).")
+        int | None,
+        typer.Option(
+            help="Virtual participant's seed (default: from the code).",
+            callback=check.non_negative,
+        ),
     ] = None,
     robot: Annotated[
         bool, typer.Option("--robot/--virtual-loop", help="Panda in MuJoCo (fixture).")
@@ -205,14 +227,23 @@ def study_run(
 @clean_errors
 def study_simulate(
     protocol: ProtocolArg,
-    participants: Annotated[int, typer.Option("--participants", help="Virtual participants.")] = 10,
-    seed: Annotated[int, typer.Option(help="Root seed of the participants.")] = 0,
+    participants: Annotated[
+        int,
+        typer.Option("--participants", help="Virtual participants.", callback=check.positive),
+    ] = 10,
+    seed: Annotated[
+        int, typer.Option(help="Root seed of the participants.", callback=check.non_negative)
+    ] = 0,
     robot: Annotated[
         bool, typer.Option("--robot/--virtual-loop", help="Panda in MuJoCo (fixture).")
     ] = False,
-    engine: Annotated[str, typer.Option(help="Executor: local or ray.")] = "local",
+    engine: Annotated[
+        str, typer.Option(help="Executor: local or ray.", callback=check.one_of(engines, "engine"))
+    ] = "local",
     address: Annotated[str | None, typer.Option(help="Ray address (--engine ray).")] = None,
-    workers: Annotated[int | None, typer.Option(help="Parallel participants.")] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="Parallel participants.", callback=check.positive)
+    ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -224,8 +255,6 @@ def study_simulate(
     from .runner import simulate_participants
     from .store import StudyStore
 
-    if participants < 1:
-        raise ParameterError(f"'--participants' must be >= 1, got {participants}")
     executor = executor_from_options(engine, address, workers)
     with executor, _open(db, series_dir) as store:
         p, text, exercises = _bound(store, protocol)
@@ -308,7 +337,10 @@ def study_list(db: DbOpt = None, series_dir: SeriesOpt = None) -> None:
 @clean_errors
 def study_report_cmd(
     study: Annotated[str, typer.Argument(help="Study name.")],
-    out: Annotated[Path | None, typer.Option("--out", help="Folder (default study-NAME).")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Folder (default study-NAME).", callback=check.output_folder),
+    ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
