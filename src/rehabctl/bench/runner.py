@@ -4,25 +4,14 @@ from __future__ import annotations
 
 import subprocess
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 from ..kernels.codegen import _compiler, compile_flags
+from ..kernels.timing import C_HEAD, best_ns
 from . import reference
 from .cases import CASES, Case
-
-#: Includes and a monotonic clock for the C timing loops (shared by the benchmarks).
-C_HEAD = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "bench.h"
-static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
-                          return t.tv_sec * 1e9 + t.tv_nsec; }
-"""
 
 _STEP_MAIN = r"""
 static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];
@@ -76,17 +65,6 @@ def run_c(
             check=True,
         )
         return float(proc.stdout.strip())
-
-
-def best_ns(fn, number: int, repeat: int) -> float:
-    """Best of ``repeat`` runs of ``number`` calls of ``fn``, in ns per call."""
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter_ns()
-        for _ in range(number):
-            fn()
-        best = min(best, (time.perf_counter_ns() - t0) / number)
-    return best
 
 
 def time_c(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:

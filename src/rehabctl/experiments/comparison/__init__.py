@@ -41,7 +41,7 @@ __all__ = [
 
 
 def _bench_cells(cfg: ComparisonConfig) -> list[tuple[str, str]]:
-    from ...bench.comparison import CELLS
+    from .timing import CELLS
 
     return [
         (t, m)
@@ -51,7 +51,7 @@ def _bench_cells(cfg: ComparisonConfig) -> list[tuple[str, str]]:
 
 
 def _jobs(cfg: ComparisonConfig):
-    from ...bench.comparison import time_cell
+    from .timing import time_cell
 
     keys = grid.trial_keys(cfg)
     series_seed = cfg.seed * 1000 + cfg.seeds[0]

@@ -96,7 +96,7 @@ class ComparisonConfig:
     transparency_duration: float = 15.0  # s (statistics from 5 s on)
     settle: float = 2.0  # s: statistics exclude the first seconds (as vcac-ellipse)
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)
-    bench: bool = True  # compute per tick from rehabctl.bench.comparison (C timing)
+    bench: bool = True  # compute per tick (timing.py, C timing)
     bench_quick: bool = False
     series_stride: int = 10  # Parquet series at 100 Hz
     seed: int = 0  # offset of the seeds (`rehabctl reproduce --seed`)
