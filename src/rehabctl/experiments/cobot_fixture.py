@@ -588,11 +588,22 @@ def claims(
                 "≤ 0 J",
             )
         )
-    # own: the energy balance with the terms eq. (20) omits closes at first order in dt
-    pas = [r["metrics"]["passivity"] for r in kept.values()]
+    # own: the energy balance with the terms eq. (20) omits closes at first order in dt. It is
+    # the balance of the controller's command: where the torque layer changed the command
+    # (Franka's rate or torque limit), the limiter's work is not in it — those trials apart
+    limited = {k: r for k, r in kept.items() if _limited_by_safety(r)}
+    pas = [r["metrics"]["passivity"] for k, r in kept.items() if k not in limited]
     if not pas:
         return out
-    share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"], 1e-300) for p in pas)
+    ratio = lambda p: p["max_abs_residual_J"] / max(p["residual_bound_J"], 1e-300)  # noqa: E731
+    share = max(ratio(p) for p in pas)
+    if limited:
+        worst = max(limited, key=lambda k: ratio(limited[k]["metrics"]["passivity"]))
+        left_out += (
+            f"; {len(limited)} trial(s) in which the torque safety layer changed the command "
+            "(rate- or torque-limited: the limiter's work is not in the balance) reported apart, "
+            f"largest ratio {ratio(limited[worst]['metrics']['passivity']):.3g} ({worst})"
+        )
     first_order = True
     conv = ""
     if convergence:
@@ -608,7 +619,8 @@ def claims(
             "energy_balance_first_order",
             "with the terms eq. (20) omits (assist ∫F_a ṡ dt, curvature, sensing) the energy "
             "balance S(t) − S(0) = supplied − dissipated closes to the first-order error bound "
-            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial",
+            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial whose command "
+            "the torque safety layer left unchanged",
             share <= 1.0 and first_order,
             f"largest |residual| / bound over {len(pas)} trials: {share:.3f} (residual ≤ "
             f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
@@ -626,6 +638,12 @@ def _stopped_by_safety(result: dict) -> bool:
     """Whether the torque safety layer stopped the trial (a controlled stop began)."""
     kinds = (result["metrics"].get("safety_layer") or {}).get("by_kind", {})
     return "STOP_TRIGGERED" in kinds
+
+
+def _limited_by_safety(result: dict) -> bool:
+    """Whether the torque safety layer changed the controller's command in some cycle."""
+    kinds = (result["metrics"].get("safety_layer") or {}).get("by_kind", {})
+    return "TORQUE_RATE_LIMITED" in kinds or "TORQUE_LIMITED" in kinds
 
 
 def evaluate(

@@ -20,7 +20,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..._validate import runtime_vector, scalar
 from ...errors import ParameterError
-from ..vcac import VirtualConstraintController
+from ..vcac import STEP_INFO, VirtualConstraintController
+
+#: the step's info entries, reordered so that they end with (saturated, at_bound)
+_BOUND_INFO = ("saturated", "at_bound")
+_TICK_INFO = (*(k for k in STEP_INFO if k not in _BOUND_INFO), *_BOUND_INFO)
 
 
 class VCACTick:
@@ -32,7 +36,7 @@ class VCACTick:
     """
 
     nz = 0
-    step_info_names = ("masked_rows", "saturated", "at_bound")
+    step_info_names = _TICK_INFO  # masked rows, speed rule, escape, event bits, then the bound's
 
     def __init__(self, controller: VirtualConstraintController, gamma: float) -> None:
         if not isinstance(controller, VirtualConstraintController):
@@ -59,6 +63,7 @@ class VCACTick:
         th, dth, z = ca.SX.sym("theta", n), ca.SX.sym("dtheta", n), ca.SX.sym("z", 0)
         tau, dt, p = ca.SX.sym("tau", n), ca.SX.sym("dt"), ca.SX.sym("p", n_p + 1)
         th1, dth1, u, info = f(th, dth, tau, p[n_p], dt, p[:n_p])
+        info = ca.vertcat(*(info[STEP_INFO.index(k)] for k in _TICK_INFO))
         return ca.Function("step", [th, dth, z, tau, dt, p], [th1, dth1, ca.SX.zeros(0), u, info])
 
     def initial_state(self, theta: ArrayLike) -> NDArray:
