@@ -867,12 +867,20 @@ def figure_passivity(cfg, results):
     ax.legend(fontsize=7)
     labels = list(results)
     pas = [results[k]["metrics"]["passivity"] for k in labels]
-    plain = [i for i, k in enumerate(labels) if results[k]["spec"]["f_assist"] == 0]
+    # trials the torque safety layer stopped (left out of both claims) or limited (the
+    # balance is of the controller's command: counted apart), marked as such
+    stopped = {i for i, k in enumerate(labels) if _stopped_by_safety(results[k])}
+    limited = {i for i, k in enumerate(labels) if _limited_by_safety(results[k])} - stopped
+    plain_all = [i for i, k in enumerate(labels) if results[k]["spec"]["f_assist"] == 0]
+    plain = [i for i in plain_all if i not in stopped]
     ax = axes[1]
     ex = np.array([p["printed_worst_excess_J"] for p in pas])
     ax.plot(plain, ex[plain] * 1e6, ".", ms=4, label="trials without assist force (the claim)")
+    off = [i for i in plain_all if i in stopped]
+    if off:  # outside the claim's y-range: named in the legend
+        ax.plot([], [], " ", label=f"{len(off)} trial(s) stopped by the torque layer not shown")
     ax.axhline(0.0, color="k", lw=0.8, ls=":", label="bound (≤ 0)")
-    rest = [i for i in range(len(labels)) if i not in set(plain)]
+    rest = [i for i in range(len(labels)) if i not in set(plain_all)]
     if rest:  # the assist trials inject energy by design; the claim does not cover them
         ax.plot([], [], " ", label=f"{len(rest)} assist/resist trials not shown (not claimed)")
     if plain:
@@ -885,7 +893,15 @@ def figure_passivity(cfg, results):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax = axes[2]
-    ax.semilogy([max(p["max_abs_residual_J"], 1e-12) for p in pas], ".", ms=4, label="|residual|")
+    res = np.array([max(p["max_abs_residual_J"], 1e-12) for p in pas])
+    kept = [i for i in range(len(labels)) if i not in stopped | limited]
+    ax.semilogy(kept, res[kept], ".", ms=4, label="|residual|")
+    if limited:
+        idx = sorted(limited)
+        ax.semilogy(idx, res[idx], "^", ms=4, color="C1", label="|residual|, torque-limited trial")
+    if stopped:
+        idx = sorted(stopped)
+        ax.semilogy(idx, res[idx], "x", ms=5, color="0.5", label="|residual|, stopped trial")
     ax.semilogy(
         [max(p["residual_bound_J"], 1e-12) for p in pas],
         "_",
