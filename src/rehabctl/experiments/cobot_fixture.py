@@ -590,19 +590,19 @@ def claims(
         )
     # own: the energy balance with the terms eq. (20) omits closes at first order in dt. It is
     # the balance of the controller's command: where the torque layer changed the command
-    # (Franka's rate or torque limit), the limiter's work is not in it — those trials apart
-    limited = {k: r for k, r in kept.items() if _limited_by_safety(r)}
-    pas = [r["metrics"]["passivity"] for k, r in kept.items() if k not in limited]
+    # (Franka's rate or torque limit), the most work that change can have done on the arm,
+    # Σ|Δτᵀ Δq|, joins the error bound (0 where the layer passes the command unchanged)
+    pas = [r["metrics"]["passivity"] for r in kept.values()]
     if not pas:
         return out
-    ratio = lambda p: p["max_abs_residual_J"] / max(p["residual_bound_J"], 1e-300)  # noqa: E731
-    share = max(ratio(p) for p in pas)
-    if limited:
-        worst = max(limited, key=lambda k: ratio(limited[k]["metrics"]["passivity"]))
+    lim = lambda p: p.get("limiter_work_abs_J", 0.0)  # noqa: E731
+    share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"] + lim(p), 1e-300) for p in pas)
+    n_lim = sum(lim(p) > 0.0 for p in pas)
+    if n_lim:
         left_out += (
-            f"; {len(limited)} trial(s) in which the torque safety layer changed the command "
-            "(rate- or torque-limited: the limiter's work is not in the balance) reported apart, "
-            f"largest ratio {ratio(limited[worst]['metrics']['passivity']):.3g} ({worst})"
+            f"; in {n_lim} trial(s) the torque safety layer changed the command (rate- or "
+            f"torque-limited): its work, up to {max(lim(p) for p in pas) * 1e3:.2f} mJ, is in "
+            "their bound"
         )
     first_order = True
     conv = ""
@@ -619,8 +619,8 @@ def claims(
             "energy_balance_first_order",
             "with the terms eq. (20) omits (assist ∫F_a ṡ dt, curvature, sensing) the energy "
             "balance S(t) − S(0) = supplied − dissipated closes to the first-order error bound "
-            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial whose command "
-            "the torque safety layer left unchanged",
+            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial (plus, where "
+            "the torque safety layer changed the command, the most work that change can do)",
             share <= 1.0 and first_order,
             f"largest |residual| / bound over {len(pas)} trials: {share:.3f} (residual ≤ "
             f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
@@ -903,11 +903,11 @@ def figure_passivity(cfg, results):
         idx = sorted(stopped)
         ax.semilogy(idx, res[idx], "x", ms=5, color="0.5", label="|residual|, stopped trial")
     ax.semilogy(
-        [max(p["residual_bound_J"], 1e-12) for p in pas],
+        [max(p["residual_bound_J"] + p.get("limiter_work_abs_J", 0.0), 1e-12) for p in pas],
         "_",
         ms=6,
         color="C3",
-        label="bound (Δt/2)·TV(P)",
+        label="bound (Δt/2)·TV(P) (+ the torque limiter's work)",
     )
     ax.set_xlabel("trial")
     ax.set_ylabel("energy [J]")

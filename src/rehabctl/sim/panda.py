@@ -194,6 +194,8 @@ class TrialLog:
     path_length: float
     closed: bool
     parameters: dict = field(default_factory=dict)
+    #: the controller's torque before the torque safety layer (None: no layer in the loop)
+    tau_command: NDArray | None = None
 
     @property
     def steps(self) -> int:
@@ -216,7 +218,11 @@ class PassivityBalance:
     force, exact for a force held over the step); the accounted injections the paper's eq. (20)
     omits: ``assist`` = Σ F_a Δs, ``curvature`` = Σ P_curv dt (the tangent of eq. 24 turns with
     s), ``sensing`` = Σ t̂ᵀ(F̂_h − F_h) Δs (the proxy is driven by the measurement: handle
-    inertia and one sample of sensor delay); ``dissipated`` = Σ (b ṡ² + x̃̇ᵀK_D x̃̇) dt.
+    inertia and one sample of sensor delay); ``dissipated`` = Σ (b ṡ² + x̃̇ᵀK_D x̃̇) dt;
+    ``limiter`` = Σ |(τ_j − τ_cmd,j)ᵀ(q_{j+1} − q_j)|, the most work the torque safety layer's
+    change of the command (Franka's rate and torque limits) can have done on the arm — a
+    term of the balance's error, not of the energy supplied (0 without the layer or where it
+    passes the command unchanged).
 
     margin_k = human + assist + curvature + sensing + tolerance − stored ≥ 0 is the passivity
     inequality; residual_k = stored − (human + assist + curvature + sensing − dissipated) is
@@ -232,6 +238,7 @@ class PassivityBalance:
     sensing: NDArray
     dissipated: NDArray
     tolerance: float
+    limiter: NDArray | None = None
 
     @property
     def supplied(self) -> NDArray:
@@ -264,6 +271,7 @@ class PassivityBalance:
             "final_curvature_J": float(self.curvature[-1]),
             "final_sensing_J": float(self.sensing[-1]),
             "final_dissipated_J": float(self.dissipated[-1]),
+            "limiter_work_abs_J": float(self.limiter[-1]) if self.limiter is not None else 0.0,
         }
 
 
@@ -287,6 +295,11 @@ def passivity_balance(
     sensing = cum(np.r_[mismatch[:-1] * ds, 0.0])
     xe = log.xe_dot
     diss = (damping * log.s_dot**2 + np.einsum("ki,ij,kj->k", xe, K_D, xe)) * log.dt
+    limiter = None
+    if log.tau_command is not None:
+        dq = np.diff(log.q, axis=0)
+        change = np.nan_to_num(log.tau - log.tau_command)[:-1]  # a stopped arm: no command
+        limiter = cum(np.r_[np.abs(np.sum(change * dq, axis=1)), 0.0])
     return PassivityBalance(
         stored=log.storage[:, 0] - log.storage[0, 0],
         human=human,
@@ -295,6 +308,7 @@ def passivity_balance(
         sensing=sensing,
         dissipated=cum(diss),
         tolerance=float(tolerance),
+        limiter=limiter,
     )
 
 
@@ -357,6 +371,7 @@ class PandaFixtureLoop:
         flags = np.zeros((N, 4))
         storage = np.zeros((N, 6))
         tau_log, q_log = np.zeros((N, n)), np.zeros((N, n))
+        cmd_log = np.zeros((N, n)) if safe is not None else None
         k_store = fx.kernel("storage")
         k_pat = self._patient_kernel
         out = ctl.fixture_output
@@ -380,6 +395,7 @@ class PandaFixtureLoop:
                         raise
                     tau = nan  # a controller fault: the safety layer stops the arm
             if safe is not None:
+                cmd_log[k] = tau if running else np.nan  # stopped: no command
                 tau = safe.limit(tau if running else idle, b)
             status = k_pat.call(drive[k], sim.x, sim.x_dot)
             if status:
@@ -445,4 +461,5 @@ class PandaFixtureLoop:
                 "w0": joint_range_objective(q0, self.robot.joint_ranges),
                 "safety": None if safe is None else safe.events.summary(),
             },
+            tau_command=cmd_log,
         )
