@@ -282,10 +282,12 @@ def reproduce(
             results.append(res)
             bar.update(task, description=f"{name}: done")
     for r in results:
-        ok = sum(c.holds for c in r.claims)
-        colour = "green" if r.all_hold else "red"
+        ok, total = r.paper_claims_holding  # paper claims only; own checks apart
+        own = r.own_checks
+        colour = "green" if ok == total else "red"
         console.print(
-            f"[{colour}]{r.name}: {ok}/{len(r.claims)} claims hold[/] → {out / r.name / 'report.md'}"
+            f"[{colour}]{r.name}: {ok}/{total} paper claims hold[/], "
+            f"{sum(c.holds for c in own)}/{len(own)} own checks → {out / r.name / 'report.md'}"
         )
     if experiment == "all":
         md, page = write_index(results, out)
@@ -348,9 +350,14 @@ from .sessions.cli import register as _register_sessions  # noqa: E402
 
 _register_sessions(app)  # patient, exercise, session, cohort
 
+# ----------------------------------------------------------------------------- studies
+from .study.cli import register as _register_study  # noqa: E402
+
+_register_study(app)  # study run|simulate|report|status|check|list|presets
+
 # ----------------------------------------------------------------------------- placement
 placement_app = typer.Typer(
-    help="Workspace payload maps and exercise placement (paper 002 §II, eq. 3, Fig. 2–3).",
+    help="Workspace payload maps and exercise placement (paper 002 §II, eq. 3, Fig. 2).",
     no_args_is_help=True,
 )
 app.add_typer(placement_app, name="placement")
@@ -590,8 +597,8 @@ def placement_reproduce(
         except SweepError as err:
             raise sweep_failed(err) from None
     report = out / cp.NAME / "report.md"
-    ok = sum(c.holds for c in res.claims)
-    console.print(f"{cp.NAME}: {ok}/{len(res.claims)} claims hold → {report}")
+    ok, total = res.paper_claims_holding
+    console.print(f"{cp.NAME}: {ok}/{total} paper claims hold → {report}")
 
 
 @placement_app.command("bench")

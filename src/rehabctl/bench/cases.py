@@ -14,10 +14,6 @@ from ..control import VirtualConstraintController
 from ..dynamics import MassDamper
 from . import reference
 
-# Paper 000 Table I (per arm, joints 1..7): inertia [kg m^2], damping [kg m^2/s].
-TABLE_I_INERTIA = np.array([0.5, 0.5, 0.25, 0.25, 0.125, 0.05, 0.05])
-TABLE_I_DAMPING = np.array([2.5, 2.0, 1.0, 1.0, 1.0, 2.0, 2.0])
-
 
 @dataclass
 class Case:
@@ -76,6 +72,8 @@ def sine14(backend: str = "auto", inverse: str = "dynamic") -> Case:
         return ca.mtimes(Ap, ca.sin(th)) + 0.5 * ca.mtimes(Bp, th * th) - p[2 * k * n :]
 
     con = constraints.Implicit(h, n, params=np.concatenate([A.ravel(), B.ravel(), c]))
+    from ..experiments.vcac_bimanual import TABLE_I_DAMPING, TABLE_I_INERTIA  # paper 000 Table I
+
     m = np.tile(TABLE_I_INERTIA, 2)
     b = np.tile(TABLE_I_DAMPING, 2)
     gains = np.tile([100.0, 20.0], (k, 1))
@@ -113,8 +111,8 @@ def relpose14(backend: str = "auto", inverse: str = "dynamic", integrator: str =
         f"n=14, k=6: relative pose (SO(3) log), Table I, {integrator} step",
         ctrl,
         None,
-        np.tile(TABLE_I_INERTIA, 2),
-        np.tile(TABLE_I_DAMPING, 2),
+        np.tile(vb.TABLE_I_INERTIA, 2),
+        np.tile(vb.TABLE_I_DAMPING, 2),
         ctrl.gains,
         np.array(robot.home),
         rng.normal(scale=0.1, size=14),

@@ -93,7 +93,7 @@ class Device(ABC):
     @property
     @abstractmethod
     def torque_limits(self) -> NDArray:
-        """|τ_i| ≤ torque_limits[i] [N·m]."""
+        """|τ_i| ≤ ``torque_limits[i]`` [N·m]."""
 
 
 class SimulatedDevice(Device):

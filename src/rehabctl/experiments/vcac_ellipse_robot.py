@@ -1,4 +1,10 @@
-"""The ellipse experiment with the robot in the loop (paper 000 §III-A.1, the V-Rex set-up).
+"""Paper 000 §III-A / §IV-A: reaching on an ellipse with a restoring field (UR10 or virtual).
+
+The UR10 in the loop (default) or the virtual dynamics only (``--virtual``).
+
+This module is the experiment's entry (:func:`run`); the virtual variant, the analysis and the
+claims are in :mod:`.vcac_ellipse`, which this module imports (never the other way). With the
+robot in the loop (paper 000 §III-A.1, the V-Rex set-up):
 
 The admittance output (the virtual point, m = 10 kg, b = 15 N·s/m) is the reference of a UR10
 arm in MuJoCo — a stand-in for the V-Rex's Kawasaki industrial manipulator: differential IK of
@@ -18,30 +24,52 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 
 from .. import constraints
-from ..engine import Executor, per_worker
+from ..engine import Executor, LocalExecutor, Task, per_worker
 from ..robots import ur10
 from ..safety import SafetyConfig, SafetyFilter
 from ..sim.arm import ArmGains, TaskSpaceArm
 from ..sim.virtual import TraceRecorder
-from .results import Claim, ExperimentResult
+from . import vcac_ellipse
+from .results import Claim, ExperimentResult, Source
 from .vcac_ellipse import (
+    CAPTION_FIG4,
     NAME,
+    ROBOT_ON_CONSTRAINT_M,
     EllipseConfig,
+    analyse,
     build_controller,
     build_operator,
     claims,
     distance_to,
     figure4,
     figure5,
-    gamma_sweep,
-    restoring_check,
-    trial_metrics,
+    seed_study,
 )
+
+__all__ = ["NAME", "default_config", "n_trials", "run", "run_robot"]
+
+default_config = vcac_ellipse.default_config
+n_trials = vcac_ellipse.n_trials
+
+
+def run(
+    cfg: EllipseConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
+):
+    """The experiment: the UR10 in the loop if ``cfg.robot``, else the virtual trials; the
+    sweeps (the γ trials with the robot, the seed study) run on ``executor`` with finished
+    tasks kept in the folder ``checkpoint``."""
+    cfg = cfg or EllipseConfig()
+    variant = run_robot if cfg.robot else vcac_ellipse.run
+    return variant(cfg, progress, executor, checkpoint)
+
 
 #: world position of the task frame: the ellipses' centre sits at the UR10's home grip point
 #: (0.688, 0.164, 0.597) m, 0.7 m in front of the base, tool pointing down.
@@ -111,12 +139,17 @@ def safety_claim(subject: str, summaries: dict[str, dict], suffix: str) -> Claim
         kinds = ", ".join(f"{n} ×{c}" for n, c in fired[label].items())
         return f"{label}{summaries[label]['events']} events" + (f" ({kinds})" if kinds else "")
 
+    n = sum(sum(f.values()) for f in fired.values())
     return Claim(
+        "no_safety_intervention",
         f"{subject} no safety intervention (the filter's limits lie above the task's "
         "envelope; every event of an intervention kind would be counted)",
         not any(fired.values()),
         "; ".join(events(label) for label in summaries) + suffix,
-        "issue: safety layer, events",
+        Source.own("the safety layer in the loop (docs: Safety layer)"),
+        n,
+        "events",
+        "= 0",
     )
 
 
@@ -188,11 +221,14 @@ def robot_trial(
 
 
 class RobotTrials:
-    """What the robot trials share (built once per worker): the controller, the operator's
-    kernel and noise, the UR10 model, the arm gains and the safety filter (reset per trial)."""
+    """What the γ trials of one seed share (built once per worker by :func:`robot_gamma_trial`):
+    the controller, the operator's kernel and its noise (``cfg.seed``), the UR10 model, the arm
+    gains and the safety filter (reset per trial). Every trial gets a fresh arm, and the
+    controller and filter carry no state from one trial to the next, so a trial's result does
+    not depend on what ran on the worker before."""
 
-    def __init__(self, cfg: EllipseConfig) -> None:
-        self.ctrl = build_controller(cfg)
+    def __init__(self, cfg: EllipseConfig, ctrl=None) -> None:
+        self.ctrl = ctrl or build_controller(cfg)
         self.op = build_operator(cfg)
         self.opk = self.op.kernel()
         self.robot = ur10()
@@ -203,35 +239,135 @@ class RobotTrials:
         self.filt = SafetyFilter(self.scfg)
 
     def run(self, cfg: EllipseConfig, gamma: float):
-        """One trial on a fresh arm: (trace, log, metrics of the trial)."""
-        con = constraints.Ellipse(cfg.center, cfg.constraint_axes)
-        target = constraints.Ellipse(cfg.center, cfg.target_axes)
+        """One trial on a fresh arm: (trace, log, the arm's torque-saturated steps)."""
         arm = TaskSpaceArm(self.robot, TASK_ORIGIN, gains=self.gains)
         tr, log = robot_trial(cfg, gamma, arm, self.ctrl, self.opk, self.noise, self.filt)
-        m = trial_metrics(tr, cfg, target, con)
+        return tr, log, arm.saturated_steps
+
+    def setup(self, saturated: dict) -> dict:
+        """The set-up of :func:`robot_trials` (arm gains, robot, safety, operator)."""
+        return {
+            "robot": self.robot,
+            "gains": self.gains,
+            "safety": self.scfg,
+            "operator": self.op,
+            "torque_saturated_steps": saturated,
+        }
+
+
+def robot_gamma_trial(cfg: EllipseConfig, gamma: float):
+    """A task of the robot γ sweep, on this worker's :class:`RobotTrials` of ``cfg``."""
+    return per_worker(RobotTrials, cfg).run(cfg, gamma)
+
+
+def _collect(cfg: EllipseConfig, found) -> tuple[dict, dict, dict]:
+    traces, logs, saturated = {}, {}, {}
+    for g, (tr, log, sat) in zip(cfg.gammas, found, strict=True):
+        traces[g], logs[g], saturated[g] = tr, log, sat
+    return traces, logs, saturated
+
+
+def robot_trials(cfg: EllipseConfig, ctrl=None):
+    """The four γ trials with the UR10 in the loop on one operator-noise seed (cfg.seed), one
+    after the other in this process (a seed of the seed study; :func:`run_robot` runs the main
+    seed's γ trials as engine tasks instead, with the same results).
+
+    Returns (traces by γ, logs by γ, set-up) — the set-up holds the arm gains, the robot's
+    summary and the safety configuration. ``ctrl`` (default :func:`build_controller`) lets a
+    test run a modified law.
+    """
+    shared = RobotTrials(cfg, ctrl)
+    traces, logs, saturated = _collect(cfg, [shared.run(cfg, g) for g in cfg.gammas])
+    return traces, logs, shared.setup(saturated)
+
+
+def gamma_sweep(
+    cfg: EllipseConfig,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
+):
+    """:func:`robot_trials` of the main seed with each γ trial a task (key ``gamma_<γ>_robot``)
+    on ``executor`` (default: in this process), ``progress("γ = … (robot)")`` as each
+    finishes. Returns (traces, logs, set-up) as :func:`robot_trials`."""
+    tasks = [Task(f"gamma_{g:g}_robot", robot_gamma_trial, (cfg, g)) for g in cfg.gammas]
+    names = {t.key: f"γ = {g} (robot)" for t, g in zip(tasks, cfg.gammas, strict=True)}
+    tick = (lambda key: progress(names[key])) if progress else None
+    shared = per_worker(RobotTrials, cfg)  # built here first: the workers find the kernels
+    ex = executor or LocalExecutor(1)
+    traces, logs, saturated = _collect(cfg, ex.map(tasks, progress=tick, checkpoint=checkpoint))
+    return traces, logs, shared.setup(saturated)
+
+
+def robot_metrics(cfg: EllipseConfig, traces, logs, saturated=None) -> dict:
+    """:func:`~.vcac_ellipse.analyse` of the virtual states plus, per γ, the grip point's exact
+    distance to Ω, the tracking and force-measurement errors and the safety summary."""
+    metrics = analyse(cfg, traces)
+    con = constraints.Ellipse(cfg.center, cfg.constraint_axes)
+    for g, tr in traces.items():
+        log = logs[g]
         late = tr.t >= cfg.settle
         conv = tr.t >= cfg.converged
         err = np.linalg.norm(log["ee"] - log["theta"], axis=1)
         ferr = np.linalg.norm(log["tau"] - log["force_true"], axis=1)
         ee_dev = distance_to(con, log["ee"])
-        m.update(
+        metrics["per_gamma"][f"{g:g}"].update(
             {
                 "tracking_error_rms_m": float(np.sqrt(np.mean(err[late] ** 2))),
                 "tracking_error_max_m": float(np.max(err[late])),
-                "tracking_error_max_converged_m": float(np.max(err[conv])),
-                "ee_deviation_max_converged_m": float(np.max(ee_dev[conv])),
+                "tracking_error_max_converged_m": float(np.max(err[conv])) if conv.any() else None,
+                "ee_deviation_max_converged_m": float(np.max(ee_dev[conv])) if conv.any() else None,
                 "ee_rms_deviation_m": float(np.sqrt(np.mean(ee_dev[late] ** 2))),
                 "force_measurement_error_rms_N": float(np.sqrt(np.mean(ferr[late] ** 2))),
-                "torque_saturated_steps": arm.saturated_steps,
+                "torque_saturated_steps": (saturated or {}).get(g),
                 "safety": log["safety"],
             }
         )
-        return tr, log, m
+    return metrics
 
 
-def robot_gamma_trial(cfg: EllipseConfig, gamma: float):
-    """A task of the robot γ sweep, on this worker's :class:`RobotTrials`."""
-    return per_worker(RobotTrials, cfg).run(cfg, gamma)
+def robot_claims(cfg: EllipseConfig, metrics: dict, stop_cycles: int | None = None) -> list[Claim]:
+    """The virtual claims on the virtual states, the grip point's claim, the safety check."""
+    per = metrics["per_gamma"]
+    out = claims(metrics, cfg)
+    if "1" in per and per["1"]["ee_deviation_max_converged_m"] is not None:
+        p1 = per["1"]
+        v = p1["ee_deviation_max_converged_m"]
+        out.insert(
+            1,
+            Claim(
+                "robot_on_constraint",
+                "γ = 1: the robot's grip point stays on the ellipse despite the operator's "
+                f"forces: exact distance ≤ {ROBOT_ON_CONSTRAINT_M * 1e3:g} mm from t = "
+                f"{cfg.converged:g} s (a tenth of the 50 mm between the two ellipses)",
+                v <= ROBOT_ON_CONSTRAINT_M,
+                f"max distance {v * 1e3:.3f} mm; the arm's tracking error of the virtual point "
+                f"≤ {p1['tracking_error_max_converged_m'] * 1e3:.3f} mm",
+                Source.paper("000", "§IV-A, Fig. 5 (γ = 1, the manipulator's trajectory)"),
+                v,
+                "m",
+                f"≤ {ROBOT_ON_CONSTRAINT_M:g} m",
+            ),
+        )
+    suffix = " (no soft start" + (f"; stop bound {stop_cycles} cycles)" if stop_cycles else ")")
+    out.append(
+        safety_claim("nominal trials need", {f"γ = {k}: ": per[k]["safety"] for k in per}, suffix)
+    )
+    return out
+
+
+def robot_evaluate(cfg: EllipseConfig, traces, logs, saturated=None):
+    """(metrics, claims) of given robot-in-the-loop trials."""
+    metrics = robot_metrics(cfg, traces, logs, saturated)
+    return metrics, robot_claims(cfg, metrics, safety_config(cfg).stop_cycles)
+
+
+def robot_seed_claims(cfg: EllipseConfig, seed: int) -> list[Claim]:
+    """The claims of one seed with the UR10 in the loop (a top-level function of (configuration,
+    seed), for worker processes)."""
+    cfg = replace(cfg, seed=seed, robot=True)
+    traces, logs, setup = robot_trials(cfg)
+    return robot_evaluate(cfg, traces, logs, setup["torque_saturated_steps"])[1]
 
 
 def run_robot(
@@ -240,33 +376,17 @@ def run_robot(
     executor: Executor | None = None,
     checkpoint: str | os.PathLike | None = None,
 ) -> ExperimentResult:
-    shared = per_worker(RobotTrials, cfg)
-    ctrl, op, robot, gains, scfg = shared.ctrl, shared.op, shared.robot, shared.gains, shared.scfg
-    found = gamma_sweep(cfg, robot_gamma_trial, progress, executor, checkpoint, "_robot")
-    traces, logs, per = {}, {}, {}
-    for g, (tr, log, m) in zip(cfg.gammas, found, strict=True):
-        traces[g], logs[g], per[f"{g:g}"] = tr, log, m
-    worst = restoring_check(ctrl, traces, cfg.gammas)
-    out_claims = claims(per, cfg, worst)
-    if "1" in per:
-        p1 = per["1"]
-        out_claims.append(
-            Claim(
-                "γ = 1: the robot's end effector stays on the ellipse within its tracking error",
-                p1["ee_deviation_max_converged_m"] <= p1["tracking_error_max_converged_m"] + 1e-6,
-                f"max EE distance to the ellipse {p1['ee_deviation_max_converged_m'] * 1e3:.3f} mm ≤ "
-                f"max tracking error {p1['tracking_error_max_converged_m'] * 1e3:.3f} mm "
-                f"(t ≥ {cfg.converged:g} s)",
-                "paper 000 §IV-A (V-Rex)",
-            )
-        )
-    out_claims.append(
-        safety_claim(
-            "nominal trials need",
-            {f"γ = {k}: ": per[k]["safety"] for k in per},
-            f" (no soft start; stop bound {scfg.stop_cycles} cycles)",
-        )
+    """The UR10-in-the-loop experiment: the main seed's γ trials (:func:`gamma_sweep`), then
+    the seed study with every other seed's four γ trials as one task (:func:`robot_seed_claims`),
+    both on ``executor`` (default: the γ trials in this process, the seeds on ``cfg.workers``
+    local processes)."""
+    ctrl = build_controller(cfg)
+    traces, logs, setup = gamma_sweep(cfg, progress, executor, checkpoint)
+    metrics, out_claims = robot_evaluate(cfg, traces, logs, setup["torque_saturated_steps"])
+    study, note = seed_study(
+        cfg, out_claims, progress, robot_seed_claims, executor=executor, checkpoint=checkpoint
     )
+    op, robot, gains, scfg = setup["operator"], setup["robot"], setup["gains"], setup["safety"]
     series = {}
     for g in cfg.gammas:
         cols = traces[g].columns()
@@ -283,7 +403,8 @@ def run_robot(
             f"computed-torque tracking (ωₙ = {gains.omega_n} rad/s) at {1 / cfg.dt:g} Hz; the "
             "operator pushes the real handle and the admittance controller sees the simulated "
             "F/T sensor's reading (handle weight compensated), through the safety filter's "
-            "input guard; the filter's output limiter sits between the controller and the arm."
+            "input guard; the filter's output limiter sits between the controller and the arm. "
+            f"Figures and the 'holds' column: seed {cfg.seed}."
         ),
         parameters={
             "config": asdict(cfg),
@@ -294,22 +415,26 @@ def run_robot(
             "arm_gains": asdict(gains),
             "safety": scfg.describe(),
         },
-        metrics={"per_gamma": per, "restoring_state_function_max_diff_N": worst},
+        metrics=metrics,
         claims=out_claims,
         figures={
             "fig4_transversal": figure4(traces, cfg),
             "fig5_trajectories": figure5(traces, cfg, ctrl, ee={g: logs[g]["ee"] for g in traces}),
         },
         captions={
-            "fig4_transversal": "Transversal states of the virtual point and transversal "
-            "component of the measured operator force, robot in the loop (cf. Fig. 4).",
-            "fig5_trajectories": "Virtual point (blue) and UR10 grip point (grey) with the "
-            "constraint (red) and target (green) ellipses; arrows as in Fig. 5.",
+            "fig4_transversal": CAPTION_FIG4.format(settle=cfg.settle)
+            + " Robot in the loop: the force is the measured one.",
+            "fig5_trajectories": "Virtual point (blue) and UR10 grip point (grey, dashed) with the "
+            "constraint (red) and target (green) ellipses; red arrows: restoring force, orange "
+            "arrows: transversal operator force (cf. paper 000 Fig. 5).",
         },
         series=series,
         notes=[
             "The UR10 stands in for the V-Rex's Kawasaki RS-007L (not available as a model).",
             "The measured force includes the handle's unmodelled inertial force m·a, as on a "
             "real device; its RMS error against the true operator force is in metrics.json.",
+            "Distances to the ellipses are exact (closest point on the curve).",
         ],
+        seed_study=study,
+        seed_note=note,
     )

@@ -268,6 +268,11 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
         series=series_out,
         notes=notes,
         sections=sections,
+        seed_note=(
+            f"every criterion already runs over the study's {len(cfg.seeds)} seeds of the "
+            "operator noise (the worst seed, or the mean over seeds, as each claim states), so "
+            "its 'holds' is over all seeds at once and there is no per-seed column."
+        ),
         files={
             "table2.csv": tables.csv_text(cells, compute, cfg),
             "table2.md": tables.markdown(header, rows) + "\n",

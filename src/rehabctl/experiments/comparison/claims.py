@@ -1,25 +1,26 @@
 """Paper 000's comparative statements as claims the numbers can refute, and our own checks.
 
-Each claim is built by :func:`claim` with its source: a paper and section, or ``OWN`` for a
-check of our own (the reports list them apart once claims carry a structured source).
+Each claim is built by :func:`claim` with a key and its source (a
+:class:`~rehabctl.experiments.results.Source`: a paper and section, or :data:`OWN` for a check
+of our own); the reports list paper claims and own checks apart.
 """
 
 from __future__ import annotations
 
 import math
 
-from ..results import Claim
+from ..results import Claim, Source
 from .aggregate import stability_limit, stat
 from .config import ComparisonConfig
 from .measures import penalty_zoh_threshold
 
-OWN = "own check"
+OWN = Source.own("the comparison study")
 DEVIATION_LIMIT = 1e-3  # m: "held" at γ = 1 (the operator pushes with up to 60 N)
 
 
-def claim(text: str, holds: bool, evidence: str, source: str) -> Claim:
-    """One claim; ``source`` is "paper 000 §…" / "paper 002 §…" or :data:`OWN`."""
-    return Claim(text, bool(holds), evidence, source)
+def claim(key: str, text: str, holds: bool, evidence: str, source: Source) -> Claim:
+    """One claim under ``key``; ``source`` is ``Source.paper(…)`` or :data:`OWN`."""
+    return Claim(key, text, bool(holds), evidence, source)
 
 
 def _fmt(x: float, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:
@@ -36,6 +37,7 @@ def generalizability(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Cl
     present = {t: v for t, v in worst.items() if math.isfinite(v)}
     ok = bool(present) and all(v < DEVIATION_LIMIT for v in present.values())
     return claim(
+        "generalizability",
         "Generalizability (Table II: 'zero level set of h'): one law holds every set of the "
         f"study at γ = 1 — paths, the self-crossing figure-eight, the sphere, the 8-D relative "
         f"pose — with a max deviation below {DEVIATION_LIMIT * 1e3:g} mm over all seeds "
@@ -44,7 +46,7 @@ def generalizability(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Cl
         "; ".join(f"{t}: {_fmt(v, ' mm', 1e3)}" for t, v in present.items())
         + ". Path-based baselines cannot express the sphere (tunnel, proxy) or the relative "
         "pose (all three).",
-        "paper 000 Table II, §V-A items 1–2",
+        Source.paper("000", "Table II, §V-A items 1–2"),
     )
 
 
@@ -58,6 +60,7 @@ def switching(cells: dict, tasks: list[str]) -> Claim:
         if tot:
             others.append(f"{m} up to {max(tot):g}")
     return claim(
+        "switching",
         "Switching (Table II: 'None'): VCAC's force law never changes regime — no tube wall, "
         "band or gain boundary, and no masked rows (eq. 26–27) or force saturation — on any "
         "task and seed (γ = 1)",
@@ -66,7 +69,7 @@ def switching(cells: dict, tasks: list[str]) -> Claim:
         + ", ".join(f"{t} {v:g}" for t, v in vc.items())
         + "; "
         + ", ".join(others),
-        "paper 000 Table II",
+        Source.paper("000", "Table II"),
     )
 
 
@@ -93,12 +96,13 @@ def computation(cells: dict, compute: dict) -> Claim:
         if math.isfinite(stat(cells, f"{t}/nearest-point", "iterations_mean"))
     ]
     return claim(
+        "computation",
         "Computation (Table II: 'Analytical' vs 'Iterative (Newton)' / 'Sampling'): VCAC needs "
         "no iterative subroutine and its tick costs less than the nearest-point (Newton) and "
         "tunnel (sampling) ticks, median and worst case (C, same run)",
         bool(rows) and ok,
         "; ".join(rows + its) or "no timing",
-        "paper 000 Table II, §V-A",
+        Source.paper("000", "Table II, §V-A"),
     )
 
 
@@ -130,6 +134,7 @@ def stiff_contact(cells: dict, cfg: ComparisonConfig) -> Claim:
                     f"{m} ({integ}) " + ("stable" if fu is None else f"unstable ≥ {fu:g}")
                 )
     return claim(
+        "stiff_contact",
         "Stiff contact ('does not suffer from instability of contacting high-stiffness "
         "objects'): VCAC at γ = 1 holds the rigid rail stably at 1 kHz at every wall "
         f"stiffness of the sweep ({min(cfg.contact.stiffnesses):g}–{max(cfg.contact.stiffnesses):g} N/m), "
@@ -137,7 +142,7 @@ def stiff_contact(cells: dict, cfg: ComparisonConfig) -> Claim:
         "both integrators",
         any_cell and ok,
         "; ".join(parts) + ". Others: " + ", ".join(others),
-        "paper 000 §V-A.2",
+        Source.paper("000", "§V-A.2"),
     )
 
 
@@ -155,6 +160,7 @@ def penalty_prediction(cells: dict, cfg: ComparisonConfig) -> Claim | None:
     lo, hi = lim["largest_stable_N_per_m"], lim["first_unstable_N_per_m"]
     ok = (lo is None or lo < K_pred) and (hi is None or K_pred <= hi)
     return claim(
+        "penalty_prediction",
         "The sampled penalty wall (force held over the tick) loses stability where the linear "
         "discrete-time analysis of the wall + hand + mass–damper predicts: its energy grows "
         f"faster than the detection threshold ({cfg.contact.growth_threshold:g}/s) from the "
@@ -181,12 +187,13 @@ def transparency(cells: dict, cfg: ComparisonConfig) -> Claim | None:
     if not rows:
         return None
     return claim(
+        "transparency",
         "Transparency along Ω ('remaining transparent to permissible motions'): moving along "
         "the ellipse at γ = 1 costs the operator no more tangential force than plain "
         "admittance (within 0.5 N, mean over the steady state) at every probe speed",
         ok,
         "; ".join(rows),
-        "paper 000 §VI, Objective 1",
+        Source.paper("000", "§VI, Objective 1"),
     )
 
 
@@ -198,13 +205,14 @@ def tunnel_continuity(cells: dict) -> Claim | None:
     rest = stat(cells, name, "force_step_max_elsewhere_N", "max")
     crossings = stat(cells, name, "boundary_crossings", "mean")
     return claim(
+        "tunnel_continuity",
         "Asl [14]'s tunnel has continuous force profiles (Table II: switching '=' ours): on the "
         "ellipse, the largest one-tick force step at a tube-wall crossing is no larger than "
         "3× the largest step elsewhere",
         crossings > 0 and wall <= 3.0 * rest,
         f"wall crossings per trial {crossings:.1f}; largest step at the wall {wall:.3g} N, "
         f"elsewhere {rest:.3g} N",
-        "paper 000 Table II (row Asl [14])",
+        Source.paper("000", "Table II (row Asl [14])"),
     )
 
 
@@ -216,11 +224,12 @@ def crossing(cells: dict) -> Claim | None:
         for m in ("proxy", "nearest-point", "tunnel")
     }
     return claim(
+        "crossing",
         "At the figure-eight's crossing the proxy keeps its branch (its point on the path is "
         "chosen by the parameter s, not the nearest point): no jump of s",
         jumps["proxy"] == 0,
         ", ".join(f"{m}: {_fmt(v, '', 1, 3)} jumps per trial" for m, v in jumps.items()),
-        "paper 002 §III (own check of the crossing)",
+        Source.own("the figure-eight's crossing (paper 002 §III)"),
     )
 
 
@@ -232,6 +241,7 @@ def safety(cells: dict) -> Claim:
         if n:
             bad[name] = n
     return claim(
+        "safety",
         "Every trial of every method ran behind the safety filter without a controller fault "
         "or a controlled stop (no NaN, no force beyond the bounds)",
         not bad,
