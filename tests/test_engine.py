@@ -84,6 +84,25 @@ def always_die(x: int) -> int:
     return x
 
 
+def kill_worker(x: int, folder: str) -> int:
+    """Kills its worker process on every run."""
+    _mark(folder, f"t{x}")
+    os.kill(os.getpid(), signal.SIGKILL)
+    return x
+
+
+def innocent(x: int, folder: str) -> int:
+    """On its first run, blocks until its worker process is terminated (the pool ends every
+    worker when one dies; ``signal.pause`` returns only on a signal, so the task is certainly
+    still running when the killer beside it dies — no timing involved; SIGALRM after 120 s
+    guards against a hang). Returns at once on later runs."""
+    if _mark(folder, f"t{x}") == 0:
+        signal.alarm(120)
+        signal.pause()
+        raise RuntimeError("not terminated with its pool")
+    return 10 * x
+
+
 def fail_once(x: int, folder: str) -> int:
     """Fails on the first run of task 2 (a crash in the middle of a sweep)."""
     if _mark(folder, f"t{x}") == 0 and x == 2:
@@ -282,6 +301,29 @@ def test_a_task_that_always_kills_its_worker_fails_after_the_retries():
     (f,) = info.value.failures
     assert f.key == "k0" and f.error == "worker process died (2 attempts)"
     assert info.value.results == {"k1": 1, "k2": 2, "k3": 3}
+
+
+@pytest.mark.parametrize("max_retries", [0, 2])
+@pytest.mark.parametrize("killer_first", [True, False], ids=["killer-first", "innocent-first"])
+def test_an_innocent_task_beside_a_killer_always_succeeds(killer_first, max_retries, tmp_path):
+    """Both tasks run at once; the killer's death also takes the innocent task (still blocked
+    in its first run). Neither is charged for that break: each runs again alone, the innocent
+    one finishes and the killer is charged only for its own deaths, alone (the rule used to
+    charge both, so with max_retries = 0 the innocent task failed too)."""
+    k, i = (0, 1) if killer_first else (1, 0)
+    tasks = [None, None]
+    tasks[k] = Task(f"t{k}", kill_worker, (k, str(tmp_path)))
+    tasks[i] = Task(f"t{i}", innocent, (i, str(tmp_path)))
+    with (
+        LocalExecutor(2, max_retries=max_retries, start_method="fork") as ex,
+        pytest.raises(SweepError) as info,
+    ):
+        ex.map(tasks)
+    (f,) = info.value.failures
+    assert f.key == f"t{k}" and f.error == f"worker process died ({max_retries + 1} attempts)"
+    assert info.value.results == {f"t{i}": 10 * i}
+    assert runs(tmp_path, f"t{i}") == 2  # lost beside the killer once, then alone: finished
+    assert runs(tmp_path, f"t{k}") == 1 + max_retries + 1  # beside it, then alone each time
 
 
 def test_worker_state_is_built_once_per_process(local2):

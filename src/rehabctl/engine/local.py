@@ -13,10 +13,14 @@ debug with a breakpoint). Otherwise a process pool, started by :func:`start_meth
 
 The start method changes nothing in the results (tested: every task is seeded by its
 arguments and per-worker objects are reset per task). At most ``workers`` tasks are in flight,
-so when a
-worker process dies (killed, out of memory, a crash in C code) the pool reports
+so when a worker process dies (killed, out of memory, a crash in C code) the pool reports
 ``BrokenProcessPool`` and the tasks that were running are known: the pool is replaced and those
-tasks are submitted again, each at most ``max_retries`` times (then listed as failed).
+tasks are submitted again. Only a task's own death counts against its ``max_retries``: when
+several tasks were running, which one killed the worker is unknown, so none is charged and each
+is run again alone (one task in flight); a task that dies alone — or is the only task lost — is
+charged, and its retries run alone too. An innocent task running beside a killer therefore
+always finishes, and the killer is listed as failed after ``max_retries + 1`` deaths of its
+own.
 ``multiprocessing.Pool`` is not used because it hangs on a dead worker's task instead of
 reporting it.
 """
@@ -91,41 +95,54 @@ class LocalExecutor(Executor):
                 else:
                     done(i, value)
             return
-        pending = deque(todo)
-        attempts = dict.fromkeys(todo, 0)
+        pending = deque(todo)  # not run yet (or lost and then cleared): up to `workers` at once
+        alone: deque[int] = deque()  # lost in a break beside other tasks: run one at a time
+        deaths = dict.fromkeys(todo, 0)  # deaths charged to the task (see below)
         inflight: dict[Future, int] = {}
         ok = False
         try:
-            while pending or inflight:
+            while pending or alone or inflight:
                 pool = self._get_pool()
-                while pending and len(inflight) < self.workers:
-                    i = pending.popleft()
-                    attempts[i] += 1
-                    inflight[pool.submit(run_task, tasks[i])] = i
+                if alone:  # isolation: nothing else runs beside a suspect
+                    if not inflight:
+                        i = alone.popleft()
+                        inflight[pool.submit(run_task, tasks[i])] = i
+                else:
+                    while pending and len(inflight) < self.workers:
+                        i = pending.popleft()
+                        inflight[pool.submit(run_task, tasks[i])] = i
                 finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 lost = []
                 for f in finished:
                     i = inflight.pop(f)
                     if self._collect(f, i, tasks, done, failed):
                         lost.append(i)
-                if lost:  # a worker died: the pool is unusable, every running task is lost
-                    for f in wait(inflight).done:
-                        i = inflight.pop(f)
-                        if self._collect(f, i, tasks, done, failed):
-                            lost.append(i)
-                    self._discard_pool(terminate=True)
-                    for i in sorted(lost, reverse=True):
-                        if attempts[i] > self.max_retries:
-                            failed(
-                                i,
-                                TaskFailure(
-                                    tasks[i].key,
-                                    f"worker process died ({attempts[i]} attempts)",
-                                    attempts=attempts[i],
-                                ),
-                            )
-                        else:
-                            pending.appendleft(i)  # keep the task order
+                if not lost:
+                    continue
+                # a worker died: the pool is unusable and every task still running is lost
+                for f in wait(inflight).done:
+                    i = inflight.pop(f)
+                    if self._collect(f, i, tasks, done, failed):
+                        lost.append(i)
+                self._discard_pool(terminate=True)
+                if len(lost) > 1:
+                    # Which task killed the worker is unknown: blame none of them, run each
+                    # alone (an innocent task then finishes, the culprit dies alone).
+                    alone.extend(sorted(lost))
+                    continue
+                (i,) = lost  # died with no other task lost: this task's death
+                deaths[i] += 1
+                if deaths[i] > self.max_retries:
+                    failed(
+                        i,
+                        TaskFailure(
+                            tasks[i].key,
+                            f"worker process died ({deaths[i]} attempts)",
+                            attempts=deaths[i],
+                        ),
+                    )
+                else:
+                    alone.appendleft(i)  # a suspect: its retries run alone too
             ok = True
         finally:
             if not ok:  # Ctrl-C or an error here: stop the workers, keep nothing running
