@@ -345,15 +345,29 @@ def run_trials(
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
     checkpoint: str | os.PathLike | None = None,
+    runner: TrialRunner | None = None,
 ) -> tuple[dict[str, dict], dict[str, float]]:
     """Run ``specs`` group by group on ``executor`` (default: :func:`n_workers` local
     processes; in this process for 1 worker); returns the summaries by label, in the order of
     ``specs``, and the wall time of each group [s]. A trial's seed is in its spec, so results
-    do not depend on the engine or on which worker ran which trial."""
+    do not depend on the engine or on which worker ran which trial.
+
+    ``runner`` (a test's modified controller) runs every trial on that object, one after the
+    other in this process (it cannot travel to workers by reference); no executor then."""
     results: dict[str, dict] = {}
     walls: dict[str, float] = {}
     phases = [[s for s in specs if s.group == g] for g in GROUPS]
     phases = [p for p in phases if p]
+    if runner is not None:
+        for phase in phases:
+            t0 = time.perf_counter()
+            for s in phase:
+                res = runner.run(s)
+                results[res["label"]] = res
+                if progress:
+                    progress(res["label"])
+            walls[phase[0].group] = time.perf_counter() - t0
+        return results, walls
     ex = executor or LocalExecutor(n_workers(cfg, len(specs)))
     try:
         for phase in phases:
