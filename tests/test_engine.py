@@ -103,6 +103,12 @@ def innocent(x: int, folder: str) -> int:
     return 10 * x
 
 
+def seed_task(cfg: dict, seed: int) -> dict:
+    """A seed study's task: records its run, returns a seeded draw."""
+    _mark(cfg["folder"], f"{cfg['name']}-{seed}")
+    return {"seed": seed, "draw": float(np.random.default_rng(seed).normal())}
+
+
 def fail_once(x: int, folder: str) -> int:
     """Fails on the first run of task 2 (a crash in the middle of a sweep)."""
     if _mark(folder, f"t{x}") == 0 and x == 2:
@@ -147,7 +153,7 @@ def same(a: list[dict], b: list[dict]) -> bool:
 def ray_session():
     """One local Ray for the module (2 CPUs, no dashboard); this module's functions travel
     by value, rehabctl by import (the workers inherit PYTHONPATH)."""
-    ray = pytest.importorskip("ray")  # the test extra installs it: never skipped in CI
+    import ray  # the test extra installs it (a missing Ray fails here, it is not skipped)
     from ray import cloudpickle
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -326,6 +332,39 @@ def test_an_innocent_task_beside_a_killer_always_succeeds(killer_first, max_retr
     assert runs(tmp_path, f"t{k}") == 1 + max_retries + 1  # beside it, then alone each time
 
 
+def test_seed_studies_run_on_the_given_executor_checkpointed_under_their_own_keys(tmp_path):
+    """run_seeds (every reproduction's seed study): the tasks go to the executor passed down,
+    keyed "<key>-<seed>", one progress tick per seed; two studies sharing a checkpoint folder
+    never share a key, and a second run loads every seed instead of running it."""
+    from rehabctl.experiments.seeds import run_seeds
+
+    class Spy(LocalExecutor):
+        def __init__(self):
+            super().__init__(1)
+            self.keys: list[str] = []
+
+        def _execute(self, tasks, todo, done, failed):
+            self.keys += [tasks[i].key for i in todo]
+            super()._execute(tasks, todo, done, failed)
+
+    ckpt, ex = tmp_path / "ckpt", Spy()
+    virtual = {"folder": str(tmp_path), "name": "virtual"}
+    robot = {"folder": str(tmp_path), "name": "robot"}
+    ticks: list[str] = []
+    a = run_seeds(seed_task, virtual, [1, 2], executor=ex, checkpoint=ckpt, progress=ticks.append)
+    b = run_seeds(
+        seed_task, robot, [1, 2], executor=ex, checkpoint=ckpt, key="seed_robot", label=" (robot)"
+    )
+    assert ex.keys == ["seed-1", "seed-2", "seed_robot-1", "seed_robot-2"]
+    assert ticks == ["seed 1", "seed 2"]
+    assert len(list(ckpt.glob("*.pkl"))) == 4
+    assert a == b == {s: {"seed": s, "draw": np.random.default_rng(s).normal()} for s in (1, 2)}
+    ex.keys.clear()
+    assert run_seeds(seed_task, virtual, [1, 2], executor=ex, checkpoint=ckpt) == a
+    assert ex.keys == []  # loaded from the checkpoint, not run again
+    assert [runs(tmp_path, f"{n}-{s}") for n in ("virtual", "robot") for s in (1, 2)] == [1] * 4
+
+
 def test_worker_state_is_built_once_per_process(local2):
     out = local2.map([Task(f"c{i}", use_costly, (i,)) for i in range(8)])
     builds: dict[int, set[int]] = {}
@@ -448,23 +487,55 @@ def test_a_reproduction_keeps_its_checkpoint_until_written(tmp_path):
 
 
 # ----------------------------------------------------------------------------- CLI options
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["--engine", "dask"], "error: 'engine' must be one of local, ray; got 'dask'"),
-        (["--workers", "0"], "error: 'workers' must be an integer >= 1, got 0"),
-        (["--address", "auto"], "error: 'address' is an option of the ray engine"),
-    ],
-)
-def test_cli_rejects_bad_engine_options_in_one_line(args, message, tmp_path):
+BAD_OPTIONS = [
+    (["--engine", "dask"], "error: 'engine' must be one of local, ray; got 'dask'"),
+    (["--workers", "0"], "error: 'workers' must be an integer >= 1, got 0"),
+    (["--workers", "-3"], "error: 'workers' must be an integer >= 1, got -3"),
+    (["--address", "auto"], "error: 'address' is an option of the ray engine"),
+]
+
+
+def sweep_commands(path_file: Path) -> list[list[str]]:
+    """Every command that runs a sweep and writes to ``--out``."""
+    return [
+        ["reproduce", "vcac-ellipse"],
+        ["reproduce", "all"],
+        ["placement", "map", "--grid", "2", "2", "1"],
+        ["placement", "optimise", str(path_file)],
+        ["placement", "reproduce"],
+    ]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD_OPTIONS)
+def test_cli_rejects_bad_engine_options_in_one_line(args, message, tmp_path_factory):
     from rehabctl.cli import app
 
-    for cmd in (["reproduce", "vcac-ellipse"], ["placement", "map", "--grid", "2", "2", "1"]):
-        r = CLI.invoke(app, [*cmd, *args, "--out", str(tmp_path)])
-        assert r.exit_code == 2, r.output
-        assert r.output.strip().splitlines() == [r.output.strip()]  # one line
-        assert r.output.startswith(message)
-        assert not any(tmp_path.iterdir())  # before any work
+    path_file = tmp_path_factory.mktemp("path") / "path.npy"
+    np.save(path_file, np.array([[0.5, 0.0, 0.3], [0.5, 0.1, 0.3], [0.6, 0.1, 0.3]]))
+    for cmd in sweep_commands(path_file):
+        out = tmp_path_factory.mktemp("out")
+        r = CLI.invoke(app, [*cmd, *args, "--out", str(out)])
+        assert r.exit_code == 2, (cmd, r.output)
+        assert r.output.strip().splitlines() == [r.output.strip()], cmd  # one line
+        assert r.output.startswith(message), (cmd, r.output)
+        assert not any(out.iterdir()), cmd  # before any work
+
+
+@pytest.mark.parametrize(("args", "message"), BAD_OPTIONS)
+def test_cohort_and_study_commands_reject_bad_engine_options_before_any_work(
+    args, message, tmp_path
+):
+    """The sessions layer's sweeps (a cohort, a study's virtual participants): the same checks,
+    one line, exit 2, and no database created."""
+    from rehabctl.cli import app
+
+    db = tmp_path / "x.db"
+    for cmd in (["cohort", "simulate", "--patients", "1"], ["study", "simulate", "paper002"]):
+        r = CLI.invoke(app, [*cmd, *args, "--db", str(db)])
+        assert r.exit_code == 2, (cmd, r.output)
+        assert r.output.strip().splitlines() == [r.output.strip()], cmd
+        assert r.output.startswith(message), (cmd, r.output)
+        assert not db.exists(), cmd
 
 
 def test_cli_says_how_to_install_ray(monkeypatch, tmp_path):
@@ -573,6 +644,74 @@ def test_placement_map_gives_the_same_bytes_on_ray_and_local(local_runs, ray_ses
         {k: v for k, v in m.meta.items() if k not in DURATIONS["map"]} for m in (local, ray_map)
     ]
     assert meta[0] == meta[1]
+
+
+def small_ellipse_config(seed=None, robot=False):
+    """The vcac-ellipse reproduction shortened for a test: 6 s trials, 3 seeds (its seed
+    study: seeds 0–2, two of them tasks)."""
+    from dataclasses import replace
+
+    from rehabctl.experiments import vcac_ellipse
+
+    return replace(vcac_ellipse.default_config(seed, robot), duration=6.0, seeds=3)
+
+
+@pytest.fixture(scope="module")
+def local_ellipse(tmp_path_factory):
+    """`rehabctl reproduce vcac-ellipse --virtual` (shortened) on the local engine, in this
+    process (the local pools' own identity, fork and spawn, is checked above)."""
+    from rehabctl.cli import app
+    from rehabctl.experiments import vcac_ellipse_robot
+
+    out = tmp_path_factory.mktemp("ellipse_local")
+    mp = pytest.MonkeyPatch()
+    mp.setattr(vcac_ellipse_robot, "default_config", small_ellipse_config)
+    try:
+        r = CLI.invoke(
+            app, ["reproduce", "vcac-ellipse", "--virtual", "--workers", "1", "--out", str(out)]
+        )
+    finally:
+        mp.undo()
+    assert r.exit_code == 0, r.output
+    return out / "vcac-ellipse"
+
+
+def test_cli_reproduction_on_ray_gives_the_local_bytes(
+    local_ellipse, ray_session, tmp_path, monkeypatch
+):
+    """`rehabctl reproduce vcac-ellipse --virtual --engine ray` end to end: its seed study runs
+    on Ray (the seeds' tasks ran in Ray workers), and metrics.json (up to its timestamp) and
+    every Parquet series are the bytes of the local run."""
+    from rehabctl.cli import app
+    from rehabctl.experiments import vcac_ellipse_robot
+
+    monkeypatch.setattr(vcac_ellipse_robot, "default_config", small_ellipse_config)
+    on_ray: list[str] = []
+    execute = RayExecutor._execute
+
+    def spy(self, tasks, todo, done, failed):
+        on_ray.extend(tasks[i].key for i in todo)
+        return execute(self, tasks, todo, done, failed)
+
+    monkeypatch.setattr(RayExecutor, "_execute", spy)
+    args = ["reproduce", "vcac-ellipse", "--virtual", "--out", str(tmp_path)]
+    r = CLI.invoke(app, [*args, "--engine", "ray", "--workers", "2"])
+    assert r.exit_code == 0, r.output
+    assert on_ray == ["seed-1", "seed-2"]  # the seed study's tasks went to Ray
+    assert "vcac-ellipse: 5/5 paper claims hold" in r.output
+    ray_dir = tmp_path / "vcac-ellipse"
+    assert not (ray_dir / ".checkpoint").exists()  # removed once written
+    metrics = [json.loads((d / "metrics.json").read_text()) for d in (local_ellipse, ray_dir)]
+    assert {c["n"] for c in metrics[1]["seeds"]["claims"].values()} == {3}  # three seeds
+    for m in metrics:
+        del m["provenance"]["created_utc"]  # the only entry that differs
+    assert metrics[0] == metrics[1]
+    files = sorted(p.name for p in (local_ellipse / "series").glob("*.parquet"))
+    assert len(files) == 4
+    for name in files:
+        assert (local_ellipse / "series" / name).read_bytes() == (
+            ray_dir / "series" / name
+        ).read_bytes(), name
 
 
 def test_cli_sweep_on_ray_shows_one_progress_bar_over_tasks(ray_session, tmp_path):
