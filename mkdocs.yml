@@ -53,6 +53,7 @@ nav:
   - Devices: devices.md
   - Live app: live.md
   - Therapy sessions: sessions.md
+  - Sweep engine (local, Ray): engine.md
   - API reference:
       - Constraints: api/constraints.md
       - Dynamics: api/dynamics.md

@@ -59,7 +59,10 @@ def test_robot_mode_reproduction_short():
     cfg = replace(
         vcac_ellipse.EllipseConfig(), robot=True, duration=6.0, gammas=(0.0, 1.0), seeds=1
     )
-    res = vcac_ellipse_robot.run(cfg)
+    ticks: list[str] = []
+    res = vcac_ellipse_robot.run(cfg, ticks.append)
+    assert ticks == ["γ = 0.0 (robot)", "γ = 1.0 (robot)"]  # γ trials are tasks; no other seed
+    assert len(ticks) == vcac_ellipse_robot.n_trials(cfg)
     assert res.parameters["mode"] == "robot"
     per = res.metrics["per_gamma"]
     assert per["1"]["max_abs_h_converged"] < 1e-6  # the virtual point, whatever the robot does

@@ -89,7 +89,9 @@ def test_exo_in_the_loop_short():
         t_off=3.5,
         task=replace(ObjectTask(), t_grasp=1.5, t_release=3.5),
     )
-    res = vx.run(cfg)
+    ticks: list[str] = []
+    res = vx.run(cfg, ticks.append)
+    assert len(ticks) == vx.n_trials(cfg) and ticks[-1] == "seed 0 (virtual)"  # the bar's total
     m = res.metrics
     assert res.parameters["mode"] == "exo"
     assert m["max_abs_h_away_from_limits"] < 1e-6  # the virtual state, fed by fused sensors

@@ -549,6 +549,43 @@ def test_cli_says_how_to_install_ray(monkeypatch, tmp_path):
     )
 
 
+def test_engine_bench_reports_a_ray_that_cannot_start_and_keeps_the_local_numbers(monkeypatch):
+    """`rehabctl bench --case engine` on a machine where Ray's start times out: the error is in
+    the results and the tables, the extrapolation (which needs Ray's numbers) is left out."""
+    import ray
+    from rich.console import Console
+
+    from rehabctl.bench import engine as bench
+
+    def timeout(**kw):
+        raise Exception("The current node timed out during startup.\nmore text")
+
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", timeout)
+    assert bench._start_ray() == (False, "Exception: The current node timed out during startup.")
+    local = {"start_method": "fork", "t1_s": 2.0, "t2_s": 1.1, "t2_first_s": 1.2}
+    result = {
+        "scaling": {
+            "sweep": "cobot-fixture, 2 trials (quick)",
+            "repeat": 1,
+            "trials": 2,
+            "ray_error": "Exception: timed out",
+            "two_workers": [{**local, "speedup": 2.0 / 1.1, "cpu_bound_speedup": 1.9}],
+        },
+        "overhead": [
+            {"engine": "in process", "workers": 1, "start_s": 0.0, "per_task_ms": 0.002},
+            {"engine": "ray (local, 2 CPUs)", "workers": 2, "error": "Exception: timed out"},
+        ],
+    }
+    assert bench.cohort(result) == []
+    console = Console(record=True, width=200)
+    for table in bench.tables(result):
+        console.print(table)
+    text = console.export_text()
+    assert "ray: not measured (Exception: timed out)" in text
+    assert "— (Exception: timed out)" in text and "1.82×" in text
+
+
 # ----------------------------------------------------------------------------- Ray (last)
 # Every test from here on uses the module's Ray session.
 #: metrics.json entries that are durations or timestamps (they differ between any two runs);

@@ -21,9 +21,17 @@ def short_ellipse(**kw):
     )
 
 
+ELLIPSE_TICKS: list[str] = []
+
+
 @pytest.fixture(scope="module")
 def ellipse_result():
-    return vcac_ellipse.run(short_ellipse())
+    return vcac_ellipse.run(short_ellipse(), ELLIPSE_TICKS.append)
+
+
+def test_progress_ticks_once_for_the_trials_and_once_per_other_seed(ellipse_result):
+    assert ELLIPSE_TICKS == ["γ ∈ [0.0, 0.3, 0.7, 1.0]", "seed 1", "seed 2"]
+    assert len(ELLIPSE_TICKS) == vcac_ellipse.n_trials(short_ellipse())  # the bar's total
 
 
 def test_ellipse_claims_hold_on_a_short_run(ellipse_result, tmp_path):

@@ -109,12 +109,13 @@ def scaling(
     times, load = rounds(local)
     out = rows(times)
     t1, t1_first = min(times["1 worker"]), times["1 worker"][0]
-    if ray_available():  # after the local pools (no fork with Ray's threads), own rounds
+    ray_error = None if ray_available() else "Ray is not installed"
+    if ray_error is None:  # after the local pools (no fork with Ray's threads), own rounds
         import ray
 
-        started = not ray.is_initialized()
-        if started:  # a running local Ray (started outside the timing), 2 CPUs
-            ray.init(num_cpus=2, include_dashboard=False, logging_level="warning")
+        # a running local Ray (started outside the timing), 2 CPUs
+        started, ray_error = _start_ray()
+    if ray_error is None:
         try:
             # the Ray workers live on between rounds: the first builds their runners, the
             # later ones find them built (as on a long-running cluster); both are reported
@@ -138,7 +139,24 @@ def scaling(
         "two_workers": out,
         "cores": os.cpu_count(),
         "repeat": repeat,
+        "ray_error": ray_error,
     }
+
+
+def _start_ray() -> tuple[bool, str | None]:
+    """Start a local Ray with 2 CPUs unless one runs: (started here, error). Ray's start can
+    time out on an overloaded machine; the bench then reports the error in its results and
+    tables and keeps the local numbers, instead of losing the whole run."""
+    import ray
+
+    if ray.is_initialized():
+        return False, None
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, logging_level="warning")
+    except Exception as exc:  # Ray raises a bare Exception on a start-up timeout
+        text = str(exc).strip()
+        return False, f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}"
+    return True, None
 
 
 def _per_task(ex, n: int) -> tuple[float, float]:
@@ -180,11 +198,12 @@ def overhead(n: int = 400) -> list[dict[str, Any]]:
     if ray_available():
         import ray
 
-        started = not ray.is_initialized()
         t0 = time.perf_counter()
-        if started:
-            ray.init(num_cpus=2, include_dashboard=False, logging_level="warning")
+        started, error = _start_ray()
         init = time.perf_counter() - t0
+        if error is not None:
+            rows.append({"engine": "ray (local, 2 CPUs)", "workers": 2, "error": error})
+            return rows
         try:
             start, per = _per_task(RayExecutor(workers=2), n)
         finally:
@@ -220,7 +239,7 @@ def cohort(result: dict[str, Any]) -> list[dict[str, Any]]:
     s = result["scaling"]
     ray_row = next((r for r in s["two_workers"] if r["start_method"] == "ray"), None)
     ray_over = next((r for r in result["overhead"] if r["engine"].startswith("ray")), None)
-    if ray_row is None or ray_over is None:
+    if ray_row is None or ray_over is None or "error" in ray_over:
         return []
     patients, trials, sizes = COHORT
     tau = 2 * ray_row["t2_first_s"] / s["trials"]  # cold workers: set-up included
@@ -263,9 +282,14 @@ def tables(result: dict[str, Any]):
     for col in ("engine", "workers", "start-up [s]", "per task [ms]"):
         o.add_column(col, justify="left" if col == "engine" else "right")
     for row in result["overhead"]:
+        if "error" in row:  # the engine could not start (the reason is in the last column)
+            o.add_row(row["engine"], str(row["workers"]), "—", f"— ({row['error']})")
+            continue
         o.add_row(
             row["engine"], str(row["workers"]), f"{row['start_s']:.2f}", f"{row['per_task_ms']:.3f}"
         )
+    if s.get("ray_error"):
+        t.caption = f"ray: not measured ({s['ray_error']})"
     c = Table(title="a 1000-patient cohort (10 trials each) on Ray, extrapolated from this run")
     for col in ("workers", "s per trial", "wall"):
         c.add_column(col, justify="right")
