@@ -695,8 +695,9 @@ def small_ellipse_config(seed=None, robot=False):
 
 @pytest.fixture(scope="module")
 def local_ellipse(tmp_path_factory):
-    """`rehabctl reproduce vcac-ellipse --virtual` (shortened) on the local engine, in this
-    process (the local pools' own identity, fork and spawn, is checked above)."""
+    """`rehabctl reproduce vcac-ellipse --virtual --workers 2` (shortened) on the local
+    engine (the same options as the Ray run but the engine: `--workers` is recorded in the
+    configuration written to metrics.json)."""
     from rehabctl.cli import app
     from rehabctl.experiments import vcac_ellipse_robot
 
@@ -705,7 +706,7 @@ def local_ellipse(tmp_path_factory):
     mp.setattr(vcac_ellipse_robot, "default_config", small_ellipse_config)
     try:
         r = CLI.invoke(
-            app, ["reproduce", "vcac-ellipse", "--virtual", "--workers", "1", "--out", str(out)]
+            app, ["reproduce", "vcac-ellipse", "--virtual", "--workers", "2", "--out", str(out)]
         )
     finally:
         mp.undo()
