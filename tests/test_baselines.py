@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
@@ -78,6 +78,14 @@ def penalty_oracle(x, v):
     return -J.T @ np.linalg.solve(J @ J.T, K * h + B * (J @ v))
 
 
+def oracle_defined(x) -> bool:
+    """JJᵀ invertible: false only near the ellipse's centre, where ∇h₁ = 0 and the oracle's
+    closed form is undefined (hypothesis drew the centre itself); the fuzz test below covers
+    the law's outputs there (finite, bounded)."""
+    J = REF.jacobian(x)
+    return np.linalg.cond(J @ J.T) < 1e12
+
+
 def closest_on_path(path, x, s0):
     """argmin_s ‖φ(s) − x‖ near s0 by scipy's bounded Brent search (an independent method)."""
     L = path.length
@@ -119,6 +127,7 @@ def tunnel_oracle(x, v, c: bl.TunnelFixture):
 @given(states)
 def test_penalty_law_matches_the_oracle(s):
     x, v, tau = s
+    assume(oracle_defined(x))
     terms = ctrl("penalty").evaluate(x, v, tau)
     expect = penalty_oracle(x, v)
     scale = np.linalg.norm(expect)
