@@ -45,6 +45,7 @@ from ..control.fixture import GuidingFixture, saturation_radius
 from ..control.impedance import CartesianImpedance, FixtureImpedanceController, ImpedanceGains
 from ..engine import Executor, LocalExecutor, Task, per_worker
 from ..robots import panda
+from ..safety import TorqueSafetyFilter, presets
 from ..sim.panda import PandaFixtureLoop, TrialLog, inverse_kinematics, passivity_balance
 from ..sim.patient import PatientModel
 from .results import Claim, ClaimOverSeeds, ExperimentResult, Source, over_seeds
@@ -94,6 +95,7 @@ class CobotConfig:
     assist_tolerance: float = 0.15  # N: 15 % of F_a, the shift must be recognisably the printed one
     series_every: int = 10  # Parquet and box-plot samples every 10 ms
     convergence_check: bool = True  # re-run one trial at dt/2 (passivity residual ∝ dt)
+    safety: bool = True  # the loop behind the torque safety layer (presets.panda_torque)
     demo: DemoConfig = field(default_factory=DemoConfig)
     patient: PatientModel = field(default_factory=PatientModel)
     gains: ImpedanceGains = field(default_factory=ImpedanceGains)
@@ -209,7 +211,9 @@ class TrialRunner:
             max_force=cfg.max_force,
         )
         self.controller = FixtureImpedanceController(fx, imp)
-        self.loop = PandaFixtureLoop(self.robot, self.controller, cfg.patient)
+        lo, hi = np.asarray(self.robot.joint_ranges).T
+        safe = TorqueSafetyFilter(presets.panda_torque(lo, hi)) if cfg.safety else None
+        self.loop = PandaFixtureLoop(self.robot, self.controller, cfg.patient, safety=safe)
         self.q0 = inverse_kinematics(self.robot, self.path.position(cfg.s0), R_d)
         self.duration = trial_duration(cfg, self.path.length)
         self.K_D = imp.damping_matrix
@@ -289,6 +293,7 @@ def summarize(
             else 0.0,
             "residual_bound_J": residual_bound(bal, log.dt),
         },
+        "safety_layer": log.parameters.get("safety"),  # torque guard/limiter events (counts)
         "wall_s": wall,
         "simulated_s": float(log.steps * log.dt),
     }
@@ -547,8 +552,18 @@ def claims(
                 f"max |shift + F_a| ≤ {cfg.assist_tolerance:g} N",
             )
         )
-    # 6. passivity as printed: eq. (20), on the trials it speaks of (no assist force)
-    plain = [r["metrics"]["passivity"] for r in results.values() if r["spec"]["f_assist"] == 0]
+    # 6. passivity — of the fixture + impedance while it is in the loop: a trial the torque
+    # safety layer stopped (braking/hold law instead of the controller) is left out and named
+    stopped = [k for k, r in results.items() if _stopped_by_safety(r)]
+    kept = {k: r for k, r in results.items() if k not in stopped}
+    left_out = (
+        f"; {len(stopped)} trial(s) stopped by the torque safety layer left out "
+        f"({', '.join(stopped)})"
+        if stopped
+        else ""
+    )
+    # as printed: eq. (20), on the trials it speaks of (no assist force)
+    plain = [r["metrics"]["passivity"] for r in kept.values() if r["spec"]["f_assist"] == 0]
     if plain:
         excess = max(p["printed_worst_excess_J"] for p in plain)
         n_ok = sum(p["printed_worst_excess_J"] <= 0.0 for p in plain)
@@ -561,18 +576,29 @@ def claims(
                 n_ok == len(plain),
                 f"{n_ok}/{len(plain)} trials; max over trials and ticks t > 0 of S(t) − S(0) − "
                 f"∫ẋᵀF_h dt: {excess:+.2e} J (S is the storage of eq. 17 from the controller's "
-                "state, F_h the true patient force, ẋ the simulated handle)",
+                f"state, F_h the true patient force, ẋ the simulated handle){left_out}",
                 Source.paper("002", "§III-A, eq. (17)–(20)"),
                 excess,
                 "J",
                 "≤ 0 J",
             )
         )
-    # own: the energy balance with the terms eq. (20) omits closes at first order in dt
-    pas = [r["metrics"]["passivity"] for r in results.values()]
+    # own: the energy balance with the terms eq. (20) omits closes at first order in dt. It is
+    # the balance of the controller's command: where the torque layer changed the command
+    # (Franka's rate or torque limit), the limiter's work is not in it — those trials apart
+    limited = {k: r for k, r in kept.items() if _limited_by_safety(r)}
+    pas = [r["metrics"]["passivity"] for k, r in kept.items() if k not in limited]
     if not pas:
         return out
-    share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"], 1e-300) for p in pas)
+    ratio = lambda p: p["max_abs_residual_J"] / max(p["residual_bound_J"], 1e-300)  # noqa: E731
+    share = max(ratio(p) for p in pas)
+    if limited:
+        worst = max(limited, key=lambda k: ratio(limited[k]["metrics"]["passivity"]))
+        left_out += (
+            f"; {len(limited)} trial(s) in which the torque safety layer changed the command "
+            "(rate- or torque-limited: the limiter's work is not in the balance) reported apart, "
+            f"largest ratio {ratio(limited[worst]['metrics']['passivity']):.3g} ({worst})"
+        )
     first_order = True
     conv = ""
     if convergence:
@@ -588,11 +614,12 @@ def claims(
             "energy_balance_first_order",
             "with the terms eq. (20) omits (assist ∫F_a ṡ dt, curvature, sensing) the energy "
             "balance S(t) − S(0) = supplied − dissipated closes to the first-order error bound "
-            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial",
+            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial whose command "
+            "the torque safety layer left unchanged",
             share <= 1.0 and first_order,
             f"largest |residual| / bound over {len(pas)} trials: {share:.3f} (residual ≤ "
             f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
-            f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}",
+            f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}{left_out}",
             Source.own("the energy balance behind eq. (19)–(20), all terms accounted"),
             share,
             "",
@@ -600,6 +627,18 @@ def claims(
         )
     )
     return out
+
+
+def _stopped_by_safety(result: dict) -> bool:
+    """Whether the torque safety layer stopped the trial (a controlled stop began)."""
+    kinds = (result["metrics"].get("safety_layer") or {}).get("by_kind", {})
+    return "STOP_TRIGGERED" in kinds
+
+
+def _limited_by_safety(result: dict) -> bool:
+    """Whether the torque safety layer changed the controller's command in some cycle."""
+    kinds = (result["metrics"].get("safety_layer") or {}).get("by_kind", {})
+    return "TORQUE_RATE_LIMITED" in kinds or "TORQUE_LIMITED" in kinds
 
 
 def evaluate(
@@ -823,12 +862,20 @@ def figure_passivity(cfg, results):
     ax.legend(fontsize=7)
     labels = list(results)
     pas = [results[k]["metrics"]["passivity"] for k in labels]
-    plain = [i for i, k in enumerate(labels) if results[k]["spec"]["f_assist"] == 0]
+    # trials the torque safety layer stopped (left out of both claims) or limited (the
+    # balance is of the controller's command: counted apart), marked as such
+    stopped = {i for i, k in enumerate(labels) if _stopped_by_safety(results[k])}
+    limited = {i for i, k in enumerate(labels) if _limited_by_safety(results[k])} - stopped
+    plain_all = [i for i, k in enumerate(labels) if results[k]["spec"]["f_assist"] == 0]
+    plain = [i for i in plain_all if i not in stopped]
     ax = axes[1]
     ex = np.array([p["printed_worst_excess_J"] for p in pas])
     ax.plot(plain, ex[plain] * 1e6, ".", ms=4, label="trials without assist force (the claim)")
+    off = [i for i in plain_all if i in stopped]
+    if off:  # outside the claim's y-range: named in the legend
+        ax.plot([], [], " ", label=f"{len(off)} trial(s) stopped by the torque layer not shown")
     ax.axhline(0.0, color="k", lw=0.8, ls=":", label="bound (≤ 0)")
-    rest = [i for i in range(len(labels)) if i not in set(plain)]
+    rest = [i for i in range(len(labels)) if i not in set(plain_all)]
     if rest:  # the assist trials inject energy by design; the claim does not cover them
         ax.plot([], [], " ", label=f"{len(rest)} assist/resist trials not shown (not claimed)")
     if plain:
@@ -841,7 +888,15 @@ def figure_passivity(cfg, results):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax = axes[2]
-    ax.semilogy([max(p["max_abs_residual_J"], 1e-12) for p in pas], ".", ms=4, label="|residual|")
+    res = np.array([max(p["max_abs_residual_J"], 1e-12) for p in pas])
+    kept = [i for i in range(len(labels)) if i not in stopped | limited]
+    ax.semilogy(kept, res[kept], ".", ms=4, label="|residual|")
+    if limited:
+        idx = sorted(limited)
+        ax.semilogy(idx, res[idx], "^", ms=4, color="C1", label="|residual|, torque-limited trial")
+    if stopped:
+        idx = sorted(stopped)
+        ax.semilogy(idx, res[idx], "x", ms=5, color="0.5", label="|residual|, stopped trial")
     ax.semilogy(
         [max(p["residual_bound_J"], 1e-12) for p in pas],
         "_",
@@ -1069,6 +1124,17 @@ def run(
             "URDF's joint damping, which the controller's rigid-body model leaves out; its "
             "tolerance is the rectangle rule's error bound (Δt/2)·TV(P) of each trial, and "
             "halving Δt on one trial confirms the order (docs: Reproductions, cobot fixture).",
+            "The loop runs behind the torque safety layer (rehabctl.safety.TorqueSafetyFilter, "
+            "presets.panda_torque): wrench and joint-reading guard, watchdog, and Franka's "
+            "torque-rate (1000 N·m/s, as libfranka's limitRate) and torque limits. Where no "
+            "limit binds a trial is bit for bit the one without it; per trial its events are "
+            "in metrics.json (safety_layer). The controller exceeds the torque rate in the "
+            "narrowest, softest band (χ = 100 N/m, δ = 10 mm: the barrier's stiffness grows "
+            "without bound towards δ) and in a few single ticks elsewhere; there the command "
+            "is rate-limited as on the robot, which changes those trials, and in one of them "
+            "the rate-limited loop oscillated until a joint passed Franka's velocity limit and "
+            "the safety layer stopped the arm (left out of both passivity claims, named in "
+            "their evidence).",
             "Normal force and peak force use the measured force F̂_h (as the paper's sensor); "
             "the true patient force statistics are in metrics.json as well.",
             f"The barrier is saturated at {cfg.max_force:g} N (docs: Math, barrier saturation), "
