@@ -157,8 +157,47 @@ class TaskSpaceArm:
         Rs = self.data.site_xmat[self._sensor_site].reshape(3, 3)
         return -(Rs @ Fs) - self._handle_gravity
 
+    @property
+    def handle_weight(self) -> NDArray:
+        """m g of the handle [N, world axes] (what :meth:`measured_force` compensates)."""
+        return self._handle_gravity.copy()
+
+    def read_into(
+        self, grip: NDArray, grip_vel: NDArray, wrench: NDArray, R_sensor: NDArray, q, dq
+    ) -> None:
+        """One cycle's raw readings into preallocated buffers: the grip point [m, world], its
+        velocity [m/s], the F/T sensor's force [N, sensor frame], the sensor frame's rotation
+        (row-major, 9), the joint positions and velocities."""
+        d = self.data
+        grip[:] = d.site_xpos[self._site]
+        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self._site, self._vel6, 0)
+        grip_vel[:] = self._vel6[3:]
+        wrench[:] = d.sensordata[self._force_adr]
+        R_sensor[:] = d.site_xmat[self._sensor_site]
+        q[:] = d.qpos[self._q]
+        dq[:] = d.qvel[self._v]
+
     def _build_kernel(self):
         """IK update + computed torque as one compiled kernel (M and b come in from MuJoCo)."""
+        fn, params = self.tracking_function()
+        n = 6
+        names = ("q_ref", "dq_ref", "q", "dq", "M", "bias", "x_ref", "dx_ref")
+        spec = KernelSpec(
+            "arm",
+            fn,
+            tuple(Port(k, fn.numel_in(i)) for i, k in enumerate(names)),
+            (Port("q_ref", n), Port("dq_ref", n), Port("tau", n), Port("saturated", 1)),
+            len(params),
+            doc="differential IK of the task reference + computed-torque joint control",
+        )
+        return build([spec], params)["arm"]
+
+    def tracking_function(self) -> tuple[ca.Function, NDArray]:
+        """The tracking law as a symbolic function and its parameter vector, for composing
+        with a controller's graph (:class:`rehabctl.sim.robot_loop.SafeRobotLoop`):
+
+        (q_ref, q̇_ref, q, q̇, M (row-major 36), b, x_ref, ẋ_ref, p) → (q_ref⁺, q̇_ref⁺, τ,
+        saturated), x_ref in task coordinates [m], τ [N·m] clipped at the torque limits."""
         n = 6
         fk = forward_kinematics(
             self.model, self.robot.ee_site, list(self.robot.joint_ids), jacobian=True
@@ -191,14 +230,7 @@ class TaskSpaceArm:
         clipped = ca.fmin(ca.fmax(tau, -tau_max), tau_max)
         sat = ca.if_else(ca.sum1(ca.fabs(clipped - tau)) > 0, 1.0, 0.0)
         names = ("q_ref", "dq_ref", "q", "dq", "M", "bias", "x_ref", "dx_ref")
-        spec = KernelSpec(
-            "arm",
-            ca.Function("arm", [sym[k] for k in names] + [p], [q_new, dq_new, clipped, sat]),
-            tuple(Port(k, int(sym[k].numel())) for k in names),
-            (Port("q_ref", n), Port("dq_ref", n), Port("tau", n), Port("saturated", 1)),
-            int(p.numel()),
-            doc="differential IK of the task reference + computed-torque joint control",
-        )
+        fn = ca.Function("arm", [sym[k] for k in names] + [p], [q_new, dq_new, clipped, sat])
         g = self.gains
         params = np.concatenate(
             [
@@ -208,7 +240,7 @@ class TaskSpaceArm:
                 self._tau_max,
             ]
         )
-        return build([spec], params)["arm"]
+        return fn, params
 
     def track(self, x_ref: NDArray, dx_ref: NDArray) -> NDArray:
         """Update the joint reference by differential IK and return the joint torques."""

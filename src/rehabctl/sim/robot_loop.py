@@ -1,0 +1,290 @@
+"""A robot-in-the-loop cycle for any controller behind the safety filter: the arm in MuJoCo.
+
+The virtual loop of :mod:`.safe_loop` assumes perfect tracking (the hand is at the command).
+Here the controller's output is the reference of a simulated arm (:class:`~.arm.TaskSpaceArm`,
+paper 000 §III-A.1: the V-Rex set-up), and the operator pushes the arm's real handle. Each
+cycle of Δt (the simulator's time step):
+
+    F_op  = operator(t, p_g, ṗ_g, w_t)               (the person, on the handle: grip point p_g)
+    F_m   = −R_s F_s − m_h g                          (the F/T reading, the handle's weight
+                                                       compensated; its inertial force is not)
+    τ     = guard(F_m, sample id, p_g, ṗ_g)           (SafetyFilter's input guard)
+    θ_p, θ̇_p, z⁺, u = controller(θ, θ̇, z, τ, Δt)     (the law and the virtual dynamics)
+    θ, θ̇  = limit(θ_p, θ̇_p)                          (SafetyFilter's output limiter)
+    q_r, q̇_r, τ_j = track(q_r, q̇_r, q, q̇, M, b, θ, θ̇)   (differential IK + computed torque)
+    MuJoCo: τ_j at the joints, F_op at the handle, one step
+
+Everything but the simulator step is one compiled kernel (the guard and limiter are the very
+graphs :class:`rehabctl.safety.SafetyFilter` compiles, the tracking law the arm's own,
+:meth:`~.arm.TaskSpaceArm.tracking_function`); per cycle Python copies the readings into the
+kernel's preallocated input buffer, calls it, and steps MuJoCo (the controller's own model
+M(q), b(q, q̇) comes from :class:`~.model_dynamics.ModelDynamics`, never the simulator's
+state). MuJoCo cannot run inside a compiled graph, so this loop cannot be one rollout kernel
+as :class:`~.safe_loop.SafeLoop` is; fusing the rest into one call per cycle is what makes
+it cheap (one kernel call instead of six).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import positive, vector
+from ..errors import NumericalError, ParameterError
+from ..kernels import KernelSpec, Port, build
+from ..safety import EventLog, SafetyConfig, SafetyFilter, initial_state, param_vector
+from ..safety.events import N_KERNEL_KINDS
+from ..safety.filter import state_layout
+from .arm import TaskSpaceArm
+from .model_dynamics import ModelDynamics
+from .safe_loop import LoopTrace
+
+#: the per-cycle readings the kernel takes, in its input order (name, size)
+READINGS = (
+    ("grip", 3),
+    ("grip_velocity", 3),
+    ("wrench", 3),
+    ("R_sensor", 9),
+    ("q", 6),
+    ("dq", 6),
+    ("M", 36),
+    ("bias", 6),
+)
+
+
+@dataclass
+class RobotTrace(LoopTrace):
+    """:class:`~.safe_loop.LoopTrace` of a robot-in-the-loop trial (θ: the admittance
+    reference, ``tau_operator``: the true force on the handle, ``tau``: the guarded F/T
+    reading) plus what the robot did."""
+
+    grip: NDArray | None = None  # the handle's grip point [m, task coordinates]
+    grip_velocity: NDArray | None = None  # [m/s]
+    force_measured: NDArray | None = None  # the F/T reading before the guard [N]
+    torque_saturated: NDArray | None = None  # 1 where a joint torque hit its limit
+
+    @property
+    def tracking_error(self) -> NDArray:
+        """‖p_g − θ‖ per cycle [m]: the robot's own share of any deviation."""
+        return np.linalg.norm(self.grip - self.theta, axis=1)
+
+    def columns(self, stride: int = 1) -> dict[str, NDArray]:
+        out = super().columns(stride)
+        for name in ("grip", "grip_velocity", "force_measured"):
+            arr = getattr(self, name)[::stride]
+            for i in range(arr.shape[1]):
+                out[f"{name}_{i + 1}"] = arr[:, i]
+        out["torque_saturated"] = self.torque_saturated[::stride]
+        return out
+
+
+class SafeRobotLoop:
+    """Operator on the handle → F/T → guard → controller → limiter → arm (module doc).
+
+    Args:
+        controller: a controller with the tick interface of
+            :mod:`rehabctl.control.baselines.adapter` in task space (n = 3).
+        operator: the simulated person acting on the handle (``expression(t, x, ẋ, w)``,
+            ``noise_dim``; e.g. :class:`~.safe_loop.DriveOperator`).
+        arm: the arm tracking the controller's command; its time step is the cycle time.
+        safety: the filter's limits (``cycle_time`` = the arm's time step, n = 3).
+        backend: see :func:`rehabctl.kernels.build`.
+    """
+
+    def __init__(
+        self,
+        controller,
+        operator,
+        arm: TaskSpaceArm,
+        safety: SafetyConfig,
+        backend: str = "auto",
+    ) -> None:
+        if not isinstance(arm, TaskSpaceArm):
+            raise ParameterError(f"'arm' must be a TaskSpaceArm, got {arm!r}")
+        n = int(controller.n)
+        if n != 3:
+            raise ParameterError(f"the robot loop needs a task-space controller (n = 3), got {n}")
+        if int(getattr(operator, "dim", n)) != n:
+            raise ParameterError(f"the operator acts in {operator.dim}-D, the controller in 3-D")
+        if not isinstance(safety, SafetyConfig) or safety.n != n:
+            raise ParameterError("'safety' must be a SafetyConfig with n = 3")
+        self.dt = positive("dt", arm.dt)
+        if abs(safety.cycle_time - self.dt) > 1e-15:
+            raise ParameterError(
+                f"the safety filter's cycle_time ({safety.cycle_time}) must equal the "
+                f"simulator's time step ({self.dt})"
+            )
+        self.controller, self.operator, self.arm, self.safety = controller, operator, arm, safety
+        self.n, self.nz = n, int(controller.nz)
+        self.info_names = tuple(controller.step_info_names)
+        self._dyn = ModelDynamics(arm.robot)
+        self._build(backend)
+
+    def _build(self, backend: str) -> None:
+        n, nz = self.n, self.nz
+        step = self.controller.step_function()
+        track, p_arm = self.arm.tracking_function()
+        guard_f, limit_f = SafetyFilter(self.safety, backend=backend).functions()
+        lay = state_layout(n)
+        ns = lay.size
+        p_ctrl = np.asarray(self.controller.params, dtype=float)
+        p_safe = param_vector(self.safety)
+        blocks = [("ctrl", len(p_ctrl)), ("safe", len(p_safe)), ("arm", len(p_arm))]
+        blocks += [("origin", 3), ("weight", 3)]
+        off, sl = 0, {}
+        for name, size in blocks:
+            sl[name] = slice(off, off + size)
+            off += size
+        params = np.concatenate([p_ctrl, p_safe, p_arm, self.arm.origin, self.arm.handle_weight])
+        nn = int(self.operator.noise_dim)
+        xs = ca.SX.sym("x", ns + nz + 12)  # filter state, controller state, q_ref, q̇_ref
+        w = ca.SX.sym("w", 2 + nn)  # (t, sample id, operator data)
+        r = {name: ca.SX.sym(name, size) for name, size in READINGS}
+        p = ca.SX.sym("p", off)
+        st, z = xs[:ns], xs[ns : ns + nz]
+        q_ref, dq_ref = xs[ns + nz : ns + nz + 6], xs[ns + nz + 6 :]
+        origin, weight = p[sl["origin"]], p[sl["weight"]]
+        grip = r["grip"] - origin
+        f_op = self.operator.expression(w[0], grip, r["grip_velocity"], w[2:])
+        R_s = ca.reshape(r["R_sensor"], 3, 3).T  # row-major from MuJoCo
+        f_meas = -ca.mtimes(R_s, r["wrench"]) - weight
+        th, dth = st[lay.slices["x"]], st[lay.slices["v"]]
+        st1, tau, fl1 = guard_f(st, f_meas, w[1], grip, r["grip_velocity"], 0.0, 0.0, p[sl["safe"]])
+        th_p, dth_p, z1, u, info = step(th, dth, z, tau, self.dt, p[sl["ctrl"]])
+        st2, th_c, dth_c, fl2 = limit_f(st1, th_p, dth_p, p[sl["safe"]])
+        q_ref1, dq_ref1, tau_j, sat = track(
+            q_ref, dq_ref, r["q"], r["dq"], r["M"], r["bias"], th_c, dth_c, p[sl["arm"]]
+        )
+        k = N_KERNEL_KINDS
+        flags = ca.vertcat(ca.fmax(fl1[:k], fl2[:k]), fl1[k:] + fl2[k:])
+        x_next = ca.vertcat(st2, z1, q_ref1, dq_ref1)
+        y = ca.vertcat(th, dth, f_op, tau, u, z1, info, flags, grip, r["grip_velocity"])
+        y = ca.vertcat(y, f_meas, sat)
+        self._sizes = [
+            ("theta", n),
+            ("dtheta", n),
+            ("tau_operator", n),
+            ("tau", n),
+            ("u", n),
+            ("z", nz),
+            ("info", len(self.info_names)),
+            ("flags", int(flags.shape[0])),
+            ("grip", 3),
+            ("grip_velocity", 3),
+            ("force_measured", 3),
+            ("torque_saturated", 1),
+        ]
+        ins = [xs, w, *(r[name] for name, _ in READINGS)]
+        spec = KernelSpec(
+            "robot_cycle",
+            ca.Function("robot_cycle", [*ins, p], [x_next, tau_j, f_op, y]),
+            (
+                Port("x", int(xs.numel())),
+                Port("w", 2 + nn),
+                *(Port(name, size) for name, size in READINGS),
+            ),
+            (Port("x", int(xs.numel())), Port("tau", 6), Port("force", 3), Port("y", y.numel())),
+            off,
+            doc="operator on the handle + F/T + safety guard + controller + limiter + arm law",
+        )
+        self._ns = ns
+        self._n_ctrl = len(p_ctrl)
+        self._layout = lay
+        self._lib = build([spec], params, backend)
+        self._kernel = self._lib["robot_cycle"]
+
+    @property
+    def backend(self) -> str:
+        return self._lib.backend
+
+    def sync_params(self) -> None:
+        """Pick up run-time changes of the controller's parameters (gains, snapshot, γ)."""
+        self._lib.params[: self._n_ctrl] = self.controller.params
+
+    def run(
+        self,
+        theta0: ArrayLike,
+        duration: float,
+        noise: NDArray,
+        *,
+        t0: float = 0.0,
+    ) -> RobotTrace:
+        """Simulate ``duration`` seconds from the arm at rest with its grip at θ₀.
+
+        Args:
+            theta0: the start [m, task coordinates] (the command and the grip point).
+            noise: the operator's per-cycle data, shape (steps, noise_dim).
+            t0: time of the first cycle [s].
+        """
+        th0 = vector("theta0", theta0, 3)
+        steps = round(positive("duration", duration) / self.dt)
+        noise = np.asarray(noise, dtype=float)
+        if noise.shape != (steps, int(self.operator.noise_dim)):
+            raise ParameterError(
+                f"'noise' must have shape ({steps}, {self.operator.noise_dim}), got {noise.shape}"
+            )
+        self.sync_params()
+        arm, k = self.arm, self._kernel
+        arm.reset(th0)
+        st = initial_state(self.safety, th0)
+        x = k.inputs["x"]
+        x[:] = np.concatenate([st, self.controller.initial_state(th0), arm.q_ref, arm.dq_ref])
+        t = t0 + np.arange(steps) * self.dt
+        w_all = np.column_stack([t, np.arange(steps, dtype=float), noise])
+        y = np.zeros((steps, int(k.spec.outputs[3].size)))
+        ins, outs = k.inputs, k.outputs
+        w_in, x_out, y_out = ins["w"], outs["x"], outs["y"]
+        grip, vel, wrench, R = ins["grip"], ins["grip_velocity"], ins["wrench"], ins["R_sensor"]
+        q, dq, M_in, b_in = ins["q"], ins["dq"], ins["M"], ins["bias"]
+        tau_out, f_out = outs["tau"], outs["force"]
+        data, model = arm.data, arm.model
+        ctrl_ids = np.asarray(arm.robot.actuator_ids)
+        handle = arm.model.body(arm.robot.handle_body).id
+        M_flat = self._dyn.M.reshape(-1)  # a view: ModelDynamics rewrites it in place
+        for i in range(steps):
+            arm.read_into(grip, vel, wrench, R, q, dq)
+            self._dyn.update(q, dq)
+            M_in[:] = M_flat
+            b_in[:] = self._dyn.bias
+            w_in[:] = w_all[i]
+            status = k()
+            if status:
+                raise NumericalError(
+                    f"the robot loop failed at cycle {i} (t = {t[i]:.3f} s) with status {status}"
+                )
+            x[:] = x_out
+            y[i] = y_out
+            data.ctrl[ctrl_ids] = tau_out
+            data.xfrc_applied[handle, :3] = f_out
+            mujoco.mj_step(model, data)
+        cols, off = {}, 0
+        for name, size in self._sizes:
+            cols[name] = y[:, off : off + size]
+            off += size
+        info = {name: cols["info"][:, j] for j, name in enumerate(self.info_names)}
+        log = EventLog(self.dt, capacity=1000)
+        log.ingest(cols["flags"], 0)
+        return RobotTrace(
+            t=t,
+            theta=cols["theta"],
+            dtheta=cols["dtheta"],
+            tau_operator=cols["tau_operator"],
+            tau=cols["tau"],
+            u=cols["u"],
+            z=cols["z"],
+            info=info,
+            flags=cols["flags"],
+            events=log.summary(),
+            final={"state": x[: self._ns].copy(), "z": x[self._ns : self._ns + self.nz].copy()},
+            grip=cols["grip"],
+            grip_velocity=cols["grip_velocity"],
+            force_measured=cols["force_measured"],
+            torque_saturated=cols["torque_saturated"][:, 0],
+        )
+
+
+__all__ = ["READINGS", "RobotTrace", "SafeRobotLoop"]
