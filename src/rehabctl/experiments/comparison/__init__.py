@@ -21,12 +21,20 @@ from collections.abc import Callable
 from dataclasses import asdict
 
 from ..results import ExperimentResult
-from . import aggregate, claims, figures, grid, methods, tables
+from . import aggregate, claims, figures, grid, methods, robot, tables
 from . import tasks as tasks_mod
 from .config import FAMILY, METHODS, ComparisonConfig, default_config, tiny_config
 from .tasks import method_list
 
 NAME = "comparison"
+ROBOT_INTRO = (
+    "Every method drives the UR10 of the vcac-ellipse reproduction: its admittance reference "
+    "θ is tracked by differential IK and computed torque at 1 kHz, the operator pushes the "
+    "real handle, and the method sees the F/T sensor's reading through the safety filter's "
+    "guard. How to read it: *reference, robot loop* is the method's own deviation (compare it "
+    "with the virtual loop's, on the left); *tracking error* ‖handle − θ‖ is the robot's share; "
+    "*handle* is what the patient feels, at most their sum."
+)
 
 __all__ = [
     "FAMILY",
@@ -119,7 +127,7 @@ def run(
     series = {}
     for r in results:
         if "series" in r and r["key"]["task"] in ("ellipse", "figure8", "sphere", "bimanual"):
-            series[f"{r['key']['task']}/{r['key']['method']}"] = r.pop("series")
+            series[aggregate.cell_name(r["key"])] = r.pop("series")
         else:
             r.pop("series", None)
     timing["total"] = {
@@ -148,6 +156,16 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
         )
     if compute:
         sections["Compute per tick (rehabctl bench)"] = tables.compute_table(compute)
+    robot_tasks = list(cfg.robot_tasks) if cfg.robot else []
+    if robot_tasks:
+        r_header, r_rows = tables.robot_table_rows(cells, cfg)
+        sections["Robot in the loop: the UR10 tracking each method (mean ± sd over seeds)"] = (
+            ROBOT_INTRO + "\n\n" + tables.markdown(r_header, r_rows)
+        )
+        for t in robot_tasks:
+            sections[f"Robot in the loop, task: {tasks[t].title}"] = tables.task_table(
+                cells, t, list(cfg.methods), robot=True
+            )
     figs, caps = {}, {}
     if "ellipse" in tasks:
         ref = tasks["ellipse"].geometry.points[::100]
@@ -202,6 +220,33 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
             "Compute per tick of each controller's step kernel in C on a recorded trial "
             "(median in colour, worst in grey; 'it': Newton iterations used per tick)."
         )
+    if robot_tasks:
+        figs["robot_split"] = figures.robot_split(cells, robot_tasks, list(cfg.methods))
+        caps["robot_split"] = (
+            "UR10 in the loop, per method: RMS deviation of the admittance reference in the "
+            "virtual loop (grey) and in the robot loop (blue: the method's own deviation), of "
+            "the robot's handle (red: what the patient feels), and the robot's RMS tracking "
+            "error ‖handle − reference‖ (black: the robot's share). Mean ± sd over seeds."
+        )
+        figs["robot_tracking"] = figures.robot_tracking(series, robot_tasks, list(cfg.methods))
+        caps["robot_tracking"] = (
+            "The UR10's tracking error of each method's admittance reference over one trial "
+            "(seed 0, 100 Hz samples)."
+        )
+        for t in robot_tasks:
+            ref = tasks[t].geometry.points[::100]
+            figs[f"robot_trajectories_{t}"] = figures.trajectories(
+                series,
+                f"robot/{t}",
+                list(cfg.methods),
+                ref,
+                f"{t}, UR10 in the loop (seed 0): the reference (colour) and the handle (dashed)",
+                handle=True,
+            )
+            caps[f"robot_trajectories_{t}"] = (
+                f"The {t} task with the UR10 in the loop (one seed): each method's admittance "
+                "reference and the robot's handle (black, dashed; within a few mm of it)."
+            )
     the_claims = claims.all_claims(cells, compute, cfg)
     limits = (
         {
@@ -232,6 +277,21 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
         "(force sampled once per tick and held), the usual sampled-data implementation.",
         "The virtual loop assumes perfect tracking (paper 000's analysis); the operator acts "
         "on the commanded point, behind the same safety filter for every method.",
+        *(
+            [
+                "Robot loop (tasks "
+                + ", ".join(robot_tasks)
+                + "): every method, the same seeds, operators and durations as the virtual "
+                "table; the UR10 of vcac-ellipse (differential IK + computed torque, ωₙ = "
+                "150 rad/s) tracks the method's reference, the operator pushes the handle and "
+                "the method sees the F/T reading through the safety guard. Not run with the "
+                "robot: the sphere, the contact sweep and the transparency probe (kept to the "
+                "virtual loop for the time budget), the bimanual task (joint space, an "
+                "exoskeleton; the UR10 loop is a task-space point)."
+            ]
+            if robot_tasks
+            else []
+        ),
         "Cannot express: "
         + "; ".join(
             f"{t}: " + ", ".join(f"{m} ({r})" for m, r in d.items())
@@ -251,14 +311,21 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
             f"{len(cfg.methods)} methods × the tasks {', '.join(cfg.tasks)}, {len(cfg.seeds)} "
             f"seeds each (common random numbers), at {1 / cfg.dt:g} Hz on the same virtual "
             f"dynamics (m = {cfg.gains.mass} kg, b = {cfg.gains.damping} N·s/m in task space; "
-            "Table I in joint space) behind the same safety filter. Each cell of the tables is "
-            "the mean ± sd over the seeds."
+            "Table I in joint space) behind the same safety filter"
+            + (
+                f"; and every method on {', '.join(robot_tasks)} with the UR10 in the loop "
+                "(the robot table)"
+                if robot_tasks
+                else ""
+            )
+            + ". Each cell of the tables is the mean ± sd over the seeds."
         ),
         parameters={
             "config": asdict(cfg),
             "tasks": {t: task.describe() for t, task in tasks.items()},
             "methods": described,
             "families": FAMILY,
+            "robot": robot.describe(cfg) if robot_tasks else None,
         },
         metrics=metrics,
         claims=the_claims,
@@ -275,5 +342,13 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
         files={
             "table2.csv": tables.csv_text(cells, compute, cfg),
             "table2.md": tables.markdown(header, rows) + "\n",
+            **(
+                {
+                    "robot_table.csv": tables.robot_csv_text(cells, cfg),
+                    "robot_table.md": tables.markdown(*tables.robot_table_rows(cells, cfg)) + "\n",
+                }
+                if robot_tasks
+                else {}
+            ),
         },
     )

@@ -17,6 +17,8 @@ def cell_name(key: dict | TrialKey) -> str:
         parts += [k["integrator"], f"K={k['stiffness']:g}"]
     if k.get("speed") is not None:
         parts.append(f"v={k['speed']:g}")
+    if k.get("loop", "virtual") == "robot":
+        parts.insert(0, "robot")  # the UR10 in the loop: "robot/<task>/<method>"
     return "/".join(parts)
 
 

@@ -233,21 +233,159 @@ def crossing(cells: dict) -> Claim | None:
     )
 
 
+#: events that count as a fault: the controller's output unusable, a controlled stop, a kernel
+#: failure, a reading (the robot's handle) too far from the command
+FAULT_KINDS = ("CONTROLLER_FAULT", "STOP_TRIGGERED", "KERNEL_FAULT", "READING_REJECTED")
+
+
 def safety(cells: dict) -> Claim:
     bad = {}
     for name, c in cells.items():
         k = c.get("safety_kinds", {})
-        n = sum(k.get(kind, 0) for kind in ("CONTROLLER_FAULT", "STOP_TRIGGERED", "KERNEL_FAULT"))
+        n = sum(k.get(kind, 0) for kind in FAULT_KINDS)
         if n:
             bad[name] = n
     return claim(
         "safety",
         "Every trial of every method ran behind the safety filter without a controller fault "
-        "or a controlled stop (no NaN, no force beyond the bounds)",
+        "or a controlled stop (no NaN, no force beyond the bounds; with the robot in the loop "
+        "also no reading of the handle rejected as too far from the command)",
         not bad,
         "faults/stops: " + (", ".join(f"{k} ×{v}" for k, v in bad.items()) or "none"),
         OWN,
     )
+
+
+# ----------------------------------------------------------------------------- robot loop
+#: γ = 1, robot in the loop: bound on the handle's distance to the set [m] — the vcac-ellipse
+#: robot reproduction's (a tenth of the 50 mm between its two ellipses; paper 000 Fig. 5)
+ROBOT_GRIP_LIMIT = 5e-3
+#: the robot loop "does not change the comparison": each method's RMS deviation of its
+#: admittance reference within this fraction of the virtual loop's, or within
+#: ROBOT_CARRY_OVER_ABS. The a-priori error budget: the F/T reading differs from the true
+#: force by the handle's inertial force (≲ 2 % of the operators' 5–10 N) and the handle lags
+#: the reference by ≲ 1 mm (< 10 % of the smallest baseline deviation, ~6 mm), so a robot that
+#: only adds its own error moves the method's deviation by a few percent.
+ROBOT_CARRY_OVER_REL = 0.10
+ROBOT_CARRY_OVER_ABS = 0.5e-3  # m: the order of the robot's RMS tracking error
+
+
+def generalizability_robot(cells: dict, tasks: list[str]) -> Claim | None:
+    ref = {t: stat(cells, f"robot/{t}/vcac-1", "deviation_max_m", "max") for t in tasks}
+    grip = {t: stat(cells, f"robot/{t}/vcac-1", "grip_deviation_max_m", "max") for t in tasks}
+    trk = {t: stat(cells, f"robot/{t}/vcac-1", "tracking_error_max_m", "max") for t in tasks}
+    present = [t for t in tasks if math.isfinite(ref[t])]
+    if not present:
+        return None
+    ok = all(ref[t] < DEVIATION_LIMIT and grip[t] <= ROBOT_GRIP_LIMIT for t in present)
+    return claim(
+        "generalizability_robot",
+        "Generalizability with the robot in the loop: with the UR10 tracking it and the "
+        "operator pushing the real handle (F/T reading through the safety guard), VCAC at "
+        f"γ = 1 keeps its admittance reference within {DEVIATION_LIMIT * 1e3:g} mm of the set "
+        f"and the robot's handle within {ROBOT_GRIP_LIMIT * 1e3:g} mm, on every robot task and "
+        "seed",
+        ok,
+        "; ".join(
+            f"{t}: reference max {_fmt(ref[t], ' mm', 1e3)}, handle max "
+            f"{_fmt(grip[t], ' mm', 1e3)} (tracking error max {_fmt(trk[t], ' mm', 1e3)})"
+            for t in present
+        ),
+        Source.paper("000", "Table II, §V-A items 1–2; §IV-A Fig. 5 (the manipulator's path)"),
+    )
+
+
+def switching_robot(cells: dict, tasks: list[str]) -> Claim | None:
+    vc = {t: stat(cells, f"robot/{t}/vcac-1", "regime_changes", "max") for t in tasks}
+    vc = {t: v for t, v in vc.items() if math.isfinite(v)}
+    if not vc:
+        return None
+    others = []
+    for m in ("tunnel", "proxy", "nearest-point", "penalty"):
+        tot = [stat(cells, f"robot/{t}/{m}", "regime_changes", "max") for t in tasks]
+        tot = [v for v in tot if math.isfinite(v)]
+        if tot:
+            others.append(f"{m} up to {max(tot):g}")
+    return claim(
+        "switching_robot",
+        "Switching (Table II: 'None') with the robot in the loop: VCAC's force law never "
+        "changes regime (no masked rows, no force saturation) on any robot task and seed "
+        "(γ = 1), fed the F/T sensor's reading instead of the true force",
+        all(v == 0 for v in vc.values()),
+        "regime changes per trial, worst seed: VCAC "
+        + ", ".join(f"{t} {v:g}" for t, v in vc.items())
+        + "; "
+        + ", ".join(others),
+        Source.paper("000", "Table II"),
+    )
+
+
+def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Claim | None:
+    rows, worst, ok = [], None, True
+    for t in tasks:
+        for m in cfg.methods:
+            r = stat(cells, f"robot/{t}/{m}", "deviation_rms_m")
+            v = stat(cells, f"{t}/{m}", "deviation_rms_m")
+            if not (math.isfinite(r) and math.isfinite(v)):
+                continue
+            diff = abs(r - v)
+            good = diff <= max(ROBOT_CARRY_OVER_REL * v, ROBOT_CARRY_OVER_ABS)
+            ok &= good
+            rel = diff / v if v > 0 else math.inf
+            if worst is None or rel > worst[0]:
+                worst = (rel, t, m, v, r)
+            if not good:
+                rows.append(f"{t}/{m}: virtual {v * 1e3:.3g} mm, robot {r * 1e3:.3g} mm")
+    if worst is None:
+        return None
+    rel, t, m, v, r = worst
+    return claim(
+        "robot_carries_over",
+        "The robot loop does not change the comparison: every method's RMS deviation (of its "
+        "admittance reference) with the UR10 in the loop is within "
+        f"{ROBOT_CARRY_OVER_REL:.0%} (or {ROBOT_CARRY_OVER_ABS * 1e3:g} mm) of its virtual-loop "
+        "value, on every robot task (mean over the same seeds)",
+        ok,
+        (
+            "outside: " + "; ".join(rows)
+            if rows
+            else f"largest relative change {rel:.1%} ({t}/{m}: virtual {v * 1e3:.3g} mm, robot "
+            f"{r * 1e3:.3g} mm)"
+        ),
+        Source.own("the robot loop against the virtual loop"),
+    )
+
+
+def crossing_robot(cells: dict) -> Claim | None:
+    if "robot/figure8/proxy" not in cells:
+        return None
+    jumps = {
+        m: stat(cells, f"robot/figure8/{m}", "branch_jumps", "mean")
+        for m in ("proxy", "nearest-point", "tunnel")
+    }
+    return claim(
+        "crossing_robot",
+        "With the robot in the loop, too, the proxy keeps its branch at the figure-eight's "
+        "crossing: no jump of s",
+        jumps["proxy"] == 0,
+        ", ".join(f"{m}: {_fmt(v, '', 1, 3)} jumps per trial" for m, v in jumps.items()),
+        Source.own("the figure-eight's crossing (paper 002 §III), robot loop"),
+    )
+
+
+def robot_claims(cells: dict, cfg: ComparisonConfig) -> list[Claim]:
+    """The claims also checked with the robot in the loop (docs/comparison.md says which and
+    why: the stiff-contact, transparency and computation claims are not)."""
+    if not cfg.robot:
+        return []
+    tasks = list(cfg.robot_tasks)
+    out = [
+        generalizability_robot(cells, tasks),
+        switching_robot(cells, tasks),
+        robot_carries_over(cells, cfg, tasks),
+        crossing_robot(cells),
+    ]
+    return [c for c in out if c is not None]
 
 
 def all_claims(cells: dict, compute: dict, cfg: ComparisonConfig) -> list[Claim]:
@@ -267,5 +405,6 @@ def all_claims(cells: dict, compute: dict, cfg: ComparisonConfig) -> list[Claim]
     for c in (transparency(cells, cfg), tunnel_continuity(cells), crossing(cells)):
         if c is not None:
             out.append(c)
+    out.extend(robot_claims(cells, cfg))
     out.append(safety(cells))
     return out

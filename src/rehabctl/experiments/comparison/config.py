@@ -6,6 +6,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field, replace
 
+from ...errors import ParameterError
+
 #: Every method of the study, in the order of the table.
 METHODS = (
     "nearest-point",
@@ -30,6 +32,8 @@ FAMILY = {
 }
 PATH_METHODS = ("nearest-point", "tunnel", "proxy")
 TASKS = ("ellipse", "figure8", "sphere", "bimanual", "contact", "transparency")
+#: Tasks also run with the UR10 in the loop (the robot table): the two paths of the papers.
+ROBOT_TASKS = ("ellipse", "figure8")
 
 
 @dataclass(frozen=True)
@@ -100,12 +104,22 @@ class ComparisonConfig:
     bench_quick: bool = False
     series_stride: int = 10  # Parquet series at 100 Hz
     seed: int = 0  # offset of the seeds (`rehabctl reproduce --seed`)
+    robot: bool = False  # also run ``robot_tasks`` with the UR10 in the loop (the robot table)
+    robot_tasks: tuple[str, ...] = ROBOT_TASKS  # every method, the same seeds and durations
+
+    def __post_init__(self) -> None:
+        bad = [t for t in self.robot_tasks if t not in ROBOT_TASKS]
+        if bad:
+            raise ParameterError(
+                f"'robot_tasks' must be a subset of {ROBOT_TASKS} (task-space paths the UR10 "
+                f"can follow), got {bad}"
+            )
 
 
 def default_config(seed: int | None = None, robot: bool = False) -> ComparisonConfig:
-    """The full study. ``robot`` is accepted for the CLI; the comparison runs on the virtual
-    dynamics (perfect tracking) for every method alike."""
-    cfg = ComparisonConfig()
+    """The full study on the virtual dynamics (perfect tracking) for every method alike;
+    ``robot``: also every method on :data:`ROBOT_TASKS` with the UR10 in the loop."""
+    cfg = replace(ComparisonConfig(), robot=bool(robot))
     return cfg if seed is None else replace(cfg, seed=int(seed))
 
 

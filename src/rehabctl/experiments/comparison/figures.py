@@ -27,8 +27,16 @@ COLORS = {
 }
 
 
-def trajectories(series: dict, task: str, methods: list[str], reference: np.ndarray, title: str):
-    """x₁–x₂ paths of one seed per method over the set (grey)."""
+def trajectories(
+    series: dict,
+    task: str,
+    methods: list[str],
+    reference: np.ndarray,
+    title: str,
+    handle: bool = False,
+):
+    """x₁–x₂ paths of one seed per method over the set (grey); ``handle``: ``task`` names
+    robot-loop series ("robot/<task>") and the robot's handle is drawn too (black, dashed)."""
     ms = [m for m in methods if f"{task}/{m}" in series]
     cols = min(4, len(ms)) or 1
     rows = math.ceil(len(ms) / cols) or 1
@@ -44,6 +52,8 @@ def trajectories(series: dict, task: str, methods: list[str], reference: np.ndar
         ax.set_visible(True)
         ax.plot(reference[:, 0], reference[:, 1], color="0.75", lw=3, label="set")
         ax.plot(s["theta_1"], s["theta_2"], color=COLORS.get(m, "k"), lw=0.9, label=m)
+        if handle:
+            ax.plot(s["grip_1"], s["grip_2"], color="k", lw=0.6, ls="--", label="handle")
         ax.set_title(m, fontsize=9)
         ax.set_aspect("equal")
         ax.tick_params(labelsize=7)
@@ -210,5 +220,76 @@ def transparency(cells: dict, cfg: ComparisonConfig, methods: list[str]):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle("Transparency along Ω: moving along the ellipse itself", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+# ----------------------------------------------------------------------------- robot loop
+#: the robot figure's bars: (cell prefix, metric, label, colour)
+ROBOT_BARS = (
+    ("", "deviation_rms_m", "reference, virtual loop", "0.75"),
+    ("robot/", "deviation_rms_m", "reference, robot loop (the method's)", "C0"),
+    ("robot/", "grip_deviation_rms_m", "handle, robot loop (what the patient feels)", "C3"),
+    ("robot/", "tracking_error_rms_m", "tracking error (the robot's)", "k"),
+)
+
+
+def robot_split(cells: dict, tasks: list[str], methods: list[str]):
+    """Per robot task and method: the RMS deviation of the admittance reference in the
+    virtual and in the robot loop, of the robot's handle, and the robot's RMS tracking error
+    (log scale; mean ± sd over seeds)."""
+    fig, axes = plt.subplots(len(tasks), 1, figsize=(10, 3.6 * len(tasks)), squeeze=False)
+    width = 0.8 / len(ROBOT_BARS)
+    for ax, t in zip(axes[:, 0], tasks, strict=True):
+        ms = [m for m in methods if f"robot/{t}/{m}" in cells]
+        x = np.arange(len(ms))
+        for j, (prefix, metric, label, color) in enumerate(ROBOT_BARS):
+            mean = np.array([stat(cells, f"{prefix}{t}/{m}", metric) for m in ms]) * 1e3
+            sd = np.array([stat(cells, f"{prefix}{t}/{m}", metric, "sd") for m in ms]) * 1e3
+            y = np.maximum(np.nan_to_num(mean, nan=FLOOR_MM), FLOOR_MM)
+            ax.bar(
+                x + (j - 1.5) * width,
+                y,
+                width,
+                yerr=np.minimum(np.nan_to_num(sd), 0.9 * y),
+                color=color,
+                label=label,
+                capsize=1.5,
+            )
+        ax.set_xticks(x, ms, fontsize=8)
+        ax.set_yscale("log")
+        ax.set_ylabel("RMS [mm]")
+        ax.set_title(t, fontsize=9)
+        ax.axhline(FLOOR_MM, color="0.6", ls=":", lw=0.8)
+        ax.grid(alpha=0.3, axis="y")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(ROBOT_BARS), fontsize=8)
+    fig.suptitle(
+        "UR10 in the loop: whose deviation? (mean ± sd over seeds; dotted: "
+        f"{FLOOR_MM:g} mm, values below drawn on it)",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return fig
+
+
+def robot_tracking(series: dict, tasks: list[str], methods: list[str]):
+    """The robot's tracking error ‖handle − reference‖ over time, one seed, per task."""
+    fig, axes = plt.subplots(len(tasks), 1, figsize=(10, 2.8 * len(tasks)), squeeze=False)
+    for ax, t in zip(axes[:, 0], tasks, strict=True):
+        for m in methods:
+            s = series.get(f"robot/{t}/{m}")
+            if s is None:
+                continue
+            err = np.sqrt(sum((s[f"grip_{i}"] - s[f"theta_{i}"]) ** 2 for i in (1, 2, 3)))
+            ax.plot(s["t"], err * 1e3, color=COLORS.get(m, "k"), lw=0.7, label=m)
+        ax.set_ylabel("tracking error [mm]")
+        ax.set_title(t, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7, ncol=4, loc="upper right")
+    fig.suptitle(
+        "UR10 tracking error of each method's admittance reference (one seed)", fontsize=10
+    )
     fig.tight_layout()
     return fig

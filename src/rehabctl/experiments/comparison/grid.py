@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ...engine import Executor, LocalExecutor, Task
-from . import measures, methods
+from . import measures, methods, robot
 from .config import ComparisonConfig
 from .tasks import method_list, not_applicable
 
@@ -31,16 +31,19 @@ class TrialKey:
     integrator: str = "rk4"
     stiffness: float | None = None  # the contact task's wall stiffness K [N/m]
     speed: float | None = None  # the transparency probe's speed [m/s]
+    loop: str = "virtual"  # "virtual" (perfect tracking) or "robot" (the UR10 in the loop)
 
     @property
     def cell(self) -> tuple:
         """The trial without its seed: one row of the aggregated results."""
-        return (self.task, self.method, self.integrator, self.stiffness, self.speed)
+        return (self.task, self.method, self.integrator, self.stiffness, self.speed, self.loop)
 
     @property
     def loop_key(self) -> tuple:
         """Trials sharing a compiled loop (sent to one worker together)."""
         task = "ellipse" if self.task == "transparency" else self.task
+        if self.loop == "robot":
+            return ("robot", task, self.method, self.integrator)
         return (task, self.method, self.integrator)
 
 
@@ -62,13 +65,19 @@ def trial_keys(cfg: ComparisonConfig) -> list[TrialKey]:
                     keys.append(TrialKey(task_name, m, s, speed=v))
             else:
                 keys.extend(TrialKey(task_name, m, s) for s in seeds)
+    if cfg.robot:
+        for task_name in cfg.robot_tasks:
+            for m in cfg.methods:
+                keys.extend(TrialKey(task_name, m, s, loop="robot") for s in seeds)
     return sorted(keys, key=lambda k: (k.loop_key, k.stiffness or 0.0, k.speed or 0.0, k.seed))
 
 
 def run_trial(key: TrialKey, cfg: ComparisonConfig, keep_series: bool = False) -> dict:
     """One trial: the metrics (and, if asked, a downsampled series)."""
     dt = cfg.dt
-    if key.task == "bimanual":
+    if key.loop == "robot":
+        tr, task = robot.run(key.method, key.task, key.seed, cfg)
+    elif key.task == "bimanual":
         tr, task = _bimanual(key, cfg)
     else:
         task = methods.task(key.task, cfg, key.speed)
@@ -84,6 +93,8 @@ def run_trial(key: TrialKey, cfg: ComparisonConfig, keep_series: bool = False) -
         )
     if key.task == "transparency":
         metrics.update(measures.transparency(tr, task))
+    if key.loop == "robot":
+        metrics.update(robot.measures(tr, task))
     out = {"key": asdict(key), "metrics": metrics}
     if keep_series:
         out["series"] = series(key, tr, task, cfg.series_stride)
@@ -94,6 +105,8 @@ def series(key: TrialKey, tr, task, stride: int) -> dict[str, np.ndarray]:
     cols = tr.columns(stride)
     cols["deviation_m"] = task.geometry.deviation(tr.theta[::stride])
     cols["force_norm_N"] = np.linalg.norm(tr.force[::stride], axis=1)
+    if key.loop == "robot":
+        cols["grip_deviation_m"] = task.geometry.deviation(tr.grip[::stride])
     return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
 
 
@@ -139,10 +152,13 @@ def run_chunk(keys: list[TrialKey], cfg: ComparisonConfig, series_seed: int) -> 
     out = [run_trial(k, cfg, keep_series=(k.seed == series_seed)) for k in keys]
     if out:
         k = keys[0]
-        ctrl, _ = methods.loop(k.method, k.loop_key[0], cfg, k.integrator)
+        if k.loop == "robot":
+            ctrl = robot.loop(k.method, k.task, cfg).controller
+        else:
+            ctrl, _ = methods.loop(k.method, k.loop_key[0], cfg, k.integrator)
         if k.stiffness is not None:
             methods.set_stiffness(k.method, ctrl, cfg.gains.stiffness, cfg)  # nominal again
-        name = f"{k.loop_key[0]}/{k.method}/{k.integrator}"
+        name = "/".join(k.loop_key)
         out[0]["describe"] = {name: methods.describe(k.method, ctrl)}
         out[0]["timing"] = {
             name: {

@@ -161,8 +161,9 @@ def csv_text(cells: dict, compute: dict, cfg: ComparisonConfig) -> str:
     return buf.getvalue()
 
 
-def task_table(cells: dict, task: str, methods: list[str]) -> str:
-    """Per-task details: deviation, effort, force continuity, failures."""
+def task_table(cells: dict, task: str, methods: list[str], robot: bool = False) -> str:
+    """Per-task details: deviation, effort, force continuity, failures (``robot``: the robot
+    loop's cells, with the handle's deviation, the tracking error and the F/T error)."""
     pos = "position " if task == "bimanual" else ""
     header = [
         "method",
@@ -178,9 +179,16 @@ def task_table(cells: dict, task: str, methods: list[str]) -> str:
     ]
     if task == "bimanual":
         header.insert(3, "RMS orientation [deg]")
+    if robot:
+        header += [
+            "handle RMS deviation [mm]",
+            "tracking error RMS [mm]",
+            "tracking error max [mm]",
+            "F/T error RMS [N]",
+        ]
     rows = []
     for m in methods:
-        name = f"{task}/{m}"
+        name = f"robot/{task}/{m}" if robot else f"{task}/{m}"
         if name not in cells:
             continue
         r = [
@@ -199,6 +207,13 @@ def task_table(cells: dict, task: str, methods: list[str]) -> str:
             _cell(cells, name, "saturated_ticks"),
             _cell(cells, name, "safety_events"),
         ]
+        if robot:
+            r += [
+                _cell(cells, name, "grip_deviation_rms_m", 1e3),
+                _cell(cells, name, "tracking_error_rms_m", 1e3),
+                _cell(cells, name, "tracking_error_max_m", 1e3),
+                _cell(cells, name, "force_measurement_error_rms_N"),
+            ]
         rows.append(r)
     return markdown(header, rows)
 
@@ -279,3 +294,98 @@ def compute_table(compute: dict) -> str:
             ]
         )
     return markdown(header, rows)
+
+
+# ----------------------------------------------------------------------------- robot loop
+#: (metric, column label, scale) of the robot table, per robot task
+ROBOT_COLUMNS = (
+    ("deviation_rms_m", "RMS deviation, virtual loop [mm]", 1e3),
+    ("deviation_rms_m", "RMS deviation of the reference, robot loop [mm]", 1e3),
+    ("grip_deviation_rms_m", "RMS deviation of the handle [mm]", 1e3),
+    ("tracking_error_rms_m", "robot tracking error RMS (worst max) [mm]", 1e3),
+)
+
+
+def robot_table_rows(cells: dict, cfg: ComparisonConfig) -> tuple[list[str], list[list]]:
+    """(header, rows) of the robot table: per method and robot task, the deviation of the
+    method's admittance reference in the virtual loop and in the robot loop (the method's
+    share), the handle's deviation (what the patient feels) and the robot's tracking error
+    ‖handle − reference‖ (the robot's share); then the robot loop's switching and events."""
+    tasks = list(cfg.robot_tasks)
+    header = ["method"]
+    for t in tasks:
+        header += [f"{TASK_LABEL[t]}: {label}" for _, label, _ in ROBOT_COLUMNS]
+    header += [
+        "regime changes per trial, " + " + ".join(TASK_LABEL[t] for t in tasks),
+        "branch jumps per trial, figure-8",
+        "safety events per trial",
+        "torque-limited ticks",
+    ]
+    rows = []
+    for m in cfg.methods:
+        if not any(f"robot/{t}/{m}" in cells for t in tasks):
+            continue
+        row = [m]
+        for t in tasks:
+            for i, (metric, _, scale) in enumerate(ROBOT_COLUMNS):
+                name = f"{t}/{m}" if i == 0 else f"robot/{t}/{m}"
+                row.append(_cell(cells, name, metric, scale))
+            worst = stat(cells, f"robot/{t}/{m}", "tracking_error_max_m", "max")
+            if math.isfinite(worst):
+                row[-1] += f" ({worst * 1e3:.3g})"
+        rc = [stat(cells, f"robot/{t}/{m}", "regime_changes") for t in tasks]
+        rc = [v for v in rc if math.isfinite(v)]
+        row.append(f"{sum(rc):.3g}" if rc else "n/a")
+        f8 = "robot/figure8/" + m
+        row.append(
+            _cell(cells, f8, "branch_jumps")
+            if m in ("nearest-point", "tunnel", "proxy") and f8 in cells
+            else ("0 (no path parameter)" if f8 in cells else "n/a")
+        )
+        ev = [stat(cells, f"robot/{t}/{m}", "safety_events") for t in tasks]
+        ev = [v for v in ev if math.isfinite(v)]
+        row.append(f"{sum(ev) / len(ev):.3g}" if ev else "n/a")
+        sat = [stat(cells, f"robot/{t}/{m}", "torque_saturated_ticks", "max") for t in tasks]
+        sat = [v for v in sat if math.isfinite(v)]
+        row.append(f"{max(sat):.0f}" if sat else "n/a")
+        rows.append(row)
+    return header, rows
+
+
+def robot_csv_text(cells: dict, cfg: ComparisonConfig) -> str:
+    """The robot table as CSV: mean and sd per metric and robot task (virtual-loop deviation
+    alongside, for the comparison)."""
+    metrics = (
+        "deviation_rms_m",
+        "deviation_max_m",
+        "grip_deviation_rms_m",
+        "grip_deviation_max_m",
+        "tracking_error_rms_m",
+        "tracking_error_max_m",
+        "force_measurement_error_rms_N",
+        "effort_transversal_N",
+        "effort_tangential_N",
+        "force_rate_max_N_per_s",
+        "regime_changes",
+        "branch_jumps",
+        "safety_events",
+        "torque_saturated_ticks",
+    )
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    head = ["method"]
+    for t in cfg.robot_tasks:
+        head += [f"{t}.virtual.deviation_rms_m.mean", f"{t}.virtual.deviation_rms_m.sd"]
+        for metric in metrics:
+            head += [f"{t}.robot.{metric}.mean", f"{t}.robot.{metric}.sd"]
+    w.writerow(head)
+    for m in cfg.methods:
+        row: list = [m]
+        for t in cfg.robot_tasks:
+            for name, ms in ((f"{t}/{m}", ("deviation_rms_m",)), (f"robot/{t}/{m}", metrics)):
+                c = cells.get(name)
+                for metric in ms:
+                    s = c["stats"].get(metric) if c else None
+                    row += ["" if s is None else s["mean"], "" if s is None else s["sd"]]
+        w.writerow(row)
+    return buf.getvalue()
