@@ -240,12 +240,13 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
                 f"robot/{t}",
                 list(cfg.methods),
                 ref,
-                f"{t}, UR10 in the loop (seed 0): the reference (colour) and the handle (dashed)",
+                f"{t}, UR10 in the loop (seed 0): the reference (colour) over the handle (dark)",
                 handle=True,
             )
             caps[f"robot_trajectories_{t}"] = (
                 f"The {t} task with the UR10 in the loop (one seed): each method's admittance "
-                "reference and the robot's handle (black, dashed; within a few mm of it)."
+                "reference (colour) drawn over the robot's handle (dark halo; within 2 mm of it, "
+                "see the robot tracking figure)."
             )
     the_claims = claims.all_claims(cells, compute, cfg)
     limits = (

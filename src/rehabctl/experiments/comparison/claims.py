@@ -321,24 +321,41 @@ def switching_robot(cells: dict, tasks: list[str]) -> Claim | None:
 
 
 def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Claim | None:
-    rows, worst, ok = [], None, True
+    rows, ok, n = [], True, 0
+    worst_rel: tuple | None = None  # largest relative change where the 10 % rule applies
+    worst_abs: tuple | None = None  # largest change where the 0.5 mm floor applies
     for t in tasks:
         for m in cfg.methods:
             r = stat(cells, f"robot/{t}/{m}", "deviation_rms_m")
             v = stat(cells, f"{t}/{m}", "deviation_rms_m")
             if not (math.isfinite(r) and math.isfinite(v)):
                 continue
+            n += 1
             diff = abs(r - v)
             good = diff <= max(ROBOT_CARRY_OVER_REL * v, ROBOT_CARRY_OVER_ABS)
             ok &= good
-            rel = diff / v if v > 0 else math.inf
-            if worst is None or rel > worst[0]:
-                worst = (rel, t, m, v, r)
+            if ROBOT_CARRY_OVER_REL * v >= ROBOT_CARRY_OVER_ABS:
+                if worst_rel is None or diff / v > worst_rel[0]:
+                    worst_rel = (diff / v, t, m, v, r)
+            elif worst_abs is None or diff > worst_abs[0]:
+                worst_abs = (diff, t, m, v, r)
             if not good:
                 rows.append(f"{t}/{m}: virtual {v * 1e3:.3g} mm, robot {r * 1e3:.3g} mm")
-    if worst is None:
+    if not n:
         return None
-    rel, t, m, v, r = worst
+    parts = []
+    if worst_rel is not None:
+        q, t, m, v, r = worst_rel
+        parts.append(
+            f"largest relative change {q:.1%} ({t}/{m}: virtual {v * 1e3:.3g} mm, robot "
+            f"{r * 1e3:.3g} mm)"
+        )
+    if worst_abs is not None:
+        q, t, m, v, r = worst_abs
+        parts.append(
+            f"largest change below {ROBOT_CARRY_OVER_ABS / ROBOT_CARRY_OVER_REL * 1e3:g} mm "
+            f"{q * 1e3:.2g} mm ({t}/{m}: virtual {v * 1e3:.3g} mm, robot {r * 1e3:.3g} mm)"
+        )
     return claim(
         "robot_carries_over",
         "The robot loop does not change the comparison: every method's RMS deviation (of its "
@@ -346,12 +363,7 @@ def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> 
         f"{ROBOT_CARRY_OVER_REL:.0%} (or {ROBOT_CARRY_OVER_ABS * 1e3:g} mm) of its virtual-loop "
         "value, on every robot task (mean over the same seeds)",
         ok,
-        (
-            "outside: " + "; ".join(rows)
-            if rows
-            else f"largest relative change {rel:.1%} ({t}/{m}: virtual {v * 1e3:.3g} mm, robot "
-            f"{r * 1e3:.3g} mm)"
-        ),
+        ("outside: " + "; ".join(rows) + ". " if rows else "") + "; ".join(parts),
         Source.own("the robot loop against the virtual loop"),
     )
 

@@ -36,7 +36,7 @@ def trajectories(
     handle: bool = False,
 ):
     """x₁–x₂ paths of one seed per method over the set (grey); ``handle``: ``task`` names
-    robot-loop series ("robot/<task>") and the robot's handle is drawn too (black, dashed)."""
+    robot-loop series ("robot/<task>") and the robot's handle is drawn too (a dark halo)."""
     ms = [m for m in methods if f"{task}/{m}" in series]
     cols = min(4, len(ms)) or 1
     rows = math.ceil(len(ms) / cols) or 1
@@ -51,9 +51,9 @@ def trajectories(
         s = series[f"{task}/{m}"]
         ax.set_visible(True)
         ax.plot(reference[:, 0], reference[:, 1], color="0.75", lw=3, label="set")
+        if handle:  # under the reference, as a dark halo (they are within ~2 mm)
+            ax.plot(s["grip_1"], s["grip_2"], color="k", lw=2.0, alpha=0.35, label="handle")
         ax.plot(s["theta_1"], s["theta_2"], color=COLORS.get(m, "k"), lw=0.9, label=m)
-        if handle:
-            ax.plot(s["grip_1"], s["grip_2"], color="k", lw=0.6, ls="--", label="handle")
         ax.set_title(m, fontsize=9)
         ax.set_aspect("equal")
         ax.tick_params(labelsize=7)
