@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from ..results import Claim, Source
+from ..vcac_ellipse import ROBOT_ON_CONSTRAINT_M
 from .aggregate import stability_limit, stat
 from .config import ComparisonConfig
 from .measures import penalty_zoh_threshold
@@ -259,7 +260,7 @@ def safety(cells: dict) -> Claim:
 # ----------------------------------------------------------------------------- robot loop
 #: γ = 1, robot in the loop: bound on the handle's distance to the set [m] — the vcac-ellipse
 #: robot reproduction's (a tenth of the 50 mm between its two ellipses; paper 000 Fig. 5)
-ROBOT_GRIP_LIMIT = 5e-3
+ROBOT_GRIP_LIMIT = ROBOT_ON_CONSTRAINT_M
 #: the robot loop "does not change the comparison": each method's RMS deviation of its
 #: admittance reference within this fraction of the virtual loop's, or within
 #: ROBOT_CARRY_OVER_ABS. The a-priori error budget: the F/T reading differs from the true
