@@ -17,6 +17,7 @@ import datetime as _dt
 import math
 import threading
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,15 @@ from ..paths import path_from_demonstration
 from .controller import CONSTRAINTS, PARAMETERS, check_parameter
 from .loop import RECORD, RECORD_COLUMNS, LoopProcess
 from .recording import MultiRecorder, ResultsRecorder, drop_pauses, one_loop, run_metrics
-from .scene import add_robot, constraint_geometry, path_points, polyline, tube
+from .scene import (
+    NO_SHADOW,
+    add_robot,
+    configure_rendering,
+    constraint_geometry,
+    path_points,
+    polyline,
+    tube,
+)
 
 MODE_NAMES = ("free", "vcac", "exercise")
 SAFETY_NAMES = ("running", "stopping", "stopped")
@@ -70,6 +79,9 @@ class LiveApp:
         #: callables given every block of new records (the app is the ring's only consumer)
         self.row_taps: list = []
         self.drag_log: list[tuple[int, float]] = []  # (set-point id, receive time [epoch s])
+        #: per scene update: (snapshot published, update sent) [perf_counter s] and the
+        #: handle position shown (the latency benchmark splits the display delay with it)
+        self.scene_log: deque[tuple[float, float, np.ndarray]] = deque(maxlen=4096)
         self.results = ResultsRecorder(self.out, RECORD_COLUMNS)
         self.recorder = MultiRecorder(self.results, *recorders)
         self.recorder.begin(
@@ -99,7 +111,15 @@ class LiveApp:
         sc, lp = self.server.scene, self.loop
         c = lp.center
         sc.set_up_direction("+z")
-        sc.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, position=(c[0], c[1], 0.0))
+        configure_rendering(self.server)
+        sc.add_grid(
+            "/ground",
+            width=2.0,
+            height=2.0,
+            cell_size=0.1,
+            position=(c[0], c[1], 0.0),
+            shadow_opacity=0.0,
+        )
         m = lp.robot.model
         self.frames = add_robot(sc, m, lp.display_bodies, m.body(lp.robot.handle_body).id)
         self.gizmo = sc.add_transform_controls(
@@ -111,9 +131,11 @@ class LiveApp:
         )
         self._hand_target = np.array(lp.home_grip)
         self.gizmo.on_update(self._on_gizmo)
-        sc.add_icosphere("/hand/ball", radius=0.012, color=(220, 60, 60))
-        self.grip_marker = sc.add_icosphere("/grip", radius=0.008, color=(40, 40, 40))
-        self.ref_marker = sc.add_icosphere("/reference", radius=0.007, color=(40, 160, 60))
+        sc.add_icosphere("/hand/ball", radius=0.012, color=(220, 60, 60), **NO_SHADOW)
+        self.grip_marker = sc.add_icosphere("/grip", radius=0.008, color=(40, 40, 40), **NO_SHADOW)
+        self.ref_marker = sc.add_icosphere(
+            "/reference", radius=0.007, color=(40, 160, 60), **NO_SHADOW
+        )
         x = lp.home_grip
         seg = np.array([[x, x]])
         # force arrows: the hand's force (red) and the controller's estimate from the F/T
@@ -142,7 +164,13 @@ class LiveApp:
             sc.add_line_segments("/task/curve", polyline(pts), (30, 110, 220), thickness=0.004)
             v, f = tube(pts, tan, self._delta())
             sc.add_mesh_simple(
-                "/task/channel", v, f, color=(60, 140, 255), opacity=0.18, side="double"
+                "/task/channel",
+                v,
+                f,
+                color=(60, 140, 255),
+                opacity=0.18,
+                side="double",
+                **NO_SHADOW,
             )
         elif mode == "vcac":
             pts = constraint_geometry(constraint, c, cfg.ellipse_axes, cfg.radius)
@@ -157,6 +185,7 @@ class LiveApp:
                     color=(220, 80, 80),
                     opacity=0.2,
                     position=tuple(c),
+                    **NO_SHADOW,
                 )
             else:
                 sc.add_box(
@@ -165,6 +194,7 @@ class LiveApp:
                     dimensions=(0.5, 0.5, 0.002),
                     opacity=0.25,
                     position=tuple(c),
+                    **NO_SHADOW,
                 )
         if self.taught is not None and mode != "exercise":
             pts, _ = path_points(self.taught)
@@ -557,6 +587,7 @@ class LiveApp:
                 self.readout.content = (
                     f"handle (x, y, z) = ({x[0] * 1e3:.1f}, {x[1] * 1e3:.1f}, {x[2] * 1e3:.1f}) mm"
                 )
+            self.scene_log.append((float(s["t_pub"][0]), time.perf_counter(), x))
             mode = MODE_NAMES[int(s["mode"][0])]
             self._draw_task(mode, CONSTRAINTS[int(s["constraint"][0])])
             now = time.monotonic()

@@ -43,13 +43,17 @@ X_AXIS_RGB = (249, 45, 104)  # its x-axis parts (the red plane handle near the o
 PANEL_PX = 380  # width of the control panel on the right of a screenshot
 
 _WATCH = """() => {
-  window.__ptr = []; window.__readout = []; window.__frames = 0;
-  window.addEventListener('pointermove', e => window.__ptr.push(Date.now()), true);
+  // browser time stamps in epoch ms with sub-ms resolution
+  const now = () => performance.timeOrigin + performance.now();
+  window.__ptr = []; window.__readout = []; window.__frames = []; window.__framing = true;
+  window.addEventListener('pointermove',
+    e => window.__ptr.push(performance.timeOrigin + e.timeStamp), true);
   let last = '';
   const find = () => [...document.querySelectorAll('p')].find(p => p.textContent.startsWith('handle (x, y, z)'));
   const tick = () => { const el = find(); if (el && el.textContent !== last) {
-      last = el.textContent; window.__readout.push([Date.now(), last]); }
-    window.__frames++; requestAnimationFrame(tick); };
+      last = el.textContent; window.__readout.push([now(), last]); }
+    if (window.__framing) window.__frames.push(now());
+    requestAnimationFrame(tick); };
   requestAnimationFrame(tick);
 }"""
 
@@ -119,8 +123,32 @@ def _wait(cond, timeout: float) -> bool:
     return bool(cond())
 
 
+#: the issue's targets
+TARGET_P99_MS = 0.2
+TARGET_OVER_2MS = 0
+TARGET_LATENCY_MS = 100.0
+#: a drag "arrives" when the handle has moved this far [m]
+MOVED_M = 5e-4
+
+
+def _first(mask: np.ndarray) -> int | None:
+    i = int(np.argmax(mask)) if len(mask) else 0
+    return i if len(mask) and mask[i] else None
+
+
 def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
-    """Drag → display latency (module doc), free mode, ``drags`` steps of the y arrow."""
+    """Drag → display latency (module doc), free mode, ``drags`` steps of the y arrow.
+
+    Each trial is split at the moments the software can see (epoch seconds, one clock):
+    the browser's pointer event t₀ → the server's gizmo callback → the loop's first cycle
+    with the new set-point → the loop's first cycle with the handle moved 0.5 mm (the robot's
+    own response: a 10 kg admittance accelerating) → the snapshot holding it published → the
+    scene update holding it sent to the browser → the browser showing it (its position
+    read-out, applied with the meshes in one frame). The browser's frame times during the
+    trials are reported too: the last part is waiting for and rendering frames."""
+    from .loop import RECORD
+
+    R = RECORD.slices
     loop = app.loop
     offset = time.time() - time.perf_counter()  # perf_counter → epoch
     got: list[np.ndarray] = []
@@ -128,79 +156,107 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
     trials = []
     skipped: list[str] = []
     page.evaluate(_WATCH)
-    f0, tf0 = page.evaluate("window.__frames"), time.monotonic()
-    for i in range(drags):
-        _look_along_x(app)
-        time.sleep(1.5)
-        png = page.screenshot(timeout=90_000)
-        grab, u = y_arrow(png)
-        sign = 1.0 if i % 2 == 0 else -1.0
-        y, x = grab
-        page.mouse.move(x, y)
-        page.mouse.down()
-        time.sleep(0.3)
-        time.sleep(0.2)
-        got.clear()  # start of this trial's records
-        n_ptr = page.evaluate("window.__ptr.length")
-        n_read = page.evaluate("window.__readout.length")
-        x0 = loop.snapshot()["x"].copy()
-        yy, xx = grab + sign * step_px * u
-        page.mouse.move(xx, yy)  # one pointer event: one step of the set-point
-        time.sleep(2.0)
-        page.mouse.up()
-        time.sleep(0.2)
-        rows = np.concatenate(got) if got else np.zeros((0, 1))
-        ptr = page.evaluate("window.__ptr")[n_ptr:]
-        read = page.evaluate("window.__readout")[n_read:]
-        if not ptr:
-            skipped.append("no pointer event")
-            continue
-        t0 = ptr[0] / 1e3
-        from .loop import RECORD
-
-        R = RECORD.slices
-        wall = rows[:, R["wall"]][:, 0] + offset
-        moved = np.linalg.norm(rows[:, R["x"]] - x0, axis=1) > 5e-4
-        sp = np.linalg.norm(rows[:, R["setpoint"]] - rows[0, R["setpoint"]], axis=1) > 1e-9
-        if len(rows) == 0 or not sp.any():
-            skipped.append(
-                f"the drag did not reach the loop (robot {loop.snapshot()['safety_mode'][0]:g})"
+    try:
+        for i in range(drags):
+            _look_along_x(app)
+            time.sleep(1.5)
+            png = page.screenshot(timeout=90_000)
+            grab, u = y_arrow(png)
+            sign = 1.0 if i % 2 == 0 else -1.0
+            y, x = grab
+            page.mouse.move(x, y)
+            page.mouse.down()
+            time.sleep(0.5)
+            got.clear()  # start of this trial's records
+            n_ptr = page.evaluate("window.__ptr.length")
+            n_read = page.evaluate("window.__readout.length")
+            x0 = loop.snapshot()["x"].copy()
+            yy, xx = grab + sign * step_px * u
+            page.mouse.move(xx, yy)  # one pointer event: one step of the set-point
+            time.sleep(2.0)
+            page.mouse.up()
+            time.sleep(0.2)
+            rows = np.concatenate(got) if got else np.zeros((0, RECORD.size))
+            ptr = page.evaluate("window.__ptr")[n_ptr:]
+            read = page.evaluate("window.__readout")[n_read:]
+            robot = f"robot {loop.snapshot()['safety_mode'][0]:g}"
+            if not ptr:
+                skipped.append("no pointer event")
+                continue
+            t0 = ptr[0] / 1e3
+            if len(rows) == 0:
+                skipped.append(f"no records ({robot})")
+                continue
+            wall = rows[:, R["wall"]][:, 0] + offset
+            i_sp = _first(
+                np.linalg.norm(rows[:, R["setpoint"]] - rows[0, R["setpoint"]], axis=1) > 1e-9
             )
-            continue
-        if not moved.any():
-            skipped.append(f"the handle did not move (robot {loop.snapshot()['safety_mode'][0]:g})")
-            continue
-        t_apply = float(wall[np.argmax(sp)])
-        t_moved = float(wall[np.argmax(moved)])
-        t_display = None
-        for t_ms, text in read:
-            inside = text.split("(")[-1].split(")")[0]  # "x, y, z" of "... = (x, y, z) mm"
-            vals = [float(v) for v in inside.split(",")]
-            if np.linalg.norm(np.array(vals) * 1e-3 - x0) > 5e-4:
-                t_display = t_ms / 1e3
-                break
-        if t_display is None:
-            skipped.append("the moved handle was not displayed within 1 s")
-            continue
-        recv = [t for pid, t in app.drag_log if t >= t0 - 0.5]
-        trials.append(
-            {
-                "to_server_ms": (recv[0] - t0) * 1e3 if recv else None,
-                "to_loop_ms": (t_apply - t0) * 1e3,
-                "response_ms": (t_moved - t_apply) * 1e3,
-                "moved_to_display_ms": (t_display - t_moved) * 1e3,
-                "total_ms": (t_display - t0) * 1e3,
-            }
-        )
-    fps = (page.evaluate("window.__frames") - f0) / (time.monotonic() - tf0)
+            i_mv = _first(np.linalg.norm(rows[:, R["x"]] - x0, axis=1) > MOVED_M)
+            if i_sp is None:
+                skipped.append(f"the drag did not reach the loop ({robot})")
+                continue
+            if i_mv is None:
+                skipped.append(f"the handle did not move ({robot})")
+                continue
+            t_apply, t_moved = float(wall[i_sp]), float(wall[i_mv])
+            shown = [
+                (tp + offset, ts + offset)
+                for tp, ts, xs in list(app.scene_log)
+                if tp + offset >= t_moved and np.linalg.norm(xs - x0) > MOVED_M
+            ]
+            t_display = None
+            for t_ms, text in read:
+                inside = text.split("(")[-1].split(")")[0]  # "x, y, z" of "... = (x, y, z) mm"
+                vals = [float(v) for v in inside.split(",")]
+                if np.linalg.norm(np.array(vals) * 1e-3 - x0) > MOVED_M:
+                    t_display = t_ms / 1e3
+                    break
+            if t_display is None or not shown:
+                skipped.append("the moved handle was not displayed")
+                continue
+            t_pub, t_sent = shown[0]
+            recv = [t for _, t in app.drag_log if t >= t0 - 0.5]
+            t_recv = recv[0] if recv else None
+            ms = lambda a, b: None if a is None or b is None else (b - a) * 1e3  # noqa: E731
+            trials.append(
+                {
+                    "pointer_to_server_ms": ms(t0, t_recv),
+                    "server_to_loop_ms": ms(t_recv, t_apply),
+                    "response_ms": ms(t_apply, t_moved),
+                    "moved_to_snapshot_ms": ms(t_moved, t_pub),
+                    "snapshot_to_sent_ms": ms(t_pub, t_sent),
+                    "sent_to_display_ms": ms(t_sent, t_display),
+                    "total_ms": ms(t0, t_display),
+                }
+            )
+        frames = np.array(page.evaluate("window.__frames"))
+        page.evaluate("window.__framing = false")
+    finally:
+        app.row_taps.remove(got.append)
+    gaps = np.diff(frames) if len(frames) > 1 else np.zeros(1)
+    span = (frames[-1] - frames[0]) / 1e3 if len(frames) > 1 else 1.0
     out: dict = {
         "drags": drags,
         "measured": len(trials),
         "skipped": skipped,
-        "browser_frames_per_s": fps,
+        "browser_frames_per_s": (len(frames) - 1) / span if len(frames) > 1 else 0.0,
+        "browser_frame_ms": {
+            "median": float(np.median(gaps)),
+            "p90": float(np.percentile(gaps, 90)),
+            "max": float(gaps.max()),
+        },
         "trials": trials,
     }
     if trials:
+        parts = {}
+        for key in trials[0]:
+            v = np.array([t[key] for t in trials if t[key] is not None], dtype=float)
+            if len(v):
+                parts[key.removesuffix("_ms")] = {
+                    "median": float(np.median(v)),
+                    "max": float(v.max()),
+                }
+        out["parts_ms"] = parts
         tot = np.array([t["total_ms"] for t in trials])
         sw = np.array([t["total_ms"] - t["response_ms"] for t in trials])
         out.update(
@@ -210,17 +266,87 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
     return out
 
 
+class OverrunTap:
+    """Keeps, from the loop's records, every cycle that started > ``limit_ms`` late and the
+    cycle before it (fed by :attr:`rehabctl.live.app.LiveApp.row_taps`)."""
+
+    def __init__(self, limit_ms: float = 2.0) -> None:
+        self.limit_ms = float(limit_ms)
+        self.pairs: list[tuple[np.ndarray, np.ndarray]] = []
+        self.active = False
+        self._last: np.ndarray | None = None
+
+    def __call__(self, rows: np.ndarray) -> None:
+        from .loop import RECORD
+
+        if len(rows) == 0:
+            return
+        if self.active:
+            err = rows[:, RECORD["period_error_ms"].start]
+            for i in np.flatnonzero(err > self.limit_ms):
+                prev = rows[i - 1] if i > 0 else self._last
+                if prev is not None:
+                    self.pairs.append((rows[i].copy(), prev.copy()))
+        self._last = rows[-1].copy()
+
+
+#: why a period was late, in the order they are tested (:func:`classify`)
+CAUSES = {
+    "long_compute": "the cycle before computed > 1 ms of CPU time (interrupts included)",
+    "not_running": "the cycle before was not running for > 1 ms (preempted, or the "
+    "hypervisor ran something else)",
+    "waited_for_cpu": "the sleep ended on time but the thread waited > 0.5 ms for a CPU",
+    "late_wakeup": "the sleep's timer fired > 1 ms late while nothing else ran "
+    "(the timer interrupt or the virtual CPU itself was delayed)",
+    "other": "none of these (a stall between two measured points)",
+}
+
+
+def classify(row: np.ndarray, prev: np.ndarray) -> str:
+    """The cause (a key of :data:`CAUSES`) of a late period, from its cycle's record and the
+    one before (:data:`rehabctl.live.loop.RECORD`)."""
+    from .loop import RECORD
+
+    def v(r, name):
+        return float(r[RECORD[name].start])
+
+    busy, cpu = v(prev, "busy_ms"), v(prev, "cpu_ms")
+    if busy > 1.0 and cpu > 1.0 and cpu >= 0.5 * busy:
+        return "long_compute"
+    if busy > 1.0:
+        return "not_running"
+    if v(row, "run_delay_ms") > 0.5:
+        return "waited_for_cpu"
+    if v(row, "wake_late_ms") > 1.0:
+        return "late_wakeup"
+    return "other"
+
+
 def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path | None = None):
-    """The benchmark of the module doc; returns (and writes to ``out``/bench.json) the numbers."""
+    """The benchmark of the module doc; returns (and writes to ``out``/bench.json) the numbers.
+
+    While the loop is timed, the platform floor (:mod:`.floor`: the same schedule with a
+    fixed 0.2 ms of work) runs beside it, so both see the same load."""
+    import os
+
     from playwright.sync_api import sync_playwright
 
     from .app import LiveApp, default_out
+    from .floor import FloorProcess
     from .loop import LoopProcess
 
     out = Path(out or default_out(robot) / "bench")
     loop = LoopProcess(robot)
     app = LiveApp(loop, "127.0.0.1", 0, out)
-    result: dict = {"robot": robot, "scheduler": loop.info["scheduler"], "seconds": seconds}
+    result: dict = {
+        "robot": robot,
+        "scheduler": loop.info["scheduler"],
+        "realtime": loop.info.get("realtime", {}),
+        "seconds": seconds,
+    }
+    tap = OverrunTap()
+    app.row_taps.append(tap)
+    floor = None
     try:
         with sync_playwright() as pw:
             ctx = launch(pw)
@@ -230,6 +356,7 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
                 raise RuntimeError("the browser did not connect")
             page.locator("button:visible", has_text="Start").first.click(timeout=60_000)
             _wait(lambda: loop.snapshot()["safety_mode"][0] == 0, 30.0)
+            result["load_average_before"] = list(os.getloadavg())
             result["latency"] = latency(app, page, drags)
             # timing: the simulated patient drives round the VCAC ellipse, browser attached
             loop.send("mode", "vcac", "ellipse")
@@ -245,19 +372,121 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
             blk.buf[:] = drive.ravel()
             app._drive_block = blk
             loop.send("hand", "patient", blk.name, len(drive))
+            floor = FloorProcess(seconds + 2.0)
             time.sleep(2.0)
             loop.reset_timing()
+            tap.active = True
             steal0 = _steal_ticks()
             t_end = time.monotonic() + seconds
             while time.monotonic() < t_end:
                 time.sleep(1.0)
+            tap.active = False
             result["timing"] = loop.timing()
             result["hypervisor_steal_s"] = (_steal_ticks() - steal0) / 100.0
-            result["load_average"] = list(__import__("os").getloadavg())
+            result["load_average"] = list(os.getloadavg())
             result["events"] = int(loop.snapshot()["events"][0])
+            result["floor"] = floor.result(timeout=30.0)
             ctx.close()
     finally:
+        if floor is not None:
+            floor.close()
         app.close()
+    time.sleep(0.2)
+    counts = dict.fromkeys(CAUSES, 0)
+    for row, prev in tap.pairs:
+        counts[classify(row, prev)] += 1
+    result["over_2ms_causes"] = counts
+    result["verdict"] = verdict(result)
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
+
+
+def verdict(result: dict) -> dict:
+    """Each target of the issue: the value measured and whether it is met."""
+    t = result.get("timing", {})
+    lat = result.get("latency", {}).get("total_ms", {})
+    out = {}
+    if "p99_ms" in t:
+        out["period_p99"] = {
+            "target": f"<= {TARGET_P99_MS} ms",
+            "measured": t["p99_ms"],
+            "met": t["p99_ms"] <= TARGET_P99_MS,
+        }
+        out["overruns_over_2ms"] = {
+            "target": f"{TARGET_OVER_2MS}",
+            "measured": t["over_2ms"],
+            "met": t["over_2ms"] <= TARGET_OVER_2MS,
+        }
+    if lat:
+        out["drag_to_display"] = {
+            "target": f"<= {TARGET_LATENCY_MS:g} ms (median)",
+            "measured": lat["median"],
+            "met": lat["median"] <= TARGET_LATENCY_MS,
+        }
+    return out
+
+
+def summary(result: dict) -> str:
+    """A few plain lines: each target met or missed, and why (printed by the CLI)."""
+    lines = [
+        f"rehabctl live benchmark: robot {result['robot']}, {result['seconds']:g} s, "
+        f"{result['scheduler']}, memory {result.get('realtime', {}).get('memory', '?')}",
+    ]
+    la = result.get("load_average")
+    if la:
+        lines.append(
+            f"machine: load average {la[0]:.2f} (1 min) / {la[1]:.2f} (5 min), "
+            f"hypervisor steal {result.get('hypervisor_steal_s', 0):.2f} s"
+        )
+    t, f = result.get("timing", {}), result.get("floor", {})
+    names = {
+        "period_p99": "loop period error p99",
+        "overruns_over_2ms": "loop periods > 2 ms late",
+        "drag_to_display": "drag -> display latency",
+    }
+    for key, v in result.get("verdict", {}).items():
+        m = v["measured"]
+        ms = (
+            f"{m:.3f} ms"
+            if key == "period_p99"
+            else (f"{m:.0f} ms" if key != "overruns_over_2ms" else f"{m}")
+        )
+        lines.append(
+            f"  {'MET   ' if v['met'] else 'MISSED'} {names[key]}: {ms} (target {v['target']})"
+        )
+    if t:
+        lines.append(
+            f"loop: {t.get('periods', 0)} periods, p50 {t.get('p50_ms', 0):.3f} / p99 "
+            f"{t.get('p99_ms', 0):.3f} / p99.9 {t.get('p999_ms', 0):.3f} ms, max "
+            f"{t.get('max_ms', 0):.1f} ms; > 0.2 ms {t.get('over_0.2ms', 0)}, > 1 ms "
+            f"{t.get('over_1ms', 0)}, > 2 ms {t.get('over_2ms', 0)}; slowest cycle "
+            f"{t.get('busy_max_ms', 0):.1f} ms"
+        )
+    if f:
+        lines.append(
+            f"platform floor (same schedule, fixed 0.2 ms of work, same time): p99 "
+            f"{f.get('p99_ms', 0):.3f} ms, > 1 ms {f.get('over_1ms', 0)}, > 2 ms "
+            f"{f.get('over_2ms', 0)}, max {f.get('max_ms', 0):.1f} ms; sleeps > 1 ms late "
+            f"{f.get('wake_late_over_1ms', 0)}, work stalls > 1 ms "
+            f"{f.get('work_stalls_over_1ms', 0)}"
+        )
+    c = result.get("over_2ms_causes")
+    if c and sum(c.values()):
+        lines.append("loop periods > 2 ms late, by cause:")
+        lines += [f"  {n:4d}  {k}: {CAUSES[k]}" for k, n in c.items() if n]
+    lat = result.get("latency", {})
+    if lat.get("parts_ms"):
+        p = lat["parts_ms"]
+        lines.append(
+            f"latency ({lat['measured']}/{lat['drags']} drags; median ms): "
+            + ", ".join(f"{k.replace('_', ' ')} {v['median']:.1f}" for k, v in p.items())
+        )
+        fr = lat.get("browser_frame_ms", {})
+        lines.append(
+            f"browser: {lat.get('browser_frames_per_s', 0):.1f} frames/s, frame time median "
+            f"{fr.get('median', 0):.0f} ms, p90 {fr.get('p90', 0):.0f} ms"
+        )
+    if lat.get("skipped"):
+        lines.append(f"latency trials skipped: {'; '.join(lat['skipped'])}")
+    return "\n".join(lines)

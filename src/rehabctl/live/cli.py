@@ -58,15 +58,15 @@ def live(
     if bench is not None:
         if not bench > 0:
             raise typer.BadParameter(f"'--bench' must be > 0 seconds, got {bench}")
-        import json
-
         from .bench import run as run_bench
+        from .bench import summary
 
-        typer.echo(f"benchmark: {bench:g} s of loop timing with a browser attached, 10 drags…")
+        typer.echo(
+            f"benchmark: 10 drags, then {bench:g} s of loop timing with a browser attached "
+            "(and the platform floor beside it)…"
+        )
         res = run_bench(robot, bench, out=out)
-        typer.echo(json.dumps({k: v for k, v in res.items() if k != "latency"}, indent=2))
-        lat = res.get("latency", {})
-        typer.echo(json.dumps({k: v for k, v in lat.items() if k != "trials"}, indent=2))
+        typer.echo(summary(res))
         return
     from .app import LiveApp, default_out
     from .loop import LoopProcess

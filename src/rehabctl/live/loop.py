@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import gc
 import multiprocessing as mp
-import os
 import signal
 import threading
 import time
@@ -38,6 +37,8 @@ from numpy.typing import NDArray
 
 from ..errors import ParameterError, RehabctlError
 from .controller import CONSTRAINTS, HANDS, LiveConfig, LiveController, LiveMode
+from .probe import ThreadProbe, new_sample
+from .rt import make_realtime
 from .shm import Ring, SeqLock, _Block
 
 HIST_BINS = 5001  # |period error| in µs, 0 … 5000 (the last bin: ≥ 5 ms)
@@ -87,6 +88,11 @@ RECORD = Layout(
         ("s_dot", 1),
         ("period_error_ms", 1),
         ("busy_ms", 1),
+        ("wake_late_ms", 1),
+        ("cpu_ms", 1),
+        ("faults", 1),
+        ("switches", 1),
+        ("run_delay_ms", 1),
         ("events", 1),
         ("setpoint_id", 1),
         ("wall", 1),
@@ -198,13 +204,8 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
     ring = Ring(RECORD.size, RING_ROWS, names.ring)
     hist_block = _Block(HIST_BINS, names.hist, create=False)  # keep it referenced
     hist = hist_block.buf
-    scheduler = "normal"
-    if realtime and hasattr(os, "sched_setscheduler"):
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-            scheduler = "SCHED_FIFO 50"
-        except (PermissionError, OSError):
-            scheduler = "normal (SCHED_FIFO not permitted)"
+    granted = make_realtime(50 if realtime else None, lock_memory=realtime)
+    scheduler = granted["scheduler"]
     conn.send(
         (
             "ready",
@@ -214,6 +215,7 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
                 "path": lc.path.to_dict(),
                 "describe": lc.describe(),
                 "scheduler": scheduler,
+                "realtime": granted,
                 "stop_cycles": lc.safety_config.stop_cycles,
             },
         )
@@ -241,13 +243,21 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
     shutdown = False
     shutdown_deadline = 0.0
     timeout = cfg.watchdog_timeout
+    probe = ThreadProbe()
+    p0, p1, p_end = new_sample(), new_sample(), new_sample()
+    probe.sample(p_end)
+    wake = 0.0
     while True:
         rem = t_next - perf()
         if rem > 3e-4:
             time.sleep(rem - 2e-4)
+            wake = perf() - (t_next - 2e-4)  # how late the sleep returned
+        else:
+            wake = 0.0
         while perf() < t_next:
             pass
         t0 = perf()
+        probe.sample(p0)
         if k:
             err = abs(t0 - t_prev - dt)
             hist[min(int(err * 1e6), HIST_BINS - 1)] += 1.0
@@ -289,14 +299,10 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
         row[R["deviation"].start : R["force_tangential"].stop] = lc.metrics
         row[R["s"].start : R["s_dot"].stop] = lc.proxy
         row[R["period_error_ms"]] = err * 1e3
-        busy = perf() - t0
-        row[R["busy_ms"]] = busy * 1e3
+        row[R["wake_late_ms"]] = wake * 1e3
         row[R["events"]] = lc.filter.events.total
         row[R["setpoint_id"]] = sp_id
         row[R["wall"]] = t0  # perf_counter (CLOCK_MONOTONIC) at the cycle's start
-        ring.publish(k + 1)
-        if busy > busy_max:
-            busy_max = busy
         # snapshot (every 4th cycle: 250 Hz, the display runs at ≤ 60 Hz)
         if k % 4 == 0:
             snap.begin()
@@ -344,6 +350,18 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
                     conn.send(_apply(lc, cmd))
                 except (RehabctlError, ValueError, TypeError) as exc:
                     conn.send(("error", str(exc)))
+        # the cycle's cost (all of it: step, record, snapshot, commands) and what the OS did
+        probe.sample(p1)
+        busy = perf() - t0
+        row[R["busy_ms"]] = busy * 1e3
+        row[R["cpu_ms"]] = (p1[0] - p0[0]) * 1e3
+        row[R["faults"]] = p1[1] - p0[1]
+        row[R["switches"]] = p1[2] - p0[2]
+        row[R["run_delay_ms"]] = (p1[3] - p_end[3]) * 1e3
+        p_end[:] = p1
+        ring.publish(k + 1)
+        if busy > busy_max:
+            busy_max = busy
         if shutdown and (lc.filter.mode == 2 or t0 > shutdown_deadline):
             break
         k += 1
@@ -471,18 +489,10 @@ class LoopProcess:
 
     def timing(self) -> dict:
         """Period error percentiles [ms] from the histogram, counts, max."""
-        h = self._hist.buf.copy()
-        n = float(h.sum())
+        from .floor import timing_from_histogram
+
+        out = timing_from_histogram(self._hist.buf.copy())
         snap = self.snapshot() or {}
-        out = {"periods": int(n)}
-        if n:
-            c = np.cumsum(h) / n
-            out["p50_ms"] = float(np.searchsorted(c, 0.5)) * 1e-3
-            out["p99_ms"] = float(np.searchsorted(c, 0.99)) * 1e-3
-            out["p999_ms"] = float(np.searchsorted(c, 0.999)) * 1e-3
-            out["over_0.2ms"] = int(h[200:].sum())
-            out["over_1ms"] = int(h[1000:].sum())
-            out["over_2ms"] = int(h[2000:].sum())
         if snap:
             out["max_ms"] = float(snap["max_error"][0]) * 1e3
             out["missed"] = int(snap["missed"][0])

@@ -17,6 +17,18 @@ from ..paths import Path
 
 ROBOT_COLOR = (120, 130, 150)
 HANDLE_COLOR = (230, 150, 50)
+#: no shadow maps: every shadow-casting light renders the scene once more per frame, which
+#: in a browser without a GPU (software WebGL) halved the frame rate and doubled the
+#: drag-to-display latency (measured: docs/live.md, Timing); the scene has no floor to
+#: show them on anyway
+NO_SHADOW = {"cast_shadow": False, "receive_shadow": False}
+
+
+def configure_rendering(server) -> None:
+    """Cheap rendering for any browser: default lights without shadow maps, the control
+    panel docked beside the 3-D view (so no pixels are rendered under it)."""
+    server.scene.configure_default_lights(True, cast_shadow=False)
+    server.gui.main_panel.dock_right()
 
 
 def _geom_mesh(model: mujoco.MjModel, g: int) -> tuple[NDArray, NDArray] | None:
@@ -79,6 +91,8 @@ def add_robot(scene, model: mujoco.MjModel, bodies: NDArray, handle_body: int) -
                     radius=float(model.geom_size[g][0]),
                     color=color,
                     position=model.geom_pos[g],
+                    subdivisions=2,  # 320 triangles: a smooth outline at this size
+                    **NO_SHADOW,
                 )
                 continue
             mesh = _geom_mesh(model, int(g))
@@ -86,7 +100,7 @@ def add_robot(scene, model: mujoco.MjModel, bodies: NDArray, handle_body: int) -
                 continue
             v, f = mesh
             v = _transform(v, model.geom_pos[g], model.geom_quat[g])
-            scene.add_mesh_simple(f"/robot/b{i}/g{g}", v, f, color=color)
+            scene.add_mesh_simple(f"/robot/b{i}/g{g}", v, f, color=color, **NO_SHADOW)
     return frames
 
 
