@@ -79,8 +79,8 @@ class LiveApp:
         #: callables given every block of new records (the app is the ring's only consumer)
         self.row_taps: list = []
         self.drag_log: list[tuple[int, float]] = []  # (set-point id, receive time [epoch s])
-        #: per scene update: (snapshot published, update sent) [perf_counter s] and the
-        #: handle position shown (the latency benchmark splits the display delay with it)
+        #: per scene update: (snapshot read, update sent) [perf_counter s] and the handle
+        #: position shown (the latency benchmark splits the display delay with it)
         self.scene_log: deque[tuple[float, float, np.ndarray]] = deque(maxlen=4096)
         self.results = ResultsRecorder(self.out, RECORD_COLUMNS)
         self.recorder = MultiRecorder(self.results, *recorders)
@@ -112,7 +112,7 @@ class LiveApp:
         c = lp.center
         sc.set_up_direction("+z")
         configure_rendering(self.server)
-        sc.add_grid(
+        self._grid = sc.add_grid(
             "/ground",
             width=2.0,
             height=2.0,
@@ -572,6 +572,7 @@ class LiveApp:
             s = self.loop.snapshot()
             if s is None:
                 continue
+            t_read = time.perf_counter()
             poses = s["poses"].reshape(-1, 7)
             with self.server.atomic():
                 for fr, p in zip(self.frames, poses, strict=True):
@@ -587,7 +588,7 @@ class LiveApp:
                 self.readout.content = (
                     f"handle (x, y, z) = ({x[0] * 1e3:.1f}, {x[1] * 1e3:.1f}, {x[2] * 1e3:.1f}) mm"
                 )
-            self.scene_log.append((float(s["t_pub"][0]), time.perf_counter(), x))
+            self.scene_log.append((t_read, time.perf_counter(), x))
             mode = MODE_NAMES[int(s["mode"][0])]
             self._draw_task(mode, CONSTRAINTS[int(s["constraint"][0])])
             now = time.monotonic()

@@ -142,9 +142,10 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
     Each trial is split at the moments the software can see (epoch seconds, one clock):
     the browser's pointer event t₀ → the server's gizmo callback → the loop's first cycle
     with the new set-point → the loop's first cycle with the handle moved 0.5 mm (the robot's
-    own response: a 10 kg admittance accelerating) → the snapshot holding it published → the
-    scene update holding it sent to the browser → the browser showing it (its position
-    read-out, applied with the meshes in one frame). The browser's frame times during the
+    own response: a 10 kg admittance accelerating) → the UI's scene thread reading a snapshot
+    that holds it (snapshots at 250 Hz, read at 30 Hz) → that scene update sent to the
+    browser → the browser showing it (its position read-out, applied with the meshes in one
+    frame). The browser's frame times during the
     trials are reported too: the last part is waiting for and rendering frames."""
     from .loop import RECORD
 
@@ -200,9 +201,9 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
                 continue
             t_apply, t_moved = float(wall[i_sp]), float(wall[i_mv])
             shown = [
-                (tp + offset, ts + offset)
-                for tp, ts, xs in list(app.scene_log)
-                if tp + offset >= t_moved and np.linalg.norm(xs - x0) > MOVED_M
+                (tr + offset, ts + offset)
+                for tr, ts, xs in list(app.scene_log)
+                if tr + offset >= t_moved and np.linalg.norm(xs - x0) > MOVED_M
             ]
             t_display = None
             for t_ms, text in read:
@@ -214,7 +215,7 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
             if t_display is None or not shown:
                 skipped.append("the moved handle was not displayed")
                 continue
-            t_pub, t_sent = shown[0]
+            t_read, t_sent = shown[0]
             recv = [t for _, t in app.drag_log if t >= t0 - 0.5]
             t_recv = recv[0] if recv else None
             ms = lambda a, b: None if a is None or b is None else (b - a) * 1e3  # noqa: E731
@@ -223,8 +224,8 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
                     "pointer_to_server_ms": ms(t0, t_recv),
                     "server_to_loop_ms": ms(t_recv, t_apply),
                     "response_ms": ms(t_apply, t_moved),
-                    "moved_to_snapshot_ms": ms(t_moved, t_pub),
-                    "snapshot_to_sent_ms": ms(t_pub, t_sent),
+                    "loop_to_scene_ms": ms(t_moved, t_read),
+                    "scene_to_sent_ms": ms(t_read, t_sent),
                     "sent_to_display_ms": ms(t_sent, t_display),
                     "total_ms": ms(t0, t_display),
                 }
@@ -273,7 +274,9 @@ class OverrunTap:
     def __init__(self, limit_ms: float = 2.0) -> None:
         self.limit_ms = float(limit_ms)
         self.pairs: list[tuple[np.ndarray, np.ndarray]] = []
-        self.active = False
+        #: records of ticks in [start_tick, end_tick) are looked at (None: none yet / no end)
+        self.start_tick: int | None = None
+        self.end_tick: float = float("inf")
         self._last: np.ndarray | None = None
 
     def __call__(self, rows: np.ndarray) -> None:
@@ -281,9 +284,11 @@ class OverrunTap:
 
         if len(rows) == 0:
             return
-        if self.active:
+        if self.start_tick is not None:
             err = rows[:, RECORD["period_error_ms"].start]
-            for i in np.flatnonzero(err > self.limit_ms):
+            tick = rows[:, RECORD["tick"].start]
+            inside = (tick >= self.start_tick) & (tick < self.end_tick)
+            for i in np.flatnonzero((err > self.limit_ms) & inside):
                 prev = rows[i - 1] if i > 0 else self._last
                 if prev is not None:
                     self.pairs.append((rows[i].copy(), prev.copy()))
@@ -374,14 +379,13 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
             loop.send("hand", "patient", blk.name, len(drive))
             floor = FloorProcess(seconds + 2.0)
             time.sleep(2.0)
-            loop.reset_timing()
-            tap.active = True
+            tap.start_tick = loop.reset_timing()
             steal0 = _steal_ticks()
             t_end = time.monotonic() + seconds
             while time.monotonic() < t_end:
                 time.sleep(1.0)
-            tap.active = False
             result["timing"] = loop.timing()
+            tap.end_tick = float(loop.snapshot()["tick"][0])
             result["hypervisor_steal_s"] = (_steal_ticks() - steal0) / 100.0
             result["load_average"] = list(os.getloadavg())
             result["events"] = int(loop.snapshot()["events"][0])

@@ -345,6 +345,9 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
             if cmd[0] == "shutdown":
                 lc.stop()
                 shutdown, shutdown_deadline = True, t0 + 5.0
+            elif cmd[0] == "reset_timing":  # the maxima (the UI zeroes the histogram)
+                max_err, missed, busy_max, hb_max = 0.0, 0, 0.0, 0.0
+                conn.send(("ok", "reset_timing", k))
             else:
                 try:
                     conn.send(_apply(lc, cmd))
@@ -500,8 +503,14 @@ class LoopProcess:
             out["heartbeat_age_max_ms"] = float(snap["heartbeat_age_max"][0]) * 1e3
         return out
 
-    def reset_timing(self) -> None:
+    def reset_timing(self) -> int:
+        """Start the timing statistics afresh (histogram and maxima); returns the loop's
+        cycle count at the reset (records from this tick on count)."""
         self._hist.buf[:] = 0.0
+        reply = self.send("reset_timing")
+        if reply[0] != "ok":
+            raise RehabctlError(f"the loop did not reset its timing: {reply[1]}")
+        return int(reply[2])
 
     def drain(self) -> NDArray:
         """New record rows since the last call (see :data:`RECORD`)."""

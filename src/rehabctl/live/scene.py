@@ -25,9 +25,22 @@ NO_SHADOW = {"cast_shadow": False, "receive_shadow": False}
 
 
 def configure_rendering(server) -> None:
-    """Cheap rendering for any browser: default lights without shadow maps, the control
-    panel docked beside the 3-D view (so no pixels are rendered under it)."""
-    server.scene.configure_default_lights(True, cast_shadow=False)
+    """Cheap rendering for any browser, measured in a browser without a GPU (docs/live.md,
+    Timing): the default lights without shadow maps; no environment map (image-based
+    lighting costs a texture look-up chain per pixel) but an ambient and a sky/ground light
+    instead, which light the robot evenly at almost no cost; the control panel docked beside
+    the 3-D view, so that no pixels are rendered under it."""
+    sc = server.scene
+    sc.configure_default_lights(True, cast_shadow=False)
+    sc.configure_environment_map(None)
+    sc.add_light_ambient("/lights/ambient", intensity=0.6)
+    sc.add_light_hemisphere(
+        "/lights/sky",
+        sky_color=(255, 255, 255),
+        ground_color=(90, 90, 100),
+        intensity=1.2,
+        position=(0.0, 0.0, 1.0),  # the sky is up (+z)
+    )
     server.gui.main_panel.dock_right()
 
 
