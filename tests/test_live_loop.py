@@ -97,6 +97,28 @@ def test_records_are_contiguous_and_write_parquet_and_metrics(loop, tmp_path):
     assert "provenance" in data and data["metrics"]["per_mode"]["free"]["seconds"] > 0.5
 
 
+def test_records_say_what_the_os_did_in_each_cycle(loop):
+    time.sleep(0.3)
+    rows = loop.drain()
+    col = lambda name: rows[:, RECORD[name].start]  # noqa: E731
+    busy, cpu = col("busy_ms"), col("cpu_ms")
+    assert np.all(busy > 0) and np.all(cpu >= 0)
+    # CPU time is measured inside the cycle's wall-clock interval: never more than it
+    # (1 µs for the two clocks' reads)
+    assert np.all(cpu <= busy + 1e-3)
+    assert np.all(col("faults") >= 0) and np.all(col("switches") >= 0)
+    assert np.all(col("run_delay_ms") >= 0) and np.all(col("wake_late_ms") >= 0)
+
+
+def test_timing_reset_zeroes_histogram_and_maxima(loop):
+    tick = loop.reset_timing()
+    assert tick > 0
+    time.sleep(0.3)
+    t = loop.timing()
+    assert 100 <= t["periods"] <= 5000  # only what came after the reset
+    assert t["busy_max_ms"] < 1000.0
+
+
 def test_timing_statistics_are_reported(loop):
     t = loop.timing()
     assert t["periods"] > 1000

@@ -10,11 +10,28 @@
 * :mod:`.bench` — loop timing and drag-to-display latency with a real browser attached;
 * ``rehabctl live`` (:mod:`.cli`). How to use it: docs/live.md.
 
-Importing this package does not import viser (only :mod:`.app` does).
+Importing this package imports neither viser (only :mod:`.app` does) nor the simulation: the
+names below load on first use, so that the small helper processes (:mod:`.floor`) and
+modules (:mod:`.shm`, :mod:`.rt`, :mod:`.probe`) start in a fraction of a second.
 """
 
-from .controller import CONSTRAINTS, PARAMETERS, LiveConfig, LiveController, LiveMode
-from .coupling import VirtualCoupling
+from importlib import import_module
+
+_LAZY = {
+    "CONSTRAINTS": ".controller",
+    "PARAMETERS": ".controller",
+    "LiveConfig": ".controller",
+    "LiveController": ".controller",
+    "LiveMode": ".controller",
+    "VirtualCoupling": ".coupling",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CONSTRAINTS",

@@ -1,0 +1,53 @@
+"""The platform floor (rehabctl.live.floor): a null 1 kHz loop and its timing."""
+
+import numpy as np
+import pytest
+
+from rehabctl.errors import ParameterError
+from rehabctl.live.floor import HIST_BINS, FloorProcess, calibrate, timing_from_histogram
+
+
+def test_timing_from_a_known_histogram():
+    h = np.zeros(HIST_BINS)
+    h[10] = 980  # 10 µs
+    h[150] = 10  # 0.15 ms
+    h[1500] = 6  # 1.5 ms
+    h[2500] = 4  # 2.5 ms
+    t = timing_from_histogram(h)
+    assert t["periods"] == 1000
+    assert t["p50_ms"] == pytest.approx(0.010)
+    assert t["p99_ms"] == pytest.approx(0.150)  # the 990th of 1000
+    assert t["p999_ms"] == pytest.approx(2.5)
+    assert (t["over_0.2ms"], t["over_1ms"], t["over_2ms"]) == (10, 10, 4)
+
+
+def test_calibrated_work_takes_about_the_time_asked():
+    import time
+
+    from rehabctl.live.floor import _work
+
+    n = calibrate(2e-3)
+    cpu = []
+    for _ in range(5):
+        t0 = time.thread_time()  # CPU time: a preemption on a loaded machine does not count
+        _work(n)
+        cpu.append(time.thread_time() - t0)
+    # the right order of magnitude (a shared machine's caches and clocks vary by tens of %)
+    assert 0.5e-3 < float(np.median(cpu)) < 8e-3
+
+
+def test_the_floor_loop_runs_its_periods():
+    fp = FloorProcess(1.0, work_s=1e-4)
+    try:
+        r = fp.result(timeout=60.0)
+    finally:
+        fp.close()
+    assert r["finished"]
+    # 1000 cycles, one period less than cycles; a missed period (re-anchored) drops a few
+    assert 900 <= r["periods"] + r["missed"] <= 1000
+    assert 0.0 <= r["p50_ms"] <= r["p99_ms"] <= r["max_ms"] + 1e-3
+
+
+def test_bad_duration_is_rejected():
+    with pytest.raises(ParameterError, match="'seconds'"):
+        FloorProcess(0.0)
