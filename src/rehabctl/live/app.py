@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
+import os
 import threading
 import time
 from collections import deque
@@ -522,7 +523,10 @@ class LiveApp:
             return
         try:
             f.parent.mkdir(parents=True, exist_ok=True)
-            self.taught.save(f)
+            # written beside and renamed: a reader (or a crash) never sees half a file
+            tmp = f.with_name(f".{f.name}.partial")
+            self.taught.save(tmp)
+            os.replace(tmp, f)
         except OSError as exc:
             self._reject(event, f"cannot write {str(f)!r}: {exc}")
             return
