@@ -6,7 +6,9 @@ Not a test: it measures this machine, now. Two numbers:
   Debian's ``/usr/bin/chromium``) shows the app and a simulated patient drives the robot round
   the VCAC ellipse (so the loop, the scene and the plots all work): the period error
   |(t_k − t_{k−1}) − 1 ms| — p50, p99, p99.9, max — and the periods beyond 0.2, 1 and 2 ms
-  (from the loop's own histogram, :meth:`rehabctl.live.loop.LoopProcess.timing`).
+  (from the loop's own histogram, :meth:`rehabctl.live.loop.LoopProcess.timing`), beside the
+  same numbers of the platform floor (:mod:`.floor`) measured at the same time, and the cause
+  of every period late by > 2 ms (:func:`classify`, from the loop's per-cycle records).
 * **Drag → display latency**, ``drags`` times: a real mouse drag of the gizmo's y arrow by a
   step; t₀ is the browser's time stamp of the pointer event, t₁ the time at which the browser
   shows the moved handle (its position read-out, sent in the same update as the robot's meshes,

@@ -10,11 +10,15 @@ a snapshot, a per-cycle record and timing statistics, and polls a pipe for comma
 
 Timing: absolute deadlines t_k = t_0 + k·Δt; the loop sleeps until ~0.2 ms before t_k and
 spins the rest (``time.sleep`` alone wakes up 50–100 µs late and jitters); on Linux it asks for
-``SCHED_FIFO`` priority (real-time scheduling) when allowed. The cyclic garbage collector is
+``SCHED_FIFO`` priority, a 1 ns timer slack and locked memory when allowed
+(:func:`rehabctl.live.rt.make_realtime`). The cyclic garbage collector is
 disabled after set-up (the cycle allocates only small acyclic arrays, freed by reference
 counting). Each cycle's period error |(t_k − t_{k−1}) − Δt| goes into a 1 µs histogram; a
 cycle that starts more than one period late is counted as *missed* and the schedule re-anchored
-(the simulation then runs slower than real time for that moment — never faster).
+(the simulation then runs slower than real time for that moment — never faster). Each
+record also says what the cycle cost (``busy_ms``: all of it) and what the operating system did
+meanwhile (:mod:`.probe`: CPU time, page faults, context switches, run delay, how late the
+sleep returned), so that a late period can be traced to its cause.
 
 Watchdog: the UI process writes a heartbeat every 20 ms while a driving browser tab is
 connected and clears ``connected`` when it disconnects. No driver (noticed in the next cycle),
