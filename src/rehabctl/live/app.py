@@ -70,6 +70,9 @@ class LiveApp:
         #: callables given every block of new records (the app is the ring's only consumer)
         self.row_taps: list = []
         self.drag_log: list[tuple[int, float]] = []  # (set-point id, receive time [epoch s])
+        #: parameters held by a study's condition (name → value; see :meth:`hold`)
+        self.held: dict[str, float] = {}
+        self.held_by = ""
         self.results = ResultsRecorder(self.out, RECORD_COLUMNS)
         self.recorder = MultiRecorder(self.results, *recorders)
         self.recorder.begin(
@@ -344,7 +347,7 @@ class LiveApp:
                 self._say(f"{what}")
 
     def _on_mode(self, event) -> None:
-        if not self._allowed(event):
+        if not self._allowed(event) or self._refuse_held(event, "the mode"):
             if event.client_id is not None:  # a watcher's choice: show the applied one again
                 self.mode.value, self.constraint.value = self._applied_mode
             return
@@ -364,6 +367,10 @@ class LiveApp:
         self._set_param(event, name, self.params[name].value)
 
     def _set_param(self, event, name: str, value) -> None:
+        if name in self.held:
+            self._reject(event, f"{name!r} is fixed at {self.held[name]:g} by {self.held_by}")
+            self.params[name].value = self.applied[name]
+            return
         try:
             v = check_parameter(name, value)
         except ParameterError as exc:
@@ -386,6 +393,9 @@ class LiveApp:
             self._reject(
                 event, f"type 'name = value' with a name in {', '.join(PARAMETERS)}, got {text!r}"
             )
+            return
+        if name in self.held:
+            self._reject(event, f"{name!r} is fixed at {self.held[name]:g} by {self.held_by}")
             return
         try:
             v = check_parameter(name, value.strip())
@@ -445,7 +455,7 @@ class LiveApp:
         return op.stiffness * P + op.damping * V + op.noise_sequence(steps, dt, 0)
 
     def _on_teach(self, event) -> None:
-        if not self._allowed(event):
+        if not self._allowed(event) or self._refuse_held(event, "teaching"):
             return
         if not self.teaching:
             if self.mode.value != "teach":
@@ -510,7 +520,7 @@ class LiveApp:
         self._say(f"loaded {self.file.value} ({self.taught.length:.3f} m)")
 
     def _use_path(self, event, path: ExercisePath | None) -> None:
-        if not self._allowed(event):
+        if not self._allowed(event) or self._refuse_held(event, "the exercise path"):
             return
         if path is None:
             self._reject(event, "teach or load a path first")
@@ -533,6 +543,65 @@ class LiveApp:
             self._applied_mode = ("exercise", self.constraint.value)
             self._geometry_key = None
             self._say(f"exercise on a {path.length:.3f} m path: controlled stop, then restart")
+
+    # ------------------------------------------------------------------ held by a study
+    def _refuse_held(self, event, what: str) -> bool:
+        if not self.held_by:
+            return False
+        self._reject(event, f"{what} is fixed by {self.held_by}")
+        return True
+
+    def _held_controls(self) -> list:
+        return [self.mode, self.constraint, self.teach_btn, self.use_btn, self.builtin_btn]
+
+    def hold(self, values: dict[str, float], by: str) -> None:
+        """Apply ``values`` (names of :data:`PARAMETERS`) through the loop and hold them: their
+        sliders are disabled and any change from the page (slider, typed value) is refused
+        naming ``by``, as are mode, constraint, teaching and path changes, until
+        :meth:`release`. Raises :class:`~rehabctl.errors.RehabctlError` if the loop refuses a
+        value (the values before it stay applied)."""
+        checked = {name: check_parameter(name, v) for name, v in values.items()}
+        with self.lock:
+            self.held_by = str(by) or "a study"
+            for name, v in checked.items():
+                reply = self.loop.send("set", name, v)
+                if reply[0] != "ok":
+                    raise RehabctlError(f"the loop refused {name} = {v:g}: {reply[1]}")
+                self.applied[name] = v
+                self.held[name] = v
+                self.params[name].value = v
+                if name == "delta":
+                    self._geometry_key = None
+            for name, h in self.params.items():
+                h.disabled = name in self.held
+            for h in self._held_controls():
+                h.disabled = True
+
+    def release(self) -> None:
+        """End :meth:`hold`: every control acts again."""
+        with self.lock:
+            self.held, self.held_by = {}, ""
+            for h in [*self.params.values(), *self._held_controls()]:
+                h.disabled = False
+
+    def exercise_on(self, path: ExercisePath, timeout: float = 60.0) -> None:
+        """Switch the robot to the exercise on ``path`` (through a controlled stop), with the
+        parameters applied now; the fixture's kernels are built here first. Raises
+        :class:`~rehabctl.errors.RehabctlError` if the loop refuses."""
+        from ..control.fixture import GuidingFixture
+
+        a = self.applied
+        GuidingFixture(
+            path, a["proxy_mass"], a["proxy_damping"], a["chi"], a["delta"], self.loop.cfg.kappa
+        )
+        reply = self.loop.send("path", path.to_dict(), timeout=timeout)
+        if reply[0] != "ok":
+            raise RehabctlError(f"the loop refused the exercise path: {reply[1]}")
+        with self.lock:
+            self.exercise_path = path
+            self.mode.value = "exercise"
+            self._applied_mode = ("exercise", self.constraint.value)
+            self._geometry_key = None
 
     # ------------------------------------------------------------------ update threads
     def _scene_loop(self) -> None:
@@ -647,13 +716,14 @@ class LiveApp:
             self.plot_gamma.data = (d[:, 0], d[:, 4])
 
     # ------------------------------------------------------------------ end
-    def questionnaire(self, timeout: float | None = None):
+    def questionnaire(self, timeout: float | None = None, cancel=None):
         """A study questionnaire on this page (:class:`rehabctl.study.page.PageRespondent`):
-        asked on the driving tab, or on every tab when none drives."""
+        asked on the driving tab, or on every tab when none drives; ``cancel``: an event that
+        stops the wait (the live study's *Stop study*)."""
         from ..study.page import PageRespondent
 
         page = self.server.get_clients().get(self.driver) if self.driver is not None else None
-        return PageRespondent(page or self.server, timeout)
+        return PageRespondent(page or self.server, timeout, cancel)
 
     def close(self) -> Path | None:
         """Controlled stop, recordings closed, server stopped; returns metrics.json's path."""

@@ -90,6 +90,7 @@ RECORD = Layout(
         ("events", 1),
         ("setpoint_id", 1),
         ("wall", 1),
+        ("f_el", 3),  # the fixture's band force F_el (exercise mode; the robot renders −F_el)
     ]
 )
 
@@ -284,6 +285,7 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
         row[R["x_dot"]] = lc.xd_sensed
         row[R["command"]] = lc.command[0]
         row[R["command_velocity"]] = lc.command[1]
+        row[R["f_el"]] = lc.f_el
         row[R["force_sensed"]] = lc.f_sensed
         row[R["force_guarded"]] = lc.tau_guard
         row[R["deviation"].start : R["force_tangential"].stop] = lc.metrics

@@ -120,9 +120,31 @@ def study_run(
     seed: Annotated[
         int | None, typer.Option(help="Virtual participant's seed (default: from the code).")
     ] = None,
-    robot: Annotated[
-        bool, typer.Option("--robot/--virtual-loop", help="Panda in MuJoCo (fixture).")
+    live: Annotated[
+        bool,
+        typer.Option(
+            "--live",
+            help="A person in the live app (the page of `rehabctl live`): their laps are the "
+            "repetitions, the questionnaire is asked on the page.",
+        ),
     ] = False,
+    robot: Annotated[
+        str | None,
+        typer.Option(
+            "--robot",
+            help="With --live: the live app's robot (panda, ur10, point; default panda). "
+            "Without: 'panda' runs the simulated movement on the Franka Panda in MuJoCo "
+            "(default: the virtual loop).",
+        ),
+    ] = None,
+    host: Annotated[str, typer.Option(help="With --live: address to serve on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="With --live: port (0: any free port).")] = 8080,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", help="With --live: the live run's results folder (results/live/<time>)."
+        ),
+    ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -135,9 +157,17 @@ def study_run(
     from .store import StudyStore
     from .virtual import VirtualParticipant
 
+    if live:
+        _check_live_options(virtual, robot, port, out)
+        return _run_live(protocol, participant, robot or "panda", host, port, out, db, series_dir)
+    if robot not in (None, "panda"):
+        raise ParameterError(
+            f"'--robot' without --live must be 'panda' (the Franka Panda in MuJoCo) or left "
+            f"out (the virtual loop), got {robot!r}"
+        )
     with _open(db, series_dir) as store:
         p, text, exercises = _bound(store, protocol)
-        runtimes = condition_runtimes(exercises, robot)
+        runtimes = condition_runtimes(exercises, robot == "panda")
         store.check_writable()
         vp = VirtualParticipant.sample(_participant_seed(participant, seed), p.virtual)
         studies = StudyStore(store)
@@ -151,31 +181,7 @@ def study_run(
         done = sum(1 for r in studies.runs(part.id) if r.status == "answered")
         total = len(part.order) * p.repetitions
 
-        def line(ev) -> None:
-            if ev.kind == "repetition":
-                m = ev.measures
-                console.print(
-                    f"{participant} {ev.condition} (condition {ev.position + 1}/"
-                    f"{len(part.order)}): repetition {ev.index + 1}/{p.repetitions} recorded, "
-                    f"RMS deviation {m['rms_deviation_m'] * 1e3:.1f} mm",
-                    highlight=False,
-                    markup=False,
-                )
-            elif ev.kind == "answered":
-                console.print(
-                    f"{participant} {ev.condition}: "
-                    + ", ".join(f"{k} {v:g}" for k, v in ev.answers.items()),
-                    highlight=False,
-                    markup=False,
-                )
-            elif ev.kind == "aborted":
-                console.print(
-                    f"{participant} {ev.condition}: an interrupted attempt was given up (its "
-                    "repetitions are kept); running the condition again",
-                    highlight=False,
-                    markup=False,
-                )
-
+        line = _lines(participant, part, p)
         if not virtual:  # a person answers at the terminal: plain lines, no live display
             run_participant(studies, p, part, source, respondent, line)
         else:
@@ -195,6 +201,106 @@ def study_run(
                         line(ev)
 
                 run_participant(studies, p, part, source, respondent, show)
+    console.print(
+        f"participant [bold]{participant}[/] complete: {len(part.order)} conditions of study "
+        f"{p.study} → `rehabctl study report {p.study}`"
+    )
+
+
+def _lines(participant: str, part, p):
+    """Plain progress lines (a person's run: no live display around their input)."""
+
+    def line(ev) -> None:
+        if ev.kind == "repetition":
+            m = ev.measures
+            console.print(
+                f"{participant} {ev.condition} (condition {ev.position + 1}/"
+                f"{len(part.order)}): repetition {ev.index + 1}/{p.repetitions} recorded, "
+                f"RMS deviation {m['rms_deviation_m'] * 1e3:.1f} mm",
+                highlight=False,
+                markup=False,
+            )
+        elif ev.kind == "answered":
+            console.print(
+                f"{participant} {ev.condition}: "
+                + ", ".join(f"{k} {v:g}" for k, v in ev.answers.items()),
+                highlight=False,
+                markup=False,
+            )
+        elif ev.kind == "aborted":
+            console.print(
+                f"{participant} {ev.condition}: an interrupted attempt was given up (its "
+                "repetitions are kept); running the condition again",
+                highlight=False,
+                markup=False,
+            )
+
+    return line
+
+
+def _check_live_options(virtual: bool, robot: str | None, port: int, out: Path | None) -> None:
+    from ..devices import ROBOTS
+
+    if virtual:
+        raise ParameterError(
+            "'--live' records a person in the live app; a virtual participant runs without it"
+        )
+    if robot is not None and robot not in ROBOTS:
+        raise ParameterError(f"'--robot' must be one of {', '.join(ROBOTS)}, got {robot!r}")
+    if not 0 <= port <= 65535:
+        raise ParameterError(f"'--port' must be in [0, 65535], got {port}")
+    if out is not None and out.exists() and not out.is_dir():
+        raise ParameterError(f"'--out' {str(out)!r} is a file, expected a folder")
+
+
+def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> None:
+    """``study run --live``: checks (nothing written on bad input), the live app, the
+    participant's conditions on its page (docs/study.md, "Running")."""
+    from ..live.controller import LiveConfig
+    from .live import check_live, place, run_live
+    from .respondents import StudyStopped
+    from .store import StudyStore
+
+    cfg = LiveConfig()
+    with _open(db, series_dir) as store:
+        p, text, exercises = _bound(store, protocol)
+        check_live(exercises, cfg.kappa, cfg.fixture_max_force)
+        store.check_writable()
+        studies = StudyStore(store)
+        from ..live.app import LiveApp, default_out
+        from ..live.loop import LoopProcess
+
+        console.print(f"starting the {robot} loop (building kernels on first use)…")
+        loop = LoopProcess(robot, cfg=cfg)
+        app = None
+        try:
+            app = LiveApp(loop, host, port, out or default_out(robot))
+            path = next(iter(exercises.values())).arc_path
+            place(path, loop.center, cfg.workspace_half)  # fits: checked before enrolling
+            part = studies.enrol(
+                p, participant, exercises, virtual=False, model={"live": robot}, source=text
+            )
+            console.print(
+                f"study {p.study}, participant {participant}: open {app.url} — the page "
+                "steps through the conditions (Ctrl-C here stops too)",
+                highlight=False,
+                markup=False,
+            )
+            try:
+                run_live(studies, p, part, app, exercises, _lines(participant, part, p))
+            except StudyStopped as exc:
+                console.print(
+                    f"stopped: {exc}; run the same command again to resume",
+                    highlight=False,
+                    markup=False,
+                )
+                raise typer.Exit(1) from None
+        finally:
+            if app is not None:
+                rec = app.close()
+                console.print(f"live run recorded → {rec}", highlight=False, markup=False)
+            else:
+                loop.close()
     console.print(
         f"participant [bold]{participant}[/] complete: {len(part.order)} conditions of study "
         f"{p.study} → `rehabctl study report {p.study}`"

@@ -10,16 +10,19 @@ Submit validates the answers (:meth:`~rehabctl.study.questionnaire.Questionnaire
 an item not yet answered keeps the modal open with the message in it; valid answers close the modal and are returned. ``answer`` blocks
 the calling thread (the study runner's) until then, or raises
 :class:`~rehabctl.study.questionnaire.AnswerError` after ``timeout`` seconds (nothing
-stored: the study resumes at this questionnaire).
+stored: the study resumes at this questionnaire). With ``cancel`` (an event: the live
+study's *Stop study*) set meanwhile, the modal closes and
+:class:`~rehabctl.study.respondents.StudyStopped` is raised (nothing stored either).
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
 from .questionnaire import AnswerError, Questionnaire
-from .respondents import ConditionContext
+from .respondents import ConditionContext, StudyStopped
 
 MAX_BUTTONS = 21  # ratings shown as buttons (the TLX's 21 marks); longer scales: a slider
 
@@ -31,14 +34,17 @@ class PageRespondent:
         page: a ``viser.ViserServer`` (every tab sees the modal) or a ``viser.ClientHandle``
             (one tab: the live app's driving tab).
         timeout: seconds to wait for Submit (None: as long as it takes).
+        cancel: an event that, once set, closes the modal and stops waiting (module doc).
     """
 
     kind = "live"
 
-    def __init__(self, page: Any, timeout: float | None = None) -> None:
+    def __init__(
+        self, page: Any, timeout: float | None = None, cancel: threading.Event | None = None
+    ) -> None:
         if not hasattr(page, "gui"):
             raise TypeError(f"'page' must be a viser server or client handle, got {page!r}")
-        self.page, self.timeout = page, timeout
+        self.page, self.timeout, self.cancel = page, timeout, cancel
         self.modal = None  # the open modal (tests and the app may look at it)
 
     def answer(self, questionnaire: Questionnaire, context: ConditionContext) -> dict[str, float]:
@@ -83,13 +89,28 @@ class PageRespondent:
                 modal.close()
                 done.set()
 
-        if not done.wait(self.timeout):
+        if not self._wait(done):
             modal.close()
+            if self.cancel is not None and self.cancel.is_set():
+                raise StudyStopped(
+                    "the study was stopped during the questionnaire: nothing of it was stored; "
+                    "it is asked again when the study resumes"
+                )
             raise AnswerError(
                 f"no answer from the page within {self.timeout:g} s: nothing of this "
                 "questionnaire was stored; it is asked again when the study resumes"
             )
         return result
+
+    def _wait(self, done: threading.Event) -> bool:
+        """Wait for Submit: False on timeout or cancel (checked every 0.1 s)."""
+        if self.cancel is None:
+            return done.wait(self.timeout)
+        t_end = None if self.timeout is None else time.monotonic() + self.timeout
+        while not done.wait(0.1):
+            if self.cancel.is_set() or (t_end is not None and time.monotonic() > t_end):
+                return done.is_set()
+        return True
 
     @staticmethod
     def _pick(key: str, chosen: dict, lock: threading.Lock, shown: dict):

@@ -25,9 +25,16 @@ from typing import Any, Protocol
 from rich.console import Console
 from rich.markup import escape
 
+from ..errors import RehabctlError
 from .protocol import Condition
 from .questionnaire import AnswerError, Questionnaire
 from .virtual import AnswerModel
+
+
+class StudyStopped(RehabctlError):
+    """The person (or the operator) stopped the study — on the live page's *Stop study*, say.
+    What was committed stays; the condition in progress is run again on resume (as the next
+    attempt) and an unanswered questionnaire is asked again."""
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ Where repetitions come from is a :class:`RepetitionSource`:
   virtual fixture/VCAC loops, or the Franka Panda in MuJoCo), as ``rehabctl session run``;
 * :class:`ReplaySource` — repetitions simulated elsewhere (a worker of
   :func:`simulate_participants`), written here;
-* the live app, recording a person on a device, is one more implementation.
+* :class:`rehabctl.study.live.LiveSource` — a person in the live app: each condition's
+  parameters held on the page, the person's laps cut from the loop's records.
 
 :func:`simulate_participants` runs many virtual participants in parallel on a
 :mod:`rehabctl.engine` executor: each participant's course is one task (deterministic in its
@@ -127,7 +128,13 @@ def run_participant(
             if last is not None and last.status == "running":
                 studies.abort_run(last)
                 say(Progress("aborted", pos, cid))
-            run, rec = studies.start_run(protocol, participant, pos, len(attempts) + 1)
+            run, rec = studies.start_run(
+                protocol,
+                participant,
+                pos,
+                len(attempts) + 1,
+                source=getattr(source, "session_source", "cli"),
+            )
             with rec:
                 for k in range(protocol.repetitions):
                     res = source.run(cid, pos, k)

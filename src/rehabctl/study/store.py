@@ -302,9 +302,15 @@ class StudyStore:
             ]
 
     def start_run(
-        self, protocol: Protocol, participant: ParticipantRecord, position: int, attempt: int
+        self,
+        protocol: Protocol,
+        participant: ParticipantRecord,
+        position: int,
+        attempt: int,
+        source: str = "cli",
     ) -> tuple[RunRecord, SessionRecorder]:
-        """A new attempt at ``position``: its session (committed) and its run row."""
+        """A new attempt at ``position``: its session (committed; ``source`` is the session's:
+        ``cli`` or ``live``) and its run row."""
         cid = participant.order[position]
         rec = self.sessions.start_session(
             participant.code,
@@ -312,7 +318,7 @@ class StudyStore:
             operator="study",
             assistance="fixed",
             condition=cid,
-            source="cli",
+            source=source,
             extra={
                 "study": protocol.study,
                 "position": position,
