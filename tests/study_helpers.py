@@ -31,3 +31,35 @@ def write(tmp_path: Path, spec: dict, name: str = "protocol.yaml") -> Path:
     p = tmp_path / name
     p.write_text(yaml.safe_dump(spec, allow_unicode=True), encoding="utf-8")
     return p
+
+
+def circle_exercise(radius: float = 0.04, name: str = "circle-4cm"):
+    """A small closed fixture exercise (a circle, 0.25 m round): short laps for the live
+    study tests."""
+    from rehabctl.sessions.exercises import Exercise, ellipse_path
+
+    path = ellipse_path((0.0, 0.0), (radius, radius), 0.0)
+    return Exercise(name=name, kind="fixture", path={"path": path.to_dict()},
+                    controller={}, bounds={})  # fmt: skip
+
+
+LIVE = {
+    "study": "live2",
+    "title": "two fixture conditions on a small circle, in the live app",
+    "exercise": "circle-4cm",
+    "controller": {"f_assist": 0.0},
+    "repetitions": 1,
+    "conditions": [
+        {"id": "A", "label": "χ = 300 N/m, δ = 0.02 m", "params": {"chi": 300, "delta": 0.02}},
+        {"id": "B", "label": "χ = 2000 N/m, δ = 0.03 m, m = 3 kg, F_a = 0.5 N",
+         "params": {"chi": 2000, "delta": 0.03, "mass": 3, "damping": 10, "f_assist": 0.5}},
+    ],
+    "order": {"design": "fixed"},
+    "questionnaire": "paper002",
+}  # fmt: skip
+
+
+def live_protocol(**changes) -> dict:
+    import copy
+
+    return copy.deepcopy({**LIVE, **changes})

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -61,7 +63,7 @@ def test_laps_of_a_closed_path_follow_one_another_and_end_at_the_goal():
         assert L - LAP_TOLERANCE <= p < L - LAP_TOLERANCE + 10 * 0.2e-3 + 1e-12
         assert (len(lap) - 1) % 10 == 0
     # the completing row of each lap starts the next one: nothing between them is lost
-    for a, b in zip(laps, laps[1:], strict=False):
+    for a, b in itertools.pairwise(laps):
         np.testing.assert_array_equal(a[-1], b[0])
     assert c.state == "lap" and 0.4 < c.fraction < 0.6  # half of the fourth lap
 

@@ -276,7 +276,7 @@ def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> 
         try:
             app = LiveApp(loop, host, port, out or default_out(robot))
             path = next(iter(exercises.values())).arc_path
-            place(path, loop.center, cfg.workspace_half)  # fits: checked before enrolling
+            place(path, loop.home_grip, loop.center, cfg.workspace_half)  # before enrolling
             part = studies.enrol(
                 p, participant, exercises, virtual=False, model={"live": robot}, source=text
             )

@@ -25,10 +25,13 @@ stops; the condition in progress is given up — its recorded repetitions stay �
 again as the next attempt when the study resumes; an open questionnaire closes unanswered).
 
 Where the path is: the protocol's exercise path is moved rigidly (translated, not rotated)
-so that its bounding box is centred on the live app's workspace centre (the centre of its
-constraints and safety box). The series are stored in the exercise's own frame (the
-translation subtracted; stated in each repetition's parameters), so the measures use the
-exercise's reference as for every repetition of that exercise.
+so that it is centred in the live workspace (the centre of its constraints and safety box)
+and passes through the handle's home position, where the robot starts (the live
+constraints pass through it too): centred first, then shifted by the few centimetres that
+put its point nearest to the home position on it. It must fit the safety box. The series are
+stored in the exercise's own frame (the translation subtracted; stated in each repetition's
+parameters), so the measures use the exercise's reference as for every repetition of that
+exercise.
 """
 
 from __future__ import annotations
@@ -113,20 +116,24 @@ def check_live(
     return out
 
 
-def place(path: Path, center: NDArray, half: NDArray) -> tuple[Path, NDArray]:
-    """``path`` translated so that its bounding box is centred on ``center`` (module doc),
-    and the translation [m]. Refused if it does not fit the box ``center ± half`` with
-    :data:`MARGIN` to spare."""
-    _, pts = path.sample(max(200, math.ceil(path.length / 1e-3)))
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    offset = np.asarray(center, dtype=float) - 0.5 * (lo + hi)
-    size = hi - lo
-    room = 2.0 * (np.asarray(half, dtype=float) - MARGIN)
-    if np.any(size > room):
+def place(path: Path, start: NDArray, center: NDArray, half: NDArray) -> tuple[Path, NDArray]:
+    """``path`` translated so that its bounding box is centred on ``center`` and then moved
+    (a few cm) so that it passes through ``start`` — its point nearest to ``start`` put on
+    it —, and the translation [m] (module doc). Refused if the moved path does not fit the
+    safety box ``center ± half`` with :data:`MARGIN` to spare."""
+    n = max(200, math.ceil(path.length / 1e-3))
+    _, pts = path.sample(n)
+    centred = np.asarray(center, dtype=float) - 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    a = np.asarray(start, dtype=float)
+    offset = a - np.ravel(path.position(path.closest_arc_length(a - centred)))
+    pts = pts + offset
+    c, h = np.asarray(center, dtype=float), np.asarray(half, dtype=float) - MARGIN
+    if np.any(pts < c - h) or np.any(pts > c + h):
+        size = pts.max(axis=0) - pts.min(axis=0)
         raise ParameterError(
             f"the exercise's path ({size[0]:.3f} × {size[1]:.3f} × {size[2]:.3f} m) does not "
-            f"fit the live workspace ({room[0]:.2f} × {room[1]:.2f} × {room[2]:.2f} m inside "
-            "the safety box)"
+            f"fit the live workspace (the safety box {2 * h[0]:.2f} × {2 * h[1]:.2f} × "
+            f"{2 * h[2]:.2f} m around its centre, {MARGIN * 1e3:.0f} mm inside its walls)"
         )
     return path.transformed(translation=offset), offset
 
@@ -284,7 +291,8 @@ class LiveSource:
         self.participant, self.poll = participant, float(poll)
         self.values = check_live(exercises, cfg.kappa, cfg.fixture_max_force)
         base = next(iter(exercises.values())).arc_path
-        self.path, self.offset = place(base, app.loop.center, np.asarray(cfg.workspace_half))
+        half = np.asarray(cfg.workspace_half)
+        self.path, self.offset = place(base, app.loop.home_grip, app.loop.center, half)
         self.every = round(1000.0 / RECORD_HZ)
         self.cutter = LapCutter(self.path.length, self.path.closed, every=self.every)
         self.stopped = threading.Event()
@@ -338,8 +346,8 @@ class LiveSource:
     # ------------------------------------------------------------------ the runner's side
     def _wait(self, cond: Callable[[], Any], what: str):
         while True:
-            v = cond()
-            if v:
+            v = cond()  # None or False: not yet
+            if v is not None and v is not False:
                 return v
             if self.stopped.is_set():
                 raise StudyStopped(f"the study was stopped on the page {what}")
