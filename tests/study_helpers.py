@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 SMALL = {
@@ -63,3 +65,24 @@ def live_protocol(**changes) -> dict:
     import copy
 
     return copy.deepcopy({**LIVE, **changes})
+
+
+class ScriptedHand(threading.Thread):
+    """Scripted set-points through the mouse's seam: in exercise mode the hand aims ``lead``
+    ahead, along the exercise path, of the path point closest to the handle (a person
+    tracing the path)."""
+
+    def __init__(self, app, lead: float = 0.012, period: float = 0.005) -> None:
+        super().__init__(name="scripted-hand", daemon=True)
+        self.app, self.lead, self.period = app, lead, period
+        self.halt = threading.Event()
+
+    def run(self) -> None:
+        while not self.halt.wait(self.period):
+            s = self.app.loop.snapshot()
+            if s is None or s["mode"][0] != 2 or s["pending"][0]:
+                continue
+            path = self.app.exercise_path
+            s_h = path.closest_arc_length(s["x"])
+            target = np.ravel(path.position(path.wrap(s_h + self.lead)))
+            self.app.loop.set_hand_target(target)

@@ -15,7 +15,6 @@ import pytest
 from live_browser import free_port, wait_for
 from rehabctl.errors import ParameterError
 from rehabctl.live.loop import RECORD
-from rehabctl.paths import Path
 from rehabctl.sessions import SessionStore
 from rehabctl.sessions import measures as sm
 from rehabctl.sessions.exercises import BUILTIN, Exercise
@@ -24,7 +23,7 @@ from rehabctl.study.protocol import Protocol
 from rehabctl.study.respondents import StudyStopped
 from rehabctl.study.runner import run_participant
 from rehabctl.study.store import StudyStore
-from study_helpers import circle_exercise, live_protocol
+from study_helpers import ScriptedHand, circle_exercise, live_protocol
 
 R = RECORD.slices
 
@@ -93,27 +92,6 @@ def test_a_lap_on_the_path_gives_the_sessions_series_and_measures():
 
 
 # ----------------------------------------------------------------------------- on the app
-class Hand(threading.Thread):
-    """Scripted set-points through the mouse's seam: in exercise mode the hand aims ``lead``
-    ahead, along the exercise path, of the path point closest to the handle (a person
-    tracing the path)."""
-
-    def __init__(self, app, lead: float = 0.012, period: float = 0.005) -> None:
-        super().__init__(name="scripted-hand", daemon=True)
-        self.app, self.lead, self.period = app, lead, period
-        self.halt = threading.Event()
-
-    def run(self) -> None:
-        while not self.halt.wait(self.period):
-            s = self.app.loop.snapshot()
-            if s is None or s["mode"][0] != 2 or s["pending"][0]:
-                continue
-            path: Path = self.app.exercise_path
-            s_h = path.closest_arc_length(s["x"])
-            target = np.ravel(path.position(path.wrap(s_h + self.lead)))
-            self.app.loop.set_hand_target(target)
-
-
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     from rehabctl.live.app import LiveApp
@@ -124,7 +102,7 @@ def live(tmp_path_factory):
     app = LiveApp(loop, "127.0.0.1", free_port(), out)
     app.driver = 0  # no browser here: a driving tab is simulated, the watchdog fed
     loop.set_connected(True)
-    hand = Hand(app)
+    hand = ScriptedHand(app)
     hand.start()
     yield app
     hand.halt.set()

@@ -1,8 +1,10 @@
 """The study questionnaire on the live app's page, in a real browser (Playwright driving
 Debian's Chromium, headless, no download): a two-condition study whose answers are given by
 clicking — an incomplete Submit is refused in the page, valid answers are stored as the
-participant's — the raw TLX's 21 marks as buttons, a 101-point scale as sliders (typed), and a
-timeout that stores nothing."""
+participant's — the raw TLX's 21 marks as buttons, a 101-point scale as sliders (typed), a
+timeout that stores nothing, and a whole study run in the live app (``study.live.run_live``:
+scripted set-points through the mouse's seam drive the laps, the page holds each
+condition's parameters, the questionnaires are clicked)."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import threading
 import pytest
 from playwright import sync_api as playwright_api
 
-from live_browser import click_button, free_port, launch, set_number, wait_for
+from live_browser import click_button, free_port, input_for, launch, set_number, wait_for
 from rehabctl.sessions import SessionStore
 from rehabctl.sessions.exercises import BUILTIN
 from rehabctl.study.protocol import Condition, Protocol
@@ -20,7 +22,7 @@ from rehabctl.study.respondents import ConditionContext
 from rehabctl.study.runner import SimulatedSource, condition_runtimes, run_participant
 from rehabctl.study.store import StudyStore
 from rehabctl.study.virtual import VirtualParticipant
-from study_helpers import small
+from study_helpers import ScriptedHand, circle_exercise, live_protocol, small
 
 
 @pytest.fixture(scope="module")
@@ -131,3 +133,75 @@ def test_tlx_marks_as_buttons_a_long_scale_as_sliders_and_a_timeout_stores_nothi
     quick = app.questionnaire(timeout=0.5)
     with pytest.raises(AnswerError, match=r"no answer from the page within 0\.5 s"):
         quick.answer(NASA_TLX, ctx)
+
+
+def test_a_study_run_in_the_live_app_laps_and_answers_recorded(live, tmp_path):
+    """Two conditions, one lap each, on a 0.25 m circle: the hand is driven by scripted
+    set-points through the mouse's seam (what a drag of the gizmo calls), the page shows the
+    progress and refuses a typed χ while condition A holds it; each questionnaire is answered
+    by clicking; the database then holds both conditions' laps with their parameters and the
+    answers."""
+    from rehabctl.study.live import run_live
+
+    app, page = live["app"], live["page"]
+    p = Protocol.from_dict(live_protocol(study="live-page"))
+    with SessionStore.open(f"sqlite:///{tmp_path / 'study.db'}") as store:
+        store.add_exercise(circle_exercise())
+        ex = p.bind(store.exercise(p.exercise))
+        studies = StudyStore(store)
+        part = studies.enrol(p, "P-31", ex, virtual=False)
+        errors: list[BaseException] = []
+
+        def run() -> None:
+            try:
+                run_live(studies, p, part, app, ex, timeout=240)
+            except BaseException as exc:  # reported below
+                errors.append(exc)
+
+        hand = ScriptedHand(app)
+        worker = threading.Thread(target=run, daemon=True)
+        worker.start()
+        try:
+            # condition A holds its parameters: the page shows it, a typed χ is refused (the
+            # hand starts moving only then, so the lap is still in progress here)
+            assert wait_for(lambda: app.held.get("chi") == 300.0 or errors, 120.0) and not errors
+            page.get_by_text("fixed for this condition").first.wait_for(timeout=120_000)
+            box = input_for(page, "name = value")
+            box.fill("chi = 4000", timeout=90_000)
+            box.press("Enter", timeout=90_000)
+            click_button(page, "Apply")
+            page.get_by_text("is fixed at 300").first.wait_for(timeout=90_000)
+            assert app.applied["chi"] == 300.0
+            hand.start()
+            _modal(page, "Questionnaire 1/2")
+            for label, v in (("Physical Demand", "2"), ("Performance", "5"), ("Effort", "3"),
+                             ("Frustration", "1")):  # fmt: skip
+                _rate(page, label, v)
+            click_button(page, "Submit")
+            _modal(page, "Questionnaire 2/2")
+            for label, v in (("Physical Demand", "4"), ("Performance", "3"), ("Effort", "5"),
+                             ("Frustration", "2")):  # fmt: skip
+                _rate(page, label, v)
+            click_button(page, "Submit")
+            page.get_by_text("thank you").first.wait_for(timeout=60_000)
+        finally:
+            hand.halt.set()
+        worker.join(60)
+        assert not worker.is_alive() and not errors, errors
+        runs = studies.runs(part.id)
+        reps = {r.condition: store.repetitions(r.session_id) for r in runs}
+        sources = {store.session(r.session_id).source for r in runs}
+    assert [(r.condition, r.status, r.respondent) for r in runs] == [
+        ("A", "answered", "live"), ("B", "answered", "live")]  # fmt: skip
+    assert runs[0].answers == {"physical_demand": 2, "performance": 5, "effort": 3,
+                               "frustration": 1}  # fmt: skip
+    assert runs[1].answers == {"physical_demand": 4, "performance": 3, "effort": 5,
+                               "frustration": 2}  # fmt: skip
+    assert sources == {"live"}
+    for cid, chi, delta, mass, assist in (("A", 300, 0.02, 5.0, 0.0), ("B", 2000, 0.03, 3.0, 0.5)):
+        (rep,) = reps[cid]
+        c = rep.params["controller"]
+        assert (c["chi"], c["delta"], c["mass"], c["f_assist"]) == (chi, delta, mass, assist)
+        assert rep.params["live"]["driver"] == "mouse"  # the mouse's seam
+        assert rep.measures["completed"]
+    assert app.held == {}
