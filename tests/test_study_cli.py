@@ -114,3 +114,23 @@ def test_check_and_presets(setup):
     assert r.exit_code == 0, r.stderr
     assert "participant 1: C1 → C2 → C6 → C3 → C5 → C4" in r.stdout
     assert "positions balanced True, carry-over balanced True" in r.stdout
+
+
+def test_live_bad_input_is_refused_before_the_app_starts(tmp_path):
+    """`study run --live`: options and protocols the live app cannot run → one line, exit
+    2, nothing written, before any loop or page is started."""
+    url, proto = f"sqlite:///{tmp_path / 'study.db'}", write(tmp_path, small())
+    run = ("study", "run", proto, "--participant", "P-40", "--db", url)
+    one_line_error(cli(*run, "--live", "--virtual"), "'--live' records a person")
+    one_line_error(cli(*run, "--live", "--robot", "kuka"), "'--robot' must be one of")
+    one_line_error(cli(*run, "--live", "--port", "70000"), "'--port' must be in [0, 65535]")
+    one_line_error(cli(*run, "--robot", "point"), "'--robot' without --live must be 'panda'")
+    fast = small()
+    fast["conditions"][1]["params"]["chi"] = 6000  # beyond the live app's χ range
+    p = write(tmp_path, fast, "fast.yaml")
+    r = cli("study", "run", p, "--participant", "P-40", "--db", url, "--live")
+    one_line_error(r, "condition 'B': 'chi' (barrier stiffness χ) must be in [10, 5000] N/m")
+    r = cli("study", "run", "vcac-gamma", "--participant", "P-40", "--db", url, "--live")
+    one_line_error(r, "the live app runs fixture exercises")
+    assert "starting the" not in r.stdout  # refused before the loop was started
+    assert state(url) == (0, 0, [], 0)
