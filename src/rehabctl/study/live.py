@@ -250,7 +250,8 @@ class StudyPanel:
     def show_lap(self, fraction: float | None, note: str = "") -> None:
         if fraction is None:
             self._shown_pct = -1
-            self.lap.content = note
+            if self.lap.content != note:  # the data thread calls this at 10 Hz
+                self.lap.content = note
             return
         pct = int(100 * fraction)
         if pct // 5 != self._shown_pct // 5:  # every 5 %: few messages to the page
