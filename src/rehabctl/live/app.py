@@ -65,14 +65,14 @@ class LiveApp:
         self.taught: ExercisePath | None = None
         self.exercise_path = ExercisePath.from_dict(loop.info["path"])
         self._drive_block = None
+        #: parameters held by a study's condition (name → value; see :meth:`hold`)
+        self.held: dict[str, float] = {}
+        self.held_by = ""
         n_plot = int(PLOT_SECONDS * PLOT_RATE)
         self.plot_buf = np.full((n_plot, 6), np.nan)  # t, deviation mm, F_n, F_t, γ/χ, period err
         #: callables given every block of new records (the app is the ring's only consumer)
         self.row_taps: list = []
         self.drag_log: list[tuple[int, float]] = []  # (set-point id, receive time [epoch s])
-        #: parameters held by a study's condition (name → value; see :meth:`hold`)
-        self.held: dict[str, float] = {}
-        self.held_by = ""
         self.results = ResultsRecorder(self.out, RECORD_COLUMNS)
         self.recorder = MultiRecorder(self.results, *recorders)
         self.recorder.begin(
