@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from . import cli_checks as check
+from .cli_engine import AddressOpt, EngineOpt, WorkersOpt, executor_or_exit, sweep_failed
 
 # Headless offscreen rendering (MuJoCo reads this when it is first imported).
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -32,6 +33,11 @@ def _case_names() -> list[str]:
     from .bench.cases import CASES
 
     return list(CASES)
+
+
+def _bench_case_names() -> list[str]:
+    """``rehabctl bench --case``: the controller cases and the engine's benchmark."""
+    return [*_case_names(), "engine"]
 
 
 def _controller_spec(spec: str) -> str:
@@ -76,8 +82,9 @@ def bench(
         list[str] | None,
         typer.Option(
             "--case",
-            help="Only these cases (repeatable).",
-            callback=check.one_of(_case_names, "case"),
+            help="Only these cases (repeatable); 'engine': the sweep engine's scaling 1 → 2 "
+            "workers and per-task overhead (minutes).",
+            callback=check.one_of(_bench_case_names, "case"),
         ),
     ] = None,
     quick: Annotated[bool, typer.Option(help="Fewer iterations (smoke run).")] = False,
@@ -94,6 +101,22 @@ def bench(
     from .bench import comparison as comparison_bench
     from .bench import safety as safety_bench
     from .bench import sessions as sessions_bench
+
+    if case and "engine" in case:
+        from .bench import engine as engine_bench
+
+        with (
+            console.status("benchmarking the engine…") if not json_out else contextlib.nullcontext()
+        ):
+            r = engine_bench.run(quick=quick)
+        if json_out:
+            typer.echo(json.dumps(r, indent=2))
+        else:
+            for table in engine_bench.tables(r):
+                console.print(table)
+        case = [c for c in case if c != "engine"]
+        if not case:
+            return
 
     with (
         console.status("benchmarking…", spinner="dots")
@@ -279,12 +302,18 @@ def reproduce(
             "or the virtual dynamics only (perfect tracking, as the paper's analysis assumes).",
         ),
     ] = True,
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """Reproduce the papers' experiments: figures (PNG), metrics.json, Parquet, report.
 
-    `all` runs every reproduction and writes RESULTS/index.md and index.html.
+    `all` runs every reproduction and writes RESULTS/index.md and index.html. Sweeps run on
+    --engine (finished tasks are kept in RESULTS/NAME/.checkpoint until the experiment is
+    written, so an interrupted run started again resumes).
     """
-    from .experiments import REGISTRY, write, write_index
+    from .errors import SweepError
+    from .experiments import REGISTRY, run_experiment, write_index
 
     if experiment == "list":
         for name, mod in REGISTRY.items():
@@ -294,6 +323,7 @@ def reproduce(
     for name in names:
         if name not in REGISTRY:
             raise typer.BadParameter(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
+    executor = executor_or_exit(engine, address, workers)
     results = []
     with _bar() as bar:
         for name in names:
@@ -304,8 +334,10 @@ def reproduce(
             def tick(what: str, task=task, name=name) -> None:
                 bar.update(task, advance=1, description=f"{name}: {what}")
 
-            res = mod.run(cfg, progress=tick)
-            write(res, out / name)
+            try:
+                res = run_experiment(mod, cfg, out / name, tick, executor, workers)
+            except SweepError as err:
+                raise sweep_failed(err) from None
             results.append(res)
             bar.update(task, description=f"{name}: done")
     for r in results:
@@ -442,9 +474,6 @@ def placement_map(
     z: Annotated[
         tuple[float, float], typer.Option(help="z range [m].", callback=check.increasing)
     ] = (-0.3, 1.2),
-    workers: Annotated[
-        int | None, typer.Option(help="Processes (default: all cores).", callback=check.positive)
-    ] = None,
     redundancy: Annotated[
         str,
         typer.Option(
@@ -458,25 +487,34 @@ def placement_map(
             "--out", help="Folder for map_*.npz and figures.", callback=check.output_folder
         ),
     ] = Path("results/placement-maps"),
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """Payload maps of the Panda on a 3-D grid per flange orientation: NPZ files and figures."""
+    from .errors import SweepError
     from .placement import WorkspaceGrid, compute_map, workflow
     from .placement.figures import figure_map_3d, figure_map_slices
     from .robots import panda
 
     g = WorkspaceGrid((*x, grid[0]), (*y, grid[1]), (*z, grid[2]))
+    names = _check_orientations(orientation)
+    executor = executor_or_exit(engine, address, workers)
     robot, maps = panda(), {}
     with _bar("points") as bar:
-        for o in _check_orientations(orientation):
+        for o in names:
             task = bar.add_task(f"map {o}", total=g.size)
-            maps[o] = compute_map(
-                robot,
-                g,
-                o,
-                workers=workers,
-                redundancy=redundancy,
-                progress=lambda d, t, task=task: bar.update(task, completed=d),
-            )
+            try:
+                maps[o] = compute_map(
+                    robot,
+                    g,
+                    o,
+                    redundancy=redundancy,
+                    progress=lambda d, t, task=task: bar.update(task, completed=d),
+                    executor=executor,
+                )
+            except SweepError as err:
+                raise sweep_failed(err) from None
     paths = workflow.save_maps(maps, out)
     figure_map_slices(maps).savefig(out / "map_slices.png", dpi=130, bbox_inches="tight")
     figure_map_3d(maps).savefig(out / "map_3d.png", dpi=130, bbox_inches="tight")
@@ -548,9 +586,6 @@ def placement_optimise(
     step: Annotated[
         float, typer.Option(help="Grid step of computed maps [m].", callback=check.positive)
     ] = 0.03,
-    workers: Annotated[
-        int | None, typer.Option(help="Processes (default: all cores).", callback=check.positive)
-    ] = None,
     seed: Annotated[int, typer.Option(help="Optimiser seed.", callback=check.non_negative)] = 0,
     out: Annotated[
         Path,
@@ -558,6 +593,9 @@ def placement_optimise(
             "--out", help="Folder for placement.json and the figure.", callback=check.output_folder
         ),
     ] = Path("results/placement"),
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """Best placement (x, y shift, rotation about the centroid, orientation) of an exercise path:
     max of π = min_k P(φ_k), differential evolution checked against a brute-force grid."""
@@ -579,6 +617,7 @@ def placement_optimise(
     except ParameterError as exc:
         raise typer.BadParameter(str(exc)) from exc
     names, robot = _check_orientations(orientation), panda()
+    executor = executor_or_exit(engine, address, workers)
     if maps_dir is not None:
         maps = {o: m for o, m in workflow.load_maps(maps_dir).items() if o in names}
         bad = [o for o, m in maps.items() if not workflow.covers(m, points)]
@@ -597,10 +636,12 @@ def placement_optimise(
                 bar.update(tasks[o], completed=d)
 
             maps = workflow.maps_for_path(
-                robot, points, names, step=step, workers=workers, progress=cb
+                robot, points, names, step=step, progress=cb, executor=executor
             )
     with console.status("optimising…"):
-        res = optimise_placement(points, maps, index=index, options=SearchOptions(seed=seed))
+        res = optimise_placement(
+            points, maps, index=index, options=SearchOptions(seed=seed), executor=executor
+        )
     out.mkdir(parents=True, exist_ok=True)
     data = res.as_dict()
     if res.best is not None:
@@ -656,18 +697,27 @@ def placement_reproduce(
     seed: Annotated[
         int | None, typer.Option(help="Override the seed.", callback=check.non_negative)
     ] = None,
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """`rehabctl reproduce cobot-placement`, optionally with the fine maps."""
+    from .errors import SweepError
     from .experiments import cobot_placement as cp
-    from .experiments import write
+    from .experiments import run_experiment
 
     cfg = cp.default_config(seed=seed, fine=fine)
+    executor = executor_or_exit(engine, address, workers)
     from rich.progress import Progress
 
     with Progress(console=console) as bar:
         task = bar.add_task(cp.NAME, total=cp.n_trials(cfg))
-        res = cp.run(cfg, progress=lambda w: bar.update(task, advance=1, description=w))
-    report = write(res, out / cp.NAME)
+        tick = lambda w: bar.update(task, advance=1, description=w)  # noqa: E731
+        try:
+            res = run_experiment(cp, cfg, out / cp.NAME, tick, executor, workers)
+        except SweepError as err:
+            raise sweep_failed(err) from None
+    report = out / cp.NAME / "report.md"
     ok, total = res.paper_claims_holding
     console.print(f"{cp.NAME}: {ok}/{total} paper claims hold → {report}")
 

@@ -21,11 +21,13 @@ exoskeleton tracks it. Every intervention is an event counted in ``metrics["safe
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import asdict, replace
 
 import numpy as np
 
+from ..engine import Executor
 from ..safety import SafetyConfig, SafetyFilter
 from ..sim.exo import ExoGains, Exoskeleton
 from ..sim.virtual import TraceRecorder
@@ -48,10 +50,17 @@ default_config = vcac_bimanual.default_config
 n_trials = vcac_bimanual.n_trials
 
 
-def run(cfg: BimanualConfig | None = None, progress: Callable[[str], None] | None = None):
-    """The experiment: the exoskeleton in the loop if ``cfg.robot``, else the virtual trial."""
+def run(
+    cfg: BimanualConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
+):
+    """The experiment: the exoskeleton in the loop if ``cfg.robot``, else the virtual trial;
+    the seed study runs on ``executor`` with finished seeds kept in the folder ``checkpoint``."""
     cfg = cfg or BimanualConfig()
-    return run_exo(cfg, progress) if cfg.robot else vcac_bimanual.run(cfg, progress)
+    variant = run_exo if cfg.robot else vcac_bimanual.run
+    return variant(cfg, progress, executor, checkpoint)
 
 
 #: How far the filter's joint bounds lie outside the model's joint ranges [rad]: the virtual
@@ -189,7 +198,15 @@ def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
     }
 
 
-def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
+def run_exo(
+    cfg: BimanualConfig,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
+):
+    """The exoskeleton-in-the-loop trial (one run, in this process) and its inverse
+    comparison, then the seed study (virtual, :func:`.vcac_bimanual.seed_study`) on
+    ``executor``."""
     robot, con, ctrl, op = build(cfg)
     scfg = safety_config(cfg, robot)
     tr, log, snapshot, exo = exo_trial(cfg, robot, con, ctrl, op, scfg, progress=progress)
@@ -242,5 +259,5 @@ def run_exo(cfg: BimanualConfig, progress: Callable[[str], None] | None = None):
         ],
     )
     res.parameters["safety"] = scfg.describe()
-    res.seed_study, res.seed_note = seed_study(cfg, out_claims, progress)
+    res.seed_study, res.seed_note = seed_study(cfg, out_claims, progress, executor, checkpoint)
     return res

@@ -22,12 +22,14 @@ proposal through (to rounding) and every intervention it makes is an event count
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import asdict, replace
 
 import numpy as np
 
 from .. import constraints
+from ..engine import Executor, LocalExecutor, Task, per_worker
 from ..robots import ur10
 from ..safety import SafetyConfig, SafetyFilter
 from ..sim.arm import ArmGains, TaskSpaceArm
@@ -55,10 +57,18 @@ default_config = vcac_ellipse.default_config
 n_trials = vcac_ellipse.n_trials
 
 
-def run(cfg: EllipseConfig | None = None, progress: Callable[[str], None] | None = None):
-    """The experiment: the UR10 in the loop if ``cfg.robot``, else the virtual trials."""
+def run(
+    cfg: EllipseConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
+):
+    """The experiment: the UR10 in the loop if ``cfg.robot``, else the virtual trials; the
+    sweeps (the γ trials with the robot, the seed study) run on ``executor`` with finished
+    tasks kept in the folder ``checkpoint``."""
     cfg = cfg or EllipseConfig()
-    return run_robot(cfg, progress) if cfg.robot else vcac_ellipse.run(cfg, progress)
+    variant = run_robot if cfg.robot else vcac_ellipse.run
+    return variant(cfg, progress, executor, checkpoint)
 
 
 #: world position of the task frame: the ellipses' centre sits at the UR10's home grip point
@@ -210,35 +220,83 @@ def robot_trial(
     return rec.trace(theta, dtheta), log
 
 
+class RobotTrials:
+    """What the γ trials of one seed share (built once per worker by :func:`robot_gamma_trial`):
+    the controller, the operator's kernel and its noise (``cfg.seed``), the UR10 model, the arm
+    gains and the safety filter (reset per trial). Every trial gets a fresh arm, and the
+    controller and filter carry no state from one trial to the next, so a trial's result does
+    not depend on what ran on the worker before."""
+
+    def __init__(self, cfg: EllipseConfig, ctrl=None) -> None:
+        self.ctrl = ctrl or build_controller(cfg)
+        self.op = build_operator(cfg)
+        self.opk = self.op.kernel()
+        self.robot = ur10()
+        self.gains = ArmGains()
+        steps = round(cfg.duration / cfg.dt)
+        self.noise = self.op.noise_sequence(steps, cfg.dt, cfg.seed)
+        self.scfg = safety_config(cfg)
+        self.filt = SafetyFilter(self.scfg)
+
+    def run(self, cfg: EllipseConfig, gamma: float):
+        """One trial on a fresh arm: (trace, log, the arm's torque-saturated steps)."""
+        arm = TaskSpaceArm(self.robot, TASK_ORIGIN, gains=self.gains)
+        tr, log = robot_trial(cfg, gamma, arm, self.ctrl, self.opk, self.noise, self.filt)
+        return tr, log, arm.saturated_steps
+
+    def setup(self, saturated: dict) -> dict:
+        """The set-up of :func:`robot_trials` (arm gains, robot, safety, operator)."""
+        return {
+            "robot": self.robot,
+            "gains": self.gains,
+            "safety": self.scfg,
+            "operator": self.op,
+            "torque_saturated_steps": saturated,
+        }
+
+
+def robot_gamma_trial(cfg: EllipseConfig, gamma: float):
+    """A task of the robot γ sweep, on this worker's :class:`RobotTrials` of ``cfg``."""
+    return per_worker(RobotTrials, cfg).run(cfg, gamma)
+
+
+def _collect(cfg: EllipseConfig, found) -> tuple[dict, dict, dict]:
+    traces, logs, saturated = {}, {}, {}
+    for g, (tr, log, sat) in zip(cfg.gammas, found, strict=True):
+        traces[g], logs[g], saturated[g] = tr, log, sat
+    return traces, logs, saturated
+
+
 def robot_trials(cfg: EllipseConfig, ctrl=None):
-    """The four γ trials with the UR10 in the loop on one operator-noise seed (cfg.seed).
+    """The four γ trials with the UR10 in the loop on one operator-noise seed (cfg.seed), one
+    after the other in this process (a seed of the seed study; :func:`run_robot` runs the main
+    seed's γ trials as engine tasks instead, with the same results).
 
     Returns (traces by γ, logs by γ, set-up) — the set-up holds the arm gains, the robot's
     summary and the safety configuration. ``ctrl`` (default :func:`build_controller`) lets a
     test run a modified law.
     """
-    ctrl = ctrl or build_controller(cfg)
-    op = build_operator(cfg)
-    opk = op.kernel()
-    robot = ur10()
-    gains = ArmGains()
-    steps = round(cfg.duration / cfg.dt)
-    noise = op.noise_sequence(steps, cfg.dt, cfg.seed)
-    scfg = safety_config(cfg)
-    filt = SafetyFilter(scfg)
-    traces, logs, saturated = {}, {}, {}
-    for g in cfg.gammas:
-        arm = TaskSpaceArm(robot, TASK_ORIGIN, gains=gains)
-        traces[g], logs[g] = robot_trial(cfg, g, arm, ctrl, opk, noise, filt)
-        saturated[g] = arm.saturated_steps
-    setup = {
-        "robot": robot,
-        "gains": gains,
-        "safety": scfg,
-        "operator": op,
-        "torque_saturated_steps": saturated,
-    }
-    return traces, logs, setup
+    shared = RobotTrials(cfg, ctrl)
+    traces, logs, saturated = _collect(cfg, [shared.run(cfg, g) for g in cfg.gammas])
+    return traces, logs, shared.setup(saturated)
+
+
+def gamma_sweep(
+    cfg: EllipseConfig,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
+):
+    """:func:`robot_trials` of the main seed with each γ trial a task (key ``gamma_<γ>_robot``)
+    on ``executor`` (default: in this process), ``progress("γ = … (robot)")`` as each
+    finishes. Returns (traces, logs, set-up) as :func:`robot_trials`."""
+    tasks = [Task(f"gamma_{g:g}_robot", robot_gamma_trial, (cfg, g)) for g in cfg.gammas]
+    names = {t.key: f"γ = {g} (robot)" for t, g in zip(tasks, cfg.gammas, strict=True)}
+    tick = (lambda key: progress(names[key])) if progress else None
+    shared = per_worker(RobotTrials, cfg)  # built here first: the workers find the kernels
+    ex = executor or LocalExecutor(1)
+    traces, logs, saturated = _collect(cfg, ex.map(tasks, progress=tick, checkpoint=checkpoint))
+    return traces, logs, shared.setup(saturated)
 
 
 def robot_metrics(cfg: EllipseConfig, traces, logs, saturated=None) -> dict:
@@ -313,15 +371,21 @@ def robot_seed_claims(cfg: EllipseConfig, seed: int) -> list[Claim]:
 
 
 def run_robot(
-    cfg: EllipseConfig, progress: Callable[[str], None] | None = None
+    cfg: EllipseConfig,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
 ) -> ExperimentResult:
+    """The UR10-in-the-loop experiment: the main seed's γ trials (:func:`gamma_sweep`), then
+    the seed study with every other seed's four γ trials as one task (:func:`robot_seed_claims`),
+    both on ``executor`` (default: the γ trials in this process, the seeds on ``cfg.workers``
+    local processes)."""
     ctrl = build_controller(cfg)
-    traces, logs, setup = robot_trials(cfg, ctrl)
-    if progress:
-        for g in cfg.gammas:
-            progress(f"γ = {g} (robot)")
+    traces, logs, setup = gamma_sweep(cfg, progress, executor, checkpoint)
     metrics, out_claims = robot_evaluate(cfg, traces, logs, setup["torque_saturated_steps"])
-    study, note = seed_study(cfg, out_claims, progress, task=robot_seed_claims)
+    study, note = seed_study(
+        cfg, out_claims, progress, robot_seed_claims, executor=executor, checkpoint=checkpoint
+    )
     op, robot, gains, scfg = setup["operator"], setup["robot"], setup["gains"], setup["safety"]
     series = {}
     for g in cfg.gammas:
