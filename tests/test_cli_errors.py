@@ -61,7 +61,7 @@ CASES = {
     "unknown orientation": (["placement", "map", "-o", "sideways"], ["orientation"]),
     "empty grid": (["placement", "map", "--grid", "0", "4", "4"], ["--grid"]),
     "reversed range": (["placement", "map", "--x", "1", "0"], ["--x", "LOW ≤ HIGH"]),
-    "no workers": (["placement", "map", "--workers", "0"], ["--workers"]),
+    "no workers": (["placement", "map", "--workers", "0"], ["'workers'", ">= 1"]),
     "unknown redundancy": (["placement", "map", "--redundancy", "best"], ["--redundancy"]),
     "unknown index": (["placement", "optimise", __file__, "--index", "x"], ["--index"]),
     "non-positive step": (["placement", "optimise", __file__, "--step", "0"], ["--step"]),
@@ -129,9 +129,9 @@ USE_CASES = {
     "cohort simulate: negative seed": (["cohort", "simulate", "--seed", "-1"], ["--seed"]),
     "cohort simulate: unknown engine": (
         ["cohort", "simulate", "--engine", "spark"],
-        ["--engine", "spark"],
+        ["'engine'", "spark"],
     ),
-    "cohort simulate: workers 0": (["cohort", "simulate", "--workers", "0"], ["--workers"]),
+    "cohort simulate: workers 0": (["cohort", "simulate", "--workers", "0"], ["'workers'"]),
     "cohort simulate: unknown assistance": (
         ["cohort", "simulate", "--assistance", "some"],
         ["--assistance"],
@@ -153,6 +153,14 @@ USE_CASES = {
         ["study", "run", "paper002", "--participant", "p1", "--virtual", "--seed", "-1"],
         ["--seed", ">= 0"],
     ),
+    "study run --live: port out of range": (
+        ["study", "run", "paper002", "--participant", "p1", "--live", "--port", "-1"],
+        ["--port"],
+    ),
+    "study run --live: out not writable": (
+        ["study", "run", "paper002", "--participant", "p1", "--live", "--out", "/proc/x"],
+        ["--out", "writable"],
+    ),
     "study simulate: participants 0": (
         ["study", "simulate", "paper002", "--participants", "0"],
         ["--participants"],
@@ -163,11 +171,11 @@ USE_CASES = {
     ),
     "study simulate: unknown engine": (
         ["study", "simulate", "paper002", "--engine", "x"],
-        ["--engine"],
+        ["'engine'"],
     ),
     "study simulate: workers 0": (
         ["study", "simulate", "paper002", "--workers", "0"],
-        ["--workers"],
+        ["'workers'"],
     ),
     "study report: out is a file": (
         ["study", "report", "s", "--out", "{file}"],

@@ -123,7 +123,7 @@ def test_live_bad_input_is_refused_before_the_app_starts(tmp_path):
     run = ("study", "run", proto, "--participant", "P-40", "--db", url)
     one_line_error(cli(*run, "--live", "--virtual"), "'--live' records a person")
     one_line_error(cli(*run, "--live", "--robot", "kuka"), "'--robot' must be one of")
-    one_line_error(cli(*run, "--live", "--port", "70000"), "'--port' must be in [0, 65535]")
+    one_line_error(cli(*run, "--live", "--port", "70000"), "'--port': must be in [0, 65535]")
     one_line_error(cli(*run, "--robot", "point"), "'--robot' without --live must be 'panda'")
     fast = small()
     fast["conditions"][1]["params"]["chi"] = 6000  # beyond the live app's χ range

@@ -55,13 +55,6 @@ cohort_app = typer.Typer(
 )
 
 
-def engines() -> tuple[str, ...]:
-    """The executors of ``--engine`` (read when the option is checked)."""
-    from ..engine.options import ENGINES
-
-    return ENGINES
-
-
 def _sides() -> tuple[str, ...]:
     from .store import SIDES
 
@@ -564,17 +557,13 @@ def cohort_simulate(
     seed: Annotated[
         int, typer.Option(help="Root seed of the patients.", callback=check.non_negative)
     ] = 0,
-    engine: Annotated[
-        str, typer.Option(help="Executor: local or ray.", callback=check.one_of(engines, "engine"))
-    ] = "local",
+    engine: Annotated[str, typer.Option(help="Executor: local or ray.")] = "local",
     address: Annotated[
         str | None, typer.Option(help="Ray cluster address (with --engine ray).")
     ] = None,
     workers: Annotated[
         int | None,
-        typer.Option(
-            help="Parallel tasks (default: the cores available).", callback=check.positive
-        ),
+        typer.Option(help="Parallel tasks (default: the cores available)."),
     ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,

@@ -24,7 +24,7 @@ from rich.table import Table
 
 from .. import cli_checks as check
 from ..errors import ParameterError
-from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console, engines
+from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console
 
 study_app = typer.Typer(
     help="User studies: protocols, participants, questionnaires, reports.", no_args_is_help=True
@@ -160,11 +160,16 @@ def study_run(
         ),
     ] = None,
     host: Annotated[str, typer.Option(help="With --live: address to serve on.")] = "127.0.0.1",
-    port: Annotated[int, typer.Option(help="With --live: port (0: any free port).")] = 8080,
+    port: Annotated[
+        int,
+        typer.Option(help="With --live: port (0: any free port).", callback=check.within(0, 65535)),
+    ] = 8080,
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", help="With --live: the live run's results folder (results/live/<time>)."
+            "--out",
+            help="With --live: the live run's results folder (results/live/<time>).",
+            callback=check.output_folder,
         ),
     ] = None,
     db: DbOpt = None,
@@ -343,13 +348,9 @@ def study_simulate(
     robot: Annotated[
         bool, typer.Option("--robot/--virtual-loop", help="Panda in MuJoCo (fixture).")
     ] = False,
-    engine: Annotated[
-        str, typer.Option(help="Executor: local or ray.", callback=check.one_of(engines, "engine"))
-    ] = "local",
+    engine: Annotated[str, typer.Option(help="Executor: local or ray.")] = "local",
     address: Annotated[str | None, typer.Option(help="Ray address (--engine ray).")] = None,
-    workers: Annotated[
-        int | None, typer.Option(help="Parallel participants.", callback=check.positive)
-    ] = None,
+    workers: Annotated[int | None, typer.Option(help="Parallel participants.")] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
