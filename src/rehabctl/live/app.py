@@ -288,6 +288,8 @@ class LiveApp:
                 )
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        if self._stop.is_set():  # closing: the loop (and its shared memory) is gone
+            return
         with self.lock:
             if client.client_id == self.driver:
                 self.driver = None
