@@ -51,8 +51,8 @@ class GammaIgnored(VirtualConstraintController):
 
     FIXED = 1.0
 
-    def _terms(self, s, theta, dtheta):
-        return super()._terms(replace(s, gamma=ca.SX(self.FIXED)), theta, dtheta)
+    def _terms(self, s, theta, dtheta, tau, rules=True):
+        return super()._terms(replace(s, gamma=ca.SX(self.FIXED)), theta, dtheta, tau, rules)
 
 
 class ConstraintOff(GammaIgnored):
@@ -64,8 +64,8 @@ class ConstraintOff(GammaIgnored):
 class RestoringScaledByGamma(VirtualConstraintController):
     """Eq. (12) with γ·A#(v − L_f²h) instead of sgn(γ)·A#(v − L_f²h)."""
 
-    def _terms(self, s, theta, dtheta):
-        t = super()._terms(s, theta, dtheta)
+    def _terms(self, s, theta, dtheta, tau, rules=True):
+        t = super()._terms(s, theta, dtheta, tau, rules)
         t["u"] = t["u"] - (1.0 - s.gamma) * t["restoring"]
         t["restoring"] = s.gamma * t["restoring"]
         return t
@@ -248,6 +248,11 @@ COBOT = replace(
     laps=0.35,
     workers=1,
     convergence_check=False,
+    # the law alone, as the paper states it: in the χ = 100 N/m, δ = 10 mm band the law asks
+    # for torque rates above Franka's 1000 N·m/s, and the rate-limited command of the torque
+    # safety layer (the reproduction's default) leaves the channel by ~1 mm on these short
+    # trials (docs/hardening.md §4) — an actuator limit, not the law under test here
+    safety=False,
 )
 
 

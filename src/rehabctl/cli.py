@@ -13,6 +13,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from . import cli_checks as check
+from .cli_engine import AddressOpt, EngineOpt, WorkersOpt, executor_or_exit, sweep_failed
+
 # Headless offscreen rendering (MuJoCo reads this when it is first imported).
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -21,8 +24,38 @@ app = typer.Typer(
     "C export and reproductions of the papers' experiments.",
     no_args_is_help=True,
     add_completion=False,
+    cls=check.OneLineErrors,  # user errors: one line on stderr, exit code 2 (cli_checks)
 )
 console = Console()
+
+
+def _case_names() -> list[str]:
+    from .bench.cases import CASES
+
+    return list(CASES)
+
+
+def _bench_case_names() -> list[str]:
+    """``rehabctl bench --case``: the controller cases and the engine's benchmark."""
+    return [*_case_names(), "engine"]
+
+
+def _controller_spec(spec: str) -> str:
+    """A preset of rehabctl.bench.cases or an importable 'package.module:function'."""
+    if spec in _case_names():
+        return spec
+    mod, sep, fn = spec.partition(":")
+    if not sep:
+        raise typer.BadParameter(
+            f"unknown controller {spec!r}: use one of {', '.join(_case_names())} or "
+            "'module:function'"
+        )
+    try:
+        if not callable(getattr(importlib.import_module(mod), fn)):
+            raise AttributeError(f"{fn!r} is not callable")
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise typer.BadParameter(f"cannot load {spec!r}: {exc}") from exc
+    return spec
 
 
 def _load_controller(spec: str):
@@ -46,7 +79,13 @@ def _load_controller(spec: str):
 def bench(
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
     case: Annotated[
-        list[str] | None, typer.Option("--case", help="Only these cases (repeatable).")
+        list[str] | None,
+        typer.Option(
+            "--case",
+            help="Only these cases (repeatable); 'engine': the sweep engine's scaling 1 → 2 "
+            "workers and per-task overhead (minutes).",
+            callback=check.one_of(_bench_case_names, "case"),
+        ),
     ] = None,
     quick: Annotated[bool, typer.Option(help="Fewer iterations (smoke run).")] = False,
     comparison: Annotated[
@@ -62,6 +101,22 @@ def bench(
     from .bench import comparison as comparison_bench
     from .bench import safety as safety_bench
     from .bench import sessions as sessions_bench
+
+    if case and "engine" in case:
+        from .bench import engine as engine_bench
+
+        with (
+            console.status("benchmarking the engine…") if not json_out else contextlib.nullcontext()
+        ):
+            r = engine_bench.run(quick=quick)
+        if json_out:
+            typer.echo(json.dumps(r, indent=2))
+        else:
+            for table in engine_bench.tables(r):
+                console.print(table)
+        case = [c for c in case if c != "engine"]
+        if not case:
+            return
 
     with (
         console.status("benchmarking…", spinner="dots")
@@ -79,6 +134,7 @@ def bench(
     if json_out:
         payload = {
             "steps": results,
+            "overheads": runner.overheads(results),
             "trials": trial_results,
             "cobot_tick": cobot_step,
             "safety": safety_results,
@@ -120,6 +176,11 @@ def bench(
             _targets_cell(r),
         )
     out.print(table)
+    for row in runner.overheads(results):  # same-run cost of the escape and speed rule
+        out.print(
+            f"{row['case']} vs {row['reference']}: "
+            + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in row.items() if k.endswith("overhead"))
+        )
     if trial_results:
         tt = Table(title="whole trials (1 kHz)")
         for col in ("trial", "simulated [s]", "wall [s]", "× real time", "targets"):
@@ -189,11 +250,17 @@ def export(
     controller: Annotated[
         str,
         typer.Argument(
-            help="Preset ('ellipse', 'sine14') or 'module:function' returning a controller."
+            help="Preset ('ellipse', 'sine14') or 'module:function' returning a controller.",
+            callback=_controller_spec,
         ),
     ],
-    out: Annotated[Path, typer.Option("--out", help="Folder for the .c/.h pair.")] = Path("export"),
-    prefix: Annotated[str, typer.Option(help="C symbol prefix and file name.")] = "vcac",
+    out: Annotated[
+        Path,
+        typer.Option("--out", help="Folder for the .c/.h pair.", callback=check.output_folder),
+    ] = Path("export"),
+    prefix: Annotated[
+        str, typer.Option(help="C symbol prefix and file name.", callback=check.c_identifier)
+    ] = "vcac",
 ) -> None:
     """Write a controller's kernels as a dependency-free C99 .c/.h pair.
 
@@ -205,13 +272,28 @@ def export(
     console.print(f"wrote [bold]{c}[/] and [bold]{h}[/] ({ctrl!r})")
 
 
+def _experiment_names() -> list[str]:
+    from .experiments import REGISTRY
+
+    return ["all", "list", *REGISTRY]
+
+
 @app.command()
 def reproduce(
     experiment: Annotated[
-        str, typer.Argument(help="An experiment name (see `rehabctl reproduce list`) or 'all'.")
+        str,
+        typer.Argument(
+            help="An experiment name (see `rehabctl reproduce list`) or 'all'.",
+            callback=check.one_of(_experiment_names, "experiment"),
+        ),
     ] = "all",
-    out: Annotated[Path, typer.Option("--out", help="Results folder.")] = Path("results"),
-    seed: Annotated[int | None, typer.Option(help="Override the experiments' seed.")] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="Results folder.", callback=check.output_folder)
+    ] = Path("results"),
+    seed: Annotated[
+        int | None,
+        typer.Option(help="Override the experiments' seed.", callback=check.non_negative),
+    ] = None,
     robot: Annotated[
         bool,
         typer.Option(
@@ -220,12 +302,18 @@ def reproduce(
             "or the virtual dynamics only (perfect tracking, as the paper's analysis assumes).",
         ),
     ] = True,
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """Reproduce the papers' experiments: figures (PNG), metrics.json, Parquet, report.
 
-    `all` runs every reproduction and writes RESULTS/index.md and index.html.
+    `all` runs every reproduction and writes RESULTS/index.md and index.html. Sweeps run on
+    --engine (finished tasks are kept in RESULTS/NAME/.checkpoint until the experiment is
+    written, so an interrupted run started again resumes).
     """
-    from .experiments import REGISTRY, write, write_index
+    from .errors import SweepError
+    from .experiments import REGISTRY, run_experiment, write_index
 
     if experiment == "list":
         for name, mod in REGISTRY.items():
@@ -235,6 +323,7 @@ def reproduce(
     for name in names:
         if name not in REGISTRY:
             raise typer.BadParameter(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
+    executor = executor_or_exit(engine, address, workers)
     results = []
     with _bar() as bar:
         for name in names:
@@ -245,8 +334,10 @@ def reproduce(
             def tick(what: str, task=task, name=name) -> None:
                 bar.update(task, advance=1, description=f"{name}: {what}")
 
-            res = mod.run(cfg, progress=tick)
-            write(res, out / name)
+            try:
+                res = run_experiment(mod, cfg, out / name, tick, executor, workers)
+            except SweepError as err:
+                raise sweep_failed(err) from None
             results.append(res)
             bar.update(task, description=f"{name}: done")
     for r in results:
@@ -283,16 +374,29 @@ def info() -> None:
     console.print(f"kernel cache: {cache_dir() / 'kernels'}")
 
 
+def _soak_targets() -> tuple[str, ...]:
+    from .safety import fuzz
+
+    return fuzz.TARGETS
+
+
 @app.command()
 def soak(
-    steps: Annotated[int, typer.Option(help="Fuzzed cycles in total (split over targets).")] = (
-        10_000_000
-    ),
+    steps: Annotated[
+        int,
+        typer.Option(help="Fuzzed cycles in total (split over targets).", callback=check.positive),
+    ] = 10_000_000,
     target: Annotated[
         list[str] | None,
-        typer.Option("--target", help="Only these targets (repeatable); default: all."),
+        typer.Option(
+            "--target",
+            help="Only these targets (repeatable); default: all.",
+            callback=check.one_of(_soak_targets, "target"),
+        ),
     ] = None,
-    seed: Annotated[int, typer.Option(help="Seed of the scenario generator.")] = 0,
+    seed: Annotated[
+        int, typer.Option(help="Seed of the scenario generator.", callback=check.non_negative)
+    ] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
 ) -> None:
     """Fuzz the safety layer: NaN/inf/1e9 wrenches, spikes, sign flips, frozen samples,
@@ -331,6 +435,12 @@ placement_app = typer.Typer(
 app.add_typer(placement_app, name="placement")
 
 
+def _orientation_names() -> tuple[str, ...]:
+    from .placement.orientations import NAMES
+
+    return tuple(NAMES)
+
+
 def _check_orientations(names: list[str] | None) -> list[str]:
     from .placement.orientations import NAMES
 
@@ -345,40 +455,66 @@ def _check_orientations(names: list[str] | None) -> list[str]:
 def placement_map(
     orientation: Annotated[
         list[str] | None,
-        typer.Option("--orientation", "-o", help="down, horizontal, up (repeatable; default all)."),
+        typer.Option(
+            "--orientation",
+            "-o",
+            help="down, horizontal, up (repeatable; default all).",
+            callback=check.one_of(_orientation_names, "orientation"),
+        ),
     ] = None,
-    grid: Annotated[tuple[int, int, int], typer.Option(help="Points along x, y, z.")] = (
-        40,
-        40,
-        20,
-    ),
-    x: Annotated[tuple[float, float], typer.Option(help="x range [m].")] = (-0.9, 0.9),
-    y: Annotated[tuple[float, float], typer.Option(help="y range [m].")] = (-0.9, 0.9),
-    z: Annotated[tuple[float, float], typer.Option(help="z range [m].")] = (-0.3, 1.2),
-    workers: Annotated[int | None, typer.Option(help="Processes (default: all cores).")] = None,
-    redundancy: Annotated[str, typer.Option(help="'payload' or 'first' IK solution.")] = "payload",
-    out: Annotated[Path, typer.Option("--out", help="Folder for map_*.npz and figures.")] = Path(
-        "results/placement-maps"
-    ),
+    grid: Annotated[
+        tuple[int, int, int], typer.Option(help="Points along x, y, z.", callback=check.positive)
+    ] = (40, 40, 20),
+    x: Annotated[
+        tuple[float, float], typer.Option(help="x range [m].", callback=check.increasing)
+    ] = (-0.9, 0.9),
+    y: Annotated[
+        tuple[float, float], typer.Option(help="y range [m].", callback=check.increasing)
+    ] = (-0.9, 0.9),
+    z: Annotated[
+        tuple[float, float], typer.Option(help="z range [m].", callback=check.increasing)
+    ] = (-0.3, 1.2),
+    redundancy: Annotated[
+        str,
+        typer.Option(
+            help="'payload' or 'first' IK solution.",
+            callback=check.one_of(("payload", "first"), "redundancy"),
+        ),
+    ] = "payload",
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out", help="Folder for map_*.npz and figures.", callback=check.output_folder
+        ),
+    ] = Path("results/placement-maps"),
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """Payload maps of the Panda on a 3-D grid per flange orientation: NPZ files and figures."""
+    from .errors import SweepError
     from .placement import WorkspaceGrid, compute_map, workflow
     from .placement.figures import figure_map_3d, figure_map_slices
     from .robots import panda
 
     g = WorkspaceGrid((*x, grid[0]), (*y, grid[1]), (*z, grid[2]))
+    names = _check_orientations(orientation)
+    executor = executor_or_exit(engine, address, workers)
     robot, maps = panda(), {}
     with _bar("points") as bar:
-        for o in _check_orientations(orientation):
+        for o in names:
             task = bar.add_task(f"map {o}", total=g.size)
-            maps[o] = compute_map(
-                robot,
-                g,
-                o,
-                workers=workers,
-                redundancy=redundancy,
-                progress=lambda d, t, task=task: bar.update(task, completed=d),
-            )
+            try:
+                maps[o] = compute_map(
+                    robot,
+                    g,
+                    o,
+                    redundancy=redundancy,
+                    progress=lambda d, t, task=task: bar.update(task, completed=d),
+                    executor=executor,
+                )
+            except SweepError as err:
+                raise sweep_failed(err) from None
     paths = workflow.save_maps(maps, out)
     figure_map_slices(maps).savefig(out / "map_slices.png", dpi=130, bbox_inches="tight")
     figure_map_3d(maps).savefig(out / "map_3d.png", dpi=130, bbox_inches="tight")
@@ -413,7 +549,11 @@ def placement_map(
 @placement_app.command("optimise")
 def placement_optimise(
     path_file: Annotated[
-        Path, typer.Argument(help="Path points: .npy, .csv (x,y,z rows) or a rehabctl.path .json.")
+        Path,
+        typer.Argument(
+            help="Path points: .npy, .csv (x,y,z rows) or a rehabctl.path .json.",
+            callback=check.input_file,
+        ),
     ],
     maps_dir: Annotated[
         Path | None,
@@ -421,22 +561,41 @@ def placement_optimise(
             "--maps",
             help="Folder of map_*.npz (from "
             "`placement map`); default: compute a layer at the path height.",
+            callback=check.input_folder,
         ),
     ] = None,
-    index: Annotated[str, typer.Option(help="payload, payload-eq3 or manipulability.")] = "payload",
+    index: Annotated[
+        str,
+        typer.Option(
+            help="payload, payload-eq3 or manipulability.",
+            callback=check.one_of(("payload", "payload-eq3", "manipulability"), "index"),
+        ),
+    ] = "payload",
     orientation: Annotated[
         list[str] | None,
         typer.Option(
-            "--orientation", "-o", help="Orientations to search (repeatable; default all)."
+            "--orientation",
+            "-o",
+            help="Orientations to search (repeatable; default all).",
+            callback=check.one_of(_orientation_names, "orientation"),
         ),
     ] = None,
-    n_points: Annotated[int | None, typer.Option(help="Resample the path to N points.")] = None,
-    step: Annotated[float, typer.Option(help="Grid step of computed maps [m].")] = 0.03,
-    workers: Annotated[int | None, typer.Option(help="Processes (default: all cores).")] = None,
-    seed: Annotated[int, typer.Option(help="Optimiser seed.")] = 0,
+    n_points: Annotated[
+        int | None, typer.Option(help="Resample the path to N points.", callback=check.positive)
+    ] = None,
+    step: Annotated[
+        float, typer.Option(help="Grid step of computed maps [m].", callback=check.positive)
+    ] = 0.03,
+    seed: Annotated[int, typer.Option(help="Optimiser seed.", callback=check.non_negative)] = 0,
     out: Annotated[
-        Path, typer.Option("--out", help="Folder for placement.json and the figure.")
+        Path,
+        typer.Option(
+            "--out", help="Folder for placement.json and the figure.", callback=check.output_folder
+        ),
     ] = Path("results/placement"),
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """Best placement (x, y shift, rotation about the centroid, orientation) of an exercise path:
     max of π = min_k P(φ_k), differential evolution checked against a brute-force grid."""
@@ -458,6 +617,7 @@ def placement_optimise(
     except ParameterError as exc:
         raise typer.BadParameter(str(exc)) from exc
     names, robot = _check_orientations(orientation), panda()
+    executor = executor_or_exit(engine, address, workers)
     if maps_dir is not None:
         maps = {o: m for o, m in workflow.load_maps(maps_dir).items() if o in names}
         bad = [o for o, m in maps.items() if not workflow.covers(m, points)]
@@ -476,10 +636,12 @@ def placement_optimise(
                 bar.update(tasks[o], completed=d)
 
             maps = workflow.maps_for_path(
-                robot, points, names, step=step, workers=workers, progress=cb
+                robot, points, names, step=step, progress=cb, executor=executor
             )
     with console.status("optimising…"):
-        res = optimise_placement(points, maps, index=index, options=SearchOptions(seed=seed))
+        res = optimise_placement(
+            points, maps, index=index, options=SearchOptions(seed=seed), executor=executor
+        )
     out.mkdir(parents=True, exist_ok=True)
     data = res.as_dict()
     if res.best is not None:
@@ -529,20 +691,33 @@ def placement_optimise(
 @placement_app.command("reproduce")
 def placement_reproduce(
     fine: Annotated[bool, typer.Option("--fine", help="40×40×20 maps and a 0.02 m layer.")] = False,
-    out: Annotated[Path, typer.Option("--out", help="Results folder.")] = Path("results"),
-    seed: Annotated[int | None, typer.Option(help="Override the seed.")] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="Results folder.", callback=check.output_folder)
+    ] = Path("results"),
+    seed: Annotated[
+        int | None, typer.Option(help="Override the seed.", callback=check.non_negative)
+    ] = None,
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
+    workers: WorkersOpt = None,
 ) -> None:
     """`rehabctl reproduce cobot-placement`, optionally with the fine maps."""
+    from .errors import SweepError
     from .experiments import cobot_placement as cp
-    from .experiments import write
+    from .experiments import run_experiment
 
     cfg = cp.default_config(seed=seed, fine=fine)
+    executor = executor_or_exit(engine, address, workers)
     from rich.progress import Progress
 
     with Progress(console=console) as bar:
         task = bar.add_task(cp.NAME, total=cp.n_trials(cfg))
-        res = cp.run(cfg, progress=lambda w: bar.update(task, advance=1, description=w))
-    report = write(res, out / cp.NAME)
+        tick = lambda w: bar.update(task, advance=1, description=w)  # noqa: E731
+        try:
+            res = run_experiment(cp, cfg, out / cp.NAME, tick, executor, workers)
+        except SweepError as err:
+            raise sweep_failed(err) from None
+    report = out / cp.NAME / "report.md"
     ok, total = res.paper_claims_holding
     console.print(f"{cp.NAME}: {ok}/{total} paper claims hold → {report}")
 

@@ -16,10 +16,37 @@ Right inverses (docs/math.md, “Which generalized inverse”):
 * ``"moore-penrose"`` — A# = Aᵀ(A Aᵀ)⁻¹, as printed. With an anisotropic M the correction lies
   in range(M⁻¹Jᵀ) and does work on tangent motions (neither transparent nor passive).
 
-Rows of A that are numerically zero (‖A_i‖² ≤ ``row_threshold``) are dropped (eq. 26–27): in a
-flat region of h (∇h = 0) the law leaves u = τ. Because the correction grows like 1/‖A_i‖ near a
-critical point of h where h ≠ 0 (the centre of an ellipse), the correction ‖u − τ‖ is also
-saturated at ``max_correction`` and every saturation is reported (docs/math.md, “Masked rows”).
+**Bound, critical points and speed** (docs/hardening.md has the derivations and numbers):
+
+* *Bound.* ‖u − τ‖ ≤ B = ``max_correction``; by default B = 20 m/s² · ‖M(0)‖_F (the force that
+  accelerates every coordinate at about 2 g). A correction c that needs more is scaled down
+  along its own direction (``saturated``).
+* *Critical points.* c grows like 1/‖A_i‖ near a critical point of h where h ≠ 0 (the centre of
+  an ellipse, circle or sphere). Bounded and scaled along its direction it still points the way
+  h_i changes fastest, so it pushes the state off such a point at the bound. Rows with
+  ‖A_i‖² ≤ ``row_threshold`` (default 1e-200: numerically no direction at all, e.g. exactly at
+  the centre) are dropped (eq. 26–27); if such a row still asks for motion (v_i − L_f²h_i ≠ 0),
+  the *escape* pushes along d = (I − A#A) Σ_i ∇²h_i e (e a fixed generic direction,
+  :func:`escape_axis`; only constraints with
+  :attr:`~rehabctl.constraints.Constraint.has_critical_points`), i.e. off the live rows, with
+  what the bound leaves after c. In a flat region (h = 0, ∇h = 0) nothing asks for motion and
+  u = τ as before. No continuous law could do this (the basin of an attracting sphere is never
+  all of Rⁿ; docs).
+* *Speed rule.* c = c_τ + c_x: c_τ = −γA#Aτ answers the operator's transversal force, c_x =
+  A#(v − L_f²h) (restoring, curvature compensation ∝ speed²) the state. The operator's force may
+  turn transversal at any time, so the room it leaves the state is B − γ‖τ‖. When c_x needs
+  more than ρ of that room (ρ = ``speed_limit_onset`` = ½),
+  σ = (‖c_x‖² − (ρ·room)²)/(room² − (ρ·room)²) ∈ (0, 1] (1 if the room is ≤ 0) removes σ of the
+  operator's tangential force and adds the tangential damping σβMθ̇_T:
+  t = −σ(I − A#A)(τ + βMθ̇), β = ``speed_limit_damping`` (default: the transversal law's damping
+  rate). A t = 0 (it does not disturb ḧ); t = 0 exactly below the onset; it gets what the bound
+  leaves after c (the largest λ ∈ [0, 1] with ‖c + λt‖ ≤ B; none while the escape pushes,
+  which takes the rest of the bound), so ‖u − τ‖ ≤ B. The motion slows down and Ω is kept (``speed_limited`` = σ, reported, counted).
+
+The escape p and the rule's λt are computed once per step, at its start, and held with τ over
+the step (``held``): every stage of the integrator evaluates the bounded eq. (12) on τ + held,
+which removes (γ of) their transversal part as the state moves within the step. The reported
+u is the first stage's.
 
 Note on the paper's proof of Objective 1: it claims A = 0 on Ω. That holds only where ∇h = 0;
 on a regular level set (the ellipse) A ≠ 0 on Ω and the law removes γ of the transversal force
@@ -30,7 +57,6 @@ and adds the curvature compensation −A# L_f²h. The properties that do hold ar
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -39,10 +65,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import scalar, time_step, vector
+from .._validate import positive, scalar, time_step, vector
 from ..constraints.base import Constraint
 from ..dynamics.bounds import VirtualBounds
-from ..dynamics.models import VirtualDynamics, spd_solve
+from ..dynamics.models import VirtualDynamics, smax, smin, spd_solve
 from ..errors import ParameterError
 from ..kernels import KernelLibrary, KernelSpec, Port, build, export_c
 from .transversal import LinearTransversal, NonlinearTransversal, TransversalLaw
@@ -51,6 +77,55 @@ Inverse = Literal["dynamic", "moore-penrose"]
 Integrator = Literal["rk4", "midpoint", "zoh"]
 INVERSES = ("dynamic", "moore-penrose")
 INTEGRATORS = ("rk4", "midpoint", "zoh")
+#: the controller's numeric limits, in this order at ``param_slices["limits"]``
+LIMITS = ("row_threshold", "max_correction", "inverse_damping", "speed_onset", "speed_damping")
+#: the output ports of the ``law`` kernel, in order
+LAW_OUTPUTS = ("u", "h", "hdot", "restoring", "removed", "ntau", "held", "info")
+#: the ``info`` port of the ``law`` kernel and of the ``step`` kernel (values at stage 1)
+LAW_INFO = ("masked_rows", "saturated", "speed_limited", "escaping", "correction_norm")
+STEP_INFO = ("masked_rows", "saturated", "at_bound", "speed_limited", "escaping", "events")
+_LAW_INFO_KEYS = ("masked", "saturated", "speed_limited", "escaping", "correction_norm")
+#: what :attr:`VirtualConstraintController.event_counts` counts
+EVENTS = ("saturated", "speed_limited", "escaping")
+_STEP_INFO_KEYS = ("masked", "saturated", "at_bound", "speed_limited", "escaping", "events")
+#: default bound on the virtual acceleration the correction may impose [m/s² or rad/s²]
+DEFAULT_CORRECTION_ACCELERATION = 20.0
+#: default row threshold ‖A_i‖²: only rows whose direction is numerically void are masked
+DEFAULT_ROW_THRESHOLD = 1e-200
+#: pivots of the k×k Gram matrix are floored at this fraction of its diagonal entry: rows
+#: dependent to within 1e-6 rad (a rank-deficient stack, a singular arm) give large but finite
+#: corrections, which the bound then scales down (never an overflow)
+RELATIVE_PIVOT_FLOOR = 1e-12
+
+
+def _room_along(c: ca.SX, w: ca.SX, c2: ca.SX, scale: ca.SX, saturated: ca.SX, bound: ca.SX):
+    """The largest μ ≥ 0 with ‖scale·c − μw‖ ≤ bound (inf for w = 0), c the unscaled correction
+    (c2 = ‖c‖²). Unsaturated (scale = 1): μ = (c·w + √((c·w)² + ‖w‖²(B² − ‖c‖²)))/‖w‖², which
+    needs no result of the saturation; saturated (‖scale·c‖ = B): μ = max(2 scale c·w, 0)/‖w‖².
+    So the root and the division run alongside the saturation's, not after it."""
+    ww = ca.dot(w, w)
+    cw = ca.dot(c, w)
+    pos = ww > 0.0
+    inv = 1.0 / ca.if_else(pos, ww, 1.0)
+    free = (cw + ca.sqrt(cw * cw + ww * smax(bound * bound - c2, 0.0))) * inv
+    at_bound = smax(2.0 * scale * cw, 0.0) * inv
+    return ca.if_else(pos, smax(ca.if_else(saturated, at_bound, free), 0.0), ca.inf)
+
+
+def escape_axis(n: int) -> NDArray:
+    """The fixed unit direction e of the escape from critical points: e_j ∝ 1/√j — every
+    component non-zero and no two equal, so e lies in no coordinate plane or diagonal."""
+    e = 1.0 / np.sqrt(np.arange(1.0, n + 1.0))
+    return e / np.linalg.norm(e)
+
+
+def default_max_correction(dynamics: VirtualDynamics) -> float:
+    """The default bound B on ‖u − τ‖: a_max ‖M(0)‖_F with a_max = 20 m/s² (rad/s² for
+    rotational coordinates), about 2 g — for a diagonal M the force that accelerates every
+    coordinate at a_max at once (docs/hardening.md). The paper's 10 kg point in 3-D: 346 N;
+    two Table I arms (n = 14): 22.7 N·m."""
+    M = dynamics.mass_matrix(np.zeros(dynamics.n))
+    return DEFAULT_CORRECTION_ACCELERATION * float(np.linalg.norm(M))
 
 
 @dataclass(frozen=True)
@@ -67,6 +142,10 @@ class LawTerms:
     transversal_force: NDArray  # N τ of eq. (25), (k,)
     masked_rows: int  # rows of A dropped as numerically zero
     saturated: bool  # the correction hit ``max_correction``
+    held: NDArray  # escape + speed-rule force, held with τ over a step (0 when neither acts)
+    speed_limited: float  # σ ∈ [0, 1] of the speed rule (0: inactive)
+    escaping: bool  # a masked row at a critical point of h is pushed off it
+    correction_norm: float  # ‖c‖ before the bound: the correction eq. (12) asks for
 
 
 @dataclass(frozen=True)
@@ -87,6 +166,8 @@ class _Sym:
     row_threshold: ca.SX
     max_correction: ca.SX
     damping: ca.SX
+    speed_onset: ca.SX
+    speed_damping: ca.SX
 
 
 class VirtualConstraintController:
@@ -102,9 +183,21 @@ class VirtualConstraintController:
         integrator: ``"rk4"`` (default; eq. 12 re-evaluated at every stage with τ held, which
             keeps h = 0 to ~1e-11 under γ = 1), ``"midpoint"``, or ``"zoh"`` (u held over the
             step; exact for a mass–damper but h drifts by O(dt²) per step).
-        row_threshold: rows with ‖A_i‖² ≤ this are dropped (eq. 26–27), in A's units.
-        max_correction: bound on ‖u − τ‖ (N, or N·m in joint space); ``inf`` for none.
+        row_threshold: rows with ‖A_i‖² ≤ this are dropped (eq. 26–27), in A's units. The
+            default 1e-200 drops only rows whose direction is numerically void (exactly at a
+            critical point of h); near one the correction is bounded instead (module doc).
+        max_correction: bound B on ‖u − τ‖ (N, or N·m in joint space). Default (``None``):
+            :func:`default_max_correction` — 20 m/s² (rad/s²) times ‖M(0)‖_F, 346 N for the
+            paper's 10 kg point in 3-D. ``inf`` disables the bound, the escape
+            from critical points and the speed rule (the law as printed).
         inverse_damping: λ ≥ 0 added to the k×k Gram matrix (damped least squares); 0 = exact.
+        speed_limit_onset: ρ ∈ [0, 1): the speed rule starts when the correction needs ρB.
+        speed_limit_damping: β > 0 [1/s], the rate of the speed rule's tangential damping;
+            default (``None``): the transversal law's own damping rate (max k_{i,2}, or
+            −∂v_i/∂ḣ_i at the origin for a nonlinear law).
+        escape: push the state off critical points of h where h ≠ 0 (module doc).
+        speed_rule: slow the tangential motion when the bound would bind (module doc);
+            ``False`` leaves it out of the generated code (for comparisons).
         backend: ``"auto"``, ``"compiled"`` or ``"interpreted"`` (see :func:`rehabctl.kernels.build`).
 
     Inputs are θ [n], θ̇ [n], τ [n] in the dynamics' units; bad values raise ``ValueError``
@@ -120,9 +213,13 @@ class VirtualConstraintController:
         inverse: Inverse = "dynamic",
         *,
         integrator: Integrator = "rk4",
-        row_threshold: float = 1e-10,
-        max_correction: float = math.inf,
+        row_threshold: float = DEFAULT_ROW_THRESHOLD,
+        max_correction: float | None = None,
         inverse_damping: float = 0.0,
+        speed_limit_onset: float = 0.5,
+        speed_limit_damping: float | None = None,
+        escape: bool = True,
+        speed_rule: bool = True,
         backend: str = "auto",
     ) -> None:
         if not isinstance(dynamics, VirtualDynamics):
@@ -148,11 +245,18 @@ class VirtualConstraintController:
             if callable(gains)
             else LinearTransversal(gains, self.k)
         )
+        self.escape = bool(escape)
+        self.speed_rule = bool(speed_rule)
+        if max_correction is None:
+            max_correction = default_max_correction(dynamics)
+        beta = self.law.damping_rate() if speed_limit_damping is None else speed_limit_damping
         self._limits = np.array(
             [
                 scalar("row_threshold", row_threshold, low=0.0),
                 scalar("max_correction", max_correction, low=0.0, low_open=True, allow_inf=True),
                 scalar("inverse_damping", inverse_damping, low=0.0),
+                scalar("speed_limit_onset", speed_limit_onset, low=0.0, high=1.0, high_open=True),
+                positive("speed_limit_damping", beta),
             ]
         )
         bounds: VirtualBounds = dynamics.bounds
@@ -162,13 +266,15 @@ class VirtualConstraintController:
         for name, arr in zip(("dyn", "con", "law", "lower", "upper"), parts, strict=True):
             self._slices[name] = slice(off, off + len(arr))
             off += len(arr)
-        self._slices["limits"] = slice(off, off + 3)
+        self._slices["limits"] = slice(off, off + len(LIMITS))
         params = np.concatenate([*parts, self._limits])
         self._lib: KernelLibrary = build(self._specs(len(params)), params, backend)
         self._k_step = self._lib["step"]
         self._k_law = self._lib["law"]
         self._k_h = self._lib["h"]
         self._k_ntau = self._lib["transversal_force"]
+        self._events_flag = self._k_step.outputs["info"][STEP_INFO.index("events") :][:1]
+        self._events = np.zeros(3, dtype=np.int64)
         self._strength = 0.0
         self.strength = strength
 
@@ -193,16 +299,22 @@ class VirtualConstraintController:
             row_threshold=lim[0],
             max_correction=lim[1],
             damping=lim[2],
+            speed_onset=lim[3],
+            speed_damping=lim[4],
         )
 
-    def _terms(self, s: _Sym, theta: ca.SX, dtheta: ca.SX) -> dict[str, ca.SX]:
-        """Eq. (12) at (theta, dtheta) with the held τ and γ of ``s``."""
+    def _terms(
+        self, s: _Sym, theta: ca.SX, dtheta: ca.SX, tau: ca.SX, rules: bool = True
+    ) -> dict[str, ca.SX]:
+        """Eq. (12) at (θ, θ̇) with the operator force ``tau`` and γ, p of ``s``, the correction
+        bounded; with ``rules`` also the escape and the speed rule, whose force ``held`` the
+        integrator adds to τ for the whole step (module doc)."""
         dyn = self.dynamics.terms(theta, dtheta, s.p_dyn)
         h, J, hdot, drift = self.constraint.derivatives(theta, dtheta, s.p_con)
         A = ca.mtimes(J, dyn.Minv)  # L_g L_f h  (with g = [0; +M⁻¹])
         lf2h = drift - ca.mtimes(A, dyn.bias)  # L_f² h
         v = self.law.expression(h, hdot, s.p_law)
-        gamma = ca.fmin(ca.fmax(s.gamma, 0.0), 1.0)  # the Python API rejects others; C clamps
+        gamma = smin(smax(s.gamma, 0.0), 1.0)  # the Python API rejects others; C clamps
         # Right inverse A# = R (G)⁻¹: dynamic R = Jᵀ, G = J M⁻¹ Jᵀ = A Jᵀ; Moore–Penrose R = Aᵀ,
         # G = A Aᵀ. Only G's lower triangle is read (spd_solve), so only it is computed.
         R = J.T if self.inverse == "dynamic" else A.T
@@ -212,61 +324,134 @@ class VirtualConstraintController:
         mask = ca.if_else(ca.sum2(A * A) > s.row_threshold, 1.0, 0.0)
         G = G * ca.mtimes(mask, mask.T) + ca.diag(1.0 - mask) + s.damping * ca.SX.eye(self.k)
         active = gamma > 0  # sgn(γ) for γ ∈ [0, 1]
-        restoring_rhs = mask * (v - lf2h)
-        removed_rhs = mask * ca.mtimes(A, s.tau)  # A τ
-        # One solve for the applied correction (the step needs only this column); the two
-        # terms separately for logging (the law kernel). The factorisation is shared.
-        Y = spd_solve(
-            G,
-            ca.horzcat(
-                ca.if_else(active, restoring_rhs, 0.0) - gamma * removed_rhs,
-                restoring_rhs,
-                removed_rhs,
-            ),
-        )
+        need = v - lf2h  # the transversal acceleration eq. (12) asks for, per row
+        restoring_rhs = mask * need
+        removed_rhs = mask * ca.mtimes(A, tau)  # A τ
+        cols = [
+            ca.if_else(active, restoring_rhs, 0.0) - gamma * removed_rhs,
+            restoring_rhs,
+            removed_rhs,
+        ]
+        escape_dir = self._escape_direction(theta, s, need, mask) if rules else None
+        if rules and self.speed_rule:
+            # (I − A#A)(τ + βMθ̇) = τ + βMθ̇ − R G⁻¹(Aτ + βJθ̇): the tangential parts
+            cols.append(removed_rhs + s.speed_damping * mask * hdot)
+        if escape_dir is not None:
+            cols.append(mask * ca.mtimes(A, escape_dir))
+        # One solve for every column (the factorisation is shared); CasADi keeps only what
+        # an output depends on.
+        Y = spd_solve(G, ca.horzcat(*cols), relative_floor=RELATIVE_PIVOT_FLOOR)
         correction = ca.mtimes(R, Y[:, 0])  # A#(sgn γ (v − L_f²h) − γ A τ)
         restoring = ca.mtimes(R, Y[:, 1])
         projected = ca.mtimes(R, Y[:, 2])  # A# A τ
-        norm = ca.norm_2(correction)
-        saturated = norm > s.max_correction
-        scale = ca.if_else(saturated, s.max_correction / norm, 1.0)
-        u = ca.if_else(active, s.tau + scale * correction, s.tau)
-        jn = ca.sqrt(ca.sum2(J * J))
-        jt = ca.mtimes(J, s.tau)
-        ntau = ca.if_else(jn > 1e-300, jt / ca.fmax(jn, 1e-300), 0.0)  # eq. (25)
-        return {
-            "u": u,
+        bound = s.max_correction
+        norm2 = ca.dot(correction, correction)
+        norm = ca.sqrt(norm2)
+        saturated = norm > bound
+        scale = ca.if_else(saturated, bound / norm, 1.0)
+        c_s = scale * correction
+        out = {
             "h": h,
             "hdot": hdot,
             "restoring": ca.if_else(active, scale * restoring, 0.0),  # as applied (0 for γ = 0)
             "removed": -scale * gamma * projected,
-            "ntau": ntau,
             "masked": self.k - ca.sum1(mask),
             "saturated": ca.if_else(ca.logic_and(active, saturated), 1.0, 0.0),
+            "correction_norm": ca.if_else(active, smin(norm, 1e300), 0.0),
             "dynamics": dyn,
         }
+        held, used = ca.SX.zeros(self.n), c_s
+        escaping, sigma = ca.SX(0.0), ca.SX(0.0)
+        if not rules:  # where would the escape or the speed rule act? (the fast step's flag)
+            want = ca.SX(0.0)
+            if self.escape and self.constraint.has_critical_points:
+                want = ca.if_else(ca.sum1(mask) < self.k - 0.5, 1.0, want)
+            if self.speed_rule:
+                ramp = self._speed_ramp(s, tau, restoring, gamma, bound)
+                want = ca.if_else(ramp > 0.0, 1.0, want)
+            out["rules"] = ca.if_else(active, want, 0.0)
+        if escape_dir is not None:  # the masked rows' escape, off the live rows
+            d = escape_dir - ca.mtimes(R, Y[:, -1])
+            dn = ca.norm_2(d)
+            go = ca.logic_and(active, ca.logic_and(dn > 0.0, bound < ca.inf))
+            # what the bound leaves after c: ‖c + p‖ ≤ ‖c‖ + ‖p‖ = B
+            size = (bound - smin(norm, bound)) / ca.if_else(go, dn, 1.0)
+            push = ca.if_else(go, size * d, 0.0)
+            held, used = held + push, used + push
+            escaping = ca.if_else(go, 1.0, 0.0)
+        if rules and self.speed_rule:
+            ramp = self._speed_ramp(s, tau, restoring, gamma, bound)
+            sigma = ca.if_else(
+                ca.logic_and(active, ramp > 0.0), ca.if_else(ramp < 1.0, ramp, 1.0), 0.0
+            )
+            # t = −σ w, w = (I − A#A)(τ + βMθ̇); the rule gets what the bound leaves after c:
+            # μ = min(σ, μ_max), μ_max the largest μ with ‖c_s − μ w‖ ≤ B, computed from the
+            # unscaled c alongside the saturation (module doc), 0 while the escape pushes
+            w = tau + s.speed_damping * ca.mtimes(dyn.M, dtheta) - ca.mtimes(R, Y[:, 3])
+            mu_max = _room_along(correction, w, norm2, scale, saturated, bound)
+            mu = smin(sigma, ca.if_else(escaping > 0.5, 0.0, mu_max))
+            held = held + ca.if_else(sigma > 0.0, -mu * w, 0.0)
+        out["held"] = ca.if_else(active, held, 0.0)
+        out["speed_limited"] = sigma
+        out["escaping"] = escaping
+        out["u"] = ca.if_else(active, tau + c_s + held, tau)
+        jn = ca.sqrt(ca.sum2(J * J))
+        jt = ca.mtimes(J, tau)
+        out["ntau"] = ca.if_else(jn > 1e-300, jt / smax(jn, 1e-300), 0.0)  # eq. (25)
+        return out
 
-    def _integrate(self, s: _Sym) -> tuple[ca.SX, ca.SX, dict[str, ca.SX]]:
-        t0 = self._terms(s, s.theta, s.dtheta)
-        # The law as a function of the state, inlined at every stage (τ, γ, p held).
+    @staticmethod
+    def _speed_ramp(s: _Sym, tau, restoring, gamma, bound) -> ca.SX:
+        """σ before clipping to [0, 1] (module doc), in squares: the τ-only terms are ready
+        early and the path from the state holds no root or division; 1 when the operator's
+        force alone exceeds the bound."""
+        room = bound - gamma * ca.norm_2(tau)  # what the operator's force leaves
+        c_x2 = ca.dot(restoring, restoring)  # ‖c_x‖²: restoring, curvature ∝ speed²
+        on2 = (s.speed_onset * room) ** 2
+        inv = 1.0 / smax(room * room - on2, 1e-300)
+        return ca.if_else(room > 0.0, (c_x2 - on2) * inv, 1.0)
+
+    def _escape_direction(self, theta: ca.SX, s: _Sym, need: ca.SX, mask: ca.SX) -> ca.SX | None:
+        """d = Σ_i [row i masked and asking for motion] ∇²h_i(θ) e, with e a fixed direction:
+        where ∇h_i = 0 but h_i ≠ 0 (a critical point), the direction in which ∇h_i grows away
+        from it (``None`` when the constraint has no such points)."""
+        if not self.escape:
+            return None
+        H = self.constraint.curvature_along(theta, s.p_con, ca.SX(ca.DM(escape_axis(self.n))))
+        if H is None or H.nnz() == 0:
+            return None
+        w = (1.0 - mask) * ca.if_else(need != 0.0, 1.0, 0.0)
+        return ca.mtimes(H.T, w)
+
+    def _integrate(self, s: _Sym, rules: bool = True) -> tuple[ca.SX, ca.SX, dict[str, ca.SX]]:
+        # Stage 1: the whole law — bound, escape, speed rule. The escape's and the speed rule's
+        # force ``held`` joins τ for the whole step (like τ, it is an input of the step); every
+        # stage then evaluates the bounded eq. (12) on τ + held, which removes (γ of) its
+        # transversal part as the state moves within the step.
+        t0 = self._terms(s, s.theta, s.dtheta, s.tau, rules=rules)
+        tau_h = s.tau + t0["held"]
+        tb = self._terms(s, s.theta, s.dtheta, s.tau, rules=False)
         accel = ca.Function(
             "accel",
             [s.theta, s.dtheta, s.tau, s.gamma, s.p],
-            [t0["dynamics"].acceleration(t0["u"])],
+            [tb["dynamics"].acceleration(tb["u"])],
+        )
+        self._stage_law = ca.Function(
+            "stage_law", [s.theta, s.dtheta, s.tau, s.gamma, s.p], [tb["u"], tb["saturated"]]
         )
 
         def rhs(th, dth):
-            return dth, accel(th, dth, s.tau, s.gamma, s.p)
+            return dth, accel(th, dth, tau_h, s.gamma, s.p)
 
         th, dth, dt = s.theta, s.dtheta, s.dt
+        b1 = t0["dynamics"].acceleration(t0["u"])  # = the bounded law on τ + held at stage 1
         if self.integrator == "zoh":
             th1, dth1 = self.dynamics.zoh_step(th, dth, t0["u"], dt, s.p_dyn)
         elif self.integrator == "midpoint":
-            a1, b1 = rhs(th, dth)
-            a2, b2 = rhs(th + 0.5 * dt * a1, dth + 0.5 * dt * b1)
+            a2, b2 = rhs(th + 0.5 * dt * dth, dth + 0.5 * dt * b1)
             th1, dth1 = th + dt * a2, dth + dt * b2
         else:  # classical RK4, τ held over the step, law re-evaluated at every stage
-            a1, b1 = rhs(th, dth)
+            a1 = dth
             a2, b2 = rhs(th + 0.5 * dt * a1, dth + 0.5 * dt * b1)
             a3, b3 = rhs(th + 0.5 * dt * a2, dth + 0.5 * dt * b2)
             a4, b4 = rhs(th + dt * a3, dth + dt * b3)
@@ -274,25 +459,39 @@ class VirtualConstraintController:
             dth1 = dth + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
         thb, dthb = VirtualBounds.apply(th1, dth1, s.lower, s.upper)
         moved = ca.sum1(ca.fabs(thb - th1)) + ca.sum1(ca.fabs(dthb - dth1))
-        return thb, dthb, {**t0, "at_bound": ca.if_else(moved > 0, 1.0, 0.0)}
+        # one number for the Python side's event counter: saturated + 2·slowed + 4·escaping
+        events = t0["saturated"] + 2.0 * (t0["speed_limited"] > 0) + 4.0 * t0["escaping"]
+        return thb, dthb, {**t0, "at_bound": ca.if_else(moved > 0, 1.0, 0.0), "events": events}
 
     def _specs(self, n_params: int) -> list[KernelSpec]:
         s = self._symbols(n_params)
         n, k = self.n, self.k
         th1, dth1, t0 = self._integrate(s)
+        fast = None
+        if self.escape or self.speed_rule:
+            # the step without the escape and the speed rule, and a flag that says where they
+            # would act (a masked row, or σ > 0 at the step's start): the compiled kernel runs
+            # the whole step only there; elsewhere both give the same numbers (held = 0)
+            p1, q1, f0 = self._integrate(s, rules=False)
+            fast = ca.Function(
+                "step_fast",
+                [s.theta, s.dtheta, s.tau, s.gamma, s.dt, s.p],
+                [p1, q1, f0["u"], ca.vertcat(*[f0[key] for key in _STEP_INFO_KEYS]), f0["rules"]],
+            )
         state_in = (Port("theta", n), Port("dtheta", n), Port("tau", n), Port("gamma", 1))
         step = KernelSpec(
             "step",
             ca.Function(
                 "step",
                 [s.theta, s.dtheta, s.tau, s.gamma, s.dt, s.p],
-                [th1, dth1, t0["u"], ca.vertcat(t0["masked"], t0["saturated"], t0["at_bound"])],
+                [th1, dth1, t0["u"], ca.vertcat(*[t0[key] for key in _STEP_INFO_KEYS])],
             ),
             (*state_in, Port("dt", 1)),
-            (Port("theta", n), Port("dtheta", n), Port("u", n), Port("info", 3)),
+            (Port("theta", n), Port("dtheta", n), Port("u", n), Port("info", len(STEP_INFO))),
             n_params,
             doc=f"one {self.integrator} step of the constrained virtual dynamics; "
-            "info = (masked rows, saturated, at bound)",
+            f"info = ({', '.join(STEP_INFO)})",
+            fast=fast,
         )
         law = KernelSpec(
             "law",
@@ -306,7 +505,8 @@ class VirtualConstraintController:
                     t0["restoring"],
                     t0["removed"],
                     t0["ntau"],
-                    ca.vertcat(t0["masked"], t0["saturated"]),
+                    t0["held"],
+                    ca.vertcat(*[t0[key] for key in _LAW_INFO_KEYS]),
                 ],
             ),
             state_in,
@@ -317,10 +517,11 @@ class VirtualConstraintController:
                 Port("restoring", n),
                 Port("removed", n),
                 Port("ntau", k),
-                Port("info", 2),
+                Port("held", n),
+                Port("info", len(LAW_INFO)),
             ),
             n_params,
-            doc="eq. (12) and its terms; info = (masked rows, saturated)",
+            doc=f"eq. (12) and its terms; info = ({', '.join(LAW_INFO)})",
         )
         h_expr = ca.SX(self.constraint.expression(s.theta, s.p_con))
         h_fn = KernelSpec(
@@ -414,6 +615,8 @@ class VirtualConstraintController:
         status = k.call(theta, dtheta, tau, self._strength, h)
         if status:
             k.raise_for_status(status)
+        if self._events_flag[0]:
+            self._count_events()
         o = k.outputs
         if out is None:
             return o["theta"].copy(), o["dtheta"].copy()
@@ -423,14 +626,32 @@ class VirtualConstraintController:
 
     @property
     def last_step_info(self) -> dict[str, float]:
-        """Of the last :meth:`step`: the command u, masked rows, saturation, bound contact."""
+        """Of the last :meth:`step` (its first stage): the command u, masked rows, saturation,
+        virtual-bound contact, the speed rule's σ and whether the escape pushed."""
         o = self._k_step.outputs
+        info = o["info"]
         return {
             "u": o["u"].copy(),
-            "masked_rows": int(o["info"][0]),
-            "saturated": bool(o["info"][1]),
-            "at_bound": bool(o["info"][2]),
+            "masked_rows": int(info[0]),
+            "saturated": bool(info[1]),
+            "at_bound": bool(info[2]),
+            "speed_limited": float(info[3]),
+            "escaping": bool(info[4]),
         }
+
+    @property
+    def event_counts(self) -> dict[str, int]:
+        """Steps since construction (or :meth:`clear_events`) in which the bound bound
+        (``saturated``), the speed rule acted (``speed_limited``) or the escape pushed
+        (``escaping``) — at the step's first stage, as in :attr:`last_step_info`."""
+        return dict(zip(EVENTS, self._events.tolist(), strict=True))
+
+    def clear_events(self) -> None:
+        self._events[:] = 0
+
+    def _count_events(self) -> None:
+        bits = int(self._events_flag[0])
+        self._events += (bits & 1, (bits >> 1) & 1, (bits >> 2) & 1)
 
     def input(self, theta: ArrayLike, dtheta: ArrayLike, tau: ArrayLike) -> NDArray:
         """u(θ, θ̇, τ) of eq. (12): the input to the virtual dynamics."""
@@ -450,6 +671,10 @@ class VirtualConstraintController:
             transversal_force=o["ntau"].copy(),
             masked_rows=int(o["info"][0]),
             saturated=bool(o["info"][1]),
+            held=o["held"].copy(),
+            speed_limited=float(o["info"][2]),
+            escaping=bool(o["info"][3]),
+            correction_norm=float(o["info"][4]),
         )
 
     def _run_law(self, theta: ArrayLike, dtheta: ArrayLike, tau: ArrayLike) -> None:
@@ -478,8 +703,12 @@ class VirtualConstraintController:
         """The symbolic CasADi function behind a kernel, for composing larger loops.
 
         ``step``: (θ, θ̇, τ, γ, dt, p) → (θ⁺, θ̇⁺, u, info); ``law``: (θ, θ̇, τ, γ, p) → (u, h,
-        ḣ, restoring, removed, Nτ, info); ``p`` is :attr:`params` (layout :attr:`param_slices`).
+        ḣ, restoring, removed, Nτ, held, info); ``stage_law``: (θ, θ̇, τ, γ, p) → (u,
+        saturated), the bounded eq. (12) alone, which the integrator's later stages evaluate
+        on τ + held; ``p`` is :attr:`params` (layout :attr:`param_slices`).
         """
+        if name == "stage_law":
+            return self._stage_law
         return self._lib[name].spec.function
 
     # ------------------------------------------------------------------ export
@@ -500,7 +729,7 @@ class VirtualConstraintController:
             f"Dynamics: {self.dynamics!r}; constraint: {self.constraint!r}.\n"
             "Parameter layout (offsets into p): "
             + ", ".join(f"{name} [{s.start}:{s.stop})" for name, s in sl.items())
-            + "\nlimits = (row_threshold, max_correction, inverse_damping)."
+            + f"\nlimits = ({', '.join(LIMITS)})."
         )
         specs = [k.spec for k in self._lib.kernels.values()]
         return export_c(specs, directory, prefix, self._lib.params, note)

@@ -19,18 +19,17 @@ use t ≥ 1 s. Conditions: χ ∈ {100, 500, 2500} N/m × δ ∈ {0.01, 0.02, 0.
 b = 15 N·s/m (the sweep, Fig. 8–11); m = 1 kg, b = 3 N·s/m at χ = 500 N/m, δ = 0.03 m
 (Fig. 12); F_a = ±1 N at the same χ, δ with m = 5, b = 15 (Fig. 13). Ten repetitions each;
 repetition r uses patient seed 1000·seed + r in every condition (common random numbers), so
-conditions are compared on the same patients. Repetitions run in parallel worker processes.
+conditions are compared on the same patients. Trials are tasks of :mod:`rehabctl.engine`
+(local processes or Ray; the seed is part of each trial, so the engine does not change them).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 
 import matplotlib
@@ -44,7 +43,9 @@ from matplotlib.patches import Patch
 from .. import paths
 from ..control.fixture import GuidingFixture, saturation_radius
 from ..control.impedance import CartesianImpedance, FixtureImpedanceController, ImpedanceGains
+from ..engine import Executor, LocalExecutor, Task, per_worker
 from ..robots import panda
+from ..safety import TorqueSafetyFilter, presets
 from ..sim.panda import PandaFixtureLoop, TrialLog, inverse_kinematics, passivity_balance
 from ..sim.patient import PatientModel
 from .results import Claim, ClaimOverSeeds, ExperimentResult, Source, over_seeds
@@ -94,6 +95,7 @@ class CobotConfig:
     assist_tolerance: float = 0.15  # N: 15 % of F_a, the shift must be recognisably the printed one
     series_every: int = 10  # Parquet and box-plot samples every 10 ms
     convergence_check: bool = True  # re-run one trial at dt/2 (passivity residual ∝ dt)
+    safety: bool = True  # the loop behind the torque safety layer (presets.panda_torque)
     demo: DemoConfig = field(default_factory=DemoConfig)
     patient: PatientModel = field(default_factory=PatientModel)
     gains: ImpedanceGains = field(default_factory=ImpedanceGains)
@@ -209,7 +211,9 @@ class TrialRunner:
             max_force=cfg.max_force,
         )
         self.controller = FixtureImpedanceController(fx, imp)
-        self.loop = PandaFixtureLoop(self.robot, self.controller, cfg.patient)
+        lo, hi = np.asarray(self.robot.joint_ranges).T
+        safe = TorqueSafetyFilter(presets.panda_torque(lo, hi)) if cfg.safety else None
+        self.loop = PandaFixtureLoop(self.robot, self.controller, cfg.patient, safety=safe)
         self.q0 = inverse_kinematics(self.robot, self.path.position(cfg.s0), R_d)
         self.duration = trial_duration(cfg, self.path.length)
         self.K_D = imp.damping_matrix
@@ -289,6 +293,7 @@ def summarize(
             else 0.0,
             "residual_bound_J": residual_bound(bal, log.dt),
         },
+        "safety_layer": log.parameters.get("safety"),  # torque guard/limiter events (counts)
         "wall_s": wall,
         "simulated_s": float(log.steps * log.dt),
     }
@@ -334,56 +339,51 @@ def summarize(
 
 
 # ----------------------------------------------------------------------------- parallel runs
-_RUNNER: TrialRunner | None = None
-
-
-def _init_worker(cfg: CobotConfig) -> None:
-    global _RUNNER
-    _RUNNER = TrialRunner(cfg)
-
-
-def _run_in_worker(spec: TrialSpec) -> dict:
-    assert _RUNNER is not None
-    return _RUNNER.run(spec)
+def run_trial(cfg: CobotConfig, spec: TrialSpec) -> dict:
+    """One trial on this worker's :class:`TrialRunner` (built once per process)."""
+    return per_worker(TrialRunner, cfg).run(spec)
 
 
 def run_trials(
     cfg: CobotConfig,
     specs: list[TrialSpec],
     progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
     runner: TrialRunner | None = None,
 ) -> tuple[dict[str, dict], dict[str, float]]:
-    """Run ``specs`` on ``cfg.workers`` processes (in this process for 1 worker); returns the
-    summaries by label and the wall time of each group [s]."""
+    """Run ``specs`` group by group on ``executor`` (default: :func:`n_workers` local
+    processes; in this process for 1 worker); returns the summaries by label, in the order of
+    ``specs``, and the wall time of each group [s]. A trial's seed is in its spec, so results
+    do not depend on the engine or on which worker ran which trial.
+
+    ``runner`` (a test's modified controller) runs every trial on that object, one after the
+    other in this process (it cannot travel to workers by reference); no executor then."""
     results: dict[str, dict] = {}
     walls: dict[str, float] = {}
-    workers = n_workers(cfg, len(specs))
     phases = [[s for s in specs if s.group == g] for g in GROUPS]
     phases = [p for p in phases if p]
-
-    def done(res: dict) -> None:
-        results[res["label"]] = res
-        if progress:
-            progress(res["label"])
-
-    if workers == 1:
-        runner = runner or TrialRunner(cfg)
+    if runner is not None:
         for phase in phases:
             t0 = time.perf_counter()
             for s in phase:
-                done(runner.run(s))
+                res = runner.run(s)
+                results[res["label"]] = res
+                if progress:
+                    progress(res["label"])
             walls[phase[0].group] = time.perf_counter() - t0
         return results, walls
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(
-        workers, mp_context=ctx, initializer=_init_worker, initargs=(cfg,)
-    ) as ex:
+    ex = executor or LocalExecutor(n_workers(cfg, len(specs)))
+    try:
         for phase in phases:
             t0 = time.perf_counter()
-            futures = [ex.submit(_run_in_worker, s) for s in phase]
-            for f in as_completed(futures):
-                done(f.result())
+            tasks = [Task(s.label, run_trial, (cfg, s)) for s in phase]
+            for res in ex.map(tasks, progress=progress, checkpoint=checkpoint):
+                results[res["label"]] = res
             walls[phase[0].group] = time.perf_counter() - t0
+    finally:
+        if executor is None:
+            ex.close()
     return results, walls
 
 
@@ -552,8 +552,18 @@ def claims(
                 f"max |shift + F_a| ≤ {cfg.assist_tolerance:g} N",
             )
         )
-    # 6. passivity as printed: eq. (20), on the trials it speaks of (no assist force)
-    plain = [r["metrics"]["passivity"] for r in results.values() if r["spec"]["f_assist"] == 0]
+    # 6. passivity — of the fixture + impedance while it is in the loop: a trial the torque
+    # safety layer stopped (braking/hold law instead of the controller) is left out and named
+    stopped = [k for k, r in results.items() if _stopped_by_safety(r)]
+    kept = {k: r for k, r in results.items() if k not in stopped}
+    left_out = (
+        f"; {len(stopped)} trial(s) stopped by the torque safety layer left out "
+        f"({', '.join(stopped)})"
+        if stopped
+        else ""
+    )
+    # as printed: eq. (20), on the trials it speaks of (no assist force)
+    plain = [r["metrics"]["passivity"] for r in kept.values() if r["spec"]["f_assist"] == 0]
     if plain:
         excess = max(p["printed_worst_excess_J"] for p in plain)
         n_ok = sum(p["printed_worst_excess_J"] <= 0.0 for p in plain)
@@ -566,18 +576,29 @@ def claims(
                 n_ok == len(plain),
                 f"{n_ok}/{len(plain)} trials; max over trials and ticks t > 0 of S(t) − S(0) − "
                 f"∫ẋᵀF_h dt: {excess:+.2e} J (S is the storage of eq. 17 from the controller's "
-                "state, F_h the true patient force, ẋ the simulated handle)",
+                f"state, F_h the true patient force, ẋ the simulated handle){left_out}",
                 Source.paper("002", "§III-A, eq. (17)–(20)"),
                 excess,
                 "J",
                 "≤ 0 J",
             )
         )
-    # own: the energy balance with the terms eq. (20) omits closes at first order in dt
-    pas = [r["metrics"]["passivity"] for r in results.values()]
+    # own: the energy balance with the terms eq. (20) omits closes at first order in dt. It is
+    # the balance of the controller's command: where the torque layer changed the command
+    # (Franka's rate or torque limit), the limiter's work is not in it — those trials apart
+    limited = {k: r for k, r in kept.items() if _limited_by_safety(r)}
+    pas = [r["metrics"]["passivity"] for k, r in kept.items() if k not in limited]
     if not pas:
         return out
-    share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"], 1e-300) for p in pas)
+    ratio = lambda p: p["max_abs_residual_J"] / max(p["residual_bound_J"], 1e-300)  # noqa: E731
+    share = max(ratio(p) for p in pas)
+    if limited:
+        worst = max(limited, key=lambda k: ratio(limited[k]["metrics"]["passivity"]))
+        left_out += (
+            f"; {len(limited)} trial(s) in which the torque safety layer changed the command "
+            "(rate- or torque-limited: the limiter's work is not in the balance) reported apart, "
+            f"largest ratio {ratio(limited[worst]['metrics']['passivity']):.3g} ({worst})"
+        )
     first_order = True
     conv = ""
     if convergence:
@@ -593,11 +614,12 @@ def claims(
             "energy_balance_first_order",
             "with the terms eq. (20) omits (assist ∫F_a ṡ dt, curvature, sensing) the energy "
             "balance S(t) − S(0) = supplied − dissipated closes to the first-order error bound "
-            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial",
+            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial whose command "
+            "the torque safety layer left unchanged",
             share <= 1.0 and first_order,
             f"largest |residual| / bound over {len(pas)} trials: {share:.3f} (residual ≤ "
             f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
-            f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}",
+            f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}{left_out}",
             Source.own("the energy balance behind eq. (19)–(20), all terms accounted"),
             share,
             "",
@@ -605,6 +627,18 @@ def claims(
         )
     )
     return out
+
+
+def _stopped_by_safety(result: dict) -> bool:
+    """Whether the torque safety layer stopped the trial (a controlled stop began)."""
+    kinds = (result["metrics"].get("safety_layer") or {}).get("by_kind", {})
+    return "STOP_TRIGGERED" in kinds
+
+
+def _limited_by_safety(result: dict) -> bool:
+    """Whether the torque safety layer changed the controller's command in some cycle."""
+    kinds = (result["metrics"].get("safety_layer") or {}).get("by_kind", {})
+    return "TORQUE_RATE_LIMITED" in kinds or "TORQUE_LIMITED" in kinds
 
 
 def evaluate(
@@ -828,12 +862,20 @@ def figure_passivity(cfg, results):
     ax.legend(fontsize=7)
     labels = list(results)
     pas = [results[k]["metrics"]["passivity"] for k in labels]
-    plain = [i for i, k in enumerate(labels) if results[k]["spec"]["f_assist"] == 0]
+    # trials the torque safety layer stopped (left out of both claims) or limited (the
+    # balance is of the controller's command: counted apart), marked as such
+    stopped = {i for i, k in enumerate(labels) if _stopped_by_safety(results[k])}
+    limited = {i for i, k in enumerate(labels) if _limited_by_safety(results[k])} - stopped
+    plain_all = [i for i, k in enumerate(labels) if results[k]["spec"]["f_assist"] == 0]
+    plain = [i for i in plain_all if i not in stopped]
     ax = axes[1]
     ex = np.array([p["printed_worst_excess_J"] for p in pas])
     ax.plot(plain, ex[plain] * 1e6, ".", ms=4, label="trials without assist force (the claim)")
+    off = [i for i in plain_all if i in stopped]
+    if off:  # outside the claim's y-range: named in the legend
+        ax.plot([], [], " ", label=f"{len(off)} trial(s) stopped by the torque layer not shown")
     ax.axhline(0.0, color="k", lw=0.8, ls=":", label="bound (≤ 0)")
-    rest = [i for i in range(len(labels)) if i not in set(plain)]
+    rest = [i for i in range(len(labels)) if i not in set(plain_all)]
     if rest:  # the assist trials inject energy by design; the claim does not cover them
         ax.plot([], [], " ", label=f"{len(rest)} assist/resist trials not shown (not claimed)")
     if plain:
@@ -846,7 +888,15 @@ def figure_passivity(cfg, results):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax = axes[2]
-    ax.semilogy([max(p["max_abs_residual_J"], 1e-12) for p in pas], ".", ms=4, label="|residual|")
+    res = np.array([max(p["max_abs_residual_J"], 1e-12) for p in pas])
+    kept = [i for i in range(len(labels)) if i not in stopped | limited]
+    ax.semilogy(kept, res[kept], ".", ms=4, label="|residual|")
+    if limited:
+        idx = sorted(limited)
+        ax.semilogy(idx, res[idx], "^", ms=4, color="C1", label="|residual|, torque-limited trial")
+    if stopped:
+        idx = sorted(stopped)
+        ax.semilogy(idx, res[idx], "x", ms=5, color="0.5", label="|residual|, stopped trial")
     ax.semilogy(
         [max(p["residual_bound_J"], 1e-12) for p in pas],
         "_",
@@ -924,13 +974,19 @@ def barrier_shell(cfg: CobotConfig) -> dict:
 
 # ----------------------------------------------------------------------------- entry point
 def run(
-    cfg: CobotConfig | None = None, progress: Callable[[str], None] | None = None
+    cfg: CobotConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
 ) -> ExperimentResult:
+    """The experiment; trials on ``executor`` (default: ``cfg.workers`` local processes),
+    finished trials stored in (and resumed from) the folder ``checkpoint`` if given."""
     cfg = cfg or CobotConfig()
     t_all = time.perf_counter()
-    runner = TrialRunner(cfg)  # compiles every kernel once (disk cache) before the workers
+    # compiles every kernel once (disk cache) before the workers; reused by in-process trials
+    runner = per_worker(TrialRunner, cfg)
     specs = trial_specs(cfg)
-    results, walls = run_trials(cfg, specs, progress, runner)
+    results, walls = run_trials(cfg, specs, progress, executor, checkpoint)
     per = condition_metrics(results, specs)
     worst = max(
         (s for s in specs if s.group == "sweep"), key=lambda s: (-s.chi, -s.delta, -s.rep)
@@ -943,7 +999,7 @@ def run(
     total_wall = time.perf_counter() - t_all
     sim_s = sum(r["metrics"]["simulated_s"] for r in results.values())
     trial_wall = sum(r["metrics"]["wall_s"] for r in results.values())
-    workers = n_workers(cfg, len(specs))
+    workers = executor.workers if executor is not None else n_workers(cfg, len(specs))
     metrics = {
         "conditions": per,
         "trials": {k: r["metrics"] for k, r in results.items()},
@@ -1068,6 +1124,17 @@ def run(
             "URDF's joint damping, which the controller's rigid-body model leaves out; its "
             "tolerance is the rectangle rule's error bound (Δt/2)·TV(P) of each trial, and "
             "halving Δt on one trial confirms the order (docs: Reproductions, cobot fixture).",
+            "The loop runs behind the torque safety layer (rehabctl.safety.TorqueSafetyFilter, "
+            "presets.panda_torque): wrench and joint-reading guard, watchdog, and Franka's "
+            "torque-rate (1000 N·m/s, as libfranka's limitRate) and torque limits. Where no "
+            "limit binds a trial is bit for bit the one without it; per trial its events are "
+            "in metrics.json (safety_layer). The controller exceeds the torque rate in the "
+            "narrowest, softest band (χ = 100 N/m, δ = 10 mm: the barrier's stiffness grows "
+            "without bound towards δ) and in a few single ticks elsewhere; there the command "
+            "is rate-limited as on the robot, which changes those trials, and in one of them "
+            "the rate-limited loop oscillated until a joint passed Franka's velocity limit and "
+            "the safety layer stopped the arm (left out of both passivity claims, named in "
+            "their evidence).",
             "Normal force and peak force use the measured force F̂_h (as the paper's sensor); "
             "the true patient force statistics are in metrics.json as well.",
             f"The barrier is saturated at {cfg.max_force:g} N (docs: Math, barrier saturation), "

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 
@@ -28,6 +29,7 @@ from matplotlib.patches import Patch
 from .. import constraints
 from ..control import LinearTransversal, VirtualConstraintController
 from ..dynamics import MassDamper, VirtualBounds
+from ..engine import Executor
 from ..errors import ParameterError
 from ..robots import human_arms
 from ..robots.kinematics import forward_kinematics, frame_motion
@@ -67,7 +69,7 @@ class BimanualConfig:
     h_tol: float = 1e-5
     seed: int = 0
     seeds: int = 10  # the claims are evaluated on seeds seed … seed + seeds − 1 (virtual)
-    workers: int = 2  # processes for the seeds
+    workers: int = 2  # processes for the seeds (when run without an executor)
     robot: bool = False  # exoskeleton in the loop (MuJoCo) instead of perfect tracking
     task: ObjectTask = field(default_factory=ObjectTask)
 
@@ -79,8 +81,10 @@ def default_config(seed: int | None = None, robot: bool = False) -> BimanualConf
 
 def n_trials(cfg: BimanualConfig) -> int:
     """Progress ticks: free / held / Moore–Penrose (virtual); free / held / released /
-    inverse comparison (exoskeleton); then the seeds."""
-    return (4 if cfg.robot else 3) + 1
+    inverse comparison (exoskeleton); then one per seed of the seed study (the main seed's
+    claims are reused when the run is virtual)."""
+    seeds = max(cfg.seeds, 1)
+    return (4 + seeds) if cfg.robot else (3 + seeds - 1)
 
 
 def exo_arms(cfg: BimanualConfig) -> Robot:
@@ -654,10 +658,16 @@ def render_keyframes(cfg, robot_visual: Robot, tr: Trace) -> tuple[object | None
 
 # ----------------------------------------------------------------------------- the experiment
 def run(
-    cfg: BimanualConfig | None = None, progress: Callable[[str], None] | None = None
+    cfg: BimanualConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
 ) -> ExperimentResult:
     """The virtual trial (perfect tracking), its claims, and the claims on ``cfg.seeds``
-    seeds. The exoskeleton-in-the-loop variant is :func:`.vcac_bimanual_exo.run`."""
+    seeds (one task per seed on ``executor``, default ``cfg.workers`` local processes;
+    finished seeds kept in the folder ``checkpoint``). The trial itself is one run whose
+    segments start where the previous one ended (no sweep): it runs in this process. The
+    exoskeleton-in-the-loop variant is :func:`.vcac_bimanual_exo.run`."""
     cfg = cfg or BimanualConfig()
     if cfg.robot:
         raise ParameterError(
@@ -671,7 +681,7 @@ def run(
     )
     metrics, out_claims = evaluate(cfg, robot, ctrl, tr, mp, ctrl_mp, op)
     res = result(cfg, robot, con, op, tr, snapshot, metrics, out_claims, mode="virtual")
-    res.seed_study, res.seed_note = seed_study(cfg, out_claims, progress)
+    res.seed_study, res.seed_note = seed_study(cfg, out_claims, progress, executor, checkpoint)
     return res
 
 
@@ -909,17 +919,30 @@ def _other(inverse: str) -> str:
 
 
 def seed_study(
-    cfg: BimanualConfig, main_claims: list[Claim], progress=None
+    cfg: BimanualConfig,
+    main_claims: list[Claim],
+    progress=None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
 ) -> tuple[dict[str, ClaimOverSeeds], str]:
     """The claims on seeds cfg.seed … cfg.seed + cfg.seeds − 1, each on the virtual trial (the
-    main run's claims are reused for cfg.seed when it is virtual)."""
+    main run's claims are reused for cfg.seed when it is virtual): one task per seed (key
+    ``seed-<s>``, the same virtual task for both variants) on ``executor`` (default
+    ``cfg.workers`` local processes), ticking ``progress`` once per seed."""
     seeds = list(range(cfg.seed, cfg.seed + max(cfg.seeds, 1)))
     todo = seeds if cfg.robot else seeds[1:]
-    per = run_seeds(seed_claims, cfg, todo, cfg.workers)
+    per = run_seeds(
+        seed_claims,
+        cfg,
+        todo,
+        cfg.workers,
+        executor,
+        progress=progress,
+        checkpoint=checkpoint,
+        label=" (virtual)",
+    )
     if not cfg.robot:
         per[cfg.seed] = main_claims
-    if progress:
-        progress(f"{len(seeds)} seeds (virtual)")
     note = (
         f"every claim on {len(seeds)} operator-noise seeds ({seeds[0]}–{seeds[-1]}) on the "
         f"virtual trial ({cfg.duration:g} s, plus the Moore–Penrose re-run of the held segment)"

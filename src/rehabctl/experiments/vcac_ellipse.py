@@ -11,6 +11,7 @@ the same operator and the same noise seed, so the γ are compared on the same in
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 
@@ -28,6 +29,7 @@ from matplotlib.patches import Patch
 from .. import constraints
 from ..control import LinearTransversal, VirtualConstraintController
 from ..dynamics import MassDamper
+from ..engine import Executor
 from ..errors import ParameterError
 from ..sim.operator import BandLimitedNoise, EllipseIntent, ImpedanceOperator
 from ..sim.virtual import Trace, VirtualLoop
@@ -65,7 +67,7 @@ class EllipseConfig:
     converged: float = 5.0  # s: (1 + ωₙt)e^{−ωₙt}·0.78 < 1e-8 from here on, for γ = 1
     seed: int = 0
     seeds: int = 10  # the claims are evaluated on seeds seed … seed + seeds − 1
-    workers: int = 2  # processes for the seeds
+    workers: int = 2  # processes for the seeds (when run without an executor)
     robot: bool = False  # robot in the loop (UR10 in MuJoCo) instead of perfect tracking
     operator: OperatorConfig = field(default_factory=OperatorConfig)
 
@@ -76,8 +78,9 @@ def default_config(seed: int | None = None, robot: bool = False) -> EllipseConfi
 
 
 def n_trials(cfg: EllipseConfig) -> int:
-    """Progress ticks: the main seed's trials (one per γ with the robot), then the seeds."""
-    return (len(cfg.gammas) if cfg.robot else 1) + 1
+    """Progress ticks: the main seed's trials (one per γ with the robot), then one per other
+    seed of the seed study."""
+    return (len(cfg.gammas) if cfg.robot else 1) + max(cfg.seeds, 1) - 1
 
 
 def build_controller(cfg: EllipseConfig, backend: str = "auto") -> VirtualConstraintController:
@@ -104,10 +107,15 @@ def build_operator(cfg: EllipseConfig) -> ImpedanceOperator:
 
 
 def run(
-    cfg: EllipseConfig | None = None, progress: Callable[[str], None] | None = None
+    cfg: EllipseConfig | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
 ) -> ExperimentResult:
     """All trials (virtual only: perfect tracking, as the paper assumes), then the claims on
-    ``cfg.seeds`` operator-noise seeds (:func:`seed_study`)."""
+    ``cfg.seeds`` operator-noise seeds (:func:`seed_study`: one task per seed on ``executor``,
+    default ``cfg.workers`` local processes; finished seeds kept in the folder
+    ``checkpoint``). The main seed's four γ trials take well under a second and run here."""
     cfg = cfg or EllipseConfig()
     if cfg.robot:
         raise ParameterError(
@@ -120,7 +128,7 @@ def run(
     if progress:
         progress(f"γ ∈ {list(cfg.gammas)}")
     metrics, out_claims = evaluate(cfg, traces)
-    study, note = seed_study(cfg, out_claims, progress)
+    study, note = seed_study(cfg, out_claims, progress, executor=executor, checkpoint=checkpoint)
     return ExperimentResult(
         name=NAME,
         title="VCAC path-guided reaching on an ellipse (paper 000, Fig. 4–5)",
@@ -172,17 +180,32 @@ NOTES = (
 
 
 def seed_study(
-    cfg: EllipseConfig, main_claims: list[Claim], progress=None, task=None
+    cfg: EllipseConfig,
+    main_claims: list[Claim],
+    progress=None,
+    task=None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
 ) -> tuple[dict[str, ClaimOverSeeds], str]:
     """The claims on seeds cfg.seed, …, cfg.seed + cfg.seeds − 1 (the main run's claims are
     reused for cfg.seed); the other seeds run ``task(cfg, seed)`` (default
-    :func:`seed_claims`, virtual) in worker processes."""
+    :func:`seed_claims`, virtual) as tasks on ``executor`` (default: ``cfg.workers`` local
+    processes), keyed ``seed-<s>`` (virtual) or ``seed_robot-<s>``, ticking ``progress`` once
+    per seed."""
     seeds = list(range(cfg.seed, cfg.seed + max(cfg.seeds, 1)))
-    per = run_seeds(task or seed_claims, cfg, seeds[1:], cfg.workers)
-    per[cfg.seed] = main_claims
-    if progress:
-        progress(f"{len(seeds)} seeds")
     mode = "robot" if cfg.robot else "virtual"
+    per = run_seeds(
+        task or seed_claims,
+        cfg,
+        seeds[1:],
+        cfg.workers,
+        executor,
+        progress=progress,
+        checkpoint=checkpoint,
+        key="seed_robot" if cfg.robot else "seed",
+        label=" (robot)" if cfg.robot else "",
+    )
+    per[cfg.seed] = main_claims
     note = (
         f"every claim on {len(seeds)} operator-noise seeds ({seeds[0]}–{seeds[-1]}), "
         f"{'UR10 in the loop' if cfg.robot else 'virtual (perfect tracking)'}, each seed all "
