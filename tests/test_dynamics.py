@@ -42,8 +42,14 @@ def test_kernels_multiply_by_precomputed_quotients():
     g = ca.Function("g", [G, B], [spd_solve(G, B)])
     divisions = [g.instruction_id(i) for i in range(g.n_instructions())].count(ca.OP_INV)
     assert divisions == 3  # one per pivot, no OP_DIV
-    x = ca.SX.sym("x")
-    assert "fmin" in str(ca.SX.sym("y") * reciprocal(x))
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    # y·(1/x) alone is folded into y/x; the capped reciprocal (a compare-and-select, no libm
+    # call) stays one inversion that products reuse
+    f = ca.Function("f", [x, y], [y * reciprocal(x)])
+    ops = [f.instruction_id(i) for i in range(f.n_instructions())]
+    assert ops.count(ca.OP_DIV) == 0 and ops.count(ca.OP_INV) == 1
+    folded = ca.Function("g", [x, y], [y * (1 / x)])
+    assert ca.OP_DIV in [folded.instruction_id(i) for i in range(folded.n_instructions())]
     assert float(ca.Function("r", [x], [reciprocal(x)])(0.0)) == 1e300  # finite at 0
 
 
