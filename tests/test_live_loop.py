@@ -110,6 +110,12 @@ def test_records_say_what_the_os_did_in_each_cycle(loop):
     assert np.all(col("run_delay_ms") >= 0) and np.all(col("wake_late_ms") >= 0)
 
 
+def test_timing_statistics_are_reported(loop):
+    t = loop.timing()
+    assert t["periods"] > 1000
+    assert 0.0 <= t["p50_ms"] <= t["p99_ms"] <= t["max_ms"] + 1e-3
+
+
 def test_timing_reset_zeroes_histogram_and_maxima(loop):
     tick = loop.reset_timing()
     assert tick > 0
@@ -117,12 +123,6 @@ def test_timing_reset_zeroes_histogram_and_maxima(loop):
     t = loop.timing()
     assert 100 <= t["periods"] <= 5000  # only what came after the reset
     assert t["busy_max_ms"] < 1000.0
-
-
-def test_timing_statistics_are_reported(loop):
-    t = loop.timing()
-    assert t["periods"] > 1000
-    assert 0.0 <= t["p50_ms"] <= t["p99_ms"] <= t["max_ms"] + 1e-3
 
 
 @pytest.mark.parametrize(
