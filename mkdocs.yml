@@ -36,6 +36,7 @@ extra:
   generator: false  # no "Made with Material" link
 markdown_extensions:
   - admonition
+  - attr_list  # explicit heading anchors: ## Title { #id }
   - tables
   - toc:
       permalink: true
@@ -48,11 +49,13 @@ nav:
   - Reproductions: reproductions.md
   - Kernels and C export: kernels.md
   - Safety layer: safety.md
+  - Safety defaults of the controllers: hardening.md
   - Comparison study: comparison.md
   # pages of the use layers
   - Devices: devices.md
   - Live app: live.md
   - Therapy sessions: sessions.md
+  - Sweep engine (local, Ray): engine.md
   - API reference:
       - Constraints: api/constraints.md
       - Dynamics: api/dynamics.md

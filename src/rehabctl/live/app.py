@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
+import os
 import threading
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +31,15 @@ from ..paths import path_from_demonstration
 from .controller import CONSTRAINTS, PARAMETERS, check_parameter
 from .loop import RECORD, RECORD_COLUMNS, LoopProcess
 from .recording import MultiRecorder, ResultsRecorder, drop_pauses, one_loop, run_metrics
-from .scene import add_robot, constraint_geometry, path_points, polyline, tube
+from .scene import (
+    NO_SHADOW,
+    add_robot,
+    configure_rendering,
+    constraint_geometry,
+    path_points,
+    polyline,
+    tube,
+)
 
 MODE_NAMES = ("free", "vcac", "exercise")
 SAFETY_NAMES = ("running", "stopping", "stopped")
@@ -65,11 +75,17 @@ class LiveApp:
         self.taught: ExercisePath | None = None
         self.exercise_path = ExercisePath.from_dict(loop.info["path"])
         self._drive_block = None
+        #: parameters held by a study's condition (name → value; see :meth:`hold`)
+        self.held: dict[str, float] = {}
+        self.held_by = ""
         n_plot = int(PLOT_SECONDS * PLOT_RATE)
         self.plot_buf = np.full((n_plot, 6), np.nan)  # t, deviation mm, F_n, F_t, γ/χ, period err
         #: callables given every block of new records (the app is the ring's only consumer)
         self.row_taps: list = []
         self.drag_log: list[tuple[int, float]] = []  # (set-point id, receive time [epoch s])
+        #: per scene update: (snapshot read, update sent) [perf_counter s] and the handle
+        #: position shown (the latency benchmark splits the display delay with it)
+        self.scene_log: deque[tuple[float, float, np.ndarray]] = deque(maxlen=4096)
         self.results = ResultsRecorder(self.out, RECORD_COLUMNS)
         self.recorder = MultiRecorder(self.results, *recorders)
         self.recorder.begin(
@@ -99,7 +115,15 @@ class LiveApp:
         sc, lp = self.server.scene, self.loop
         c = lp.center
         sc.set_up_direction("+z")
-        sc.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, position=(c[0], c[1], 0.0))
+        configure_rendering(self.server)
+        self._grid = sc.add_grid(
+            "/ground",
+            width=2.0,
+            height=2.0,
+            cell_size=0.1,
+            position=(c[0], c[1], 0.0),
+            shadow_opacity=0.0,
+        )
         m = lp.robot.model
         self.frames = add_robot(sc, m, lp.display_bodies, m.body(lp.robot.handle_body).id)
         self.gizmo = sc.add_transform_controls(
@@ -111,9 +135,11 @@ class LiveApp:
         )
         self._hand_target = np.array(lp.home_grip)
         self.gizmo.on_update(self._on_gizmo)
-        sc.add_icosphere("/hand/ball", radius=0.012, color=(220, 60, 60))
-        self.grip_marker = sc.add_icosphere("/grip", radius=0.008, color=(40, 40, 40))
-        self.ref_marker = sc.add_icosphere("/reference", radius=0.007, color=(40, 160, 60))
+        sc.add_icosphere("/hand/ball", radius=0.012, color=(220, 60, 60), **NO_SHADOW)
+        self.grip_marker = sc.add_icosphere("/grip", radius=0.008, color=(40, 40, 40), **NO_SHADOW)
+        self.ref_marker = sc.add_icosphere(
+            "/reference", radius=0.007, color=(40, 160, 60), **NO_SHADOW
+        )
         x = lp.home_grip
         seg = np.array([[x, x]])
         # force arrows: the hand's force (red) and the controller's estimate from the F/T
@@ -142,7 +168,13 @@ class LiveApp:
             sc.add_line_segments("/task/curve", polyline(pts), (30, 110, 220), thickness=0.004)
             v, f = tube(pts, tan, self._delta())
             sc.add_mesh_simple(
-                "/task/channel", v, f, color=(60, 140, 255), opacity=0.18, side="double"
+                "/task/channel",
+                v,
+                f,
+                color=(60, 140, 255),
+                opacity=0.18,
+                side="double",
+                **NO_SHADOW,
             )
         elif mode == "vcac":
             pts = constraint_geometry(constraint, c, cfg.ellipse_axes, cfg.radius)
@@ -157,6 +189,7 @@ class LiveApp:
                     color=(220, 80, 80),
                     opacity=0.2,
                     position=tuple(c),
+                    **NO_SHADOW,
                 )
             else:
                 sc.add_box(
@@ -165,6 +198,7 @@ class LiveApp:
                     dimensions=(0.5, 0.5, 0.002),
                     opacity=0.25,
                     position=tuple(c),
+                    **NO_SHADOW,
                 )
         if self.taught is not None and mode != "exercise":
             pts, _ = path_points(self.taught)
@@ -285,6 +319,8 @@ class LiveApp:
                 )
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        if self._stop.is_set():  # closing: the loop (and its shared memory) is gone
+            return
         with self.lock:
             if client.client_id == self.driver:
                 self.driver = None
@@ -344,7 +380,7 @@ class LiveApp:
                 self._say(f"{what}")
 
     def _on_mode(self, event) -> None:
-        if not self._allowed(event):
+        if not self._allowed(event) or self._refuse_held(event, "the mode"):
             if event.client_id is not None:  # a watcher's choice: show the applied one again
                 self.mode.value, self.constraint.value = self._applied_mode
             return
@@ -364,6 +400,10 @@ class LiveApp:
         self._set_param(event, name, self.params[name].value)
 
     def _set_param(self, event, name: str, value) -> None:
+        if name in self.held:
+            self._reject(event, f"{name!r} is fixed at {self.held[name]:g} by {self.held_by}")
+            self.params[name].value = self.applied[name]
+            return
         try:
             v = check_parameter(name, value)
         except ParameterError as exc:
@@ -386,6 +426,9 @@ class LiveApp:
             self._reject(
                 event, f"type 'name = value' with a name in {', '.join(PARAMETERS)}, got {text!r}"
             )
+            return
+        if name in self.held:
+            self._reject(event, f"{name!r} is fixed at {self.held[name]:g} by {self.held_by}")
             return
         try:
             v = check_parameter(name, value.strip())
@@ -445,7 +488,7 @@ class LiveApp:
         return op.stiffness * P + op.damping * V + op.noise_sequence(steps, dt, 0)
 
     def _on_teach(self, event) -> None:
-        if not self._allowed(event):
+        if not self._allowed(event) or self._refuse_held(event, "teaching"):
             return
         if not self.teaching:
             if self.mode.value != "teach":
@@ -492,7 +535,10 @@ class LiveApp:
             return
         try:
             f.parent.mkdir(parents=True, exist_ok=True)
-            self.taught.save(f)
+            # written beside and renamed: a reader (or a crash) never sees half a file
+            tmp = f.with_name(f".{f.name}.partial")
+            self.taught.save(tmp)
+            os.replace(tmp, f)
         except OSError as exc:
             self._reject(event, f"cannot write {str(f)!r}: {exc}")
             return
@@ -510,7 +556,7 @@ class LiveApp:
         self._say(f"loaded {self.file.value} ({self.taught.length:.3f} m)")
 
     def _use_path(self, event, path: ExercisePath | None) -> None:
-        if not self._allowed(event):
+        if not self._allowed(event) or self._refuse_held(event, "the exercise path"):
             return
         if path is None:
             self._reject(event, "teach or load a path first")
@@ -534,6 +580,65 @@ class LiveApp:
             self._geometry_key = None
             self._say(f"exercise on a {path.length:.3f} m path: controlled stop, then restart")
 
+    # ------------------------------------------------------------------ held by a study
+    def _refuse_held(self, event, what: str) -> bool:
+        if not self.held_by:
+            return False
+        self._reject(event, f"{what} is fixed by {self.held_by}")
+        return True
+
+    def _held_controls(self) -> list:
+        return [self.mode, self.constraint, self.teach_btn, self.use_btn, self.builtin_btn]
+
+    def hold(self, values: dict[str, float], by: str) -> None:
+        """Apply ``values`` (names of :data:`PARAMETERS`) through the loop and hold them: their
+        sliders are disabled and any change from the page (slider, typed value) is refused
+        naming ``by``, as are mode, constraint, teaching and path changes, until
+        :meth:`release`. Raises :class:`~rehabctl.errors.RehabctlError` if the loop refuses a
+        value (the values before it stay applied)."""
+        checked = {name: check_parameter(name, v) for name, v in values.items()}
+        with self.lock:
+            self.held_by = str(by) or "a study"
+            for name, v in checked.items():
+                reply = self.loop.send("set", name, v)
+                if reply[0] != "ok":
+                    raise RehabctlError(f"the loop refused {name} = {v:g}: {reply[1]}")
+                self.applied[name] = v
+                self.held[name] = v
+                self.params[name].value = v
+                if name == "delta":
+                    self._geometry_key = None
+            for name, h in self.params.items():
+                h.disabled = name in self.held
+            for h in self._held_controls():
+                h.disabled = True
+
+    def release(self) -> None:
+        """End :meth:`hold`: every control acts again."""
+        with self.lock:
+            self.held, self.held_by = {}, ""
+            for h in [*self.params.values(), *self._held_controls()]:
+                h.disabled = False
+
+    def exercise_on(self, path: ExercisePath, timeout: float = 60.0) -> None:
+        """Switch the robot to the exercise on ``path`` (through a controlled stop), with the
+        parameters applied now; the fixture's kernels are built here first. Raises
+        :class:`~rehabctl.errors.RehabctlError` if the loop refuses."""
+        from ..control.fixture import GuidingFixture
+
+        a = self.applied
+        GuidingFixture(
+            path, a["proxy_mass"], a["proxy_damping"], a["chi"], a["delta"], self.loop.cfg.kappa
+        )
+        reply = self.loop.send("path", path.to_dict(), timeout=timeout)
+        if reply[0] != "ok":
+            raise RehabctlError(f"the loop refused the exercise path: {reply[1]}")
+        with self.lock:
+            self.exercise_path = path
+            self.mode.value = "exercise"
+            self._applied_mode = ("exercise", self.constraint.value)
+            self._geometry_key = None
+
     # ------------------------------------------------------------------ update threads
     def _scene_loop(self) -> None:
         """30 Hz: robot pose, markers, arrows, status."""
@@ -542,6 +647,7 @@ class LiveApp:
             s = self.loop.snapshot()
             if s is None:
                 continue
+            t_read = time.perf_counter()
             poses = s["poses"].reshape(-1, 7)
             with self.server.atomic():
                 for fr, p in zip(self.frames, poses, strict=True):
@@ -557,6 +663,7 @@ class LiveApp:
                 self.readout.content = (
                     f"handle (x, y, z) = ({x[0] * 1e3:.1f}, {x[1] * 1e3:.1f}, {x[2] * 1e3:.1f}) mm"
                 )
+            self.scene_log.append((t_read, time.perf_counter(), x))
             mode = MODE_NAMES[int(s["mode"][0])]
             self._draw_task(mode, CONSTRAINTS[int(s["constraint"][0])])
             now = time.monotonic()
@@ -647,13 +754,14 @@ class LiveApp:
             self.plot_gamma.data = (d[:, 0], d[:, 4])
 
     # ------------------------------------------------------------------ end
-    def questionnaire(self, timeout: float | None = None):
+    def questionnaire(self, timeout: float | None = None, cancel=None):
         """A study questionnaire on this page (:class:`rehabctl.study.page.PageRespondent`):
-        asked on the driving tab, or on every tab when none drives."""
+        asked on the driving tab, or on every tab when none drives; ``cancel``: an event that
+        stops the wait (the live study's *Stop study*)."""
         from ..study.page import PageRespondent
 
         page = self.server.get_clients().get(self.driver) if self.driver is not None else None
-        return PageRespondent(page or self.server, timeout)
+        return PageRespondent(page or self.server, timeout, cancel)
 
     def close(self) -> Path | None:
         """Controlled stop, recordings closed, server stopped; returns metrics.json's path."""

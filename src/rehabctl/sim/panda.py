@@ -29,8 +29,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import vector
 from ..control.impedance import FixtureImpedanceController, joint_range_objective
-from ..errors import NumericalError, ParameterError
+from ..errors import NumericalError, ParameterError, RehabctlError
 from ..robots.models import Robot
+from ..safety.torque import TorqueSafetyFilter
 from .model_dynamics import ModelDynamics
 from .patient import PatientModel, PatientPlan
 
@@ -193,6 +194,8 @@ class TrialLog:
     path_length: float
     closed: bool
     parameters: dict = field(default_factory=dict)
+    #: the controller's torque before the torque safety layer (None: no layer in the loop)
+    tau_command: NDArray | None = None
 
     @property
     def steps(self) -> int:
@@ -215,7 +218,11 @@ class PassivityBalance:
     force, exact for a force held over the step); the accounted injections the paper's eq. (20)
     omits: ``assist`` = Σ F_a Δs, ``curvature`` = Σ P_curv dt (the tangent of eq. 24 turns with
     s), ``sensing`` = Σ t̂ᵀ(F̂_h − F_h) Δs (the proxy is driven by the measurement: handle
-    inertia and one sample of sensor delay); ``dissipated`` = Σ (b ṡ² + x̃̇ᵀK_D x̃̇) dt.
+    inertia and one sample of sensor delay); ``dissipated`` = Σ (b ṡ² + x̃̇ᵀK_D x̃̇) dt;
+    ``limiter`` = Σ |(τ_j − τ_cmd,j)ᵀ(q_{j+1} − q_j)|, the most work the torque safety layer's
+    change of the command (Franka's rate and torque limits) can have done on the arm — a
+    term of the balance's error, not of the energy supplied (0 without the layer or where it
+    passes the command unchanged).
 
     margin_k = human + assist + curvature + sensing + tolerance − stored ≥ 0 is the passivity
     inequality; residual_k = stored − (human + assist + curvature + sensing − dissipated) is
@@ -231,6 +238,7 @@ class PassivityBalance:
     sensing: NDArray
     dissipated: NDArray
     tolerance: float
+    limiter: NDArray | None = None
 
     @property
     def supplied(self) -> NDArray:
@@ -263,6 +271,7 @@ class PassivityBalance:
             "final_curvature_J": float(self.curvature[-1]),
             "final_sensing_J": float(self.sensing[-1]),
             "final_dissipated_J": float(self.dissipated[-1]),
+            "limiter_work_abs_J": float(self.limiter[-1]) if self.limiter is not None else 0.0,
         }
 
 
@@ -286,6 +295,11 @@ def passivity_balance(
     sensing = cum(np.r_[mismatch[:-1] * ds, 0.0])
     xe = log.xe_dot
     diss = (damping * log.s_dot**2 + np.einsum("ki,ij,kj->k", xe, K_D, xe)) * log.dt
+    limiter = None
+    if log.tau_command is not None:
+        dq = np.diff(log.q, axis=0)
+        change = np.nan_to_num(log.tau - log.tau_command)[:-1]  # a stopped arm: no command
+        limiter = cum(np.r_[np.abs(np.sum(change * dq, axis=1)), 0.0])
     return PassivityBalance(
         stored=log.storage[:, 0] - log.storage[0, 0],
         human=human,
@@ -294,6 +308,7 @@ def passivity_balance(
         sensing=sensing,
         dissipated=cum(diss),
         tolerance=float(tolerance),
+        limiter=limiter,
     )
 
 
@@ -305,16 +320,26 @@ class PandaFixtureLoop:
             separate ``MjData``, by the controller's model).
         controller: the fixture + impedance controller.
         patient: the simulated patient.
+        safety: the torque safety layer between the device and the controller
+            (:class:`~rehabctl.safety.TorqueSafetyFilter`): the controller sees the guarded
+            wrench and readings, the robot gets the limited torque; ``None`` for none.
     """
 
     def __init__(
-        self, robot: Robot, controller: FixtureImpedanceController, patient: PatientModel
+        self,
+        robot: Robot,
+        controller: FixtureImpedanceController,
+        patient: PatientModel,
+        safety: TorqueSafetyFilter | None = None,
     ) -> None:
+        if safety is not None and not isinstance(safety, TorqueSafetyFilter):
+            raise ParameterError(f"'safety' must be a TorqueSafetyFilter, got {safety!r}")
         self.robot = robot
         self.sim = PandaSim(robot)
         self.dynamics = ControllerModel(robot)
         self.controller = controller
         self.patient = patient
+        self.safety = safety
         self._patient_kernel = patient.kernel()
         self.dt = self.sim.dt
 
@@ -334,6 +359,10 @@ class PandaFixtureLoop:
         fx, imp = ctl.fixture, ctl.impedance
         sim.reset(q0)
         ctl.reset(sim.data.qpos[sim._q].copy(), s0)
+        safe = self.safety
+        if safe is not None:  # the torque being sent: the one that holds the arm at rest
+            safe.reset(sim.data.qpos[sim._q].copy(), sim.data.ctrl[sim._a].copy())
+        nan, idle = np.full(self.robot.n, np.nan), np.zeros(self.robot.n)
         n, N, dt = self.robot.n, plan.steps, self.dt
         z3 = lambda: np.zeros((N, 3))  # noqa: E731
         L = {k: z3() for k in ("x", "x_next", "x_dot", "x_d", "tangent", "f_true", "f_meas")}
@@ -342,6 +371,7 @@ class PandaFixtureLoop:
         flags = np.zeros((N, 4))
         storage = np.zeros((N, 6))
         tau_log, q_log = np.zeros((N, n)), np.zeros((N, n))
+        cmd_log = np.zeros((N, n)) if safe is not None else None
         k_store = fx.kernel("storage")
         k_pat = self._patient_kernel
         out = ctl.fixture_output
@@ -351,9 +381,22 @@ class PandaFixtureLoop:
         info = imp.control_info
         for k in range(N):
             sim.begin_tick()
-            q, dq = sim.q, sim.dq
+            if safe is None:
+                q, dq, wrench, running = sim.q, sim.dq, sim.wrench, True
+            else:
+                wrench, q, dq = safe.guard(sim.wrench, k, sim.q, sim.dq)
+                running = safe.running
             M, b = dyn.update(q, dq)
-            tau = ctl.step(q, dq, sim.wrench, M, b, dt)
+            if running:
+                try:
+                    tau = ctl.step(q, dq, wrench, M, b, dt)
+                except RehabctlError:
+                    if safe is None:
+                        raise
+                    tau = nan  # a controller fault: the safety layer stops the arm
+            if safe is not None:
+                cmd_log[k] = tau if running else np.nan  # stopped: no command
+                tau = safe.limit(tau if running else idle, b)
             status = k_pat.call(drive[k], sim.x, sim.x_dot)
             if status:
                 k_pat.raise_for_status(status)
@@ -416,5 +459,7 @@ class PandaFixtureLoop:
             parameters={
                 "fixture": fx.params,
                 "w0": joint_range_objective(q0, self.robot.joint_ranges),
+                "safety": None if safe is None else safe.events.summary(),
             },
+            tau_command=cmd_log,
         )

@@ -100,13 +100,14 @@ def run(
     cfg: ComparisonConfig | None = None,
     progress: Callable[[str], None] | None = None,
     executor=None,
+    checkpoint=None,
 ) -> ExperimentResult:
     """The study; ``executor``: a :mod:`rehabctl.engine` executor (default: local processes,
-    ``cfg.workers`` of them)."""
+    ``cfg.workers`` of them); ``checkpoint``: a folder for finished jobs."""
     cfg = cfg or default_config()
     t0, c0 = time.perf_counter(), time.process_time()
     jobs = _jobs(cfg)
-    outputs = grid.run_grid(jobs, cfg.workers, progress, executor)
+    outputs = grid.run_grid(jobs, cfg.workers, progress, executor, checkpoint)
     results: list[dict] = []
     compute: dict[str, dict] = {}
     described: dict[str, dict] = {}

@@ -180,12 +180,14 @@ def run_grid(
     workers: int,
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
+    checkpoint=None,
 ) -> list:
     """Run ``jobs`` — (unique key, top-level function, arguments) — on ``executor`` (default:
     :class:`rehabctl.engine.LocalExecutor` with ``workers`` processes; ``workers == 1`` runs
-    in this process) and return their results in order."""
+    in this process) and return their results in order; finished jobs are kept in the folder
+    ``checkpoint`` if given (a restarted run loads them)."""
     tasks = [Task(key, fn, args) for key, fn, args in jobs]
     if executor is not None:
-        return executor.map(tasks, progress=progress)
+        return executor.map(tasks, progress=progress, checkpoint=checkpoint)
     with LocalExecutor(max(1, min(int(workers), len(tasks) or 1))) as ex:
-        return ex.map(tasks, progress=progress)
+        return ex.map(tasks, progress=progress, checkpoint=checkpoint)
