@@ -49,7 +49,8 @@ def live(tmp_path_factory):
             ),
         )
         page.goto(app.url)
-        assert wait_for(lambda: app.driver is not None, 20.0), "the page never connected"
+        # generous: on a loaded 2-core machine Chromium takes tens of seconds to load the page
+        assert wait_for(lambda: app.driver is not None, 90.0), "the page never connected"
         page.locator("button:visible", has_text="Start").first.wait_for(timeout=60_000)
         yield {"app": app, "loop": loop, "page": page, "ctx": ctx, "external": external, "out": out}
         ctx.close()
