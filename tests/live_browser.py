@@ -45,9 +45,10 @@ def click_button(page, label: str) -> None:
 def select(page, label: str, option: str) -> None:
     """Choose ``option`` in the viser dropdown labelled ``label``."""
     box = page.locator(f"label:text-is('{label}')").first
-    target = box.get_attribute("for")
-    page.locator(f"[id='{target}']").click(force=True)
-    page.get_by_role("option", name=option, exact=True).click(force=True)
+    target = box.get_attribute("for", timeout=90_000)
+    # long timeouts: on a loaded 2-core machine the page's software WebGL can hold the renderer
+    page.locator(f"[id='{target}']").click(force=True, timeout=90_000)
+    page.get_by_role("option", name=option, exact=True).click(force=True, timeout=90_000)
 
 
 def set_number(page, label: str, value: str) -> None:
