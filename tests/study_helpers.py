@@ -24,9 +24,11 @@ SMALL = {
 
 
 def small(**changes) -> dict:
-    d = {**SMALL, **changes}
-    d["conditions"] = [dict(c) for c in d["conditions"]]
-    return d
+    """A fresh copy of SMALL with ``changes``: deep, so a test may edit nested parts (a
+    condition's params) without leaking into the next test."""
+    import copy
+
+    return copy.deepcopy({**SMALL, **changes})
 
 
 def write(tmp_path: Path, spec: dict, name: str = "protocol.yaml") -> Path:

@@ -20,6 +20,7 @@ from rehabctl import constraints
 from rehabctl.control import baselines as bl
 from rehabctl.errors import ParameterError
 from rehabctl.safety import SafetyConfig
+from rehabctl.safety.events import N_KERNEL_KINDS
 from rehabctl.sim.intents import LineIntent, Ramped, SphereIntent, sample
 from rehabctl.sim.operator import BandLimitedNoise, EllipseIntent, ImpedanceOperator
 from rehabctl.sim.safe_loop import DriveOperator, SafeLoop
@@ -70,7 +71,9 @@ def test_without_binding_limits_the_loop_is_the_controllers_own(vcac, operator):
     np.testing.assert_allclose(tr.theta, ref.theta, atol=1e-12)
     np.testing.assert_allclose(tr.u, ref.u, atol=1e-9)
     assert tr.events["events"] == 0
-    assert tr.flags.shape == (3000, 42)
+    # one latched bit and one count per kind of safety event
+    assert tr.flags.shape == (3000, 2 * N_KERNEL_KINDS)
+    assert not tr.flags.any()
 
 
 def test_the_limiter_bounds_every_controller(operator):
