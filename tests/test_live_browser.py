@@ -48,9 +48,11 @@ def live(tmp_path_factory):
                 else None
             ),
         )
-        page.goto(app.url)
-        assert wait_for(lambda: app.driver is not None, 20.0), "the page never connected"
-        page.locator("button:visible", has_text="Start").first.wait_for(timeout=60_000)
+        # readiness waits, not timed checks: a cold Chromium's first page load was measured at
+        # 55 s with the machine's load average at 19 (8–11 s at 10–17)
+        page.goto(app.url, timeout=180_000)
+        assert wait_for(lambda: app.driver is not None, 120.0), "the page never connected"
+        page.locator("button:visible", has_text="Start").first.wait_for(timeout=180_000)
         yield {"app": app, "loop": loop, "page": page, "ctx": ctx, "external": external, "out": out}
         ctx.close()
     app.close()
