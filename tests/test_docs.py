@@ -31,7 +31,16 @@ def site(tmp_path_factory) -> Path:
 
 
 def test_docs_build_strict_with_the_api_reference(site):
-    for page in ("index", "math", "defaults", "models", "reproductions", "kernels", "safety"):
+    for page in (
+        "index",
+        "math",
+        "defaults",
+        "models",
+        "reproductions",
+        "kernels",
+        "safety",
+        "hardening",
+    ):
         assert (site / page / "index.html").exists() or (site / f"{page}.html").exists(), page
     api = (site / "api" / "control" / "index.html").read_text()
     assert "VirtualConstraintController" in api  # generated from the docstrings

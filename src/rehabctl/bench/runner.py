@@ -106,6 +106,8 @@ def run_case(case: Case, quick: bool = False) -> dict:
         "k": ctrl.k,
         "backend": ctrl.backend,
         "instructions": int(f.n_instructions()),
+        # the path the compiled step takes where the escape and the speed rule are 0
+        "instructions_fast": None if k.spec.fast is None else int(k.spec.fast.n_instructions()),
         "c_ns": c_ns,
         "python_kernel_ns": py_kernel,
         "python_step_ns": py_step,
@@ -137,3 +139,22 @@ def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
 def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
     names = cases or list(CASES)
     return [run_case(CASES[name](), quick=quick) for name in names]
+
+
+#: (case, its reference case): the cost of the escape and the speed rule (issue: ≤ 10 %)
+OVERHEADS = (("ellipse", "ellipse-no-rules"),)
+
+
+def overheads(results: list[dict]) -> list[dict]:
+    """Same-run ratios case/reference − 1 of the C and Python-step times, where both ran."""
+    by = {r["case"]: r for r in results}
+    out = []
+    for case, ref in OVERHEADS:
+        if case in by and ref in by:
+            a, b = by[case], by[ref]
+            row = {"case": case, "reference": ref}
+            for key in ("c_ns", "python_step_ns"):
+                if a.get(key) and b.get(key):
+                    row[key.removesuffix("_ns") + "_overhead"] = a[key] / b[key] - 1.0
+            out.append(row)
+    return out

@@ -1,9 +1,11 @@
 """Reproductions of the papers' experiments: data (parameters, seeds) plus one function each.
 
 Each entry module exposes ``NAME``, ``default_config(seed, robot)``, ``n_trials(config)`` and
-``run(config, progress) -> ExperimentResult``; the registry below is what ``rehabctl reproduce``
-runs. For the two experiments with a robot-in-the-loop variant the entry is the robot module,
-which imports the virtual one (the virtual modules never import the robot ones).
+``run(config, progress, executor, checkpoint) -> ExperimentResult`` (its sweeps — grids and the
+seed studies — run on the :mod:`rehabctl.engine` executor, finished tasks checkpointed in the
+folder ``checkpoint``); the registry below is what ``rehabctl reproduce`` runs. For the two
+experiments with a robot-in-the-loop variant the entry is the robot module, which imports the
+virtual one (the virtual modules never import the robot ones).
 """
 
 from . import (
@@ -13,7 +15,15 @@ from . import (
     vcac_bimanual_exo,
     vcac_ellipse_robot,
 )
-from .results import Claim, ClaimOverSeeds, ExperimentResult, Source, write, write_index
+from .results import (
+    Claim,
+    ClaimOverSeeds,
+    ExperimentResult,
+    Source,
+    run_experiment,
+    write,
+    write_index,
+)
 
 REGISTRY = {
     vcac_ellipse_robot.NAME: vcac_ellipse_robot,
@@ -29,6 +39,7 @@ __all__ = [
     "ClaimOverSeeds",
     "ExperimentResult",
     "Source",
+    "run_experiment",
     "write",
     "write_index",
 ]

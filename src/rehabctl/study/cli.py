@@ -22,6 +22,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
+from .. import cli_checks as check
 from ..errors import ParameterError
 from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console
 
@@ -29,8 +30,23 @@ study_app = typer.Typer(
     help="User studies: protocols, participants, questionnaires, reports.", no_args_is_help=True
 )
 
+
+def _protocol(source: str) -> str:
+    """A protocol that loads and validates (a file or a preset), checked while parsing."""
+    from .protocol import load
+
+    try:
+        load(source)
+    except ParameterError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    return source
+
+
 ProtocolArg = Annotated[
-    str, typer.Argument(help="A protocol file (.yaml, .yml, .json) or a preset name.")
+    str,
+    typer.Argument(
+        help="A protocol file (.yaml, .yml, .json) or a preset name.", callback=_protocol
+    ),
 ]
 
 
@@ -61,7 +77,9 @@ def study_presets() -> None:
 @clean_errors
 def study_check(
     protocol: ProtocolArg,
-    participants: Annotated[int, typer.Option(help="Show the orders of this many.")] = 6,
+    participants: Annotated[
+        int, typer.Option(help="Show the orders of this many.", callback=check.positive)
+    ] = 6,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -118,11 +136,42 @@ def study_run(
         ),
     ] = False,
     seed: Annotated[
-        int | None, typer.Option(help="Virtual participant's seed (default: from the code).")
+        int | None,
+        typer.Option(
+            help="Virtual participant's seed (default: from the code).",
+            callback=check.non_negative,
+        ),
     ] = None,
-    robot: Annotated[
-        bool, typer.Option("--robot/--virtual-loop", help="Panda in MuJoCo (fixture).")
+    live: Annotated[
+        bool,
+        typer.Option(
+            "--live",
+            help="A person in the live app (the page of `rehabctl live`): their laps are the "
+            "repetitions, the questionnaire is asked on the page.",
+        ),
     ] = False,
+    robot: Annotated[
+        str | None,
+        typer.Option(
+            "--robot",
+            help="With --live: the live app's robot (panda, ur10, point; default panda). "
+            "Without: 'panda' runs the simulated movement on the Franka Panda in MuJoCo "
+            "(default: the virtual loop).",
+        ),
+    ] = None,
+    host: Annotated[str, typer.Option(help="With --live: address to serve on.")] = "127.0.0.1",
+    port: Annotated[
+        int,
+        typer.Option(help="With --live: port (0: any free port).", callback=check.within(0, 65535)),
+    ] = 8080,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            help="With --live: the live run's results folder (results/live/<time>).",
+            callback=check.output_folder,
+        ),
+    ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
@@ -135,9 +184,17 @@ def study_run(
     from .store import StudyStore
     from .virtual import VirtualParticipant
 
+    if live:
+        _check_live_options(virtual, robot, port, out)
+        return _run_live(protocol, participant, robot or "panda", host, port, out, db, series_dir)
+    if robot not in (None, "panda"):
+        raise ParameterError(
+            f"'--robot' without --live must be 'panda' (the Franka Panda in MuJoCo) or left "
+            f"out (the virtual loop), got {robot!r}"
+        )
     with _open(db, series_dir) as store:
         p, text, exercises = _bound(store, protocol)
-        runtimes = condition_runtimes(exercises, robot)
+        runtimes = condition_runtimes(exercises, robot == "panda")
         store.check_writable()
         vp = VirtualParticipant.sample(_participant_seed(participant, seed), p.virtual)
         studies = StudyStore(store)
@@ -151,31 +208,7 @@ def study_run(
         done = sum(1 for r in studies.runs(part.id) if r.status == "answered")
         total = len(part.order) * p.repetitions
 
-        def line(ev) -> None:
-            if ev.kind == "repetition":
-                m = ev.measures
-                console.print(
-                    f"{participant} {ev.condition} (condition {ev.position + 1}/"
-                    f"{len(part.order)}): repetition {ev.index + 1}/{p.repetitions} recorded, "
-                    f"RMS deviation {m['rms_deviation_m'] * 1e3:.1f} mm",
-                    highlight=False,
-                    markup=False,
-                )
-            elif ev.kind == "answered":
-                console.print(
-                    f"{participant} {ev.condition}: "
-                    + ", ".join(f"{k} {v:g}" for k, v in ev.answers.items()),
-                    highlight=False,
-                    markup=False,
-                )
-            elif ev.kind == "aborted":
-                console.print(
-                    f"{participant} {ev.condition}: an interrupted attempt was given up (its "
-                    "repetitions are kept); running the condition again",
-                    highlight=False,
-                    markup=False,
-                )
-
+        line = _lines(participant, part, p)
         if not virtual:  # a person answers at the terminal: plain lines, no live display
             run_participant(studies, p, part, source, respondent, line)
         else:
@@ -201,12 +234,117 @@ def study_run(
     )
 
 
+def _lines(participant: str, part, p):
+    """Plain progress lines (a person's run: no live display around their input)."""
+
+    def line(ev) -> None:
+        if ev.kind == "repetition":
+            m = ev.measures
+            console.print(
+                f"{participant} {ev.condition} (condition {ev.position + 1}/"
+                f"{len(part.order)}): repetition {ev.index + 1}/{p.repetitions} recorded, "
+                f"RMS deviation {m['rms_deviation_m'] * 1e3:.1f} mm",
+                highlight=False,
+                markup=False,
+            )
+        elif ev.kind == "answered":
+            console.print(
+                f"{participant} {ev.condition}: "
+                + ", ".join(f"{k} {v:g}" for k, v in ev.answers.items()),
+                highlight=False,
+                markup=False,
+            )
+        elif ev.kind == "aborted":
+            console.print(
+                f"{participant} {ev.condition}: an interrupted attempt was given up (its "
+                "repetitions are kept); running the condition again",
+                highlight=False,
+                markup=False,
+            )
+
+    return line
+
+
+def _check_live_options(virtual: bool, robot: str | None, port: int, out: Path | None) -> None:
+    from ..devices import ROBOTS
+
+    if virtual:
+        raise ParameterError(
+            "'--live' records a person in the live app; a virtual participant runs without it"
+        )
+    if robot is not None and robot not in ROBOTS:
+        raise ParameterError(f"'--robot' must be one of {', '.join(ROBOTS)}, got {robot!r}")
+    if not 0 <= port <= 65535:
+        raise ParameterError(f"'--port' must be in [0, 65535], got {port}")
+    if out is not None and out.exists() and not out.is_dir():
+        raise ParameterError(f"'--out' {str(out)!r} is a file, expected a folder")
+
+
+def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> None:
+    """``study run --live``: checks (nothing written on bad input), the live app, the
+    participant's conditions on its page (docs/study.md, "Running")."""
+    from ..live.controller import LiveConfig
+    from .live import check_live, place, run_live
+    from .respondents import StudyStopped
+    from .store import StudyStore
+
+    cfg = LiveConfig()
+    with _open(db, series_dir) as store:
+        p, text, exercises = _bound(store, protocol)
+        check_live(exercises, cfg.kappa, cfg.fixture_max_force)
+        store.check_writable()
+        studies = StudyStore(store)
+        from ..live.app import LiveApp, default_out
+        from ..live.loop import LoopProcess
+
+        console.print(f"starting the {robot} loop (building kernels on first use)…")
+        loop = LoopProcess(robot, cfg=cfg)
+        app = None
+        try:
+            app = LiveApp(loop, host, port, out or default_out(robot))
+            path = next(iter(exercises.values())).arc_path
+            place(path, loop.home_grip, loop.center, cfg.workspace_half)  # before enrolling
+            part = studies.enrol(
+                p, participant, exercises, virtual=False, model={"live": robot}, source=text
+            )
+            console.print(
+                f"study {p.study}, participant {participant}: open {app.url} — the page "
+                "steps through the conditions (Ctrl-C here stops too)",
+                highlight=False,
+                markup=False,
+            )
+            try:
+                run_live(studies, p, part, app, exercises, _lines(participant, part, p))
+            except StudyStopped as exc:
+                console.print(
+                    f"stopped: {exc}; run the same command again to resume",
+                    highlight=False,
+                    markup=False,
+                )
+                raise typer.Exit(1) from None
+        finally:
+            if app is not None:
+                rec = app.close()
+                console.print(f"live run recorded → {rec}", highlight=False, markup=False)
+            else:
+                loop.close()
+    console.print(
+        f"participant [bold]{participant}[/] complete: {len(part.order)} conditions of study "
+        f"{p.study} → `rehabctl study report {p.study}`"
+    )
+
+
 @study_app.command("simulate")
 @clean_errors
 def study_simulate(
     protocol: ProtocolArg,
-    participants: Annotated[int, typer.Option("--participants", help="Virtual participants.")] = 10,
-    seed: Annotated[int, typer.Option(help="Root seed of the participants.")] = 0,
+    participants: Annotated[
+        int,
+        typer.Option("--participants", help="Virtual participants.", callback=check.positive),
+    ] = 10,
+    seed: Annotated[
+        int, typer.Option(help="Root seed of the participants.", callback=check.non_negative)
+    ] = 0,
     robot: Annotated[
         bool, typer.Option("--robot/--virtual-loop", help="Panda in MuJoCo (fixture).")
     ] = False,
@@ -224,8 +362,6 @@ def study_simulate(
     from .runner import simulate_participants
     from .store import StudyStore
 
-    if participants < 1:
-        raise ParameterError(f"'--participants' must be >= 1, got {participants}")
     executor = executor_from_options(engine, address, workers)
     with executor, _open(db, series_dir) as store:
         p, text, exercises = _bound(store, protocol)
@@ -308,7 +444,10 @@ def study_list(db: DbOpt = None, series_dir: SeriesOpt = None) -> None:
 @clean_errors
 def study_report_cmd(
     study: Annotated[str, typer.Argument(help="Study name.")],
-    out: Annotated[Path | None, typer.Option("--out", help="Folder (default study-NAME).")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Folder (default study-NAME).", callback=check.output_folder),
+    ] = None,
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
