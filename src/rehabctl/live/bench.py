@@ -214,8 +214,13 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
                 if np.linalg.norm(np.array(vals) * 1e-3 - x0) > MOVED_M:
                     t_display = t_ms / 1e3
                     break
-            if t_display is None or not shown:
-                skipped.append("the moved handle was not displayed")
+            if not shown:
+                skipped.append(f"no scene update held the moved handle ({robot})")
+                continue
+            if t_display is None:
+                skipped.append(
+                    f"the browser's read-out never showed the moved handle ({len(read)} changes)"
+                )
                 continue
             t_read, t_sent = shown[0]
             recv = [t for _, t in app.drag_log if t >= t0 - 0.5]
