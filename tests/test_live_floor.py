@@ -43,8 +43,10 @@ def test_the_floor_loop_runs_its_periods():
     finally:
         fp.close()
     assert r["finished"]
-    # 1000 cycles, one period less than cycles; a missed period (re-anchored) drops a few
-    assert 900 <= r["periods"] + r["missed"] <= 1000
+    # 1000 cycles: every cycle after the first measures one period, late or not; a missed
+    # deadline re-anchors the schedule (counted in "missed") without dropping a cycle
+    assert r["periods"] == 999
+    assert 0 <= r["missed"] <= r["periods"]
     assert 0.0 <= r["p50_ms"] <= r["p99_ms"] <= r["max_ms"] + 1e-3
 
 
