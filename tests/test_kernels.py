@@ -94,11 +94,22 @@ int main(void) {
 
 
 @needs_cc
-def test_exported_c_compiles_standalone_and_matches_python(tmp_path):
+@pytest.mark.parametrize("fast_paths", [True, False])
+@pytest.mark.parametrize(
+    "theta",
+    [
+        pytest.param([-0.21, -0.44, 0.02], id="near-the-ellipse"),
+        # the centre: ∇h = 0, the escape acts — the fast path's flag sends it to the full graph
+        pytest.param([0.0, -0.45, 0.0], id="critical-point"),
+    ],
+)
+def test_exported_c_compiles_standalone_and_matches_python(tmp_path, fast_paths, theta):
     ctrl = ellipse_controller(max_correction=200.0)
-    c_file, h_file = ctrl.export_c(tmp_path, "vcac_ellipse")
+    c_file, h_file = ctrl.export_c(tmp_path, "vcac_ellipse", fast_paths=fast_paths)
     text = h_file.read_text()
     assert "VCAC_ELLIPSE_STEP_IN_TAU" in text and "Calling convention" in text
+    # straight-line export: the full step alone, no branch on the fast path's flag
+    assert ("vcac_ellipse_step_fast_casadi" in c_file.read_text()) == fast_paths
     (tmp_path / "main.c").write_text(_MAIN)
     exe = tmp_path / "main"
     cc = codegen._compiler()[0]
@@ -121,7 +132,7 @@ def test_exported_c_compiles_standalone_and_matches_python(tmp_path):
         check=True,
     )
     th, dth, tau = (
-        np.array([-0.21, -0.44, 0.02]),
+        np.array(theta),
         np.array([0.1, -0.2, 0.05]),
         np.array([5.0, -3.0, 2.0]),
     )
@@ -151,6 +162,12 @@ def test_export_cli(tmp_path):
     res = CliRunner().invoke(app, ["export", "ellipse", "--out", str(tmp_path), "--prefix", "ell"])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "ell.c").exists() and (tmp_path / "ell.h").exists()
+    assert "ell_step_fast_casadi" in (tmp_path / "ell.c").read_text()
+    res = CliRunner().invoke(
+        app, ["export", "ellipse", "--out", str(tmp_path), "--prefix", "sl", "--straight-line"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "sl_step_fast_casadi" not in (tmp_path / "sl.c").read_text()
     res = CliRunner().invoke(app, ["export", "no-such-thing", "--out", str(tmp_path)])
     assert res.exit_code != 0 and "unknown controller" in res.output
 

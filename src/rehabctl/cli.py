@@ -261,6 +261,14 @@ def export(
     prefix: Annotated[
         str, typer.Option(help="C symbol prefix and file name.", callback=check.c_identifier)
     ] = "vcac",
+    fast_paths: Annotated[
+        bool,
+        typer.Option(
+            "--fast-paths/--straight-line",
+            help="Skip the rare branches where they are zero (cheaper median), or evaluate "
+            "everything on every call (the same cost on every call: for a worst-case budget).",
+        ),
+    ] = True,
 ) -> None:
     """Write a controller's kernels as a dependency-free C99 .c/.h pair.
 
@@ -268,7 +276,15 @@ def export(
     vector (defaults in PREFIX_params) and caller-owned work memory; no allocation.
     """
     ctrl = _load_controller(controller)
-    c, h = ctrl.export_c(out, prefix)
+    import inspect
+
+    # controllers without fast paths export straight-line code anyway: no choice to pass on
+    kw = (
+        {"fast_paths": fast_paths}
+        if "fast_paths" in inspect.signature(ctrl.export_c).parameters
+        else {}
+    )
+    c, h = ctrl.export_c(out, prefix, **kw)
     console.print(f"wrote [bold]{c}[/] and [bold]{h}[/] ({ctrl!r})")
 
 

@@ -717,10 +717,12 @@ class VirtualConstraintController:
         ``transversal_force``) for zero-copy loops: write ``inputs``, call, read ``outputs``."""
         return self._lib[name]
 
-    def export_c(self, directory: str, prefix: str = "vcac") -> tuple:
+    def export_c(self, directory: str, prefix: str = "vcac", fast_paths: bool = True) -> tuple:
         """Write ``prefix.c``/``prefix.h``: this controller's kernels as dependency-free C99.
 
         The current parameters become ``prefix_params``; γ is the ``gamma`` input port.
+        ``fast_paths=False``: the step without its fast path (the escape and the speed rule
+        always evaluated), so every call costs the same (:func:`rehabctl.kernels.export_c`).
         """
         sl = self._slices
         note = (
@@ -732,7 +734,7 @@ class VirtualConstraintController:
             + f"\nlimits = ({', '.join(LIMITS)})."
         )
         specs = [k.spec for k in self._lib.kernels.values()]
-        return export_c(specs, directory, prefix, self._lib.params, note)
+        return export_c(specs, directory, prefix, self._lib.params, note, fast_paths)
 
     def __repr__(self) -> str:
         return (

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import hashlib
 import os
 import shutil
@@ -730,13 +731,20 @@ def export_c(
     prefix: str,
     params: NDArray | None = None,
     note: str = "",
+    fast_paths: bool = True,
 ) -> tuple[Path, Path]:
     """Write ``prefix.c`` and ``prefix.h``: the kernels as dependency-free C99.
 
     ``params`` (optional) is written as ``const double prefix_params[]`` for convenience.
+    ``fast_paths=False`` writes each kernel that has a fast path (:attr:`KernelSpec.fast`) as
+    its full graph alone: the same numbers, no data-dependent branch, so every call costs the
+    same — for a real-time loop that budgets the worst case rather than the median (the rare
+    calls that take the full graph after the fast one run from cold caches; docs: Kernels).
     """
     if not prefix.isidentifier():
         raise KernelError(f"'prefix' must be a C identifier, got {prefix!r}")
+    if not fast_paths:
+        specs = [s if s.fast is None else dataclasses.replace(s, fast=None) for s in specs]
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     h = out / f"{prefix}.h"
