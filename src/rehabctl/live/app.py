@@ -47,7 +47,17 @@ PLOT_SECONDS = 10.0
 PLOT_RATE = 25  # Hz of the plotted samples (250 points per series: light for the browser)
 TEACH_RATE = 100  # Hz of the taught samples
 ARROW_M_PER_N = 0.004
-_SCALES = {"x": {"time": False, "auto": True}, "y": {"auto": True}}
+
+
+def _scales(lo: float, hi: float) -> dict:
+    """uPlot scales: x auto; y auto but spanning at least [lo, hi] (uPlot's soft range,
+    mode 2), so a trace that is flat near 0 — the deviation at γ = 1 is ~1e-6 mm — is drawn
+    on a readable axis instead of one zoomed into rounding noise with every tick labelled 0."""
+    soft = lambda v: {"pad": 0.1, "soft": v, "mode": 2}  # noqa: E731
+    return {
+        "x": {"time": False, "auto": True},
+        "y": {"auto": True, "range": {"min": soft(lo), "max": soft(hi)}},
+    }
 
 
 class LiveApp:
@@ -236,7 +246,7 @@ class LiveApp:
             ),
             title="Deviation from Ω / the path",
             aspect=2.0,
-            scales=_SCALES,
+            scales=_scales(0.0, 1.0),  # mm
         )
         self.plot_force = gui.add_uplot(
             (empty, empty, empty),
@@ -247,7 +257,7 @@ class LiveApp:
             ),
             title="Measured hand force",
             aspect=2.0,
-            scales=_SCALES,
+            scales=_scales(-1.0, 1.0),  # N
         )
         self.plot_gamma = gui.add_uplot(
             (empty, empty),
@@ -257,7 +267,7 @@ class LiveApp:
             ),
             title="γ (VCAC) or χ [kN/m] (exercise)",
             aspect=2.5,
-            scales=_SCALES,
+            scales=_scales(0.0, 1.0),
         )
         self.timing_md = gui.add_markdown("loop timing: —")
         self.events_md = gui.add_markdown("safety events: —")
