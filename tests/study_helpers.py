@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import threading
 from pathlib import Path
 
@@ -26,8 +27,6 @@ SMALL = {
 def small(**changes) -> dict:
     """A fresh copy of SMALL with ``changes``: deep, so a test may edit nested parts (a
     condition's params) without leaking into the next test."""
-    import copy
-
     return copy.deepcopy({**SMALL, **changes})
 
 
@@ -64,8 +63,7 @@ LIVE = {
 
 
 def live_protocol(**changes) -> dict:
-    import copy
-
+    """A fresh (deep) copy of LIVE with ``changes``, as :func:`small`."""
     return copy.deepcopy({**LIVE, **changes})
 
 

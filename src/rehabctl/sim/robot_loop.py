@@ -41,7 +41,7 @@ from ..safety.events import N_KERNEL_KINDS
 from ..safety.filter import state_layout
 from .arm import TaskSpaceArm
 from .model_dynamics import ModelDynamics
-from .safe_loop import LoopTrace
+from .safe_loop import LoopTrace, drive_inputs, split_columns
 
 #: the per-cycle readings the kernel takes, in its input order (name, size)
 READINGS = (
@@ -222,19 +222,13 @@ class SafeRobotLoop:
         """
         th0 = vector("theta0", theta0, 3)
         steps = round(positive("duration", duration) / self.dt)
-        noise = np.asarray(noise, dtype=float)
-        if noise.shape != (steps, int(self.operator.noise_dim)):
-            raise ParameterError(
-                f"'noise' must have shape ({steps}, {self.operator.noise_dim}), got {noise.shape}"
-            )
+        t, w_all = drive_inputs(self.operator, noise, steps, self.dt, t0)
         self.sync_params()
         arm, k = self.arm, self._kernel
         arm.reset(th0)
         st = initial_state(self.safety, th0)
         x = k.inputs["x"]
         x[:] = np.concatenate([st, self.controller.initial_state(th0), arm.q_ref, arm.dq_ref])
-        t = t0 + np.arange(steps) * self.dt
-        w_all = np.column_stack([t, np.arange(steps, dtype=float), noise])
         y = np.zeros((steps, int(k.spec.outputs[3].size)))
         ins, outs = k.inputs, k.outputs
         w_in, x_out, y_out = ins["w"], outs["x"], outs["y"]
@@ -261,11 +255,7 @@ class SafeRobotLoop:
             data.ctrl[ctrl_ids] = tau_out
             data.xfrc_applied[handle, :3] = f_out
             mujoco.mj_step(model, data)
-        cols, off = {}, 0
-        for name, size in self._sizes:
-            cols[name] = y[:, off : off + size]
-            off += size
-        info = {name: cols["info"][:, j] for j, name in enumerate(self.info_names)}
+        cols, info = split_columns(y, self._sizes, self.info_names)
         log = EventLog(self.dt, capacity=1000)
         log.ingest(cols["flags"], 0)
         return RobotTrace(

@@ -109,6 +109,28 @@ class LoopTrace:
         return out
 
 
+def drive_inputs(operator, noise: NDArray, steps: int, dt: float, t0: float):
+    """The loops' per-cycle input rows w = (t, cycle index, operator data): (t, w).
+
+    ``noise`` must be the operator's data for every cycle, shape (steps, noise_dim)."""
+    noise = np.asarray(noise, dtype=float)
+    if noise.ndim != 2 or noise.shape != (steps, int(operator.noise_dim)):
+        raise ParameterError(
+            f"'noise' must have shape ({steps}, {operator.noise_dim}), got {noise.shape}"
+        )
+    t = t0 + np.arange(steps) * dt
+    return t, np.column_stack([t, np.arange(steps, dtype=float), noise])
+
+
+def split_columns(y: NDArray, sizes, info_names) -> tuple[dict, dict]:
+    """The loops' output rows cut into named column blocks, and the info block by name."""
+    cols, off = {}, 0
+    for name, size in sizes:
+        cols[name] = y[:, off : off + size]
+        off += size
+    return cols, {name: cols["info"][:, i] for i, name in enumerate(info_names)}
+
+
 class SafeLoop:
     """Operator → safety guard → controller → safety limiter, one rollout kernel (module doc).
 
@@ -247,13 +269,7 @@ class SafeLoop:
             if not hasattr(self.operator, "noise_sequence"):
                 raise ParameterError("this operator needs its per-cycle data as 'noise'")
             noise = self.operator.noise_sequence(steps, self.dt, seed)
-        noise = np.asarray(noise, dtype=float)
-        if noise.ndim != 2 or noise.shape != (steps, int(self.operator.noise_dim)):
-            raise ParameterError(
-                f"'noise' must have shape ({steps}, {self.operator.noise_dim}), got {noise.shape}"
-            )
-        t = t0 + np.arange(steps) * self.dt
-        w = np.column_stack([t, np.arange(steps, dtype=float), noise])
+        t, w = drive_inputs(self.operator, noise, steps, self.dt, t0)
         dth0 = np.zeros(n) if dtheta0 is None else vector("dtheta0", dtheta0, n)
         if self.safety is None:
             x0 = np.concatenate([th0, dth0, z])
@@ -264,11 +280,7 @@ class SafeLoop:
         y, status, x_end = self._kernel.rollout(x0, w)
         if status:
             raise NumericalError(f"the loop failed with status {status}")
-        cols, off = {}, 0
-        for name, size in self._sizes:
-            cols[name] = y[:, off : off + size]
-            off += size
-        info = {name: cols["info"][:, i] for i, name in enumerate(self.info_names)}
+        cols, info = split_columns(y, self._sizes, self.info_names)
         flags = cols["flags"] if self.safety is not None else None
         events = None
         if flags is not None:

@@ -217,19 +217,30 @@ def tunnel_continuity(cells: dict) -> Claim | None:
     )
 
 
-def crossing(cells: dict) -> Claim | None:
-    if "figure8/proxy" not in cells:
+def _crossing(cells: dict, prefix: str, key: str, text: str, source: Source) -> Claim | None:
+    """The proxy keeps its branch at the figure-eight's crossing (cells under ``prefix``)."""
+    if f"{prefix}figure8/proxy" not in cells:
         return None
     jumps = {
-        m: stat(cells, f"figure8/{m}", "branch_jumps", "mean")
+        m: stat(cells, f"{prefix}figure8/{m}", "branch_jumps", "mean")
         for m in ("proxy", "nearest-point", "tunnel")
     }
     return claim(
+        key,
+        text,
+        jumps["proxy"] == 0,
+        ", ".join(f"{m}: {_fmt(v, '', 1, 3)} jumps per trial" for m, v in jumps.items()),
+        source,
+    )
+
+
+def crossing(cells: dict) -> Claim | None:
+    return _crossing(
+        cells,
+        "",
         "crossing",
         "At the figure-eight's crossing the proxy keeps its branch (its point on the path is "
         "chosen by the parameter s, not the nearest point): no jump of s",
-        jumps["proxy"] == 0,
-        ", ".join(f"{m}: {_fmt(v, '', 1, 3)} jumps per trial" for m, v in jumps.items()),
         Source.own("the figure-eight's crossing (paper 002 §III)"),
     )
 
@@ -370,18 +381,12 @@ def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> 
 
 
 def crossing_robot(cells: dict) -> Claim | None:
-    if "robot/figure8/proxy" not in cells:
-        return None
-    jumps = {
-        m: stat(cells, f"robot/figure8/{m}", "branch_jumps", "mean")
-        for m in ("proxy", "nearest-point", "tunnel")
-    }
-    return claim(
+    return _crossing(
+        cells,
+        "robot/",
         "crossing_robot",
         "With the robot in the loop, too, the proxy keeps its branch at the figure-eight's "
         "crossing: no jump of s",
-        jumps["proxy"] == 0,
-        ", ".join(f"{m}: {_fmt(v, '', 1, 3)} jumps per trial" for m, v in jumps.items()),
         Source.own("the figure-eight's crossing (paper 002 §III), robot loop"),
     )
 
