@@ -21,19 +21,16 @@ def test_timing_from_a_known_histogram():
     assert (t["over_0.2ms"], t["over_1ms"], t["over_2ms"]) == (10, 10, 4)
 
 
-def test_calibrated_work_takes_about_the_time_asked():
+def test_calibration_scales_the_iterations_to_the_time_asked(monkeypatch):
+    """On a clock that advances 1 ms per reading, 1000 iterations take 1 ms: 1 µs each, so
+    2 ms of work is 2000 iterations (a fake clock: the machine's speed and load do not enter)."""
+    import itertools
     import time
 
-    from rehabctl.live.floor import _work
-
-    n = calibrate(2e-3)
-    cpu = []
-    for _ in range(5):
-        t0 = time.thread_time()  # CPU time: a preemption on a loaded machine does not count
-        _work(n)
-        cpu.append(time.thread_time() - t0)
-    # the right order of magnitude (a shared machine's caches and clocks vary by tens of %)
-    assert 0.5e-3 < float(np.median(cpu)) < 8e-3
+    clock = itertools.count(0.0, 1e-3)
+    monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
+    assert calibrate(2e-3) in (1999, 2000)  # int() of 2e-3 / (1e-3 / 1000) in floating point
+    assert calibrate(1e-9) == 1  # never zero work
 
 
 def test_the_floor_loop_runs_its_periods():

@@ -59,12 +59,11 @@ def test_hand_set_point_moves_the_robot(loop):
 
 def test_disconnect_trips_the_watchdog_within_the_bound(loop):
     loop.set_connected(False)
-    t0 = time.monotonic()
     assert wait(lambda: loop.snapshot()["watchdog"][0] == 1.0, 2.0)
     assert wait(lambda: mode(loop) == 2, 5.0)
-    # bound: noticed within one cycle, then at most stop_cycles of braking; the rest is the
-    # polling of this test on a shared machine (generous: 2 s)
-    assert time.monotonic() - t0 < loop.info["stop_cycles"] * 1e-3 + 2.0
+    # the bound, counted in the loop's own cycles (not this test's wall clock, which a loaded
+    # machine stretches): from the watchdog's stop request to rest within stop_cycles
+    assert 0 < loop.snapshot()["last_stop_cycles"][0] <= loop.info["stop_cycles"]
     loop.set_connected(True)
     loop.send("start")
     assert wait(lambda: mode(loop) == 0)
