@@ -54,13 +54,44 @@ def sparc_on_the_algorithms_grid(mag, n: int, fs: float) -> float:
 
 
 def min_jerk(T: float, A: float, fs: float):
-    t = np.arange(0.0, T + 1e-12, 1.0 / fs)
+    n = round(T * fs)  # sample intervals: N = n + 1 samples, v = 0 at both ends
+    t = np.arange(n + 1) / fs
     tau = t / T
     v = (A / T) * 30 * tau**2 * (1 - tau) ** 2
     return t, v
 
 
-LDLJ_MIN_JERK = -math.log(1024 / 5)  # T³/v_peak² ∫ v″² dt = 720/(30/16)² for any A, T
+# LDLJ of the continuous reach: v_peak = (A/T)·30/16, v″ = (A/T³)·60 q(τ), q = 1 − 6τ + 6τ²,
+# ∫₀¹ q² dτ = 1/5, so ∫₀ᵀ v″² dt = 720 A²/T⁵ and T³/v_peak² · 720 A²/T⁵ = 1024/5 for any A, T.
+LDLJ_MIN_JERK = -math.log(1024 / 5)
+
+
+def second_difference_sum(n: int) -> float:
+    """(1/n) Σ_{k=1}^{n−1} g(k/n)² / 3600 in closed form, g the second difference of the
+    sampled minimum-jerk speed divided by dt² and by A/T³.
+
+    The central second difference of the quartic p(τ) = 30τ²(1 − τ)² is exact up to its
+    fourth derivative: g = p″ + p⁗/(12n²) = 60(q + ε), ε = 1/n². Euler–Maclaurin is finite
+    for the quartic f = (q + ε)² (B₂ = 1/6, B₄ = −1/30, the end samples removed):
+    (1/n) Σ₁ⁿ⁻¹ f(k/n) = ∫f − (f(0) + f(1))/(2n) + (f′(1) − f′(0))/(12n²)
+    − (f‴(1) − f‴(0))/(720n⁴), with ∫f = 1/5 + ε² (∫q = 0), f(0) = f(1) = (1 + ε)²,
+    f′(1) − f′(0) = 24(1 + ε), f‴ = 6 q′ q″ = 72 q′ so f‴(1) − f‴(0) = 864.
+    """
+    e = 1.0 / n**2
+    return 0.2 + e**2 - (1 + e) ** 2 / n + 2 * (1 + e) / n**2 - 1.2 / n**4
+
+
+def peak_factor(n: int) -> float:
+    """max_k p(k/n) / p(1/2): 1 if the midpoint is a sample (n even), else the samples next
+    to it, τ = 1/2 ± 1/(2n), where τ(1 − τ) = (1 − 1/n²)/4."""
+    return 1.0 if n % 2 == 0 else (1 - 1 / n**2) ** 2
+
+
+def ldlj_sampled_min_jerk(n: int) -> float:
+    """The authors' LDLJ of a minimum-jerk reach sampled with n intervals, by hand: T = N/fs
+    = (n + 1)·dt, Σ‖Δ²v/dt²‖²·dt = (A²/T⁵)·3600·second_difference_sum(n), so
+    LDLJ = −ln( (1 + 1/n)³ · 1024 · second_difference_sum(n) / peak_factor(n)² )."""
+    return -math.log((1 + 1 / n) ** 3 * 1024 * second_difference_sum(n) / peak_factor(n) ** 2)
 
 
 # ----------------------------------------------------------------------------- smoothness
@@ -85,29 +116,72 @@ def test_sparc_of_a_minimum_jerk_reach_matches_its_closed_form_spectrum(T, fs):
     assert ms.sparc(v, fs) == pytest.approx(sparc_from_spectrum(mag), abs=1e-2)
 
 
-@pytest.mark.parametrize(("T", "fs"), [(0.8, 100.0), (1.0, 1000.0), (2.5, 100.0)])
-def test_ldlj_of_a_minimum_jerk_reach_is_minus_ln_1024_over_5(T, fs):
+@pytest.mark.parametrize(
+    ("T", "fs"), [(1.0, 100.0), (0.8, 100.0), (0.33, 100.0), (1.0, 1000.0), (2.5, 100.0)]
+)
+def test_ldlj_of_a_sampled_minimum_jerk_reach_equals_its_closed_form(T, fs):
     t, v = min_jerk(T, 0.25, fs)
+    n = round(T * fs)
     vel = np.column_stack([v * np.cos(0.3), v * np.sin(0.3), np.zeros_like(v)])  # straight
-    # the quintic spline reproduces the quartic speed exactly; the trapezoid rule on the
-    # 8× grid leaves a relative error < 1e-5 of the integral
-    assert ms.ldlj(t, vel) == pytest.approx(LDLJ_MIN_JERK, abs=1e-4)
+    got = ms.ldlj(t, vel)
+    # the sampled sequence by hand (exact: only floating-point rounding is left)
+    assert got == pytest.approx(ldlj_sampled_min_jerk(n), abs=1e-10)
+    # against the continuous −ln(1024/5): T = N/fs counts one interval more than the motion
+    # (+3/n in ln T³) and the second differences exist only at the n − 1 interior samples,
+    # leaving out the two half-weight end samples where v″² is largest (the integral loses
+    # (f(0) + f(1))/(2n)/∫f = 5/n): LDLJ = −ln(1024/5) − ln(1 + 3/n) − ln(1 − 5/n) + … =
+    # −ln(1024/5) + 2/n + O(1/n²); the O(1/n²) remainder is 4/n² for n even, ≈ 0 for n odd
+    assert got - LDLJ_MIN_JERK == pytest.approx(2 / n, abs=5 / n**2)
+    # speed or velocity vector: the same for a straight reach
+    assert ms.ldlj(t, v) == pytest.approx(got, abs=1e-12)
+    # the spline variant reproduces the quartic exactly; its v_peak is the sampled one and
+    # the trapezoid rule on the 8× grid (step h = 1/(8n) in τ) adds (h²/12)(f′(1) − f′(0))
+    # = 10h² relative to ∫f = 1/5 (the h⁴ term, 6h⁴, is < 1e-8)
+    h = 1 / (8 * n)
+    assert ms.ldlj_spline(t, vel) == pytest.approx(
+        LDLJ_MIN_JERK + 2 * math.log(peak_factor(n)) - math.log(1 + 10 * h**2), abs=1e-7
+    )
 
 
-def test_stop_and_go_is_less_smooth_by_both_measures():
-    # two minimum-jerk halves (T₁ = 0.5 s, A/2 each) with a 0.3 s stop between them
-    fs, T1, rest, A = 1000.0, 0.5, 0.3, 0.25
+def test_ldlj_equals_the_authors_published_example():
+    # the example in the reference code's documentation: a Gaussian speed profile
+    # exp(−5t²), t = −1 … 0.99 s at 100 Hz, has LDLJ −5.81636 (quoted to 5 decimals)
+    t = np.arange(-1.0, 1.0 - 1e-9, 0.01)
+    assert len(t) == 200
+    assert ms.ldlj(t, np.exp(-5 * t**2)) == pytest.approx(-5.81636, abs=5e-6)
+
+
+@pytest.mark.parametrize(("fs", "T1", "rest"), [(1000.0, 0.5, 0.3), (100.0, 0.37, 0.2)])
+def test_stop_and_go_is_less_smooth_by_both_measures(fs, T1, rest):
+    # two minimum-jerk sub-movements (T₁, A/2 each, in different directions) with a stop
+    A = 0.25
+    n, R = round(T1 * fs), round(rest * fs)
     _, v1 = min_jerk(T1, A / 2, fs)
-    v = np.r_[v1, np.zeros(round(rest * fs) - 1), v1]
-    t = np.arange(len(v)) / fs
-    T = t[-1]
-    # LDLJ by hand: ∫ v″² doubles, v_peak = 1.875 (A/2)/T₁, so
-    # LDLJ = −ln((T/T₁)³ · 2 · 1024/5)
-    expected_ldlj = -math.log((T / T1) ** 3 * 2 * 1024 / 5)
-    vel = np.column_stack([v, 0 * v, 0 * v])
-    assert ms.ldlj(t, vel) == pytest.approx(expected_ldlj, abs=2e-3)
+    u1, u2 = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.6, 0.8])
+    vel = np.vstack([np.outer(v1, u1), np.zeros((R - 1, 3)), np.outer(v1, u2)])
+    v = np.linalg.norm(vel, axis=1)
+    N = len(v)  # 2(n + 1) + R − 1: the second reach starts R intervals after the first ends
+    t = np.arange(N) / fs
+    # LDLJ by hand, sampled: each sub-movement's interior second differences as for one
+    # reach, (A/2)²/T₁⁵ · 3600 · second_difference_sum(n), plus, where v″ jumps from 0 to
+    # 60 (A/2)/T₁³ at a sub-movement's end next to the stop, one more second difference,
+    # v₁(dt)/dt² = ((A/2)/T₁³)·30(1 − 1/n)²: (A/2)²/T₁⁵ · 900(1 − 1/n)⁴/n each, twice.
+    # With T = N·dt, v_peak = 1.875 (A/2)/T₁ · peak_factor(n):
+    # LDLJ = −ln( (N/n)³ (2048 S(n) + 512 (1 − 1/n)⁴/n) / peak_factor(n)² )
+    s_n = second_difference_sum(n)
+    expected = -math.log(
+        (N / n) ** 3 * (2048 * s_n + 512 * (1 - 1 / n) ** 4 / n) / peak_factor(n) ** 2
+    )
+    assert ms.ldlj(t, vel) == pytest.approx(expected, abs=1e-10)
+    # continuous: ∫ v″² doubles over T = 2T₁ + rest: −ln(((2T₁ + rest)/T₁)³ · 2 · 1024/5);
+    # sampled, (N/n)³ = ((2T₁ + rest)/T₁)³(1 + 3/(2n + R) + …) and the bracket is
+    # 2048/5 (1 − 3.75/n + …), so the difference is 3.75/n − 3/(2n + R) + O(1/n²)
+    # (the remainder is 2.3/n² and −1.7/n² for these two cases)
+    continuous = -math.log(((2 * T1 + rest) / T1) ** 3 * 2 * 1024 / 5)
+    assert ms.ldlj(t, vel) - continuous == pytest.approx(3.75 / n - 3 / (2 * n + R), abs=3 / n**2)
+    assert ms.ldlj(t, vel) < LDLJ_MIN_JERK - 3.0
     # SPARC by hand: the spectrum of two shifted copies is V₁(ω)(1 + e^{−iω(T₁ + rest)})
-    shift = (len(v1) + round(rest * fs) - 1) / fs  # start of the second reach: T₁ + rest
+    shift = (n + R) / fs  # start of the second reach: T₁ + rest
 
     def mag(f):
         z = min_jerk_spectrum(np.asarray(f) * T1) * (
@@ -119,7 +193,6 @@ def test_stop_and_go_is_less_smooth_by_both_measures():
     assert got == pytest.approx(sparc_on_the_algorithms_grid(mag, len(v), fs), abs=1e-3)
     assert got == pytest.approx(sparc_from_spectrum(mag), abs=0.15)  # the algorithm's grid
     assert got < -1.403 - 1.0  # clearly less smooth than one reach
-    assert expected_ldlj < LDLJ_MIN_JERK - 3.0
 
 
 def test_noise_makes_a_reach_less_smooth(rng):
@@ -132,9 +205,33 @@ def test_noise_makes_a_reach_less_smooth(rng):
     n = signal.sosfiltfilt(sos, rng.normal(size=len(t) + 200))[100:-100]
     noisy = np.abs(v + 0.1 * v.max() * n / n.std())
     vel, vel_n = (np.column_stack([a, 0 * a, 0 * a]) for a in (v, noisy))
-    # margins far above the algorithms' resolution (1e-3): SPARC −1.40 → −1.8, LDLJ −5.3 → −10
+    # margins far above the algorithms' resolution (1e-3): SPARC −1.40 → −1.7, LDLJ −5.31 → −10.3
     assert ms.sparc(noisy, fs) < ms.sparc(v, fs) - 0.2
     assert ms.ldlj(t, vel_n) < ms.ldlj(t, vel) - 3.0
+
+
+def test_the_spline_variant_amplifies_white_noise_more_than_second_differences(rng):
+    # 1 s reach at 100 Hz, white velocity noise of 0.1 % of the peak speed on each axis.
+    # Second differences pass white noise's jerk energy with gain ∫₀^π (2 sin(ω/2))⁴ dω
+    # = 6π, an interpolating spline's second derivative closer to ∫₀^π ω⁴ dω = π⁵/5 (3.2×
+    # more; the quintic spline reaches 2.5× on long records, ≈ 3.5× on a 101-sample reach
+    # with its end conditions): LDLJ −5.30 → −7.6, the spline's −5.32 → −8.6
+    t, v = min_jerk(1.0, 0.25, 100.0)
+    vel = np.outer(v, [np.cos(0.3), np.sin(0.3), 0.0])
+    noisy = vel + 1e-3 * v.max() * rng.normal(size=vel.shape)
+    assert ms.ldlj(t, noisy) < ms.ldlj(t, vel) - 1.5
+    assert ms.ldlj_spline(t, noisy) < ms.ldlj(t, noisy) - 0.6
+
+
+def test_ldlj_rejects_a_velocity_that_does_not_match_t():
+    t = np.arange(100) / 100.0
+    with pytest.raises(ParameterError, match="'velocity'"):
+        ms.ldlj(t, np.ones((99, 3)))
+    with pytest.raises(ParameterError, match="'velocity'"):
+        ms.ldlj_spline(t, np.ones((100, 3, 1)))
+    with pytest.raises(ParameterError, match="'oversample'"):
+        ms.ldlj_spline(t, np.ones((100, 3)), oversample=0)
+    assert math.isnan(ms.ldlj(t, np.full((100, 3), np.nan)))
 
 
 def test_smoothness_of_no_motion_is_nan():

@@ -33,10 +33,12 @@ Measures (:func:`compute`; the references are in docs/sessions.md):
   the normalised Fourier magnitude spectrum V̂(ω) of the speed profile ‖ẋ(t)‖ (zero-padded to
   2^(⌈log₂N⌉+4) points), over [0, ω_c] with ω_c = min{ω_c^max, the last frequency where
   V̂ ≥ V̄}, ω_c^max = 10 Hz, V̄ = 0.05:  SPARC = −∫₀^ω_c √((1/ω_c)² + (dV̂/dω)²) dω;
-* LDLJ, log dimensionless jerk (Balasubramanian et al. 2015 eq. and Table 3 for position
-  data; Hogan & Sternad 2009): LDLJ = −ln( (T³ / v_peak²) ∫₀ᵀ ‖d³x/dt³‖² dt ), T the
-  duration, v_peak = max ‖ẋ‖; the jerk is the second derivative of the quintic interpolating
-  spline of ẋ (exact for polynomial motions of degree ≤ 6 such as a minimum-jerk reach);
+* LDLJ, log dimensionless jerk, as its authors compute it (Balasubramanian et al. 2015,
+  and their published reference code): from the velocity vector v (N samples at fs),
+  LDLJ = −ln( (T³ / v_peak²) ∫ ‖d²v/dt²‖² dt ) with T = N/fs, v_peak = max ‖v‖, the jerk by
+  second differences (v[k+1] − 2v[k] + v[k−1])·fs² and the integral as their sum of squares
+  times 1/fs (:func:`ldlj`). For a sampled minimum-jerk reach of n = T·fs intervals it is
+  −ln(1024/5) + 2/n + O(1/n²); :func:`ldlj_spline` is a variant for noise-free data only;
 * active participation: with along-path powers P = f·ṡ of the patient (f_patient_path),
   the controller (f_robot_path) and the assist (f_assist_path), and W⁺ = ∫ max(P, 0) dt the
   work each does to carry the exercise forward, participation = W_h⁺ / (W_h⁺ + W_r⁺ + W_a⁺)
@@ -167,15 +169,72 @@ def sparc(
     return float(-np.sum(np.sqrt((np.diff(f) / span) ** 2 + np.diff(mag) ** 2)))
 
 
-def ldlj(t: ArrayLike, velocity: ArrayLike, oversample: int = 8) -> float:
-    """LDLJ of a movement from its velocity (N, d) sampled at times t (module doc). The
-    integral of ‖jerk‖² uses the trapezoid rule on a grid ``oversample`` times finer."""
+def _velocity(t: ArrayLike, velocity: ArrayLike) -> tuple[NDArray, NDArray, float]:
     t = np.asarray(t, dtype=np.float64)
-    _uniform_rate(t)
+    fs = _uniform_rate(t)
     v = np.asarray(velocity, dtype=np.float64)
     if v.ndim == 1:
         v = v[:, None]
-    if v.shape[0] != len(t) or not np.all(np.isfinite(v)):
+    if v.ndim != 2 or v.shape[0] != len(t):
+        raise ParameterError(
+            f"'velocity' must have one row per sample of 't' ({len(t)}), got shape {v.shape}"
+        )
+    return t, v, fs
+
+
+def ldlj(t: ArrayLike, velocity: ArrayLike) -> float:
+    """LDLJ of a movement from its velocity, as the metric's authors compute it.
+
+    Balasubramanian, Melendez-Calderon, Roby-Brami & Burdet 2015 and their reference code:
+    T = N/fs (N samples), v_peak = max ‖v‖, jerk ≈ (v[k+1] − 2v[k] + v[k−1])·fs² at the N − 2
+    interior samples, ∫‖jerk‖² dt ≈ Σ‖jerk‖²/fs, LDLJ = −ln(T³/v_peak² · ∫‖jerk‖² dt).
+    Values are comparable with published ones; on smooth data the discretisation biases the
+    value by about +2/n for n = T·fs (+0.02 for a 1 s minimum-jerk reach at 100 Hz).
+
+    Args:
+        t: sample times (N ≥ 8,) [s], uniform step.
+        velocity: velocity (N, d) or speed (N,) [m/s]; the metric is the same for any d.
+
+    Returns:
+        LDLJ [-] (higher is smoother); NaN for a non-finite velocity or no motion.
+    """
+    _, v, fs = _velocity(t, velocity)
+    if not np.all(np.isfinite(v)):
+        return math.nan
+    v_peak = float(np.max(np.linalg.norm(v, axis=1)))
+    if not v_peak > 0.0:
+        return math.nan
+    T = len(v) / fs
+    jerk = np.diff(v, n=2, axis=0) * fs**2
+    integral = float(np.sum(jerk * jerk)) / fs
+    if not integral > 0.0:
+        return math.nan
+    return float(-math.log(T**3 / v_peak**2 * integral))
+
+
+def ldlj_spline(t: ArrayLike, velocity: ArrayLike, oversample: int = 8) -> float:
+    """LDLJ with the jerk from the quintic interpolating spline of the velocity.
+
+    Kept for one reason: on noise-free, simulated data it estimates the continuous-time
+    LDLJ without the sampling bias of :func:`ldlj` (exact for polynomial motions of degree
+    ≤ 6 such as a minimum-jerk reach; T = (N − 1)/fs, the span of the interpolant; the
+    integral by the trapezoid rule on a grid ``oversample`` times finer). It is not the
+    published metric: an interpolating spline's second derivative amplifies measurement
+    noise about 3× more than second differences do, so on recorded data it reads lower
+    than :func:`ldlj` and cannot be compared with published values.
+
+    Args:
+        t: sample times (N ≥ 8,) [s], uniform step.
+        velocity: velocity (N, d) or speed (N,) [m/s].
+        oversample: refinement of the integration grid (≥ 1).
+
+    Returns:
+        LDLJ [-]; NaN for a non-finite velocity or no motion.
+    """
+    t, v, _ = _velocity(t, velocity)
+    if isinstance(oversample, bool) or not isinstance(oversample, int) or oversample < 1:
+        raise ParameterError(f"'oversample' must be an integer >= 1, got {oversample!r}")
+    if not np.all(np.isfinite(v)):
         return math.nan
     v_peak = float(np.max(np.linalg.norm(v, axis=1)))
     if not v_peak > 0.0:
