@@ -42,6 +42,7 @@ from .errors import RehabctlError
 __all__ = [
     "OneLineErrors",
     "c_identifier",
+    "call_on_exit",
     "increasing",
     "input_file",
     "input_folder",
@@ -68,8 +69,28 @@ def fail(message: str, code: int = 2) -> None:
     sys.exit(code)
 
 
+_ON_EXIT: list[Callable[[], Any]] = []
+
+
+def call_on_exit(fn: Callable[[], Any]) -> None:
+    """Run ``fn`` when the running ``rehabctl`` command ends, however it ends (clean-up of
+    executors, servers). Registered here rather than on click's context: typer ≥ 0.20 runs
+    commands on its own copy of click, whose context stack the ``click`` package does not see."""
+    _ON_EXIT.append(fn)
+
+
+def _run_on_exit() -> None:
+    while _ON_EXIT:  # last registered, first closed
+        fn = _ON_EXIT.pop()
+        try:
+            fn()
+        except Exception as exc:  # a clean-up that fails must not hide the command's result
+            typer.echo(f"warning: clean-up failed: {_one_line(str(exc))}", err=True)
+
+
 class OneLineErrors(TyperGroup):
-    """A typer group whose user errors are one line on stderr, exit code 2 (module doc)."""
+    """A typer group whose user errors are one line on stderr, exit code 2 (module doc), and
+    whose clean-ups (:func:`call_on_exit`) run when a command ends."""
 
     def main(  # type: ignore[override]
         self,
@@ -80,13 +101,16 @@ class OneLineErrors(TyperGroup):
         **extra: Any,
     ) -> Any:
         try:
-            rv = super().main(
-                args=args,
-                prog_name=prog_name,
-                complete_var=complete_var,
-                standalone_mode=False,
-                **extra,
-            )
+            try:
+                rv = super().main(
+                    args=args,
+                    prog_name=prog_name,
+                    complete_var=complete_var,
+                    standalone_mode=False,
+                    **extra,
+                )
+            finally:
+                _run_on_exit()
         except _NoArgsIsHelp as exc:  # `rehabctl` alone: the help
             exc.show()
             code = exc.exit_code

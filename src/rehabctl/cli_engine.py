@@ -12,8 +12,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
-import click
 import typer
+
+from .cli_checks import call_on_exit
 
 EngineOpt = Annotated[
     str,
@@ -65,9 +66,7 @@ def executor_or_exit(engine: str, address: str | None, workers: int | None):
         line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         where = address or "a local cluster"
         raise fail(f"cannot start or reach Ray at {where}: {line}") from None
-    ctx = click.get_current_context(silent=True)
-    if ctx is not None:
-        ctx.call_on_close(ex.close)
+    call_on_exit(ex.close)
     return ex
 
 

@@ -341,7 +341,15 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
     fixed 0.2 ms of work) runs beside it, so both see the same load."""
     import os
 
-    from playwright.sync_api import sync_playwright
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:  # an extra: the benchmark drives the page in a real browser
+        from ..errors import ParameterError
+
+        raise ParameterError(
+            "the live benchmark drives the page in Chromium through Playwright: "
+            "pip install 'rehabctl[bench]' (and a Chromium, e.g. Debian's 'chromium')"
+        ) from None
 
     from .app import LiveApp, default_out
     from .floor import FloorProcess
