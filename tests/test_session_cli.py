@@ -36,6 +36,7 @@ def one_line_error(result, pattern: str) -> None:
 @pytest.fixture
 def db(tmp_path):
     url = f"sqlite:///{tmp_path / 'cli.db'}"
+    assert cli("db", "init", url).exit_code == 0
     assert cli("patient", "add", "P-001", "--side", "right", "--db", url).exit_code == 0
     return url
 
@@ -196,6 +197,7 @@ def test_kill_9_mid_session_loses_at_most_the_repetition_in_progress(tmp_path):
     repetition is there with its file and hash, the integrity check passes, and whatever the
     kill interrupted is reported (an orphan file or a partial write), not half-stored."""
     url = f"sqlite:///{tmp_path / 'k.db'}"
+    assert cli("db", "init", url).exit_code == 0
     assert cli("patient", "add", "P-009", "--db", url).exit_code == 0
     env = {**os.environ, "PYTHONPATH": str(SRC)}
     proc = subprocess.Popen(
@@ -317,3 +319,111 @@ def test_exercise_and_cohort_commands(db, tmp_path):
     assert r.exit_code == 0, r.stderr
     assert (tmp_path / "c" / "table.csv").read_text().startswith('"measure"')
     one_line_error(cli("cohort", "report", "--cohort", "nope", "--db", db), "unknown cohort")
+
+
+# ----------------------------------------------------------------------------- created on purpose
+READS = [
+    ("patient", "list"),
+    ("patient", "export", "P-001", "--out", "{tmp}/exp"),
+    ("exercise", "list"),
+    ("session", "list"),
+    ("session", "report", "1", "--out", "{tmp}/rep"),
+    ("session", "check"),
+    ("cohort", "report", "--out", "{tmp}/coh"),
+    ("cohort", "list"),
+    ("study", "status", "s"),
+    ("study", "list"),
+    ("study", "report", "s", "--out", "{tmp}/st"),
+]
+WRITES = [
+    ("patient", "add", "P-002"),
+    ("exercise", "add", "e2", "--kind", "vcac", "--ellipse", "0,-0.45,0.1,0.12"),
+    ("session", "run", "--patient", "P-001", "--exercise", "ellipse", "--repetitions", "1"),
+    ("cohort", "simulate", "--patients", "1", "--sessions", "1", "--workers", "1"),
+    ("study", "simulate", "paper002", "--participants", "1", "--workers", "1"),
+    ("study", "run", "paper002", "--participant", "V-1", "--virtual"),
+]
+
+
+@pytest.mark.parametrize("args", READS, ids=[" ".join(a[:2]) for a in READS])
+def test_a_command_that_reads_refuses_a_missing_database_and_creates_nothing(args, tmp_path):
+    missing = tmp_path / "missing.db"
+    r = cli(*[a.format(tmp=tmp_path) for a in args], "--db", missing)
+    one_line_error(r, f"database {missing} does not exist")
+    assert f"`rehabctl db init {missing}`" in r.stderr
+    assert list(tmp_path.iterdir()) == []  # no database, no series folder, no output folder
+
+
+@pytest.mark.parametrize("args", WRITES, ids=[" ".join(a[:2]) for a in WRITES])
+def test_a_command_that_writes_to_a_named_database_needs_it_to_exist(args, tmp_path):
+    missing = tmp_path / "typo.db"
+    one_line_error(cli(*args, "--db", missing), f"database {missing} does not exist")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_db_init_creates_a_database_once_and_never_a_folder(tmp_path):
+    url = f"sqlite:///{tmp_path / 'new.db'}"
+    r = cli("db", "init", url)
+    assert r.exit_code == 0 and f"database {tmp_path / 'new.db'} created" in r.stdout
+    with SessionStore.open(url, mode="read") as st:
+        assert st.schema_revision() is not None and st.patients() == []
+    assert cli("patient", "add", "P-1", "--db", url).exit_code == 0
+    r = cli("db", "init", url)  # a second time: left as it is
+    assert r.exit_code == 0 and "exists already" in r.stdout
+    assert counts(url) == (0, 0)
+    with SessionStore.open(url, mode="read") as st:
+        assert [p.code for p in st.patients()] == ["P-1"]
+    nested = tmp_path / "no-such-dir" / "s.db"
+    one_line_error(
+        cli("db", "init", f"sqlite:///{nested}"), f"folder {nested.parent} does not exist"
+    )
+    one_line_error(
+        cli("patient", "add", "P-1", "--db", nested), f"database {nested} does not exist"
+    )
+    assert not nested.parent.exists()
+
+
+def test_the_default_location_is_created_by_the_first_command_that_records(tmp_path, monkeypatch):
+    """No --db and no $REHABCTL_DB: the platformdirs location (here under $XDG_DATA_HOME),
+    folder and file, appears with the first write and not before."""
+    monkeypatch.delenv("REHABCTL_DB", raising=False)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    default = tmp_path / "xdg" / "rehabctl" / "rehabctl.db"
+    one_line_error(cli("session", "list"), f"no database yet at the default location {default}")
+    assert not (tmp_path / "xdg").exists()
+    r = cli("patient", "add", "P-1")
+    assert r.exit_code == 0, r.stderr
+    assert default.is_file()
+    r = cli("patient", "list")
+    assert r.exit_code == 0 and "1 patient" in r.stdout and "P-1" in r.stdout
+
+
+def test_a_database_named_by_the_environment_must_exist(tmp_path, monkeypatch):
+    monkeypatch.setenv("REHABCTL_DB", str(tmp_path / "env.db"))
+    one_line_error(cli("patient", "add", "P-1"), "check $REHABCTL_DB")
+    assert not (tmp_path / "env.db").exists()
+    assert cli("db", "init").exit_code == 0
+    assert cli("patient", "add", "P-1").exit_code == 0
+    assert (tmp_path / "env.db").is_file()
+
+
+def test_postgresql_a_missing_database_is_one_line_and_an_empty_one_is_initialised(postgres):
+    base = postgres.url.rsplit("/", 1)[0]
+    one_line_error(cli("session", "list", "--db", f"{base}/nosuch"), "does not exist on its server")
+    one_line_error(cli("patient", "add", "P-1", "--db", f"{base}/nosuch"), "does not exist")
+    one_line_error(cli("db", "init", f"{base}/nosuch"), "does not exist on its server")
+    url = postgres.create_database("empty_for_cli")
+    one_line_error(cli("session", "list", "--db", url), "holds no rehabctl tables yet")
+    from sqlalchemy import create_engine, inspect
+
+    engine = create_engine(url)
+    with engine.connect() as conn:
+        assert inspect(conn).get_table_names() == []  # the refused read wrote nothing
+    engine.dispose()
+    r = cli("db", "init", url)
+    assert r.exit_code == 0 and "created" in r.stdout, r.stderr
+    r = cli("session", "list", "--db", url)
+    assert r.exit_code == 0 and "0 sessions" in r.stdout
+    one_line_error(
+        cli("session", "list", "--db", "postgresql://u@127.0.0.1:9/x"), "cannot be reached"
+    )

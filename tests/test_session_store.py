@@ -7,7 +7,7 @@ import sqlite3
 
 import numpy as np
 import pytest
-from sqlalchemy import create_engine, text
+from sqlalchemy import create_engine, inspect, text
 
 from rehabctl.errors import NotFoundError, ParameterError, SchemaVersionError, StoreError
 from rehabctl.sessions.store import SessionStore, head_revision, normalise_url
@@ -41,6 +41,23 @@ def test_open_migrates_to_head_and_reopening_is_a_no_op(db_url, tmp_path):
         assert st.schema_revision() == head_revision() != "0001"  # 0002 added the study tables
     with SessionStore.open(db_url, series_dir=tmp_path) as st:
         assert st.schema_revision() == head_revision()
+        assert st.patients() == []
+
+
+def test_reading_refuses_a_database_without_tables_and_writes_none(db_url, tmp_path):
+    """mode="read" on an empty database (a PostgreSQL database just created, or an empty
+    SQLite file): NotFoundError, and no table — not even Alembic's — is created."""
+    if db_url.startswith("sqlite"):
+        (tmp_path / "sessions.db").write_bytes(b"")
+    with pytest.raises(NotFoundError, match="no rehabctl tables"):
+        SessionStore.open(db_url, series_dir=tmp_path, mode="read")
+    engine = create_engine(normalise_url(db_url))
+    with engine.connect() as conn:
+        assert inspect(conn).get_table_names() == []
+    engine.dispose()
+    with SessionStore.open(db_url, series_dir=tmp_path, mode="write") as st:  # gets the schema
+        assert st.schema_revision() == head_revision()
+    with SessionStore.open(db_url, series_dir=tmp_path, mode="read") as st:
         assert st.patients() == []
 
 
@@ -169,6 +186,25 @@ def test_sqlite_runs_in_wal_mode_with_foreign_keys(tmp_path):
             assert conn.execute(text("PRAGMA foreign_keys")).scalar() == 1
         assert st.integrity() == "ok"
         assert st.series_root == tmp_path / "a-series"
+
+
+def test_a_missing_sqlite_file_is_created_only_in_create_mode(tmp_path):
+    db = tmp_path / "new.db"
+    for mode in ("read", "write"):
+        with pytest.raises(NotFoundError, match=f"database {db} does not exist"):
+            SessionStore.open(db, mode=mode)
+        assert not db.exists()
+    with pytest.raises(ParameterError, match="'mode' must be one of read, write, create"):
+        SessionStore.open(db, mode="append")
+    nested = tmp_path / "a" / "b" / "new.db"
+    with pytest.raises(StoreError, match=f"folder {tmp_path / 'a' / 'b'} does not exist"):
+        SessionStore.open(nested, mode="create")
+    assert not (tmp_path / "a").exists()  # no folder is ever created for a named database
+    with SessionStore.open(db, mode="create") as st:
+        assert st.schema_revision() == head_revision()
+    assert db.is_file()
+    with pytest.raises(StoreError, match="is a folder"):
+        SessionStore.open(tmp_path, mode="read")
 
 
 def test_a_corrupted_sqlite_file_is_one_clear_error(tmp_path):

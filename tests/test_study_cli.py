@@ -37,9 +37,15 @@ def state(url):
     return len(studies), len(parts), runs, reps
 
 
+def new_db(tmp_path) -> str:
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    assert cli("db", "init", url).exit_code == 0
+    return url
+
+
 @pytest.fixture
 def setup(tmp_path):
-    return f"sqlite:///{tmp_path / 'study.db'}", write(tmp_path, small())
+    return new_db(tmp_path), write(tmp_path, small())
 
 
 ANSWERS = "2\n5\n3\n1\n"  # physical demand, performance, effort, frustration
@@ -67,7 +73,7 @@ def test_a_person_answers_on_the_terminal_and_a_bad_answer_loses_nothing(setup):
     status = cli("study", "status", "small", "--db", url)
     assert status.exit_code == 0 and "A ✓" in status.stdout and "B ✓" in status.stdout
     listed = cli("study", "list", "--db", url)
-    assert "small: two fixture conditions — 1 participants" in listed.stdout
+    assert "small: two fixture conditions — 1 participant, protocol" in listed.stdout
 
 
 def test_bad_protocols_stop_before_any_work(setup, tmp_path):
@@ -119,7 +125,7 @@ def test_check_and_presets(setup):
 def test_live_bad_input_is_refused_before_the_app_starts(tmp_path):
     """`study run --live`: options and protocols the live app cannot run → one line, exit
     2, nothing written, before any loop or page is started."""
-    url, proto = f"sqlite:///{tmp_path / 'study.db'}", write(tmp_path, small())
+    url, proto = new_db(tmp_path), write(tmp_path, small())
     run = ("study", "run", proto, "--participant", "P-40", "--db", url)
     one_line_error(cli(*run, "--live", "--virtual"), "'--live' records a person")
     one_line_error(cli(*run, "--live", "--robot", "kuka"), "'--robot' must be one of")
@@ -134,3 +140,16 @@ def test_live_bad_input_is_refused_before_the_app_starts(tmp_path):
     one_line_error(r, "the live app runs fixture exercises")
     assert "starting the" not in r.stdout  # refused before the loop was started
     assert state(url) == (0, 0, [], 0)
+
+
+def test_check_needs_no_database_for_a_built_in_exercise_and_creates_none(tmp_path):
+    missing = tmp_path / "none.db"
+    r = cli("study", "check", "paper002-latin", "--db", missing)
+    assert r.exit_code == 0, r.stderr
+    assert f"no database at {missing} (none was created)" in r.stdout
+    assert "participant 1: C1 → C2 → C6 → C3 → C5 → C4" in r.stdout
+    spec = small()
+    spec["exercise"] = "my-path"  # an exercise that only a database can hold
+    r = cli("study", "check", write(tmp_path, spec, "mine.yaml"), "--db", missing)
+    one_line_error(r, f"database {missing} does not exist")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.yaml"]

@@ -2,6 +2,12 @@
 
 Every command takes ``--db URL`` (default ``$REHABCTL_DB`` or SQLite in the user data
 directory) and ``--series-dir`` (where the Parquet series live for a non-SQLite database).
+
+Databases are created on purpose: a command that reads (``list``, ``report``, ``check``,
+``export``) refuses a database that does not exist, and creates nothing; a command that
+records creates the default location's database on first use, but a database named by
+``--db`` or ``$REHABCTL_DB`` must exist — ``rehabctl db init URL`` creates it (its folder must
+exist; a PostgreSQL database is created on its server, and gets the tables on first use).
 Bad input — an unknown patient or exercise, a corrupted, locked or too new database, a missing
 series file — is one line on stderr and exit code 2, before any work and with nothing written.
 """
@@ -30,7 +36,8 @@ DbOpt = Annotated[
     typer.Option(
         "--db",
         help="Database URL or SQLite file (default: $REHABCTL_DB or the user "
-        "data directory's rehabctl.db).",
+        "data directory's rehabctl.db). It must exist: `rehabctl db init URL` creates one "
+        "(only the default location is created on first use).",
         show_default=False,
     ),
 ]
@@ -53,6 +60,7 @@ session_app = typer.Typer(help="Therapy sessions: run, list, report, check.", no
 cohort_app = typer.Typer(
     help="Virtual-patient cohorts: simulate and compare.", no_args_is_help=True
 )
+db_app = typer.Typer(help="Session databases: create one on purpose.", no_args_is_help=True)
 
 
 def _sides() -> tuple[str, ...]:
@@ -62,11 +70,17 @@ def _sides() -> tuple[str, ...]:
 
 
 def register(app: typer.Typer) -> None:
-    """Add the four command groups to the main ``rehabctl`` app."""
+    """Add the five command groups to the main ``rehabctl`` app."""
     app.add_typer(patient_app, name="patient")
     app.add_typer(exercise_app, name="exercise")
     app.add_typer(session_app, name="session")
     app.add_typer(cohort_app, name="cohort")
+    app.add_typer(db_app, name="db")
+
+
+def counted(n: int, word: str) -> str:
+    """``"1 session"``, ``"3 sessions"``: a count with its noun in the right number."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def _fail(msg: str) -> None:
@@ -87,13 +101,41 @@ def clean_errors(fn):
     return wrapper
 
 
-@contextlib.contextmanager
-def _open(db: str | None, series_dir: Path | None, warn: bool = True):
-    """The store for one command; on success, one warning line if series files are orphaned,
-    partially written or missing (an interrupted session)."""
-    from .store import SessionStore
+def _missing(exc: NotFoundError, db: str | None) -> NotFoundError:
+    """The store's "no such database" with what to do about it, as the user gave it."""
+    import shlex
 
-    store = SessionStore.open(db, series_dir=series_dir)
+    from .store import describe_url, is_default_location
+
+    if is_default_location(db):
+        return NotFoundError(
+            f"no database yet at the default location {describe_url(None)}: `rehabctl db "
+            "init` creates it, as does the first command that records (e.g. `rehabctl patient "
+            "add`); or give --db for another database"
+        )
+    given = "$REHABCTL_DB" if db is None else "--db"
+    arg = "" if db is None else " " + shlex.quote(db)
+    return NotFoundError(f"{exc}: check {given}, or create it with `rehabctl db init{arg}`")
+
+
+def open_store(db: str | None, series_dir: Path | None = None, write: bool = False):
+    """The command's store: a command that reads (``write=False``) needs an existing database
+    with the rehabctl tables; one that records creates the default location's on first use
+    and needs any other to exist (``rehabctl db init``). Nothing is created when refused."""
+    from .store import SessionStore, is_default_location
+
+    mode = "read" if not write else "create" if is_default_location(db) else "write"
+    try:
+        return SessionStore.open(db, series_dir=series_dir, mode=mode)
+    except NotFoundError as exc:
+        raise _missing(exc, db) from None
+
+
+@contextlib.contextmanager
+def _open(db: str | None, series_dir: Path | None, warn: bool = True, write: bool = False):
+    """The store for one command (:func:`open_store`); on success, one warning line if series
+    files are orphaned, partially written or missing (an interrupted session)."""
+    store = open_store(db, series_dir, write)
     try:
         rep = store.consistency() if warn else None
         yield store
@@ -148,7 +190,7 @@ def patient_add(
         from ..sim.patient import VirtualPatient
 
         model = {"virtual": True, **VirtualPatient.sample(virtual_seed).describe()}
-    with _open(db, series_dir) as store:
+    with _open(db, series_dir, write=True) as store:
         p = store.add_patient(code, affected_side=side, notes=notes, model=model)
     console.print(f"patient [bold]{p.code}[/] added (id {p.id})")
 
@@ -163,7 +205,7 @@ def patient_list(db: DbOpt = None, series_dir: SeriesOpt = None) -> None:
     per = {}
     for s in sessions:
         per[s.patient] = per.get(s.patient, 0) + 1
-    t = Table(title=f"{len(pats)} patients")
+    t = Table(title=counted(len(pats), "patient"))
     for c in ("id", "code", "side", "virtual", "sessions", "notes"):
         t.add_column(c)
     for p in pats:
@@ -318,7 +360,7 @@ def exercise_add(
         channel=channel,
         description=description,
     )
-    with _open(db, series_dir) as store:
+    with _open(db, series_dir, write=True) as store:
         store.add_exercise(ex)
     console.print(
         f"exercise [bold]{name}[/] added ({kind}, adaptable: {', '.join(ex.bounds) or 'none'})"
@@ -393,7 +435,7 @@ def session_run(
     from .adaptation import AssistAsNeeded
     from .simulate import ExerciseRuntime, practice
 
-    with _open(db, series_dir) as store:
+    with _open(db, series_dir, write=True) as store:
         ex = store.exercise(exercise)
         vp = _virtual_patient(store, patient)
         if robot and ex.kind != "fixture":
@@ -458,7 +500,7 @@ def session_list(
     """List sessions (newest last)."""
     with _open(db, series_dir) as store:
         sessions = store.sessions(patient)
-    t = Table(title=f"{len(sessions)} sessions" + (f" of {patient}" if patient else ""))
+    t = Table(title=counted(len(sessions), "session") + (f" of {patient}" if patient else ""))
     for c in (
         "id",
         "patient",
@@ -528,6 +570,41 @@ def session_check(
         raise typer.Exit(2)
 
 
+# ----------------------------------------------------------------------------- databases
+@db_app.command("init")
+@clean_errors
+def db_init(
+    url: Annotated[
+        str | None,
+        typer.Argument(
+            help="SQLite file or URL, or postgresql://… (default: $REHABCTL_DB or the user "
+            "data directory's rehabctl.db).",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:
+    """Create a session database (a SQLite file whose folder exists, or the tables in an
+    existing PostgreSQL database). One that exists already is left as it is."""
+    from .store import SessionStore, describe_url
+
+    where = describe_url(url)
+    try:
+        store = SessionStore.open(url, mode="read")
+        verb = "exists already"
+    except NotFoundError:
+        store = SessionStore.open(url, mode="create")
+        verb = "created"
+    with store:
+        rev = store.schema_revision()
+        series = store.series_root
+    console.print(
+        f"database {where} {verb} (schema revision {rev}; series files in {series})",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
+
+
 # ----------------------------------------------------------------------------- cohorts
 @cohort_app.command("simulate")
 @clean_errors
@@ -576,7 +653,7 @@ def cohort_simulate(
 
     conds = list(CONDITIONS) if assistance == "both" else [assistance]
     executor = executor_from_options(engine, address, workers)
-    with executor, _open(db, series_dir) as store:
+    with executor, _open(db, series_dir, write=True) as store:
         ex = store.exercise(exercise)
         if robot and ex.kind != "fixture":
             raise ParameterError(f"'--robot' needs a fixture exercise; {ex.name!r} is {ex.kind}")

@@ -14,6 +14,11 @@ Storage rules:
 * URL: ``sqlite:///PATH`` (the default is ``rehabctl.db`` in the user data directory of
   :mod:`platformdirs`), ``postgresql://…`` (driven by psycopg 3), or ``$REHABCTL_DB``. A bare
   file path means SQLite.
+* Databases are created on purpose (``mode`` of :meth:`SessionStore.open`): ``"read"`` refuses
+  a database that does not exist or holds no rehabctl tables, ``"write"`` refuses one that does
+  not exist (an empty PostgreSQL database or SQLite file gets the schema), ``"create"`` creates
+  a missing SQLite file. No folder is ever created for a database, except the default
+  location's; a PostgreSQL database is never created (the server's owner creates it).
 * The schema is versioned by the Alembic migrations shipped in this package and upgraded on
   open; a database whose revision this code does not know (written by a newer rehabctl) is
   refused with :class:`~rehabctl.errors.SchemaVersionError` before anything is written.
@@ -150,6 +155,9 @@ class ConsistencyReport:
 
 
 # ----------------------------------------------------------------------------- helpers
+OPEN_MODES = ("read", "write", "create")
+
+
 def default_url() -> str:
     """``$REHABCTL_DB`` or SQLite ``rehabctl.db`` in the user data directory."""
     env = os.environ.get("REHABCTL_DB")
@@ -158,6 +166,53 @@ def default_url() -> str:
     import platformdirs
 
     return f"sqlite:///{Path(platformdirs.user_data_dir('rehabctl')) / 'rehabctl.db'}"
+
+
+def is_default_location(url: str | None) -> bool:
+    """Whether ``url`` means the default location: no URL given and no ``$REHABCTL_DB``."""
+    return url is None and not os.environ.get("REHABCTL_DB")
+
+
+def describe_url(url: str | None) -> str:
+    """The database as a user should read it in a message: a SQLite file's path, else the URL
+    without its password."""
+    u = normalise_url(url)
+    if u.get_backend_name() == "sqlite":
+        return str(Path(u.database).expanduser().absolute())
+    return u.render_as_string(hide_password=True)
+
+
+def database_exists(url: str | None) -> bool:
+    """Whether a SQLite URL's file exists (for PostgreSQL only the server can tell: True)."""
+    u = normalise_url(url)
+    if u.get_backend_name() != "sqlite":
+        return True
+    return Path(u.database).expanduser().exists()
+
+
+def _sqlite_file_ready(db_file: Path, mode: str, default: bool) -> None:
+    """Refuse (nothing created) what ``mode`` does not allow for a SQLite file; create the
+    default location's folder when creating there."""
+    if db_file.is_dir():
+        raise StoreError(f"database {db_file} is a folder, not a SQLite file")
+    if db_file.exists():
+        if mode == "read" and db_file.stat().st_size == 0:
+            raise NotFoundError(f"database {db_file} is empty (no rehabctl tables yet)")
+        return
+    if mode != "create":
+        raise NotFoundError(f"database {db_file} does not exist")
+    parent = db_file.parent
+    if parent.is_dir():
+        return
+    if default:
+        parent.mkdir(parents=True, exist_ok=True)
+        return
+    if parent.exists():
+        raise StoreError(f"cannot create database {db_file}: {parent} is not a folder")
+    raise StoreError(
+        f"cannot create database {db_file}: folder {parent} does not exist (rehabctl creates "
+        "no folder for a database: create it first, or check the path)"
+    )
 
 
 def normalise_url(url: str | None) -> URL:
@@ -260,6 +315,14 @@ def _db_error(exc: Exception, url: URL) -> StoreError:
     orig = getattr(exc, "orig", None) or exc
     msg = str(orig).strip().splitlines()[0] if str(orig).strip() else type(orig).__name__
     where = url.render_as_string(hide_password=True)
+    if url.get_backend_name() == "postgresql":
+        if re.search(r'database ".*" does not exist', msg):
+            return StoreError(
+                f"database {where} does not exist on its server ({msg.split('FATAL:')[-1].strip()}):"
+                " check the URL, or have it created there (createdb, CREATE DATABASE)"
+            )
+        if "connection failed" in msg or "resolve host" in msg or "timeout" in msg:
+            return StoreError(f"database {where} cannot be reached ({msg}): is the server running?")
     if "locked" in msg or "busy" in msg:
         return StoreError(f"database {where} is locked by another process ({msg}); try again")
     if "not a database" in msg or "malformed" in msg or "corrupt" in msg:
@@ -277,18 +340,39 @@ class SessionStore:
     # ------------------------------------------------------------------ opening
     @classmethod
     def open(
-        cls, url: str | None = None, *, series_dir: str | os.PathLike | None = None
+        cls,
+        url: str | None = None,
+        *,
+        series_dir: str | os.PathLike | None = None,
+        mode: str = "create",
     ) -> SessionStore:
         """Connect, migrate to the current schema (refusing a newer one) and return the store.
 
-        Raises :class:`~rehabctl.errors.StoreError` (unreachable, locked, corrupted) or
-        :class:`~rehabctl.errors.SchemaVersionError`; nothing is written in either case.
+        Args:
+            url: SQLite or PostgreSQL URL, or a file path; ``None``: ``$REHABCTL_DB`` or the
+                default location.
+            series_dir: folder of the Parquet series (default: beside a SQLite file).
+            mode: ``"read"`` — the database must exist and hold the rehabctl tables;
+                ``"write"`` — it must exist (a SQLite file, a PostgreSQL database), an empty
+                one gets the schema; ``"create"`` — a missing SQLite file is created too. A
+                folder is never created, except the default location's.
+
+        Returns:
+            The open store.
+
+        Raises :class:`~rehabctl.errors.NotFoundError` (no such database, or no rehabctl
+        tables in ``"read"`` mode), :class:`~rehabctl.errors.StoreError` (unreachable, locked,
+        corrupted, a missing folder) or :class:`~rehabctl.errors.SchemaVersionError`; nothing
+        is created or written in any of these cases.
         """
+        if mode not in OPEN_MODES:
+            raise ParameterError(f"'mode' must be one of {', '.join(OPEN_MODES)}, got {mode!r}")
+        default = is_default_location(url)
         u = normalise_url(url)
         sqlite = u.get_backend_name() == "sqlite"
         if sqlite:
-            db_file = Path(u.database).expanduser()
-            db_file.parent.mkdir(parents=True, exist_ok=True)
+            db_file = Path(u.database).expanduser().absolute()
+            _sqlite_file_ready(db_file, mode, default)
             root = Path(series_dir) if series_dir else db_file.parent / f"{db_file.stem}-series"
             engine = create_engine(u)
 
@@ -312,8 +396,8 @@ class SessionStore:
             engine = create_engine(u, pool_pre_ping=True)
         store = cls(engine, u, root.expanduser().absolute())
         try:
-            store._migrate()
-        except (StoreError, SchemaVersionError):
+            store._migrate(create_schema=mode != "read")
+        except (StoreError, SchemaVersionError, NotFoundError):
             engine.dispose()
             raise
         except sa_exc.SQLAlchemyError as exc:
@@ -321,7 +405,7 @@ class SessionStore:
             raise _db_error(exc, u) from exc
         return store
 
-    def _migrate(self) -> None:
+    def _migrate(self, create_schema: bool = True) -> None:
         from alembic import command
         from alembic.runtime.migration import MigrationContext
         from alembic.script import ScriptDirectory
@@ -341,6 +425,8 @@ class SessionStore:
             )
         if not current and tables & {"patients", "sessions", "repetitions"}:
             raise StoreError(f"database {where} has session tables but no schema version")
+        if not current and not create_schema:
+            raise NotFoundError(f"database {where} holds no rehabctl tables yet")
         if current == {head}:
             return
         with self.engine.begin() as conn:

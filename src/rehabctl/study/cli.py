@@ -24,7 +24,7 @@ from rich.table import Table
 
 from .. import cli_checks as check
 from ..errors import ParameterError
-from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console
+from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console, counted
 
 study_app = typer.Typer(
     help="User studies: protocols, participants, questionnaires, reports.", no_args_is_help=True
@@ -84,12 +84,33 @@ def study_check(
     series_dir: SeriesOpt = None,
 ) -> None:
     """Check a protocol (conditions against the exercise, every controller built) and show
-    its conditions and the first participants' orders."""
+    its conditions and the first participants' orders. A protocol on a built-in exercise is
+    checked without a database when there is none (nothing is created)."""
+    from ..errors import NotFoundError
+    from ..sessions.cli import open_store
+    from ..sessions.exercises import BUILTIN
+    from ..sessions.store import describe_url
     from .design import balance
+    from .protocol import load
     from .runner import condition_runtimes
 
-    with _open(db, series_dir) as store:
-        p, _, exercises = _bound(store, protocol)
+    try:
+        store = open_store(db, series_dir)
+    except NotFoundError:
+        p = load(protocol)
+        if p.exercise not in BUILTIN:
+            raise
+        exercises = p.bind(BUILTIN[p.exercise])
+        console.print(
+            f"no database at {describe_url(db)} (none was created): checked against the "
+            f"built-in exercise {p.exercise!r}",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
+    else:
+        with store:
+            p, _, exercises = _bound(store, protocol)
     condition_runtimes(exercises)
     t = Table(title=f"study {p.study}: {p.title}")
     for c in ("id", "label", "exercise", "controller"):
@@ -192,7 +213,7 @@ def study_run(
             f"'--robot' without --live must be 'panda' (the Franka Panda in MuJoCo) or left "
             f"out (the virtual loop), got {robot!r}"
         )
-    with _open(db, series_dir) as store:
+    with _open(db, series_dir, write=True) as store:
         p, text, exercises = _bound(store, protocol)
         runtimes = condition_runtimes(exercises, robot == "panda")
         store.check_writable()
@@ -289,7 +310,7 @@ def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> 
     from .store import StudyStore
 
     cfg = LiveConfig()
-    with _open(db, series_dir) as store:
+    with _open(db, series_dir, write=True) as store:
         p, text, exercises = _bound(store, protocol)
         check_live(exercises, cfg.kappa, cfg.fixture_max_force)
         store.check_writable()
@@ -363,7 +384,7 @@ def study_simulate(
     from .store import StudyStore
 
     executor = executor_from_options(engine, address, workers)
-    with executor, _open(db, series_dir) as store:
+    with executor, _open(db, series_dir, write=True) as store:
         p, text, exercises = _bound(store, protocol)
         store.check_writable()
         with Progress(
@@ -408,7 +429,7 @@ def study_status(
         parts = studies.participants(study)
         runs = {p.code: studies.runs(p.id) for p in parts}
     n = len(rec.protocol.conditions)
-    t = Table(title=f"study {rec.name}: {len(parts)} participants")
+    t = Table(title=f"study {rec.name}: {counted(len(parts), 'participant')}")
     t.add_column("participant")
     t.add_column("virtual")
     for k in range(n):
@@ -435,7 +456,7 @@ def study_list(db: DbOpt = None, series_dir: SeriesOpt = None) -> None:
         console.print("no studies in this database (`rehabctl study run` creates one)")
     for s, n in rows:
         console.print(
-            f"{s.name}: {s.title} — {n} participants, protocol {s.sha256[:12]}",
+            f"{s.name}: {s.title} — {counted(n, 'participant')}, protocol {s.sha256[:12]}",
             highlight=False,
         )
 
