@@ -43,6 +43,7 @@ markdown_extensions:
   - pymdownx.superfences
 nav:
   - Home: index.md
+  - Architecture: architecture.md
   - Math and the papers' corrections: math.md
   - Defaults and why: defaults.md
   - Operator and patient models: models.md
@@ -55,6 +56,7 @@ nav:
   - Devices: devices.md
   - Live app: live.md
   - Therapy sessions: sessions.md
+  - User studies: study.md
   - Sweep engine (local, Ray): engine.md
   - API reference:
       - Constraints: api/constraints.md
@@ -71,3 +73,4 @@ nav:
       - Devices: api/devices.md
       - Live app: api/live.md
       - Sessions: api/sessions.md
+      - User studies: api/study.md
