@@ -247,3 +247,56 @@ def test_the_real_stderr_of_python_m_rehabctl():
         "error: Invalid value for '--steps': must be > 0, got 0"
     ]
     assert proc.stdout == ""
+
+
+# ----------------------------------------------------------------------------- a taken port
+@pytest.fixture
+def taken_port():
+    """A port another program serves on: a socket bound and listening on loopback."""
+    import socket
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.listen(1)
+    try:
+        yield sock.getsockname()[1]
+    finally:
+        sock.close()
+
+
+def test_live_on_a_taken_port_is_one_line_before_anything_starts(taken_port, tmp_path):
+    out = tmp_path / "run"
+    res = run(["live", "--robot", "point", "--port", taken_port, "--out", out])
+    assert_one_line_error(res, f"'--port' {taken_port} is in use on 127.0.0.1", "--port 0")
+    assert "starting the" not in res.output  # no loop started, no page served
+    assert not out.exists()
+
+
+def test_study_run_live_on_a_taken_port_is_one_line_before_anything_starts(taken_port, tmp_path):
+    db = tmp_path / "study.db"
+    assert run(["db", "init", db]).exit_code == 0
+    before = db.read_bytes()
+    args = ["study", "run", "paper002", "--participant", "P-1", "--live", "--db", db]
+    res = run([*args, "--port", taken_port, "--out", tmp_path / "run"])
+    assert_one_line_error(res, f"'--port' {taken_port} is in use on 127.0.0.1")
+    assert "starting the" not in res.output
+    assert db.read_bytes() == before and not (tmp_path / "run").exists()
+
+
+def test_a_free_port_and_port_0_pass_the_check(taken_port):
+    """The check binds as the server will, and lets go: the port is free again after it."""
+    import socket
+
+    from rehabctl.errors import ParameterError
+    from rehabctl.live.cli import check_port
+
+    check_port("127.0.0.1", 0)  # any free port: nothing to check
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        free = s.getsockname()[1]
+    check_port("127.0.0.1", free)
+    check_port("127.0.0.1", free)  # a second time: the first check left nothing bound
+    with pytest.raises(ParameterError, match=f"'--port' {taken_port} is in use"):
+        check_port("localhost", taken_port)
+    with pytest.raises(ParameterError, match=r"'--host' 'no-such-host\.invalid' does not resolve"):
+        check_port("no-such-host.invalid", free)

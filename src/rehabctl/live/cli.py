@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import signal
+import socket
 import threading
 from pathlib import Path
 from typing import Annotated
@@ -10,6 +12,72 @@ from typing import Annotated
 import typer
 
 from .. import cli_checks as check
+
+
+def check_port(host: str, port: int) -> None:
+    """Refuse, before anything starts, a port the page cannot be served on.
+
+    viser moves to the next free port when the one asked for is taken, so a taken port would
+    change the page's address silently; it is an error instead. Port 0 asks for any free port
+    (the one chosen is printed). The check binds a socket as the server will (SO_REUSEADDR on
+    every address of ``host``) and closes it at once.
+
+    Args:
+        host: the address to serve on (a name or an IP address).
+        port: the TCP port, 0 for any free port.
+
+    Raises:
+        ParameterError: the port is in use or cannot be bound (permission, an address that is
+            not this machine's), or ``host`` does not resolve.
+    """
+    from ..errors import ParameterError
+
+    if port == 0:
+        return
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise ParameterError(f"'--host' {host!r} does not resolve ({exc.strerror})") from None
+    for family, kind, proto, _, addr in infos:
+        with socket.socket(family, kind, proto) as sock:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            if family == socket.AF_INET6:
+                sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+            try:
+                sock.bind(addr)
+            except OSError as exc:
+                if exc.errno == errno.EADDRINUSE:
+                    raise ParameterError(
+                        f"'--port' {port} is in use on {host} (another program serves there): "
+                        "stop it, choose another port, or give --port 0 for any free port"
+                    ) from None
+                raise ParameterError(
+                    f"'--port' {port} cannot be served on {host} ({exc.strerror})"
+                ) from None
+
+
+def served_url(app, host: str, port: int) -> str:
+    """The page's URL, checked: the port asked for, or for ``--port 0`` the one chosen (said
+    after the URL).
+
+    Returns:
+        ``http://HOST:PORT`` (followed by ``(--port 0: PORT chosen)`` for port 0).
+
+    Raises:
+        ParameterError: the server ended up on another port (taken between the check and the
+            start); the caller closes the app.
+    """
+    from ..errors import ParameterError
+
+    got = app.server.get_port()
+    if port == 0:
+        return f"{app.url}  (--port 0: {got} chosen)"
+    if got != port:
+        raise ParameterError(
+            f"'--port' {port} was taken on {host} while the app started: choose another port, "
+            "or give --port 0 for any free port"
+        )
+    return app.url
 
 
 def _robots() -> tuple[str, ...]:
@@ -74,24 +142,32 @@ def live(
         res = run_bench(robot, bench, out=out)
         typer.echo(summary(res))
         return
+    check_port(host, port)
     from .app import LiveApp, default_out
     from .loop import LoopProcess
 
     recorders = ()
     if db is not None:
         from ..errors import RehabctlError
+        from ..sessions.cli import open_store
         from .recording import SessionsRecorder
 
         if not patient:
             raise typer.BadParameter("'--patient' is needed with '--db'")
         try:
+            open_store(db, write=True).close()  # a named database must exist (`db init`)
             recorders = (SessionsRecorder(db, patient),)
         except RehabctlError as exc:
             raise typer.BadParameter(f"'--db': {exc}") from exc
     typer.echo(f"starting the {robot} loop (building kernels on first use)…")
     loop = LoopProcess(robot, realtime=realtime)
     app = LiveApp(loop, host, port, out or default_out(robot), recorders)
-    typer.echo(f"rehabctl live: open {app.url}  (Ctrl-C to stop)")
+    try:
+        url = served_url(app, host, port)
+    except Exception:
+        app.close()
+        raise
+    typer.echo(f"rehabctl live: open {url}; Ctrl-C to stop")
     done = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: done.set())
     signal.signal(signal.SIGTERM, lambda *_: done.set())

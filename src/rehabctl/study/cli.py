@@ -206,7 +206,7 @@ def study_run(
     from .virtual import VirtualParticipant
 
     if live:
-        _check_live_options(virtual, robot, port, out)
+        _check_live_options(virtual, robot, host, port, out)
         return _run_live(protocol, participant, robot or "panda", host, port, out, db, series_dir)
     if robot not in (None, "panda"):
         raise ParameterError(
@@ -286,8 +286,11 @@ def _lines(participant: str, part, p):
     return line
 
 
-def _check_live_options(virtual: bool, robot: str | None, port: int, out: Path | None) -> None:
+def _check_live_options(
+    virtual: bool, robot: str | None, host: str, port: int, out: Path | None
+) -> None:
     from ..devices import ROBOTS
+    from ..live.cli import check_port
 
     if virtual:
         raise ParameterError(
@@ -299,6 +302,7 @@ def _check_live_options(virtual: bool, robot: str | None, port: int, out: Path |
         raise ParameterError(f"'--port' must be in [0, 65535], got {port}")
     if out is not None and out.exists() and not out.is_dir():
         raise ParameterError(f"'--out' {str(out)!r} is a file, expected a folder")
+    check_port(host, port)  # a taken port is an error, not a silent move to the next one
 
 
 def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> None:
@@ -316,6 +320,7 @@ def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> 
         store.check_writable()
         studies = StudyStore(store)
         from ..live.app import LiveApp, default_out
+        from ..live.cli import served_url
         from ..live.loop import LoopProcess
 
         console.print(f"starting the {robot} loop (building kernels on first use)…")
@@ -323,13 +328,14 @@ def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> 
         app = None
         try:
             app = LiveApp(loop, host, port, out or default_out(robot))
+            url = served_url(app, host, port)
             path = next(iter(exercises.values())).arc_path
             place(path, loop.home_grip, loop.center, cfg.workspace_half)  # before enrolling
             part = studies.enrol(
                 p, participant, exercises, virtual=False, model={"live": robot}, source=text
             )
             console.print(
-                f"study {p.study}, participant {participant}: open {app.url} — the page "
+                f"study {p.study}, participant {participant}: open {url} — the page "
                 "steps through the conditions (Ctrl-C here stops too)",
                 highlight=False,
                 markup=False,
