@@ -96,32 +96,89 @@ def test_records_are_contiguous_and_write_parquet_and_metrics(loop, tmp_path):
     assert "provenance" in data and data["metrics"]["per_mode"]["free"]["seconds"] > 0.5
 
 
+def column(rows, name):
+    return rows[:, RECORD[name].start]
+
+
+def wait_for_records(lp, n: int) -> int:
+    """Wait until the loop has published n more records (n of its own cycles) and return the
+    count it started from; the timeout only guards against a hung loop, nothing is timed."""
+    start = lp.ring.written
+    assert wait(lambda: lp.ring.written >= start + n, 60.0), f"the loop ran < {n} cycles"
+    return start
+
+
+def period_errors(rows, dt):
+    """|(t_k − t_{k−1}) − Δt| from the records' cycle-start clock, the loop's own arithmetic."""
+    return np.abs(np.diff(column(rows, "wall")) - dt)
+
+
 def test_records_say_what_the_os_did_in_each_cycle(loop):
-    time.sleep(0.3)
+    wait_for_records(loop, 1)
+    first = loop.drain()  # ≥ 1 row: what came before; this test counts from here
+    wait_for_records(loop, 300)
     rows = loop.drain()
-    col = lambda name: rows[:, RECORD[name].start]  # noqa: E731
-    busy, cpu = col("busy_ms"), col("cpu_ms")
-    assert np.all(busy > 0) and np.all(cpu >= 0)
+    ticks = column(rows, "tick")
+    # every cycle after the first drain, in order, none lost: row i is cycle start + i
+    start = column(first, "tick")[-1] + 1
+    assert len(rows) >= 300 and ticks[0] == start
+    np.testing.assert_array_equal(ticks, start + np.arange(len(rows)))
+    # the period error each record carries is the one its cycle-start clock gives
+    dt = (column(rows, "t")[-1] - column(rows, "t")[0]) / (ticks[-1] - ticks[0])
+    np.testing.assert_allclose(
+        column(rows, "period_error_ms")[1:], period_errors(rows, dt) * 1e3, rtol=0, atol=1e-9
+    )
+    busy, cpu = column(rows, "busy_ms"), column(rows, "cpu_ms")
+    # every cycle computes a step: it costs wall time and CPU time (ns clocks)
+    assert np.all(busy > 0) and np.all(cpu > 0)
     # CPU time is measured inside the cycle's wall-clock interval: never more than it
     # (1 µs for the two clocks' reads)
     assert np.all(cpu <= busy + 1e-3)
-    assert np.all(col("faults") >= 0) and np.all(col("switches") >= 0)
-    assert np.all(col("run_delay_ms") >= 0) and np.all(col("wake_late_ms") >= 0)
+    # the OS counters are differences of cumulative counts: whole and never negative
+    for name in ("faults", "switches"):
+        c = column(rows, name)
+        np.testing.assert_array_equal(c, np.round(c))
+        assert np.all(c >= 0), name
+    assert np.all(column(rows, "run_delay_ms") >= 0) and np.all(column(rows, "wake_late_ms") >= 0)
 
 
-def test_timing_statistics_are_reported(loop):
-    t = loop.timing()
-    assert t["periods"] > 1000
-    assert 0.0 <= t["p50_ms"] <= t["p99_ms"] <= t["max_ms"] + 1e-3
-
-
-def test_timing_reset_zeroes_histogram_and_maxima(loop):
-    tick = loop.reset_timing()
-    assert tick > 0
-    time.sleep(0.3)
-    t = loop.timing()
-    assert 100 <= t["periods"] <= 5000  # only what came after the reset
-    assert t["busy_max_ms"] < 1000.0
+def test_timing_statistics_and_their_reset_agree_with_the_records():
+    """A loop of its own, stopped before its statistics are read, so that they are final:
+    the histogram and maxima must equal what the records say, cycle by cycle."""
+    lp = LoopProcess("point")
+    try:
+        wait_for_records(lp, 200)
+        k_reset = lp.reset_timing()
+        wait_for_records(lp, 300)
+        before = lp.drain()
+    finally:
+        bye = lp.close()
+    rows = np.vstack([before, lp.final_rows])
+    assert lp.ring.lost == 0 and bye is not None
+    ticks = column(rows, "tick")
+    k_end = int(bye["ticks"])  # the last cycle: cycles 0 … k_end ran
+    np.testing.assert_array_equal(ticks, np.arange(k_end + 1))
+    dt = column(rows, "t")[1]  # t_k = k·Δt, so t_1 is Δt itself
+    err = np.r_[np.nan, period_errors(rows, dt)]  # err[k]: the period that ends cycle k
+    # the reset zeroes the histogram in cycle k_reset after that cycle's period went in:
+    # from then on one count per cycle, in the bin of its error in µs
+    assert k_end > k_reset + 300
+    after = err[k_reset + 1 :]
+    t, snap = lp.final_timing, lp.final_snapshot
+    assert t["periods"] == k_end - k_reset
+    bins = np.minimum((after * 1e6).astype(int), 5000)
+    h = np.bincount(bins, minlength=5001)
+    c = np.cumsum(h) / h.sum()
+    assert t["p50_ms"] == np.searchsorted(c, 0.5) * 1e-3
+    assert t["p99_ms"] == np.searchsorted(c, 0.99) * 1e-3
+    assert t["over_0.2ms"] == int(np.sum(bins >= 200))
+    # the maxima, from the last snapshot (cycle k_s, written before that cycle's cost is
+    # known): the period errors of cycles k_reset + 1 … k_s and the costs of k_reset … k_s − 1
+    k_s = int(snap["tick"][0])
+    assert k_end - 4 < k_s <= k_end and int(snap["n_periods"][0]) == k_s
+    assert t["max_ms"] == np.max(err[k_reset + 1 : k_s + 1]) * 1e3
+    assert t["busy_max_ms"] == np.max(column(rows, "busy_ms")[k_reset:k_s])
+    assert t["p50_ms"] <= t["p99_ms"] <= t["max_ms"] + 1e-3
 
 
 @pytest.mark.parametrize(

@@ -351,7 +351,8 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
             if cmd[0] == "shutdown":
                 lc.stop()
                 shutdown, shutdown_deadline = True, t0 + 5.0
-            elif cmd[0] == "reset_timing":  # the maxima (the UI zeroes the histogram)
+            elif cmd[0] == "reset_timing":  # the loop is the only writer: no lost reset
+                hist[:] = 0.0
                 max_err, missed, busy_max, hb_max = 0.0, 0, 0.0, 0.0
                 conn.send(("ok", "reset_timing", k))
             else:
@@ -416,6 +417,8 @@ class LoopProcess:
         self._replies: list[tuple] = []
         self._connected = False
         self.final_rows = np.zeros((0, RECORD.size))
+        self.final_snapshot: dict[str, NDArray] | None = None
+        self.final_timing: dict | None = None
         ctx = mp.get_context("spawn")  # never fork a process with the UI's threads
         self._conn, child = ctx.Pipe()
         self.process = ctx.Process(
@@ -511,8 +514,7 @@ class LoopProcess:
 
     def reset_timing(self) -> int:
         """Start the timing statistics afresh (histogram and maxima); returns the loop's
-        cycle count at the reset (records from this tick on count)."""
-        self._hist.buf[:] = 0.0
+        cycle count k at the reset (the statistics count the periods of cycles k + 1 on)."""
         reply = self.send("reset_timing")
         if reply[0] != "ok":
             raise RehabctlError(f"the loop did not reset its timing: {reply[1]}")
@@ -523,7 +525,15 @@ class LoopProcess:
         return self.ring.drain()
 
     def close(self, timeout: float = 10.0) -> dict | None:
-        """Controlled stop, then end the loop process and free the shared memory."""
+        """Controlled stop, then end the loop process and free the shared memory.
+
+        The rows not drained yet stay in ``final_rows``; when the loop ended on its own
+        ("bye"), its last snapshot and :meth:`timing` stay in ``final_snapshot`` and
+        ``final_timing``.
+
+        Returns:
+            The loop's farewell (its mode and last cycle count ``ticks``), or None.
+        """
         bye = None
         if getattr(self, "_hb_stop", None) is not None:
             self._hb_stop.set()
@@ -546,6 +556,8 @@ class LoopProcess:
                 self.process.terminate()
                 self.process.join(2.0)
         self.final_rows = self.ring.drain() if self.ring.buf.size else np.zeros((0, RECORD.size))
+        if bye is not None:  # the loop has ended: its last snapshot and statistics are final
+            self.final_snapshot, self.final_timing = self.snapshot(), self.timing()
         for blk in (self.snap, self.setpoint, self.ring, self._hist):
             try:
                 blk.close()
