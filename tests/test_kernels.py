@@ -93,6 +93,20 @@ int main(void) {
 """
 
 
+#: an integrator's strict build: the exported pair must compile without a single warning
+STRICT = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
+
+
+def _compile_strict(cc: str, main, c_file, exe) -> None:
+    proc = subprocess.run(
+        [cc, *STRICT, "-O2", str(main), str(c_file), "-o", str(exe), "-lm"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stderr == "", proc.stderr[-3000:]  # not one warning
+
+
 @needs_cc
 @pytest.mark.parametrize("fast_paths", [True, False])
 @pytest.mark.parametrize(
@@ -113,24 +127,7 @@ def test_exported_c_compiles_standalone_and_matches_python(tmp_path, fast_paths,
     (tmp_path / "main.c").write_text(_MAIN)
     exe = tmp_path / "main"
     cc = codegen._compiler()[0]
-    subprocess.run(
-        [
-            cc,
-            "-std=c99",
-            "-O2",
-            "-Wall",
-            "-Werror",
-            "-Wno-unused-function",
-            "-Wno-unused-variable",
-            "-Wno-unused-but-set-variable",
-            str(tmp_path / "main.c"),
-            str(c_file),
-            "-o",
-            str(exe),
-            "-lm",
-        ],
-        check=True,
-    )
+    _compile_strict(cc, tmp_path / "main.c", c_file, exe)
     th, dth, tau = (
         np.array(theta),
         np.array([0.1, -0.2, 0.05]),
@@ -152,6 +149,92 @@ def test_exported_c_compiles_standalone_and_matches_python(tmp_path, fast_paths,
     np.testing.assert_allclose(law[7:10], terms.restoring, atol=1e-13)
     np.testing.assert_allclose(law[10:13], terms.removed, atol=1e-13)
     assert int(vals[-1]) == 3  # port 3 (tau) reported
+
+
+_LAW_MAIN = r"""
+#include <stdio.h>
+#include "PREFIX.h"
+int main(void) {
+  double in[PFX_LAW_N_IN], out[PFX_LAW_N_OUT], work[PFX_LAW_SZ_WORK];
+  int i, s;
+  while (scanf("%lf", &in[0]) == 1) {
+    for (i = 1; i < PFX_LAW_N_IN; ++i) if (scanf("%lf", &in[i]) != 1) return 9;
+    for (i = 0; i < PFX_LAW_SZ_WORK; ++i) work[i] = 0.0;
+    s = PREFIX_law(in, PREFIX_params, out, work);
+    if (s) return 10 + s;
+    for (i = 0; i < PFX_LAW_N_OUT; ++i) printf("%a ", out[i]);
+    printf("| %a\n", work[PFX_LAW_SZ_WORK - 1]); /* the fast path's flag, if there is one */
+  }
+  return 0;
+}
+"""
+
+#: (θ, θ̇, τ) where the law's fast path's flag is 0 (near the ellipse, slow), where the escape
+#: acts (the centre: ∇h = 0) and where the speed rule acts (1.8 m/s along the ellipse's side)
+LAW_STATES = {
+    "neither": ([-0.21, -0.44, 0.02], [0.1, -0.2, 0.05], [5.0, -3.0, 2.0]),
+    "escape": ([0.0, -0.45, 0.0], [0.1, -0.2, 0.05], [5.0, -3.0, 2.0]),
+    "speed-rule": ([-0.15, -0.45, 0.0], [0.0, 1.8, 0.0], [20.0, 30.0, 5.0]),
+}
+
+
+@needs_cc
+def test_exported_law_is_the_same_to_the_last_bit_on_both_paths(tmp_path):
+    """The exported ``law`` runs its fast path (the law without the escape and the speed rule,
+    plus a flag) and the full graph only where the flag is set: both exports — with fast
+    paths and straight-line — give the same bits on every output, where the flag is 0 and
+    where either rule acts; and they are the Python kernels' numbers."""
+    ctrl = ellipse_controller(max_correction=200.0)
+    cc = codegen._compiler()[0]
+    rows = []
+    for th, dth, tau in LAW_STATES.values():
+        rows.append(" ".join(repr(float(v)) for v in (*th, *dth, *tau, 0.7)))
+    printed = {}
+    for prefix, fast_paths in (("lawfast", True), ("lawfull", False)):
+        c_file, _ = ctrl.export_c(tmp_path, prefix, fast_paths=fast_paths)
+        has_fast = f"{prefix}_law_fast_casadi" in c_file.read_text()
+        assert has_fast == fast_paths
+        main = tmp_path / f"{prefix}_main.c"
+        main.write_text(_LAW_MAIN.replace("PREFIX", prefix).replace("PFX", prefix.upper()))
+        exe = tmp_path / prefix
+        _compile_strict(cc, main, c_file, exe)
+        proc = subprocess.run(
+            [str(exe)], input="\n".join(rows), capture_output=True, text=True, check=True
+        )
+        printed[prefix] = [ln.split(" | ") for ln in proc.stdout.strip().splitlines()]
+    fast, full = printed["lawfast"], printed["lawfull"]
+    assert len(fast) == len(full) == len(LAW_STATES)
+    flags = [float.fromhex(f[1]) for f in fast]
+    assert flags == [0.0, 1.0, 1.0]  # the fast path alone, then the full graph twice
+    for (name, (th, dth, tau)), a, b in zip(LAW_STATES.items(), fast, full, strict=True):
+        assert a[0] == b[0], name  # every output, bit for bit (hexadecimal floats)
+        t = ctrl.evaluate(np.array(th), np.array(dth), np.array(tau))
+        out = np.array([float.fromhex(v) for v in a[0].split()])
+        np.testing.assert_allclose(out[:3], t.u, rtol=0, atol=1e-12)
+        held = out[-8:-5]  # (…, held[3], info[5])
+        np.testing.assert_allclose(held, t.held, rtol=0, atol=1e-12)
+        if name == "escape":
+            assert t.escaping and np.linalg.norm(held) > 1.0
+        if name == "speed-rule":
+            assert 0.0 < t.speed_limited < 1.0 and np.linalg.norm(held) > 1.0
+        if name == "neither":
+            assert t.speed_limited == 0.0 and not t.escaping and not held.any()
+
+
+@needs_cc
+def test_python_law_kernel_takes_the_fast_path_with_the_full_graphs_numbers():
+    """The compiled ``law`` kernel behind :meth:`evaluate` carries the fast path; on both of
+    its paths it gives the numbers of the full graph (CasADi's interpreter) to rounding."""
+    ctrl = ellipse_controller(max_correction=200.0)
+    interp = ellipse_controller(max_correction=200.0, backend="interpreted")
+    k = ctrl.kernel("law")
+    assert k.spec.fast is not None
+    for th, dth, tau in LAW_STATES.values():
+        a = ctrl.evaluate(np.array(th), np.array(dth), np.array(tau))
+        b = interp.evaluate(np.array(th), np.array(dth), np.array(tau))
+        for key in ("u", "h", "hdot", "restoring", "removed", "held"):
+            np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=0, atol=1e-12)
+        assert (a.speed_limited, a.escaping) == (b.speed_limited, b.escaping)
 
 
 def test_export_cli(tmp_path):
@@ -201,8 +284,35 @@ def test_bench_json_smoke():
     }
 
 
-def test_no_compiler_available_path_exists():
-    assert shutil.which("cc") is None or codegen._compiler() is not None
+def test_the_compiler_is_found_and_a_missing_or_broken_one_is_detected(monkeypatch, tmp_path):
+    # CI always has cc (scripts/test.sh installs gcc): it is found, with its version banner
+    cc = shutil.which("cc")
+    assert cc is not None, "no cc on PATH (scripts/test.sh installs gcc)"
+    find = codegen._compiler.__wrapped__  # the search itself, not its cached answer
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.delenv("REHABCTL_KERNELS", raising=False)
+    found = find()
+    assert found is not None and found[0] == cc
+    banner = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True)
+    assert found[1] == banner.stdout.splitlines()[0] != ""
+    # forced off
+    monkeypatch.setenv("REHABCTL_KERNELS", "interpreted")
+    assert find() is None
+    monkeypatch.delenv("REHABCTL_KERNELS")
+    # a CC that runs but fails
+    broken = tmp_path / "broken-cc"
+    broken.write_text("#!/bin/sh\nexit 3\n")
+    broken.chmod(0o755)
+    monkeypatch.setenv("CC", str(broken))
+    assert find() is None
+    # none on PATH at all: the kernels fall back to the interpreter, with the warning
+    monkeypatch.delenv("CC")
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    assert find() is None
+    monkeypatch.setattr(codegen, "_compiler", find)
+    monkeypatch.setattr(codegen, "_warned", False)
+    with pytest.warns(rc.CompilerUnavailableWarning, match="no working C compiler"):
+        assert ellipse_controller().backend == "interpreted"
 
 
 @needs_cc

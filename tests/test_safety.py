@@ -99,6 +99,40 @@ def test_bad_configuration_names_the_field(field, value, match):
         presets.ellipse(**kw)
 
 
+def stop_cycles_by_hand(dt, V, A, j, stop_rate=None):
+    """The controlled stop's bound from the limits alone (the braking law of
+    rehabctl.safety.config), for one coordinate.
+
+    J = min(jΔt, A) is the acceleration change per cycle; the braking curve a = −k_b v with
+    k_b = min(j/2A, 2r/(1 + rΔt), k, 0.5/Δt), k = min(j/A, 1/Δt) and the cascade rate
+    r = 0.9 min(A/V', r_j, k, 0.5/Δt), V' = V + AΔt/2, r_j the positive root of
+    V'r² + 2Ar = j. From |v| ≤ V and any a: ⌈2A/(J − k_b AΔt)⌉ cycles to reach the curve,
+    ⌈(V − v_knee)/(AΔt)⌉ at full deceleration down to v_knee = min(V, A/k_b), then
+    |v| ← (1 − k_bΔt)|v| down to the snap speed JΔt, ⌈ln(JΔt/v_knee)/ln(1 − k_bΔt)⌉
+    cycles, plus 3 (snap v to 0, bring a to 0, one of slack).
+
+    The preset ellipse (Δt = 1 ms, V = 0.5 m/s, A = 5 m/s², j = 500 m/s³): J = 0.5,
+    k = 100, V' = 0.5025, r = 0.9·A/V' = 8.955 (r_j = 23.1), k_b = 2r/(1 + rΔt) = 17.75
+    (j/2A = 50); reach ⌈10/(0.5 − 0.0888)⌉ = ⌈24.3⌉ = 25, constant
+    ⌈(0.5 − 0.2817)/0.005⌉ = ⌈43.7⌉ = 44, exponential ⌈ln(0.0005/0.2817)/ln(0.98225)⌉ =
+    ⌈353.6⌉ = 354: 25 + 44 + 354 + 3 = 426.
+    """
+    J = min(j * dt, A)
+    j = J / dt
+    k = min(j / A, 1 / dt)
+    v_eff = V + A * dt / 2
+    r_j = (-2 * A + math.sqrt(4 * A * A + 4 * v_eff * j)) / (2 * v_eff)
+    r = 0.9 * min(A / v_eff, r_j, k, 0.5 / dt)
+    kb = min(j / (2 * A), 2 * r / (1 + r * dt), k, 0.5 / dt)
+    if stop_rate is not None:
+        kb = min(kb, stop_rate)
+    reach = math.ceil(2 * A / (J - kb * A * dt))
+    v_knee = min(V, A / kb)
+    const = math.ceil(max(V - v_knee, 0.0) / (A * dt))
+    tail = math.ceil(math.log(J * dt / v_knee) / math.log1p(-kb * dt)) if J * dt < v_knee else 0
+    return reach + const + tail + 3
+
+
 def test_config_broadcasts_scalars_and_derives_gains():
     cfg = CFG
     assert cfg.velocity_limit.shape == (3,) and np.all(cfg.velocity_limit == 0.5)
@@ -111,9 +145,17 @@ def test_config_broadcasts_scalars_and_derives_gains():
     assert np.all(r * (V + 0.5 * A * DT) <= A)
     assert np.all(r**2 * (V + 0.5 * A * DT) + 2 * r * A <= j)
     assert np.all(g.stop_rate <= 2 * r / (1 + r * DT)) and np.all(g.stop_rate * A <= j / 2)
-    assert cfg.stop_cycles == 426
+    assert cfg.stop_cycles == stop_cycles_by_hand(DT, 0.5, 5.0, 500.0) == 426
     d = cfg.describe()
     assert d["derived"]["stop_cycles"] == 426 and d["max_force"] == [100.0] * 3
+    # a slower configured braking rate k_b = 5/s: v_knee = min(V, A/k_b) = V, so no constant
+    # phase; reach ⌈10/(0.5 − 0.025)⌉ = 22, tail ⌈ln(0.0005/0.5)/ln(0.995)⌉ = ⌈1378.1⌉ = 1379
+    slow = presets.ellipse(stop_rate=5.0)
+    assert slow.stop_cycles == stop_cycles_by_hand(DT, 0.5, 5.0, 500.0, stop_rate=5.0) == 1404
+    # no jerk limit: J = A = 5 (k_b stays 17.75): reach ⌈10/(5 − 0.089)⌉ = 3, constant 44,
+    # tail down to JΔt = 5 mm/s ⌈ln(0.005/0.2817)/ln(0.98225)⌉ = ⌈225.1⌉ = 226
+    free = presets.ellipse(jerk_limit=math.inf)
+    assert free.stop_cycles == stop_cycles_by_hand(DT, 0.5, 5.0, math.inf) == 276
     # no jerk limit: J is the acceleration limit itself
     assert np.all(presets.ellipse(jerk_limit=math.inf).gains.jerk_step == 5.0)
 
@@ -490,9 +532,15 @@ def test_c_export_of_the_filter_compiles(tmp_path):
     assert proc.returncode == 0, proc.stderr
 
 
-def test_bench_harness_runs():
+def test_bench_harness_runs(monkeypatch):
     """The C timing harness of ``rehabctl.bench.safety`` builds and runs (no timing asserted)."""
     from rehabctl.bench import safety as bench
 
+    # CI always has a C compiler (scripts/test.sh installs gcc): the harness must build, run
+    # its 1000 cycles without a kernel error (that exits non-zero and raises) and print a
+    # time per cycle
     ns = bench.time_filter(filt(), np.array([1.0, 2.0, 3.0]), steps=1000, repeat=1)
-    assert ns is None or ns > 0
+    assert isinstance(ns, float) and math.isfinite(ns) and ns > 0.0
+    # without a compiler it says so (None), it does not guess a number
+    monkeypatch.setattr(bench.runner, "_compiler", lambda: None)
+    assert bench.time_filter(filt(), np.array([1.0, 2.0, 3.0]), steps=1000, repeat=1) is None
