@@ -234,7 +234,8 @@ def test_python_law_kernel_takes_the_fast_path_with_the_full_graphs_numbers():
         b = interp.evaluate(np.array(th), np.array(dth), np.array(tau))
         for key in ("u", "h", "hdot", "restoring", "removed", "held"):
             np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=0, atol=1e-12)
-        assert (a.speed_limited, a.escaping) == (b.speed_limited, b.escaping)
+        assert a.speed_limited == pytest.approx(b.speed_limited, rel=1e-12, abs=0.0)
+        assert a.escaping == b.escaping
 
 
 def test_export_cli(tmp_path):

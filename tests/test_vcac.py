@@ -8,6 +8,7 @@ loop, observed ~1e-11); closed-form error dynamics 1e-7 (RK4 global error O(dt‚Å
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ import rehabctl as rc
 from rehabctl import constraints
 from rehabctl.bench import reference
 from rehabctl.bench.cases import ellipse, sine14
+from rehabctl.kernels import codegen
 
 CENTER, AXES = (0.0, -0.45), (0.15, 0.20)
 M3, B3 = np.full(3, 10.0), np.full(3, 15.0)
@@ -127,8 +129,12 @@ def test_step_matches_numpy_oracle(make_case, inverse):
         th, dth = a
 
 
-def test_interpreted_backend_agrees_with_compiled(rng):
-    with pytest.warns(rc.CompilerUnavailableWarning) if False else _nullcontext():
+def test_interpreted_backend_agrees_with_compiled(rng, monkeypatch):
+    # an explicit interpreted backend is the caller's choice: no "no compiler" warning (that
+    # one is for the automatic fallback, tests/test_kernels.py), even when none was given yet
+    monkeypatch.setattr(codegen, "_warned", False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", rc.CompilerUnavailableWarning)
         ci = make(0.7, backend="interpreted")
     cc = make(0.7)
     assert ci.backend == "interpreted" and cc.backend == "compiled"
@@ -139,14 +145,6 @@ def test_interpreted_backend_agrees_with_compiled(rng):
         a, b = ci.step(th, dth, tau, DT), cc.step(th, dth, tau, DT)
         np.testing.assert_allclose(a[0], b[0], atol=1e-14)
         th, dth = b
-
-
-class _nullcontext:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *a):
-        return False
 
 
 # ------------------------------------------------------------------ Objective 3: invariance

@@ -150,7 +150,8 @@ def bench(
         "n",
         "k",
         "backend",
-        "C",
+        "C step",
+        "C law",
         "Python kernel",
         "Python step()",
         "numpy oracle",
@@ -169,6 +170,7 @@ def bench(
             str(r["k"]),
             r["backend"],
             c,
+            "—" if r.get("c_law_ns") is None else f"{r['c_law_ns']:.0f}",
             f"{r['python_kernel_ns']:.0f}",
             f"{r['python_step_ns']:.0f}",
             "—" if r["numpy_oracle_ns"] is None else f"{r['numpy_oracle_ns']:.0f}",
@@ -177,10 +179,7 @@ def bench(
         )
     out.print(table)
     for row in runner.overheads(results):  # same-run cost of the escape and speed rule
-        out.print(
-            f"{row['case']} vs {row['reference']}: "
-            + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in row.items() if k.endswith("overhead"))
-        )
+        out.print(runner.overhead_line(row))
     if trial_results:
         tt = Table(title="whole trials (1 kHz)")
         for col in ("trial", "simulated [s]", "wall [s]", "× real time", "targets"):

@@ -127,9 +127,12 @@ def vcac_input(
             held += (B - min(norm, B)) * d / np.linalg.norm(d)
             escaping = True
     room = B - gamma * float(np.linalg.norm(tau))
-    c_x = float(np.linalg.norm(sharp(need[keep])))
+    c_v = float(np.linalg.norm(sharp(constraint.drift(theta, dtheta)[keep])))  # curvature term
     on = speed_onset * room
-    sigma = 1.0 if room <= 0.0 else (c_x**2 - on**2) / (room**2 - on**2)
+    if room <= 0.0:
+        sigma = 1.0 if c_v > 0.0 else 0.0
+    else:
+        sigma = (c_v**2 - on**2) / (room**2 - on**2)
     if sigma > 0.0:  # speed rule
         sigma = min(sigma, 1.0)
         f = tau + beta * (M @ dtheta)

@@ -13,6 +13,8 @@ from ..kernels.timing import C_HEAD, best_ns
 from . import reference
 from .cases import CASES, Case
 
+# Both loops time with the process's CPU time (cpu_now): on a shared machine the time spent
+# waiting for a core is not the kernel's cost; best of ``reps`` loops of ``n`` calls.
 _STEP_MAIN = r"""
 static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];
 int main(int argc, char **argv) {
@@ -20,12 +22,30 @@ int main(int argc, char **argv) {
   for (i = 0; i < BENCH_STEP_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
   double best = 1e300;
   for (r = 0; r < reps; ++r) {
-    double t0 = now();
+    double t0 = cpu_now();
     for (i = 0; i < n; ++i) {
       if (bench_step(in_, bench_params, out_, work_)) return 3;
       for (j = 0; j < 2 * NDOF; ++j) in_[j] = out_[j]; /* feed the state back */
     }
-    double dt = (now() - t0) / n;
+    double dt = (cpu_now() - t0) / n;
+    if (dt < best) best = dt;
+  }
+  printf("%.3f\n", best);
+  return 0;
+}
+"""
+
+# eq. (12) as a C user with their own integrator calls it: the ``law`` kernel on one state
+_LAW_MAIN = r"""
+static double in_[BENCH_LAW_N_IN], out_[BENCH_LAW_N_OUT], work_[BENCH_LAW_SZ_WORK];
+int main(int argc, char **argv) {
+  long n = atol(argv[1]), reps = atol(argv[2]), i, r;
+  for (i = 0; i < BENCH_LAW_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
+  double best = 1e300;
+  for (r = 0; r < reps; ++r) {
+    double t0 = cpu_now();
+    for (i = 0; i < n; ++i) if (bench_law(in_, bench_params, out_, work_)) return 3;
+    double dt = (cpu_now() - t0) / n;
     if (dt < best) best = dt;
   }
   printf("%.3f\n", best);
@@ -75,6 +95,15 @@ def time_c(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
     return run_c(ctrl.export_c, _STEP_MAIN, {"NDOF": ctrl.n}, k.in_buf, steps, repeat)
 
 
+def time_c_law(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
+    """Best-of-``repeat`` ns per call of the exported ``law`` kernel at the case's state, in a
+    C loop (None: no cc)."""
+    ctrl = case.controller
+    k = ctrl.kernel("law")
+    k.call(case.theta, case.dtheta, case.tau, ctrl.strength)
+    return run_c(ctrl.export_c, _LAW_MAIN, {}, k.in_buf, steps, repeat)
+
+
 def run_case(case: Case, quick: bool = False) -> dict:
     ctrl = case.controller
     th, dth, tau, dt = case.theta, case.dtheta, case.tau, case.dt
@@ -98,7 +127,9 @@ def run_case(case: Case, quick: bool = False) -> dict:
             3,
         )
     c_ns = time_c(case, steps=20_000 if quick else 200_000, repeat=3 if quick else 5)
+    c_law_ns = time_c_law(case, steps=50_000 if quick else 500_000, repeat=3 if quick else 5)
     f = k.spec.function
+    law = ctrl.kernel("law").spec
     out = {
         "case": case.name,
         "description": case.description,
@@ -109,10 +140,12 @@ def run_case(case: Case, quick: bool = False) -> dict:
         # the path the compiled step takes where the escape and the speed rule are 0
         "instructions_fast": None if k.spec.fast is None else int(k.spec.fast.n_instructions()),
         "c_ns": c_ns,
+        "c_law_ns": c_law_ns,
         "python_kernel_ns": py_kernel,
         "python_step_ns": py_step,
         "numpy_oracle_ns": oracle,
-        "law_instructions": int(ctrl.function("law").n_instructions()),
+        "law_instructions": int(law.function.n_instructions()),
+        "law_instructions_fast": None if law.fast is None else int(law.fast.n_instructions()),
         "integrator": ctrl.integrator,
         "speedup_vs_oracle": None if oracle is None else oracle / py_step,
     }
@@ -141,20 +174,42 @@ def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
     return [run_case(CASES[name](), quick=quick) for name in names]
 
 
-#: (case, its reference case): the cost of the escape and the speed rule (issue: ≤ 10 %)
+#: (case, its reference case): the cost of the escape and the speed rule, on the C step, the
+#: C law and the Python step; the reference is the same controller built without them
 OVERHEADS = (("ellipse", "ellipse-no-rules"),)
+#: the most the escape and the speed rule may add to the C step and to the C law (same run)
+MAX_OVERHEAD = 0.10
+_OVERHEAD_KEYS = {"c_ns": "C step", "c_law_ns": "C law", "python_step_ns": "Python step"}
 
 
 def overheads(results: list[dict]) -> list[dict]:
-    """Same-run ratios case/reference − 1 of the C and Python-step times, where both ran."""
+    """Same-run ratios case/reference − 1 of the C step, C law and Python-step times, where
+    both ran (keys ``c_overhead``, ``c_law_overhead``, ``python_step_overhead``)."""
     by = {r["case"]: r for r in results}
     out = []
     for case, ref in OVERHEADS:
         if case in by and ref in by:
             a, b = by[case], by[ref]
             row = {"case": case, "reference": ref}
-            for key in ("c_ns", "python_step_ns"):
+            for key in _OVERHEAD_KEYS:
                 if a.get(key) and b.get(key):
                     row[key.removesuffix("_ns") + "_overhead"] = a[key] / b[key] - 1.0
             out.append(row)
     return out
+
+
+def overhead_line(row: dict) -> str:
+    """One printed line of :func:`overheads`, e.g. ``ellipse / ellipse-no-rules (same run):
+    C step 1.02× ✓, C law 1.04× ✓, Python step 1.01×`` — the C ratios against
+    1 + :data:`MAX_OVERHEAD`."""
+    parts = []
+    for key, label in _OVERHEAD_KEYS.items():
+        value = row.get(key.removesuffix("_ns") + "_overhead")
+        if value is None:
+            continue
+        mark = ""
+        if key != "python_step_ns":
+            mark = " ✓" if value <= MAX_OVERHEAD else " ✗"
+        parts.append(f"{label} {1.0 + value:.2f}×{mark}")
+    limit = f"(≤ {1.0 + MAX_OVERHEAD:.2f}× in C)"
+    return f"{row['case']} / {row['reference']} (same run): " + ", ".join(parts) + f" {limit}"

@@ -333,6 +333,10 @@ class VirtualConstraintController:
             removed_rhs,
         ]
         escape_dir = self._escape_direction(theta, s, need, mask) if rules else None
+        if self.speed_rule:
+            # the speed rule's measure: the curvature term A#(∂(Jθ̇)/∂θ)θ̇, the part of the
+            # correction that grows with the speed (0 on a plane at any speed or offset)
+            cols.append(mask * drift)
         if rules and self.speed_rule:
             # (I − A#A)(τ + βMθ̇) = τ + βMθ̇ − R G⁻¹(Aτ + βJθ̇): the tangential parts
             cols.append(removed_rhs + s.speed_damping * mask * hdot)
@@ -344,6 +348,7 @@ class VirtualConstraintController:
         correction = ca.mtimes(R, Y[:, 0])  # A#(sgn γ (v − L_f²h) − γ A τ)
         restoring = ca.mtimes(R, Y[:, 1])
         projected = ca.mtimes(R, Y[:, 2])  # A# A τ
+        curvature = ca.mtimes(R, Y[:, 3]) if self.speed_rule else None  # A# (∂(Jθ̇)/∂θ)θ̇
         bound = s.max_correction
         norm2 = ca.dot(correction, correction)
         norm = ca.sqrt(norm2)
@@ -366,9 +371,8 @@ class VirtualConstraintController:
             want = ca.SX(0.0)
             if self.escape and self.constraint.has_critical_points:
                 want = ca.if_else(ca.sum1(mask) < self.k - 0.5, 1.0, want)
-            if self.speed_rule:
-                ramp = self._speed_ramp(s, tau, restoring, gamma, bound)
-                want = ca.if_else(ramp > 0.0, 1.0, want)
+            if self.speed_rule:  # σ > 0, or a superset of it (then the full graph says σ)
+                want = ca.if_else(self._speed_wanted(s, tau, curvature, gamma, bound), 1.0, want)
             out["rules"] = ca.if_else(active, want, 0.0)
         if escape_dir is not None:  # the masked rows' escape, off the live rows
             d = escape_dir - ca.mtimes(R, Y[:, -1])
@@ -380,14 +384,14 @@ class VirtualConstraintController:
             held, used = held + push, used + push
             escaping = ca.if_else(go, 1.0, 0.0)
         if rules and self.speed_rule:
-            ramp = self._speed_ramp(s, tau, restoring, gamma, bound)
+            ramp = self._speed_ramp(s, tau, curvature, gamma, bound)
             sigma = ca.if_else(
                 ca.logic_and(active, ramp > 0.0), ca.if_else(ramp < 1.0, ramp, 1.0), 0.0
             )
             # t = −σ w, w = (I − A#A)(τ + βMθ̇); the rule gets what the bound leaves after c:
             # μ = min(σ, μ_max), μ_max the largest μ with ‖c_s − μ w‖ ≤ B, computed from the
             # unscaled c alongside the saturation (module doc), 0 while the escape pushes
-            w = tau + s.speed_damping * ca.mtimes(dyn.M, dtheta) - ca.mtimes(R, Y[:, 3])
+            w = tau + s.speed_damping * ca.mtimes(dyn.M, dtheta) - ca.mtimes(R, Y[:, 4])
             mu_max = _room_along(correction, w, norm2, scale, saturated, bound)
             mu = smin(sigma, ca.if_else(escaping > 0.5, 0.0, mu_max))
             held = held + ca.if_else(sigma > 0.0, -mu * w, 0.0)
@@ -401,15 +405,27 @@ class VirtualConstraintController:
         return out
 
     @staticmethod
-    def _speed_ramp(s: _Sym, tau, restoring, gamma, bound) -> ca.SX:
+    def _speed_ramp(s: _Sym, tau, curvature, gamma, bound) -> ca.SX:
         """σ before clipping to [0, 1] (module doc), in squares: the τ-only terms are ready
-        early and the path from the state holds no root or division; 1 when the operator's
-        force alone exceeds the bound."""
+        early and the path from the state holds no root or division. Only the curvature
+        term c_v = A#(∂(Jθ̇)/∂θ)θ̇ counts — the part of the correction that grows with the
+        speed —, never the restoring term of an offset from Ω (a plane's c_v is 0); 1 when
+        the operator's force alone exceeds the bound and c_v ≠ 0."""
         room = bound - gamma * ca.norm_2(tau)  # what the operator's force leaves
-        c_x2 = ca.dot(restoring, restoring)  # ‖c_x‖²: restoring, curvature ∝ speed²
+        c_v2 = ca.dot(curvature, curvature)  # ‖c_v‖² ∝ speed⁴
         on2 = (s.speed_onset * room) ** 2
         inv = 1.0 / smax(room * room - on2, 1e-300)
-        return ca.if_else(room > 0.0, (c_x2 - on2) * inv, 1.0)
+        return ca.if_else(room > 0.0, (c_v2 - on2) * inv, ca.if_else(c_v2 > 0.0, 1.0, 0.0))
+
+    @staticmethod
+    def _speed_wanted(s: _Sym, tau, curvature, gamma, bound) -> ca.SX:
+        """Whether the speed rule may act: true wherever :meth:`_speed_ramp` > 0 (c_v² > ρ²·room²
+        for room > 0, c_v ≠ 0 otherwise; true also in the few cases of rounding where the ramp
+        itself is 0), without the ramp's division — the fast path's flag needs no more."""
+        room = bound - gamma * ca.norm_2(tau)
+        c_v2 = ca.dot(curvature, curvature)
+        on2 = (s.speed_onset * room) ** 2
+        return ca.if_else(room > 0.0, c_v2 > on2, c_v2 > 0.0)
 
     def _escape_direction(self, theta: ca.SX, s: _Sym, need: ca.SX, mask: ca.SX) -> ca.SX | None:
         """d = Σ_i [row i masked and asking for motion] ∇²h_i(θ) e, with e a fixed direction:
@@ -467,16 +483,29 @@ class VirtualConstraintController:
         s = self._symbols(n_params)
         n, k = self.n, self.k
         th1, dth1, t0 = self._integrate(s)
-        fast = None
+
+        def law_outputs(t: dict[str, ca.SX]) -> list[ca.SX]:
+            return [
+                *(t[key] for key in ("u", "h", "hdot", "restoring", "removed", "ntau", "held")),
+                ca.vertcat(*[t[key] for key in _LAW_INFO_KEYS]),
+            ]
+
+        fast = law_fast = None
         if self.escape or self.speed_rule:
-            # the step without the escape and the speed rule, and a flag that says where they
-            # would act (a masked row, or σ > 0 at the step's start): the compiled kernel runs
-            # the whole step only there; elsewhere both give the same numbers (held = 0)
+            # the step and the law without the escape and the speed rule, and a flag that says
+            # where they would act (a masked row, or σ > 0 at the step's start): the compiled
+            # kernels run the whole graph only there; elsewhere both give the same numbers
+            # (held = 0, σ = 0, not escaping)
             p1, q1, f0 = self._integrate(s, rules=False)
             fast = ca.Function(
                 "step_fast",
                 [s.theta, s.dtheta, s.tau, s.gamma, s.dt, s.p],
                 [p1, q1, f0["u"], ca.vertcat(*[f0[key] for key in _STEP_INFO_KEYS]), f0["rules"]],
+            )
+            law_fast = ca.Function(
+                "law_fast",
+                [s.theta, s.dtheta, s.tau, s.gamma, s.p],
+                [*law_outputs(f0), f0["rules"]],
             )
         state_in = (Port("theta", n), Port("dtheta", n), Port("tau", n), Port("gamma", 1))
         step = KernelSpec(
@@ -495,20 +524,7 @@ class VirtualConstraintController:
         )
         law = KernelSpec(
             "law",
-            ca.Function(
-                "law",
-                [s.theta, s.dtheta, s.tau, s.gamma, s.p],
-                [
-                    t0["u"],
-                    t0["h"],
-                    t0["hdot"],
-                    t0["restoring"],
-                    t0["removed"],
-                    t0["ntau"],
-                    t0["held"],
-                    ca.vertcat(*[t0[key] for key in _LAW_INFO_KEYS]),
-                ],
-            ),
+            ca.Function("law", [s.theta, s.dtheta, s.tau, s.gamma, s.p], law_outputs(t0)),
             state_in,
             (
                 Port("u", n),
@@ -522,6 +538,7 @@ class VirtualConstraintController:
             ),
             n_params,
             doc=f"eq. (12) and its terms; info = ({', '.join(LAW_INFO)})",
+            fast=law_fast,
         )
         h_expr = ca.SX(self.constraint.expression(s.theta, s.p_con))
         h_fn = KernelSpec(

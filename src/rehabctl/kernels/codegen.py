@@ -7,6 +7,7 @@ import ctypes
 import dataclasses
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -250,7 +251,45 @@ def _casadi_source(specs: Sequence[KernelSpec], prefix: str) -> str:
             xs = fn.sx_in()  # same graph under a prefixed C symbol name, with common
             outs = fn.call(xs)  # subexpressions merged (inlined stages repeat work)
             cg.add(ca.Function(cname, xs, ca.cse(outs) if hasattr(ca, "cse") else outs))
-    return cg.dump()
+    return mark_unused_parameters(cg.dump())
+
+
+#: a function definition on one line, its body on the next ones up to a ``}`` in column 0
+_DEFINITION = re.compile(r"^[A-Za-z_][^;=(){}]*\b\w+\(([^()]*)\)\s*\{\s*$")
+
+
+def mark_unused_parameters(source: str) -> str:
+    """``source`` with ``(void)name;`` as the first statement of every function definition
+    for each of its parameters the body does not use.
+
+    CasADi's generated functions keep a fixed signature (``iw``, ``w``, ``mem``, …) whether
+    they use it or not, and it has no code-generation option that marks the unused ones
+    (casadi/casadi#1875, #2014; 3.8 still warns): with ``-Wextra`` every such parameter is a
+    ``-Wunused-parameter`` warning, so an integrator's ``-Werror`` build fails. The casts
+    generate no code.
+
+    Args:
+        source: C source whose function bodies close with a ``}`` in column 0 (CasADi's).
+
+    Returns:
+        The source with the casts inserted; everything else unchanged.
+    """
+    lines = source.split("\n")
+    out: list[str] = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        m = _DEFINITION.match(line)
+        if m is None or m.group(1).strip() in ("", "void"):
+            continue
+        names = [re.findall(r"\w+", param)[-1] for param in m.group(1).split(",")]
+        end = i + 1
+        while end < len(lines) and lines[end] != "}":
+            end += 1
+        body = "\n".join(lines[i + 1 : end])
+        unused = [name for name in names if not re.search(rf"\b{name}\b", body)]
+        if unused:
+            out.append("  " + " ".join(f"(void){name};" for name in unused))
+    return "\n".join(out)
 
 
 def _casadi_name(prefix: str, spec: KernelSpec, fast: bool = False) -> str:

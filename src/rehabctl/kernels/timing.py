@@ -24,6 +24,10 @@ C_HEAD = r"""
 #include "bench.h"
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
                           return t.tv_sec * 1e9 + t.tv_nsec; }
+/* the process's CPU time in ns: for loops of many calls on a shared machine, where the time
+   the process waits for a core is not the kernel's cost (too coarse for one call) */
+static double cpu_now(void) { struct timespec t; clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+                              return t.tv_sec * 1e9 + t.tv_nsec; }
 """
 
 _PER_ROW_MAIN = r"""
