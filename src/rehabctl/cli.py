@@ -91,12 +91,23 @@ def bench(
     comparison: Annotated[
         bool, typer.Option(help="Also time the comparison study's controllers (per tick).")
     ] = True,
+    device: Annotated[
+        str | None,
+        typer.Option(
+            help="Time paper 002's controller through this device URL (franka://HOST, "
+            "sim:…) for 60 s (--quick: 5 s), beside sim:panda."
+        ),
+    ] = None,
 ) -> None:
     """Time one controller step: compiled kernel from C and from Python, and the numpy oracle.
 
     All numbers come from the same run on this machine (ns per step, best of several
     repetitions); compare ratios, not absolute times, across machines.
     """
+    if device is not None:
+        from .devices.cli import bench_device
+
+        return bench_device(device, quick=quick, json_out=json_out)
     from .bench import cobot, runner, trials
     from .bench import comparison as comparison_bench
     from .bench import safety as safety_bench
@@ -441,6 +452,9 @@ _register_sessions(app)  # patient, exercise, session, cohort
 from .study.cli import register as _register_study  # noqa: E402
 
 _register_study(app)  # study run|simulate|report|status|check|list|presets
+from .devices.cli import register as _register_devices  # noqa: E402
+
+_register_devices(app)  # device check
 
 # ----------------------------------------------------------------------------- placement
 placement_app = typer.Typer(

@@ -46,18 +46,24 @@ class Fault(IntFlag):
     NONE = 0
     NONFINITE_COMMAND = 1  # a command held NaN/±inf: brakes on, the command is not applied
     DIVERGED = 2  # the simulation (or the robot's state estimate) became non-finite
-    TIMEOUT = 4  # no command within the device's timeout (hardware adapters)
+    TIMEOUT = 4  # no command within the device's timeout, or a robot that stopped answering
+    ROBOT_ERROR = 8  # the robot reported an error or a reflex (libfranka's ControlException)
+    CONNECTION_LOST = 16  # the network connection to the robot broke
+    LATE_CYCLE = 32  # a cycle came late (a gap in the robot's clock beyond the device's bound)
+    SENSOR = 64  # the wrench source failed (an F/T sensor's error status or silence)
 
 
 @dataclass(slots=True)
 class Reading:
-    """One sample of the robot: time [s], sample counter, q, q̇, wrench (6: F [N], T [N·m])."""
+    """One sample of the robot: time [s], sample counter, q, q̇, wrench (6: F [N], T [N·m]) and,
+    where the device reports it, the flange pose (4×4 homogeneous, base frame [m])."""
 
     t: float
     sample_id: int
     q: NDArray
     dq: NDArray
     wrench: NDArray
+    pose: NDArray | None = None
 
 
 class Device(ABC):
@@ -94,6 +100,74 @@ class Device(ABC):
     @abstractmethod
     def torque_limits(self) -> NDArray:
         """|τ_i| ≤ ``torque_limits[i]`` [N·m]."""
+
+    def recover(self) -> None:
+        """Clear latched faults after a fault, on an explicit user action (default: :meth:`reset`).
+
+        A hardware adapter runs the robot's own error recovery here; nothing else clears a
+        fault."""
+        self.reset()
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the robot (end the control session, close connections); idempotent."""
+
+
+class WrenchSource(ABC):
+    """Where a device's handle wrench comes from, chosen at run time.
+
+    Implementations: :class:`rehabctl.devices.wrench.RobotEstimate` (the robot's own estimated
+    external wrench, franka's ``O_F_ext_hat_K``), :class:`rehabctl.devices.ati.NetFTSensor` (an
+    F/T sensor on the flange streaming over UDP) and :class:`rehabctl.devices.wrench.SimulatedHand`
+    (a simulated person: the only place one enters a run on a robot).
+
+    Every cycle the device calls :meth:`update` with what it measured; the source returns the
+    sensor-frame reading (force [N], then torque [N·m], what the flange exerts on the handle —
+    the convention of :class:`Reading`). A *simulated* source (:attr:`simulated`) also states
+    the force its hand applies (:attr:`applied_force`, world frame, at the grip point): no
+    physical hand pushes the robot, so the device adds that force's joint torques Jᵀ F to the
+    command it sends.
+    """
+
+    #: True when the force is not physical (a simulated hand): the device must apply it
+    simulated: bool = False
+
+    def start(self) -> None:  # noqa: B027 - optional hook
+        """Begin delivering samples (connect, start streaming); idempotent."""
+
+    @abstractmethod
+    def update(
+        self, t: float, pose: NDArray, twist: NDArray, estimate: NDArray | None = None
+    ) -> NDArray:
+        """The wrench of this cycle.
+
+        Args:
+            t: the device's time [s].
+            pose: the flange pose, 4×4 homogeneous, base frame [m].
+            twist: the flange's (v, ω) [m/s, rad/s], base frame.
+            estimate: the robot's own external-wrench estimate (force, torque on the robot,
+                base frame), when it has one.
+
+        Returns:
+            (6,) force [N] then torque [N·m] in the sensor (flange) frame.
+        """
+
+    @property
+    def sample_id(self) -> int | None:
+        """The source's own sample counter (a sensor with its own clock), else None."""
+        return None
+
+    @property
+    def applied_force(self) -> NDArray | None:
+        """For a simulated source: the hand's force on the grip point [N, world], else None."""
+        return None
+
+    @property
+    def fault(self) -> str | None:
+        """Why the source failed (then the device latches ``Fault.SENSOR``), else None."""
+        return None
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Stop and release the source; idempotent."""
 
 
 class SimulatedDevice(Device):

@@ -8,9 +8,16 @@ reading (one sample old, as a sensor sampled with the controller); each
 hand's force at the grip point and finishes the step (1 ms). A non-finite command or a diverged
 simulation latches a fault: the "brakes" hold the joints where they are (velocities zeroed every
 cycle) until :meth:`~MujocoDevice.reset`.
+
+With ``paced=True`` the device keeps its own clock behind :meth:`~MujocoDevice.read`, as a robot
+does: each read returns when the wall clock reaches the sample's time (counted from
+:meth:`~MujocoDevice.reset`), so a loop over it runs at 1 kHz without pacing itself. Off by
+default (the reproductions and sweeps run as fast as they can).
 """
 
 from __future__ import annotations
+
+import time
 
 import mujoco
 import numpy as np
@@ -30,9 +37,10 @@ class MujocoDevice(SimulatedDevice):
         robot: e.g. :func:`rehabctl.robots.panda`, :func:`rehabctl.robots.ur10` or
             :func:`rehabctl.devices.point_robot`.
         home: the configuration :meth:`reset` uses by default (default: ``robot.home``).
+        paced: :meth:`read` blocks until the sample's time on the wall clock (module doc).
     """
 
-    def __init__(self, robot: Robot, home: ArrayLike | None = None) -> None:
+    def __init__(self, robot: Robot, home: ArrayLike | None = None, *, paced: bool = False) -> None:
         if robot.force_sensor is None or robot.handle_body is None:
             raise ParameterError(f"robot {robot.name!r} has no F/T sensor and handle")
         self.robot = robot
@@ -48,6 +56,8 @@ class MujocoDevice(SimulatedDevice):
         self._faults = Fault.NONE
         self._sample = 0
         self.clipped_cycles = 0
+        self.paced = bool(paced)
+        self._wall0 = 0.0
         m = robot.model
         #: bodies with geometry, in model order (what :meth:`body_poses` reports)
         self.display_bodies = np.array(
@@ -66,10 +76,15 @@ class MujocoDevice(SimulatedDevice):
         self._state = DeviceState.RUNNING
         self._sample = 0
         self.clipped_cycles = 0
+        self._wall0 = time.perf_counter() - float(self.sim.data.time)
 
     def read(self) -> Reading:
         if self._state == DeviceState.IDLE:
             raise ParameterError("call reset() before read()")
+        if self.paced:
+            wait = self._wall0 + float(self.sim.data.time) - time.perf_counter()
+            if wait > 0.0:
+                time.sleep(wait)
         self.sim.begin_tick()
         self._sample += 1
         r = self._reading

@@ -1,0 +1,144 @@
+"""Wrench sources (:class:`rehabctl.devices.base.WrenchSource`) that need no hardware.
+
+* :class:`RobotEstimate` — the robot's own estimate of the external wrench (franka:
+  ``O_F_ext_hat_K``, the force and torque the environment exerts on the robot at its stiffness
+  frame, base frame), turned into the reading a massless handle's sensor at the flange would
+  give: f_s = −Rᵀ F_ext, t_s = −Rᵀ T_ext (R the flange orientation).
+* :class:`SimulatedHand` — a person simulated on rehabctl's side: a spring–damper from the
+  measured grip point towards a target (fixed, or a function of time),
+  F_h = K (x_target − x) − D ẋ, saturated at ``max_force``. It reports the reading the flange's
+  sensor would give under that force and a handle of mass m_h at the grip point (the
+  convention :meth:`rehabctl.control.impedance.CartesianImpedance.sense` inverts:
+  R f_s = −F_h − m_h g, R t_s = (c − s) × (R f_s)) and, being simulated, the force the device
+  must apply (:attr:`SimulatedHand.applied_force`).
+* :class:`ZeroWrench` — nobody touches the handle.
+
+All work with the flange pose a device measures; none imports a simulator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import positive, scalar, vector
+from ..errors import ParameterError
+from .base import WrenchSource
+
+
+class ZeroWrench(WrenchSource):
+    """No external wrench: the reading is zero every cycle."""
+
+    def __init__(self) -> None:
+        self._w = np.zeros(6)
+
+    def update(self, t, pose, twist, estimate=None) -> NDArray:
+        return self._w
+
+
+class RobotEstimate(WrenchSource):
+    """The robot's estimated external wrench as a flange-sensor reading (module doc).
+
+    Args:
+        scale: multiply the estimate (1.0; −1.0 if a robot reports the wrench the robot exerts).
+    """
+
+    def __init__(self, scale: float = 1.0) -> None:
+        self.scale = scalar("scale", scale)
+        self._w = np.zeros(6)
+        self._missing = False
+
+    def update(self, t, pose, twist, estimate=None) -> NDArray:
+        if estimate is None:
+            self._missing = True
+            self._w[:] = 0.0
+            return self._w
+        R = pose[:3, :3]
+        e = np.asarray(estimate, dtype=np.float64)
+        self._w[:3] = -self.scale * (R.T @ e[:3])
+        self._w[3:] = -self.scale * (R.T @ e[3:])
+        return self._w
+
+    @property
+    def fault(self) -> str | None:
+        return "the device reports no external-wrench estimate" if self._missing else None
+
+
+class SimulatedHand(WrenchSource):
+    """A simulated person's hand on the handle: a spring–damper towards a target (module doc).
+
+    Args:
+        target: the hand's target position [m, base frame] — a (3,) array, or a function
+            t [s] → (3,) for a moving hand; None holds the grip point of the first cycle.
+        stiffness: K [N/m].
+        damping: D [N·s/m].
+        max_force: |F_h| ≤ this [N].
+        grip_offset: the grip point in the flange frame [m] (0: the flange itself).
+        handle_mass: m_h [kg] of the handle beyond the sensor (its weight enters the reading).
+        gravity: g [m/s²], base frame.
+    """
+
+    simulated = True
+
+    def __init__(
+        self,
+        target: ArrayLike | Callable[[float], ArrayLike] | None = None,
+        *,
+        stiffness: float = 300.0,
+        damping: float = 30.0,
+        max_force: float = 40.0,
+        grip_offset: ArrayLike = (0.0, 0.0, 0.0),
+        handle_mass: float = 0.0,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+    ) -> None:
+        if target is not None and not callable(target):
+            target = vector("target", target, 3)
+        self.target = target
+        self.stiffness = scalar("stiffness", stiffness, low=0.0)
+        self.damping = scalar("damping", damping, low=0.0)
+        self.max_force = positive("max_force", max_force)
+        self.grip_offset = vector("grip_offset", grip_offset, 3)
+        self.handle_mass = scalar("handle_mass", handle_mass, low=0.0)
+        self.gravity = vector("gravity", gravity, 3)
+        self._hold: NDArray | None = None
+        self._force = np.zeros(3)
+        self._w = np.zeros(6)
+        self.x = np.zeros(3)  # the grip point of the last cycle [m]
+
+    def reset(self) -> None:
+        """Forget the held target (a None target re-captures on the next cycle)."""
+        self._hold = None
+
+    def _target(self, t: float, x: NDArray) -> NDArray:
+        if self.target is None:
+            if self._hold is None:
+                self._hold = x.copy()
+            return self._hold
+        if callable(self.target):
+            out = np.asarray(self.target(t), dtype=np.float64)
+            if out.shape != (3,) or not np.all(np.isfinite(out)):
+                raise ParameterError(f"'target'({t}) must give a finite (3,) position")
+            return out
+        return self.target
+
+    def update(self, t, pose, twist, estimate=None) -> NDArray:
+        R, p = pose[:3, :3], pose[:3, 3]
+        r = R @ self.grip_offset  # sensor (flange) origin → grip point, base frame
+        x = p + r
+        xdot = twist[:3] + np.cross(twist[3:], r)
+        self.x[:] = x
+        f = self.stiffness * (self._target(t, x) - x) - self.damping * xdot
+        norm = float(np.linalg.norm(f))
+        if norm > self.max_force:
+            f *= self.max_force / norm
+        self._force[:] = f
+        f_world = -f - self.handle_mass * self.gravity  # R f_s
+        self._w[:3] = R.T @ f_world
+        self._w[3:] = R.T @ np.cross(r, f_world)
+        return self._w
+
+    @property
+    def applied_force(self) -> NDArray:
+        return self._force
