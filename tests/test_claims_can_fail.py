@@ -364,7 +364,121 @@ def test_orientation_claim_fails_when_orientation_is_ignored(small_maps):
 
 class _NoPlacement:
     per_orientation: dict = {}  # noqa: RUF012
-    beats_grid = True
+    beats_grid = True  # what PlacementResult says with no orientation: the claims must not trust it
+
+
+def _placement_metrics(maps: dict, audit: dict) -> dict:
+    """The metrics :func:`cp.claims` reads, from real maps and an unreachable audit."""
+    return {
+        "orientation_comparison": cp._compare(maps, cp.PlacementConfig()),
+        "point_2m_away": {
+            "beyond_reach_bound": True,
+            "ik_converged": False,
+            "ik_position_error_m": 1.0,
+        },
+        "consistency": cp._consistency(maps),
+        "unreachable_audit": audit,
+        "maps": {o: m.summary() for o, m in maps.items()},
+    }
+
+
+def _placement_claims(metrics, res_p=None, exact=None) -> dict:
+    res = res_p or _NoPlacement()
+    return by_key(cp.claims(metrics, res, _NoPlacement(), exact or {}, cp.PlacementConfig()))
+
+
+def _audit(maps: dict) -> dict:
+    from rehabctl import placement as pl
+    from rehabctl.robots import panda
+
+    arm = pl.Arm.from_robot(panda())
+    return {
+        o: pl.audit_unreachable(arm, m, samples=10, seeds=5, rng_seed=1) for o, m in maps.items()
+    }
+
+
+def test_unreachable_claim_fails_for_a_map_that_gives_up_on_reachable_points(small_maps):
+    """A map whose IK gave up early (12 reached points of each map flagged unreachable, their
+    values cleared): the multi-start audit reaches them, so the claim fails; on the correct
+    maps the audit reaches none of the points flagged unreachable (1–5 per map)."""
+    import copy
+
+    from rehabctl.placement.payload import Status
+
+    ok = _placement_claims(_placement_metrics(small_maps, _audit(small_maps)))
+    c = ok["unreachable_flagged"]
+    assert c.holds and c.figure == 0.0, c
+    broken = {}
+    for o, m in small_maps.items():
+        b = copy.deepcopy(m)
+        reached = np.flatnonzero(b.status.ravel() == Status.OK)[::6][:12]
+        for arr in (b.fz_down, b.fz_eq3):
+            arr.ravel()[reached] = np.nan
+        b.status.ravel()[reached] = Status.UNREACHABLE
+        broken[o] = b
+    bad = _placement_claims(_placement_metrics(broken, _audit(broken)))["unreachable_flagged"]
+    assert bad.evaluated and not bad.holds
+    assert bad.figure >= 0.5  # most of the sampled "unreachable" points are reached
+
+
+def test_unreachable_claim_fails_for_a_number_at_an_unreachable_point(small_maps):
+    import copy
+
+    from rehabctl.placement.payload import Status
+
+    broken = {o: copy.deepcopy(m) for o, m in small_maps.items()}
+    h = broken["horizontal"]
+    h.fz_down[h.status == Status.UNREACHABLE] = 100.0  # a value where the status has none
+    metrics = _placement_metrics(broken, _audit(small_maps))
+    assert metrics["consistency"]["value_status_mismatches"] == 5
+    assert not _placement_claims(metrics)["unreachable_flagged"].holds
+
+
+def test_unreachable_claim_is_not_evaluated_without_an_unreachable_point(small_maps):
+    """Nothing to audit is not a pass: no point flagged unreachable sampled → not evaluated."""
+    audit = {
+        o: {"unreachable_sampled": 0, "unreachable_recovered": 0, "seeds_per_point": 5}
+        for o in small_maps
+    }
+    c = _placement_claims(_placement_metrics(small_maps, audit))["unreachable_flagged"]
+    assert not c.holds and not c.evaluated and "no point flagged unreachable" in c.why_not
+    c = _placement_claims(_placement_metrics(small_maps, {}))["unreachable_flagged"]
+    assert not c.holds and not c.evaluated
+
+
+class _Orientation:
+    def __init__(self, pi, grid_pi=None):
+        self.pi, self.grid_pi, self.grid_evaluated = pi, grid_pi, 10
+
+
+class _Placement:
+    def __init__(self, **per):
+        self.per_orientation = per
+        self.beats_grid = all(r.grid_pi is None or (r.pi or 0) >= r.grid_pi for r in per.values())
+
+
+def test_map_estimate_claim_fails_for_an_optimistic_map(small_maps):
+    """The optimiser's map estimate against π re-computed by IK: ≥ 95 % holds; a map layer
+    10 % optimistic (the estimate 1/0.9 of the truth) fails; a placement without a
+    re-computed π fails; no placement at all is not evaluated (never a pass)."""
+    metrics = _placement_metrics(small_maps, {})
+    res = _Placement(down=_Orientation(110.0, 108.0), up=_Orientation(100.0, 99.0))
+    good = {"down": {"pi": 109.0}, "up": {"pi": 99.5}}
+    c = _placement_claims(metrics, res, good)["map_estimate_not_optimistic"]
+    assert c.holds and c.figure == pytest.approx(109.0 / 110.0)  # the worst orientation
+    optimistic = {"down": {"pi": 0.9 * 110.0}, "up": {"pi": 99.5}}
+    c = _placement_claims(metrics, res, optimistic)["map_estimate_not_optimistic"]
+    assert c.evaluated and not c.holds and c.figure == pytest.approx(0.9)
+    c = _placement_claims(metrics, res, {"down": {"pi": 109.0}, "up": None})[
+        "map_estimate_not_optimistic"
+    ]
+    assert c.evaluated and not c.holds and "no re-computed π for up" in c.evidence
+    none = _Placement(down=_Orientation(None), up=_Orientation(None))
+    c = _placement_claims(metrics, none, {"down": None, "up": None})["map_estimate_not_optimistic"]
+    assert not c.holds and not c.evaluated and "no feasible placement" in c.why_not
+    # and the optimiser cannot "beat" a grid that found nothing
+    beats = _placement_claims(metrics, none)["optimiser_beats_grid_payload"]
+    assert not beats.holds and not beats.evaluated
 
 
 @pytest.fixture(scope="module")

@@ -166,17 +166,93 @@ def test_tunnel_continuity_claim_fails_for_a_jump_profile(monkeypatch):
     assert not bad.holds
 
 
-def test_computation_claim_compares_c_timings():
+def test_computation_claim_compares_median_and_p99_not_the_worst_tick():
     cells = {}
-    fast = {"c_median_ns": 150.0, "c_worst_ns": 200.0, "instructions": 700}
-    slow = {"c_median_ns": 2000.0, "c_worst_ns": 2600.0, "instructions": 900}
+    fast = {"c_median_ns": 150.0, "c_p99_ns": 180.0, "c_worst_ns": 200.0, "instructions": 700}
+    slow = {"c_median_ns": 2000.0, "c_p99_ns": 2300.0, "c_worst_ns": 2600.0, "instructions": 900}
     ok = claims.computation(cells, {"ellipse/vcac-1": fast, "ellipse/nearest-point": slow})
-    assert ok.holds
+    assert ok.holds and ok.figure == pytest.approx(180.0 / 2300.0)
     bad = claims.computation(cells, {"ellipse/vcac-1": slow, "ellipse/nearest-point": fast})
-    assert not bad.holds
-    # worst case counts too: a faster median with a slower worst tick fails
-    mixed = {"c_median_ns": 100.0, "c_worst_ns": 3000.0}
-    assert not claims.computation(cells, {"ellipse/vcac-1": mixed, "ellipse/tunnel": slow}).holds
+    assert not bad.holds and bad.evaluated and "Fails" in bad.evidence
+    # one cold-cache tick does not decide it: a faster median and p99 with a slower worst
+    # tick holds, and the worst tick is still reported
+    cold = {"c_median_ns": 100.0, "c_p99_ns": 120.0, "c_worst_ns": 3000.0}
+    c = claims.computation(cells, {"ellipse/vcac-1": cold, "ellipse/tunnel": slow})
+    assert c.holds and "worst tick 3000 vs 2600" in c.evidence
+    # a slower tail (p99) fails, whatever the median
+    tail = {"c_median_ns": 100.0, "c_p99_ns": 2400.0, "c_worst_ns": 2500.0}
+    c = claims.computation(cells, {"ellipse/vcac-1": tail, "ellipse/tunnel": slow})
+    assert not c.holds and c.figure == pytest.approx(2400.0 / 2300.0)
+    # without C timing (instruction counts only) the claim is not evaluated, never dropped
+    counts = {"c_median_ns": None, "c_p99_ns": None, "c_worst_ns": None, "instructions": 700}
+    c = claims.computation(cells, {"ellipse/vcac-1": counts, "ellipse/tunnel": counts})
+    assert not c.holds and "no C timing" in c.why_not and "instructions VCAC 700" in c.evidence
+    assert "no VCAC" in claims.computation(cells, {}).why_not
+
+
+def _cell(**stats) -> dict:
+    return {"stats": {m: {"mean": v, "sd": 0.0, "min": v, "max": v} for m, v in stats.items()}}
+
+
+def test_generalizability_fails_when_one_task_has_no_number():
+    """A task whose metric is NaN is not dropped: the claim is not evaluated (not holding) and
+    names the task; with every task finite the worst one decides."""
+    cfg = tiny_config(tasks=("ellipse", "bimanual"))
+    good = {
+        "ellipse/vcac-1": _cell(deviation_max_m=2e-4),
+        "bimanual/vcac-1": _cell(deviation_free_max_m=5e-4),
+    }
+    ok = claims.generalizability(good, cfg, ["ellipse", "bimanual"])
+    assert ok.holds and ok.figure == 5e-4 and ok.unit == "m"
+    nan = {**good, "bimanual/vcac-1": _cell(deviation_free_max_m=float("nan"))}
+    bad = claims.generalizability(nan, cfg, ["ellipse", "bimanual"])
+    assert not bad.holds and not bad.evaluated and "bimanual" in bad.why_not
+    missing = {"ellipse/vcac-1": good["ellipse/vcac-1"]}  # the bimanual cell did not run
+    assert "bimanual" in claims.generalizability(missing, cfg, ["ellipse", "bimanual"]).why_not
+    over = {**good, "bimanual/vcac-1": _cell(deviation_free_max_m=3e-3)}
+    bad = claims.generalizability(over, cfg, ["ellipse", "bimanual"])
+    assert bad.evaluated and not bad.holds and "Fails on bimanual" in bad.evidence
+    assert not claims.generalizability({}, cfg, []).holds
+
+
+def test_a_failing_switching_claim_says_why():
+    cells = {
+        "ellipse/vcac-1": _cell(regime_changes=0.0),
+        "bimanual/vcac-1": _cell(
+            regime_changes=6.0,
+            regime_changes_masked_rows=4.0,
+            regime_changes_saturated=2.0,
+            bound_ticks=350.0,
+        ),
+    }
+    c = claims.switching(cells, ["ellipse", "bimanual"])
+    assert not c.holds and c.figure == 6.0
+    assert "Fails: VCAC changes regime on bimanual" in c.evidence
+    assert "rows of h masked (eq. 26–27: a virtual joint bound reached) ×4" in c.evidence
+    assert "the force bound ‖u − τ‖ reached ×2" in c.evidence
+    assert "350 ticks at a virtual bound" in c.evidence
+    cells["bimanual/vcac-1"] = _cell(regime_changes=0.0)
+    assert claims.switching(cells, ["ellipse", "bimanual"]).holds
+
+
+def test_every_declared_claim_is_reported_and_evaluated_per_seed(study, tmp_path):
+    from rehabctl.experiments import write_index
+
+    keys = [c.key for c in claims.claim_specs(CFG)]
+    assert [c.key for c in study.claims] == keys  # M fixed: 9 claims, whatever the tasks
+    by = {c.key: c for c in study.claims}
+    # the tiny study has no transparency probe, no figure-eight and no C timing
+    assert "not in the configuration" in by["transparency"].why_not
+    assert "figure-eight" in by["crossing"].why_not
+    assert "no C timing" in by["computation"].why_not
+    # every other claim on each seed alone: both seeds, the figure's spread reported
+    assert set(study.seed_study) == set(keys) - {"computation"}
+    st = study.seed_study["stiff_contact"]
+    assert st.seeds == (0, 1) and st.k == 2 and st.figures == (0.0, 0.0)
+    assert study.seed_study["transparency"].not_evaluated == 2
+    md, _ = write_index([study], tmp_path)
+    row = next(line for line in md.read_text().splitlines() if "(comparison/report.md)" in line)
+    assert "2 (each seed alone); 1 (computation)" in row
 
 
 def test_stability_limit_reads_the_sweep():

@@ -86,8 +86,11 @@ def test_the_robot_adds_its_own_error_only(study):
 
 def test_robot_claims_are_made_with_sources(study):
     keys = {c.key: c for c in study.claims}
+    assert list(keys) == [c.key for c in claims.claim_specs(CFG)]  # the 13 declared claims
+    assert len(keys) == 13
     for k in ("generalizability_robot", "switching_robot", "robot_carries_over", "crossing_robot"):
-        assert keys[k].source and keys[k].evidence
+        assert keys[k].source and keys[k].evidence and keys[k].evaluated
+        assert study.seed_study[k].n == 2
     assert keys["robot_carries_over"].holds
     assert keys["crossing_robot"].holds
 
@@ -119,13 +122,7 @@ def test_carry_over_claim_fails_for_an_unrotated_force_reading(monkeypatch, stud
             super().read_into(grip, grip_vel, wrench, R_sensor, q, dq)
             R_sensor[:] = np.eye(3).ravel()
 
-    def seed0(cells):  # the virtual cells restricted to seed 0, as the robot cells
-        out = {}
-        for name, c in cells.items():
-            i = c["seeds"].index(0)
-            stats = {m: {"mean": v[i], "sd": 0.0} for m, v in c["per_seed"].items()}
-            out[name] = {**c, "stats": stats}
-        return out
+    seed0 = lambda cells: aggregate.seed_cells(cells, 0)  # noqa: E731 (as the robot cells)
 
     good = claims.robot_carries_over({**seed0(virtual), **_cells(cfg)}, cfg, ["figure8"])
     assert good.holds
@@ -140,4 +137,6 @@ def test_switching_claim_fails_for_a_saturating_vcac():
     assert claims.switching_robot(_cells(cfg), ["ellipse"]).holds
     bad_cfg = replace(cfg, baselines=BaselineConfig(max_correction=3.0))
     bad = claims.switching_robot(_cells(bad_cfg), ["ellipse"])
-    assert not bad.holds
+    assert not bad.holds and bad.figure > 0
+    # the reason, not only the numbers: which regime flag changed
+    assert "Fails: VCAC changes regime on ellipse: the force bound ‖u − τ‖ reached" in bad.evidence

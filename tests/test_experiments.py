@@ -45,6 +45,7 @@ def test_ellipse_claims_hold_on_a_short_run(ellipse_result, tmp_path):
     assert report.exists()
     data = json.loads((tmp_path / res.name / "metrics.json").read_text())
     assert data["all_paper_claims_hold"] is True and data["paper_claims_hold"] == "5/5"
+    assert data["not_evaluated"] == {} and all(c["evaluated"] for c in data["claims"])
     assert [c["key"] for c in data["own_checks"]] == ["gamma0_u_equals_tau"]
     assert all(c["source"]["kind"] == "paper" for c in data["claims"])
     assert data["claims"][0]["source"] == {
@@ -63,6 +64,63 @@ def test_ellipse_claims_hold_on_a_short_run(ellipse_result, tmp_path):
     _md, html = write_index([res], tmp_path)
     text = html.read_text()
     assert "vcac-ellipse/fig4_transversal.png" in text and "Own checks" in text
+
+
+def test_every_experiment_declares_its_claims_up_front():
+    """Each registered experiment has a fixed list of claim keys (per mode): its result is
+    settled against it, so a claim it cannot evaluate is reported, never left out."""
+    from rehabctl.experiments import cobot_fixture, cobot_placement, vcac_bimanual_exo
+    from rehabctl.experiments import vcac_ellipse_robot as vr
+    from rehabctl.experiments.comparison import claims as cc
+
+    declared = {
+        "vcac-ellipse": (vcac_ellipse.CLAIMS, vr.CLAIMS_ROBOT),
+        "vcac-bimanual": (vcac_bimanual_exo.vcac_bimanual.CLAIMS, vcac_bimanual_exo.CLAIMS_EXO),
+        "cobot-fixture": (cobot_fixture.CLAIMS,),
+        "cobot-placement": (cobot_placement.CLAIMS,),
+        "comparison": (
+            cc.claim_specs(replace(cc.ComparisonConfig(), robot=False)),
+            cc.claim_specs(replace(cc.ComparisonConfig(), robot=True)),
+        ),
+    }
+    assert set(declared) == set(REGISTRY)
+    counts = {n: [sum(s.source.is_paper for s in d) for d in ds] for n, ds in declared.items()}
+    assert counts == {
+        "vcac-ellipse": [5, 6],
+        "vcac-bimanual": [4, 4],
+        "cobot-fixture": [6],
+        "cobot-placement": [1],
+        "comparison": [6, 8],
+    }
+    for ds in declared.values():
+        for d in ds:
+            assert len({s.key for s in d}) == len(d)
+
+
+def test_a_claim_without_its_trial_is_not_evaluated_and_m_stays(tmp_path):
+    """Without a γ = 1 trial the two γ = 1 claims cannot be evaluated: they are reported as
+    'not evaluated (no γ = 1 trial)' and count as not holding (4 of 5 hold, not 4 of 4); the
+    γ = 1 claim is also not evaluated when the trial ends before t = 5 s, where it starts."""
+    cfg = short_ellipse(duration=3.0, gammas=(0.0, 0.3, 0.7), seeds=1)
+    res = vcac_ellipse.run(cfg)
+    by = {c.key: c for c in res.claims}
+    assert [c.key for c in res.claims] == [s.key for s in vcac_ellipse.CLAIMS]
+    c = by["gamma1_on_constraint"]
+    assert not c.holds and c.why_not == "no γ = 1 trial"
+    assert res.paper_claims_holding[1] == 5
+    write(res, tmp_path / "e")
+    data = json.loads((tmp_path / "e" / "metrics.json").read_text())
+    assert data["not_evaluated"]["gamma1_on_constraint"] == "no γ = 1 trial"
+    assert data["paper_claims_hold"].endswith("/5") and not data["all_paper_claims_hold"]
+    assert "**not evaluated (no γ = 1 trial)**" in (tmp_path / "e" / "report.md").read_text()
+    short = vcac_ellipse.claims(
+        vcac_ellipse.analyse(cfg, vcac_ellipse.virtual_trials(replace(cfg, gammas=(1.0,)))),
+        replace(cfg, gammas=(1.0,)),
+    )
+    c = {x.key: x for x in short}["gamma1_on_constraint"]
+    assert not c.holds and "ends before t = 5 s" in c.why_not
+    # one γ: no order to test
+    assert "an order needs two" in {x.key: x for x in short}["deviation_decreases"].why_not
 
 
 def test_seed_study_reuses_the_main_seed_and_evaluates_the_others(ellipse_result):

@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 
 from rehabctl.experiments.results import (
+    NOT_PRODUCED,
     Claim,
+    ClaimSpec,
     ExperimentResult,
     Source,
     markdown_section,
     over_seeds,
+    settle,
     write,
     write_index,
 )
@@ -77,5 +80,82 @@ def test_written_outputs_separate_paper_claims_and_own_checks(tmp_path):
     assert data["seeds"]["claims"]["a"]["holds_count"] == 2
     assert data["paper_claims_hold"] == "1/1"
     md, html = write_index([r], tmp_path)
-    assert "| [An experiment](x/report.md) | 1/1 | 1/1 | 2 (virtual) |" in md.read_text()
+    # the own check c has no seed study: it counts one seed, named
+    assert "| [An experiment](x/report.md) | 1/1 | 1/1 | 2 (virtual); 1 (c) |" in md.read_text()
     assert "own checks holding" in html.read_text()
+
+
+PAPER = Source.paper("000", "§IV-A, Fig. 4")
+SPECS = (
+    ClaimSpec("a", PAPER, "claim a", "m", "≤ 2 m"),
+    ClaimSpec("b", PAPER, "claim b"),
+    ClaimSpec("c", Source.own("a check"), "check c"),
+)
+
+
+def test_a_claim_not_evaluated_never_holds_and_says_why():
+    c = Claim.not_evaluated("a", "claim a", PAPER, "no γ = 1 trial", "m", "≤ 2 m")
+    assert not c.holds and not c.evaluated and c.figure is None
+    assert c.status == "not evaluated (no γ = 1 trial)"
+    d = c.as_dict()
+    assert d["evaluated"] is False and d["not_evaluated_why"] == "no γ = 1 trial"
+    assert d["holds"] is False and d["criterion"] == "≤ 2 m"
+    with pytest.raises(ValueError, match="why"):
+        Claim.not_evaluated("a", "claim a", PAPER, "")
+    # a reason given to an otherwise holding claim overrides holds
+    assert not Claim("a", "t", True, "e", PAPER, 1.0, why_not="no data").holds
+
+
+def test_a_nan_figure_fails_whatever_holds_says():
+    c = Claim("a", "t", True, "e", PAPER, float("nan"))
+    assert not c.holds and c.figure is None and c.why_not == "its figure is NaN"
+    assert Claim("a", "t", True, "e", PAPER, float("inf")).holds  # ∞ is a number, not NaN
+    assert claim(figure=0.0).evaluated and claim(figure=0.0).status == "holds"
+    assert claim(holds=False).status == "fails"
+
+
+def test_settle_keeps_every_declared_claim_in_order():
+    got = settle(SPECS, [claim("c", paper=False), claim("a")])
+    assert [c.key for c in got] == ["a", "b", "c"]
+    assert got[0].holds and got[2].holds
+    b = got[1]
+    assert not b.holds and b.why_not == NOT_PRODUCED and b.text == "claim b"
+    with pytest.raises(ValueError, match="'z' is not declared"):
+        settle(SPECS, [claim("z")])
+    with pytest.raises(ValueError, match="twice"):
+        settle(SPECS, [claim("a"), claim("a")])
+    with pytest.raises(ValueError, match="source kind"):
+        settle(SPECS, [claim("a", paper=False)])
+    with pytest.raises(ValueError, match="twice"):
+        settle((*SPECS, SPECS[0]), [])
+
+
+def test_a_declared_claim_not_evaluated_counts_in_m_and_is_reported(tmp_path):
+    """M never shrinks: claim b is declared, not evaluated, and counts as not holding."""
+    r = ExperimentResult("x", "An experiment", "What ran.", {}, {}, [claim("a")], declared=SPECS)
+    assert r.paper_claims_holding == (1, 2)
+    assert [c.key for c in r.not_evaluated] == ["b", "c"]
+    assert not r.all_hold
+    write(r, tmp_path / "x")
+    data = json.loads((tmp_path / "x" / "metrics.json").read_text())
+    assert data["paper_claims_hold"] == "1/2" and data["all_paper_claims_hold"] is False
+    assert data["not_evaluated"] == {"b": NOT_PRODUCED, "c": NOT_PRODUCED}
+    b = data["claims"][1]
+    assert b["key"] == "b" and b["evaluated"] is False and b["holds"] is False
+    md = (tmp_path / "x" / "report.md").read_text()
+    assert "# Claims of the papers (1/2 hold; 1 not evaluated)" in md
+    assert f"| **not evaluated ({NOT_PRODUCED})** |" in md
+    md_index, html_index = write_index([r], tmp_path)
+    assert "| 1/2, 1 not evaluated | 0/1, 1 not evaluated |" in md_index.read_text()
+    assert f"not evaluated ({NOT_PRODUCED})" in html_index.read_text()
+
+
+def test_a_seed_without_the_claim_or_not_evaluated_there_is_counted():
+    per = {
+        0: [claim("a", figure=1.0)],
+        1: [Claim.not_evaluated("a", "claim a", PAPER, "no data")],
+        2: [],
+    }
+    a = over_seeds(per, "virtual", ["a"])["a"]
+    assert (a.k, a.n, a.not_evaluated) == (1, 3, 2)
+    assert a.as_dict()["not_evaluated"] == 2 and a.median == 1.0

@@ -48,7 +48,15 @@ from ..robots import panda
 from ..safety import TorqueSafetyFilter, presets
 from ..sim.panda import PandaFixtureLoop, TrialLog, inverse_kinematics, passivity_balance
 from ..sim.patient import PatientModel
-from .results import Claim, ClaimOverSeeds, ExperimentResult, Source, over_seeds
+from .results import (
+    Claim,
+    ClaimOverSeeds,
+    ClaimSpec,
+    ExperimentResult,
+    Source,
+    over_seeds,
+    settle,
+)
 
 NAME = "cobot-fixture"
 
@@ -229,7 +237,7 @@ class TrialRunner:
         log = self.loop.run(self.q0, plan, s0=cfg.s0)
         wall = time.perf_counter() - t0
         bal = passivity_balance(log, spec.damping, self.K_D, spec.f_assist, cfg.passivity_tolerance)
-        return summarize(spec, log, bal, cfg, wall, self.robot.torque_limits)
+        return summarize(spec, log, bal, cfg, wall, self.robot.torque_limits, self.path)
 
 
 def residual_bound(bal, dt: float) -> float:
@@ -249,12 +257,50 @@ def _normal_force(log: TrialLog, force: np.ndarray) -> np.ndarray:
     return np.linalg.norm(force - t * np.sum(t * force, axis=1, keepdims=True), axis=1)
 
 
+def stop_tick(log: TrialLog) -> int | None:
+    """The first tick at which the torque safety layer no longer ran the controller (a
+    controlled stop, or a controller fault it stopped the arm for), or None."""
+    if log.tau_command is None:
+        return None
+    idle = np.isnan(log.tau_command).any(axis=1)
+    return int(np.argmax(idle)) if idle.any() else None
+
+
+def path_distance(path: paths.Path, x: np.ndarray, n: int = 4000) -> np.ndarray:
+    """Distance [m] of each row of ``x`` to the path, against ``n`` samples of it (the
+    samples lie ≤ L/n apart, so the error is ≤ L/(2n): 0.1 mm for a 0.8 m path)."""
+    _, p = path.sample(n)
+    out = np.empty(len(x))
+    for i in range(0, len(x), 128):  # blocks of (128 × n × 3) doubles
+        blk = x[i : i + 128]
+        out[i : i + 128] = np.sqrt(
+            np.min(np.sum((blk[:, None, :] - p[None, :, :]) ** 2, axis=2), axis=1)
+        )
+    return out
+
+
 def summarize(
-    spec: TrialSpec, log: TrialLog, bal, cfg: CobotConfig, wall: float, torque_limits
+    spec: TrialSpec,
+    log: TrialLog,
+    bal,
+    cfg: CobotConfig,
+    wall: float,
+    torque_limits,
+    path: paths.Path | None = None,
 ) -> dict:
-    """Scalar metrics, box-plot samples and the down-sampled series of one trial."""
+    """Scalar metrics, box-plot samples and the down-sampled series of one trial.
+
+    A trial the torque safety layer stopped (:func:`stop_tick`) is measured as the fixture
+    saw it up to the stop (its output freezes there); ``stopped_at_s`` says when, and, given
+    the ``path``, ``path_distance_after_stop_max_m`` how far the braked arm went from the path
+    afterwards (every 10 ms).
+    """
     win = log.t >= cfg.patient.ramp_time
     nd = log.normal_deviation
+    k_stop = stop_tick(log)
+    after_stop = None
+    if k_stop is not None and path is not None:
+        after_stop = float(np.max(path_distance(path, log.x[k_stop :: cfg.series_every])))
     fn_meas = _normal_force(log, log.f_meas)
     fn_true = _normal_force(log, log.f_true)
     f_tan_true = np.sum(log.tangent * log.f_true, axis=1)
@@ -294,6 +340,8 @@ def summarize(
             "residual_bound_J": residual_bound(bal, log.dt),
         },
         "safety_layer": log.parameters.get("safety"),  # torque guard/limiter events (counts)
+        "stopped_at_s": None if k_stop is None else float(log.t[k_stop]),
+        "path_distance_after_stop_max_m": after_stop,
         "wall_s": wall,
         "simulated_s": float(log.steps * log.dt),
     }
@@ -435,15 +483,89 @@ def _cond(per: dict, group: str, chi, delta, m, b, fa=0.0) -> dict:
     return per[condition_name(group, chi, delta, m, b, fa)]
 
 
+#: the experiment's claims, declared up front: every report lists each of them, evaluated or
+#: "not evaluated (why)" (e.g. the m, b and assist comparisons when χ, δ of those conditions
+#: are not in the sweep)
+CLAIMS = (
+    ClaimSpec(
+        "channel_never_left",
+        Source.paper("002", "§IV-C, Fig. 8 (the band barrier of eq. 24–27)"),
+        "‖x̃⊥‖ < δ always (every tick of every trial while the fixture is in the loop)",
+        "m",
+        "max (‖x̃⊥‖ − δ) < 0",
+    ),
+    ClaimSpec(
+        "deviation_decreases_with_chi",
+        Source.paper("002", "§IV-C, Fig. 9"),
+        "the mean deviation ‖x̃⊥‖ decreases as χ grows, for each δ",
+        "",
+        "largest ratio of successive means < 1",
+    ),
+    ClaimSpec(
+        "peak_force_largest_at_smallest_chi",
+        Source.paper("002", "§IV-C, Fig. 11"),
+        "peak normal forces are largest for the smallest χ, for each δ",
+        "N",
+        "min over δ of [peak(χ_min) − max peak(other χ)] > 0",
+    ),
+    ClaimSpec(
+        "light_proxy_lowers_force",
+        Source.paper("002", "§IV-C, Fig. 12"),
+        "a lighter, less damped proxy lowers the tangential user force",
+        "",
+        "< 1",
+    ),
+    ClaimSpec(
+        "assist_shifts_force",
+        Source.paper("002", "§IV-C, Fig. 13"),
+        "±1 N assist/resist shifts the mean tangential user force by ∓1 N",
+        "N",
+    ),
+    ClaimSpec(
+        "passive_eq20",
+        Source.paper("002", "§III-A, eq. (17)–(20)"),
+        "the fixture is passive w.r.t. ⟨ẋ, F_h⟩ (eq. 20 as printed)",
+        "J",
+        "≤ 0 J",
+    ),
+    ClaimSpec(
+        "energy_balance_first_order",
+        Source.own("the energy balance behind eq. (19)–(20), all terms accounted"),
+        "the energy balance with the terms eq. (20) omits closes to the first-order error bound",
+        "",
+        "≤ 1",
+    ),
+)
+
+
+def _stop_text(stopped: dict[str, dict]) -> str:
+    """ "label (stopped at t s, then up to d mm from the path)" of each stopped trial."""
+    parts = []
+    for k, r in stopped.items():
+        m = r["metrics"]
+        t, d = m.get("stopped_at_s"), m.get("path_distance_after_stop_max_m")
+        parts.append(
+            k
+            + (f" (stopped at {t:.2f} s" if t is not None else " (stopped")
+            + (f", then braked up to {d * 1e3:.1f} mm from the path)" if d is not None else ")")
+        )
+    return ", ".join(parts)
+
+
 def claims(
     cfg: CobotConfig, per: dict, results: dict[str, dict], convergence: dict | None = None
 ) -> list[Claim]:
     """The claims of paper 002 (§III-A, §IV-C, Fig. 8–13) and our own checks, from the trial
     summaries (``results``, label → :func:`summarize`) and their condition means (``per``,
     :func:`condition_metrics`) — callable on any set of trials (one repetition, a test's
-    short trials of a broken controller, …)."""
+    short trials of a broken controller, …). One claim per entry of :data:`CLAIMS`, "not
+    evaluated (why)" where the trials it compares are missing."""
     out: list[Claim] = []
+    spec = {s.key: s for s in CLAIMS}
     src = "§IV-C"
+    # a trial the torque safety layer stopped (braking/hold law instead of the controller):
+    # its ticks count while the fixture was in the loop, i.e. up to the stop
+    stopped = {k: r for k, r in results.items() if _stopped_by_safety(r)}
     # 1. the channel is never left
     worst = {}
     for r in results.values():
@@ -451,68 +573,91 @@ def claims(
         worst[d] = max(worst.get(d, 0.0), r["metrics"]["normal_deviation_max_m"])
     breaches = sum(r["metrics"]["breached_steps"] for r in results.values())
     saturated = sum(r["metrics"]["barrier_saturated_steps"] for r in results.values())
-    crossing = max((v - d for d, v in worst.items()), default=math.nan)
-    out.append(
-        Claim(
-            "channel_never_left",
-            "‖x̃⊥‖ < δ always (every tick of every trial)",
-            crossing < 0 and breaches == 0,
-            "; ".join(f"δ = {d * 1e3:g} mm: max {v * 1e3:.2f} mm" for d, v in sorted(worst.items()))
-            + f"; ticks with ‖x̃⊥‖ ≥ δ: {breaches}, with the barrier saturated: {saturated} "
-            f"(of {sum(round(r['metrics']['simulated_s'] / cfg.dt) for r in results.values())})",
-            Source.paper("002", f"{src}, Fig. 8 (the band barrier of eq. 24–27)"),
-            crossing,
-            "m",
-            "max (‖x̃⊥‖ − δ) < 0",
+    if not results:
+        out.append(spec["channel_never_left"].not_evaluated("no trial"))
+    else:
+        crossing = max(v - d for d, v in worst.items())
+        ticks = sum(round(r["metrics"]["simulated_s"] / cfg.dt) for r in results.values())
+        out.append(
+            Claim(
+                "channel_never_left",
+                "‖x̃⊥‖ < δ always (every tick of every trial while the fixture is in the loop: "
+                "a trial the torque safety layer stopped counts up to its stop)",
+                crossing < 0 and breaches == 0,
+                "; ".join(
+                    f"δ = {d * 1e3:g} mm: max {v * 1e3:.2f} mm" for d, v in sorted(worst.items())
+                )
+                + f"; ticks with ‖x̃⊥‖ ≥ δ: {breaches}, with the barrier saturated: {saturated} "
+                f"(of {ticks})"
+                + (
+                    f"; {len(stopped)} trial(s) stopped by the torque safety layer, counted up to "
+                    f"the stop: {_stop_text(stopped)}"
+                    if stopped
+                    else ""
+                ),
+                Source.paper("002", f"{src}, Fig. 8 (the band barrier of eq. 24–27)"),
+                crossing,
+                "m",
+                "max (‖x̃⊥‖ − δ) < 0",
+            )
         )
-    )
     m, b = cfg.mass, cfg.damping
+    few_chi = f"{len(cfg.chis)} χ in the sweep: an order needs two or more"
     # 2. mean deviation decreases with χ
-    ok, ev, ratios = True, [], []
+    ev, ratios = [], []
     for d in cfg.deltas:
         v = [_cond(per, "sweep", c, d, m, b)["normal_deviation_mean_m"] for c in cfg.chis]
-        ratios += [y / x for x, y in itertools.pairwise(v) if x > 0]
-        ok &= all(x > y for x, y in itertools.pairwise(v))
+        ratios += [y / x if x > 0 else math.inf for x, y in itertools.pairwise(v)]
         ev.append(f"δ = {d * 1e3:g} mm: " + " > ".join(f"{x * 1e3:.2f}" for x in v) + " mm")
     out.append(
         Claim(
             "deviation_decreases_with_chi",
             "the mean deviation ‖x̃⊥‖ decreases as χ grows, for each δ (mean over the "
             f"repetitions of the per-trial mean; χ = {', '.join(f'{c:g}' for c in cfg.chis)} N/m)",
-            bool(ok),
+            bool(ratios) and max(ratios) < 1.0,
             "; ".join(ev),
             Source.paper("002", f"{src}, Fig. 9"),
-            max(ratios, default=math.nan),
+            max(ratios) if ratios else None,
             "",
             "largest ratio of successive means < 1",
+            "" if len(cfg.chis) >= 2 and cfg.deltas else few_chi,
         )
     )
     # 3. peak forces are largest for the smallest χ
-    ok, ev, gaps = True, [], []
+    ev, gaps = [], []
     c0 = min(cfg.chis)
     for d in cfg.deltas:
         v = {c: _cond(per, "sweep", c, d, m, b)["normal_force_peak_mean_N"] for c in cfg.chis}
         others = [v[c] for c in cfg.chis if c != c0]
-        gaps.append(v[c0] - max(others, default=-math.inf))
-        ok &= all(v[c0] > x for x in others)
+        if others:
+            gaps.append(v[c0] - max(others))
         ev.append(f"δ = {d * 1e3:g} mm: " + ", ".join(f"χ={c:g}: {x:.2f} N" for c, x in v.items()))
     out.append(
         Claim(
             "peak_force_largest_at_smallest_chi",
             f"peak normal forces are largest for the smallest χ ({c0:g} N/m), for each δ (mean "
             "over the repetitions of the per-trial peak of ‖F̂⊥‖)",
-            bool(ok),
+            bool(gaps) and min(gaps) > 0.0,
             "; ".join(ev),
             Source.paper("002", f"{src}, Fig. 11"),
-            min(gaps, default=math.nan),
+            min(gaps) if gaps else None,
             "N",
             "min over δ of [peak(χ_min) − max peak(other χ)] > 0",
+            "" if gaps else few_chi,
         )
     )
     c, d = cfg.condition_chi, cfg.condition_delta
     std = _cond(per, "sweep", c, d, m, b) if c in cfg.chis and d in cfg.deltas else None
+    no_std = (
+        "no repetitions of the m, b and assist conditions"
+        if not cfg.repetitions
+        else f"their reference condition (χ = {c:g} N/m, δ = {d:g} m) is not in the sweep"
+    )
     # 4. light proxy
-    if std is not None and cfg.repetitions:
+    if std is None or not cfg.repetitions:
+        out.append(spec["light_proxy_lowers_force"].not_evaluated(no_std))
+        out.append(spec["assist_shifts_force"].not_evaluated(no_std))
+    else:
         lt = _cond(per, "light", c, d, cfg.light_mass, cfg.light_damping)
         ratio = lt["tangential_force_mean_abs_N"] / max(std["tangential_force_mean_abs_N"], 1e-300)
         out.append(
@@ -532,29 +677,28 @@ def claims(
             )
         )
         # 5. assist / resist
-        ok, ev, errs = True, [], []
+        ev, errs = [], []
         for fa in cfg.assist:
             a = _cond(per, "assist", c, d, m, b, fa)
             shift = a["tangential_force_mean_N"] - std["tangential_force_mean_N"]
             errs.append(abs(shift + fa))
-            ok &= abs(shift + fa) <= cfg.assist_tolerance
             ev.append(f"F_a = {fa:+g} N: shift {shift:+.4f} N (expected {-fa:+g} N)")
         out.append(
             Claim(
                 "assist_shifts_force",
                 "±1 N assist/resist shifts the mean tangential user force by ∓1 N "
                 f"(± {cfg.assist_tolerance:g} N, i.e. {cfg.assist_tolerance:.0%} of F_a)",
-                bool(ok),
+                bool(errs) and max(errs) <= cfg.assist_tolerance,
                 "; ".join(ev),
                 Source.paper("002", f"{src}, Fig. 13"),
-                max(errs, default=math.nan),
+                max(errs) if errs else None,
                 "N",
                 f"max |shift + F_a| ≤ {cfg.assist_tolerance:g} N",
+                "" if errs else "no assist force in the configuration",
             )
         )
     # 6. passivity — of the fixture + impedance while it is in the loop: a trial the torque
     # safety layer stopped (braking/hold law instead of the controller) is left out and named
-    stopped = [k for k, r in results.items() if _stopped_by_safety(r)]
     kept = {k: r for k, r in results.items() if k not in stopped}
     left_out = (
         f"; {len(stopped)} trial(s) stopped by the torque safety layer left out "
@@ -564,7 +708,13 @@ def claims(
     )
     # as printed: eq. (20), on the trials it speaks of (no assist force)
     plain = [r["metrics"]["passivity"] for r in kept.values() if r["spec"]["f_assist"] == 0]
-    if plain:
+    if not plain:
+        out.append(
+            spec["passive_eq20"].not_evaluated(
+                "no trial without an assist force ran to its end" + left_out
+            )
+        )
+    else:
         excess = max(p["printed_worst_excess_J"] for p in plain)
         n_ok = sum(p["printed_worst_excess_J"] <= 0.0 for p in plain)
         out.append(
@@ -589,7 +739,10 @@ def claims(
     # Σ|Δτᵀ Δq|, joins the error bound (0 where the layer passes the command unchanged)
     pas = [r["metrics"]["passivity"] for r in kept.values()]
     if not pas:
-        return out
+        out.append(
+            spec["energy_balance_first_order"].not_evaluated("no trial ran to its end" + left_out)
+        )
+        return settle(CLAIMS, out)
     lim = lambda p: p.get("limiter_work_abs_J", 0.0)  # noqa: E731
     share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"] + lim(p), 1e-300) for p in pas)
     n_lim = sum(lim(p) > 0.0 for p in pas)
@@ -599,16 +752,19 @@ def claims(
             f"torque-limited): its work, up to {max(lim(p) for p in pas) * 1e3:.2f} mJ, is in "
             "their bound"
         )
-    first_order = True
-    conv = ""
     if convergence:
         first_order = 1.8 <= convergence["ratio"] <= 2.2
+        criterion = "≤ 1 and dt-halving ratio 1.8–2.2"
         conv = (
             f"; on {convergence['trial']}, without the URDF's joint damping (unmodelled by the "
             f"controller), halving dt divides the residual by {convergence['ratio']:.2f} (first "
             "order ⇒ 2; required 1.8–2.2); the joint damping adds "
             f"{convergence['joint_damping_share_J'] * 1e3:+.2f} mJ"
         )
+    else:  # the dt-halving check runs once, on the main run: not part of a per-seed criterion
+        first_order = None
+        criterion = "≤ 1 (the dt-halving check not run here)"
+        conv = "; the dt-halving check was not run on these trials"
     out.append(
         Claim(
             "energy_balance_first_order",
@@ -616,17 +772,17 @@ def claims(
             "balance S(t) − S(0) = supplied − dissipated closes to the first-order error bound "
             "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial (plus, where "
             "the torque safety layer changed the command, the most work that change can do)",
-            share <= 1.0 and first_order,
+            share <= 1.0 and first_order is not False,
             f"largest |residual| / bound over {len(pas)} trials: {share:.3f} (residual ≤ "
             f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
             f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}{left_out}",
             Source.own("the energy balance behind eq. (19)–(20), all terms accounted"),
             share,
             "",
-            "≤ 1 (and dt-halving ratio 1.8–2.2)",
+            criterion,
         )
     )
-    return out
+    return settle(CLAIMS, out)
 
 
 def _stopped_by_safety(result: dict) -> bool:
@@ -685,8 +841,12 @@ def _channel(path: paths.Path, delta: float, n: int = 1500):
 
 
 def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
+    """Executed grip paths per χ, δ. A trial the torque safety layer stopped is drawn solid up
+    to the stop, marked there (black ×, named in the panel and the legend) and dotted
+    afterwards: after the stop the arm is braked and held, no longer guided by the fixture."""
     nr, nc = len(cfg.deltas), len(cfg.chis)
     fig, axes = plt.subplots(nr, nc, figsize=(4.2 * nc, 2.6 * nr), squeeze=False)
+    stops = []
     for i, d in enumerate(cfg.deltas):
         p, lo, hi = _channel(path, d)
         for j, c in enumerate(cfg.chis):
@@ -694,15 +854,35 @@ def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
             ax.fill(np.r_[lo[:, 0], hi[::-1, 0]], np.r_[lo[:, 1], hi[::-1, 1]], color="0.92", lw=0)
             ax.plot(lo[:, 0], lo[:, 1], color="0.6", lw=0.5)
             ax.plot(hi[:, 0], hi[:, 1], color="0.6", lw=0.5)
+            here = []
             for r in range(cfg.repetitions):
                 key = TrialSpec("sweep", c, d, cfg.mass, cfg.damping, 0.0, r, 0).label
                 if key not in results:
                     continue
                 sr = results[key]["series"]
-                ax.plot(sr["x_1"], sr["x_2"], lw=0.5, color="C0" if r else "C3", alpha=0.6)
+                colour = "C0" if r else "C3"
+                t_stop = results[key]["metrics"].get("stopped_at_s")
+                k = len(sr["t"]) if t_stop is None else int(np.searchsorted(sr["t"], t_stop))
+                ax.plot(sr["x_1"][: k + 1], sr["x_2"][: k + 1], lw=0.5, color=colour, alpha=0.6)
+                if t_stop is not None:
+                    ax.plot(sr["x_1"][k:], sr["x_2"][k:], lw=0.7, ls=":", color=colour)
+                    kk = min(k, len(sr["t"]) - 1)
+                    ax.plot(sr["x_1"][kk], sr["x_2"][kk], "x", color="k", ms=7, mew=1.5, zorder=5)
+                    here.append(f"rep. {r} stopped at {t_stop:.2f} s")
+                    stops.append(f"χ = {c:g} N/m, δ = {d * 100:g} cm, rep. {r} at {t_stop:.2f} s")
             ax.plot(p[:, 0], p[:, 1], color="k", lw=0.8, ls="--")
             ax.set_aspect("equal")
             ax.set_title(f"χ = {c:g} N/m, δ = {d * 100:g} cm", fontsize=9)
+            if here:
+                ax.text(
+                    0.02,
+                    0.02,
+                    "× " + "; ".join(here) + " by the safety layer",
+                    transform=ax.transAxes,
+                    fontsize=6.5,
+                    va="bottom",
+                    bbox={"fc": "white", "ec": "0.5", "lw": 0.5, "alpha": 0.85},
+                )
             ax.tick_params(labelsize=7)
             ax.set_xlabel("x [m]", fontsize=7)
             ax.set_ylabel("y [m]", fontsize=7)
@@ -712,9 +892,23 @@ def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
         Line2D([], [], color="k", lw=0.8, ls="--", label="reference path φ(s)"),
         Patch(fc="0.92", ec="0.6", lw=0.5, label="channel ‖x̃⊥‖ < δ (in the plane)"),
     ]
+    if stops:
+        handles += [
+            Line2D(
+                [],
+                [],
+                color="k",
+                marker="x",
+                ls="none",
+                ms=7,
+                mew=1.5,
+                label="stopped by the safety layer: " + "; ".join(stops),
+            ),
+            Line2D([], [], color="C0", lw=0.8, ls=":", label="after the stop (braked, not guided)"),
+        ]
     fig.suptitle("Executed grip paths in the horizontal plane (cf. paper 002 Fig. 8)")
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8)
+    fig.tight_layout(rect=(0, 0.07 if stops else 0.04, 1, 1))
+    fig.legend(handles=handles, loc="lower center", ncol=4 if not stops else 3, fontsize=8)
     return fig
 
 
@@ -1085,7 +1279,10 @@ def run(
         figures=figures,
         captions={
             "fig8_paths": "Executed grip paths in the horizontal plane for every χ, δ "
-            "(10 repetitions), reference path and channel ±δ (cf. paper Fig. 8).",
+            f"({cfg.repetitions} repetitions), reference path and channel ±δ (cf. paper Fig. 8). "
+            "A trial the torque safety layer stopped is marked × where it stopped and dotted "
+            "after it: from there the arm is braked and held, not guided by the fixture, and "
+            "the barrier claim counts that trial up to the stop.",
             "fig9_deviation": "‖x̃⊥‖ (samples every 10 ms, t ≥ 1 s, 10 repetitions) per χ, δ "
             "(cf. Fig. 9). Whiskers 1.5 IQR, outliers hidden.",
             "fig10_normal_force": "Normal component of the measured user force ‖F̂⊥‖ (cf. Fig. 10).",
@@ -1100,6 +1297,7 @@ def run(
         series={k: r["series"] for k, r in results.items()},
         seed_study=study,
         seed_note=seed_note,
+        declared=CLAIMS,
         notes=[
             "The patient is a model, not a person: an impedance towards an intent that moves at "
             "its own pace and drifts off the path; its parameters were fixed before running "

@@ -11,7 +11,9 @@ from __future__ import annotations
 import datetime as _dt
 import html
 import json
+import math
 import platform
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -79,6 +81,11 @@ class Claim:
     ``figure`` is the one number the criterion compares with its bound (``criterion``, e.g.
     "≤ 1e-06 m"); it is what the multi-seed table summarises (median and 5–95 %). ``key`` names
     the claim across seeds.
+
+    A claim that could not be evaluated (no trial the criterion speaks of, a metric that is
+    NaN, …) carries the reason in ``why_not`` and never holds: build it with
+    :meth:`not_evaluated`. A NaN figure makes a claim not evaluated as well ("its figure is
+    NaN"), whatever ``holds`` was given: NaN fails.
     """
 
     key: str
@@ -89,25 +96,139 @@ class Claim:
     figure: float | None = None
     unit: str = ""
     criterion: str = ""
+    why_not: str = ""  #: non-empty: not evaluated, and why
 
     def __post_init__(self) -> None:
         if not isinstance(self.source, Source):
             raise TypeError(f"'source' must be a Source, got {self.source!r}")
-        self.holds = bool(self.holds)
         if self.figure is not None:
             self.figure = float(self.figure)
+            if math.isnan(self.figure):
+                self.figure = None
+                if not self.why_not:
+                    self.why_not = "its figure is NaN"
+        self.holds = bool(self.holds) and not self.why_not
+
+    @classmethod
+    def not_evaluated(
+        cls,
+        key: str,
+        text: str,
+        source: Source,
+        why: str,
+        unit: str = "",
+        criterion: str = "",
+        evidence: str = "",
+    ) -> Claim:
+        """A claim that could not be evaluated: it does not hold, and says why.
+
+        Args:
+            key: the claim's key (as when it is evaluated).
+            text: the statement.
+            source: where it comes from.
+            why: the reason it could not be evaluated (e.g. "no γ = 1 trial"); required.
+            unit: the figure's unit, as when it is evaluated.
+            criterion: the criterion, as when it is evaluated.
+            evidence: what numbers there are, if any (default: the reason).
+
+        Returns:
+            The claim, ``holds`` False, ``figure`` None.
+        """
+        if not why:
+            raise ValueError("'why' must say why the claim could not be evaluated")
+        return cls(key, text, False, evidence or why, source, None, unit, criterion, why)
+
+    @property
+    def evaluated(self) -> bool:
+        return not self.why_not
+
+    @property
+    def status(self) -> str:
+        """ "holds", "fails" or "not evaluated (why)"."""
+        if self.why_not:
+            return f"not evaluated ({self.why_not})"
+        return "holds" if self.holds else "fails"
 
     def as_dict(self) -> dict:
         return {
             "key": self.key,
             "claim": self.text,
             "holds": self.holds,
+            "evaluated": self.evaluated,
+            "not_evaluated_why": self.why_not or None,
             "evidence": self.evidence,
             "source": self.source.as_dict(),
             "figure": self.figure,
             "unit": self.unit,
             "criterion": self.criterion,
         }
+
+
+@dataclass(frozen=True)
+class ClaimSpec:
+    """A claim an experiment declares up front: it is in every report of the experiment,
+    evaluated or "not evaluated (why)", so the count "N/M hold" never loses a claim.
+
+    ``text``, ``unit`` and ``criterion`` are what the report shows when the evaluation
+    produced nothing for the claim (the evaluated claim brings its own, with the numbers of
+    the run).
+    """
+
+    key: str
+    source: Source
+    text: str
+    unit: str = ""
+    criterion: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.key:
+            raise ValueError("'key' must name the claim")
+        if not isinstance(self.source, Source):
+            raise TypeError(f"'source' must be a Source, got {self.source!r}")
+
+    def not_evaluated(self, why: str, evidence: str = "") -> Claim:
+        """This claim, not evaluated, for the reason ``why`` (``evidence``: what numbers
+        there are, default the reason)."""
+        return Claim.not_evaluated(
+            self.key, self.text, self.source, why, self.unit, self.criterion, evidence
+        )
+
+
+#: the reason given for a declared claim that an evaluation did not produce at all
+NOT_PRODUCED = "the evaluation produced no result for it"
+
+
+def settle(
+    declared: Sequence[ClaimSpec], claims: Iterable[Claim], why: str = NOT_PRODUCED
+) -> list[Claim]:
+    """The declared claims, in the declared order: each evaluated claim under its key, and a
+    "not evaluated" one (reason ``why``) for every declared key the evaluation left out.
+
+    Args:
+        declared: the experiment's claims (:class:`ClaimSpec`), unique keys.
+        claims: the claims an evaluation produced; each key at most once and declared.
+        why: the reason given for a declared claim missing from ``claims``.
+
+    Returns:
+        One claim per declared key.
+
+    Raises:
+        ValueError: a claim whose key is not declared, a key given twice, or a claim whose
+            source kind (paper or own) differs from its declaration.
+    """
+    specs = {s.key: s for s in declared}
+    if len(specs) != len(declared):
+        raise ValueError("'declared' must not name a claim twice")
+    got: dict[str, Claim] = {}
+    for c in claims:
+        if c.key not in specs:
+            raise ValueError(f"claim {c.key!r} is not declared (declared: {', '.join(specs)})")
+        if c.key in got:
+            raise ValueError(f"claim {c.key!r} was evaluated twice")
+        if c.source.is_paper != specs[c.key].source.is_paper:
+            raise ValueError(f"claim {c.key!r}: its source kind differs from its declaration")
+        got[c.key] = c
+    return [got.get(k) or s.not_evaluated(why) for k, s in specs.items()]
 
 
 @dataclass(frozen=True)
@@ -120,6 +241,7 @@ class ClaimOverSeeds:
     figures: tuple[float | None, ...]
     unit: str = ""
     mode: str = ""  #: what ran per seed (e.g. "virtual", "robot in the loop")
+    not_evaluated: int = 0  #: seeds on which the claim could not be evaluated (not holding)
 
     @property
     def n(self) -> int:
@@ -158,6 +280,7 @@ class ClaimOverSeeds:
             "unit": self.unit,
             "holds_count": self.k,
             "n": self.n,
+            "not_evaluated": self.not_evaluated,
             "median": self.median,
             "p5": self.p5,
             "p95": self.p95,
@@ -183,7 +306,8 @@ def over_seeds(
 ) -> dict[str, ClaimOverSeeds]:
     """Gather the same claims evaluated on several seeds (seed -> claims), by claim key.
 
-    A claim missing for a seed counts as not holding there (figure None).
+    A claim missing for a seed, or not evaluated there, counts as not holding there (figure
+    None) and is counted in ``not_evaluated``.
     """
     seeds = tuple(sorted(per_seed))
     by_seed = {s: {c.key: c for c in per_seed[s]} for s in seeds}
@@ -199,6 +323,7 @@ def over_seeds(
             tuple(None if c is None else c.figure for c in cs),
             unit,
             mode,
+            sum(c is None or not c.evaluated for c in cs),
         )
     return out
 
@@ -220,6 +345,14 @@ class ExperimentResult:
     #: claim key -> the claim over seeds (empty: evaluated on one seed only)
     seed_study: dict[str, ClaimOverSeeds] = field(default_factory=dict)
     seed_note: str = ""  # what runs per seed, stated in the report
+    #: the experiment's claims, declared up front (:class:`ClaimSpec`): ``claims`` is settled
+    #: against them (:func:`settle`), so every declared claim is reported, evaluated or not
+    declared: tuple[ClaimSpec, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.declared:
+            self.declared = tuple(self.declared)
+            self.claims = settle(self.declared, self.claims)
 
     @property
     def paper_claims(self) -> list[Claim]:
@@ -234,6 +367,11 @@ class ExperimentResult:
         """(N, M): N of the M paper claims hold (own checks are not counted)."""
         pc = self.paper_claims
         return sum(c.holds for c in pc), len(pc)
+
+    @property
+    def not_evaluated(self) -> list[Claim]:
+        """The claims (paper claims and own checks) that could not be evaluated."""
+        return [c for c in self.claims if not c.evaluated]
 
     @property
     def all_hold(self) -> bool:
@@ -278,6 +416,7 @@ def write(result: ExperimentResult, folder: Path) -> Path:
         "title": result.title,
         "paper_claims_hold": f"{ok}/{total}",
         "all_paper_claims_hold": ok == total,
+        "not_evaluated": {c.key: c.why_not for c in result.not_evaluated},
         "all_claims_hold": result.all_hold,
         "claims": [c.as_dict() for c in result.paper_claims],
         "own_checks": [c.as_dict() for c in result.own_checks],
@@ -337,16 +476,43 @@ def _figure_cell(c: Claim) -> str:
 def _seed_cells(result: ExperimentResult, c: Claim) -> tuple[str, str]:
     st = result.seed_study.get(c.key)
     if st is None:
-        return "—", "—"
-    mode = f" ({st.mode})" if st.mode else ""
+        return "main seed only", "—"
+    notes = [st.mode] if st.mode else []
+    if st.not_evaluated:
+        notes.append(f"{st.not_evaluated} not evaluated")
+    mode = f" ({'; '.join(notes)})" if notes else ""
     return f"{st.k}/{st.n}{mode}", st.spread()
+
+
+def _holds_text(c: Claim) -> str:
+    """ "yes", "no" or "not evaluated (why)"."""
+    if not c.evaluated:
+        return f"not evaluated ({c.why_not})"
+    return "yes" if c.holds else "no"
+
+
+def _holds_md(c: Claim) -> str:
+    return "yes" if c.holds else f"**{_holds_text(c)}**"
+
+
+def _count_text(result: ExperimentResult, paper: bool = True) -> str:
+    """ "N/M" of the paper claims (or own checks), with the not-evaluated ones named."""
+    cs = result.paper_claims if paper else result.own_checks
+    ne = sum(not c.evaluated for c in cs)
+    return f"{sum(c.holds for c in cs)}/{len(cs)}" + (f", {ne} not evaluated" if ne else "")
+
+
+def _heading_count(result: ExperimentResult) -> str:
+    """ "N/M hold" (and "; k not evaluated") of the paper claims, for a heading."""
+    ok, total = result.paper_claims_holding
+    ne = sum(not c.evaluated for c in result.paper_claims)
+    return f"{ok}/{total} hold" + (f"; {ne} not evaluated" if ne else "")
 
 
 def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str = "") -> str:
     h = "#" * level
-    ok, total = result.paper_claims_holding
     lines = [f"{h} {result.title}", "", result.summary, ""]
-    lines += [f"{h}# Claims of the papers ({ok}/{total} hold)", ""]
+    lines += [f"{h}# Claims of the papers ({_heading_count(result)})", ""]
     if result.seed_note:
         lines += [f"Seeds: {result.seed_note}", ""]
     lines += [
@@ -355,10 +521,11 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
         "|---|---|---|---|---|---|---|",
     ]
     for c in result.paper_claims:
-        mark = "yes" if c.holds else "**no**"
+        mark = _holds_md(c)
         k, spread = _seed_cells(result, c)
         lines.append(
-            f"| {_cell(c.text)} | {_cell(str(c.source))} | {mark} | {_cell(_figure_cell(c))} | "
+            f"| {_cell(c.text)} | {_cell(str(c.source))} | {_cell(mark)} | "
+            f"{_cell(_figure_cell(c))} | "
             f"{k} | {_cell(spread)} | {_cell(c.evidence)} |"
         )
     lines.append("")
@@ -370,10 +537,10 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
             "|---|---|---|---|---|---|",
         ]
         for c in result.own_checks:
-            mark = "yes" if c.holds else "**no**"
+            mark = _holds_md(c)
             k, _ = _seed_cells(result, c)
             lines.append(
-                f"| {_cell(c.text)} | {_cell(c.source.where)} | {mark} | "
+                f"| {_cell(c.text)} | {_cell(c.source.where)} | {_cell(mark)} | "
                 f"{_cell(_figure_cell(c))} | {k} | {_cell(c.evidence)} |"
             )
         lines.append("")
@@ -397,10 +564,9 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
 
 def _html_section(result: ExperimentResult, prefix: str) -> str:
     e = html.escape
-    ok, total = result.paper_claims_holding
 
     def mark(c: Claim) -> str:
-        return f"<td class={'ok' if c.holds else 'bad'}>{'yes' if c.holds else 'no'}</td>"
+        return f"<td class={'ok' if c.holds else 'bad'}>{e(_holds_text(c))}</td>"
 
     paper_rows = "".join(
         f"<tr><td>{e(c.text)}</td><td>{e(str(c.source))}</td>{mark(c)}"
@@ -431,7 +597,7 @@ def _html_section(result: ExperimentResult, prefix: str) -> str:
     seeds = f"<p>Seeds: {e(result.seed_note)}</p>" if result.seed_note else ""
     return (
         f"<section><h2>{e(result.title)}</h2><p>{e(result.summary)}</p>"
-        f"<h3>Claims of the papers ({ok}/{total} hold)</h3>{seeds}"
+        f"<h3>Claims of the papers ({e(_heading_count(result))})</h3>{seeds}"
         "<table><tr><th>claim</th><th>source</th><th>holds</th><th>figure (criterion)</th>"
         "<th>holds over seeds</th><th>figure over seeds: median [5–95 %]</th><th>evidence</th>"
         f"</tr>{paper_rows}</table>{own}"
@@ -440,25 +606,28 @@ def _html_section(result: ExperimentResult, prefix: str) -> str:
     )
 
 
+def _seeds_per_claim(r: ExperimentResult) -> str:
+    """The seed counts of an experiment's claims, as "n (mode)" (paper claims and own
+    checks; a claim without a seed study counts 1): e.g. "10 (virtual)" or
+    "10 (common random numbers); 1 (computation)"."""
+    counts: dict[str, list[str]] = {}
+    for c in r.claims:
+        st = r.seed_study.get(c.key)
+        label = (f"{st.n} ({st.mode})" if st.mode else f"{st.n}") if st else "1"
+        counts.setdefault(label, []).append(c.key)
+    if len(counts) <= 1:
+        return next(iter(counts), "1")
+    main = max(counts, key=lambda k: len(counts[k]))
+    rest = [f"{k} ({', '.join(v)})" for k, v in counts.items() if k != main]
+    return "; ".join([main, *rest])
+
+
 def _index_rows(results: list[ExperimentResult]) -> list[tuple[str, str, str, str, str]]:
     """(name, title, paper claims holding, own checks holding, seeds) per result."""
-    rows = []
-    for r in results:
-        ok, total = r.paper_claims_holding
-        own = r.own_checks
-        seeds = ", ".join(
-            sorted({f"{v.n} ({v.mode})" if v.mode else f"{v.n}" for v in r.seed_study.values()})
-        )
-        rows.append(
-            (
-                r.name,
-                r.title,
-                f"{ok}/{total}",
-                f"{sum(c.holds for c in own)}/{len(own)}",
-                seeds or "1",
-            )
-        )
-    return rows
+    return [
+        (r.name, r.title, _count_text(r), _count_text(r, paper=False), _seeds_per_claim(r))
+        for r in results
+    ]
 
 
 def write_index(results: list[ExperimentResult], root: Path) -> tuple[Path, Path]:
@@ -488,7 +657,8 @@ def write_index(results: list[ExperimentResult], root: Path) -> tuple[Path, Path
     )
     e = html.escape
     summary = "".join(
-        f"<tr><td><a href='{e(name)}/report.md'>{e(title)}</a></td><td>{pc}</td><td>{oc}</td>"
+        f"<tr><td><a href='{e(name)}/report.md'>{e(title)}</a></td><td>{e(pc)}</td>"
+        f"<td>{e(oc)}</td>"
         f"<td>{e(seeds)}</td></tr>"
         for name, title, pc, oc, seeds in _index_rows(results)
     )

@@ -36,7 +36,15 @@ from ..robots.kinematics import forward_kinematics, frame_motion
 from ..robots.models import Robot
 from ..sim.bimanual import BimanualOperator, ObjectTask
 from ..sim.virtual import Trace, VirtualLoop
-from .results import Claim, ClaimOverSeeds, ExperimentResult, Source, over_seeds
+from .results import (
+    Claim,
+    ClaimOverSeeds,
+    ClaimSpec,
+    ExperimentResult,
+    Source,
+    over_seeds,
+    settle,
+)
 from .seeds import run_seeds
 
 NAME = "vcac-bimanual"
@@ -697,8 +705,10 @@ def result(
     mode: str,
     extra_series=None,
     notes=(),
+    declared: tuple[ClaimSpec, ...] | None = None,
 ) -> ExperimentResult:
-    """The :class:`ExperimentResult` of one trial (figures, series, notes) with its claims."""
+    """The :class:`ExperimentResult` of one trial (figures, series, notes) with its claims,
+    settled against ``declared`` (default :data:`CLAIMS`)."""
     rel = relative_coordinates(con, snapshot, tr.theta)
     figures = {
         "fig6_keyframes": figure6(cfg, robot, tr),
@@ -757,6 +767,7 @@ def result(
             *render_notes,
             *notes,
         ],
+        declared=declared or CLAIMS,
     )
 
 
@@ -775,9 +786,48 @@ WORKLESS_J = 1e-3
 MP_WORK_SHARE = 0.01
 
 
+#: the experiment's claims, declared up front: every report lists each of them, evaluated or
+#: "not evaluated (why)"
+CLAIMS = (
+    ClaimSpec(
+        "object_rigid",
+        Source.paper("000", "§IV-B, Fig. 7"),
+        "γ = 1 holds the virtual object rigid while it moves (away from joint-limit contacts)",
+        "m or rad",
+    ),
+    ClaimSpec(
+        "deviations_at_limits",
+        Source.paper("000", "§IV-B, Fig. 7–8 (spikes at the wrist limit)"),
+        "deviations occur at joint-limit contacts and only there",
+    ),
+    ClaimSpec(
+        "motion_on_manifold",
+        Source.paper("000", "§IV-B (the 14 − 6 dimensional constraint manifold), Fig. 6"),
+        "the held motion stays in the tangent space of the constraint manifold",
+    ),
+    ClaimSpec(
+        "released_hands_independent",
+        Source.paper("000", "§IV-B, Fig. 6 (4), Fig. 7 (right grey region)"),
+        "after γ returns to 0 the hands move independently",
+    ),
+    ClaimSpec(
+        "dynamic_inverse_workless",
+        Source.own("the inverse of eq. (12) (docs: Math, dynamic vs Moore–Penrose)"),
+        "the dynamically consistent inverse does no work on motion along Ω; Moore–Penrose does",
+        "J",
+    ),
+)
+
+
 def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
-    """The claims of paper 000 §IV-B (Fig. 6–8) and our own checks, from :func:`analyse`."""
+    """The claims of paper 000 §IV-B (Fig. 6–8) and our own checks, from :func:`analyse`:
+    one per entry of :data:`CLAIMS`, "not evaluated (why)" where the trial lacks what a claim
+    speaks of."""
     out = []
+    spec = {s.key: s for s in CLAIMS}
+    no_free = (
+        "no sample of the held window away from joint-limit contacts and their recovery windows"
+    )
     tol = cfg.h_tol
     away = m["max_abs_h_away_from_limits"]
     travel = min(m["right_hand_travel_m"], m["left_hand_travel_m"])
@@ -794,23 +844,28 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
             f"every coordinate of h stays within {tol:g} (m, rad) of the snapshot, both hands "
             f"travelling ≥ {MIN_TRAVEL_M:g} m ({excl})",
             away is not None and away <= tol and travel >= MIN_TRAVEL_M,
-            (
-                f"max |h| position {m['max_abs_h_position_away_from_limits_m'] * 1e3:.2e} mm, "
-                f"orientation {np.degrees(m['max_abs_h_orientation_away_from_limits_rad']):.2e}°; "
-                f"hand travel {m['right_hand_travel_m']:.2f} m / {m['left_hand_travel_m']:.2f} m; "
-                f"object travel {m['object_travel_m']:.2f} m"
-            )
-            if away is not None
-            else "no sample away from limits",
+            f"max |h| position {m['max_abs_h_position_away_from_limits_m'] * 1e3:.2e} mm, "
+            f"orientation {np.degrees(m['max_abs_h_orientation_away_from_limits_rad']):.2e}°; "
+            f"hand travel {m['right_hand_travel_m']:.2f} m / {m['left_hand_travel_m']:.2f} m; "
+            f"object travel {m['object_travel_m']:.2f} m",
             Source.paper("000", "§IV-B, Fig. 7"),
             away,
             "m or rad",
             f"≤ {tol:g}",
         )
+        if away is not None
+        else spec["object_rigid"].not_evaluated(no_free)
     )
     contacts = m["limit_contacts_s"]
     rec = m["recovery_max_relative_error_vs_closed_form"]
     joints = [", ".join(j) or "—" for j in m.get("limit_contact_joints", [[]] * len(contacts))]
+    why_limits = (
+        no_free
+        if away is None
+        else "no joint-limit contact in the held window: no deviation to attribute to one"
+        if not contacts
+        else ""
+    )
     out.append(
         Claim(
             "deviations_at_limits",
@@ -833,6 +888,7 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
             rec,
             "",
             f"recovery error ≤ {RECOVERY_REL_TOL:g} of the deviation; contacts with |h| > {tol:g}",
+            why_limits,
         )
     )
     rv = m["max_relative_transversal_velocity_away_from_limits"]
@@ -848,13 +904,28 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
             rv,
             "",
             f"≤ {TRANSVERSAL_VELOCITY_TOL:g}",
+            no_free if away is None else "",
         )
     )
     change, want = (
         m["hand_distance_growth_after_release_m"],
         m["intended_hand_distance_growth_after_release_m"],
     )
-    if change is not None and want:
+    if change is None:
+        out.append(
+            spec["released_hands_independent"].not_evaluated(
+                f"no sample from 2 s after the release (t = {cfg.t_off:g} s) on: the trial "
+                f"ends at {cfg.duration:g} s"
+            )
+        )
+    elif not want:
+        out.append(
+            spec["released_hands_independent"].not_evaluated(
+                "the operator's intents ask for no change of the hands' distance (or no "
+                "operator model was given)"
+            )
+        )
+    else:
         share = change / want
         out.append(
             Claim(
@@ -873,7 +944,13 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
             )
         )
     wd, wm = m["tangent_work_dynamic_J"], m["tangent_work_moore_penrose_J"]
-    if wd is not None and wm is not None:
+    if wd is None or wm is None:
+        out.append(
+            spec["dynamic_inverse_workless"].not_evaluated(
+                "the held segment was not re-run with the other inverse"
+            )
+        )
+    else:
         op_work = m.get("operator_tangent_work_other_inverse_J") or m["operator_tangent_work_J"]
         share = abs(wm) / max(abs(op_work), 1e-300)
         out.append(
@@ -891,7 +968,7 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
                 f"≤ {WORKLESS_J:g} J and MP share ≥ {MP_WORK_SHARE:g}",
             )
         )
-    return out
+    return settle(CLAIMS, out)
 
 
 @functools.lru_cache(maxsize=2)
@@ -953,4 +1030,5 @@ def seed_study(
             else "."
         )
     )
-    return over_seeds(per, "virtual"), note
+    # the virtual trial's claims (the exoskeleton's safety check is not run per seed)
+    return over_seeds(per, "virtual", [s.key for s in CLAIMS]), note

@@ -32,6 +32,7 @@ from ..safety import SafetyConfig, SafetyFilter
 from ..sim.exo import ExoGains, Exoskeleton
 from ..sim.virtual import TraceRecorder
 from . import vcac_bimanual
+from .results import ClaimSpec, Source, settle
 from .vcac_bimanual import (
     NAME,
     BimanualConfig,
@@ -43,6 +44,18 @@ from .vcac_bimanual import (
     seed_study,
 )
 from .vcac_ellipse_robot import safety_claim
+
+#: the exoskeleton-in-the-loop experiment's claims: the virtual ones and the safety check
+CLAIMS_EXO = (
+    *vcac_bimanual.CLAIMS,
+    ClaimSpec(
+        "no_safety_intervention",
+        Source.own("the safety layer in the loop (docs: Safety layer)"),
+        "the nominal trial needs no safety intervention",
+        "events",
+        "= 0",
+    ),
+)
 
 __all__ = ["NAME", "default_config", "n_trials", "run", "run_exo"]
 
@@ -239,6 +252,7 @@ def run_exo(
             f"; no soft start; joint bounds the model's ranges ± {BOUND_MARGIN} rad",
         )
     )
+    out_claims = settle(CLAIMS_EXO, out_claims)
     extra = {f"q_{j + 1}": log["q"][:, j] for j in range(robot.n)}
     res = result(
         cfg,
@@ -251,6 +265,7 @@ def run_exo(
         out_claims,
         mode="exo",
         extra_series=extra,
+        declared=CLAIMS_EXO,
         notes=[
             "The physical relative pose deviates by the joint tracking error; "
             "metrics.json reports it (physical_relative_pose_max_abs_h_held).",

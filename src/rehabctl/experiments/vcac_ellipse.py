@@ -33,7 +33,15 @@ from ..engine import Executor
 from ..errors import ParameterError
 from ..sim.operator import BandLimitedNoise, EllipseIntent, ImpedanceOperator
 from ..sim.virtual import Trace, VirtualLoop
-from .results import Claim, ClaimOverSeeds, ExperimentResult, Source, over_seeds
+from .results import (
+    Claim,
+    ClaimOverSeeds,
+    ClaimSpec,
+    ExperimentResult,
+    Source,
+    over_seeds,
+    settle,
+)
 from .seeds import run_seeds
 
 NAME = "vcac-ellipse"
@@ -157,6 +165,7 @@ def run(
         notes=list(NOTES),
         seed_study=study,
         seed_note=note,
+        declared=CLAIMS,
     )
 
 
@@ -211,7 +220,7 @@ def seed_study(
         f"{'UR10 in the loop' if cfg.robot else 'virtual (perfect tracking)'}, each seed all "
         f"{len(cfg.gammas)} γ trials of {cfg.duration:g} s."
     )
-    return over_seeds(per, mode), note
+    return over_seeds(per, mode, [c.key for c in main_claims]), note
 
 
 def distance_to(ellipse: constraints.Ellipse, x: np.ndarray) -> np.ndarray:
@@ -377,12 +386,72 @@ def _ordered(values: list[float], decreasing: bool) -> tuple[bool, float | None]
     return worst >= 1.0 + ORDER_MARGIN, worst
 
 
+#: the experiment's claims, declared up front: every report lists each of them, evaluated or
+#: "not evaluated (why)" (e.g. no γ = 1 trial in the configuration)
+CLAIMS = (
+    ClaimSpec(
+        "gamma1_on_constraint",
+        Source.paper("000", "§IV-A, Fig. 4 (right)"),
+        "γ = 1 keeps the state on the constraint whatever the operator does",
+        "m",
+        f"≤ {ON_CONSTRAINT_M:g} m",
+    ),
+    ClaimSpec(
+        "deviation_decreases",
+        Source.paper("000", "§IV-A, Fig. 5"),
+        "the RMS (exact) distance to the constraint decreases as γ grows",
+        "",
+        f"largest ratio of successive RMS distances ≤ {1 - ORDER_MARGIN:g}",
+    ),
+    ClaimSpec(
+        "operator_force_grows",
+        Source.paper("000", "§IV-A, Fig. 5 caption"),
+        "the operator's mean transversal force grows with γ for the same intent",
+        "",
+        f"smallest ratio of successive forces ≥ {1 + ORDER_MARGIN:g}",
+    ),
+    ClaimSpec(
+        "restoring_state_function",
+        Source.paper("000", "§IV-A, Fig. 5 (restoring forces independent of γ > 0)"),
+        "the restoring force depends on the state only, not on γ",
+        "",
+        f"{RESTORING_BAND[0]:g} ≤ median ratio ≤ {RESTORING_BAND[1]:g}",
+    ),
+    ClaimSpec(
+        "gamma0_follows_target",
+        Source.paper("000", "§IV-A, Fig. 5 (γ = 0)"),
+        "γ = 0: the operator follows the target ellipse",
+        "",
+        f"≤ {FOLLOW_RATIO:g}",
+    ),
+    ClaimSpec(
+        "gamma0_u_equals_tau",
+        Source.own("eq. (12) at γ = 0 (identity of the law)"),
+        "γ = 0 leaves the operator's force unchanged, u = τ",
+        "N",
+        "= 0",
+    ),
+)
+
+
 def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
-    """The claims of paper 000 §IV-A (Fig. 4–5) and our own checks, from :func:`analyse`."""
+    """The claims of paper 000 §IV-A (Fig. 4–5) and our own checks, from :func:`analyse`:
+    one per entry of :data:`CLAIMS`, "not evaluated (why)" where the trials it needs are
+    missing."""
     per = metrics["per_gamma"]
     gs = [g for g in (f"{g:g}" for g in sorted(cfg.gammas)) if g in per]
+    spec = {s.key: s for s in CLAIMS}
     out = []
-    if "1" in per and per["1"]["max_distance_converged_m"] is not None:
+    if "1" not in per:
+        out.append(spec["gamma1_on_constraint"].not_evaluated("no γ = 1 trial"))
+    elif per["1"]["max_distance_converged_m"] is None:
+        out.append(
+            spec["gamma1_on_constraint"].not_evaluated(
+                f"the γ = 1 trial ({cfg.duration:g} s) ends before t = {cfg.converged:g} s, "
+                "where the claim starts"
+            )
+        )
+    else:
         v = per["1"]["max_distance_converged_m"]
         out.append(
             Claim(
@@ -397,6 +466,7 @@ def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
                 f"≤ {ON_CONSTRAINT_M:g} m",
             )
         )
+    few = f"{len(gs)} γ trial(s): an order needs two or more"
     dev = [per[g]["rms_deviation_m"] for g in gs]
     ok, worst = _ordered(dev, decreasing=True)
     out.append(
@@ -410,6 +480,7 @@ def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
             worst,
             "",
             f"largest ratio of successive RMS distances ≤ {1 - ORDER_MARGIN:g}",
+            "" if len(gs) >= 2 else few,
         )
     )
     f = [per[g]["mean_transversal_operator_force_N"] for g in gs]
@@ -425,10 +496,25 @@ def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
             worst,
             "",
             f"smallest ratio of successive forces ≥ {1 + ORDER_MARGIN:g}",
+            "" if len(gs) >= 2 else few,
         )
     )
     comp = metrics.get("restoring_comparison")
-    if comp is not None:
+    if comp is None:
+        out.append(
+            spec["restoring_state_function"].not_evaluated(
+                "fewer than two partially constrained trials (0 < γ < 1) to compare"
+            )
+        )
+    elif comp["median_ratio"] is None:
+        ga, gb = comp["gammas"]
+        out.append(
+            spec["restoring_state_function"].not_evaluated(
+                f"no cell of the transversal state visited by both the γ = {ga:g} and the "
+                f"γ = {gb:g} trial with ≥ {RESTORING_MIN_SAMPLES} samples"
+            )
+        )
+    else:
         r = comp["median_ratio"]
         lo, hi = RESTORING_BAND
         ga, gb = comp["gammas"]
@@ -439,55 +525,55 @@ def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
                 f"state (h₁, ḣ₁) the γ = {ga:g} and γ = {gb:g} trials' restoring forces agree "
                 f"(median ratio in [{lo:g}, {hi:g}]; a field scaled by γ would give "
                 f"{ga / gb:.2f})",
-                r is not None and lo <= r <= hi,
-                (
-                    f"median ratio {r:.3f} (10–90 %: {comp['ratio_p10']:.2f}–"
-                    f"{comp['ratio_p90']:.2f}) over {comp['cells_compared']} cells of "
-                    f"{RESTORING_CELL:g} × {RESTORING_CELL:g} s⁻¹; the plain trial means differ "
-                    f"({comp['mean_restoring_a_N']:.2f} N vs {comp['mean_restoring_b_N']:.2f} N) "
-                    "because the softer trial strays further from Ω"
-                )
-                if r is not None
-                else "no cell visited by both trials",
+                lo <= r <= hi,
+                f"median ratio {r:.3f} (10–90 %: {comp['ratio_p10']:.2f}–"
+                f"{comp['ratio_p90']:.2f}) over {comp['cells_compared']} cells of "
+                f"{RESTORING_CELL:g} × {RESTORING_CELL:g} s⁻¹; the plain trial means differ "
+                f"({comp['mean_restoring_a_N']:.2f} N vs {comp['mean_restoring_b_N']:.2f} N) "
+                "because the softer trial strays further from Ω",
                 Source.paper("000", "§IV-A, Fig. 5 (restoring forces independent of γ > 0)"),
                 r,
                 "",
                 f"{lo:g} ≤ median ratio ≤ {hi:g}",
             )
         )
-    if "0" in per:
-        p0 = per["0"]
-        ratio = p0["rms_distance_to_target_m"] / max(p0["rms_deviation_m"], 1e-300)
-        out.append(
-            Claim(
-                "gamma0_follows_target",
-                "γ = 0: the operator follows the target: RMS distance to the target ellipse ≤ "
-                f"{FOLLOW_RATIO:g} × the RMS distance to the constraint",
-                ratio <= FOLLOW_RATIO,
-                f"RMS distance to the target {p0['rms_distance_to_target_m'] * 1e3:.2f} mm, to "
-                f"the constraint {p0['rms_deviation_m'] * 1e3:.1f} mm",
-                Source.paper("000", "§IV-A, Fig. 5 (γ = 0)"),
-                ratio,
-                "",
-                f"≤ {FOLLOW_RATIO:g}",
-            )
+    if "0" not in per:
+        out.append(spec["gamma0_follows_target"].not_evaluated("no γ = 0 trial"))
+        out.append(spec["gamma0_u_equals_tau"].not_evaluated("no γ = 0 trial"))
+        return settle(CLAIMS, out)
+    p0 = per["0"]
+    ratio = p0["rms_distance_to_target_m"] / max(p0["rms_deviation_m"], 1e-300)
+    out.append(
+        Claim(
+            "gamma0_follows_target",
+            "γ = 0: the operator follows the target: RMS distance to the target ellipse ≤ "
+            f"{FOLLOW_RATIO:g} × the RMS distance to the constraint",
+            ratio <= FOLLOW_RATIO,
+            f"RMS distance to the target {p0['rms_distance_to_target_m'] * 1e3:.2f} mm, to "
+            f"the constraint {p0['rms_deviation_m'] * 1e3:.1f} mm",
+            Source.paper("000", "§IV-A, Fig. 5 (γ = 0)"),
+            ratio,
+            "",
+            f"≤ {FOLLOW_RATIO:g}",
         )
-        c0 = p0.get("max_correction_gamma0_N")
-        if c0 is not None:
-            out.append(
-                Claim(
-                    "gamma0_u_equals_tau",
-                    "γ = 0 leaves the operator's force unchanged, u = τ (Objective 1; true by "
-                    "construction, sgn 0 = 0, kept as a regression check)",
-                    c0 == 0.0,
-                    f"max ‖u − τ‖ at γ = 0: {c0:.1e} N",
-                    Source.own("eq. (12) at γ = 0 (identity of the law)"),
-                    c0,
-                    "N",
-                    "= 0",
-                )
-            )
-    return out
+    )
+    c0 = p0.get("max_correction_gamma0_N")
+    out.append(
+        Claim(
+            "gamma0_u_equals_tau",
+            "γ = 0 leaves the operator's force unchanged, u = τ (Objective 1; true by "
+            "construction, sgn 0 = 0, kept as a regression check)",
+            c0 == 0.0,
+            f"max ‖u − τ‖ at γ = 0: {c0:.1e} N",
+            Source.own("eq. (12) at γ = 0 (identity of the law)"),
+            c0,
+            "N",
+            "= 0",
+        )
+        if c0 is not None
+        else spec["gamma0_u_equals_tau"].not_evaluated("the γ = 0 trial logged no u − τ")
+    )
+    return settle(CLAIMS, out)
 
 
 def seed_claims(cfg: EllipseConfig, seed: int) -> list[Claim]:

@@ -35,9 +35,10 @@ from ..safety import SafetyConfig, SafetyFilter
 from ..sim.arm import ArmGains, TaskSpaceArm
 from ..sim.virtual import TraceRecorder
 from . import vcac_ellipse
-from .results import Claim, ExperimentResult, Source
+from .results import Claim, ClaimSpec, ExperimentResult, Source, settle
 from .vcac_ellipse import (
     CAPTION_FIG4,
+    CLAIMS,
     NAME,
     ROBOT_ON_CONSTRAINT_M,
     EllipseConfig,
@@ -326,15 +327,47 @@ def robot_metrics(cfg: EllipseConfig, traces, logs, saturated=None) -> dict:
     return metrics
 
 
+#: the robot-in-the-loop experiment's claims: the virtual ones (on the virtual states), the
+#: grip point's claim second, the safety check last
+CLAIMS_ROBOT = (
+    CLAIMS[0],
+    ClaimSpec(
+        "robot_on_constraint",
+        Source.paper("000", "§IV-A, Fig. 5 (γ = 1, the manipulator's trajectory)"),
+        "γ = 1: the robot's grip point stays on the ellipse despite the operator's forces",
+        "m",
+        f"≤ {ROBOT_ON_CONSTRAINT_M:g} m",
+    ),
+    *CLAIMS[1:],
+    ClaimSpec(
+        "no_safety_intervention",
+        Source.own("the safety layer in the loop (docs: Safety layer)"),
+        "nominal trials need no safety intervention",
+        "events",
+        "= 0",
+    ),
+)
+
+
 def robot_claims(cfg: EllipseConfig, metrics: dict, stop_cycles: int | None = None) -> list[Claim]:
-    """The virtual claims on the virtual states, the grip point's claim, the safety check."""
+    """The virtual claims on the virtual states, the grip point's claim, the safety check: one
+    per entry of :data:`CLAIMS_ROBOT`."""
     per = metrics["per_gamma"]
     out = claims(metrics, cfg)
-    if "1" in per and per["1"]["ee_deviation_max_converged_m"] is not None:
+    spec = {s.key: s for s in CLAIMS_ROBOT}
+    if "1" not in per:
+        out.append(spec["robot_on_constraint"].not_evaluated("no γ = 1 trial"))
+    elif per["1"]["ee_deviation_max_converged_m"] is None:
+        out.append(
+            spec["robot_on_constraint"].not_evaluated(
+                f"the γ = 1 trial ({cfg.duration:g} s) ends before t = {cfg.converged:g} s, "
+                "where the claim starts"
+            )
+        )
+    else:
         p1 = per["1"]
         v = p1["ee_deviation_max_converged_m"]
-        out.insert(
-            1,
+        out.append(
             Claim(
                 "robot_on_constraint",
                 "γ = 1: the robot's grip point stays on the ellipse despite the operator's "
@@ -347,13 +380,18 @@ def robot_claims(cfg: EllipseConfig, metrics: dict, stop_cycles: int | None = No
                 v,
                 "m",
                 f"≤ {ROBOT_ON_CONSTRAINT_M:g} m",
-            ),
+            )
         )
     suffix = " (no soft start" + (f"; stop bound {stop_cycles} cycles)" if stop_cycles else ")")
-    out.append(
-        safety_claim("nominal trials need", {f"γ = {k}: ": per[k]["safety"] for k in per}, suffix)
-    )
-    return out
+    if per:
+        out.append(
+            safety_claim(
+                "nominal trials need", {f"γ = {k}: ": per[k]["safety"] for k in per}, suffix
+            )
+        )
+    else:
+        out.append(spec["no_safety_intervention"].not_evaluated("no trial ran"))
+    return settle(CLAIMS_ROBOT, out)
 
 
 def robot_evaluate(cfg: EllipseConfig, traces, logs, saturated=None):
@@ -437,4 +475,5 @@ def run_robot(
         ],
         seed_study=study,
         seed_note=note,
+        declared=CLAIMS_ROBOT,
     )

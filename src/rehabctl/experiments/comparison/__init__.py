@@ -20,7 +20,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 
-from ..results import ExperimentResult
+from ..results import ClaimOverSeeds, ExperimentResult, over_seeds
 from . import aggregate, claims, figures, grid, methods, robot, tables
 from . import tasks as tasks_mod
 from .config import FAMILY, METHODS, ComparisonConfig, default_config, tiny_config
@@ -137,6 +137,20 @@ def run(
         "workers": cfg.workers,
     }
     return _result(cfg, cells, compute, series, timing, len(results), described)
+
+
+#: the seed study's mode: each claim's criterion on the cells of one seed
+SEED_MODE = "each seed alone"
+
+
+def seed_study(cells: dict, compute: dict, cfg: ComparisonConfig) -> dict[str, ClaimOverSeeds]:
+    """Every claim but the computation claim (timed on one recorded trial, not per seed) on
+    the cells of each seed alone (:func:`aggregate.seed_cells`): seeds holding, and the
+    spread of each claim's figure over the seeds."""
+    seeds = sorted({s for c in cells.values() for s in c["seeds"]})
+    per = {s: claims.all_claims(aggregate.seed_cells(cells, s), compute, cfg) for s in seeds}
+    keys = [c.key for c in claims.claim_specs(cfg) if c.key != "computation"]
+    return over_seeds(per, SEED_MODE, keys) if per else {}
 
 
 def _result(cfg, cells, compute, series, timing, n_results, described) -> ExperimentResult:
@@ -336,10 +350,16 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
         series=series_out,
         notes=notes,
         sections=sections,
+        seed_study=seed_study(cells, compute, cfg),
+        declared=claims.claim_specs(cfg),
         seed_note=(
-            f"every criterion already runs over the study's {len(cfg.seeds)} seeds of the "
-            "operator noise (the worst seed, or the mean over seeds, as each claim states), so "
-            "its 'holds' is over all seeds at once and there is no per-seed column."
+            f"the 'holds' column is each criterion over all {len(cfg.seeds)} seeds of the "
+            "operator noise at once (the worst seed, or the mean over seeds, as each claim "
+            f"states); 'holds over seeds' is the same criterion on each seed alone "
+            f"({len(cfg.seeds)} seeds, common random numbers: every method sees the same "
+            "operator data), with the median and 5–95 % of its figure. The computation claim "
+            "is timed on one recorded trial (seed "
+            f"{cfg.seed * 1000 + cfg.seeds[0]}), so it has no per-seed row."
         ),
         files={
             "table2.csv": tables.csv_text(cells, compute, cfg),

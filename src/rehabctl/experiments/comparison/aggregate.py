@@ -46,6 +46,7 @@ def aggregate(results: list[dict]) -> dict[str, dict]:
             }
         if "unstable" in rs[0]["metrics"]:
             flags = [bool(r["metrics"]["unstable"]) for r in rs]
+            per_seed["unstable"] = [float(f) for f in flags]
             stats["unstable_fraction"] = {
                 "mean": float(np.mean(flags)),
                 "sd": 0.0,
@@ -62,6 +63,37 @@ def aggregate(results: list[dict]) -> dict[str, dict]:
             "stats": stats,
             "per_seed": per_seed,
             "safety_kinds": dict(kinds),
+            "per_seed_safety_kinds": [
+                {k: int(c) for k, c in r["metrics"].get("safety_kinds", {}).items()} for r in rs
+            ],
+        }
+    return out
+
+
+def seed_cells(cells: dict[str, dict], seed: int) -> dict[str, dict]:
+    """The cells of one seed alone, in the form of :func:`aggregate` (each statistic is that
+    seed's value, sd 0), so that every claim can be evaluated on each seed by itself; a cell
+    without that seed is left out."""
+    out: dict[str, dict] = {}
+    for name, c in cells.items():
+        if seed not in c["seeds"]:
+            continue
+        i = c["seeds"].index(seed)
+        one = {m: [v[i]] for m, v in c["per_seed"].items()}
+        stats = {}
+        for m, (v,) in one.items():
+            f = float(v)
+            stats[m] = {"mean": f, "sd": 0.0, "min": f, "max": f}
+        if "unstable" in one:
+            stats["unstable_fraction"] = stats.pop("unstable")
+        kinds = c.get("per_seed_safety_kinds")
+        out[name] = {
+            "key": c["key"],
+            "seeds": [seed],
+            "stats": stats,
+            "per_seed": one,
+            "safety_kinds": dict(kinds[i]) if kinds else dict(c.get("safety_kinds", {})),
+            "per_seed_safety_kinds": [dict(kinds[i])] if kinds else [],
         }
     return out
 

@@ -74,6 +74,16 @@ def regime_changes(tr: LoopTrace) -> int:
     return int(np.sum(mask))
 
 
+def regime_changes_by_flag(tr: LoopTrace) -> dict[str, int]:
+    """``regime_changes_<flag>``: how often each of :data:`REGIME_FLAGS` the trial logs
+    changed (the reason behind :func:`regime_changes`)."""
+    return {
+        f"regime_changes_{k}": int(np.sum(np.diff(tr.info[k] > 0.5) != 0))
+        for k in REGIME_FLAGS
+        if k in tr.info
+    }
+
+
 def away_from_bounds(tr: LoopTrace, recovery: float = 1.0) -> NDArray:
     """Ticks not at a virtual bound and at least ``recovery`` s after the last contact with
     one (paper 000 Fig. 8: deviations at a joint limit are the hardware's, not the law's)."""
@@ -101,6 +111,7 @@ def common(method: str, tr: LoopTrace, task, dt: float, path_length: float | Non
         "deviation_free_max_m": float(np.max(dev[free])) if free.any() else math.nan,
         "bound_ticks": int(np.sum(tr.info.get("at_bound", np.zeros(1)) > 0.5)),
         "regime_changes": regime_changes(tr),
+        **regime_changes_by_flag(tr),
         "effort_transversal_N": float(np.mean(across)),
         "effort_transversal_peak_N": float(np.max(across)),
         "effort_tangential_N": float(np.mean(along)),
