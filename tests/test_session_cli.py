@@ -64,10 +64,12 @@ def test_run_list_report_export_check(db, tmp_path):
     assert counts(db) == (1, 2)
     r = cli("session", "list", "--db", db)
     assert r.exit_code == 0 and "P-001" in r.stdout and "ellipse" in r.stdout
+    assert "1 session" in r.stdout and "1 sessions" not in r.stdout
     r = cli("session", "report", "1", "--db", db, "--out", tmp_path / "rep")
     assert r.exit_code == 0, r.stderr
     page = (tmp_path / "rep" / "index.html").read_text()
     assert "progress.png" in page and "P-001" in page
+    assert "docs/" not in page and "<dt>SPARC</dt>" in page  # the measures said in words
     assert (tmp_path / "rep" / "progress.png").stat().st_size > 10_000
     r = cli("patient", "export", "P-001", "--db", db, "--out", tmp_path / "exp")
     assert r.exit_code == 0, r.stderr

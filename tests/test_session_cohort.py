@@ -56,10 +56,42 @@ def test_a_cohort_runs_end_to_end_into_the_database_and_the_report(db_url, tmp_p
         page = cohort_report(st, "c1", tmp_path / "report")
     html = page.read_text()
     assert "adaptive − fixed" in html and "95 %" in html
+    assert "<dd>2, each in both conditions (fixed, adaptive)</dd>" in html  # not a raw dict
+    body = html.split("<body>", 1)[1]
+    assert "{" not in body and "docs/" not in body  # words, not a repository path
+    assert "page “Therapy sessions”" in html
     summary = json.loads((tmp_path / "report" / "summary.json").read_text())
     mean, lo, hi, n = summary["table"]["rms_deviation_m"]["fixed_last"]
     assert n == 2 and lo <= mean <= hi
+    for key in ("participation", "assistance_level", "time_in_channel", "deficit", "effort"):
+        for col, (m_, lo, hi, _) in summary["table"][key].items():
+            if lo is not None and not col.startswith("diff"):  # an interval inside [0, 1]
+                assert 0.0 <= lo <= m_ <= hi <= 1.0, (key, col, lo, m_, hi)
     assert (tmp_path / "report" / "cohort.png").stat().st_size > 20_000
+
+
+def test_intervals_are_cut_at_the_range_a_quantity_can_take():
+    """Effort of three patients 0.99, 1, 1: the t interval 0.99667 ± 4.3027 · 0.0057735 / √3
+    = [0.98232, 1.01101] crosses the model's ceiling 1; cut there, the mean unchanged."""
+    from rehabctl.sessions.reports import clipped, patients_words, t_interval
+
+    raw = t_interval([0.99, 1.0, 1.0])
+    assert raw[0] == pytest.approx(0.996667, abs=1e-6)
+    assert raw[1:3] == pytest.approx((0.982324, 1.011009), abs=1e-6)
+    assert clipped(raw, "effort") == (raw[0], raw[1], 1.0, 3)
+    assert clipped((-0.5, -1.5, 0.5, 4), "participation", diff=True) == (-0.5, -1.0, 0.5, 4)
+    assert clipped((2.0, -1.0, 5.0, 3), "rms_deviation_m", 1e3) == (2.0, 0.0, 5.0, 3)
+    assert clipped((-3.0, -3.5, -2.5, 3), "sparc") == (-3.0, -3.5, -2.5, 3)  # no range: as is
+    data = {"fixed": {0: {}, 1: {}, 2: {}}, "adaptive": {0: {}, 1: {}, 2: {}}}
+    assert (
+        patients_words(data, ["fixed", "adaptive"])
+        == "3, each in both conditions (fixed, adaptive)"
+    )
+    data["adaptive"].pop(2)
+    assert patients_words(data, ["fixed", "adaptive"]) == (
+        "fixed: 3, adaptive: 2 (with complete sessions)"
+    )
+    assert patients_words({"fixed": {0: {}}}, ["fixed"]) == "1 (fixed assistance)"
 
 
 def test_seeds_come_from_the_task_not_the_order():

@@ -22,6 +22,7 @@ runner = CliRunner()
 def report(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("study")
     url = f"sqlite:///{tmp / 'study.db'}"
+    assert runner.invoke(app, ["db", "init", url]).exit_code == 0
     r = runner.invoke(
         app,
         ["study", "simulate", "paper002", "--participants", "10", "--workers", "2", "--db", url],
@@ -51,6 +52,11 @@ def test_the_report_folder_has_every_file_and_says_the_participants_are_virtual(
         assert (report / name).is_file(), name
     md = (report / "report.md").read_text()
     assert "**Virtual participants.**" in md and "not data about people" in md
+    assert (
+        "questionnaire `paper002` (4 items — Physical Demand, Performance, Effort, "
+        "Frustration — on a 1–6 scale). 10 participants enrolled, 10 complete." in md
+    )
+    assert "1, 2, 3, 4, 5, 6" not in md and "docs/" not in md
     assert "| Physical Demand |" in md and "Friedman" in md and "Holm" in md
     html = (report / "index.html").read_text()
     assert "<table>" in html and "questionnaire.png" in html and "http" not in html

@@ -661,11 +661,16 @@ def cohort_simulate(
         with Progress(
             TextColumn("{task.description}"),
             BarColumn(),
-            TextColumn("{task.completed}/{task.total} patients"),
+            TextColumn("{task.completed}/{task.total} courses"),
             TimeElapsedColumn(),
             console=console,
         ) as bar:
-            task = bar.add_task(f"cohort {cohort}", total=patients * len(conds))
+            # one course = one patient's sessions in one condition
+            task = bar.add_task(
+                f"cohort {cohort}: {counted(patients, 'patient')} × "
+                f"{counted(len(conds), 'condition')}",
+                total=patients * len(conds),
+            )
             res = simulate_cohort(
                 store,
                 cohort,

@@ -69,6 +69,52 @@ COHORT_TABLE = (
     ("deficit", "deficit D (model state)", 1.0),
     ("effort", "effort ε (model state)", 1.0),
 )
+#: the range each quantity can take (in SI units, before any plotting scale): intervals and
+#: ± SD bars are cut at these bounds, where a symmetric interval about a mean near a bound
+#: would cross it (participation 1.0025, effort 1.01)
+RANGES = {
+    "rms_deviation_m": (0.0, math.inf),
+    "max_deviation_m": (0.0, math.inf),
+    "completion_time_s": (0.0, math.inf),
+    "mean_speed_m_per_s": (0.0, math.inf),
+    "assist_force_mean_N": (0.0, math.inf),
+    "participation": (0.0, 1.0),
+    "assistance_level": (0.0, 1.0),
+    "time_in_channel": (0.0, 1.0),
+    "deficit": (0.0, 1.0),
+    "effort": (0.0, 1.0),
+}
+SESSION_BOUNDS_NOTE = (
+    "Bars are cut at the range a measure can take (participation, assistance level and time in "
+    "the channel within [0, 1]; deviations, times and forces ≥ 0)."
+)
+COHORT_BOUNDS_NOTE = (
+    "Bands and intervals are cut at the range a quantity can take (participation, assistance "
+    "level, time in the channel, deficit and effort within [0, 1]; deviations and times ≥ 0)."
+)
+#: what each measure is, in words (the rehabctl documentation's "Therapy sessions" page gives
+#: the formulas and references)
+MEASURE_WORDS = (
+    ("RMS dev., max dev.", "distance of the hand from the exercise's path: root mean square and "
+     "maximum over the repetition"),
+    ("completion", "time to complete one lap (— if the lap was not completed)"),
+    ("speed", "mean hand speed up to completion"),
+    ("SPARC", "spectral arc length of the speed profile (Balasubramanian et al., J. NeuroEng. "
+     "Rehabil. 2015); closer to 0 is smoother"),
+    ("LDLJ", "log dimensionless jerk (same authors); closer to 0 is smoother"),
+    ("participation", "the patient's share of the positive work that carries the exercise "
+     "forward (1 = all of it their own)"),
+    ("guidance", "mean magnitude of the guidance force on the hand"),
+    ("in channel", "fraction of the time within the channel around the path"),
+    ("safety events", "episodes the controller flagged (barrier saturated or breached, force "
+     "clipped, torque or correction saturated)"),
+    ("assistance level", "0 = every adaptable parameter at its least assistive bound, 1 = at "
+     "its most"),
+)  # fmt: skip
+DOCS_WORDS = (
+    "the rehabctl documentation, page “Therapy sessions” (its measures, virtual patients and "
+    "cohorts sections)"
+)
 COLORS = {"fixed": "C0", "adaptive": "C3"}
 _STYLE = (
     "body{font-family:sans-serif;max-width:1150px;margin:auto;padding:1em;color:#222}"
@@ -117,6 +163,26 @@ def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, flo
     return mean, mean - half, mean + half, n
 
 
+def clipped(
+    t: tuple[float, float, float, int], key: str, scale: float = 1.0, diff: bool = False
+) -> tuple[float, float, float, int]:
+    """An interval ``(mean, low, high, n)`` cut at the range the quantity ``key`` can take
+    (:data:`RANGES`, times ``scale``); for a difference of two such quantities (``diff``) at
+    ±(high − low). Quantities without a known range are returned unchanged."""
+    if key not in RANGES:
+        return t
+    r0, r1 = (v * scale for v in RANGES[key])
+    if diff:
+        r0, r1 = r0 - r1, r1 - r0
+    mean, lo, hi, n = t
+    return (
+        mean,
+        (max(lo, r0) if math.isfinite(lo) else lo),
+        (min(hi, r1) if math.isfinite(hi) else hi),
+        n,
+    )
+
+
 def _write_page(path: Path, title: str, body: str) -> None:
     page = (
         f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
@@ -154,15 +220,17 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
         ms = [_mean_sd([_value(r, key) * scale for r in reps_by[s.id]]) for s in history]
         mean = np.array([a for a, _ in ms])
         sd = np.array([b for _, b in ms])
-        ax.errorbar(x, mean, yerr=sd, fmt="o-", color="C0", capsize=3, ms=4)
+        r0, r1 = (v * scale for v in RANGES.get(key, (-math.inf, math.inf)))
+        yerr = np.vstack([mean - np.maximum(mean - sd, r0), np.minimum(mean + sd, r1) - mean])
+        ax.errorbar(x, mean, yerr=yerr, fmt="o-", color="C0", capsize=3, ms=4)
         ax.axvline(len(history), color="C3", lw=0.8, ls=":")
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("session")
         ax.grid(alpha=0.3)
         ax.set_xticks(x if len(x) <= 12 else x[:: max(1, len(x) // 10)])
     fig.suptitle(
-        f"Patient {sess.patient}, exercise {sess.exercise}: progress over {len(history)} "
-        "sessions (mean ± SD over repetitions; dotted: this session)",
+        f"Patient {sess.patient}, exercise {sess.exercise}: progress over "
+        f"{_counted(len(history), 'session')} (mean ± SD over repetitions; dotted: this session)",
         fontsize=11,
     )
     fig.tight_layout()
@@ -210,7 +278,7 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
     e = html.escape
     head = (
         f"<h1>Session {sess.id}: patient {e(sess.patient)}, {e(sess.exercise)}</h1><dl>"
-        f"<dt>started</dt><dd>{sess.started_at:%Y-%m-%d %H:%M:%S}</dd>"
+        f"<dt>started</dt><dd>{sess.started_at:%Y-%m-%d %H:%M:%S} UTC</dd>"
         f"<dt>status</dt><dd>{e(sess.status)}</dd><dt>operator</dt><dd>{e(sess.operator or '—')}</dd>"
         f"<dt>assistance</dt><dd>{e(sess.assistance)}</dd><dt>source</dt><dd>{e(sess.source)}</dd>"
         f"<dt>repetitions</dt><dd>{len(reps)}</dd>"
@@ -261,12 +329,15 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
         head + "<h2>Progress over sessions</h2><figure><img src='progress.png' alt='progress'>"
         "<figcaption>Every measure per session of this patient and exercise (mean ± SD over the "
         "session's repetitions); the assistance level is the mean normalised assistance "
-        "(0 = each adaptable parameter at its least assistive bound, 1 = at its most).</figcaption>"
+        "(0 = each adaptable parameter at its least assistive bound, 1 = at its most). "
+        f"{SESSION_BOUNDS_NOTE}</figcaption>"
         "</figure><h2>This session</h2><figure><img src='session.png' alt='session'>"
         "<figcaption>Hand paths over the exercise's path, and measures per repetition."
         "</figcaption></figure>" + f"<h2>Repetitions</h2>{table}<h2>Events</h2>{ev}"
-        "<p>Measures: see docs/sessions.md (definitions and references). Series files verified "
-        "against their SHA-256.</p>"
+        "<h2>Measures</h2><dl>"
+        + "".join(f"<dt>{e(k)}</dt><dd>{e(v)}</dd>" for k, v in MEASURE_WORDS)
+        + f"</dl><p>Formulas and references: {e(DOCS_WORDS)}. Every series file was checked "
+        "against its SHA-256 before this page was written.</p>"
     )
     page = out / "index.html"
     _write_page(page, f"rehabctl session {sess.id}", body)
@@ -307,6 +378,24 @@ def _session_means(data: dict, key: str, scale: float) -> dict[str, np.ndarray]:
     return out
 
 
+def _counted(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def patients_words(data: dict, conds: Sequence[str]) -> str:
+    """How many virtual patients a cohort report covers, in words: ``"3, each in both
+    conditions (fixed, adaptive)"`` when every condition has the same patients, else the count
+    per condition."""
+    per = {c: set(data[c]) for c in conds}
+    sets = list(per.values())
+    if len(conds) > 1 and all(x == sets[0] for x in sets):
+        both = "both" if len(conds) == 2 else f"all {len(conds)}"
+        return f"{len(sets[0])}, each in {both} conditions ({', '.join(conds)})"
+    if len(conds) == 1:
+        return f"{len(sets[0])} ({conds[0]} assistance)"
+    return ", ".join(f"{c}: {len(per[c])}" for c in conds) + " (with complete sessions)"
+
+
 def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
     """Write ``out/index.html``, figures, ``table.csv`` and ``summary.json`` (module doc)."""
     cd = cohort_data(store, cohort)
@@ -323,7 +412,7 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
         for c in conds:
             _, arr = means[c]
             x = np.arange(1, arr.shape[1] + 1)
-            ci = [t_interval(arr[:, k]) for k in range(arr.shape[1])]
+            ci = [clipped(t_interval(arr[:, k]), key, scale) for k in range(arr.shape[1])]
             m_ = np.array([a[0] for a in ci])
             lo = np.array([a[1] for a in ci])
             hi = np.array([a[2] for a in ci])
@@ -357,7 +446,7 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
         for c in conds:
             _, arr = means[c]
             x = np.arange(1, arr.shape[1] + 1)
-            ci = [t_interval(arr[:, k]) for k in range(arr.shape[1])]
+            ci = [clipped(t_interval(arr[:, k]), key) for k in range(arr.shape[1])]
             ax.plot(x, [a[0] for a in ci], "o-", color=COLORS.get(c), ms=4, label=c)
             ax.fill_between(
                 x, [a[1] for a in ci], [a[2] for a in ci], color=COLORS.get(c), alpha=0.2, lw=0
@@ -377,13 +466,13 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
         for which, col in (("first", 0), ("last", -1)):
             for c in conds:
                 _, arr = means[c]
-                entry[f"{c}_{which}"] = t_interval(arr[:, col])
+                entry[f"{c}_{which}"] = clipped(t_interval(arr[:, col]), key, scale)
             if "fixed" in means and "adaptive" in means:
                 pf, af = means["fixed"]
                 pa_, aa = means["adaptive"]
                 common = sorted(set(pf) & set(pa_))
                 d = [aa[pa_.index(p), col] - af[pf.index(p), col] for p in common]
-                entry[f"diff_{which}"] = t_interval(d)
+                entry[f"diff_{which}"] = clipped(t_interval(d), key, scale, diff=True)
         summary[key] = entry
         rows.append((label, entry))
     with_diff = "fixed" in data and "adaptive" in data
@@ -421,23 +510,23 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
         )
         + "\n"
     )
-    n_p = {c: len(data[c]) for c in conds}
     body = (
         f"<h1>Cohort {e(cohort)}</h1><dl><dt>exercise</dt><dd>{e(str(spec.get('exercise')))}</dd>"
-        f"<dt>patients</dt><dd>{e(json.dumps(n_p))}</dd>"
+        f"<dt>patients</dt><dd>{e(patients_words(data, conds))}</dd>"
         f"<dt>sessions × repetitions</dt><dd>{spec.get('sessions')} × {spec.get('repetitions')}</dd>"
         f"<dt>loop</dt><dd>{'Franka Panda in MuJoCo' if spec.get('robot') else 'virtual dynamics'}</dd>"
         f"<dt>root seed</dt><dd>{spec.get('seed')}</dd></dl>"
         "<figure><img src='cohort.png' alt='cohort'><figcaption>Fixed vs adaptive assistance over "
         "sessions: each patient's session mean over its repetitions, then the mean over patients "
-        "with a 95 % Student t confidence interval (band).</figcaption></figure>"
+        f"with a 95 % Student t confidence interval (band). {COHORT_BOUNDS_NOTE}</figcaption></figure>"
         "<figure><img src='model_state.png' alt='model state'><figcaption>The virtual patients' "
         "latent state (deficit and effort of the motor-learning model), which the measures above "
         "observe only indirectly.</figcaption></figure>"
         f"<h2>First and last session</h2>{table}"
-        "<p>Cells: mean [95 % CI], Student t over patients; the last column is the paired "
-        "difference (the same seeded virtual patient in both conditions). The virtual patients "
-        "are a model (docs/sessions.md): these numbers show what the model implies, not "
+        "<p>Cells: mean [95 % CI], Student t over patients, cut at the quantity's range; the "
+        "last column is the paired difference (the same seeded virtual patient in both "
+        "conditions). The virtual patients are a model of impairment, effort and learning, "
+        f"described in {e(DOCS_WORDS)}: these numbers show what the model implies, not "
         "clinical evidence.</p><p>Files: table.csv, summary.json.</p>"
     )
     page = out / "index.html"

@@ -65,6 +65,26 @@ SYMBOLS = {
 }
 
 
+def _counted(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def _superscript(n: int) -> str:
+    return str(n).translate(str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻"))
+
+
+def scale_words(scale) -> str:
+    """A rating scale in words: ``"1–6 scale"``, ``"0–100 scale in steps of 5"``."""
+    span = f"{scale.low:g}–{scale.high:g} scale"
+    return span if scale.step == 1 else f"{span} in steps of {scale.step:g}"
+
+
+def questionnaire_words(q) -> str:
+    """``"4 items — Physical Demand, Performance, Effort, Frustration — on a 1–6 scale"``."""
+    labels = ", ".join(it.label for it in q.items)
+    return f"{_counted(len(q.items), 'item')} — {labels} — on a {scale_words(q.scale)}"
+
+
 def _ticks(data: StudyData) -> tuple[list[str], str]:
     """Tick labels (condition id over its parameter values) and the axis caption naming the
     parameters, for compact axes with many conditions."""
@@ -134,9 +154,14 @@ def questionnaire_figure(data: StudyData, path: Path) -> None:
         ax.set_ylabel(f"{sc.low:g} = {it.anchors[0]}, {sc.high:g} = {it.anchors[1]}", fontsize=8)
     for k in range(n, nrows * ncols):
         axes[k // ncols][k % ncols].set_visible(False)
-    who = "virtual participants (a test device, not data)" if data.all_virtual() else "participants"
+    n_part = len(data.participants)
+    who = (
+        f"{_counted(n_part, 'virtual participant')} (a test device, not data)"
+        if data.all_virtual()
+        else _counted(n_part, "participant")
+    )
     fig.suptitle(
-        f"{data.protocol.title}\n{len(data.participants)} {who}; box: quartiles, red: median, "
+        f"{data.protocol.title}\n{who}; box: quartiles, red: median, "
         "whiskers: 1.5 IQR, dots: each rating",
         fontsize=9,
     )
@@ -252,7 +277,7 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
     L += [
         f"Study `{pr.study}`: exercise `{pr.exercise}`, {pr.repetitions} repetitions per "
         f"condition, order `{pr.order.design}`, questionnaire `{q.name}` "
-        f"({len(q.items)} items, {q.scale.describe()}). {len(data.participants)} participants "
+        f"({questionnaire_words(q)}). {_counted(len(data.participants), 'participant')} "
         f"enrolled, {n_done} complete.",
         "",
         "## Conditions",
@@ -372,7 +397,8 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
         L += [
             "",
             f"With n = {n_min} participants the smallest two-sided signed-rank p-value is "
-            f"2/2^{n_min} = {_p(2.0 ** (1 - n_min))}, so no Holm-adjusted p over {pairs} pairs "
+            f"2/2{_superscript(n_min)} = {_p(2.0 ** (1 - n_min))}, so no Holm-adjusted p over "
+            f"{pairs} pairs "
             f"can fall below {_p(min(1.0, floor))}; pairs at that value differed in every "
             "participant the same way.",
         ]
