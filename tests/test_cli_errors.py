@@ -300,3 +300,11 @@ def test_a_free_port_and_port_0_pass_the_check(taken_port):
         check_port("localhost", taken_port)
     with pytest.raises(ParameterError, match=r"'--host' 'no-such-host\.invalid' does not resolve"):
         check_port("no-such-host.invalid", free)
+
+
+def test_live_recording_into_a_database_that_does_not_exist_is_refused_first(tmp_path):
+    missing = tmp_path / "typo.db"
+    res = run(["live", "--port", "0", "--db", missing, "--patient", "P-1", "--out", tmp_path / "o"])
+    assert_one_line_error(res, "'--db'", f"database {missing} does not exist", "rehabctl db init")
+    assert "starting the" not in res.output
+    assert list(tmp_path.iterdir()) == []
