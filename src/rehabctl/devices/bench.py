@@ -106,8 +106,17 @@ def hold(dev: Device, seconds: float = 2.0) -> dict:
     return out
 
 
-def _impedance_for(dev: Device, q: np.ndarray):
-    """Paper 002's Cartesian impedance on the Panda model, holding the grip orientation at q."""
+def controller_for(dev: Device, q: np.ndarray):
+    """Paper 002's Cartesian impedance on the Panda model (the FR3's kinematics are the Panda's),
+    holding the grip orientation it has at q; compiled here, before the robot is commanded.
+
+    Args:
+        dev: the device (a simulated device brings its own robot model).
+        q: the joint configuration the hold starts from [rad].
+
+    Returns:
+        (robot model, :class:`~rehabctl.control.impedance.CartesianImpedance`).
+    """
     from ..control.impedance import CartesianImpedance
     from ..robots import panda
 
@@ -116,12 +125,15 @@ def _impedance_for(dev: Device, q: np.ndarray):
     return robot, CartesianImpedance.from_robot(robot, R)
 
 
-def bench(dev: Device, seconds: float = 60.0) -> dict:
+def bench(dev: Device, seconds: float = 60.0, controller=None) -> dict:
     """Time paper 002's controller through the device (module doc).
 
     Args:
         dev: a reset (RUNNING) device: a Franka (through libfranka) or a paced simulated one.
         seconds: how long, in the robot's time [s].
+        controller: (robot, impedance) from :func:`controller_for`, built before the device
+            was reset (building it compiles kernels: seconds without a command would end a
+            Franka's motion); None builds it here.
 
     Returns:
         ``compute_ms`` and ``write_ms`` (p50/p99/max/n), ``period_ms``, ``realtime_factor``,
@@ -130,7 +142,7 @@ def bench(dev: Device, seconds: float = 60.0) -> dict:
     """
     positive("seconds", seconds)
     r = dev.read()
-    robot, imp = _impedance_for(dev, r.q)
+    robot, imp = controller_for(dev, r.q) if controller is None else controller
     franka = hasattr(dev, "mass_matrix")
     if franka:
         model = None
@@ -189,10 +201,13 @@ def run(url: str, seconds: float = 60.0, *, beside: str | None = "sim:panda") ->
 
     results = []
     for u in [url] if beside in (None, url) else [url, beside]:
-        dev = open_device(u, **({"paced": True} if u.startswith("sim:") else {}))
+        sim = u.startswith("sim:")
+        dev = open_device(u, **({"paced": True} if sim else {}))
         try:
+            q = dev.home if sim else np.asarray(dev.info()["q"])
+            ctl = controller_for(dev, q)
             dev.reset()
-            res = bench(dev, seconds)
+            res = bench(dev, seconds, ctl)
         finally:
             dev.close()
         res["device"] = u
@@ -200,4 +215,4 @@ def run(url: str, seconds: float = 60.0, *, beside: str | None = "sim:panda") ->
     return results
 
 
-__all__ = ["Fault", "bench", "hold", "run"]
+__all__ = ["Fault", "bench", "controller_for", "hold", "run"]

@@ -101,29 +101,24 @@ def register(app: typer.Typer) -> None:
     app.add_typer(device_app, name="device")
 
 
-def bench_table(results: list[dict]):
-    """The table of ``rehabctl bench --device``."""
-    from rich.table import Table
-
-    t = Table(title="rehabctl bench --device — paper 002 impedance, state in → torque out")
-    for col in ("device", "compute p50/p99/max [ms]", "write p50/p99/max [ms]",
-                "period p50/p99/max [ms]", "success rate (min)", "RTF", "state"):  # fmt: skip
-        t.add_column(col)
+def bench_lines(results: list[dict]) -> list[str]:
+    """The report of ``rehabctl bench --device``, one block per device."""
+    out = ["rehabctl bench --device: paper 002's Cartesian impedance holding a pose, "
+           "state in → torque out [ms]"]  # fmt: skip
     for r in results:
         c, w, p = r["compute_ms"], r["write_ms"], r["period_ms"]
-        sr = (
-            f"{r['success_rate']:.3f} ({r['min_success_rate']:.3f})" if "success_rate" in r else "–"
-        )
-        t.add_row(
-            r["device"],
-            f"{c['p50']:.3f}/{c['p99']:.3f}/{c['max']:.3f}",
-            f"{w['p50']:.3f}/{w['p99']:.3f}/{w['max']:.3f}",
-            f"{p['p50']:.2f}/{p['p99']:.2f}/{p['max']:.2f}",
-            sr,
-            f"{r['realtime_factor']:.2f}",
-            r["state"] + ("" if r["faults"] == "NONE" else f" {r['faults']}"),
-        )
-    return t
+        out.append(f"{r['device']}  ({r['seconds']:.1f} s of robot time, {c['n']} cycles)")
+        out.append(f"  compute p50/p99/max {c['p50']:.3f}/{c['p99']:.3f}/{c['max']:.3f}")
+        out.append(f"  write   p50/p99/max {w['p50']:.3f}/{w['p99']:.3f}/{w['max']:.3f}")
+        out.append(f"  period  p50/p99/max {p['p50']:.2f}/{p['p99']:.2f}/{p['max']:.2f}")
+        line = f"  real-time factor {r['realtime_factor']:.2f}"
+        if "success_rate" in r:
+            line += (f", success rate {r['success_rate']:.3f} (min {r['min_success_rate']:.3f})"
+                     f", late cycles {r['late_cycles']}")  # fmt: skip
+        out.append(line)
+        out.append(f"  state {r['state']}, faults {r['faults']}"
+                   + (f" ({r['error']})" if r.get("error") else ""))  # fmt: skip
+    return out
 
 
 def bench_device(url: str, *, quick: bool = False, json_out: bool = False) -> None:
@@ -136,6 +131,7 @@ def bench_device(url: str, *, quick: bool = False, json_out: bool = False) -> No
     if json_out:
         typer.echo(json.dumps(results, indent=2, default=str))
     else:
-        console.print(bench_table(results))
+        for line in bench_lines(results):
+            typer.echo(line)
     if any(r["state"] != "RUNNING" for r in results):
         raise typer.Exit(1)

@@ -1,0 +1,259 @@
+"""franka://: FrankaDevice through pylibfranka against franka-sim (a simulator of the libfranka
+network protocol), started by these tests on loopback with communication constraints and motion
+limits enforced (rehabctl.devices.franka_sim; its virtual environment is created once and cached).
+
+What is checked, with numbers:
+
+* the checked arm model holds still under a zero torque command (the robot compensates gravity):
+  drift ≤ 1e-3 rad over 2 s of the robot's time (the bare URDF arm drifted 0.1–0.6 rad);
+* the flange pose (O_T_EE, corrected for franka-sim's link-7 origin) equals rehabctl's Panda
+  flange kinematics within 1e-9 m, and libfranka's Jacobian equals rehabctl's within 1e-9;
+* ``rehabctl device check`` connects, holds (drift ≤ 1e-3 rad) and reports a success rate in
+  (0, 1]; an unreachable robot is one line on stderr and exit 2;
+* faults: the rate limiter caps the commanded torque's change at 1 N·m per cycle (libfranka's
+  1000 N·m/s); a sustained torque ends in the robot's velocity reflex, an unlimited torque step
+  in its torque-discontinuity reflex, a non-finite command and a stalled loop in a fault — each
+  a FAULT state, commands ignored, the arm handed back to the robot (motion finished), cleared
+  only by recover(); a stopped and a killed simulator → CONNECTION_LOST | TIMEOUT;
+* a simulated hand (the person, simulated on rehabctl's side) pulls the handle towards its
+  target through the robot: the distance falls from 5 cm to under 1 cm.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("pylibfranka")
+
+from rehabctl.cli import app
+from rehabctl.devices import DeviceState, Fault, open_device
+from rehabctl.devices.franka import FrankaDevice
+from rehabctl.devices.franka_sim import FLANGE_OFFSET, FrankaSim
+from rehabctl.devices.wrench import SimulatedHand
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="session")
+def franka_sim():
+    """One franka-sim for the session (the FCI port 1337 is fixed: one robot per host)."""
+    sim = FrankaSim(enforce_comm_constraints=True, enforce_motion_limits=True).start()
+    yield sim
+    sim.stop()
+
+
+@pytest.fixture
+def sim(franka_sim):
+    """The session's simulator, restarted if a test killed it."""
+    if not franka_sim.alive():
+        franka_sim.start()
+    yield franka_sim
+    if franka_sim.alive():
+        os.kill(franka_sim.process.pid, signal.SIGCONT)  # a test may have stopped it
+
+
+@pytest.fixture
+def dev(sim):
+    d = open_device(sim.url, **sim.device_options())
+    d.reset()
+    yield d
+    d.close()
+
+
+def cycles(d, n, tau=None, until_fault=False):
+    """n read/write cycles with torque tau(i, reading) (zero by default); the index of the first
+    faulted cycle, or None."""
+    zero = np.zeros(7)
+    for i in range(n):
+        r = d.read()
+        if d.faults:
+            return i
+        d.write(zero if tau is None else tau(i, r))
+        if d.faults and until_fault:
+            return i
+    return None
+
+
+def test_zero_torque_holds_the_checked_model_still(dev):
+    r = dev.read()
+    q0, t0 = r.q.copy(), r.t
+    while r.t - t0 < 2.0:
+        dev.write(np.zeros(7))
+        r = dev.read()
+    assert dev.state == DeviceState.RUNNING and dev.faults == Fault.NONE
+    assert np.max(np.abs(r.q - q0)) <= 1e-3
+    assert 0.0 < dev.success_rate <= 1.0
+    assert np.all(np.abs(r.wrench) < 1e-9)  # franka-sim estimates no external wrench
+
+
+def test_pose_and_jacobian_match_rehabctl_kinematics(dev):
+    from rehabctl.robots import panda
+
+    r = dev.read()
+    dev.write(np.zeros(7))
+    p, R, J = panda().fk("flange", jacobian=True)(r.q)
+    assert np.allclose(r.pose[:3, 3], np.array(p).ravel(), atol=1e-9)
+    assert np.allclose(r.pose[:3, :3], np.array(R), atol=1e-9)
+    assert np.allclose(dev._jac, np.array(J), atol=1e-9)
+    raw = np.asarray(dev.robot_state.O_T_EE).reshape(4, 4, order="F")
+    assert np.allclose(r.pose[:3, 3] - raw[:3, 3], FLANGE_OFFSET * raw[:3, 2], atol=1e-12)
+
+
+def test_device_check_against_franka_sim(sim):
+    res = CliRunner().invoke(app, ["device", "check", sim.url, "--json"])
+    assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout)
+    h = report["hold"]
+    assert h["state"] == "RUNNING" and h["faults"] == "NONE"
+    assert h["seconds"] >= 2.0 and h["max_drift_rad"] <= 1e-3
+    assert 0.0 < h["success_rate"] <= 1.0
+    assert report["torque_limits"] == [87.0] * 4 + [12.0] * 3
+    assert report["pylibfranka"].startswith("0.")
+
+
+def test_unreachable_robot_is_one_line_and_exit_2():
+    r = subprocess.run(
+        [sys.executable, "-m", "rehabctl", "device", "check", "franka://robot.invalid"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: franka://robot.invalid: unreachable")
+    assert "Traceback" not in r.stderr
+
+
+def test_rate_limiter_then_velocity_reflex(dev):
+    """A 5 N·m step on joint 7: the limiter lets it rise 1 N·m per cycle; held, it accelerates the
+    wrist past its velocity limit and the robot's reflex ends the motion."""
+    step = np.array([0, 0, 0, 0, 0, 0, 5.0])
+    sent = []
+    for _ in range(3):
+        dev.read()
+        dev.write(step)
+        sent.append(dev.sent_torque[6])
+    assert np.allclose(sent, [1.0, 2.0, 3.0], atol=1e-3)  # 999.999 N·m/s × 1 ms per cycle
+    dev.read()
+    assert dev.robot_state.tau_J_d[6] == pytest.approx(3.0, abs=1e-3)  # what the robot received
+    i = cycles(dev, 5000, lambda i, r: step)
+    assert i is not None, "no reflex within 5 s"
+    assert dev.faults & Fault.ROBOT_ERROR and dev.state == DeviceState.FAULT
+    assert "joint_velocity_violation" in dev.last_error
+    before = dev.sent_torque.copy()
+    dev.write(step * 2)  # ignored: a faulted device commands nothing
+    assert np.array_equal(dev.sent_torque, before)
+    dev.read()  # the robot still answers: robot-paced reads of its state continue
+    assert dev.state == DeviceState.FAULT
+    with pytest.raises(Exception, match="recover"):
+        dev.reset()
+    dev.recover()
+    assert dev.state == DeviceState.RUNNING and dev.faults == Fault.NONE
+    assert cycles(dev, 200) is None
+
+
+def test_unlimited_torque_step_is_caught_by_a_reflex(sim):
+    d = open_device(sim.url, limit_rate=False, cutoff_frequency=1000.0, **sim.device_options())
+    d.reset()
+    try:
+        big = np.array([0, 0, 0, 0, 0, 0, 10.0])
+        i = cycles(d, 200, lambda i, r: big if i >= 5 else np.zeros(7))
+        assert i is not None and i >= 5
+        assert d.faults & Fault.ROBOT_ERROR
+        assert "controller_torque_discontinuity" in d.last_error
+        d.recover()
+        assert d.state == DeviceState.RUNNING
+    finally:
+        d.close()
+
+
+def test_nonfinite_command_stops_the_motion(dev):
+    cycles(dev, 10)
+    dev.read()
+    dev.write(np.array([0, 0, np.nan, 0, 0, 0, 0]))
+    assert dev.faults == Fault.NONFINITE_COMMAND and dev.state == DeviceState.FAULT
+    r = dev.read()
+    assert np.all(np.isfinite(r.q))
+    assert dev.robot_state.robot_mode.name in ("Idle", "Move")  # handed back, no reflex
+    dev.recover()
+    assert cycles(dev, 100) is None
+
+
+def test_a_stalled_loop_is_a_fault(dev):
+    """A 0.3 s pause between read and write: ≥ 20 lost cycles, which the FCI (franka-sim with
+    constraints enforced) reports as communication_constraints_violation."""
+    cycles(dev, 20)
+    dev.read()
+    time.sleep(0.3)
+    dev.write(np.zeros(7))
+    cycles(dev, 50)
+    assert dev.faults & Fault.LATE_CYCLE, (dev.faults, dev.last_error)
+    assert dev.state == DeviceState.FAULT
+    dev.recover()
+    assert cycles(dev, 100) is None
+
+
+def test_simulated_hand_moves_the_arm_through_the_robot(sim):
+    d = open_device(sim.url, **sim.device_options())
+    d.connect()
+    p0 = np.asarray(d.info()["O_T_EE"][12:15]) + FLANGE_OFFSET * np.array([0.0, 0.0, -1.0])
+    target = p0 + np.array([0.0, 0.05, 0.0])
+    hand = SimulatedHand(target, stiffness=300.0, damping=30.0)
+    d.wrench_source = hand
+    d.reset()
+    try:
+        r = d.read()
+        assert np.linalg.norm(hand.x - target) == pytest.approx(0.05, abs=1e-3)
+        # the sensor reading is what the flange exerts on the handle: −F_h in the flange frame
+        assert np.allclose(r.pose[:3, :3] @ r.wrench[:3], -hand.applied_force, atol=1e-9)
+        t0 = r.t
+        while r.t - t0 < 3.0 and d.state == DeviceState.RUNNING:
+            d.write(np.zeros(7))
+            r = d.read()
+        assert d.state == DeviceState.RUNNING, d.last_error
+        assert np.linalg.norm(hand.x - target) < 0.01
+    finally:
+        d.close()
+
+
+def test_stopped_simulator_is_a_timeout(dev, sim):
+    cycles(dev, 20)
+    os.kill(sim.process.pid, signal.SIGSTOP)
+    try:
+        i = cycles(dev, 5000)
+    finally:
+        os.kill(sim.process.pid, signal.SIGCONT)
+    assert i is not None
+    assert dev.faults & Fault.CONNECTION_LOST and dev.faults & Fault.TIMEOUT
+    assert dev.state == DeviceState.FAULT
+
+
+def test_killed_simulator_is_a_fault(dev, sim):
+    cycles(dev, 20)
+    sim.kill()
+    i = cycles(dev, 5000)
+    assert i is not None
+    assert dev.faults & Fault.CONNECTION_LOST, dev.last_error
+    dev.write(np.zeros(7))  # ignored
+    r = dev.read()  # no robot: one cycle's wait, the last state, still FAULT
+    assert dev.state == DeviceState.FAULT and np.all(np.isfinite(r.q))
+    with pytest.raises(Exception, match=r"franka://127\.0\.0\.1"):
+        dev.recover()  # nothing to recover to: the robot is gone
+
+
+def test_franka_device_rejects_bad_options():
+    with pytest.raises(ValueError, match="host"):
+        FrankaDevice("")
+    with pytest.raises(ValueError, match="late_limit"):
+        FrankaDevice("h", late_limit=0.0)
+    with pytest.raises(ValueError, match="wrench"):
+        FrankaDevice("h", wrench=object())
