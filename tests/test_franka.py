@@ -202,6 +202,28 @@ def test_a_stalled_loop_is_a_fault(dev):
     assert cycles(dev, 100) is None
 
 
+def test_late_cycle_is_caught_when_the_robot_does_not_enforce(franka_sim):
+    """franka-sim with communication constraints off holds the missed torque and carries on;
+    the device's own check (a gap > late_limit in the robot's clock) still stops the motion."""
+    franka_sim.stop()  # the FCI port is one robot's; the next test's fixture restarts it
+    with FrankaSim(enforce_comm_constraints=False) as lax:
+        d = open_device(lax.url, late_limit=0.02, **lax.device_options())
+        d.reset()
+        try:
+            assert cycles(d, 20) is None
+            d.read()
+            time.sleep(0.3)
+            d.write(np.zeros(7))
+            cycles(d, 5)
+            assert d.faults == Fault.LATE_CYCLE, (d.faults, d.last_error)
+            assert d.period > 0.02 and "gap" in d.last_error
+            assert d.state == DeviceState.FAULT
+            d.recover()
+            assert cycles(d, 50) is None
+        finally:
+            d.close()
+
+
 def test_simulated_hand_moves_the_arm_through_the_robot(sim):
     d = open_device(sim.url, **sim.device_options())
     d.connect()

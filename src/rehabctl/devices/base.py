@@ -2,16 +2,21 @@
 
 A :class:`Device` is what a loop sees of a robot, simulated or real — nothing more:
 
-* :meth:`Device.read` waits for (or takes) the next sample and returns a :class:`Reading`:
-  joint positions q [rad or m], velocities q̇ [rad/s or m/s] and the force/torque sensor's
-  wrench (force [N], torque [N·m], in the sensor frame), stamped with the device's time [s] and
-  a sample counter that increases by one per new sample (a repeated counter means "no new
-  sample": the safety layer's stale-data watchdog counts those);
+* :meth:`Device.read` blocks until the robot's next sample and returns a :class:`Reading`: joint
+  positions q [rad or m], velocities q̇ [rad/s or m/s], the handle's wrench (force [N], torque
+  [N·m], in the sensor frame) and, where the device reports it, the flange pose, stamped with the
+  device's time [s] and a sample counter that increases with every new sample (a repeated
+  counter means "no new sample": the safety layer's stale-data watchdog counts those). On a
+  robot the robot's clock paces the loop (libfranka hands out one state per millisecond); a
+  simulated device keeps its own clock behind the same call when asked to (``paced=True``);
 * :meth:`Device.write` sends the command of this cycle — joint torques [N·m] (an *effort*
   interface, what libfranka's torque control and ros2_control's ``effort`` command interface
   take) — and, on a simulated device, advances the physics by one cycle;
 * :attr:`Device.state` and :attr:`Device.faults` report whether the device accepts commands
-  and what went wrong (a fault latches until :meth:`Device.reset`).
+  and what went wrong (a fault latches until :meth:`Device.recover`, an explicit user action;
+  a faulted device commands nothing);
+* a :class:`WrenchSource` says where a robot's handle wrench comes from: the robot's own
+  estimate, an F/T sensor, or a simulated hand.
 
 The arrays of a :class:`Reading` are the device's own buffers, overwritten by the next
 :meth:`Device.read` (no allocation per cycle); copy what you keep.
@@ -20,6 +25,8 @@ A simulated device also has a *hand port* (:class:`SimulatedDevice`): the force 
 hand applies at the handle (on a real robot the person pushes the handle physically; the F/T
 sensor then measures it) and the ground-truth handle position the hand coupling needs, plus the
 world poses of the bodies for display.
+
+This module imports numpy only (no simulator, no vendor library).
 """
 
 from __future__ import annotations

@@ -192,13 +192,26 @@ class FrankaDevice(Device):
         _probe(self.host, self.connect_timeout)
         cfg = pf.RealtimeConfig.kEnforce if self.realtime else pf.RealtimeConfig.kIgnore
         try:
-            self.robot = pf.Robot(self.host, cfg)
+            self.robot = self._open_robot(pf, cfg)
             self.model = self.robot.load_model()
             if self.collision_thresholds is not None:
                 self.robot.set_collision_behavior(*[list(x) for x in self.collision_thresholds])
         except Exception as exc:  # NetworkException, IncompatibleVersion, RealtimeException
             self.robot = self.model = None
             raise DeviceUnavailable(f"franka://{self.host}: {_one_line(exc)}") from exc
+
+    def _open_robot(self, pf, cfg, attempts: int = 3):
+        """``Robot(host, cfg)``, retried on a connection timeout: the FCI serves one client at a
+        time from a backlog of one, so a connection that arrives while it still closes an earlier
+        one (our own port probe) can time out once."""
+        for attempt in range(attempts):
+            try:
+                return pf.Robot(self.host, cfg)
+            except pf.NetworkException as exc:
+                if "timeout" not in str(exc).lower() or attempt == attempts - 1:
+                    raise
+                time.sleep(0.2)
+        raise AssertionError("unreachable")  # pragma: no cover
 
     def info(self) -> dict:
         """Versions and the robot's state and limits (for ``rehabctl device check``)."""

@@ -334,6 +334,53 @@ class FrankaSim:
         self.stop()
 
 
+#: the pose franka-sim starts the FR3 in [rad]
+SIM_HOME = (0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785)
+
+
+def zero_torque_drift(
+    seconds: float = 2.0,
+    *,
+    armature: float = MENAGERIE_ARMATURE,
+    damping: float = MENAGERIE_DAMPING,
+    root: Path | None = None,
+) -> dict:
+    """Check an arm model: start franka-sim on it (motion limits off, so that nothing aborts),
+    command zero torque through pylibfranka for ``seconds`` and measure how far the joints move.
+
+    Args:
+        seconds: the hold, in the robot's time [s].
+        armature: joint armature of the model [kg·m²] (see :func:`write_model`).
+        damping: joint viscous damping of the model [N·m·s/rad].
+        root: the cache folder (default :func:`cache_dir`).
+
+    Returns:
+        ``start_offset`` (|q − SIM_HOME| per joint at the start, rad: how far the idle hold let
+        the arm wander), ``drift`` (|q(T) − q(0)| per joint, rad) and libfranka's
+        ``success_rate``.
+    """
+    import numpy as np
+    import pylibfranka as pf
+
+    model = write_model(root, armature=armature, damping=damping)
+    with FrankaSim(model=model, root=root, enforce_motion_limits=False):
+        robot = pf.Robot("127.0.0.1", pf.RealtimeConfig.kIgnore)
+        ctl = robot.start_torque_control()
+        s, _ = ctl.readOnce()
+        q0, t0 = np.array(s.q), s.time.to_sec()
+        while s.time.to_sec() - t0 < seconds:
+            ctl.writeOnce(pf.Torques([0.0] * 7))
+            s, _ = ctl.readOnce()
+        done = pf.Torques([0.0] * 7)
+        done.motion_finished = True
+        ctl.writeOnce(done)
+        return {
+            "start_offset": np.abs(q0 - np.array(SIM_HOME)).tolist(),
+            "drift": np.abs(np.array(s.q) - q0).tolist(),
+            "success_rate": float(s.control_command_success_rate),
+        }
+
+
 def main(argv: list[str] | None = None) -> int:  # pragma: no cover - a convenience
     """``python -m rehabctl.devices.franka_sim``: run franka-sim in the foreground."""
     import argparse
