@@ -271,18 +271,46 @@ def test_bench_json_smoke():
     from rehabctl.bench import runner
 
     (r,) = runner.run(["ellipse"], quick=True)
-    for key in ("c_ns", "python_kernel_ns", "python_step_ns", "numpy_oracle_ns"):
+    for key in ("c_ns", "c_law_ns", "python_kernel_ns", "python_step_ns", "numpy_oracle_ns"):
         assert key in r
     assert r["n"] == 3 and r["k"] == 2
-    assert r["c_ns"] is None or r["c_ns"] > 0
+    if codegen._compiler() is None:
+        assert r["c_ns"] is None and r["c_law_ns"] is None
+    else:  # both C loops ran and printed a time
+        assert r["c_ns"] > 0 and r["c_law_ns"] > 0
+    assert r["python_step_ns"] > 0 and r["law_instructions_fast"] < r["law_instructions"]
     # the targets travel with the figures; the verdict is computed, not asserted here
-    assert r["targets"] == {"c_ns": 150.0, "python_step_ns": 1500.0, "speedup_vs_oracle": 20.0}
+    assert r["targets"] == {
+        "c_ns": 200.0,
+        "c_law_ns": 100.0,
+        "python_step_ns": 1500.0,
+        "speedup_vs_oracle": 20.0,
+    }
     assert set(r["meets_targets"]) == set(r["targets"])
-    assert runner.meets({"c_ns": 140.0, "speedup_vs_oracle": 19.0}, r["targets"]) == {
+    assert runner.meets(
+        {"c_ns": 140.0, "c_law_ns": 101.0, "speedup_vs_oracle": 19.0}, r["targets"]
+    ) == {
         "c_ns": True,
+        "c_law_ns": False,
         "python_step_ns": None,
         "speedup_vs_oracle": False,
     }
+
+
+def test_bench_prints_the_same_run_ratios_against_the_law_without_the_rules():
+    from rehabctl.bench import runner
+
+    results = [
+        {"case": "ellipse", "c_ns": 165.0, "c_law_ns": 80.0, "python_step_ns": 1500.0},
+        {"case": "ellipse-no-rules", "c_ns": 160.0, "c_law_ns": 70.0, "python_step_ns": 1500.0},
+    ]
+    (row,) = runner.overheads(results)
+    assert row["c_overhead"] == pytest.approx(165 / 160 - 1, rel=1e-12)
+    assert row["c_law_overhead"] == pytest.approx(80 / 70 - 1, rel=1e-12)
+    line = runner.overhead_line(row)
+    # the step within 10 %, the law not (1.14×)
+    assert "C step 1.03× ✓" in line and "C law 1.14× ✗" in line and "Python step 1.00×" in line
+    assert runner.overheads(results[:1]) == []  # no reference in the run: no ratio
 
 
 def test_the_compiler_is_found_and_a_missing_or_broken_one_is_detected(monkeypatch, tmp_path):

@@ -222,6 +222,7 @@ def bench(
 
 _TARGET_LABELS = {
     "c_ns": "C",
+    "c_law_ns": "C law",
     "python_step_ns": "step()",
     "speedup_vs_oracle": "oracle",
     "x_real_time": "real time",

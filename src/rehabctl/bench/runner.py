@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -54,15 +56,20 @@ int main(int argc, char **argv) {
 """
 
 
-def run_c(
-    export, main: str, defines: dict[str, int], stdin: np.ndarray, steps: int, repeat: int
-) -> float | None:
-    """Export kernels with ``export(folder, "bench")``, compile ``main`` (after ``defines`` and
-    :data:`C_HEAD`) against them with the kernels' own flags, run it on ``stdin`` and return
-    the ns it prints (None without a C compiler)."""
+@contextlib.contextmanager
+def c_program(
+    export, main: str, defines: dict[str, int], stdin: np.ndarray
+) -> Iterator[Callable[[int, int], float] | None]:
+    """A compiled timing program: kernels exported with ``export(folder, "bench")``, ``main``
+    (after ``defines`` and :data:`C_HEAD`) compiled against them with the kernels' own flags.
+
+    Yields ``run(steps, repeat)`` → the ns the program prints for ``stdin`` (it may be run
+    again and again, e.g. alternating with another program), or None without a C compiler.
+    """
     comp = _compiler()
     if comp is None:
-        return None
+        yield None
+        return
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         c_src, _ = export(d, "bench")
@@ -77,31 +84,80 @@ def run_c(
         )
         if proc.returncode:
             raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
-        proc = subprocess.run(
-            [str(exe), str(steps), str(repeat)],
-            input=" ".join(repr(float(x)) for x in stdin),
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        return float(proc.stdout.strip())
+        text_in = " ".join(repr(float(x)) for x in stdin)
+
+        def run(steps: int, repeat: int) -> float:
+            out = subprocess.run(
+                [str(exe), str(steps), str(repeat)],
+                input=text_in,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            return float(out.stdout.strip())
+
+        yield run
+
+
+def run_c(
+    export, main: str, defines: dict[str, int], stdin: np.ndarray, steps: int, repeat: int
+) -> float | None:
+    """Export kernels with ``export(folder, "bench")``, compile ``main`` (after ``defines`` and
+    :data:`C_HEAD`) against them with the kernels' own flags, run it on ``stdin`` and return
+    the ns it prints (None without a C compiler)."""
+    with c_program(export, main, defines, stdin) as run:
+        return None if run is None else run(steps, repeat)
+
+
+def _step_program(case: Case):
+    ctrl = case.controller
+    k = ctrl.kernel("step")
+    k.call(case.theta, case.dtheta, case.tau, ctrl.strength, case.dt)
+    return c_program(ctrl.export_c, _STEP_MAIN, {"NDOF": ctrl.n}, k.in_buf.copy())
+
+
+def _law_program(case: Case):
+    ctrl = case.controller
+    k = ctrl.kernel("law")
+    k.call(case.theta, case.dtheta, case.tau, ctrl.strength)
+    return c_program(ctrl.export_c, _LAW_MAIN, {}, k.in_buf.copy())
 
 
 def time_c(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
     """Best-of-``repeat`` ns per step of the exported step kernel in a C loop (None: no cc)."""
-    ctrl = case.controller
-    k = ctrl.kernel("step")
-    k.call(case.theta, case.dtheta, case.tau, ctrl.strength, case.dt)
-    return run_c(ctrl.export_c, _STEP_MAIN, {"NDOF": ctrl.n}, k.in_buf, steps, repeat)
+    with _step_program(case) as run:
+        return None if run is None else run(steps, repeat)
 
 
-def time_c_law(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
+def time_c_law(case: Case, steps: int = 500_000, repeat: int = 5) -> float | None:
     """Best-of-``repeat`` ns per call of the exported ``law`` kernel at the case's state, in a
     C loop (None: no cc)."""
-    ctrl = case.controller
-    k = ctrl.kernel("law")
-    k.call(case.theta, case.dtheta, case.tau, ctrl.strength)
-    return run_c(ctrl.export_c, _LAW_MAIN, {}, k.in_buf, steps, repeat)
+    with _law_program(case) as run:
+        return None if run is None else run(steps, repeat)
+
+
+def time_pair(case: Case, ref: Case, rounds: int = 3, quick: bool = False) -> dict[str, float]:
+    """The C step and C law of ``case`` and ``ref`` timed in alternation, ``rounds`` times
+    (case step, ref step, case law, ref law, …): a change of the machine's load hits both
+    alike. Returns the best of each, keys ``case/c_ns``, ``ref/c_ns``, ``case/c_law_ns``,
+    ``ref/c_law_ns`` (empty without a C compiler)."""
+    steps, calls, repeat = (20_000, 50_000, 3) if quick else (200_000, 500_000, 5)
+    best: dict[str, float] = {}
+    with contextlib.ExitStack() as stack:
+        progs = {
+            ("case", "c_ns"): (stack.enter_context(_step_program(case)), steps),
+            ("ref", "c_ns"): (stack.enter_context(_step_program(ref)), steps),
+            ("case", "c_law_ns"): (stack.enter_context(_law_program(case)), calls),
+            ("ref", "c_law_ns"): (stack.enter_context(_law_program(ref)), calls),
+        }
+        if any(run is None for run, _ in progs.values()):
+            return {}
+        for _ in range(rounds):
+            for (who, key), (run, n) in progs.items():
+                ns = run(n, repeat)
+                name = f"{who}/{key}"
+                best[name] = min(best.get(name, np.inf), ns)
+    return best
 
 
 def run_case(case: Case, quick: bool = False) -> dict:
@@ -110,8 +166,8 @@ def run_case(case: Case, quick: bool = False) -> dict:
     n_py = 2_000 if quick else 20_000
     k = ctrl.kernel("step")
     k.call(th, dth, tau, ctrl.strength, dt)
-    py_kernel = best_ns(k, n_py, 5)
-    py_step = best_ns(lambda: ctrl.step(th, dth, tau, dt), n_py, 5)
+    py_kernel = best_ns(k, n_py, 5, cpu=True)  # CPU time, as the C loops (_STEP_MAIN)
+    py_step = best_ns(lambda: ctrl.step(th, dth, tau, dt), n_py, 5, cpu=True)
     ref_kw = dict(
         gamma=ctrl.strength,
         mass=case.mass,
@@ -125,6 +181,7 @@ def run_case(case: Case, quick: bool = False) -> dict:
             lambda: reference.rk4_step(case.reference, th, dth, tau, dt, **ref_kw),
             max(n_py // 20, 100),
             3,
+            cpu=True,
         )
     c_ns = time_c(case, steps=20_000 if quick else 200_000, repeat=3 if quick else 5)
     c_law_ns = time_c_law(case, steps=50_000 if quick else 500_000, repeat=3 if quick else 5)
@@ -170,8 +227,23 @@ def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
 
 
 def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
+    """Every case's figures (:func:`run_case`); for each pair of :data:`OVERHEADS` that ran,
+    the C step and law are then timed again in alternation (:func:`time_pair`, 3 rounds, 2
+    with ``quick``) and each case reports its best C figures of the whole run, so the pair's
+    ratios are same-run and best-of-N."""
     names = cases or list(CASES)
-    return [run_case(CASES[name](), quick=quick) for name in names]
+    built = {name: CASES[name]() for name in names}
+    results = {name: run_case(case, quick=quick) for name, case in built.items()}
+    for a, b in OVERHEADS:
+        if a in results and b in results:
+            pair = time_pair(built[a], built[b], rounds=2 if quick else 3, quick=quick)
+            for who, name in (("case", a), ("ref", b)):
+                r = results[name]
+                for key in ("c_ns", "c_law_ns"):
+                    if f"{who}/{key}" in pair and r[key] is not None:
+                        r[key] = min(r[key], pair[f"{who}/{key}"])
+                r["meets_targets"] = meets(r, built[name].targets)
+    return [results[name] for name in names]
 
 
 #: (case, its reference case): the cost of the escape and the speed rule, on the C step, the

@@ -33,11 +33,13 @@ Right inverses (docs/math.md, “Which generalized inverse”):
   u = τ as before. No continuous law could do this (the basin of an attracting sphere is never
   all of Rⁿ; docs).
 * *Speed rule.* c = c_τ + c_x: c_τ = −γA#Aτ answers the operator's transversal force, c_x =
-  A#(v − L_f²h) (restoring, curvature compensation ∝ speed²) the state. The operator's force may
-  turn transversal at any time, so the room it leaves the state is B − γ‖τ‖. When c_x needs
-  more than ρ of that room (ρ = ``speed_limit_onset`` = ½),
-  σ = (‖c_x‖² − (ρ·room)²)/(room² − (ρ·room)²) ∈ (0, 1] (1 if the room is ≤ 0) removes σ of the
-  operator's tangential force and adds the tangential damping σβMθ̇_T:
+  A#(v − L_f²h) the state. Of c_x only the curvature term c_v = A#(∂(Jθ̇)/∂θ)θ̇ grows with the
+  speed (∝ speed²); the restoring term A#v answers an offset from Ω, which slowing down does not
+  shrink, so it never starts the rule (a plane's c_v is 0 at any speed and offset). The
+  operator's force may turn transversal at any time, so the room it leaves the state is
+  B − γ‖τ‖. When c_v needs more than ρ of that room (ρ = ``speed_limit_onset`` = ½),
+  σ = (‖c_v‖² − (ρ·room)²)/(room² − (ρ·room)²) ∈ (0, 1] (1 if the room is ≤ 0 and c_v ≠ 0)
+  removes σ of the operator's tangential force and adds the tangential damping σβMθ̇_T:
   t = −σ(I − A#A)(τ + βMθ̇), β = ``speed_limit_damping`` (default: the transversal law's damping
   rate). A t = 0 (it does not disturb ḧ); t = 0 exactly below the onset; it gets what the bound
   leaves after c (the largest λ ∈ [0, 1] with ‖c + λt‖ ≤ B; none while the escape pushes,
@@ -46,7 +48,9 @@ Right inverses (docs/math.md, “Which generalized inverse”):
 The escape p and the rule's λt are computed once per step, at its start, and held with τ over
 the step (``held``): every stage of the integrator evaluates the bounded eq. (12) on τ + held,
 which removes (γ of) their transversal part as the state moves within the step. The reported
-u is the first stage's.
+u is the first stage's. Both are exactly 0 almost always, so the ``step`` and ``law`` kernels
+have a fast path (:attr:`rehabctl.kernels.KernelSpec.fast`): the graph without them plus a
+flag (a masked row, or c_v above the onset), the full graph only where the flag is set.
 
 Note on the paper's proof of Objective 1: it claims A = 0 on Ω. That holds only where ∇h = 0;
 on a regular level set (the ellipse) A ≠ 0 on Ω and the law removes γ of the transversal force
@@ -191,12 +195,14 @@ class VirtualConstraintController:
             paper's 10 kg point in 3-D. ``inf`` disables the bound, the escape
             from critical points and the speed rule (the law as printed).
         inverse_damping: λ ≥ 0 added to the k×k Gram matrix (damped least squares); 0 = exact.
-        speed_limit_onset: ρ ∈ [0, 1): the speed rule starts when the correction needs ρB.
+        speed_limit_onset: ρ ∈ [0, 1): the speed rule starts when the correction's curvature
+            term c_v needs ρ of the room B − γ‖τ‖ the operator's force leaves.
         speed_limit_damping: β > 0 [1/s], the rate of the speed rule's tangential damping;
             default (``None``): the transversal law's own damping rate (max k_{i,2}, or
             −∂v_i/∂ḣ_i at the origin for a nonlinear law).
         escape: push the state off critical points of h where h ≠ 0 (module doc).
-        speed_rule: slow the tangential motion when the bound would bind (module doc);
+        speed_rule: slow the tangential motion when the speed's share of the correction (the
+            curvature term) would take the bound (module doc);
             ``False`` leaves it out of the generated code (for comparisons).
         backend: ``"auto"``, ``"compiled"`` or ``"interpreted"`` (see :func:`rehabctl.kernels.build`).
 

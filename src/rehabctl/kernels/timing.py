@@ -103,12 +103,25 @@ def time_rows(export, rows: np.ndarray, passes: int = 5) -> TickTiming | None:
     return TickTiming(med, p99, worst, overhead)
 
 
-def best_ns(fn, number: int, repeat: int) -> float:
-    """Best of ``repeat`` runs of ``number`` calls of ``fn``, in ns per call."""
+def best_ns(fn, number: int, repeat: int, cpu: bool = False) -> float:
+    """Best of ``repeat`` runs of ``number`` calls of ``fn``, in ns per call.
+
+    Args:
+        fn: the callable, called without arguments.
+        number: calls per run.
+        repeat: runs; the fastest counts.
+        cpu: time with the process's CPU time (``time.process_time_ns``) instead of the wall
+            clock: on a shared machine the time the process waits for a core is not ``fn``'s
+            cost (a run of tens of ms at a load of 10 on 2 cores is always preempted).
+
+    Returns:
+        ns per call of the fastest run.
+    """
+    clock = time.process_time_ns if cpu else time.perf_counter_ns
     best = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter_ns()
+        t0 = clock()
         for _ in range(number):
             fn()
-        best = min(best, (time.perf_counter_ns() - t0) / number)
+        best = min(best, (clock() - t0) / number)
     return best
