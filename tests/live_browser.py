@@ -36,19 +36,24 @@ def wait_for(cond, timeout: float = 10.0, every: float = 0.05):
 
 
 def click_button(page, label: str) -> None:
-    """Click the viser button with this label (its text)."""
-    # force: skip Playwright's wait for two identical animation frames (with software WebGL
-    # on a loaded machine frames are rare); the click is still a real mouse click on it
-    page.locator("button:visible", has_text=label).first.click(timeout=60_000, force=True)
+    """Click the viser button with this label (its text) as a person would.
+
+    Playwright's actionability checks stay on (visible, stable over two animation frames,
+    enabled, not covered): a forced click is aimed at where the button was when it was looked
+    up, and a panel or modal that is still growing has moved it by then (the click lands
+    beside it, or on a modal's overlay). Frames are rare with software WebGL on a loaded
+    machine: hence the long timeout, not a skipped check."""
+    page.locator("button:visible", has_text=label).first.click(timeout=90_000)
 
 
 def select(page, label: str, option: str) -> None:
     """Choose ``option`` in the viser dropdown labelled ``label``."""
     box = page.locator(f"label:text-is('{label}')").first
     target = box.get_attribute("for", timeout=90_000)
-    # long timeouts: on a loaded 2-core machine the page's software WebGL can hold the renderer
-    page.locator(f"[id='{target}']").click(force=True, timeout=90_000)
-    page.get_by_role("option", name=option, exact=True).click(force=True, timeout=90_000)
+    # long timeouts: on a loaded 2-core machine the page's software WebGL can hold the
+    # renderer; actionability checks on (see click_button): the option list opens animated
+    page.locator(f"[id='{target}']").click(timeout=90_000)
+    page.get_by_role("option", name=option, exact=True).click(timeout=90_000)
 
 
 def set_number(page, label: str, value: str) -> None:

@@ -12,8 +12,9 @@ import threading
 
 import pytest
 from playwright import sync_api as playwright_api
+from playwright.sync_api import expect
 
-from live_browser import click_button, free_port, input_for, launch, set_number, wait_for
+from live_browser import click_button, free_port, input_for, launch, wait_for
 from rehabctl.sessions import SessionStore
 from rehabctl.sessions.exercises import BUILTIN
 from rehabctl.study.protocol import Condition, Protocol
@@ -43,15 +44,67 @@ def live(tmp_path_factory):
     app.close()
 
 
-def _rate(page, label: str, value: str) -> None:
-    row = page.locator(f"label:text-is('{label}')").first.locator(
-        "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
-    )
-    row.get_by_role("button", name=value, exact=True).click(timeout=60_000, force=True)
+@pytest.fixture(autouse=True)
+def questionnaires(live, monkeypatch):
+    """Every questionnaire a test opens is cancelled when the test ends, passed or failed: a
+    failing test leaves no modal open over the next test's page (and no thread waiting)."""
+    app, page = live["app"], live["page"]
+    opened: list = []
+    ended = threading.Event()  # the cancel of questionnaires opened without one
+    ask = app.questionnaire
+
+    def questionnaire(timeout=None, cancel=None):
+        opened.append(ask(timeout, cancel if cancel is not None else ended))
+        return opened[-1]
+
+    monkeypatch.setattr(app, "questionnaire", questionnaire)
+    yield opened
+    ended.set()
+    for r in opened:
+        r.cancel.set()  # run_live's own: its "Stop study" event
+    # the page shows no modal any more (each closes within 0.1 s of its cancel)
+    page.locator(".mantine-Modal-content").first.wait_for(state="detached", timeout=120_000)
 
 
 def _modal(page, title: str):
-    page.get_by_text(title).first.wait_for(timeout=90_000)
+    """The questionnaire modal titled ``title``, once complete (its Submit shown); the only
+    modal on the page."""
+    modal = page.locator(".mantine-Modal-content").filter(has_text=title)
+    modal.get_by_role("button", name="Submit", exact=True).wait_for(timeout=120_000)
+    assert page.locator(".mantine-Modal-content").count() == 1, "another modal is open"
+    return modal
+
+
+def _item(modal, label: str):
+    """The row of the item labelled ``label`` (its label and its buttons or slider)."""
+    return modal.locator(f"label:text-is('{label}')").locator(
+        "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
+    )
+
+
+def _answered(modal, label: str, value: str) -> None:
+    """Wait until the page shows ``value`` as the item's answer (the line under its row)."""
+    shown = _item(modal, label).locator("xpath=parent::div/following-sibling::div[1]")
+    expect(shown).to_have_text(f"answer: {value}", timeout=90_000)
+
+
+def _rate(modal, label: str, value: str) -> None:
+    """Click rating ``value`` of an item as a person would (Playwright's actionability checks
+    on: visible, stable, not covered) and wait until the page shows it as the answer."""
+    _item(modal, label).get_by_role("button", name=value, exact=True).click(timeout=90_000)
+    _answered(modal, label, value)
+
+
+def _type(modal, label: str, value: str) -> None:
+    """Type ``value`` into the number box of a slider item (Enter) and wait for the answer."""
+    box = _item(modal, label).locator(".mantine-NumberInput-root input").first
+    box.fill(value, timeout=90_000)
+    box.press("Enter", timeout=90_000)
+    _answered(modal, label, value)
+
+
+def _submit(modal) -> None:
+    modal.get_by_role("button", name="Submit", exact=True).click(timeout=90_000)
 
 
 def test_a_study_answered_on_the_live_page(live, tmp_path):
@@ -73,19 +126,19 @@ def test_a_study_answered_on_the_live_page(live, tmp_path):
 
         worker = threading.Thread(target=run, daemon=True)
         worker.start()
-        _modal(page, "Questionnaire 1/2")
+        modal = _modal(page, "Questionnaire 1/2")
         for label, v in (("Physical Demand", "2"), ("Performance", "5"), ("Effort", "3")):
-            _rate(page, label, v)
-        click_button(page, "Submit")  # Frustration is missing: refused in the page
-        page.get_by_text("no answer for 'frustration'").first.wait_for(timeout=60_000)
+            _rate(modal, label, v)
+        _submit(modal)  # Frustration is missing: refused in the page
+        modal.get_by_text("no answer for 'frustration'").wait_for(timeout=90_000)
         assert worker.is_alive() and studies.runs(part.id)[0].status == "recorded"
-        _rate(page, "Frustration", "1")
-        _rate(page, "Effort", "4")  # a changed mind: the last click counts
-        click_button(page, "Submit")
-        _modal(page, "Questionnaire 2/2")
+        _rate(modal, "Frustration", "1")
+        _rate(modal, "Effort", "4")  # a changed mind: the last click counts
+        _submit(modal)
+        modal = _modal(page, "Questionnaire 2/2")
         for label in ("Physical Demand", "Performance", "Effort", "Frustration"):
-            _rate(page, label, "3")
-        click_button(page, "Submit")
+            _rate(modal, label, "3")
+        _submit(modal)
         worker.join(120)
         assert not worker.is_alive() and not errors, errors
         runs = studies.runs(part.id)
@@ -103,13 +156,13 @@ def test_tlx_marks_as_buttons_a_long_scale_as_sliders_and_a_timeout_stores_nothi
     resp = app.questionnaire(timeout=240)
     worker = threading.Thread(target=lambda: got.update(resp.answer(NASA_TLX, ctx)), daemon=True)
     worker.start()
-    _modal(page, "Questionnaire 1/1")
+    modal = _modal(page, "Questionnaire 1/1")
     values = {"Mental Demand": "35", "Physical Demand": "10", "Temporal Demand": "55",
               "Performance": "20", "Effort": "45", "Frustration": "0"}  # fmt: skip
     for label, v in values.items():
-        _rate(page, label, v)
-    click_button(page, "Submit")
-    worker.join(60)
+        _rate(modal, label, v)
+    _submit(modal)
+    worker.join(120)
     assert got == {"mental_demand": 35, "physical_demand": 10, "temporal_demand": 55,
                    "performance": 20, "effort": 45, "frustration": 0}  # fmt: skip
     # a 101-point scale: sliders, which count only once moved
@@ -122,13 +175,13 @@ def test_tlx_marks_as_buttons_a_long_scale_as_sliders_and_a_timeout_stores_nothi
     resp = app.questionnaire(timeout=240)
     worker = threading.Thread(target=lambda: got.update(resp.answer(q, ctx)), daemon=True)
     worker.start()
-    _modal(page, "Questionnaire 1/1")
-    set_number(page, "Comfort", "73")
-    click_button(page, "Submit")
-    page.get_by_text("no answer for 'ease'").first.wait_for(timeout=60_000)
-    set_number(page, "Ease", "12")
-    click_button(page, "Submit")
-    worker.join(60)
+    modal = _modal(page, "Questionnaire 1/1")
+    _type(modal, "Comfort", "73")
+    _submit(modal)
+    modal.get_by_text("no answer for 'ease'").wait_for(timeout=90_000)
+    _type(modal, "Ease", "12")
+    _submit(modal)
+    worker.join(120)
     assert got == {"comfort": 73, "ease": 12}
     quick = app.questionnaire(timeout=0.5)
     with pytest.raises(AnswerError, match=r"no answer from the page within 0\.5 s"):
@@ -173,20 +226,24 @@ def test_a_study_run_in_the_live_app_laps_and_answers_recorded(live, tmp_path):
             page.get_by_text("is fixed at 300").first.wait_for(timeout=90_000)
             assert app.applied["chi"] == 300.0
             hand.start()
-            _modal(page, "Questionnaire 1/2")
+            modal = _modal(page, "Questionnaire 1/2")
             for label, v in (("Physical Demand", "2"), ("Performance", "5"), ("Effort", "3"),
                              ("Frustration", "1")):  # fmt: skip
-                _rate(page, label, v)
-            click_button(page, "Submit")
-            _modal(page, "Questionnaire 2/2")
+                _rate(modal, label, v)
+            _submit(modal)
+            modal = _modal(page, "Questionnaire 2/2")
             for label, v in (("Physical Demand", "4"), ("Performance", "3"), ("Effort", "5"),
                              ("Frustration", "2")):  # fmt: skip
-                _rate(page, label, v)
-            click_button(page, "Submit")
-            page.get_by_text("thank you").first.wait_for(timeout=60_000)
+                _rate(modal, label, v)
+            _submit(modal)
+            page.get_by_text("thank you").first.wait_for(timeout=90_000)
         finally:
             hand.halt.set()
-        worker.join(60)
+            if worker.is_alive() and not errors:  # failed midway: stop the study as a user
+                stop = page.locator("button:visible", has_text="Stop study").first
+                if stop.count():
+                    stop.click(timeout=90_000)
+        worker.join(120)
         assert not worker.is_alive() and not errors, errors
         runs = studies.runs(part.id)
         reps = {r.condition: store.repetitions(r.session_id) for r in runs}

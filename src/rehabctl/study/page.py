@@ -7,7 +7,15 @@ rating for scales of up to 21 points (the paper's 6-point scale, the TLX's 21 ma
 Buttons leave nothing pre-selected; a slider has to start somewhere, so it counts as an
 answer only once it has been moved (to answer its start value, move it away and back).
 Submit validates the answers (:meth:`~rehabctl.study.questionnaire.Questionnaire.validate`):
-an item not yet answered keeps the modal open with the message in it; valid answers close the modal and are returned. ``answer`` blocks
+an item not yet answered keeps the modal open with the message in it; valid answers close the
+modal and are returned.
+
+The modal reaches the page in one piece, every callback already attached (it is built inside
+the page's ``atomic()`` block): shown element by element, the centred modal grew and moved up
+while it was built, so a click aimed at a rating during the build could land beside it, and a
+click that arrived before its callback was attached was lost. The callbacks run on viser's
+event loop (``async``), in the order the page sent the clicks: a rating clicked just before
+*Submit* is counted by that Submit (thread-pool callbacks could run out of order). ``answer`` blocks
 the calling thread (the study runner's) until then, or raises
 :class:`~rehabctl.study.questionnaire.AnswerError` after ``timeout`` seconds (nothing
 stored: the study resumes at this questionnaire). With ``cancel`` (an event: the live
@@ -17,6 +25,7 @@ study's *Stop study*) set meanwhile, the modal closes and
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from typing import Any
@@ -53,43 +62,54 @@ class PageRespondent:
         result: dict[str, float] = {}
         done = threading.Event()
         lock = threading.Lock()
-        modal = gui.add_modal(
-            f"Questionnaire {context.position + 1}/{context.total}: {context.condition.label}"
-        )
-        self.modal = modal
-        with modal:
-            gui.add_markdown(
-                f"Rate each item ({sc.low:g} = low end, {sc.high:g} = high end), then *Submit*."
+        # one piece: nothing is sent before the whole modal and its callbacks exist
+        atomic = getattr(self.page, "atomic", None)
+        with atomic() if atomic is not None else contextlib.nullcontext():
+            modal = gui.add_modal(
+                f"Questionnaire {context.position + 1}/{context.total}: {context.condition.label}"
             )
-            shown = {}
-            for it in questionnaire.items:
-                lo, hi = it.anchors
+            self.modal = modal
+            with modal:
                 gui.add_markdown(
-                    f"**{it.label}** — {it.question} ({sc.low:g} = {lo}, {sc.high:g} = {hi})"
+                    f"Rate each item ({sc.low:g} = low end, {sc.high:g} = high end), then *Submit*."
                 )
-                if sc.points <= MAX_BUTTONS:
-                    h = gui.add_button_group(it.label, options=[f"{v:g}" for v in sc.values()])
-                    h.on_click(self._pick(it.key, chosen, lock, shown))
-                else:
-                    h = gui.add_slider(it.label, sc.low, sc.high, sc.step, sc.low)
-                    h.on_update(self._pick(it.key, chosen, lock, shown))
-                shown[it.key] = gui.add_markdown("*not answered yet*")
-            status = gui.add_markdown("")
-            submit = gui.add_button("Submit", color="green")
+                shown = {}
+                for it in questionnaire.items:
+                    lo, hi = it.anchors
+                    gui.add_markdown(
+                        f"**{it.label}** — {it.question} ({sc.low:g} = {lo}, {sc.high:g} = {hi})"
+                    )
+                    if sc.points <= MAX_BUTTONS:
+                        options = [f"{v:g}" for v in sc.values()]
+                        h = gui.add_button_group(it.label, options=options)
+                        h.on_click(self._pick(it.key, chosen, lock, shown))
+                    else:
+                        h = gui.add_slider(it.label, sc.low, sc.high, sc.step, sc.low)
+                        h.on_update(self._pick(it.key, chosen, lock, shown))
+                    shown[it.key] = gui.add_markdown("*not answered yet*")
+                status = gui.add_markdown("")
+                submit = gui.add_button("Submit", color="green")
 
-            @submit.on_click
-            def _(_event) -> None:
-                with lock:
-                    try:
-                        valid = questionnaire.validate(chosen)
-                    except AnswerError as exc:
-                        status.content = f"**{exc}**"
-                        return
-                    result.update(valid)
-                modal.close()
-                done.set()
+                @submit.on_click
+                async def _(_event) -> None:
+                    with lock:
+                        if done.is_set():  # a second click on Submit before the modal closed
+                            return
+                        try:
+                            valid = questionnaire.validate(chosen)
+                        except AnswerError as exc:
+                            status.content = f"**{exc}**"
+                            return
+                        result.update(valid)
+                        done.set()
+                    modal.close()
 
         if not self._wait(done):
+            with lock:  # a Submit handled meanwhile wins; after this, a Submit does nothing
+                answered = done.is_set() and bool(result)
+                done.set()
+            if answered:
+                return result
             modal.close()
             if self.cancel is not None and self.cancel.is_set():
                 raise StudyStopped(
@@ -114,7 +134,10 @@ class PageRespondent:
 
     @staticmethod
     def _pick(key: str, chosen: dict, lock: threading.Lock, shown: dict):
-        def cb(event) -> None:
+        """The callback of one item's buttons or slider: ``async``, so viser runs it on its
+        event loop in the order of the page's messages (module doc)."""
+
+        async def cb(event) -> None:
             value = float(event.target.value)
             with lock:
                 chosen[key] = value
