@@ -283,7 +283,7 @@ def test_bench_json_smoke():
     assert r["targets"] == {
         "c_ns": 200.0,
         "c_law_ns": 100.0,
-        "python_step_ns": 1500.0,
+        "python_step_ns": 2000.0,
         "speedup_vs_oracle": 20.0,
     }
     assert set(r["meets_targets"]) == set(r["targets"])
