@@ -231,3 +231,78 @@ def test_path_is_the_demonstrated_figure_eight(path):
     s = path.closest_arc_length(demo.clean[1234])
     assert np.linalg.norm(path.position(s) - demo.clean[1234]) < 2e-3
     assert isinstance(path, paths.Path)
+
+
+# ----------------------------------------------------------------------------- stopped trials
+def test_stop_tick_and_distance_to_the_path(path):
+    from types import SimpleNamespace
+
+    cmd = np.zeros((10, 7))
+    assert cf.stop_tick(SimpleNamespace(tau_command=cmd)) is None
+    cmd[6:] = np.nan  # the safety layer stopped the arm at tick 6: no command from there
+    assert cf.stop_tick(SimpleNamespace(tau_command=cmd)) == 6
+    assert cf.stop_tick(SimpleNamespace(tau_command=None)) is None
+    s = np.array([0.1, 0.3, 0.5])
+    p, t = path.position(s), path.tangent(s)
+    n = np.cross([0.0, 0.0, 1.0], t)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    # samples ≤ L/4000 apart: the distance is exact to L/8000 ≈ 0.1 mm
+    np.testing.assert_allclose(cf.path_distance(path, p), 0.0, atol=1.2e-4)
+    np.testing.assert_allclose(cf.path_distance(path, p + 0.02 * n), 0.02, atol=1.2e-4)
+
+
+def _fake_trial(rep: int, nd_max: float, stopped_at=None, after=None) -> dict:
+    spec = cf.TrialSpec("sweep", 100.0, 0.01, 5.0, 15.0, 0.0, rep, rep)
+    t = np.arange(0.0, 3.0, 0.01)
+    x = np.column_stack([0.5 + 0.1 * np.cos(t), 0.05 * np.sin(2 * t), np.full_like(t, 0.3)])
+    safety = {"events": 1, "by_kind": {"STOP_TRIGGERED": {"events": 1}}} if stopped_at else {}
+    passivity = {
+        "printed_worst_excess_J": -1e-3,
+        "max_abs_residual_J": 1e-4,
+        "residual_bound_J": 1e-3,
+    }
+    metrics = {
+        "normal_deviation_max_m": nd_max,
+        "breached_steps": 0,
+        "barrier_saturated_steps": 0,
+        "simulated_s": 3.0,
+        "safety_layer": safety,
+        "stopped_at_s": stopped_at,
+        "path_distance_after_stop_max_m": after,
+        "passivity": passivity,
+    }
+    series = {"t": t, "x_1": x[:, 0], "x_2": x[:, 1]}
+    return {"spec": cf.asdict(spec), "label": spec.label, "metrics": metrics, "series": series}
+
+
+def test_a_stopped_trial_counts_up_to_its_stop_and_is_marked(path):
+    """The barrier claim says which ticks it counts (the fixture in the loop: a stopped trial
+    up to its stop) and names the stopped trial with its stop time and how far the braked arm
+    went; the passivity claims leave it out; fig8_paths marks it where it stopped."""
+    cfg = replace(cf.CobotConfig(), chis=(100.0,), deltas=(0.01,), repetitions=2)
+    results = {r["label"]: r for r in (_fake_trial(0, 0.008), _fake_trial(1, 0.009, 1.85, 0.036))}
+    stopped = _fake_trial(1, 0.009, 1.85, 0.036)["label"]
+    per = {
+        cf.condition_name("sweep", 100.0, 0.01, 5.0, 15.0): {
+            "normal_deviation_mean_m": 0.004,
+            "normal_force_peak_mean_N": 10.0,
+        }
+    }
+    by = {c.key: c for c in cf.claims(cfg, per, results)}
+    assert "an order needs two" in by["deviation_decreases_with_chi"].why_not  # one χ
+    assert "not in the sweep" in by["light_proxy_lowers_force"].why_not
+    ch = by["channel_never_left"]
+    assert ch.holds and ch.figure == pytest.approx(0.009 - 0.01)
+    assert "while the fixture is in the loop" in ch.text and "up to its stop" in ch.text
+    assert f"{stopped} (stopped at 1.85 s, then braked up to 36.0 mm from the path)" in ch.evidence
+    assert "1/1 trials" in by["passive_eq20"].evidence and stopped in by["passive_eq20"].evidence
+    fig = cf.figure8(cfg, path, results)
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "stopped by the safety layer: χ = 100 N/m, δ = 1 cm, rep. 1 at 1.85 s" in legend
+    assert "after the stop (braked, not guided)" in legend
+    ax = fig.axes[0]
+    marks = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert len(marks) == 1
+    k = int(np.searchsorted(results[stopped]["series"]["t"], 1.85))
+    assert marks[0].get_xdata()[0] == results[stopped]["series"]["x_1"][k]
+    assert any("stopped at 1.85 s by the safety layer" in t.get_text() for t in ax.texts)

@@ -107,7 +107,8 @@ def test_parallel_grid_gives_the_serial_results():
 
 # ----------------------------------------------------------------------------- broken variants
 def _contact_cells(cfg) -> dict:
-    keys = [k for k in grid.trial_keys(cfg) if k.task == "contact" and k.method == "vcac-1"]
+    # both VCAC variants (default gains and K-matched): the claim is about both
+    keys = [k for k in grid.trial_keys(cfg) if k.task == "contact" and k.method.startswith("vcac")]
     return aggregate.aggregate([grid.run_trial(k, cfg) for k in keys])
 
 
@@ -126,9 +127,14 @@ def test_stiff_contact_claim_fails_for_a_vcac_with_unintegrable_gains(monkeypatc
 
     monkeypatch.setattr(methods, "build", broken)
     monkeypatch.setattr(methods, "_LOOPS", {})
-    bad = claims.stiff_contact(_contact_cells(cfg), cfg)
-    assert not bad.holds
-    assert "unstable" in bad.evidence
+    bad_cells = _contact_cells(cfg)
+    bad = claims.stiff_contact(bad_cells, cfg)
+    assert not bad.holds and bad.evaluated and bad.figure > 0
+    assert "unstable" in bad.evidence and "Fails" in bad.evidence
+    # a sweep without the K-matched variant cannot decide the claim: not evaluated, not passed
+    only = {k: v for k, v in bad_cells.items() if "/vcac-1-K/" not in k}
+    c = claims.stiff_contact(only, cfg)
+    assert not c.holds and "vcac-1-K" in c.why_not
 
 
 def test_tunnel_continuity_claim_fails_for_a_jump_profile(monkeypatch):

@@ -298,6 +298,7 @@ def summarize(
     win = log.t >= cfg.patient.ramp_time
     nd = log.normal_deviation
     k_stop = stop_tick(log)
+    in_loop = log.steps if k_stop is None else max(k_stop, 1)  # ticks the fixture ran
     after_stop = None
     if k_stop is not None and path is not None:
         after_stop = float(np.max(path_distance(path, log.x[k_stop :: cfg.series_every])))
@@ -308,7 +309,7 @@ def summarize(
     ratio = np.max(np.abs(log.tau) / np.asarray(torque_limits), axis=1)
     metrics = {
         "normal_deviation_mean_m": float(np.mean(nd[win])),
-        "normal_deviation_max_m": float(np.max(nd)),
+        "normal_deviation_max_m": float(np.max(nd[:in_loop])),
         "normal_deviation_p95_m": float(np.percentile(nd[win], 95)),
         "tangential_deviation_mean_abs_m": float(np.mean(np.abs(log.tangential_deviation[win]))),
         "normal_force_mean_N": float(np.mean(fn_meas[win])),
@@ -320,9 +321,11 @@ def summarize(
         "tangential_force_mean_abs_N": float(np.mean(np.abs(log.f_tan[win]))),
         "tangential_force_true_mean_N": float(np.mean(f_tan_true[win])),
         "proxy_speed_mean_m_per_s": float(np.mean(log.s_dot[win])),
-        "barrier_saturated_steps": int(np.sum(log.barrier_saturated)),
-        "breached_steps": int(np.sum(log.breached)),
-        "force_clipped_steps": int(np.sum(log.force_clipped)),
+        # the fixture's flags while it is in the loop (after a stop its output is frozen)
+        "barrier_saturated_steps": int(np.sum(log.barrier_saturated[:in_loop])),
+        "breached_steps": int(np.sum(log.breached[:in_loop])),
+        "force_clipped_steps": int(np.sum(log.force_clipped[:in_loop])),
+        "fixture_ticks": int(in_loop),
         "torque_saturated_steps": int(np.sum(log.torque_saturated)),
         "max_torque_ratio": float(np.max(ratio)),
         "w_start": float(log.w[0]),
@@ -577,7 +580,10 @@ def claims(
         out.append(spec["channel_never_left"].not_evaluated("no trial"))
     else:
         crossing = max(v - d for d, v in worst.items())
-        ticks = sum(round(r["metrics"]["simulated_s"] / cfg.dt) for r in results.values())
+        ticks = sum(
+            r["metrics"].get("fixture_ticks", round(r["metrics"]["simulated_s"] / cfg.dt))
+            for r in results.values()
+        )
         out.append(
             Claim(
                 "channel_never_left",
@@ -588,7 +594,7 @@ def claims(
                     f"δ = {d * 1e3:g} mm: max {v * 1e3:.2f} mm" for d, v in sorted(worst.items())
                 )
                 + f"; ticks with ‖x̃⊥‖ ≥ δ: {breaches}, with the barrier saturated: {saturated} "
-                f"(of {ticks})"
+                f"(of {ticks} ticks with the fixture in the loop)"
                 + (
                     f"; {len(stopped)} trial(s) stopped by the torque safety layer, counted up to "
                     f"the stop: {_stop_text(stopped)}"

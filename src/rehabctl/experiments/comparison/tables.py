@@ -63,7 +63,7 @@ def table_rows(cells: dict, compute: dict, cfg: ComparisonConfig) -> tuple[list[
         "branch jumps per trial, figure-8",
         *[f"largest stable wall K [N/m], {i}" for i in cfg.contact.integrators]
         * ("contact" in cfg.tasks),
-        "ns per tick, ellipse: median (worst)",
+        "ns per tick, ellipse: median / p99 (worst)",
         "iterations per tick: mean (max)",
     ]
     rows = []
@@ -92,7 +92,11 @@ def table_rows(cells: dict, compute: dict, cfg: ComparisonConfig) -> tuple[list[
                 row.append(_limit(cells, m, integ))
         c = compute.get(f"ellipse/{'vcac-1' if m.startswith('vcac') else m}")
         if c and c.get("c_median_ns") is not None:
-            row.append(f"{c['c_median_ns']:.0f} ({c['c_worst_ns']:.0f})")
+            p99 = c.get("c_p99_ns")
+            row.append(
+                f"{c['c_median_ns']:.0f} / {'—' if p99 is None else f'{p99:.0f}'} "
+                f"({c['c_worst_ns']:.0f})"
+            )
         elif c:
             row.append(f"{c['instructions']} instructions")
         else:
@@ -142,7 +146,7 @@ def csv_text(cells: dict, compute: dict, cfg: ComparisonConfig) -> str:
         head += [f"{t}.{metric}.mean", f"{t}.{metric}.sd"]
     if "contact" in cfg.tasks:
         head += [f"contact.largest_stable_K.{i}" for i in cfg.contact.integrators]
-    head += ["ellipse.c_median_ns", "ellipse.c_worst_ns"]
+    head += ["ellipse.c_median_ns", "ellipse.c_p99_ns", "ellipse.c_worst_ns"]
     w.writerow(head)
     for m in cfg.methods:
         row: list = [m]
@@ -156,7 +160,7 @@ def csv_text(cells: dict, compute: dict, cfg: ComparisonConfig) -> str:
                 v = lim["largest_stable_N_per_m"]
                 row.append("" if not lim["stiffnesses"] else ("" if v is None else v))
         c = compute.get(f"ellipse/{'vcac-1' if m.startswith('vcac') else m}") or {}
-        row += [c.get("c_median_ns", ""), c.get("c_worst_ns", "")]
+        row += [c.get("c_median_ns", ""), c.get("c_p99_ns", ""), c.get("c_worst_ns", "")]
         w.writerow(row)
     return buf.getvalue()
 
