@@ -9,6 +9,15 @@ Driving: the first tab to connect drives (its gizmo and controls act on the robo
 watch — they see everything, and their inputs are rejected with a notice until they press
 "Take control" while no tab drives. When the driving tab goes away the loop's watchdog stops
 the robot (controlled stop); Start restarts it.
+
+Safety events on the page count from the end of the start-up: the loop starts before any tab
+is connected, so its watchdog stops it in its first cycle (the filter logs that stop — braking,
+stop triggered (REQUESTED: the stop input), stopped — after its soft start: 4 events). Those
+belong to starting the app, not to anything a user did; the app takes the count at the
+start-up rest as its baseline and shows the events since (the records and metrics.json keep
+the loop's own cumulative count). The initial camera looks at the robot and the workspace from
+the least distance at which all of it is in view for the tab's aspect ratio
+(:func:`.scene.frame_view`), again when the window is resized before the camera was moved.
 """
 
 from __future__ import annotations
@@ -34,11 +43,14 @@ from .recording import MultiRecorder, ResultsRecorder, drop_pauses, one_loop, ru
 from .scene import (
     NO_SHADOW,
     add_robot,
+    body_points,
     configure_rendering,
     constraint_geometry,
+    frame_view,
     path_points,
     polyline,
     tube,
+    world_points,
 )
 
 MODE_NAMES = ("free", "vcac", "exercise")
@@ -47,6 +59,8 @@ PLOT_SECONDS = 10.0
 PLOT_RATE = 25  # Hz of the plotted samples (250 points per series: light for the browser)
 TEACH_RATE = 100  # Hz of the taught samples
 ARROW_M_PER_N = 0.004
+VIEW_DIRECTION = np.array([0.3, -0.6, 0.35])  # from the workspace towards the initial camera
+STOPPED = SAFETY_NAMES.index("stopped")
 
 
 def _scales(lo: float, hi: float) -> dict:
@@ -106,6 +120,9 @@ class LiveApp:
             }
         )
         self._stop = threading.Event()
+        self._events_base = self._startup_events()
+        #: client → (aspect, camera position) of the app's framing, and whether the tab shows it
+        self._framed: dict[int, tuple[float, np.ndarray, bool]] = {}
         self._build_scene()
         self._build_gui()
         self.server.on_client_connect(self._on_connect)
@@ -136,6 +153,7 @@ class LiveApp:
         )
         m = lp.robot.model
         self.frames = add_robot(sc, m, lp.display_bodies, m.body(lp.robot.handle_body).id)
+        self._body_points = body_points(m, lp.display_bodies)
         self.gizmo = sc.add_transform_controls(
             "/hand",
             scale=0.12,
@@ -314,10 +332,60 @@ class LiveApp:
             )
 
     # ------------------------------------------------------------------ driving
+    def _startup_events(self, timeout: float = 10.0) -> int:
+        """The loop's event count at its start-up rest (module doc): the baseline of the
+        count on the page. The loop stops itself in its first cycle (no tab yet); if it is
+        not at rest within ``timeout`` s, the count then."""
+        t_end = time.monotonic() + timeout
+        s = self.loop.snapshot()
+        while (s is None or int(s["safety_mode"][0]) != STOPPED) and time.monotonic() < t_end:
+            time.sleep(0.005)
+            s = self.loop.snapshot()
+        return int(s["events"][0]) if s is not None else 0
+
+    def view_points(self) -> np.ndarray:
+        """World points the initial camera keeps in view: the robot's geometry at its current
+        pose, the hand, and the workspace (the constraints' extent round the centre)."""
+        s = self.loop.snapshot()
+        c, cfg = self.loop.center, self.loop.cfg
+        ext = max(*cfg.ellipse_axes, cfg.radius)
+        box = c + ext * np.array([[sx, sy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+        pts = [box, np.asarray(self._hand_target)[None]]
+        if s is not None:
+            pts.append(world_points(self._body_points, s["poses"]))
+        return np.vstack(pts)
+
+    def frame_camera(self, client: viser.ClientHandle) -> None:
+        """Point the tab's camera at the robot and workspace, all of it in view for the tab's
+        aspect ratio (:func:`.scene.frame_view`)."""
+        cam = client.camera
+        aspect = float(cam.aspect) if cam.image_height > 0 else 1.0
+        pos, look = frame_view(self.view_points(), VIEW_DIRECTION, float(cam.fov), aspect)
+        cam.position = tuple(pos)
+        cam.look_at = tuple(look)
+        self._framed[client.client_id] = (aspect, pos, False)
+
+    def _on_camera(self, cam) -> None:
+        """A resized tab whose camera the user has not moved yet is framed again."""
+        cid = cam.client.client_id
+        framed = self._framed.get(cid)
+        if framed is None or cam.image_height <= 0:
+            return
+        aspect, pos, applied = framed
+        at_ours = np.linalg.norm(np.asarray(cam.position) - pos) < 1e-3
+        if not applied:  # messages sent before the tab applied the framing: wait for it
+            if not at_ours:
+                return
+            self._framed[cid] = (aspect, pos, True)
+        elif not at_ours:
+            self._framed.pop(cid, None)  # moved by the user: the camera is theirs now
+            return
+        if abs(cam.aspect / aspect - 1.0) > 0.02:
+            self.frame_camera(cam.client)
+
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        c = self.loop.center + np.array([0.3, -0.6, 0.35])
-        client.camera.position = tuple(c)
-        client.camera.look_at = tuple(self.loop.center)
+        self.frame_camera(client)
+        client.camera.on_update(self._on_camera)
         with self.lock:
             if self.driver is None:
                 self.driver = client.client_id
@@ -329,6 +397,7 @@ class LiveApp:
                 )
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        self._framed.pop(client.client_id, None)
         if self._stop.is_set():  # closing: the loop (and its shared memory) is gone
             return
         with self.lock:
@@ -711,20 +780,31 @@ class LiveApp:
                 f"p99 {t['p99_ms']:.3f} ms, max {t.get('max_ms', 0):.2f} ms · > 0.2 ms: "
                 f"{t['over_0.2ms']}, > 2 ms: {t['over_2ms']} · missed {t.get('missed', 0)}"
             )
-        self.events_md.content = (
-            f"**safety events** {int(s['events'][0])} · device faults {int(s['faults'][0])}"
-            + (
-                f" · last stop: {self._stop_reason(int(s['stop_reason'][0]))}"
-                if s["stop_reason"][0]
-                else ""
-            )
-        )
+        self.events_md.content = self.events_text(s)
+
+    def events_text(self, s) -> str:
+        """The page's safety line for snapshot ``s``: events since the start-up (module doc),
+        device faults, and the reason of a stop that followed the start-up."""
+        n = int(s["events"][0]) - self._events_base
+        text = f"**safety events** {n} · device faults {int(s['faults'][0])}"
+        bits = int(s["stop_reason"][0])
+        if bits and n > 0:  # a stop after the start-up's (Start clears the reason)
+            text += f" · last stop: {self._stop_reason(bits, s)}"
+        return text
 
     @staticmethod
-    def _stop_reason(bits: int) -> str:
+    def _stop_reason(bits: int, s=None) -> str:
+        """The filter's stop reasons; for REQUESTED (its stop input), who asked (the flags of
+        snapshot ``s``, latched until Start)."""
         from ..safety import StopReason
 
-        return "|".join(r.name for r in StopReason if r & bits) or "—"
+        names = [r.name for r in StopReason if r & bits]
+        if s is not None and StopReason.REQUESTED & bits:
+            who = [w for w, k in (("stop button", "user_stopped"), ("watchdog", "watchdog"))
+                   if s[k][0]]  # fmt: skip
+            if who:
+                names[names.index("REQUESTED")] = f"REQUESTED ({', '.join(who)})"
+        return "|".join(names) or "—"
 
     def _data_loop(self) -> None:
         """10 Hz: drain records → Parquet, teach samples, plots."""

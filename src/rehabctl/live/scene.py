@@ -117,6 +117,84 @@ def add_robot(scene, model: mujoco.MjModel, bodies: NDArray, handle_body: int) -
     return frames
 
 
+def body_points(model: mujoco.MjModel, bodies: NDArray, per_body: int = 400) -> list[NDArray]:
+    """Points of each displayed body's geometry in the body's frame (at most ``per_body``
+    vertices each, evenly picked): what :func:`frame_view` keeps in view."""
+    out = []
+    for b in bodies:
+        pts = [np.zeros((1, 3))]  # the body's origin
+        for g in np.flatnonzero(model.geom_bodyid == b):
+            if model.geom_rgba[g][3] == 0:
+                continue
+            if int(model.geom_type[g]) == mujoco.mjtGeom.mjGEOM_SPHERE:
+                r = float(model.geom_size[g][0])
+                pts.append(model.geom_pos[g] + r * np.vstack([np.eye(3), -np.eye(3)]))
+                continue
+            mesh = _geom_mesh(model, int(g))
+            if mesh is not None:
+                pts.append(_transform(mesh[0], model.geom_pos[g], model.geom_quat[g]))
+        v = np.vstack(pts)
+        out.append(v[:: max(1, len(v) // per_body)])
+    return out
+
+
+def world_points(points: list[NDArray], poses: NDArray) -> NDArray:
+    """``points`` (per body, body frame) in the world at ``poses`` (per body: x, y, z, qw, qx,
+    qy, qz)."""
+    return np.vstack(
+        [_transform(v, p[:3], p[3:]) for v, p in zip(points, poses.reshape(-1, 7), strict=True)]
+    )
+
+
+def frame_view(
+    points: NDArray,
+    direction: NDArray,
+    fov: float,
+    aspect: float,
+    margin: float = 1.15,
+) -> tuple[NDArray, NDArray]:
+    """The camera (position, look-at point) that looks along ``-direction`` at the centre of
+    ``points``' bounding box from the least distance at which every point is in view, with
+    ``margin`` (1.15: the view spans 15 % more than the points) on both axes.
+
+    The view's half-angles are ``fov / 2`` (vertical) and ``atan(aspect · tan(fov / 2))``
+    (horizontal): a point at (u, v) across the view and depth z in front of the camera is in
+    view when ``|u| ≤ z · tan(half-angle)`` on each axis, which bounds the distance from below
+    point by point; the largest bound is taken. So a tall window (aspect < 1) moves the camera
+    back until the robot's width fits, a wide one until its height fits.
+
+    Args:
+        points: (N, 3) world points to keep in view [m].
+        direction: from the look-at point towards the camera (any length, not vertical).
+        fov: vertical field of view [rad], in (0, π).
+        aspect: view width / height, > 0.
+        margin: factor > 1 on the spans kept in view.
+
+    Returns:
+        (camera position, look-at point) [m].
+    """
+    if not 0.0 < fov < np.pi:
+        raise ValueError(f"'fov' must be in (0, pi) rad, got {fov!r}")
+    if not aspect > 0.0:
+        raise ValueError(f"'aspect' must be > 0, got {aspect!r}")
+    if not margin >= 1.0:
+        raise ValueError(f"'margin' must be >= 1, got {margin!r}")
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    right = np.cross(-d, [0.0, 0.0, 1.0])  # the scene's up is +z
+    right /= np.linalg.norm(right)
+    up = np.cross(right, -d)
+    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    r = pts - centre
+    tan_v = np.tan(fov / 2.0) / margin
+    tan_h = aspect * np.tan(fov / 2.0) / margin
+    # depth of a point at camera distance D: D − r·d; in view when |r·right| ≤ depth · tan_h
+    # and |r·up| ≤ depth · tan_v
+    dist = np.max(np.maximum(np.abs(r @ right) / tan_h, np.abs(r @ up) / tan_v) + r @ d)
+    return centre + dist * d, centre
+
+
 def polyline(points: NDArray, closed: bool = False) -> NDArray:
     """Segments (N, 2, 3) joining consecutive points."""
     p = np.vstack([points, points[:1]]) if closed else points
