@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 from playwright import sync_api as playwright_api
+from playwright.sync_api import expect
 
 from live_browser import (
     canvas_variance,
@@ -78,6 +79,19 @@ def start_free(live) -> None:
     app.gizmo.position = tuple(s["x"])
     click_button(page, "Start")
     assert wait_for(lambda: running(loop), 5.0), "the robot did not start"
+
+
+def test_a_fresh_page_shows_no_safety_events_the_user_did_not_cause(live):
+    """The loop stops itself at start-up (no tab yet: its watchdog) and logs that stop; the
+    page counts from the start-up rest, so a fresh page shows 0 events and no last stop."""
+    page, loop, app = live["page"], live["loop"], live["app"]
+    line = page.locator("p", has_text="safety events").first
+    expect(line).to_have_text("safety events 0 · device faults 0", timeout=90_000)
+    s = snap(loop)
+    # the loop's own count holds the start-up's events (soft start, braking, stop triggered,
+    # stopped), all before the baseline, and its stop reason is the start-up stop's
+    assert int(s["events"][0]) == app._events_base > 0
+    assert int(s["stop_reason"][0]) == 16  # REQUESTED: the watchdog's stop input
 
 
 def test_page_loads_and_scene_renders(live):
@@ -219,6 +233,20 @@ def test_stop_button_stops_the_robot(live):
     x1 = snap(loop)["command"].copy()
     time.sleep(0.5)
     assert np.allclose(snap(loop)["command"], x1, atol=0.0)  # the command is frozen at rest
+    # the page names this stop: the user's, after the start-up
+    expect(page.locator("p", has_text="safety events").first).to_contain_text(
+        "last stop: REQUESTED (stop button)", timeout=90_000
+    )
+
+
+_PLOTS = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(
+  u => { const t = u.chart.data[0]; return t.length > 1 && u.chart.width > 0 ? t[t.length - 1] : 0; })"""
+
+
+def _plots(page) -> list[float]:
+    """Per uPlot chart on ``page`` (viser's test point): its newest time [s] (0: not drawn —
+    fewer than 2 samples or no width)."""
+    return page.evaluate(_PLOTS)
 
 
 def test_a_second_tab_watches_and_cannot_drive(live):
@@ -231,6 +259,13 @@ def test_a_second_tab_watches_and_cannot_drive(live):
     watcher.goto(app.url)
     assert wait_for(lambda: len(app.server.get_clients()) == 2, 30.0)
     watcher.locator("button:visible", has_text="Start").first.wait_for(timeout=60_000)
+    # the watcher's three plots are drawn and follow the loop: each chart holds more than one
+    # sample, and its newest time grows (0.1 s per update, 10 s shown)
+    assert wait_for(lambda: len(_plots(watcher)) == 3 and min(_plots(watcher)) > 1.0, 90.0), _plots(
+        watcher
+    )
+    first = _plots(watcher)
+    assert wait_for(lambda: min(_plots(watcher)) > max(first) + 0.5, 90.0), (first, _plots(watcher))
     before = snap(loop)["gamma"][0]
     set_number(watcher, "gamma", "0.2")  # the watcher tries to change γ
     # refused: the server shows the applied value again (in every tab) and the loop keeps γ
