@@ -189,6 +189,15 @@ def port_open(host: str, port: int = FCI_PORT, timeout: float = 0.2) -> bool:
         return False
 
 
+def _default_sigint() -> None:
+    """In the child: SIGINT back to its default, so that franka-sim's Python installs its
+    Ctrl+C handler (a process started in the background inherits SIGINT ignored, and then
+    :meth:`FrankaSim.stop`'s SIGINT would wait out its grace period)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class FrankaSim:
     """One franka-sim server process on 127.0.0.1:1337 (module doc).
 
@@ -264,6 +273,7 @@ class FrankaSim:
                 stderr=subprocess.STDOUT,
                 env=env,
                 start_new_session=True,  # its own process group: a Ctrl+C aimed at us stays ours
+                preexec_fn=_default_sigint,  # a parent started in the background ignores SIGINT
             )
         deadline = time.monotonic() + timeout
         while not port_open(self.host):
