@@ -188,6 +188,55 @@ def test_tlx_marks_as_buttons_a_long_scale_as_sliders_and_a_timeout_stores_nothi
         quick.answer(NASA_TLX, ctx)
 
 
+_FIRST_SIGHT = """() => { window.__first = null; const seen = () => {
+  const m = document.querySelector('.mantine-Modal-content');
+  if (m && window.__first === null) window.__first = [m.querySelectorAll('button').length,
+    [...m.querySelectorAll('button')].some(b => b.textContent === 'Submit')]; };
+  new MutationObserver(seen).observe(document.body, {subtree: true, childList: true}); }"""
+_BURST = """([label, value]) => { const m = document.querySelector('.mantine-Modal-content');
+  const row = [...m.querySelectorAll('label')].find(l => l.textContent === label)
+    .closest('.mantine-Flex-root');
+  [...row.querySelectorAll('button')].find(b => b.textContent === value).click();
+  [...m.querySelectorAll('button')].find(b => b.textContent === 'Submit').click(); }"""
+
+
+def test_the_modal_arrives_whole_and_a_burst_of_clicks_counts_in_order(live, monkeypatch):
+    """Built slowly (every markdown 50 ms late: a busy server thread), the modal still reaches
+    the page in one piece: at first sight it has every rating and Submit. (Shown piece by
+    piece, the centred modal grew and moved its buttons up by 176 px while the pointer was on
+    its way: a click aimed at a rating landed beside it.) A rating and Submit clicked in one
+    burst of the page both count: the callbacks run in the order of the clicks. (viser's page
+    sends at most one GUI message per 50 ms and then only the latest, so a burst of several
+    ratings would lose the middle ones: the other ratings are clicked one by one.)"""
+    import time
+
+    import viser._gui_api
+
+    app, page = live["app"], live["page"]
+    slow = viser._gui_api.GuiApi.add_markdown
+
+    def late(self, *args, **kwargs):
+        h = slow(self, *args, **kwargs)
+        time.sleep(0.05)
+        return h
+
+    monkeypatch.setattr(viser._gui_api.GuiApi, "add_markdown", late)
+    q = Protocol.from_dict(small()).questionnaire
+    ctx = ConditionContext("s", "P-09", Condition("A", "γ = 1", {}), 0, 1, [])
+    page.evaluate(_FIRST_SIGHT)
+    got: dict = {}
+    resp = app.questionnaire(timeout=240)
+    worker = threading.Thread(target=lambda: got.update(resp.answer(q, ctx)), daemon=True)
+    worker.start()
+    modal = _modal(page, "Questionnaire 1/1")
+    assert page.evaluate("() => window.__first") == [len(q.items) * q.scale.points + 1, True]
+    for label in ("Physical Demand", "Performance", "Effort"):
+        _rate(modal, label, "4")
+    page.evaluate(_BURST, ["Frustration", "4"])
+    worker.join(120)
+    assert got == dict.fromkeys(q.keys, 4.0)
+
+
 def test_a_study_run_in_the_live_app_laps_and_answers_recorded(live, tmp_path):
     """Two conditions, one lap each, on a 0.25 m circle: the hand is driven by scripted
     set-points through the mouse's seam (what a drag of the gizmo calls), the page shows the
