@@ -910,7 +910,9 @@ def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
                 mew=1.5,
                 label="stopped by the safety layer: " + "; ".join(stops),
             ),
-            Line2D([], [], color="C0", lw=0.8, ls=":", label="after the stop (braked, not guided)"),
+            Line2D(
+                [], [], color="0.3", lw=0.8, ls=":", label="after the stop (braked, not guided)"
+            ),
         ]
     fig.suptitle("Executed grip paths in the horizontal plane (cf. paper 002 Fig. 8)")
     fig.tight_layout(rect=(0, 0.07 if stops else 0.04, 1, 1))
