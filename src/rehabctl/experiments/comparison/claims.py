@@ -230,7 +230,7 @@ def computation(cells: dict, compute: dict) -> Claim:
         "no iterative subroutine and its tick costs less than the nearest-point (Newton) and "
         "tunnel (sampling) ticks — its median and its 99th-percentile per-tick C cost over the "
         "recorded trial both below theirs (C, same run; the worst single tick is reported, not "
-        "judged: one cold-cache tick decides it)",
+        "judged: one cold-cache tick would decide it)",
         fig is not None and fig < 1.0,
         "; ".join(rows + its)
         + (f". Fails: VCAC's median or p99 is not below {', '.join(fails)}" if fails else ""),
