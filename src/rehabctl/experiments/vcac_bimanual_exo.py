@@ -28,7 +28,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..engine import Executor
-from ..safety import SafetyConfig, SafetyFilter
+from ..safety import SafetyConfig, SafetyFilter, presets
 from ..sim.exo import ExoGains, Exoskeleton
 from ..sim.virtual import TraceRecorder
 from . import vcac_bimanual
@@ -104,23 +104,8 @@ def safety_config(cfg: BimanualConfig, robot) -> SafetyConfig:
     * no soft start (T = 0): its damping would change the controller's input and thus h.
     """
     r = np.asarray(robot.joint_ranges, dtype=float)
-    return SafetyConfig(
-        n=r.shape[0],
-        cycle_time=cfg.dt,
-        lower=r[:, 0] - BOUND_MARGIN,
-        upper=r[:, 1] + BOUND_MARGIN,
-        velocity_limit=2.0,
-        acceleration_limit=2000.0,
-        jerk_limit=np.inf,
-        sensor_range=100.0,
-        max_force=40.0,
-        max_force_change=40.0,
-        hold_cycles=10,
-        stale_cycles=20,
-        max_correction=cfg.max_correction,
-        soft_start_time=0.0,
-        soft_start_damping=0.0,
-        tracking_tolerance=0.1,
+    return presets.exoskeleton_joints(
+        cfg.dt, r[:, 0] - BOUND_MARGIN, r[:, 1] + BOUND_MARGIN, cfg.max_correction
     )
 
 

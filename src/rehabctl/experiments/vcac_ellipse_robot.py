@@ -31,7 +31,7 @@ import numpy as np
 from .. import constraints
 from ..engine import Executor, LocalExecutor, Task, per_worker
 from ..robots import ur10
-from ..safety import SafetyConfig, SafetyFilter
+from ..safety import SafetyConfig, SafetyFilter, presets
 from ..sim.arm import ArmGains, TaskSpaceArm
 from ..sim.virtual import TraceRecorder
 from . import vcac_ellipse
@@ -97,22 +97,11 @@ def safety_config(cfg: EllipseConfig) -> SafetyConfig:
       during the settle time (2 s) and so the reproduced results; the trials start at rest
       with the operator's force building up continuously, so there is no step to soften.
     """
-    return SafetyConfig(
-        n=3,
-        cycle_time=cfg.dt,
-        lower=[-0.4, -0.85, -0.2],
-        upper=[0.4, -0.05, 0.2],
-        velocity_limit=0.5,
-        acceleration_limit=5.0,
-        jerk_limit=2500.0,
-        sensor_range=500.0,
-        max_force=100.0,
-        max_force_change=5.0,
-        hold_cycles=10,
-        stale_cycles=20,
-        max_correction=cfg.max_correction,
-        soft_start_time=0.0,
-        soft_start_damping=0.0,
+    return presets.cartesian_robot(
+        cfg.dt,
+        [-0.4, -0.85, -0.2],
+        [0.4, -0.05, 0.2],
+        cfg.max_correction,
         tracking_tolerance=0.05,
         velocity_tolerance=0.5,
     )

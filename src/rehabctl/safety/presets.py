@@ -1,4 +1,4 @@
-"""Safety configurations for the benchmark cases (:mod:`rehabctl.bench.cases`).
+"""Safety configurations for the benchmark cases (:mod:`rehabctl.control.presets`).
 
 The numbers are stated, not tuned per test: a rehabilitation-speed envelope for the upper limb.
 
@@ -62,6 +62,80 @@ def sine14(**overrides) -> SafetyConfig:
         soft_start_damping=2.0,
         tank_energy=0.5,
         tank_max=2.0,
+    )
+    kw.update(overrides)
+    return SafetyConfig(**kw)
+
+
+def cartesian_robot(dt: float, lower, upper, max_correction: float, **overrides) -> SafetyConfig:
+    """The filter's limits for a 3-D grip point on a robot (the vcac-ellipse robot trials, the
+    comparison's task-space tasks and the live cobot): ±500 N reading range, 100 N rated,
+    5 N per cycle slew; 0.5 m/s, 5 m/s², 2500 m/s³; no soft start unless overridden.
+
+    Args:
+        dt: Cycle time Δt (s).
+        lower: Workspace box, lower corner (m, 3 values or one for all).
+        upper: Workspace box, upper corner (m).
+        max_correction: Largest correction force the filter may apply (N).
+        **overrides: Further :class:`SafetyConfig` fields, or replacements of the above.
+
+    Returns:
+        The configuration.
+    """
+    kw = dict(
+        n=3,
+        cycle_time=dt,
+        lower=lower,
+        upper=upper,
+        velocity_limit=0.5,
+        acceleration_limit=5.0,
+        jerk_limit=2500.0,
+        sensor_range=500.0,
+        max_force=100.0,
+        max_force_change=5.0,
+        hold_cycles=10,
+        stale_cycles=20,
+        max_correction=max_correction,
+        soft_start_time=0.0,
+        soft_start_damping=0.0,
+    )
+    kw.update(overrides)
+    return SafetyConfig(**kw)
+
+
+def exoskeleton_joints(dt: float, lower, upper, max_correction: float, **overrides) -> SafetyConfig:
+    """The filter's limits for the bimanual exoskeleton's joints (the vcac-bimanual robot
+    trials): 2 rad/s, 2000 rad/s² = V/Δt and no jerk limit (the dynamics' inelastic stops at
+    the joint ranges must pass); ±100 N·m reading range, 40 N·m rated, 40 N·m per cycle;
+    the joints within 0.1 rad of the command; no soft start.
+
+    Args:
+        dt: Cycle time Δt (s).
+        lower: Joint bounds, lower (rad, one a joint; the count sets ``n``).
+        upper: Joint bounds, upper (rad).
+        max_correction: Largest correction torque the filter may apply (N·m).
+        **overrides: Further :class:`SafetyConfig` fields, or replacements of the above.
+
+    Returns:
+        The configuration.
+    """
+    kw = dict(
+        n=len(lower),
+        cycle_time=dt,
+        lower=lower,
+        upper=upper,
+        velocity_limit=2.0,
+        acceleration_limit=2000.0,
+        jerk_limit=float("inf"),
+        sensor_range=100.0,
+        max_force=40.0,
+        max_force_change=40.0,
+        hold_cycles=10,
+        stale_cycles=20,
+        max_correction=max_correction,
+        soft_start_time=0.0,
+        soft_start_damping=0.0,
+        tracking_tolerance=0.1,
     )
     kw.update(overrides)
     return SafetyConfig(**kw)

@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 from ... import constraints, paths
 from ...constraints.base import Constraint
 from ...control.baselines import Parameterization, PathParameterization, SphereParameterization
-from ...safety import SafetyConfig
+from ...safety import SafetyConfig, presets
 from ...sim.intents import LineIntent, Ramped, SphereIntent, sample
 from ...sim.operator import BandLimitedNoise, EllipseIntent
 from ...sim.patient import PatientModel
@@ -244,23 +244,7 @@ def cartesian_safety(dt: float, lower, upper, max_correction: float) -> SafetyCo
     """The filter's limits for the task-space tasks: those of the vcac-ellipse robot trials
     (±500 N range, 100 N rated, 5 N per cycle; 0.5 m/s, 5 m/s², 2500 m/s³; no soft start),
     with a workspace box around each task's set."""
-    return SafetyConfig(
-        n=3,
-        cycle_time=dt,
-        lower=lower,
-        upper=upper,
-        velocity_limit=0.5,
-        acceleration_limit=5.0,
-        jerk_limit=2500.0,
-        sensor_range=500.0,
-        max_force=100.0,
-        max_force_change=5.0,
-        hold_cycles=10,
-        stale_cycles=20,
-        max_correction=max_correction,
-        soft_start_time=0.0,
-        soft_start_damping=0.0,
-    )
+    return presets.cartesian_robot(dt, lower, upper, max_correction)
 
 
 def gerono(x, p=None):
