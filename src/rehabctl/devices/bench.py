@@ -63,7 +63,9 @@ def _device_report(dev: Device, periods, wall: float, robot_time: float) -> dict
         "period_ms": _stats(periods),
         "realtime_factor": robot_time / wall if wall > 0 else float("nan"),
     }
-    for key in ("success_rate", "min_success_rate", "late_cycles", "rate_limited_cycles"):
+    keys = ("success_rate", "min_success_rate", "mean_success_rate", "late_cycles",
+            "rate_limited_cycles")  # fmt: skip
+    for key in keys:
         if hasattr(dev, key):
             out[key] = getattr(dev, key)
     return out

@@ -88,7 +88,8 @@ def device_check(
             f"{h['realtime_factor']:.2f}"
         )
         if "success_rate" in h:
-            line += f", success rate {h['success_rate']:.3f} (min {h['min_success_rate']:.3f})"
+            line += (f", success rate {h['success_rate']:.3f} (mean {h['mean_success_rate']:.4f}, "
+                     f"min {h['min_success_rate']:.3f})")  # fmt: skip
         console.print(line, highlight=False)
         console.print(f"state {h['state']}, faults {h['faults']}"
                       + (f" ({h['error']})" if h.get("error") else ""), highlight=False)  # fmt: skip
@@ -113,8 +114,8 @@ def bench_lines(results: list[dict]) -> list[str]:
         out.append(f"  period  p50/p99/max {p['p50']:.2f}/{p['p99']:.2f}/{p['max']:.2f}")
         line = f"  real-time factor {r['realtime_factor']:.2f}"
         if "success_rate" in r:
-            line += (f", success rate {r['success_rate']:.3f} (min {r['min_success_rate']:.3f})"
-                     f", late cycles {r['late_cycles']}")  # fmt: skip
+            line += (f", success rate {r['success_rate']:.3f} (mean {r['mean_success_rate']:.4f},"
+                     f" min {r['min_success_rate']:.3f}), late cycles {r['late_cycles']}")  # fmt: skip
         out.append(line)
         out.append(f"  state {r['state']}, faults {r['faults']}"
                    + (f" ({r['error']})" if r.get("error") else ""))  # fmt: skip

@@ -166,6 +166,7 @@ class FrankaDevice(Device):
         self.period = 0.0  # the robot's clock between the last two reads [s]
         self.success_rate = float("nan")  # libfranka's control_command_success_rate
         self.min_success_rate = float("nan")
+        self._rate_sum, self._rate_n = 0.0, 0
         self.cycles = 0
         self.late_cycles = 0  # reads whose gap exceeded one cycle (1.5 dt)
         self.clipped_cycles = 0
@@ -259,6 +260,7 @@ class FrankaDevice(Device):
         self._t_last = None
         self.cycles = self.late_cycles = self.clipped_cycles = self.rate_limited_cycles = 0
         self.min_success_rate = float("nan")
+        self._rate_sum, self._rate_n = 0.0, 0
         self._state = DeviceState.RUNNING
 
     def read(self) -> Reading:
@@ -285,6 +287,8 @@ class FrankaDevice(Device):
         if self.cycles >= 100:  # libfranka's rate counts the last 100 commands
             m = self.min_success_rate
             self.min_success_rate = self.success_rate if m != m else min(m, self.success_rate)
+            self._rate_sum += self.success_rate
+            self._rate_n += 1
         self.cycles += 1
         src = self.wrench_source
         if src.simulated or src.fault is None:
@@ -436,6 +440,12 @@ class FrankaDevice(Device):
     @property
     def torque_limits(self) -> NDArray:
         return self._limits
+
+    @property
+    def mean_success_rate(self) -> float:
+        """libfranka's success rate averaged over the cycles since :meth:`reset` (from the
+        100th on: the rate counts the last 100 commands); nan before."""
+        return self._rate_sum / self._rate_n if self._rate_n else float("nan")
 
     @property
     def robot_state(self):
