@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ParameterError
+from ..errors import ParameterError, RehabctlError
 from ..sim.patient import PatientPlan, PlanOperator, VirtualPatient
 from . import measures as _measures
 from .exercises import Exercise
@@ -317,3 +317,438 @@ def practice(patient: VirtualPatient, result: RepetitionResult) -> None:
     part = 0.0 if p is None or not math.isfinite(p) else float(p)
     patient.practice(float(m["rms_deviation_m"]), min(1.0, max(0.0, part)))
     result.params["patient"]["state_after"] = patient.state()
+
+
+# ----------------------------------------------------------------------------- on a device
+#: K_t [N/m] and K_D [N·s/m] of the Cartesian tracking that makes the arm follow the VCAC
+#: point (the live app's admittance-family tracking, rehabctl.live.controller.LiveConfig)
+VCAC_TRACKING_STIFFNESS = 3000.0
+VCAC_TRACKING_DAMPING = 150.0
+#: the approach to a repetition's start (a real arm starts where it stands): libfranka's
+#: joint-impedance example gains (rehabctl.devices.bench.HOLD_*), a minimum-jerk move at
+#: most this joint speed [rad/s], then this long at rest [s]
+APPROACH_SPEED = 0.3
+APPROACH_REST_S = 0.5
+
+
+class DeviceFaulted(ParameterError):
+    """A device fault ended a repetition in a controlled stop (:attr:`info` says which)."""
+
+    def __init__(self, message: str, info: dict) -> None:
+        super().__init__(message)
+        self.info = info
+
+
+class PatientWrench:
+    """The virtual patient's hand on the handle, as a :class:`rehabctl.devices.WrenchSource`
+    (:func:`patient_source` makes one): F = sat_{F_max}(drive_k − K_h x − B_h ẋ) at the grip
+    point x (the measured flange pose × the grip offset), k the device's cycle since
+    :meth:`begin` (the plan's drive, :class:`rehabctl.sim.patient.PatientPlan`); zero outside
+    a repetition. The reading is what the flange's sensor gives under that force and the
+    handle's weight (the convention of :class:`rehabctl.devices.wrench.SimulatedHand`); a
+    ``franka://`` device adds Jᵀ F to its command, a ``sim:`` device gets F through its hand
+    port (:meth:`force_at`)."""
+
+
+def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
+    """A :class:`PatientWrench` (the class is built here so that importing this module does not
+    import the device package).
+
+    Args:
+        grip_offset: the grip point in the flange frame [m].
+        handle_mass: the handle's mass beyond the sensor [kg].
+        gravity: g [m/s²], base frame.
+
+    Returns:
+        The wrench source (``begin(plan, model)``, ``end()``, ``force_at(x, ẋ)``).
+    """
+    from ..devices.base import WrenchSource
+
+    class _PatientWrench(WrenchSource, PatientWrench):
+        simulated = True
+
+        def __init__(self) -> None:
+            self.grip_offset = np.asarray(grip_offset, dtype=np.float64)
+            self.weight = float(handle_mass) * np.asarray(gravity, dtype=np.float64)
+            self._drive: NDArray | None = None
+            self._kernel = None
+            self.k = 0
+            self._force = np.zeros(3)
+            self._w = np.zeros(6)
+            self.x = np.zeros(3)
+            self.x_dot = np.zeros(3)
+
+        def begin(self, plan: PatientPlan, model) -> None:
+            if self._kernel is None:
+                self._kernel = model.kernel()
+            self._kernel.params[:] = (model.stiffness, model.damping, model.max_force)
+            self._drive, self.k = plan.drive, 0
+
+        def end(self) -> None:
+            self._drive = None
+            self._force[:] = 0.0
+
+        def force_at(self, x: NDArray, x_dot: NDArray) -> NDArray:
+            self.x[:], self.x_dot[:] = x, x_dot
+            d = self._drive
+            if d is None or self.k >= len(d):
+                self._force[:] = 0.0
+            else:
+                k = self._kernel
+                status = k.call(d[self.k], x, x_dot)
+                if status:
+                    k.raise_for_status(status)
+                self._force[:] = k.outputs["force"]
+                self.k += 1
+            return self._force
+
+        def update(self, t, pose, twist, estimate=None) -> NDArray:
+            R, p = pose[:3, :3], pose[:3, 3]
+            r = R @ self.grip_offset
+            f = self.force_at(p + r, twist[:3] + np.cross(twist[3:], r))
+            f_world = -f - self.weight  # R f_s: what the flange exerts on the handle
+            self._w[:3] = R.T @ f_world
+            self._w[3:] = R.T @ np.cross(r, f_world)
+            return self._w
+
+        @property
+        def applied_force(self) -> NDArray:
+            return self._force
+
+    return _PatientWrench()
+
+
+class DeviceRuntime(ExerciseRuntime):
+    """An exercise through the device seam (:mod:`rehabctl.devices`), on ``sim:panda`` or a
+    Franka (``franka://HOST``, libfranka), with the virtual patient as the wrench source.
+
+    The controller sees only the device's reading (q, q̇, wrench; the pose and time stay with
+    the device and the patient): the torque safety layer (:class:`rehabctl.safety.
+    TorqueSafetyFilter`, :func:`rehabctl.safety.presets.panda_torque`) guards the reading,
+    then paper 002's controllers on the Panda model propose joint torques, which the layer
+    limits before :meth:`~rehabctl.devices.Device.write`:
+
+    * fixture: :class:`~rehabctl.control.impedance.FixtureImpedanceController` (the guiding
+      fixture + Cartesian impedance, as ``--robot``);
+    * VCAC: :class:`~rehabctl.control.VirtualConstraintController` on the exercise's ellipse
+      (the admittance, eq. 12), its point tracked by the Cartesian impedance with a K_t =
+      3000 N/m spring and K_D = 150 N·s/m (the live app's tracking).
+
+    M(q) and b(q, q̇) come from the robot's model: libfranka's ``mass`` and ``coriolis`` on a
+    Franka (the robot adds gravity itself), the MuJoCo controller model on ``sim:``. Each
+    repetition starts at rest at the path's start (the grip pointing down): a ``sim:`` device
+    is placed there; a Franka starts torque control where it stands, moves there with a joint
+    impedance (minimum jerk, ≤ 0.3 rad/s, then 0.5 s at rest; not recorded) and ends the
+    motion after the repetition (the robot holds the arm while the repetition is stored). A
+    device fault ends the repetition in the device's controlled stop and raises
+    :class:`DeviceFaulted`.
+
+    Args:
+        exercise: the exercise.
+        url: ``sim:panda`` or ``franka://HOST``.
+        device_options: passed to :func:`rehabctl.devices.open_device` (e.g. franka-sim's
+            ``ee_offset``).
+    """
+
+    def __init__(self, exercise: Exercise, url: str, device_options: dict | None = None) -> None:
+        super().__init__(exercise, False)
+        from ..control.impedance import (
+            CartesianImpedance,
+            FixtureImpedanceController,
+            ImpedanceGains,
+        )
+        from ..devices import parse_device_url
+        from ..robots import panda
+        from ..safety import TorqueSafetyFilter, presets
+        from ..sim.panda import inverse_kinematics
+
+        scheme, target = parse_device_url(url)
+        if (scheme, target) not in (("sim", "panda"),) and scheme != "franka":
+            raise ParameterError(
+                f"'--device': a session runs on sim:panda or franka://HOST, got {url!r}"
+            )
+        self.url = url
+        self.franka = scheme == "franka"
+        self.device_options = dict(device_options or {})
+        self.robot = panda()
+        rob = self.robot
+        self.R_d = np.array(ORIENTATION)
+        c = exercise.controller
+        if exercise.kind == "fixture":
+            from ..control.fixture import GuidingFixture
+
+            self.fixture = GuidingFixture(
+                self.path, c["mass"], c["damping"], c["chi"], c["delta"], c["kappa"],
+                c["f_assist"], c["max_force"],
+            )  # fmt: skip
+            self.impedance = CartesianImpedance.from_robot(rob, self.R_d)
+            self.controller = FixtureImpedanceController(self.fixture, self.impedance)
+        else:
+            vc = VcacRuntime(exercise)
+            self._vcac = vc
+            self.controller = vc.controller
+            gains = ImpedanceGains(damping=VCAC_TRACKING_DAMPING)
+            self.impedance = CartesianImpedance.from_robot(rob, self.R_d, gains)
+        lo, hi = np.asarray(rob.joint_ranges).T
+        self.safety = TorqueSafetyFilter(presets.panda_torque(lo, hi))
+        try:
+            self.q0 = inverse_kinematics(rob, self.path.position(0.0), self.R_d)
+        except RehabctlError as exc:
+            raise ParameterError(
+                f"exercise {exercise.name!r}: its start {self.path.position(0.0).round(3)} m is "
+                f"out of the Panda's reach with the handle down ({exc})"
+            ) from exc
+        m = rob.model
+        pg, _ = (np.array(a) for a in rob.fk()(self.q0))
+        pf, Rf = (np.array(a) for a in rob.fk("flange")(self.q0))
+        grip_offset = Rf.T @ (pg.ravel() - pf.ravel())
+        handle_mass = float(m.body_subtreemass[m.body(rob.handle_body).id])
+        self.source = patient_source(grip_offset, handle_mass, np.asarray(m.opt.gravity))
+        self.dynamics = None
+        if not self.franka:
+            from ..sim.model_dynamics import ModelDynamics
+
+            self.dynamics = ModelDynamics(rob)
+        self.device = None
+        self.last_device: dict = {}
+
+    # ------------------------------------------------------------------ the device
+    def open(self):
+        """Open the device (once; a Franka connects at :meth:`start`)."""
+        if self.device is None:
+            from ..devices import open_device
+
+            if self.franka:
+                self.device = open_device(self.url, wrench=self.source, **self.device_options)
+            else:
+                self.device = open_device(self.url, **self.device_options)
+        return self.device
+
+    def close(self) -> None:
+        """Release the device (a controlled stop if it still runs)."""
+        if self.device is not None:
+            self.device.close()
+
+    def _model(self, r):
+        dev = self.device
+        if self.franka:
+            return dev.mass_matrix(), dev.coriolis()
+        return self.dynamics.update(r.q, r.dq)
+
+    def _approach(self) -> NDArray:
+        """A Franka: start torque control and move to q0 (class doc); the last torque sent."""
+        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS
+
+        dev = self.device
+        dev.reset()
+        K, D = np.asarray(HOLD_STIFFNESS), np.asarray(HOLD_DAMPING)
+        r = dev.read()
+        qa = r.q.copy()
+        dq_max = float(np.max(np.abs(self.q0 - qa)))
+        T = max(1.0, 1.875 * dq_max / APPROACH_SPEED)  # min-jerk peak speed 1.875 Δq / T
+        t0 = r.t
+        tau = np.zeros(7)
+        while dev.faults == 0:
+            u = min(1.0, (r.t - t0) / T)
+            sj = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+            q_ref = qa + (self.q0 - qa) * sj
+            np.subtract(q_ref, r.q, out=tau)
+            tau *= K
+            tau -= D * r.dq
+            dev.write(tau)
+            if dev.faults or r.t - t0 >= T + APPROACH_REST_S:
+                break
+            r = dev.read()
+        self._raise_fault(-1)
+        return tau.copy()
+
+    def _raise_fault(self, k: int) -> None:
+        dev = self.device
+        if not dev.faults:
+            return
+        info = {
+            "device": self.url,
+            "faults": str(dev.faults),
+            "error": getattr(dev, "last_error", None),
+            "cycle": k,
+            "t": None if k < 0 else k * DT,
+            "phase": "approach" if k < 0 else "repetition",
+        }
+        dev.close()
+        where = "the approach" if k < 0 else f"t = {k * DT:.3f} s"
+        raise DeviceFaulted(
+            f"{self.url}: {info['faults']} ({info['error']}) at {where}: controlled stop", info
+        )
+
+    def _simulate(self, plan, model, assistance):
+        ex, dev = self.exercise, self.open()
+        fixture = ex.kind == "fixture"
+        if fixture:
+            fx = self.fixture
+            fx.chi = assistance.get("chi", ex.controller["chi"])
+            fx.f_assist = assistance.get("f_assist", ex.controller["f_assist"])
+        else:
+            gamma = float(assistance.get("gamma", ex.controller["gamma"]))
+            if not 0.0 <= gamma <= 1.0:
+                raise ParameterError(f"'gamma' must lie in [0, 1], got {gamma}")
+            self.controller.strength = gamma
+        src, imp, safe = self.source, self.impedance, self.safety
+        if self.franka:
+            tau0 = self._approach()
+        else:
+            dev.reset(self.q0)
+            tau0 = None
+        r = dev.read()
+        M, b = self._model(r)
+        safe.reset(r.q.copy(), b.copy() if tau0 is None else tau0, r.dq.copy())
+        imp.reset()
+        if fixture:
+            self.controller.reset(r.q, 0.0)
+        sensed = imp.sense(r.q, r.dq, r.wrench)
+        theta, dtheta = sensed.x.copy(), np.zeros(3)
+        th_out = (np.zeros(3), np.zeros(3))
+        acc, f_el = np.zeros(3), np.zeros(3)
+        N, n = plan.steps, 7
+        rec = {k: np.zeros((N, 3)) for k in ("x", "v", "f_h", "f_robot", "x_d")}
+        S = {k: np.zeros(N) for k in ("s", "s_dot", "f_tan", "nd", "flag", "t_dev")}
+        idle = np.zeros(n)
+        src.begin(plan, model)
+        k = 0
+        try:
+            for k in range(N):
+                if k:
+                    r = dev.read()
+                    M, b = self._model(r)
+                if dev.faults:
+                    break
+                S["t_dev"][k] = r.t
+                if self.franka:
+                    f = src.applied_force  # computed in read() from the measured pose
+                else:
+                    f = src.force_at(*dev.grip)
+                    dev.apply_hand_force(f)
+                rec["f_h"][k] = f
+                wrench, q, dq = safe.guard(r.wrench, float(r.sample_id), r.q, r.dq)
+                running = safe.running
+                sensed = imp.sense(q, dq, wrench)
+                rec["x"][k], rec["v"][k] = sensed.x, sensed.x_dot
+                tau = idle
+                if fixture:
+                    if running:
+                        tau = self.controller.step(q, dq, wrench, M, b, DT)
+                    out = self.controller.fixture_output
+                    rec["x_d"][k] = out.x_d
+                    rec["f_robot"][k] = -out.elastic_force
+                    S["s"][k], S["s_dot"][k] = out.s, out.s_dot
+                    S["f_tan"][k] = out.tangential_force
+                    S["nd"][k] = out.normal_deviation
+                    S["flag"][k] = max(out.barrier_saturated, out.breached, out.force_clipped)
+                elif running:
+                    self.controller.step(theta, dtheta, sensed.force, DT, out=th_out)
+                    np.subtract(th_out[1], dtheta, out=acc)
+                    acc /= DT
+                    theta[:], dtheta[:] = th_out
+                    info = self.controller.last_step_info
+                    rec["f_robot"][k] = info["u"] - sensed.force
+                    S["flag"][k] = float(info["saturated"])
+                    np.subtract(sensed.x, theta, out=f_el)
+                    f_el *= VCAC_TRACKING_STIFFNESS
+                    rec["x_d"][k] = theta
+                    tau = imp.torque(q, dq, M, b, dtheta, acc, f_el, DT)
+                if not running:
+                    S["flag"][k] = 1.0
+                dev.write(safe.limit(tau, b))
+                if dev.faults:
+                    break
+            else:
+                k = N
+        finally:
+            src.end()
+        self.last_device = self._device_report(S["t_dev"][: max(k, 1)])
+        if k < N:
+            self._raise_fault(k)
+        if self.franka:
+            dev.close()  # end the motion: the robot holds the arm while we store
+        return self._series(plan, rec, S, fixture)
+
+    def _device_report(self, t_dev: NDArray) -> dict:
+        dev = self.device
+        out = {"device": self.url, "cycles": len(t_dev)}
+        if len(t_dev) > 1:
+            per = np.diff(t_dev)
+            out["period_ms_p99"] = float(np.percentile(per, 99) * 1e3)
+            out["period_ms_max"] = float(per.max() * 1e3)
+        for key in ("mean_success_rate", "min_success_rate", "late_cycles",
+                    "rate_limited_cycles", "clipped_cycles"):  # fmt: skip
+            v = getattr(dev, key, None)
+            if v is not None:
+                out[key] = float(v) if isinstance(v, float) else int(v)
+        return out
+
+    def _series(self, plan, rec, S, fixture):
+        sl = slice(0, None, self.every)
+        N = plan.steps
+        t = np.arange(N) * DT  # the device's cycles (the patient's clock)
+        if fixture:
+            L = self.path.length
+            ds = np.diff(S["s"])
+            ds = (ds + 0.5 * L) % L - 0.5 * L if self.path.closed else ds
+            s = np.r_[0.0, np.cumsum(ds)] + S["s"][0]
+            f_patient_path = S["f_tan"]
+            f_robot_path = np.zeros(N)
+            f_assist = np.full(N, self.fixture.f_assist)
+            s_dot = S["s_dot"]
+            extra = {"normal_deviation": S["nd"]}
+        else:
+            s = self._vcac._progress(rec["x"])
+            tangent = self.path.tangent(self.path.wrap(s))
+            s_dot = np.sum(tangent * rec["v"], axis=1)
+            f_patient_path = np.sum(tangent * rec["f_h"], axis=1)
+            f_robot_path = np.sum(tangent * rec["f_robot"], axis=1)
+            f_assist = np.zeros(N)
+            extra = {}
+        cols = {
+            "t": t,
+            **_vec("x", rec["x"]),
+            **_vec("v", rec["v"]),
+            "s": s,
+            "s_dot": s_dot,
+            **_vec("f_h", rec["f_h"]),
+            **_vec("f_robot", rec["f_robot"]),
+            "f_patient_path": f_patient_path,
+            "f_robot_path": f_robot_path,
+            "f_assist_path": f_assist,
+            **_vec("x_d", rec["x_d"]),
+            **_vec("intent", plan.intent),
+            **extra,
+            "t_device": S["t_dev"] - S["t_dev"][0],
+            "safety_event": S["flag"],
+        }
+        series = {k: np.ascontiguousarray(np.asarray(v)[sl]) for k, v in cols.items()}
+        events = _safety_events(t, {"safety": S["flag"]})
+        ev = self.safety.events.summary()
+        c = self.exercise.controller
+        if fixture:
+            controller = {"kind": "fixture", **self.fixture.params}
+            loop = "Cartesian impedance (paper 002)"
+        else:
+            controller = {
+                "kind": "vcac",
+                **{k: c[k] for k in ("mass", "damping", "omega_n", "zeta", "max_correction")},
+                "gamma": self.controller.strength,
+                "tracking_stiffness_N_per_m": VCAC_TRACKING_STIFFNESS,
+                "tracking_damping_Ns_per_m": VCAC_TRACKING_DAMPING,
+            }
+            loop = "VCAC point tracked by the Cartesian impedance"
+        controller.update(
+            loop=f"{self.url}: {loop}, torque safety layer",
+            device=self.last_device,
+            safety=ev,
+        )
+        return series, controller, events
+
+    def run(self, patient: VirtualPatient, assistance: dict[str, float]) -> RepetitionResult:
+        res = super().run(patient, assistance)
+        res.params["mode"] = "device"
+        res.params["device"] = self.url
+        return res
