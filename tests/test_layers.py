@@ -39,8 +39,6 @@ RANK = {unit: rank for rank, units in LAYERS.items() for unit in units}
 #: architecture work removes them. The test fails when one is added and when one goes away
 #: (so this list is always the truth).
 KNOWN_VIOLATIONS: set[tuple[str, str]] = {
-    ("safety/demo.py", "bench"),
-    ("safety/fuzz.py", "bench"),
     ("live/app.py", "study"),
 }
 

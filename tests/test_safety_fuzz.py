@@ -21,6 +21,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rehabctl.bench.soak import TARGETS, make_target
 from rehabctl.safety import fuzz
 
 STEPS_PER_EXAMPLE = 2500
@@ -30,7 +31,7 @@ _TARGETS: dict[str, fuzz.Target] = {}
 
 def target(name: str) -> fuzz.Target:
     if name not in _TARGETS:
-        _TARGETS[name] = fuzz.make_target(name)
+        _TARGETS[name] = make_target(name)
     return _TARGETS[name]
 
 
@@ -87,7 +88,7 @@ def test_fuzzed_streams_keep_every_invariant_14dof(segs, seed, x0_seed):
     run_and_check("sine14", segs, seed, x0_seed)
 
 
-@pytest.mark.parametrize("name", [t for t in fuzz.TARGETS if not t.startswith("cobot")])
+@pytest.mark.parametrize("name", [t for t in TARGETS if not t.startswith("cobot")])
 def test_seeded_soak(name):
     """The soak's own generator (random segments, fresh reset every 5000 cycles); the torque
     layer's targets (cobot-*) are tested in tests/test_torque_safety.py."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rehabctl.bench.soak import make_target
 from rehabctl.errors import ParameterError
 from rehabctl.safety import EventKind, Mode, StopReason, TorqueSafetyFilter, fuzz, presets
 from rehabctl.safety.torque import FRANKA_TORQUE_LIMITS, FRANKA_TORQUE_RATE
@@ -130,7 +131,7 @@ def test_bad_configuration_is_named():
 def test_torque_targets_soak_without_violation(name, steps):
     """The soak's own generator on the torque layer: alone around a misbehaving controller
     (C rollout), and with paper 002's controller on the Panda in MuJoCo (Python loop)."""
-    res = fuzz.soak(fuzz.make_target(name), steps, seed=11)
+    res = fuzz.soak(make_target(name), steps, seed=11)
     assert not res.violations, res.violations[:5]
     assert res.stops > 0
     assert res.flag_cycles[EventKind.TORQUE_RATE_LIMITED] > 0

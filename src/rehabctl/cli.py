@@ -402,9 +402,9 @@ def info() -> None:
 
 
 def _soak_targets() -> tuple[str, ...]:
-    from .safety import fuzz
+    from .bench import soak
 
-    return fuzz.TARGETS
+    return soak.TARGETS
 
 
 @app.command()
@@ -429,13 +429,16 @@ def soak(
     """Fuzz the safety layer: NaN/inf/1e9 wrenches, spikes, sign flips, frozen samples,
     bad readings, γ flipping, stops and resets, singular and flat constraints — and check
     every command (finite, within its limits, stops in time). Exit code 1 on any violation."""
+    from .bench import soak as bench_soak
     from .safety import fuzz
 
-    names = target or list(fuzz.TARGETS)
+    names = target or list(bench_soak.TARGETS)
     for name in names:
-        if name not in fuzz.TARGETS:
-            raise typer.BadParameter(f"unknown target {name!r}; known: {', '.join(fuzz.TARGETS)}")
-    results = fuzz.run_soak(steps, names, seed, console=None if json_out else console)
+        if name not in bench_soak.TARGETS:
+            raise typer.BadParameter(
+                f"unknown target {name!r}; known: {', '.join(bench_soak.TARGETS)}"
+            )
+    results = bench_soak.run_soak(steps, names, seed, console=None if json_out else console)
     if json_out:
         typer.echo(json.dumps([r.as_dict() for r in results], indent=2))
     else:

@@ -1,7 +1,7 @@
 """The energy tank on a case that is otherwise not passive (docs/math.md, “Which generalized inverse”).
 
 Two Table I arms (14 joints, inertias 0.05–0.5 kg·m²) held on the k = 6 trigonometric
-constraint of :func:`rehabctl.bench.cases.sine14`, γ = 1. With the Moore–Penrose inverse the
+constraint of :func:`rehabctl.control.presets.sine14`, γ = 1. With the Moore–Penrose inverse the
 correction force lies in range(M⁻¹Jᵀ) and does work on motions along Ω, so an operator who
 merely moves along the constraint receives energy from the controller; the dynamically
 consistent inverse is workless there. The tank bounds what the controller may inject.
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bench.cases import sine14
+from ..control.presets import sine14
 from .config import SafetyConfig
 from .controller import SafeController
 from .events import EventKind

@@ -17,7 +17,7 @@ re-count of the guard's counters) and reaches rest within ``config.stop_cycles``
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -498,30 +498,33 @@ def _filter_target(name, cfg, mass, damping) -> Target:
     return Target(name, cfg, runner)
 
 
-TARGETS = (
-    "filter",
-    "ellipse",
-    "ellipse-mp",
-    "box-exp",
-    "sine14",
-    "relpose14",
-    "cobot-filter",
-    "cobot",
-)
+#: The targets this layer builds from the controller cases of :mod:`rehabctl.control.presets`
+#: and the torque layer; the benchmarks add the ones that need the simulator or an experiment
+#: (:mod:`rehabctl.bench.soak`).
+TARGETS = ("filter", "ellipse", "ellipse-mp", "box-exp", "sine14", "cobot-filter")
 
 
 def make_target(name: str) -> Target:
-    """The fuzz targets: the standalone filter around a misbehaving controller, the paper's
-    ellipse (started at its singular centre among others; no max_correction on the
-    controller), the same with the Moore–Penrose inverse, a flat region whose gradient
-    vanishes far away (exp profile), the 14-DoF Table I case, and the bimanual relative pose
-    (closed-form kinematic derivatives; random starts reach relative rotations near the log
-    chart's singularity at π, a half turn from the snapshot); the torque safety layer around a
-    misbehaving torque controller (``cobot-filter``) and paper 002's fixture + Cartesian
-    impedance on the Panda in MuJoCo behind it (``cobot``, :mod:`rehabctl.bench.cobot_soak`)."""
+    """A fuzz target of this layer.
+
+    The standalone filter around a misbehaving controller, the paper's ellipse (started at its
+    singular centre among others; no max_correction on the controller), the same with the
+    Moore–Penrose inverse, a flat region whose gradient vanishes far away (exp profile), the
+    14-DoF Table I case, and the torque safety layer around a misbehaving torque controller
+    (``cobot-filter``).
+
+    Args:
+        name: One of :data:`TARGETS`.
+
+    Returns:
+        The target, ready for :func:`soak`.
+
+    Raises:
+        ValueError: For a name not in :data:`TARGETS`.
+    """
     from .. import constraints
-    from ..bench.cases import ellipse, sine14
     from ..control import VirtualConstraintController
+    from ..control.presets import ellipse, sine14
     from ..dynamics import MassDamper
     from . import presets
 
@@ -546,17 +549,6 @@ def make_target(name: str) -> Target:
         from .torque_fuzz import filter_target
 
         return filter_target()
-    if name == "cobot":  # paper 002's controller on the Panda in MuJoCo
-        from ..bench.cobot_soak import cobot_target
-
-        return cobot_target()
-    if name == "relpose14":
-        from ..bench.cases import relpose14
-
-        case = relpose14()
-        lo, hi = case.controller.dynamics.bounds.lower, case.controller.dynamics.bounds.upper
-        cfg = presets.sine14(lower=lo, upper=hi)
-        return _controller_target(name, case.controller, cfg, [case.theta])
     raise ValueError(f"unknown fuzz target {name!r}; known: {TARGETS}")
 
 
@@ -614,14 +606,31 @@ def soak(
     return res
 
 
-def run_soak(steps: int, targets: Sequence[str], seed: int = 0, console=None) -> list[SoakResult]:
-    """:func:`soak` over several targets, ``steps`` cycles in total (with a progress bar when
-    a rich ``console`` is given)."""
+def run_soak(
+    steps: int,
+    targets: Sequence[str],
+    seed: int = 0,
+    console=None,
+    make: Callable[[str], Target] = make_target,
+) -> list[SoakResult]:
+    """:func:`soak` over several targets, ``steps`` cycles in total.
+
+    Args:
+        steps: Fuzzed cycles in total, shared evenly between the targets.
+        targets: Names of the targets, run in this order with seeds ``seed``, ``seed + 1``, ….
+        seed: Seed of the first target.
+        console: A rich console for a progress bar (None: no output).
+        make: Builds a target from its name (this layer's :func:`make_target` by default;
+            :func:`rehabctl.bench.soak.make_target` knows the simulator's targets too).
+
+    Returns:
+        One result per target, in order.
+    """
     per = max(1, steps // max(1, len(targets)))
     results = []
     if console is None:
         for i, name in enumerate(targets):
-            results.append(soak(make_target(name), per, seed + i))
+            results.append(soak(make(name), per, seed + i))
         return results
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -634,7 +643,7 @@ def run_soak(steps: int, targets: Sequence[str], seed: int = 0, console=None) ->
     ) as bar:
         for i, name in enumerate(targets):
             task = bar.add_task(f"{name}: compiling", total=per)
-            tgt = make_target(name)
+            tgt = make(name)
             bar.update(task, description=name)
             results.append(
                 soak(tgt, per, seed + i, progress=lambda k, task=task: bar.update(task, advance=k))
