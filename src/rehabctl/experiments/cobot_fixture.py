@@ -44,6 +44,7 @@ from .. import paths
 from ..control.fixture import GuidingFixture, saturation_radius
 from ..control.impedance import CartesianImpedance, FixtureImpedanceController, ImpedanceGains
 from ..engine import Executor, LocalExecutor, Task, per_worker
+from ..paths.demo import DemoConfig, build_path
 from ..robots import panda
 from ..safety import TorqueSafetyFilter, presets
 from ..sim.panda import PandaFixtureLoop, TrialLog, inverse_kinematics, passivity_balance
@@ -63,21 +64,6 @@ NAME = "cobot-fixture"
 #: handle pointing down: flange x along base x, flange z along −base z (axes parallel to the base)
 ORIENTATION = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
 GROUPS = ("sweep", "light", "assist")
-
-
-@dataclass(frozen=True)
-class DemoConfig:
-    """The simulated therapist recording and its fit (eq. 28–29)."""
-
-    width: float = 0.30  # m
-    height: float = 0.15  # m
-    center: tuple[float, float, float] = (0.5, 0.0, 0.3)  # m, Panda base frame
-    plane: str = "horizontal"
-    period: float = 8.0  # s per loop
-    noise: float = 5e-4  # m
-    speed_variation: float = 0.4
-    cutoff_hz: float = 2.0  # smoothing of eq. (29) via lam_from_cutoff
-    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -170,27 +156,6 @@ def trial_specs(cfg: CobotConfig) -> list[TrialSpec]:
 def n_trials(cfg: CobotConfig) -> int:
     """Progress ticks of :func:`run`: every trial, plus the time-step convergence check."""
     return len(trial_specs(cfg)) + (1 if cfg.convergence_check else 0)
-
-
-def build_demonstration(d: DemoConfig) -> paths.Demonstration:
-    return paths.figure_eight_demonstration(
-        width=d.width,
-        height=d.height,
-        center=d.center,
-        plane=d.plane,  # type: ignore[arg-type]
-        period=d.period,
-        noise=d.noise,
-        speed_variation=d.speed_variation,
-        closed=True,
-        seed=d.seed,
-    )
-
-
-def build_path(d: DemoConfig) -> paths.Path:
-    demo = build_demonstration(d)
-    return paths.path_from_demonstration(
-        demo.positions, demo.sample_period, cutoff=d.cutoff_hz, closed=True
-    )
 
 
 def trial_duration(cfg: CobotConfig, path_length: float) -> float:

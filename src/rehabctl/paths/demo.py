@@ -125,3 +125,59 @@ def figure_eight_demonstration(
         "seed": int(seed),
     }
     return Demonstration(t, positions, clean, theta, ts, bool(closed), params)
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """The simulated therapist recording of the cobot reproduction and its fit (eq. 28–29):
+    the figure-eight every layer that needs the built-in exercise path uses (the cobot
+    reproduction, the live app, the sessions' built-in exercise)."""
+
+    width: float = 0.30  # m
+    height: float = 0.15  # m
+    center: tuple[float, float, float] = (0.5, 0.0, 0.3)  # m, Panda base frame
+    plane: str = "horizontal"
+    period: float = 8.0  # s per loop
+    noise: float = 5e-4  # m
+    speed_variation: float = 0.4
+    cutoff_hz: float = 2.0  # smoothing of eq. (29) via lam_from_cutoff
+    seed: int = 0
+
+
+def build_demonstration(d: DemoConfig) -> Demonstration:
+    """The recording of ``d`` (:func:`figure_eight_demonstration`, one closed loop).
+
+    Args:
+        d: the recording's parameters.
+
+    Returns:
+        The :class:`Demonstration`.
+    """
+    return figure_eight_demonstration(
+        width=d.width,
+        height=d.height,
+        center=d.center,
+        plane=d.plane,  # type: ignore[arg-type]
+        period=d.period,
+        noise=d.noise,
+        speed_variation=d.speed_variation,
+        closed=True,
+        seed=d.seed,
+    )
+
+
+def build_path(d: DemoConfig):
+    """The closed path fitted to ``d``'s recording (eq. 28–29, cut-off ``d.cutoff_hz``).
+
+    Args:
+        d: the recording's parameters.
+
+    Returns:
+        A closed :class:`rehabctl.paths.Path`.
+    """
+    from .fit import path_from_demonstration
+
+    demo = build_demonstration(d)
+    return path_from_demonstration(
+        demo.positions, demo.sample_period, cutoff=d.cutoff_hz, closed=True
+    )

@@ -222,7 +222,7 @@ def _check_path(kind: str, path: dict[str, Any]) -> None:
 def _build_path(key: str) -> Path:
     ((kind, value),) = json.loads(key).items()
     if kind == "builtin":
-        from ..experiments.cobot_fixture import DemoConfig, build_path
+        from ..paths.demo import DemoConfig, build_path
 
         return build_path(DemoConfig())
     if kind == "path":
