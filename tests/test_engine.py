@@ -555,7 +555,7 @@ def test_engine_bench_reports_a_ray_that_cannot_start_and_keeps_the_local_number
     import ray
     from rich.console import Console
 
-    from rehabctl.bench import engine as bench
+    from rehabctl.bench import sweep_scaling as bench
 
     def timeout(**kw):
         raise Exception("The current node timed out during startup.\nmore text")

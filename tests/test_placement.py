@@ -488,7 +488,7 @@ def test_reproduction_on_a_tiny_configuration(tmp_path):
 def test_mink_comparison_reports_both_setups():
     """The benchmark's comparison runs mink as its examples set it up and with a posture task,
     on the same targets as PoseIK, and reports limit respect, pose errors and times."""
-    from rehabctl.bench.placement import mink_comparison
+    from rehabctl.bench.payload_maps import mink_comparison
 
     r = mink_comparison(samples=8)
     assert set(r["solvers"]) == {"poseik", "mink", "mink_posture"}

@@ -533,8 +533,8 @@ def test_c_export_of_the_filter_compiles(tmp_path):
 
 
 def test_bench_harness_runs(monkeypatch):
-    """The C timing harness of ``rehabctl.bench.safety`` builds and runs (no timing asserted)."""
-    from rehabctl.bench import safety as bench
+    """The C timing harness of ``rehabctl.bench.safety_timing`` builds and runs (no timing asserted)."""
+    from rehabctl.bench import safety_timing as bench
 
     # CI always has a C compiler (scripts/test.sh installs gcc): the harness must build, run
     # its 1000 cycles without a kernel error (that exits non-zero and raises) and print a

@@ -109,12 +109,12 @@ def bench(
 
         return bench_device(device, quick=quick, json_out=json_out)
     from .bench import cobot, runner, trials
+    from .bench import cohort_throughput as sessions_bench
     from .bench import comparison as comparison_bench
-    from .bench import safety as safety_bench
-    from .bench import sessions as sessions_bench
+    from .bench import safety_timing as safety_bench
 
     if case and "engine" in case:
-        from .bench import engine as engine_bench
+        from .bench import sweep_scaling as engine_bench
 
         with (
             console.status("benchmarking the engine…") if not json_out else contextlib.nullcontext()
@@ -761,7 +761,7 @@ def placement_bench(
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
 ) -> None:
     """Payload index points/s/core (warm-started IK), map times, PoseIK against mink."""
-    from .bench import placement as pb
+    from .bench import payload_maps as pb
 
     with console.status("benchmarking…") if not json_out else contextlib.nullcontext():
         r = pb.run(quick=quick)

@@ -84,7 +84,7 @@ def step_timing(number: int = 5000, repeat: int = 7) -> dict:
 
 def trial(duration: float = 10.0) -> dict:
     """Wall time of one Panda-in-the-loop trial (χ = 500 N/m, δ = 0.02 m, m = 5, b = 15)."""
-    from .trials import trial_result
+    from .runner import trial_result
 
     cfg, runner, plan = _setup(duration)
     t0 = time.perf_counter()

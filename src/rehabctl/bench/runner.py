@@ -285,3 +285,16 @@ def overhead_line(row: dict) -> str:
         parts.append(f"{label} {1.0 + value:.2f}×{mark}")
     limit = f"(≤ {1.0 + MAX_OVERHEAD:.2f}× in C)"
     return f"{row['case']} / {row['reference']} (same run): " + ", ".join(parts) + f" {limit}"
+
+
+def trial_result(trial: str, simulated_s: float, wall_s: float, targets: dict) -> dict:
+    """One row of the trial table, with its targets and the verdicts (see runner.meets)."""
+    row = {
+        "trial": trial,
+        "simulated_s": simulated_s,
+        "wall_s": wall_s,
+        "x_real_time": simulated_s / wall_s,
+        "targets": dict(targets),
+    }
+    row["meets_targets"] = meets(row, targets)
+    return row

@@ -5,20 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from .runner import best_ns, meets
-
-
-def trial_result(trial: str, simulated_s: float, wall_s: float, targets: dict) -> dict:
-    """One row of the trial table, with its targets and the verdicts (see runner.meets)."""
-    row = {
-        "trial": trial,
-        "simulated_s": simulated_s,
-        "wall_s": wall_s,
-        "x_real_time": simulated_s / wall_s,
-        "targets": dict(targets),
-    }
-    row["meets_targets"] = meets(row, targets)
-    return row
+from .runner import best_ns, trial_result
 
 
 def ellipse_virtual(duration: float = 30.0, repeat: int = 3) -> dict:
@@ -52,6 +39,14 @@ def ellipse_robot(duration: float = 30.0) -> dict:
 
 
 def cobot_panda(duration: float = 10.0) -> dict:
+    """Wall time of one Panda-in-the-loop cobot-fixture trial (:func:`rehabctl.bench.cobot.trial`).
+
+    Args:
+        duration: Simulated time of the trial [s].
+
+    Returns:
+        The row of the trial table.
+    """
     from . import cobot
 
     return cobot.trial(duration)
