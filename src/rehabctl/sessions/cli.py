@@ -422,24 +422,44 @@ def session_run(
         ),
     ] = "adaptive",
     robot: Annotated[
-        bool, typer.Option("--robot/--virtual", help="Panda in the loop (fixture).")
+        bool,
+        typer.Option(
+            "--robot/--virtual", help="The Panda in the loop: an alias of --device sim:panda."
+        ),
+    ] = False,
+    device: Annotated[
+        str | None,
+        typer.Option(
+            "--device",
+            help="Run through a device: sim:panda, or franka://HOST with --franka-sim.",
+            show_default=False,
+        ),
+    ] = None,
+    franka_sim: Annotated[
+        bool,
+        typer.Option(
+            "--franka-sim",
+            help="The franka:// robot is franka-sim (its O_T_EE corrected; the patient is "
+            "simulated, its force added as joint torques).",
+        ),
     ] = False,
     operator: Annotated[str, typer.Option(help="Who runs it (a code).")] = "",
     db: DbOpt = None,
     series_dir: SeriesOpt = None,
 ) -> None:
     """Run one session with the patient as a virtual patient (simulated), recording every
-    repetition as it finishes (one transaction each)."""
+    repetition as it finishes (one transaction each). With --device (or --robot) the exercise
+    runs through the device; a device fault stops the arm, and the session is marked aborted
+    with the repetitions recorded so far kept (exit code 1)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .adaptation import AssistAsNeeded
-    from .simulate import ExerciseRuntime, practice
+    from .simulate import DeviceFaulted, DeviceRuntime, ExerciseRuntime, practice
 
+    url = _device_url(device, robot, franka_sim)
     with _open(db, series_dir, write=True) as store:
         ex = store.exercise(exercise)
         vp = _virtual_patient(store, patient)
-        if robot and ex.kind != "fixture":
-            raise ParameterError(f"'--robot' needs a fixture exercise; {ex.name!r} is {ex.kind}")
         store.check_writable()
         aan = AssistAsNeeded(ex)
         assist = ex.assistance()
@@ -452,10 +472,23 @@ def session_run(
                     assist = dict(last.get("assistance_next") or last.get("assistance") or assist)
                     break
         n = repetitions or ex.repetitions
-        runtime = ExerciseRuntime.create(ex, robot)
+        if url is None:
+            runtime = ExerciseRuntime.create(ex, False)
+        else:
+            opts = {}
+            if franka_sim:
+                from ..devices.franka_sim import FrankaSim
+
+                opts = FrankaSim.device_options()
+            runtime = DeviceRuntime(ex, url, opts)
+            dev = runtime.open()
+            if hasattr(dev, "connect"):
+                dev.connect()  # an unreachable robot: one line, exit 2, no session
         rec = store.start_session(patient, ex.name, operator, assistance=assistance, source="cli")
+        aborted, kept = None, 0
         with (
             rec,
+            contextlib.closing(runtime) if url else contextlib.nullcontext(),
             Progress(
                 TextColumn("{task.description}"),
                 BarColumn(),
@@ -466,7 +499,13 @@ def session_run(
         ):
             task = bar.add_task(f"session {rec.id}", total=n)
             for _ in range(n):
-                res = runtime.run(vp, assist)
+                try:
+                    res = runtime.run(vp, assist)
+                except DeviceFaulted as exc:
+                    aborted = exc
+                    rec.log_event("fault", str(exc), exc.info)
+                    rec.end("aborted")
+                    break
                 practice(vp, res)
                 res.params["assistance_level"] = aan.level(assist)
                 if assistance == "adaptive":
@@ -475,6 +514,7 @@ def session_run(
                     res.params["assistance_next"] = dict(assist)
                     res.events.extend(up.events)
                 r = rec.add_repetition(res.series, res.params, res.measures, res.events)
+                kept += 1
                 m = r.measures
                 bar.update(
                     task,
@@ -484,7 +524,39 @@ def session_run(
                         f"SPARC {m['sparc'] if m['sparc'] is not None else math.nan:.2f}"
                     ),
                 )
+    if aborted is not None:
+        err_console.print(
+            f"session {rec.id} aborted: {aborted}; {counted(kept, 'repetition')} kept",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
+        raise typer.Exit(1)
     console.print(f"session [bold]{rec.id}[/] complete: {n} repetitions of {ex.name} for {patient}")
+
+
+def _device_url(device: str | None, robot: bool, franka_sim: bool) -> str | None:
+    """The device of ``session run``: ``--robot`` is ``--device sim:panda``; a franka:// robot
+    must be franka-sim (the patient is simulated: its force would push a real arm)."""
+    from ..devices import parse_device_url
+
+    if robot and device not in (None, "sim:panda"):
+        raise ParameterError(f"'--robot' means --device sim:panda; got --device {device}")
+    url = "sim:panda" if robot and device is None else device
+    if url is None:
+        if franka_sim:
+            raise ParameterError("'--franka-sim' needs --device franka://HOST")
+        return None
+    scheme, _ = parse_device_url(url)
+    if scheme == "franka" and not franka_sim:
+        raise ParameterError(
+            f"'--device {url}': session run simulates the patient, whose force the robot would "
+            "apply to itself; on a real arm the person exercises through `rehabctl live "
+            "--device`. For franka-sim add --franka-sim"
+        )
+    if scheme != "franka" and franka_sim:
+        raise ParameterError(f"'--franka-sim' needs a franka:// device, got {url!r}")
+    return url
 
 
 @session_app.command("list")

@@ -331,7 +331,20 @@ APPROACH_SPEED = 0.3
 APPROACH_REST_S = 0.5
 
 
-class DeviceFaulted(ParameterError):
+def _clock_ratio(x: NDArray, v: NDArray) -> float:
+    """How far the grip moves per cycle of the device's clock over what its reported velocity
+    says: median of ‖Δx‖ / (‖ẋ‖ Δt) over the moving samples (‖ẋ‖ > 1 cm/s). 1 on a robot
+    (and in MuJoCo); franka-sim on a loaded machine steps its physics on its own clock, so its
+    published states can be more than 1 ms of physics apart (nan if the grip never moved)."""
+    if len(x) < 3:
+        return float("nan")
+    dx = np.linalg.norm(np.diff(x, axis=0), axis=1) / DT
+    sp = np.linalg.norm(0.5 * (v[1:] + v[:-1]), axis=1)
+    moving = sp > 0.01
+    return float(np.median(dx[moving] / sp[moving])) if np.any(moving) else float("nan")
+
+
+class DeviceFaulted(RehabctlError):
     """A device fault ended a repetition in a controlled stop (:attr:`info` says which)."""
 
     def __init__(self, message: str, info: dict) -> None:
@@ -665,6 +678,7 @@ class DeviceRuntime(ExerciseRuntime):
         finally:
             src.end()
         self.last_device = self._device_report(S["t_dev"][: max(k, 1)])
+        self.last_device["physics_per_clock"] = _clock_ratio(rec["x"][:k], rec["v"][:k])
         if k < N:
             self._raise_fault(k)
         if self.franka:
@@ -710,7 +724,6 @@ class DeviceRuntime(ExerciseRuntime):
         cols = {
             "t": t,
             **_vec("x", rec["x"]),
-            **_vec("v", rec["v"]),
             "s": s,
             "s_dot": s_dot,
             **_vec("f_h", rec["f_h"]),
