@@ -169,6 +169,7 @@ class LiveController:
         self.proxy = np.zeros(2)
         self.reference = self.home_grip.copy()
         self._setpoint = np.zeros(3)
+        self.q = np.zeros(self.device.n)  # the last reading's q (the device's buffer)
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -302,6 +303,7 @@ class LiveController:
         """One cycle (module doc); returns the joint torques sent to the device."""
         dev, filt = self.device, self.filter
         r = dev.read()
+        self.q = r.q
         if dev.state == DeviceState.FAULT and not self.device_fault:
             self.device_fault = int(dev.faults) or 1  # latched: a controlled stop follows
         mode = self.modes[self.mode]

@@ -8,8 +8,14 @@ nothing but memory (:mod:`.shm`): it *reads* the latest hand set-point and heart
 a snapshot, a per-cycle record and timing statistics, and polls a pipe for commands every
 10 cycles. It never waits on the UI.
 
-Timing: absolute deadlines t_k = t_0 + k·Δt; the loop sleeps until ~0.2 ms before t_k and
-spins the rest (``time.sleep`` alone wakes up 50–100 µs late and jitters); on Linux it asks for
+The process is split by purpose: :mod:`.scheduler` paces it, :mod:`.cycle` is the body of one
+cycle and its recorder (record rows, snapshots), :mod:`.layouts` the shared memory's fields.
+
+Timing: on a robot (``franka://``), the robot's clock paces the loop: ``read()`` blocks until
+the robot's next state, and the loop reads, computes and writes, without sleeping or spinning
+(:class:`.scheduler.RobotClock`). On a simulated device, absolute deadlines t_k = t_0 + k·Δt:
+the loop sleeps until ~0.2 ms before t_k and spins the rest (``time.sleep`` alone wakes up
+50–100 µs late and jitters; :class:`.scheduler.DeadlineScheduler`). On Linux it asks for
 ``SCHED_FIFO`` priority, a 1 ns timer slack and locked memory when allowed
 (:func:`rehabctl.live.rt.make_realtime`). The cyclic garbage collector is
 disabled after set-up (the cycle allocates only small acyclic arrays, freed by reference
@@ -25,6 +31,11 @@ connected and clears ``connected`` when it disconnects. No driver (noticed in th
 or a heartbeat older than ``LiveConfig.watchdog_timeout`` (1 s: a stalled UI process — the
 garbage collector of a large Python process alone was measured to pause it for 0.67 s), starts
 a controlled stop (latched until Start).
+
+Faults: a device fault (a libfranka error or reflex, a lost connection, a late cycle, a robot
+that stops answering) stops the controller as well (the device has already stopped
+commanding); the run is marked *aborted* (snapshot, farewell, metrics.json) with everything
+recorded so far kept. Only the UI's Recover (the ``recover`` command) clears it.
 """
 
 from __future__ import annotations
@@ -34,172 +45,111 @@ import multiprocessing as mp
 import signal
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError, RehabctlError
-from .controller import CONSTRAINTS, HANDS, LiveConfig, LiveController, LiveMode
-from .probe import ThreadProbe, new_sample
+from .controller import LiveConfig, LiveController, LiveMode
+from .cycle import Cycle, Recorder
+from .layouts import (
+    HEARTBEAT_PERIOD,
+    HIST_BINS,
+    RECORD,
+    RECORD_COLUMNS,
+    RING_ROWS,
+    SETPOINT,
+    Names,
+    snapshot_layout,
+)
 from .rt import make_realtime
 from .shm import Ring, SeqLock, _Block
 
-HIST_BINS = 5001  # |period error| in µs, 0 … 5000 (the last bin: ≥ 5 ms)
-RING_ROWS = 16384  # 16 s of records at 1 kHz
-HEARTBEAT_PERIOD = 0.02  # s, the UI's heartbeat
+WRENCH_SOURCES = ("simulated", "estimate", "sensor")
 
 
-class Layout:
-    """Named slices of a float64 vector."""
+def device_url(device: str) -> str:
+    """A device URL; a bare simulated robot name (``panda``, the ``--robot`` alias) means
+    ``sim:NAME``.
 
-    def __init__(self, fields: list[tuple[str, int]]) -> None:
-        self.slices: dict[str, slice] = {}
-        off = 0
-        for name, size in fields:
-            self.slices[name] = slice(off, off + size)
-            off += size
-        self.size = off
-        self.names = [n for n, _ in fields]
+    Args:
+        device: a device URL (``sim:panda``, ``franka://HOST``, …) or a robot name.
 
-    def __getitem__(self, name: str) -> slice:
-        return self.slices[name]
+    Returns:
+        The URL (checked: :func:`rehabctl.devices.parse_device_url`).
+    """
+    from ..devices import ROBOTS, parse_device_url
 
-
-SETPOINT = Layout([("id", 1), ("t_sent", 1), ("x", 3), ("heartbeat", 1), ("connected", 1)])
-
-RECORD = Layout(
-    [
-        ("t", 1),
-        ("tick", 1),
-        ("mode", 1),
-        ("constraint", 1),
-        ("hand", 1),
-        ("gamma", 1),
-        ("safety_mode", 1),
-        ("setpoint", 3),
-        ("hand_force", 3),
-        ("x", 3),
-        ("x_dot", 3),
-        ("command", 3),
-        ("command_velocity", 3),
-        ("force_sensed", 3),
-        ("force_guarded", 3),
-        ("deviation", 1),
-        ("force_normal", 1),
-        ("force_tangential", 1),
-        ("s", 1),
-        ("s_dot", 1),
-        ("period_error_ms", 1),
-        ("busy_ms", 1),
-        ("wake_late_ms", 1),
-        ("cpu_ms", 1),
-        ("faults", 1),
-        ("switches", 1),
-        ("run_delay_ms", 1),
-        ("events", 1),
-        ("setpoint_id", 1),
-        ("wall", 1),
-        ("f_el", 3),  # the fixture's band force F_el (exercise mode; the robot renders −F_el)
-    ]
-)
-
-#: Parquet column names of a record row (vectors as name_1, name_2, name_3)
-RECORD_COLUMNS = [
-    n if RECORD[n].stop - RECORD[n].start == 1 else f"{n}_{i + 1}"
-    for n in RECORD.names
-    for i in range(RECORD[n].stop - RECORD[n].start)
-]
+    url = f"sim:{device}" if device in ROBOTS else device
+    parse_device_url(url)
+    return url
 
 
-def snapshot_layout(n_bodies: int) -> Layout:
-    return Layout(
-        [
-            ("tick", 1),
-            ("t_sim", 1),
-            ("t_pub", 1),
-            ("mode", 1),
-            ("constraint", 1),
-            ("hand", 1),
-            ("safety_mode", 1),
-            ("stop_reason", 1),
-            ("user_stopped", 1),
-            ("watchdog", 1),
-            ("pending", 1),
-            ("gamma", 1),
-            ("setpoint_id", 1),
-            ("setpoint", 3),
-            ("x", 3),
-            ("command", 3),
-            ("reference", 3),
-            ("hand_force", 3),
-            ("force_sensed", 3),
-            ("metrics", 3),
-            ("proxy", 2),
-            ("events", 1),
-            ("faults", 1),
-            ("patient_done", 1),
-            ("n_periods", 1),
-            ("max_error", 1),
-            ("missed", 1),
-            ("busy_max", 1),
-            ("heartbeat_age_max", 1),
-            ("last_stop_cycles", 1),
-            ("poses", 7 * n_bodies),
-        ]
-    )
+def open_live_device(url: str, hand: str = "simulated", sensor: str | None = None):
+    """The device of a live run and its simulated hand (None when a person acts).
 
+    Args:
+        url: the device URL.
+        hand: where the handle's wrench comes from on a robot: ``simulated`` (the simulated
+            hand, for a simulated robot such as franka-sim: :class:`.environment.HandWrench`,
+            with franka-sim's flange correction), ``estimate`` (the robot's own estimate) or
+            ``sensor`` (an ATI Net F/T sensor at ``sensor``). A ``sim:`` device always has the
+            simulated hand.
+        sensor: the F/T sensor's address (``hand="sensor"``).
 
-@dataclass(frozen=True)
-class Names:
-    """Shared-memory block names handed to the loop process."""
+    Returns:
+        (device, hand or None); nothing is started.
+    """
+    from ..devices import open_device, parse_device_url
+    from .environment import Hand, HandPort, HandWrench
 
-    snapshot: str
-    setpoint: str
-    ring: str
-    hist: str
-    n_bodies: int
+    if hand not in WRENCH_SOURCES:
+        raise ParameterError(f"'hand' must be one of {', '.join(WRENCH_SOURCES)}, got {hand!r}")
+    scheme, _ = parse_device_url(url)
+    if scheme == "sim":
+        if hand != "simulated":
+            raise ParameterError(f"'hand' {hand!r}: a sim: device has the simulated hand only")
+        h = Hand()
+        return HandPort(open_device(url), h), h
+    if hand == "simulated":
+        from ..devices.franka_sim import FrankaSim
+        from .controller import controller_robot
+
+        h = Hand()
+        robot = controller_robot("franka")
+        m = robot.model
+        mass = float(m.body_subtreemass[m.body(robot.handle_body).id])
+        src = HandWrench(h, robot, mass)
+        return open_device(url, wrench=src, **FrankaSim.device_options()), h
+    if hand == "sensor":
+        if not sensor:
+            raise ParameterError("'sensor': the F/T sensor's address is needed with hand=sensor")
+        from ..devices.ati import NetFTSensor
+
+        return open_device(url, wrench=NetFTSensor(sensor)), None
+    return open_device(url), None
 
 
 # ----------------------------------------------------------------------------- loop process
-def _apply(lc: LiveController, cmd: tuple) -> tuple:
-    """One UI command; returns the reply (``("ok", …)`` or ``("error", message)``)."""
-    kind = cmd[0]
-    if kind == "set":
-        return ("ok", "set", cmd[1], lc.set_parameter(cmd[1], cmd[2]))
-    if kind == "mode":
-        lc.request_mode(cmd[1], cmd[2])
-        return ("ok", "mode", cmd[1], cmd[2])
-    if kind == "path":
-        from ..paths import Path
+def run_loop(
+    device: str, names: Names, conn, realtime: bool, cfg: LiveConfig, hand: str = "simulated"
+) -> None:
+    """The loop process's main function (module doc).
 
-        lc.request_path(Path.from_dict(cmd[1]))
-        return ("ok", "path")
-    if kind == "hand":
-        if cmd[1] == "patient":
-            block = _Block(cmd[3] * 3, cmd[2], create=False)  # attach: no copy
-            lc.set_hand("patient", block.buf.reshape(cmd[3], 3))
-            lc._drive_block = block  # keep the mapping alive while it is used
-        else:
-            lc.set_hand(cmd[1])
-        return ("ok", "hand", cmd[1])
-    if kind == "stop":
-        lc.stop()
-        return ("ok", "stop")
-    if kind == "start":
-        lc.start()
-        return ("ok", "start")
-    raise ParameterError(f"unknown command {kind!r}")
-
-
-def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) -> None:
-    """The loop process's main function (module doc)."""
+    Args:
+        device: the device URL.
+        names: the shared-memory blocks.
+        conn: the command pipe.
+        realtime: ask for SCHED_FIFO.
+        cfg: fixed choices.
+        hand: the wrench source (:func:`open_live_device`).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the UI's: it sends "shutdown"
-    from ..devices import make_device
+    from .scheduler import DeadlineScheduler, RobotClock
 
     try:
-        device = make_device(robot)
-        lc = LiveController(device, cfg)
+        dev, h = open_live_device(device, hand)
+        lc = LiveController(dev, cfg, hand=h, start=False)
     except Exception as exc:  # report, do not hang the UI
         conn.send(("failed", f"{type(exc).__name__}: {exc}"))
         return
@@ -208,178 +158,38 @@ def run_loop(robot: str, names: Names, conn, realtime: bool, cfg: LiveConfig) ->
     sp = SeqLock(SETPOINT.size, names.setpoint)
     ring = Ring(RECORD.size, RING_ROWS, names.ring)
     hist_block = _Block(HIST_BINS, names.hist, create=False)  # keep it referenced
-    hist = hist_block.buf
     granted = make_realtime(50 if realtime else None, lock_memory=realtime)
-    scheduler = granted["scheduler"]
-    conn.send(
-        (
-            "ready",
-            {
-                "center": lc.center.tolist(),
-                "home_grip": lc.home_grip.tolist(),
-                "path": lc.path.to_dict(),
-                "describe": lc.describe(),
-                "scheduler": scheduler,
-                "realtime": granted,
-                "stop_cycles": lc.safety_config.stop_cycles,
-            },
-        )
-    )
+    paced = not device.startswith("sim:")
+    clock = (RobotClock if paced else DeadlineScheduler)(lc.dt)
+    info = {
+        "center": lc.center.tolist(),
+        "home_grip": lc.home_grip.tolist(),
+        "path": lc.path.to_dict(),
+        "describe": lc.describe(),
+        "scheduler": granted["scheduler"],
+        "realtime": granted,
+        "stop_cycles": lc.safety_config.stop_cycles,
+        "clock": "the robot's" if paced else "the loop's deadlines",
+    }
     gc.collect()
     gc.freeze()
     gc.disable()
-    dt = lc.dt
-    sv = snap.data
-    S = snap_l.slices
-    R = RECORD.slices
-    spbuf = np.zeros(SETPOINT.size)
-    poses = np.zeros((names.n_bodies, 7))
-    sp_id = -1.0
-    perf = time.perf_counter
-    t_next = perf() + dt
-    t_prev = 0.0
-    k = 0
-    n_periods = 0
-    max_err = 0.0
-    missed = 0
-    busy_max = 0.0
-    hb_max = 0.0
-    err = 0.0
-    shutdown = False
-    shutdown_deadline = 0.0
-    timeout = cfg.watchdog_timeout
-    probe = ThreadProbe()
-    p0, p1, p_end = new_sample(), new_sample(), new_sample()
-    probe.sample(p_end)
-    wake = 0.0
-    while True:
-        rem = t_next - perf()
-        if rem > 3e-4:
-            time.sleep(rem - 2e-4)
-            wake = perf() - (t_next - 2e-4)  # how late the sleep returned
-        else:
-            wake = 0.0
-        while perf() < t_next:
+    rec = Recorder(lc, ring, snap, snap_l, names.n_bodies)
+    cycle = Cycle(lc, clock, sp, rec, hist_block.buf, conn, cfg.watchdog_timeout)
+    try:
+        lc.reset()  # started now: a robot wants a command every cycle from here on
+    except Exception as exc:
+        conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+        return
+    conn.send(("ready", info))
+    if not paced:
+        clock.t_next = time.perf_counter() + lc.dt
+    try:
+        while cycle.run_once():
             pass
-        t0 = perf()
-        probe.sample(p0)
-        if k:
-            err = abs(t0 - t_prev - dt)
-            hist[min(int(err * 1e6), HIST_BINS - 1)] += 1.0
-            n_periods += 1
-            if err > max_err:
-                max_err = err
-        t_prev = t0
-        # inputs: hand set-point and heartbeat
-        got = sp.read(spbuf)
-        if got is not None:
-            if got[SETPOINT["id"]][0] != sp_id:
-                sp_id = got[SETPOINT["id"]][0]
-                lc.setpoint[:] = got[SETPOINT["x"]]
-            connected = got[SETPOINT["connected"]][0] > 0.5
-            age = t0 - got[SETPOINT["heartbeat"]][0]
-            if connected and age > hb_max:
-                hb_max = age
-            alive = connected and age <= timeout
-            if not alive and not lc.watchdog_tripped:
-                lc.trip_watchdog()
-        lc.tick()
-        # record
-        row = ring.slot(k)
-        row[R["t"]] = k * dt
-        row[R["tick"]] = k
-        row[R["mode"]] = int(lc.mode)
-        row[R["constraint"]] = CONSTRAINTS.index(lc.constraint)
-        row[R["hand"]] = HANDS.index(lc.hand)
-        row[R["gamma"]] = lc.gamma_applied
-        row[R["safety_mode"]] = int(lc.safety_mode)
-        row[R["setpoint"]] = lc.setpoint
-        row[R["hand_force"]] = lc.hand_force
-        row[R["x"]] = lc.x_sensed
-        row[R["x_dot"]] = lc.xd_sensed
-        row[R["command"]] = lc.command[0]
-        row[R["command_velocity"]] = lc.command[1]
-        row[R["f_el"]] = lc.f_el
-        row[R["force_sensed"]] = lc.f_sensed
-        row[R["force_guarded"]] = lc.tau_guard
-        row[R["deviation"].start : R["force_tangential"].stop] = lc.metrics
-        row[R["s"].start : R["s_dot"].stop] = lc.proxy
-        row[R["period_error_ms"]] = err * 1e3
-        row[R["wake_late_ms"]] = wake * 1e3
-        row[R["events"]] = lc.filter.events.total
-        row[R["setpoint_id"]] = sp_id
-        row[R["wall"]] = t0  # perf_counter (CLOCK_MONOTONIC) at the cycle's start
-        # snapshot (every 4th cycle: 250 Hz, the display runs at ≤ 60 Hz)
-        if k % 4 == 0:
-            snap.begin()
-            sv[S["tick"]] = k
-            sv[S["t_sim"]] = k * dt
-            sv[S["mode"]] = int(lc.mode)
-            sv[S["constraint"]] = CONSTRAINTS.index(lc.constraint)
-            sv[S["hand"]] = HANDS.index(lc.hand)
-            sv[S["safety_mode"]] = int(lc.safety_mode)
-            sv[S["stop_reason"]] = int(lc.filter.stop_reason)
-            sv[S["user_stopped"]] = lc.user_stopped
-            sv[S["watchdog"]] = lc.watchdog_tripped
-            sv[S["pending"]] = lc._pending is not None
-            sv[S["gamma"]] = lc.gamma_applied
-            sv[S["setpoint_id"]] = sp_id
-            sv[S["setpoint"]] = lc.setpoint
-            sv[S["x"]] = lc.device.grip[0]
-            sv[S["command"]] = lc.command[0]
-            sv[S["reference"]] = lc.reference
-            sv[S["hand_force"]] = lc.hand_force
-            sv[S["force_sensed"]] = lc.f_sensed
-            sv[S["metrics"]] = lc.metrics
-            sv[S["proxy"]] = lc.proxy
-            sv[S["events"]] = lc.filter.events.total
-            sv[S["faults"]] = int(lc.device.faults)
-            sv[S["patient_done"]] = lc.patient_done
-            sv[S["n_periods"]] = n_periods
-            sv[S["max_error"]] = max_err
-            sv[S["missed"]] = missed
-            sv[S["busy_max"]] = busy_max
-            sv[S["heartbeat_age_max"]] = hb_max
-            sv[S["last_stop_cycles"]] = lc.last_stop_cycles
-            lc.device.body_poses(poses)
-            sv[S["poses"]] = poses.ravel()
-            sv[S["t_pub"]] = perf()
-            snap.write()
-        # commands (every 10th cycle)
-        if k % 10 == 0 and conn.poll():
-            cmd = conn.recv()
-            if cmd[0] == "shutdown":
-                lc.stop()
-                shutdown, shutdown_deadline = True, t0 + 5.0
-            elif cmd[0] == "reset_timing":  # the loop is the only writer: no lost reset
-                hist[:] = 0.0
-                max_err, missed, busy_max, hb_max = 0.0, 0, 0.0, 0.0
-                conn.send(("ok", "reset_timing", k))
-            else:
-                try:
-                    conn.send(_apply(lc, cmd))
-                except (RehabctlError, ValueError, TypeError) as exc:
-                    conn.send(("error", str(exc)))
-        # the cycle's cost (all of it: step, record, snapshot, commands) and what the OS did
-        probe.sample(p1)
-        busy = perf() - t0
-        row[R["busy_ms"]] = busy * 1e3
-        row[R["cpu_ms"]] = (p1[0] - p0[0]) * 1e3
-        row[R["faults"]] = p1[1] - p0[1]
-        row[R["switches"]] = p1[2] - p0[2]
-        row[R["run_delay_ms"]] = (p1[3] - p_end[3]) * 1e3
-        p_end[:] = p1
-        ring.publish(k + 1)
-        if busy > busy_max:
-            busy_max = busy
-        if shutdown and (lc.filter.mode == 2 or t0 > shutdown_deadline):
-            break
-        k += 1
-        t_next += dt
-        if perf() > t_next + dt:  # more than a period behind: count it and re-anchor
-            missed += 1
-            t_next = perf() + dt
-    conn.send(("bye", {"mode": int(lc.filter.mode), "ticks": k}))
+    finally:
+        lc.device.close()
+    conn.send(("bye", cycle.farewell()))
     gc.enable()
 
 
@@ -389,20 +199,33 @@ class LoopProcess:
     records, timing) from the UI process.
 
     Args:
-        robot: ``"panda"``, ``"ur10"`` or ``"point"``.
+        device: a device URL (``sim:panda``, ``franka://HOST``, …) or a simulated robot's name
+            (``panda``: ``sim:panda``).
         realtime: ask for SCHED_FIFO in the loop process.
         cfg: fixed choices.
+        hand: the wrench source on a robot (:func:`open_live_device`).
     """
 
-    def __init__(self, robot: str, realtime: bool = True, cfg: LiveConfig | None = None) -> None:
-        from ..devices import ROBOTS, MujocoDevice, make_robot
+    def __init__(
+        self,
+        device: str,
+        realtime: bool = True,
+        cfg: LiveConfig | None = None,
+        hand: str = "simulated",
+    ) -> None:
+        from ..devices import parse_device_url
+        from .controller import controller_robot
+        from .poses import display_bodies
 
-        if robot not in ROBOTS:
-            raise ParameterError(f"'robot' must be one of {', '.join(ROBOTS)}, got {robot!r}")
-        self.robot_name = robot
+        self.url = device_url(device)
+        if hand not in WRENCH_SOURCES:
+            raise ParameterError(f"'hand' must be one of {', '.join(WRENCH_SOURCES)}, got {hand!r}")
+        scheme, target = parse_device_url(self.url)
+        self.robot_name = target if scheme == "sim" else scheme
+        self.hand_source = hand
         self.cfg = cfg or LiveConfig()
-        self.robot = make_robot(robot)  # the UI's own copy (meshes, body order)
-        self.display_bodies = MujocoDevice(self.robot).display_bodies
+        self.robot = controller_robot(self.robot_name)  # the UI's own copy (meshes, bodies)
+        self.display_bodies = display_bodies(self.robot.model)
         nb = len(self.display_bodies)
         self.snapshot_layout = snapshot_layout(nb)
         self.snap = SeqLock(self.snapshot_layout.size, create=True)
@@ -423,7 +246,7 @@ class LoopProcess:
         self._conn, child = ctx.Pipe()
         self.process = ctx.Process(
             target=run_loop,
-            args=(robot, self.names, child, realtime, self.cfg),
+            args=(self.url, self.names, child, realtime, self.cfg, hand),
             name="rehabctl-live-loop",
             daemon=True,
         )
@@ -566,4 +389,13 @@ class LoopProcess:
         return bye
 
 
-__all__ = ["RECORD", "RECORD_COLUMNS", "LiveMode", "LoopProcess", "run_loop"]
+__all__ = [
+    "RECORD",
+    "RECORD_COLUMNS",
+    "WRENCH_SOURCES",
+    "LiveMode",
+    "LoopProcess",
+    "device_url",
+    "open_live_device",
+    "run_loop",
+]
