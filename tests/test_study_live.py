@@ -1,4 +1,4 @@
-"""The live repetition source (rehabctl.study.live) on a running live app, without a browser:
+"""The live repetition source (rehabctl.study.in_app) on a running live app, without a browser:
 the hand is driven by scripted set-points through the mouse's seam
 (``LoopProcess.set_hand_target``, what a drag of the gizmo calls), the questionnaire is
 answered by a scripted respondent. The checks, the path's placement and the lap's series
@@ -18,7 +18,7 @@ from rehabctl.live.loop import RECORD
 from rehabctl.sessions import SessionStore
 from rehabctl.sessions import measures as sm
 from rehabctl.sessions.exercises import BUILTIN, Exercise
-from rehabctl.study.live import LiveSource, check_live, lap_series, live_parameters, place
+from rehabctl.study.in_app import LiveSource, check_live, lap_series, live_parameters, place
 from rehabctl.study.protocol import Protocol
 from rehabctl.study.respondents import StudyStopped
 from rehabctl.study.runner import run_participant

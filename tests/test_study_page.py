@@ -2,7 +2,7 @@
 Debian's Chromium, headless, no download): a two-condition study whose answers are given by
 clicking — an incomplete Submit is refused in the page, valid answers are stored as the
 participant's — the raw TLX's 21 marks as buttons, a 101-point scale as sliders (typed), a
-timeout that stores nothing, and a whole study run in the live app (``study.live.run_live``:
+timeout that stores nothing, and a whole study run in the live app (``study.in_app.run_live``:
 scripted set-points through the mouse's seam drive the laps, the page holds each
 condition's parameters, the questionnaires are clicked)."""
 
@@ -243,7 +243,7 @@ def test_a_study_run_in_the_live_app_laps_and_answers_recorded(live, tmp_path):
     progress and refuses a typed χ while condition A holds it; each questionnaire is answered
     by clicking; the database then holds both conditions' laps with their parameters and the
     answers."""
-    from rehabctl.study.live import run_live
+    from rehabctl.study.in_app import run_live
 
     app, page = live["app"], live["page"]
     p = Protocol.from_dict(live_protocol(study="live-page"))

@@ -309,7 +309,7 @@ def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> 
     """``study run --live``: checks (nothing written on bad input), the live app, the
     participant's conditions on its page (docs/study.md, "Running")."""
     from ..live.controller import LiveConfig
-    from .live import check_live, place, run_live
+    from .in_app import check_live, place, run_live
     from .respondents import StudyStopped
     from .store import StudyStore
 

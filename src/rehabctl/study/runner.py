@@ -14,7 +14,7 @@ Where repetitions come from is a :class:`RepetitionSource`:
   virtual fixture/VCAC loops, or the Franka Panda in MuJoCo), as ``rehabctl session run``;
 * :class:`ReplaySource` — repetitions simulated elsewhere (a worker of
   :func:`simulate_participants`), written here;
-* :class:`rehabctl.study.live.LiveSource` — a person in the live app: each condition's
+* :class:`rehabctl.study.in_app.LiveSource` — a person in the live app: each condition's
   parameters held on the page, the person's laps cut from the loop's records.
 
 :func:`simulate_participants` runs many virtual participants in parallel on a
