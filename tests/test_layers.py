@@ -141,8 +141,12 @@ def test_experiments_never_import_the_benchmarks():
     [("vcac_ellipse", "vcac_ellipse_robot"), ("vcac_bimanual", "vcac_bimanual_exo")],
 )
 def test_virtual_variant_never_imports_the_robot_variant(virtual, robot):
-    mods = imported(SRC / "experiments" / f"{virtual}.py")
-    assert f"rehabctl.experiments.{robot}" not in mods
+    package = SRC / "experiments" / virtual
+    sources = sorted(package.rglob("*.py")) if package.is_dir() else [package.with_suffix(".py")]
+    assert sources and all(f.is_file() for f in sources)
+    mods = set().union(*(imported(f) for f in sources))
+    target = f"rehabctl.experiments.{robot}"
+    assert not {m for m in mods if m == target or m.startswith(target + ".")}
 
 
 def module_file(module: str) -> Path | None:

@@ -36,12 +36,20 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import positive, vector
 from ..errors import NumericalError, ParameterError
 from ..kernels import KernelSpec, Port, build
-from ..safety import EventLog, SafetyConfig, SafetyFilter, initial_state, param_vector
-from ..safety.events import N_KERNEL_KINDS
+from ..safety import SafetyConfig, SafetyFilter, initial_state, param_vector
 from ..safety.filter import state_layout
 from .arm import TaskSpaceArm
 from .model_dynamics import ModelDynamics
-from .safe_loop import LoopTrace, drive_inputs, split_columns
+from .safe_loop import (
+    CompiledLoop,
+    LoopTrace,
+    drive_inputs,
+    event_summary,
+    merge_flags,
+    split_columns,
+    trace_fields,
+    trace_sizes,
+)
 
 #: the per-cycle readings the kernel takes, in its input order (name, size)
 READINGS = (
@@ -82,7 +90,7 @@ class RobotTrace(LoopTrace):
         return out
 
 
-class SafeRobotLoop:
+class SafeRobotLoop(CompiledLoop):
     """Operator on the handle → F/T → guard → controller → limiter → arm (module doc).
 
     Args:
@@ -159,20 +167,12 @@ class SafeRobotLoop:
         q_ref1, dq_ref1, tau_j, sat = track(
             q_ref, dq_ref, r["q"], r["dq"], r["M"], r["bias"], th_c, dth_c, p[sl["arm"]]
         )
-        k = N_KERNEL_KINDS
-        flags = ca.vertcat(ca.fmax(fl1[:k], fl2[:k]), fl1[k:] + fl2[k:])
+        flags = merge_flags(fl1, fl2)
         x_next = ca.vertcat(st2, z1, q_ref1, dq_ref1)
         y = ca.vertcat(th, dth, f_op, tau, u, z1, info, flags, grip, r["grip_velocity"])
         y = ca.vertcat(y, f_meas, sat)
         self._sizes = [
-            ("theta", n),
-            ("dtheta", n),
-            ("tau_operator", n),
-            ("tau", n),
-            ("u", n),
-            ("z", nz),
-            ("info", len(self.info_names)),
-            ("flags", int(flags.shape[0])),
+            *trace_sizes(n, nz, len(self.info_names), int(flags.shape[0])),
             ("grip", 3),
             ("grip_velocity", 3),
             ("force_measured", 3),
@@ -196,14 +196,6 @@ class SafeRobotLoop:
         self._layout = lay
         self._lib = build([spec], params, backend)
         self._kernel = self._lib["robot_cycle"]
-
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
-
-    def sync_params(self) -> None:
-        """Pick up run-time changes of the controller's parameters (gains, snapshot, γ)."""
-        self._lib.params[: self._n_ctrl] = self.controller.params
 
     def run(
         self,
@@ -256,19 +248,10 @@ class SafeRobotLoop:
             data.xfrc_applied[handle, :3] = f_out
             mujoco.mj_step(model, data)
         cols, info = split_columns(y, self._sizes, self.info_names)
-        log = EventLog(self.dt, capacity=1000)
-        log.ingest(cols["flags"], 0)
         return RobotTrace(
-            t=t,
-            theta=cols["theta"],
-            dtheta=cols["dtheta"],
-            tau_operator=cols["tau_operator"],
-            tau=cols["tau"],
-            u=cols["u"],
-            z=cols["z"],
-            info=info,
+            **trace_fields(t, cols, info),
             flags=cols["flags"],
-            events=log.summary(),
+            events=event_summary(cols["flags"], self.dt),
             final={"state": x[: self._ns].copy(), "z": x[self._ns : self._ns + self.nz].copy()},
             grip=cols["grip"],
             grip_velocity=cols["grip_velocity"],

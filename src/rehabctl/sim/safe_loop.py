@@ -131,7 +131,89 @@ def split_columns(y: NDArray, sizes, info_names) -> tuple[dict, dict]:
     return cols, {name: cols["info"][:, i] for i, name in enumerate(info_names)}
 
 
-class SafeLoop:
+def merge_flags(guard_flags, limit_flags):
+    """The cycle's event flags of the guard and the limiter as one vector: the first
+    ``N_KERNEL_KINDS`` entries (kinds) by maximum, the rest (counts) summed.
+
+    Args:
+        guard_flags: The guard's flag output (CasADi).
+        limit_flags: The limiter's flag output (CasADi).
+
+    Returns:
+        The merged flags (CasADi column).
+    """
+    k = N_KERNEL_KINDS
+    return ca.vertcat(ca.fmax(guard_flags[:k], limit_flags[:k]), guard_flags[k:] + limit_flags[k:])
+
+
+def trace_sizes(n: int, nz: int, n_info: int, n_flags: int) -> list[tuple[str, int]]:
+    """The loops' leading output column blocks, in order (name, width).
+
+    Args:
+        n: The controller's dimension.
+        nz: The controller's internal state size.
+        n_info: The number of info columns.
+        n_flags: The number of flag columns.
+
+    Returns:
+        ``theta``, ``dtheta``, ``tau_operator``, ``tau``, ``u``, ``z``, ``info``, ``flags``.
+    """
+    return [
+        ("theta", n),
+        ("dtheta", n),
+        ("tau_operator", n),
+        ("tau", n),
+        ("u", n),
+        ("z", nz),
+        ("info", n_info),
+        ("flags", n_flags),
+    ]
+
+
+def event_summary(flags: NDArray, dt: float) -> dict:
+    """The safety events of a loop's per-cycle flags, summarised.
+
+    Args:
+        flags: The kernel's flag columns, one row a cycle.
+        dt: The cycle time [s].
+
+    Returns:
+        :meth:`rehabctl.safety.EventLog.summary` of the flags ingested from cycle 0.
+    """
+    log = EventLog(dt, capacity=1000)
+    log.ingest(flags, 0)
+    return log.summary()
+
+
+def trace_fields(t: NDArray, cols: dict, info: dict) -> dict:
+    """The common fields of a :class:`LoopTrace` from the loops' split output columns.
+
+    Args:
+        t: The cycles' times [s].
+        cols: The named column blocks of :func:`split_columns`.
+        info: The controller's info columns by name.
+
+    Returns:
+        ``t``, ``theta``, ``dtheta``, ``tau_operator``, ``tau``, ``u``, ``z`` and ``info``.
+    """
+    names = ("theta", "dtheta", "tau_operator", "tau", "u", "z")
+    return {"t": t, **{k: cols[k] for k in names}, "info": info}
+
+
+class CompiledLoop:
+    """What the compiled loops share: the kernel library's backend and the controller's
+    run-time parameters at the front of its parameter vector."""
+
+    @property
+    def backend(self) -> str:
+        return self._lib.backend
+
+    def sync_params(self) -> None:
+        """Pick up run-time changes of the controller's parameters (gains, snapshot, γ)."""
+        self._lib.params[: self._n_ctrl] = self.controller.params
+
+
+class SafeLoop(CompiledLoop):
     """Operator → safety guard → controller → safety limiter, one rollout kernel (module doc).
 
     Args:
@@ -205,21 +287,11 @@ class SafeLoop:
             st1, tau, fl1 = guard_f(st, tau_op, sid, th, dth, 0.0, 0.0, ps)
             th_p, dth_p, z1, u, info = step(th, dth, z, tau, self.dt, pc)
             st2, _, _, fl2 = limit_f(st1, th_p, dth_p, ps)
-            k = N_KERNEL_KINDS
-            flags = ca.vertcat(ca.fmax(fl1[:k], fl2[:k]), fl1[k:] + fl2[k:])
+            flags = merge_flags(fl1, fl2)
             x_next = ca.vertcat(st2, z1)
         y = ca.vertcat(th, dth, tau_op, tau, u, z1, info, flags)
         self._ns = ns
-        self._sizes = [
-            ("theta", n),
-            ("dtheta", n),
-            ("tau_operator", n),
-            ("tau", n),
-            ("u", n),
-            ("z", nz),
-            ("info", ni),
-            ("flags", int(flags.shape[0])),
-        ]
+        self._sizes = trace_sizes(n, nz, ni, int(flags.shape[0]))
         spec = KernelSpec(
             "loop",
             ca.Function("loop", [xs, w, p], [x_next, y]),
@@ -231,14 +303,6 @@ class SafeLoop:
         )
         self._lib = build([spec], params, backend)
         self._kernel = self._lib["loop"]
-
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
-
-    def sync_params(self) -> None:
-        """Pick up run-time changes of the controller's parameters (gains, snapshot, γ)."""
-        self._lib.params[: self._n_ctrl] = self.controller.params
 
     def run(
         self,
@@ -282,22 +346,6 @@ class SafeLoop:
             raise NumericalError(f"the loop failed with status {status}")
         cols, info = split_columns(y, self._sizes, self.info_names)
         flags = cols["flags"] if self.safety is not None else None
-        events = None
-        if flags is not None:
-            log = EventLog(self.dt, capacity=1000)
-            log.ingest(flags, 0)
-            events = log.summary()
+        events = None if flags is None else event_summary(flags, self.dt)
         final = {"state": x_end[: self._ns], "z": x_end[self._ns :]}
-        return LoopTrace(
-            t=t,
-            theta=cols["theta"],
-            dtheta=cols["dtheta"],
-            tau_operator=cols["tau_operator"],
-            tau=cols["tau"],
-            u=cols["u"],
-            z=cols["z"],
-            info=info,
-            flags=flags,
-            events=events,
-            final=final,
-        )
+        return LoopTrace(**trace_fields(t, cols, info), flags=flags, events=events, final=final)

@@ -1,0 +1,293 @@
+"""The cobot-placement claims: paper 003's statements on the optimal base placement, checked on the searches' results."""
+
+from __future__ import annotations
+
+from ..results import Claim, ClaimSpec, Source, settle
+from .config import PlacementConfig
+
+#: "varies significantly": some pair of orientations differs by more than 10 % …
+VARIES_REL = 0.10
+
+
+#: … on at least this share of the points both reach
+VARIES_SHARE = 0.25
+
+
+#: the map estimate is "not optimistic" where π re-computed by IK is ≥ this share of it
+EXACT_SHARE = 0.95
+
+
+#: a random multi-start may reach at most this share of the points flagged unreachable
+RECOVERED_MAX = 0.05
+
+
+#: the experiment's claims, declared up front: every report lists each of them, evaluated or
+#: "not evaluated (why)" (e.g. no placement found, no unreachable point sampled)
+CLAIMS = (
+    ClaimSpec(
+        "payload_varies_with_orientation",
+        Source.paper("002", "§II, Fig. 2 (text: significant variation with orientation)"),
+        "the payload index varies significantly with the flange orientation",
+        "",
+        f"≥ {VARIES_SHARE:g}",
+    ),
+    ClaimSpec(
+        "optimiser_beats_grid_payload",
+        Source.own("our optimiser of π_opt = max_j π_j (paper 002 §II)"),
+        "the optimiser's π (payload index) is ≥ every brute-force grid placement",
+        "N",
+        "optimiser − grid ≥ 0",
+    ),
+    ClaimSpec(
+        "optimiser_beats_grid_manipulability",
+        Source.own("our optimiser of π_opt = max_j π_j (paper 002 §II)"),
+        "the optimiser's π (manipulability index) is ≥ every brute-force grid placement",
+        "",
+        "optimiser − grid ≥ 0",
+    ),
+    ClaimSpec(
+        "map_estimate_not_optimistic",
+        Source.own("the interpolated map layer used by the optimiser"),
+        "the map estimate of π at each optimal placement is not optimistic",
+        "",
+        f"≥ {EXACT_SHARE:g}",
+    ),
+    ClaimSpec(
+        "unreachable_flagged",
+        Source.own("the map's point statuses"),
+        "unreachable points are flagged, never given a number",
+        "",
+        f"≤ {RECOVERED_MAX:g} recovered",
+    ),
+    ClaimSpec(
+        "eq3_below_downward_bound",
+        Source.own("eq. (3) vs the exact downward bound (docs: Math, payload index)"),
+        "eq. (3) as printed never exceeds the exact downward-load bound",
+        "points",
+        "= 0",
+    ),
+    ClaimSpec(
+        "down_reaches_more_than_up",
+        Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
+        "flange down reaches more of the grid than flange up (by more than 2 %)",
+        "",
+        "> 1.02",
+    ),
+    ClaimSpec(
+        "down_stronger_near_base",
+        Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
+        "flange down has a larger P_z near the base than flange up, by more than 2 %",
+        "",
+        "> 1.02",
+    ),
+)
+
+
+def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> list[Claim]:
+    """The claim of paper 002 §II (Fig. 2) and our own checks of the method, from the metrics
+    (callable on any maps' metrics: a test feeds maps that ignore the orientation). One claim
+    per entry of :data:`CLAIMS`; none holds by default: a check with nothing to check (no
+    placement found, no unreachable point sampled, …) is "not evaluated (why)"."""
+    out = []
+    spec = {s.key: s for s in CLAIMS}
+    comp = metrics["orientation_comparison"]
+    pair = comp["pairwise"]
+    if not pair:
+        out.append(
+            spec["payload_varies_with_orientation"].not_evaluated(
+                "no pair of orientations reaches a common grid point"
+            )
+        )
+    else:
+        big = max(v["fraction_over_10pct"] for v in pair.values())
+        out.append(
+            Claim(
+                "payload_varies_with_orientation",
+                "the payload index varies significantly with the flange orientation (some pair of "
+                f"orientations differs by > {VARIES_REL:.0%} on ≥ {VARIES_SHARE:.0%} of the "
+                "points both reach)",
+                big >= VARIES_SHARE,
+                "; ".join(
+                    f"{k}: {100 * v['fraction_over_10pct']:.0f} % of {v['common_points']} "
+                    f"points > 10 %, median {100 * v['median_rel_diff']:.1f} %"
+                    for k, v in pair.items()
+                ),
+                Source.paper("002", "§II, Fig. 2 (text: significant variation with orientation)"),
+                big,
+                "",
+                f"≥ {VARIES_SHARE:g}",
+            )
+        )
+    for key, label, res in (
+        ("optimiser_beats_grid_payload", "payload index", res_p),
+        ("optimiser_beats_grid_manipulability", "manipulability index", res_m),
+    ):
+        ev = "; ".join(
+            f"{o}: optimiser {_fmt(r.pi)} vs grid {_fmt(r.grid_pi)} ({r.grid_evaluated} placements)"
+            for o, r in res.per_orientation.items()
+        )
+        gaps = [
+            r.pi - r.grid_pi
+            for r in res.per_orientation.values()
+            if r.pi is not None and r.grid_pi is not None
+        ]
+        if not any(r.grid_pi is not None for r in res.per_orientation.values()):
+            out.append(
+                spec[key].not_evaluated(
+                    "the brute-force grid found no feasible placement in any orientation: "
+                    "nothing to beat",
+                    evidence=ev,
+                )
+            )
+            continue
+        out.append(
+            Claim(
+                key,
+                f"the optimiser's π ({label}) is ≥ every brute-force grid placement, per orientation",
+                res.beats_grid,
+                ev,
+                Source.own("our optimiser of π_opt = max_j π_j (paper 002 §II)"),
+                min(gaps, default=None),
+                "N" if label == "payload index" else "",
+                "optimiser − grid ≥ 0",
+            )
+        )
+    out.append(_exact_claim(res_p, exact, spec["map_estimate_not_optimistic"]))
+    out.append(_unreachable_claim(metrics, spec["unreachable_flagged"]))
+    cons = metrics["consistency"]
+    out.append(
+        Claim(
+            "eq3_below_downward_bound",
+            "eq. (3) as printed never exceeds the exact downward-load bound (an identity of the "
+            "two formulas, (τ − |g|)/|J| ≤ (τ − sgn(J)g)/|J|; a regression check of the maps)",
+            cons["eq3_above_downward"] == 0,
+            "points where eq. (3) is smaller: "
+            + ", ".join(
+                f"{o} {100 * s.get('eq3_below_down_fraction', 0):.1f} %"
+                for o, s in metrics["maps"].items()
+            ),
+            Source.own("eq. (3) vs the exact downward bound (docs: Math, payload index)"),
+            cons["eq3_above_downward"],
+            "points",
+            "= 0",
+        )
+    )
+    if "down" not in comp or "up" not in comp:
+        why = "the maps do not include both the flange-down and the flange-up orientation"
+        out.append(spec["down_reaches_more_than_up"].not_evaluated(why))
+        out.append(spec["down_stronger_near_base"].not_evaluated(why))
+        return settle(CLAIMS, out)
+    d, u = comp["down"], comp["up"]
+    out.append(
+        Claim(
+            "down_reaches_more_than_up",
+            "flange down reaches more of the grid than flange up (by more than 2 %)",
+            d["reached_points"] > 1.02 * u["reached_points"],
+            f"reached points: down {d['reached_points']}, up {u['reached_points']} of "
+            f"{metrics['maps']['down']['points']}",
+            Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
+            d["reached_points"] / max(u["reached_points"], 1),
+            "",
+            "> 1.02",
+        )
+    )
+    dn, un = d["near_base_median_fz_N"], u["near_base_median_fz_N"]
+    out.append(
+        Claim(
+            "down_stronger_near_base",
+            f"flange down has a larger P_z near the base than flange up, by more than 2 % "
+            f"(median over reached points within {cfg.near_base_radius} m of the base axis, "
+            f"z ∈ [{cfg.near_base_z[0]}, {cfg.near_base_z[1]}] m)",
+            dn is not None and un is not None and dn > 1.02 * un,
+            f"down {_fmt(dn)} N over {d['near_base_reached']} points, up {_fmt(un)} N over "
+            f"{u['near_base_reached']} points",
+            Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
+            dn / un if dn is not None and un else None,
+            "",
+            "> 1.02",
+        )
+        if dn is not None and un
+        else spec["down_stronger_near_base"].not_evaluated(
+            "no reached point near the base in "
+            + " and ".join(o for o, v in (("down", dn), ("up", un)) if not v)
+        )
+    )
+    return settle(CLAIMS, out)
+
+
+def _exact_claim(res_p, exact: dict, spec: ClaimSpec) -> Claim:
+    """``map_estimate_not_optimistic``: per orientation with a placement, π re-computed by IK
+    at every path point against the map estimate; not evaluated without any placement, and
+    failing where a placement has no re-computed π."""
+    placed = {o: r for o, r in res_p.per_orientation.items() if r.pi is not None}
+    if not placed:
+        return spec.not_evaluated("the optimiser found no feasible placement in any orientation")
+    ev, shares, missing = [], [], []
+    for o, r in placed.items():
+        e = exact.get(o)
+        pe = e["pi"] if e else None
+        if pe is None or not r.pi:
+            missing.append(o)
+        else:
+            shares.append(pe / r.pi)
+        ev.append(f"{o}: map estimate {r.pi:.2f} N, re-computed {_fmt(pe)} N")
+    if missing:
+        ev.append(f"no re-computed π for {', '.join(missing)}: fails")
+    worst = min(shares) if shares else None
+    return Claim(
+        "map_estimate_not_optimistic",
+        "the map estimate of π at each optimal placement is not optimistic: π re-computed by IK "
+        f"at every path point is ≥ {EXACT_SHARE:.0%} of it",
+        not missing and worst is not None and worst >= EXACT_SHARE,
+        "; ".join(ev),
+        Source.own("the interpolated map layer used by the optimiser"),
+        worst,
+        "",
+        f"≥ {EXACT_SHARE:g}",
+    )
+
+
+def _unreachable_claim(metrics: dict, spec: ClaimSpec) -> Claim:
+    """``unreachable_flagged``: the 2 m point is flagged, every value matches its status, and
+    the random multi-start recovers ≤ :data:`RECOVERED_MAX` of the sampled unreachable points;
+    not evaluated when no unreachable point was sampled (nothing to audit)."""
+    far = metrics["point_2m_away"]
+    cons = metrics["consistency"]
+    aud = metrics["unreachable_audit"]
+    sampled = {o: a for o, a in aud.items() if a.get("unreachable_sampled", 0) > 0}
+    ev = (
+        f"2 m point: beyond bound {far['beyond_reach_bound']}, IK converged {far['ik_converged']} "
+        f"(error {far['ik_position_error_m']:.2f} m); value/status mismatches "
+        f"{cons['value_status_mismatches']}; recovered by multi-start: "
+        + (
+            ", ".join(
+                f"{o} {a.get('unreachable_recovered', 0)}/{a.get('unreachable_sampled', 0)}"
+                for o, a in aud.items()
+            )
+            or "no audit"
+        )
+    )
+    if not sampled:
+        return spec.not_evaluated(
+            "no point flagged unreachable was sampled by the multi-start audit", evidence=ev
+        )
+    worst = max(a["unreachable_recovered"] / a["unreachable_sampled"] for a in sampled.values())
+    return Claim(
+        "unreachable_flagged",
+        "unreachable points are flagged, never given a number (a point 2 m away is beyond the "
+        "reach bound; values exist exactly where the status says so; a 20-seed random "
+        f"multi-start reaches ≤ {RECOVERED_MAX:.0%} of the points flagged unreachable)",
+        bool(far["beyond_reach_bound"])
+        and not far["ik_converged"]
+        and cons["value_status_mismatches"] == 0
+        and worst <= RECOVERED_MAX,
+        ev,
+        Source.own("the map's point statuses"),
+        worst,
+        "",
+        f"≤ {RECOVERED_MAX:g} recovered",
+    )
+
+
+def _fmt(v) -> str:
+    return "—" if v is None else f"{v:.5g}"

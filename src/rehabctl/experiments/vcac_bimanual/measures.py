@@ -1,0 +1,269 @@
+"""The vcac-bimanual measures: joint-limit intervals, the closed-form deviation, recovery, work and the hands' motion."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...robots.models import Robot
+from ...sim.bimanual import BimanualOperator
+from ...sim.virtual import Trace
+from .config import BimanualConfig
+from .trials import wrist_fk
+
+
+def at_limit_mask(robot: Robot, theta: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """(steps, 14) True where a virtual joint sits on its bound."""
+    lo, hi = robot.joint_ranges[:, 0], robot.joint_ranges[:, 1]
+    return (np.abs(theta - lo) <= tol) | (np.abs(theta - hi) <= tol)
+
+
+def intervals(mask: np.ndarray, merge_gap: int = 0) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True in ``mask``; runs separated by at most
+    ``merge_gap`` samples are merged (a joint chattering on its limit is one contact)."""
+    edges = np.diff(np.r_[0, mask.astype(int), 0])
+    runs = list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+    merged: list[tuple[int, int]] = []
+    for a, b in runs:
+        if merged and a - merged[-1][1] <= merge_gap:
+            merged[-1] = (merged[-1][0], b)
+        else:
+            merged.append((a, b))
+    return merged
+
+
+def closed_form_h(
+    e0: np.ndarray, de0: np.ndarray, k1: float, k2: float, t: np.ndarray
+) -> np.ndarray:
+    """Solution of ë = −k₁e − k₂ė per row, from (e0, de0) at t = 0 (critically damped or not)."""
+    # e^{At}, A = [[0, 1], [−k₁, −k₂]], in closed form (Putzer): with σ = −k₂/2 and
+    # q = √(σ² − k₁) (imaginary when underdamped), e^{At} = e^{σt}[(cosh qt − σ sinh(qt)/q) I +
+    # sinh(qt)/q A]; sinh(qt)/q → t as q → 0 (critical damping, the default). A per-sample
+    # scipy.linalg.expm costs 1000× more here.
+    t = np.asarray(t, dtype=float)[:, None]
+    sigma = -0.5 * k2
+    q = np.sqrt(complex(sigma * sigma - k1))
+    if abs(q) * max(float(np.max(t, initial=0.0)), 1.0) < 1e-9:
+        shq, chq = t, np.ones_like(t)
+    else:
+        shq, chq = (np.sinh(q * t) / q).real, np.cosh(q * t).real
+    decay = np.exp(sigma * t)
+    return decay * ((chq - sigma * shq) * e0 + shq * de0)
+
+
+#: a recovery window ends when the predicted decay stays below this share of ``h_tol``: 1e-7,
+#: the midpoint step's own drift level
+RECOVERY_END = 0.01
+
+
+def recovery_windows(tr: Trace, starts: list[int], stops: list[int], cfg: BimanualConfig, k1, k2):
+    """After each event (the switch to γ = 1, the end of a limit contact) the transversal error
+    must decay as the linear error system predicts (eq. 17–19). A window lasts until that
+    prediction stays below :data:`RECOVERY_END` × ``h_tol`` for good (the integrator's level,
+    so the boundary does not decide the rigid-object claim); the comparison with the
+    prediction runs until the window ends or the next limit contact starts (``stops``).
+
+    Returns [(i0, i1, max |h − prediction|, scale)], scale = max_i max(|e0_i|, |ė0_i|/ωₙ) the
+    size of the deviation the window starts from (ωₙ = √k₁)."""
+    out = []
+    horizon = np.arange(round(6.0 / cfg.dt)) * cfg.dt
+    wn = math.sqrt(k1)
+    for i0 in starts:
+        e0, de0 = tr.h[i0], tr.hdot[i0]
+        coarse = np.max(np.abs(closed_form_h(e0, de0, k1, k2, horizon[::10])), axis=1)
+        above = np.flatnonzero(coarse >= RECOVERY_END * cfg.h_tol)
+        i1 = min(i0 + (above[-1] + 1) * 10 if len(above) else i0, len(tr.t))
+        i_cmp = min([i1, *[b for b in stops if b > i0]])
+        pred = closed_form_h(e0, de0, k1, k2, tr.t[i0:i_cmp] - tr.t[i0])
+        err = float(np.max(np.abs(tr.h[i0:i_cmp] - pred))) if i_cmp > i0 else 0.0
+        scale = float(max(np.max(np.abs(e0)), np.max(np.abs(de0)) / wn))
+        out.append((i0, i1, err, scale))
+    return out
+
+
+def tangent_work(
+    ctrl, tr: Trace, mask: np.ndarray, dt: float, stride: int = 5
+) -> tuple[float, float, float]:
+    """(∫ (u−τ)ᵀ P θ̇ dt, ∫ τᵀ P θ̇ dt, max ‖Jθ̇‖/(‖J‖‖θ̇‖)) over ``mask``, P = I − J⁺J the
+    projector on the tangent space of Ω: the work the constraint forces and the operator do on
+    motion along Ω [J], sampled every ``stride`` steps (×stride in the sum)."""
+    import casadi as ca
+
+    con = ctrl.constraint.with_params(ctrl.constraint_params)
+    idx = np.flatnonzero(mask)[::stride]
+    if len(idx) == 0:
+        return 0.0, 0.0, 0.0
+    th = ca.SX.sym("theta", con.n)
+    fJ = ca.Function("J", [th], [ca.jacobian(con.expression(th, ca.DM(con.params)), th)]).map(
+        len(idx)
+    )
+    Js = np.array(fJ(tr.theta[idx].T)).reshape(con.k, len(idx), con.n).transpose(1, 0, 2)
+    v = tr.dtheta[idx]
+    Jv = np.einsum("skn,sn->sk", Js, v)
+    v_t = v - np.einsum("snk,sk->sn", np.linalg.pinv(Js), Jv)  # P θ̇ (batched pseudo-inverse)
+    work = float(np.einsum("sn,sn->", tr.u[idx] - tr.tau[idx], v_t)) * dt * stride
+    operator = float(np.einsum("sn,sn->", tr.tau[idx], v_t)) * dt * stride
+    nv = np.linalg.norm(v, axis=1)
+    moving = nv > 1e-9
+    rel = 0.0
+    if moving.any():
+        nJ = np.linalg.norm(Js[moving], ord=2, axis=(1, 2))
+        rel = float(np.max(np.linalg.norm(Jv[moving], axis=1) / (nJ * nv[moving])))
+    return work, operator, rel
+
+
+def correction_work(tr: Trace, dt: float) -> float:
+    """∫ θ̇ᵀ(u − τ) dt: the energy the constraint forces put into the virtual system [J]."""
+    return float(np.sum(np.einsum("ij,ij->i", tr.dtheta, tr.u - tr.tau)) * dt)
+
+
+def hand_positions(robot: Robot, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    fr, fl = wrist_fk(robot, "right"), wrist_fk(robot, "left")
+    fr_map, fl_map = fr.map(theta.shape[0]), fl.map(theta.shape[0])
+    pr = np.array(fr_map(theta[:, :7].T)[0]).T
+    pl = np.array(fl_map(theta[:, 7:].T)[0]).T
+    return pr, pl
+
+
+def intended_separation(op: BimanualOperator, t: np.ndarray) -> np.ndarray:
+    """p*_l(t) − p*_r(t): the operator's intended left-minus-right hand position [m]."""
+    import casadi as ca
+
+    ts = ca.SX.sym("t")
+    f = ca.Function("sep", [ts], [op.intent(ts, "left")[0] - op.intent(ts, "right")[0]])
+    return np.array(f.map(len(t))(np.asarray(t, dtype=float)[None, :])).T
+
+
+def path_length(p: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+
+
+def _contact_joints(robot: Robot, theta: np.ndarray, contacts) -> list[list[str]]:
+    """The joints on a bound in each contact interval (a, b)."""
+    at = at_limit_mask(robot, theta)
+    return [
+        sorted(robot.joint_names[j] for j in np.flatnonzero(at[a:b].any(axis=0)))
+        for a, b in contacts
+    ]
+
+
+def analyse(
+    cfg: BimanualConfig,
+    robot: Robot,
+    ctrl,
+    tr: Trace,
+    mp: Trace | None,
+    mp_ctrl=None,
+    op: BimanualOperator | None = None,
+) -> dict:
+    """The metrics of one trial (``tr``: free, held, released) and, if given, the held segment
+    re-run with another inverse (``mp`` with ``mp_ctrl``); ``op`` gives the operator's intent
+    (for the release claim)."""
+    k1, k2 = ctrl.gains[0]
+    held = (tr.t >= cfg.t_on) & (tr.t < cfg.t_off)
+    lim = at_limit_mask(robot, tr.theta).any(axis=1) & held
+    contacts = intervals(lim, merge_gap=round(0.05 / cfg.dt))
+    i_on = int(np.argmax(held))
+    starts = [i_on] + [b for _, b in contacts if b < len(tr.t) and held[b]]
+    windows = recovery_windows(tr, starts, [a for a, _ in contacts], cfg, k1, k2)
+    lim = np.zeros_like(lim)
+    for a, b in contacts:  # a contact includes the short gaps of a joint chattering on its limit
+        lim[a:b] = True
+    recovering = np.zeros_like(lim)
+    for i0, i1, *_ in windows:
+        recovering[i0:i1] = True
+    recovering &= ~lim & held
+    excused = lim | recovering
+    free = held & ~excused
+    habs = np.abs(tr.h)
+    pos, rot = slice(0, 3), slice(3, 6)
+    joint_names = sorted(
+        {
+            robot.joint_names[j]
+            for j in np.flatnonzero(at_limit_mask(robot, tr.theta)[held].any(axis=0))
+        }
+    )
+    pr, pl = hand_positions(robot, tr.theta)
+    mid = 0.5 * (pr + pl)
+    after = tr.t >= cfg.t_off + 2.0
+    # the tangent space: rank J at the snapshot; velocities away from limits lie in null(J)
+    J = ctrl.constraint.with_params(ctrl.constraint_params).jacobian(tr.theta[i_on])
+    sv_J = np.linalg.svd(J, compute_uv=False)
+    w_own, w_op, rel_v = tangent_work(ctrl, tr, free, cfg.dt)
+    n_held = max(int(held.sum()), 1)
+
+    def peak(mask, rows=slice(None)):
+        return float(habs[mask][:, rows].max()) if mask.any() else None
+
+    # after the release: growth of the distance between the hands (rotation-invariant: a
+    # rigidly held object that turns changes the world-frame difference, not the distance)
+    rel_change = intended = None
+    if after.any():
+        dist = np.linalg.norm(pl - pr, axis=1)
+        rel_change = float(np.mean(dist[after]) - dist[i_on])
+        if op is not None:
+            want = np.linalg.norm(intended_separation(op, tr.t[after]), axis=1)
+            want0 = float(np.linalg.norm(intended_separation(op, tr.t[i_on : i_on + 1])[0]))
+            intended = float(np.mean(want) - want0)
+    recov_rel = max((e / max(sc, cfg.h_tol) for *_, e, sc in windows), default=0.0)
+    metrics = {
+        "held_window_s": [cfg.t_on, cfg.t_off],
+        "max_abs_h_away_from_limits": peak(free),
+        "max_abs_h_position_away_from_limits_m": peak(free, pos),
+        "max_abs_h_orientation_away_from_limits_rad": peak(free, rot),
+        "rms_h_away_from_limits": float(np.sqrt(np.mean(habs[free] ** 2))) if free.any() else None,
+        "max_abs_h_with_limit_contact": peak(lim) or 0.0,
+        "rms_h_with_limit_contact": float(np.sqrt(np.mean(habs[lim] ** 2))) if lim.any() else 0.0,
+        "max_abs_h_while_recovering": peak(recovering) or 0.0,
+        "max_abs_h_whole_window": float(habs[held].max()),
+        "limit_contacts_s": [[float(tr.t[a]), float(tr.t[b - 1])] for a, b in contacts],
+        "limit_contact_joints": _contact_joints(robot, tr.theta, contacts),
+        "joints_at_limit": joint_names,
+        "recovery_windows_s": [
+            [float(tr.t[a]), float(tr.t[min(b, len(tr.t) - 1)])] for a, b, *_ in windows
+        ],
+        "recovery_max_error_vs_closed_form": max((e for *_, e, _ in windows), default=0.0),
+        "recovery_max_relative_error_vs_closed_form": recov_rel,
+        "fraction_of_window_excused": float(excused[held].mean()),
+        "fraction_of_window_at_limits": float(lim[held].sum() / n_held),
+        "fraction_of_window_recovering": float(recovering[held].sum() / n_held),
+        "right_hand_travel_m": path_length(pr[held]),
+        "left_hand_travel_m": path_length(pl[held]),
+        "object_travel_m": path_length(mid[held]),
+        "object_max_displacement_m": float(np.max(np.linalg.norm(mid[held] - mid[i_on], axis=1))),
+        "tangent_space_dimension": int(14 - np.sum(sv_J > 1e-9 * sv_J[0])),
+        "max_relative_transversal_velocity_away_from_limits": rel_v,
+        "hand_distance_growth_after_release_m": rel_change,
+        "intended_hand_distance_growth_after_release_m": intended,
+        "correction_work_held_window_J": correction_work(_slice(tr, held), cfg.dt),
+        "operator_tangent_work_J": w_op,
+        "tangent_work_dynamic_J": w_own if ctrl.inverse == "dynamic" else None,
+        "tangent_work_moore_penrose_J": w_own if ctrl.inverse == "moore-penrose" else None,
+        "max_abs_h_other_inverse_away_from_limits": None,
+        "transversal_operator_force_rms": float(
+            np.sqrt(np.mean(np.sum(tr.transversal_force[held] ** 2, axis=1)))
+        ),
+    }
+    if mp is not None:
+        lim_mp = at_limit_mask(robot, mp.theta).any(axis=1)
+        # after the switch transient (2 s, or 40 % of a shorter window)
+        settled = mp.t > cfg.t_on + min(2.0, 0.4 * (cfg.t_off - cfg.t_on))
+        w_other, w_op_other, _ = tangent_work(mp_ctrl, mp, ~lim_mp & settled, cfg.dt)
+        key = (
+            "tangent_work_moore_penrose_J"
+            if mp_ctrl.inverse == "moore-penrose"
+            else "tangent_work_dynamic_J"
+        )
+        metrics[key] = w_other
+        metrics["operator_tangent_work_other_inverse_J"] = w_op_other
+        away = ~lim_mp & settled
+        metrics["max_abs_h_other_inverse_away_from_limits"] = (
+            float(np.abs(mp.h[away]).max()) if away.any() else None
+        )
+    return metrics
+
+
+def _slice(tr: Trace, mask: np.ndarray) -> Trace:
+    keys = [k for k in Trace.__dataclass_fields__ if not k.startswith("final_")]
+    return Trace(**{k: getattr(tr, k)[mask] for k in keys})

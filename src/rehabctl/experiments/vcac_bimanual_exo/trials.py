@@ -1,0 +1,106 @@
+"""The vcac-bimanual exoskeleton trials: the 14-joint exoskeleton in the loop, and the two inverses compared on it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from ...safety import SafetyConfig, SafetyFilter
+from ...sim.exo import ExoGains, Exoskeleton
+from ...sim.virtual import TraceRecorder
+from ..vcac_bimanual import (
+    BimanualConfig,
+    analyse,
+    build,
+    run_virtual,
+)
+from .config import safety_config
+
+
+def exo_trial(
+    cfg: BimanualConfig,
+    robot,
+    con,
+    ctrl,
+    op,
+    safety: SafetyConfig | None = None,
+    *,
+    use_safety: bool = True,
+    progress: Callable[[str], None] | None = None,
+):
+    """The loop; returns (trace, log, snapshot, exo). ``log["safety"]`` is the filter's
+    :meth:`EventLog.summary` (None with ``use_safety=False``, the pass-through reference)."""
+    exo = Exoskeleton(robot, ExoGains(), seed=cfg.seed + 1)
+    opk = op.kernel()
+    steps = round(cfg.duration / cfg.dt)
+    noise = op.noise_sequence(steps, cfg.dt, cfg.seed)
+    n = robot.n
+    rec = TraceRecorder(steps, cfg.dt, n, 6, extra={"q": n, "tau_true": n, "tau_meas": n})
+    exo.reset(robot.home)
+    filt = None
+    if use_safety:
+        filt = SafetyFilter(safety or safety_config(cfg, robot))
+        filt.reset(robot.home)
+    theta, dtheta = np.array(robot.home, dtype=float), np.zeros(n)
+    snapshot = con.params
+    ctrl.strength = 0.0
+    i_on, i_off = round(cfg.t_on / cfg.dt), round(cfg.t_off / cfg.dt)
+    out = (np.zeros(n), np.zeros(n))
+    wr, wl = opk.outputs["right"], opk.outputs["left"]  # rewritten by each call
+    step_info = ctrl.kernel("step").outputs["info"]  # (masked rows, saturated, at bound)
+    for i in range(steps):
+        if i == i_on:
+            snapshot = con.snapshot(theta)
+            ctrl.set_constraint_params(snapshot)
+            ctrl.strength = 1.0
+            if progress:
+                progress("free motion")
+        elif i == i_off:
+            ctrl.strength = 0.0
+            if progress:
+                progress("object held (γ = 1)")
+        q, dq = exo.q, exo.dq
+        opk.call(i * cfg.dt, q, dq, noise[i])
+        tau_meas = exo.fused_torque()
+        tau = tau_meas if filt is None else filt.guard(tau_meas, float(i), q, dq)
+        terms = ctrl.evaluate(theta, dtheta, tau)
+        rec.record(
+            i,
+            ctrl.strength,
+            theta,
+            dtheta,
+            tau,
+            terms,
+            q=q,
+            tau_true=opk.outputs["tau"],
+            tau_meas=tau_meas,
+        )
+        theta, dtheta = ctrl.step(theta, dtheta, tau, cfg.dt, out=out)
+        if filt is not None:
+            theta, dtheta = filt.limit(theta, dtheta)
+        rec.mark_bound(i, step_info[2])
+        exo.apply(exo.track(theta, dtheta), wr, wl)
+    tr = rec.trace(theta, dtheta)
+    log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
+    log["safety"] = filt.events.summary() if filt is not None else None
+    log["safety_events"] = list(filt.events.events) if filt is not None else None
+    return tr, log, snapshot, exo
+
+
+def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
+    """Work of the constraint forces along Ω, dynamic vs Moore–Penrose inverse, on the
+    virtual-only run of the same task (a property of the law, not of the exoskeleton)."""
+    _, con_v, ctrl_v, op_v = build(replace(cfg, inverse="dynamic", robot=False))
+    _, _, ctrl_mp, _ = build(replace(cfg, inverse="moore-penrose", robot=False))
+    tr, _, mp = run_virtual(cfg, robot, ctrl_v, con_v, op_v, inverse_ctrl=ctrl_mp)
+    m = analyse(cfg, robot, ctrl_v, tr, mp, ctrl_mp, op_v)
+    if progress:
+        progress("inverse comparison (virtual)")
+    return {
+        "tangent_work_dynamic_J": m["tangent_work_dynamic_J"],
+        "tangent_work_moore_penrose_J": m["tangent_work_moore_penrose_J"],
+        "operator_tangent_work_other_inverse_J": m.get("operator_tangent_work_other_inverse_J"),
+        "inverse_comparison_mode": "virtual-only run of the same task and seed",
+    }

@@ -1,0 +1,295 @@
+"""The vcac-ellipse claims: paper 000's statements on the ellipse, checked on the trials' metrics, per seed and over seeds."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+from dataclasses import replace
+
+from ...engine import Executor
+from ...sim.virtual import Trace
+from ..results import (
+    Claim,
+    ClaimOverSeeds,
+    ClaimSpec,
+    Source,
+    over_seeds,
+    settle,
+)
+from ..seeds import run_seeds
+from .config import EllipseConfig
+from .measures import RESTORING_BAND, RESTORING_CELL, RESTORING_MIN_SAMPLES, analyse
+from .trials import virtual_trials
+
+
+def seed_study(
+    cfg: EllipseConfig,
+    main_claims: list[Claim],
+    progress=None,
+    task=None,
+    executor: Executor | None = None,
+    checkpoint: str | os.PathLike | None = None,
+) -> tuple[dict[str, ClaimOverSeeds], str]:
+    """The claims on seeds cfg.seed, …, cfg.seed + cfg.seeds − 1 (the main run's claims are
+    reused for cfg.seed); the other seeds run ``task(cfg, seed)`` (default
+    :func:`seed_claims`, virtual) as tasks on ``executor`` (default: ``cfg.workers`` local
+    processes), keyed ``seed-<s>`` (virtual) or ``seed_robot-<s>``, ticking ``progress`` once
+    per seed."""
+    seeds = list(range(cfg.seed, cfg.seed + max(cfg.seeds, 1)))
+    mode = "robot" if cfg.robot else "virtual"
+    per = run_seeds(
+        task or seed_claims,
+        cfg,
+        seeds[1:],
+        cfg.workers,
+        executor,
+        progress=progress,
+        checkpoint=checkpoint,
+        key="seed_robot" if cfg.robot else "seed",
+        label=" (robot)" if cfg.robot else "",
+    )
+    per[cfg.seed] = main_claims
+    note = (
+        f"every claim on {len(seeds)} operator-noise seeds ({seeds[0]}–{seeds[-1]}), "
+        f"{'UR10 in the loop' if cfg.robot else 'virtual (perfect tracking)'}, each seed all "
+        f"{len(cfg.gammas)} γ trials of {cfg.duration:g} s."
+    )
+    return over_seeds(per, mode, [c.key for c in main_claims]), note
+
+
+def evaluate(cfg: EllipseConfig, traces: dict[float, Trace]) -> tuple[dict, list[Claim]]:
+    """(metrics, claims) of given virtual trials — apart from running them, so the claims can
+    be evaluated on any trial data (the tests feed trials of deliberately broken controllers)."""
+    metrics = analyse(cfg, traces)
+    return metrics, claims(metrics, cfg)
+
+
+#: γ = 1: bound on the exact distance to Ω from ``converged`` on [m]. The linear error system
+#: (ωₙ = 5 rad/s, ζ = 1) predicts (1 + ωₙt)e^{−ωₙt}·0.78 < 1e-8 of h₁ (< 1e-9 m) from t = 5 s and
+#: the RK4 law-in-the-loop step keeps h to ~1e-11: 1 µm is 1000× above both and far below any
+#: physical effect (the robot's tracking error is millimetres).
+ON_CONSTRAINT_M = 1e-6
+
+
+#: robot in the loop, γ = 1: bound on the grip point's exact distance to Ω [m] — a tenth of the
+#: 50 mm between the constraint and the target ellipses and below the γ = 0.7 trial's RMS
+#: deviation (≈ 9 mm), so it separates "on the path" from "pulled towards the target".
+ROBOT_ON_CONSTRAINT_M = 5e-3
+
+
+#: each step up in γ must change the RMS deviation / the transversal force by ≥ 10 %
+ORDER_MARGIN = 0.10
+
+
+#: γ = 0 follows the target: RMS distance to the target ≤ this fraction of that to Ω
+FOLLOW_RATIO = 0.5
+
+
+def _ordered(values: list[float], decreasing: bool) -> tuple[bool, float | None]:
+    """Strict order with :data:`ORDER_MARGIN`; returns (holds, worst successive ratio)."""
+    ratios = [b / a if a > 0 else math.inf for a, b in itertools.pairwise(values)]
+    if not ratios:
+        return False, None
+    if decreasing:
+        worst = max(ratios)
+        return worst <= 1.0 - ORDER_MARGIN, worst
+    worst = min(ratios)
+    return worst >= 1.0 + ORDER_MARGIN, worst
+
+
+#: the experiment's claims, declared up front: every report lists each of them, evaluated or
+#: "not evaluated (why)" (e.g. no γ = 1 trial in the configuration)
+CLAIMS = (
+    ClaimSpec(
+        "gamma1_on_constraint",
+        Source.paper("000", "§IV-A, Fig. 4 (right)"),
+        "γ = 1 keeps the state on the constraint whatever the operator does",
+        "m",
+        f"≤ {ON_CONSTRAINT_M:g} m",
+    ),
+    ClaimSpec(
+        "deviation_decreases",
+        Source.paper("000", "§IV-A, Fig. 5"),
+        "the RMS (exact) distance to the constraint decreases as γ grows",
+        "",
+        f"largest ratio of successive RMS distances ≤ {1 - ORDER_MARGIN:g}",
+    ),
+    ClaimSpec(
+        "operator_force_grows",
+        Source.paper("000", "§IV-A, Fig. 5 caption"),
+        "the operator's mean transversal force grows with γ for the same intent",
+        "",
+        f"smallest ratio of successive forces ≥ {1 + ORDER_MARGIN:g}",
+    ),
+    ClaimSpec(
+        "restoring_state_function",
+        Source.paper("000", "§IV-A, Fig. 5 (restoring forces independent of γ > 0)"),
+        "the restoring force depends on the state only, not on γ",
+        "",
+        f"{RESTORING_BAND[0]:g} ≤ median ratio ≤ {RESTORING_BAND[1]:g}",
+    ),
+    ClaimSpec(
+        "gamma0_follows_target",
+        Source.paper("000", "§IV-A, Fig. 5 (γ = 0)"),
+        "γ = 0: the operator follows the target ellipse",
+        "",
+        f"≤ {FOLLOW_RATIO:g}",
+    ),
+    ClaimSpec(
+        "gamma0_u_equals_tau",
+        Source.own("eq. (12) at γ = 0 (identity of the law)"),
+        "γ = 0 leaves the operator's force unchanged, u = τ",
+        "N",
+        "= 0",
+    ),
+)
+
+
+def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
+    """The claims of paper 000 §IV-A (Fig. 4–5) and our own checks, from :func:`analyse`:
+    one per entry of :data:`CLAIMS`, "not evaluated (why)" where the trials it needs are
+    missing."""
+    per = metrics["per_gamma"]
+    gs = [g for g in (f"{g:g}" for g in sorted(cfg.gammas)) if g in per]
+    spec = {s.key: s for s in CLAIMS}
+    out = []
+    if "1" not in per:
+        out.append(spec["gamma1_on_constraint"].not_evaluated("no γ = 1 trial"))
+    elif per["1"]["max_distance_converged_m"] is None:
+        out.append(
+            spec["gamma1_on_constraint"].not_evaluated(
+                f"the γ = 1 trial ({cfg.duration:g} s) ends before t = {cfg.converged:g} s, "
+                "where the claim starts"
+            )
+        )
+    else:
+        v = per["1"]["max_distance_converged_m"]
+        out.append(
+            Claim(
+                "gamma1_on_constraint",
+                "γ = 1 keeps the state on the constraint whatever the operator does: exact "
+                f"distance to Ω ≤ {ON_CONSTRAINT_M * 1e6:g} µm from t = {cfg.converged:g} s",
+                v <= ON_CONSTRAINT_M,
+                f"max distance {v * 1e3:.2e} mm (max |h| = {per['1']['max_abs_h_converged']:.1e})",
+                Source.paper("000", "§IV-A, Fig. 4 (right)"),
+                v,
+                "m",
+                f"≤ {ON_CONSTRAINT_M:g} m",
+            )
+        )
+    few = f"{len(gs)} γ trial(s): an order needs two or more"
+    dev = [per[g]["rms_deviation_m"] for g in gs]
+    ok, worst = _ordered(dev, decreasing=True)
+    out.append(
+        Claim(
+            "deviation_decreases",
+            "the RMS (exact) distance to the constraint decreases as γ grows, by ≥ "
+            f"{ORDER_MARGIN:.0%} per step",
+            ok,
+            ", ".join(f"γ={g}: {d * 1e3:.3g} mm" for g, d in zip(gs, dev, strict=True)),
+            Source.paper("000", "§IV-A, Fig. 5"),
+            worst,
+            "",
+            f"largest ratio of successive RMS distances ≤ {1 - ORDER_MARGIN:g}",
+            "" if len(gs) >= 2 else few,
+        )
+    )
+    f = [per[g]["mean_transversal_operator_force_N"] for g in gs]
+    ok, worst = _ordered(f, decreasing=False)
+    out.append(
+        Claim(
+            "operator_force_grows",
+            "the operator's mean transversal force grows with γ for the same intent, by ≥ "
+            f"{ORDER_MARGIN:.0%} per step",
+            ok,
+            ", ".join(f"γ={g}: {x:.2f} N" for g, x in zip(gs, f, strict=True)),
+            Source.paper("000", "§IV-A, Fig. 5 caption"),
+            worst,
+            "",
+            f"smallest ratio of successive forces ≥ {1 + ORDER_MARGIN:g}",
+            "" if len(gs) >= 2 else few,
+        )
+    )
+    comp = metrics.get("restoring_comparison")
+    if comp is None:
+        out.append(
+            spec["restoring_state_function"].not_evaluated(
+                "fewer than two partially constrained trials (0 < γ < 1) to compare"
+            )
+        )
+    elif comp["median_ratio"] is None:
+        ga, gb = comp["gammas"]
+        out.append(
+            spec["restoring_state_function"].not_evaluated(
+                f"no cell of the transversal state visited by both the γ = {ga:g} and the "
+                f"γ = {gb:g} trial with ≥ {RESTORING_MIN_SAMPLES} samples"
+            )
+        )
+    else:
+        r = comp["median_ratio"]
+        lo, hi = RESTORING_BAND
+        ga, gb = comp["gammas"]
+        out.append(
+            Claim(
+                "restoring_state_function",
+                "the restoring force depends on the state only, not on γ: at equal transversal "
+                f"state (h₁, ḣ₁) the γ = {ga:g} and γ = {gb:g} trials' restoring forces agree "
+                f"(median ratio in [{lo:g}, {hi:g}]; a field scaled by γ would give "
+                f"{ga / gb:.2f})",
+                lo <= r <= hi,
+                f"median ratio {r:.3f} (10–90 %: {comp['ratio_p10']:.2f}–"
+                f"{comp['ratio_p90']:.2f}) over {comp['cells_compared']} cells of "
+                f"{RESTORING_CELL:g} × {RESTORING_CELL:g} s⁻¹; the plain trial means differ "
+                f"({comp['mean_restoring_a_N']:.2f} N vs {comp['mean_restoring_b_N']:.2f} N) "
+                "because the softer trial strays further from Ω",
+                Source.paper("000", "§IV-A, Fig. 5 (restoring forces independent of γ > 0)"),
+                r,
+                "",
+                f"{lo:g} ≤ median ratio ≤ {hi:g}",
+            )
+        )
+    if "0" not in per:
+        out.append(spec["gamma0_follows_target"].not_evaluated("no γ = 0 trial"))
+        out.append(spec["gamma0_u_equals_tau"].not_evaluated("no γ = 0 trial"))
+        return settle(CLAIMS, out)
+    p0 = per["0"]
+    ratio = p0["rms_distance_to_target_m"] / max(p0["rms_deviation_m"], 1e-300)
+    out.append(
+        Claim(
+            "gamma0_follows_target",
+            "γ = 0: the operator follows the target: RMS distance to the target ellipse ≤ "
+            f"{FOLLOW_RATIO:g} × the RMS distance to the constraint",
+            ratio <= FOLLOW_RATIO,
+            f"RMS distance to the target {p0['rms_distance_to_target_m'] * 1e3:.2f} mm, to "
+            f"the constraint {p0['rms_deviation_m'] * 1e3:.1f} mm",
+            Source.paper("000", "§IV-A, Fig. 5 (γ = 0)"),
+            ratio,
+            "",
+            f"≤ {FOLLOW_RATIO:g}",
+        )
+    )
+    c0 = p0.get("max_correction_gamma0_N")
+    out.append(
+        Claim(
+            "gamma0_u_equals_tau",
+            "γ = 0 leaves the operator's force unchanged, u = τ (Objective 1; true by "
+            "construction, sgn 0 = 0, kept as a regression check)",
+            c0 == 0.0,
+            f"max ‖u − τ‖ at γ = 0: {c0:.1e} N",
+            Source.own("eq. (12) at γ = 0 (identity of the law)"),
+            c0,
+            "N",
+            "= 0",
+        )
+        if c0 is not None
+        else spec["gamma0_u_equals_tau"].not_evaluated("the γ = 0 trial logged no u − τ")
+    )
+    return settle(CLAIMS, out)
+
+
+def seed_claims(cfg: EllipseConfig, seed: int) -> list[Claim]:
+    """The claims of one seed on the virtual trials — a top-level function of (configuration,
+    seed), so that seeds can run in worker processes (:func:`~.seeds.run_seeds`)."""
+    cfg = replace(cfg, seed=seed, robot=False)
+    return evaluate(cfg, virtual_trials(cfg))[1]

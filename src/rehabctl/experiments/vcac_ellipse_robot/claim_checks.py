@@ -1,0 +1,126 @@
+"""The vcac-ellipse robot claims: the virtual claims on the robot's trials, the robot's own claims and the safety check."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from ..results import Claim, ClaimSpec, Source, settle
+from ..vcac_ellipse import (
+    CLAIMS,
+    ROBOT_ON_CONSTRAINT_M,
+    EllipseConfig,
+    claims,
+)
+from .config import safety_config
+from .measures import interventions, robot_metrics
+from .trials import robot_trials
+
+
+def safety_claim(subject: str, summaries: dict[str, dict], suffix: str) -> Claim:
+    """The claim that nominal trials need no safety intervention.
+
+    Args:
+        subject: the claim's subject with its verb ("nominal trials need").
+        summaries: label → :meth:`EventLog.summary`; the evidence lists each as
+            "<label>N events (KIND ×c, …)", joined by "; ".
+        suffix: appended to the evidence.
+    """
+    fired = {label: interventions(s) for label, s in summaries.items()}
+
+    def events(label: str) -> str:
+        kinds = ", ".join(f"{n} ×{c}" for n, c in fired[label].items())
+        return f"{label}{summaries[label]['events']} events" + (f" ({kinds})" if kinds else "")
+
+    n = sum(sum(f.values()) for f in fired.values())
+    return Claim(
+        "no_safety_intervention",
+        f"{subject} no safety intervention (the filter's limits lie above the task's "
+        "envelope; every event of an intervention kind would be counted)",
+        not any(fired.values()),
+        "; ".join(events(label) for label in summaries) + suffix,
+        Source.own("the safety layer in the loop (docs: Safety layer)"),
+        n,
+        "events",
+        "= 0",
+    )
+
+
+#: the robot-in-the-loop experiment's claims: the virtual ones (on the virtual states), the
+#: grip point's claim second, the safety check last
+CLAIMS_ROBOT = (
+    CLAIMS[0],
+    ClaimSpec(
+        "robot_on_constraint",
+        Source.paper("000", "§IV-A, Fig. 5 (γ = 1, the manipulator's trajectory)"),
+        "γ = 1: the robot's grip point stays on the ellipse despite the operator's forces",
+        "m",
+        f"≤ {ROBOT_ON_CONSTRAINT_M:g} m",
+    ),
+    *CLAIMS[1:],
+    ClaimSpec(
+        "no_safety_intervention",
+        Source.own("the safety layer in the loop (docs: Safety layer)"),
+        "nominal trials need no safety intervention",
+        "events",
+        "= 0",
+    ),
+)
+
+
+def robot_claims(cfg: EllipseConfig, metrics: dict, stop_cycles: int | None = None) -> list[Claim]:
+    """The virtual claims on the virtual states, the grip point's claim, the safety check: one
+    per entry of :data:`CLAIMS_ROBOT`."""
+    per = metrics["per_gamma"]
+    out = claims(metrics, cfg)
+    spec = {s.key: s for s in CLAIMS_ROBOT}
+    if "1" not in per:
+        out.append(spec["robot_on_constraint"].not_evaluated("no γ = 1 trial"))
+    elif per["1"]["ee_deviation_max_converged_m"] is None:
+        out.append(
+            spec["robot_on_constraint"].not_evaluated(
+                f"the γ = 1 trial ({cfg.duration:g} s) ends before t = {cfg.converged:g} s, "
+                "where the claim starts"
+            )
+        )
+    else:
+        p1 = per["1"]
+        v = p1["ee_deviation_max_converged_m"]
+        out.append(
+            Claim(
+                "robot_on_constraint",
+                "γ = 1: the robot's grip point stays on the ellipse despite the operator's "
+                f"forces: exact distance ≤ {ROBOT_ON_CONSTRAINT_M * 1e3:g} mm from t = "
+                f"{cfg.converged:g} s (a tenth of the 50 mm between the two ellipses)",
+                v <= ROBOT_ON_CONSTRAINT_M,
+                f"max distance {v * 1e3:.3f} mm; the arm's tracking error of the virtual point "
+                f"≤ {p1['tracking_error_max_converged_m'] * 1e3:.3f} mm",
+                Source.paper("000", "§IV-A, Fig. 5 (γ = 1, the manipulator's trajectory)"),
+                v,
+                "m",
+                f"≤ {ROBOT_ON_CONSTRAINT_M:g} m",
+            )
+        )
+    suffix = " (no soft start" + (f"; stop bound {stop_cycles} cycles)" if stop_cycles else ")")
+    if per:
+        out.append(
+            safety_claim(
+                "nominal trials need", {f"γ = {k}: ": per[k]["safety"] for k in per}, suffix
+            )
+        )
+    else:
+        out.append(spec["no_safety_intervention"].not_evaluated("no trial ran"))
+    return settle(CLAIMS_ROBOT, out)
+
+
+def robot_evaluate(cfg: EllipseConfig, traces, logs, saturated=None):
+    """(metrics, claims) of given robot-in-the-loop trials."""
+    metrics = robot_metrics(cfg, traces, logs, saturated)
+    return metrics, robot_claims(cfg, metrics, safety_config(cfg).stop_cycles)
+
+
+def robot_seed_claims(cfg: EllipseConfig, seed: int) -> list[Claim]:
+    """The claims of one seed with the UR10 in the loop (a top-level function of (configuration,
+    seed), for worker processes)."""
+    cfg = replace(cfg, seed=seed, robot=True)
+    traces, logs, setup = robot_trials(cfg)
+    return robot_evaluate(cfg, traces, logs, setup["torque_saturated_steps"])[1]
