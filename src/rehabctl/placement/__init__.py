@@ -32,8 +32,8 @@ Example::
 
 from .arm import Arm, as_arm
 from .ik import IKOptions, IKSolution, MinkIK, PoseIK, rotation_log
+from .layer_solver import LayerSolver
 from .maps import (
-    LayerSolver,
     PayloadMap,
     WorkspaceGrid,
     audit_unreachable,
