@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from rehabctl.live.bench import CHROMIUM, PANEL_PX, axis_pixels, y_arrow  # noqa: F401
+from rehabctl.live.latency import CHROMIUM, PANEL_PX, axis_pixels, y_arrow  # noqa: F401
 
 VIEWPORT = {"width": 1100, "height": 720}
 
@@ -20,7 +20,7 @@ def free_port() -> int:
 
 def launch(playwright):
     """A headless Chromium with a fresh user-data dir (a persistent context)."""
-    from rehabctl.live.bench import launch as _launch
+    from rehabctl.live.latency import launch as _launch
 
     return _launch(playwright, (VIEWPORT["width"], VIEWPORT["height"]))
 

@@ -7,7 +7,7 @@
 * :mod:`.coupling` — the hand as a spring–damper to the gizmo; :mod:`.tracking` — the robot
   follows the command by Cartesian impedance;
 * :mod:`.app`, :mod:`.scene` — the viser UI; :mod:`.recording` — Parquet + metrics.json;
-* :mod:`.bench` — loop timing and drag-to-display latency with a real browser attached;
+* :mod:`.latency` — loop timing and drag-to-display latency with a real browser attached;
 * ``rehabctl live`` (:mod:`.cli`). How to use it: docs/live.md.
 
 Importing this package imports neither viser (only :mod:`.app` does) nor the simulation: the

@@ -61,6 +61,7 @@ TEACH_RATE = 100  # Hz of the taught samples
 ARROW_M_PER_N = 0.004
 VIEW_DIRECTION = np.array([0.3, -0.6, 0.35])  # from the workspace towards the initial camera
 STOPPED = SAFETY_NAMES.index("stopped")
+FAULT_STATE = 2  # rehabctl.devices.DeviceState.FAULT
 
 
 def _scales(lo: float, hi: float) -> dict:
@@ -85,12 +86,23 @@ class LiveApp:
     """
 
     def __init__(
-        self, loop: LoopProcess, host: str, port: int, out: Path, recorders: tuple = ()
+        self,
+        loop: LoopProcess,
+        host: str,
+        port: int,
+        out: Path,
+        recorders: tuple = (),
+        key: str | None = None,
     ) -> None:
+        from .secret import KEY_PARAM, guarded_server, new_key
+
         self.loop = loop
         self.out = Path(out)
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.url = f"http://{host}:{self.server.get_port()}"
+        #: the run's secret: the page and its websocket answer only requests that carry it
+        self.key = key or new_key()
+        self.server = guarded_server(host, port, self.key, verbose=False)
+        self.base_url = f"http://{host}:{self.server.get_port()}"
+        self.url = f"{self.base_url}/?{KEY_PARAM}={self.key}"
         self.driver: int | None = None
         self.lock = threading.RLock()
         self.messages: list[str] = []
@@ -115,6 +127,7 @@ class LiveApp:
         self.recorder.begin(
             {
                 "robot": loop.robot_name,
+                "device": loop.url,
                 "session": loop.info["describe"],
                 "scheduler": loop.info["scheduler"],
             }
@@ -241,8 +254,10 @@ class LiveApp:
         with gui.add_folder("Run"):
             self.start_btn = gui.add_button("Start", color="green")
             self.stop_btn = gui.add_button("Stop", color="red")
+            self.recover_btn = gui.add_button("Recover", color="orange", visible=False)
             self.start_btn.on_click(lambda e: self._command(e, "start"))
             self.stop_btn.on_click(lambda e: self._command(e, "stop"))
+            self.recover_btn.on_click(lambda e: self._command(e, "recover"))
             self.mode = gui.add_dropdown(
                 "Mode", ("free", "vcac", "teach", "exercise"), initial_value="free"
             )
@@ -287,6 +302,7 @@ class LiveApp:
             aspect=2.5,
             scales=_scales(0.0, 1.0),
         )
+        self.fault_md = gui.add_markdown("")
         self.timing_md = gui.add_markdown("loop timing: —")
         self.events_md = gui.add_markdown("safety events: —")
         self.message_md = gui.add_markdown("")
@@ -752,6 +768,8 @@ class LiveApp:
 
     def _update_status(self, s) -> None:
         safety = SAFETY_NAMES[int(s["safety_mode"][0])]
+        self.fault_md.content = self.fault_text(s)
+        self.recover_btn.visible = int(s["device_state"][0]) == FAULT_STATE
         why = []
         if s["user_stopped"][0]:
             why.append("stop button")
@@ -781,6 +799,22 @@ class LiveApp:
                 f"{t['over_0.2ms']}, > 2 ms: {t['over_2ms']} · missed {t.get('missed', 0)}"
             )
         self.events_md.content = self.events_text(s)
+
+    def fault_text(self, s) -> str:
+        """The page's device line for snapshot ``s``: a fault (controlled stop, the run is
+        aborted, Recover), a recovered one, or nothing."""
+        from ..devices import Fault
+
+        bits = int(s["faults"][0])
+        if int(s["device_state"][0]) == FAULT_STATE:
+            names = "|".join(f.name for f in Fault if f and f & bits) or "FAULT"
+            return (
+                f"**robot fault: {names}** · controlled stop · this run is recorded as "
+                "aborted · press **Recover** (then Start) to go on"
+            )
+        if s["aborted"][0]:
+            return "run aborted by a robot fault (recovered; the recording goes on)"
+        return ""
 
     def events_text(self, s) -> str:
         """The page's safety line for snapshot ``s``: events since the start-up (module doc),
@@ -861,8 +895,11 @@ class LiveApp:
         timing = self.loop.timing()
         bye = self.loop.close()  # controlled stop; the last rows are kept in final_rows
         self.recorder.append(self.loop.final_rows)
+        last = self.loop.final_snapshot or {}
+        aborted = bool((bye or {}).get("aborted")) or bool(last and last["aborted"][0])
         metrics = {
             "timing": timing,
+            "aborted": aborted,
             "loop_exit": bye,
             "lost_rows": self.loop.ring.lost,
             "rows": self.results.rows,

@@ -86,10 +86,65 @@ def _robots() -> tuple[str, ...]:
     return ROBOTS
 
 
+def is_loopback(host: str) -> bool:
+    """Whether every address ``host`` resolves to is a loopback address (127.0.0.0/8, ::1).
+
+    Args:
+        host: a name or an IP address.
+
+    Returns:
+        True for loopback only (an unresolvable name is not loopback).
+    """
+    import ipaddress
+
+    try:
+        infos = socket.getaddrinfo(host, None)
+    except socket.gaierror:
+        return False
+    return bool(infos) and all(ipaddress.ip_address(i[4][0]).is_loopback for i in infos)
+
+
+def _device_option(url: str | None) -> str | None:
+    if url is None:
+        return None
+    from ..errors import ParameterError
+    from .loop import device_url
+
+    try:
+        return device_url(url)
+    except ParameterError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
 def live(
+    device: Annotated[
+        str | None,
+        typer.Option(
+            "--device",
+            help="The robot, a device URL: sim:panda (default), sim:ur10, sim:point or "
+            "franka://HOST (a Franka through libfranka; franka-sim on 127.0.0.1).",
+            callback=_device_option,
+        ),
+    ] = None,
     robot: Annotated[
-        str, typer.Option(help="panda, ur10 or point.", callback=check.one_of(_robots, "robot"))
-    ] = "panda",
+        str | None,
+        typer.Option(
+            help="Alias: --robot NAME is --device sim:NAME (panda, ur10 or point).",
+            callback=check.one_of(_robots, "robot"),
+        ),
+    ] = None,
+    hand: Annotated[
+        str,
+        typer.Option(
+            help="On a robot, where the handle's wrench comes from: simulated (the simulated "
+            "hand, for franka-sim), estimate (the robot's estimated external wrench) or "
+            "sensor (an ATI Net F/T sensor, --sensor). sim: devices have the simulated hand.",
+            callback=check.one_of(("simulated", "estimate", "sensor"), "hand"),
+        ),
+    ] = "simulated",
+    sensor: Annotated[
+        str | None, typer.Option(help="The F/T sensor's address (with --hand sensor).")
+    ] = None,
     host: Annotated[
         str, typer.Option(help="Address to serve on (keep 127.0.0.1 unless you mean it).")
     ] = "127.0.0.1",
@@ -125,24 +180,42 @@ def live(
         ),
     ] = None,
 ) -> None:
-    """A simulated rehabilitation robot in the browser: drag the handle, teach a path, exercise.
+    """A rehabilitation robot in the browser: drag the handle, teach a path, exercise.
 
-    Prints the URL; Ctrl-C brings the robot to a controlled stop, closes the recordings
+    Prints the URL, with this run's secret key (the page refuses requests without it);
+    Ctrl-C brings the robot to a controlled stop, closes the recordings
     (series/live.parquet, metrics.json) and exits.
     """
     # the option values are checked while the command line is parsed (cli_checks callbacks)
+    if device is not None and robot is not None and device != f"sim:{robot}":
+        raise typer.BadParameter(f"'--robot' {robot} contradicts '--device' {device}")
+    url = device or f"sim:{robot or 'panda'}"
+    robot = url[4:] if url.startswith("sim:") else "franka"
+    if url.startswith("sim:") and hand != "simulated":
+        raise typer.BadParameter(f"'--hand' {hand}: a sim: device has the simulated hand only")
+    if hand == "sensor" and not sensor:
+        raise typer.BadParameter("'--sensor' is needed with '--hand sensor'")
     if bench is not None:
-        from .bench import run as run_bench
-        from .bench import summary
+        from .latency import run as run_bench
+        from .latency import summary
 
         typer.echo(
             f"benchmark: 10 drags, then {bench:g} s of loop timing with a browser attached "
             "(and the platform floor beside it)…"
         )
+        if not url.startswith("sim:"):
+            raise typer.BadParameter("'--bench' runs on sim: devices (rehabctl bench --device)")
         res = run_bench(robot, bench, out=out)
         typer.echo(summary(res))
         return
     check_port(host, port)
+    if not is_loopback(host):
+        typer.echo(
+            f"warning: serving on {host}, not a loopback address: anyone who reaches this "
+            "port and has the key can drive the robot; prefer 127.0.0.1 with an SSH tunnel "
+            "or TLS behind a reverse proxy (docs/live.md)",
+            err=True,
+        )
     from .app import LiveApp, default_out
     from .loop import LoopProcess
 
@@ -159,8 +232,14 @@ def live(
             recorders = (SessionsRecorder(db, patient),)
         except RehabctlError as exc:
             raise typer.BadParameter(f"'--db': {exc}") from exc
-    typer.echo(f"starting the {robot} loop (building kernels on first use)…")
-    loop = LoopProcess(robot, realtime=realtime)
+    typer.echo(f"starting the {url} loop (building kernels on first use)…")
+    from ..errors import RehabctlError
+
+    try:
+        loop = LoopProcess(url, realtime=realtime, hand=hand, sensor=sensor)
+    except RehabctlError as exc:
+        typer.echo(f"rehabctl live: {exc}", err=True)
+        raise typer.Exit(2) from None
     app = LiveApp(loop, host, port, out or default_out(robot), recorders)
     try:
         url = served_url(app, host, port)

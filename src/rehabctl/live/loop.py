@@ -132,7 +132,13 @@ def open_live_device(url: str, hand: str = "simulated", sensor: str | None = Non
 
 # ----------------------------------------------------------------------------- loop process
 def run_loop(
-    device: str, names: Names, conn, realtime: bool, cfg: LiveConfig, hand: str = "simulated"
+    device: str,
+    names: Names,
+    conn,
+    realtime: bool,
+    cfg: LiveConfig,
+    hand: str = "simulated",
+    sensor: str | None = None,
 ) -> None:
     """The loop process's main function (module doc).
 
@@ -143,12 +149,13 @@ def run_loop(
         realtime: ask for SCHED_FIFO.
         cfg: fixed choices.
         hand: the wrench source (:func:`open_live_device`).
+        sensor: the F/T sensor's address (``hand="sensor"``).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the UI's: it sends "shutdown"
     from .scheduler import DeadlineScheduler, RobotClock
 
     try:
-        dev, h = open_live_device(device, hand)
+        dev, h = open_live_device(device, hand, sensor)
         lc = LiveController(dev, cfg, hand=h, start=False)
     except Exception as exc:  # report, do not hang the UI
         conn.send(("failed", f"{type(exc).__name__}: {exc}"))
@@ -204,6 +211,7 @@ class LoopProcess:
         realtime: ask for SCHED_FIFO in the loop process.
         cfg: fixed choices.
         hand: the wrench source on a robot (:func:`open_live_device`).
+        sensor: the F/T sensor's address (``hand="sensor"``).
     """
 
     def __init__(
@@ -212,6 +220,7 @@ class LoopProcess:
         realtime: bool = True,
         cfg: LiveConfig | None = None,
         hand: str = "simulated",
+        sensor: str | None = None,
     ) -> None:
         from ..devices import parse_device_url
         from .controller import controller_robot
@@ -246,7 +255,7 @@ class LoopProcess:
         self._conn, child = ctx.Pipe()
         self.process = ctx.Process(
             target=run_loop,
-            args=(self.url, self.names, child, realtime, self.cfg, hand),
+            args=(self.url, self.names, child, realtime, self.cfg, hand, sensor),
             name="rehabctl-live-loop",
             daemon=True,
         )

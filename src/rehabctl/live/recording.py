@@ -250,6 +250,8 @@ class SessionsRecorder:
                     {"live": self.parameters, "timing": metrics.get("timing", {})},
                     measures={"live_per_mode": per_mode, "rows_1khz": int(metrics.get("rows", 0))},
                 )
+                if metrics.get("aborted"):  # a robot fault: kept, marked aborted
+                    rec.end("aborted")
             return None
         finally:
             self.store.close()

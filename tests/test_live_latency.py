@@ -1,10 +1,10 @@
-"""The benchmark's analysis without a browser (rehabctl.live.bench): the cause of a late
+"""The benchmark's analysis without a browser (rehabctl.live.latency): the cause of a late
 period, the tap that collects them, the verdict and the printed summary."""
 
 import numpy as np
 import pytest
 
-from rehabctl.live.bench import CAUSES, OverrunTap, classify, summary, verdict
+from rehabctl.live.latency import CAUSES, OverrunTap, classify, summary, verdict
 from rehabctl.live.loop import RECORD
 
 
