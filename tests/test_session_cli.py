@@ -115,9 +115,20 @@ def test_bad_option_values(db):
         ),
         "'--assistance'",
     )
+    run = ("session", "run", "--patient", "P-001", "--exercise", "ellipse", "--db", db)
     one_line_error(
-        cli("session", "run", "--patient", "P-001", "--exercise", "ellipse", "--robot", "--db", db),
-        "'--robot' needs a fixture exercise",
+        cli(*run, "--robot", "--device", "franka://127.0.0.1", "--franka-sim"),
+        "'--robot' means --device sim:panda",
+    )
+    # session run simulates the patient: never on a real arm
+    one_line_error(cli(*run, "--device", "franka://127.0.0.1"), "add --franka-sim")
+    one_line_error(cli(*run, "--franka-sim"), "'--franka-sim' needs --device franka://HOST")
+    one_line_error(cli(*run, "--device", "sim:ur10"), "a session runs on sim:panda or franka://")
+    one_line_error(cli(*run, "--device", "ftp://x"), "'--device': 'url' must be one of")
+    # an unreachable robot: one line before any session is recorded
+    one_line_error(
+        cli(*run, "--device", "franka://robot.invalid", "--franka-sim"),
+        "franka://robot.invalid: unreachable",
     )
     one_line_error(cli("patient", "add", "Jane Doe", "--db", db), "pseudonymous code")
     one_line_error(cli("session", "report", "77", "--db", db), "unknown session 77")

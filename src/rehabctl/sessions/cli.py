@@ -547,7 +547,14 @@ def _device_url(device: str | None, robot: bool, franka_sim: bool) -> str | None
         if franka_sim:
             raise ParameterError("'--franka-sim' needs --device franka://HOST")
         return None
-    scheme, _ = parse_device_url(url)
+    try:
+        scheme, target = parse_device_url(url)
+    except ParameterError as exc:
+        raise ParameterError(f"'--device': {exc}") from exc
+    if scheme == "sim" and target != "panda":
+        raise ParameterError(
+            f"'--device': a session runs on sim:panda or franka://HOST, got {url!r}"
+        )
     if scheme == "franka" and not franka_sim:
         raise ParameterError(
             f"'--device {url}': session run simulates the patient, whose force the robot would "

@@ -575,20 +575,41 @@ class DeviceRuntime(ExerciseRuntime):
         self._raise_fault(-1)
         return tau.copy()
 
+    def _release(self) -> None:
+        """A Franka after a repetition: hold the arm where it is with the joint impedance for
+        0.5 s (the patient gone, the controller's torques fade under the rate limiter and the arm
+        comes to rest), then end the motion, whose final command (zero) is then continuous; the
+        robot holds the arm while the repetition is stored."""
+        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS
+
+        dev = self.device
+        K, D = np.asarray(HOLD_STIFFNESS), np.asarray(HOLD_DAMPING)
+        r = dev.read()
+        q_h, t0 = r.q.copy(), r.t
+        tau = np.zeros(7)
+        while not dev.faults and r.t - t0 < APPROACH_REST_S:
+            np.subtract(q_h, r.q, out=tau)
+            tau *= K
+            tau -= D * r.dq
+            dev.write(tau)
+            r = dev.read()
+        self._raise_fault(-2)
+        dev.close()
+
     def _raise_fault(self, k: int) -> None:
         dev = self.device
         if not dev.faults:
             return
         info = {
             "device": self.url,
-            "faults": str(dev.faults),
+            "faults": dev.faults.name or str(int(dev.faults)),
             "error": getattr(dev, "last_error", None),
             "cycle": k,
             "t": None if k < 0 else k * DT,
-            "phase": "approach" if k < 0 else "repetition",
+            "phase": {-1: "approach", -2: "release"}.get(k, "repetition"),
         }
         dev.close()
-        where = "the approach" if k < 0 else f"t = {k * DT:.3f} s"
+        where = f"the {info['phase']}" if k < 0 else f"t = {k * DT:.3f} s of the repetition"
         raise DeviceFaulted(
             f"{self.url}: {info['faults']} ({info['error']}) at {where}: controlled stop", info
         )
@@ -682,7 +703,7 @@ class DeviceRuntime(ExerciseRuntime):
         if k < N:
             self._raise_fault(k)
         if self.franka:
-            dev.close()  # end the motion: the robot holds the arm while we store
+            self._release()
         return self._series(plan, rec, S, fixture)
 
     def _device_report(self, t_dev: NDArray) -> dict:

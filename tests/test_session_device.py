@@ -1,0 +1,225 @@
+"""``rehabctl session run --device``: exercises through libfranka (franka-sim, started here on
+loopback with communication constraints and motion limits enforced) against the same exercise
+on ``sim:panda``, and device faults that abort a session.
+
+* A fixture exercise (the figure-eight, 3 repetitions, 41.8 s of the robot's time) and a VCAC
+  exercise (an ellipse in the Panda's workspace, 3 repetitions, 31.6 s) with the same virtual
+  patient (the same code: the same seed, plans and learning) on both devices. Each recorded
+  repetition's measures agree with the sim:panda one within :data:`TOLERANCE` (the reasons are
+  given there and in docs/sessions.md, "On a robot").
+* Faults: a 5 N·m torque step added on joint 7 after the safety layer (libfranka's rate limiter
+  lets it rise 1 N·m per cycle; held, the robot's joint-velocity reflex ends the motion), and
+  franka-sim killed mid-repetition (libfranka's 1 s timeout). Each ends in a controlled stop:
+  exit code 1, the session ``aborted`` with the fault logged, the repetitions committed before
+  it intact (rows and series, SHA-256 checked), ``session check`` clean.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("pylibfranka")
+
+from rehabctl.cli import app
+from rehabctl.devices.franka import FrankaDevice
+from rehabctl.devices.franka_sim import FrankaSim
+from rehabctl.sessions.exercises import BUILTIN, Exercise
+from rehabctl.sessions.store import SessionRecorder, SessionStore
+
+pytestmark = pytest.mark.slow
+runner = CliRunner()
+
+#: |franka − sim:panda| allowed per measure of a repetition (absolute, in the measure's unit).
+#: Why these differ at all: the two arms are different models (franka-sim's FR3 with the
+#: Menagerie's 0.1 kg·m² armature, 1 N·m·s/rad damping and 0.2 N·m friction per joint, and no
+#: handle mass, against rehabctl's MuJoCo Panda with its handle); the controller's M(q) on the
+#: Franka is libfranka's (no armature), so the impedance realises eq. (15) only approximately;
+#: libfranka's 100 Hz low-pass and rate limiter sit between the controller and the arm; and
+#: franka-sim, on a loaded 2-core machine, steps its physics on its own clock (up to ~1.5 ms of
+#: physics per published 1 ms state, `physics_per_clock`). The patient, its plan and the
+#: proxy (virtual dynamics) are identical on both, so what the proxy decides (completion, the
+#: progress speed, the time in the channel) agrees closely, while what the arm decides
+#: (deviation, smoothness, the speed of the hand) is bounded by a fraction of its own size.
+TOLERANCE = {
+    # the proxy / VCAC point is driven by the same plan: a few samples (10 ms) of 100 Hz
+    "completion_time_s": 0.1,
+    "progress_speed_m_per_s": 0.002,  # 2.5 % of 0.08 m/s
+    # the arm's tracking: RMS deviations of 3–4 mm, the channel δ = 20 mm
+    "rms_deviation_m": 0.0015,
+    "max_deviation_m": 0.003,
+    "time_in_channel": 0.02,
+    # the hand's speed and smoothness (SPARC ≈ −2.6, LDLJ ≈ −20): the arm's dynamics
+    "mean_speed_m_per_s": 0.008,  # 10 % of 0.08 m/s
+    "sparc": 0.4,
+    "ldlj": 1.5,
+    # forces: the patient's work along the path, the share of it
+    "participation": 0.1,
+}
+
+FIXTURE = "figure-eight"
+VCAC = {  # the built-in VCAC ellipse is paper 000's (virtual); this one is in the arm's reach
+    **BUILTIN["ellipse"].to_dict(),
+    "name": "ellipse-arm",
+    "path": {"ellipse": {"center": [0.45, 0.0], "semi_axes": [0.10, 0.12], "height": 0.3}},
+}
+SMALL = {  # a short fixture exercise for the fault tests (0.31 m, 6.1 s a repetition)
+    **BUILTIN["figure-eight"].to_dict(),
+    "name": "small-circle",
+    "path": {"ellipse": {"center": [0.45, 0.0], "semi_axes": [0.05, 0.05], "height": 0.3}},
+}
+
+
+def cli(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def franka_sim():
+    """One franka-sim for the module (the FCI port 1337 is fixed: one robot per host)."""
+    sim = FrankaSim(enforce_comm_constraints=True, enforce_motion_limits=True).start()
+    yield sim
+    sim.stop()
+
+
+@pytest.fixture
+def sim(franka_sim):
+    if not franka_sim.alive():
+        franka_sim.start()
+    return franka_sim
+
+
+def new_db(path) -> str:
+    url = f"sqlite:///{path}"
+    assert cli("db", "init", url).exit_code == 0
+    assert cli("patient", "add", "P-7", "--side", "right", "--db", url).exit_code == 0
+    with SessionStore.open(url) as st:
+        st.add_exercise(Exercise.from_dict(VCAC))
+        st.add_exercise(Exercise.from_dict(SMALL))
+    return url
+
+
+def run(url: str, exercise: str, device: str, reps: int):
+    args = ["session", "run", "--patient", "P-7", "--exercise", exercise, "--repetitions", reps]
+    args += ["--assistance", "fixed", "--device", device, "--db", url]
+    return cli(*args, *(["--franka-sim"] if device.startswith("franka") else []))
+
+
+def measures(url: str) -> tuple[list[dict], list[dict]]:
+    with SessionStore.open(url) as st:
+        (s,) = st.sessions()
+        assert s.status == "complete"
+        reps = st.repetitions(s.id)
+        return [r.measures for r in reps], [r.params for r in reps]
+
+
+def compare(tmp_path, sim, exercise: str, reps: int) -> None:
+    a, b = new_db(tmp_path / "panda.db"), new_db(tmp_path / "franka.db")
+    r = run(a, exercise, "sim:panda", reps)
+    assert r.exit_code == 0, r.output
+    r = run(b, exercise, sim.url, reps)
+    assert r.exit_code == 0, r.output
+    (ma, pa), (mb, pb) = measures(a), measures(b)
+    assert len(ma) == len(mb) == reps
+    robot_time = sum(m["duration_s"] for m in mb)
+    assert robot_time >= 30.0
+    for k, (x, y, p) in enumerate(zip(ma, mb, pb, strict=True)):
+        dev = p["controller"]["device"]
+        print(f"rep {k}: {dev}")
+        assert dev["cycles"] >= 1000 and 0.9 <= dev["mean_success_rate"] <= 1.0
+        assert x["completed"] and y["completed"]
+        for key, tol in TOLERANCE.items():
+            d = abs(x[key] - y[key])
+            print(f"  {key}: sim:panda {x[key]:.5g}  franka {y[key]:.5g}  |Δ| {d:.3g} ≤ {tol}")
+            assert math.isfinite(d) and d <= tol, (k, key, x[key], y[key])
+    # the same patient, learning the same way on both
+    assert [p["patient"]["repetition_seed"] for p in pa] == [
+        p["patient"]["repetition_seed"] for p in pb
+    ]
+
+
+def test_fixture_exercise_franka_matches_sim_panda(tmp_path, sim):
+    compare(tmp_path, sim, FIXTURE, 3)
+
+
+def test_vcac_exercise_franka_matches_sim_panda(tmp_path, sim):
+    compare(tmp_path, sim, VCAC["name"], 3)
+
+
+def aborted_session(url: str, kept: int, fault: str) -> None:
+    with SessionStore.open(url) as st:
+        (s,) = st.sessions()
+        assert s.status == "aborted"
+        reps = st.repetitions(s.id)
+        assert len(reps) == kept
+        for rep in reps:
+            cols = st.load_series(rep, verify=True)  # the committed series, hash checked
+            assert len(cols["t"]) == rep.series_rows and rep.measures["completed"]
+        evs = [e for e in st.events(s.id) if e.kind == "fault"]
+        assert len(evs) == 1 and fault in evs[0].message, [e.message for e in evs]
+    chk = cli("session", "check", "--db", url)
+    assert chk.exit_code == 0, chk.output
+    assert "never ended" not in chk.output
+
+
+def after_first_repetition(monkeypatch) -> dict:
+    """Count the device's cycles from the first repetition's commit on."""
+    seen = {"cycles": 0, "armed": False, "sent": []}
+    add = SessionRecorder.add_repetition
+
+    def add_and_arm(self, *a, **kw):
+        out = add(self, *a, **kw)
+        seen["armed"] = True
+        return out
+
+    monkeypatch.setattr(SessionRecorder, "add_repetition", add_and_arm)
+    return seen
+
+
+def test_torque_step_caught_by_rate_limiter_then_reflex(tmp_path, sim, monkeypatch):
+    """5 N·m added on joint 7 about 1.5 s into the second repetition (after its approach of
+    1.5 s), after the safety layer."""
+    url = new_db(tmp_path / "step.db")
+    write = FrankaDevice.write
+    seen = after_first_repetition(monkeypatch)
+    start = 3000
+
+    def faulty_write(self, tau):
+        seen["cycles"] += seen["armed"]
+        if seen["cycles"] >= start:
+            tau = np.array(tau, dtype=float)
+            tau[6] += 5.0
+        write(self, tau)
+        if seen["cycles"] >= start - 1 and self.state.name == "RUNNING":
+            seen["sent"].append(float(self.sent_torque[6]))
+
+    monkeypatch.setattr(FrankaDevice, "write", faulty_write)
+    r = run(url, SMALL["name"], sim.url, 3)
+    assert r.exit_code == 1, r.output
+    assert "aborted" in r.stderr and "1 repetition kept" in r.stderr
+    steps = np.diff(seen["sent"][:6])
+    assert np.all(steps <= 1.0 + 1e-3) and steps.max() >= 0.5  # the limiter: ≤ 1 N·m a cycle
+    aborted_session(url, 1, "ROBOT_ERROR")
+
+
+def test_simulator_killed_mid_session(tmp_path, sim, monkeypatch):
+    """franka-sim SIGKILLed about 2 s into the second repetition."""
+    url = new_db(tmp_path / "kill.db")
+    read = FrankaDevice.read
+    seen = after_first_repetition(monkeypatch)
+    at = 3500
+
+    def read_then_kill(self):
+        seen["cycles"] += seen["armed"]
+        if seen["cycles"] == at:
+            sim.kill()
+        return read(self)
+
+    monkeypatch.setattr(FrankaDevice, "read", read_then_kill)
+    r = run(url, SMALL["name"], sim.url, 3)
+    assert r.exit_code == 1, r.output
+    assert "aborted" in r.stderr and "1 repetition kept" in r.stderr
+    aborted_session(url, 1, "CONNECTION_LOST")
