@@ -34,9 +34,7 @@ import numpy as np
 
 from ...engine import Executor, per_worker
 from ...paths.demo import DemoConfig, build_demonstration, build_path
-from ..results import (
-    ExperimentResult,
-)
+from ..results import ExperimentResult
 from . import claim_checks, config, figures, measures, trials
 from .claim_checks import (
     CLAIMS,

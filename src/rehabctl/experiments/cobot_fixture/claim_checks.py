@@ -6,14 +6,7 @@ import itertools
 import math
 from dataclasses import replace
 
-from ..results import (
-    Claim,
-    ClaimOverSeeds,
-    ClaimSpec,
-    Source,
-    over_seeds,
-    settle,
-)
+from ..results import Claim, ClaimOverSeeds, ClaimSpec, Source, over_seeds, settle
 from .config import CobotConfig, TrialSpec
 from .measures import _cond, condition_metrics
 

@@ -17,9 +17,7 @@ from dataclasses import replace
 
 from ...engine import Executor
 from ...errors import ParameterError
-from ..results import (
-    ExperimentResult,
-)
+from ..results import ExperimentResult
 from . import claim_checks, config, figures, measures, report, trials
 from .claim_checks import (
     CLAIMS,

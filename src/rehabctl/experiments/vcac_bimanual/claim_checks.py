@@ -10,14 +10,7 @@ import numpy as np
 from ...engine import Executor
 from ...robots.models import Robot
 from ...sim.virtual import Trace
-from ..results import (
-    Claim,
-    ClaimOverSeeds,
-    ClaimSpec,
-    Source,
-    over_seeds,
-    settle,
-)
+from ..results import Claim, ClaimOverSeeds, ClaimSpec, Source, over_seeds, settle
 from ..seeds import run_seeds
 from .config import BimanualConfig
 from .measures import RECOVERY_END, analyse

@@ -7,11 +7,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ...robots import human_arms
-from ..results import (
-    Claim,
-    ClaimSpec,
-    ExperimentResult,
-)
+from ..results import Claim, ClaimSpec, ExperimentResult
 from .claim_checks import CLAIMS
 from .config import NAME
 from .figures import figure6, figure7, figure8, relative_coordinates, render_keyframes

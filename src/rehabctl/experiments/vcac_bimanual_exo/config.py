@@ -5,9 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...safety import SafetyConfig, presets
-from ..vcac_bimanual import (
-    BimanualConfig,
-)
+from ..vcac_bimanual import BimanualConfig
 
 #: How far the filter's joint bounds lie outside the model's joint ranges [rad]: the virtual
 #: dynamics already stop each joint inelastically at its range (VirtualBounds), so the filter's

@@ -10,12 +10,7 @@ import numpy as np
 from ...safety import SafetyConfig, SafetyFilter
 from ...sim.exo import ExoGains, Exoskeleton
 from ...sim.virtual import TraceRecorder
-from ..vcac_bimanual import (
-    BimanualConfig,
-    analyse,
-    build,
-    run_virtual,
-)
+from ..vcac_bimanual import BimanualConfig, analyse, build, run_virtual
 from .config import safety_config
 
 

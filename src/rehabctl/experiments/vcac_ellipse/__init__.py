@@ -20,9 +20,7 @@ import matplotlib
 matplotlib.use("Agg")
 from ...engine import Executor
 from ...errors import ParameterError
-from ..results import (
-    ExperimentResult,
-)
+from ..results import ExperimentResult
 from . import claim_checks, config, figures, measures, trials
 from .claim_checks import (
     CLAIMS,
@@ -32,6 +30,7 @@ from .claim_checks import (
     ROBOT_ON_CONSTRAINT_M,
     _ordered,
     claims,
+    converged_missing,
     evaluate,
     seed_claims,
     seed_study,
@@ -149,6 +148,7 @@ __all__ = [
     "claim_checks",
     "claims",
     "config",
+    "converged_missing",
     "default_config",
     "distance_to",
     "evaluate",

@@ -9,14 +9,7 @@ from dataclasses import replace
 
 from ...engine import Executor
 from ...sim.virtual import Trace
-from ..results import (
-    Claim,
-    ClaimOverSeeds,
-    ClaimSpec,
-    Source,
-    over_seeds,
-    settle,
-)
+from ..results import Claim, ClaimOverSeeds, ClaimSpec, Source, over_seeds, settle
 from ..seeds import run_seeds
 from .config import EllipseConfig
 from .measures import RESTORING_BAND, RESTORING_CELL, RESTORING_MIN_SAMPLES, analyse
@@ -146,145 +139,183 @@ CLAIMS = (
 )
 
 
-def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
-    """The claims of paper 000 §IV-A (Fig. 4–5) and our own checks, from :func:`analyse`:
-    one per entry of :data:`CLAIMS`, "not evaluated (why)" where the trials it needs are
-    missing."""
-    per = metrics["per_gamma"]
-    gs = [g for g in (f"{g:g}" for g in sorted(cfg.gammas)) if g in per]
-    spec = {s.key: s for s in CLAIMS}
-    out = []
+def converged_missing(spec: ClaimSpec, per: dict, key: str, cfg: EllipseConfig) -> Claim | None:
+    """The "not evaluated" verdict of a claim on the converged γ = 1 trial, if it cannot be
+    evaluated.
+
+    Args:
+        spec: The claim's declaration.
+        per: The metrics per γ (keys ``f"{γ:g}"``).
+        key: The γ = 1 metric the claim needs (None when the trial ends before convergence).
+        cfg: The configuration (its duration and convergence time name the reason).
+
+    Returns:
+        The verdict when the γ = 1 trial is missing or ends before ``cfg.converged``, else None.
+    """
     if "1" not in per:
-        out.append(spec["gamma1_on_constraint"].not_evaluated("no γ = 1 trial"))
-    elif per["1"]["max_distance_converged_m"] is None:
-        out.append(
-            spec["gamma1_on_constraint"].not_evaluated(
-                f"the γ = 1 trial ({cfg.duration:g} s) ends before t = {cfg.converged:g} s, "
-                "where the claim starts"
-            )
+        return spec.not_evaluated("no γ = 1 trial")
+    if per["1"][key] is None:
+        return spec.not_evaluated(
+            f"the γ = 1 trial ({cfg.duration:g} s) ends before t = {cfg.converged:g} s, "
+            "where the claim starts"
         )
-    else:
-        v = per["1"]["max_distance_converged_m"]
-        out.append(
-            Claim(
-                "gamma1_on_constraint",
-                "γ = 1 keeps the state on the constraint whatever the operator does: exact "
-                f"distance to Ω ≤ {ON_CONSTRAINT_M * 1e6:g} µm from t = {cfg.converged:g} s",
-                v <= ON_CONSTRAINT_M,
-                f"max distance {v * 1e3:.2e} mm (max |h| = {per['1']['max_abs_h_converged']:.1e})",
-                Source.paper("000", "§IV-A, Fig. 4 (right)"),
-                v,
-                "m",
-                f"≤ {ON_CONSTRAINT_M:g} m",
-            )
-        )
-    few = f"{len(gs)} γ trial(s): an order needs two or more"
-    dev = [per[g]["rms_deviation_m"] for g in gs]
-    ok, worst = _ordered(dev, decreasing=True)
-    out.append(
-        Claim(
+    return None
+
+
+def _gamma1_claim(per: dict, cfg: EllipseConfig, spec: dict) -> Claim:
+    missing = converged_missing(spec["gamma1_on_constraint"], per, "max_distance_converged_m", cfg)
+    if missing is not None:
+        return missing
+    v = per["1"]["max_distance_converged_m"]
+    return Claim(
+        "gamma1_on_constraint",
+        "γ = 1 keeps the state on the constraint whatever the operator does: exact "
+        f"distance to Ω ≤ {ON_CONSTRAINT_M * 1e6:g} µm from t = {cfg.converged:g} s",
+        v <= ON_CONSTRAINT_M,
+        f"max distance {v * 1e3:.2e} mm (max |h| = {per['1']['max_abs_h_converged']:.1e})",
+        Source.paper("000", "§IV-A, Fig. 4 (right)"),
+        v,
+        "m",
+        f"≤ {ON_CONSTRAINT_M:g} m",
+    )
+
+
+def _order_claim(key, statement, gs, values, fmt, where, decreasing, bound) -> Claim:
+    """A claim that a per-γ value moves monotonically with γ by ≥ :data:`ORDER_MARGIN`."""
+    ok, worst = _ordered(values, decreasing=decreasing)
+    return Claim(
+        key,
+        statement,
+        ok,
+        ", ".join(f"γ={g}: {fmt(x)}" for g, x in zip(gs, values, strict=True)),
+        Source.paper("000", where),
+        worst,
+        "",
+        bound,
+        "" if len(gs) >= 2 else f"{len(gs)} γ trial(s): an order needs two or more",
+    )
+
+
+def _order_claims(per: dict, gs: list[str]) -> list[Claim]:
+    return [
+        _order_claim(
             "deviation_decreases",
             "the RMS (exact) distance to the constraint decreases as γ grows, by ≥ "
             f"{ORDER_MARGIN:.0%} per step",
-            ok,
-            ", ".join(f"γ={g}: {d * 1e3:.3g} mm" for g, d in zip(gs, dev, strict=True)),
-            Source.paper("000", "§IV-A, Fig. 5"),
-            worst,
-            "",
+            gs,
+            [per[g]["rms_deviation_m"] for g in gs],
+            lambda d: f"{d * 1e3:.3g} mm",
+            "§IV-A, Fig. 5",
+            True,
             f"largest ratio of successive RMS distances ≤ {1 - ORDER_MARGIN:g}",
-            "" if len(gs) >= 2 else few,
-        )
-    )
-    f = [per[g]["mean_transversal_operator_force_N"] for g in gs]
-    ok, worst = _ordered(f, decreasing=False)
-    out.append(
-        Claim(
+        ),
+        _order_claim(
             "operator_force_grows",
             "the operator's mean transversal force grows with γ for the same intent, by ≥ "
             f"{ORDER_MARGIN:.0%} per step",
-            ok,
-            ", ".join(f"γ={g}: {x:.2f} N" for g, x in zip(gs, f, strict=True)),
-            Source.paper("000", "§IV-A, Fig. 5 caption"),
-            worst,
-            "",
+            gs,
+            [per[g]["mean_transversal_operator_force_N"] for g in gs],
+            lambda x: f"{x:.2f} N",
+            "§IV-A, Fig. 5 caption",
+            False,
             f"smallest ratio of successive forces ≥ {1 + ORDER_MARGIN:g}",
-            "" if len(gs) >= 2 else few,
-        )
-    )
-    comp = metrics.get("restoring_comparison")
+        ),
+    ]
+
+
+def _restoring_claim(comp: dict | None, spec: dict) -> Claim:
     if comp is None:
-        out.append(
-            spec["restoring_state_function"].not_evaluated(
-                "fewer than two partially constrained trials (0 < γ < 1) to compare"
-            )
+        return spec["restoring_state_function"].not_evaluated(
+            "fewer than two partially constrained trials (0 < γ < 1) to compare"
         )
-    elif comp["median_ratio"] is None:
-        ga, gb = comp["gammas"]
-        out.append(
-            spec["restoring_state_function"].not_evaluated(
-                f"no cell of the transversal state visited by both the γ = {ga:g} and the "
-                f"γ = {gb:g} trial with ≥ {RESTORING_MIN_SAMPLES} samples"
-            )
+    ga, gb = comp["gammas"]
+    if comp["median_ratio"] is None:
+        return spec["restoring_state_function"].not_evaluated(
+            f"no cell of the transversal state visited by both the γ = {ga:g} and the "
+            f"γ = {gb:g} trial with ≥ {RESTORING_MIN_SAMPLES} samples"
         )
-    else:
-        r = comp["median_ratio"]
-        lo, hi = RESTORING_BAND
-        ga, gb = comp["gammas"]
-        out.append(
-            Claim(
-                "restoring_state_function",
-                "the restoring force depends on the state only, not on γ: at equal transversal "
-                f"state (h₁, ḣ₁) the γ = {ga:g} and γ = {gb:g} trials' restoring forces agree "
-                f"(median ratio in [{lo:g}, {hi:g}]; a field scaled by γ would give "
-                f"{ga / gb:.2f})",
-                lo <= r <= hi,
-                f"median ratio {r:.3f} (10–90 %: {comp['ratio_p10']:.2f}–"
-                f"{comp['ratio_p90']:.2f}) over {comp['cells_compared']} cells of "
-                f"{RESTORING_CELL:g} × {RESTORING_CELL:g} s⁻¹; the plain trial means differ "
-                f"({comp['mean_restoring_a_N']:.2f} N vs {comp['mean_restoring_b_N']:.2f} N) "
-                "because the softer trial strays further from Ω",
-                Source.paper("000", "§IV-A, Fig. 5 (restoring forces independent of γ > 0)"),
-                r,
-                "",
-                f"{lo:g} ≤ median ratio ≤ {hi:g}",
-            )
-        )
+    r = comp["median_ratio"]
+    lo, hi = RESTORING_BAND
+    return Claim(
+        "restoring_state_function",
+        "the restoring force depends on the state only, not on γ: at equal transversal "
+        f"state (h₁, ḣ₁) the γ = {ga:g} and γ = {gb:g} trials' restoring forces agree "
+        f"(median ratio in [{lo:g}, {hi:g}]; a field scaled by γ would give "
+        f"{ga / gb:.2f})",
+        lo <= r <= hi,
+        f"median ratio {r:.3f} (10–90 %: {comp['ratio_p10']:.2f}–"
+        f"{comp['ratio_p90']:.2f}) over {comp['cells_compared']} cells of "
+        f"{RESTORING_CELL:g} × {RESTORING_CELL:g} s⁻¹; the plain trial means differ "
+        f"({comp['mean_restoring_a_N']:.2f} N vs {comp['mean_restoring_b_N']:.2f} N) "
+        "because the softer trial strays further from Ω",
+        Source.paper("000", "§IV-A, Fig. 5 (restoring forces independent of γ > 0)"),
+        r,
+        "",
+        f"{lo:g} ≤ median ratio ≤ {hi:g}",
+    )
+
+
+def _gamma0_claims(per: dict, spec: dict) -> list[Claim]:
     if "0" not in per:
-        out.append(spec["gamma0_follows_target"].not_evaluated("no γ = 0 trial"))
-        out.append(spec["gamma0_u_equals_tau"].not_evaluated("no γ = 0 trial"))
-        return settle(CLAIMS, out)
+        return [
+            spec["gamma0_follows_target"].not_evaluated("no γ = 0 trial"),
+            spec["gamma0_u_equals_tau"].not_evaluated("no γ = 0 trial"),
+        ]
     p0 = per["0"]
     ratio = p0["rms_distance_to_target_m"] / max(p0["rms_deviation_m"], 1e-300)
-    out.append(
-        Claim(
-            "gamma0_follows_target",
-            "γ = 0: the operator follows the target: RMS distance to the target ellipse ≤ "
-            f"{FOLLOW_RATIO:g} × the RMS distance to the constraint",
-            ratio <= FOLLOW_RATIO,
-            f"RMS distance to the target {p0['rms_distance_to_target_m'] * 1e3:.2f} mm, to "
-            f"the constraint {p0['rms_deviation_m'] * 1e3:.1f} mm",
-            Source.paper("000", "§IV-A, Fig. 5 (γ = 0)"),
-            ratio,
-            "",
-            f"≤ {FOLLOW_RATIO:g}",
-        )
+    follows = Claim(
+        "gamma0_follows_target",
+        "γ = 0: the operator follows the target: RMS distance to the target ellipse ≤ "
+        f"{FOLLOW_RATIO:g} × the RMS distance to the constraint",
+        ratio <= FOLLOW_RATIO,
+        f"RMS distance to the target {p0['rms_distance_to_target_m'] * 1e3:.2f} mm, to "
+        f"the constraint {p0['rms_deviation_m'] * 1e3:.1f} mm",
+        Source.paper("000", "§IV-A, Fig. 5 (γ = 0)"),
+        ratio,
+        "",
+        f"≤ {FOLLOW_RATIO:g}",
     )
     c0 = p0.get("max_correction_gamma0_N")
-    out.append(
-        Claim(
-            "gamma0_u_equals_tau",
-            "γ = 0 leaves the operator's force unchanged, u = τ (Objective 1; true by "
-            "construction, sgn 0 = 0, kept as a regression check)",
-            c0 == 0.0,
-            f"max ‖u − τ‖ at γ = 0: {c0:.1e} N",
-            Source.own("eq. (12) at γ = 0 (identity of the law)"),
-            c0,
-            "N",
-            "= 0",
-        )
-        if c0 is not None
-        else spec["gamma0_u_equals_tau"].not_evaluated("the γ = 0 trial logged no u − τ")
+    if c0 is None:
+        return [
+            follows,
+            spec["gamma0_u_equals_tau"].not_evaluated("the γ = 0 trial logged no u − τ"),
+        ]
+    identity = Claim(
+        "gamma0_u_equals_tau",
+        "γ = 0 leaves the operator's force unchanged, u = τ (Objective 1; true by "
+        "construction, sgn 0 = 0, kept as a regression check)",
+        c0 == 0.0,
+        f"max ‖u − τ‖ at γ = 0: {c0:.1e} N",
+        Source.own("eq. (12) at γ = 0 (identity of the law)"),
+        c0,
+        "N",
+        "= 0",
     )
+    return [follows, identity]
+
+
+def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
+    """The claims of paper 000 §IV-A (Fig. 4–5) and our own checks, from :func:`analyse`.
+
+    Args:
+        metrics: The metrics of :func:`~.measures.analyse` (``per_gamma``, and
+            ``restoring_comparison`` when two partially constrained trials ran).
+        cfg: The configuration of the trials.
+
+    Returns:
+        One claim per entry of :data:`CLAIMS`, "not evaluated (why)" where the trials it needs
+        are missing.
+    """
+    per = metrics["per_gamma"]
+    gs = [g for g in (f"{g:g}" for g in sorted(cfg.gammas)) if g in per]
+    spec = {s.key: s for s in CLAIMS}
+    out = [
+        _gamma1_claim(per, cfg, spec),
+        *_order_claims(per, gs),
+        _restoring_claim(metrics.get("restoring_comparison"), spec),
+        *_gamma0_claims(per, spec),
+    ]
     return settle(CLAIMS, out)
 
 

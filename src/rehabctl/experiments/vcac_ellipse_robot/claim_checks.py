@@ -5,12 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..results import Claim, ClaimSpec, Source, settle
-from ..vcac_ellipse import (
-    CLAIMS,
-    ROBOT_ON_CONSTRAINT_M,
-    EllipseConfig,
-    claims,
-)
+from ..vcac_ellipse import CLAIMS, ROBOT_ON_CONSTRAINT_M, EllipseConfig, claims, converged_missing
 from .config import safety_config
 from .measures import interventions, robot_metrics
 from .trials import robot_trials
@@ -73,15 +68,11 @@ def robot_claims(cfg: EllipseConfig, metrics: dict, stop_cycles: int | None = No
     per = metrics["per_gamma"]
     out = claims(metrics, cfg)
     spec = {s.key: s for s in CLAIMS_ROBOT}
-    if "1" not in per:
-        out.append(spec["robot_on_constraint"].not_evaluated("no γ = 1 trial"))
-    elif per["1"]["ee_deviation_max_converged_m"] is None:
-        out.append(
-            spec["robot_on_constraint"].not_evaluated(
-                f"the γ = 1 trial ({cfg.duration:g} s) ends before t = {cfg.converged:g} s, "
-                "where the claim starts"
-            )
-        )
+    missing = converged_missing(
+        spec["robot_on_constraint"], per, "ee_deviation_max_converged_m", cfg
+    )
+    if missing is not None:
+        out.append(missing)
     else:
         p1 = per["1"]
         v = p1["ee_deviation_max_converged_m"]

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 from ...safety import SafetyConfig, presets
-from ..vcac_ellipse import (
-    EllipseConfig,
-)
+from ..vcac_ellipse import EllipseConfig
 
 #: world position of the task frame: the ellipses' centre sits at the UR10's home grip point
 #: (0.688, 0.164, 0.597) m, 0.7 m in front of the base, tool pointing down.

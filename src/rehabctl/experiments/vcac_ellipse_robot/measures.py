@@ -5,11 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ... import constraints
-from ..vcac_ellipse import (
-    EllipseConfig,
-    analyse,
-    distance_to,
-)
+from ..vcac_ellipse import EllipseConfig, analyse, distance_to
 
 
 def interventions(summary: dict) -> dict:

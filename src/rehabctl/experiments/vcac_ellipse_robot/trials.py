@@ -12,11 +12,7 @@ from ...robots import ur10
 from ...safety import SafetyConfig, SafetyFilter
 from ...sim.arm import ArmGains, TaskSpaceArm
 from ...sim.virtual import TraceRecorder
-from ..vcac_ellipse import (
-    EllipseConfig,
-    build_controller,
-    build_operator,
-)
+from ..vcac_ellipse import EllipseConfig, build_controller, build_operator
 from .config import TASK_ORIGIN, safety_config
 
 
