@@ -38,9 +38,7 @@ RANK = {unit: rank for rank, units in LAYERS.items() for unit in units}
 #: Imports against the table that exist today, each with the file that makes it; the
 #: architecture work removes them. The test fails when one is added and when one goes away
 #: (so this list is always the truth).
-KNOWN_VIOLATIONS: set[tuple[str, str]] = {
-    ("live/app.py", "study"),
-}
+KNOWN_VIOLATIONS: set[tuple[str, str]] = set()
 
 
 def imported(path: Path) -> set[str]:
@@ -189,9 +187,9 @@ LIVE_PROCESS = ("rehabctl.live.loop", "rehabctl.live.controller")
 #: The experiments the live process reaches today (``build_path`` of the cobot fixture's
 #: demonstration); the architecture work moves what it needs to a lower layer. Past
 #: them the reach is not followed, so the plotting check covers everything else.
-KNOWN_LIVE_REACH = {
-    "rehabctl.live.controller": {"rehabctl.experiments.cobot_fixture"},
-    "rehabctl.live.loop": {"rehabctl.experiments.cobot_fixture"},
+KNOWN_LIVE_REACH: dict[str, set[str]] = {
+    "rehabctl.live.controller": set(),
+    "rehabctl.live.loop": set(),
 }
 
 

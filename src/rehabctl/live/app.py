@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
-import os
 import threading
 import time
 from collections import deque
@@ -34,22 +33,16 @@ import numpy as np
 import viser
 import viser.uplot
 
-from ..errors import ParameterError, RehabctlError
+from ..errors import ParameterError
 from ..paths import Path as ExercisePath
-from ..paths import path_from_demonstration
+from .app_scene import SceneMixin
+from .app_teach import TeachingMixin
+from .app_updates import UpdatesMixin
 from .controller import CONSTRAINTS, PARAMETERS, check_parameter
-from .loop import RECORD, RECORD_COLUMNS, LoopProcess
-from .recording import MultiRecorder, ResultsRecorder, drop_pauses, one_loop, run_metrics
+from .loop import RECORD_COLUMNS, LoopProcess
+from .recording import MultiRecorder, ResultsRecorder, run_metrics
 from .scene import (
-    NO_SHADOW,
-    add_robot,
-    body_points,
-    configure_rendering,
-    constraint_geometry,
     frame_view,
-    path_points,
-    polyline,
-    tube,
     world_points,
 )
 
@@ -75,7 +68,7 @@ def _scales(lo: float, hi: float) -> dict:
     }
 
 
-class LiveApp:
+class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
     """The app over a running :class:`LoopProcess` (module doc).
 
     Args:
@@ -149,104 +142,6 @@ class LiveApp:
         import gc
 
         gc.freeze()  # long-lived objects: later collections skip them (short GC pauses)
-
-    # ------------------------------------------------------------------ scene
-    def _build_scene(self) -> None:
-        sc, lp = self.server.scene, self.loop
-        c = lp.center
-        sc.set_up_direction("+z")
-        configure_rendering(self.server)
-        self._grid = sc.add_grid(
-            "/ground",
-            width=2.0,
-            height=2.0,
-            cell_size=0.1,
-            position=(c[0], c[1], 0.0),
-            shadow_opacity=0.0,
-        )
-        m = lp.robot.model
-        self.frames = add_robot(sc, m, lp.display_bodies, m.body(lp.robot.handle_body).id)
-        self._body_points = body_points(m, lp.display_bodies)
-        self.gizmo = sc.add_transform_controls(
-            "/hand",
-            scale=0.12,
-            disable_rotations=True,
-            depth_test=False,
-            position=tuple(lp.home_grip),
-        )
-        self._hand_target = np.array(lp.home_grip)
-        self.gizmo.on_update(self._on_gizmo)
-        sc.add_icosphere("/hand/ball", radius=0.012, color=(220, 60, 60), **NO_SHADOW)
-        self.grip_marker = sc.add_icosphere("/grip", radius=0.008, color=(40, 40, 40), **NO_SHADOW)
-        self.ref_marker = sc.add_icosphere(
-            "/reference", radius=0.007, color=(40, 160, 60), **NO_SHADOW
-        )
-        x = lp.home_grip
-        seg = np.array([[x, x]])
-        # force arrows: the hand's force (red) and the controller's estimate from the F/T
-        # sensor (orange), 4 mm per newton
-        self.arrow_hand = sc.add_line_segments("/force/hand", seg, (220, 40, 40), thickness=0.006)
-        self.arrow_sensed = sc.add_line_segments(
-            "/force/sensed", seg, (240, 160, 20), thickness=0.004
-        )
-        self._geometry_key = None
-
-    def _draw_task(self, mode: str, constraint: str) -> None:
-        """The constraint (VCAC) or the path and its channel (exercise)."""
-        key = (mode, constraint, id(self.exercise_path), self._delta())
-        if key == self._geometry_key:
-            return
-        self._geometry_key = key
-        sc, lp, cfg = self.server.scene, self.loop, self.loop.cfg
-        for name in ("/task/curve", "/task/surface", "/task/channel"):
-            try:
-                sc.remove_by_name(name)  # type: ignore[attr-defined]
-            except Exception:
-                pass
-        c = lp.center
-        if mode == "exercise":
-            pts, tan = path_points(self.exercise_path)
-            sc.add_line_segments("/task/curve", polyline(pts), (30, 110, 220), thickness=0.004)
-            v, f = tube(pts, tan, self._delta())
-            sc.add_mesh_simple(
-                "/task/channel",
-                v,
-                f,
-                color=(60, 140, 255),
-                opacity=0.18,
-                side="double",
-                **NO_SHADOW,
-            )
-        elif mode == "vcac":
-            pts = constraint_geometry(constraint, c, cfg.ellipse_axes, cfg.radius)
-            if pts is not None:
-                sc.add_line_segments(
-                    "/task/curve", polyline(pts, True), (220, 50, 50), thickness=0.004
-                )
-            elif constraint == "sphere":
-                sc.add_icosphere(
-                    "/task/surface",
-                    radius=cfg.radius,
-                    color=(220, 80, 80),
-                    opacity=0.2,
-                    position=tuple(c),
-                    **NO_SHADOW,
-                )
-            else:
-                sc.add_box(
-                    "/task/surface",
-                    color=(220, 80, 80),
-                    dimensions=(0.5, 0.5, 0.002),
-                    opacity=0.25,
-                    position=tuple(c),
-                    **NO_SHADOW,
-                )
-        if self.taught is not None and mode != "exercise":
-            pts, _ = path_points(self.taught)
-            sc.add_line_segments("/task/curve", polyline(pts), (30, 110, 220), thickness=0.004)
-
-    def _delta(self) -> float:
-        return float(self.params["delta"].value) if hasattr(self, "params") else 0.03
 
     # ------------------------------------------------------------------ GUI
     def _build_gui(self) -> None:
@@ -535,357 +430,31 @@ class LiveApp:
             self.params[name].value = v
             self._say(f"{name} = {v:g}")
 
-    def _on_hand(self, event) -> None:
-        if not self._allowed(event):
-            return
-        if self.hand.value == "mouse":
-            self._reply(event, self.loop.send("hand", "mouse"))
-            return
-        try:
-            drive = self._patient_drive()
-        except RehabctlError as exc:
-            self._reject(event, str(exc))
-            return
-        from .shm import _Block
-
-        blk = _Block(drive.size, None, create=True)
-        blk.buf[:] = drive.ravel()
-        old, self._drive_block = self._drive_block, blk
-        if self._reply(event, self.loop.send("hand", "patient", blk.name, len(drive))):
-            self._say("a simulated patient drives (rehabctl.sim.patient), 5 min")
-        if old is not None:
-            old.close()
-
-    def _patient_drive(self, duration: float = 300.0) -> np.ndarray:
-        """The patient's drive signal: along the exercise path (exercise mode) or round the
-        target ellipse of the VCAC reproduction, centred on the constraints (other modes)."""
-        import casadi as ca
-
-        from ..sim.operator import EllipseIntent, ImpedanceOperator
-        from ..sim.patient import PatientModel
-
-        dt, lp = 1e-3, self.loop
-        snap = lp.snapshot()
-        x = snap["x"] if snap else lp.home_grip
-        if self.mode.value == "exercise":
-            path = self.exercise_path
-            plan = PatientModel().plan(path, path.closest_arc_length(x), duration, dt, seed=0)
-            return plan.drive
-        a, b = lp.cfg.ellipse_axes
-        op = ImpedanceOperator(
-            EllipseIntent(lp.center[:2], (b, a), period=20.0, height=float(lp.center[2]))
-        )
-        steps = round(duration / dt)
-        t = ca.SX.sym("t")
-        p, v = op.intent.expression(t)
-        f = ca.Function("intent", [t], [p, v]).map(steps)
-        P, V = (np.array(m).T for m in f(np.arange(steps) * dt))
-        return op.stiffness * P + op.damping * V + op.noise_sequence(steps, dt, 0)
-
-    def _on_teach(self, event) -> None:
-        if not self._allowed(event) or self._refuse_held(event, "teaching"):
-            return
-        if not self.teaching:
-            if self.mode.value != "teach":
-                self.mode.value = "teach"
-                self._applied_mode = ("teach", self.constraint.value)
-                self._reply(event, self.loop.send("mode", "free", self.constraint.value))
-            self.teach_samples = []
-            self.teaching = True
-            self.teach_btn.label = "Stop recording and fit"
-            self._say("recording the demonstration: drag the handle along the exercise")
-            return
-        self.teaching = False
-        self.teach_btn.label = "Record demonstration"
-        pts = np.array(self.teach_samples) if self.teach_samples else np.zeros((0, 3))
-        closed = bool(self.closed.value)
-        pts = drop_pauses(pts)
-        if closed:
-            pts = one_loop(pts)
-        try:
-            # ‖φ′‖ = 1 to 1e-4 (the default 1e-6 multiplies the segments of a hand-drawn
-            # path; the fixture's tangent is then unit to 1e-4, far below other errors)
-            path = path_from_demonstration(
-                pts, 1.0 / TEACH_RATE, cutoff=2.0, closed=closed, tolerance=1e-4
-            )
-        except (RehabctlError, ValueError) as exc:
-            self._reject(event, f"cannot fit the demonstration ({len(pts)} samples): {exc}")
-            return
-        self.taught = path
-        self._geometry_key = None
-        self._draw_task("teach", self.constraint.value)
-        self._say(
-            f"taught path: {path.length:.3f} m, {len(pts)} samples ({'closed' if path.closed else 'open'})"
-        )
-
-    def _on_save(self, event) -> None:
-        if not self._allowed(event):
-            return
-        if self.taught is None:
-            self._reject(event, "teach a path first")
-            return
-        f = Path(self.file.value)
-        if f.suffix.lower() != ".json":
-            self._reject(event, f"'Path file' must end in .json, got {str(f)!r}")
-            return
-        try:
-            f.parent.mkdir(parents=True, exist_ok=True)
-            # written beside and renamed: a reader (or a crash) never sees half a file
-            tmp = f.with_name(f".{f.name}.partial")
-            self.taught.save(tmp)
-            os.replace(tmp, f)
-        except OSError as exc:
-            self._reject(event, f"cannot write {str(f)!r}: {exc}")
-            return
-        self._say(f"saved {f} (rehabctl placement optimise reads it)")
-
-    def _on_load(self, event) -> None:
-        if not self._allowed(event):
-            return
-        try:
-            self.taught = ExercisePath.load(self.file.value)
-        except (OSError, RehabctlError) as exc:
-            self._reject(event, f"cannot load {self.file.value!r}: {exc}")
-            return
-        self._geometry_key = None
-        self._say(f"loaded {self.file.value} ({self.taught.length:.3f} m)")
-
-    def _use_path(self, event, path: ExercisePath | None) -> None:
-        if not self._allowed(event) or self._refuse_held(event, "the exercise path"):
-            return
-        if path is None:
-            self._reject(event, "teach or load a path first")
-            return
-        from ..control.fixture import GuidingFixture
-
-        self._say("building the fixture's kernels for this path…")
-        p = self.params
-        GuidingFixture(
-            path,
-            p["proxy_mass"].value,
-            p["proxy_damping"].value,
-            p["chi"].value,
-            p["delta"].value,
-            self.loop.cfg.kappa,
-        )
-        if self._reply(event, self.loop.send("path", path.to_dict(), timeout=20.0)):
-            self.exercise_path = path
-            self.mode.value = "exercise"
-            self._applied_mode = ("exercise", self.constraint.value)
-            self._geometry_key = None
-            self._say(f"exercise on a {path.length:.3f} m path: controlled stop, then restart")
-
-    # ------------------------------------------------------------------ held by a study
-    def _refuse_held(self, event, what: str) -> bool:
-        if not self.held_by:
-            return False
-        self._reject(event, f"{what} is fixed by {self.held_by}")
-        return True
-
-    def _held_controls(self) -> list:
-        return [self.mode, self.constraint, self.teach_btn, self.use_btn, self.builtin_btn]
-
-    def hold(self, values: dict[str, float], by: str) -> None:
-        """Apply ``values`` (names of :data:`PARAMETERS`) through the loop and hold them: their
-        sliders are disabled and any change from the page (slider, typed value) is refused
-        naming ``by``, as are mode, constraint, teaching and path changes, until
-        :meth:`release`. Raises :class:`~rehabctl.errors.RehabctlError` if the loop refuses a
-        value (the values before it stay applied)."""
-        checked = {name: check_parameter(name, v) for name, v in values.items()}
-        with self.lock:
-            self.held_by = str(by) or "a study"
-            for name, v in checked.items():
-                reply = self.loop.send("set", name, v)
-                if reply[0] != "ok":
-                    raise RehabctlError(f"the loop refused {name} = {v:g}: {reply[1]}")
-                self.applied[name] = v
-                self.held[name] = v
-                self.params[name].value = v
-                if name == "delta":
-                    self._geometry_key = None
-            for name, h in self.params.items():
-                h.disabled = name in self.held
-            for h in self._held_controls():
-                h.disabled = True
-
-    def release(self) -> None:
-        """End :meth:`hold`: every control acts again."""
-        with self.lock:
-            self.held, self.held_by = {}, ""
-            for h in [*self.params.values(), *self._held_controls()]:
-                h.disabled = False
-
-    def exercise_on(self, path: ExercisePath, timeout: float = 60.0) -> None:
-        """Switch the robot to the exercise on ``path`` (through a controlled stop), with the
-        parameters applied now; the fixture's kernels are built here first. Raises
-        :class:`~rehabctl.errors.RehabctlError` if the loop refuses."""
-        from ..control.fixture import GuidingFixture
-
-        a = self.applied
-        GuidingFixture(
-            path, a["proxy_mass"], a["proxy_damping"], a["chi"], a["delta"], self.loop.cfg.kappa
-        )
-        reply = self.loop.send("path", path.to_dict(), timeout=timeout)
-        if reply[0] != "ok":
-            raise RehabctlError(f"the loop refused the exercise path: {reply[1]}")
-        with self.lock:
-            self.exercise_path = path
-            self.mode.value = "exercise"
-            self._applied_mode = ("exercise", self.constraint.value)
-            self._geometry_key = None
-
-    # ------------------------------------------------------------------ update threads
-    def _scene_loop(self) -> None:
-        """30 Hz: robot pose, markers, arrows, status."""
-        last_status = 0.0
-        while not self._stop.wait(1.0 / 30.0):
-            s = self.loop.snapshot()
-            if s is None:
-                continue
-            t_read = time.perf_counter()
-            poses = s["poses"].reshape(-1, 7)
-            with self.server.atomic():
-                for fr, p in zip(self.frames, poses, strict=True):
-                    fr.position = p[:3]
-                    fr.wxyz = p[3:]
-                self.grip_marker.position = s["x"]
-                self.ref_marker.position = s["reference"]
-                x = s["x"]
-                self.arrow_hand.points = np.array([[x, x + ARROW_M_PER_N * s["hand_force"]]])
-                self.arrow_sensed.points = np.array([[x, x + ARROW_M_PER_N * s["force_sensed"]]])
-                # the handle's position in the same update as the meshes (the latency
-                # benchmark times the browser's display of this line)
-                self.readout.content = (
-                    f"handle (x, y, z) = ({x[0] * 1e3:.1f}, {x[1] * 1e3:.1f}, {x[2] * 1e3:.1f}) mm"
-                )
-            self.scene_log.append((t_read, time.perf_counter(), x))
-            mode = MODE_NAMES[int(s["mode"][0])]
-            self._draw_task(mode, CONSTRAINTS[int(s["constraint"][0])])
-            now = time.monotonic()
-            if now - last_status > 0.2:
-                last_status = now
-                self._update_status(s)
-
-    def _update_status(self, s) -> None:
-        safety = SAFETY_NAMES[int(s["safety_mode"][0])]
-        self.fault_md.content = self.fault_text(s)
-        self.recover_btn.visible = int(s["device_state"][0]) == FAULT_STATE
-        why = []
-        if s["user_stopped"][0]:
-            why.append("stop button")
-        if s["watchdog"][0]:
-            why.append("watchdog: no driving tab / stale input")
-        if s["pending"][0]:
-            why.append("switching")
-        if safety == "stopped" and not s["pending"][0]:
-            why.append("press Start")
-        mode = MODE_NAMES[int(s["mode"][0])]
-        who = "none (press Take control)" if self.driver is None else f"tab {self.driver}"
-        self.take.visible = self.driver is None
-        x = s["x"]
-        self.status.content = (
-            f"**{self.loop.robot_name}** · mode **{mode}** · robot **{safety}**"
-            + (f" ({', '.join(why)})" if why else "")
-            + f"  \ndriver: {who} · γ = {s['gamma'][0]:.2f} · hand "
-            + ("patient" if s["hand"][0] else "mouse")
-            + f"  \nhandle x = ({x[0]:.3f}, {x[1]:.3f}, {x[2]:.3f}) m"
-            + f" · t = {s['t_sim'][0]:.1f} s"
-        )
-        t = self.loop.timing()
-        if t.get("periods"):
-            self.timing_md.content = (
-                f"**loop** {t['periods']} cycles · period error p50 {t['p50_ms']:.3f} ms, "
-                f"p99 {t['p99_ms']:.3f} ms, max {t.get('max_ms', 0):.2f} ms · > 0.2 ms: "
-                f"{t['over_0.2ms']}, > 2 ms: {t['over_2ms']} · missed {t.get('missed', 0)}"
-            )
-        self.events_md.content = self.events_text(s)
-
-    def fault_text(self, s) -> str:
-        """The page's device line for snapshot ``s``: a fault (controlled stop, the run is
-        aborted, Recover), a recovered one, or nothing."""
-        from ..devices import Fault
-
-        bits = int(s["faults"][0])
-        if int(s["device_state"][0]) == FAULT_STATE:
-            names = "|".join(f.name for f in Fault if f and f & bits) or "FAULT"
-            return (
-                f"**robot fault: {names}** · controlled stop · this run is recorded as "
-                "aborted · press **Recover** (then Start) to go on"
-            )
-        if s["aborted"][0]:
-            return "run aborted by a robot fault (recovered; the recording goes on)"
-        return ""
-
-    def events_text(self, s) -> str:
-        """The page's safety line for snapshot ``s``: events since the start-up (module doc),
-        device faults, and the reason of a stop that followed the start-up."""
-        n = int(s["events"][0]) - self._events_base
-        text = f"**safety events** {n} · device faults {int(s['faults'][0])}"
-        bits = int(s["stop_reason"][0])
-        if bits and n > 0:  # a stop after the start-up's (Start clears the reason)
-            text += f" · last stop: {self._stop_reason(bits, s)}"
-        return text
-
-    @staticmethod
-    def _stop_reason(bits: int, s=None) -> str:
-        """The filter's stop reasons; for REQUESTED (its stop input), who asked (the flags of
-        snapshot ``s``, latched until Start)."""
-        from ..safety import StopReason
-
-        names = [r.name for r in StopReason if r & bits]
-        if s is not None and StopReason.REQUESTED & bits:
-            who = [w for w, k in (("stop button", "user_stopped"), ("watchdog", "watchdog"))
-                   if s[k][0]]  # fmt: skip
-            if who:
-                names[names.index("REQUESTED")] = f"REQUESTED ({', '.join(who)})"
-        return "|".join(names) or "—"
-
-    def _data_loop(self) -> None:
-        """10 Hz: drain records → Parquet, teach samples, plots."""
-        R = RECORD.slices
-        decim = 1000 // PLOT_RATE
-        while not self._stop.wait(0.1):
-            rows = self.loop.drain()
-            if len(rows) == 0:
-                continue
-            self.recorder.append(rows)
-            for tap in self.row_taps:
-                tap(rows)
-            if self.teaching:
-                step = 1000 // TEACH_RATE
-                self.teach_samples.extend(rows[::step, R["x"]])
-            sub = rows[::decim]
-            k = len(sub)
-            buf = self.plot_buf
-            buf[:-k] = buf[k:] if k < len(buf) else buf[:0]
-            chi = self.params["chi"].value * 1e-3
-            ex = sub[:, R["mode"]][:, 0] == 2
-            new = np.column_stack(
-                [
-                    sub[:, R["t"]][:, 0],
-                    sub[:, R["deviation"]][:, 0] * 1e3,
-                    sub[:, R["force_normal"]][:, 0],
-                    sub[:, R["force_tangential"]][:, 0],
-                    np.where(ex, chi, sub[:, R["gamma"]][:, 0]),
-                    sub[:, R["period_error_ms"]][:, 0],
-                ]
-            )[-len(buf) :]
-            buf[-len(new) :] = new
-            ok = np.isfinite(buf[:, 0])
-            d = buf[ok]
-            self.plot_dev.data = (d[:, 0], d[:, 1])
-            self.plot_force.data = (d[:, 0], d[:, 2], d[:, 3])
-            self.plot_gamma.data = (d[:, 0], d[:, 4])
-
     # ------------------------------------------------------------------ end
     def questionnaire(self, timeout: float | None = None, cancel=None):
-        """A study questionnaire on this page (:class:`rehabctl.study.page.PageRespondent`):
-        asked on the driving tab, or on every tab when none drives; ``cancel``: an event that
-        stops the wait (the live study's *Stop study*)."""
-        from ..study.page import PageRespondent
+        """A study's questionnaire on this page, asked on the driving tab, or on every tab
+        when none drives; ``cancel``: an event that stops the wait (the live study's *Stop
+        study*). The respondent is the one a study registered (:mod:`.hooks`): the live app
+        never imports the study layer above it.
 
+        Args:
+            timeout: how long to wait for the answers [s] (None: no limit).
+            cancel: an event that ends the wait.
+
+        Returns:
+            The registered factory's respondent.
+        """
+        from ..errors import RehabctlError
+        from .hooks import respondent_factory
+
+        factory = respondent_factory()
+        if factory is None:
+            raise RehabctlError(
+                "no questionnaire respondent is registered (rehabctl.study registers one "
+                "when it is imported)"
+            )
         page = self.server.get_clients().get(self.driver) if self.driver is not None else None
-        return PageRespondent(page or self.server, timeout, cancel)
+        return factory(page or self.server, timeout, cancel)
 
     def close(self) -> Path | None:
         """Controlled stop, recordings closed, server stopped; returns metrics.json's path."""

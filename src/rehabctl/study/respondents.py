@@ -124,3 +124,20 @@ class TerminalRespondent:
                         raise
                     c.print(f"  [red]{escape(str(exc))}[/] — try again", highlight=False)
         return out
+
+
+def _page_respondent(page, timeout, cancel):
+    """The questionnaire on a live page (:class:`rehabctl.study.page.PageRespondent`)."""
+    from .page import PageRespondent
+
+    return PageRespondent(page, timeout, cancel)
+
+
+def _register_with_the_live_app() -> None:
+    """The live app asks a study's questionnaire through this hook (it never imports study)."""
+    from ..live.hooks import register_respondent
+
+    register_respondent(_page_respondent)
+
+
+_register_with_the_live_app()
