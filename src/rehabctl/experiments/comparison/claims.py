@@ -151,14 +151,15 @@ def _switching(cells: dict, tasks: list[str], prefix: str) -> tuple[dict, list[s
     return vc, others, why, _switch_reason(cells, prefix, vc)
 
 
-def switching(cells: dict, tasks: list[str]) -> Claim:
-    vc, others, why, reason = _switching(cells, tasks, "")
+def _switching_claim(
+    cells: dict, tasks: list[str], prefix: str, key: str, statement: str, bound: str
+) -> Claim:
+    """VCAC's force law changes no regime on the tasks' cells under ``prefix``."""
+    vc, others, why, reason = _switching(cells, tasks, prefix)
     fig = max(vc.values()) if vc and not why else None
     return claim(
-        "switching",
-        "Switching (Table II: 'None'): VCAC's force law never changes regime — no tube wall, "
-        "band or gain boundary, and no masked rows (eq. 26–27) or force saturation — on any "
-        "task and seed (γ = 1)",
+        key,
+        statement,
         fig == 0,
         "regime changes per trial, worst seed: VCAC "
         + ", ".join(f"{t} {_fmt(v, '', 1, 3)}" for t, v in vc.items())
@@ -168,8 +169,30 @@ def switching(cells: dict, tasks: list[str]) -> Claim:
         Source.paper("000", "Table II"),
         fig,
         "changes",
-        "= 0 on every task and seed",
+        bound,
         why,
+    )
+
+
+def switching(cells: dict, tasks: list[str]) -> Claim:
+    """The switching claim on the virtual loop's cells.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics).
+        tasks: The tasks the claim covers.
+
+    Returns:
+        The claim.
+    """
+    return _switching_claim(
+        cells,
+        tasks,
+        "",
+        "switching",
+        "Switching (Table II: 'None'): VCAC's force law never changes regime — no tube wall, "
+        "band or gain boundary, and no masked rows (eq. 26–27) or force saturation — on any "
+        "task and seed (γ = 1)",
+        "= 0 on every task and seed",
     )
 
 
@@ -530,24 +553,24 @@ def generalizability_robot(cells: dict, tasks: list[str]) -> Claim:
 
 
 def switching_robot(cells: dict, tasks: list[str]) -> Claim:
-    vc, others, why, reason = _switching(cells, tasks, "robot/")
-    fig = max(vc.values()) if vc and not why else None
-    return claim(
+    """The switching claim on the robot loop's cells (``robot/…``).
+
+    Args:
+        cells: The study's cells.
+        tasks: The robot tasks the claim covers.
+
+    Returns:
+        The claim.
+    """
+    return _switching_claim(
+        cells,
+        tasks,
+        "robot/",
         "switching_robot",
         "Switching (Table II: 'None') with the robot in the loop: VCAC's force law never "
         "changes regime (no masked rows, no force saturation) on any robot task and seed "
         "(γ = 1), fed the F/T sensor's reading instead of the true force",
-        fig == 0,
-        "regime changes per trial, worst seed: VCAC "
-        + ", ".join(f"{t} {_fmt(v, '', 1, 3)}" for t, v in vc.items())
-        + "; "
-        + ", ".join(others)
-        + (f". Fails: {reason}" if reason else ""),
-        Source.paper("000", "Table II"),
-        fig,
-        "changes",
         "= 0 on every robot task and seed",
-        why,
     )
 
 

@@ -6,29 +6,50 @@ from dataclasses import asdict, replace
 
 import numpy as np
 
+from ... import constraints
 from ...robots import human_arms
+from ...robots.models import Robot
+from ...sim.bimanual import BimanualOperator
+from ...sim.virtual import Trace
 from ..results import Claim, ClaimSpec, ExperimentResult
 from .claim_checks import CLAIMS
-from .config import NAME
+from .config import NAME, BimanualConfig
 from .figures import figure6, figure7, figure8, relative_coordinates, render_keyframes
 
 
 def result(
-    cfg,
-    robot,
-    con,
-    op,
-    tr,
-    snapshot,
-    metrics,
+    cfg: BimanualConfig,
+    robot: Robot,
+    con: constraints.RelativePose,
+    op: BimanualOperator,
+    tr: Trace,
+    snapshot: np.ndarray,
+    metrics: dict,
     claims_: list[Claim],
     mode: str,
-    extra_series=None,
-    notes=(),
+    extra_series: dict[str, np.ndarray] | None = None,
+    notes: tuple[str, ...] | list[str] = (),
     declared: tuple[ClaimSpec, ...] | None = None,
 ) -> ExperimentResult:
-    """The :class:`ExperimentResult` of one trial (figures, series, notes) with its claims,
-    settled against ``declared`` (default :data:`CLAIMS`)."""
+    """The :class:`ExperimentResult` of one trial (figures, series, notes) with its claims.
+
+    Args:
+        cfg: The configuration of the trial.
+        robot: The two arms (:func:`~.trials.exo_arms`).
+        con: The relative-pose constraint.
+        op: The simulated operator.
+        tr: The trial's trace (:func:`~.trials.run_virtual`).
+        snapshot: The constraint's parameters snapshotted at the grasp.
+        metrics: The trial's metrics (:func:`~.measures.analyse`).
+        claims_: The trial's claims.
+        mode: ``"virtual"`` or ``"exo"`` (the parameters' mode).
+        extra_series: Further per-cycle series to store with the trace's.
+        notes: Further notes for the report.
+        declared: The claims the result declares, settled against (default :data:`CLAIMS`).
+
+    Returns:
+        The experiment's result.
+    """
     rel = relative_coordinates(con, snapshot, tr.theta)
     figures = {
         "fig6_keyframes": figure6(cfg, robot, tr),

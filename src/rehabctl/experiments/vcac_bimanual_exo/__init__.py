@@ -19,6 +19,7 @@ the controller's proposed virtual joint state through its output limiter before 
 exoskeleton tracks it. Every intervention is an event counted in ``metrics["safety"]``.
 """
 
+# ruff: noqa: F401 (the virtual variant's names and the parts are re-exported here)
 from __future__ import annotations
 
 import os
@@ -142,26 +143,4 @@ def run_exo(
     return res
 
 
-__all__ = [
-    "BOUND_MARGIN",
-    "CLAIMS_EXO",
-    "NAME",
-    "BimanualConfig",
-    "analyse",
-    "build",
-    "config",
-    "default_config",
-    "exo_trial",
-    "inverse_comparison",
-    "n_trials",
-    "relative_coordinates",
-    "result",
-    "run",
-    "run_exo",
-    "run_virtual",
-    "safety_claim",
-    "safety_config",
-    "seed_study",
-    "trials",
-    "vcac_bimanual",
-]
+__all__ = ["NAME", "default_config", "n_trials", "run", "run_exo"]

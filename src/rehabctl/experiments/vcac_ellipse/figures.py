@@ -65,24 +65,19 @@ def figure5(
         ntau = nrm * tr.transversal_force[idx, :1]
         r = tr.restoring[idx, :2]
         arrows = {"angles": "xy", "scale_units": "xy", "scale": 1, "width": 0.006}
-        ax.quiver(
-            p[:, 0],
-            p[:, 1],
-            r[:, 0] * scale,
-            r[:, 1] * scale,
-            color="red",
-            label="restoring force A#(v − L_f²h)",
-            **arrows,
-        )
-        ax.quiver(
-            p[:, 0],
-            p[:, 1],
-            ntau[:, 0] * scale,
-            ntau[:, 1] * scale,
-            color="orange",
-            label="operator's transversal force",
-            **arrows,
-        )
+        for vec, color, label in (
+            (r, "red", "restoring force A#(v − L_f²h)"),
+            (ntau, "orange", "operator's transversal force"),
+        ):
+            ax.quiver(
+                p[:, 0],
+                p[:, 1],
+                vec[:, 0] * scale,
+                vec[:, 1] * scale,
+                color=color,
+                label=label,
+                **arrows,
+            )
         ax.set_aspect("equal")
         ax.set_title(f"γ = {g:g}")
         ax.set_xlabel("x₁ [m]")

@@ -20,6 +20,7 @@ proposal through (to rounding) and every intervention it makes is an event count
 ``metrics["per_gamma"][γ]["safety"]``.
 """
 
+# ruff: noqa: F401 (the virtual variant's names and the parts are re-exported here)
 from __future__ import annotations
 
 import os
@@ -145,42 +146,4 @@ def run_robot(
     )
 
 
-__all__ = [
-    "CAPTION_FIG4",
-    "CLAIMS",
-    "CLAIMS_ROBOT",
-    "NAME",
-    "ROBOT_ON_CONSTRAINT_M",
-    "TASK_ORIGIN",
-    "EllipseConfig",
-    "RobotTrials",
-    "_collect",
-    "analyse",
-    "build_controller",
-    "build_operator",
-    "claim_checks",
-    "claims",
-    "config",
-    "default_config",
-    "distance_to",
-    "figure4",
-    "figure5",
-    "gamma_sweep",
-    "interventions",
-    "measures",
-    "n_trials",
-    "robot_claims",
-    "robot_evaluate",
-    "robot_gamma_trial",
-    "robot_metrics",
-    "robot_seed_claims",
-    "robot_trial",
-    "robot_trials",
-    "run",
-    "run_robot",
-    "safety_claim",
-    "safety_config",
-    "seed_study",
-    "trials",
-    "vcac_ellipse",
-]
+__all__ = ["NAME", "default_config", "n_trials", "run", "run_robot"]
