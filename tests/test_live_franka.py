@@ -1,0 +1,119 @@
+"""The live app driven in Chromium on the franka device: rehabctl live --device
+franka://127.0.0.1 against franka-sim (started here, on loopback, communication constraints and
+motion limits enforced), the simulated hand as the robot's wrench source.
+
+What is checked, with numbers:
+
+* the page loads with the run's key, a tab drives and Start runs the robot (the loop paced by
+  the robot's clock: libfranka's readOnce);
+* a drag of the gizmo's y arrow in the browser moves the handle through libfranka: the
+  handle's y follows the drag's sign by more than 2 cm in free mode;
+* franka-sim killed mid-run: the device faults (CONNECTION_LOST | TIMEOUT after libfranka's
+  1 s timeout), the loop stops the controller (safety mode stopped), the page shows the robot
+  fault and the Recover button, the run is kept and metrics.json marks it aborted with its
+  records.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from playwright import sync_api as playwright_api
+
+from live_browser import click_button, free_port, launch, wait_for, y_arrow
+
+pytest.importorskip("pylibfranka")
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    from rehabctl.devices.franka_sim import FrankaSim
+    from rehabctl.live.app import LiveApp
+    from rehabctl.live.loop import LoopProcess
+
+    sim = FrankaSim(enforce_comm_constraints=True, enforce_motion_limits=True).start()
+    out = tmp_path_factory.mktemp("live-franka")
+    try:
+        loop = LoopProcess("franka://127.0.0.1", realtime=False, hand="simulated")
+        app = LiveApp(loop, "127.0.0.1", free_port(), out)
+        with playwright_api.sync_playwright() as pw:
+            ctx = launch(pw)
+            page = ctx.new_page()
+            page.goto(app.url, timeout=180_000)
+            assert wait_for(lambda: app.driver is not None, 120.0), "the page never connected"
+            page.locator("button:visible", has_text="Start").first.wait_for(timeout=180_000)
+            state = {"app": app, "loop": loop, "page": page, "sim": sim, "out": out}
+            yield state
+            ctx.close()
+        if not state.get("closed"):
+            app.close()
+    finally:
+        sim.stop()
+
+
+def snap(loop):
+    return wait_for(loop.snapshot, 2.0)
+
+
+def test_the_robot_moves_under_a_drag_of_the_handle(live):
+    page, loop, app = live["page"], live["loop"], live["app"]
+    s = snap(loop)
+    assert loop.info["clock"] == "the robot's"
+    assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0  # RUNNING, no fault
+    loop.set_hand_target(s["x"])
+    app._hand_target = s["x"].copy()
+    app.gizmo.position = tuple(s["x"])
+    click_button(page, "Start")
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "the robot did not start"
+    for client in app.server.get_clients().values():  # look along +x: the y arrow lies across
+        client.camera.position = tuple(loop.center + np.array([-0.75, 0.0, 0.35]))
+        client.camera.look_at = tuple(loop.center)
+    time.sleep(1.0)
+    x0 = snap(loop)["x"].copy()
+    target0 = app._hand_target.copy()
+    grab, direction = y_arrow(page.screenshot(timeout=90_000))
+    page.mouse.move(grab[1], grab[0])
+    page.mouse.down()
+    for i in range(1, 21):
+        yy, xx = grab + direction * 130.0 * i / 20
+        page.mouse.move(xx, yy)
+        time.sleep(0.03)
+    page.mouse.up()
+    moved = app._hand_target - target0
+    assert abs(moved[1]) > 0.03, f"the drag did not move the gizmo along y: {moved}"
+    time.sleep(3.0)
+    s = snap(loop)
+    dy = s["x"][1] - x0[1]
+    # free mode (γ = 0): the admittance follows the hand's coupling force; in 3 s of the
+    # robot's time (franka-sim may run slower than real time) more than 2 cm of the drag
+    assert np.sign(dy) == np.sign(moved[1]) and abs(dy) > 0.02, (x0, moved, s["x"])
+    assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0
+    assert s["safety_mode"][0] == 0
+    live["drag"] = {"dy": float(dy), "target_dy": float(moved[1])}
+
+
+def test_a_killed_simulator_ends_in_a_controlled_stop_shown_on_the_page(live):
+    from rehabctl.devices import Fault
+
+    page, loop, app, sim = live["page"], live["loop"], live["app"], live["sim"]
+    assert snap(loop)["safety_mode"][0] == 0
+    t_kill = time.monotonic()
+    sim.kill()
+    assert wait_for(lambda: int(snap(loop)["device_state"][0]) == 2, 15.0), "no device fault"
+    faults = Fault(int(snap(loop)["faults"][0]))
+    assert faults & (Fault.CONNECTION_LOST | Fault.TIMEOUT), faults
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 2, 5.0), "the controller ran on"
+    assert snap(loop)["aborted"][0] == 1.0
+    page.locator("text=robot fault").first.wait_for(timeout=30_000)
+    page.locator("button:visible", has_text="Recover").first.wait_for(timeout=30_000)
+    live["fault_after_s"] = time.monotonic() - t_kill
+    live["closed"] = True
+    path = app.close()
+    metrics = json.loads(path.read_text())["metrics"]
+    assert metrics["aborted"] is True
+    assert metrics["rows"] > 1000  # the records up to the fault are kept
+    assert (live["out"] / "series" / "live.parquet").stat().st_size > 0
