@@ -79,21 +79,11 @@ def _stop_text(stopped: dict[str, dict]) -> str:
     return ", ".join(parts)
 
 
-def claims(
-    cfg: CobotConfig, per: dict, results: dict[str, dict], convergence: dict | None = None
+def _channel_claims(
+    cfg: CobotConfig, results: dict, stopped: dict, spec: dict, src: str
 ) -> list[Claim]:
-    """The claims of paper 002 (§III-A, §IV-C, Fig. 8–13) and our own checks, from the trial
-    summaries (``results``, label → :func:`summarize`) and their condition means (``per``,
-    :func:`condition_metrics`) — callable on any set of trials (one repetition, a test's
-    short trials of a broken controller, …). One claim per entry of :data:`CLAIMS`, "not
-    evaluated (why)" where the trials it compares are missing."""
     out: list[Claim] = []
-    spec = {s.key: s for s in CLAIMS}
-    src = "§IV-C"
-    # a trial the torque safety layer stopped (braking/hold law instead of the controller):
-    # its ticks count while the fixture was in the loop, i.e. up to the stop
-    stopped = {k: r for k, r in results.items() if _stopped_by_safety(r)}
-    # 1. the channel is never left
+    # the channel is never left
     worst = {}
     for r in results.values():
         d = r["spec"]["delta"]
@@ -131,6 +121,11 @@ def claims(
                 "max (‖x̃⊥‖ − δ) < 0",
             )
         )
+    return out
+
+
+def _chi_claims(cfg: CobotConfig, per: dict, src: str) -> list[Claim]:
+    out: list[Claim] = []
     m, b = cfg.mass, cfg.damping
     few_chi = f"{len(cfg.chis)} χ in the sweep: an order needs two or more"
     # 2. mean deviation decreases with χ
@@ -176,6 +171,12 @@ def claims(
             "" if gaps else few_chi,
         )
     )
+    return out
+
+
+def _condition_claims(cfg: CobotConfig, per: dict, spec: dict, src: str) -> list[Claim]:
+    out: list[Claim] = []
+    m, b = cfg.mass, cfg.damping
     c, d = cfg.condition_chi, cfg.condition_delta
     std = _cond(per, "sweep", c, d, m, b) if c in cfg.chis and d in cfg.deltas else None
     no_std = (
@@ -227,6 +228,12 @@ def claims(
                 "" if errs else "no assist force in the configuration",
             )
         )
+    return out
+
+
+def _passivity_claims(
+    results: dict, stopped: dict, spec: dict, convergence: dict | None
+) -> list[Claim]:
     # 6. passivity — of the fixture + impedance while it is in the loop: a trial the torque
     # safety layer stopped (braking/hold law instead of the controller) is left out and named
     kept = {k: r for k, r in results.items() if k not in stopped}
@@ -236,6 +243,14 @@ def claims(
         if stopped
         else ""
     )
+    return [
+        _passive_eq20_claim(kept, left_out, spec),
+        _energy_balance_claim(kept, left_out, spec, convergence),
+    ]
+
+
+def _passive_eq20_claim(kept: dict, left_out: str, spec: dict) -> Claim:
+    out: list[Claim] = []
     # as printed: eq. (20), on the trials it speaks of (no assist force)
     plain = [r["metrics"]["passivity"] for r in kept.values() if r["spec"]["f_assist"] == 0]
     if not plain:
@@ -263,6 +278,11 @@ def claims(
                 "≤ 0 J",
             )
         )
+    return out[0]
+
+
+def _energy_balance_claim(kept: dict, left_out: str, spec: dict, convergence: dict | None) -> Claim:
+    out: list[Claim] = []
     # own: the energy balance with the terms eq. (20) omits closes at first order in dt. It is
     # the balance of the controller's command: where the torque layer changed the command
     # (Franka's rate or torque limit), the most work that change can have done on the arm,
@@ -272,7 +292,7 @@ def claims(
         out.append(
             spec["energy_balance_first_order"].not_evaluated("no trial ran to its end" + left_out)
         )
-        return settle(CLAIMS, out)
+        return out[0]
     lim = lambda p: p.get("limiter_work_abs_J", 0.0)  # noqa: E731
     share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"] + lim(p), 1e-300) for p in pas)
     n_lim = sum(lim(p) > 0.0 for p in pas)
@@ -312,6 +332,38 @@ def claims(
             criterion,
         )
     )
+    return out[0]
+
+
+def claims(
+    cfg: CobotConfig, per: dict, results: dict[str, dict], convergence: dict | None = None
+) -> list[Claim]:
+    """The claims of paper 002 (§III-A, §IV-C, Fig. 8–13) and our own checks.
+
+    Callable on any set of trials (one repetition, a test's short trials of a broken
+    controller, …).
+
+    Args:
+        cfg: The configuration of the trials.
+        per: The condition means (:func:`~.measures.condition_metrics`).
+        results: The trial summaries, label → :func:`~.measures.summarize`.
+        convergence: The dt-halving check (:func:`~.trials.dt_convergence`), if it ran.
+
+    Returns:
+        One claim per entry of :data:`CLAIMS`, "not evaluated (why)" where the trials it
+        compares are missing.
+    """
+    spec = {s.key: s for s in CLAIMS}
+    src = "§IV-C"
+    # a trial the torque safety layer stopped (braking/hold law instead of the controller):
+    # its ticks count while the fixture was in the loop, i.e. up to the stop
+    stopped = {k: r for k, r in results.items() if _stopped_by_safety(r)}
+    out = [
+        *_channel_claims(cfg, results, stopped, spec, src),
+        *_chi_claims(cfg, per, src),
+        *_condition_claims(cfg, per, spec, src),
+        *_passivity_claims(results, stopped, spec, convergence),
+    ]
     return settle(CLAIMS, out)
 
 
