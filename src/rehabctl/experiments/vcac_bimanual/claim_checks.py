@@ -84,17 +84,14 @@ CLAIMS = (
 )
 
 
-def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
-    """The claims of paper 000 §IV-B (Fig. 6–8) and our own checks, from :func:`analyse`:
-    one per entry of :data:`CLAIMS`, "not evaluated (why)" where the trial lacks what a claim
-    speaks of."""
-    out = []
-    spec = {s.key: s for s in CLAIMS}
-    no_free = (
-        "no sample of the held window away from joint-limit contacts and their recovery windows"
-    )
-    tol = cfg.h_tol
-    away = m["max_abs_h_away_from_limits"]
+#: why the claims on the held motion away from joint limits cannot be evaluated
+NO_FREE = "no sample of the held window away from joint-limit contacts and their recovery windows"
+
+
+def _rigid_claim(cfg: BimanualConfig, m: dict, spec: dict) -> list[Claim]:
+    out: list[Claim] = []
+    tol, away = cfg.h_tol, m["max_abs_h_away_from_limits"]
+    no_free = NO_FREE
     travel = min(m["right_hand_travel_m"], m["left_hand_travel_m"])
     excl = (
         f"{m['fraction_of_window_excused']:.0%} of the window left out: "
@@ -121,6 +118,13 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
         if away is not None
         else spec["object_rigid"].not_evaluated(no_free)
     )
+    return out
+
+
+def _limits_claim(cfg: BimanualConfig, m: dict) -> list[Claim]:
+    out: list[Claim] = []
+    tol, away = cfg.h_tol, m["max_abs_h_away_from_limits"]
+    no_free = NO_FREE
     contacts = m["limit_contacts_s"]
     rec = m["recovery_max_relative_error_vs_closed_form"]
     joints = [", ".join(j) or "—" for j in m.get("limit_contact_joints", [[]] * len(contacts))]
@@ -156,6 +160,12 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
             why_limits,
         )
     )
+    return out
+
+
+def _manifold_claim(m: dict) -> list[Claim]:
+    out: list[Claim] = []
+    away, no_free = m["max_abs_h_away_from_limits"], NO_FREE
     rv = m["max_relative_transversal_velocity_away_from_limits"]
     out.append(
         Claim(
@@ -172,6 +182,11 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
             no_free if away is None else "",
         )
     )
+    return out
+
+
+def _release_claim(cfg: BimanualConfig, m: dict, spec: dict) -> list[Claim]:
+    out: list[Claim] = []
     change, want = (
         m["hand_distance_growth_after_release_m"],
         m["intended_hand_distance_growth_after_release_m"],
@@ -208,6 +223,11 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
                 f"≥ {RELEASE_SHARE:g}",
             )
         )
+    return out
+
+
+def _inverse_claim(m: dict, spec: dict) -> list[Claim]:
+    out: list[Claim] = []
     wd, wm = m["tangent_work_dynamic_J"], m["tangent_work_moore_penrose_J"]
     if wd is None or wm is None:
         out.append(
@@ -233,6 +253,28 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
                 f"≤ {WORKLESS_J:g} J and MP share ≥ {MP_WORK_SHARE:g}",
             )
         )
+    return out
+
+
+def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
+    """The claims of paper 000 §IV-B (Fig. 6–8) and our own checks, from :func:`analyse`.
+
+    Args:
+        cfg: The configuration of the trial.
+        m: The trial's metrics (:func:`~.measures.analyse`).
+
+    Returns:
+        One claim per entry of :data:`CLAIMS`, "not evaluated (why)" where the trial lacks
+        what a claim speaks of.
+    """
+    spec = {s.key: s for s in CLAIMS}
+    out = [
+        *_rigid_claim(cfg, m, spec),
+        *_limits_claim(cfg, m),
+        *_manifold_claim(m),
+        *_release_claim(cfg, m, spec),
+        *_inverse_claim(m, spec),
+    ]
     return settle(CLAIMS, out)
 
 
