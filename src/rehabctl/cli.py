@@ -108,10 +108,7 @@ def bench(
         from .devices.cli import bench_device
 
         return bench_device(device, quick=quick, json_out=json_out)
-    from .bench import cobot, runner, trials
-    from .bench import cohort_throughput as sessions_bench
-    from .bench import comparison as comparison_bench
-    from .bench import safety_timing as safety_bench
+    from .bench import report
 
     if case and "engine" in case:
         from .bench import sweep_scaling as engine_bench
@@ -134,113 +131,13 @@ def bench(
         if not json_out
         else contextlib.nullcontext()
     ):
-        results = runner.run(case or None, quick=quick)
-        trial_results = (
-            [] if case else [fn(duration=3.0 if quick else 30.0) for fn in trials.TRIALS.values()]
-        )
-        cobot_step = {} if case else cobot.step_timing(number=500 if quick else 5000)
-        safety_results = [] if case else safety_bench.run(quick=quick)
-        compare = [] if case or not comparison else comparison_bench.run(quick=quick)
-        sessions_results = [] if case else sessions_bench.run(quick=quick)
+        payload = report.run(case or None, quick=quick, comparison=comparison)
     if json_out:
-        payload = {
-            "steps": results,
-            "overheads": runner.overheads(results),
-            "trials": trial_results,
-            "cobot_tick": cobot_step,
-            "safety": safety_results,
-            "comparison": compare,
-            "cohort_throughput": sessions_results,
-        }
         typer.echo(json.dumps(payload, indent=2))
         return
     out = Console(width=max(console.width, 160))  # the tables are wider than 80 columns
-    table = Table(title="rehabctl bench — ns per step (lower is better)")
-    for col in (
-        "case",
-        "n",
-        "k",
-        "backend",
-        "C step",
-        "C law",
-        "Python kernel",
-        "Python step()",
-        "numpy oracle",
-        "oracle/step",
-        "targets",
-    ):
-        if col in ("case", "targets"):
-            table.add_column(col, no_wrap=True, min_width=18 if col == "case" else 10)
-        else:
-            table.add_column(col, justify="left" if col == "backend" else "right")
-    for r in results:
-        c = "—" if r["c_ns"] is None else f"{r['c_ns']:.0f}"
-        table.add_row(
-            r["case"],
-            str(r["n"]),
-            str(r["k"]),
-            r["backend"],
-            c,
-            "—" if r.get("c_law_ns") is None else f"{r['c_law_ns']:.0f}",
-            f"{r['python_kernel_ns']:.0f}",
-            f"{r['python_step_ns']:.0f}",
-            "—" if r["numpy_oracle_ns"] is None else f"{r['numpy_oracle_ns']:.0f}",
-            "—" if r["speedup_vs_oracle"] is None else f"{r['speedup_vs_oracle']:.0f}×",
-            _targets_cell(r),
-        )
-    out.print(table)
-    for row in runner.overheads(results):  # same-run cost of the escape and speed rule
-        out.print(runner.overhead_line(row))
-    if trial_results:
-        tt = Table(title="whole trials (1 kHz)")
-        for col in ("trial", "simulated [s]", "wall [s]", "× real time", "targets"):
-            tt.add_column(col, justify="left" if col in ("trial", "targets") else "right")
-        for r in trial_results:
-            tt.add_row(
-                r["trial"],
-                f"{r['simulated_s']:g}",
-                f"{r['wall_s']:.3f}",
-                f"{r['x_real_time']:.0f}",
-                _targets_cell(r),
-            )
-        out.print(tt)
-    if cobot_step:
-        ct = Table(title="paper 002 controller tick from Python (µs)")
-        ct.add_column("part", no_wrap=True)
-        ct.add_column("µs", justify="right")
-        for key, val in cobot_step.items():
-            if isinstance(val, float):
-                ct.add_row(key.removesuffix("_us"), f"{val:.2f}")
-        out.print(ct)
-    if safety_results:
-        out.print(safety_bench.table(safety_results))
-    if compare:
-        out.print(comparison_bench.table(compare))
-    if sessions_results:
-        out.print(sessions_bench.table(sessions_results))
-
-
-_TARGET_LABELS = {
-    "c_ns": "C",
-    "c_law_ns": "C law",
-    "python_step_ns": "step()",
-    "speedup_vs_oracle": "oracle",
-    "x_real_time": "real time",
-}
-
-
-def _targets_cell(r: dict) -> str:
-    """e.g. 'C ≤ 2000 ✓, step() ≤ 4000 ✓' from the case's targets and verdicts."""
-    from .bench import runner
-
-    parts = []
-    for key, bound in r.get("targets", {}).items():
-        ok = r["meets_targets"].get(key)
-        mark = "?" if ok is None else ("✓" if ok else "✗")
-        op = "≥" if key in runner.LOWER_BOUNDS else "≤"
-        unit = "×" if key in runner.LOWER_BOUNDS else ""
-        parts.append(f"{_TARGET_LABELS.get(key, key)} {op} {bound:g}{unit} {mark}")
-    return ", ".join(parts) or "—"
+    for part in report.tables(payload):
+        out.print(part)
 
 
 def _bar(unit: str = ""):
@@ -551,32 +448,38 @@ def placement_map(
     paths = workflow.save_maps(maps, out)
     figure_map_slices(maps).savefig(out / "map_slices.png", dpi=130, bbox_inches="tight")
     figure_map_3d(maps).savefig(out / "map_3d.png", dpi=130, bbox_inches="tight")
-    table = Table(title=f"payload maps {g.shape} → {out}")
-    for col in (
-        "orientation",
-        "reached",
-        "at limit",
-        "unreachable",
-        "beyond reach",
-        "max F_z [N]",
-        "median F_z [N]",
-        "seconds",
-    ):
-        table.add_column(col, justify="left" if col == "orientation" else "right")
-    for o, m in maps.items():
-        s = m.summary()
-        table.add_row(
-            o,
-            str(s["ok"]),
-            str(s["at_limit"]),
-            str(s["unreachable"]),
-            str(s["beyond_reach"]),
-            f"{s.get('fz_down_max_N', float('nan')):.1f}",
-            f"{s.get('fz_down_median_N', float('nan')):.1f}",
-            f"{s['seconds']:.1f}",
-        )
+    from .placement import report as placement_report
+
+    table = placement_report.maps_table(maps, f"payload maps {g.shape} → {out}")
     console.print(table)
     console.print("files: " + ", ".join(str(p) for p in paths))
+
+
+def _placement_maps(maps_dir, names, points, robot, step, executor) -> dict:
+    """The maps of ``names`` for the path: loaded from ``maps_dir`` (which must cover the
+    path's heights) or computed at its heights (with a progress bar)."""
+    from .placement import workflow
+
+    if maps_dir is not None:
+        maps = {o: m for o, m in workflow.load_maps(maps_dir).items() if o in names}
+        bad = [o for o, m in maps.items() if not workflow.covers(m, points)]
+        if not maps or bad:
+            raise typer.BadParameter(
+                f"maps in {maps_dir} miss orientations {names} or do not "
+                f"cover the path's heights ({bad})"
+            )
+        return maps
+    with _bar("points") as bar:
+        tasks = {}
+
+        def cb(o: str, d: int, t: int) -> None:
+            if o not in tasks:
+                tasks[o] = bar.add_task(f"layer {o}", total=t)
+            bar.update(tasks[o], completed=d)
+
+        return workflow.maps_for_path(
+            robot, points, names, step=step, progress=cb, executor=executor
+        )
 
 
 @placement_app.command("optimise")
@@ -632,17 +535,9 @@ def placement_optimise(
 ) -> None:
     """Best placement (x, y shift, rotation about the centroid, orientation) of an exercise path:
     max of π = min_k P(φ_k), differential evolution checked against a brute-force grid."""
-    import math
-
     from .errors import ParameterError
-    from .placement import (
-        SearchOptions,
-        evaluate_path,
-        load_path_points,
-        optimise_placement,
-        workflow,
-    )
-    from .placement.figures import figure_placement
+    from .placement import SearchOptions, load_path_points, optimise_placement
+    from .placement import report as placement_report
     from .robots import panda
 
     try:
@@ -651,73 +546,16 @@ def placement_optimise(
         raise typer.BadParameter(str(exc)) from exc
     names, robot = _check_orientations(orientation), panda()
     executor = executor_or_exit(engine, address, workers)
-    if maps_dir is not None:
-        maps = {o: m for o, m in workflow.load_maps(maps_dir).items() if o in names}
-        bad = [o for o, m in maps.items() if not workflow.covers(m, points)]
-        if not maps or bad:
-            raise typer.BadParameter(
-                f"maps in {maps_dir} miss orientations {names} or do not "
-                f"cover the path's heights ({bad})"
-            )
-    else:
-        with _bar("points") as bar:
-            tasks = {}
-
-            def cb(o: str, d: int, t: int) -> None:
-                if o not in tasks:
-                    tasks[o] = bar.add_task(f"layer {o}", total=t)
-                bar.update(tasks[o], completed=d)
-
-            maps = workflow.maps_for_path(
-                robot, points, names, step=step, progress=cb, executor=executor
-            )
+    maps = _placement_maps(maps_dir, names, points, robot, step, executor)
     with console.status("optimising…"):
         res = optimise_placement(
             points, maps, index=index, options=SearchOptions(seed=seed), executor=executor
         )
-    out.mkdir(parents=True, exist_ok=True)
-    data = res.as_dict()
-    if res.best is not None:
-        ev = evaluate_path(
-            robot,
-            res.best.apply(points, res.centroid),
-            maps[res.best.orientation].rotation,
-            pmap=maps[res.best.orientation],
-        )
-        data["recomputed_pi"] = ev.pi(index)
-    (out / "placement.json").write_text(json.dumps(data, indent=2) + "\n")
-    figure_placement(res, maps, points, index=index).savefig(
-        out / "placement.png", dpi=130, bbox_inches="tight"
-    )
-    table = Table(title=f"placement of {path_file.name} ({len(points)} points), index {index}")
-    for col in ("orientation", "π optimiser", "π grid", "Δx [m]", "Δy [m]", "ψ [°]", "≥ grid"):
-        table.add_column(col, justify="left" if col == "orientation" else "right")
-    for o, r in res.per_orientation.items():
-        b = r.best
-        table.add_row(
-            o,
-            "—" if r.pi is None else f"{r.pi:.3f}",
-            "—" if r.grid_pi is None else f"{r.grid_pi:.3f}",
-            *(
-                ("—",) * 3
-                if b is None
-                else (f"{b.dx:+.3f}", f"{b.dy:+.3f}", f"{math.degrees(b.psi):+.1f}")
-            ),
-            "yes" if r.beats_grid else "[red]no[/]",
-        )
-    console.print(table)
-    if res.best is None:
-        console.print("[red]no feasible placement[/]")
-    else:
-        console.print(
-            f"π_opt = {res.pi_opt:.3f} ({res.best.orientation}); re-computed by IK at "
-            f"every point: {data.get('recomputed_pi')}"
-        )
-        for p, v in res.runner_ups:
-            console.print(
-                f"  runner-up {p.orientation}: Δ=({p.dx:+.3f}, {p.dy:+.3f}) m, "
-                f"ψ={math.degrees(p.psi):+.1f}°, π={v:.3f}"
-            )
+    data = placement_report.write_placement(robot, res, maps, points, index, out)
+    title = f"placement of {path_file.name} ({len(points)} points), index {index}"
+    console.print(placement_report.placement_table(res, title))
+    for line in placement_report.summary_lines(res, data):
+        console.print(line)
     console.print(f"→ {out / 'placement.json'}, {out / 'placement.png'}")
 
 
