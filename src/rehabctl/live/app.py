@@ -164,6 +164,12 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
         self.take = gui.add_button("Take control", visible=False)
         self.take.on_click(self._on_take)
         self.status = gui.add_markdown("**rehabctl live** — connecting…")
+        self._build_plots()
+        self._build_controls()
+
+    def _build_plots(self) -> None:
+        """The read-out, the three plots and the status lines."""
+        gui = self.server.gui
         self.readout = gui.add_markdown("handle (x, y, z) = —")
         empty = np.zeros(1)
         self.plot_dev = gui.add_uplot(
@@ -201,6 +207,10 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
         self.timing_md = gui.add_markdown("loop timing: —")
         self.events_md = gui.add_markdown("safety events: —")
         self.message_md = gui.add_markdown("")
+
+    def _build_controls(self) -> None:
+        """The parameter sliders, the typed value, teaching and paths."""
+        gui = self.server.gui
         self.params = {}
         self.applied = {k: v[2] for k, v in PARAMETERS.items()}  # what the loop uses
         self._applied_mode = ("free", "ellipse")

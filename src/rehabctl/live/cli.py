@@ -216,9 +216,14 @@ def live(
             "or TLS behind a reverse proxy (docs/live.md)",
             err=True,
         )
-    from .app import LiveApp, default_out
-    from .loop import LoopProcess
+    from .app import default_out
 
+    recorders = _recorders(db, patient)
+    _serve(url, hand, sensor, host, port, out or default_out(robot), realtime, recorders)
+
+
+def _recorders(db: str | None, patient: str | None) -> tuple:
+    """The session recorder of ``--db``/``--patient`` (none without ``--db``)."""
     recorders = ()
     if db is not None:
         from ..errors import RehabctlError
@@ -232,6 +237,14 @@ def live(
             recorders = (SessionsRecorder(db, patient),)
         except RehabctlError as exc:
             raise typer.BadParameter(f"'--db': {exc}") from exc
+    return recorders
+
+
+def _serve(url, hand, sensor, host, port, out, realtime: bool, recorders: tuple) -> None:
+    """Start the loop and the page, print the URL with its key, wait for Ctrl-C, close."""
+    from .app import LiveApp
+    from .loop import LoopProcess
+
     typer.echo(f"starting the {url} loop (building kernels on first use)…")
     from ..errors import RehabctlError
 
@@ -240,13 +253,13 @@ def live(
     except RehabctlError as exc:
         typer.echo(f"rehabctl live: {exc}", err=True)
         raise typer.Exit(2) from None
-    app = LiveApp(loop, host, port, out or default_out(robot), recorders)
+    app = LiveApp(loop, host, port, out, recorders)
     try:
-        url = served_url(app, host, port)
+        page = served_url(app, host, port)
     except Exception:
         app.close()
         raise
-    typer.echo(f"rehabctl live: open {url}; Ctrl-C to stop")
+    typer.echo(f"rehabctl live: open {page}; Ctrl-C to stop")
     done = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: done.set())
     signal.signal(signal.SIGTERM, lambda *_: done.set())

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .layouts import RECORD
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
     "--no-sandbox",
@@ -138,6 +140,98 @@ def _first(mask: np.ndarray) -> int | None:
     return i if len(mask) and mask[i] else None
 
 
+def _trial(app, rows, x0, t0: float, read: list, offset: float, robot: str):
+    """One drag's latency parts [ms] from its records, the scene log and the browser's
+    read-out changes, or the reason it cannot be measured.
+
+    Args:
+        app: the live app (its scene and drag logs).
+        rows: the trial's record rows.
+        x0: the handle before the drag [m].
+        t0: the pointer event [epoch s].
+        read: the browser's read-out changes (ms, text).
+        offset: perf_counter → epoch [s].
+        robot: the robot's state, for the reason.
+
+    Returns:
+        (parts, None) or (None, reason).
+    """
+    R = RECORD.slices
+    wall = rows[:, R["wall"]][:, 0] + offset
+    i_sp = _first(np.linalg.norm(rows[:, R["setpoint"]] - rows[0, R["setpoint"]], axis=1) > 1e-9)
+    i_mv = _first(np.linalg.norm(rows[:, R["x"]] - x0, axis=1) > MOVED_M)
+    if i_sp is None:
+        return None, f"the drag did not reach the loop ({robot})"
+    if i_mv is None:
+        return None, f"the handle did not move ({robot})"
+    t_apply, t_moved = float(wall[i_sp]), float(wall[i_mv])
+    shown = [
+        (tr + offset, ts + offset)
+        for tr, ts, xs in list(app.scene_log)
+        if tr + offset >= t_moved and np.linalg.norm(xs - x0) > MOVED_M
+    ]
+    t_display = None
+    for t_ms, text in read:
+        inside = text.split("(")[-1].split(")")[0]  # "x, y, z" of "... = (x, y, z) mm"
+        vals = [float(v) for v in inside.split(",")]
+        if np.linalg.norm(np.array(vals) * 1e-3 - x0) > MOVED_M:
+            t_display = t_ms / 1e3
+            break
+    if not shown:
+        return None, f"no scene update held the moved handle ({robot})"
+    if t_display is None:
+        return None, f"the browser's read-out never showed the moved handle ({len(read)} changes)"
+    t_read, t_sent = shown[0]
+    recv = [t for _, t in app.drag_log if t >= t0 - 0.5]
+    t_recv = recv[0] if recv else None
+    ms = lambda a, b: None if a is None or b is None else (b - a) * 1e3  # noqa: E731
+    parts = {
+        "pointer_to_server_ms": ms(t0, t_recv),
+        "server_to_loop_ms": ms(t_recv, t_apply),
+        "response_ms": ms(t_apply, t_moved),
+        "loop_to_scene_ms": ms(t_moved, t_read),
+        "scene_to_sent_ms": ms(t_read, t_sent),
+        "sent_to_display_ms": ms(t_sent, t_display),
+        "total_ms": ms(t0, t_display),
+    }
+    return parts, None
+
+
+def _summary(drags: int, trials: list, skipped: list, frames: np.ndarray) -> dict:
+    """The latency result: counts, the browser's frame times, the parts' medians and maxima."""
+    gaps = np.diff(frames) if len(frames) > 1 else np.zeros(1)
+    span = (frames[-1] - frames[0]) / 1e3 if len(frames) > 1 else 1.0
+    out: dict = {
+        "drags": drags,
+        "measured": len(trials),
+        "skipped": skipped,
+        "browser_frames_per_s": (len(frames) - 1) / span if len(frames) > 1 else 0.0,
+        "browser_frame_ms": {
+            "median": float(np.median(gaps)),
+            "p90": float(np.percentile(gaps, 90)),
+            "max": float(gaps.max()),
+        },
+        "trials": trials,
+    }
+    if trials:
+        parts = {}
+        for key in trials[0]:
+            v = np.array([t[key] for t in trials if t[key] is not None], dtype=float)
+            if len(v):
+                parts[key.removesuffix("_ms")] = {
+                    "median": float(np.median(v)),
+                    "max": float(v.max()),
+                }
+        out["parts_ms"] = parts
+        tot = np.array([t["total_ms"] for t in trials])
+        sw = np.array([t["total_ms"] - t["response_ms"] for t in trials])
+        out.update(
+            total_ms={"median": float(np.median(tot)), "max": float(tot.max())},
+            software_ms={"median": float(np.median(sw)), "max": float(sw.max())},
+        )
+    return out
+
+
 def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
     """Drag → display latency (module doc), free mode, ``drags`` steps of the y arrow.
 
@@ -149,9 +243,6 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
     browser → the browser showing it (its position read-out, applied with the meshes in one
     frame). The browser's frame times during the
     trials are reported too: the last part is waiting for and rendering frames."""
-    from .loop import RECORD
-
-    R = RECORD.slices
     loop = app.loop
     offset = time.time() - time.perf_counter()  # perf_counter → epoch
     got: list[np.ndarray] = []
@@ -190,88 +281,16 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
             if len(rows) == 0:
                 skipped.append(f"no records ({robot})")
                 continue
-            wall = rows[:, R["wall"]][:, 0] + offset
-            i_sp = _first(
-                np.linalg.norm(rows[:, R["setpoint"]] - rows[0, R["setpoint"]], axis=1) > 1e-9
-            )
-            i_mv = _first(np.linalg.norm(rows[:, R["x"]] - x0, axis=1) > MOVED_M)
-            if i_sp is None:
-                skipped.append(f"the drag did not reach the loop ({robot})")
-                continue
-            if i_mv is None:
-                skipped.append(f"the handle did not move ({robot})")
-                continue
-            t_apply, t_moved = float(wall[i_sp]), float(wall[i_mv])
-            shown = [
-                (tr + offset, ts + offset)
-                for tr, ts, xs in list(app.scene_log)
-                if tr + offset >= t_moved and np.linalg.norm(xs - x0) > MOVED_M
-            ]
-            t_display = None
-            for t_ms, text in read:
-                inside = text.split("(")[-1].split(")")[0]  # "x, y, z" of "... = (x, y, z) mm"
-                vals = [float(v) for v in inside.split(",")]
-                if np.linalg.norm(np.array(vals) * 1e-3 - x0) > MOVED_M:
-                    t_display = t_ms / 1e3
-                    break
-            if not shown:
-                skipped.append(f"no scene update held the moved handle ({robot})")
-                continue
-            if t_display is None:
-                skipped.append(
-                    f"the browser's read-out never showed the moved handle ({len(read)} changes)"
-                )
-                continue
-            t_read, t_sent = shown[0]
-            recv = [t for _, t in app.drag_log if t >= t0 - 0.5]
-            t_recv = recv[0] if recv else None
-            ms = lambda a, b: None if a is None or b is None else (b - a) * 1e3  # noqa: E731
-            trials.append(
-                {
-                    "pointer_to_server_ms": ms(t0, t_recv),
-                    "server_to_loop_ms": ms(t_recv, t_apply),
-                    "response_ms": ms(t_apply, t_moved),
-                    "loop_to_scene_ms": ms(t_moved, t_read),
-                    "scene_to_sent_ms": ms(t_read, t_sent),
-                    "sent_to_display_ms": ms(t_sent, t_display),
-                    "total_ms": ms(t0, t_display),
-                }
-            )
+            parts, why = _trial(app, rows, x0, t0, read, offset, robot)
+            if why is not None:
+                skipped.append(why)
+            else:
+                trials.append(parts)
         frames = np.array(page.evaluate("window.__frames"))
         page.evaluate("window.__framing = false")
     finally:
         app.row_taps.remove(got.append)
-    gaps = np.diff(frames) if len(frames) > 1 else np.zeros(1)
-    span = (frames[-1] - frames[0]) / 1e3 if len(frames) > 1 else 1.0
-    out: dict = {
-        "drags": drags,
-        "measured": len(trials),
-        "skipped": skipped,
-        "browser_frames_per_s": (len(frames) - 1) / span if len(frames) > 1 else 0.0,
-        "browser_frame_ms": {
-            "median": float(np.median(gaps)),
-            "p90": float(np.percentile(gaps, 90)),
-            "max": float(gaps.max()),
-        },
-        "trials": trials,
-    }
-    if trials:
-        parts = {}
-        for key in trials[0]:
-            v = np.array([t[key] for t in trials if t[key] is not None], dtype=float)
-            if len(v):
-                parts[key.removesuffix("_ms")] = {
-                    "median": float(np.median(v)),
-                    "max": float(v.max()),
-                }
-        out["parts_ms"] = parts
-        tot = np.array([t["total_ms"] for t in trials])
-        sw = np.array([t["total_ms"] - t["response_ms"] for t in trials])
-        out.update(
-            total_ms={"median": float(np.median(tot)), "max": float(tot.max())},
-            software_ms={"median": float(np.median(sw)), "max": float(sw.max())},
-        )
-    return out
+    return _summary(drags, trials, skipped, frames)
 
 
 class OverrunTap:
