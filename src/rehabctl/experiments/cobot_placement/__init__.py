@@ -13,18 +13,15 @@ and its answer is re-computed without interpolation (IK at every path point).
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable
 from dataclasses import asdict
 
-import numpy as np
-
 from ... import placement as pl
-from ...engine import Executor, LocalExecutor, Task
+from ...engine import Executor, LocalExecutor
 from ...placement.figures import figure_map_3d, figure_map_slices, figure_placement
 from ...robots import panda
 from ..results import ExperimentResult
-from . import claim_checks, config, measures, report
+from . import claim_checks, config, measures, report, trials
 from .claim_checks import (
     CLAIMS,
     EXACT_SHARE,
@@ -72,74 +69,13 @@ def _run(cfg: PlacementConfig, tick, ex: Executor, checkpoint) -> ExperimentResu
     robot = panda()
     arm = pl.Arm.from_robot(robot)
     grid = _grid(cfg)
-    maps: dict[str, pl.PayloadMap] = {}
-    for o in cfg.orientations:
-        maps[o] = pl.compute_map(arm, grid, o, seed=cfg.seed, executor=ex, checkpoint=checkpoint)
-        tick(f"map {o}")
-    points, path_info = pl.figure_eight(
-        cfg.path.n_points, width=cfg.path.width, height=cfg.path.height, center=cfg.path.center
+    maps, layers, points, path_info, z_path = trials.maps_and_layers(
+        cfg, arm, grid, tick, ex, checkpoint
     )
-    z_path = float(np.mean(points[:, 2]))
-    layers: dict[str, pl.PayloadMap] = {}
-    for o in cfg.orientations:
-        layers[o] = pl.compute_map(
-            arm, _layer_grid(cfg, z_path), o, seed=cfg.seed, executor=ex, checkpoint=checkpoint
-        )
-        tick(f"layer {o}")
-    search = pl.SearchOptions(
-        grid_step=cfg.grid_step,
-        grid_angle=np.radians(cfg.grid_angle_deg),
-        popsize=cfg.popsize,
-        maxiter=cfg.maxiter,
-        seed=cfg.seed,
-    )
-    t0 = time.perf_counter()
-    res_p = pl.optimise_placement(points, layers, index="payload", options=search, executor=ex)
-    t_opt = time.perf_counter() - t0
-    tick("placement (payload index)")
-    res_m = pl.optimise_placement(
-        points, layers, index="manipulability", options=search, executor=ex
-    )
-    tick("placement (manipulability)")
-    placed = {o: r for o, r in res_p.per_orientation.items() if r.best is not None}
-    evaluations = ex.map(
-        (
-            Task(
-                f"exact_{o}",
-                pl.evaluate_path,
-                (arm, r.best.apply(points, res_p.centroid), layers[o].rotation),
-                {"pmap": layers[o]},
-            )
-            for o, r in placed.items()
-        ),
-        checkpoint=checkpoint,
-    )
-    exact = dict.fromkeys(res_p.per_orientation)
-    for o, ev in zip(placed, evaluations, strict=True):
-        exact[o] = {
-            "pi": ev.pi("payload"),
-            "status_counts": {
-                pl.Status(s).name.lower(): int(np.sum(ev.status == s)) for s in np.unique(ev.status)
-            },
-            "fz_down_min_N": float(np.nanmin(ev.fz_down))
-            if np.any(np.isfinite(ev.fz_down))
-            else None,
-            "placed_points": ev.points,
-        }
+    res_p, res_m, t_opt = trials.placements(cfg, points, layers, tick, ex)
+    exact = trials.exact_check(arm, points, layers, res_p, ex, checkpoint)
     tick("exact check")
-    audits = ex.map(
-        (
-            Task(
-                f"audit_{o}",
-                pl.audit_unreachable,
-                (arm, maps[o]),
-                {"samples": cfg.audit_samples, "seeds": cfg.audit_seeds, "rng_seed": cfg.seed},
-            )
-            for o in cfg.orientations
-        ),
-        checkpoint=checkpoint,
-    )
-    audit = dict(zip(cfg.orientations, audits, strict=True))
+    audit = trials.audit(cfg, arm, maps, ex, checkpoint)
     far = _far_point(arm, maps[cfg.orientations[0]].rotation)
     tick("audit")
 
@@ -159,12 +95,6 @@ def _run(cfg: PlacementConfig, tick, ex: Executor, checkpoint) -> ExperimentResu
         "consistency": _consistency(maps),
         "path": {**path_info, "n_points": len(points), "z_m": z_path},
     }
-    series = {f"map_{o}": m.columns() for o, m in maps.items()}
-    series.update({f"layer_{o}": m.columns() for o, m in layers.items()})
-    for o, e in exact.items():
-        if e:
-            P = e["placed_points"]
-            series[f"placed_path_{o}"] = {"x": P[:, 0], "y": P[:, 1], "z": P[:, 2]}
     return ExperimentResult(
         name=NAME,
         title="Cobot payload maps and exercise placement (paper 002 §II, Fig. 2)",
@@ -191,19 +121,8 @@ def _run(cfg: PlacementConfig, tick, ex: Executor, checkpoint) -> ExperimentResu
                 res_m, layers, points, index="manipulability"
             ),
         },
-        captions={
-            "fig2_map_slices": "Payload index F_z,max (downward load) on horizontal slices and the "
-            "x–z plane through the base, per handle orientation (cf. paper Fig. 2); grey: not "
-            "reached by IK, white: beyond the reach bound, black dots: reached only at a limit.",
-            "fig2_map_3d": "Reached grid points coloured by F_z,max (cf. paper Fig. 2).",
-            "fig3_placement": "Optimal placement of the figure-eight per orientation (red) with the "
-            "runner-ups (orange) on the map layer at the path height; below, the brute-force "
-            "landscape (best π over ψ) over the centroid position (paper 002 §II; the paper has "
-            "no figure of the placement, its Fig. 3 is the methodology's flowchart).",
-            "fig3_placement_manipulability": "The same with the manipulability index "
-            "m(q) = √det(JJᵀ) of the authors' earlier work.",
-        },
-        series=series,
+        captions=report.CAPTIONS,
+        series=report.series(maps, layers, exact),
         notes=_notes(cfg, metrics),
         declared=CLAIMS,
         seed_note=(
@@ -244,4 +163,5 @@ __all__ = [
     "n_trials",
     "report",
     "run",
+    "trials",
 ]

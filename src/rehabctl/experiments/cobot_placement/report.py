@@ -1,4 +1,4 @@
-"""The cobot-placement report's notes."""
+"""The cobot-placement report: the series, the figures' captions and the notes."""
 
 from __future__ import annotations
 
@@ -39,3 +39,38 @@ def _notes(cfg: PlacementConfig, metrics: dict) -> list[str]:
             for o, s in ms.items()
         ),
     ]
+
+
+def series(maps: dict, layers: dict, exact: dict) -> dict:
+    """The result's series: the maps, the layers and the placed paths.
+
+    Args:
+        maps: Orientation → payload map.
+        layers: Orientation → map layer.
+        exact: Orientation → exact check (with ``placed_points``) or None.
+
+    Returns:
+        Series name → columns.
+    """
+    series = {f"map_{o}": m.columns() for o, m in maps.items()}
+    series.update({f"layer_{o}": m.columns() for o, m in layers.items()})
+    for o, e in exact.items():
+        if e:
+            P = e["placed_points"]
+            series[f"placed_path_{o}"] = {"x": P[:, 0], "y": P[:, 1], "z": P[:, 2]}
+    return series
+
+
+#: the figures' captions
+CAPTIONS = {
+    "fig2_map_slices": "Payload index F_z,max (downward load) on horizontal slices and the "
+    "x–z plane through the base, per handle orientation (cf. paper Fig. 2); grey: not "
+    "reached by IK, white: beyond the reach bound, black dots: reached only at a limit.",
+    "fig2_map_3d": "Reached grid points coloured by F_z,max (cf. paper Fig. 2).",
+    "fig3_placement": "Optimal placement of the figure-eight per orientation (red) with the "
+    "runner-ups (orange) on the map layer at the path height; below, the brute-force "
+    "landscape (best π over ψ) over the centroid position (paper 002 §II; the paper has "
+    "no figure of the placement, its Fig. 3 is the methodology's flowchart).",
+    "fig3_placement_manipulability": "The same with the manipulability index "
+    "m(q) = √det(JJᵀ) of the authors' earlier work.",
+}
