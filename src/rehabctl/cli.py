@@ -11,7 +11,6 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.table import Table
 
 from . import cli_checks as check
 from .cli_engine import AddressOpt, EngineOpt, WorkersOpt, executor_or_exit, sweep_failed
@@ -141,16 +140,8 @@ def bench(
 
 
 def _bar(unit: str = ""):
-    """The progress bar of long commands: description, bar, done/total [unit], elapsed."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    return Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}" + (f" {unit}" if unit else "")),
-        TimeElapsedColumn(),
-        console=console,
-    )
+    """The progress bar of long commands (:func:`rehabctl.cli_checks.progress_bar`)."""
+    return check.progress_bar(console, unit)
 
 
 @app.command()
@@ -365,198 +356,9 @@ placement_app = typer.Typer(
 app.add_typer(placement_app, name="placement")
 
 
-def _orientation_names() -> tuple[str, ...]:
-    from .placement.orientations import NAMES
+from .placement.cli import register as _register_placement  # noqa: E402
 
-    return tuple(NAMES)
-
-
-def _check_orientations(names: list[str] | None) -> list[str]:
-    from .placement.orientations import NAMES
-
-    names = names or list(NAMES)
-    for n in names:
-        if n not in NAMES:
-            raise typer.BadParameter(f"unknown orientation {n!r}; use {', '.join(NAMES)}")
-    return names
-
-
-@placement_app.command("map")
-def placement_map(
-    orientation: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--orientation",
-            "-o",
-            help="down, horizontal, up (repeatable; default all).",
-            callback=check.one_of(_orientation_names, "orientation"),
-        ),
-    ] = None,
-    grid: Annotated[
-        tuple[int, int, int], typer.Option(help="Points along x, y, z.", callback=check.positive)
-    ] = (40, 40, 20),
-    x: Annotated[
-        tuple[float, float], typer.Option(help="x range [m].", callback=check.increasing)
-    ] = (-0.9, 0.9),
-    y: Annotated[
-        tuple[float, float], typer.Option(help="y range [m].", callback=check.increasing)
-    ] = (-0.9, 0.9),
-    z: Annotated[
-        tuple[float, float], typer.Option(help="z range [m].", callback=check.increasing)
-    ] = (-0.3, 1.2),
-    redundancy: Annotated[
-        str,
-        typer.Option(
-            help="'payload' or 'first' IK solution.",
-            callback=check.one_of(("payload", "first"), "redundancy"),
-        ),
-    ] = "payload",
-    out: Annotated[
-        Path,
-        typer.Option(
-            "--out", help="Folder for map_*.npz and figures.", callback=check.output_folder
-        ),
-    ] = Path("results/placement-maps"),
-    engine: EngineOpt = "local",
-    address: AddressOpt = None,
-    workers: WorkersOpt = None,
-) -> None:
-    """Payload maps of the Panda on a 3-D grid per flange orientation: NPZ files and figures."""
-    from .errors import SweepError
-    from .placement import WorkspaceGrid, compute_map, workflow
-    from .placement.figures import figure_map_3d, figure_map_slices
-    from .robots import panda
-
-    g = WorkspaceGrid((*x, grid[0]), (*y, grid[1]), (*z, grid[2]))
-    names = _check_orientations(orientation)
-    executor = executor_or_exit(engine, address, workers)
-    robot, maps = panda(), {}
-    with _bar("points") as bar:
-        for o in names:
-            task = bar.add_task(f"map {o}", total=g.size)
-            try:
-                maps[o] = compute_map(
-                    robot,
-                    g,
-                    o,
-                    redundancy=redundancy,
-                    progress=lambda d, t, task=task: bar.update(task, completed=d),
-                    executor=executor,
-                )
-            except SweepError as err:
-                raise sweep_failed(err) from None
-    paths = workflow.save_maps(maps, out)
-    figure_map_slices(maps).savefig(out / "map_slices.png", dpi=130, bbox_inches="tight")
-    figure_map_3d(maps).savefig(out / "map_3d.png", dpi=130, bbox_inches="tight")
-    from .placement import report as placement_report
-
-    table = placement_report.maps_table(maps, f"payload maps {g.shape} → {out}")
-    console.print(table)
-    console.print("files: " + ", ".join(str(p) for p in paths))
-
-
-def _placement_maps(maps_dir, names, points, robot, step, executor) -> dict:
-    """The maps of ``names`` for the path: loaded from ``maps_dir`` (which must cover the
-    path's heights) or computed at its heights (with a progress bar)."""
-    from .placement import workflow
-
-    if maps_dir is not None:
-        maps = {o: m for o, m in workflow.load_maps(maps_dir).items() if o in names}
-        bad = [o for o, m in maps.items() if not workflow.covers(m, points)]
-        if not maps or bad:
-            raise typer.BadParameter(
-                f"maps in {maps_dir} miss orientations {names} or do not "
-                f"cover the path's heights ({bad})"
-            )
-        return maps
-    with _bar("points") as bar:
-        tasks = {}
-
-        def cb(o: str, d: int, t: int) -> None:
-            if o not in tasks:
-                tasks[o] = bar.add_task(f"layer {o}", total=t)
-            bar.update(tasks[o], completed=d)
-
-        return workflow.maps_for_path(
-            robot, points, names, step=step, progress=cb, executor=executor
-        )
-
-
-@placement_app.command("optimise")
-def placement_optimise(
-    path_file: Annotated[
-        Path,
-        typer.Argument(
-            help="Path points: .npy, .csv (x,y,z rows) or a rehabctl.path .json.",
-            callback=check.input_file,
-        ),
-    ],
-    maps_dir: Annotated[
-        Path | None,
-        typer.Option(
-            "--maps",
-            help="Folder of map_*.npz (from "
-            "`placement map`); default: compute a layer at the path height.",
-            callback=check.input_folder,
-        ),
-    ] = None,
-    index: Annotated[
-        str,
-        typer.Option(
-            help="payload, payload-eq3 or manipulability.",
-            callback=check.one_of(("payload", "payload-eq3", "manipulability"), "index"),
-        ),
-    ] = "payload",
-    orientation: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--orientation",
-            "-o",
-            help="Orientations to search (repeatable; default all).",
-            callback=check.one_of(_orientation_names, "orientation"),
-        ),
-    ] = None,
-    n_points: Annotated[
-        int | None, typer.Option(help="Resample the path to N points.", callback=check.positive)
-    ] = None,
-    step: Annotated[
-        float, typer.Option(help="Grid step of computed maps [m].", callback=check.positive)
-    ] = 0.03,
-    seed: Annotated[int, typer.Option(help="Optimiser seed.", callback=check.non_negative)] = 0,
-    out: Annotated[
-        Path,
-        typer.Option(
-            "--out", help="Folder for placement.json and the figure.", callback=check.output_folder
-        ),
-    ] = Path("results/placement"),
-    engine: EngineOpt = "local",
-    address: AddressOpt = None,
-    workers: WorkersOpt = None,
-) -> None:
-    """Best placement (x, y shift, rotation about the centroid, orientation) of an exercise path:
-    max of π = min_k P(φ_k), differential evolution checked against a brute-force grid."""
-    from .errors import ParameterError
-    from .placement import SearchOptions, load_path_points, optimise_placement
-    from .placement import report as placement_report
-    from .robots import panda
-
-    try:
-        points = load_path_points(path_file, n_points)
-    except ParameterError as exc:
-        raise typer.BadParameter(str(exc)) from exc
-    names, robot = _check_orientations(orientation), panda()
-    executor = executor_or_exit(engine, address, workers)
-    maps = _placement_maps(maps_dir, names, points, robot, step, executor)
-    with console.status("optimising…"):
-        res = optimise_placement(
-            points, maps, index=index, options=SearchOptions(seed=seed), executor=executor
-        )
-    data = placement_report.write_placement(robot, res, maps, points, index, out)
-    title = f"placement of {path_file.name} ({len(points)} points), index {index}"
-    console.print(placement_report.placement_table(res, title))
-    for line in placement_report.summary_lines(res, data):
-        console.print(line)
-    console.print(f"→ {out / 'placement.json'}, {out / 'placement.png'}")
+_register_placement(placement_app, console)  # placement map|optimise
 
 
 @placement_app.command("reproduce")
@@ -606,30 +408,8 @@ def placement_bench(
     if json_out:
         typer.echo(json.dumps(r, indent=2))
         return
-    t = Table(title=f"payload index, warm-started IK ({r['cores']} cores)")
-    for col in ("orientation", "spacing [m]", "reached", "it/point", "points/s/core"):
-        t.add_column(col, justify="left" if col == "orientation" else "right")
-    for row in r["throughput"]:
-        t.add_row(
-            row["orientation"],
-            f"{row['spacing_m']:.3f}",
-            f"{row['reached']}/{row['points']}",
-            f"{row['iterations_per_point']:.2f}",
-            f"{row['points_per_second_per_core']:.0f}",
-        )
-    console.print(t)
-    t = Table(title="whole maps")
-    for col in ("orientation", "grid", "workers", "seconds", "points/s"):
-        t.add_column(col, justify="left" if col == "orientation" else "right")
-    for row in r["maps"]:
-        t.add_row(
-            row["orientation"],
-            "×".join(map(str, row["grid"])),
-            str(row["workers"]),
-            f"{row['seconds']:.1f}",
-            f"{row['points_per_second']:.0f}",
-        )
-    console.print(t)
+    for t in pb.tables(r):
+        console.print(t)
     console.print(f"mink: {r['mink']}")
 
 

@@ -264,3 +264,24 @@ def _values(value: Any) -> list:
     if isinstance(value, list | tuple):
         return [v for v in value if v is not None]
     return [value]
+
+
+def progress_bar(console, unit: str = ""):
+    """The progress bar of long commands: description, bar, done/total [unit], elapsed.
+
+    Args:
+        console: The rich console to draw on.
+        unit: The unit of the counts (e.g. "points"); none by default.
+
+    Returns:
+        A rich ``Progress``, to be used as a context manager.
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}" + (f" {unit}" if unit else "")),
+        TimeElapsedColumn(),
+        console=console,
+    )

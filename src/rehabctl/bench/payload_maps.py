@@ -211,3 +211,42 @@ def run(quick: bool = False, workers: int | None = None) -> dict[str, Any]:
         "mink": mink_comparison(samples=15 if quick else 40),
         "cores": pl.default_workers(),
     }
+
+
+def tables(r: dict[str, Any]) -> list:
+    """The tables of :func:`run`'s result: the payload index throughput, the whole maps.
+
+    Args:
+        r: The result of :func:`run`.
+
+    Returns:
+        Two rich tables.
+    """
+    from rich.table import Table
+
+    tables = []
+    t = Table(title=f"payload index, warm-started IK ({r['cores']} cores)")
+    for col in ("orientation", "spacing [m]", "reached", "it/point", "points/s/core"):
+        t.add_column(col, justify="left" if col == "orientation" else "right")
+    for row in r["throughput"]:
+        t.add_row(
+            row["orientation"],
+            f"{row['spacing_m']:.3f}",
+            f"{row['reached']}/{row['points']}",
+            f"{row['iterations_per_point']:.2f}",
+            f"{row['points_per_second_per_core']:.0f}",
+        )
+    tables.append(t)
+    t = Table(title="whole maps")
+    for col in ("orientation", "grid", "workers", "seconds", "points/s"):
+        t.add_column(col, justify="left" if col == "orientation" else "right")
+    for row in r["maps"]:
+        t.add_row(
+            row["orientation"],
+            "×".join(map(str, row["grid"])),
+            str(row["workers"]),
+            f"{row['seconds']:.1f}",
+            f"{row['points_per_second']:.0f}",
+        )
+    tables.append(t)
+    return tables
