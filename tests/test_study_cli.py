@@ -131,6 +131,20 @@ def test_live_bad_input_is_refused_before_the_app_starts(tmp_path):
     one_line_error(cli(*run, "--live", "--robot", "kuka"), "'--robot' must be one of")
     one_line_error(cli(*run, "--live", "--port", "70000"), "'--port': must be in [0, 65535]")
     one_line_error(cli(*run, "--robot", "point"), "'--robot' without --live must be 'panda'")
+    one_line_error(cli(*run, "--live", "--device", "sim:kuka"), "'--device': 'url' must be")
+    one_line_error(
+        cli(*run, "--live", "--robot", "ur10", "--device", "sim:panda"),
+        "'--robot' ur10 contradicts '--device' sim:panda",
+    )
+    one_line_error(
+        cli(*run, "--live", "--device", "sim:panda", "--hand", "estimate"),
+        "a sim: device has the simulated hand only",
+    )
+    one_line_error(
+        cli(*run, "--live", "--device", "franka://127.0.0.1", "--hand", "sensor"),
+        "'--sensor' is needed",
+    )
+    one_line_error(cli(*run, "--device", "sim:panda"), "'--device' needs --live")
     fast = small()
     fast["conditions"][1]["params"]["chi"] = 6000  # beyond the live app's χ range
     p = write(tmp_path, fast, "fast.yaml")

@@ -331,6 +331,29 @@ APPROACH_SPEED = 0.3
 APPROACH_REST_S = 0.5
 
 
+def _on_device_clock(cols: dict[str, NDArray], t_dev: NDArray, every: int) -> dict[str, NDArray]:
+    """The recorded columns (one row per cycle) on the device's clock, every ``every``-th
+    sample of a uniform grid of step :data:`DT`: a robot that skipped a cycle (libfranka's
+    next state 2 ms after the last) moved for 2 ms, and a series indexed by cycles would show
+    a kink there (a spike in the jerk). Columns are linearly interpolated at the grid's times
+    (flags: the nearest earlier cycle); ``t`` becomes the grid."""
+    t = np.arange(round(t_dev[-1] / DT) + 1) * DT
+    sl = slice(0, None, every)
+    ts = t[sl]
+    if len(t_dev) == len(t) and np.allclose(t_dev, t, atol=1e-9):  # no cycle skipped
+        out = {k: np.ascontiguousarray(np.asarray(v)[sl]) for k, v in cols.items()}
+        out["t"] = np.ascontiguousarray(ts)
+        return out
+    out = {"t": np.ascontiguousarray(ts)}
+    idx = np.clip(np.searchsorted(t_dev, ts + 1e-9, side="right") - 1, 0, len(t_dev) - 1)
+    for k, v in cols.items():
+        if k == "t":
+            continue
+        v = np.asarray(v, dtype=np.float64)
+        out[k] = v[idx] if k == "safety_event" else np.interp(ts, t_dev, v)
+    return out
+
+
 def _clock_ratio(x: NDArray, v: NDArray) -> float:
     """How far the grip moves per cycle of the device's clock over what its reported velocity
     says: median of ‖Δx‖ / (‖ẋ‖ Δt) over the moving samples (‖ẋ‖ > 1 cm/s). 1 on a robot
@@ -721,7 +744,6 @@ class DeviceRuntime(ExerciseRuntime):
         return out
 
     def _series(self, plan, rec, S, fixture):
-        sl = slice(0, None, self.every)
         N = plan.steps
         t = np.arange(N) * DT  # the device's cycles (the patient's clock)
         if fixture:
@@ -755,10 +777,9 @@ class DeviceRuntime(ExerciseRuntime):
             **_vec("x_d", rec["x_d"]),
             **_vec("intent", plan.intent),
             **extra,
-            "t_device": S["t_dev"] - S["t_dev"][0],
             "safety_event": S["flag"],
         }
-        series = {k: np.ascontiguousarray(np.asarray(v)[sl]) for k, v in cols.items()}
+        series = _on_device_clock(cols, S["t_dev"] - S["t_dev"][0], self.every)
         events = _safety_events(t, {"safety": S["flag"]})
         ev = self.safety.events.summary()
         c = self.exercise.controller

@@ -180,6 +180,27 @@ def study_run(
             "(default: the virtual loop).",
         ),
     ] = None,
+    device: Annotated[
+        str | None,
+        typer.Option(
+            "--device",
+            help="With --live: the live app's device URL: sim:panda (default), sim:ur10, "
+            "sim:point or franka://HOST (--robot NAME is --device sim:NAME).",
+            show_default=False,
+        ),
+    ] = None,
+    hand: Annotated[
+        str,
+        typer.Option(
+            help="With --live on a robot: where the handle's wrench comes from: simulated "
+            "(the simulated hand, for franka-sim), estimate (the robot's estimate) or sensor "
+            "(an ATI Net F/T sensor, --sensor).",
+            callback=check.one_of(("simulated", "estimate", "sensor"), "hand"),
+        ),
+    ] = "simulated",
+    sensor: Annotated[
+        str | None, typer.Option(help="With --live --hand sensor: the F/T sensor's address.")
+    ] = None,
     host: Annotated[str, typer.Option(help="With --live: address to serve on.")] = "127.0.0.1",
     port: Annotated[
         int,
@@ -206,8 +227,13 @@ def study_run(
     from .virtual import VirtualParticipant
 
     if live:
-        _check_live_options(virtual, robot, host, port, out)
-        return _run_live(protocol, participant, robot or "panda", host, port, out, db, series_dir)
+        url = _check_live_options(virtual, robot, device, hand, sensor, host, port, out)
+        return _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir)
+    if device is not None:
+        raise ParameterError(
+            "'--device' needs --live (a person in the live app on that device); "
+            "`rehabctl session run --device` runs a simulated patient on one"
+        )
     if robot not in (None, "panda"):
         raise ParameterError(
             f"'--robot' without --live must be 'panda' (the Franka Panda in MuJoCo) or left "
@@ -287,9 +313,17 @@ def _lines(participant: str, part, p):
 
 
 def _check_live_options(
-    virtual: bool, robot: str | None, host: str, port: int, out: Path | None
-) -> None:
-    from ..devices import ROBOTS
+    virtual: bool,
+    robot: str | None,
+    device: str | None,
+    hand: str,
+    sensor: str | None,
+    host: str,
+    port: int,
+    out: Path | None,
+) -> str:
+    """Checks of ``study run --live`` (nothing started); the device URL."""
+    from ..devices import ROBOTS, parse_device_url
     from ..live.cli import check_port
 
     if virtual:
@@ -298,14 +332,27 @@ def _check_live_options(
         )
     if robot is not None and robot not in ROBOTS:
         raise ParameterError(f"'--robot' must be one of {', '.join(ROBOTS)}, got {robot!r}")
+    if device is not None:
+        try:
+            parse_device_url(device)
+        except ParameterError as exc:
+            raise ParameterError(f"'--device': {exc}") from exc
+        if robot is not None and device != f"sim:{robot}":
+            raise ParameterError(f"'--robot' {robot} contradicts '--device' {device}")
+    url = device or f"sim:{robot or 'panda'}"
+    if url.startswith("sim:") and hand != "simulated":
+        raise ParameterError(f"'--hand' {hand}: a sim: device has the simulated hand only")
+    if hand == "sensor" and not sensor:
+        raise ParameterError("'--sensor' is needed with '--hand sensor'")
     if not 0 <= port <= 65535:
         raise ParameterError(f"'--port' must be in [0, 65535], got {port}")
     if out is not None and out.exists() and not out.is_dir():
         raise ParameterError(f"'--out' {str(out)!r} is a file, expected a folder")
     check_port(host, port)  # a taken port is an error, not a silent move to the next one
+    return url
 
 
-def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> None:
+def _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir) -> None:
     """``study run --live``: checks (nothing written on bad input), the live app, the
     participant's conditions on its page (docs/study.md, "Running")."""
     from ..live.controller import LiveConfig
@@ -323,8 +370,9 @@ def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> 
         from ..live.cli import served_url
         from ..live.loop import LoopProcess
 
-        console.print(f"starting the {robot} loop (building kernels on first use)…")
-        loop = LoopProcess(robot, cfg=cfg)
+        robot = url[4:] if url.startswith("sim:") else "franka"
+        console.print(f"starting the {url} loop (building kernels on first use)…")
+        loop = LoopProcess(url, cfg=cfg, hand=hand, sensor=sensor)
         app = None
         try:
             app = LiveApp(loop, host, port, out or default_out(robot))
@@ -332,7 +380,12 @@ def _run_live(protocol, participant, robot, host, port, out, db, series_dir) -> 
             path = next(iter(exercises.values())).arc_path
             place(path, loop.home_grip, loop.center, cfg.workspace_half)  # before enrolling
             part = studies.enrol(
-                p, participant, exercises, virtual=False, model={"live": robot}, source=text
+                p,
+                participant,
+                exercises,
+                virtual=False,
+                model={"live": robot, "device": url},
+                source=text,
             )
             console.print(
                 f"study {p.study}, participant {participant}: open {url} — the page "
