@@ -15,49 +15,35 @@ from __future__ import annotations
 
 import math
 
-from ..results import Claim, ClaimSpec, Source, settle
-from ..vcac_ellipse import ROBOT_ON_CONSTRAINT_M
-from .aggregate import stability_limit, stat
-from .config import ComparisonConfig
-from .measures import penalty_zoh_threshold
-
-OWN = Source.own("the comparison study")
-DEVIATION_LIMIT = 1e-3  # m: "held" at γ = 1 (the operator pushes with up to 60 N)
-
-
-def claim(
-    key: str,
-    text: str,
-    holds: bool,
-    evidence: str,
-    source: Source,
-    figure: float | None = None,
-    unit: str = "",
-    criterion: str = "",
-    why_not: str = "",
-) -> Claim:
-    """One claim under ``key``; ``source`` is ``Source.paper(…)`` or :data:`OWN`; ``figure``
-    the number the ``criterion`` compares; ``why_not`` (non-empty) makes it not evaluated."""
-    return Claim(key, text, bool(holds), evidence, source, figure, unit, criterion, why_not)
-
-
-def _finite(x) -> bool:
-    return x is not None and math.isfinite(x)
-
-
-def _fmt(x: float, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "—"
-    return f"{x * scale:.{digits}g}{unit}"
-
-
-#: the tasks of the virtual-loop claims, in the order of the tables
-BASE_TASKS = ("ellipse", "figure8", "sphere", "bimanual")
-
-
-def _worst_deviation_metric(task: str) -> str:
-    # the relative pose: away from joint-limit contacts, as paper 000 Fig. 8
-    return "deviation_free_max_m" if task == "bimanual" else "deviation_max_m"
+from ...results import Claim, ClaimSpec, Source, settle
+from ..aggregate import stability_limit, stat
+from ..config import ComparisonConfig
+from ..measures import penalty_zoh_threshold
+from . import common, on_robot
+from .common import (
+    BASE_TASKS,
+    DEVIATION_LIMIT,
+    OWN,
+    REGIME_MEANING,
+    _crossing,
+    _finite,
+    _fmt,
+    _switch_reason,
+    _switching,
+    _switching_claim,
+    _worst_deviation_metric,
+    claim,
+)
+from .on_robot import (
+    ROBOT_CARRY_OVER_ABS,
+    ROBOT_CARRY_OVER_REL,
+    ROBOT_GRIP_LIMIT,
+    crossing_robot,
+    generalizability_robot,
+    robot_carries_over,
+    robot_claims,
+    switching_robot,
+)
 
 
 def generalizability(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Claim:
@@ -94,82 +80,6 @@ def generalizability(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Cl
         fig,
         "m",
         f"< {DEVIATION_LIMIT:g} m",
-        why,
-    )
-
-
-#: what a change of each regime flag means (the reason a switching claim fails)
-REGIME_MEANING = {
-    "outside": "the tunnel's wall crossed",
-    "barrier_saturated": "the band barrier saturated",
-    "breached": "the band breached",
-    "masked_rows": "rows of h masked (eq. 26–27: a virtual joint bound reached)",
-    "saturated": "the force bound ‖u − τ‖ reached",
-}
-
-
-def _switch_reason(cells: dict, prefix: str, vc: dict[str, float]) -> str:
-    """Why VCAC switched: per task with changes, which regime flags changed how often (worst
-    seed), and the ticks at a virtual bound."""
-    parts = []
-    for t, v in vc.items():
-        if not (math.isfinite(v) and v > 0):
-            continue
-        name = f"{prefix}{t}/vcac-1"
-        flags = [
-            f"{REGIME_MEANING.get(k, k)} ×{n:g}"
-            for k in REGIME_MEANING
-            if math.isfinite(n := stat(cells, name, f"regime_changes_{k}", "max")) and n > 0
-        ]
-        at = stat(cells, name, "bound_ticks", "max")
-        parts.append(
-            f"{t}: "
-            + (", ".join(flags) or "a regime flag changed")
-            + (f" (up to {at:g} ticks at a virtual bound in a trial)" if _finite(at) and at else "")
-        )
-    return "VCAC changes regime on " + "; ".join(parts) if parts else ""
-
-
-def _switching(cells: dict, tasks: list[str], prefix: str) -> tuple[dict, list[str], str, str]:
-    """(VCAC's worst regime changes per task, the baselines' summary, why not evaluated,
-    why it fails) for the switching claims on the cells under ``prefix``."""
-    vc = {t: stat(cells, f"{prefix}{t}/vcac-1", "regime_changes", "max") for t in tasks}
-    others = []
-    for m in ("tunnel", "proxy", "nearest-point", "penalty"):
-        tot = [stat(cells, f"{prefix}{t}/{m}", "regime_changes", "max") for t in tasks]
-        tot = [v for v in tot if math.isfinite(v)]
-        if tot:
-            others.append(f"{m} up to {max(tot):g}")
-    bad = [t for t, v in vc.items() if not math.isfinite(v)]
-    why = (
-        "no task in the configuration"
-        if not tasks
-        else "no regime count of VCAC (γ = 1) on " + ", ".join(bad)
-        if bad
-        else ""
-    )
-    return vc, others, why, _switch_reason(cells, prefix, vc)
-
-
-def _switching_claim(
-    cells: dict, tasks: list[str], prefix: str, key: str, statement: str, bound: str
-) -> Claim:
-    """VCAC's force law changes no regime on the tasks' cells under ``prefix``."""
-    vc, others, why, reason = _switching(cells, tasks, prefix)
-    fig = max(vc.values()) if vc and not why else None
-    return claim(
-        key,
-        statement,
-        fig == 0,
-        "regime changes per trial, worst seed: VCAC "
-        + ", ".join(f"{t} {_fmt(v, '', 1, 3)}" for t, v in vc.items())
-        + "; "
-        + ", ".join(others)
-        + (f". Fails: {reason}" if reason else ""),
-        Source.paper("000", "Table II"),
-        fig,
-        "changes",
-        bound,
         why,
     )
 
@@ -438,28 +348,6 @@ def tunnel_continuity(cells: dict) -> Claim:
     )
 
 
-def _crossing(cells: dict, prefix: str, key: str, text: str, source: Source) -> Claim:
-    """The proxy keeps its branch at the figure-eight's crossing (cells under ``prefix``)."""
-    if f"{prefix}figure8/proxy" not in cells:
-        why = "no proxy trial on the figure-eight" + (" with the robot" if prefix else "")
-        return claim(key, text, False, why, source, why_not=why)
-    jumps = {
-        m: stat(cells, f"{prefix}figure8/{m}", "branch_jumps", "mean")
-        for m in ("proxy", "nearest-point", "tunnel")
-    }
-    return claim(
-        key,
-        text,
-        jumps["proxy"] == 0,
-        ", ".join(f"{m}: {_fmt(v, '', 1, 3)} jumps per trial" for m, v in jumps.items()),
-        source,
-        jumps["proxy"],
-        "jumps per trial",
-        "= 0",
-        "" if math.isfinite(jumps["proxy"]) else "the proxy's branch jumps are NaN",
-    )
-
-
 def crossing(cells: dict) -> Claim:
     return _crossing(
         cells,
@@ -496,167 +384,6 @@ def safety(cells: dict) -> Claim:
         "= 0",
         "" if cells else "no trial",
     )
-
-
-# ----------------------------------------------------------------------------- robot loop
-#: γ = 1, robot in the loop: bound on the handle's distance to the set [m] — the vcac-ellipse
-#: robot reproduction's (a tenth of the 50 mm between its two ellipses; paper 000 Fig. 5)
-ROBOT_GRIP_LIMIT = ROBOT_ON_CONSTRAINT_M
-#: the robot loop "does not change the comparison": each method's RMS deviation of its
-#: admittance reference within this fraction of the virtual loop's, or within
-#: ROBOT_CARRY_OVER_ABS. The a-priori error budget: the F/T reading differs from the true
-#: force by the handle's inertial force (≲ 2 % of the operators' 5–10 N) and the handle lags
-#: the reference by ≲ 1 mm (< 10 % of the smallest baseline deviation, ~6 mm), so a robot that
-#: only adds its own error moves the method's deviation by a few percent.
-ROBOT_CARRY_OVER_REL = 0.10
-ROBOT_CARRY_OVER_ABS = 0.5e-3  # m: the order of the robot's RMS tracking error
-
-
-def generalizability_robot(cells: dict, tasks: list[str]) -> Claim:
-    ref = {t: stat(cells, f"robot/{t}/vcac-1", "deviation_max_m", "max") for t in tasks}
-    grip = {t: stat(cells, f"robot/{t}/vcac-1", "grip_deviation_max_m", "max") for t in tasks}
-    trk = {t: stat(cells, f"robot/{t}/vcac-1", "tracking_error_max_m", "max") for t in tasks}
-    bad = [t for t in tasks if not (math.isfinite(ref[t]) and math.isfinite(grip[t]))]
-    why = (
-        "no robot task in the configuration"
-        if not tasks
-        else "no finite deviation of VCAC (γ = 1) with the robot on " + ", ".join(bad)
-        if bad
-        else ""
-    )
-    # the figure: the worst share of its bound, over both bounds and every robot task
-    share = (
-        max(max(ref[t] / DEVIATION_LIMIT, grip[t] / ROBOT_GRIP_LIMIT) for t in tasks)
-        if not why
-        else None
-    )
-    return claim(
-        "generalizability_robot",
-        "Generalizability with the robot in the loop: with the UR10 tracking it and the "
-        "operator pushing the real handle (F/T reading through the safety guard), VCAC at "
-        f"γ = 1 keeps its admittance reference within {DEVIATION_LIMIT * 1e3:g} mm of the set "
-        f"and the robot's handle within {ROBOT_GRIP_LIMIT * 1e3:g} mm, on every robot task and "
-        "seed",
-        share is not None and max(ref.values()) < DEVIATION_LIMIT and share <= 1.0,
-        "; ".join(
-            f"{t}: reference max {_fmt(ref[t], ' mm', 1e3)}, handle max "
-            f"{_fmt(grip[t], ' mm', 1e3)} (tracking error max {_fmt(trk[t], ' mm', 1e3)})"
-            for t in tasks
-        ),
-        Source.paper("000", "Table II, §V-A items 1–2; §IV-A Fig. 5 (the manipulator's path)"),
-        share,
-        "",
-        f"max over tasks of reference max / {DEVIATION_LIMIT:g} m and handle max / "
-        f"{ROBOT_GRIP_LIMIT:g} m: < 1 and ≤ 1",
-        why,
-    )
-
-
-def switching_robot(cells: dict, tasks: list[str]) -> Claim:
-    """The switching claim on the robot loop's cells (``robot/…``).
-
-    Args:
-        cells: The study's cells.
-        tasks: The robot tasks the claim covers.
-
-    Returns:
-        The claim.
-    """
-    return _switching_claim(
-        cells,
-        tasks,
-        "robot/",
-        "switching_robot",
-        "Switching (Table II: 'None') with the robot in the loop: VCAC's force law never "
-        "changes regime (no masked rows, no force saturation) on any robot task and seed "
-        "(γ = 1), fed the F/T sensor's reading instead of the true force",
-        "= 0 on every robot task and seed",
-    )
-
-
-def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Claim:
-    rows, missing, n = [], [], 0
-    worst_rel: tuple | None = None  # largest relative change where the 10 % rule applies
-    worst_abs: tuple | None = None  # largest change where the 0.5 mm floor applies
-    worst_share = -math.inf  # largest change / its allowance
-    for t in tasks:
-        for m in cfg.methods:
-            r = stat(cells, f"robot/{t}/{m}", "deviation_rms_m")
-            v = stat(cells, f"{t}/{m}", "deviation_rms_m")
-            if not (math.isfinite(r) and math.isfinite(v)):
-                missing.append(f"{t}/{m}")
-                continue
-            n += 1
-            diff = abs(r - v)
-            allowed = max(ROBOT_CARRY_OVER_REL * v, ROBOT_CARRY_OVER_ABS)
-            worst_share = max(worst_share, diff / allowed)
-            if ROBOT_CARRY_OVER_REL * v >= ROBOT_CARRY_OVER_ABS:
-                if worst_rel is None or diff / v > worst_rel[0]:
-                    worst_rel = (diff / v, t, m, v, r)
-            elif worst_abs is None or diff > worst_abs[0]:
-                worst_abs = (diff, t, m, v, r)
-            if diff > allowed:
-                rows.append(f"{t}/{m}: virtual {v * 1e3:.3g} mm, robot {r * 1e3:.3g} mm")
-    parts = []
-    if worst_rel is not None:
-        q, t, m, v, r = worst_rel
-        parts.append(
-            f"largest relative change {q:.1%} ({t}/{m}: virtual {v * 1e3:.3g} mm, robot "
-            f"{r * 1e3:.3g} mm)"
-        )
-    if worst_abs is not None:
-        q, t, m, v, r = worst_abs
-        parts.append(
-            f"largest change below {ROBOT_CARRY_OVER_ABS / ROBOT_CARRY_OVER_REL * 1e3:g} mm "
-            f"{q * 1e3:.2g} mm ({t}/{m}: virtual {v * 1e3:.3g} mm, robot {r * 1e3:.3g} mm)"
-        )
-    why = (
-        "no robot task in the configuration"
-        if not tasks
-        else "no finite RMS deviation in both loops for " + ", ".join(missing)
-        if missing
-        else ""
-    )
-    return claim(
-        "robot_carries_over",
-        "The robot loop does not change the comparison: every method's RMS deviation (of its "
-        "admittance reference) with the UR10 in the loop is within "
-        f"{ROBOT_CARRY_OVER_REL:.0%} (or {ROBOT_CARRY_OVER_ABS * 1e3:g} mm) of its virtual-loop "
-        "value, on every robot task (mean over the same seeds)",
-        not why and n > 0 and not rows,
-        ("outside: " + "; ".join(rows) + ". " if rows else "") + "; ".join(parts),
-        Source.own("the robot loop against the virtual loop"),
-        worst_share if n and not why else None,
-        "",
-        f"max |robot − virtual| / max({ROBOT_CARRY_OVER_REL:g} × virtual, "
-        f"{ROBOT_CARRY_OVER_ABS:g} m) ≤ 1",
-        why,
-    )
-
-
-def crossing_robot(cells: dict) -> Claim:
-    return _crossing(
-        cells,
-        "robot/",
-        "crossing_robot",
-        "With the robot in the loop, too, the proxy keeps its branch at the figure-eight's "
-        "crossing: no jump of s",
-        Source.own("the figure-eight's crossing (paper 002 §III), robot loop"),
-    )
-
-
-def robot_claims(cells: dict, cfg: ComparisonConfig) -> list[Claim]:
-    """The claims also checked with the robot in the loop (docs/comparison.md says which and
-    why: the stiff-contact, transparency and computation claims are not)."""
-    if not cfg.robot:
-        return []
-    tasks = list(cfg.robot_tasks)
-    return [
-        generalizability_robot(cells, tasks),
-        switching_robot(cells, tasks),
-        robot_carries_over(cells, cfg, tasks),
-        crossing_robot(cells),
-    ]
 
 
 def claim_specs(cfg: ComparisonConfig) -> tuple[ClaimSpec, ...]:
@@ -729,3 +456,43 @@ def all_claims(cells: dict, compute: dict, cfg: ComparisonConfig) -> list[Claim]
         safety(cells),
     ]
     return settle(claim_specs(cfg), out)
+
+
+__all__ = [
+    "BASE_TASKS",
+    "COMPUTATION_STATS",
+    "DEVIATION_LIMIT",
+    "FAULT_KINDS",
+    "OWN",
+    "REGIME_MEANING",
+    "ROBOT_CARRY_OVER_ABS",
+    "ROBOT_CARRY_OVER_REL",
+    "ROBOT_GRIP_LIMIT",
+    "TRANSPARENCY_MARGIN",
+    "_crossing",
+    "_finite",
+    "_fmt",
+    "_switch_reason",
+    "_switching",
+    "_switching_claim",
+    "_worst_deviation_metric",
+    "all_claims",
+    "claim",
+    "claim_specs",
+    "common",
+    "computation",
+    "crossing",
+    "crossing_robot",
+    "generalizability",
+    "generalizability_robot",
+    "on_robot",
+    "penalty_prediction",
+    "robot_carries_over",
+    "robot_claims",
+    "safety",
+    "stiff_contact",
+    "switching",
+    "switching_robot",
+    "transparency",
+    "tunnel_continuity",
+]
