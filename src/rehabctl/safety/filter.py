@@ -63,9 +63,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
-from ..kernels import Kernel, KernelSpec, Port, build, export_c
+from ..kernels import KernelSpec, Port, build, export_c
 from .config import MAX_SAMPLE_ID, SafetyConfig
 from .events import N_KERNEL_KINDS, EventKind, EventLog, Mode, StopReason
+from .kernel_state import KernelState
 from .layout import (  # noqa: F401
     _PSCAL,
     _PVECS,
@@ -168,6 +169,67 @@ def apply_reset(
     return out
 
 
+def guard_stop_bits(P: dict[str, ca.SX], out: dict[str, ca.SX], stop: ca.SX) -> ca.SX:
+    """The stop reasons of a guard's counters, as :class:`StopReason` bits.
+
+    Args:
+        P: The parameters (``hold``, ``stale`` cycles).
+        out: The guard's counters after this cycle (``bad_w``, ``stale``, ``bad_q``).
+        stop: The stop request (NaN requests a stop).
+
+    Returns:
+        Σ reason · [condition] over sensor, stale sample, reading and request.
+    """
+    return (
+        float(StopReason.SENSOR) * _b(out["bad_w"] > P["hold"])
+        + float(StopReason.STALE) * _b(out["stale"] > P["stale"])
+        + float(StopReason.READING) * _b(out["bad_q"] > P["hold"])
+        + float(StopReason.REQUESTED) * _b(ca.logic_not(stop < 0.5))  # NaN requests a stop
+    )
+
+
+def guard_events(
+    flags: Flags,
+    P: dict[str, ca.SX],
+    out: dict[str, ca.SX],
+    mag: ca.SX,
+    step: ca.SX,
+    new: ca.SX,
+    good: ca.SX,
+    n_bad: ca.SX,
+    n_out: ca.SX,
+    ok_q: ca.SX,
+) -> None:
+    """Set the guard's events of one cycle: a non-finite or out-of-range wrench in a new
+    sample, clipped or rate-limited components of a good one, a stale sample, a rejected
+    reading.
+
+    Args:
+        flags: The cycle's event flags (set in place).
+        P: The parameters (``F`` force bound, ``dF`` change bound per cycle).
+        out: The guard's counters after this cycle.
+        mag: |wrench| per component.
+        step: The wrench's change per component.
+        new: Whether the sample is new.
+        good: Whether the sample is new and finite and in range.
+        n_bad: Non-finite components.
+        n_out: Out-of-range components.
+        ok_q: Whether the joint reading is usable.
+    """
+    clipped = ca.sum1(_b(mag > P["F"]))
+    limited = ca.sum1(_b(ca.fabs(step) > P["dF"]))
+    flags.set(EventKind.WRENCH_NONFINITE, ca.logic_and(new, n_bad > 0.5), n_bad)
+    flags.set(
+        EventKind.WRENCH_OUT_OF_RANGE,
+        ca.logic_and(new, ca.logic_and(n_bad < 0.5, n_out > 0.5)),
+        n_out,
+    )
+    flags.set(EventKind.WRENCH_CLIPPED, ca.logic_and(good, clipped > 0.5), clipped)
+    flags.set(EventKind.WRENCH_RATE_LIMITED, ca.logic_and(good, limited > 0.5), limited)
+    flags.set(EventKind.SAMPLE_STALE, ca.logic_not(new), out["stale"])
+    flags.set(EventKind.READING_REJECTED, ca.logic_not(ok_q), out["bad_q"])
+
+
 def guard(
     P: dict[str, ca.SX],
     st: dict[str, ca.SX],
@@ -213,26 +275,8 @@ def guard(
         ca.logic_and(run, st["t_run"] < P["T"]), (1.0 - st["t_run"] * P["inv_T"]) ** 2, 0.0
     )
     out["t_run"] = ca.if_else(run, _min(st["t_run"] + P["dt"], 1e15), st["t_run"])
-    # stop conditions
-    bits = (
-        float(StopReason.SENSOR) * _b(out["bad_w"] > P["hold"])
-        + float(StopReason.STALE) * _b(out["stale"] > P["stale"])
-        + float(StopReason.READING) * _b(out["bad_q"] > P["hold"])
-        + float(StopReason.REQUESTED) * _b(ca.logic_not(stop < 0.5))  # NaN requests a stop
-    )
-    # events
-    clipped = ca.sum1(_b(mag > P["F"]))
-    limited = ca.sum1(_b(ca.fabs(step) > P["dF"]))
-    flags.set(EventKind.WRENCH_NONFINITE, ca.logic_and(new, n_bad > 0.5), n_bad)
-    flags.set(
-        EventKind.WRENCH_OUT_OF_RANGE,
-        ca.logic_and(new, ca.logic_and(n_bad < 0.5, n_out > 0.5)),
-        n_out,
-    )
-    flags.set(EventKind.WRENCH_CLIPPED, ca.logic_and(good, clipped > 0.5), clipped)
-    flags.set(EventKind.WRENCH_RATE_LIMITED, ca.logic_and(good, limited > 0.5), limited)
-    flags.set(EventKind.SAMPLE_STALE, ca.logic_not(new), out["stale"])
-    flags.set(EventKind.READING_REJECTED, ca.logic_not(ok_q), out["bad_q"])
+    bits = guard_stop_bits(P, out, stop)
+    guard_events(flags, P, out, mag, step, new, good, n_bad, n_out, ok_q)
     flags.set(EventKind.SOFT_START, ramp > 0, ramp)
     return out, w_g, ramp * P["b0"], bits
 
@@ -315,7 +359,7 @@ def limit(
 
 
 # ----------------------------------------------------------------------------- Python API
-class _FilterBase:
+class _FilterBase(KernelState):
     """What the standalone filter and the composed controller share: state, events, reset."""
 
     config: SafetyConfig
@@ -333,14 +377,6 @@ class _FilterBase:
         self._state = np.zeros(self.state_layout.size)
         self._started = False
 
-    def _get(self, name: str) -> NDArray:
-        return self._state[self.state_layout.slices[name]]
-
-    @property
-    def state(self) -> NDArray:
-        """The filter's state vector (a copy; layout :attr:`state_layout`)."""
-        return self._state.copy()
-
     @property
     def command(self) -> tuple[NDArray, NDArray]:
         """The last command (θ, θ̇) (copies)."""
@@ -349,14 +385,6 @@ class _FilterBase:
     @property
     def acceleration(self) -> NDArray:
         return self._get("a").copy()
-
-    @property
-    def mode(self) -> Mode:
-        return Mode(int(self._get("mode")[0]))
-
-    @property
-    def stop_reason(self) -> StopReason:
-        return StopReason(int(self._get("reason")[0]))
 
     @property
     def tank_energy(self) -> float:
@@ -373,16 +401,6 @@ class _FilterBase:
         self.events.clear()
         self.cycle = 0
         self._started = True
-
-    def _commit(self, kernel: Kernel, status: int) -> bool:
-        """Take a kernel call's result: its output state and events, or on a failed call
-        (``status`` ≠ 0) :meth:`_kernel_fault`. Returns whether the call succeeded."""
-        if status:
-            self._kernel_fault(status)
-            return False
-        self._state = kernel.outputs["state"]
-        self.events.record_flags(kernel.outputs["flags"], self.cycle)
-        return True
 
     def _kernel_fault(self, status: int) -> None:
         """Last resort if a kernel ever fails: freeze the command at rest (never NaN)."""

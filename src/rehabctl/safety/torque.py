@@ -56,7 +56,20 @@ from ..errors import ParameterError
 from ..kernels import KernelSpec, Port, build, export_c
 from .config import MAX_SAMPLE_ID, _count, _vec
 from .events import N_KERNEL_KINDS, EventKind, EventLog, Mode, StopReason
-from .filter import BIG, DBL_MAX, NO_SAMPLE, Flags, Layout, _b, _clip, _min, _mode_bits
+from .filter import (
+    BIG,
+    DBL_MAX,
+    NO_SAMPLE,
+    Flags,
+    Layout,
+    _b,
+    _clip,
+    _min,
+    _mode_bits,
+    guard_events,
+    guard_stop_bits,
+)
+from .kernel_state import KernelState
 
 #: Franka's torque-rate limit [N·m/s] as libfranka enforces it (kMaxTorqueRate = 1000 − 1e-3)
 FRANKA_TORQUE_RATE = 1000.0 - 1e-3
@@ -265,24 +278,8 @@ def torque_guard(P, st, wrench, sample_id, q_m, dq_m, stop, reset, flags: Flags)
     out["q"] = ca.if_else(ok_q, q_m, st["q"])
     out["dq"] = ca.if_else(ok_q, dq_m, st["dq"])
     out["bad_q"] = ca.if_else(ok_q, 0.0, _min(out["bad_q"] + 1.0, 1e15))
-    bits = (
-        float(StopReason.SENSOR) * _b(out["bad_w"] > P["hold"])
-        + float(StopReason.STALE) * _b(out["stale"] > P["stale"])
-        + float(StopReason.READING) * _b(out["bad_q"] > P["hold"])
-        + float(StopReason.REQUESTED) * _b(ca.logic_not(stop < 0.5))
-    )
-    clipped = ca.sum1(_b(mag > P["F"]))
-    limited = ca.sum1(_b(ca.fabs(step) > P["dF"]))
-    flags.set(EventKind.WRENCH_NONFINITE, ca.logic_and(new, n_bad > 0.5), n_bad)
-    flags.set(
-        EventKind.WRENCH_OUT_OF_RANGE,
-        ca.logic_and(new, ca.logic_and(n_bad < 0.5, n_out > 0.5)),
-        n_out,
-    )
-    flags.set(EventKind.WRENCH_CLIPPED, ca.logic_and(good, clipped > 0.5), clipped)
-    flags.set(EventKind.WRENCH_RATE_LIMITED, ca.logic_and(good, limited > 0.5), limited)
-    flags.set(EventKind.SAMPLE_STALE, ca.logic_not(new), out["stale"])
-    flags.set(EventKind.READING_REJECTED, ca.logic_not(ok_q), out["bad_q"])
+    bits = guard_stop_bits(P, out, stop)
+    guard_events(flags, P, out, mag, step, new, good, n_bad, n_out, ok_q)
     out = _supervise(out, bits, flags)
     return out, w_g, out["q"], out["dq"]
 
@@ -321,7 +318,7 @@ def torque_limit(P, st, tau_p, bias, flags: Flags):
     return out, tau, desired, use
 
 
-class TorqueSafetyFilter:
+class TorqueSafetyFilter(KernelState):
     """The torque safety layer (module docstring) as two compiled kernels.
 
     Args:
@@ -460,11 +457,7 @@ class TorqueSafetyFilter:
             raise ParameterError("call reset(q0, tau0) before the first cycle")
         k = self._k_guard
         status = k.call(self._state, wrench, float(sample_id), q, dq, float(stop), float(reset))
-        if status:
-            self._fault(status)
-        else:
-            self._state = k.outputs["state"]
-            self.events.record_flags(k.outputs["flags"], self.cycle)
+        self._commit(k, status)
         o = k.outputs
         return o["wrench"], o["q"], o["dq"]
 
@@ -478,15 +471,11 @@ class TorqueSafetyFilter:
         when not running) and the model's b(q, q̇); a new array."""
         k = self._k_limit
         status = k.call(self._state, tau_p, bias)
-        if status:
-            self._fault(status)
-        else:
-            self._state = k.outputs["state"]
-            self.events.record_flags(k.outputs["flags"], self.cycle)
+        self._commit(k, status)
         self.cycle += 1
         return self.torque
 
-    def _fault(self, status: int) -> None:
+    def _kernel_fault(self, status: int) -> None:
         """A kernel failed (never observed): keep the last torque and stop."""
         lay = self.state_layout.slices
         self._state = self._state.copy()
@@ -494,25 +483,10 @@ class TorqueSafetyFilter:
         self.events.record(EventKind.KERNEL_FAULT, self.cycle, float(status))
 
     # ------------------------------------------------------------------ state
-    def _get(self, name: str) -> NDArray:
-        return self._state[self.state_layout.slices[name]]
-
-    @property
-    def state(self) -> NDArray:
-        return self._state.copy()
-
     @property
     def torque(self) -> NDArray:
         """The last command [N·m] (a copy)."""
         return self._get("tau").copy()
-
-    @property
-    def mode(self) -> Mode:
-        return Mode(int(self._get("mode")[0]))
-
-    @property
-    def stop_reason(self) -> StopReason:
-        return StopReason(int(self._get("reason")[0]))
 
     @property
     def params(self) -> NDArray:
