@@ -63,7 +63,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
-from ..kernels import KernelSpec, Port, build, export_c
+from ..kernels import KernelSpec, Port, build
 from .config import MAX_SAMPLE_ID, SafetyConfig
 from .events import N_KERNEL_KINDS, EventKind, EventLog, Mode, StopReason
 from .kernel_state import KernelState
@@ -368,14 +368,7 @@ class _FilterBase(KernelState):
     def _init_base(self, config: SafetyConfig, event_capacity: int) -> None:
         if not isinstance(config, SafetyConfig):
             raise ParameterError(f"'config' must be a SafetyConfig, got {config!r}")
-        self.config = config
-        self.n = config.n
-        self.state_layout = state_layout(config.n)
-        self.param_layout = param_layout(config.n)
-        self.events = EventLog(config.cycle_time, event_capacity)
-        self.cycle = 0
-        self._state = np.zeros(self.state_layout.size)
-        self._started = False
+        self._init_state(config, state_layout(config.n), param_layout(config.n), event_capacity)
 
     @property
     def command(self) -> tuple[NDArray, NDArray]:
@@ -552,19 +545,14 @@ class SafetyFilter(_FilterBase):
 
     def export_c(self, directory: str, prefix: str = "safety") -> tuple:
         """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99."""
-        lay, play = self.state_layout, self.param_layout
-        note = (
+        return self._export_kernels(
+            directory,
+            prefix,
             f"rehabctl safety filter, n = {self.n}. Call PREFIX_guard then your controller "
-            "then PREFIX_limit each cycle, passing the state vector through.\n"
-            "State layout: "
-            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in lay.slices.items())
-            + "\nParameter layout: "
-            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in play.slices.items())
-            + f"\nFlags: {N_KERNEL_KINDS} activity flags then {N_KERNEL_KINDS} values, "
-            "in the order of rehabctl.safety.EventKind."
+            "then PREFIX_limit each cycle, passing the state vector through.\n",
+            f"\nFlags: {N_KERNEL_KINDS} activity flags then {N_KERNEL_KINDS} values, "
+            "in the order of rehabctl.safety.EventKind.",
         )
-        specs = [k.spec for k in self._lib.kernels.values()]
-        return export_c(specs, directory, prefix, self._lib.params, note)
 
     def __repr__(self) -> str:
         return f"SafetyFilter(n={self.n}, mode={self.mode.name}, backend={self._lib.backend!r})"

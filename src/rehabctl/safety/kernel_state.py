@@ -3,8 +3,10 @@ name, the mode and the stop reason in it, and taking a kernel call's result."""
 
 from __future__ import annotations
 
+import numpy as np
 from numpy.typing import NDArray
 
+from ..kernels import export_c
 from ..kernels.codegen import Kernel
 from .events import EventLog, Mode, StopReason
 from .layout import Layout
@@ -22,6 +24,27 @@ class KernelState:
     state_layout: Layout
     events: EventLog
     cycle: int
+
+    def _init_state(
+        self, config, state_layout: Layout, param_layout: Layout, capacity: int
+    ) -> None:
+        """Set up a filter not started yet: its configuration, layouts, an empty event log and
+        a zero state.
+
+        Args:
+            config: The filter's configuration (with ``n`` and ``cycle_time``).
+            state_layout: Where each quantity lives in the state vector.
+            param_layout: Where each parameter lives in the parameter vector.
+            capacity: Events kept in the log (counts are always exact).
+        """
+        self.config = config
+        self.n = config.n
+        self.state_layout = state_layout
+        self.param_layout = param_layout
+        self.events = EventLog(config.cycle_time, capacity)
+        self.cycle = 0
+        self._state = np.zeros(state_layout.size)
+        self._started = False
 
     def _get(self, name: str) -> NDArray:
         return self._state[self.state_layout.slices[name]]
@@ -58,6 +81,31 @@ class KernelState:
         self._state = kernel.outputs["state"]
         self.events.record_flags(kernel.outputs["flags"], self.cycle)
         return True
+
+    def _export_kernels(self, directory: str, prefix: str, intro: str, tail: str = "") -> tuple:
+        """Write the filter's kernels as a C99 ``prefix.c``/``prefix.h`` pair, the header noting
+        ``intro``, the state and parameter layouts, then ``tail``.
+
+        Args:
+            directory: The folder to write into.
+            prefix: The C symbols' and the files' prefix.
+            intro: The note's first line(s): what the filter is and how to call it.
+            tail: Text after the layouts (may be empty).
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
+        lay, play = self.state_layout, self.param_layout
+        note = (
+            intro
+            + "State layout: "
+            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in lay.slices.items())
+            + "\nParameter layout: "
+            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in play.slices.items())
+            + tail
+        )
+        specs = [k.spec for k in self._lib.kernels.values()]
+        return export_c(specs, directory, prefix, self._lib.params, note)
 
     def _kernel_fault(self, status: int) -> None:  # pragma: no cover - overridden
         raise NotImplementedError

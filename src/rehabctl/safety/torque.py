@@ -53,9 +53,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import scalar
 from ..errors import ParameterError
-from ..kernels import KernelSpec, Port, build, export_c
+from ..kernels import KernelSpec, Port, build
 from .config import MAX_SAMPLE_ID, _count, _vec
-from .events import N_KERNEL_KINDS, EventKind, EventLog, Mode, StopReason
+from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
 from .filter import (
     BIG,
     DBL_MAX,
@@ -332,14 +332,8 @@ class TorqueSafetyFilter(KernelState):
     ) -> None:
         if not isinstance(config, TorqueSafetyConfig):
             raise ParameterError(f"'config' must be a TorqueSafetyConfig, got {config!r}")
-        self.config = config
-        self.n = config.n
-        self.state_layout = torque_state_layout(config.n)
-        self.param_layout = torque_param_layout(config.n)
-        self.events = EventLog(config.cycle_time, event_capacity)
-        self.cycle = 0
-        self._state = np.zeros(self.state_layout.size)
-        self._started = False
+        lay, play = torque_state_layout(config.n), torque_param_layout(config.n)
+        self._init_state(config, lay, play, event_capacity)
         self._lib = build(self._specs(), torque_param_vector(config), backend)
         self._k_guard = self._lib["guard"]
         self._k_limit = self._lib["limit"]
@@ -498,17 +492,12 @@ class TorqueSafetyFilter(KernelState):
 
     def export_c(self, directory: str, prefix: str = "torque_safety") -> tuple:
         """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99."""
-        lay, play = self.state_layout, self.param_layout
-        note = (
+        return self._export_kernels(
+            directory,
+            prefix,
             f"rehabctl torque safety layer, n = {self.n} joints. Call PREFIX_guard, then the "
-            "controller (when the 'run' output is 1), then PREFIX_limit each cycle.\n"
-            "State layout: "
-            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in lay.slices.items())
-            + "\nParameter layout: "
-            + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in play.slices.items())
+            "controller (when the 'run' output is 1), then PREFIX_limit each cycle.\n",
         )
-        specs = [k.spec for k in self._lib.kernels.values()]
-        return export_c(specs, directory, prefix, self._lib.params, note)
 
     def __repr__(self) -> str:
         return f"TorqueSafetyFilter(n={self.n}, mode={self.mode.name}, backend={self.backend!r})"
