@@ -1,12 +1,21 @@
-"""The live app: a person uses a simulated rehabilitation robot in the browser.
+"""The live app: a person uses a rehabilitation robot (simulated, or a robot through its
+device) in the browser.
 
-* :mod:`.controller` — one 1 kHz cycle: hand → device → safety layer → VCAC or guiding fixture
-  → limiter → Cartesian impedance (:class:`LiveController`), parameters and their ranges;
-* :mod:`.loop` — the cycle in its own process at 1 kHz (:class:`LoopProcess`), timing,
-  watchdog; :mod:`.shm` — the lock-free shared memory between the processes;
+* :mod:`.controller` — one 1 kHz cycle over a :class:`rehabctl.devices.Device`: device →
+  safety layer → control mode → limiter → Cartesian impedance (:class:`LiveController`);
+  :mod:`.modes` — free, VCAC and the guiding fixture, each its own object; :mod:`.config` —
+  parameters and their ranges, fixed choices, safety limits;
+* :mod:`.environment` — the simulated side: the hand (mouse coupling or simulated patient) on
+  a simulated device's hand port, or as a robot's wrench source;
+* :mod:`.loop` — the cycle in its own process (:class:`LoopProcess`): :mod:`.scheduler` (the
+  loop's deadlines or the robot's clock), :mod:`.cycle` (cycle body, recorder, watchdog,
+  faults), :mod:`.layouts` and :mod:`.shm` — the lock-free shared memory between the processes;
 * :mod:`.coupling` — the hand as a spring–damper to the gizmo; :mod:`.tracking` — the robot
-  follows the command by Cartesian impedance;
-* :mod:`.app`, :mod:`.scene` — the viser UI; :mod:`.recording` — Parquet + metrics.json;
+  follows the command by Cartesian impedance; :mod:`.poses` — the drawn arm from q;
+* :mod:`.app` (with :mod:`.app_scene`, :mod:`.app_teach`, :mod:`.app_updates`), :mod:`.scene`
+  — the viser UI; :mod:`.secret` — the per-run key of the page and its websocket;
+  :mod:`.hooks` — where a study plugs in its questionnaire; :mod:`.recording` — Parquet +
+  metrics.json;
 * :mod:`.latency` — loop timing and drag-to-display latency with a real browser attached;
 * ``rehabctl live`` (:mod:`.cli`). How to use it: docs/live.md.
 
