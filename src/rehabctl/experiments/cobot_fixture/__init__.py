@@ -88,7 +88,18 @@ def run(
     checkpoint: str | os.PathLike | None = None,
 ) -> ExperimentResult:
     """The experiment; trials on ``executor`` (default: ``cfg.workers`` local processes),
-    finished trials stored in (and resumed from) the folder ``checkpoint`` if given."""
+    finished trials stored in (and resumed from) the folder ``checkpoint`` if given.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     cfg = cfg or CobotConfig()
     t_all = time.perf_counter()
     # compiles every kernel once (disk cache) before the workers; reused by in-process trials

@@ -108,7 +108,14 @@ def trial_specs(cfg: CobotConfig) -> list[TrialSpec]:
 
 
 def n_trials(cfg: CobotConfig) -> int:
-    """Progress ticks of :func:`run`: every trial, plus the time-step convergence check."""
+    """Progress ticks of :func:`run`: every trial, plus the time-step convergence check.
+
+    Args:
+        cfg: The configuration.
+
+    Returns:
+        The number of progress ticks :func:`run` makes.
+    """
     return len(trial_specs(cfg)) + (1 if cfg.convergence_check else 0)
 
 

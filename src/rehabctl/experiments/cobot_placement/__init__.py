@@ -55,7 +55,18 @@ def run(
     checkpoint: str | os.PathLike | None = None,
 ) -> ExperimentResult:
     """The experiment; maps, searches, exact checks and audits run as tasks on ``executor``
-    (default: ``cfg.workers`` local processes), map tasks checkpointed in ``checkpoint``."""
+    (default: ``cfg.workers`` local processes), map tasks checkpointed in ``checkpoint``.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     cfg = cfg or PlacementConfig()
     ex = executor or LocalExecutor(cfg.workers)
     try:

@@ -53,7 +53,14 @@ def default_config(seed: int | None = None, robot: bool = False, fine: bool = Fa
 
 
 def n_trials(cfg: PlacementConfig) -> int:
-    """Progress ticks: maps, layers, two optimisations, the exact check, the audit."""
+    """Progress ticks: maps, layers, two optimisations, the exact check, the audit.
+
+    Args:
+        cfg: The configuration.
+
+    Returns:
+        The number of progress ticks :func:`run` makes.
+    """
     return 2 * len(cfg.orientations) + 4
 
 

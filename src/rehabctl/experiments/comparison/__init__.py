@@ -69,7 +69,14 @@ def _jobs(cfg: ComparisonConfig):
 
 
 def n_trials(cfg: ComparisonConfig) -> int:
-    """Progress ticks: one per job (a compiled loop's trials, or one timing cell)."""
+    """Progress ticks: one per job (a compiled loop's trials, or one timing cell).
+
+    Args:
+        cfg: The configuration.
+
+    Returns:
+        The number of progress ticks :func:`run` makes.
+    """
     return len(_jobs(cfg))
 
 
@@ -94,7 +101,18 @@ def run(
     checkpoint=None,
 ) -> ExperimentResult:
     """The study; ``executor``: a :mod:`rehabctl.engine` executor (default: local processes,
-    ``cfg.workers`` of them); ``checkpoint``: a folder for finished jobs."""
+    ``cfg.workers`` of them); ``checkpoint``: a folder for finished jobs.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     cfg = cfg or default_config()
     t0, c0 = time.perf_counter(), time.process_time()
     jobs = _jobs(cfg)

@@ -84,7 +84,18 @@ def run(
     seeds (one task per seed on ``executor``, default ``cfg.workers`` local processes;
     finished seeds kept in the folder ``checkpoint``). The trial itself is one run whose
     segments start where the previous one ended (no sweep): it runs in this process. The
-    exoskeleton-in-the-loop variant is :func:`.vcac_bimanual_exo.run`."""
+    exoskeleton-in-the-loop variant is :func:`.vcac_bimanual_exo.run`.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     cfg = cfg or BimanualConfig()
     if cfg.robot:
         raise ParameterError(

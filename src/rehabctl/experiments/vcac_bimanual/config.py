@@ -49,6 +49,15 @@ class BimanualConfig:
 
 
 def default_config(seed: int | None = None, robot: bool = False) -> BimanualConfig:
+    """The paper's configuration with the given seed and variant.
+
+    Args:
+        seed: The seed (default: the configuration's).
+        robot: Run the robot in the loop (the robot variant) instead of the virtual dynamics.
+
+    Returns:
+        The configuration.
+    """
     cfg = BimanualConfig()
     return replace(cfg, seed=cfg.seed if seed is None else seed, robot=robot)
 
@@ -56,7 +65,14 @@ def default_config(seed: int | None = None, robot: bool = False) -> BimanualConf
 def n_trials(cfg: BimanualConfig) -> int:
     """Progress ticks: free / held / Moore–Penrose (virtual); free / held / released /
     inverse comparison (exoskeleton); then one per seed of the seed study (the main seed's
-    claims are reused when the run is virtual)."""
+    claims are reused when the run is virtual).
+
+    Args:
+        cfg: The configuration.
+
+    Returns:
+        The number of progress ticks :func:`run` makes.
+    """
     seeds = max(cfg.seeds, 1)
     return (4 + seeds) if cfg.robot else (3 + seeds - 1)
 

@@ -70,7 +70,18 @@ def run(
     checkpoint: str | os.PathLike | None = None,
 ):
     """The experiment: the exoskeleton in the loop if ``cfg.robot``, else the virtual trial;
-    the seed study runs on ``executor`` with finished seeds kept in the folder ``checkpoint``."""
+    the seed study runs on ``executor`` with finished seeds kept in the folder ``checkpoint``.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     cfg = cfg or BimanualConfig()
     variant = run_exo if cfg.robot else vcac_bimanual.run
     return variant(cfg, progress, executor, checkpoint)
@@ -84,7 +95,18 @@ def run_exo(
 ):
     """The exoskeleton-in-the-loop trial (one run, in this process) and its inverse
     comparison, then the seed study (virtual, :func:`.vcac_bimanual.seed_study`) on
-    ``executor``."""
+    ``executor``.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     robot, con, ctrl, op = build(cfg)
     scfg = safety_config(cfg, robot)
     tr, log, snapshot, exo = exo_trial(cfg, robot, con, ctrl, op, scfg, progress=progress)

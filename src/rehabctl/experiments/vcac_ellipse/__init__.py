@@ -60,7 +60,18 @@ def run(
     """All trials (virtual only: perfect tracking, as the paper assumes), then the claims on
     ``cfg.seeds`` operator-noise seeds (:func:`seed_study`: one task per seed on ``executor``,
     default ``cfg.workers`` local processes; finished seeds kept in the folder
-    ``checkpoint``). The main seed's four γ trials take well under a second and run here."""
+    ``checkpoint``). The main seed's four γ trials take well under a second and run here.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     cfg = cfg or EllipseConfig()
     if cfg.robot:
         raise ParameterError(

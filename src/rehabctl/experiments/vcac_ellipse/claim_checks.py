@@ -28,7 +28,19 @@ def seed_study(
     reused for cfg.seed); the other seeds run ``task(cfg, seed)`` (default
     :func:`seed_claims`, virtual) as tasks on ``executor`` (default: ``cfg.workers`` local
     processes), keyed ``seed-<s>`` (virtual) or ``seed_robot-<s>``, ticking ``progress`` once
-    per seed."""
+    per seed.
+
+    Args:
+        cfg: The configuration (its seed, seeds and workers).
+        main_claims: The main run's claims (reused for ``cfg.seed``).
+        progress: Called once per finished seed.
+        task: The per-seed task ``task(cfg, seed) -> claims`` (default :func:`seed_claims`).
+        executor: Where the seeds run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished seeds are kept in (or None).
+
+    Returns:
+        (claim key → its verdict over the seeds, a note describing the study).
+    """
     seeds = list(range(cfg.seed, cfg.seed + max(cfg.seeds, 1)))
     mode = "robot" if cfg.robot else "virtual"
     per = run_seeds(
@@ -53,7 +65,15 @@ def seed_study(
 
 def evaluate(cfg: EllipseConfig, traces: dict[float, Trace]) -> tuple[dict, list[Claim]]:
     """(metrics, claims) of given virtual trials — apart from running them, so the claims can
-    be evaluated on any trial data (the tests feed trials of deliberately broken controllers)."""
+    be evaluated on any trial data (the tests feed trials of deliberately broken controllers).
+
+    Args:
+        cfg: The configuration of the trials.
+        traces: γ → the trial's trace.
+
+    Returns:
+        (metrics of :func:`~.measures.analyse`, claims of :func:`claims`).
+    """
     metrics = analyse(cfg, traces)
     return metrics, claims(metrics, cfg)
 
@@ -321,6 +341,14 @@ def claims(metrics: dict, cfg: EllipseConfig) -> list[Claim]:
 
 def seed_claims(cfg: EllipseConfig, seed: int) -> list[Claim]:
     """The claims of one seed on the virtual trials — a top-level function of (configuration,
-    seed), so that seeds can run in worker processes (:func:`~.seeds.run_seeds`)."""
+    seed), so that seeds can run in worker processes (:func:`~.seeds.run_seeds`).
+
+    Args:
+        cfg: The configuration.
+        seed: The operator-noise seed.
+
+    Returns:
+        The claims of that seed's trials.
+    """
     cfg = replace(cfg, seed=seed, robot=False)
     return evaluate(cfg, virtual_trials(cfg))[1]

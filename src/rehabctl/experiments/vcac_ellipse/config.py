@@ -39,11 +39,27 @@ class EllipseConfig:
 
 
 def default_config(seed: int | None = None, robot: bool = False) -> EllipseConfig:
+    """The paper's configuration with the given seed and variant.
+
+    Args:
+        seed: The seed (default: the configuration's).
+        robot: Run the robot in the loop (the robot variant) instead of the virtual dynamics.
+
+    Returns:
+        The configuration.
+    """
     cfg = EllipseConfig()
     return replace(cfg, seed=cfg.seed if seed is None else seed, robot=robot)
 
 
 def n_trials(cfg: EllipseConfig) -> int:
     """Progress ticks: the main seed's trials (one per γ with the robot), then one per other
-    seed of the seed study."""
+    seed of the seed study.
+
+    Args:
+        cfg: The configuration.
+
+    Returns:
+        The number of progress ticks :func:`run` makes.
+    """
     return (len(cfg.gammas) if cfg.robot else 1) + max(cfg.seeds, 1) - 1

@@ -106,7 +106,16 @@ def restoring_comparison(a: Trace, b: Trace, settle: float) -> dict:
 
 def analyse(cfg: EllipseConfig, traces: dict[float, Trace]) -> dict:
     """The metrics of a set of trials (γ → trace): per γ, and the restoring comparison of the
-    partially constrained trials (the smallest and largest γ in (0, 1))."""
+    partially constrained trials (the smallest and largest γ in (0, 1)).
+
+    Args:
+        cfg: The configuration of the trials.
+        traces: γ → the trial's trace.
+
+    Returns:
+        ``per_gamma`` (γ as ``f"{γ:g}"`` → :func:`trial_metrics`) and ``restoring_comparison``
+        (None with fewer than two partial γ).
+    """
     con = constraints.Ellipse(cfg.center, cfg.constraint_axes)
     target = constraints.Ellipse(cfg.center, cfg.target_axes)
     per = {f"{g:g}": trial_metrics(tr, cfg, target, con) for g, tr in traces.items()}

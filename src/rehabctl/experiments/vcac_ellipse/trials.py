@@ -16,6 +16,15 @@ from .config import EllipseConfig
 
 
 def build_controller(cfg: EllipseConfig, backend: str = "auto") -> VirtualConstraintController:
+    """The VCAC controller of the reproduction: the 3-D mass–damper on the constraint ellipse with the linear transversal law.
+
+    Args:
+        cfg: The configuration (mass, damping, ellipse, ωₙ, ζ, correction bound).
+        backend: The kernels' backend (:func:`rehabctl.kernels.build`).
+
+    Returns:
+        The VCAC controller on the constraint ellipse.
+    """
     gains = LinearTransversal.from_natural_frequency(cfg.omega_n, cfg.zeta, 2).gains
     return VirtualConstraintController(
         MassDamper([cfg.mass] * 3, [cfg.damping] * 3),
@@ -28,6 +37,14 @@ def build_controller(cfg: EllipseConfig, backend: str = "auto") -> VirtualConstr
 
 
 def build_operator(cfg: EllipseConfig) -> ImpedanceOperator:
+    """The simulated operator: an impedance towards the target ellipse, with band-limited force noise.
+
+    Args:
+        cfg: The configuration (target ellipse, operator parameters).
+
+    Returns:
+        The operator.
+    """
     o = cfg.operator
     return ImpedanceOperator(
         EllipseIntent(cfg.center, cfg.target_axes, period=o.period, phase=np.pi),
@@ -51,6 +68,13 @@ def virtual_trials(
     """One virtual trial per γ (perfect tracking), all on the same operator noise (cfg.seed).
 
     ``ctrl`` (default :func:`build_controller`) lets a test run a modified law.
+
+    Args:
+        cfg: The configuration (γ values, duration, start, seed).
+        ctrl: The controller (default :func:`build_controller`).
+
+    Returns:
+        γ → trace.
     """
     loop = (
         _loop(replace(cfg, seed=0))

@@ -69,7 +69,18 @@ def run(
 ):
     """The experiment: the UR10 in the loop if ``cfg.robot``, else the virtual trials; the
     sweeps (the γ trials with the robot, the seed study) run on ``executor`` with finished
-    tasks kept in the folder ``checkpoint``."""
+    tasks kept in the folder ``checkpoint``.
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     cfg = cfg or EllipseConfig()
     variant = run_robot if cfg.robot else vcac_ellipse.run
     return variant(cfg, progress, executor, checkpoint)
@@ -84,7 +95,18 @@ def run_robot(
     """The UR10-in-the-loop experiment: the main seed's γ trials (:func:`gamma_sweep`), then
     the seed study with every other seed's four γ trials as one task (:func:`robot_seed_claims`),
     both on ``executor`` (default: the γ trials in this process, the seeds on ``cfg.workers``
-    local processes)."""
+    local processes).
+
+    Args:
+        cfg: The configuration (default: the paper's).
+        progress: Called with a label after each finished trial or seed (the progress bar's
+            tick).
+        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+
+    Returns:
+        The experiment's result: metrics, claims, figures, series and notes.
+    """
     ctrl = build_controller(cfg)
     traces, logs, setup = gamma_sweep(cfg, progress, executor, checkpoint)
     metrics, out_claims = robot_evaluate(cfg, traces, logs, setup["torque_saturated_steps"])
