@@ -292,6 +292,14 @@ def over_seeds(
 
     A claim missing for a seed, or not evaluated there, counts as not holding there (figure
     None) and is counted in ``not_evaluated``.
+
+    Args:
+        per_seed: seed → the claims of that seed.
+        mode: The study's mode (e.g. ``virtual``, ``robot``).
+        keys: The claim keys to gather (default: those of the first seed).
+
+    Returns:
+        Claim key → its verdict over the seeds.
     """
     seeds = tuple(sorted(per_seed))
     by_seed = {s: {c.key: c for c in per_seed[s]} for s in seeds}

@@ -116,7 +116,15 @@ def _provenance() -> dict:
 
 
 def write(result: ExperimentResult, folder: Path) -> Path:
-    """Write a result to ``folder`` (created); returns the report path."""
+    """Write a result to ``folder`` (created); returns the report path.
+
+    Args:
+        result: The result.
+        folder: The folder (created).
+
+    Returns:
+        The report's path.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     import matplotlib.pyplot as plt
 
@@ -167,7 +175,19 @@ def run_experiment(
     to ``folder``. Finished tasks are checkpointed in ``folder/.checkpoint`` (an interrupted
     run started again resumes from them) and the checkpoint is removed once the results are
     written. ``workers`` (if given) is also recorded in the config of experiments that have
-    a ``workers`` setting."""
+    a ``workers`` setting.
+
+    Args:
+        module: The experiment module.
+        cfg: Its configuration.
+        folder: The results folder.
+        progress: Called after each finished trial or seed.
+        executor: Where the sweeps run (default: local processes).
+        workers: The local processes (default: the configuration's).
+
+    Returns:
+        The result.
+    """
     import shutil
     from dataclasses import fields, replace
 
@@ -182,7 +202,15 @@ def run_experiment(
 
 def write_index(results: list[ExperimentResult], root: Path) -> tuple[Path, Path]:
     """``index.md`` and ``index.html`` over the results written below ``root``: per
-    experiment the paper claims holding and, apart, the own checks holding."""
+    experiment the paper claims holding and, apart, the own checks holding.
+
+    Args:
+        results: The results.
+        root: The folder they were written below.
+
+    Returns:
+        (index.md, index.html).
+    """
     root.mkdir(parents=True, exist_ok=True)
     md = ["# rehabctl reproductions", ""]
     md += [

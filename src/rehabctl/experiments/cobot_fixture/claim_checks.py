@@ -382,7 +382,16 @@ def _limited_by_safety(result: dict) -> bool:
 def evaluate(
     cfg: CobotConfig, results: dict[str, dict], convergence: dict | None = None
 ) -> tuple[dict, list[Claim]]:
-    """(condition metrics, claims) of given trial summaries (label → :func:`summarize`)."""
+    """(condition metrics, claims) of given trial summaries (label → :func:`summarize`).
+
+    Args:
+        cfg: The configuration of the trials.
+        results: The trial summaries, label → :func:`~.measures.summarize`.
+        convergence: The dt-halving check, if it ran.
+
+    Returns:
+        (condition metrics, claims).
+    """
     specs = [TrialSpec(**r["spec"]) for r in results.values()]
     per = condition_metrics(results, specs)
     return per, claims(cfg, per, results, convergence)
@@ -394,7 +403,17 @@ def seed_study(
     """Every claim on each patient seed alone: repetition r of every condition uses the same
     patient seed 1000·seed + r, so one repetition of the whole sweep is one seed of the patient
     noise. The paper's statistics (means over the repetitions) stay the main claims; the
-    time-step check is not repeated per seed."""
+    time-step check is not repeated per seed.
+
+    Args:
+        cfg: The configuration.
+        specs: The trials.
+        results: The trial summaries by label.
+        main: The claims on all repetitions.
+
+    Returns:
+        (claim key → its verdict over the seeds, a note describing the study).
+    """
     per_seed = {}
     for r in range(cfg.repetitions):
         sub = {s.label: results[s.label] for s in specs if s.rep == r and s.label in results}

@@ -51,7 +51,15 @@ class CobotConfig:
 
 def default_config(seed: int | None = None, robot: bool = True) -> CobotConfig:
     """The paper's conditions. The robot is always in the loop (``robot`` is accepted for the
-    ``reproduce`` interface and ignored)."""
+    ``reproduce`` interface and ignored).
+
+    Args:
+        seed: The seed (default: the configuration's).
+        robot: Ignored (the Panda is always in the loop).
+
+    Returns:
+        The configuration.
+    """
     cfg = CobotConfig()
     return replace(cfg, seed=cfg.seed if seed is None else int(seed))
 
@@ -87,7 +95,14 @@ class TrialSpec:
 
 
 def trial_specs(cfg: CobotConfig) -> list[TrialSpec]:
-    """Every trial: the χ × δ sweep, then the light-proxy and the assist/resist trials."""
+    """Every trial: the χ × δ sweep, then the light-proxy and the assist/resist trials.
+
+    Args:
+        cfg: The configuration.
+
+    Returns:
+        The trials, in order.
+    """
     seeds = [1000 * cfg.seed + r for r in range(cfg.repetitions)]
     out = [
         TrialSpec("sweep", c, d, cfg.mass, cfg.damping, 0.0, r, s)

@@ -68,6 +68,18 @@ def summarize(
     saw it up to the stop (its output freezes there); ``stopped_at_s`` says when, and, given
     the ``path``, ``path_distance_after_stop_max_m`` how far the braked arm went from the path
     afterwards (every 10 ms).
+
+    Args:
+        spec: The trial.
+        log: The trial's log.
+        bal: Its energy balance (:func:`rehabctl.sim.panda.passivity_balance`).
+        cfg: The configuration.
+        wall: The trial's wall time [s].
+        torque_limits: The joint torque limits [N·m].
+        path: The path (for the box-plot samples' deviation), if given.
+
+    Returns:
+        ``spec``, ``label``, ``metrics``, ``samples`` and ``series``.
     """
     win = log.t >= cfg.patient.ramp_time
     nd = log.normal_deviation
@@ -168,7 +180,15 @@ def _mean(xs) -> float:
 
 
 def condition_metrics(results: dict[str, dict], specs: list[TrialSpec]) -> dict[str, dict]:
-    """Per condition (group, χ, δ, m, b, F_a): means over repetitions and extremes."""
+    """Per condition (group, χ, δ, m, b, F_a): means over repetitions and extremes.
+
+    Args:
+        results: The trial summaries by label.
+        specs: The trials.
+
+    Returns:
+        Condition name → its metrics.
+    """
     keyf = lambda s: (s.group, s.chi, s.delta, s.mass, s.damping, s.f_assist)  # noqa: E731
     out: dict[str, dict] = {}
     for key, grp in itertools.groupby(sorted(specs, key=keyf), key=keyf):

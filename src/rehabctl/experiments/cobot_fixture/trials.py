@@ -61,7 +61,15 @@ class TrialRunner:
 
 
 def run_trial(cfg: CobotConfig, spec: TrialSpec) -> dict:
-    """One trial on this worker's :class:`TrialRunner` (built once per process)."""
+    """One trial on this worker's :class:`TrialRunner` (built once per process).
+
+    Args:
+        cfg: The configuration.
+        spec: The trial.
+
+    Returns:
+        The trial's summary (:func:`~.measures.summarize`).
+    """
     return per_worker(TrialRunner, cfg).run(spec)
 
 
@@ -79,7 +87,19 @@ def run_trials(
     do not depend on the engine or on which worker ran which trial.
 
     ``runner`` (a test's modified controller) runs every trial on that object, one after the
-    other in this process (it cannot travel to workers by reference); no executor then."""
+    other in this process (it cannot travel to workers by reference); no executor then.
+
+    Args:
+        cfg: The configuration.
+        specs: The trials.
+        progress: Called once per finished trial.
+        executor: Where the trials run (default: local processes).
+        checkpoint: The folder finished trials are kept in (or None).
+        runner: The in-process runner to reuse (default: built on demand).
+
+    Returns:
+        (label → summary, group → wall time [s]).
+    """
     results: dict[str, dict] = {}
     walls: dict[str, float] = {}
     phases = [[s for s in specs if s.group == g] for g in GROUPS]

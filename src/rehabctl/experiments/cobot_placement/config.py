@@ -45,7 +45,16 @@ class PlacementConfig:
 
 def default_config(seed: int | None = None, robot: bool = False, fine: bool = False):
     """Coarse maps by default (CI-friendly); ``fine=True``: 40×40×20 maps, 0.02 m layer.
-    (``robot`` is accepted for the common interface; this experiment always uses the Panda.)"""
+    (``robot`` is accepted for the common interface; this experiment always uses the Panda.)
+
+    Args:
+        seed: The seed (default: the configuration's).
+        robot: Ignored (the Panda is always used).
+        fine: The fine maps (40×40×20, 0.02 m layer).
+
+    Returns:
+        The configuration.
+    """
     cfg = PlacementConfig(seed=0 if seed is None else int(seed))
     if fine:
         cfg = replace(cfg, grid=FINE, layer_step=0.02, fine=True)

@@ -21,7 +21,20 @@ def evaluate(
     cfg: BimanualConfig, robot: Robot, ctrl, tr: Trace, mp=None, mp_ctrl=None, op=None
 ) -> tuple[dict, list[Claim]]:
     """(metrics, claims) of given trial data — apart from running the trials, so the claims
-    can be evaluated on any trial (the tests feed trials of deliberately broken controllers)."""
+    can be evaluated on any trial (the tests feed trials of deliberately broken controllers).
+
+    Args:
+        cfg: The configuration.
+        robot: The two arms.
+        ctrl: The controller.
+        tr: The trial's trace.
+        mp: The held segment re-run with the other inverse, if any.
+        mp_ctrl: The controller of that re-run.
+        op: The operator (for the release claim).
+
+    Returns:
+        (metrics of :func:`~.measures.analyse`, claims of :func:`claims`).
+    """
     metrics = analyse(cfg, robot, ctrl, tr, mp, mp_ctrl, op)
     return metrics, claims(cfg, metrics)
 
@@ -280,7 +293,15 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
 
 def seed_claims(cfg: BimanualConfig, seed: int) -> list[Claim]:
     """The claims of one seed on the virtual trial (with the Moore–Penrose re-run) — a
-    top-level function of (configuration, seed) for worker processes."""
+    top-level function of (configuration, seed) for worker processes.
+
+    Args:
+        cfg: The configuration.
+        seed: The operator-noise seed.
+
+    Returns:
+        The claims of that seed's trial.
+    """
     robot, con, ctrl, op, ctrl_mp, loops = _virtual_setup(replace(cfg, seed=0, robot=False))
     cfg = replace(cfg, seed=seed, robot=False)
     tr, _, mp = run_virtual(cfg, robot, ctrl, con, op, inverse_ctrl=ctrl_mp, loops=loops)
@@ -297,7 +318,18 @@ def seed_study(
     """The claims on seeds cfg.seed … cfg.seed + cfg.seeds − 1, each on the virtual trial (the
     main run's claims are reused for cfg.seed when it is virtual): one task per seed (key
     ``seed-<s>``, the same virtual task for both variants) on ``executor`` (default
-    ``cfg.workers`` local processes), ticking ``progress`` once per seed."""
+    ``cfg.workers`` local processes), ticking ``progress`` once per seed.
+
+    Args:
+        cfg: The configuration (its seed, seeds and workers).
+        main_claims: The main run's claims.
+        progress: Called once per finished seed.
+        executor: Where the seeds run (default: ``cfg.workers`` local processes).
+        checkpoint: The folder finished seeds are kept in (or None).
+
+    Returns:
+        (claim key → its verdict over the seeds, a note describing the study).
+    """
     seeds = list(range(cfg.seed, cfg.seed + max(cfg.seeds, 1)))
     todo = seeds if cfg.robot else seeds[1:]
     per = run_seeds(

@@ -159,7 +159,20 @@ def analyse(
 ) -> dict:
     """The metrics of one trial (``tr``: free, held, released) and, if given, the held segment
     re-run with another inverse (``mp`` with ``mp_ctrl``); ``op`` gives the operator's intent
-    (for the release claim)."""
+    (for the release claim).
+
+    Args:
+        cfg: The configuration.
+        robot: The two arms.
+        ctrl: The controller.
+        tr: The trial's trace.
+        mp: The held segment re-run with the other inverse, if any.
+        mp_ctrl: The controller of that re-run.
+        op: The operator, if given.
+
+    Returns:
+        The trial's metrics (the keys the claims read).
+    """
     k1, k2 = ctrl.gains[0]
     held = (tr.t >= cfg.t_on) & (tr.t < cfg.t_off)
     lim = at_limit_mask(robot, tr.theta).any(axis=1) & held

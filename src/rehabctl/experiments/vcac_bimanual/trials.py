@@ -46,6 +46,14 @@ def wrist_motion(robot: Robot, side: str):
 
 
 def build(cfg: BimanualConfig):
+    """The two Table I arms, the relative-pose constraint, the VCAC controller and the operator.
+
+    Args:
+        cfg: The configuration.
+
+    Returns:
+        (robot, constraint, controller, operator).
+    """
     robot = exo_arms(cfg)
     fk_r, fk_l = wrist_motion(robot, "right"), wrist_motion(robot, "left")
     home = np.array(robot.home)
@@ -96,6 +104,20 @@ def run_virtual(
     Returns the trace, the snapshot parameters, and the γ = 1 segment re-run with
     ``inverse_ctrl`` (another controller, e.g. Moore–Penrose) from the same state, if given.
     ``loops``: the compiled loops of ``ctrl`` and ``inverse_ctrl`` if already built.
+
+    Args:
+        cfg: The configuration.
+        robot: The two arms.
+        ctrl: The controller.
+        con: The relative-pose constraint.
+        op: The operator.
+        inverse_ctrl: A controller with the other inverse for the held segment's re-run, or
+            None.
+        progress: Called after each segment.
+        loops: Prebuilt loops of ``ctrl`` and ``inverse_ctrl`` (default: built here).
+
+    Returns:
+        (trace, snapshot, re-run trace or None).
     """
     loop = loops[0] if loops else VirtualLoop(ctrl, op, cfg.dt)
     steps = round(cfg.duration / cfg.dt)

@@ -33,6 +33,13 @@ def safety_config(cfg: BimanualConfig, robot) -> SafetyConfig:
     * reading range ±100 N·m, rated 40 N·m (2× the peak), slew 40 N·m per cycle (2× the
       grasp step); the exoskeleton's joints within 0.1 rad of the command (3.4× the error);
     * no soft start (T = 0): its damping would change the controller's input and thus h.
+
+    Args:
+        cfg: The configuration (cycle time, correction bound).
+        robot: The arms (their joint ranges).
+
+    Returns:
+        The filter's configuration (:func:`rehabctl.safety.presets.exoskeleton_joints`).
     """
     r = np.asarray(robot.joint_ranges, dtype=float)
     return presets.exoskeleton_joints(

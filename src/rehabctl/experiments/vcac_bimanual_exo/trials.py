@@ -26,7 +26,21 @@ def exo_trial(
     progress: Callable[[str], None] | None = None,
 ):
     """The loop; returns (trace, log, snapshot, exo). ``log["safety"]`` is the filter's
-    :meth:`EventLog.summary` (None with ``use_safety=False``, the pass-through reference)."""
+    :meth:`EventLog.summary` (None with ``use_safety=False``, the pass-through reference).
+
+    Args:
+        cfg: The configuration.
+        robot: The two arms.
+        con: The relative-pose constraint.
+        ctrl: The controller.
+        op: The operator.
+        safety: The filter's limits (default :func:`~.config.safety_config`).
+        use_safety: False: the pass-through reference without the filter.
+        progress: Called after each segment.
+
+    Returns:
+        (trace, log, snapshot, exoskeleton).
+    """
     exo = Exoskeleton(robot, ExoGains(), seed=cfg.seed + 1)
     opk = op.kernel()
     steps = round(cfg.duration / cfg.dt)

@@ -64,7 +64,16 @@ CLAIMS_ROBOT = (
 
 def robot_claims(cfg: EllipseConfig, metrics: dict, stop_cycles: int | None = None) -> list[Claim]:
     """The virtual claims on the virtual states, the grip point's claim, the safety check: one
-    per entry of :data:`CLAIMS_ROBOT`."""
+    per entry of :data:`CLAIMS_ROBOT`.
+
+    Args:
+        cfg: The configuration.
+        metrics: The robot trials' metrics.
+        stop_cycles: The safety layer's stop bound [cycles], for the evidence.
+
+    Returns:
+        The claims, settled against :data:`CLAIMS_ROBOT`.
+    """
     per = metrics["per_gamma"]
     out = claims(metrics, cfg)
     spec = {s.key: s for s in CLAIMS_ROBOT}
@@ -104,14 +113,32 @@ def robot_claims(cfg: EllipseConfig, metrics: dict, stop_cycles: int | None = No
 
 
 def robot_evaluate(cfg: EllipseConfig, traces, logs, saturated=None):
-    """(metrics, claims) of given robot-in-the-loop trials."""
+    """(metrics, claims) of given robot-in-the-loop trials.
+
+    Args:
+        cfg: The configuration.
+        traces: γ → the virtual states' trace.
+        logs: γ → the robot's log.
+        saturated: γ → the torque-saturated cycles, if recorded.
+
+    Returns:
+        (metrics, claims).
+    """
     metrics = robot_metrics(cfg, traces, logs, saturated)
     return metrics, robot_claims(cfg, metrics, safety_config(cfg).stop_cycles)
 
 
 def robot_seed_claims(cfg: EllipseConfig, seed: int) -> list[Claim]:
     """The claims of one seed with the UR10 in the loop (a top-level function of (configuration,
-    seed), for worker processes)."""
+    seed), for worker processes).
+
+    Args:
+        cfg: The configuration.
+        seed: The operator-noise seed.
+
+    Returns:
+        The claims of that seed with the UR10 in the loop.
+    """
     cfg = replace(cfg, seed=seed, robot=True)
     traces, logs, setup = robot_trials(cfg)
     return robot_evaluate(cfg, traces, logs, setup["torque_saturated_steps"])[1]

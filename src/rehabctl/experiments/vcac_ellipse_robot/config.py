@@ -29,6 +29,12 @@ def safety_config(cfg: EllipseConfig) -> SafetyConfig:
     * no soft start (T = 0): a soft start's extra damping would change the controller's input
       during the settle time (2 s) and so the reproduced results; the trials start at rest
       with the operator's force building up continuously, so there is no step to soften.
+
+    Args:
+        cfg: The configuration (cycle time, correction bound).
+
+    Returns:
+        The filter's configuration (:func:`rehabctl.safety.presets.cartesian_robot`).
     """
     return presets.cartesian_robot(
         cfg.dt,
