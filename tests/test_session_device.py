@@ -60,10 +60,17 @@ TOLERANCE = {
     "time_in_channel": 0.02,
     # the hand's speed and smoothness (SPARC ≈ −2.6, LDLJ ≈ −20): the arm's dynamics
     "mean_speed_m_per_s": 0.008,  # 10 % of 0.08 m/s
-    "sparc": 0.4,
     # forces: the patient's work along the path, the share of it
     "participation": 0.1,
 }
+
+#: compared only while franka-sim keeps its physics in step with its published clock
+#: (``physics_per_clock`` within 5 % of 1): SPARC is the spectrum of the hand's speed below
+#: 10 Hz, and with 2 ms of physics per 1 ms state the arm's closed loop is a different one
+#: (measured on this VM at a load average of 10: SPARC −3.51 against −2.86, while in step
+#: it moved by 0.08–0.18)
+SMOOTHNESS = {"sparc": 0.4}
+IN_STEP = 0.05
 
 FIXTURE = "figure-eight"
 VCAC = {  # the built-in VCAC ellipse is paper 000's (virtual); this one is in the arm's reach
@@ -138,7 +145,9 @@ def compare(tmp_path, sim, exercise: str, reps: int) -> None:
         assert x["completed"] and y["completed"]
         assert math.isfinite(x["ldlj"]) and math.isfinite(y["ldlj"])
         print(f"  ldlj (not compared): sim:panda {x['ldlj']:.4g}  franka {y['ldlj']:.4g}")
-        for key, tol in TOLERANCE.items():
+        in_step = abs(dev["physics_per_clock"] - 1.0) <= IN_STEP
+        print(f"  physics per clock {dev['physics_per_clock']:.3f}: in step {in_step}")
+        for key, tol in (TOLERANCE | SMOOTHNESS if in_step else TOLERANCE).items():
             d = abs(x[key] - y[key])
             print(f"  {key}: sim:panda {x[key]:.5g}  franka {y[key]:.5g}  |Δ| {d:.3g} ≤ {tol}")
             assert math.isfinite(d) and d <= tol, (k, key, x[key], y[key])
@@ -209,7 +218,12 @@ def test_torque_step_caught_by_rate_limiter_then_reflex(tmp_path, sim, monkeypat
     assert "aborted" in r.stderr and "1 repetition kept" in r.stderr
     steps = np.diff(seen["sent"][:6])
     assert np.all(steps <= 1.0 + 1e-3) and steps.max() >= 0.5  # the limiter: ≤ 1 N·m a cycle
-    aborted_session(url, 1, "ROBOT_ERROR")
+    aborted_session(url, 1, "joint_velocity_violation")
+    # the reflex stays latched in the robot until a user recovers it (explicitly, as here)
+    dev = FrankaDevice("127.0.0.1", **sim.device_options())
+    dev.connect()
+    dev.robot.automatic_error_recovery()
+    dev.close()
 
 
 def test_simulator_killed_mid_session(tmp_path, sim, monkeypatch):
