@@ -142,7 +142,17 @@ class FixtureVirtualLoop:
         s0: float = 0.0,
     ) -> FixtureTrace:
         """One trial: the proxy at rest at ``s0``, the grip at rest at ``x0`` (default φ(s0)),
-        the patient's ``plan`` (sampled at this loop's dt) with the impedance of ``patient``."""
+        the patient's ``plan`` (sampled at this loop's dt) with the impedance of ``patient``.
+
+        Args:
+            plan: The patient's plan (intent and noise), sampled at this loop's dt.
+            patient: The patient's impedance.
+            x0: The grip's start [m] (default φ(s0)).
+            s0: The proxy's start on the path [m].
+
+        Returns:
+            The trial's :class:`FixtureTrace`.
+        """
         if abs(plan.dt - self.dt) > 1e-15:
             raise ParameterError(f"the plan's dt ({plan.dt}) must be the loop's ({self.dt})")
         fx = self.fixture

@@ -352,7 +352,16 @@ class PandaFixtureLoop:
         self._patient_kernel.params[:] = (patient.stiffness, patient.damping, patient.max_force)
 
     def run(self, q0: ArrayLike, plan: PatientPlan, s0: float | None = None) -> TrialLog:
-        """One trial from rest at q0 (proxy at ``s0``, default the closest path point)."""
+        """One trial from rest at q0 (proxy at ``s0``, default the closest path point).
+
+        Args:
+            q0: The start configuration [rad] (at rest).
+            plan: The patient's plan, sampled at the robot's time step.
+            s0: The proxy's start on the path [m] (default: the closest path point).
+
+        Returns:
+            The trial's :class:`TrialLog`.
+        """
         if abs(plan.dt - self.dt) > 1e-15:
             raise ParameterError(f"the plan's dt ({plan.dt}) must be the model's ({self.dt})")
         sim, dyn, ctl = self.sim, self.dynamics, self.controller

@@ -211,6 +211,10 @@ class SafeRobotLoop(CompiledLoop):
             theta0: the start [m, task coordinates] (the command and the grip point).
             noise: the operator's per-cycle data, shape (steps, noise_dim).
             t0: time of the first cycle [s].
+
+        Returns:
+            The trial's :class:`RobotTrace`, one row per cycle, with the grip point, its
+            velocity, the F/T reading and the torque saturation.
         """
         th0 = vector("theta0", theta0, 3)
         steps = round(positive("duration", duration) / self.dt)

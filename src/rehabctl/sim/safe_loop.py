@@ -323,6 +323,10 @@ class SafeLoop(CompiledLoop):
             z0: the controller's internal state (default ``controller.initial_state(θ₀)``).
             t0: time of the first cycle [s].
             noise: precomputed operator data, shape (steps, noise_dim).
+
+        Returns:
+            The trial's :class:`LoopTrace`, one row per cycle (the state at its start);
+            ``events`` and ``flags`` None without a filter.
         """
         n = self.n
         th0 = vector("theta0", theta0, n)

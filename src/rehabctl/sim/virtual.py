@@ -203,6 +203,9 @@ class VirtualLoop:
             seed: the operator's noise seed (ignored when ``noise`` is given).
             t0: time of the first step [s] (for trials run in segments, e.g. around a switch).
             noise: precomputed operator noise, shape (steps, noise_dim).
+
+        Returns:
+            The trial's :class:`Trace`, one row per step.
         """
         n = self.controller.n
         th0 = vector("theta0", theta0, n)
