@@ -83,14 +83,8 @@ CLAIMS = (
 )
 
 
-def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> list[Claim]:
-    """The claim of paper 002 §II (Fig. 2) and our own checks of the method, from the metrics
-    (callable on any maps' metrics: a test feeds maps that ignore the orientation). One claim
-    per entry of :data:`CLAIMS`; none holds by default: a check with nothing to check (no
-    placement found, no unreachable point sampled, …) is "not evaluated (why)"."""
-    out = []
-    spec = {s.key: s for s in CLAIMS}
-    comp = metrics["orientation_comparison"]
+def _varies_claim(comp: dict, spec: dict) -> list[Claim]:
+    out: list[Claim] = []
     pair = comp["pairwise"]
     if not pair:
         out.append(
@@ -118,6 +112,11 @@ def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> li
                 f"≥ {VARIES_SHARE:g}",
             )
         )
+    return out
+
+
+def _grid_claims(res_p, res_m, spec: dict) -> list[Claim]:
+    out: list[Claim] = []
     for key, label, res in (
         ("optimiser_beats_grid_payload", "payload index", res_p),
         ("optimiser_beats_grid_manipulability", "manipulability index", res_m),
@@ -152,8 +151,11 @@ def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> li
                 "optimiser − grid ≥ 0",
             )
         )
-    out.append(_exact_claim(res_p, exact, spec["map_estimate_not_optimistic"]))
-    out.append(_unreachable_claim(metrics, spec["unreachable_flagged"]))
+    return out
+
+
+def _eq3_claim(metrics: dict) -> list[Claim]:
+    out: list[Claim] = []
     cons = metrics["consistency"]
     out.append(
         Claim(
@@ -172,11 +174,16 @@ def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> li
             "= 0",
         )
     )
+    return out
+
+
+def _down_up_claims(metrics: dict, comp: dict, cfg: PlacementConfig, spec: dict) -> list[Claim]:
+    out: list[Claim] = []
     if "down" not in comp or "up" not in comp:
         why = "the maps do not include both the flange-down and the flange-up orientation"
         out.append(spec["down_reaches_more_than_up"].not_evaluated(why))
         out.append(spec["down_stronger_near_base"].not_evaluated(why))
-        return settle(CLAIMS, out)
+        return out
     d, u = comp["down"], comp["up"]
     out.append(
         Claim(
@@ -212,6 +219,36 @@ def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> li
             + " and ".join(o for o, v in (("down", dn), ("up", un)) if not v)
         )
     )
+    return out
+
+
+def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> list[Claim]:
+    """The claim of paper 002 §II (Fig. 2) and our own checks of the method, from the metrics.
+
+    Callable on any maps' metrics (a test feeds maps that ignore the orientation). None holds
+    by default: a check with nothing to check (no placement found, no unreachable point
+    sampled, …) is "not evaluated (why)".
+
+    Args:
+        metrics: The experiment's metrics (maps, orientation comparison, consistency, audit).
+        res_p: The placement result by the payload index.
+        res_m: The placement result by the manipulability index.
+        exact: Orientation → the exact check of the payload placement (or None).
+        cfg: The configuration.
+
+    Returns:
+        One claim per entry of :data:`CLAIMS`.
+    """
+    spec = {s.key: s for s in CLAIMS}
+    comp = metrics["orientation_comparison"]
+    out = [
+        *_varies_claim(comp, spec),
+        *_grid_claims(res_p, res_m, spec),
+        _exact_claim(res_p, exact, spec["map_estimate_not_optimistic"]),
+        _unreachable_claim(metrics, spec["unreachable_flagged"]),
+        *_eq3_claim(metrics),
+        *_down_up_claims(metrics, comp, cfg, spec),
+    ]
     return settle(CLAIMS, out)
 
 
