@@ -73,6 +73,7 @@ from ..dynamics.bounds import VirtualBounds
 from ..dynamics.models import VirtualDynamics
 from ..errors import ParameterError
 from ..kernels import KernelLibrary, build, export_c
+from ._runtime import call_checked, check_constraint, step_result
 from .transversal import LinearTransversal, NonlinearTransversal, TransversalLaw
 from .vcac_graph import (  # noqa: F401  (re-exported)
     _LAW_INFO_KEYS,
@@ -154,13 +155,7 @@ class VirtualConstraintController(_LawGraph):
     ) -> None:
         if not isinstance(dynamics, VirtualDynamics):
             raise ParameterError(f"'dynamics' must be a VirtualDynamics, got {dynamics!r}")
-        if not isinstance(constraint, Constraint):
-            raise ParameterError(f"'constraint' must be a Constraint, got {constraint!r}")
-        if constraint.n != dynamics.n:
-            raise ParameterError(
-                f"'constraint' acts on n = {constraint.n} coordinates but 'dynamics' has "
-                f"n = {dynamics.n}"
-            )
+        check_constraint(constraint, dynamics)
         if inverse not in INVERSES:
             raise ParameterError(f"'inverse' must be one of {INVERSES}, got {inverse!r}")
         if integrator not in INTEGRATORS:
@@ -267,23 +262,24 @@ class VirtualConstraintController(_LawGraph):
         dt: float,
         out: tuple[NDArray, NDArray] | None = None,
     ) -> tuple[NDArray, NDArray]:
-        """Advance the constrained virtual dynamics by ``dt`` [s] with τ held.
+        """Advance the constrained virtual dynamics by ``dt`` [s] with τ held (eq. 12).
 
-        Returns the new (θ, θ̇) — new arrays, or ``out`` filled in place (no allocation).
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            tau: The operator's wrench τ [n], held over the step.
+            dt: The step [s].
+            out: Arrays to fill in place with the new (θ, θ̇), or None.
+
+        Returns:
+            The new (θ, θ̇) on the constraint: new arrays, or ``out`` filled in place.
         """
-        h = time_step(dt)
         k = self._k_step
-        status = k.call(theta, dtheta, tau, self._strength, h)
-        if status:
-            k.raise_for_status(status)
+        call_checked(k, theta, dtheta, tau, self._strength, time_step(dt))
         if self._events_flag[0]:
             self._count_events()
         o = k.outputs
-        if out is None:
-            return o["theta"].copy(), o["dtheta"].copy()
-        out[0][:] = o["theta"]
-        out[1][:] = o["dtheta"]
-        return out
+        return step_result(o, out)
 
     @property
     def last_step_info(self) -> dict[str, float]:

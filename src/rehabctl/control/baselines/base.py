@@ -41,6 +41,7 @@ from ...dynamics.bounds import VirtualBounds
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ...kernels import KernelLibrary, KernelSpec, Port, build, export_c
+from .._runtime import call_checked, step_result
 
 Integrator = Literal["rk4", "midpoint", "zoh"]
 INTEGRATORS = ("rk4", "midpoint", "zoh")
@@ -335,20 +336,21 @@ class Baseline(ABC):
     ) -> tuple[NDArray, NDArray]:
         """Advance the virtual dynamics by ``dt`` [s] with τ held; updates the internal state.
 
-        Returns the new (θ, θ̇) — new arrays, or ``out`` filled in place (no allocation).
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            tau: The operator's wrench τ [n], held over the step.
+            dt: The step [s].
+            out: Arrays to fill in place with the new (θ, θ̇), or None.
+
+        Returns:
+            The new (θ, θ̇): new arrays, or ``out`` filled in place (no allocation).
         """
-        h = time_step(dt)
         k = self._k_step
-        status = k.call(theta, dtheta, self._z, tau, h)
-        if status:
-            k.raise_for_status(status)
+        call_checked(k, theta, dtheta, self._z, tau, time_step(dt))
         o = k.outputs
         self._z[:] = o["z"]
-        if out is None:
-            return o["theta"].copy(), o["dtheta"].copy()
-        out[0][:] = o["theta"]
-        out[1][:] = o["dtheta"]
-        return out
+        return step_result(o, out)
 
     @property
     def last_step_info(self) -> dict[str, float]:
@@ -417,3 +419,26 @@ class Baseline(ABC):
 def positive_param(name: str, value: float, *, allow_zero: bool = False, high=math.inf) -> float:
     """A validated non-negative (or positive) finite law parameter."""
     return scalar(name, value, low=0.0, low_open=not allow_zero, high=high)
+
+
+def law_param(name: str, doc: str | None = None, *, allow_zero: bool = True, high=1e9) -> property:
+    """A law parameter as a property: read from and written to the kernels' parameter vector,
+    validated by :func:`positive_param` on every write.
+
+    Args:
+        name: The parameter's name in ``param_names``.
+        doc: The property's docstring.
+        allow_zero: Whether 0 is allowed.
+        high: The largest value allowed.
+
+    Returns:
+        The property.
+    """
+
+    def fget(self) -> float:
+        return self._get(name)
+
+    def fset(self, value: float) -> None:
+        self._set(name, positive_param(name, value, allow_zero=allow_zero, high=high))
+
+    return property(fget, fset, doc=doc)

@@ -41,7 +41,7 @@ from ..._validate import positive, runtime_vector, vector
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ...paths import Path
-from .base import Baseline, ForceLaw, positive_param
+from .base import Baseline, ForceLaw, law_param
 
 
 class Parameterization(ABC):
@@ -210,37 +210,13 @@ class NearestPointFixture(Baseline):
         self._build(backend)
 
     # ------------------------------------------------------------------ parameters
-    @property
-    def stiffness(self) -> float:
-        return self._get("stiffness")
+    stiffness = law_param("stiffness")
 
-    @stiffness.setter
-    def stiffness(self, value: float) -> None:
-        self._set("stiffness", positive_param("stiffness", value, allow_zero=True, high=1e9))
+    damping = law_param("damping")
 
-    @property
-    def damping(self) -> float:
-        return self._get("damping")
+    tolerance = law_param("tolerance", allow_zero=False, high=math.inf)
 
-    @damping.setter
-    def damping(self, value: float) -> None:
-        self._set("damping", positive_param("damping", value, allow_zero=True, high=1e9))
-
-    @property
-    def tolerance(self) -> float:
-        return self._get("tolerance")
-
-    @tolerance.setter
-    def tolerance(self, value: float) -> None:
-        self._set("tolerance", positive_param("tolerance", value))
-
-    @property
-    def max_step(self) -> float:
-        return self._get("max_step")
-
-    @max_step.setter
-    def max_step(self, value: float) -> None:
-        self._set("max_step", positive_param("max_step", value))
+    max_step = law_param("max_step", allow_zero=False, high=math.inf)
 
     # ------------------------------------------------------------------ law
     def search(self, x: ca.SX, sigma0: ca.SX, p: dict[str, ca.SX]):

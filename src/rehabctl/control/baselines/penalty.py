@@ -15,15 +15,17 @@ needs stiffness. :class:`PlainAdmittance` is F_c = 0 (no constraint).
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..._validate import runtime_vector, scalar
+from ..._validate import runtime_vector
 from ...constraints.base import Constraint
 from ...dynamics.models import VirtualDynamics, spd_solve
-from ...errors import ParameterError
-from .base import Baseline, ForceLaw, positive_param
+from .._runtime import check_constraint
+from .base import Baseline, ForceLaw, law_param
 
 
 class PenaltySpring(Baseline):
@@ -54,13 +56,7 @@ class PenaltySpring(Baseline):
         max_correction: float = 200.0,
         backend: str = "auto",
     ) -> None:
-        if not isinstance(constraint, Constraint):
-            raise ParameterError(f"'constraint' must be a Constraint, got {constraint!r}")
-        if constraint.n != dynamics.n:
-            raise ParameterError(
-                f"'constraint' acts on n = {constraint.n} coordinates but 'dynamics' has "
-                f"n = {dynamics.n}"
-            )
+        check_constraint(constraint, dynamics)
         self.constraint = constraint
         self.k = constraint.k
         self.info_names = ("masked_rows", *(f"h_{i + 1}" for i in range(self.k)))
@@ -80,29 +76,11 @@ class PenaltySpring(Baseline):
     def _param_values(self) -> NDArray:
         return np.concatenate([super()._param_values(), self._con_params])
 
-    @property
-    def stiffness(self) -> float:
-        return self._get("stiffness")
+    stiffness = law_param("stiffness")
 
-    @stiffness.setter
-    def stiffness(self, value: float) -> None:
-        self._set("stiffness", positive_param("stiffness", value, allow_zero=True, high=1e9))
+    damping = law_param("damping")
 
-    @property
-    def damping(self) -> float:
-        return self._get("damping")
-
-    @damping.setter
-    def damping(self, value: float) -> None:
-        self._set("damping", positive_param("damping", value, allow_zero=True, high=1e9))
-
-    @property
-    def row_threshold(self) -> float:
-        return self._get("row_threshold")
-
-    @row_threshold.setter
-    def row_threshold(self, value: float) -> None:
-        self._set("row_threshold", scalar("row_threshold", value, low=0.0))
+    row_threshold = law_param("row_threshold", high=math.inf)
 
     def set_constraint_params(self, params: ArrayLike) -> None:
         """Change the constraint's parameters (e.g. a pose snapshot); no recompile."""

@@ -16,6 +16,8 @@ reference is held (the stages of an RK4 step re-evaluate F_el at their positions
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,7 +26,7 @@ from ..._validate import runtime_vector
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ..fixture import INFO, PARAMS, GuidingFixture
-from .base import Baseline, ForceLaw, positive_param
+from .base import Baseline, ForceLaw, law_param
 
 _INFO_INDEX = {name: i for i, name in enumerate(INFO)}
 
@@ -70,14 +72,7 @@ class ProxyFixture(Baseline):
         self._fx_elastic = fixture.kernel("elastic").spec.function
         self._build(backend)
 
-    @property
-    def error_damping(self) -> float:
-        """K_D [N·s/m]."""
-        return self._get("error_damping")
-
-    @error_damping.setter
-    def error_damping(self, value: float) -> None:
-        self._set("error_damping", positive_param("error_damping", value, allow_zero=True))
+    error_damping = law_param("error_damping", "K_D [N·s/m].", high=math.inf)
 
     def set_fixture_param(self, name: str, value: float) -> None:
         """Set a fixture parameter (χ, δ, κ, m, b, F_a, ...), validated by the fixture's own

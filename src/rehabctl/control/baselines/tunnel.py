@@ -29,7 +29,7 @@ from ..._validate import runtime_vector, scalar
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ...paths import Path
-from .base import Baseline, ForceLaw, positive_param
+from .base import Baseline, ForceLaw, law_param
 
 
 class TunnelFixture(Baseline):
@@ -86,20 +86,10 @@ class TunnelFixture(Baseline):
         self._build(backend)
 
     # ------------------------------------------------------------------ parameters
-    def _prop(name: str, doc: str, allow_zero: bool = True):  # a property factory
-        def fget(self) -> float:
-            return self._get(name)
-
-        def fset(self, value: float) -> None:
-            self._set(name, positive_param(name, value, allow_zero=allow_zero, high=1e9))
-
-        return property(fget, fset, doc=doc)
-
-    radius = _prop("radius", "ρ [m]", allow_zero=False)
-    stiffness = _prop("stiffness", "K outside the tube [N/m]")
-    damping = _prop("damping", "B on the normal velocity [N·s/m]")
-    inner_stiffness = _prop("inner_stiffness", "K_in inside the tube [N/m]")
-    del _prop
+    radius = law_param("radius", "ρ [m]", allow_zero=False)
+    stiffness = law_param("stiffness", "K outside the tube [N/m]")
+    damping = law_param("damping", "B on the normal velocity [N·s/m]")
+    inner_stiffness = law_param("inner_stiffness", "K_in inside the tube [N/m]")
 
     @property
     def assist(self) -> float:

@@ -1,0 +1,68 @@
+"""Small pieces every controller of this package shares: the argument check of a constraint
+against its dynamics, and handing a step's (θ, θ̇) back."""
+
+from __future__ import annotations
+
+from numpy.typing import NDArray
+
+from ..constraints.base import Constraint
+from ..errors import ParameterError
+
+
+def check_constraint(constraint: object, dynamics) -> Constraint:
+    """``constraint`` if it is a :class:`~rehabctl.constraints.base.Constraint` on as many
+    coordinates as ``dynamics``.
+
+    Args:
+        constraint: The constraint passed in.
+        dynamics: The virtual dynamics (with ``n``).
+
+    Returns:
+        The constraint.
+
+    Raises:
+        ParameterError: Naming ``constraint`` when it is not one or its n differs.
+    """
+    if not isinstance(constraint, Constraint):
+        raise ParameterError(f"'constraint' must be a Constraint, got {constraint!r}")
+    if constraint.n != dynamics.n:
+        raise ParameterError(
+            f"'constraint' acts on n = {constraint.n} coordinates but 'dynamics' has "
+            f"n = {dynamics.n}"
+        )
+    return constraint
+
+
+def call_checked(kernel, *args) -> None:
+    """Call a kernel on its inputs and raise its error on a failed call.
+
+    Args:
+        kernel: The kernel (:class:`rehabctl.kernels.Kernel`).
+        *args: Its inputs, in port order.
+
+    Raises:
+        NonFiniteInputError: Naming the input port that held NaN/inf.
+        NumericalError: When a result was not finite.
+    """
+    status = kernel.call(*args)
+    if status:
+        kernel.raise_for_status(status)
+
+
+def step_result(
+    outputs: dict[str, NDArray], out: tuple[NDArray, NDArray] | None
+) -> tuple[NDArray, NDArray]:
+    """The new (θ, θ̇) of a step kernel's outputs.
+
+    Args:
+        outputs: The kernel's outputs (``theta``, ``dtheta``), overwritten by its next call.
+        out: Arrays to fill in place, or None.
+
+    Returns:
+        New arrays, or ``out`` filled in place (no allocation).
+    """
+    if out is None:
+        return outputs["theta"].copy(), outputs["dtheta"].copy()
+    out[0][:] = outputs["theta"]
+    out[1][:] = outputs["dtheta"]
+    return out
