@@ -10,8 +10,10 @@ What is checked, with numbers:
   handle's y follows the drag's sign by more than 2 cm in free mode;
 * franka-sim killed mid-run: the device faults (CONNECTION_LOST | TIMEOUT after libfranka's
   1 s timeout), the loop stops the controller (safety mode stopped), the page shows the robot
-  fault and the Recover button, the run is kept and metrics.json marks it aborted with its
-  records.
+  fault and the Recover button;
+* with franka-sim back, nothing restarts by itself (the fault stays, Start is refused); Recover
+  reconnects and holds the robot until Start; the run is kept and metrics.json marks it aborted
+  with its records.
 """
 
 from __future__ import annotations
@@ -99,7 +101,7 @@ def test_the_robot_moves_under_a_drag_of_the_handle(live):
 def test_a_killed_simulator_ends_in_a_controlled_stop_shown_on_the_page(live):
     from rehabctl.devices import Fault
 
-    page, loop, app, sim = live["page"], live["loop"], live["app"], live["sim"]
+    page, loop, sim = live["page"], live["loop"], live["sim"]
     assert snap(loop)["safety_mode"][0] == 0
     t_kill = time.monotonic()
     sim.kill()
@@ -111,9 +113,26 @@ def test_a_killed_simulator_ends_in_a_controlled_stop_shown_on_the_page(live):
     page.locator("text=robot fault").first.wait_for(timeout=30_000)
     page.locator("button:visible", has_text="Recover").first.wait_for(timeout=30_000)
     live["fault_after_s"] = time.monotonic() - t_kill
+    print(f"drag {live.get('drag')}, fault shown {live['fault_after_s']:.2f} s after the kill")
+
+
+def test_recovery_only_on_recover_then_start_and_the_run_stays_aborted(live):
+    page, loop, app, sim = live["page"], live["loop"], live["app"], live["sim"]
+    sim.start()  # the robot is back, but nothing restarts by itself
+    time.sleep(1.0)
+    assert int(snap(loop)["device_state"][0]) == 2
+    assert loop.send("start")[0] == "error"  # Start is refused while the fault lasts
+    click_button(page, "Recover")
+    assert wait_for(lambda: int(snap(loop)["device_state"][0]) == 1, 30.0), app.messages
+    assert int(snap(loop)["faults"][0]) == 0
+    time.sleep(0.5)
+    assert snap(loop)["safety_mode"][0] == 2  # held where it stands until Start
+    click_button(page, "Start")
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "no restart after Recover"
+    page.locator("text=run aborted by a robot fault").first.wait_for(timeout=30_000)
     live["closed"] = True
     path = app.close()
     metrics = json.loads(path.read_text())["metrics"]
     assert metrics["aborted"] is True
-    assert metrics["rows"] > 1000  # the records up to the fault are kept
+    assert metrics["rows"] > 1000  # the records up to the fault, and after, are kept
     assert (live["out"] / "series" / "live.parquet").stat().st_size > 0
