@@ -35,11 +35,19 @@ SHARED_FLAGS = ("-fPIC", "-shared")  # linkage of the kernel libraries
 
 
 def opt_flag(source: str) -> str:
-    """Optimisation level by source size: -O3 for small kernels (the 3-D ellipse step gains
-    ~10 %), -O2 for large straight-line kernels, where -O3 only adds compile time (measured:
-    a 14-DoF relative-pose RK4 step, 640 kB of C, 10 s at -O2 and 11 s at -O3, same speed).
-    -O1 would halve compile time again but slows the safety filter's compare-and-select
-    chains twofold (2.1 vs 0.9 µs on the 14-DoF case)."""
+    """Optimisation level by source size.
+
+    -O3 for small kernels (the 3-D ellipse step gains ~10 %), -O2 for large straight-line
+    kernels, where -O3 only adds compile time (measured: a 14-DoF relative-pose RK4 step, 640 kB
+    of C, 10 s at -O2 and 11 s at -O3, same speed). -O1 would halve compile time again but slows
+    the safety filter's compare-and-select chains twofold (2.1 vs 0.9 µs on the 14-DoF case).
+
+    Args:
+        source: The C source to compile.
+
+    Returns:
+        ``"-O3"`` or ``"-O2"``.
+    """
     return "-O3" if len(source) < 150_000 else "-O2"
 
 
@@ -57,6 +65,9 @@ def arch_flags() -> tuple[str, ...]:
     * ``-fno-semantic-interposition``: CasADi's helpers (``casadi_fmax``, ``casadi_sq``, …) are
       global functions; in a ``-fPIC`` shared library they could be interposed, so without this
       flag they are called through the PLT instead of inlined — 1.62 vs 1.28 µs per step.
+
+    Returns:
+        The flags the compiler in use accepts (empty without a compiler).
     """
     return _arch_flags(os.environ.get("REHABCTL_MARCH", "native"))
 
@@ -98,7 +109,11 @@ def _accepts(flag: str) -> bool:
 
 @cache
 def cpu_id() -> str:
-    """The CPU model and feature flags (Linux ``/proc/cpuinfo``), or the platform's name."""
+    """The CPU model and feature flags (Linux ``/proc/cpuinfo``), or the platform's name.
+
+    Returns:
+        Text identifying the CPU, part of the kernel cache key.
+    """
     import platform
 
     try:
@@ -115,13 +130,25 @@ def cpu_id() -> str:
 
 
 def compile_flags(source: str, shared: bool = True) -> list[str]:
-    """Every flag a kernel library is compiled with; ``shared=False``: the same code generation
-    for an executable (the C benchmarks)."""
+    """Every flag a kernel library is compiled with.
+
+    Args:
+        source: The C source (its size picks the optimisation level, :func:`opt_flag`).
+        shared: True for a shared library; False gives the same code generation for an
+            executable (the C benchmarks).
+
+    Returns:
+        The compiler flags, in order.
+    """
     return [opt_flag(source), *arch_flags(), *(SHARED_FLAGS if shared else ()), *CFLAGS]
 
 
 def cache_dir() -> Path:
-    """Where compiled kernels live: ``$REHABCTL_CACHE_DIR`` or ``$XDG_CACHE_HOME/rehabctl``."""
+    """Where compiled kernels live: ``$REHABCTL_CACHE_DIR`` or ``$XDG_CACHE_HOME/rehabctl``.
+
+    Returns:
+        The cache folder (not created here).
+    """
     env = os.environ.get("REHABCTL_CACHE_DIR")
     if env:
         return Path(env)
@@ -297,8 +324,18 @@ class Kernel:
         return self._interpret()
 
     def call(self, *args) -> int:
-        """Copy ``args`` into the first input ports, call, return the status (no allocation
-        when the arguments are float64 arrays of the ports' sizes, or floats for size 1)."""
+        """Copy ``args`` into the first input ports and call the kernel.
+
+        No allocation when the arguments are float64 arrays of the ports' sizes, or floats for
+        size 1.
+
+        Args:
+            *args: The inputs, in port order (the parameter vector is shared and not passed).
+
+        Returns:
+            The status: 0 on success, ``i > 0`` when input port ``i`` (1-based) held NaN/inf, −1
+            when a result was not finite (then the outputs are left untouched).
+        """
         if self._caller is not None:
             status = self._caller(*args)
             if status > -1000:
@@ -369,7 +406,16 @@ class Kernel:
         return 0
 
     def raise_for_status(self, status: int) -> None:
-        """Turn a non-zero status into the matching exception."""
+        """Turn a non-zero status of :meth:`call` into the matching exception.
+
+        Args:
+            status: The status returned by :meth:`call`.
+
+        Raises:
+            NonFiniteInputError: Naming the input port that held NaN/inf.
+            NumericalError: When a result was not finite.
+            KernelError: For any other non-zero status.
+        """
         if status > 0:
             port = self.spec.inputs[status - 1].name
             raise NonFiniteInputError(port, f"got {self.inputs[port]}")
@@ -413,6 +459,9 @@ def build(specs: Sequence[KernelSpec], params: NDArray, backend: str = "auto") -
         params: initial parameter values (copied into the shared buffer).
         backend: ``"auto"`` (compiled if a C compiler works, else interpreted with one
             warning), ``"compiled"`` (error without a compiler) or ``"interpreted"``.
+
+    Returns:
+        The kernels by name, sharing one parameter buffer.
     """
     if backend not in ("auto", "compiled", "interpreted"):
         raise KernelError(f"'backend' must be 'auto', 'compiled' or 'interpreted', got {backend!r}")
@@ -463,11 +512,21 @@ def export_c(
 ) -> tuple[Path, Path]:
     """Write ``prefix.c`` and ``prefix.h``: the kernels as dependency-free C99.
 
-    ``params`` (optional) is written as ``const double prefix_params[]`` for convenience.
     ``fast_paths=False`` writes each kernel that has a fast path (:attr:`KernelSpec.fast`) as
     its full graph alone: the same numbers, no data-dependent branch, so every call costs the
     same — for a real-time loop that budgets the worst case rather than the median (the rare
     calls that take the full graph after the fast one run from cold caches; docs: Kernels).
+
+    Args:
+        specs: The kernels to write.
+        directory: The folder (created if missing).
+        prefix: The prefix of the files and of every C symbol.
+        params: Written as ``const double prefix_params[]`` for convenience (optional).
+        note: Text for the header's comment.
+        fast_paths: Whether kernels keep their fast paths.
+
+    Returns:
+        The paths of the .c and the .h file.
     """
     if not prefix.isidentifier():
         raise KernelError(f"'prefix' must be a C identifier, got {prefix!r}")
