@@ -173,20 +173,7 @@ def analyse(
     Returns:
         The trial's metrics (the keys the claims read).
     """
-    k1, k2 = ctrl.gains[0]
-    held = (tr.t >= cfg.t_on) & (tr.t < cfg.t_off)
-    lim = at_limit_mask(robot, tr.theta).any(axis=1) & held
-    contacts = intervals(lim, merge_gap=round(0.05 / cfg.dt))
-    i_on = int(np.argmax(held))
-    starts = [i_on] + [b for _, b in contacts if b < len(tr.t) and held[b]]
-    windows = recovery_windows(tr, starts, [a for a, _ in contacts], cfg, k1, k2)
-    lim = np.zeros_like(lim)
-    for a, b in contacts:  # a contact includes the short gaps of a joint chattering on its limit
-        lim[a:b] = True
-    recovering = np.zeros_like(lim)
-    for i0, i1, *_ in windows:
-        recovering[i0:i1] = True
-    recovering &= ~lim & held
+    held, i_on, contacts, windows, lim, recovering = _held_windows(cfg, robot, ctrl, tr)
     excused = lim | recovering
     free = held & ~excused
     habs = np.abs(tr.h)
@@ -209,16 +196,7 @@ def analyse(
     def peak(mask, rows=slice(None)):
         return float(habs[mask][:, rows].max()) if mask.any() else None
 
-    # after the release: growth of the distance between the hands (rotation-invariant: a
-    # rigidly held object that turns changes the world-frame difference, not the distance)
-    rel_change = intended = None
-    if after.any():
-        dist = np.linalg.norm(pl - pr, axis=1)
-        rel_change = float(np.mean(dist[after]) - dist[i_on])
-        if op is not None:
-            want = np.linalg.norm(intended_separation(op, tr.t[after]), axis=1)
-            want0 = float(np.linalg.norm(intended_separation(op, tr.t[i_on : i_on + 1])[0]))
-            intended = float(np.mean(want) - want0)
+    rel_change, intended = _release_growth(op, tr, pr, pl, after, i_on)
     recov_rel = max((e / max(sc, cfg.h_tol) for *_, e, sc in windows), default=0.0)
     metrics = {
         "held_window_s": [cfg.t_on, cfg.t_off],
@@ -259,22 +237,65 @@ def analyse(
         ),
     }
     if mp is not None:
-        lim_mp = at_limit_mask(robot, mp.theta).any(axis=1)
-        # after the switch transient (2 s, or 40 % of a shorter window)
-        settled = mp.t > cfg.t_on + min(2.0, 0.4 * (cfg.t_off - cfg.t_on))
-        w_other, w_op_other, _ = tangent_work(mp_ctrl, mp, ~lim_mp & settled, cfg.dt)
-        key = (
-            "tangent_work_moore_penrose_J"
-            if mp_ctrl.inverse == "moore-penrose"
-            else "tangent_work_dynamic_J"
-        )
-        metrics[key] = w_other
-        metrics["operator_tangent_work_other_inverse_J"] = w_op_other
-        away = ~lim_mp & settled
-        metrics["max_abs_h_other_inverse_away_from_limits"] = (
-            float(np.abs(mp.h[away]).max()) if away.any() else None
-        )
+        metrics.update(_other_inverse(cfg, robot, mp, mp_ctrl))
     return metrics
+
+
+def _held_windows(cfg: BimanualConfig, robot: Robot, ctrl, tr: Trace):
+    """The held window's masks: (held, index of the grasp, joint-limit contacts, recovery
+    windows, at a contact, recovering after one or the switch)."""
+    k1, k2 = ctrl.gains[0]
+    held = (tr.t >= cfg.t_on) & (tr.t < cfg.t_off)
+    lim = at_limit_mask(robot, tr.theta).any(axis=1) & held
+    contacts = intervals(lim, merge_gap=round(0.05 / cfg.dt))
+    i_on = int(np.argmax(held))
+    starts = [i_on] + [b for _, b in contacts if b < len(tr.t) and held[b]]
+    windows = recovery_windows(tr, starts, [a for a, _ in contacts], cfg, k1, k2)
+    lim = np.zeros_like(lim)
+    for a, b in contacts:  # a contact includes the short gaps of a joint chattering on its limit
+        lim[a:b] = True
+    recovering = np.zeros_like(lim)
+    for i0, i1, *_ in windows:
+        recovering[i0:i1] = True
+    recovering &= ~lim & held
+    return held, i_on, contacts, windows, lim, recovering
+
+
+def _release_growth(op, tr: Trace, pr, pl, after, i_on: int):
+    """After the release: growth of the distance between the hands (rotation-invariant: a
+    rigidly held object that turns changes the world-frame difference, not the distance),
+    and the growth the operator's intents ask for (None without samples or operator)."""
+    rel_change = intended = None
+    if after.any():
+        dist = np.linalg.norm(pl - pr, axis=1)
+        rel_change = float(np.mean(dist[after]) - dist[i_on])
+        if op is not None:
+            want = np.linalg.norm(intended_separation(op, tr.t[after]), axis=1)
+            want0 = float(np.linalg.norm(intended_separation(op, tr.t[i_on : i_on + 1])[0]))
+            intended = float(np.mean(want) - want0)
+    return rel_change, intended
+
+
+def _other_inverse(cfg: BimanualConfig, robot: Robot, mp: Trace, mp_ctrl) -> dict:
+    """The held segment re-run with the other inverse: its tangent work, the operator's, and
+    its deviation away from limits."""
+    lim_mp = at_limit_mask(robot, mp.theta).any(axis=1)
+    # after the switch transient (2 s, or 40 % of a shorter window)
+    settled = mp.t > cfg.t_on + min(2.0, 0.4 * (cfg.t_off - cfg.t_on))
+    w_other, w_op_other, _ = tangent_work(mp_ctrl, mp, ~lim_mp & settled, cfg.dt)
+    key = (
+        "tangent_work_moore_penrose_J"
+        if mp_ctrl.inverse == "moore-penrose"
+        else "tangent_work_dynamic_J"
+    )
+    away = ~lim_mp & settled
+    return {
+        key: w_other,
+        "operator_tangent_work_other_inverse_J": w_op_other,
+        "max_abs_h_other_inverse_away_from_limits": (
+            float(np.abs(mp.h[away]).max()) if away.any() else None
+        ),
+    }
 
 
 def _slice(tr: Trace, mask: np.ndarray) -> Trace:
