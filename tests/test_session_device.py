@@ -51,9 +51,8 @@ runner = CliRunner()
 #: −19.7 (SPARC, which looks below 10 Hz, −2.67 against −2.57). That is the simulator's clock,
 #: not the arm, and a bound wide enough for it would test nothing.
 TOLERANCE = {
-    # the proxy / VCAC point is driven by the same plan: a few samples (10 ms) of 100 Hz
-    "completion_time_s": 0.1,
-    "progress_speed_m_per_s": 0.002,  # 2.5 % of 0.08 m/s
+    # the proxy / VCAC point is driven by the same plan (progress speeds of 0.067–0.08 m/s)
+    "progress_speed_m_per_s": 0.002,  # 2.5–3 %
     # the arm's tracking: RMS deviations of 3–4 mm, the channel δ = 20 mm
     "rms_deviation_m": 0.0015,
     "max_deviation_m": 0.003,
@@ -71,6 +70,10 @@ TOLERANCE = {
 #: it moved by 0.08–0.18)
 SMOOTHNESS = {"sparc": 0.4}
 IN_STEP = 0.05
+
+#: relative bounds: the completion time is the lap over the progress speed, so it gets the
+#: progress speed's 2.5 %
+RELATIVE = {"completion_time_s": 0.025}
 
 FIXTURE = "figure-eight"
 VCAC = {  # the built-in VCAC ellipse is paper 000's (virtual); this one is in the arm's reach
@@ -151,6 +154,10 @@ def compare(tmp_path, sim, exercise: str, reps: int) -> None:
             d = abs(x[key] - y[key])
             print(f"  {key}: sim:panda {x[key]:.5g}  franka {y[key]:.5g}  |Δ| {d:.3g} ≤ {tol}")
             assert math.isfinite(d) and d <= tol, (k, key, x[key], y[key])
+        for key, rel in RELATIVE.items():
+            d = abs(x[key] - y[key]) / abs(x[key])
+            print(f"  {key}: sim:panda {x[key]:.5g}  franka {y[key]:.5g}  |Δ|/x {d:.3g} ≤ {rel}")
+            assert math.isfinite(d) and d <= rel, (k, key, x[key], y[key])
     # the same patient, learning the same way on both
     assert [p["patient"]["repetition_seed"] for p in pa] == [
         p["patient"]["repetition_seed"] for p in pb
