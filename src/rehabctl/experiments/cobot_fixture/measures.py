@@ -76,7 +76,7 @@ def summarize(
         cfg: The configuration.
         wall: The trial's wall time [s].
         torque_limits: The joint torque limits [N·m].
-        path: The path (for the box-plot samples' deviation), if given.
+        path: The path, to measure how far the braked arm went from it after a stop.
 
     Returns:
         ``spec``, ``label``, ``metrics``, ``samples`` and ``series``.
@@ -141,6 +141,19 @@ def summarize(
         "normal_force": fn_meas[win][::e],
         "tangential_force": log.f_tan[win][::e],
     }
+    series = _trial_series(log, bal, nd, fn_meas, sl)
+    return {
+        "spec": asdict(spec),
+        "label": spec.label,
+        "metrics": metrics,
+        "samples": samples,
+        "series": series,
+    }
+
+
+def _trial_series(log: TrialLog, bal, nd: np.ndarray, fn_meas: np.ndarray, sl: slice) -> dict:
+    """The down-sampled series of one trial (``sl``): time, proxy, grip, forces, intent, the
+    energy balance's terms and the fixture's safety events."""
     series = {"t": log.t[sl], "s": log.s[sl], "s_dot": log.s_dot[sl]}
     for name, arr in (("x", log.x), ("x_d", log.x_d), ("f_meas", log.f_meas)):
         for i in range(3):
@@ -166,13 +179,7 @@ def summarize(
             )[sl],
         }
     )
-    return {
-        "spec": asdict(spec),
-        "label": spec.label,
-        "metrics": metrics,
-        "samples": samples,
-        "series": series,
-    }
+    return series
 
 
 def _mean(xs) -> float:
