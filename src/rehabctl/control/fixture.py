@@ -104,7 +104,16 @@ _FORCE_LIMIT = 1e6  # sanity bound on force parameters [N] (keeps every product 
 
 
 def saturation_radius(chi: float, delta: float, max_force: float) -> float:
-    """z_s: where χδ²z/(δ² − z²) = F_max, i.e. 2F_max δ/(χδ + √(χ²δ² + 4F_max²)) < δ."""
+    """z_s: where χδ²z/(δ² − z²) = F_max, i.e. 2F_max δ/(χδ + √(χ²δ² + 4F_max²)) < δ.
+
+    Args:
+        chi: Barrier stiffness χ [N/m].
+        delta: Band half-width δ [m].
+        max_force: Saturation force F_max [N].
+
+    Returns:
+        z_s [m].
+    """
     return (
         2.0 * max_force * delta / (chi * delta + math.sqrt((chi * delta) ** 2 + 4 * max_force**2))
     )
@@ -218,6 +227,11 @@ class FixtureOutput:
         return bool(b[_SAT] or b[_BREACH] or b[_CLIP])
 
     def copy(self) -> FixtureOutput:
+        """A copy of this output that the next step does not overwrite.
+
+        Returns:
+            The copy.
+        """
         new = FixtureOutput()
         new._buf[:] = self._buf
         new.s, new.s_dot = self.s, self.s_dot
@@ -432,8 +446,15 @@ class GuidingFixture:
         return float(self._state[1])
 
     def reset(self, s: float = 0.0, s_dot: float = 0.0) -> None:
-        """Set the proxy state. s must lie in [0, L] on an open path (it is wrapped on a closed
-        one); an outward velocity at an end of an open path is set to 0. Resets ``laps``."""
+        """Set the proxy state; resets ``laps``.
+
+        s must lie in [0, L] on an open path (it is wrapped on a closed one); an outward velocity
+        at an end of an open path is set to 0.
+
+        Args:
+            s: Arc length [m].
+            s_dot: ṡ [m/s].
+        """
         L = self.path.length
         sv = scalar("s", s)
         vv = scalar("s_dot", s_dot, low=-1e3, high=1e3)
@@ -451,12 +472,19 @@ class GuidingFixture:
     def step(
         self, x: ArrayLike, force: ArrayLike, dt: float, out: FixtureOutput | None = None
     ) -> FixtureOutput:
-        """Evaluate the fixture at the measured position ``x`` [m] and force ``force`` (F̂_h)
-        [N], then advance the proxy by ``dt`` [s].
+        """Evaluate the fixture at the measured position and force, then advance the proxy.
 
-        Returns the reference (eq. 5), the elastic force (eq. 24, saturated) and the flags, all
-        at the state *before* the step (see :class:`FixtureOutput`); the new state is
-        :attr:`state`. With ``out`` given it is filled in place and returned.
+        The new state is :attr:`state`.
+
+        Args:
+            x: The handle's position [m].
+            force: The measured force F̂_h [N].
+            dt: The step [s].
+            out: An output to fill in place (no allocation), or None.
+
+        Returns:
+            The reference (eq. 5), the elastic force (eq. 24, saturated) and the flags, all at the
+            state *before* the step (see :class:`FixtureOutput`); ``out`` when given.
         """
         h = time_step(dt)
         k = self._k_step
@@ -476,8 +504,15 @@ class GuidingFixture:
         return res
 
     def elastic(self, x: ArrayLike, s: float | None = None) -> ElasticTerms:
-        """Eq. (24)–(27) (saturated) at position ``x`` and arc length ``s`` (default: the
-        proxy's)."""
+        """Eq. (24)–(27) (saturated) at a position and an arc length.
+
+        Args:
+            x: The position [m].
+            s: The arc length [m] (default: the proxy's).
+
+        Returns:
+            The force, potentials, deviations and flags.
+        """
         k = self._k_elastic
         sv = self.s if s is None else scalar("s", s)
         status = k.call(sv, x)
@@ -498,7 +533,15 @@ class GuidingFixture:
         )
 
     def potential(self, x: ArrayLike, s: float | None = None) -> float:
-        """U_el (eq. 27 with the tangential spring; continued linearly past saturation) [J]."""
+        """U_el (eq. 27 with the tangential spring; continued linearly past saturation).
+
+        Args:
+            x: The position [m].
+            s: The arc length [m] (default: the proxy's).
+
+        Returns:
+            U_el [J].
+        """
         return self.elastic(x, s).potential
 
     def storage(
@@ -508,8 +551,17 @@ class GuidingFixture:
         cartesian_inertia: ArrayLike,
         state: tuple[float, float] | None = None,
     ) -> Storage:
-        """The storage function S of eq. (17) at the proxy state (default: the current one),
-        the robot position ``x``, velocity ``x_dot`` and Cartesian inertia M_A (3×3) [J]."""
+        """The storage function S of eq. (17) and its parts.
+
+        Args:
+            x: The robot position [m].
+            x_dot: Its velocity [m/s].
+            cartesian_inertia: The Cartesian inertia M_A (3×3) [kg].
+            state: The proxy state (s, ṡ) (default: the current one).
+
+        Returns:
+            S and its parts [J], with the curvature power [W].
+        """
         st = self.state if state is None else state
         sv = np.array([scalar("s", st[0]), scalar("s_dot", st[1])])
         M = np.asarray(cartesian_inertia, dtype=np.float64)
@@ -526,7 +578,14 @@ class GuidingFixture:
         return Storage(*(float(a) for a in v))
 
     def reference(self, s: float | None = None) -> tuple[NDArray, NDArray, NDArray]:
-        """(φ, φ′, φ″) at s (default: the proxy's) from the compiled path kernel."""
+        """(φ, φ′, φ″) at s from the compiled path kernel.
+
+        Args:
+            s: The arc length [m] (default: the proxy's).
+
+        Returns:
+            φ(s) [m], φ′(s), φ″(s) [1/m].
+        """
         k = self._k_path
         status = k.call(self.s if s is None else scalar("s", s))
         if status:

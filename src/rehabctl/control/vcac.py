@@ -240,7 +240,11 @@ class VirtualConstraintController(_LawGraph):
         return self._lib.params[self._slices["con"]].copy()
 
     def set_constraint_params(self, params: ArrayLike) -> None:
-        """Change the constraint's parameters at run time (e.g. a pose snapshot); no recompile."""
+        """Change the constraint's parameters at run time (e.g. a pose snapshot); no recompile.
+
+        Args:
+            params: The constraint's new parameter vector (its size unchanged).
+        """
         sl = self._slices["con"]
         self._lib.params[sl] = vector("params", params, sl.stop - sl.start)
 
@@ -311,12 +315,30 @@ class VirtualConstraintController(_LawGraph):
         self._events += (bits & 1, (bits >> 1) & 1, (bits >> 2) & 1)
 
     def input(self, theta: ArrayLike, dtheta: ArrayLike, tau: ArrayLike) -> NDArray:
-        """u(θ, θ̇, τ) of eq. (12): the input to the virtual dynamics."""
+        """u(θ, θ̇, τ) of eq. (12): the input to the virtual dynamics.
+
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            tau: The operator's wrench τ [n].
+
+        Returns:
+            u [n] at γ = :attr:`strength` (a new array).
+        """
         self._run_law(theta, dtheta, tau)
         return self._k_law.outputs["u"].copy()
 
     def evaluate(self, theta: ArrayLike, dtheta: ArrayLike, tau: ArrayLike) -> LawTerms:
-        """All terms of eq. (12) at one state (for logging and figures)."""
+        """All terms of eq. (12) at one state (for logging and figures).
+
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            tau: The operator's wrench τ [n].
+
+        Returns:
+            u, h, ḣ, the restoring and removed parts, Nτ and the diagnostics.
+        """
         self._run_law(theta, dtheta, tau)
         o = self._k_law.outputs
         return LawTerms(
@@ -340,7 +362,14 @@ class VirtualConstraintController(_LawGraph):
             self._k_law.raise_for_status(status)
 
     def h(self, theta: ArrayLike) -> NDArray:
-        """h(θ), shape (k,)."""
+        """h(θ), the constraint's value.
+
+        Args:
+            theta: θ [n].
+
+        Returns:
+            h, shape (k,).
+        """
         k = self._k_h
         status = k.call(theta)
         if status:
@@ -348,7 +377,15 @@ class VirtualConstraintController(_LawGraph):
         return k.outputs["h"].copy()
 
     def transversal_force(self, theta: ArrayLike, tau: ArrayLike) -> NDArray:
-        """N(θ) τ (eq. 25): τ projected on the unit normals ∇h_i/‖∇h_i‖, shape (k,)."""
+        """N(θ) τ (eq. 25): τ projected on the unit normals ∇h_i/‖∇h_i‖.
+
+        Args:
+            theta: θ [n].
+            tau: The operator's wrench τ [n].
+
+        Returns:
+            The projections, shape (k,).
+        """
         k = self._k_ntau
         status = k.call(theta, tau)
         if status:
@@ -363,6 +400,12 @@ class VirtualConstraintController(_LawGraph):
         ḣ, restoring, removed, Nτ, held, info); ``stage_law``: (θ, θ̇, τ, γ, p) → (u,
         saturated), the bounded eq. (12) alone, which the integrator's later stages evaluate
         on τ + held; ``p`` is :attr:`params` (layout :attr:`param_slices`).
+
+        Args:
+            name: ``"step"``, ``"law"``, ``"stage_law"``, ``"h"`` or ``"transversal_force"``.
+
+        Returns:
+            The CasADi function.
         """
         if name == "stage_law":
             return self._stage_law
@@ -370,16 +413,31 @@ class VirtualConstraintController(_LawGraph):
 
     # ------------------------------------------------------------------ export
     def kernel(self, name: str = "step"):
-        """The underlying :class:`rehabctl.kernels.Kernel` (``step``, ``law``, ``h``,
-        ``transversal_force``) for zero-copy loops: write ``inputs``, call, read ``outputs``."""
+        """The underlying :class:`rehabctl.kernels.Kernel`, for zero-copy loops: write
+        ``inputs``, call, read ``outputs``.
+
+        Args:
+            name: ``"step"``, ``"law"``, ``"h"`` or ``"transversal_force"``.
+
+        Returns:
+            The kernel.
+        """
         return self._lib[name]
 
     def export_c(self, directory: str, prefix: str = "vcac", fast_paths: bool = True) -> tuple:
         """Write ``prefix.c``/``prefix.h``: this controller's kernels as dependency-free C99.
 
         The current parameters become ``prefix_params``; γ is the ``gamma`` input port.
-        ``fast_paths=False``: the step without its fast path (the escape and the speed rule
-        always evaluated), so every call costs the same (:func:`rehabctl.kernels.export_c`).
+
+        Args:
+            directory: The folder to write into.
+            prefix: The prefix of the files and of every C symbol.
+            fast_paths: False writes the step without its fast path (the escape and the speed
+                rule always evaluated), so every call costs the same
+                (:func:`rehabctl.kernels.export_c`).
+
+        Returns:
+            The paths of the .c and the .h file.
         """
         sl = self._slices
         note = (
