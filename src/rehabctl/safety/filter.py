@@ -113,11 +113,24 @@ class Flags:
         self.value: dict[int, ca.SX] = {}
 
     def set(self, kind: EventKind, cond: ca.SX, value: ca.SX | float = 1.0) -> None:
+        """Report event ``kind`` this cycle when ``cond`` holds, with ``value``.
+
+        Args:
+            kind: The event.
+            cond: Whether it happens (a CasADi condition).
+            value: Its value (0 where ``cond`` is false; a dead branch never leaks).
+        """
         self.active[int(kind)] = _b(cond)
         self.value[int(kind)] = ca.if_else(cond, value, 0.0)  # dead branch never leaks
 
     def merge(self, kind: EventKind, cond: ca.SX, value: ca.SX | float = 1.0) -> None:
-        """Like :meth:`set`, but adds to an earlier setting of ``kind`` in the same cycle."""
+        """Like :meth:`set`, but adds to an earlier setting of ``kind`` in the same cycle.
+
+        Args:
+            kind: The event.
+            cond: Whether it happens.
+            value: The value to add.
+        """
         i = int(kind)
         if i not in self.active:
             self.set(kind, cond, value)
@@ -126,6 +139,11 @@ class Flags:
         self.value[i] = self.value[i] + ca.if_else(cond, value, 0.0)
 
     def vector(self) -> ca.SX:
+        """The flags as one vector: the activity of every kind, then every value.
+
+        Returns:
+            2 · ``N_KERNEL_KINDS`` entries, in the order of :class:`EventKind`.
+        """
         k = N_KERNEL_KINDS
         act = [self.active.get(i, ca.SX(0.0)) for i in range(k)]
         val = [self.value.get(i, ca.SX(0.0)) for i in range(k)]
@@ -140,7 +158,17 @@ def _mode_bits(mode: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
 def apply_reset(
     P: dict[str, ca.SX], st: dict[str, ca.SX], reset: ca.SX, flags: Flags
 ) -> dict[str, ca.SX]:
-    """The reset input restarts from rest — honoured only when STOPPED (at rest)."""
+    """The reset input restarts from rest — honoured only when STOPPED (at rest).
+
+    Args:
+        P: The parameters by name (:func:`param_layout`).
+        st: The state by name (:func:`state_layout`).
+        reset: The reset request (> 0.5 asks).
+        flags: The cycle's events (RESET, RESET_IGNORED set here).
+
+    Returns:
+        The state after the reset (unchanged when it is not honoured).
+    """
     _, _, stopped = _mode_bits(st["mode"])
     req = ca.logic_not(reset < 0.5)  # NaN counts as set; it is then ignored unless at rest
     # at rest: STOPPED and the acceleration already back to 0 (the first STOPPED cycle does
@@ -242,8 +270,20 @@ def guard(
 ) -> tuple[dict[str, ca.SX], ca.SX, ca.SX, ca.SX]:
     """Input guard and soft start (module docstring).
 
-    Returns (state, guarded wrench w_g, soft-start damping b(t) per coordinate, stop bits).
     The stop bits are not applied to the mode here (see :func:`supervise`).
+
+    Args:
+        P: The parameters by name (:func:`param_layout`).
+        st: The state by name (:func:`state_layout`).
+        wrench: The measured wrench (NaN/±inf allowed).
+        sample_id: The sensor's sample counter (a repeated id is a stale sample).
+        theta_m: The measured θ.
+        dtheta_m: The measured θ̇.
+        stop: The stop request (NaN requests a stop).
+        flags: The cycle's events.
+
+    Returns:
+        (state, guarded wrench w_g, soft-start damping b(t) per coordinate, stop bits).
     """
     n = wrench.shape[0]
     out = dict(st)
@@ -282,7 +322,16 @@ def guard(
 
 
 def supervise(st: dict[str, ca.SX], bits: ca.SX, flags: Flags) -> dict[str, ca.SX]:
-    """Start a controlled stop when any stop bit is set while running (latched)."""
+    """Start a controlled stop when any stop bit is set while running (latched).
+
+    Args:
+        st: The state by name.
+        bits: The stop reasons (:class:`StopReason` bits) of this cycle.
+        flags: The cycle's events.
+
+    Returns:
+        The state with the mode and the stop reason updated.
+    """
     run, _, _ = _mode_bits(st["mode"])
     trigger = ca.logic_and(run, bits > 0.5)
     out = dict(st)
@@ -294,7 +343,15 @@ def supervise(st: dict[str, ca.SX], bits: ca.SX, flags: Flags) -> dict[str, ca.S
 
 
 def proposal_ok(theta_p: ca.SX, dtheta_p: ca.SX) -> ca.SX:
-    """A proposal is usable iff ‖θ‖² + ‖θ̇‖² ≤ BIG² (false for any NaN/±inf, or overflow)."""
+    """Whether a proposal is usable: ‖θ‖² + ‖θ̇‖² ≤ BIG² (false for any NaN/±inf, or overflow).
+
+    Args:
+        theta_p: The proposed θ.
+        dtheta_p: The proposed θ̇.
+
+    Returns:
+        A CasADi condition.
+    """
     return ca.dot(theta_p, theta_p) + ca.dot(dtheta_p, dtheta_p) <= BIG * BIG
 
 
@@ -308,8 +365,19 @@ def limit(
 ) -> dict[str, ca.SX]:
     """The output limiter and the braking of a controlled stop (module docstring).
 
-    ``ok`` says the proposal is finite; when it is not, the caller has already started a stop.
     Updates x, v, a (the command), the mode (STOPPING → STOPPED at rest) and the stop counter.
+
+    Args:
+        P: The parameters by name (:func:`param_layout`).
+        st: The state by name (:func:`state_layout`).
+        theta_p: The controller's proposed θ.
+        dtheta_p: The proposed θ̇.
+        ok: Whether the proposal is finite; when it is not, the caller has already started a
+            stop.
+        flags: The cycle's events.
+
+    Returns:
+        The state after the cycle.
     """
     x, v, a = st["x"], st["v"], st["a"]
     dt = P["dt"]
@@ -443,6 +511,9 @@ class SafetyFilter(_FilterBase):
         guard: (state, wrench, sample_id, theta_m, dtheta_m, stop, reset, p) →
         (state, tau, flags); limit: (state, theta_p, dtheta_p, p) → (state, theta, dtheta,
         flags), with ``p`` the parameter vector (:func:`param_vector`).
+
+        Returns:
+            The two CasADi functions.
         """
         return self._lib["guard"].spec.function, self._lib["limit"].spec.function
 
@@ -507,8 +578,14 @@ class SafetyFilter(_FilterBase):
 
     # ------------------------------------------------------------------ run time
     def reset(self, theta0: ArrayLike) -> None:
-        """Start at rest at θ₀ (setup only: this jumps the command; the ``reset`` input of
-        :meth:`guard` is the real-time way and is honoured only at rest)."""
+        """Start at rest at θ₀.
+
+        Setup only: this jumps the command; the ``reset`` input of :meth:`guard` is the real-time
+        way and is honoured only at rest.
+
+        Args:
+            theta0: θ₀.
+        """
         self._start(theta0)
 
     @property
@@ -525,7 +602,19 @@ class SafetyFilter(_FilterBase):
         stop: bool = False,
         reset: bool = False,
     ) -> NDArray:
-        """Guard one sample; returns τ for the controller (a new array). NaN/±inf welcome."""
+        """Guard one sample (NaN/±inf welcome).
+
+        Args:
+            wrench: The measured wrench.
+            sample_id: The sensor's sample counter.
+            theta: The measured θ (default: the last command).
+            dtheta: The measured θ̇ (default: the last command's).
+            stop: Request a controlled stop.
+            reset: Request a restart from rest (honoured only when stopped).
+
+        Returns:
+            τ for the controller (a new array; zeros if the kernel failed).
+        """
         self._require_started()
         k = self._k_guard
         th = self._get("x") if theta is None else theta
@@ -536,7 +625,15 @@ class SafetyFilter(_FilterBase):
         return k.outputs["tau"].copy()
 
     def limit(self, theta: ArrayLike, dtheta: ArrayLike) -> tuple[NDArray, NDArray]:
-        """Limit the controller's proposal; returns the command (θ, θ̇) (new arrays)."""
+        """Limit the controller's proposal.
+
+        Args:
+            theta: The proposed θ.
+            dtheta: The proposed θ̇.
+
+        Returns:
+            The command (θ, θ̇) (new arrays).
+        """
         self._require_started()
         k = self._k_limit
         self._commit(k, k.call(self._state, theta, dtheta))

@@ -31,9 +31,25 @@ class Layout:
         self.size = off
 
     def unpack(self, vec: ca.SX) -> dict[str, ca.SX]:
+        """The named parts of a flat vector.
+
+        Args:
+            vec: A vector of this layout's size.
+
+        Returns:
+            Each quantity's slice of ``vec`` by name.
+        """
         return {name: vec[s] for name, s in self.slices.items()}
 
     def pack(self, parts: dict[str, ca.SX]) -> ca.SX:
+        """The flat vector of named parts (the inverse of :meth:`unpack`).
+
+        Args:
+            parts: Every quantity of the layout by name.
+
+        Returns:
+            The parts concatenated in layout order.
+        """
         return ca.vertcat(*[parts[name] for name, _ in self.blocks])
 
 
@@ -54,9 +70,18 @@ _SCALARS = (
 
 
 def state_layout(n: int) -> Layout:
-    """x, v, a: the last command (position, velocity, acceleration); w: last good wrench;
+    """The safety filter's state vector.
+
+    x, v, a: the last command (position, velocity, acceleration); w: last good wrench;
     γ; counters; last sample id; time since start; mode, stop reason, cycles since the stop;
-    tank energy; net and positive energy the correction injected (diagnostics)."""
+    tank energy; net and positive energy the correction injected (diagnostics).
+
+    Args:
+        n: The number of coordinates.
+
+    Returns:
+        The layout.
+    """
     return Layout([("x", n), ("v", n), ("a", n), ("w", n)] + [(s, 1) for s in _SCALARS])
 
 
@@ -87,11 +112,26 @@ _PSCAL = ("dt", "inv_dt", "hold", "stale", "T", "inv_T", "C", "C2", "tank_on", "
 
 
 def param_layout(n: int) -> Layout:
+    """The safety filter's parameter vector: the limits of a :class:`SafetyConfig`.
+
+    Args:
+        n: The number of coordinates.
+
+    Returns:
+        The layout.
+    """
     return Layout([(v, n) for v in _PVECS] + [(s, 1) for s in _PSCAL])
 
 
 def param_vector(cfg: SafetyConfig) -> NDArray:
-    """The numeric parameter vector of ``cfg`` in :func:`param_layout` order."""
+    """The numeric parameter vector of ``cfg``.
+
+    Args:
+        cfg: The limits.
+
+    Returns:
+        The values in :func:`param_layout` order.
+    """
     g = cfg.gains
     lo_m, hi_m = cfg.margin_bounds
     vals = {
@@ -135,7 +175,16 @@ def param_vector(cfg: SafetyConfig) -> NDArray:
 
 
 def initial_state(cfg: SafetyConfig, theta0: ArrayLike, gamma: float = 1.0) -> NDArray:
-    """The state at rest at θ₀ right after a reset (θ₀ must keep the braking margin)."""
+    """The state at rest at θ₀ right after a reset (θ₀ must keep the braking margin).
+
+    Args:
+        cfg: The limits.
+        theta0: θ₀.
+        gamma: The constraint strength γ.
+
+    Returns:
+        The state vector (:func:`state_layout`).
+    """
     n = cfg.n
     th = np.array(theta0, dtype=float)
     if th.shape != (n,) or not np.all(np.isfinite(th)):
