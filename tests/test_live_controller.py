@@ -161,3 +161,44 @@ def test_exercise_with_the_simulated_patient_advances_the_proxy(lc):
     lc.set_hand("mouse")
     with pytest.raises(ParameterError, match="drive"):
         lc.set_hand("patient", np.full((10, 3), np.nan))
+
+
+def test_the_simulated_hand_as_a_wrench_source_is_what_sense_reads_back():
+    """On a robot the hand is a wrench source computed from the measured flange pose; the
+    controller's ``sense`` (its own model, handle weight compensated) must recover the hand's
+    force exactly and no torque, and the grip point must be the model's grip site."""
+    from rehabctl.control.impedance import CartesianImpedance
+    from rehabctl.live.environment import Hand, HandWrench
+    from rehabctl.robots import panda
+
+    robot = panda()
+    imp = CartesianImpedance.from_robot(robot)
+    m = robot.model
+    mass = float(m.body_subtreemass[m.body(robot.handle_body).id])
+    hand = Hand()
+    src = HandWrench(hand, robot, mass)
+    q = np.asarray(robot.home) + np.array([0.2, -0.1, 0.15, 0.1, -0.2, 0.1, 0.3])
+    p, R = (np.array(v) for v in robot.fk("flange")(q)[:2])
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = R, p.ravel()
+    x_grip = np.array(robot.fk()(q)[0]).ravel()
+    hand.setpoint[:] = x_grip + np.array([0.03, -0.02, 0.01])
+    w = src.update(0.0, pose, np.zeros(6)).copy()
+    np.testing.assert_allclose(src.x, x_grip, atol=1e-12)
+    sensed = imp.sense(q, np.zeros(7), w)
+    assert np.linalg.norm(hand.force) > 5.0  # 300 N/m × 3.7 cm
+    np.testing.assert_allclose(sensed.force, hand.force, atol=1e-9)
+    np.testing.assert_allclose(sensed.torque, 0.0, atol=1e-9)
+    np.testing.assert_allclose(sensed.x, x_grip, atol=1e-12)
+
+
+def test_a_sim_device_is_seen_through_the_seam_only(lc):
+    """The controller's device is the hand port over the simulator (reads, writes, faults);
+    its grip estimate from q equals the simulator's ground truth."""
+    from rehabctl.devices import Device
+    from rehabctl.live.environment import HandPort
+
+    assert isinstance(lc.device, HandPort) and isinstance(lc.device, Device)
+    restart_free(lc)
+    run(lc, 10)
+    np.testing.assert_allclose(lc.x_sensed, lc.device.grip[0], atol=1e-9)

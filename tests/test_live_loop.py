@@ -182,7 +182,17 @@ def test_timing_statistics_and_their_reset_agree_with_the_records():
 
 
 @pytest.mark.parametrize(
-    "args,msg", [(["--robot", "kuka"], "--robot"), (["--port", "70000"], "--port")]
+    "args,msg",
+    [
+        (["--robot", "kuka"], "--robot"),
+        (["--port", "70000"], "--port"),
+        (["--device", "sim:kuka"], "--device"),
+        (["--device", "franka://host:1337"], "port 1337 is fixed"),
+        (["--device", "sim:point", "--robot", "panda"], "contradicts"),
+        (["--device", "sim:point", "--hand", "estimate"], "simulated hand only"),
+        (["--device", "franka://127.0.0.1", "--hand", "sensor"], "--sensor"),
+        (["--hand", "telepathy"], "--hand"),
+    ],
 )
 def test_cli_rejects_bad_options_before_starting(args, msg):
     res = CliRunner().invoke(cli_app, ["live", *args])
@@ -211,3 +221,29 @@ def test_a_live_run_is_recorded_as_a_therapy_session(loop, tmp_path):
     assert rep.measures["rows_1khz"] == len(rows)
     assert store.check().ok
     store.close()
+
+
+def test_device_urls_and_the_robot_alias():
+    from rehabctl.errors import ParameterError
+    from rehabctl.live.cli import is_loopback
+    from rehabctl.live.loop import device_url
+
+    assert device_url("point") == "sim:point"  # --robot NAME is sim:NAME
+    assert device_url("franka://172.16.0.2") == "franka://172.16.0.2"
+    with pytest.raises(ParameterError, match="'url'"):
+        device_url("ur5")
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("10.1.2.3")
+
+
+def test_the_simulated_clock_and_the_robot_clock():
+    from rehabctl.live.scheduler import DeadlineScheduler, RobotClock
+
+    c = RobotClock(1e-3)
+    assert c.wait() == 0.0  # never sleeps: read() blocks
+    c.advance(1.5e-3)
+    c.advance(2.5e-3)  # more than two cycles: missed
+    assert c.missed == 1 and c.robot_paced
+    d = DeadlineScheduler(1e-3)
+    d.wait()
+    assert time.perf_counter() >= d.t_next and not d.robot_paced  # waited for its deadline
