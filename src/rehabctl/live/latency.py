@@ -353,6 +353,26 @@ def classify(row: np.ndarray, prev: np.ndarray) -> str:
     return "other"
 
 
+def _patient_on(app, duration: float) -> None:
+    """The simulated patient drives round the VCAC ellipse for ``duration`` [s]."""
+    from .shm import _Block
+
+    app.mode.value = "vcac"
+    drive = app._patient_drive(duration=duration)
+    blk = _Block(drive.size, None, create=True)
+    blk.buf[:] = drive.ravel()
+    app._drive_block = blk
+    app.loop.send("hand", "patient", blk.name, len(drive))
+
+
+def _causes(tap) -> dict:
+    """The count of each cause among the tapped late periods."""
+    counts = dict.fromkeys(CAUSES, 0)
+    for row, prev in tap.pairs:
+        counts[classify(row, prev)] += 1
+    return counts
+
+
 def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path | None = None):
     """The benchmark of the module doc; returns (and writes to ``out``/bench.json) the numbers.
 
@@ -403,14 +423,7 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
                 lambda: loop.snapshot()["mode"][0] == 1 and loop.snapshot()["safety_mode"][0] == 0,
                 30.0,
             )
-            from .shm import _Block
-
-            app.mode.value = "vcac"
-            drive = app._patient_drive(duration=seconds + 30.0)
-            blk = _Block(drive.size, None, create=True)
-            blk.buf[:] = drive.ravel()
-            app._drive_block = blk
-            loop.send("hand", "patient", blk.name, len(drive))
+            _patient_on(app, seconds + 30.0)
             floor = FloorProcess(seconds + 2.0)
             time.sleep(2.0)
             tap.start_tick = loop.reset_timing()
@@ -430,10 +443,7 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
             floor.close()
         app.close()
     time.sleep(0.2)
-    counts = dict.fromkeys(CAUSES, 0)
-    for row, prev in tap.pairs:
-        counts[classify(row, prev)] += 1
-    result["over_2ms_causes"] = counts
+    result["over_2ms_causes"] = _causes(tap)
     result["verdict"] = verdict(result)
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(result, indent=2) + "\n")
