@@ -64,7 +64,15 @@ _NoArgsIsHelp = getattr(_cx, "NoArgsIsHelpError", ())  # click ≥ 8.2
 
 
 def fail(message: str, code: int = 2) -> None:
-    """Print ``error: message`` (one line) on stderr and exit with ``code``."""
+    """Print ``error: message`` (one line) on stderr and exit with ``code``.
+
+    Args:
+        message: The error (made one line).
+        code: The exit code.
+
+    Raises:
+        SystemExit: Always, with ``code``.
+    """
     typer.echo(f"error: {_one_line(message)}", err=True)
     sys.exit(code)
 
@@ -73,9 +81,15 @@ _ON_EXIT: list[Callable[[], Any]] = []
 
 
 def call_on_exit(fn: Callable[[], Any]) -> None:
-    """Run ``fn`` when the running ``rehabctl`` command ends, however it ends (clean-up of
-    executors, servers). Registered here rather than on click's context: typer ≥ 0.20 runs
-    commands on its own copy of click, whose context stack the ``click`` package does not see."""
+    """Run ``fn`` when the running ``rehabctl`` command ends, however it ends.
+
+    For clean-up of executors and servers. Registered here rather than on click's context:
+    typer ≥ 0.20 runs commands on its own copy of click, whose context stack the ``click``
+    package does not see.
+
+    Args:
+        fn: Called once, without arguments.
+    """
     _ON_EXIT.append(fn)
 
 
@@ -100,6 +114,18 @@ class OneLineErrors(TyperGroup):
         standalone_mode: bool = True,
         **extra: Any,
     ) -> Any:
+        """Run the command; user errors become one line on stderr and exit code 2.
+
+        Args:
+            args: The command line (default: ``sys.argv[1:]``).
+            prog_name: The program's name in messages.
+            complete_var: Click's shell-completion variable.
+            standalone_mode: Exit rather than return (click's meaning).
+            **extra: Passed on to click.
+
+        Returns:
+            What the command returns (outside standalone mode).
+        """
         try:
             try:
                 rv = super().main(
@@ -132,7 +158,17 @@ class OneLineErrors(TyperGroup):
 
 # ----------------------------------------------------------------------------- value checks
 def non_negative(value: Any) -> Any:
-    """A number (or each of a list of numbers) ≥ 0, e.g. a seed."""
+    """A number (or each of a list of numbers) ≥ 0, e.g. a seed.
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     for v in _values(value):
         if v < 0:
             raise typer.BadParameter(f"must be >= 0, got {v}")
@@ -140,7 +176,17 @@ def non_negative(value: Any) -> Any:
 
 
 def positive(value: Any) -> Any:
-    """A number (or each of a list or tuple of numbers) > 0: steps, workers, grid sizes."""
+    """A number (or each of a list or tuple of numbers) > 0: steps, workers, grid sizes.
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     for v in _values(value):
         if not v > 0:
             raise typer.BadParameter(f"must be > 0, got {v}")
@@ -148,7 +194,15 @@ def positive(value: Any) -> Any:
 
 
 def within(low: float, high: float):
-    """A callback accepting numbers (or each of a list of numbers) in [low, high], e.g. a port."""
+    """A callback accepting numbers (or each of a list of numbers) in [low, high], e.g. a port.
+
+    Args:
+        low: The smallest value allowed.
+        high: The largest value allowed.
+
+    Returns:
+        The callback.
+    """
 
     def check(value: Any) -> Any:
         for v in _values(value):
@@ -160,15 +214,33 @@ def within(low: float, high: float):
 
 
 def increasing(value: Any) -> Any:
-    """A (low, high) pair with low ≤ high, e.g. a coordinate range (equal: one layer)."""
+    """A (low, high) pair with low ≤ high, e.g. a coordinate range (equal: one layer).
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     if value is not None and not value[0] <= value[1]:
         raise typer.BadParameter(f"must be LOW HIGH with LOW ≤ HIGH, got {value[0]} {value[1]}")
     return value
 
 
 def one_of(choices: Iterable[str] | Callable[[], Iterable[str]], what: str = "value"):
-    """A callback accepting only ``choices`` (or each entry of a repeated option); ``choices``
-    may be a function, called when the option is checked (lazy imports)."""
+    """A callback accepting only ``choices`` (or each entry of a repeated option).
+
+    Args:
+        choices: The names allowed, or a function returning them, called when the option is
+            checked (lazy imports).
+        what: The option's name in the message.
+
+    Returns:
+        The callback.
+    """
 
     def check(value: Any) -> Any:
         known = list(choices() if callable(choices) else choices)
@@ -188,7 +260,17 @@ _C_KEYWORDS = frozenset(
 
 
 def c_identifier(value: str) -> str:
-    """A C99 identifier that is not a keyword (a prefix of exported C symbols and file names)."""
+    """A C99 identifier that is not a keyword (a prefix of exported C symbols and file names).
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     if value is None:
         return value
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value) or value in _C_KEYWORDS:
@@ -200,9 +282,21 @@ def c_identifier(value: str) -> str:
 
 
 def output_folder(value: Path | None) -> Path | None:
-    """A folder that exists and is writable, or can be created: not a file, and its nearest
-    existing parent a folder where a file can be created (tried: permission bits do not tell
-    for root or for a read-only file system). Nothing is left behind."""
+    """A folder that exists and is writable, or can be created.
+
+    Not a file, and its nearest existing parent a folder where a file can be created (tried:
+    permission bits do not tell for root or for a read-only file system). Nothing is left
+    behind.
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     if value is None:
         return value
     path = Path(value)
@@ -226,14 +320,34 @@ def output_folder(value: Path | None) -> Path | None:
 
 def not_a_file(value: Path | None) -> Path | None:
     """A folder that may not exist yet, but is not a file (a folder read or created later,
-    e.g. where a database keeps its series files)."""
+    e.g. where a database keeps its series files).
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     if value is not None and Path(value).exists() and not Path(value).is_dir():
         raise typer.BadParameter(f"{str(value)!r} is a file, not a folder")
     return value
 
 
 def input_file(value: Path | None) -> Path | None:
-    """An existing, readable file."""
+    """An existing, readable file.
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     if value is None:
         return value
     path = Path(value)
@@ -247,7 +361,17 @@ def input_file(value: Path | None) -> Path | None:
 
 
 def input_folder(value: Path | None) -> Path | None:
-    """An existing, readable folder."""
+    """An existing, readable folder.
+
+    Args:
+        value: The option's value (None when it was not given).
+
+    Returns:
+        The value, unchanged.
+
+    Raises:
+        typer.BadParameter: With a one-line message naming the value.
+    """
     if value is None:
         return value
     path = Path(value)

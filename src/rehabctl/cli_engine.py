@@ -42,15 +42,33 @@ WorkersOpt = Annotated[
 
 
 def fail(message: str, code: int = 2) -> typer.Exit:
-    """Print ``error: message`` on one line (stderr) and return the Exit to raise."""
+    """Print ``error: message`` on one line (stderr) and return the Exit to raise.
+
+    Args:
+        message: The error.
+        code: The exit code.
+
+    Returns:
+        ``typer.Exit`` with ``code``, to be raised by the caller.
+    """
     typer.echo(f"error: {message}", err=True)
     return typer.Exit(code)
 
 
 def executor_or_exit(engine: str, address: str | None, workers: int | None):
-    """The executor for the options, checked and started now (the local pool's processes
-    before any progress bar, Ray connected), closed when the command ends. Default: local
-    processes on all the cores this process may use."""
+    """The executor for the options, checked and started now, closed when the command ends.
+
+    The local pool's processes start before any progress bar; Ray is connected. Default: local
+    processes on all the cores this process may use.
+
+    Args:
+        engine: ``"local"`` or ``"ray"``.
+        address: The Ray cluster's address (None: start or join a local one).
+        workers: Local processes (None: every core this process may use).
+
+    Returns:
+        The started executor.
+    """
     from .engine import executor_from_options
     from .errors import ParameterError
 
@@ -71,7 +89,14 @@ def executor_or_exit(engine: str, address: str | None, workers: int | None):
 
 
 def sweep_failed(err) -> typer.Exit:
-    """Print a :class:`~rehabctl.errors.SweepError` (one line per failed task); Exit code 1."""
+    """Print a :class:`~rehabctl.errors.SweepError` (one line per failed task).
+
+    Args:
+        err: The sweep's error.
+
+    Returns:
+        ``typer.Exit`` with code 1, to be raised by the caller.
+    """
     for line in str(err).splitlines():
         typer.echo(line, err=True)
     return typer.Exit(1)
