@@ -59,6 +59,16 @@ def _heading_count(result: ExperimentResult) -> str:
     return f"{ok}/{total} hold" + (f"; {ne} not evaluated" if ne else "")
 
 
+def _claim_row(result: ExperimentResult, c: Claim, about: str, spread: bool) -> str:
+    """One claim's row of a report's claims table (the spread over seeds for paper claims)."""
+    k, over = _seed_cells(result, c)
+    seeds = f"{k} | {_cell(over)}" if spread else f"{k}"
+    return (
+        f"| {_cell(c.text)} | {_cell(about)} | {_cell(_holds_md(c))} | "
+        f"{_cell(_figure_cell(c))} | {seeds} | {_cell(c.evidence)} |"
+    )
+
+
 def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str = "") -> str:
     h = "#" * level
     lines = [f"{h} {result.title}", "", result.summary, ""]
@@ -70,14 +80,7 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
         "median [5–95 %] | evidence |",
         "|---|---|---|---|---|---|---|",
     ]
-    for c in result.paper_claims:
-        mark = _holds_md(c)
-        k, spread = _seed_cells(result, c)
-        lines.append(
-            f"| {_cell(c.text)} | {_cell(str(c.source))} | {_cell(mark)} | "
-            f"{_cell(_figure_cell(c))} | "
-            f"{k} | {_cell(spread)} | {_cell(c.evidence)} |"
-        )
+    lines += [_claim_row(result, c, str(c.source), spread=True) for c in result.paper_claims]
     lines.append("")
     if result.own_checks:
         lines += [
@@ -86,13 +89,7 @@ def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str
             "| check | about | holds | figure (criterion) | holds over seeds | evidence |",
             "|---|---|---|---|---|---|",
         ]
-        for c in result.own_checks:
-            mark = _holds_md(c)
-            k, _ = _seed_cells(result, c)
-            lines.append(
-                f"| {_cell(c.text)} | {_cell(c.source.where)} | {_cell(mark)} | "
-                f"{_cell(_figure_cell(c))} | {k} | {_cell(c.evidence)} |"
-            )
+        lines += [_claim_row(result, c, c.source.where, spread=False) for c in result.own_checks]
         lines.append("")
     for heading, text in result.sections.items():
         lines += [f"{h}# {heading}", "", text, ""]

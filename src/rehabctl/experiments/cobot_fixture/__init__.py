@@ -91,14 +91,13 @@ def run(
     finished trials stored in (and resumed from) the folder ``checkpoint`` if given.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: A :class:`CobotConfig` (default: χ × δ sweep, light proxy, assist/resist).
+        progress: Called as each of the 120 trials finishes.
+        executor: Engine for the trials (local processes or Ray).
+        checkpoint: Where finished trials are stored and resumed from.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        Fig. 8–13, the energy balance, per-condition metrics and the claims.
     """
     cfg = cfg or CobotConfig()
     t_all = time.perf_counter()

@@ -54,11 +54,11 @@ def default_config(seed: int | None = None, robot: bool = True) -> CobotConfig:
     ``reproduce`` interface and ignored).
 
     Args:
-        seed: The seed (default: the configuration's).
-        robot: Ignored (the Panda is always in the loop).
+        seed: The patients' seed; None keeps the default.
+        robot: Accepted and ignored.
 
     Returns:
-        The configuration.
+        A :class:`CobotConfig`.
     """
     cfg = CobotConfig()
     return replace(cfg, seed=cfg.seed if seed is None else int(seed))
@@ -126,10 +126,10 @@ def n_trials(cfg: CobotConfig) -> int:
     """Progress ticks of :func:`run`: every trial, plus the time-step convergence check.
 
     Args:
-        cfg: The configuration.
+        cfg: Its conditions and repetitions.
 
     Returns:
-        The number of progress ticks :func:`run` makes.
+        The number of trials.
     """
     return len(trial_specs(cfg)) + (1 if cfg.convergence_check else 0)
 

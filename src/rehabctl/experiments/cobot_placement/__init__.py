@@ -58,14 +58,13 @@ def run(
     (default: ``cfg.workers`` local processes), map tasks checkpointed in ``checkpoint``.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: Coarse maps unless a :class:`PlacementConfig` says otherwise.
+        progress: Ticks per map, layer, search, exact check and audit.
+        executor: The map and search tasks' engine; closed here if created here.
+        checkpoint: Holds the map tasks once computed.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        Fig. 2 and the placements, with their claims.
     """
     cfg = cfg or PlacementConfig()
     ex = executor or LocalExecutor(cfg.workers)

@@ -48,12 +48,12 @@ def default_config(seed: int | None = None, robot: bool = False, fine: bool = Fa
     (``robot`` is accepted for the common interface; this experiment always uses the Panda.)
 
     Args:
-        seed: The seed (default: the configuration's).
-        robot: Ignored (the Panda is always used).
-        fine: The fine maps (40×40×20, 0.02 m layer).
+        seed: Seed of the IK probes and the optimiser.
+        robot: Unused (always the Panda).
+        fine: 40×40×20 maps and a 0.02 m layer instead of the coarse ones.
 
     Returns:
-        The configuration.
+        A :class:`PlacementConfig`.
     """
     cfg = PlacementConfig(seed=0 if seed is None else int(seed))
     if fine:
@@ -65,10 +65,10 @@ def n_trials(cfg: PlacementConfig) -> int:
     """Progress ticks: maps, layers, two optimisations, the exact check, the audit.
 
     Args:
-        cfg: The configuration.
+        cfg: Its orientations.
 
     Returns:
-        The number of progress ticks :func:`run` makes.
+        Maps, layers and the five steps after them.
     """
     return 2 * len(cfg.orientations) + 4
 

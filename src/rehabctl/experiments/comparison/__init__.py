@@ -72,10 +72,10 @@ def n_trials(cfg: ComparisonConfig) -> int:
     """Progress ticks: one per job (a compiled loop's trials, or one timing cell).
 
     Args:
-        cfg: The configuration.
+        cfg: The study's tasks, methods and seeds.
 
     Returns:
-        The number of progress ticks :func:`run` makes.
+        Progress ticks of :func:`run` (its jobs).
     """
     return len(_jobs(cfg))
 
@@ -104,14 +104,13 @@ def run(
     ``cfg.workers`` of them); ``checkpoint``: a folder for finished jobs.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: The study's grid of tasks × methods × seeds (default: the full study).
+        progress: Advanced once per finished cell job.
+        executor: Distributes the jobs; a local pool when omitted.
+        checkpoint: Jobs completed earlier are taken from this folder.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        Table II measured, the per-task tables, figures and comparative claims.
     """
     cfg = cfg or default_config()
     t0, c0 = time.perf_counter(), time.process_time()

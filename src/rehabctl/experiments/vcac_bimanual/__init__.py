@@ -87,14 +87,13 @@ def run(
     exoskeleton-in-the-loop variant is :func:`.vcac_bimanual_exo.run`.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: A :class:`BimanualConfig`; None means Table I's arms and the default task.
+        progress: One call per segment of the trial and per extra seed.
+        executor: Pool for the seed study (local processes unless given).
+        checkpoint: Seeds already done are read back from here.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        Fig. 6–8, the trial's metrics, its claims and those over seeds.
     """
     cfg = cfg or BimanualConfig()
     if cfg.robot:

@@ -24,13 +24,13 @@ def evaluate(
     can be evaluated on any trial (the tests feed trials of deliberately broken controllers).
 
     Args:
-        cfg: The configuration.
-        robot: The two arms.
-        ctrl: The controller.
-        tr: The trial's trace.
-        mp: The held segment re-run with the other inverse, if any.
-        mp_ctrl: The controller of that re-run.
-        op: The operator (for the release claim).
+        cfg: The trial's configuration.
+        robot: Its two Table I arms.
+        ctrl: The VCAC controller that ran it.
+        tr: Its trace (free, held, released).
+        mp: The held segment again with the other inverse (or None).
+        mp_ctrl: That segment's controller.
+        op: The operator whose intents the release claim compares with.
 
     Returns:
         (metrics of :func:`~.measures.analyse`, claims of :func:`claims`).

@@ -52,11 +52,11 @@ def default_config(seed: int | None = None, robot: bool = False) -> BimanualConf
     """The paper's configuration with the given seed and variant.
 
     Args:
-        seed: The seed (default: the configuration's).
-        robot: Run the robot in the loop (the robot variant) instead of the virtual dynamics.
+        seed: Replaces the default noise seed, if not None.
+        robot: True: the exoskeleton in the loop.
 
     Returns:
-        The configuration.
+        A :class:`BimanualConfig`.
     """
     cfg = BimanualConfig()
     return replace(cfg, seed=cfg.seed if seed is None else seed, robot=robot)
@@ -68,10 +68,10 @@ def n_trials(cfg: BimanualConfig) -> int:
     claims are reused when the run is virtual).
 
     Args:
-        cfg: The configuration.
+        cfg: Only ``cfg.seeds`` matters.
 
     Returns:
-        The number of progress ticks :func:`run` makes.
+        One tick for the trial plus one per extra seed.
     """
     seeds = max(cfg.seeds, 1)
     return (4 + seeds) if cfg.robot else (3 + seeds - 1)

@@ -73,14 +73,13 @@ def run(
     the seed study runs on ``executor`` with finished seeds kept in the folder ``checkpoint``.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: With ``cfg.robot`` the exoskeleton runs; otherwise the virtual arms.
+        progress: Handed to whichever variant runs.
+        executor: Handed on as well.
+        checkpoint: Likewise.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        That variant's result.
     """
     cfg = cfg or BimanualConfig()
     variant = run_exo if cfg.robot else vcac_bimanual.run
@@ -98,14 +97,13 @@ def run_exo(
     ``executor``.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: The bimanual configuration, run with the 14 exoskeleton joints in the loop.
+        progress: Receives a label per segment and per seed.
+        executor: Executes the seed study; ``cfg.workers`` local ones by default.
+        checkpoint: Keeps finished seeds between interrupted starts.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        The exoskeleton variant's result, safety events included.
     """
     robot, con, ctrl, op = build(cfg)
     scfg = safety_config(cfg, robot)

@@ -63,14 +63,13 @@ def run(
     ``checkpoint``). The main seed's four γ trials take well under a second and run here.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: An :class:`EllipseConfig` (default: four γ, 30 s trials, ten seeds).
+        progress: Ticked once for the γ trials, then once per further seed.
+        executor: Runs one task per seed; default ``cfg.workers`` processes.
+        checkpoint: Folder of finished seeds, so that a second start resumes.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        Fig. 4–5, the metrics per γ and the claims on every seed.
     """
     cfg = cfg or EllipseConfig()
     if cfg.robot:

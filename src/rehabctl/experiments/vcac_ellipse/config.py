@@ -42,11 +42,11 @@ def default_config(seed: int | None = None, robot: bool = False) -> EllipseConfi
     """The paper's configuration with the given seed and variant.
 
     Args:
-        seed: The seed (default: the configuration's).
-        robot: Run the robot in the loop (the robot variant) instead of the virtual dynamics.
+        seed: Overrides the configuration's seed when given.
+        robot: True selects the UR10 variant.
 
     Returns:
-        The configuration.
+        An :class:`EllipseConfig`.
     """
     cfg = EllipseConfig()
     return replace(cfg, seed=cfg.seed if seed is None else seed, robot=robot)
@@ -57,9 +57,9 @@ def n_trials(cfg: EllipseConfig) -> int:
     seed of the seed study.
 
     Args:
-        cfg: The configuration.
+        cfg: Its γ values, seeds and variant.
 
     Returns:
-        The number of progress ticks :func:`run` makes.
+        How often :func:`run` calls ``progress``.
     """
     return (len(cfg.gammas) if cfg.robot else 1) + max(cfg.seeds, 1) - 1

@@ -72,14 +72,13 @@ def run(
     tasks kept in the folder ``checkpoint``.
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: ``cfg.robot`` picks the variant; default the virtual one.
+        progress: Passed on to the variant's run.
+        executor: Passed on, too.
+        checkpoint: And so is the folder of finished tasks.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        What the chosen variant returns.
     """
     cfg = cfg or EllipseConfig()
     variant = run_robot if cfg.robot else vcac_ellipse.run
@@ -98,14 +97,13 @@ def run_robot(
     local processes).
 
     Args:
-        cfg: The configuration (default: the paper's).
-        progress: Called with a label after each finished trial or seed (the progress bar's
-            tick).
-        executor: Where the sweep's tasks run (default: ``cfg.workers`` local processes).
-        checkpoint: The folder finished tasks are kept in and resumed from (None: not kept).
+        cfg: The ellipse's configuration; its ``robot`` flag is set here.
+        progress: One tick per γ trial on the UR10, then per seed.
+        executor: Where γ trials and seeds run (``cfg.workers`` processes by default).
+        checkpoint: None, or where finished γ trials and seeds are stored.
 
     Returns:
-        The experiment's result: metrics, claims, figures, series and notes.
+        The UR10 variant's result: virtual claims, the grip point's and the safety check.
     """
     ctrl = build_controller(cfg)
     traces, logs, setup = gamma_sweep(cfg, progress, executor, checkpoint)
