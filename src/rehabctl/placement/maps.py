@@ -110,7 +110,16 @@ class WorkspaceGrid:
 
     @classmethod
     def from_axes(cls, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> WorkspaceGrid:
-        """The grid whose axes are the given evenly spaced arrays."""
+        """The grid whose axes are the given evenly spaced arrays.
+
+        Args:
+            x: The x values [m], evenly spaced.
+            y: The y values [m].
+            z: The z values [m].
+
+        Returns:
+            The grid.
+        """
         out = []
         for name, a in (("x", x), ("y", y), ("z", z)):
             arr = vector(name, a)
@@ -128,10 +137,19 @@ class WorkspaceGrid:
         return int(np.prod(self.shape))
 
     def axes(self) -> tuple[NDArray, NDArray, NDArray]:
+        """The grid's coordinates along each axis.
+
+        Returns:
+            (x, y, z) [m], each evenly spaced.
+        """
         return tuple(np.linspace(*v) for v in (self.x, self.y, self.z))  # type: ignore[return-value]
 
     def points(self) -> NDArray:
-        """All points, shape (nx, ny, nz, 3)."""
+        """All points of the grid.
+
+        Returns:
+            The points [m], shape (nx, ny, nz, 3).
+        """
         X, Y, Z = np.meshgrid(*self.axes(), indexing="ij")
         return np.stack([X, Y, Z], axis=-1)
 
@@ -156,7 +174,14 @@ class PayloadMap:
 
     # --------------------------------------------------------------- views
     def index(self, name: str = "payload") -> NDArray:
-        """``"payload"`` (F_z,max downward), ``"payload-eq3"`` or ``"manipulability"``."""
+        """The value array of one index.
+
+        Args:
+            name: ``"payload"`` (F_z,max downward), ``"payload-eq3"`` or ``"manipulability"``.
+
+        Returns:
+            The values, indexed ``[ix, iy, iz]`` (NaN where the status says there is none).
+        """
         try:
             return getattr(self, INDEX_FIELDS[name])
         except KeyError:
@@ -165,15 +190,30 @@ class PayloadMap:
             ) from None
 
     def feasible(self, include_at_limit: bool = False) -> NDArray:
-        """Points with a value: OK (and AT_LIMIT if asked)."""
+        """Points with a value: OK (and AT_LIMIT if asked).
+
+        Args:
+            include_at_limit: Count the points reached only at a joint limit too.
+
+        Returns:
+            A boolean mask, indexed ``[ix, iy, iz]``.
+        """
         return has_value(self.status, include_at_limit)
 
     def counts(self) -> dict[str, int]:
-        """Number of points per status."""
+        """Number of points per status.
+
+        Returns:
+            Counts by status name.
+        """
         return {s.name.lower(): int(np.sum(self.status == s)) for s in Status}
 
     def summary(self) -> dict[str, Any]:
-        """Counts, feasible fraction and payload statistics over the feasible points."""
+        """Counts, feasible fraction and payload statistics over the feasible points.
+
+        Returns:
+            The figures by name (e.g. ``fz_down_max_N``, ``seconds``).
+        """
         f = self.feasible()
         v = self.fz_down[f]
         out: dict[str, Any] = {"points": self.grid.size, **self.counts()}
@@ -192,7 +232,11 @@ class PayloadMap:
 
     # --------------------------------------------------------------- files
     def save(self, file: str | os.PathLike) -> None:
-        """Write the map as a compressed NPZ (module doc)."""
+        """Write the map as a compressed NPZ (module doc).
+
+        Args:
+            file: The file to write.
+        """
         meta = {**self.meta, "format": MAP_FORMAT, "version": MAP_VERSION}
         x, y, z = self.grid.axes()
         np.savez_compressed(
@@ -216,7 +260,14 @@ class PayloadMap:
 
     @classmethod
     def load(cls, file: str | os.PathLike) -> PayloadMap:
-        """Read a map written by :meth:`save`."""
+        """Read a map written by :meth:`save`.
+
+        Args:
+            file: The NPZ file.
+
+        Returns:
+            The map.
+        """
         with np.load(file, allow_pickle=False) as f:
             meta = json.loads(str(f["meta"]))
             if meta.get("format") != MAP_FORMAT:
@@ -253,7 +304,11 @@ class PayloadMap:
 
 
 def default_workers() -> int:
-    """The number of cores this process may use."""
+    """The number of cores this process may use.
+
+    Returns:
+        The count, from :func:`rehabctl.engine.available_cores`.
+    """
     return available_cores()
 
 
@@ -288,6 +343,10 @@ def compute_map(
         progress: called as ``progress(points_done, points_total)`` after each task.
         executor: where the tasks run (:mod:`rehabctl.engine`; instead of ``workers``).
         checkpoint: a folder for finished tasks (an interrupted map resumes from it).
+
+    Returns:
+        The map, with the IK configurations, the indices, the status per point and the run's
+        metadata (timings, options, robot).
     """
     arm = as_arm(robot)
     grid = grid or WorkspaceGrid()
@@ -411,11 +470,23 @@ def audit_unreachable(
     seeds: int = 20,
     rng_seed: int = 0,
 ) -> dict[str, Any]:
-    """How often random multi-start IK reaches points the map calls UNREACHABLE, and finds a
-    solution away from the limits for AT_LIMIT points (the maps' false-negative rates).
+    """The maps' false-negative rates.
 
-    ``samples`` points of each kind are drawn at random (seeded); each gets ``seeds`` IK starts
-    uniform within the joint limits (the map's IK options).
+    How often random multi-start IK reaches points the map calls UNREACHABLE, and finds a
+    solution away from the limits for AT_LIMIT points. ``samples`` points of each kind are drawn
+    at random (seeded); each gets ``seeds`` IK starts uniform within the joint limits (the map's
+    IK options).
+
+    Args:
+        robot: The robot the map is of.
+        pmap: The map.
+        samples: Points drawn of each kind.
+        seeds: IK starts per point.
+        rng_seed: Seed of the draws.
+
+    Returns:
+        Per kind (``unreachable``, ``at_limit``): points sampled, recovered and the recovered
+        fraction; and ``seeds_per_point``.
     """
     arm = as_arm(robot)
     ik = PoseIK(
