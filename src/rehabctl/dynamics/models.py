@@ -34,6 +34,14 @@ class DynamicsTerms:
     bias: ca.SX  # C(θ, θ̇) + G(θ)
 
     def acceleration(self, u: ca.SX) -> ca.SX:
+        """θ̈ = M⁻¹(u − C − G) for a symbolic input.
+
+        Args:
+            u: The input u [n].
+
+        Returns:
+            θ̈.
+        """
         return ca.mtimes(self.Minv, u - self.bias)
 
 
@@ -54,12 +62,32 @@ class VirtualDynamics(ABC):
 
     @abstractmethod
     def terms(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX) -> DynamicsTerms:
-        """M, M⁻¹ and C + G at symbolic (θ, θ̇) with parameters p."""
+        """M, M⁻¹ and C + G at symbolic (θ, θ̇) with parameters p.
+
+        Args:
+            theta: Symbolic θ [n].
+            dtheta: Symbolic θ̇ [n].
+            p: The dynamics' parameters (symbolic).
+
+        Returns:
+            The terms of M θ̈ + C + G = u.
+        """
 
     def zoh_step(
         self, theta: ca.SX, dtheta: ca.SX, u: ca.SX, dt: ca.SX, p: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
-        """One step with u held: semi-implicit Euler unless a subclass knows the exact map."""
+        """One step with u held: semi-implicit Euler unless a subclass knows the exact map.
+
+        Args:
+            theta: Symbolic θ [n].
+            dtheta: Symbolic θ̇ [n].
+            u: The input, held over the step.
+            dt: The step [s].
+            p: The dynamics' parameters.
+
+        Returns:
+            (θ⁺, θ̇⁺), before the bounds.
+        """
         acc = self.terms(theta, dtheta, p).acceleration(u)
         dtheta_next = dtheta + dt * acc
         return theta + dt * dtheta_next, dtheta_next
@@ -83,11 +111,28 @@ class VirtualDynamics(ABC):
         )
 
     def mass_matrix(self, theta: ArrayLike) -> NDArray:
+        """M(θ), numerically.
+
+        Args:
+            theta: θ [n].
+
+        Returns:
+            M, shape (n, n).
+        """
         th = runtime_vector("theta", theta, self.n)
         return np.array(self._numeric(th, np.zeros(self.n), np.zeros(self.n), 0.0, self.params)[0])
 
     def acceleration(self, theta: ArrayLike, dtheta: ArrayLike, u: ArrayLike) -> NDArray:
-        """θ̈ = M⁻¹(u − C − G)."""
+        """θ̈ = M⁻¹(u − C − G), numerically.
+
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            u: The input [n].
+
+        Returns:
+            θ̈ [n].
+        """
         th = runtime_vector("theta", theta, self.n)
         dth = runtime_vector("dtheta", dtheta, self.n)
         uu = runtime_vector("u", u, self.n)
@@ -96,7 +141,17 @@ class VirtualDynamics(ABC):
     def step(
         self, theta: ArrayLike, dtheta: ArrayLike, u: ArrayLike, dt: float
     ) -> tuple[NDArray, NDArray]:
-        """Advance (θ, θ̇) by dt with u held (exact for the mass–damper), then apply bounds."""
+        """Advance (θ, θ̇) by dt with u held (exact for the mass–damper), then apply bounds.
+
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            u: The input [n], held over the step.
+            dt: The step [s].
+
+        Returns:
+            (θ⁺, θ̇⁺) within the virtual bounds.
+        """
         th = runtime_vector("theta", theta, self.n)
         dth = runtime_vector("dtheta", dtheta, self.n)
         uu = runtime_vector("u", u, self.n)
@@ -152,6 +207,16 @@ class MassDamper(VirtualDynamics):
         return self._params
 
     def terms(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX) -> DynamicsTerms:
+        """M = diag(m), C + G = b ⊙ θ̇ (eq. 2).
+
+        Args:
+            theta: Symbolic θ [n].
+            dtheta: Symbolic θ̇ [n].
+            p: The dynamics' parameters (symbolic).
+
+        Returns:
+            The terms of M θ̈ + C + G = u.
+        """
         n = self.n
         m, b, minv = p[:n], p[n : 2 * n], p[2 * n : 3 * n]
         return DynamicsTerms(M=ca.diag(m), Minv=ca.diag(minv), bias=b * dtheta)
@@ -159,6 +224,18 @@ class MassDamper(VirtualDynamics):
     def zoh_step(
         self, theta: ca.SX, dtheta: ca.SX, u: ca.SX, dt: ca.SX, p: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
+        """The exact step of m θ̈ + b θ̇ = u with u held, per coordinate.
+
+        Args:
+            theta: Symbolic θ [n].
+            dtheta: Symbolic θ̇ [n].
+            u: The input, held over the step.
+            dt: The step [s].
+            p: The dynamics' parameters.
+
+        Returns:
+            (θ⁺, θ̇⁺), before the bounds.
+        """
         n = self.n
         alpha, inv_alpha, inv_b = p[3 * n : 4 * n], p[4 * n : 5 * n], p[5 * n : 6 * n]
         decay = ca.exp(-alpha * dt)
@@ -217,6 +294,16 @@ class RigidBody(VirtualDynamics):
         return self._params
 
     def terms(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX) -> DynamicsTerms:
+        """M(θ), M⁻¹ and C(θ, θ̇) + G(θ) of the rigid body (eq. 3).
+
+        Args:
+            theta: Symbolic θ [n].
+            dtheta: Symbolic θ̇ [n].
+            p: The dynamics' parameters (symbolic).
+
+        Returns:
+            The terms of M θ̈ + C + G = u.
+        """
         M = self._fM(theta)
         return DynamicsTerms(
             M=M, Minv=spd_solve(M, ca.SX.eye(self.n)), bias=self._fB(theta, dtheta)
@@ -224,14 +311,32 @@ class RigidBody(VirtualDynamics):
 
 
 def smax(a, b) -> ca.SX:
-    """max(a, b) as a compare and select. C99 ``fmax`` (what ``ca.fmax`` generates) is a libm
-    call that gcc does not inline (it must honour NaN), ~1.5 ns each in a kernel; the select
-    is one instruction and gives the same value for every non-NaN input."""
+    """max(a, b) as a compare and select.
+
+    C99 ``fmax`` (what ``ca.fmax`` generates) is a libm call that gcc does not inline (it must
+    honour NaN), ~1.5 ns each in a kernel; the select is one instruction and gives the same
+    value for every non-NaN input.
+
+    Args:
+        a: A CasADi expression or number.
+        b: Another.
+
+    Returns:
+        The larger.
+    """
     return ca.if_else(a > b, a, b)
 
 
 def smin(a, b) -> ca.SX:
-    """min(a, b) as a compare and select (see :func:`smax`)."""
+    """min(a, b) as a compare and select (see :func:`smax`).
+
+    Args:
+        a: A CasADi expression or number.
+        b: Another.
+
+    Returns:
+        The smaller.
+    """
     return ca.if_else(a < b, a, b)
 
 
@@ -254,6 +359,15 @@ def spd_solve(
     ε·G_jj: a row whose part independent of the earlier rows is below √ε of its size (nearly
     dependent rows, a rank-deficient G) then gives values bounded by |B|/(ε G_jj) instead of
     |B|/pivot_floor, which keeps them far from overflow.
+
+    Args:
+        G: The symmetric positive definite matrix (k×k).
+        B: The right-hand side (k×m).
+        pivot_floor: The absolute floor of every pivot.
+        relative_floor: ε of the relative floor (0: none).
+
+    Returns:
+        G⁻¹B (k×m).
     """
     k = G.shape[0]
     L = [[ca.SX(0) for _ in range(k)] for _ in range(k)]
