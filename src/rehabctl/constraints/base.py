@@ -23,7 +23,16 @@ from ..errors import ParameterError
 
 
 def directional_derivatives(h: ca.SX, theta: ca.SX, dtheta: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """(J, J θ̇, (∂(Jθ̇)/∂θ) θ̇) of h with respect to θ, along the symbol θ̇."""
+    """(J, J θ̇, (∂(Jθ̇)/∂θ) θ̇) of h with respect to θ, along the symbol θ̇.
+
+    Args:
+        h: The expression (k).
+        theta: The symbol θ (n).
+        dtheta: The symbol θ̇ (n).
+
+    Returns:
+        J (k×n), ḣ (k) and the drift (k), by AD.
+    """
     J = ca.jacobian(h, theta)
     hdot = ca.jtimes(h, theta, dtheta)
     drift = ca.jtimes(hdot, theta, dtheta)
@@ -66,7 +75,15 @@ class Constraint(ABC):
     # -- the one thing a subclass provides -------------------------------------------------
     @abstractmethod
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """h(θ; p) as a (k, 1) CasADi expression of the symbols θ (n) and p (n_params)."""
+        """h(θ; p) as a CasADi expression.
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params).
+
+        Returns:
+            h, shape (k, 1).
+        """
 
     def derivatives(
         self, theta: ca.SX, dtheta: ca.SX, p: ca.SX
@@ -77,6 +94,14 @@ class Constraint(ABC):
         drift by forward-over-forward ``jtimes``). Subclasses with cheaper closed forms (the
         kinematic constraints: geometric Jacobians and a bias-acceleration recursion) override
         it; the tests check every override against this default.
+
+        Args:
+            theta: Symbolic θ (n).
+            dtheta: Symbolic θ̇ (n).
+            p: Symbolic parameters.
+
+        Returns:
+            h (k), J (k×n), ḣ = J θ̇ (k) and the drift (k).
         """
         h = ca.SX(self.expression(theta, p))
         J, hdot, drift = directional_derivatives(h, theta, dtheta)
@@ -88,13 +113,21 @@ class Constraint(ABC):
     has_critical_points: bool = True
 
     def curvature_along(self, theta: ca.SX, p: ca.SX, e: ca.SX) -> ca.SX | None:
-        """The rows' Hessians applied to a direction: [∇²h_i(θ) e]ᵀ, shape (k, n), or ``None``
-        for constraints without critical points where h ≠ 0 (:attr:`has_critical_points`).
+        """The rows' Hessians applied to a direction: [∇²h_i(θ) e]ᵀ.
 
         At a critical point of h_i with h_i ≠ 0 the gradient vanishes, so a gradient law has
         no direction to push; ∇²h_i e is the direction in which ∇h_i grows fastest away from
         it along e (the controllers' escape, :mod:`rehabctl.control.vcac`). By AD of
         :meth:`expression` (forward over reverse).
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters.
+            e: Symbolic direction (n).
+
+        Returns:
+            Shape (k, n), or ``None`` for constraints without critical points where h ≠ 0
+            (:attr:`has_critical_points`).
         """
         if not self.has_critical_points:
             return None
@@ -112,7 +145,11 @@ class Constraint(ABC):
         return int(self._params.shape[0])
 
     def structure_key(self) -> str:
-        """Identifies the generated code: the serialised graph of h, independent of p's values."""
+        """Identifies the generated code: the serialised graph of h, independent of p's values.
+
+        Returns:
+            The key.
+        """
         return self._graph.serialize()
 
     def __and__(self, other: Constraint) -> Stack:
@@ -141,8 +178,18 @@ class Constraint(ABC):
 
     def derivative_error(self, theta: ArrayLike, dtheta: ArrayLike) -> dict[str, float]:
         """Max |difference| of (h, J, ḣ, drift) between :meth:`derivatives` and AD of
-        :meth:`expression` at one state — the check for a closed-form override (0 for the
-        default; rounding, ~1e-15, for a correct override)."""
+        :meth:`expression` at one state.
+
+        The check for a closed-form override (0 for the default; rounding, ~1e-15, for a correct
+        override).
+
+        Args:
+            theta: θ (n).
+            dtheta: θ̇ (n).
+
+        Returns:
+            The largest difference of each of h, J, ḣ and the drift, by name.
+        """
         th = runtime_vector("theta", theta, self.n)
         dth = runtime_vector("dtheta", dtheta, self.n)
         ths, dths = ca.SX.sym("theta", self.n), ca.SX.sym("dtheta", self.n)
@@ -158,11 +205,25 @@ class Constraint(ABC):
         }
 
     def h(self, theta: ArrayLike) -> NDArray:
-        """h(θ), shape (k,)."""
+        """h(θ), numerically.
+
+        Args:
+            theta: θ (n).
+
+        Returns:
+            h, shape (k,).
+        """
         return self._eval(theta, None)[0].ravel()
 
     def jacobian(self, theta: ArrayLike) -> NDArray:
-        """J = ∂h/∂θ, shape (k, n)."""
+        """J = ∂h/∂θ, numerically.
+
+        Args:
+            theta: θ (n).
+
+        Returns:
+            J, shape (k, n).
+        """
         return self._eval(theta, None)[1].reshape(self.k, self.n)
 
     def hdot(self, theta: ArrayLike, dtheta: ArrayLike) -> NDArray:
@@ -170,11 +231,26 @@ class Constraint(ABC):
         return self._eval(theta, dtheta)[2].ravel()
 
     def drift(self, theta: ArrayLike, dtheta: ArrayLike) -> NDArray:
-        """(∂(Jθ̇)/∂θ) θ̇, the velocity-product part of ḧ, shape (k,)."""
+        """(∂(Jθ̇)/∂θ) θ̇, the velocity-product part of ḧ, numerically.
+
+        Args:
+            theta: θ (n).
+            dtheta: θ̇ (n).
+
+        Returns:
+            The drift, shape (k,).
+        """
         return self._eval(theta, dtheta)[3].ravel()
 
     def with_params(self, params: ArrayLike) -> Constraint:
-        """A copy with another parameter vector (same structure, so kernels are reused)."""
+        """A copy with another parameter vector (same structure, so kernels are reused).
+
+        Args:
+            params: The new parameters (n_params).
+
+        Returns:
+            The copy.
+        """
         new = object.__new__(type(self))
         new.__dict__.update({k: v for k, v in self.__dict__.items() if k != "_graph"})
         p = vector("params", params, self.n_params)
@@ -231,6 +307,15 @@ class Implicit(Constraint):
         return out
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """h(θ; p) as a CasADi expression.
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params).
+
+        Returns:
+            h, shape (k, 1).
+        """
         return self._call(theta, p)
 
 
@@ -258,6 +343,15 @@ class Stack(Constraint):
         )
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """The rows of every stacked constraint, in order.
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params).
+
+        Returns:
+            h, shape (k, 1).
+        """
         rows, offset = [], 0
         for c in self.parts:
             rows.append(c.expression(theta, p[offset : offset + c.n_params]))
@@ -265,6 +359,16 @@ class Stack(Constraint):
         return ca.vertcat(*rows)
 
     def derivatives(self, theta: ca.SX, dtheta: ca.SX, p: ca.SX):
+        """Each stacked constraint's own :meth:`~Constraint.derivatives`, rows in order.
+
+        Args:
+            theta: Symbolic θ (n).
+            dtheta: Symbolic θ̇ (n).
+            p: Symbolic parameters.
+
+        Returns:
+            h (k), J (k×n), ḣ = J θ̇ (k) and the drift (k).
+        """
         parts, offset = [], 0
         for c in self.parts:  # each part's own (possibly closed-form) derivatives
             parts.append(c.derivatives(theta, dtheta, p[offset : offset + c.n_params]))
@@ -276,6 +380,16 @@ class Stack(Constraint):
         return any(c.has_critical_points for c in self.parts)
 
     def curvature_along(self, theta: ca.SX, p: ca.SX, e: ca.SX) -> ca.SX | None:
+        """Each stacked constraint's rows, in order (zero rows for one without critical points).
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters.
+            e: Symbolic direction (n).
+
+        Returns:
+            Shape (k, n), or ``None`` when no stacked constraint has critical points.
+        """
         if not self.has_critical_points:
             return None
         rows, offset = [], 0
@@ -287,5 +401,12 @@ class Stack(Constraint):
 
 
 def stack(*constraints: Constraint) -> Stack:
-    """Stack constraints: ``stack(plane, sphere)`` has the rows of both."""
+    """Stack constraints: ``stack(plane, sphere)`` has the rows of both.
+
+    Args:
+        *constraints: Constraints on the same n.
+
+    Returns:
+        The stack.
+    """
     return Stack(constraints)
