@@ -68,7 +68,16 @@ def _breakpoints(spl: BSpline) -> NDArray:
 
 def speed_error(derivative: BSpline, breakpoints: NDArray, per_segment: int = 16) -> float:
     """max |‖φ′‖ − 1| of ``derivative`` = φ′ at ``breakpoints`` and ``per_segment`` points
-    inside every interval between them."""
+    inside every interval between them.
+
+    Args:
+        derivative: φ′ as a B-spline.
+        breakpoints: The knots between the pieces.
+        per_segment: Points checked inside every interval.
+
+    Returns:
+        The largest deviation of the speed from 1.
+    """
     q = (np.arange(per_segment) + 0.5) / per_segment
     inner = breakpoints[:-1, None] + np.diff(breakpoints)[:, None] * q
     s = np.concatenate([breakpoints, inner.ravel()])
@@ -190,7 +199,14 @@ class Path:
 
     # ------------------------------------------------------------------ evaluation
     def wrap(self, s: ArrayLike) -> NDArray:
-        """s mapped into [0, L]: modulo L for a closed path, clamped for an open one."""
+        """s mapped into [0, L]: modulo L for a closed path, clamped for an open one.
+
+        Args:
+            s: Arc length(s) [m].
+
+        Returns:
+            The wrapped arc lengths, same shape.
+        """
         s = np.asarray(s, dtype=np.float64)
         if self._closed:
             return np.mod(s, self._length)
@@ -203,33 +219,75 @@ class Path:
         return self.wrap(arr)
 
     def position(self, s: ArrayLike) -> NDArray:
-        """φ(s) [m], shape s.shape + (3,)."""
+        """φ(s), the point of the path at arc length s.
+
+        Args:
+            s: Arc length(s) [m] (wrapped or clamped, as in :meth:`wrap`).
+
+        Returns:
+            φ(s) [m], shape s.shape + (3,).
+        """
         return self._spl(self._check(s))
 
     __call__ = position
 
     def tangent(self, s: ArrayLike) -> NDArray:
-        """φ′(s), the unit tangent (‖φ′‖ = 1 ± speed_error), shape s.shape + (3,)."""
+        """φ′(s), the unit tangent (‖φ′‖ = 1 ± speed_error).
+
+        Args:
+            s: Arc length(s) [m] (wrapped or clamped, as in :meth:`wrap`).
+
+        Returns:
+            φ′(s), shape s.shape + (3,).
+        """
         return self._d1(self._check(s))
 
     def curvature(self, s: ArrayLike) -> NDArray:
-        """φ″(s) [1/m], the curvature vector (⟂ φ′, norm 1/ρ), shape s.shape + (3,)."""
+        """φ″(s), the curvature vector (⟂ φ′, norm 1/ρ).
+
+        Args:
+            s: Arc length(s) [m] (wrapped or clamped, as in :meth:`wrap`).
+
+        Returns:
+            φ″(s) [1/m], shape s.shape + (3,).
+        """
         return self._d2(self._check(s))
 
     def evaluate(self, s: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
-        """(φ, φ′, φ″) at s (vectorised)."""
+        """(φ, φ′, φ″) at s (vectorised).
+
+        Args:
+            s: Arc length(s) [m] (wrapped or clamped, as in :meth:`wrap`).
+
+        Returns:
+            φ(s), φ′(s) and φ″(s), each shape s.shape + (3,).
+        """
         w = self._check(s)
         return self._spl(w), self._d1(w), self._d2(w)
 
     def sample(self, n: int) -> tuple[NDArray, NDArray]:
-        """(s, φ(s)) at n points evenly spaced in arc length (the end point included)."""
+        """Points evenly spaced in arc length (the end point included).
+
+        Args:
+            n: The number of points.
+
+        Returns:
+            (s [m], φ(s) [m]), shapes (n,) and (n, 3).
+        """
         if not isinstance(n, int | np.integer) or n < 2:
             raise ParameterError(f"'n' must be an integer >= 2, got {n!r}")
         s = np.linspace(0.0, self._length, int(n))
         return s, self._spl(s)
 
     def measure_speed_error(self, per_segment: int = 16) -> float:
-        """max |‖φ′(s)‖ − 1| at the knots and ``per_segment`` points inside every piece."""
+        """max |‖φ′(s)‖ − 1| at the knots and ``per_segment`` points inside every piece.
+
+        Args:
+            per_segment: Points checked inside every piece.
+
+        Returns:
+            The largest deviation of the speed from 1.
+        """
         return speed_error(self._d1, _breakpoints(self._spl), per_segment)
 
     def closest_arc_length(self, x: ArrayLike, samples_per_metre: float = 2000.0) -> float:
@@ -278,6 +336,12 @@ class Path:
         marked ``never_inline``: called from an SX graph it stays one call node, and code
         generation emits a de Boor evaluation with a binary knot search (cost independent of
         the number of segments apart from log₂ n in the search).
+
+        Args:
+            name: The function's name (and its C symbol's).
+
+        Returns:
+            The CasADi function.
         """
         if not name.isidentifier():
             raise ParameterError(f"'name' must be an identifier, got {name!r}")
@@ -304,7 +368,11 @@ class Path:
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:
-        """The JSON object of the file format (see the module doc)."""
+        """The JSON object of the file format (see the module doc).
+
+        Returns:
+            The path's knots, coefficients, degree, closure and metadata.
+        """
         return {
             "format": FORMAT,
             "version": VERSION,
@@ -319,7 +387,17 @@ class Path:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Path:
-        """Inverse of :meth:`to_dict`; checks the format, version and consistency."""
+        """Inverse of :meth:`to_dict`; checks the format, version and consistency.
+
+        Args:
+            data: The JSON object.
+
+        Returns:
+            The path.
+
+        Raises:
+            ParameterError: When the object is not a path document or is inconsistent.
+        """
         if not isinstance(data, Mapping) or data.get("format") != FORMAT:
             raise ParameterError(f"not a {FORMAT!r} document (missing or wrong 'format')")
         version = data.get("version")
@@ -344,14 +422,25 @@ class Path:
         return path
 
     def save(self, file: str | os.PathLike) -> None:
-        """Write the path as JSON (see the module doc for the format)."""
+        """Write the path as JSON (see the module doc for the format).
+
+        Args:
+            file: The file to write.
+        """
         with open(file, "w", encoding="utf-8") as fh:
             json.dump(self.to_dict(), fh, allow_nan=False)
             fh.write("\n")
 
     @classmethod
     def load(cls, file: str | os.PathLike) -> Path:
-        """Read a path written by :meth:`save`."""
+        """Read a path written by :meth:`save`.
+
+        Args:
+            file: The JSON file.
+
+        Returns:
+            The path.
+        """
         with open(file, encoding="utf-8") as fh:
             try:
                 data = json.load(fh)
