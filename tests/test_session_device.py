@@ -2,8 +2,8 @@
 loopback with communication constraints and motion limits enforced) against the same exercise
 on ``sim:panda``, and device faults that abort a session.
 
-* A fixture exercise (the figure-eight, 3 repetitions, 41.8 s of the robot's time) and a VCAC
-  exercise (an ellipse in the Panda's workspace, 3 repetitions, 31.6 s) with the same virtual
+* A fixture exercise (the figure-eight, 3 repetitions, about 40 s of the robot's time) and a VCAC
+  exercise (an ellipse in the Panda's workspace, 3 repetitions, about 31 s) with the same virtual
   patient (the same code: the same seed, plans and learning) on both devices. Each recorded
   repetition's measures agree with the sim:panda one within :data:`TOLERANCE` (the reasons are
   given there and in docs/sessions.md, "On a robot").
@@ -63,13 +63,11 @@ TOLERANCE = {
     "participation": 0.1,
 }
 
-#: compared only while franka-sim keeps its physics in step with its published clock
-#: (``physics_per_clock`` within 5 % of 1): SPARC is the spectrum of the hand's speed below
-#: 10 Hz, and with 2 ms of physics per 1 ms state the arm's closed loop is a different one
-#: (measured on this VM at a load average of 10: SPARC −3.51 against −2.86, while in step
-#: it moved by 0.08–0.18)
-SMOOTHNESS = {"sparc": 0.4}
-IN_STEP = 0.05
+#: SPARC (the spectrum of the hand's speed below 10 Hz, about −2.6 to −3.5 here): measured
+#: |Δ| 0.006–0.65 over nine repetitions in three runs, in and out of step; the same patient's
+#: repetitions on sim:panda alone spread over 0.7 (−2.7 to −3.4). The bound says the device
+#: changes SPARC by less than about 1.5 times its spread between two repetitions of one patient
+SMOOTHNESS = {"sparc": 1.0}
 
 #: relative bounds: the completion time is the lap over the progress speed, so it gets the
 #: progress speed's 2.5 %
@@ -148,9 +146,8 @@ def compare(tmp_path, sim, exercise: str, reps: int) -> None:
         assert x["completed"] and y["completed"]
         assert math.isfinite(x["ldlj"]) and math.isfinite(y["ldlj"])
         print(f"  ldlj (not compared): sim:panda {x['ldlj']:.4g}  franka {y['ldlj']:.4g}")
-        in_step = abs(dev["physics_per_clock"] - 1.0) <= IN_STEP
-        print(f"  physics per clock {dev['physics_per_clock']:.3f}: in step {in_step}")
-        for key, tol in (TOLERANCE | SMOOTHNESS if in_step else TOLERANCE).items():
+        print(f"  physics per clock {dev['physics_per_clock']:.3f}")
+        for key, tol in (TOLERANCE | SMOOTHNESS).items():
             d = abs(x[key] - y[key])
             print(f"  {key}: sim:panda {x[key]:.5g}  franka {y[key]:.5g}  |Δ| {d:.3g} ≤ {tol}")
             assert math.isfinite(d) and d <= tol, (k, key, x[key], y[key])
@@ -202,6 +199,26 @@ def after_first_repetition(monkeypatch) -> dict:
     return seen
 
 
+def test_simulator_killed_mid_session(tmp_path, sim, monkeypatch):
+    """franka-sim SIGKILLed about 2 s into the second repetition."""
+    url = new_db(tmp_path / "kill.db")
+    read = FrankaDevice.read
+    seen = after_first_repetition(monkeypatch)
+    at = 3500
+
+    def read_then_kill(self):
+        seen["cycles"] += seen["armed"]
+        if seen["cycles"] == at:
+            sim.kill()
+        return read(self)
+
+    monkeypatch.setattr(FrankaDevice, "read", read_then_kill)
+    r = run(url, SMALL["name"], sim.url, 3)
+    assert r.exit_code == 1, r.output
+    assert "aborted" in r.stderr and "1 repetition kept" in r.stderr
+    aborted_session(url, 1, "CONNECTION_LOST")
+
+
 def test_torque_step_caught_by_rate_limiter_then_reflex(tmp_path, sim, monkeypatch):
     """5 N·m added on joint 7 about 1.5 s into the second repetition (after its approach of
     1.5 s), after the safety layer."""
@@ -226,28 +243,3 @@ def test_torque_step_caught_by_rate_limiter_then_reflex(tmp_path, sim, monkeypat
     steps = np.diff(seen["sent"][:6])
     assert np.all(steps <= 1.0 + 1e-3) and steps.max() >= 0.5  # the limiter: ≤ 1 N·m a cycle
     aborted_session(url, 1, "joint_velocity_violation")
-    # the reflex stays latched in the robot until a user recovers it (explicitly, as here)
-    dev = FrankaDevice("127.0.0.1", **sim.device_options())
-    dev.connect()
-    dev.robot.automatic_error_recovery()
-    dev.close()
-
-
-def test_simulator_killed_mid_session(tmp_path, sim, monkeypatch):
-    """franka-sim SIGKILLed about 2 s into the second repetition."""
-    url = new_db(tmp_path / "kill.db")
-    read = FrankaDevice.read
-    seen = after_first_repetition(monkeypatch)
-    at = 3500
-
-    def read_then_kill(self):
-        seen["cycles"] += seen["armed"]
-        if seen["cycles"] == at:
-            sim.kill()
-        return read(self)
-
-    monkeypatch.setattr(FrankaDevice, "read", read_then_kill)
-    r = run(url, SMALL["name"], sim.url, 3)
-    assert r.exit_code == 1, r.output
-    assert "aborted" in r.stderr and "1 repetition kept" in r.stderr
-    aborted_session(url, 1, "CONNECTION_LOST")
