@@ -131,7 +131,15 @@ class ImpedanceGains:
 
 
 def joint_range_objective(q: ArrayLike, ranges: ArrayLike) -> float:
-    """w(q) of eq. (32) with the square: 1/(2n) Σ ((qᵢ − q̄ᵢ)/(q_iM − q_im))² (numpy)."""
+    """w(q) of eq. (32) with the square: 1/(2n) Σ ((qᵢ − q̄ᵢ)/(q_iM − q_im))² (numpy).
+
+    Args:
+        q: Joint positions [rad] (n).
+        ranges: The joint limits, (n, 2) rows (q_im, q_iM) [rad].
+
+    Returns:
+        w(q).
+    """
     r = np.asarray(ranges, dtype=np.float64)
     qq = np.asarray(q, dtype=np.float64)
     mid, span = r.mean(axis=1), r[:, 1] - r[:, 0]
@@ -229,8 +237,17 @@ class CartesianImpedance:
     ) -> CartesianImpedance:
         """Build from a :class:`rehabctl.robots.Robot` with an F/T handle (``panda()``).
 
-        ``orientation`` defaults to the grip's orientation at the robot's home pose;
-        ``handle_mass`` to the handle body's mass in the robot model.
+        Args:
+            robot: The robot (its model, grip site and F/T sensor).
+            orientation: The desired grip orientation R_d (3×3); default: the grip's orientation
+                at the robot's home pose.
+            gains: The impedance gains (default :class:`ImpedanceGains`).
+            handle_mass: The handle's mass [kg] the sensor carries; default: the handle body's
+                mass in the robot model.
+            backend: See :func:`rehabctl.kernels.build`.
+
+        Returns:
+            The impedance controller.
         """
         if robot.sensor_site is None or robot.handle_body is None:
             raise ParameterError(f"robot {robot.name!r} has no F/T sensor and handle")
@@ -272,7 +289,11 @@ class CartesianImpedance:
         return self._params[self._slices[name]].copy()
 
     def set_gains(self, gains: ImpedanceGains) -> None:
-        """Install new gains (validated; no recompilation)."""
+        """Install new gains (validated; no recompilation).
+
+        Args:
+            gains: The new gains.
+        """
         if not isinstance(gains, ImpedanceGains):
             raise ParameterError(f"'gains' must be an ImpedanceGains, got {gains!r}")
         w = gains.orientation_frequency
@@ -403,8 +424,16 @@ class CartesianImpedance:
         self.saturated_steps = 0
 
     def sense(self, q: ArrayLike, dq: ArrayLike, wrench: ArrayLike) -> SenseOutput:
-        """Grip position/velocity and operator wrench from q, q̇ and the F/T reading (6: force
-        then torque, sensor frame). Returns :attr:`sensed` (views, overwritten next call)."""
+        """Grip position/velocity and operator wrench from q, q̇ and the F/T reading.
+
+        Args:
+            q: Joint positions [rad].
+            dq: Joint velocities [rad/s].
+            wrench: The F/T reading (6: force then torque, sensor frame) [N, N·m].
+
+        Returns:
+            :attr:`sensed` (views, overwritten by the next call).
+        """
         k = self._k_sense
         status = k.call(q, dq, wrench)
         if status:
@@ -426,15 +455,18 @@ class CartesianImpedance:
         and the elastic force F_el (which carries x_d: F_el = F_el(x − x_d)).
 
         Args:
-            q, dq: joint positions [rad] and velocities [rad/s].
+            q: joint positions [rad].
+            dq: joint velocities [rad/s].
             mass_matrix: M(q), (n, n) symmetric (or its n² entries) [kg·m²].
             bias: b(q, q̇) = C(q, q̇) q̇ + g(q) [N·m].
-            xd_dot, xd_ddot: the fixture's reference velocity and acceleration (eq. 5).
+            xd_dot: the fixture's reference velocity (eq. 5) [m/s].
+            xd_ddot: the fixture's reference acceleration [m/s²].
             elastic_force: F_el (eq. 24, saturated) [N].
             dt: control period [s] (for the backward difference of M_A⁻¹).
 
-        Returns :attr:`tau` (a view overwritten by the next call); :attr:`cartesian_inertia`
-        holds M_A (3×3 entries) and :meth:`info` the flags.
+        Returns:
+            :attr:`tau` (a view overwritten by the next call); :attr:`cartesian_inertia` holds M_A
+            (3×3 entries) and :meth:`info` the flags.
         """
         h = time_step(dt)
         Mflat = np.asarray(mass_matrix, dtype=np.float64).reshape(-1)
@@ -451,16 +483,35 @@ class CartesianImpedance:
         return self.tau
 
     def info(self) -> dict[str, float]:
-        """Of the last :meth:`torque`: ``saturated`` (0/1), ``w`` (eq. 32), ``orientation_error``
-        ‖e_o‖ [rad], ``torque_ratio`` max |τᵢ|/τ_max,i before saturation."""
+        """The flags and figures of the last :meth:`torque`.
+
+        Returns:
+            ``saturated`` (0/1), ``w`` (eq. 32), ``orientation_error`` ‖e_o‖ [rad],
+            ``torque_ratio`` max |τᵢ|/τ_max,i before saturation.
+        """
         return {k: float(v) for k, v in zip(CONTROL_INFO, self.control_info, strict=True)}
 
     def kernel(self, name: str = "control"):
-        """The underlying :class:`rehabctl.kernels.Kernel` (``sense`` or ``control``)."""
+        """The underlying :class:`rehabctl.kernels.Kernel`.
+
+        Args:
+            name: ``"sense"`` or ``"control"``.
+
+        Returns:
+            The kernel.
+        """
         return self._lib[name]
 
     def export_c(self, directory: str, prefix: str = "impedance") -> tuple:
-        """Write ``prefix.c``/``prefix.h`` (dependency-free C99) with the current parameters."""
+        """Write ``prefix.c``/``prefix.h`` (dependency-free C99) with the current parameters.
+
+        Args:
+            directory: The folder to write into.
+            prefix: The prefix of the files and of every C symbol.
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
         layout = ", ".join(
             f"{k}: [{v.start}, {v.stop})" for k, v in self._slices.items() if k != "_size"
         )
@@ -499,8 +550,14 @@ class FixtureImpedanceController:
         self.sensed = impedance.sensed
 
     def reset(self, q: ArrayLike, s: float | None = None, s_dot: float = 0.0) -> None:
-        """Reset the impedance and put the proxy at ``s`` (default: the path point closest to
-        the grip at configuration q, :meth:`rehabctl.paths.Path.closest_arc_length`)."""
+        """Reset the impedance and put the proxy on the path.
+
+        Args:
+            q: The joint configuration [rad].
+            s: The proxy's arc length [m]; default: the path point closest to the grip at q
+                (:meth:`rehabctl.paths.Path.closest_arc_length`).
+            s_dot: The proxy's ṡ [m/s].
+        """
         self.impedance.reset()
         if s is None:
             x = self.impedance.sense(q, np.zeros(self.impedance.n), np.zeros(6)).x
@@ -516,7 +573,19 @@ class FixtureImpedanceController:
         bias: ArrayLike,
         dt: float,
     ) -> NDArray:
-        """Joint torques for this tick (a view, overwritten by the next call)."""
+        """One tick: sense, the fixture's step, the impedance's torque.
+
+        Args:
+            q: Joint positions [rad].
+            dq: Joint velocities [rad/s].
+            wrench: The F/T reading (6, sensor frame) [N, N·m].
+            mass_matrix: M(q) [kg·m²].
+            bias: b(q, q̇) = C(q, q̇) q̇ + g(q) [N·m].
+            dt: The control period [s].
+
+        Returns:
+            The joint torques for this tick (a view, overwritten by the next call).
+        """
         sensed = self.impedance.sense(q, dq, wrench)
         out = self.fixture.step(sensed.x, sensed.force, dt, self.fixture_output)
         return self.impedance.torque(
