@@ -49,8 +49,17 @@ _TINY = 1e-300
 
 
 def clip_norm(f: ca.SX, limit: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """(f scaled to ‖f‖ ≤ limit, whether it was); the norm is taken of f/max|f_i| so that no
-    finite f overflows it."""
+    """f scaled to ‖f‖ ≤ limit, and whether it was.
+
+    The norm is taken of f/max|f_i| so that no finite f overflows it.
+
+    Args:
+        f: The vector (CasADi).
+        limit: The bound on ‖f‖.
+
+    Returns:
+        (the clipped f, 1 where it was clipped else 0).
+    """
     scale = ca.fmax(ca.mmax(ca.fabs(f)), _TINY)
     unit = f / scale
     norm = ca.norm_2(unit)
@@ -143,7 +152,14 @@ class Baseline(ABC):
 
     @abstractmethod
     def initial_state(self, theta: ArrayLike) -> NDArray:
-        """The internal state z for a start at θ (e.g. a global closest-point search)."""
+        """The internal state z for a start at θ (e.g. a global closest-point search).
+
+        Args:
+            theta: θ [n].
+
+        Returns:
+            z (``nz`` entries).
+        """
 
     # ------------------------------------------------------------------ graph
     def _layout(self) -> dict[str, slice]:
@@ -181,8 +197,14 @@ class Baseline(ABC):
         return f, sat, law
 
     def step_function(self) -> ca.Function:
-        """(θ, θ̇, z, τ, dt, p) → (θ⁺, θ̇⁺, z⁺, u, info): one tick, for composing larger loops
-        (``info`` = :attr:`info_names` then ``saturated``, ``at_bound``)."""
+        """One tick as a CasADi function, for composing larger loops.
+
+        (θ, θ̇, z, τ, dt, p) → (θ⁺, θ̇⁺, z⁺, u, info), ``info`` = :attr:`info_names` then
+        ``saturated``, ``at_bound``.
+
+        Returns:
+            The CasADi function.
+        """
         return self._lib["step"].spec.function
 
     def _step_graph(self, n_params: int) -> tuple[ca.Function, ca.Function]:
@@ -319,7 +341,12 @@ class Baseline(ABC):
         return self._z.copy()
 
     def reset(self, theta: ArrayLike, z: ArrayLike | None = None) -> None:
-        """Set the internal state for a start at θ (or to ``z``)."""
+        """Set the internal state for a start at θ (or to ``z``).
+
+        Args:
+            theta: θ [n].
+            z: The internal state (default: :meth:`initial_state` at θ).
+        """
         zz = self.initial_state(theta) if z is None else np.asarray(z, dtype=np.float64)
         if zz.shape != (self.nz,) or not np.all(np.isfinite(zz)):
             raise ParameterError(f"'z' must be {self.nz} finite numbers, got {z!r}")
@@ -367,8 +394,19 @@ class Baseline(ABC):
         z: ArrayLike | None = None,
         dt: float = 1e-3,
     ) -> BaselineTerms:
-        """F_c and its diagnostics at one state (internal state ``z``, default the current;
-        ``dt`` only matters for laws whose internal state advances, e.g. the proxy's)."""
+        """F_c and its diagnostics at one state.
+
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            tau: The operator's wrench τ [n].
+            z: The internal state (default: the current one).
+            dt: The step [s]; only matters for laws whose internal state advances (e.g. the
+                proxy's).
+
+        Returns:
+            u, F_c, z⁺ and the diagnostics by name.
+        """
         k = self._k_law
         status = k.call(theta, dtheta, self._z if z is None else z, tau, time_step(dt))
         if status:
@@ -385,16 +423,40 @@ class Baseline(ABC):
 
     # ------------------------------------------------------------------ export
     def kernel(self, name: str = "step"):
-        """The compiled :class:`rehabctl.kernels.Kernel` (``step`` or ``law``)."""
+        """The compiled :class:`rehabctl.kernels.Kernel`.
+
+        Args:
+            name: ``"step"`` or ``"law"``.
+
+        Returns:
+            The kernel.
+        """
         return self._lib[name]
 
     def function(self, name: str = "step") -> ca.Function:
-        """The symbolic CasADi function of a kernel: ``step`` (θ, θ̇, z, τ, dt, p) → (θ⁺, θ̇⁺,
-        z⁺, u, info), ``law`` (θ, θ̇, z, τ, dt, p) → (u, F_c, z⁺, info)."""
+        """The symbolic CasADi function of a kernel.
+
+        ``step`` (θ, θ̇, z, τ, dt, p) → (θ⁺, θ̇⁺, z⁺, u, info), ``law`` (θ, θ̇, z, τ, dt, p) →
+        (u, F_c, z⁺, info).
+
+        Args:
+            name: ``"step"`` or ``"law"``.
+
+        Returns:
+            The CasADi function.
+        """
         return self._lib[name].spec.function
 
     def export_c(self, directory: str, prefix: str = "baseline") -> tuple:
-        """Write ``prefix.c``/``prefix.h``: the kernels as dependency-free C99."""
+        """Write ``prefix.c``/``prefix.h``: the kernels as dependency-free C99.
+
+        Args:
+            directory: The folder to write into.
+            prefix: The prefix of the files and of every C symbol.
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
         sl = self._slices
         note = (
             f"{self.label} (rehabctl.control.baselines), n = {self.n}, nz = {self.nz}, "
@@ -407,7 +469,11 @@ class Baseline(ABC):
         return export_c(specs, directory, prefix, self._lib.params, note)
 
     def describe(self) -> dict:
-        """The law's name, integrator and parameters (for reports)."""
+        """The law's name, integrator and parameters (for reports).
+
+        Returns:
+            ``law``, ``integrator``, ``max_correction`` and every parameter by name.
+        """
         return {
             "law": self.label,
             "integrator": self.integrator,
@@ -417,7 +483,20 @@ class Baseline(ABC):
 
 
 def positive_param(name: str, value: float, *, allow_zero: bool = False, high=math.inf) -> float:
-    """A validated non-negative (or positive) finite law parameter."""
+    """A validated non-negative (or positive) finite law parameter.
+
+    Args:
+        name: The parameter's name (in the error message).
+        value: The value given.
+        allow_zero: Whether 0 is allowed.
+        high: The largest value allowed.
+
+    Returns:
+        The value as a float.
+
+    Raises:
+        ParameterError: Naming the parameter when the value is out of range.
+    """
     return scalar(name, value, low=0.0, low_open=not allow_zero, high=high)
 
 
