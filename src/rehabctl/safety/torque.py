@@ -164,6 +164,11 @@ class TorqueSafetyConfig:
         return self.torque_rate_limit * self.cycle_time
 
     def describe(self) -> dict[str, Any]:
+        """The configuration as plain values (for reports and JSON).
+
+        Returns:
+            Every field by name, arrays as lists.
+        """
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
@@ -177,12 +182,28 @@ _PSCAL = ("hold", "stale", "v_rest")
 
 
 def torque_param_layout(n: int) -> Layout:
+    """The torque layer's parameter vector.
+
+    Args:
+        n: The number of joints.
+
+    Returns:
+        The layout.
+    """
     return Layout(
         [(v, n) for v in _PVECS_N] + [(v, WRENCH) for v in _PVECS_W] + [(s, 1) for s in _PSCAL]
     )
 
 
 def torque_param_vector(cfg: TorqueSafetyConfig) -> NDArray:
+    """The numeric parameter vector of ``cfg``.
+
+    Args:
+        cfg: The limits.
+
+    Returns:
+        The values in :func:`torque_param_layout` order.
+    """
     tol = cfg.range_tolerance
     vals = {
         "tau_max": cfg.torque_limit,
@@ -209,9 +230,18 @@ _SCALARS = ("bad_w", "stale", "bad_q", "last_id", "mode", "reason", "stop_count"
 
 
 def torque_state_layout(n: int) -> Layout:
-    """tau: the last command; w: the last good wrench; q, dq: the last good reading; q_stop:
+    """The torque layer's state vector.
+
+    tau: the last command; w: the last good wrench; q, dq: the last good reading; q_stop:
     the posture held when STOPPED; counters, last sample id, mode, stop reason, cycles since
-    the stop began."""
+    the stop began.
+
+    Args:
+        n: The number of joints.
+
+    Returns:
+        The layout.
+    """
     blocks = [("tau", n), ("w", WRENCH), ("q", n), ("dq", n), ("q_stop", n)]
     return Layout(blocks + [(s, 1) for s in _SCALARS])
 
@@ -230,7 +260,21 @@ def _supervise(st: dict, bits: ca.SX, flags: Flags) -> dict:
 def torque_guard(P, st, wrench, sample_id, q_m, dq_m, stop, reset, flags: Flags):
     """Reset, wrench guard, reading guard and stop triggers (module docstring).
 
-    Returns (state, guarded wrench, guarded q, guarded q̇, stop bits)."""
+    Args:
+        P: The parameters by name.
+        st: The state by name.
+        wrench: The F/T reading (NaN/±inf allowed).
+        sample_id: The sensor's sample counter.
+        q_m: The measured q.
+        dq_m: The measured q̇.
+        stop: The stop request.
+        reset: The reset request.
+        flags: The cycle's events.
+
+    Returns:
+        (state, guarded wrench, guarded q, guarded q̇); a triggered stop is already in the
+        state's mode.
+    """
     n = q_m.shape[0]
     out = dict(st)
     # reset: honoured when STOPPED and at rest
@@ -285,7 +329,19 @@ def torque_guard(P, st, wrench, sample_id, q_m, dq_m, stop, reset, flags: Flags)
 
 
 def torque_limit(P, st, tau_p, bias, flags: Flags):
-    """Controller-fault check, braking and hold laws, rate and torque limits (module doc)."""
+    """Controller-fault check, braking and hold laws, rate and torque limits (module doc).
+
+    Args:
+        P: The parameters by name.
+        st: The state by name.
+        tau_p: The controller's proposed torque.
+        bias: The model's b(q, q̇) [N·m].
+        flags: The cycle's events.
+
+    Returns:
+        (state, the torque to send, the torque wanted before the rate and torque limits,
+        whether the proposal was used).
+    """
     ok_b = ca.dot(bias, bias) <= BIG * BIG
     ok = ca.logic_and(ca.dot(tau_p, tau_p) <= BIG * BIG, ok_b)
     st = _supervise(st, float(StopReason.CONTROLLER) * _b(ca.logic_not(ok)), flags)
@@ -406,14 +462,24 @@ class TorqueSafetyFilter(KernelState):
         ]
 
     def functions(self) -> tuple[ca.Function, ca.Function]:
-        """The symbolic (guard, limit) functions (see :meth:`_specs` for their ports)."""
+        """The symbolic (guard, limit) functions (see :meth:`_specs` for their ports).
+
+        Returns:
+            The two CasADi functions.
+        """
         return self._k_guard.spec.function, self._k_limit.spec.function
 
     # ------------------------------------------------------------------ run time
     def reset(self, q0: ArrayLike, tau0: ArrayLike, dq0: ArrayLike | None = None) -> None:
-        """Start (RUN) with the reading q0 (q̇0, default 0) and the torque being sent τ0
-        (e.g. the gravity torque that holds the arm): the first command moves from τ0 at the
-        rate limit."""
+        """Start (RUN) with a reading and the torque being sent.
+
+        The first command moves from τ0 at the rate limit.
+
+        Args:
+            q0: The joint reading [rad].
+            tau0: The torque being sent [N·m] (e.g. the gravity torque that holds the arm).
+            dq0: The joint velocities [rad/s] (default 0).
+        """
         n, lay = self.n, self.state_layout
         q = np.asarray(q0, float)
         tau = np.asarray(tau0, float)
@@ -444,9 +510,21 @@ class TorqueSafetyFilter(KernelState):
         stop: bool = False,
         reset: bool = False,
     ) -> tuple[NDArray, NDArray, NDArray]:
-        """Guard one cycle's readings (NaN/±inf welcome); returns the guarded (wrench, q, q̇)
-        as views, overwritten by the next call. :attr:`running` says whether to step the
-        controller."""
+        """Guard one cycle's readings (NaN/±inf welcome).
+
+        :attr:`running` says afterwards whether to step the controller.
+
+        Args:
+            wrench: The F/T reading.
+            sample_id: The sensor's sample counter.
+            q: The joint reading [rad].
+            dq: The joint velocities [rad/s].
+            stop: Request a controlled stop.
+            reset: Request a restart.
+
+        Returns:
+            The guarded (wrench, q, q̇), views overwritten by the next call.
+        """
         if not self._started:
             raise ParameterError("call reset(q0, tau0) before the first cycle")
         k = self._k_guard
@@ -461,8 +539,15 @@ class TorqueSafetyFilter(KernelState):
         return self.mode == Mode.RUN
 
     def limit(self, tau_p: ArrayLike, bias: ArrayLike) -> NDArray:
-        """The torque to send for the controller's proposal τ_p (pass anything, e.g. zeros,
-        when not running) and the model's b(q, q̇); a new array."""
+        """The torque to send for the controller's proposal.
+
+        Args:
+            tau_p: The proposal τ_p [N·m] (pass anything, e.g. zeros, when not running).
+            bias: The model's b(q, q̇) [N·m].
+
+        Returns:
+            The torque (a new array).
+        """
         k = self._k_limit
         status = k.call(self._state, tau_p, bias)
         self._commit(k, status)
@@ -491,7 +576,15 @@ class TorqueSafetyFilter(KernelState):
         return self._lib.backend
 
     def export_c(self, directory: str, prefix: str = "torque_safety") -> tuple:
-        """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99."""
+        """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99.
+
+        Args:
+            directory: The folder to write into.
+            prefix: The prefix of the files and of every C symbol.
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
         return self._export_kernels(
             directory,
             prefix,

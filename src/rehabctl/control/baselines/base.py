@@ -405,7 +405,8 @@ class Baseline(ABC):
                 proxy's).
 
         Returns:
-            u, F_c, z⁺ and the diagnostics by name.
+            The command u = τ + F_c, F_c as applied, the internal state z⁺ the evaluation
+            would leave, the diagnostics by name and whether F_c saturated.
         """
         k = self._k_law
         status = k.call(theta, dtheta, self._z if z is None else z, tau, time_step(dt))
