@@ -310,9 +310,15 @@ class SafeController(_FilterBase):
         return th1, dth1, aux
 
     def function(self) -> ca.Function:
-        """The symbolic cycle (state, wrench, sample_id, theta_m, dtheta_m, gamma, stop, reset,
-        p) → (state, theta, dtheta, u, tau, theta_p, dtheta_p, flags, trace), for composing;
-        ``trace`` repeats the new state so that rollouts record it."""
+        """The symbolic cycle, for composing.
+
+        (state, wrench, sample_id, theta_m, dtheta_m, gamma, stop, reset, p) → (state, theta,
+        dtheta, u, tau, theta_p, dtheta_p, flags, trace); ``trace`` repeats the new state so that
+        rollouts record it.
+
+        Returns:
+            The CasADi function.
+        """
         return self._k.spec.function
 
     def kernel(self):
@@ -335,7 +341,14 @@ class SafeController(_FilterBase):
         self._gamma_default = self.controller.strength
 
     def set_config(self, config: SafetyConfig) -> None:
-        """New limits (same n), allowed before the first step or when STOPPED (at rest)."""
+        """New limits (same n), allowed before the first step or when STOPPED (at rest).
+
+        Args:
+            config: The new limits.
+
+        Raises:
+            ParameterError: When n differs or the filter is not at rest.
+        """
         if not isinstance(config, SafetyConfig) or config.n != self.n:
             raise ParameterError(f"'config' must be a SafetyConfig with n = {self.n}")
         if self._started and self.mode != Mode.STOPPED:
@@ -345,10 +358,14 @@ class SafeController(_FilterBase):
 
     # ------------------------------------------------------------------ run time
     def reset(self, theta0: ArrayLike, gamma: float | None = None) -> None:
-        """Start at rest at θ₀ with constraint strength γ (default: the controller's).
+        """Start at rest at θ₀ with constraint strength γ.
 
         A setup call: it jumps the command. In a real-time loop use ``step(..., reset=True)``,
         which is honoured only at rest.
+
+        Args:
+            theta0: θ₀.
+            gamma: The constraint strength (default: the controller's).
         """
         self.sync_controller_params()
         g = self._gamma_default if gamma is None else float(gamma)
@@ -367,16 +384,20 @@ class SafeController(_FilterBase):
         stop: bool = False,
         reset: bool = False,
     ) -> tuple[NDArray, NDArray]:
-        """One cycle; returns the command (θ, θ̇) (new arrays).
+        """One cycle: guard, the law, the limiter.
 
         Args:
-            theta, dtheta: joint readings, checked against the command (``None``: not
-                available — pass the last command in a virtual loop).
+            theta: joint readings, checked against the command (``None``: not available — pass
+                the last command in a virtual loop).
+            dtheta: joint velocity readings (``None`` likewise).
             wrench: the measured wrench (n), any values.
             sample_id: the sensor's sample counter (a repeat means no new sample).
             gamma: constraint strength γ for this cycle (default: the controller's).
             stop: request a controlled (soft) stop.
             reset: restart from rest after a stop (ignored unless STOPPED).
+
+        Returns:
+            The command (θ, θ̇) (new arrays).
         """
         self._require_started()
         k = self._k
@@ -400,9 +421,13 @@ class SafeController(_FilterBase):
     def rollout(self, inputs: NDArray) -> dict[str, NDArray]:
         """Run ``len(inputs)`` cycles in C from the current state (events recorded).
 
-        ``inputs`` has one row per cycle: wrench (n), sample_id, theta_m (n), dtheta_m (n),
-        gamma, stop, reset — see :func:`pack_inputs`. Returns the per-cycle outputs
-        (:data:`OUTPUTS`, ``flags`` and ``trace``: the state after each cycle).
+        Args:
+            inputs: One row per cycle: wrench (n), sample_id, theta_m (n), dtheta_m (n), gamma,
+                stop, reset — see :func:`pack_inputs`.
+
+        Returns:
+            The per-cycle outputs (:data:`OUTPUTS`, ``flags`` and ``trace``: the state after each
+            cycle).
         """
         self._require_started()
         y, status, _ = self._k.rollout(self._state.copy(), inputs)
@@ -416,7 +441,15 @@ class SafeController(_FilterBase):
         return out
 
     def export_c(self, directory: str, prefix: str = "safe_vcac") -> tuple:
-        """Write ``prefix.c``/``prefix.h``: the cycle kernel (and its rollout) as C99."""
+        """Write ``prefix.c``/``prefix.h``: the cycle kernel (and its rollout) as C99.
+
+        Args:
+            directory: The folder to write into.
+            prefix: The prefix of the files and of every C symbol.
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
         lay = self.state_layout
         note = (
             f"Safety-filtered VCAC cycle: n = {self.n}, controller {self.controller!r}.\n"
@@ -436,8 +469,16 @@ class SafeController(_FilterBase):
 
 
 def split_outputs(y: NDArray, n: int) -> dict[str, NDArray]:
-    """Per-cycle rollout outputs (steps, ·) → named columns (views): :data:`OUTPUTS` (n each),
-    ``flags`` (2K) and ``trace`` (the state after each cycle)."""
+    """Per-cycle rollout outputs as named columns.
+
+    Args:
+        y: The rollout's outputs, (steps, ·).
+        n: The number of coordinates.
+
+    Returns:
+        Views: :data:`OUTPUTS` (n each), ``flags`` (2K) and ``trace`` (the state after each
+        cycle).
+    """
     out, off = {}, 0
     for name in OUTPUTS:
         out[name] = y[:, off : off + n]
@@ -458,7 +499,21 @@ def pack_inputs(
     stop: NDArray | None = None,
     reset: NDArray | None = None,
 ) -> NDArray:
-    """Per-cycle rollout inputs of a :class:`SafeController` as one (steps, 3n + 4) array."""
+    """Per-cycle rollout inputs of a :class:`SafeController` as one array.
+
+    Args:
+        n: The number of coordinates.
+        wrench: (steps, n).
+        sample_id: (steps,).
+        theta_m: (steps, n).
+        dtheta_m: (steps, n).
+        gamma: (steps,).
+        stop: (steps,), default 0.
+        reset: (steps,), default 0.
+
+    Returns:
+        The (steps, 3n + 4) array.
+    """
     steps = wrench.shape[0]
     z = np.zeros(steps)
     cols = [
