@@ -122,22 +122,44 @@ class Robot:
         return self.ee_sites[0]
 
     def qpos(self, q: ArrayLike | None = None) -> NDArray:
-        """A full ``model.nq`` configuration: ``model.qpos0`` with the arm joints set to ``q``
-        (default :attr:`home`)."""
+        """A full ``model.nq`` configuration: ``model.qpos0`` with the arm joints set to ``q``.
+
+        Args:
+            q: The arm joints (default :attr:`home`).
+
+        Returns:
+            The configuration (``model.nq``).
+        """
         full = np.array(self.model.qpos0, dtype=np.float64)
         full[self.qpos_ids] = self.home if q is None else vector("q", q, self.n)
         return full
 
     def make_data(self, q: ArrayLike | None = None) -> mujoco.MjData:
-        """New ``MjData`` at rest at arm configuration ``q`` (default home), after ``mj_forward``."""
+        """New ``MjData`` at rest at an arm configuration, after ``mj_forward``.
+
+        Args:
+            q: The arm joints (default home).
+
+        Returns:
+            The data.
+        """
         data = mujoco.MjData(self.model)
         data.qpos[:] = self.qpos(q)
         mujoco.mj_forward(self.model, data)
         return data
 
     def sensor_wrench(self, data: mujoco.MjData) -> NDArray:
-        """[force (N); torque (N·m)] of the F/T sensor: the wrench the flange exerts on the
-        handle, in the ``ft_sensor`` frame (see the module notes for the sign convention)."""
+        """[force (N); torque (N·m)] of the F/T sensor.
+
+        The wrench the flange exerts on the handle, in the ``ft_sensor`` frame (see the module notes
+        for the sign convention).
+
+        Args:
+            data: The simulation's data (after a forward pass).
+
+        Returns:
+            The wrench (6).
+        """
         if self.force_sensor is None or self.torque_sensor is None:
             raise ParameterError(f"robot {self.name!r} has no force/torque sensor")
         return np.concatenate(
@@ -145,16 +167,27 @@ class Robot:
         )
 
     def fk(self, frame: str | None = None, *, jacobian: bool = False) -> ca.Function:
-        """``f(q) -> (p, R[, J])`` of ``frame`` (default :attr:`ee_site`) over the arm joints.
+        """``f(q) -> (p, R[, J])`` of a frame over the arm joints.
 
         See :func:`rehabctl.robots.forward_kinematics`; the other joints are held at ``qpos0``.
+
+        Args:
+            frame: The site or body (default :attr:`ee_site`).
+            jacobian: Also return the geometric Jacobian.
+
+        Returns:
+            The CasADi function.
         """
         return forward_kinematics(
             self.model, frame or self.ee_site, list(self.joint_ids), jacobian=jacobian
         )
 
     def summary(self) -> str:
-        """One line of model statistics (counts, total mass, timestep)."""
+        """One line of model statistics (counts, total mass, timestep).
+
+        Returns:
+            The line.
+        """
         m = self.model
         return (
             f"{self.name}: nbody={m.nbody} njnt={m.njnt} nq={m.nq} nv={m.nv} nu={m.nu} "
@@ -316,6 +349,15 @@ def panda(
     the hand, rotated −45° about z from the flange). Either way the model has the 7 arm joints
     only. Site ``flange`` is the ``panda_link8`` frame; :attr:`Robot.ee_site` is the grip point
     ``handle``. Torque limits 87/87/87/87/12/12/12 N·m come from the URDF.
+
+    Args:
+        gripper: Keep the Franka hand (fingers welded closed) and mount the handle at its TCP.
+        handle_mass: The F/T handle's mass [kg].
+        handle_length: Its length [m].
+        handle_radius: Its radius [m].
+
+    Returns:
+        The robot: its MuJoCo model, joints, limits, F/T site and grip.
     """
     m, L, r = _handle_args(handle_mass, handle_length, handle_radius)
     spec = urdf_spec(PANDA_URDF)
@@ -363,6 +405,14 @@ def ur10(
     elbow ±π). The collision meshes (STL) are resolved to the installed files. Site ``flange`` is
     the URDF's ``tool0`` frame (its z axis points out of the tool flange); the F/T handle is
     mounted there; :attr:`Robot.ee_site` is the grip point ``grip``.
+
+    Args:
+        handle_mass: The F/T handle's mass [kg].
+        handle_length: Its length [m].
+        handle_radius: Its radius [m].
+
+    Returns:
+        The robot: its MuJoCo model, joints, limits, F/T site and grip.
     """
     m, L, r = _handle_args(handle_mass, handle_length, handle_radius)
     spec = urdf_spec(UR10_URDF)
@@ -408,6 +458,13 @@ def human_arms(*, base_height: float = 1.0, visual: bool = True) -> Robot:
     (only those links are affected; the segments keep their URDF inertials). ``visual=True``
     imports the STL visual meshes as massless, non-colliding geoms (the model has no collision
     geometry of its own).
+
+    Args:
+        base_height: The pelvis height [m].
+        visual: Keep the visual meshes.
+
+    Returns:
+        The robot (14 joints, two wrist sites).
     """
     height = scalar("base_height", base_height)
     spec = urdf_spec(HUMAN_URDF, discard_visual=not visual)
