@@ -33,7 +33,17 @@ MAX_RUNNER_UP_CANDIDATES = 3000
 
 
 def path_points(points: ArrayLike) -> NDArray:
-    """``points`` checked as a finite (N, 3) array with N ≥ 2 [m]."""
+    """``points`` checked as a finite (N, 3) array with N ≥ 2 [m].
+
+    Args:
+        points: The exercise path's points.
+
+    Returns:
+        A float64 copy.
+
+    Raises:
+        ParameterError: When the shape or the values are wrong.
+    """
     try:
         P = np.array(points, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -56,17 +66,39 @@ class Placement:
     orientation: str
 
     def apply(self, points: NDArray, centroid: NDArray) -> NDArray:
-        """φ_k(j) of the module doc, shape (N, 3)."""
+        """φ_k(j) of the module doc: the path shifted by (dx, dy) and turned by ψ about its centroid.
+
+        Args:
+            points: The path's points [m], (N, 3).
+            centroid: The centroid the rotation is about [m].
+
+        Returns:
+            The placed points, shape (N, 3).
+        """
         return transform(points, centroid, np.array([[self.dx, self.dy, self.psi]]))[0]
 
     def as_dict(self) -> dict[str, Any]:
+        """The placement as JSON values.
+
+        Returns:
+            Every field (orientation, dx, dy [m], ψ [rad]) and ``psi_deg``.
+        """
         d = asdict(self)
         d["psi_deg"] = math.degrees(self.psi)
         return d
 
 
 def transform(points: NDArray, centroid: NDArray, x: NDArray) -> NDArray:
-    """Placed paths for placements ``x`` = rows of (dx, dy, ψ): shape (S, N, 3)."""
+    """Placed paths for several placements at once.
+
+    Args:
+        points: The path's points [m], (N, 3).
+        centroid: The centroid the rotation is about [m].
+        x: Placements, rows of (dx, dy, ψ), (S, 3).
+
+    Returns:
+        The placed paths, shape (S, N, 3).
+    """
     rel = points - centroid  # (N, 3)
     c, s = np.cos(x[:, 2]), np.sin(x[:, 2])  # (S,)
     out = np.empty((x.shape[0], points.shape[0], 3))
@@ -175,8 +207,14 @@ class PlacementObjective:
         self.evaluations = 0  #: placements scored so far
 
     def scores(self, x: ArrayLike) -> NDArray:
-        """Score per placement row (dx, dy, ψ): π if every point is feasible, else the
-        penalty. Shape (S,)."""
+        """Score per placement row: π if every point is feasible, else the penalty.
+
+        Args:
+            x: Placements, rows of (dx, dy, ψ).
+
+        Returns:
+            The scores, shape (S,).
+        """
         X = np.atleast_2d(np.asarray(x, dtype=np.float64))
         self.evaluations += X.shape[0]
         v, ok = self.field(transform(self.points, self.centroid, X))
@@ -185,7 +223,14 @@ class PlacementObjective:
         return np.where(n_bad == 0, pi, -PENALTY * (1.0 + n_bad / ok.shape[1]))
 
     def pi(self, x: ArrayLike) -> float | None:
-        """π of one placement, or None if a point is infeasible."""
+        """π of one placement.
+
+        Args:
+            x: One placement (dx, dy, ψ).
+
+        Returns:
+            π, or None if a point is infeasible.
+        """
         s = float(self.scores(np.asarray(x, dtype=np.float64).reshape(1, 3))[0])
         return s if s > -PENALTY else None
 
@@ -236,6 +281,12 @@ class OrientationResult:
     grid_axes: tuple[NDArray, NDArray] = field(repr=False)
 
     def as_dict(self) -> dict[str, Any]:
+        """The orientation's search result as JSON values.
+
+        Returns:
+            The best placement and π of the optimiser and of the brute-force grid, the grid's
+            counts, the optimiser's evaluations, whether it beat the grid, and the bounds.
+        """
         return {
             "orientation": self.orientation,
             "best": self.best.as_dict() if self.best else None,
@@ -269,6 +320,12 @@ class PlacementResult:
         return all(r.beats_grid for r in self.per_orientation.values())
 
     def as_dict(self) -> dict[str, Any]:
+        """The search's result as JSON values (``placement.json``).
+
+        Returns:
+            The index and interpolation, the centroid, π_opt and the best placement over all
+            orientations, the result per orientation, the runner-ups and the search options.
+        """
         return {
             "index": self.index,
             "interpolation": self.interpolation,
