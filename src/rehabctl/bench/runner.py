@@ -60,11 +60,20 @@ int main(int argc, char **argv) {
 def c_program(
     export, main: str, defines: dict[str, int], stdin: np.ndarray
 ) -> Iterator[Callable[[int, int], float] | None]:
-    """A compiled timing program: kernels exported with ``export(folder, "bench")``, ``main``
-    (after ``defines`` and :data:`C_HEAD`) compiled against them with the kernels' own flags.
+    """A compiled timing program, as a context manager.
 
-    Yields ``run(steps, repeat)`` → the ns the program prints for ``stdin`` (it may be run
-    again and again, e.g. alternating with another program), or None without a C compiler.
+    Kernels exported with ``export(folder, "bench")``, ``main`` (after ``defines`` and
+    :data:`C_HEAD`) compiled against them with the kernels' own flags.
+
+    Args:
+        export: Writes the kernels: ``export(folder, prefix)``.
+        main: The C program's body.
+        defines: ``#define`` values put before it.
+        stdin: The numbers fed to the program.
+
+    Yields:
+        ``run(steps, repeat)`` → the ns the program prints for ``stdin`` (it may be run again
+        and again, e.g. alternating with another program), or None without a C compiler.
     """
     comp = _compiler()
     if comp is None:
@@ -102,9 +111,20 @@ def c_program(
 def run_c(
     export, main: str, defines: dict[str, int], stdin: np.ndarray, steps: int, repeat: int
 ) -> float | None:
-    """Export kernels with ``export(folder, "bench")``, compile ``main`` (after ``defines`` and
-    :data:`C_HEAD`) against them with the kernels' own flags, run it on ``stdin`` and return
-    the ns it prints (None without a C compiler)."""
+    """Export kernels, compile a timing program against them, run it once.
+
+    Args:
+        export: Writes the kernels: ``export(folder, "bench")``.
+        main: The C program (after ``defines`` and :data:`C_HEAD`), compiled with the kernels'
+            own flags.
+        defines: ``#define`` values.
+        stdin: The numbers fed to the program.
+        steps: Calls per repetition.
+        repeat: Repetitions (the program prints the best).
+
+    Returns:
+        The ns it prints (None without a C compiler).
+    """
     with c_program(export, main, defines, stdin) as run:
         return None if run is None else run(steps, repeat)
 
@@ -124,23 +144,52 @@ def _law_program(case: Case):
 
 
 def time_c(case: Case, steps: int = 200_000, repeat: int = 5) -> float | None:
-    """Best-of-``repeat`` ns per step of the exported step kernel in a C loop (None: no cc)."""
+    """Best-of-``repeat`` ns per step of the exported step kernel in a C loop.
+
+    Args:
+        case: The benchmark case.
+        steps: Steps per repetition.
+        repeat: Repetitions.
+
+    Returns:
+        ns per step (None without a C compiler).
+    """
     with _step_program(case) as run:
         return None if run is None else run(steps, repeat)
 
 
 def time_c_law(case: Case, steps: int = 500_000, repeat: int = 5) -> float | None:
     """Best-of-``repeat`` ns per call of the exported ``law`` kernel at the case's state, in a
-    C loop (None: no cc)."""
+    C loop.
+
+    Args:
+        case: The benchmark case.
+        steps: Calls per repetition.
+        repeat: Repetitions.
+
+    Returns:
+        ns per call (None without a C compiler).
+    """
     with _law_program(case) as run:
         return None if run is None else run(steps, repeat)
 
 
 def time_pair(case: Case, ref: Case, rounds: int = 3, quick: bool = False) -> dict[str, float]:
-    """The C step and C law of ``case`` and ``ref`` timed in alternation, ``rounds`` times
+    """The C step and C law of ``case`` and ``ref`` timed in alternation, ``rounds`` times.
+
     (case step, ref step, case law, ref law, …): a change of the machine's load hits both
-    alike. Returns the best of each, keys ``case/c_ns``, ``ref/c_ns``, ``case/c_law_ns``,
-    ``ref/c_law_ns`` (empty without a C compiler)."""
+    alike.
+
+    Args:
+        case: The case.
+        ref: The reference case (e.g. the law without the rules).
+        rounds: Alternations.
+        quick: Fewer iterations.
+
+    Returns:
+        The best of each, keys ``case/c_ns``, ``ref/c_ns``, ``case/c_law_ns``,
+        ``ref/c_law_ns`` (empty without a C compiler).
+    """
     steps, calls, repeat = (20_000, 50_000, 3) if quick else (200_000, 500_000, 5)
     best: dict[str, float] = {}
     with contextlib.ExitStack() as stack:
@@ -161,6 +210,16 @@ def time_pair(case: Case, ref: Case, rounds: int = 3, quick: bool = False) -> di
 
 
 def run_case(case: Case, quick: bool = False) -> dict:
+    """Every figure of one case: the step kernel from Python, ``step()``, the numpy oracle,
+    the C step and the C law, in the same run.
+
+    Args:
+        case: The benchmark case.
+        quick: Fewer iterations.
+
+    Returns:
+        The row of the step table (ns figures, the oracle ratio, the targets and verdicts).
+    """
     ctrl = case.controller
     th, dth, tau, dt = case.theta, case.dtheta, case.tau, case.dt
     n_py = 2_000 if quick else 20_000
@@ -215,7 +274,15 @@ LOWER_BOUNDS = ("speedup_vs_oracle", "x_real_time")  # the other targets are upp
 
 
 def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
-    """Per target: met, missed, or None when the figure is unavailable (e.g. no C compiler)."""
+    """Per target: met, missed, or None when the figure is unavailable (e.g. no C compiler).
+
+    Args:
+        result: A result row.
+        targets: Bounds by figure (:data:`LOWER_BOUNDS` are lower bounds, the rest upper).
+
+    Returns:
+        The verdict per target.
+    """
     verdict: dict[str, bool | None] = {}
     for key, bound in targets.items():
         value = result.get(key)
@@ -227,10 +294,19 @@ def meets(result: dict, targets: dict[str, float]) -> dict[str, bool | None]:
 
 
 def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
-    """Every case's figures (:func:`run_case`); for each pair of :data:`OVERHEADS` that ran,
-    the C step and law are then timed again in alternation (:func:`time_pair`, 3 rounds, 2
-    with ``quick``) and each case reports its best C figures of the whole run, so the pair's
-    ratios are same-run and best-of-N."""
+    """Every case's figures (:func:`run_case`).
+
+    For each pair of :data:`OVERHEADS` that ran, the C step and law are then timed again in
+    alternation (:func:`time_pair`, 3 rounds, 2 with ``quick``) and each case reports its best
+    C figures of the whole run, so the pair's ratios are same-run and best-of-N.
+
+    Args:
+        cases: Names of :data:`~rehabctl.bench.cases.CASES` (None: all).
+        quick: Fewer iterations.
+
+    Returns:
+        One row per case.
+    """
     names = cases or list(CASES)
     built = {name: CASES[name]() for name in names}
     results = {name: run_case(case, quick=quick) for name, case in built.items()}
@@ -255,8 +331,15 @@ _OVERHEAD_KEYS = {"c_ns": "C step", "c_law_ns": "C law", "python_step_ns": "Pyth
 
 
 def overheads(results: list[dict]) -> list[dict]:
-    """Same-run ratios case/reference − 1 of the C step, C law and Python-step times, where
-    both ran (keys ``c_overhead``, ``c_law_overhead``, ``python_step_overhead``)."""
+    """Same-run ratios case/reference − 1 of the C step, C law and Python-step times.
+
+    Args:
+        results: The rows of :func:`run`.
+
+    Returns:
+        One row per pair where both ran (keys ``c_overhead``, ``c_law_overhead``,
+        ``python_step_overhead``).
+    """
     by = {r["case"]: r for r in results}
     out = []
     for case, ref in OVERHEADS:
@@ -271,9 +354,17 @@ def overheads(results: list[dict]) -> list[dict]:
 
 
 def overhead_line(row: dict) -> str:
-    """One printed line of :func:`overheads`, e.g. ``ellipse / ellipse-no-rules (same run):
-    C step 1.02× ✓, C law 1.04× ✓, Python step 1.01×`` — the C ratios against
-    1 + :data:`MAX_OVERHEAD`."""
+    """One printed line of :func:`overheads`.
+
+    E.g. ``ellipse / ellipse-no-rules (same run): C step 1.02× ✓, C law 1.04× ✓, Python step
+    1.01×`` — the C ratios against 1 + :data:`MAX_OVERHEAD`.
+
+    Args:
+        row: A row of :func:`overheads`.
+
+    Returns:
+        The line (rich markup).
+    """
     parts = []
     for key, label in _OVERHEAD_KEYS.items():
         value = row.get(key.removesuffix("_ns") + "_overhead")
@@ -288,7 +379,17 @@ def overhead_line(row: dict) -> str:
 
 
 def trial_result(trial: str, simulated_s: float, wall_s: float, targets: dict) -> dict:
-    """One row of the trial table, with its targets and the verdicts (see runner.meets)."""
+    """One row of the trial table, with its targets and the verdicts (see :func:`meets`).
+
+    Args:
+        trial: The trial's name.
+        simulated_s: Simulated time [s].
+        wall_s: Wall time [s].
+        targets: Bounds by figure (e.g. ``x_real_time``).
+
+    Returns:
+        The row, with ``x_real_time`` and ``meets_targets``.
+    """
     row = {
         "trial": trial,
         "simulated_s": simulated_s,
