@@ -363,7 +363,7 @@ def overhead_line(row: dict) -> str:
         row: A row of :func:`overheads`.
 
     Returns:
-        The line (rich markup).
+        The line.
     """
     parts = []
     for key, label in _OVERHEAD_KEYS.items():
