@@ -93,6 +93,15 @@ class FilterHarness:
         self.kernel = self._lib["harness"]
 
     def run(self, state0: NDArray, sc: Scenario) -> dict[str, NDArray]:
+        """One scenario through the filter's compiled rollout.
+
+        Args:
+            state0: The filter's state before the first cycle.
+            sc: The scenario.
+
+        Returns:
+            The per-cycle outputs by name.
+        """
         w = np.hstack(
             [
                 sc.wrench,
@@ -115,14 +124,31 @@ def _bad_offset(x: NDArray) -> NDArray:
 
 
 def readings_bad(sc: Scenario) -> NDArray:
-    """Cycles whose reading offset is adversarial (NaN, ±inf or beyond 1e6)."""
+    """Cycles whose reading offset is adversarial (NaN, ±inf or beyond 1e6).
+
+    Args:
+        sc: The scenario.
+
+    Returns:
+        A boolean per cycle.
+    """
     return (_bad_offset(sc.theta_m) | _bad_offset(sc.dtheta_m)).any(axis=1)
 
 
 def controller_inputs(sc: Scenario, command0: tuple[NDArray, NDArray]) -> NDArray:
-    """Rollout inputs for a :class:`SafeController`: readings are absolute there, so an
-    offset scenario becomes 'reading = a point in the workspace' (valid under the default
-    tolerance) unless the offset is adversarial (NaN/±inf/1e9, kept as is)."""
+    """Rollout inputs for a :class:`SafeController`.
+
+    Readings are absolute there, so an offset scenario becomes 'reading = a point in the
+    workspace' (valid under the default tolerance) unless the offset is adversarial
+    (NaN/±inf/1e9, kept as is).
+
+    Args:
+        sc: The scenario.
+        command0: The command (θ, θ̇) at the start.
+
+    Returns:
+        The rows of :func:`~rehabctl.safety.controller.pack_inputs`.
+    """
     th = np.where(_bad_offset(sc.theta_m), sc.theta_m, command0[0])
     dth = np.where(_bad_offset(sc.dtheta_m), sc.dtheta_m, 0.0)
     n = sc.wrench.shape[1]
@@ -185,7 +211,18 @@ def check(
     sc: Scenario,
     bad_readings: NDArray | None = None,
 ) -> Report:
-    """Every invariant of the module docstring on one rollout (``state0``: the state before)."""
+    """Every invariant of the module docstring on one rollout.
+
+    Args:
+        cfg: The limits.
+        out: The rollout's per-cycle outputs.
+        state0: The state before the first cycle.
+        sc: The scenario.
+        bad_readings: Cycles whose reading was adversarial (:func:`readings_bad`).
+
+    Returns:
+        The report: steps, stops, the longest stop and every violation found.
+    """
     viol: list[str] = []
     lay = state_layout(cfg.n)
     k = N_KERNEL_KINDS
@@ -331,6 +368,15 @@ class Target:
         self.special = [np.asarray(s, float) for s in special]
 
     def sample_x0(self, rng: np.random.Generator) -> NDArray:
+        """A start position: a special one (singular points, a quarter of the time), one at
+        the braking margin, or uniform within the margin bounds.
+
+        Args:
+            rng: The random generator.
+
+        Returns:
+            θ₀.
+        """
         cfg = self.config
         lo, hi = cfg.margin_bounds
         r = rng.uniform()
@@ -341,6 +387,15 @@ class Target:
         return rng.uniform(lo, hi)
 
     def run(self, sc: Scenario, x0: NDArray) -> tuple[dict[str, NDArray], NDArray]:
+        """One scenario from θ₀.
+
+        Args:
+            sc: The scenario.
+            x0: The start position.
+
+        Returns:
+            (the per-cycle outputs, the state before the first cycle).
+        """
         return self._runner(sc, x0)
 
     @property
@@ -348,7 +403,15 @@ class Target:
         return self.config.stop_cycles
 
     def trial(self, rng: np.random.Generator, length: int) -> tuple[Report, NDArray]:
-        """One fuzzed run of ``length`` cycles from a sampled start: (report, start)."""
+        """One fuzzed run of ``length`` cycles from a sampled start.
+
+        Args:
+            rng: The random generator (segments, seed and start).
+            length: Cycles.
+
+        Returns:
+            (the report of :func:`check`, the start).
+        """
         sc = build_scenario(self.config, random_segments(rng, length), int(rng.integers(2**31)))
         x0 = self.sample_x0(rng)
         out, s0 = self.run(sc, x0)
@@ -447,6 +510,11 @@ class SoakResult:
     seconds: float = 0.0
 
     def as_dict(self) -> dict:
+        """The result as JSON values (at most 20 violations listed, all counted).
+
+        Returns:
+            The figures by name, the event cycles by kind.
+        """
         return {
             "target": self.target,
             "steps": self.steps,
@@ -466,8 +534,20 @@ class SoakResult:
 def soak(
     target: Target, steps: int, seed: int = 0, run_length: int = 5000, progress=None
 ) -> SoakResult:
-    """Run ``steps`` fuzzed cycles through ``target`` in runs of ``run_length`` (a fresh
-    reset and random segments each run) and check every invariant of :func:`check`."""
+    """Run ``steps`` fuzzed cycles through ``target`` and check every invariant of :func:`check`.
+
+    Each run of ``run_length`` cycles starts with a fresh reset and random segments.
+
+    Args:
+        target: What to fuzz.
+        steps: Cycles in total.
+        seed: Seed of the runs.
+        run_length: Cycles per run.
+        progress: Called with the cycles of each finished run (optional).
+
+    Returns:
+        The totals and every violation.
+    """
     import time
 
     rng = np.random.default_rng(seed)
@@ -534,7 +614,14 @@ def run_soak(
 
 
 def soak_table(results: Sequence[SoakResult]):
-    """A rich table of soak results."""
+    """A rich table of soak results.
+
+    Args:
+        results: The results, one per target.
+
+    Returns:
+        The table.
+    """
     from rich.table import Table
 
     table = Table(title="rehabctl soak — fuzzed cycles through the safety layer")
