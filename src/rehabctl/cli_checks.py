@@ -161,13 +161,13 @@ def non_negative(value: Any) -> Any:
     """A number (or each of a list of numbers) ≥ 0, e.g. a seed.
 
     Args:
-        value: The option's value (None when it was not given).
+        value: A seed or a count, or a list of them; None when the option is not given.
 
     Returns:
-        The value, unchanged.
+        ``value`` as given.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: For a negative number.
     """
     for v in _values(value):
         if v < 0:
@@ -179,13 +179,13 @@ def positive(value: Any) -> Any:
     """A number (or each of a list or tuple of numbers) > 0: steps, workers, grid sizes.
 
     Args:
-        value: The option's value (None when it was not given).
+        value: Steps, workers, a grid size — a number, list or tuple (None: not given).
 
     Returns:
-        The value, unchanged.
+        The same ``value``.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: For zero or a negative number.
     """
     for v in _values(value):
         if not v > 0:
@@ -217,13 +217,13 @@ def increasing(value: Any) -> Any:
     """A (low, high) pair with low ≤ high, e.g. a coordinate range (equal: one layer).
 
     Args:
-        value: The option's value (None when it was not given).
+        value: The pair, or None.
 
     Returns:
-        The value, unchanged.
+        The pair unchanged.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: When low > high.
     """
     if value is not None and not value[0] <= value[1]:
         raise typer.BadParameter(f"must be LOW HIGH with LOW ≤ HIGH, got {value[0]} {value[1]}")
@@ -263,13 +263,14 @@ def c_identifier(value: str) -> str:
     """A C99 identifier that is not a keyword (a prefix of exported C symbols and file names).
 
     Args:
-        value: The option's value (None when it was not given).
+        value: The prefix.
 
     Returns:
-        The value, unchanged.
+        ``value``, a valid C identifier.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: For a digit first, another character than letters, digits and
+            ``_``, or a C keyword.
     """
     if value is None:
         return value
@@ -289,13 +290,13 @@ def output_folder(value: Path | None) -> Path | None:
     behind.
 
     Args:
-        value: The option's value (None when it was not given).
+        value: The folder (None: not given).
 
     Returns:
-        The value, unchanged.
+        The folder, not created yet if missing.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: For a file, or a place where nothing can be written.
     """
     if value is None:
         return value
@@ -323,13 +324,13 @@ def not_a_file(value: Path | None) -> Path | None:
     e.g. where a database keeps its series files).
 
     Args:
-        value: The option's value (None when it was not given).
+        value: The path (None: not given).
 
     Returns:
-        The value, unchanged.
+        The path, unchecked beyond that.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: When the path is an existing file.
     """
     if value is not None and Path(value).exists() and not Path(value).is_dir():
         raise typer.BadParameter(f"{str(value)!r} is a file, not a folder")
@@ -340,13 +341,13 @@ def input_file(value: Path | None) -> Path | None:
     """An existing, readable file.
 
     Args:
-        value: The option's value (None when it was not given).
+        value: The file (None: not given).
 
     Returns:
-        The value, unchanged.
+        The file.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: When it is missing, a folder or not readable.
     """
     if value is None:
         return value
@@ -364,13 +365,13 @@ def input_folder(value: Path | None) -> Path | None:
     """An existing, readable folder.
 
     Args:
-        value: The option's value (None when it was not given).
+        value: The folder; None when it is not given.
 
     Returns:
-        The value, unchanged.
+        That folder.
 
     Raises:
-        typer.BadParameter: With a one-line message naming the value.
+        typer.BadParameter: When it is missing, a file, or cannot be listed.
     """
     if value is None:
         return value

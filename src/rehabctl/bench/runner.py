@@ -163,12 +163,12 @@ def time_c_law(case: Case, steps: int = 500_000, repeat: int = 5) -> float | Non
     C loop.
 
     Args:
-        case: The benchmark case.
-        steps: Calls per repetition.
-        repeat: Repetitions.
+        case: The case whose law is timed (its controller at its start state).
+        steps: How many law calls one repetition makes.
+        repeat: How many repetitions; the best counts.
 
     Returns:
-        ns per call (None without a C compiler).
+        The time of one call [ns], or None when no C compiler is found.
     """
     with _law_program(case) as run:
         return None if run is None else run(steps, repeat)

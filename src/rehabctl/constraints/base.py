@@ -307,14 +307,14 @@ class Implicit(Constraint):
         return out
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """h(θ; p) as a CasADi expression.
+        """h = fn(θ, p), the user's function, made a column.
 
         Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params).
+            theta: The symbol θ ``fn`` is called on.
+            p: The parameter symbols passed to ``fn``.
 
         Returns:
-            h, shape (k, 1).
+            fn's result as a (k, 1) column.
         """
         return self._call(theta, p)
 
@@ -346,11 +346,11 @@ class Stack(Constraint):
         """The rows of every stacked constraint, in order.
 
         Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params).
+            theta: θ, shared by all parts.
+            p: All parts' parameters, concatenated in order.
 
         Returns:
-            h, shape (k, 1).
+            The stacked h (k = Σ k_i).
         """
         rows, offset = [], 0
         for c in self.parts:
@@ -362,12 +362,12 @@ class Stack(Constraint):
         """Each stacked constraint's own :meth:`~Constraint.derivatives`, rows in order.
 
         Args:
-            theta: Symbolic θ (n).
-            dtheta: Symbolic θ̇ (n).
-            p: Symbolic parameters.
+            theta: θ, shared by all parts.
+            dtheta: θ̇, likewise.
+            p: All parts' parameters, concatenated in order.
 
         Returns:
-            h (k), J (k×n), ḣ = J θ̇ (k) and the drift (k).
+            The four stacked terms (h, J, ḣ, drift).
         """
         parts, offset = [], 0
         for c in self.parts:  # each part's own (possibly closed-form) derivatives
@@ -383,12 +383,12 @@ class Stack(Constraint):
         """Each stacked constraint's rows, in order (zero rows for one without critical points).
 
         Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters.
-            e: Symbolic direction (n).
+            theta: θ, shared by all parts.
+            p: All parts' parameters, concatenated in order.
+            e: The direction the Hessians are applied to.
 
         Returns:
-            Shape (k, n), or ``None`` when no stacked constraint has critical points.
+            The stacked (k, n) rows, or ``None`` when no part has critical points.
         """
         if not self.has_critical_points:
             return None

@@ -492,13 +492,13 @@ class CartesianImpedance:
         return {k: float(v) for k, v in zip(CONTROL_INFO, self.control_info, strict=True)}
 
     def kernel(self, name: str = "control"):
-        """The underlying :class:`rehabctl.kernels.Kernel`.
+        """The underlying :class:`rehabctl.kernels.Kernel`, for zero-copy loops.
 
         Args:
-            name: ``"sense"`` or ``"control"``.
+            name: ``"sense"`` (grip pose and wrench) or ``"control"`` (the torque law).
 
         Returns:
-            The kernel.
+            The kernel: write its ``inputs``, call it, read its ``outputs``.
         """
         return self._lib[name]
 

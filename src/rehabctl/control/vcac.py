@@ -332,9 +332,9 @@ class VirtualConstraintController(_LawGraph):
         """All terms of eq. (12) at one state (for logging and figures).
 
         Args:
-            theta: θ [n].
-            dtheta: θ̇ [n].
-            tau: The operator's wrench τ [n].
+            theta: The state's position θ [n].
+            dtheta: Its velocity θ̇ [n], which ḣ and the damping act on.
+            tau: The wrench τ [n] the operator applies there.
 
         Returns:
             u, h, ḣ, the restoring and removed parts, Nτ and the diagnostics.

@@ -210,12 +210,12 @@ class MassDamper(VirtualDynamics):
         """M = diag(m), C + G = b ⊙ θ̇ (eq. 2).
 
         Args:
-            theta: Symbolic θ [n].
-            dtheta: Symbolic θ̇ [n].
-            p: The dynamics' parameters (symbolic).
+            theta: θ (unused: the terms do not depend on it).
+            dtheta: θ̇, which the damping multiplies.
+            p: (m, b, 1/m, b/m, m/b, 1/b) of this model.
 
         Returns:
-            The terms of M θ̈ + C + G = u.
+            Diagonal M and M⁻¹, and the damping force as the bias.
         """
         n = self.n
         m, b, minv = p[:n], p[n : 2 * n], p[2 * n : 3 * n]
@@ -227,14 +227,14 @@ class MassDamper(VirtualDynamics):
         """The exact step of m θ̈ + b θ̇ = u with u held, per coordinate.
 
         Args:
-            theta: Symbolic θ [n].
-            dtheta: Symbolic θ̇ [n].
-            u: The input, held over the step.
-            dt: The step [s].
-            p: The dynamics' parameters.
+            theta: Start position.
+            dtheta: Start velocity.
+            u: Input held over the step.
+            dt: Duration [s].
+            p: The six parameter blocks of this model (α = b/m and its inverse among them).
 
         Returns:
-            (θ⁺, θ̇⁺), before the bounds.
+            Position and velocity after the step (before the bounds).
         """
         n = self.n
         alpha, inv_alpha, inv_b = p[3 * n : 4 * n], p[4 * n : 5 * n], p[5 * n : 6 * n]
@@ -297,12 +297,12 @@ class RigidBody(VirtualDynamics):
         """M(θ), M⁻¹ and C(θ, θ̇) + G(θ) of the rigid body (eq. 3).
 
         Args:
-            theta: Symbolic θ [n].
-            dtheta: Symbolic θ̇ [n].
-            p: The dynamics' parameters (symbolic).
+            theta: The configuration the inertia and gravity are evaluated at.
+            dtheta: The velocity of the Coriolis and centrifugal terms.
+            p: The model's parameters (if any).
 
         Returns:
-            The terms of M θ̈ + C + G = u.
+            M, its inverse (by a symbolic LDLᵀ solve) and the bias.
         """
         M = self._fM(theta)
         return DynamicsTerms(

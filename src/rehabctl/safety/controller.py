@@ -444,11 +444,11 @@ class SafeController(_FilterBase):
         """Write ``prefix.c``/``prefix.h``: the cycle kernel (and its rollout) as C99.
 
         Args:
-            directory: The folder to write into.
-            prefix: The prefix of the files and of every C symbol.
+            directory: Folder of the output.
+            prefix: File name stem, also the C symbols' prefix.
 
         Returns:
-            The paths of the .c and the .h file.
+            Both written files, source first.
         """
         lay = self.state_layout
         note = (

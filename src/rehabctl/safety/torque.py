@@ -196,13 +196,13 @@ def torque_param_layout(n: int) -> Layout:
 
 
 def torque_param_vector(cfg: TorqueSafetyConfig) -> NDArray:
-    """The numeric parameter vector of ``cfg``.
+    """The torque layer's parameters as numbers, for the kernels.
 
     Args:
-        cfg: The limits.
+        cfg: Torque and rate limits, guard thresholds, the stop and hold gains.
 
     Returns:
-        The values in :func:`torque_param_layout` order.
+        One vector, laid out as :func:`torque_param_layout` says.
     """
     tol = cfg.range_tolerance
     vals = {
@@ -378,9 +378,9 @@ class TorqueSafetyFilter(KernelState):
     """The torque safety layer (module docstring) as two compiled kernels.
 
     Args:
-        config: the limits.
-        backend: see :func:`rehabctl.kernels.build`.
-        event_capacity: events kept in :attr:`events` (counts are always exact).
+        config: the torque, rate, range and guard limits.
+        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"`` (:func:`rehabctl.kernels.build`).
+        event_capacity: how many events :attr:`events` keeps (its counts are always exact).
     """
 
     def __init__(

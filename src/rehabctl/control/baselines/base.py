@@ -452,11 +452,11 @@ class Baseline(ABC):
         """Write ``prefix.c``/``prefix.h``: the kernels as dependency-free C99.
 
         Args:
-            directory: The folder to write into.
-            prefix: The prefix of the files and of every C symbol.
+            directory: Where the two files go.
+            prefix: Names the files and prefixes every exported C symbol.
 
         Returns:
-            The paths of the .c and the .h file.
+            (.c path, .h path).
         """
         sl = self._slices
         note = (
