@@ -44,12 +44,12 @@ runner = CliRunner()
 #: proxy (virtual dynamics) are identical on both, so what the proxy decides (completion, the
 #: progress speed, the time in the channel) agrees closely, while what the arm decides
 #: (deviation, smoothness, the speed of the hand) is bounded by a fraction of its own size.
-#: LDLJ is not compared (only required finite): it integrates the squared second difference
-#: of the velocity, so it sees every state franka-sim publishes out of step with its physics.
-#: Measured under load: a median of 2.0 ms of physics per 1 ms state, 926 repeated states in a
-#: 12 s repetition, jerk spikes of 300–440 m/s³ against ≤ 37 on sim:panda, LDLJ −23.8 against
-#: −19.7 (SPARC, which looks below 10 Hz, −2.67 against −2.57). That is the simulator's clock,
-#: not the arm, and a bound wide enough for it would test nothing.
+#: LDLJ is not compared (only required finite): it squares the second difference of the
+#: velocity, so a few sample-level kinks dominate it. In a run under load they were franka-sim's
+#: states published out of step with its physics (a median of 2.0 ms of physics per 1 ms state,
+#: 926 repeated states in a 12 s repetition, jerk spikes of 300–440 m/s³ against ≤ 37 on
+#: sim:panda); in step LDLJ still differed by 2.8–4.7 (SPARC by 0.03–0.58), a cause not traced
+#: yet, so a bound would only record what one run gave.
 TOLERANCE = {
     # the proxy / VCAC point is driven by the same plan (progress speeds of 0.067–0.08 m/s)
     "progress_speed_m_per_s": 0.002,  # 2.5–3 %
