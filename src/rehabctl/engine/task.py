@@ -75,20 +75,41 @@ class Task:
         return _qualified_name(self.fn)
 
     def run(self) -> Any:
+        """Call the task's function on its arguments.
+
+        Returns:
+            Whatever the function returns.
+        """
         return self.fn(*self.args, **self.kwargs)
 
 
 def run_task(task: Task) -> Any:
-    """What a worker process executes (a module-level function, picklable by reference)."""
+    """What a worker process executes (a module-level function, picklable by reference).
+
+    Args:
+        task: The task.
+
+    Returns:
+        Its result.
+    """
     return task.run()
 
 
 def task_seed(root_seed: int, key: str) -> int:
-    """The seed of the task ``key`` in a sweep seeded with ``root_seed``: an integer in
-    [0, 2⁶⁴) from :class:`numpy.random.SeedSequence` with ``root_seed`` as entropy and the
-    SHA-256 of the key as spawn key. Independent of task order, worker and engine; distinct
-    keys give independent streams (SeedSequence's mixing). Use it as
-    ``np.random.default_rng(task_seed(seed, key))``."""
+    """The seed of the task ``key`` in a sweep seeded with ``root_seed``.
+
+    An integer in [0, 2⁶⁴) from :class:`numpy.random.SeedSequence` with ``root_seed`` as
+    entropy and the SHA-256 of the key as spawn key. Independent of task order, worker and
+    engine; distinct keys give independent streams (SeedSequence's mixing). Use it as
+    ``np.random.default_rng(task_seed(seed, key))``.
+
+    Args:
+        root_seed: The sweep's seed.
+        key: The task's key.
+
+    Returns:
+        The task's seed.
+    """
     if isinstance(root_seed, bool) or not isinstance(root_seed, int | np.integer):
         raise ParameterError(f"'root_seed' must be an integer, got {root_seed!r}")
     if root_seed < 0:
@@ -102,9 +123,15 @@ def task_seed(root_seed: int, key: str) -> int:
 
 @cache
 def code_fingerprint() -> str:
-    """SHA-256 of the rehabctl sources (every ``.py`` and ``.c`` file of the package), the
-    Python version and the versions of the numerical libraries results depend on. Any edit of
-    the code changes it, so a checkpoint is never reused by different code."""
+    """SHA-256 of the rehabctl sources and of what the results depend on.
+
+    Every ``.py`` and ``.c`` file of the package, the Python version and the versions of the
+    numerical libraries. Any edit of the code changes it, so a checkpoint is never reused by
+    different code.
+
+    Returns:
+        The hex digest.
+    """
     h = hashlib.sha256()
     root = Path(__file__).resolve().parents[1]
     files = sorted(p for ext in ("*.py", "*.c") for p in root.rglob(ext))
@@ -132,7 +159,14 @@ def task_digest(task: Task) -> str:
     """SHA-256 (hex) of the task's key, function, pickled arguments and the code fingerprint.
 
     Equal digests mean the same computation by the same code; the checkpoint of a task is
-    stored under it (a changed argument or code is a different task)."""
+    stored under it (a changed argument or code is a different task).
+
+    Args:
+        task: The task.
+
+    Returns:
+        The hex digest.
+    """
     h = hashlib.sha256(b"rehabctl.engine.task/1\0")
     h.update(task.key.encode() + b"\0")
     h.update(task.function_name.encode() + b"\0")
@@ -149,12 +183,22 @@ STATE_SIZE = 4
 
 def per_worker(factory: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     """``factory(*args, **kwargs)``, built once per process and reused while the arguments are
-    equal (keyed by the factory's name and the hash of the pickled arguments; at most
-    :data:`STATE_SIZE` objects are kept per process).
+    equal.
 
-    For per-worker set-up that is expensive and independent of the task (a robot model, a
-    simulation loop, compiled kernels): a task calls ``per_worker(Runner, cfg).run(spec)``.
-    The object must give the same results whatever ran on it before (reset per task)."""
+    Keyed by the factory's name and the hash of the pickled arguments; at most
+    :data:`STATE_SIZE` objects are kept per process. For per-worker set-up that is expensive and
+    independent of the task (a robot model, a simulation loop, compiled kernels): a task calls
+    ``per_worker(Runner, cfg).run(spec)``. The object must give the same results whatever ran on
+    it before (reset per task).
+
+    Args:
+        factory: Builds the object.
+        *args: Its positional arguments.
+        **kwargs: Its keyword arguments.
+
+    Returns:
+        The object (shared by the tasks of this process).
+    """
     key = (_qualified_name(factory), hashlib.sha256(_args_bytes(args, kwargs)).hexdigest())
     if key in _STATE:
         _STATE.move_to_end(key)

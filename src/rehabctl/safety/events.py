@@ -111,6 +111,11 @@ class SafetyEvent:
         return ""
 
     def as_dict(self) -> dict[str, Any]:
+        """The event as JSON values.
+
+        Returns:
+            Its kind's name and its fields.
+        """
         out = {
             "kind": self.kind.name,
             "cycle": self.cycle,
@@ -149,7 +154,13 @@ class EventLog:
 
     # ------------------------------------------------------------------ recording
     def record(self, kind: EventKind, cycle: int, value: float) -> None:
-        """Kind ``kind`` was active in ``cycle`` with ``value`` (extends a running episode)."""
+        """Kind ``kind`` was active in ``cycle`` with ``value`` (extends a running episode).
+
+        Args:
+            kind: The event.
+            cycle: The cycle it was active in.
+            value: Its value there (the episode keeps the peak).
+        """
         i = int(kind)
         self._cycles[i] += 1
         self._peak[i] = max(self._peak[i], value)
@@ -161,7 +172,12 @@ class EventLog:
         self._new(EventKind(i), cycle, 1, value)
 
     def record_flags(self, flags: NDArray, cycle: int) -> None:
-        """Record one cycle's kernel ``flags`` port (K activity flags, then K values)."""
+        """Record one cycle's kernel ``flags`` port.
+
+        Args:
+            flags: K activity flags, then K values.
+            cycle: The cycle.
+        """
         k = N_KERNEL_KINDS
         act = flags[:k]
         if not np.count_nonzero(act):
@@ -170,9 +186,13 @@ class EventLog:
             self.record(EventKind(int(i)), cycle, float(flags[k + i]))
 
     def ingest(self, flags: NDArray, cycle0: int) -> None:
-        """Record a block of cycles at once: ``flags`` (steps, 2K) from a rollout.
+        """Record a block of cycles at once, from a rollout.
 
         Vectorised: episodes are found with numpy; only the newest ``capacity`` become objects.
+
+        Args:
+            flags: (steps, 2K): each cycle's activity flags, then its values.
+            cycle0: The cycle of the first row.
         """
         k = N_KERNEL_KINDS
         steps = flags.shape[0]
@@ -245,11 +265,25 @@ class EventLog:
         return sorted(self._ring, key=lambda e: (e.cycle, int(e.kind)))
 
     def count(self, kind: EventKind) -> int:
-        """Episodes of ``kind`` so far (exact, including dropped ones)."""
+        """Episodes of ``kind`` so far (exact, including dropped ones).
+
+        Args:
+            kind: The event.
+
+        Returns:
+            The number of episodes.
+        """
         return int(self._episodes[int(kind)])
 
     def cycles(self, kind: EventKind) -> int:
-        """Cycles in which ``kind`` was active (exact)."""
+        """Cycles in which ``kind`` was active (exact).
+
+        Args:
+            kind: The event kind counted.
+
+        Returns:
+            The number of cycles.
+        """
         return int(self._cycles[int(kind)])
 
     @property
@@ -257,7 +291,11 @@ class EventLog:
         return int(self._episodes.sum())
 
     def summary(self) -> dict[str, Any]:
-        """Counts per kind (episodes, cycles, peak value) for experiment outputs."""
+        """Counts per kind (episodes, cycles, peak value) for experiment outputs.
+
+        Returns:
+            By kind name (only the kinds that occurred): ``events``, ``cycles`` and ``peak``.
+        """
         kinds = {
             k.name: {
                 "events": int(self._episodes[k]),
