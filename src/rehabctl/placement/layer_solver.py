@@ -130,12 +130,29 @@ class LayerSolver:
         self._a1, self._reach, self._c = arm.reach_bound()
 
     def beyond_reach(self, p: NDArray, R: NDArray) -> bool:
-        """The reach bound of :mod:`.arm` (1 mm margin)."""
+        """Whether a pose is beyond the reach bound of :mod:`.arm` (1 mm margin).
+
+        Args:
+            p: The grip position [m].
+            R: The handle orientation (3×3).
+
+        Returns:
+            True when no IK is worth trying.
+        """
         a = p + R @ self._c - self._a1
         return float(np.sqrt(a @ a)) > self._reach + 1e-3
 
     def candidate(self, p: NDArray, R: NDArray, seed: NDArray) -> _Candidate:
-        """IK from ``seed`` and the indices at the solution."""
+        """IK from ``seed`` and the indices at the solution.
+
+        Args:
+            p: The grip position [m].
+            R: The handle orientation.
+            seed: The IK's start configuration [rad].
+
+        Returns:
+            The candidate: the IK solution, its status, F_z,max and the manipulability.
+        """
         sol = self.ik.solve_unchecked(p, R, seed)
         if not sol.converged:
             return _Candidate(sol, -np.inf, Status.UNREACHABLE)
@@ -154,8 +171,17 @@ class LayerSolver:
     def best_of(
         self, p: NDArray, R: NDArray, seeds: list[NDArray], current: _Candidate | None = None
     ) -> tuple[_Candidate | None, int]:
-        """The best candidate from ``seeds`` (``"first"``: stop at the first OK one), or None if
-        none beats ``current``; plus the iterations spent."""
+        """The best candidate from ``seeds`` (``"first"``: stop at the first OK one).
+
+        Args:
+            p: The grip position [m].
+            R: The handle orientation.
+            seeds: Start configurations, tried in order.
+            current: The point's kept candidate, to be beaten.
+
+        Returns:
+            (the best candidate, or None if none beats ``current``; the IK iterations spent).
+        """
         spent = 0
         best = current
         improved = None
@@ -172,7 +198,17 @@ class LayerSolver:
         self, p: NDArray, R: NDArray, seeds: list[NDArray], home: NDArray
     ) -> tuple[_Candidate | None, int]:
         """The best candidate from ``seeds``, then from ``home`` if none reached the point away
-        from the limits (None only without seeds and home); plus the iterations spent."""
+        from the limits.
+
+        Args:
+            p: The grip position [m].
+            R: The handle orientation.
+            seeds: Warm starts (the neighbours' solutions).
+            home: The arm's home configuration.
+
+        Returns:
+            (the candidate, None only without seeds and home; the IK iterations spent).
+        """
         c, spent = self.best_of(p, R, seeds)
         if c is None or c.rank < 2:
             c2, more = self.best_of(p, R, [home], c)
@@ -181,7 +217,18 @@ class LayerSolver:
         return c, spent
 
     def solve(self, xs: NDArray, ys: NDArray, z: float, R: NDArray, seed: int = 0) -> _Layer:
-        """The layer at height ``z``; ``seed`` seeds the random restarts."""
+        """The layer at height ``z``: the sweep, the passes, the probes, the restarts (module doc).
+
+        Args:
+            xs: The slab's x values [m].
+            ys: The y values [m].
+            z: The layer's height [m].
+            R: The handle orientation.
+            seed: Seeds the random probes and restarts.
+
+        Returns:
+            The solved layer (status, indices, configurations per point).
+        """
         nx, ny, n = len(xs), len(ys), self.arm.n
         nan = np.nan
         L = _Layer(
@@ -341,16 +388,37 @@ def _neighbours(ix: int, iy: int, nx: int, ny: int) -> Iterator[tuple[int, int]]
 def solve_slab(
     solver_args: tuple, xs: NDArray, ys: NDArray, z: float, R: NDArray, seed: list[int]
 ) -> _Layer:
-    """One task: a slab of a z-layer, on this worker's :class:`LayerSolver` (built once per
-    process for the same arm and options)."""
+    """One task: a slab of a z-layer, on this worker's :class:`LayerSolver`.
+
+    The solver is built once per process for the same arm and options.
+
+    Args:
+        solver_args: (arm, IK options, restarts, redundancy, probes).
+        xs: The slab's x values [m].
+        ys: The y values [m].
+        z: The height [m].
+        R: The handle orientation.
+        seed: The task's seed, ``[seed, layer, slab]``.
+
+    Returns:
+        The solved slab.
+    """
     arm, options, restarts, redundancy, probes = solver_args
     solver = per_worker(LayerSolver, arm, options, restarts, redundancy, probes=probes)
     return solver.solve(xs, ys, z, R, seed)
 
 
 def slabs_per_layer(grid: WorkspaceGrid) -> int:
-    """Tasks per z-layer: enough x-slabs for ``MIN_TASKS`` tasks in all (a function of the
-    grid only, so the map does not depend on the number of workers)."""
+    """Tasks per z-layer: enough x-slabs for ``MIN_TASKS`` tasks in all.
+
+    A function of the grid only, so the map does not depend on the number of workers.
+
+    Args:
+        grid: The map's grid.
+
+    Returns:
+        The number of x-slabs per layer.
+    """
     nx, _, nz = grid.shape
     return int(min(nx, max(1, -(-MIN_TASKS // nz))))
 

@@ -27,7 +27,17 @@ FLAT = 1e-3  #: [m] a path whose heights span less than this is planar (one map 
 def path_grid(
     points: ArrayLike, step: float = 0.03, extent: tuple[float, float] = (-0.9, 0.9)
 ) -> WorkspaceGrid:
-    """The grid :func:`maps_for_path` uses for ``points`` (module doc)."""
+    """The grid :func:`maps_for_path` uses for ``points`` (module doc).
+
+    Args:
+        points: The path's points [m].
+        step: The grid spacing [m].
+        extent: The x and y range of the grid [m].
+
+    Returns:
+        The grid over the extent in x and y, its z layers spanning the path's heights (one
+        layer for a flat path).
+    """
     P = path_points(points)
     h = positive("step", step)
     lo, hi = float(extent[0]), float(extent[1])
@@ -55,8 +65,23 @@ def maps_for_path(
     progress: Callable[[str, int, int], None] | None = None,
     executor: Executor | None = None,
 ) -> dict[str, PayloadMap]:
-    """One map per orientation on :func:`path_grid`; ``progress(orientation, done, total)``;
-    the maps' tasks run on ``executor`` if given (instead of ``workers`` local processes)."""
+    """One map per orientation on :func:`path_grid`.
+
+    Args:
+        robot: The robot.
+        points: The path's points [m].
+        orientations: Names of the handle orientations.
+        step: The grid spacing [m].
+        extent: The x and y range [m].
+        workers: Local processes (instead of ``executor``).
+        redundancy: ``"payload"`` or ``"first"`` (:func:`~.maps.compute_map`).
+        seed: Seeds the maps' restarts.
+        progress: Called as ``progress(orientation, done, total)``.
+        executor: Where the maps' tasks run.
+
+    Returns:
+        The maps by orientation.
+    """
     grid = path_grid(points, step, extent)
     out = {}
     for o in orientations:
@@ -75,7 +100,15 @@ def maps_for_path(
 
 
 def save_maps(maps: Mapping[str, PayloadMap], folder: str | os.PathLike) -> list[Path]:
-    """``folder/map_<orientation>.npz`` for each map; returns the paths."""
+    """Write ``folder/map_<orientation>.npz`` for each map.
+
+    Args:
+        maps: The maps by orientation.
+        folder: The folder (created if missing).
+
+    Returns:
+        The paths written.
+    """
     d = Path(folder)
     d.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -87,7 +120,14 @@ def save_maps(maps: Mapping[str, PayloadMap], folder: str | os.PathLike) -> list
 
 
 def load_maps(folder: str | os.PathLike) -> dict[str, PayloadMap]:
-    """The maps of a folder written by :func:`save_maps`, keyed by orientation."""
+    """The maps of a folder written by :func:`save_maps`.
+
+    Args:
+        folder: The folder.
+
+    Returns:
+        The maps, keyed by orientation.
+    """
     d = Path(folder)
     files = sorted(d.glob("map_*.npz"))
     if not files:
@@ -100,7 +140,15 @@ def load_maps(folder: str | os.PathLike) -> dict[str, PayloadMap]:
 
 
 def covers(pmap: PayloadMap, points: ArrayLike) -> bool:
-    """The map's z range contains every point's height (1 µm tolerance)."""
+    """Whether the map's z range contains every point's height (1 µm tolerance).
+
+    Args:
+        pmap: The map.
+        points: The path's points [m].
+
+    Returns:
+        True when the map covers the path's heights.
+    """
     P = path_points(points)
     z = pmap.grid.axes()[2]
     return bool(P[:, 2].min() >= z[0] - 1e-6 and P[:, 2].max() <= z[-1] + 1e-6)
