@@ -379,6 +379,11 @@ class _LawGraph:
             doc=f"eq. (12) and its terms; info = ({', '.join(LAW_INFO)})",
             fast=law_fast,
         )
+        return [step, law, *self._constraint_specs(s, t0, n_params)]
+
+    def _constraint_specs(self, s: _Sym, t0: dict[str, ca.SX], n_params: int) -> list[KernelSpec]:
+        """The kernels of the constraint alone: h(θ) and N(θ)τ of eq. (25) (at θ̇ = 0)."""
+        n, k = self.n, self.k
         h_expr = ca.SX(self.constraint.expression(s.theta, s.p_con))
         h_fn = KernelSpec(
             "h",
@@ -401,4 +406,4 @@ class _LawGraph:
             n_params,
             doc="N(theta) tau of eq. (25)",
         )
-        return [step, law, h_fn, ntau]
+        return [h_fn, ntau]

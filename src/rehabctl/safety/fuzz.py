@@ -224,11 +224,8 @@ def check(
         The report: steps, stops, the longest stop and every violation found.
     """
     viol: list[str] = []
-    lay = state_layout(cfg.n)
     k = N_KERNEL_KINDS
-    dt = cfg.cycle_time
     x, v = out["theta"], out["dtheta"]
-    tr = out["trace"]
     flags = out["flags"]
     act = flags[:, :k] != 0
     steps = x.shape[0]
@@ -240,6 +237,23 @@ def check(
             viol.append(f"non-finite {name}")
     if viol:
         return Report(steps, viol, 0, 0, act.sum(axis=0))
+    viol += _check_limits(cfg, out, state0, act)
+    mode_before, mode_after, silent_msgs = _check_silent(cfg, out, state0, act)
+    viol += silent_msgs
+    trig, max_cycles, stop_msgs = _check_stops(cfg, act, v, mode_after)
+    viol += stop_msgs
+    if bad_readings is not None:
+        viol += _check_triggers(cfg, sc, out, state0, bad_readings, mode_before)
+    return Report(steps, viol, len(trig), max_cycles, act.sum(axis=0))
+
+
+def _check_limits(cfg: SafetyConfig, out: dict[str, NDArray], state0: NDArray, act) -> list[str]:
+    """The command's bounds: position, |θ̇| ≤ V, |θ̈| ≤ A, |Δθ̈| ≤ J per cycle (to rounding),
+    the force bounds, and no position clamp needed."""
+    viol: list[str] = []
+    lay = state_layout(cfg.n)
+    dt = cfg.cycle_time
+    x, v = out["theta"], out["dtheta"]
     V, A, J = cfg.velocity_limit, cfg.acceleration_limit, cfg.gains.jerk_step
     tol_a = 1e-9 * A + 4e-16 * V / dt
     if np.any(x < cfg.lower) or np.any(x > cfg.upper):
@@ -263,7 +277,17 @@ def check(
         viol.append("operator force above its bound")
     if np.any(act[:, EventKind.POSITION_CLAMPED]):
         viol.append(f"position clamp needed in {act[:, EventKind.POSITION_CLAMPED].sum()} cycles")
-    # nothing silent: a command that differs from the proposal while running is flagged
+    return viol
+
+
+def _check_silent(cfg: SafetyConfig, out: dict[str, NDArray], state0: NDArray, act):
+    """Nothing silent: a command that differs from the proposal while running is flagged.
+    Returns (mode before each cycle, mode after it, violations)."""
+    lay = state_layout(cfg.n)
+    dt = cfg.cycle_time
+    x, v, tr = out["theta"], out["dtheta"], out["trace"]
+    V, A = cfg.velocity_limit, cfg.acceleration_limit
+    viol: list[str] = []
     mode_before = np.concatenate(
         [[state0[lay.slices["mode"]][0]], tr[:-1, lay.slices["mode"]][:, 0]]
     )
@@ -289,7 +313,14 @@ def check(
             f"{silent.sum()} cycles changed the proposal without an event "
             f"(first {int(np.argmax(silent))})"
         )
-    # stops: start in the cycle the cause is complete, reach rest in time
+    return mode_before, mode_after, viol
+
+
+def _check_stops(cfg: SafetyConfig, act, v: NDArray, mode_after: NDArray):
+    """Stops start in the cycle the cause is complete and reach rest in time, at v = 0.
+    Returns (the cycles a stop was triggered in, the longest stop, violations)."""
+    viol: list[str] = []
+    steps = v.shape[0]
     trig = np.flatnonzero(act[:, EventKind.STOP_TRIGGERED])
     rest = np.flatnonzero(act[:, EventKind.STOPPED])
     max_cycles = 0
@@ -308,9 +339,7 @@ def check(
     stopped = mode_after == Mode.STOPPED
     if np.any(v[stopped] != 0.0):
         viol.append("velocity not zero while STOPPED")
-    if bad_readings is not None:
-        viol += _check_triggers(cfg, sc, out, state0, bad_readings, mode_before)
-    return Report(steps, viol, len(trig), max_cycles, act.sum(axis=0))
+    return trig, max_cycles, viol
 
 
 def _check_triggers(cfg, sc, out, state0, bad_readings, mode_before) -> list[str]:
