@@ -345,8 +345,7 @@ def compute_map(
         checkpoint: a folder for finished tasks (an interrupted map resumes from it).
 
     Returns:
-        The map, with the IK configurations, the indices, the status per point and the run's
-        metadata (timings, options, robot).
+        The map: configurations, indices and status per point, and the run's metadata.
     """
     arm = as_arm(robot)
     grid = grid or WorkspaceGrid()
