@@ -436,6 +436,11 @@ class PandaFixtureLoop:
         L["x_next"][:-1] = L["x"][1:]
         mujoco.mj_kinematics(sim.model, sim.data)
         L["x_next"][-1] = sim.data.site_xpos[sim._site]
+        return self._trial_log(plan, q0, L, S, flags, storage, tau_log, q_log, cmd_log)
+
+    def _trial_log(self, plan, q0, L, S, flags, storage, tau_log, q_log, cmd_log) -> TrialLog:
+        """The :class:`TrialLog` of a finished trial from the per-tick arrays of :meth:`run`."""
+        fx, safe, dt = self.controller.fixture, self.safety, self.dt
         return TrialLog(
             t=plan.t.copy(),
             s=S["s"],
