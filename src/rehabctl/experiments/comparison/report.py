@@ -17,6 +17,23 @@ ROBOT_INTRO = (
 )
 
 
+#: the virtual loop's trajectory figures: (task, title, caption)
+TRAJECTORIES = (
+    (
+        "ellipse",
+        "ellipse (seed 0): the virtual point",
+        "The virtual point on paper 000's ellipse task (one seed) for every method; grey: "
+        "the constraint ellipse. The operator pulls towards the target ellipse turned 90°.",
+    ),
+    (
+        "figure8",
+        "figure-eight (seed 0)",
+        "Paper 002's figure-eight (one seed): the patient model drifts off the path by "
+        "~15 mm; grey: the path.",
+    ),
+)
+
+
 def sections(cfg, cells: dict, compute, tasks: dict, header, rows, robot_tasks: list) -> dict:
     """The report's table sections: Table II, per task, contact, transparency, compute, robot.
 
@@ -72,24 +89,14 @@ def task_figures(cfg, cells: dict, compute, series: dict, tasks: dict) -> tuple[
         (figures, captions), each keyed by figure name.
     """
     figs, caps = {}, {}
-    if "ellipse" in tasks:
-        ref = tasks["ellipse"].geometry.points[::100]
-        figs["trajectories_ellipse"] = figures.trajectories(
-            series, "ellipse", list(cfg.methods), ref, "ellipse (seed 0): the virtual point"
-        )
-        caps["trajectories_ellipse"] = (
-            "The virtual point on paper 000's ellipse task (one seed) for every method; grey: "
-            "the constraint ellipse. The operator pulls towards the target ellipse turned 90°."
-        )
+    for t, title, caption in TRAJECTORIES:
+        if t in tasks:
+            ref = tasks[t].geometry.points[::100]
+            figs[f"trajectories_{t}"] = figures.trajectories(
+                series, t, list(cfg.methods), ref, title
+            )
+            caps[f"trajectories_{t}"] = caption
     if "figure8" in tasks:
-        ref = tasks["figure8"].geometry.points[::100]
-        figs["trajectories_figure8"] = figures.trajectories(
-            series, "figure8", list(cfg.methods), ref, "figure-eight (seed 0)"
-        )
-        caps["trajectories_figure8"] = (
-            "Paper 002's figure-eight (one seed): the patient model drifts off the path by "
-            "~15 mm; grey: the path."
-        )
         figs["figure8_crossing"] = figures.crossing(
             series, list(cfg.methods), tasks["figure8"].path.length
         )
