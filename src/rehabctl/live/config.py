@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from ..control.impedance import ImpedanceGains
 from ..errors import ParameterError
-from ..safety import SafetyConfig
+from ..safety import SafetyConfig, presets
 from .coupling import DAMPING_RANGE, MAX_FORCE_RANGE, STIFFNESS_RANGE
 
 
@@ -83,20 +83,11 @@ def safety_config(center: NDArray, cfg: LiveConfig, dt: float) -> SafetyConfig:
     command (the fixture's channel plus the barrier's saturation fit in it), soft start 0.5 s
     with 100 N·s/m."""
     half = np.asarray(cfg.workspace_half)
-    return SafetyConfig(
-        n=3,
-        cycle_time=dt,
-        lower=center - half,
-        upper=center + half,
-        velocity_limit=0.5,
-        acceleration_limit=5.0,
-        jerk_limit=2500.0,
-        sensor_range=500.0,
-        max_force=100.0,
-        max_force_change=5.0,
-        hold_cycles=10,
-        stale_cycles=20,
-        max_correction=cfg.max_correction,
+    return presets.cartesian_robot(
+        dt,
+        center - half,
+        center + half,
+        cfg.max_correction,
         soft_start_time=0.5,
         soft_start_damping=100.0,
         tracking_tolerance=0.2,
