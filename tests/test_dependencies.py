@@ -10,6 +10,7 @@ import ast
 import re
 import sys
 import tomllib
+from functools import cache
 from importlib.metadata import packages_distributions
 from pathlib import Path
 
@@ -38,8 +39,13 @@ def _imports(tree: ast.Module):
             yield stmt.module.split(".")[0], id(stmt) in top
 
 
+@cache
+def _installed() -> dict[str, list[str]]:
+    return packages_distributions()  # reads every installed distribution's records: once
+
+
 def _distribution(module: str) -> str | None:
-    dists = packages_distributions().get(module)
+    dists = _installed().get(module)
     return dists[0].lower().replace("_", "-") if dists else None
 
 

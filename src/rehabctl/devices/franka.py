@@ -201,13 +201,35 @@ class FrankaDevice(Device):
             self.robot = self.model = None
             raise DeviceUnavailable(f"franka://{self.host}: {_one_line(exc)}") from exc
 
+    def _keep_scheduling(self):
+        """libfranka raises the calling thread to SCHED_FIFO 99 when it can, even with
+        ``RealtimeConfig.kIgnore``; unless ``realtime=True`` was asked for, the caller's policy
+        is put back (a FIFO-99 thread starves every other process on a small machine)."""
+        import contextlib
+        import os
+
+        @contextlib.contextmanager
+        def keep():
+            if self.realtime or not hasattr(os, "sched_getscheduler"):
+                yield
+                return
+            policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+            try:
+                yield
+            finally:
+                with contextlib.suppress(OSError):
+                    os.sched_setscheduler(0, policy, param)
+
+        return keep()
+
     def _open_robot(self, pf, cfg, attempts: int = 3):
         """``Robot(host, cfg)``, retried on a connection timeout: the FCI serves one client at a
         time from a backlog of one, so a connection that arrives while it still closes an earlier
         one (our own port probe) can time out once."""
         for attempt in range(attempts):
             try:
-                return pf.Robot(self.host, cfg)
+                with self._keep_scheduling():
+                    return pf.Robot(self.host, cfg)
             except pf.NetworkException as exc:
                 if "timeout" not in str(exc).lower() or attempt == attempts - 1:
                     raise
@@ -252,7 +274,8 @@ class FrankaDevice(Device):
                 )
         self.wrench_source.start()
         try:
-            self._ctl = self.robot.start_torque_control()
+            with self._keep_scheduling():
+                self._ctl = self.robot.start_torque_control()
         except Exception as exc:
             raise DeviceUnavailable(f"franka://{self.host}: {_one_line(exc)}") from exc
         self._tau_last[:] = 0.0
