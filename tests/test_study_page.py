@@ -193,24 +193,40 @@ _FIRST_SIGHT = """() => { window.__first = null; const seen = () => {
   if (m && window.__first === null) window.__first = [m.querySelectorAll('button').length,
     [...m.querySelectorAll('button')].some(b => b.textContent === 'Submit')]; };
   new MutationObserver(seen).observe(document.body, {subtree: true, childList: true}); }"""
-_BURST = """([label, value]) => { const m = document.querySelector('.mantine-Modal-content');
-  const row = [...m.querySelectorAll('label')].find(l => l.textContent === label)
-    .closest('.mantine-Flex-root');
-  [...row.querySelectorAll('button')].find(b => b.textContent === value).click();
-  [...m.querySelectorAll('button')].find(b => b.textContent === 'Submit').click(); }"""
 
 
-def test_the_modal_arrives_whole_and_a_burst_of_clicks_counts_in_order(live, monkeypatch):
+def _arrive_together(app, *messages) -> None:
+    """Hand ``messages`` to the live app's viser server as its websocket reader does with
+    messages that arrive together: one task per message and handler, created in arrival order
+    in one turn of viser's event loop (``viser/infra/_infra.py``, ``handle_incoming``). A page
+    cannot send two GUI messages this close: its sender holds back every message within 50 ms
+    of the last one and then sends only the latest, so a script's burst loses all but the
+    first and the last, and which ones depends on the timing of the previous click."""
+    ws = app.server._websock_server
+    client = app.server.get_clients()[app.driver]
+    loop = ws._background_event_loop
+
+    def feed() -> None:
+        for m in messages:
+            loop.create_task(ws._handle_incoming_message(client.client_id, m))
+            loop.create_task(
+                client._websock_connection._handle_incoming_message(client.client_id, m)
+            )
+
+    loop.call_soon_threadsafe(feed)
+
+
+def test_the_modal_arrives_whole_and_a_rating_just_before_submit_counts(live, monkeypatch):
     """Built slowly (every markdown 50 ms late: a busy server thread), the modal still reaches
     the page in one piece: at first sight it has every rating and Submit. (Shown piece by
     piece, the centred modal grew and moved its buttons up by 176 px while the pointer was on
-    its way: a click aimed at a rating landed beside it.) A rating and Submit clicked in one
-    burst of the page both count: the callbacks run in the order of the clicks. (viser's page
-    sends at most one GUI message per 50 ms and then only the latest, so a burst of several
-    ratings would lose the middle ones: the other ratings are clicked one by one.)"""
+    its way: a click aimed at a rating landed beside it.) A rating and Submit arriving
+    together both count: the callbacks run in the order the messages arrived, so that Submit
+    sees the rating (callbacks on viser's thread pool could run the Submit first)."""
     import time
 
     import viser._gui_api
+    from viser._messages import GuiUpdateMessage
 
     app, page = live["app"], live["page"]
     slow = viser._gui_api.GuiApi.add_markdown
@@ -232,7 +248,13 @@ def test_the_modal_arrives_whole_and_a_burst_of_clicks_counts_in_order(live, mon
     assert page.evaluate("() => window.__first") == [len(q.items) * q.scale.points + 1, True]
     for label in ("Physical Demand", "Performance", "Effort"):
         _rate(modal, label, "4")
-    page.evaluate(_BURST, ["Frustration", "4"])
+    inputs = app.server.get_clients()[app.driver].gui._gui_input_handle_from_uuid
+    uuid = {h.label: u for u, h in inputs.items() if not h._impl.removed}
+    _arrive_together(
+        app,
+        GuiUpdateMessage(uuid["Frustration"], {"value": "4"}),
+        GuiUpdateMessage(uuid["Submit"], {"value": True}),
+    )
     worker.join(120)
     assert got == dict.fromkeys(q.keys, 4.0)
 
