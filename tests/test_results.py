@@ -150,6 +150,19 @@ def test_a_declared_claim_not_evaluated_counts_in_m_and_is_reported(tmp_path):
     assert f"not evaluated ({NOT_PRODUCED})" in html_index.read_text()
 
 
+def test_the_command_line_names_the_claims_not_evaluated():
+    """The line ``reproduce`` prints per experiment: N/M, the own checks, and how many claims
+    were not evaluated (they fail; the count says why M is not reached)."""
+    from rehabctl.cli import _claims_line
+
+    partial = ExperimentResult("x", "An experiment", "", {}, {}, [claim("a")], declared=SPECS)
+    assert _claims_line(partial) == (
+        "[red]x: 1/2 paper claims hold[/], 0/1 own checks [red](2 not evaluated)[/]"
+    )
+    whole = result([claim("a"), claim("c", paper=False)])
+    assert _claims_line(whole) == "[green]x: 1/1 paper claims hold[/], 1/1 own checks"
+
+
 def test_a_seed_without_the_claim_or_not_evaluated_there_is_counted():
     per = {
         0: [claim("a", figure=1.0)],

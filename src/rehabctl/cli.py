@@ -256,16 +256,25 @@ def reproduce(
             results.append(res)
             bar.update(task, description=f"{name}: done")
     for r in results:
-        ok, total = r.paper_claims_holding  # paper claims only; own checks apart
-        own = r.own_checks
-        colour = "green" if ok == total else "red"
-        console.print(
-            f"[{colour}]{r.name}: {ok}/{total} paper claims hold[/], "
-            f"{sum(c.holds for c in own)}/{len(own)} own checks → {out / r.name / 'report.md'}"
-        )
+        console.print(f"{_claims_line(r)} → {out / r.name / 'report.md'}")
     if experiment == "all":
         md, page = write_index(results, out)
         console.print(f"index: {md} and {page}")
+
+
+def _claims_line(r) -> str:
+    """One result's line: paper claims holding (green when all do), own checks apart, and how
+    many claims could not be evaluated (they count as not holding, so they are named)."""
+    ok, total = r.paper_claims_holding
+    own = r.own_checks
+    colour = "green" if ok == total else "red"
+    line = (
+        f"[{colour}]{r.name}: {ok}/{total} paper claims hold[/], "
+        f"{sum(c.holds for c in own)}/{len(own)} own checks"
+    )
+    if r.not_evaluated:
+        line += f" [red]({len(r.not_evaluated)} not evaluated)[/]"
+    return line
 
 
 @app.command()
@@ -390,9 +399,7 @@ def placement_reproduce(
             res = run_experiment(cp, cfg, out / cp.NAME, tick, executor, workers)
         except SweepError as err:
             raise sweep_failed(err) from None
-    report = out / cp.NAME / "report.md"
-    ok, total = res.paper_claims_holding
-    console.print(f"{cp.NAME}: {ok}/{total} paper claims hold → {report}")
+    console.print(f"{_claims_line(res)} → {out / cp.NAME / 'report.md'}")
 
 
 @placement_app.command("bench")
