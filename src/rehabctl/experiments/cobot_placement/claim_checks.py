@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from ..results import Claim, ClaimSpec, Source, settle
 from .config import PlacementConfig
+from .measures import VARIES_REL
 
-#: "varies significantly": some pair of orientations differs by more than 10 % …
-VARIES_REL = 0.10
-
-
-#: … on at least this share of the points both reach
+#: "varies significantly": some pair of orientations differs by more than VARIES_REL on at
+#: least this share of the points both reach
 VARIES_SHARE = 0.25
 
 
@@ -19,6 +17,12 @@ EXACT_SHARE = 0.95
 
 #: a random multi-start may reach at most this share of the points flagged unreachable
 RECOVERED_MAX = 0.05
+
+
+#: our down-vs-up hypotheses hold when flange down exceeds flange up by this factor (a margin
+#: of ours, as the hypotheses are: the paper states neither)
+DOWN_UP_MARGIN = 1.02
+_BY_MORE = f"by more than {100 * (DOWN_UP_MARGIN - 1):g} %"
 
 
 #: the experiment's claims, declared up front: every report lists each of them, evaluated or
@@ -69,50 +73,43 @@ CLAIMS = (
     ClaimSpec(
         "down_reaches_more_than_up",
         Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
-        "flange down reaches more of the grid than flange up (by more than 2 %)",
+        f"flange down reaches more of the grid than flange up ({_BY_MORE})",
         "",
-        "> 1.02",
+        f"> {DOWN_UP_MARGIN:g}",
     ),
     ClaimSpec(
         "down_stronger_near_base",
         Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
-        "flange down has a larger P_z near the base than flange up, by more than 2 %",
+        f"flange down has a larger P_z near the base than flange up, {_BY_MORE}",
         "",
-        "> 1.02",
+        f"> {DOWN_UP_MARGIN:g}",
     ),
 )
 
 
-def _varies_claim(comp: dict, spec: dict) -> list[Claim]:
-    out: list[Claim] = []
+def _varies_claim(comp: dict, spec: dict) -> Claim:
     pair = comp["pairwise"]
     if not pair:
-        out.append(
-            spec["payload_varies_with_orientation"].not_evaluated(
-                "no pair of orientations reaches a common grid point"
-            )
+        return spec["payload_varies_with_orientation"].not_evaluated(
+            "no pair of orientations reaches a common grid point"
         )
-    else:
-        big = max(v["fraction_over_10pct"] for v in pair.values())
-        out.append(
-            Claim(
-                "payload_varies_with_orientation",
-                "the payload index varies significantly with the flange orientation (some pair of "
-                f"orientations differs by > {VARIES_REL:.0%} on ≥ {VARIES_SHARE:.0%} of the "
-                "points both reach)",
-                big >= VARIES_SHARE,
-                "; ".join(
-                    f"{k}: {100 * v['fraction_over_10pct']:.0f} % of {v['common_points']} "
-                    f"points > 10 %, median {100 * v['median_rel_diff']:.1f} %"
-                    for k, v in pair.items()
-                ),
-                Source.paper("002", "§II, Fig. 2 (text: significant variation with orientation)"),
-                big,
-                "",
-                f"≥ {VARIES_SHARE:g}",
-            )
-        )
-    return out
+    big = max(v["fraction_over_10pct"] for v in pair.values())
+    return Claim(
+        "payload_varies_with_orientation",
+        "the payload index varies significantly with the flange orientation (some pair of "
+        f"orientations differs by > {VARIES_REL:.0%} on ≥ {VARIES_SHARE:.0%} of the "
+        "points both reach)",
+        big >= VARIES_SHARE,
+        "; ".join(
+            f"{k}: {100 * v['fraction_over_10pct']:.0f} % of {v['common_points']} "
+            f"points > {100 * VARIES_REL:g} %, median {100 * v['median_rel_diff']:.1f} %"
+            for k, v in pair.items()
+        ),
+        Source.paper("002", "§II, Fig. 2 (text: significant variation with orientation)"),
+        big,
+        "",
+        f"≥ {VARIES_SHARE:g}",
+    )
 
 
 def _grid_claims(res_p, res_m, spec: dict) -> list[Claim]:
@@ -154,27 +151,23 @@ def _grid_claims(res_p, res_m, spec: dict) -> list[Claim]:
     return out
 
 
-def _eq3_claim(metrics: dict) -> list[Claim]:
-    out: list[Claim] = []
+def _eq3_claim(metrics: dict) -> Claim:
     cons = metrics["consistency"]
-    out.append(
-        Claim(
-            "eq3_below_downward_bound",
-            "eq. (3) as printed never exceeds the exact downward-load bound (an identity of the "
-            "two formulas, (τ − |g|)/|J| ≤ (τ − sgn(J)g)/|J|; a regression check of the maps)",
-            cons["eq3_above_downward"] == 0,
-            "points where eq. (3) is smaller: "
-            + ", ".join(
-                f"{o} {100 * s.get('eq3_below_down_fraction', 0):.1f} %"
-                for o, s in metrics["maps"].items()
-            ),
-            Source.own("eq. (3) vs the exact downward bound (docs: Math, payload index)"),
-            cons["eq3_above_downward"],
-            "points",
-            "= 0",
-        )
+    return Claim(
+        "eq3_below_downward_bound",
+        "eq. (3) as printed never exceeds the exact downward-load bound (an identity of the "
+        "two formulas, (τ − |g|)/|J| ≤ (τ − sgn(J)g)/|J|; a regression check of the maps)",
+        cons["eq3_above_downward"] == 0,
+        "points where eq. (3) is smaller: "
+        + ", ".join(
+            f"{o} {100 * s.get('eq3_below_down_fraction', 0):.1f} %"
+            for o, s in metrics["maps"].items()
+        ),
+        Source.own("eq. (3) vs the exact downward bound (docs: Math, payload index)"),
+        cons["eq3_above_downward"],
+        "points",
+        "= 0",
     )
-    return out
 
 
 def _down_up_claims(metrics: dict, comp: dict, cfg: PlacementConfig, spec: dict) -> list[Claim]:
@@ -188,30 +181,30 @@ def _down_up_claims(metrics: dict, comp: dict, cfg: PlacementConfig, spec: dict)
     out.append(
         Claim(
             "down_reaches_more_than_up",
-            "flange down reaches more of the grid than flange up (by more than 2 %)",
-            d["reached_points"] > 1.02 * u["reached_points"],
+            f"flange down reaches more of the grid than flange up ({_BY_MORE})",
+            d["reached_points"] > DOWN_UP_MARGIN * u["reached_points"],
             f"reached points: down {d['reached_points']}, up {u['reached_points']} of "
             f"{metrics['maps']['down']['points']}",
             Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
             d["reached_points"] / max(u["reached_points"], 1),
             "",
-            "> 1.02",
+            f"> {DOWN_UP_MARGIN:g}",
         )
     )
     dn, un = d["near_base_median_fz_N"], u["near_base_median_fz_N"]
     out.append(
         Claim(
             "down_stronger_near_base",
-            f"flange down has a larger P_z near the base than flange up, by more than 2 % "
+            f"flange down has a larger P_z near the base than flange up, {_BY_MORE} "
             f"(median over reached points within {cfg.near_base_radius} m of the base axis, "
             f"z ∈ [{cfg.near_base_z[0]}, {cfg.near_base_z[1]}] m)",
-            dn is not None and un is not None and dn > 1.02 * un,
+            dn is not None and un is not None and dn > DOWN_UP_MARGIN * un,
             f"down {_fmt(dn)} N over {d['near_base_reached']} points, up {_fmt(un)} N over "
             f"{u['near_base_reached']} points",
             Source.own("a hypothesis of ours; the paper's Fig. 2 is not in its text"),
             dn / un if dn is not None and un else None,
             "",
-            "> 1.02",
+            f"> {DOWN_UP_MARGIN:g}",
         )
         if dn is not None and un
         else spec["down_stronger_near_base"].not_evaluated(
@@ -242,11 +235,11 @@ def claims(metrics: dict, res_p, res_m, exact: dict, cfg: PlacementConfig) -> li
     spec = {s.key: s for s in CLAIMS}
     comp = metrics["orientation_comparison"]
     out = [
-        *_varies_claim(comp, spec),
+        _varies_claim(comp, spec),
         *_grid_claims(res_p, res_m, spec),
         _exact_claim(res_p, exact, spec["map_estimate_not_optimistic"]),
         _unreachable_claim(metrics, spec["unreachable_flagged"]),
-        *_eq3_claim(metrics),
+        _eq3_claim(metrics),
         *_down_up_claims(metrics, comp, cfg, spec),
     ]
     return settle(CLAIMS, out)

@@ -7,6 +7,10 @@ import numpy as np
 from ... import placement as pl
 from .config import PlacementConfig
 
+#: "varies significantly": a pair of orientations differs at a point by more than this share
+#: of the larger value (the claim asks for it on a share of the common points)
+VARIES_REL = 0.10
+
 
 def _far_point(arm: pl.Arm, R: np.ndarray) -> dict:
     """A point 2 m from the base: flagged, never given a number."""
@@ -52,7 +56,7 @@ def _compare(maps: dict[str, pl.PayloadMap], cfg: PlacementConfig) -> dict:
                 diffs[f"{a}_vs_{b}"] = {
                     "common_points": int(np.sum(both)),
                     "median_rel_diff": float(np.median(rel)),
-                    "fraction_over_10pct": float(np.mean(rel > 0.10)),
+                    "fraction_over_10pct": float(np.mean(rel > VARIES_REL)),
                 }
     out["pairwise"] = diffs
     return out
