@@ -3,6 +3,7 @@ against its dynamics, and handing a step's (θ, θ̇) back."""
 
 from __future__ import annotations
 
+import numpy as np
 from numpy.typing import NDArray
 
 from ..constraints.base import Constraint
@@ -33,22 +34,6 @@ def check_constraint(constraint: object, dynamics) -> Constraint:
     return constraint
 
 
-def call_checked(kernel, *args) -> None:
-    """Call a kernel on its inputs and raise its error on a failed call.
-
-    Args:
-        kernel: The kernel (:class:`rehabctl.kernels.Kernel`).
-        *args: Its inputs, in port order.
-
-    Raises:
-        NonFiniteInputError: Naming the input port that held NaN/inf.
-        NumericalError: When a result was not finite.
-    """
-    status = kernel.call(*args)
-    if status:
-        kernel.raise_for_status(status)
-
-
 def step_result(
     outputs: dict[str, NDArray], out: tuple[NDArray, NDArray] | None
 ) -> tuple[NDArray, NDArray]:
@@ -63,6 +48,6 @@ def step_result(
     """
     if out is None:
         return outputs["theta"].copy(), outputs["dtheta"].copy()
-    out[0][:] = outputs["theta"]
-    out[1][:] = outputs["dtheta"]
+    np.copyto(out[0], outputs["theta"])  # not out[0][:] = …, which makes a view per call
+    np.copyto(out[1], outputs["dtheta"])
     return out

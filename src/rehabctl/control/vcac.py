@@ -73,7 +73,7 @@ from ..dynamics.bounds import VirtualBounds
 from ..dynamics.models import VirtualDynamics
 from ..errors import ParameterError
 from ..kernels import KernelLibrary, build, export_c
-from ._runtime import call_checked, check_constraint, step_result
+from ._runtime import check_constraint, step_result
 from .transversal import LinearTransversal, NonlinearTransversal, TransversalLaw
 from .vcac_graph import (  # noqa: F401  (re-exported)
     _LAW_INFO_KEYS,
@@ -279,8 +279,10 @@ class VirtualConstraintController(_LawGraph):
             The new (θ, θ̇) on the constraint: new arrays, or ``out`` filled in place.
         """
         k = self._k_step
-        call_checked(k, theta, dtheta, tau, self._strength, time_step(dt))
-        if self._events_flag[0]:
+        status = k.call(theta, dtheta, tau, self._strength, time_step(dt))
+        if status:
+            k.raise_for_status(status)
+        if self._events_flag.item(0):  # .item: no numpy scalar per step
             self._count_events()
         o = k.outputs
         return step_result(o, out)

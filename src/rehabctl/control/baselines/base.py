@@ -41,7 +41,7 @@ from ...dynamics.bounds import VirtualBounds
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ...kernels import KernelLibrary, KernelSpec, Port, build, export_c
-from .._runtime import call_checked, step_result
+from .._runtime import step_result
 
 Integrator = Literal["rk4", "midpoint", "zoh"]
 INTEGRATORS = ("rk4", "midpoint", "zoh")
@@ -374,9 +374,11 @@ class Baseline(ABC):
             The new (θ, θ̇): new arrays, or ``out`` filled in place (no allocation).
         """
         k = self._k_step
-        call_checked(k, theta, dtheta, self._z, tau, time_step(dt))
+        status = k.call(theta, dtheta, self._z, tau, time_step(dt))
+        if status:
+            k.raise_for_status(status)
         o = k.outputs
-        self._z[:] = o["z"]
+        np.copyto(self._z, o["z"])
         return step_result(o, out)
 
     @property
