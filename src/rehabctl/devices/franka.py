@@ -76,18 +76,27 @@ def _pylibfranka():
     return pylibfranka
 
 
-def lowpass(y: NDArray, y_last: NDArray, cutoff: float, dt: float, out: NDArray) -> NDArray:
-    """libfranka's ``lowpassFilter``: out = a y + (1 − a) y_last, a = dt / (dt + 1/(2π f_c))."""
+def lowpass(
+    y: NDArray, y_last: NDArray, cutoff: float, dt: float, out: NDArray, tmp: NDArray
+) -> NDArray:
+    """libfranka's ``lowpassFilter``: out = a y + (1 − a) y_last, a = dt / (dt + 1/(2π f_c));
+    ``tmp`` (the shape of ``y``) holds (1 − a) y_last, so that nothing is allocated."""
     a = dt / (dt + 1.0 / (2.0 * np.pi * cutoff))
     np.multiply(y, a, out=out)
-    out += (1.0 - a) * y_last
+    out += np.multiply(y_last, 1.0 - a, out=tmp)
     return out
 
 
-def limit_rate(tau: NDArray, tau_last: NDArray, max_rate: float, dt: float, out: NDArray):
-    """libfranka's ``limitRate`` for torques: |out − tau_last| ≤ max_rate·dt per joint."""
+def limit_rate(
+    tau: NDArray, tau_last: NDArray, max_rate: float, dt: float, out: NDArray, bounds: NDArray
+):
+    """libfranka's ``limitRate`` for torques: |out − tau_last| ≤ max_rate·dt per joint;
+    ``bounds`` (2, n) holds the lower and upper bounds, so that nothing is allocated."""
     step = max_rate * dt
-    np.clip(tau, tau_last - step, tau_last + step, out=out)
+    lo, hi = bounds
+    np.subtract(tau_last, step, out=lo)
+    np.add(tau_last, step, out=hi)
+    np.clip(tau, lo, hi, out=out)
     return out
 
 
@@ -182,6 +191,13 @@ class FrankaDevice(Device):
         self._tau_last = np.zeros(7)
         self._tau_sent = np.zeros(7)
         self._jac = np.zeros((6, 7))
+        # the cycle's scratch (write() and _fill() allocate nothing per cycle)
+        self._tmp, self._neg_limits = np.zeros(7), np.zeros(7)
+        self._bounds = np.zeros((2, 7))
+        self._flags = np.zeros(7, dtype=bool)
+        self._pose_t = self._pose.T  # O_T_EE is column-major: row-major into the transpose
+        self._jac_t = self._jac.T  # zero_jacobian likewise
+        self._ee_shift = np.zeros(3)
         self._reading = Reading(0.0, 0, self._q, self._dq, self._wrench, self._pose)
 
     # ------------------------------------------------------------------ connection
@@ -329,13 +345,13 @@ class FrankaDevice(Device):
             self.wrench_source.sample_id)  # fmt: skip
         self._q[:] = s.q
         self._dq[:] = s.dq
-        self._pose[:] = np.asarray(s.O_T_EE).reshape(4, 4, order="F")
+        self._pose_t.flat = s.O_T_EE
         if self.ee_offset:
-            self._pose[:3, 3] += self.ee_offset * self._pose[:3, 2]
+            self._pose[:3, 3] += np.multiply(self._pose[:3, 2], self.ee_offset, out=self._ee_shift)
         self._ext[:] = s.O_F_ext_hat_K
         self._tau_last[:] = s.tau_J_d
         if self.model is not None:  # the flange twist J q̇ (the wrench sources use it)
-            self._jac[:] = np.asarray(self.model.zero_jacobian(s)).reshape(6, 7, order="F")
+            self._jac_t.flat = self.model.zero_jacobian(s)
             np.matmul(self._jac, self._dq, out=self._twist)
 
     def _read_stopped(self) -> Reading:
@@ -354,27 +370,27 @@ class FrankaDevice(Device):
     def write(self, tau: ArrayLike) -> None:
         if self._state != DeviceState.RUNNING:
             return
-        t = self._tau
+        t, tmp, flags = self._tau, self._tmp, self._flags
         np.copyto(t, tau)
-        if not np.all(np.isfinite(t)):
+        if not np.isfinite(t, out=flags).all():
             self._fault(Fault.NONFINITE_COMMAND, "a non-finite torque command")
             return
-        if np.any(np.abs(t) > self._limits):
+        if np.greater(np.abs(t, out=tmp), self._limits, out=flags).any():
             self.clipped_cycles += 1
-            np.clip(t, -self._limits, self._limits, out=t)
+            np.clip(t, np.negative(self._limits, out=self._neg_limits), self._limits, out=t)
         src = self.wrench_source
         if src.simulated:
             f = src.applied_force
             if f is not None:
-                t += self._jac[:3].T @ f
+                t += np.matmul(self._jac[:3].T, f, out=tmp)
         if self.cutoff_frequency < 1000.0:
-            lowpass(t, self._tau_last, self.cutoff_frequency, self.dt, self._tau_f)
+            lowpass(t, self._tau_last, self.cutoff_frequency, self.dt, self._tau_f, tmp)
         else:
             np.copyto(self._tau_f, t)
         out = self._tau_sent
         if self.limit_rate:
-            limit_rate(self._tau_f, self._tau_last, MAX_TORQUE_RATE, self.dt, out)
-            if not np.array_equal(out, self._tau_f):
+            limit_rate(self._tau_f, self._tau_last, MAX_TORQUE_RATE, self.dt, out, self._bounds)
+            if np.not_equal(out, self._tau_f, out=flags).any():
                 self.rate_limited_cycles += 1
         else:
             np.copyto(out, self._tau_f)
