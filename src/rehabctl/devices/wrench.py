@@ -28,6 +28,63 @@ from ..errors import ParameterError
 from .base import WrenchSource
 
 
+def cross_into(a: NDArray, b: NDArray, out: NDArray) -> NDArray:
+    """a × b of two 3-vectors into ``out``, term by term as ``np.cross`` computes it (the same
+    numbers), without its temporaries.
+
+    Args:
+        a: the first vector.
+        b: the second vector.
+        out: (3,) buffer (not ``a`` or ``b``).
+
+    Returns:
+        ``out``.
+    """
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    out[0] = a1 * b2 - a2 * b1
+    out[1] = a2 * b0 - a0 * b2
+    out[2] = a0 * b1 - a1 * b0
+    return out
+
+
+def grip_motion(pose: NDArray, twist: NDArray, offset: NDArray, r, x, x_dot) -> None:
+    """The grip point ``offset`` (flange frame) in the base frame, from the flange's pose and
+    twist: r = R offset, x = p + r, ẋ = v + ω × r, written into ``r``, ``x`` and ``x_dot``.
+
+    Args:
+        pose: the flange pose (4×4).
+        twist: the flange twist (v, ω).
+        offset: the grip point in the flange frame [m].
+        r: (3,) buffer: flange origin → grip point, base frame.
+        x: (3,) buffer: the grip point [m].
+        x_dot: (3,) buffer: its velocity [m/s].
+    """
+    np.matmul(pose[:3, :3], offset, out=r)
+    np.add(pose[:3, 3], r, out=x)
+    cross_into(twist[3:], r, x_dot)
+    x_dot += twist[:3]
+
+
+def sensor_reading(R_s: NDArray, lever: NDArray, f_world: NDArray, out, tmp) -> NDArray:
+    """The reading (f_s, t_s) of a sensor with orientation ``R_s`` under the force ``f_world``
+    [N, base frame] applied ``lever`` from its origin: f_s = R_sᵀ F, t_s = R_sᵀ (lever × F).
+
+    Args:
+        R_s: the sensor's orientation (3×3).
+        lever: sensor origin → point of application [m, base frame].
+        f_world: the force the sensor carries [N, base frame].
+        out: (6,) buffer for the reading.
+        tmp: (3,) scratch.
+
+    Returns:
+        ``out``.
+    """
+    np.matmul(R_s.T, f_world, out=out[:3])
+    np.matmul(R_s.T, cross_into(lever, f_world, tmp), out=out[3:])
+    return out
+
+
 class ZeroWrench(WrenchSource):
     """No external wrench: the reading is zero every cycle."""
 
@@ -55,11 +112,12 @@ class RobotEstimate(WrenchSource):
             self._missing = True
             self._w[:] = 0.0
             return self._w
-        R = pose[:3, :3]
+        R, w = pose[:3, :3], self._w
         e = np.asarray(estimate, dtype=np.float64)
-        self._w[:3] = -self.scale * (R.T @ e[:3])
-        self._w[3:] = -self.scale * (R.T @ e[3:])
-        return self._w
+        np.matmul(R.T, e[:3], out=w[:3])
+        np.matmul(R.T, e[3:], out=w[3:])
+        w *= -self.scale
+        return w
 
     @property
     def fault(self) -> str | None:
@@ -106,6 +164,8 @@ class SimulatedHand(WrenchSource):
         self._force = np.zeros(3)
         self._w = np.zeros(6)
         self.x = np.zeros(3)  # the grip point of the last cycle [m]
+        self._x_dot, self._r = np.zeros(3), np.zeros(3)
+        self._f_world, self._tmp = np.zeros(3), np.zeros(3)
 
     def reset(self) -> None:
         """Forget the held target (a None target re-captures on the next cycle)."""
@@ -124,20 +184,18 @@ class SimulatedHand(WrenchSource):
         return self.target
 
     def update(self, t, pose, twist, estimate=None) -> NDArray:
-        R, p = pose[:3, :3], pose[:3, 3]
-        r = R @ self.grip_offset  # sensor (flange) origin → grip point, base frame
-        x = p + r
-        xdot = twist[:3] + np.cross(twist[3:], r)
-        self.x[:] = x
-        f = self.stiffness * (self._target(t, x) - x) - self.damping * xdot
+        x, r, tmp = self.x, self._r, self._tmp
+        grip_motion(pose, twist, self.grip_offset, r, x, self._x_dot)  # r: sensor → grip
+        target = self._target(t, x)
+        f = np.subtract(target, x, out=self._force)
+        f *= self.stiffness
+        f -= np.multiply(self._x_dot, self.damping, out=tmp)
         norm = float(np.linalg.norm(f))
         if norm > self.max_force:
             f *= self.max_force / norm
-        self._force[:] = f
-        f_world = -f - self.handle_mass * self.gravity  # R f_s
-        self._w[:3] = R.T @ f_world
-        self._w[3:] = R.T @ np.cross(r, f_world)
-        return self._w
+        f_world = np.negative(f, out=self._f_world)  # R f_s
+        f_world -= np.multiply(self.gravity, self.handle_mass, out=tmp)
+        return sensor_reading(pose[:3, :3], r, f_world, self._w, tmp)
 
     @property
     def applied_force(self) -> NDArray:

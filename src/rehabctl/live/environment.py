@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..devices import Device, SimulatedDevice, WrenchSource
+from ..devices.wrench import grip_motion, sensor_reading
 from ..errors import ParameterError
 from .coupling import VirtualCoupling
 
@@ -185,19 +186,20 @@ class HandWrench(WrenchSource):
         self._w = np.zeros(6)
         self.x = np.zeros(3)
         self.x_dot = np.zeros(3)
+        # the cycle's buffers (update() allocates nothing per cycle)
+        self._r, self._R_s, self._p_s = np.zeros(3), np.zeros((3, 3)), np.zeros(3)
+        self._f_world, self._tmp = np.zeros(3), np.zeros(3)
 
     def update(self, t, pose, twist, estimate=None) -> NDArray:
-        R, p = pose[:3, :3], pose[:3, 3]
-        r = R @ self._fg
-        np.add(p, r, out=self.x)
-        self.x_dot[:] = twist[:3] + np.cross(twist[3:], r)
+        R, p, tmp = pose[:3, :3], pose[:3, 3], self._tmp
+        grip_motion(pose, twist, self._fg, self._r, self.x, self.x_dot)
         f = self.hand.update(self.x, self.x_dot)
-        R_s = R @ self._fs[:3, :3]
-        p_s = p + R @ self._fs[:3, 3]
-        f_world = -f - self.handle_mass * self.gravity  # R_s f_s
-        self._w[:3] = R_s.T @ f_world
-        self._w[3:] = R_s.T @ np.cross(self.x - p_s, f_world)
-        return self._w
+        R_s = np.matmul(R, self._fs[:3, :3], out=self._R_s)
+        p_s = np.add(p, np.matmul(R, self._fs[:3, 3], out=tmp), out=self._p_s)
+        f_world = np.negative(f, out=self._f_world)  # R_s f_s
+        f_world -= np.multiply(self.gravity, self.handle_mass, out=tmp)
+        lever = np.subtract(self.x, p_s, out=self._p_s)  # sensor origin → grip point
+        return sensor_reading(R_s, lever, f_world, self._w, tmp)
 
     @property
     def applied_force(self) -> NDArray:

@@ -399,6 +399,7 @@ def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
         The wrench source (``begin(plan, model)``, ``end()``, ``force_at(x, ẋ)``).
     """
     from ..devices.base import WrenchSource
+    from ..devices.wrench import grip_motion, sensor_reading
 
     class _PatientWrench(WrenchSource, PatientWrench):
         simulated = True
@@ -413,6 +414,7 @@ def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
             self._w = np.zeros(6)
             self.x = np.zeros(3)
             self.x_dot = np.zeros(3)
+            self._r, self._f_world, self._tmp = np.zeros(3), np.zeros(3), np.zeros(3)
 
         def begin(self, plan: PatientPlan, model) -> None:
             if self._kernel is None:
@@ -439,13 +441,11 @@ def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
             return self._force
 
         def update(self, t, pose, twist, estimate=None) -> NDArray:
-            R, p = pose[:3, :3], pose[:3, 3]
-            r = R @ self.grip_offset
-            f = self.force_at(p + r, twist[:3] + np.cross(twist[3:], r))
-            f_world = -f - self.weight  # R f_s: what the flange exerts on the handle
-            self._w[:3] = R.T @ f_world
-            self._w[3:] = R.T @ np.cross(r, f_world)
-            return self._w
+            grip_motion(pose, twist, self.grip_offset, self._r, self.x, self.x_dot)
+            f = self.force_at(self.x, self.x_dot)
+            f_world = np.negative(f, out=self._f_world)  # R f_s: the flange on the handle
+            f_world -= self.weight
+            return sensor_reading(pose[:3, :3], self._r, f_world, self._w, self._tmp)
 
         @property
         def applied_force(self) -> NDArray:
