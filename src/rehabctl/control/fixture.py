@@ -374,9 +374,10 @@ class GuidingFixture:
         res = FixtureOutput() if out is None else out
         buf = res._buf
         np.copyto(buf, k.out_buf)
-        res.s, res.s_dot = float(self._state[0]), float(self._state[1])
-        self._state[:] = buf[:2]
-        laps = buf[_LAPS]
+        # .item and copyto from the kernel's own port: no numpy scalar or view per step
+        res.s, res.s_dot = self._state.item(0), self._state.item(1)
+        np.copyto(self._state, k.outputs["state"])
+        laps = buf.item(_LAPS)
         if laps:
             self.laps += int(laps)
         if res.safety_event:

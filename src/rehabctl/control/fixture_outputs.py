@@ -124,7 +124,7 @@ class FixtureOutput:
     def safety_event(self) -> bool:
         """The barrier saturated, the channel was breached or the force reading was clipped."""
         b = self._buf
-        return bool(b[_SAT] or b[_BREACH] or b[_CLIP])
+        return bool(b.item(_SAT) or b.item(_BREACH) or b.item(_CLIP))
 
     def copy(self) -> FixtureOutput:
         """A copy of this output that the next step does not overwrite.

@@ -476,9 +476,9 @@ class CartesianImpedance:
         )
         if status:
             k.raise_for_status(status)
-        self._a_prev[:] = k.outputs["inverse_inertia"]
+        np.copyto(self._a_prev, k.outputs["inverse_inertia"])  # no view per tick
         self._rate = 1.0 / h
-        if self.control_info[0]:
+        if self.control_info.item(0):
             self.saturated_steps += 1
         return self.tau
 

@@ -60,7 +60,7 @@ def ellipse(backend: str = "auto", inverse: str = "dynamic", rules: bool = True)
     """Paper 000 §III-A: a 10 kg / 15 N·s/m point mass in 3-D on the ellipse of eq. (20).
 
     Args:
-        backend: Kernel backend of the controller ("auto", "c", "interpreted").
+        backend: Kernel backend of the controller ("auto", "compiled", "interpreted").
         inverse: Generalized inverse ("dynamic" or "moore-penrose").
         rules: With the default bound, escape and speed rule; False gives the law of before
             them (for the overhead comparison).
