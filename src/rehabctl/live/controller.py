@@ -74,19 +74,23 @@ def builtin_path(center: NDArray) -> Path:
     return build_path(DemoConfig(center=tuple(float(v) for v in center)))
 
 
-class _Dynamics:
-    """M(q) and b(q, q̇) from the controller's model, without g(q) for a robot that adds it."""
+def _dynamics(name: str, robot):
+    """M(q) and b(q, q̇) from the controller's model (``update(q, q̇) → (M, b)``), without g(q)
+    for a robot that adds it.
 
-    def __init__(self, name: str, robot) -> None:
-        from ..sim.model_dynamics import ModelDynamics
+    Args:
+        name: the device's name (``device.name``).
+        robot: the controller's model of it (:func:`controller_robot`).
 
-        if name in GRAVITY_COMPENSATED:
-            robot = controller_robot(name)  # a private model, gravity off
-            robot.model.opt.gravity[:] = 0.0
-        self._md = ModelDynamics(robot)
+    Returns:
+        A :class:`rehabctl.sim.model_dynamics.ModelDynamics`.
+    """
+    from ..sim.model_dynamics import ModelDynamics
 
-    def update(self, q: NDArray, dq: NDArray) -> tuple[NDArray, NDArray]:
-        return self._md.update(q, dq)
+    if name in GRAVITY_COMPENSATED:
+        robot = controller_robot(name)  # a private model, gravity off
+        robot.model.opt.gravity[:] = 0.0
+    return ModelDynamics(robot)
 
 
 class LiveController:
@@ -129,7 +133,7 @@ class LiveController:
         self.center = self.home_grip + np.array([cfg.ellipse_axes[0], 0.0, 0.0])
         self.safety_config = safety_config(self.center, cfg, self.dt)
         self.filter = SafetyFilter(self.safety_config)
-        self.dynamics = _Dynamics(device.name, robot)
+        self.dynamics = _dynamics(device.name, robot)
         self.values = {k: v[2] for k, v in PARAMETERS.items()}
         self.family = AdmittanceFamily(self.center, cfg)
         self.modes = {LiveMode.FREE: FreeMode(self.family), LiveMode.VCAC: VcacMode(self.family)}

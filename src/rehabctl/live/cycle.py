@@ -22,6 +22,12 @@ from .poses import ModelPoses
 from .probe import ThreadProbe, new_sample
 from .shm import _Block
 
+# fixed indices, made once (the cycle builds no slice per record)
+_METRICS = slice(RECORD["deviation"].start, RECORD["force_tangential"].stop)
+_PROXY = slice(RECORD["s"].start, RECORD["s_dot"].stop)
+_SP_ID, _SP_X = SETPOINT["id"].start, SETPOINT["x"]
+_SP_CONNECTED, _SP_HEARTBEAT = SETPOINT["connected"].start, SETPOINT["heartbeat"].start
+
 
 def apply_command(lc: LiveController, cmd: tuple) -> tuple:
     """One UI command; returns the reply (``("ok", …)`` or ``("error", message)``).
@@ -82,6 +88,7 @@ class Recorder:
         self.lc, self.ring, self.snap = lc, ring, snap
         self.S = snap_layout.slices
         self.poses = np.zeros((n_bodies, 7))
+        self._poses_flat = self.poses.reshape(-1)  # a view: the snapshot's row order
         self.display = ModelPoses(lc.robot)
 
     def record(self, k: int, c: Cycle, t0: float) -> np.ndarray:
@@ -104,8 +111,8 @@ class Recorder:
         row[R["f_el"]] = lc.f_el
         row[R["force_sensed"]] = lc.f_sensed
         row[R["force_guarded"]] = lc.tau_guard
-        row[R["deviation"].start : R["force_tangential"].stop] = lc.metrics
-        row[R["s"].start : R["s_dot"].stop] = lc.proxy
+        row[_METRICS] = lc.metrics
+        row[_PROXY] = lc.proxy
         row[R["period_error_ms"]] = c.err * 1e3
         row[R["wake_late_ms"]] = c.wake * 1e3
         row[R["events"]] = lc.filter.events.total
@@ -148,7 +155,8 @@ class Recorder:
         sv[S["busy_max"]] = c.busy_max
         sv[S["heartbeat_age_max"]] = c.hb_max
         sv[S["last_stop_cycles"]] = lc.last_stop_cycles
-        sv[S["poses"]] = self.display.update(q, self.poses).ravel()
+        self.display.update(q, self.poses)
+        sv[S["poses"]] = self._poses_flat
         sv[S["t_pub"]] = time.perf_counter()
         self.snap.write()
 
@@ -195,11 +203,11 @@ class Cycle:
         if got is None:
             return
         lc = self.lc
-        if got[SETPOINT["id"]][0] != self.sp_id:
-            self.sp_id = got[SETPOINT["id"]][0]
-            lc.setpoint[:] = got[SETPOINT["x"]]
-        connected = got[SETPOINT["connected"]][0] > 0.5
-        age = t0 - got[SETPOINT["heartbeat"]][0]
+        if got[_SP_ID] != self.sp_id:
+            self.sp_id = got[_SP_ID]
+            lc.setpoint[:] = got[_SP_X]
+        connected = got[_SP_CONNECTED] > 0.5
+        age = t0 - got[_SP_HEARTBEAT]
         if connected and age > self.hb_max:
             self.hb_max = age
         if not (connected and age <= self.timeout) and not lc.watchdog_tripped:
