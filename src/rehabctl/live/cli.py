@@ -199,12 +199,12 @@ def live(
         from .latency import run as run_bench
         from .latency import summary
 
+        if not url.startswith("sim:"):
+            raise typer.BadParameter("'--bench' runs on sim: devices (rehabctl bench --device)")
         typer.echo(
             f"benchmark: 10 drags, then {bench:g} s of loop timing with a browser attached "
             "(and the platform floor beside it)…"
         )
-        if not url.startswith("sim:"):
-            raise typer.BadParameter("'--bench' runs on sim: devices (rehabctl bench --device)")
         res = run_bench(robot, bench, out=out)
         typer.echo(summary(res))
         return

@@ -68,6 +68,11 @@ from .shm import Ring, SeqLock, _Block
 WRENCH_SOURCES = ("simulated", "estimate", "sensor")
 
 
+def _check_hand(hand: str) -> None:
+    if hand not in WRENCH_SOURCES:
+        raise ParameterError(f"'hand' must be one of {', '.join(WRENCH_SOURCES)}, got {hand!r}")
+
+
 def device_url(device: str) -> str:
     """A device URL; a bare simulated robot name (``panda``, the ``--robot`` alias) means
     ``sim:NAME``.
@@ -103,8 +108,7 @@ def open_live_device(url: str, hand: str = "simulated", sensor: str | None = Non
     from ..devices import open_device, parse_device_url
     from .environment import Hand, HandPort, HandWrench
 
-    if hand not in WRENCH_SOURCES:
-        raise ParameterError(f"'hand' must be one of {', '.join(WRENCH_SOURCES)}, got {hand!r}")
+    _check_hand(hand)
     scheme, _ = parse_device_url(url)
     if scheme == "sim":
         if hand != "simulated":
@@ -227,8 +231,7 @@ class LoopProcess:
         from .poses import display_bodies
 
         self.url = device_url(device)
-        if hand not in WRENCH_SOURCES:
-            raise ParameterError(f"'hand' must be one of {', '.join(WRENCH_SOURCES)}, got {hand!r}")
+        _check_hand(hand)  # here too: before the loop process is spawned
         scheme, target = parse_device_url(self.url)
         self.robot_name = target if scheme == "sim" else scheme
         self.hand_source = hand
