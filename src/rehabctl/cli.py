@@ -323,9 +323,10 @@ def soak(
     ] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
 ) -> None:
-    """Fuzz the safety layer: NaN/inf/1e9 wrenches, spikes, sign flips, frozen samples,
-    bad readings, γ flipping, stops and resets, singular and flat constraints — and check
-    every command (finite, within its limits, stops in time). Exit code 1 on any violation."""
+    """Fuzz the safety layer and check every command: finite, within its limits, stops in time.
+
+    The inputs: NaN/inf/1e9 wrenches, spikes, sign flips, frozen samples, bad readings, γ
+    flipping, stops and resets, singular and flat constraints. Exit code 1 on any violation."""
     from .bench import soak as bench_soak
     from .safety import fuzz
 

@@ -21,6 +21,7 @@ Use in a command::
 
 from __future__ import annotations
 
+import inspect
 import os
 import re
 import sys
@@ -102,6 +103,33 @@ def _run_on_exit() -> None:
             typer.echo(f"warning: clean-up failed: {_one_line(str(exc))}", err=True)
 
 
+def reflow(text: str | None) -> str | None:
+    """A docstring's paragraphs as one line each, list items (``* ``, ``- ``) on their own.
+
+    Today's typer prints a help text's single line breaks as they are, so a docstring wrapped
+    at 100 columns came out in an 80-column terminal as lines broken twice; rich wraps the
+    joined lines to the terminal instead."""
+    if not text:
+        return text
+    out = []
+    for para in inspect.cleandoc(text).split("\n\n"):
+        lines: list[str] = []
+        for line in para.splitlines():
+            if lines and not line.lstrip().startswith(("* ", "- ", "\b")):
+                lines[-1] = f"{lines[-1]} {line.strip()}"
+            else:
+                lines.append(line.rstrip())
+        out.append("\n".join(lines))
+    return "\n\n".join(out)
+
+
+def _reflow_help(group: Any) -> None:
+    """:func:`reflow` the help of ``group`` and of every command and sub-group under it."""
+    group.help = reflow(group.help)
+    for cmd in getattr(group, "commands", {}).values():
+        _reflow_help(cmd)
+
+
 class OneLineErrors(TyperGroup):
     """A typer group whose user errors are one line on stderr, exit code 2 (module doc), and
     whose clean-ups (:func:`call_on_exit`) run when a command ends."""
@@ -126,6 +154,7 @@ class OneLineErrors(TyperGroup):
         Returns:
             What the command returns (outside standalone mode).
         """
+        _reflow_help(self)
         try:
             try:
                 rv = super().main(
