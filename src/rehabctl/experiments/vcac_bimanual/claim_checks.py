@@ -101,10 +101,8 @@ CLAIMS = (
 NO_FREE = "no sample of the held window away from joint-limit contacts and their recovery windows"
 
 
-def _rigid_claim(cfg: BimanualConfig, m: dict, spec: dict) -> list[Claim]:
-    out: list[Claim] = []
+def _rigid_claim(cfg: BimanualConfig, m: dict, spec: dict) -> Claim:
     tol, away = cfg.h_tol, m["max_abs_h_away_from_limits"]
-    no_free = NO_FREE
     travel = min(m["right_hand_travel_m"], m["left_hand_travel_m"])
     excl = (
         f"{m['fraction_of_window_excused']:.0%} of the window left out: "
@@ -112,161 +110,131 @@ def _rigid_claim(cfg: BimanualConfig, m: dict, spec: dict) -> list[Claim]:
         f"{m['fraction_of_window_recovering']:.0%} in the decay after a contact or the switch "
         f"as eq. (17) predicts it, down to {RECOVERY_END * tol:g} (tested in the next claim)"
     )
-    out.append(
-        Claim(
-            "object_rigid",
-            f"γ = 1 holds the virtual object rigid while it moves: away from joint-limit contacts "
-            f"every coordinate of h stays within {tol:g} (m, rad) of the snapshot, both hands "
-            f"travelling ≥ {MIN_TRAVEL_M:g} m ({excl})",
-            away is not None and away <= tol and travel >= MIN_TRAVEL_M,
-            f"max |h| position {m['max_abs_h_position_away_from_limits_m'] * 1e3:.2e} mm, "
-            f"orientation {np.degrees(m['max_abs_h_orientation_away_from_limits_rad']):.2e}°; "
-            f"hand travel {m['right_hand_travel_m']:.2f} m / {m['left_hand_travel_m']:.2f} m; "
-            f"object travel {m['object_travel_m']:.2f} m",
-            Source.paper("000", "§IV-B, Fig. 7"),
-            away,
-            "m or rad",
-            f"≤ {tol:g}",
-        )
-        if away is not None
-        else spec["object_rigid"].not_evaluated(no_free)
+    if away is None:
+        return spec["object_rigid"].not_evaluated(NO_FREE)
+    return Claim(
+        "object_rigid",
+        f"γ = 1 holds the virtual object rigid while it moves: away from joint-limit contacts "
+        f"every coordinate of h stays within {tol:g} (m, rad) of the snapshot, both hands "
+        f"travelling ≥ {MIN_TRAVEL_M:g} m ({excl})",
+        away <= tol and travel >= MIN_TRAVEL_M,
+        f"max |h| position {m['max_abs_h_position_away_from_limits_m'] * 1e3:.2e} mm, "
+        f"orientation {np.degrees(m['max_abs_h_orientation_away_from_limits_rad']):.2e}°; "
+        f"hand travel {m['right_hand_travel_m']:.2f} m / {m['left_hand_travel_m']:.2f} m; "
+        f"object travel {m['object_travel_m']:.2f} m",
+        Source.paper("000", "§IV-B, Fig. 7"),
+        away,
+        "m or rad",
+        f"≤ {tol:g}",
     )
-    return out
 
 
-def _limits_claim(cfg: BimanualConfig, m: dict) -> list[Claim]:
-    out: list[Claim] = []
+def _limits_claim(cfg: BimanualConfig, m: dict) -> Claim:
     tol, away = cfg.h_tol, m["max_abs_h_away_from_limits"]
-    no_free = NO_FREE
     contacts = m["limit_contacts_s"]
     rec = m["recovery_max_relative_error_vs_closed_form"]
     joints = [", ".join(j) or "—" for j in m.get("limit_contact_joints", [[]] * len(contacts))]
     why_limits = (
-        no_free
+        NO_FREE
         if away is None
         else "no joint-limit contact in the held window: no deviation to attribute to one"
         if not contacts
         else ""
     )
-    out.append(
-        Claim(
-            "deviations_at_limits",
-            f"deviations occur at joint-limit contacts and only there: |h| > {tol:g} only during "
-            "a contact or the recovery after it, which follows the linear error decay of eq. "
-            f"(17) (error ≤ {RECOVERY_REL_TOL:g} of the deviation it starts from)",
-            bool(contacts)
-            and m["max_abs_h_with_limit_contact"] > tol
-            and away is not None
-            and away <= tol
-            and rec <= RECOVERY_REL_TOL,
-            f"{len(contacts)} contacts ("
-            + "; ".join(
-                f"{a:.1f}–{b:.1f} s: {j}" for (a, b), j in zip(contacts, joints, strict=True)
-            )
-            + f"); max |h| with contact {m['max_abs_h_with_limit_contact']:.3f}; recovery vs "
-            f"closed form {m['recovery_max_error_vs_closed_form']:.1e} absolute, {rec:.1e} "
-            "relative",
-            Source.paper("000", "§IV-B, Fig. 7–8 (spikes at the wrist limit)"),
-            rec,
-            "",
-            f"recovery error ≤ {RECOVERY_REL_TOL:g} of the deviation; contacts with |h| > {tol:g}",
-            why_limits,
-        )
+    return Claim(
+        "deviations_at_limits",
+        f"deviations occur at joint-limit contacts and only there: |h| > {tol:g} only during "
+        "a contact or the recovery after it, which follows the linear error decay of eq. "
+        f"(17) (error ≤ {RECOVERY_REL_TOL:g} of the deviation it starts from)",
+        bool(contacts)
+        and m["max_abs_h_with_limit_contact"] > tol
+        and away is not None
+        and away <= tol
+        and rec <= RECOVERY_REL_TOL,
+        f"{len(contacts)} contacts ("
+        + "; ".join(f"{a:.1f}–{b:.1f} s: {j}" for (a, b), j in zip(contacts, joints, strict=True))
+        + f"); max |h| with contact {m['max_abs_h_with_limit_contact']:.3f}; recovery vs "
+        f"closed form {m['recovery_max_error_vs_closed_form']:.1e} absolute, {rec:.1e} "
+        "relative",
+        Source.paper("000", "§IV-B, Fig. 7–8 (spikes at the wrist limit)"),
+        rec,
+        "",
+        f"recovery error ≤ {RECOVERY_REL_TOL:g} of the deviation; contacts with |h| > {tol:g}",
+        why_limits,
     )
-    return out
 
 
-def _manifold_claim(m: dict) -> list[Claim]:
-    out: list[Claim] = []
-    away, no_free = m["max_abs_h_away_from_limits"], NO_FREE
+def _manifold_claim(m: dict) -> Claim:
+    away = m["max_abs_h_away_from_limits"]
     rv = m["max_relative_transversal_velocity_away_from_limits"]
-    out.append(
-        Claim(
-            "motion_on_manifold",
-            f"the held motion stays in the {m['tangent_space_dimension']}-dimensional tangent "
-            f"space (14 joints − 6 constraints): ‖Jθ̇‖/(‖J‖‖θ̇‖) ≤ {TRANSVERSAL_VELOCITY_TOL:g} "
-            "away from limits",
-            m["tangent_space_dimension"] == 8 and rv <= TRANSVERSAL_VELOCITY_TOL,
-            f"dim null(J) = {m['tangent_space_dimension']}; max ‖Jθ̇‖/(‖J‖‖θ̇‖) = {rv:.1e}",
-            Source.paper("000", "§IV-B (the 14 − 6 dimensional constraint manifold), Fig. 6"),
-            rv,
-            "",
-            f"≤ {TRANSVERSAL_VELOCITY_TOL:g}",
-            no_free if away is None else "",
-        )
+    return Claim(
+        "motion_on_manifold",
+        f"the held motion stays in the {m['tangent_space_dimension']}-dimensional tangent "
+        f"space (14 joints − 6 constraints): ‖Jθ̇‖/(‖J‖‖θ̇‖) ≤ {TRANSVERSAL_VELOCITY_TOL:g} "
+        "away from limits",
+        m["tangent_space_dimension"] == 8 and rv <= TRANSVERSAL_VELOCITY_TOL,
+        f"dim null(J) = {m['tangent_space_dimension']}; max ‖Jθ̇‖/(‖J‖‖θ̇‖) = {rv:.1e}",
+        Source.paper("000", "§IV-B (the 14 − 6 dimensional constraint manifold), Fig. 6"),
+        rv,
+        "",
+        f"≤ {TRANSVERSAL_VELOCITY_TOL:g}",
+        NO_FREE if away is None else "",
     )
-    return out
 
 
-def _release_claim(cfg: BimanualConfig, m: dict, spec: dict) -> list[Claim]:
-    out: list[Claim] = []
+def _release_claim(cfg: BimanualConfig, m: dict, spec: dict) -> Claim:
     change, want = (
         m["hand_distance_growth_after_release_m"],
         m["intended_hand_distance_growth_after_release_m"],
     )
     if change is None:
-        out.append(
-            spec["released_hands_independent"].not_evaluated(
-                f"no sample from 2 s after the release (t = {cfg.t_off:g} s) on: the trial "
-                f"ends at {cfg.duration:g} s"
-            )
+        return spec["released_hands_independent"].not_evaluated(
+            f"no sample from 2 s after the release (t = {cfg.t_off:g} s) on: the trial "
+            f"ends at {cfg.duration:g} s"
         )
-    elif not want:
-        out.append(
-            spec["released_hands_independent"].not_evaluated(
-                "the operator's intents ask for no change of the hands' distance (or no "
-                "operator model was given)"
-            )
+    if not want:
+        return spec["released_hands_independent"].not_evaluated(
+            "the operator's intents ask for no change of the hands' distance (or no "
+            "operator model was given)"
         )
-    else:
-        share = change / want
-        out.append(
-            Claim(
-                "released_hands_independent",
-                "after γ returns to 0 the hands move independently: from 2 s after the release "
-                f"the distance between them grows by ≥ {RELEASE_SHARE:.0%} of what the "
-                "operator's two intents ask for (mean over the time left)",
-                share >= RELEASE_SHARE,
-                f"hand distance grew by {change * 1e3:.0f} mm on average; the intents' by "
-                f"{want * 1e3:.0f} mm (each intent moves {cfg.task.release_out * 1e3:g} mm "
-                "outwards)",
-                Source.paper("000", "§IV-B, Fig. 6 (4), Fig. 7 (right grey region)"),
-                share,
-                "",
-                f"≥ {RELEASE_SHARE:g}",
-            )
-        )
-    return out
+    share = change / want
+    return Claim(
+        "released_hands_independent",
+        "after γ returns to 0 the hands move independently: from 2 s after the release "
+        f"the distance between them grows by ≥ {RELEASE_SHARE:.0%} of what the "
+        "operator's two intents ask for (mean over the time left)",
+        share >= RELEASE_SHARE,
+        f"hand distance grew by {change * 1e3:.0f} mm on average; the intents' by "
+        f"{want * 1e3:.0f} mm (each intent moves {cfg.task.release_out * 1e3:g} mm "
+        "outwards)",
+        Source.paper("000", "§IV-B, Fig. 6 (4), Fig. 7 (right grey region)"),
+        share,
+        "",
+        f"≥ {RELEASE_SHARE:g}",
+    )
 
 
-def _inverse_claim(m: dict, spec: dict) -> list[Claim]:
-    out: list[Claim] = []
+def _inverse_claim(m: dict, spec: dict) -> Claim:
     wd, wm = m["tangent_work_dynamic_J"], m["tangent_work_moore_penrose_J"]
     if wd is None or wm is None:
-        out.append(
-            spec["dynamic_inverse_workless"].not_evaluated(
-                "the held segment was not re-run with the other inverse"
-            )
+        return spec["dynamic_inverse_workless"].not_evaluated(
+            "the held segment was not re-run with the other inverse"
         )
-    else:
-        op_work = m.get("operator_tangent_work_other_inverse_J") or m["operator_tangent_work_J"]
-        share = abs(wm) / max(abs(op_work), 1e-300)
-        out.append(
-            Claim(
-                "dynamic_inverse_workless",
-                f"the dynamically consistent inverse does no work on motion along Ω (|W| ≤ "
-                f"{WORKLESS_J * 1e3:g} mJ); Moore–Penrose (as printed) with Table I's anisotropic "
-                f"inertias does (|W| ≥ {MP_WORK_SHARE:.0%} of the operator's work along Ω)",
-                abs(wd) <= WORKLESS_J and share >= MP_WORK_SHARE,
-                f"∫(u−τ)ᵀPθ̇ dt away from limits: dynamic {wd:.1e} J, Moore–Penrose {wm:.2e} J "
-                f"({share:.0%} of the operator's {op_work:.2f} J)",
-                Source.own("the inverse of eq. (12) (docs: Math, dynamic vs Moore–Penrose)"),
-                abs(wd),
-                "J",
-                f"≤ {WORKLESS_J:g} J and MP share ≥ {MP_WORK_SHARE:g}",
-            )
-        )
-    return out
+    op_work = m.get("operator_tangent_work_other_inverse_J") or m["operator_tangent_work_J"]
+    share = abs(wm) / max(abs(op_work), 1e-300)
+    return Claim(
+        "dynamic_inverse_workless",
+        f"the dynamically consistent inverse does no work on motion along Ω (|W| ≤ "
+        f"{WORKLESS_J * 1e3:g} mJ); Moore–Penrose (as printed) with Table I's anisotropic "
+        f"inertias does (|W| ≥ {MP_WORK_SHARE:.0%} of the operator's work along Ω)",
+        abs(wd) <= WORKLESS_J and share >= MP_WORK_SHARE,
+        f"∫(u−τ)ᵀPθ̇ dt away from limits: dynamic {wd:.1e} J, Moore–Penrose {wm:.2e} J "
+        f"({share:.0%} of the operator's {op_work:.2f} J)",
+        Source.own("the inverse of eq. (12) (docs: Math, dynamic vs Moore–Penrose)"),
+        abs(wd),
+        "J",
+        f"≤ {WORKLESS_J:g} J and MP share ≥ {MP_WORK_SHARE:g}",
+    )
 
 
 def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
@@ -282,11 +250,11 @@ def claims(cfg: BimanualConfig, m: dict) -> list[Claim]:
     """
     spec = {s.key: s for s in CLAIMS}
     out = [
-        *_rigid_claim(cfg, m, spec),
-        *_limits_claim(cfg, m),
-        *_manifold_claim(m),
-        *_release_claim(cfg, m, spec),
-        *_inverse_claim(m, spec),
+        _rigid_claim(cfg, m, spec),
+        _limits_claim(cfg, m),
+        _manifold_claim(m),
+        _release_claim(cfg, m, spec),
+        _inverse_claim(m, spec),
     ]
     return settle(CLAIMS, out)
 
