@@ -76,6 +76,7 @@ from .kernel_terms import (
     _mode_bits,
     guard_events,
     guard_stop_bits,
+    supervise,
 )
 from .layout import (  # noqa: F401
     _PSCAL,
@@ -196,27 +197,6 @@ def guard(
     guard_events(flags, P, out, mag, step, new, good, n_bad, n_out, ok_q)
     flags.set(EventKind.SOFT_START, ramp > 0, ramp)
     return out, w_g, ramp * P["b0"], bits
-
-
-def supervise(st: dict[str, ca.SX], bits: ca.SX, flags: Flags) -> dict[str, ca.SX]:
-    """Start a controlled stop when any stop bit is set while running (latched).
-
-    Args:
-        st: The state by name.
-        bits: The stop reasons (:class:`StopReason` bits) of this cycle.
-        flags: The cycle's events.
-
-    Returns:
-        The state with the mode and the stop reason updated.
-    """
-    run, _, _ = _mode_bits(st["mode"])
-    trigger = ca.logic_and(run, bits > 0.5)
-    out = dict(st)
-    out["mode"] = ca.if_else(trigger, float(Mode.STOPPING), st["mode"])
-    out["reason"] = ca.if_else(trigger, bits, st["reason"])
-    out["stop_count"] = ca.if_else(trigger, 0.0, st["stop_count"])
-    flags.merge(EventKind.STOP_TRIGGERED, trigger, bits)  # at most one call triggers
-    return out
 
 
 def proposal_ok(theta_p: ca.SX, dtheta_p: ca.SX) -> ca.SX:

@@ -1,11 +1,12 @@
 """Symbolic pieces every safety kernel shares: branch-free selects, the per-cycle event flags,
-the mode bits, and the guard's stop bits and wrench events."""
+the mode bits, the latched start of a controlled stop, and the guard's stop bits and wrench
+events."""
 
 from __future__ import annotations
 
 import casadi as ca
 
-from .events import N_KERNEL_KINDS, EventKind, StopReason
+from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -78,6 +79,27 @@ class Flags:
 
 def _mode_bits(mode: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     return mode < 0.5, ca.logic_and(mode > 0.5, mode < 1.5), mode > 1.5
+
+
+def supervise(st: dict[str, ca.SX], bits: ca.SX, flags: Flags) -> dict[str, ca.SX]:
+    """Start a controlled stop when any stop bit is set while running (latched).
+
+    Args:
+        st: The state by name.
+        bits: The stop reasons (:class:`StopReason` bits) of this cycle.
+        flags: The cycle's events.
+
+    Returns:
+        The state with the mode and the stop reason updated.
+    """
+    run, _, _ = _mode_bits(st["mode"])
+    trigger = ca.logic_and(run, bits > 0.5)
+    out = dict(st)
+    out["mode"] = ca.if_else(trigger, float(Mode.STOPPING), st["mode"])
+    out["reason"] = ca.if_else(trigger, bits, st["reason"])
+    out["stop_count"] = ca.if_else(trigger, 0.0, st["stop_count"])
+    flags.merge(EventKind.STOP_TRIGGERED, trigger, bits)  # at most one call triggers
+    return out
 
 
 def guard_stop_bits(P: dict[str, ca.SX], out: dict[str, ca.SX], stop: ca.SX) -> ca.SX:

@@ -56,20 +56,18 @@ from ..errors import ParameterError
 from ..kernels import KernelSpec, Port, build
 from .config import MAX_SAMPLE_ID, _count, _vec
 from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
-from .filter import (
-    BIG,
-    DBL_MAX,
-    NO_SAMPLE,
+from .kernel_state import KernelState
+from .kernel_terms import (
     Flags,
-    Layout,
     _b,
     _clip,
     _min,
     _mode_bits,
     guard_events,
     guard_stop_bits,
+    supervise,
 )
-from .kernel_state import KernelState
+from .layout import BIG, DBL_MAX, NO_SAMPLE, Layout
 
 #: Franka's torque-rate limit [N·m/s] as libfranka enforces it (kMaxTorqueRate = 1000 − 1e-3)
 FRANKA_TORQUE_RATE = 1000.0 - 1e-3
@@ -246,17 +244,6 @@ def torque_state_layout(n: int) -> Layout:
     return Layout(blocks + [(s, 1) for s in _SCALARS])
 
 
-def _supervise(st: dict, bits: ca.SX, flags: Flags) -> dict:
-    run, _, _ = _mode_bits(st["mode"])
-    trigger = ca.logic_and(run, bits > 0.5)
-    out = dict(st)
-    out["mode"] = ca.if_else(trigger, float(Mode.STOPPING), st["mode"])
-    out["reason"] = ca.if_else(trigger, bits, st["reason"])
-    out["stop_count"] = ca.if_else(trigger, 0.0, st["stop_count"])
-    flags.merge(EventKind.STOP_TRIGGERED, trigger, bits)
-    return out
-
-
 def torque_guard(P, st, wrench, sample_id, q_m, dq_m, stop, reset, flags: Flags):
     """Reset, wrench guard, reading guard and stop triggers (module docstring).
 
@@ -324,7 +311,7 @@ def torque_guard(P, st, wrench, sample_id, q_m, dq_m, stop, reset, flags: Flags)
     out["bad_q"] = ca.if_else(ok_q, 0.0, _min(out["bad_q"] + 1.0, 1e15))
     bits = guard_stop_bits(P, out, stop)
     guard_events(flags, P, out, mag, step, new, good, n_bad, n_out, ok_q)
-    out = _supervise(out, bits, flags)
+    out = supervise(out, bits, flags)
     return out, w_g, out["q"], out["dq"]
 
 
@@ -344,7 +331,7 @@ def torque_limit(P, st, tau_p, bias, flags: Flags):
     """
     ok_b = ca.dot(bias, bias) <= BIG * BIG
     ok = ca.logic_and(ca.dot(tau_p, tau_p) <= BIG * BIG, ok_b)
-    st = _supervise(st, float(StopReason.CONTROLLER) * _b(ca.logic_not(ok)), flags)
+    st = supervise(st, float(StopReason.CONTROLLER) * _b(ca.logic_not(ok)), flags)
     flags.set(EventKind.CONTROLLER_FAULT, ca.logic_not(ok))
     run, stopping, stopped = _mode_bits(st["mode"])
     q, dq, prev = st["q"], st["dq"], st["tau"]
