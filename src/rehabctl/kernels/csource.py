@@ -76,11 +76,9 @@ def _casadi_name(prefix: str, spec: KernelSpec, fast: bool = False) -> str:
 
 
 def _wrapper_source(spec: KernelSpec, prefix: str) -> str:
-    f = spec.function
     name = f"{prefix}_{spec.name}"
     in_off = spec.offsets(spec.inputs)
     out_off = spec.offsets(spec.outputs)
-    del f
     lines = [
         f"int {name}(const double *in, const double *p, double *out, double *work) {{",
         f"  const casadi_real *arg[{max(spec._max('sz_arg'), 1)}];",
