@@ -451,8 +451,6 @@ def session_run(
     repetition as it finishes (one transaction each). With --device (or --robot) the exercise
     runs through the device; a device fault stops the arm, and the session is marked aborted
     with the repetitions recorded so far kept (exit code 1)."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .adaptation import AssistAsNeeded
     from .simulate import DeviceFaulted, DeviceRuntime, ExerciseRuntime, practice
 
@@ -489,13 +487,7 @@ def session_run(
         with (
             rec,
             contextlib.closing(runtime) if url else contextlib.nullcontext(),
-            Progress(
-                TextColumn("{task.description}"),
-                BarColumn(),
-                TextColumn("{task.completed}/{task.total}"),
-                TimeElapsedColumn(),
-                console=console,
-            ) as bar,
+            check.progress_bar(console) as bar,
         ):
             task = bar.add_task(f"session {rec.id}", total=n)
             for _ in range(n):
@@ -725,8 +717,6 @@ def cohort_simulate(
     series_dir: SeriesOpt = None,
 ) -> None:
     """Simulate a cohort of virtual patients through sessions into the database."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from ..engine import executor_from_options
     from .cohort import CONDITIONS, simulate_cohort
 
@@ -737,13 +727,7 @@ def cohort_simulate(
         if robot and ex.kind != "fixture":
             raise ParameterError(f"'--robot' needs a fixture exercise; {ex.name!r} is {ex.kind}")
         reps = repetitions or ex.repetitions
-        with Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total} courses"),
-            TimeElapsedColumn(),
-            console=console,
-        ) as bar:
+        with check.progress_bar(console, "courses") as bar:
             # one course = one patient's sessions in one condition
             task = bar.add_task(
                 f"cohort {cohort}: {counted(patients, 'patient')} × "
