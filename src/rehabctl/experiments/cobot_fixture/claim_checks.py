@@ -79,10 +79,7 @@ def _stop_text(stopped: dict[str, dict]) -> str:
     return ", ".join(parts)
 
 
-def _channel_claims(
-    cfg: CobotConfig, results: dict, stopped: dict, spec: dict, src: str
-) -> list[Claim]:
-    out: list[Claim] = []
+def _channel_claim(cfg: CobotConfig, results: dict, stopped: dict, spec: dict, src: str) -> Claim:
     # the channel is never left
     worst = {}
     for r in results.values():
@@ -91,37 +88,31 @@ def _channel_claims(
     breaches = sum(r["metrics"]["breached_steps"] for r in results.values())
     saturated = sum(r["metrics"]["barrier_saturated_steps"] for r in results.values())
     if not results:
-        out.append(spec["channel_never_left"].not_evaluated("no trial"))
-    else:
-        crossing = max(v - d for d, v in worst.items())
-        ticks = sum(
-            r["metrics"].get("fixture_ticks", round(r["metrics"]["simulated_s"] / cfg.dt))
-            for r in results.values()
-        )
-        out.append(
-            Claim(
-                "channel_never_left",
-                "‖x̃⊥‖ < δ always (every tick of every trial while the fixture is in the loop: "
-                "a trial the torque safety layer stopped counts up to its stop)",
-                crossing < 0 and breaches == 0,
-                "; ".join(
-                    f"δ = {d * 1e3:g} mm: max {v * 1e3:.2f} mm" for d, v in sorted(worst.items())
-                )
-                + f"; ticks with ‖x̃⊥‖ ≥ δ: {breaches}, with the barrier saturated: {saturated} "
-                f"(of {ticks} ticks with the fixture in the loop)"
-                + (
-                    f"; {len(stopped)} trial(s) stopped by the torque safety layer, counted up to "
-                    f"the stop: {_stop_text(stopped)}"
-                    if stopped
-                    else ""
-                ),
-                Source.paper("002", f"{src}, Fig. 8 (the band barrier of eq. 24–27)"),
-                crossing,
-                "m",
-                "max (‖x̃⊥‖ − δ) < 0",
-            )
-        )
-    return out
+        return spec["channel_never_left"].not_evaluated("no trial")
+    crossing = max(v - d for d, v in worst.items())
+    ticks = sum(
+        r["metrics"].get("fixture_ticks", round(r["metrics"]["simulated_s"] / cfg.dt))
+        for r in results.values()
+    )
+    return Claim(
+        "channel_never_left",
+        "‖x̃⊥‖ < δ always (every tick of every trial while the fixture is in the loop: "
+        "a trial the torque safety layer stopped counts up to its stop)",
+        crossing < 0 and breaches == 0,
+        "; ".join(f"δ = {d * 1e3:g} mm: max {v * 1e3:.2f} mm" for d, v in sorted(worst.items()))
+        + f"; ticks with ‖x̃⊥‖ ≥ δ: {breaches}, with the barrier saturated: {saturated} "
+        f"(of {ticks} ticks with the fixture in the loop)"
+        + (
+            f"; {len(stopped)} trial(s) stopped by the torque safety layer, counted up to "
+            f"the stop: {_stop_text(stopped)}"
+            if stopped
+            else ""
+        ),
+        Source.paper("002", f"{src}, Fig. 8 (the band barrier of eq. 24–27)"),
+        crossing,
+        "m",
+        "max (‖x̃⊥‖ − δ) < 0",
+    )
 
 
 def _chi_claims(cfg: CobotConfig, per: dict, src: str) -> list[Claim]:
@@ -250,49 +241,40 @@ def _passivity_claims(
 
 
 def _passive_eq20_claim(kept: dict, left_out: str, spec: dict) -> Claim:
-    out: list[Claim] = []
     # as printed: eq. (20), on the trials it speaks of (no assist force)
     plain = [r["metrics"]["passivity"] for r in kept.values() if r["spec"]["f_assist"] == 0]
     if not plain:
-        out.append(
-            spec["passive_eq20"].not_evaluated(
-                "no trial without an assist force ran to its end" + left_out
-            )
+        return spec["passive_eq20"].not_evaluated(
+            "no trial without an assist force ran to its end" + left_out
         )
-    else:
-        excess = max(p["printed_worst_excess_J"] for p in plain)
-        n_ok = sum(p["printed_worst_excess_J"] <= 0.0 for p in plain)
-        out.append(
-            Claim(
-                "passive_eq20",
-                "the fixture is passive w.r.t. ⟨ẋ, F_h⟩: S(t) − S(0) ≤ ∫ẋᵀF_h dt at every tick "
-                "(eq. 20 as printed, no tolerance; the trials without an assist force, which "
-                "the proof leaves out)",
-                n_ok == len(plain),
-                f"{n_ok}/{len(plain)} trials; max over trials and ticks t > 0 of S(t) − S(0) − "
-                f"∫ẋᵀF_h dt: {excess:+.2e} J (S is the storage of eq. 17 from the controller's "
-                f"state, F_h the true patient force, ẋ the simulated handle){left_out}",
-                Source.paper("002", "§III-A, eq. (17)–(20)"),
-                excess,
-                "J",
-                "≤ 0 J",
-            )
-        )
-    return out[0]
+    excess = max(p["printed_worst_excess_J"] for p in plain)
+    n_ok = sum(p["printed_worst_excess_J"] <= 0.0 for p in plain)
+    return Claim(
+        "passive_eq20",
+        "the fixture is passive w.r.t. ⟨ẋ, F_h⟩: S(t) − S(0) ≤ ∫ẋᵀF_h dt at every tick "
+        "(eq. 20 as printed, no tolerance; the trials without an assist force, which "
+        "the proof leaves out)",
+        n_ok == len(plain),
+        f"{n_ok}/{len(plain)} trials; max over trials and ticks t > 0 of S(t) − S(0) − "
+        f"∫ẋᵀF_h dt: {excess:+.2e} J (S is the storage of eq. 17 from the controller's "
+        f"state, F_h the true patient force, ẋ the simulated handle){left_out}",
+        Source.paper("002", "§III-A, eq. (17)–(20)"),
+        excess,
+        "J",
+        "≤ 0 J",
+    )
 
 
 def _energy_balance_claim(kept: dict, left_out: str, spec: dict, convergence: dict | None) -> Claim:
-    out: list[Claim] = []
     # own: the energy balance with the terms eq. (20) omits closes at first order in dt. It is
     # the balance of the controller's command: where the torque layer changed the command
     # (Franka's rate or torque limit), the most work that change can have done on the arm,
     # Σ|Δτᵀ Δq|, joins the error bound (0 where the layer passes the command unchanged)
     pas = [r["metrics"]["passivity"] for r in kept.values()]
     if not pas:
-        out.append(
-            spec["energy_balance_first_order"].not_evaluated("no trial ran to its end" + left_out)
+        return spec["energy_balance_first_order"].not_evaluated(
+            "no trial ran to its end" + left_out
         )
-        return out[0]
     lim = lambda p: p.get("limiter_work_abs_J", 0.0)  # noqa: E731
     share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"] + lim(p), 1e-300) for p in pas)
     n_lim = sum(lim(p) > 0.0 for p in pas)
@@ -315,24 +297,21 @@ def _energy_balance_claim(kept: dict, left_out: str, spec: dict, convergence: di
         first_order = None
         criterion = "≤ 1 (the dt-halving check not run here)"
         conv = "; the dt-halving check was not run on these trials"
-    out.append(
-        Claim(
-            "energy_balance_first_order",
-            "with the terms eq. (20) omits (assist ∫F_a ṡ dt, curvature, sensing) the energy "
-            "balance S(t) − S(0) = supplied − dissipated closes to the first-order error bound "
-            "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial (plus, where "
-            "the torque safety layer changed the command, the most work that change can do)",
-            share <= 1.0 and first_order is not False,
-            f"largest |residual| / bound over {len(pas)} trials: {share:.3f} (residual ≤ "
-            f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
-            f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}{left_out}",
-            Source.own("the energy balance behind eq. (19)–(20), all terms accounted"),
-            share,
-            "",
-            criterion,
-        )
+    return Claim(
+        "energy_balance_first_order",
+        "with the terms eq. (20) omits (assist ∫F_a ṡ dt, curvature, sensing) the energy "
+        "balance S(t) − S(0) = supplied − dissipated closes to the first-order error bound "
+        "of the 1 ms step: |residual| ≤ (Δt/2)·TV(net power) in every trial (plus, where "
+        "the torque safety layer changed the command, the most work that change can do)",
+        share <= 1.0 and first_order is not False,
+        f"largest |residual| / bound over {len(pas)} trials: {share:.3f} (residual ≤ "
+        f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
+        f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}{left_out}",
+        Source.own("the energy balance behind eq. (19)–(20), all terms accounted"),
+        share,
+        "",
+        criterion,
     )
-    return out[0]
 
 
 def claims(
@@ -359,7 +338,7 @@ def claims(
     # its ticks count while the fixture was in the loop, i.e. up to the stop
     stopped = {k: r for k, r in results.items() if _stopped_by_safety(r)}
     out = [
-        *_channel_claims(cfg, results, stopped, spec, src),
+        _channel_claim(cfg, results, stopped, spec, src),
         *_chi_claims(cfg, per, src),
         *_condition_claims(cfg, per, spec, src),
         *_passivity_claims(results, stopped, spec, convergence),
