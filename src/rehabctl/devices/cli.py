@@ -124,10 +124,14 @@ def bench_lines(results: list[dict]) -> list[str]:
 
 def bench_device(url: str, *, quick: bool = False, json_out: bool = False) -> None:
     """``rehabctl bench --device URL``: :func:`rehabctl.devices.bench.run`, printed."""
+    from ..errors import ParameterError
     from . import parse_device_url
     from .bench import run
 
-    parse_device_url(url)
+    try:
+        parse_device_url(url)
+    except ParameterError as exc:  # the option's name, as session run and study run say it
+        raise ParameterError(f"'--device': {exc}") from None
     results = run(url, 5.0 if quick else 60.0)
     if json_out:
         typer.echo(json.dumps(results, indent=2, default=str))
