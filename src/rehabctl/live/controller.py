@@ -106,8 +106,6 @@ class LiveController:
             before its first cycle — a robot expects a command every cycle once started).
     """
 
-    N_EVENTS = 6
-
     def __init__(
         self,
         device: Device,
@@ -158,7 +156,6 @@ class LiveController:
         self.device_fault = 0  # latched device faults (Fault bits) until recover()
         self._pending: tuple | None = None
         self._reset_next = False
-        self.events_total = 0
         self.hand_force = self.hand_model.force if self.hand_model else np.zeros(3)
         if self.hand_model is not None:
             self.hand_model.setpoint[:] = self.home_grip

@@ -128,7 +128,7 @@ class FreeMode:
         """The constraint strength this mode applies."""
         return 0.0
 
-    def reset(self, filt, path=None) -> None:
+    def reset(self, filt) -> None:
         """Nothing to re-anchor: the admittance starts from the filter's command."""
 
     def step(self, lc, filt, dt: float) -> tuple[NDArray, NDArray]:
@@ -195,7 +195,7 @@ class FixtureMode:
     def gamma(self, values: dict) -> float:
         return 0.0
 
-    def reset(self, filt, path=None) -> None:
+    def reset(self, filt) -> None:
         """Put the proxy at the path point closest to the filter's command, at rest."""
         self.fixture.reset(self.path.closest_arc_length(filt.command[0]), 0.0)
 
