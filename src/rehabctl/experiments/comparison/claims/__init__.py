@@ -1,6 +1,6 @@
 """Paper 000's comparative statements as claims the numbers can refute, and our own checks.
 
-Each claim is built by :func:`claim` with a key and its source (a
+Each claim is a :class:`~rehabctl.experiments.results.Claim` with a key and its source (a
 :class:`~rehabctl.experiments.results.Source`: a paper and section, or :data:`OWN` for a check
 of our own); the reports list paper claims and own checks apart. The study declares its claims
 up front (:func:`claim_specs`): :func:`all_claims` returns every one of them, "not evaluated
@@ -19,6 +19,7 @@ from ...results import Claim, ClaimSpec, Source, settle
 from ..aggregate import stability_limit, stat
 from ..config import ComparisonConfig
 from ..measures import penalty_zoh_threshold
+from ..tasks import OPERATOR
 from . import common, on_robot
 from .common import (
     BASE_TASKS,
@@ -32,7 +33,6 @@ from .common import (
     _switching,
     _switching_claim,
     _worst_deviation_metric,
-    claim,
 )
 from .on_robot import (
     ROBOT_CARRY_OVER_ABS,
@@ -59,7 +59,7 @@ def generalizability(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Cl
         why = "no finite max deviation of VCAC (γ = 1) on " + ", ".join(bad) + " (NaN)"
     fig = max(worst.values()) if tasks and not bad else None
     over = [t for t, v in worst.items() if math.isfinite(v) and v >= DEVIATION_LIMIT]
-    return claim(
+    return Claim(
         "generalizability",
         "Generalizability (Table II: 'zero level set of h'): one law holds every set of the "
         f"study at γ = 1 — paths, the self-crossing figure-eight, the sphere, the 8-D relative "
@@ -157,7 +157,7 @@ def computation(cells: dict, compute: dict) -> Claim:
     elif not ratios:
         why = "no VCAC / nearest-point / tunnel cell timed on the ellipse or the figure-eight"
     fig = max(ratios) if ratios and not why else None
-    return claim(
+    return Claim(
         "computation",
         "Computation (Table II: 'Analytical' vs 'Iterative (Newton)' / 'Sampling'): VCAC needs "
         "no iterative subroutine and its tick costs less than the nearest-point (Newton) and "
@@ -212,7 +212,7 @@ def stiff_contact(cells: dict, cfg: ComparisonConfig) -> Claim:
         if missing
         else ""
     )
-    return claim(
+    return Claim(
         "stiff_contact",
         text,
         not why and unstable == 0,
@@ -243,17 +243,18 @@ def penalty_prediction(cells: dict, cfg: ComparisonConfig) -> Claim:
     lim = stability_limit(cells, "penalty", "zoh")
     if "contact" not in cfg.tasks or "zoh" not in cfg.contact.integrators:
         why = "no contact sweep with the 'zoh' integrator in the configuration"
-        return claim("penalty_prediction", text, False, why, OWN, why_not=why)
+        return Claim("penalty_prediction", text, False, why, OWN, why_not=why)
     if not lim["stiffnesses"]:
         why = "no penalty cell of the contact sweep"
-        return claim("penalty_prediction", text, False, why, OWN, why_not=why)
+        return Claim("penalty_prediction", text, False, why, OWN, why_not=why)
     g = cfg.gains
-    args = (g.mass, g.damping, g.normal_damping, (300.0, 30.0), cfg.dt)
+    hand = (OPERATOR.stiffness, OPERATOR.damping)  # K_h, B_h of the operator pressing the rail
+    args = (g.mass, g.damping, g.normal_damping, hand, cfg.dt)
     K_marginal = penalty_zoh_threshold(*args)
     K_pred = penalty_zoh_threshold(*args, growth=cfg.contact.growth_threshold)
     lo, hi = lim["largest_stable_N_per_m"], lim["first_unstable_N_per_m"]
     ok = (lo is None or lo < K_pred) and (hi is None or K_pred <= hi)
-    return claim(
+    return Claim(
         "penalty_prediction",
         text,
         ok,
@@ -299,7 +300,7 @@ def transparency(cells: dict, cfg: ComparisonConfig) -> Claim:
         else ""
     )
     fig = max(excess) if excess and not why else None
-    return claim(
+    return Claim(
         "transparency",
         text,
         fig is not None and fig <= TRANSPARENCY_MARGIN,
@@ -312,17 +313,22 @@ def transparency(cells: dict, cfg: ComparisonConfig) -> Claim:
     )
 
 
+#: "continuous" tunnel force profile: its largest one-tick step at a tube-wall crossing at most
+#: this many times its largest step elsewhere (a bound of ours: Table II states no number)
+TUNNEL_STEP_RATIO = 3.0
+
+
 def tunnel_continuity(cells: dict) -> Claim:
     name = "ellipse/tunnel"
     text = (
         "Asl [14]'s tunnel has continuous force profiles (Table II: switching '=' ours): on the "
         "ellipse, the largest one-tick force step at a tube-wall crossing is no larger than "
-        "3× the largest step elsewhere"
+        f"{TUNNEL_STEP_RATIO:g}× the largest step elsewhere"
     )
     src = Source.paper("000", "Table II (row Asl [14])")
     if name not in cells:
         why = "no tunnel trial on the ellipse"
-        return claim("tunnel_continuity", text, False, why, src, why_not=why)
+        return Claim("tunnel_continuity", text, False, why, src, why_not=why)
     wall = stat(cells, name, "boundary_force_step_max_N", "max")
     rest = stat(cells, name, "force_step_max_elsewhere_N", "max")
     crossings = stat(cells, name, "boundary_crossings", "mean")
@@ -334,16 +340,16 @@ def tunnel_continuity(cells: dict) -> Claim:
         else ""
     )
     ratio = wall / rest if not why else None
-    return claim(
+    return Claim(
         "tunnel_continuity",
         text,
-        ratio is not None and ratio <= 3.0,
+        ratio is not None and ratio <= TUNNEL_STEP_RATIO,
         f"wall crossings per trial {_fmt(crossings, '', 1, 3)}; largest step at the wall "
         f"{_fmt(wall, ' N')}, elsewhere {_fmt(rest, ' N')}",
         src,
         ratio,
         "",
-        "largest step at the wall / largest step elsewhere ≤ 3",
+        f"largest step at the wall / largest step elsewhere ≤ {TUNNEL_STEP_RATIO:g}",
         why,
     )
 
@@ -371,7 +377,7 @@ def safety(cells: dict) -> Claim:
         n = sum(k.get(kind, 0) for kind in FAULT_KINDS)
         if n:
             bad[name] = n
-    return claim(
+    return Claim(
         "safety",
         "Every trial of every method ran behind the safety filter without a controller fault "
         "or a controlled stop (no NaN, no force beyond the bounds; with the robot in the loop "
@@ -469,6 +475,7 @@ __all__ = [
     "ROBOT_CARRY_OVER_REL",
     "ROBOT_GRIP_LIMIT",
     "TRANSPARENCY_MARGIN",
+    "TUNNEL_STEP_RATIO",
     "_crossing",
     "_finite",
     "_fmt",
@@ -477,7 +484,6 @@ __all__ = [
     "_switching_claim",
     "_worst_deviation_metric",
     "all_claims",
-    "claim",
     "claim_specs",
     "common",
     "computation",

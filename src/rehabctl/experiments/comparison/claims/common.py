@@ -1,4 +1,4 @@
-"""What the comparison's claims share: the claim constructor, number formatting, the switching and crossing checks."""
+"""What the comparison's claims share: the own-check source, number formatting, the switching and crossing checks."""
 
 from __future__ import annotations
 
@@ -11,22 +11,6 @@ OWN = Source.own("the comparison study")
 
 
 DEVIATION_LIMIT = 1e-3  # m: "held" at γ = 1 (the operator pushes with up to 60 N)
-
-
-def claim(
-    key: str,
-    text: str,
-    holds: bool,
-    evidence: str,
-    source: Source,
-    figure: float | None = None,
-    unit: str = "",
-    criterion: str = "",
-    why_not: str = "",
-) -> Claim:
-    """One claim under ``key``; ``source`` is ``Source.paper(…)`` or :data:`OWN`; ``figure``
-    the number the ``criterion`` compares; ``why_not`` (non-empty) makes it not evaluated."""
-    return Claim(key, text, bool(holds), evidence, source, figure, unit, criterion, why_not)
 
 
 def _finite(x) -> bool:
@@ -107,7 +91,7 @@ def _switching_claim(
     """VCAC's force law changes no regime on the tasks' cells under ``prefix``."""
     vc, others, why, reason = _switching(cells, tasks, prefix)
     fig = max(vc.values()) if vc and not why else None
-    return claim(
+    return Claim(
         key,
         statement,
         fig == 0,
@@ -128,12 +112,12 @@ def _crossing(cells: dict, prefix: str, key: str, text: str, source: Source) -> 
     """The proxy keeps its branch at the figure-eight's crossing (cells under ``prefix``)."""
     if f"{prefix}figure8/proxy" not in cells:
         why = "no proxy trial on the figure-eight" + (" with the robot" if prefix else "")
-        return claim(key, text, False, why, source, why_not=why)
+        return Claim(key, text, False, why, source, why_not=why)
     jumps = {
         m: stat(cells, f"{prefix}figure8/{m}", "branch_jumps", "mean")
         for m in ("proxy", "nearest-point", "tunnel")
     }
-    return claim(
+    return Claim(
         key,
         text,
         jumps["proxy"] == 0,

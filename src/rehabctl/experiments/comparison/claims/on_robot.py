@@ -8,7 +8,7 @@ from ...results import Claim, Source
 from ...vcac_ellipse import ROBOT_ON_CONSTRAINT_M
 from ..aggregate import stat
 from ..config import ComparisonConfig
-from .common import DEVIATION_LIMIT, _crossing, _fmt, _switching_claim, claim
+from .common import DEVIATION_LIMIT, _crossing, _fmt, _switching_claim
 
 #: γ = 1, robot in the loop: bound on the handle's distance to the set [m] — the vcac-ellipse
 #: robot reproduction's (a tenth of the 50 mm between its two ellipses; paper 000 Fig. 5)
@@ -45,7 +45,7 @@ def generalizability_robot(cells: dict, tasks: list[str]) -> Claim:
         if not why
         else None
     )
-    return claim(
+    return Claim(
         "generalizability_robot",
         "Generalizability with the robot in the loop: with the UR10 tracking it and the "
         "operator pushing the real handle (F/T reading through the safety guard), VCAC at "
@@ -132,7 +132,7 @@ def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> 
         if missing
         else ""
     )
-    return claim(
+    return Claim(
         "robot_carries_over",
         "The robot loop does not change the comparison: every method's RMS deviation (of its "
         "admittance reference) with the UR10 in the loop is within "
