@@ -240,13 +240,6 @@ class Task:
         return out
 
 
-def cartesian_safety(dt: float, lower, upper, max_correction: float) -> SafetyConfig:
-    """The filter's limits for the task-space tasks: those of the vcac-ellipse robot trials
-    (±500 N range, 100 N rated, 5 N per cycle; 0.5 m/s, 5 m/s², 2500 m/s³; no soft start),
-    with a workspace box around each task's set."""
-    return presets.cartesian_robot(dt, lower, upper, max_correction)
-
-
 def gerono(x, p=None):
     """The figure-eight as a level set: h₁ = v² − 4u²(1 − u²) with u = (x₁ − c₁)/(W/2),
     v = (x₂ − c₂)/(H/2) (zero on the lemniscate of Gerono, singular at its crossing),
@@ -297,7 +290,8 @@ def make_task(name: str, cfg: ComparisonConfig, speed: float | None = None) -> T
     """The task ``name`` (``speed`` [m/s] selects the transparency probe's speed)."""
     dt, mc = cfg.dt, cfg.baselines.max_correction
     ellipse = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES)
-    box = lambda c, r: cartesian_safety(dt, np.asarray(c) - r, np.asarray(c) + r, mc)  # noqa: E731
+    # the filter's limits of the vcac-ellipse robot trials, with a workspace box around the set
+    box = lambda c, r: presets.cartesian_robot(dt, np.asarray(c) - r, np.asarray(c) + r, mc)  # noqa: E731
     if name == "ellipse":
         path = ellipse_path()
         return Task(
