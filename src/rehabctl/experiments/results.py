@@ -28,23 +28,10 @@ from .claims import (
     ClaimOverSeeds,
     ClaimSpec,
     Source,
-    _num,
     over_seeds,
     settle,
 )
-from .report import (
-    _cell,
-    _count_text,
-    _figure_cell,
-    _heading_count,
-    _holds_md,
-    _holds_text,
-    _html_section,
-    _index_rows,
-    _seed_cells,
-    _seeds_per_claim,
-    markdown_section,
-)
+from .report import _html_section, _index_rows, markdown_section
 
 
 @dataclass
@@ -260,18 +247,7 @@ __all__ = [
     "ClaimSpec",
     "ExperimentResult",
     "Source",
-    "_cell",
-    "_count_text",
-    "_figure_cell",
-    "_heading_count",
-    "_holds_md",
-    "_holds_text",
-    "_html_section",
-    "_index_rows",
-    "_num",
     "_provenance",
-    "_seed_cells",
-    "_seeds_per_claim",
     "markdown_section",
     "over_seeds",
     "run_experiment",
