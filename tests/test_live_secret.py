@@ -91,3 +91,15 @@ def test_authorised_compares_query_and_cookie():
 def test_a_short_key_is_refused():
     with pytest.raises(RehabctlError, match="'key'"):
         guarded_server("127.0.0.1", free_port(), "short")
+
+
+def test_viser_prints_no_url_without_the_key(capfd):
+    """viser's own banner gives the bare URL, which the page refuses (403): it is kept off the
+    terminal, where the app prints the URL with the key."""
+    port = free_port()
+    server = guarded_server("127.0.0.1", port, new_key(), verbose=False)
+    try:
+        out = capfd.readouterr().out
+        assert f"127.0.0.1:{port}" not in out, out
+    finally:
+        server.stop()

@@ -18,8 +18,10 @@ is refused at start, so that an upgrade cannot silently drop the check.
 
 from __future__ import annotations
 
+import contextlib
 import hmac
 import http
+import io
 import secrets
 import threading
 from urllib.parse import parse_qs, urlsplit
@@ -132,8 +134,11 @@ def guarded_server(host: str, port: int, key: str, **options):
             return original(*args, **kwargs)
 
         ws_server.serve = serve
+        # viser prints its own banner with the URL *without* the key (a click on it is
+        # refused, 403): the banner is kept off the terminal, the app prints the keyed URL
         try:
-            server = viser.ViserServer(host=host, port=port, **options)
+            with contextlib.redirect_stdout(io.StringIO()):
+                server = viser.ViserServer(host=host, port=port, **options)
         finally:
             ws_server.serve = original
     if not used:
