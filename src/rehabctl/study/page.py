@@ -25,7 +25,6 @@ study's *Stop study*) set meanwhile, the modal closes and
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
 from typing import Any
@@ -63,8 +62,7 @@ class PageRespondent:
         done = threading.Event()
         lock = threading.Lock()
         # one piece: nothing is sent before the whole modal and its callbacks exist
-        atomic = getattr(self.page, "atomic", None)
-        with atomic() if atomic is not None else contextlib.nullcontext():
+        with self.page.atomic():
             modal = gui.add_modal(
                 f"Questionnaire {context.position + 1}/{context.total}: {context.condition.label}"
             )
