@@ -282,10 +282,6 @@ class LoopProcess:
         gc.freeze()  # what exists now is long-lived: later collections skip it (short pauses)
 
     # set-point and heartbeat
-    def _write_setpoint(self) -> None:
-        with self._lock:
-            self.setpoint.write(self._sp)
-
     def set_hand_target(self, x: NDArray) -> int:
         """New hand set-point (world frame, m); returns its id (echoed in the snapshot)."""
         x = np.asarray(x, dtype=np.float64)

@@ -182,14 +182,6 @@ def describe_url(url: str | None) -> str:
     return u.render_as_string(hide_password=True)
 
 
-def database_exists(url: str | None) -> bool:
-    """Whether a SQLite URL's file exists (for PostgreSQL only the server can tell: True)."""
-    u = normalise_url(url)
-    if u.get_backend_name() != "sqlite":
-        return True
-    return Path(u.database).expanduser().exists()
-
-
 def _sqlite_file_ready(db_file: Path, mode: str, default: bool) -> None:
     """Refuse (nothing created) what ``mode`` does not allow for a SQLite file; create the
     default location's folder when creating there."""
