@@ -33,6 +33,9 @@ class ModelPoses:
         self._d = mujoco.MjData(self.model)
         self._q = np.asarray(robot.qpos_ids)
         self.bodies = display_bodies(self.model)
+        # the rows gathered into these (mode="clip": np.take's "raise" copies through a buffer)
+        self._pos = np.zeros((len(self.bodies), 3))
+        self._quat = np.zeros((len(self.bodies), 4))
 
     def update(self, q: NDArray, out: NDArray) -> NDArray:
         """Rows (x, y, z, qw, qx, qy, qz) of the displayed bodies at ``q`` into ``out``.
@@ -47,6 +50,8 @@ class ModelPoses:
         d = self._d
         d.qpos[self._q] = q
         mujoco.mj_kinematics(self.model, d)
-        out[:, :3] = d.xpos[self.bodies]
-        out[:, 3:] = d.xquat[self.bodies]
+        np.take(d.xpos, self.bodies, axis=0, out=self._pos, mode="clip")
+        np.take(d.xquat, self.bodies, axis=0, out=self._quat, mode="clip")
+        out[:, :3] = self._pos
+        out[:, 3:] = self._quat
         return out
