@@ -30,7 +30,7 @@ import numpy as np
 
 from ...engine import Executor
 from .. import vcac_bimanual
-from ..results import ClaimSpec, Source, settle
+from ..results import settle
 from ..vcac_bimanual import (
     NAME,
     BimanualConfig,
@@ -41,22 +41,13 @@ from ..vcac_bimanual import (
     run_virtual,
     seed_study,
 )
-from ..vcac_ellipse_robot import safety_claim
+from ..vcac_ellipse_robot.claim_checks import safety_claim, safety_spec
 from . import config, trials
 from .config import BOUND_MARGIN, safety_config
 from .trials import exo_trial, inverse_comparison
 
 #: the exoskeleton-in-the-loop experiment's claims: the virtual ones and the safety check
-CLAIMS_EXO = (
-    *vcac_bimanual.CLAIMS,
-    ClaimSpec(
-        "no_safety_intervention",
-        Source.own("the safety layer in the loop (docs: Safety layer)"),
-        "the nominal trial needs no safety intervention",
-        "events",
-        "= 0",
-    ),
-)
+CLAIMS_EXO = (*vcac_bimanual.CLAIMS, safety_spec("the nominal trial needs"))
 
 
 default_config = vcac_bimanual.default_config

@@ -10,6 +10,20 @@ from .config import safety_config
 from .measures import interventions, robot_metrics
 from .trials import robot_trials
 
+#: where the safety check comes from (the robot and exoskeleton variants share it)
+SAFETY_SOURCE = Source.own("the safety layer in the loop (docs: Safety layer)")
+
+
+def safety_spec(subject: str) -> ClaimSpec:
+    """The declaration of the safety check, ``subject`` as in :func:`safety_claim`."""
+    return ClaimSpec(
+        "no_safety_intervention",
+        SAFETY_SOURCE,
+        f"{subject} no safety intervention",
+        "events",
+        "= 0",
+    )
+
 
 def safety_claim(subject: str, summaries: dict[str, dict], suffix: str) -> Claim:
     """The claim that nominal trials need no safety intervention.
@@ -33,7 +47,7 @@ def safety_claim(subject: str, summaries: dict[str, dict], suffix: str) -> Claim
         "envelope; every event of an intervention kind would be counted)",
         not any(fired.values()),
         "; ".join(events(label) for label in summaries) + suffix,
-        Source.own("the safety layer in the loop (docs: Safety layer)"),
+        SAFETY_SOURCE,
         n,
         "events",
         "= 0",
@@ -52,13 +66,7 @@ CLAIMS_ROBOT = (
         f"≤ {ROBOT_ON_CONSTRAINT_M:g} m",
     ),
     *CLAIMS[1:],
-    ClaimSpec(
-        "no_safety_intervention",
-        Source.own("the safety layer in the loop (docs: Safety layer)"),
-        "nominal trials need no safety intervention",
-        "events",
-        "= 0",
-    ),
+    safety_spec("nominal trials need"),
 )
 
 
