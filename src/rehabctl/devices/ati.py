@@ -23,6 +23,7 @@ from __future__ import annotations
 import socket
 import struct
 import threading
+import time
 
 import numpy as np
 from numpy.typing import NDArray
@@ -104,8 +105,6 @@ class NetFTSensor(WrenchSource):
     def start(self) -> None:
         if self._running:
             return
-        import time
-
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.settimeout(0.05)
         s.connect(self.address)
@@ -119,8 +118,6 @@ class NetFTSensor(WrenchSource):
         self._thread.start()
 
     def _receive(self) -> None:
-        import time
-
         s = self._sock
         while self._running:
             try:
@@ -175,8 +172,6 @@ class NetFTSensor(WrenchSource):
 
     @property
     def fault(self) -> str | None:
-        import time
-
         if self._status:
             return f"the F/T sensor reports status 0x{self._status:08x}"
         if self._running and time.monotonic() - self._last_rx > self.stale_after:
