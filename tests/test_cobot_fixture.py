@@ -27,6 +27,9 @@ import pytest
 from rehabctl import paths
 from rehabctl.control.fixture import GuidingFixture
 from rehabctl.control.impedance import CartesianImpedance, FixtureImpedanceController
+from rehabctl.devices import Fault
+from rehabctl.devices.mujoco_device import MujocoDevice
+from rehabctl.errors import NumericalError, ParameterError
 from rehabctl.experiments import REGISTRY, write
 from rehabctl.experiments import cobot_fixture as cf
 from rehabctl.robots import panda
@@ -58,7 +61,7 @@ def make_loop(
         robot.model.dof_damping[:] = 0.0
     imp = CartesianImpedance.from_robot(robot, R_D)
     fx = GuidingFixture(path, mass, damping, chi, delta, 1000.0, f_assist)
-    loop = PandaFixtureLoop(robot, FixtureImpedanceController(fx, imp), PATIENT)
+    loop = PandaFixtureLoop(MujocoDevice(robot), FixtureImpedanceController(fx, imp), PATIENT)
     q0 = inverse_kinematics(robot, path.position(0.0), R_D)
     return loop, q0, imp
 
@@ -119,6 +122,65 @@ def test_short_trial_is_passive_and_stays_in_the_channel(setup, path):
     assert np.max(log.orientation_error) < 0.1  # rad
     # the storage function's parts add up (eq. 17)
     np.testing.assert_allclose(log.storage[:, 0], np.sum(log.storage[:, 1:5], axis=1), atol=1e-12)
+
+
+class SeamOnly:
+    """A device that lets through only the seam's calls (anything else: AttributeError) and
+    records them; ``fault_at`` makes it report a latched fault from that write on."""
+
+    def __init__(self, device, fault_at=None):
+        self._dev, self.n, self.dt = device, device.n, device.dt
+        self.calls, self._fault_at, self._writes = [], fault_at, 0
+
+    def reset(self, q0=None):
+        self.calls.append("reset")
+        self._dev.reset(q0)
+
+    def read(self):
+        self.calls.append("read")
+        return self._dev.read()
+
+    def write(self, tau):
+        self.calls.append("write")
+        self._writes += 1
+        self._dev.write(tau)
+
+    def apply_hand_force(self, force):
+        self.calls.append("hand")
+        self._dev.apply_hand_force(force)
+
+    @property
+    def grip(self):
+        self.calls.append("grip")
+        return self._dev.grip
+
+    @property
+    def faults(self):
+        late = self._fault_at is not None and self._writes > self._fault_at
+        return Fault.DIVERGED if late else self._dev.faults
+
+
+def test_the_loop_sees_the_robot_only_through_the_device(setup, path):
+    loop, q0, _ = setup
+    robot = loop.robot
+    plan = PATIENT.plan(path, 0.0, 0.2, 1e-3, seed=7)
+    direct = loop.run(q0, plan, s0=0.0)
+    seam = SeamOnly(MujocoDevice(robot))
+    spied = PandaFixtureLoop(seam, loop.controller, PATIENT, robot=robot).run(q0, plan, s0=0.0)
+    for name in ("tau", "q", "x", "x_next", "x_dot", "f_meas", "f_true", "s", "storage"):
+        np.testing.assert_array_equal(getattr(spied, name), getattr(direct, name))
+    tick = ["grip", "hand", "write", "read"]
+    assert seam.calls == ["reset", "read", *tick * plan.steps, "grip"]
+    with pytest.raises(ParameterError, match="MujocoDevice"):
+        PandaFixtureLoop(robot, loop.controller, PATIENT)
+
+
+def test_a_device_fault_stops_the_trial(setup, path):
+    loop, q0, _ = setup
+    seam = SeamOnly(MujocoDevice(loop.robot), fault_at=3)
+    faulty = PandaFixtureLoop(seam, loop.controller, PATIENT, robot=loop.robot)
+    with pytest.raises(NumericalError, match="tick 3"):
+        faulty.run(q0, PATIENT.plan(path, 0.0, 0.2, 1e-3, seed=7), s0=0.0)
 
 
 def test_balance_residual_is_first_order_in_dt(path):

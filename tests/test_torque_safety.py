@@ -144,6 +144,7 @@ def test_reproduction_loop_is_unchanged_where_the_filter_does_not_bind():
     limit binds (χ = 500 N/m, δ = 0.03 m: torque rates ≤ 260 N·m/s, forces ≤ 15 N)."""
     from rehabctl.control.fixture import GuidingFixture
     from rehabctl.control.impedance import CartesianImpedance, FixtureImpedanceController
+    from rehabctl.devices.mujoco_device import MujocoDevice
     from rehabctl.experiments import cobot_fixture as cf
     from rehabctl.robots import panda
     from rehabctl.sim.panda import PandaFixtureLoop, inverse_kinematics
@@ -156,10 +157,11 @@ def test_reproduction_loop_is_unchanged_where_the_filter_does_not_bind():
     patient = PatientModel()
     plan = patient.plan(path, 0.0, 2.0, 1e-3, seed=5)
     q0 = inverse_kinematics(robot, path.position(0.0), R_d)
-    plain = PandaFixtureLoop(robot, ctl, patient).run(q0, plan, s0=0.0)
+    plain = PandaFixtureLoop(MujocoDevice(robot), ctl, patient).run(q0, plan, s0=0.0)
     lo, hi = np.array(robot.joint_ranges).T
     safe = TorqueSafetyFilter(presets.panda_torque(lo, hi))
-    guarded = PandaFixtureLoop(robot, ctl, patient, safety=safe).run(q0, plan, s0=0.0)
+    guarded = PandaFixtureLoop(MujocoDevice(robot), ctl, patient, safety=safe)
+    guarded = guarded.run(q0, plan, s0=0.0)
     for name in ("tau", "q", "x", "s", "f_meas", "normal_deviation", "storage"):
         np.testing.assert_array_equal(getattr(plain, name), getattr(guarded, name))
     assert guarded.parameters["safety"]["events"] == 0

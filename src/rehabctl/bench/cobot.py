@@ -46,11 +46,11 @@ def step_timing(number: int = 5000, repeat: int = 7) -> dict:
     from ..sim.panda import ControllerModel
 
     cfg, runner = _runner()
-    sim, ctl = runner.loop.sim, runner.controller
+    ctl = runner.controller
     imp, fx = ctl.impedance, ctl.fixture
     dyn = ControllerModel(runner.robot)
-    sim.begin_tick()  # the state at the end of the 1 s trial (moving, interacting)
-    q, dq, w = sim.q.copy(), sim.dq.copy(), sim.wrench.copy()
+    r = runner.loop.device.read()  # the state at the end of the 1 s trial (moving, interacting)
+    q, dq, w = r.q.copy(), r.dq.copy(), r.wrench.copy()
     M, b = (a.copy() for a in dyn.update(q, dq))
     dt = cfg.dt
     out = ctl.fixture_output

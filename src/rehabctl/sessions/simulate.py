@@ -156,6 +156,7 @@ class FixtureRuntime(ExerciseRuntime):
         )
         if robot:
             from ..control.impedance import CartesianImpedance, FixtureImpedanceController
+            from ..devices.mujoco_device import MujocoDevice
             from ..robots import panda
             from ..sim.panda import PandaFixtureLoop, inverse_kinematics
             from ..sim.patient import PatientModel
@@ -164,7 +165,9 @@ class FixtureRuntime(ExerciseRuntime):
             R_d = np.array(ORIENTATION)
             imp = CartesianImpedance.from_robot(self.robot_model, R_d)
             self.controller = FixtureImpedanceController(self.fixture, imp)
-            self.loop = PandaFixtureLoop(self.robot_model, self.controller, PatientModel())
+            self.loop = PandaFixtureLoop(
+                MujocoDevice(self.robot_model), self.controller, PatientModel()
+            )
             self.q0 = inverse_kinematics(self.robot_model, self.path.position(0.0), R_d)
         else:
             from ..sim.fixture_virtual import FixtureVirtualLoop

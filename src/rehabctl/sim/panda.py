@@ -13,10 +13,12 @@ Three separate parts, as on a real set-up:
 * :class:`ControllerModel` — the controller's own model: M(q) and b(q, q̇) = C q̇ + g computed
   from q, q̇ alone on a private ``MjData`` (mj_kinematics, mj_comPos, mj_crb, mj_comVel,
   mj_rne, mj_fullM), never from the simulator's state.
-* :class:`PandaFixtureLoop` — one trial: simulator + :class:`~rehabctl.control.impedance.
-  FixtureImpedanceController` + a simulated patient (:mod:`rehabctl.sim.patient`), logging
-  every tick, including the storage function of eq. (17) and what the passivity balance needs
-  (:class:`TrialLog`, :func:`passivity_balance`).
+* :class:`PandaFixtureLoop` — one trial: a simulated device + :class:`~rehabctl.control.
+  impedance.FixtureImpedanceController` + a simulated patient (:mod:`rehabctl.sim.patient`),
+  logging every tick, including the storage function of eq. (17) and what the passivity
+  balance needs (:class:`TrialLog`, :func:`passivity_balance`). The loop sees the robot only
+  through the device seam (:class:`rehabctl.devices.SimulatedDevice`; for the reproduction a
+  :class:`rehabctl.devices.mujoco_device.MujocoDevice` over :class:`PandaSim`).
 """
 
 from __future__ import annotations
@@ -313,35 +315,58 @@ def passivity_balance(
 
 
 class PandaFixtureLoop:
-    """Simulator + controller + patient for one trial at a time (module doc).
+    """Device + controller + patient for one trial at a time (module doc).
+
+    The loop sees the robot through the device seam only: :meth:`run` calls ``reset(q0)``,
+    then per tick ``read()`` (q, q̇ and the F/T wrench, one sample old), ``grip`` (the ground
+    truth the patient's hand couples to), ``apply_hand_force(F_h)`` and ``write(τ)``, and
+    stops with :class:`~rehabctl.errors.NumericalError` when the device latches a fault.
+    :mod:`rehabctl.sim` ranks below :mod:`rehabctl.devices` in the layer table, so the loop
+    takes the device rather than building one: pass ``MujocoDevice(panda())``.
 
     Args:
-        robot: :func:`rehabctl.robots.panda` (its model is used by the simulator and, through a
-            separate ``MjData``, by the controller's model).
+        device: the simulated robot, a :class:`rehabctl.devices.SimulatedDevice` (the hand
+            port carries the simulated patient), e.g.
+            :class:`rehabctl.devices.mujoco_device.MujocoDevice` of
+            :func:`rehabctl.robots.panda` (whose URDF torque clipping never acts here: the
+            controller saturates at the same limits).
         controller: the fixture + impedance controller.
         patient: the simulated patient.
         safety: the torque safety layer between the device and the controller
             (:class:`~rehabctl.safety.TorqueSafetyFilter`): the controller sees the guarded
-            wrench and readings, the robot gets the limited torque; ``None`` for none.
+            wrench and readings, the device gets the limited torque; ``None`` for none.
+        robot: the model the controller's own dynamics (:class:`ControllerModel`, a separate
+            ``MjData``) are computed from (default: ``device.robot``).
     """
 
     def __init__(
         self,
-        robot: Robot,
+        device,
         controller: FixtureImpedanceController,
         patient: PatientModel,
         safety: TorqueSafetyFilter | None = None,
+        *,
+        robot: Robot | None = None,
     ) -> None:
+        if isinstance(device, Robot):
+            raise ParameterError(
+                "'device' must be a simulated device, e.g. "
+                f"rehabctl.devices.mujoco_device.MujocoDevice({device.name}()), got a Robot"
+            )
+        if not all(hasattr(type(device), a) for a in ("read", "write", "apply_hand_force", "grip")):
+            raise ParameterError(f"'device' must be a SimulatedDevice, got {device!r}")
         if safety is not None and not isinstance(safety, TorqueSafetyFilter):
             raise ParameterError(f"'safety' must be a TorqueSafetyFilter, got {safety!r}")
-        self.robot = robot
-        self.sim = PandaSim(robot)
-        self.dynamics = ControllerModel(robot)
+        self.device = device
+        self.robot = device.robot if robot is None else robot
+        if self.robot.n != device.n:
+            raise ParameterError(f"the robot has {self.robot.n} joints, the device {device.n}")
+        self.dynamics = ControllerModel(self.robot)
         self.controller = controller
         self.patient = patient
         self.safety = safety
         self._patient_kernel = patient.kernel()
-        self.dt = self.sim.dt
+        self.dt = float(device.dt)
 
     def set_patient(self, patient: PatientModel) -> None:
         """Use another patient's K_h, B_h and F_max from the next :meth:`run` (written into the
@@ -364,15 +389,16 @@ class PandaFixtureLoop:
         """
         if abs(plan.dt - self.dt) > 1e-15:
             raise ParameterError(f"the plan's dt ({plan.dt}) must be the model's ({self.dt})")
-        sim, dyn, ctl = self.sim, self.dynamics, self.controller
+        dev, dyn, ctl = self.device, self.dynamics, self.controller
         fx, imp = ctl.fixture, ctl.impedance
-        sim.reset(q0)
-        ctl.reset(sim.data.qpos[sim._q].copy(), s0)
+        n, N, dt = self.robot.n, plan.steps, self.dt
+        dev.reset(q0)
+        r = dev.read()  # the first tick's sample: the arm at rest at q0
+        ctl.reset(r.q.copy(), s0)
         safe = self.safety
         if safe is not None:  # the torque being sent: the one that holds the arm at rest
-            safe.reset(sim.data.qpos[sim._q].copy(), sim.data.ctrl[sim._a].copy())
-        nan, idle = np.full(self.robot.n, np.nan), np.zeros(self.robot.n)
-        n, N, dt = self.robot.n, plan.steps, self.dt
+            safe.reset(r.q.copy(), dyn.update(r.q, np.zeros(n))[1].copy())
+        nan, idle = np.full(n, np.nan), np.zeros(n)
         z3 = lambda: np.zeros((N, 3))  # noqa: E731
         L = {k: z3() for k in ("x", "x_next", "x_dot", "x_d", "tangent", "f_true", "f_meas")}
         L.update({k: z3() for k in ("f_el", "xe_dot")})
@@ -389,11 +415,10 @@ class PandaFixtureLoop:
         sensed = ctl.sensed
         info = imp.control_info
         for k in range(N):
-            sim.begin_tick()
             if safe is None:
-                q, dq, wrench, running = sim.q, sim.dq, sim.wrench, True
+                q, dq, wrench, running = r.q, r.dq, r.wrench, True
             else:
-                wrench, q, dq = safe.guard(sim.wrench, k, sim.q, sim.dq)
+                wrench, q, dq = safe.guard(r.wrench, r.sample_id, r.q, r.dq)
                 running = safe.running
             M, b = dyn.update(q, dq)
             if running:
@@ -406,7 +431,8 @@ class PandaFixtureLoop:
             if safe is not None:
                 cmd_log[k] = tau if running else np.nan  # stopped: no command
                 tau = safe.limit(tau if running else idle, b)
-            status = k_pat.call(drive[k], sim.x, sim.x_dot)
+            x, x_dot = dev.grip
+            status = k_pat.call(drive[k], x, x_dot)
             if status:
                 k_pat.raise_for_status(status)
             f = k_pat.outputs["force"]
@@ -415,8 +441,8 @@ class PandaFixtureLoop:
             if status:
                 k_store.raise_for_status(status)
             storage[k] = k_store.outputs["values"]
-            L["x"][k] = sim.x
-            L["x_dot"][k] = sim.x_dot
+            L["x"][k] = x
+            L["x_dot"][k] = x_dot
             L["x_d"][k] = out.x_d
             L["tangent"][k] = out.tangent
             L["f_true"][k] = f
@@ -432,10 +458,13 @@ class PandaFixtureLoop:
             flags[k] = (info[0], out.barrier_saturated, out.breached, out.force_clipped)
             tau_log[k] = tau
             q_log[k] = q
-            sim.end_tick(tau, f)
+            dev.apply_hand_force(f)
+            dev.write(tau)
+            if dev.faults:
+                raise NumericalError(f"the device faulted at tick {k}: {dev.faults!r}")
+            r = dev.read()  # the next tick's sample (after the last tick: x_next)
         L["x_next"][:-1] = L["x"][1:]
-        mujoco.mj_kinematics(sim.model, sim.data)
-        L["x_next"][-1] = sim.data.site_xpos[sim._site]
+        L["x_next"][-1] = dev.grip[0]
         return self._trial_log(plan, q0, L, S, flags, storage, tau_log, q_log, cmd_log)
 
     def _trial_log(self, plan, q0, L, S, flags, storage, tau_log, q_log, cmd_log) -> TrialLog:

@@ -11,6 +11,7 @@ import numpy as np
 
 from ...control.fixture import GuidingFixture
 from ...control.impedance import CartesianImpedance, FixtureImpedanceController
+from ...devices.mujoco_device import MujocoDevice
 from ...engine import Executor, LocalExecutor, Task, per_worker
 from ...paths.demo import build_path
 from ...robots import panda
@@ -41,7 +42,9 @@ class TrialRunner:
         self.controller = FixtureImpedanceController(fx, imp)
         lo, hi = np.asarray(self.robot.joint_ranges).T
         safe = TorqueSafetyFilter(presets.panda_torque(lo, hi)) if cfg.safety else None
-        self.loop = PandaFixtureLoop(self.robot, self.controller, cfg.patient, safety=safe)
+        self.loop = PandaFixtureLoop(
+            MujocoDevice(self.robot), self.controller, cfg.patient, safety=safe
+        )
         self.q0 = inverse_kinematics(self.robot, self.path.position(cfg.s0), R_d)
         self.duration = trial_duration(cfg, self.path.length)
         self.K_D = imp.damping_matrix
@@ -154,7 +157,9 @@ def dt_convergence(runner: TrialRunner, spec: TrialSpec) -> dict:
             spec.f_assist,
             cfg.max_force,
         )
-        loop = PandaFixtureLoop(robot, FixtureImpedanceController(fx, imp), cfg.patient)
+        loop = PandaFixtureLoop(
+            MujocoDevice(robot), FixtureImpedanceController(fx, imp), cfg.patient
+        )
         log = loop.run(runner.q0, plan if h == cfg.dt else plan.resampled(h), s0=cfg.s0)
         r = passivity_balance(log, spec.damping, imp.damping_matrix, spec.f_assist, 0.0).residual
         runs[name] = {
