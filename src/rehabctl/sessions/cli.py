@@ -717,11 +717,11 @@ def cohort_simulate(
     series_dir: SeriesOpt = None,
 ) -> None:
     """Simulate a cohort of virtual patients through sessions into the database."""
-    from ..engine import executor_from_options
+    from ..cli_engine import executor_or_exit
     from .cohort import CONDITIONS, simulate_cohort
 
     conds = list(CONDITIONS) if assistance == "both" else [assistance]
-    executor = executor_from_options(engine, address, workers)
+    executor = executor_or_exit(engine, address, workers)  # started before the progress bar
     with executor, _open(db, series_dir, write=True) as store:
         ex = store.exercise(exercise)
         if robot and ex.kind != "fixture":
