@@ -32,6 +32,27 @@ HOLD_DAMPING = (50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0)
 BENCH_STIFFNESS = 500.0
 
 
+def hold_torque(q_ref, q, dq, K, D, out, tmp):
+    """The joint-space PD of a hold, τ = K (q_ref − q) − D q̇, into ``out`` (nothing allocated).
+
+    Args:
+        q_ref: the joint positions held [rad].
+        q: the measured joint positions [rad].
+        dq: the measured joint velocities [rad/s].
+        K: the stiffness per joint [N·m/rad].
+        D: the damping per joint [N·m·s/rad].
+        out: the torque buffer.
+        tmp: scratch of the same shape.
+
+    Returns:
+        ``out``.
+    """
+    np.subtract(q_ref, q, out=out)
+    out *= K
+    out -= np.multiply(D, dq, out=tmp)
+    return out
+
+
 def _gravity_fn(dev: Device):
     """τ_g(q, q̇) the device needs on top of the controller's torque (0 on a Franka)."""
     if hasattr(dev, "robot") and hasattr(dev, "sim"):  # a MujocoDevice
@@ -91,17 +112,15 @@ def hold(dev: Device, seconds: float = 2.0) -> dict:
     r = dev.read()
     q0, t0, w0 = r.q.copy(), r.t, time.perf_counter()
     drift, periods, t_last = 0.0, [], r.t
-    tau = np.zeros(dev.n)
+    tau, tmp = np.zeros(dev.n), np.zeros(dev.n)
     while r.t - t0 < seconds and dev.state == DeviceState.RUNNING:
-        np.subtract(q0, r.q, out=tau)
-        tau *= K
-        tau -= D * r.dq
+        hold_torque(q0, r.q, r.dq, K, D, tau, tmp)
         tau += g(r.q, r.dq)
         dev.write(tau)
         r = dev.read()
         periods.append(r.t - t_last)
         t_last = r.t
-        drift = max(drift, float(np.max(np.abs(r.q - q0))))
+        drift = max(drift, float(np.abs(np.subtract(r.q, q0, out=tmp), out=tmp).max()))
     out = _device_report(dev, periods, time.perf_counter() - w0, r.t - t0)
     out["max_drift_rad"] = drift
     out["seconds"] = r.t - t0
@@ -217,4 +236,4 @@ def run(url: str, seconds: float = 60.0, *, beside: str | None = "sim:panda") ->
     return results
 
 
-__all__ = ["Fault", "bench", "controller_for", "hold", "run"]
+__all__ = ["Fault", "bench", "controller_for", "hold", "hold_torque", "run"]

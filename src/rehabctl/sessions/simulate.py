@@ -576,24 +576,23 @@ class DeviceRuntime(ExerciseRuntime):
 
     def _approach(self) -> NDArray:
         """A Franka: start torque control and move to q0 (class doc); the last torque sent."""
-        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS
+        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
 
         dev = self.device
         dev.reset()
         K, D = np.asarray(HOLD_STIFFNESS), np.asarray(HOLD_DAMPING)
         r = dev.read()
         qa = r.q.copy()
-        dq_max = float(np.max(np.abs(self.q0 - qa)))
+        span = self.q0 - qa
+        dq_max = float(np.max(np.abs(span)))
         T = max(1.0, 1.875 * dq_max / APPROACH_SPEED)  # min-jerk peak speed 1.875 Δq / T
         t0 = r.t
-        tau = np.zeros(7)
+        tau, q_ref, tmp = np.zeros(7), np.zeros(7), np.zeros(7)
         while dev.faults == 0:
             u = min(1.0, (r.t - t0) / T)
             sj = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-            q_ref = qa + (self.q0 - qa) * sj
-            np.subtract(q_ref, r.q, out=tau)
-            tau *= K
-            tau -= D * r.dq
+            np.add(qa, np.multiply(span, sj, out=q_ref), out=q_ref)
+            hold_torque(q_ref, r.q, r.dq, K, D, tau, tmp)
             dev.write(tau)
             if dev.faults or r.t - t0 >= T + APPROACH_REST_S:
                 break
@@ -606,17 +605,15 @@ class DeviceRuntime(ExerciseRuntime):
         0.5 s (the patient gone, the controller's torques fade under the rate limiter and the arm
         comes to rest), then end the motion, whose final command (zero) is then continuous; the
         robot holds the arm while the repetition is stored."""
-        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS
+        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
 
         dev = self.device
         K, D = np.asarray(HOLD_STIFFNESS), np.asarray(HOLD_DAMPING)
         r = dev.read()
         q_h, t0 = r.q.copy(), r.t
-        tau = np.zeros(7)
+        tau, tmp = np.zeros(7), np.zeros(7)
         while not dev.faults and r.t - t0 < APPROACH_REST_S:
-            np.subtract(q_h, r.q, out=tau)
-            tau *= K
-            tau -= D * r.dq
+            hold_torque(q_h, r.q, r.dq, K, D, tau, tmp)
             dev.write(tau)
             r = dev.read()
         self._raise_fault(-2)
