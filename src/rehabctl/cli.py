@@ -139,11 +139,6 @@ def bench(
         out.print(part)
 
 
-def _bar(unit: str = ""):
-    """The progress bar of long commands (:func:`rehabctl.cli_checks.progress_bar`)."""
-    return check.progress_bar(console, unit)
-
-
 @app.command()
 def export(
     controller: Annotated[
@@ -240,7 +235,7 @@ def reproduce(
             raise typer.BadParameter(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
     executor = executor_or_exit(engine, address, workers)
     results = []
-    with _bar() as bar:
+    with check.progress_bar(console) as bar:
         for name in names:
             mod = REGISTRY[name]
             cfg = mod.default_config(seed=seed, robot=robot)

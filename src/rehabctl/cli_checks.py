@@ -63,21 +63,6 @@ def _one_line(message: str) -> str:
 
 _NoArgsIsHelp = getattr(_cx, "NoArgsIsHelpError", ())  # click ≥ 8.2
 
-
-def fail(message: str, code: int = 2) -> None:
-    """Print ``error: message`` (one line) on stderr and exit with ``code``.
-
-    Args:
-        message: The error (made one line).
-        code: The exit code.
-
-    Raises:
-        SystemExit: Always, with ``code``.
-    """
-    typer.echo(f"error: {_one_line(message)}", err=True)
-    sys.exit(code)
-
-
 _ON_EXIT: list[Callable[[], Any]] = []
 
 
