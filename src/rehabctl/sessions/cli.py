@@ -27,6 +27,7 @@ from rich.table import Table
 
 from .. import cli_checks as check
 from ..errors import NotFoundError, ParameterError, RehabctlError
+from .text import counted
 
 console = Console()
 err_console = Console(stderr=True)
@@ -76,11 +77,6 @@ def register(app: typer.Typer) -> None:
     app.add_typer(session_app, name="session")
     app.add_typer(cohort_app, name="cohort")
     app.add_typer(db_app, name="db")
-
-
-def counted(n: int, word: str) -> str:
-    """``"1 session"``, ``"3 sessions"``: a count with its noun in the right number."""
-    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def _fail(msg: str) -> None:

@@ -39,6 +39,7 @@ from scipy import stats
 from .._json import jsonable
 from ..errors import ParameterError
 from .store import RepetitionRecord, SessionRecord, SessionStore
+from .text import counted, fmt
 
 #: (measure key, label, scale to the plotted unit)
 PROGRESS = (
@@ -198,10 +199,6 @@ def _savefig(fig, path: Path) -> None:
     plt.close(fig)
 
 
-def _fmt(v: float, digits: int = 3) -> str:
-    return "—" if v is None or not math.isfinite(v) else f"{v:.{digits}g}"
-
-
 # ----------------------------------------------------------------------------- session report
 def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
     """Write ``out/index.html`` (and its figures) for one session; returns the page path.
@@ -230,7 +227,7 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
         ax.set_xticks(x if len(x) <= 12 else x[:: max(1, len(x) // 10)])
     fig.suptitle(
         f"Patient {sess.patient}, exercise {sess.exercise}: progress over "
-        f"{_counted(len(history), 'session')} (mean ± SD over repetitions; dotted: this session)",
+        f"{counted(len(history), 'session')} (mean ± SD over repetitions; dotted: this session)",
         fontsize=11,
     )
     fig.tight_layout()
@@ -300,10 +297,10 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
     rows = "".join(
         f"<tr><td>{r.index + 1}</td>"
         + "".join(
-            f"<td>{_fmt(float(r.params.get('assistance', {}).get(k, math.nan)), 4)}</td>"
+            f"<td>{fmt(float(r.params.get('assistance', {}).get(k, math.nan)), 4)}</td>"
             for k in assist_keys
         )
-        + "".join(f"<td>{_fmt(_value(r, k) * s)}</td>" for k, _, s in cols)
+        + "".join(f"<td>{fmt(_value(r, k) * s)}</td>" for k, _, s in cols)
         + "</tr>"
         for r in reps
     )
@@ -376,10 +373,6 @@ def _session_means(data: dict, key: str, scale: float) -> dict[str, np.ndarray]:
                 arr[i, k] = _mean_sd([_value(r, key) * scale for r in reps])[0]
         out[cond] = (pats, arr)
     return out
-
-
-def _counted(n: int, word: str) -> str:
-    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def patients_words(data: dict, conds: Sequence[str]) -> str:
@@ -482,7 +475,7 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
 
     def cell(t):
         m_, lo, hi, _ = t
-        return f"{_fmt(m_)} [{_fmt(lo)}, {_fmt(hi)}]"
+        return f"{fmt(m_)} [{fmt(lo)}, {fmt(hi)}]"
 
     e = html.escape
     trs = ""

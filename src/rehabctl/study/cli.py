@@ -24,7 +24,8 @@ from rich.table import Table
 
 from .. import cli_checks as check
 from ..errors import ParameterError
-from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console, counted
+from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console
+from ..sessions.text import counted
 
 study_app = typer.Typer(
     help="User studies: protocols, participants, questionnaires, reports.", no_args_is_help=True

@@ -30,15 +30,10 @@ import numpy as np
 
 from .._json import jsonable
 from ..errors import NotFoundError
+from ..sessions.text import counted, fmt
 from .analysis import ALPHA, Analysis, StudyData, Variable, analyse, collect
 from .design import balance, williams
 from .store import StudyStore
-
-
-def _fmt(v: float, digits: int = 3) -> str:
-    if v is None or not math.isfinite(v):
-        return "—"
-    return f"{v:.{digits}g}"
 
 
 def _p_eq(v: float) -> str:
@@ -65,10 +60,6 @@ SYMBOLS = {
 }
 
 
-def _counted(n: int, word: str) -> str:
-    return f"{n} {word}" if n == 1 else f"{n} {word}s"
-
-
 def _superscript(n: int) -> str:
     return str(n).translate(str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻"))
 
@@ -82,7 +73,7 @@ def scale_words(scale) -> str:
 def questionnaire_words(q) -> str:
     """``"4 items — Physical Demand, Performance, Effort, Frustration — on a 1–6 scale"``."""
     labels = ", ".join(it.label for it in q.items)
-    return f"{_counted(len(q.items), 'item')} — {labels} — on a {scale_words(q.scale)}"
+    return f"{counted(len(q.items), 'item')} — {labels} — on a {scale_words(q.scale)}"
 
 
 def _ticks(data: StudyData) -> tuple[list[str], str]:
@@ -156,9 +147,9 @@ def questionnaire_figure(data: StudyData, path: Path) -> None:
         axes[k // ncols][k % ncols].set_visible(False)
     n_part = len(data.participants)
     who = (
-        f"{_counted(n_part, 'virtual participant')} (a test device, not data)"
+        f"{counted(n_part, 'virtual participant')} (a test device, not data)"
         if data.all_virtual()
-        else _counted(n_part, "participant")
+        else counted(n_part, "participant")
     )
     fig.suptitle(
         f"{data.protocol.title}\n{who}; box: quartiles, red: median, "
@@ -277,7 +268,7 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
     L += [
         f"Study `{pr.study}`: exercise `{pr.exercise}`, {pr.repetitions} repetitions per "
         f"condition, order `{pr.order.design}`, questionnaire `{q.name}` "
-        f"({questionnaire_words(q)}). {_counted(len(data.participants), 'participant')} "
+        f"({questionnaire_words(q)}). {counted(len(data.participants), 'participant')} "
         f"enrolled, {n_done} complete.",
         "",
         "## Conditions",
@@ -347,11 +338,10 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
         for c in conds:
             s = an.summaries[v.key][c]
             cells.append(
-                f"{_fmt(s['median'] * v.scale)} [{_fmt(s['q1'] * v.scale)}, "
-                f"{_fmt(s['q3'] * v.scale)}]"
+                f"{fmt(s['median'] * v.scale)} [{fmt(s['q1'] * v.scale)}, {fmt(s['q3'] * v.scale)}]"
             )
         f = an.omnibus[v.key]
-        return [*cells, _p(f["p"]), _fmt(f["kendall_w"], 2)]
+        return [*cells, _p(f["p"]), fmt(f["kendall_w"], 2)]
 
     L += [_md_table(header, [row(v) for v in variables if v.kind != "measure"]), ""]
     L += ["Conditions: " + "; ".join(f"{c} = {labels[c]}" for c in conds) + ".", ""]
@@ -374,8 +364,8 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
         f = an.omnibus[v.key]
         sig = [r for r in an.pairs[v.key] if r["significant"]]
         head = (
-            f"* **{v.label}** — Friedman χ²({f['df']}) = {_fmt(f['statistic'])}, "
-            f"{_p_eq(f['p'])}, W = {_fmt(f['kendall_w'], 2)}, n = {f['n']}"
+            f"* **{v.label}** — Friedman χ²({f['df']}) = {fmt(f['statistic'])}, "
+            f"{_p_eq(f['p'])}, W = {fmt(f['kendall_w'], 2)}, n = {f['n']}"
         )
         if f.get("note"):
             head += f" ({f['note']})"
@@ -385,7 +375,7 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
             head += f"; {len(sig)} of {len(an.pairs[v.key])} pairs differ after Holm's correction"
         else:
             head += "; pairs that differ: " + ", ".join(
-                f"{r['a']}–{r['b']} (Δ median {_fmt(r['median_difference'] * v.scale)}, "
+                f"{r['a']}–{r['b']} (Δ median {fmt(r['median_difference'] * v.scale)}, "
                 f"p_Holm {_p(r['p_holm'])})"
                 for r in sig
             )
