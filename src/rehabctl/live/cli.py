@@ -86,6 +86,13 @@ def _robots() -> tuple[str, ...]:
     return ROBOTS
 
 
+def wrench_sources() -> tuple[str, ...]:
+    """The values of ``--hand`` (:data:`rehabctl.live.loop.WRENCH_SOURCES`), loaded on use."""
+    from .loop import WRENCH_SOURCES
+
+    return WRENCH_SOURCES
+
+
 def is_loopback(host: str) -> bool:
     """Whether every address ``host`` resolves to is a loopback address (127.0.0.0/8, ::1).
 
@@ -139,7 +146,7 @@ def live(
             help="On a robot, where the handle's wrench comes from: simulated (the simulated "
             "hand, for franka-sim), estimate (the robot's estimated external wrench) or "
             "sensor (an ATI Net F/T sensor, --sensor). sim: devices have the simulated hand.",
-            callback=check.one_of(("simulated", "estimate", "sensor"), "hand"),
+            callback=check.one_of(wrench_sources, "hand"),
         ),
     ] = "simulated",
     sensor: Annotated[
@@ -191,10 +198,9 @@ def live(
         raise typer.BadParameter(f"'--robot' {robot} contradicts '--device' {device}")
     url = device or f"sim:{robot or 'panda'}"
     robot = url[4:] if url.startswith("sim:") else "franka"
-    if url.startswith("sim:") and hand != "simulated":
-        raise typer.BadParameter(f"'--hand' {hand}: a sim: device has the simulated hand only")
-    if hand == "sensor" and not sensor:
-        raise typer.BadParameter("'--sensor' is needed with '--hand sensor'")
+    from .loop import check_hand
+
+    check_hand(url, hand, sensor)
     if bench is not None:
         from .latency import run as run_bench
         from .latency import summary

@@ -68,9 +68,32 @@ from .shm import Ring, SeqLock, _Block
 WRENCH_SOURCES = ("simulated", "estimate", "sensor")
 
 
-def _check_hand(hand: str) -> None:
+def check_hand(url: str, hand: str, sensor: str | None = None) -> None:
+    """The wrench source of a live run on the device ``url``, checked before anything starts:
+    the one check of ``rehabctl live``, ``rehabctl study run --live``, :func:`open_live_device`
+    and :class:`LoopProcess` (its messages name the command line's options).
+
+    Args:
+        url: the device URL (``sim:…``, ``franka://HOST``, …).
+        hand: one of :data:`WRENCH_SOURCES`.
+        sensor: the F/T sensor's address, with ``hand="sensor"`` only.
+
+    Raises:
+        ParameterError: an unknown source; a ``sim:`` device with another than the simulated
+            hand; ``sensor`` without an address, or an address with another source (it would
+            be ignored).
+    """
     if hand not in WRENCH_SOURCES:
-        raise ParameterError(f"'hand' must be one of {', '.join(WRENCH_SOURCES)}, got {hand!r}")
+        raise ParameterError(f"'--hand' must be one of {', '.join(WRENCH_SOURCES)}, got {hand!r}")
+    if url.startswith("sim:") and hand != "simulated":
+        raise ParameterError(f"'--hand' {hand}: a sim: device has the simulated hand only")
+    if hand == "sensor" and not sensor:
+        raise ParameterError("'--sensor' is needed with '--hand sensor'")
+    if sensor and hand != "sensor":
+        raise ParameterError(
+            f"'--sensor' is read with '--hand sensor' only, not with '--hand {hand}': "
+            "add --hand sensor, or leave --sensor out"
+        )
 
 
 def device_url(device: str) -> str:
@@ -108,11 +131,9 @@ def open_live_device(url: str, hand: str = "simulated", sensor: str | None = Non
     from ..devices import open_device, parse_device_url
     from .environment import Hand, HandPort, HandWrench
 
-    _check_hand(hand)
     scheme, _ = parse_device_url(url)
+    check_hand(url, hand, sensor)
     if scheme == "sim":
-        if hand != "simulated":
-            raise ParameterError(f"'hand' {hand!r}: a sim: device has the simulated hand only")
         h = Hand()
         return HandPort(open_device(url), h), h
     if hand == "simulated":
@@ -126,8 +147,6 @@ def open_live_device(url: str, hand: str = "simulated", sensor: str | None = Non
         src = HandWrench(h, robot, mass)
         return open_device(url, wrench=src, **FrankaSim.device_options()), h
     if hand == "sensor":
-        if not sensor:
-            raise ParameterError("'sensor': the F/T sensor's address is needed with hand=sensor")
         from ..devices.ati import NetFTSensor
 
         return open_device(url, wrench=NetFTSensor(sensor)), None
@@ -231,7 +250,7 @@ class LoopProcess:
         from .poses import display_bodies
 
         self.url = device_url(device)
-        _check_hand(hand)  # here too: before the loop process is spawned
+        check_hand(self.url, hand, sensor)  # here too: before the loop process is spawned
         scheme, target = parse_device_url(self.url)
         self.robot_name = target if scheme == "sim" else scheme
         self.hand_source = hand
@@ -403,6 +422,7 @@ __all__ = [
     "WRENCH_SOURCES",
     "LiveMode",
     "LoopProcess",
+    "check_hand",
     "device_url",
     "open_live_device",
     "run_loop",

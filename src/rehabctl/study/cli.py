@@ -24,6 +24,7 @@ from rich.table import Table
 
 from .. import cli_checks as check
 from ..errors import ParameterError
+from ..live.cli import wrench_sources
 from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console
 from ..sessions.text import counted
 
@@ -196,7 +197,7 @@ def study_run(
             help="With --live on a robot: where the handle's wrench comes from: simulated "
             "(the simulated hand, for franka-sim), estimate (the robot's estimate) or sensor "
             "(an ATI Net F/T sensor, --sensor).",
-            callback=check.one_of(("simulated", "estimate", "sensor"), "hand"),
+            callback=check.one_of(wrench_sources, "hand"),
         ),
     ] = "simulated",
     sensor: Annotated[
@@ -228,7 +229,7 @@ def study_run(
     from .virtual import VirtualParticipant
 
     if live:
-        url = _check_live_options(virtual, robot, device, hand, sensor, host, port, out)
+        url = _check_live_options(virtual, robot, device, hand, sensor, host, port)
         return _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir)
     if device is not None:
         raise ParameterError(
@@ -321,11 +322,11 @@ def _check_live_options(
     sensor: str | None,
     host: str,
     port: int,
-    out: Path | None,
 ) -> str:
     """Checks of ``study run --live`` (nothing started); the device URL."""
     from ..devices import ROBOTS, parse_device_url
     from ..live.cli import check_port
+    from ..live.loop import check_hand
 
     if virtual:
         raise ParameterError(
@@ -341,14 +342,7 @@ def _check_live_options(
         if robot is not None and device != f"sim:{robot}":
             raise ParameterError(f"'--robot' {robot} contradicts '--device' {device}")
     url = device or f"sim:{robot or 'panda'}"
-    if url.startswith("sim:") and hand != "simulated":
-        raise ParameterError(f"'--hand' {hand}: a sim: device has the simulated hand only")
-    if hand == "sensor" and not sensor:
-        raise ParameterError("'--sensor' is needed with '--hand sensor'")
-    if not 0 <= port <= 65535:
-        raise ParameterError(f"'--port' must be in [0, 65535], got {port}")
-    if out is not None and out.exists() and not out.is_dir():
-        raise ParameterError(f"'--out' {str(out)!r} is a file, expected a folder")
+    check_hand(url, hand, sensor)  # --port and --out: checked while parsing, as for `live`
     check_port(host, port)  # a taken port is an error, not a silent move to the next one
     return url
 
