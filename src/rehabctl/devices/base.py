@@ -194,14 +194,27 @@ class SimulatedDevice(Device):
         """World poses of the displayed bodies, rows (x, y, z, qw, qx, qy, qz), into ``out``."""
 
 
-def clip_torque(tau: ArrayLike, limits: NDArray, out: NDArray) -> tuple[Fault, bool]:
+def clip_torque(
+    tau: ArrayLike,
+    limits: NDArray,
+    out: NDArray,
+    scratch: NDArray | None = None,
+    flags: NDArray | None = None,
+) -> tuple[Fault, bool]:
     """``out`` ← τ clipped to ±limits; (fault, clipped). A non-finite τ gives
-    ``NONFINITE_COMMAND`` and ``out`` = 0 (the caller brakes)."""
+    ``NONFINITE_COMMAND`` and ``out`` = 0 (the caller brakes).
+
+    ``scratch`` (float) and ``flags`` (bool), both the shape of ``out``, hold |τ| and the
+    checks, so that a device's cycle allocates nothing (made here when not given)."""
     np.copyto(out, tau)
-    if not np.all(np.isfinite(out)):
+    if scratch is None:
+        scratch = np.empty_like(out)
+    if flags is None:
+        flags = np.empty(out.shape, dtype=bool)
+    if not np.isfinite(out, out=flags).all():
         out[:] = 0.0
         return Fault.NONFINITE_COMMAND, False
-    clipped = bool(np.any(np.abs(out) > limits))
+    clipped = bool(np.greater(np.abs(out, out=scratch), limits, out=flags).any())
     if clipped:
         np.clip(out, -limits, limits, out=out)
     return Fault.NONE, clipped

@@ -51,7 +51,10 @@ class MujocoDevice(SimulatedDevice):
         self.home = np.array(robot.home if home is None else vector("home", home, robot.n))
         self._limits = np.asarray(robot.torque_limits, dtype=np.float64)
         self._tau = np.zeros(self.n)
+        self._scratch = np.zeros(self.n)  # clip_torque's |τ| and checks: no allocation per write
+        self._flags = np.zeros(self.n, dtype=bool)
         self._hand = np.zeros(3)
+        self._hand_ok = np.zeros(3, dtype=bool)
         self._state = DeviceState.IDLE
         self._faults = Fault.NONE
         self._sample = 0
@@ -93,7 +96,7 @@ class MujocoDevice(SimulatedDevice):
         return r
 
     def write(self, tau: ArrayLike) -> None:
-        fault, clipped = clip_torque(tau, self._limits, self._tau)
+        fault, clipped = clip_torque(tau, self._limits, self._tau, self._scratch, self._flags)
         self.clipped_cycles += clipped
         if fault:
             self._latch(fault)
@@ -128,7 +131,7 @@ class MujocoDevice(SimulatedDevice):
     # ------------------------------------------------------------------ hand port
     def apply_hand_force(self, force: ArrayLike) -> None:
         np.copyto(self._hand, force)
-        if not np.all(np.isfinite(self._hand)):
+        if not np.isfinite(self._hand, out=self._hand_ok).all():
             self._hand[:] = 0.0
 
     @property
