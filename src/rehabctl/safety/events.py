@@ -150,6 +150,7 @@ class EventLog:
         self._episodes = np.zeros(k, dtype=np.int64)
         self._cycles = np.zeros(k, dtype=np.int64)
         self._peak = np.zeros(k)
+        self._total = 0  # = _episodes.sum(), kept where an episode is counted
         self.dropped = 0
 
     # ------------------------------------------------------------------ recording
@@ -178,10 +179,13 @@ class EventLog:
             flags: K activity flags, then K values.
             cycle: The cycle.
         """
+        # A kernel's value is 0 wherever its flag is, so a quiet cycle is an all-zero port:
+        # counting the whole port makes no view (a quiet cycle makes no array); anything else
+        # goes on to the exact per-kind check below.
+        if not np.count_nonzero(flags):
+            return
         k = N_KERNEL_KINDS
         act = flags[:k]
-        if not np.count_nonzero(act):
-            return  # a quiet cycle allocates nothing
         for i in np.flatnonzero(act):
             self.record(EventKind(int(i)), cycle, float(flags[k + i]))
 
@@ -226,6 +230,7 @@ class EventLog:
         ends = np.concatenate([c[2] for c in cols])
         peaks = np.concatenate([c[3] for c in cols])
         np.add.at(self._episodes, kinds, 1)
+        self._total += len(kinds)
         order = np.lexsort((kinds, starts))
         self.dropped += max(0, len(order) - self.capacity)
         keep = set(order[-self.capacity :].tolist())
@@ -250,6 +255,7 @@ class EventLog:
     def _new(self, kind: EventKind, cycle: int, cycles: int, value: float) -> None:
         ev = self._event(int(kind), cycle, cycles, value)
         self._episodes[int(kind)] += 1
+        self._total += 1
         self._open[int(kind)] = ev
         self._push(ev)
 
@@ -288,7 +294,9 @@ class EventLog:
 
     @property
     def total(self) -> int:
-        return int(self._episodes.sum())
+        """Episodes of all kinds so far (exact, including dropped ones): a counter kept as
+        events are recorded, so reading it costs nothing."""
+        return self._total
 
     def summary(self) -> dict[str, Any]:
         """Counts per kind (episodes, cycles, peak value) for experiment outputs.
