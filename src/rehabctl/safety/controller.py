@@ -383,6 +383,7 @@ class SafeController(_FilterBase):
         gamma: float | None = None,
         stop: bool = False,
         reset: bool = False,
+        out: tuple[NDArray, NDArray] | None = None,
     ) -> tuple[NDArray, NDArray]:
         """One cycle: guard, the law, the limiter.
 
@@ -395,9 +396,11 @@ class SafeController(_FilterBase):
             gamma: constraint strength γ for this cycle (default: the controller's).
             stop: request a controlled (soft) stop.
             reset: restart from rest after a stop (ignored unless STOPPED).
+            out: two float64 arrays of shape (n,) to write the command (θ, θ̇) into (then
+                nothing is allocated; they may be the inputs); by default new arrays.
 
         Returns:
-            The command (θ, θ̇) (new arrays).
+            The command (θ, θ̇): ``out`` itself when given, else new arrays.
         """
         self._require_started()
         k = self._k
@@ -409,7 +412,7 @@ class SafeController(_FilterBase):
         )
         self._commit(k, status)
         self.cycle += 1
-        return self.command
+        return self.read_command(out)
 
     @property
     def last_step_info(self) -> dict[str, NDArray]:
@@ -437,7 +440,7 @@ class SafeController(_FilterBase):
         self.events.ingest(out["flags"], self.cycle)
         self.cycle += len(inputs)
         if len(inputs):
-            self._state = out["trace"][-1].copy()
+            self._state[:] = out["trace"][-1]
         return out
 
     def export_c(self, directory: str, prefix: str = "safe_vcac") -> tuple:

@@ -66,7 +66,7 @@ from ..errors import ParameterError
 from ..kernels import KernelSpec, Port, build
 from .config import MAX_SAMPLE_ID, SafetyConfig
 from .events import N_KERNEL_KINDS, EventKind, EventLog, Mode, StopReason
-from .kernel_state import KernelState
+from .kernel_state import KernelState, copy_into
 from .kernel_terms import (
     Flags,
     _b,
@@ -297,12 +297,41 @@ class _FilterBase(KernelState):
 
     @property
     def command(self) -> tuple[NDArray, NDArray]:
-        """The last command (θ, θ̇) (copies)."""
-        return self._get("x").copy(), self._get("v").copy()
+        """The last command (θ, θ̇) (copies; :meth:`read_command` fills buffers instead)."""
+        return self.read_command()
+
+    def read_command(self, out: tuple[NDArray, NDArray] | None = None) -> tuple[NDArray, NDArray]:
+        """The last command (θ, θ̇), like :attr:`command`.
+
+        Args:
+            out: Two float64 arrays of shape (n,) to write θ and θ̇ into (then nothing is
+                allocated); by default new arrays.
+
+        Returns:
+            ``out`` itself when given, else (θ, θ̇) as new arrays.
+        """
+        if out is None:
+            return self._get("x").copy(), self._get("v").copy()
+        copy_into(self._get("x"), out[0])
+        copy_into(self._get("v"), out[1])
+        return out
 
     @property
     def acceleration(self) -> NDArray:
-        return self._get("a").copy()
+        """The last command's θ̈ (a copy; :meth:`read_acceleration` fills a buffer instead)."""
+        return self.read_acceleration()
+
+    def read_acceleration(self, out: NDArray | None = None) -> NDArray:
+        """The last command's θ̈, like :attr:`acceleration`.
+
+        Args:
+            out: A float64 array of shape (n,) to write θ̈ into (then nothing is allocated);
+                by default a new array.
+
+        Returns:
+            ``out`` itself when given, else a new array.
+        """
+        return copy_into(self._get("a"), out)
 
     @property
     def tank_energy(self) -> float:
@@ -315,18 +344,16 @@ class _FilterBase(KernelState):
 
     def _start(self, theta0: ArrayLike, gamma: float = 1.0) -> None:
         """Start at rest at θ₀ with constraint strength γ (the body of the ``reset`` methods)."""
-        self._state = initial_state(self.config, theta0, gamma)
+        self._state[:] = initial_state(self.config, theta0, gamma)
         self.events.clear()
         self.cycle = 0
         self._started = True
 
     def _kernel_fault(self, status: int) -> None:
         """Last resort if a kernel ever fails: freeze the command at rest (never NaN)."""
-        sl = self.state_layout.slices
-        self._state = self._state.copy()
-        self._state[sl["v"]] = 0.0
-        self._state[sl["a"]] = 0.0
-        self._state[sl["mode"]] = float(Mode.STOPPED)
+        self._get("v")[:] = 0.0
+        self._get("a")[:] = 0.0
+        self._get("mode")[:] = float(Mode.STOPPED)
         self.events.record(EventKind.KERNEL_FAULT, self.cycle, float(status))
 
     def _require_started(self) -> None:
@@ -342,6 +369,10 @@ class SafetyFilter(_FilterBase):
         tau = filt.guard(wrench, sample_id, theta_m, dtheta_m)    # guarded wrench for the controller
         th_p, dth_p = my_controller.step(*filt.command, tau, dt)   # the controller's proposal
         theta, dtheta = filt.limit(th_p, dth_p)                    # the command to send
+
+    The per-cycle calls (:meth:`guard`, :meth:`limit`, :meth:`read_command`,
+    :meth:`read_acceleration`) return new arrays, or — given ``out=`` buffers, numpy style —
+    write into them and return them, allocating nothing (a real-time loop's way).
 
     ``tau`` is the guarded wrench minus the soft-start damping, or 0 during a stop (then the
     proposal is ignored and the command brakes to rest). The energy tank needs the controller's
@@ -458,6 +489,7 @@ class SafetyFilter(_FilterBase):
         *,
         stop: bool = False,
         reset: bool = False,
+        out: NDArray | None = None,
     ) -> NDArray:
         """Guard one sample (NaN/±inf welcome).
 
@@ -468,9 +500,12 @@ class SafetyFilter(_FilterBase):
             dtheta: The measured θ̇ (default: the last command's).
             stop: Request a controlled stop.
             reset: Request a restart from rest (honoured only when stopped).
+            out: A float64 array of shape (n,) to write τ into (then nothing is allocated; it
+                may be one of the inputs); by default a new array.
 
         Returns:
-            τ for the controller (a new array; zeros if the kernel failed).
+            τ for the controller (zeros if the kernel failed): ``out`` itself when given, else
+            a new array.
         """
         self._require_started()
         k = self._k_guard
@@ -478,24 +513,35 @@ class SafetyFilter(_FilterBase):
         dth = self._get("v") if dtheta is None else dtheta
         status = k.call(self._state, wrench, float(sample_id), th, dth, float(stop), float(reset))
         if not self._commit(k, status):
-            return np.zeros(self.n)
-        return k.outputs["tau"].copy()
+            if out is None:
+                return np.zeros(self.n)
+            out.fill(0.0)
+            return out
+        return copy_into(k.outputs["tau"], out)
 
-    def limit(self, theta: ArrayLike, dtheta: ArrayLike) -> tuple[NDArray, NDArray]:
+    def limit(
+        self,
+        theta: ArrayLike,
+        dtheta: ArrayLike,
+        *,
+        out: tuple[NDArray, NDArray] | None = None,
+    ) -> tuple[NDArray, NDArray]:
         """Limit the controller's proposal.
 
         Args:
             theta: The proposed θ.
             dtheta: The proposed θ̇.
+            out: Two float64 arrays of shape (n,) to write the command (θ, θ̇) into (then
+                nothing is allocated; they may be the inputs); by default new arrays.
 
         Returns:
-            The command (θ, θ̇) (new arrays).
+            The command (θ, θ̇): ``out`` itself when given, else new arrays.
         """
         self._require_started()
         k = self._k_limit
         self._commit(k, k.call(self._state, theta, dtheta))
         self.cycle += 1
-        return self.command
+        return self.read_command(out)
 
     def export_c(self, directory: str, prefix: str = "safety") -> tuple:
         """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99."""

@@ -12,12 +12,34 @@ from .events import EventLog, Mode, StopReason
 from .layout import Layout
 
 
+def copy_into(src: NDArray, out: NDArray | None) -> NDArray:
+    """``src`` written into ``out`` (returned), or into a new array when ``out`` is ``None``.
+
+    The ``out=`` convention of the safety layer's per-cycle calls: with ``out`` (float64 arrays
+    of the result's shape, owned by the caller) nothing is allocated; without it the caller
+    gets a new array, as before.
+
+    Args:
+        src: The result (a kernel output or a view of the state).
+        out: The caller's buffer, or ``None``.
+
+    Returns:
+        ``out``, or a copy of ``src``.
+    """
+    if out is None:
+        return src.copy()
+    np.copyto(out, src)
+    return out
+
+
 class KernelState:
     """State accessors of a filter run by compiled kernels.
 
-    A subclass sets ``_state`` (the flat state vector), ``state_layout`` (where each quantity
-    lives in it), ``events`` and ``cycle``, and says what a failed kernel call does
-    (``_kernel_fault``).
+    :meth:`_init_state` makes ``_state`` (the flat state vector; each cycle's result is
+    written into it, it is not rebound) and ``state_layout`` (where each quantity lives in
+    it); a subclass keeps ``events`` and ``cycle`` and says what a failed kernel call does
+    (``_kernel_fault``). :meth:`_get` hands out views of ``_state`` made once, so reading a
+    quantity (and copying it into a caller's ``out=`` buffer) allocates nothing.
     """
 
     _state: NDArray
@@ -44,10 +66,19 @@ class KernelState:
         self.events = EventLog(config.cycle_time, capacity)
         self.cycle = 0
         self._state = np.zeros(state_layout.size)
+        self._views: dict[str, NDArray] = {}
+        self._views_of: NDArray | None = None  # the buffer _views look into
         self._started = False
 
     def _get(self, name: str) -> NDArray:
-        return self._state[self.state_layout.slices[name]]
+        """A view of quantity ``name`` in the state (live: it follows every cycle).
+
+        The views are made once per state buffer (again only if ``_state`` was rebound).
+        """
+        if self._views_of is not self._state:
+            self._views = {k: self._state[sl] for k, sl in self.state_layout.slices.items()}
+            self._views_of = self._state
+        return self._views[name]
 
     @property
     def state(self) -> NDArray:
@@ -78,7 +109,7 @@ class KernelState:
         if status:
             self._kernel_fault(status)
             return False
-        self._state = kernel.outputs["state"]
+        np.copyto(self._state, kernel.outputs["state"])
         self.events.record_flags(kernel.outputs["flags"], self.cycle)
         return True
 

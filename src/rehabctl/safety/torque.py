@@ -56,7 +56,7 @@ from ..errors import ParameterError
 from ..kernels import KernelSpec, Port, build
 from .config import MAX_SAMPLE_ID, _count, _vec
 from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
-from .kernel_state import KernelState
+from .kernel_state import KernelState, copy_into
 from .kernel_terms import (
     Flags,
     _b,
@@ -482,7 +482,7 @@ class TorqueSafetyFilter(KernelState):
         s[lay.slices["dq"]] = dq
         s[lay.slices["q_stop"]] = q
         s[lay.slices["last_id"]] = NO_SAMPLE
-        self._state = s
+        self._state[:] = s
         self.events.clear()
         self.cycle = 0
         self._started = True
@@ -525,34 +525,46 @@ class TorqueSafetyFilter(KernelState):
         """Whether the last :meth:`guard` left the filter running (step the controller)."""
         return self.mode == Mode.RUN
 
-    def limit(self, tau_p: ArrayLike, bias: ArrayLike) -> NDArray:
+    def limit(self, tau_p: ArrayLike, bias: ArrayLike, *, out: NDArray | None = None) -> NDArray:
         """The torque to send for the controller's proposal.
 
         Args:
             tau_p: The proposal τ_p [N·m] (pass anything, e.g. zeros, when not running).
             bias: The model's b(q, q̇) [N·m].
+            out: A float64 array of shape (n,) to write the torque into (then nothing is
+                allocated; it may be one of the inputs); by default a new array.
 
         Returns:
-            The torque (a new array).
+            The torque: ``out`` itself when given, else a new array.
         """
         k = self._k_limit
         status = k.call(self._state, tau_p, bias)
         self._commit(k, status)
         self.cycle += 1
-        return self.torque
+        return self.read_torque(out)
 
     def _kernel_fault(self, status: int) -> None:
         """A kernel failed (never observed): keep the last torque and stop."""
-        lay = self.state_layout.slices
-        self._state = self._state.copy()
-        self._state[lay["mode"]] = float(Mode.STOPPING)
+        self._get("mode")[:] = float(Mode.STOPPING)
         self.events.record(EventKind.KERNEL_FAULT, self.cycle, float(status))
 
     # ------------------------------------------------------------------ state
     @property
     def torque(self) -> NDArray:
-        """The last command [N·m] (a copy)."""
-        return self._get("tau").copy()
+        """The last command [N·m] (a copy; :meth:`read_torque` fills a buffer instead)."""
+        return self.read_torque()
+
+    def read_torque(self, out: NDArray | None = None) -> NDArray:
+        """The last command [N·m], like :attr:`torque`.
+
+        Args:
+            out: A float64 array of shape (n,) to write it into (then nothing is allocated);
+                by default a new array.
+
+        Returns:
+            ``out`` itself when given, else a new array.
+        """
+        return copy_into(self._get("tau"), out)
 
     @property
     def params(self) -> NDArray:
