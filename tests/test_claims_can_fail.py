@@ -108,8 +108,13 @@ ELLIPSE = replace(ve.EllipseConfig(), duration=8.0, seeds=1)
 
 
 @pytest.fixture(scope="module")
-def ellipse_ok():
-    return by_key(ve.evaluate(ELLIPSE, ve.virtual_trials(ELLIPSE))[1])
+def ellipse_metrics():
+    return ve.evaluate(ELLIPSE, ve.virtual_trials(ELLIPSE))[0]
+
+
+@pytest.fixture(scope="module")
+def ellipse_ok(ellipse_metrics):
+    return by_key(ve.claims(ellipse_metrics, ELLIPSE))
 
 
 def _ellipse_with(ctrl) -> dict:
@@ -163,18 +168,27 @@ def short_bimanual() -> vb.BimanualConfig:
     )
 
 
-def _bimanual_with(make) -> dict:
+def _bimanual_metrics(make) -> dict:
     cfg = short_bimanual()
     robot, con, ctrl, op = vb.build(cfg)
     ctrl = make(ctrl)
     mp = vb.build(replace(cfg, inverse="moore-penrose"))[2]
     tr, _, other = vb.run_virtual(cfg, robot, ctrl, con, op, inverse_ctrl=mp)
-    return by_key(vb.evaluate(cfg, robot, ctrl, tr, other, mp, op)[1])
+    return vb.evaluate(cfg, robot, ctrl, tr, other, mp, op)[0]
+
+
+def _bimanual_with(make) -> dict:
+    return by_key(vb.claims(short_bimanual(), _bimanual_metrics(make)))
 
 
 @pytest.fixture(scope="module")
-def bimanual_ok():
-    return _bimanual_with(lambda c: c)
+def bimanual_metrics():
+    return _bimanual_metrics(lambda c: c)
+
+
+@pytest.fixture(scope="module")
+def bimanual_ok(bimanual_metrics):
+    return by_key(vb.claims(short_bimanual(), bimanual_metrics))
 
 
 def test_bimanual_claims_hold_with_the_correct_law(bimanual_ok):
@@ -256,7 +270,7 @@ COBOT = replace(
 )
 
 
-def _cobot_with(fixture_class=None, chi=None, damping=None, cfg=COBOT) -> dict:
+def _cobot_results(fixture_class=None, chi=None, damping=None, cfg=COBOT) -> dict:
     runner = cf.TrialRunner(cfg)
     fx = runner.controller.fixture
     if fixture_class is not None:
@@ -265,13 +279,21 @@ def _cobot_with(fixture_class=None, chi=None, damping=None, cfg=COBOT) -> dict:
         GuidingFixture.chi.fset(fx, chi)
     if damping is not None:  # Cartesian damping K_D, written into the controller's parameters
         runner.controller.impedance._put("K_D", (damping * np.eye(3)).ravel())
-    results, _ = cf.run_trials(cfg, cf.trial_specs(cfg), runner=runner)
-    return by_key(cf.evaluate(cfg, results)[1])
+    return cf.run_trials(cfg, cf.trial_specs(cfg), runner=runner)[0]
+
+
+def _cobot_with(fixture_class=None, chi=None, damping=None, cfg=COBOT) -> dict:
+    return by_key(cf.evaluate(cfg, _cobot_results(fixture_class, chi, damping, cfg))[1])
 
 
 @pytest.fixture(scope="module")
-def cobot_ok():
-    return _cobot_with()
+def cobot_results():
+    return _cobot_results()
+
+
+@pytest.fixture(scope="module")
+def cobot_ok(cobot_results):
+    return by_key(cf.evaluate(COBOT, cobot_results)[1])
 
 
 def test_cobot_claims_with_the_correct_controller(cobot_ok):
@@ -489,3 +511,155 @@ def small_maps():
     arm = pl.Arm.from_robot(panda())
     grid = pl.WorkspaceGrid((0.2, 0.6, 5), (-0.3, 0.3, 5), (0.1, 0.5, 3))
     return {o: pl.compute_map(arm, grid, o, workers=1) for o in pl.NAMES}
+
+
+# ----------------------------------------------------------------------------- NaN in the data
+# Python's max/min keep the first of (a number, NaN) and every comparison with NaN is False, so
+# a NaN among the values a criterion reduces could make the claim hold. Each variant puts one
+# NaN where the unguarded reduction skipped it: the claim does not hold and says which value.
+NAN = float("nan")
+
+
+def _not_evaluated_for(c, *names):
+    assert not c.holds and not c.evaluated, c
+    assert "NaN" in c.why_not and all(n in c.why_not for n in names), c.why_not
+    assert c.status.startswith("not evaluated (")
+
+
+def test_ordered_is_false_with_a_nan_anywhere():
+    assert ve.claim_checks._ordered([10.0, 5.0, 1.0], True)[0]
+    for values in ([10.0, 5.0, NAN], [NAN, 5.0, 1.0], [10.0, NAN, 1.0]):
+        ok, worst = ve.claim_checks._ordered(values, True)
+        assert not ok and np.isnan(worst), values
+    assert not ve.claim_checks._ordered([1.0, 2.0, NAN], False)[0]
+
+
+def test_ellipse_order_claims_are_not_evaluated_with_a_nan(ellipse_metrics, ellipse_ok):
+    import copy
+
+    assert ellipse_ok["deviation_decreases"].holds and ellipse_ok["operator_force_grows"].holds
+    top = f"{max(ELLIPSE.gammas):g}"
+    bad = copy.deepcopy(ellipse_metrics)
+    bad["per_gamma"][top]["rms_deviation_m"] = NAN  # the largest γ: max() skipped it
+    _not_evaluated_for(by_key(ve.claims(bad, ELLIPSE))["deviation_decreases"], f"γ = {top}")
+    first = f"{min(ELLIPSE.gammas):g}"
+    bad = copy.deepcopy(ellipse_metrics)
+    # the smallest γ: its ratio was "a > 0 else inf", and min() over the force ratios kept inf
+    bad["per_gamma"][first]["mean_transversal_operator_force_N"] = NAN
+    _not_evaluated_for(by_key(ve.claims(bad, ELLIPSE))["operator_force_grows"], f"γ = {first}")
+
+
+def test_bimanual_claims_are_not_evaluated_with_a_nan(bimanual_metrics, bimanual_ok):
+    cfg = short_bimanual()
+    assert bimanual_ok["object_rigid"].holds
+    bad = {**bimanual_metrics, "left_hand_travel_m": NAN}  # min(right, NaN) was the right's
+    _not_evaluated_for(by_key(vb.claims(cfg, bad))["object_rigid"], "left hand")
+    bad = {**bimanual_metrics, "tangent_work_moore_penrose_J": NAN}
+    _not_evaluated_for(by_key(vb.claims(cfg, bad))["dynamic_inverse_workless"], "Moore–Penrose")
+
+
+def _cobot_nan(results: dict, metric: str, passivity: bool = False) -> tuple[dict, str]:
+    """The trial summaries with ``metric`` NaN in the last trial without an assist force (not
+    the first: max() keeps a first NaN), and that trial's label."""
+    import copy
+
+    bad = copy.deepcopy(results)
+    label = [k for k, r in bad.items() if r["spec"]["f_assist"] == 0][-1]
+    (bad[label]["metrics"]["passivity"] if passivity else bad[label]["metrics"])[metric] = NAN
+    return bad, label
+
+
+def test_cobot_trial_claims_are_not_evaluated_with_a_nan(cobot_results, cobot_ok):
+    assert cobot_ok["passive_eq20"].holds and cobot_ok["energy_balance_first_order"].holds
+    bad, label = _cobot_nan(cobot_results, "normal_deviation_max_m")
+    _not_evaluated_for(by_key(cf.evaluate(COBOT, bad)[1])["channel_never_left"], label)
+    bad, label = _cobot_nan(cobot_results, "printed_worst_excess_J", passivity=True)
+    _not_evaluated_for(by_key(cf.evaluate(COBOT, bad)[1])["passive_eq20"], label)
+    bad, label = _cobot_nan(cobot_results, "max_abs_residual_J", passivity=True)
+    _not_evaluated_for(by_key(cf.evaluate(COBOT, bad)[1])["energy_balance_first_order"], label)
+    conv = {"trial": "the dt-halving trial", "ratio": NAN, "joint_damping_share_J": 0.0}
+    c = by_key(cf.evaluate(COBOT, cobot_results, conv)[1])["energy_balance_first_order"]
+    _not_evaluated_for(c, "dt-halving ratio")
+
+
+def test_cobot_condition_claims_are_not_evaluated_with_a_nan(cobot_results):
+    per, _ = cf.evaluate(COBOT, cobot_results)
+    assist = [
+        cf.condition_name(
+            "assist", COBOT.condition_chi, COBOT.condition_delta, COBOT.mass, COBOT.damping, fa
+        )
+        for fa in COBOT.assist
+    ]
+    assert len(assist) >= 2
+    per[assist[-1]] = {**per[assist[-1]], "tangential_force_mean_N": NAN}
+    c = by_key(cf.claims(COBOT, per, cobot_results))["assist_shifts_force"]
+    _not_evaluated_for(c, f"F_a = {COBOT.assist[-1]:+g} N")
+
+
+def test_cobot_sweep_claims_are_not_evaluated_with_a_nan():
+    cfg = replace(COBOT, chis=(100.0, 500.0, 2500.0), repetitions=0)
+    means = {100.0: (0.004, 15.0), 500.0: (0.002, 12.0), 2500.0: (0.001, 10.0)}
+
+    def claims_with(**nan):
+        per = {
+            cf.condition_name("sweep", c, 0.01, cfg.mass, cfg.damping): {
+                "normal_deviation_mean_m": nan.get("deviation", {}).get(c, d),
+                "normal_force_peak_mean_N": nan.get("peak", {}).get(c, p),
+            }
+            for c, (d, p) in means.items()
+        }
+        return by_key(cf.claims(cfg, per, {}))
+
+    ok = claims_with()
+    assert ok["deviation_decreases_with_chi"].holds
+    assert ok["peak_force_largest_at_smallest_chi"].holds
+    # the largest χ's mean NaN: its ratio NaN, skipped by max() over the ratios
+    c = claims_with(deviation={2500.0: NAN})["deviation_decreases_with_chi"]
+    _not_evaluated_for(c, "χ = 2500")
+    # a larger χ's peak NaN: skipped by max() over the other χ
+    c = claims_with(peak={2500.0: NAN})["peak_force_largest_at_smallest_chi"]
+    _not_evaluated_for(c, "χ = 2500")
+
+
+def test_placement_claims_are_not_evaluated_with_a_nan(small_maps):
+    metrics = _placement_metrics(small_maps, {})
+    pair = metrics["orientation_comparison"]["pairwise"]
+    assert _placement_claims(metrics)["payload_varies_with_orientation"].holds
+    last = list(pair)[-1]  # a later pair NaN, skipped by max() over the pairs
+    pair[last] = {**pair[last], "fraction_over_10pct": NAN}
+    _not_evaluated_for(_placement_claims(metrics)["payload_varies_with_orientation"], last)
+    res = _Placement(down=_Orientation(110.0, 108.0), up=_Orientation(100.0, 99.0))
+    exact = {"down": {"pi": 109.0}, "up": {"pi": NAN}}  # min() over the shares skipped it
+    c = _placement_claims(metrics, res, exact)["map_estimate_not_optimistic"]
+    _not_evaluated_for(c, "up")
+
+
+def test_comparison_claims_are_not_evaluated_with_a_nan():
+    from rehabctl.experiments.comparison import claims as cc
+    from rehabctl.experiments.comparison.config import ComparisonConfig
+
+    fast = {"c_median_ns": 150.0, "c_p99_ns": 180.0}
+    slow = {"c_median_ns": 2000.0, "c_p99_ns": 2300.0}
+    assert cc.computation({}, {"ellipse/vcac-1": fast, "ellipse/tunnel": slow}).holds
+    nan_p99 = {"c_median_ns": 150.0, "c_p99_ns": NAN}  # max() over (median, p99) skipped it
+    c = cc.computation({}, {"ellipse/vcac-1": nan_p99, "ellipse/tunnel": slow})
+    _not_evaluated_for(c, "ellipse: VCAC vs tunnel")
+
+    cfg = ComparisonConfig()
+
+    def contact(growth):  # one stable cell per VCAC variant and integrator
+        return {
+            f"contact/{m}/{i}/K=1000": {
+                "key": {"task": "contact", "method": m, "integrator": i, "stiffness": 1000.0},
+                "seeds": [0],
+                "stats": {"unstable_fraction": {"mean": 0.0, "sd": 0.0, "min": 0.0, "max": 0.0}},
+                "per_seed": {"energy_growth_per_s": [growth(m, i)], "unstable": [0.0]},
+            }
+            for m in ("vcac-1", "vcac-1-K")
+            for i in cfg.contact.integrators
+        }
+
+    assert cc.stiff_contact(contact(lambda m, i: -1.0), cfg).holds
+    # a NaN growth rate is "growth > threshold" False: contact_stability called it stable
+    bad = contact(lambda m, i: NAN if (m, i) == ("vcac-1-K", "zoh") else -1.0)
+    _not_evaluated_for(cc.stiff_contact(bad, cfg), "contact/vcac-1-K/zoh/K=1000 seed 0")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,6 +176,25 @@ class ClaimSpec:
         return Claim.not_evaluated(
             self.key, self.text, self.source, why, self.unit, self.criterion, evidence
         )
+
+
+def nan_why(what: str, values: Mapping[str, object]) -> str:
+    """Why a claim over ``values`` cannot be evaluated: "<what> is NaN for <name>, …" for the
+    values that are NaN, "" when none is.
+
+    Python's ``max``/``min`` skip a NaN that is not first and every comparison with NaN is
+    False, so a criterion over values with a NaN among them can come out true; a claim passes
+    this reason as its ``why_not`` (NaN fails, and says which value).
+
+    Args:
+        what: the quantity, e.g. "the RMS deviation".
+        values: name → value, e.g. ``{"γ = 1": …}``; None and non-numbers are not NaN.
+
+    Returns:
+        The reason, or "".
+    """
+    bad = [k for k, v in values.items() if isinstance(v, float | np.floating) and math.isnan(v)]
+    return f"{what} is NaN for {', '.join(bad)}" if bad else ""
 
 
 #: the reason given for a declared claim that an evaluation did not produce at all

@@ -6,6 +6,7 @@ import itertools
 import math
 from dataclasses import replace
 
+from ..claims import nan_why
 from ..results import Claim, ClaimOverSeeds, ClaimSpec, Source, over_seeds, settle
 from .config import CobotConfig, TrialSpec
 from .measures import _cond, condition_metrics
@@ -89,6 +90,11 @@ def _channel_claim(cfg: CobotConfig, results: dict, stopped: dict, spec: dict, s
     saturated = sum(r["metrics"]["barrier_saturated_steps"] for r in results.values())
     if not results:
         return spec["channel_never_left"].not_evaluated("no trial")
+    # max() above keeps the first of (a number, NaN): a NaN trial is named, never dropped
+    nan = nan_why(
+        "the max deviation ‖x̃⊥‖",
+        {k: r["metrics"]["normal_deviation_max_m"] for k, r in results.items()},
+    )
     crossing = max(v - d for d, v in worst.items())
     ticks = sum(
         r["metrics"].get("fixture_ticks", round(r["metrics"]["simulated_s"] / cfg.dt))
@@ -109,9 +115,10 @@ def _channel_claim(cfg: CobotConfig, results: dict, stopped: dict, spec: dict, s
             else ""
         ),
         Source.paper("002", f"{src}, Fig. 8 (the band barrier of eq. 24–27)"),
-        crossing,
+        None if nan else crossing,
         "m",
         "max (‖x̃⊥‖ − δ) < 0",
+        nan,
     )
 
 
@@ -120,11 +127,14 @@ def _chi_claims(cfg: CobotConfig, per: dict, src: str) -> list[Claim]:
     m, b = cfg.mass, cfg.damping
     few_chi = f"{len(cfg.chis)} χ in the sweep: an order needs two or more"
     # 2. mean deviation decreases with χ
-    ev, ratios = [], []
+    ev, ratios, means = [], [], {}
     for d in cfg.deltas:
         v = [_cond(per, "sweep", c, d, m, b)["normal_deviation_mean_m"] for c in cfg.chis]
+        means |= {f"χ = {c:g}, δ = {d * 1e3:g} mm": x for c, x in zip(cfg.chis, v, strict=True)}
         ratios += [y / x if x > 0 else math.inf for x, y in itertools.pairwise(v)]
         ev.append(f"δ = {d * 1e3:g} mm: " + " > ".join(f"{x * 1e3:.2f}" for x in v) + " mm")
+    # max()/min() skip a NaN that is not first: a NaN condition mean is named, never dropped
+    nan = nan_why("the mean deviation", means)
     out.append(
         Claim(
             "deviation_decreases_with_chi",
@@ -133,21 +143,23 @@ def _chi_claims(cfg: CobotConfig, per: dict, src: str) -> list[Claim]:
             bool(ratios) and max(ratios) < 1.0,
             "; ".join(ev),
             Source.paper("002", f"{src}, Fig. 9"),
-            max(ratios) if ratios else None,
+            max(ratios) if ratios and not nan else None,
             "",
             "largest ratio of successive means < 1",
-            "" if len(cfg.chis) >= 2 and cfg.deltas else few_chi,
+            ("" if len(cfg.chis) >= 2 and cfg.deltas else few_chi) or nan,
         )
     )
     # 3. peak forces are largest for the smallest χ
-    ev, gaps = [], []
+    ev, gaps, peaks = [], [], {}
     c0 = min(cfg.chis)
     for d in cfg.deltas:
         v = {c: _cond(per, "sweep", c, d, m, b)["normal_force_peak_mean_N"] for c in cfg.chis}
+        peaks |= {f"χ = {c:g}, δ = {d * 1e3:g} mm": x for c, x in v.items()}
         others = [v[c] for c in cfg.chis if c != c0]
         if others:
             gaps.append(v[c0] - max(others))
         ev.append(f"δ = {d * 1e3:g} mm: " + ", ".join(f"χ={c:g}: {x:.2f} N" for c, x in v.items()))
+    nan = nan_why("the mean peak force", peaks)
     out.append(
         Claim(
             "peak_force_largest_at_smallest_chi",
@@ -156,10 +168,10 @@ def _chi_claims(cfg: CobotConfig, per: dict, src: str) -> list[Claim]:
             bool(gaps) and min(gaps) > 0.0,
             "; ".join(ev),
             Source.paper("002", f"{src}, Fig. 11"),
-            min(gaps) if gaps else None,
+            min(gaps) if gaps and not nan else None,
             "N",
             "min over δ of [peak(χ_min) − max peak(other χ)] > 0",
-            "" if gaps else few_chi,
+            ("" if gaps else few_chi) or nan,
         )
     )
     return out
@@ -199,12 +211,15 @@ def _condition_claims(cfg: CobotConfig, per: dict, spec: dict, src: str) -> list
             )
         )
         # 5. assist / resist
-        ev, errs = [], []
+        ev, errs, shifts = [], [], {}
         for fa in cfg.assist:
             a = _cond(per, "assist", c, d, m, b, fa)
             shift = a["tangential_force_mean_N"] - std["tangential_force_mean_N"]
             errs.append(abs(shift + fa))
+            shifts[f"F_a = {fa:+g} N"] = shift
             ev.append(f"F_a = {fa:+g} N: shift {shift:+.4f} N (expected {-fa:+g} N)")
+        # max() skips a NaN that is not first: a NaN shift is named, never dropped
+        nan = nan_why("the shift of the mean tangential force", shifts)
         out.append(
             Claim(
                 "assist_shifts_force",
@@ -213,10 +228,10 @@ def _condition_claims(cfg: CobotConfig, per: dict, spec: dict, src: str) -> list
                 bool(errs) and max(errs) <= cfg.assist_tolerance,
                 "; ".join(ev),
                 Source.paper("002", f"{src}, Fig. 13"),
-                max(errs) if errs else None,
+                max(errs) if errs and not nan else None,
                 "N",
                 f"max |shift + F_a| ≤ {cfg.assist_tolerance:g} N",
-                "" if errs else "no assist force in the configuration",
+                ("" if errs else "no assist force in the configuration") or nan,
             )
         )
     return out
@@ -242,11 +257,16 @@ def _passivity_claims(
 
 def _passive_eq20_claim(kept: dict, left_out: str, spec: dict) -> Claim:
     # as printed: eq. (20), on the trials it speaks of (no assist force)
-    plain = [r["metrics"]["passivity"] for r in kept.values() if r["spec"]["f_assist"] == 0]
+    by_label = {k: r["metrics"]["passivity"] for k, r in kept.items() if r["spec"]["f_assist"] == 0}
+    plain = list(by_label.values())
     if not plain:
         return spec["passive_eq20"].not_evaluated(
             "no trial without an assist force ran to its end" + left_out
         )
+    # max() skips a NaN that is not first: a NaN excess is named, never dropped
+    nan = nan_why(
+        "S(t) − S(0) − ∫ẋᵀF_h dt", {k: p["printed_worst_excess_J"] for k, p in by_label.items()}
+    )
     excess = max(p["printed_worst_excess_J"] for p in plain)
     n_ok = sum(p["printed_worst_excess_J"] <= 0.0 for p in plain)
     return Claim(
@@ -259,9 +279,10 @@ def _passive_eq20_claim(kept: dict, left_out: str, spec: dict) -> Claim:
         f"∫ẋᵀF_h dt: {excess:+.2e} J (S is the storage of eq. 17 from the controller's "
         f"state, F_h the true patient force, ẋ the simulated handle){left_out}",
         Source.paper("002", "§III-A, eq. (17)–(20)"),
-        excess,
+        None if nan else excess,
         "J",
         "≤ 0 J",
+        nan,
     )
 
 
@@ -270,13 +291,20 @@ def _energy_balance_claim(kept: dict, left_out: str, spec: dict, convergence: di
     # the balance of the controller's command: where the torque layer changed the command
     # (Franka's rate or torque limit), the most work that change can have done on the arm,
     # Σ|Δτᵀ Δq|, joins the error bound (0 where the layer passes the command unchanged)
-    pas = [r["metrics"]["passivity"] for r in kept.values()]
+    by_label = {k: r["metrics"]["passivity"] for k, r in kept.items()}
+    pas = list(by_label.values())
     if not pas:
         return spec["energy_balance_first_order"].not_evaluated(
             "no trial ran to its end" + left_out
         )
     lim = lambda p: p.get("limiter_work_abs_J", 0.0)  # noqa: E731
-    share = max(p["max_abs_residual_J"] / max(p["residual_bound_J"] + lim(p), 1e-300) for p in pas)
+    shares = {
+        k: p["max_abs_residual_J"] / max(p["residual_bound_J"] + lim(p), 1e-300)
+        for k, p in by_label.items()
+    }
+    share = max(shares.values())
+    # max() skips a NaN that is not first: a NaN residual or bound is named, never dropped
+    nan = nan_why("|residual| / bound", shares)
     n_lim = sum(lim(p) > 0.0 for p in pas)
     if n_lim:
         left_out += (
@@ -285,6 +313,7 @@ def _energy_balance_claim(kept: dict, left_out: str, spec: dict, convergence: di
             "their bound"
         )
     if convergence:
+        nan = nan or nan_why("the dt-halving ratio", {convergence["trial"]: convergence["ratio"]})
         first_order = 1.8 <= convergence["ratio"] <= 2.2
         criterion = "≤ 1 and dt-halving ratio 1.8–2.2"
         conv = (
@@ -308,9 +337,10 @@ def _energy_balance_claim(kept: dict, left_out: str, spec: dict, convergence: di
         f"{max(p['max_abs_residual_J'] for p in pas) * 1e3:.2f} mJ, bounds ≥ "
         f"{min(p['residual_bound_J'] for p in pas) * 1e3:.1f} mJ){conv}{left_out}",
         Source.own("the energy balance behind eq. (19)–(20), all terms accounted"),
-        share,
+        None if nan else share,
         "",
         criterion,
+        nan,
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..claims import nan_why
 from ..results import Claim, ClaimSpec, Source, settle
 from .config import PlacementConfig
 from .measures import VARIES_REL
@@ -94,6 +95,10 @@ def _varies_claim(comp: dict, spec: dict) -> Claim:
             "no pair of orientations reaches a common grid point"
         )
     big = max(v["fraction_over_10pct"] for v in pair.values())
+    # max() skips a NaN that is not first: a NaN pair is named, never dropped
+    nan = nan_why(
+        "the share of points that differ", {k: v["fraction_over_10pct"] for k, v in pair.items()}
+    )
     return Claim(
         "payload_varies_with_orientation",
         "the payload index varies significantly with the flange orientation (some pair of "
@@ -106,9 +111,10 @@ def _varies_claim(comp: dict, spec: dict) -> Claim:
             for k, v in pair.items()
         ),
         Source.paper("002", "§II, Fig. 2 (text: significant variation with orientation)"),
-        big,
+        None if nan else big,
         "",
         f"≥ {VARIES_SHARE:g}",
+        nan,
     )
 
 
@@ -122,11 +128,13 @@ def _grid_claims(res_p, res_m, spec: dict) -> list[Claim]:
             f"{o}: optimiser {_fmt(r.pi)} vs grid {_fmt(r.grid_pi)} ({r.grid_evaluated} placements)"
             for o, r in res.per_orientation.items()
         )
-        gaps = [
-            r.pi - r.grid_pi
-            for r in res.per_orientation.values()
+        gaps = {
+            o: r.pi - r.grid_pi
+            for o, r in res.per_orientation.items()
             if r.pi is not None and r.grid_pi is not None
-        ]
+        }
+        # min() skips a NaN that is not first: a NaN π is named, never dropped
+        nan = nan_why("optimiser − grid", gaps)
         if not any(r.grid_pi is not None for r in res.per_orientation.values()):
             out.append(
                 spec[key].not_evaluated(
@@ -143,9 +151,10 @@ def _grid_claims(res_p, res_m, spec: dict) -> list[Claim]:
                 res.beats_grid,
                 ev,
                 Source.own("our optimiser of π_opt = max_j π_j (paper 002 §II)"),
-                min(gaps, default=None),
+                None if nan else min(gaps.values(), default=None),
                 "N" if label == "payload index" else "",
                 "optimiser − grid ≥ 0",
+                nan,
             )
         )
     return out
@@ -252,18 +261,20 @@ def _exact_claim(res_p, exact: dict, spec: ClaimSpec) -> Claim:
     placed = {o: r for o, r in res_p.per_orientation.items() if r.pi is not None}
     if not placed:
         return spec.not_evaluated("the optimiser found no feasible placement in any orientation")
-    ev, shares, missing = [], [], []
+    ev, shares, missing = [], {}, []
     for o, r in placed.items():
         e = exact.get(o)
         pe = e["pi"] if e else None
         if pe is None or not r.pi:
             missing.append(o)
         else:
-            shares.append(pe / r.pi)
+            shares[o] = pe / r.pi
         ev.append(f"{o}: map estimate {r.pi:.2f} N, re-computed {_fmt(pe)} N")
     if missing:
         ev.append(f"no re-computed π for {', '.join(missing)}: fails")
-    worst = min(shares) if shares else None
+    worst = min(shares.values()) if shares else None
+    # min() skips a NaN that is not first: a NaN π (map or re-computed) is named, never dropped
+    nan = nan_why("re-computed π / map estimate", shares)
     return Claim(
         "map_estimate_not_optimistic",
         "the map estimate of π at each optimal placement is not optimistic: π re-computed by IK "
@@ -271,9 +282,10 @@ def _exact_claim(res_p, exact: dict, spec: ClaimSpec) -> Claim:
         not missing and worst is not None and worst >= EXACT_SHARE,
         "; ".join(ev),
         Source.own("the interpolated map layer used by the optimiser"),
-        worst,
+        None if nan else worst,
         "",
         f"≥ {EXACT_SHARE:g}",
+        nan,
     )
 
 

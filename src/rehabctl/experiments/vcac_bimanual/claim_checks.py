@@ -10,6 +10,7 @@ import numpy as np
 from ...engine import Executor
 from ...robots.models import Robot
 from ...sim.virtual import Trace
+from ..claims import nan_why
 from ..results import Claim, ClaimOverSeeds, ClaimSpec, Source, over_seeds, settle
 from ..seeds import run_seeds
 from .config import BimanualConfig
@@ -112,6 +113,11 @@ def _rigid_claim(cfg: BimanualConfig, m: dict, spec: dict) -> Claim:
     )
     if away is None:
         return spec["object_rigid"].not_evaluated(NO_FREE)
+    # min() keeps the first of (a number, NaN): a NaN travel would pass the travel bound
+    nan = nan_why(
+        "the hand travel",
+        {"the right hand": m["right_hand_travel_m"], "the left hand": m["left_hand_travel_m"]},
+    )
     return Claim(
         "object_rigid",
         f"γ = 1 holds the virtual object rigid while it moves: away from joint-limit contacts "
@@ -126,6 +132,7 @@ def _rigid_claim(cfg: BimanualConfig, m: dict, spec: dict) -> Claim:
         away,
         "m or rad",
         f"≤ {tol:g}",
+        nan,
     )
 
 
@@ -139,7 +146,7 @@ def _limits_claim(cfg: BimanualConfig, m: dict) -> Claim:
         if away is None
         else "no joint-limit contact in the held window: no deviation to attribute to one"
         if not contacts
-        else ""
+        else nan_why("max |h|", {"the joint-limit contacts": m["max_abs_h_with_limit_contact"]})
     )
     return Claim(
         "deviations_at_limits",
@@ -222,6 +229,8 @@ def _inverse_claim(m: dict, spec: dict) -> Claim:
         )
     op_work = m.get("operator_tangent_work_other_inverse_J") or m["operator_tangent_work_J"]
     share = abs(wm) / max(abs(op_work), 1e-300)
+    # a NaN Moore–Penrose share fails the criterion, but the figure (|W| dynamic) would not say
+    nan = nan_why("the work along Ω", {"Moore–Penrose": wm, "the operator": op_work})
     return Claim(
         "dynamic_inverse_workless",
         f"the dynamically consistent inverse does no work on motion along Ω (|W| ≤ "
@@ -234,6 +243,7 @@ def _inverse_claim(m: dict, spec: dict) -> Claim:
         abs(wd),
         "J",
         f"≤ {WORKLESS_J:g} J and MP share ≥ {MP_WORK_SHARE:g}",
+        nan,
     )
 
 

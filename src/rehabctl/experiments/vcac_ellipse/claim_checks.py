@@ -9,6 +9,7 @@ from dataclasses import replace
 
 from ...engine import Executor
 from ...sim.virtual import Trace
+from ..claims import nan_why
 from ..results import Claim, ClaimOverSeeds, ClaimSpec, Source, over_seeds, settle
 from ..seeds import run_seeds
 from .config import EllipseConfig
@@ -100,7 +101,10 @@ FOLLOW_RATIO = 0.5
 
 
 def _ordered(values: list[float], decreasing: bool) -> tuple[bool, float | None]:
-    """Strict order with :data:`ORDER_MARGIN`; returns (holds, worst successive ratio)."""
+    """Strict order with :data:`ORDER_MARGIN`; returns (holds, worst successive ratio). A NaN
+    among the values gives (False, NaN): ``max``/``min`` would skip it."""
+    if any(math.isnan(v) for v in values):
+        return False, math.nan
     ratios = [b / a if a > 0 else math.inf for a, b in itertools.pairwise(values)]
     if not ratios:
         return False, None
@@ -200,19 +204,22 @@ def _gamma1_claim(per: dict, cfg: EllipseConfig, spec: dict) -> Claim:
     )
 
 
-def _order_claim(key, statement, gs, values, fmt, where, decreasing, bound) -> Claim:
-    """A claim that a per-γ value moves monotonically with γ by ≥ :data:`ORDER_MARGIN`."""
+def _order_claim(key, statement, gs, values, fmt, where, decreasing, bound, what) -> Claim:
+    """A claim that a per-γ value (``what``) moves monotonically with γ by ≥
+    :data:`ORDER_MARGIN`; not evaluated with fewer than two γ or a NaN value (naming its γ)."""
     ok, worst = _ordered(values, decreasing=decreasing)
+    nan = nan_why(what, {f"γ = {g}": x for g, x in zip(gs, values, strict=True)})
+    few = "" if len(gs) >= 2 else f"{len(gs)} γ trial(s): an order needs two or more"
     return Claim(
         key,
         statement,
         ok,
         ", ".join(f"γ={g}: {fmt(x)}" for g, x in zip(gs, values, strict=True)),
         Source.paper("000", where),
-        worst,
+        None if nan else worst,
         "",
         bound,
-        "" if len(gs) >= 2 else f"{len(gs)} γ trial(s): an order needs two or more",
+        few or nan,
     )
 
 
@@ -228,6 +235,7 @@ def _order_claims(per: dict, gs: list[str]) -> list[Claim]:
             "§IV-A, Fig. 5",
             True,
             f"largest ratio of successive RMS distances ≤ {1 - ORDER_MARGIN:g}",
+            "the RMS deviation",
         ),
         _order_claim(
             "operator_force_grows",
@@ -239,6 +247,7 @@ def _order_claims(per: dict, gs: list[str]) -> list[Claim]:
             "§IV-A, Fig. 5 caption",
             False,
             f"smallest ratio of successive forces ≥ {1 + ORDER_MARGIN:g}",
+            "the mean transversal force",
         ),
     ]
 

@@ -117,7 +117,7 @@ def computation(cells: dict, compute: dict) -> Claim:
     """VCAC costs less per tick than the iterative and the sampled closest-point methods: its
     median and p99 per-tick C cost below each of theirs (:data:`COMPUTATION_STATS`) on both
     paths; the worst tick is reported as a number only."""
-    rows, ratios, fails, untimed = [], [], [], []
+    rows, ratios, fails, untimed, nan = [], [], [], [], []
     for t in ("ellipse", "figure8"):
         v = compute.get(f"{t}/vcac-1")
         for m in ("nearest-point", "tunnel"):
@@ -132,6 +132,9 @@ def computation(cells: dict, compute: dict) -> Claim:
                 )
                 continue
             r = max(v[k] / o[k] for k in COMPUTATION_STATS)
+            # max() skips a NaN that is not first (and r ≥ 1 is False for NaN): named instead
+            if any(math.isnan(v[k] / o[k]) for k in COMPUTATION_STATS):
+                nan.append(f"{t}: VCAC vs {m}")
             ratios.append(r)
             if r >= 1.0:
                 fails.append(f"{t} vs {m}")
@@ -154,6 +157,8 @@ def computation(cells: dict, compute: dict) -> Claim:
     why = ""
     if untimed:
         why = "no C timing for " + ", ".join(untimed) + " (bench off, or no C compiler)"
+    elif nan:
+        why = "the C timing is NaN for " + ", ".join(nan)
     elif not ratios:
         why = "no VCAC / nearest-point / tunnel cell timed on the ellipse or the figure-eight"
     fig = max(ratios) if ratios and not why else None
@@ -183,13 +188,14 @@ def stiff_contact(cells: dict, cfg: ComparisonConfig) -> Claim:
         f"{max(cfg.contact.stiffnesses):g} N/m), with its default gains and with its "
         "transversal stiffness m ωₙ² set to K, for both integrators"
     )
-    parts, unstable, missing = [], 0, []
+    parts, unstable, missing, nan = [], 0, [], []
     for m in ("vcac-1", "vcac-1-K"):
         for integ in cfg.contact.integrators:
             lim = stability_limit(cells, m, integ)
             if not lim["stiffnesses"]:
                 missing.append(f"{m} ({integ})")
                 continue
+            nan += _nan_growth(cells, m, integ)
             fu = lim["first_unstable_N_per_m"]
             unstable += sum(f > 0 for f in lim["unstable_fraction"])
             parts.append(
@@ -210,6 +216,8 @@ def stiff_contact(cells: dict, cfg: ComparisonConfig) -> Claim:
         if "contact" not in cfg.tasks
         else "no contact cells for " + ", ".join(missing)
         if missing
+        else "the energy growth rate is NaN for " + ", ".join(nan)
+        if nan
         else ""
     )
     return Claim(
@@ -232,6 +240,23 @@ def stiff_contact(cells: dict, cfg: ComparisonConfig) -> Claim:
     )
 
 
+def _nan_growth(cells: dict, method: str, integrator: str) -> list[str]:
+    """The trials ("<cell> seed <s>") of ``method`` and ``integrator`` in the contact sweep
+    whose energy growth rate is NaN: :func:`~..measures.contact_stability` calls such a trial
+    stable (growth > threshold is False for NaN), so a claim must not count it so."""
+    out = []
+    for name, c in cells.items():
+        k = c["key"]
+        if k["task"] != "contact" or k["method"] != method or k["integrator"] != integrator:
+            continue
+        growth = c.get("per_seed", {}).get("energy_growth_per_s")
+        if growth is not None:
+            out += [
+                f"{name} seed {s}" for s, g in zip(c["seeds"], growth, strict=True) if math.isnan(g)
+            ]
+    return out
+
+
 def penalty_prediction(cells: dict, cfg: ComparisonConfig) -> Claim:
     """The sampled penalty wall's measured threshold against the linear discrete-time one."""
     text = (
@@ -247,6 +272,7 @@ def penalty_prediction(cells: dict, cfg: ComparisonConfig) -> Claim:
     if not lim["stiffnesses"]:
         why = "no penalty cell of the contact sweep"
         return Claim("penalty_prediction", text, False, why, OWN, why_not=why)
+    nan = _nan_growth(cells, "penalty", "zoh")
     g = cfg.gains
     hand = (OPERATOR.stiffness, OPERATOR.damping)  # K_h, B_h of the operator pressing the rail
     args = (g.mass, g.damping, g.normal_damping, hand, cfg.dt)
@@ -266,6 +292,7 @@ def penalty_prediction(cells: dict, cfg: ComparisonConfig) -> Claim:
         K_pred,
         "N/m",
         f"largest stable ({_fmt(lo, ' N/m')}) < predicted K ≤ first unstable ({_fmt(hi, ' N/m')})",
+        "the energy growth rate is NaN for " + ", ".join(nan) if nan else "",
     )
 
 
