@@ -69,12 +69,16 @@ def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
             ax.tick_params(labelsize=7)
             ax.set_xlabel("x [m]", fontsize=7)
             ax.set_ylabel("y [m]", fontsize=7)
+    n = cfg.repetitions  # repetition 0 in C3, the others in C0 (none when n = 1)
+    others = "repetition 1" if n == 2 else f"repetitions 1–{n - 1}"
     handles = [
-        Line2D([], [], color="C0", lw=0.8, label="executed grip path (repetitions 1–9)"),
+        Line2D([], [], color="C0", lw=0.8, label=f"executed grip path ({others})"),
         Line2D([], [], color="C3", lw=0.8, label="repetition 0"),
         Line2D([], [], color="k", lw=0.8, ls="--", label="reference path φ(s)"),
         Patch(fc="0.92", ec="0.6", lw=0.5, label="channel ‖x̃⊥‖ < δ (in the plane)"),
     ]
+    if n <= 1:
+        handles = handles[1:]
     if stops:
         handles += [
             Line2D(

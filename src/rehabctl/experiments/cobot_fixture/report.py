@@ -160,10 +160,10 @@ def captions(cfg: CobotConfig) -> dict[str, str]:
         "A trial the torque safety layer stopped is marked × where it stopped and dotted "
         "after it: from there the arm is braked and held, not guided by the fixture, and "
         "the barrier claim counts that trial up to the stop.",
-        "fig9_deviation": "‖x̃⊥‖ (samples every 10 ms, t ≥ 1 s, 10 repetitions) per χ, δ "
-        "(cf. Fig. 9). Whiskers 1.5 IQR, outliers hidden.",
+        "fig9_deviation": f"‖x̃⊥‖ (samples every 10 ms, t ≥ 1 s, {cfg.repetitions} repetitions) "
+        "per χ, δ (cf. Fig. 9). Whiskers 1.5 IQR, outliers hidden.",
         "fig10_normal_force": "Normal component of the measured user force ‖F̂⊥‖ (cf. Fig. 10).",
-        "fig11_peak_force": "Peak ‖F̂⊥‖ of each trial, 10 per box (cf. Fig. 11).",
+        "fig11_peak_force": f"Peak ‖F̂⊥‖ of each trial, {cfg.repetitions} per box (cf. Fig. 11).",
         "fig12_tangential_mb": "Tangential user force F∥ = φ′ᵀF̂_h for the two proxy "
         "dynamics (cf. Fig. 12).",
         "fig13_assist": "Tangential user force with F_a = 0, +1 N (assist), −1 N (resist) "
