@@ -164,7 +164,7 @@ class LiveController:
         self.xd_sensed = np.zeros(3)
         self.f_sensed = np.zeros(3)
         self.tau_guard = np.zeros(3)
-        self.command = (self.home_grip.copy(), np.zeros(3))
+        self.command = (self.home_grip.copy(), np.zeros(3))  # buffers: the modes write into them
         self.accel = np.zeros(3)
         self.metrics = np.zeros(3)  # deviation [m], normal force [N], tangential force [N]
         self.proxy = np.zeros(2)
@@ -215,7 +215,7 @@ class LiveController:
         r = self.device.read()
         x = self.tracker.sense(r.q, r.dq, r.wrench).x.copy()
         self.filter.reset(x)
-        self.command = self.filter.command
+        self.filter.read_command(out=self.command)
         self.setpoint[:] = x
         self.tracker.reset()
         self.fixture_impedance.reset()
@@ -322,22 +322,21 @@ class LiveController:
         if self.stopping and self._stop_t0 is None and filt.mode == SafetyMode.RUN:
             self._stop_t0 = self._ticks  # a stop was asked for in this cycle
         reset = stopped and self._reset_next and not self.stopping
-        tau = filt.guard(
+        filt.guard(
             self.f_sensed,
             float(r.sample_id),
             self.x_sensed,
             self.xd_sensed,
             stop=self.stopping,
             reset=reset,
+            out=self.tau_guard,
         )
         if reset and filt.mode == SafetyMode.RUN:  # honoured (the filter was at rest)
             self._reset_next = False
             mode.reset(filt)
-        self.tau_guard[:] = tau
-        # proposal and limiter
-        xc, vc = mode.step(self, filt, self.dt)
-        self.command = (xc, vc)
-        self.accel[:] = filt.acceleration
+        # proposal and limiter (the command into self.command's buffers)
+        _, vc = mode.step(self, filt, self.dt)
+        filt.read_acceleration(out=self.accel)
         if self._stop_t0 is not None and filt.mode == SafetyMode.STOPPED:
             self.last_stop_cycles = self._ticks - self._stop_t0 + 1
             self._stop_t0 = None

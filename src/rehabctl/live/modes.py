@@ -12,7 +12,8 @@ limited command (x_c, ẋ_c) and the elastic force F_el the Cartesian impedance 
   (:class:`rehabctl.control.GuidingFixture`, eq. 5–8, 24–27).
 
 Each mode fills ``metrics`` (deviation [m], normal and tangential force [N]), ``reference`` and,
-for the fixture, ``proxy`` (s, ṡ).
+for the fixture, ``proxy`` (s, ṡ); the limited command goes into the controller's ``command``
+buffers (the filter's ``out=`` path: nothing is allocated per cycle).
 """
 
 from __future__ import annotations
@@ -104,7 +105,8 @@ class AdmittanceFamily:
                 dyn, con, law.gains, strength=1.0, max_correction=cfg.max_correction
             )
             self.deviation[name] = deviation_kernel(con)
-        self._th = (np.zeros(3), np.zeros(3))
+        self._th = (np.zeros(3), np.zeros(3))  # the proposal
+        self._cmd = (np.zeros(3), np.zeros(3))  # the filter's command the proposal starts from
 
     def set_field(self, omega_n: float, zeta: float) -> None:
         """The restoring field's ωₙ [rad/s] and ζ of every constraint (live, no stop)."""
@@ -140,16 +142,16 @@ class FreeMode:
             dt: the cycle time [s].
 
         Returns:
-            The limited command (x_c, ẋ_c).
+            The limited command (x_c, ẋ_c): ``lc.command``'s buffers, written in place.
         """
         fam = self.family
         ctrl = fam.vcac[lc.constraint]
         g = self.gamma(lc.values)
         if ctrl.strength != g:
             ctrl.strength = g
-        th, dth = filt.command
+        th, dth = filt.read_command(out=fam._cmd)
         ctrl.step(th, dth, lc.tau_guard, dt, out=fam._th)
-        xc, vc = filt.limit(*fam._th)
+        xc, vc = filt.limit(*fam._th, out=lc.command)
         np.subtract(lc.x_sensed, xc, out=lc.f_el)
         lc.f_el *= fam.cfg.tracking_stiffness
         k_dev = fam.deviation[lc.constraint]
@@ -204,7 +206,7 @@ class FixtureMode:
         fx = self.fixture
         out = fx.step(lc.x_sensed, lc.tau_guard, dt, self._out)
         self._out = out
-        xc, vc = filt.limit(out.x_d, out.xd_dot)
+        xc, vc = filt.limit(out.x_d, out.xd_dot, out=lc.command)
         lc.proxy[0], lc.proxy[1] = out.s, out.s_dot
         lc.reference[:] = out.x_d
         # F_el of the band at x relative to the (limited) command, tangent at the proxy
