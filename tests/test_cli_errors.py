@@ -308,3 +308,157 @@ def test_live_recording_into_a_database_that_does_not_exist_is_refused_first(tmp
     assert_one_line_error(res, "'--db'", f"database {missing} does not exist", "rehabctl db init")
     assert "starting the" not in res.output
     assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- ignored options
+# An option the other options would make the command ignore is refused, naming both, before
+# anything starts: "{db}" a database and "{out}" a folder that must not be created.
+IGNORED = {
+    "live: --sensor without --hand sensor": (
+        ["live", "--sensor", "10.0.0.2", "--port", "0", "--out", "{out}"],
+        ["'--sensor'", "'--hand sensor'", "'--hand simulated'"],
+    ),
+    "live: --sensor with --hand estimate": (
+        ["live", "--device", "franka://127.0.0.1", "--hand", "estimate", "--sensor", "10.0.0.2"],
+        ["'--sensor'", "'--hand estimate'"],
+    ),
+    "live: --db without --patient": (
+        ["live", "--port", "0", "--db", "{db}", "--out", "{out}"],
+        ["'--patient'", "'--db'"],
+    ),
+    "live --bench: --port": (["live", "--bench", "1", "--port", "8090"], ["'--port'", "'--bench'"]),
+    "live --bench: --host": (["live", "--bench", "1", "--host", "::1"], ["'--host'", "'--bench'"]),
+    "live --bench: --no-realtime": (
+        ["live", "--bench", "1", "--no-realtime", "--out", "{out}"],
+        ["'--no-realtime'", "'--bench'"],
+    ),
+    "live --bench: --patient": (
+        ["live", "--bench", "1", "--patient", "P-1", "--out", "{out}"],
+        ["'--patient'", "'--bench'"],
+    ),
+    "live --bench: --db": (
+        ["live", "--bench", "1", "--db", "{db}", "--patient", "P-1"],
+        ["'--db'", "'--bench'"],
+    ),
+    "bench: --device with --case": (
+        ["bench", "--device", "sim:panda", "--case", "ellipse"],
+        ["'--case'", "'--device'"],
+    ),
+    "bench: --device with --comparison": (
+        ["bench", "--device", "sim:panda", "--comparison"],
+        ["'--comparison'", "'--device'"],
+    ),
+    "bench: --device with --no-comparison": (
+        ["bench", "--no-comparison", "--device", "sim:panda"],
+        ["'--no-comparison'", "'--device'"],
+    ),
+    "bench: --case with --no-comparison": (
+        ["bench", "--case", "engine", "--no-comparison"],
+        ["'--no-comparison'", "'--case'"],
+    ),
+    "session run: --virtual with --device": (
+        [
+            "session",
+            "run",
+            "--patient",
+            "P-1",
+            "--exercise",
+            "ellipse",
+            "--virtual",
+            "--device",
+            "sim:panda",
+            "--db",
+            "{db}",
+        ],
+        ["'--virtual'", "'--device sim:panda'"],
+    ),
+    **{
+        f"study run: {opt} without --live": (
+            ["study", "run", "paper002", "--participant", "p1", opt, value, "--db", "{db}"],
+            [f"'{opt}'", "'--live'"],
+        )
+        for opt, value in [
+            ("--hand", "estimate"),
+            ("--sensor", "10.0.0.2"),
+            ("--host", "0.0.0.0"),
+            ("--port", "8090"),
+            ("--out", "{out}"),
+        ]
+    },
+    "study run --live: --seed": (
+        [
+            "study",
+            "run",
+            "paper002",
+            "--participant",
+            "p1",
+            "--live",
+            "--seed",
+            "3",
+            "--db",
+            "{db}",
+        ],
+        ["'--seed'", "'--live'"],
+    ),
+    "study run --live: --sensor without --hand sensor": (
+        [
+            "study",
+            "run",
+            "paper002",
+            "--participant",
+            "p1",
+            "--live",
+            "--sensor",
+            "10.0.0.2",
+            "--db",
+            "{db}",
+        ],
+        ["'--sensor'", "'--hand sensor'"],
+    ),
+}
+
+
+@pytest.mark.parametrize("args, words", IGNORED.values(), ids=IGNORED.keys())
+def test_an_option_that_would_be_ignored_is_refused(args, words, tmp_path):
+    db, out = tmp_path / "therapy.db", tmp_path / "out"
+    res = run([a.format(db=db, out=out) for a in args])
+    assert_one_line_error(res, *words)
+    assert "starting the" not in res.stdout and "benchmark:" not in res.stdout  # nothing ran
+    assert list(tmp_path.iterdir()) == []  # no database, no results folder
+
+
+def test_live_patient_without_db_records_in_the_default_database(tmp_path, monkeypatch):
+    """`live --patient` alone is not ignored: its session goes to the default database
+    ($REHABCTL_DB here), which must exist as for every named database."""
+    from rehabctl.live.cli import _recorders
+
+    missing = tmp_path / "typo.db"
+    monkeypatch.setenv("REHABCTL_DB", f"sqlite:///{missing}")
+    res = run(["live", "--port", "0", "--patient", "P-1", "--out", tmp_path / "o"])
+    assert_one_line_error(res, f"database {missing} does not exist", "$REHABCTL_DB")
+    assert "starting the" not in res.output
+    assert list(tmp_path.iterdir()) == []
+    db = tmp_path / "therapy.db"
+    assert run(["db", "init", db]).exit_code == 0
+    monkeypatch.setenv("REHABCTL_DB", f"sqlite:///{db}")
+    (rec,) = _recorders(None, "P-1")
+    try:
+        assert rec.store.url.database == str(db) and rec.store.patient("P-1").code == "P-1"
+    finally:
+        rec.store.close()
+
+
+def test_live_loop_that_does_not_start_is_the_usual_one_line_error(tmp_path, monkeypatch):
+    """LoopProcess raises RehabctlError when the loop process reports a failure (here: the
+    robot does not answer); it was printed as `rehabctl live: …`."""
+    from rehabctl.errors import RehabctlError
+    from rehabctl.live import loop
+
+    def unreachable(*a, **k):
+        raise RehabctlError("the loop process failed: no robot answers at 10.0.0.9")
+
+    monkeypatch.setattr(loop, "LoopProcess", unreachable)
+    res = run(["live", "--device", "franka://10.0.0.9", "--port", "0", "--out", tmp_path / "o"])
+    assert_one_line_error(res, "the loop process failed: no robot answers at 10.0.0.9")
+    assert "rehabctl live:" not in res.stderr
+    assert not (tmp_path / "o").exists()

@@ -76,6 +76,7 @@ def _load_controller(spec: str):
 
 @app.command()
 def bench(
+    ctx: typer.Context,
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
     case: Annotated[
         list[str] | None,
@@ -88,13 +89,18 @@ def bench(
     ] = None,
     quick: Annotated[bool, typer.Option(help="Fewer iterations (smoke run).")] = False,
     comparison: Annotated[
-        bool, typer.Option(help="Also time the comparison study's controllers (per tick).")
+        bool,
+        typer.Option(
+            help="Also time the comparison study's controllers (per tick; not with --case or "
+            "--device)."
+        ),
     ] = True,
     device: Annotated[
         str | None,
         typer.Option(
             help="Time paper 002's controller through this device URL (franka://HOST, "
-            "sim:…) for 60 s (--quick: 5 s), beside sim:panda."
+            "sim:…) for 60 s (--quick: 5 s), beside sim:panda; instead of the cases (no "
+            "--case, no --comparison)."
         ),
     ] = None,
 ) -> None:
@@ -103,6 +109,18 @@ def bench(
     All numbers come from the same run on this machine (ns per step, best of several
     repetitions); compare ratios, not absolute times, across machines.
     """
+    from .errors import ParameterError
+
+    if device is not None and (ignored := check.given(ctx, "case", "comparison")):
+        raise ParameterError(
+            f"{ignored[0]} does not go with '--device' (which times paper 002's controller "
+            "through the device, and nothing else): give one or the other"
+        )
+    if case and (ignored := check.given(ctx, "comparison")):
+        raise ParameterError(
+            f"{ignored[0]} does not go with '--case' (which times the cases named, and never "
+            "the comparison): give one or the other"
+        )
     if device is not None:
         from .devices.cli import bench_device
 

@@ -12,6 +12,8 @@ Two parts:
   :func:`within`, :func:`one_of`, :func:`c_identifier`, :func:`output_folder`,
   :func:`not_a_file`, :func:`input_file`, :func:`input_folder`, :func:`increasing`. Each raises ``typer.BadParameter`` with what was
   expected; click adds the option's name.
+* :func:`given`, for a command that refuses an option its other options would make it ignore
+  (``live --bench --port 8090``): which of some options were given on the command line.
 
 Use in a command::
 
@@ -44,6 +46,7 @@ __all__ = [
     "OneLineErrors",
     "c_identifier",
     "call_on_exit",
+    "given",
     "increasing",
     "input_file",
     "input_folder",
@@ -395,6 +398,34 @@ def input_folder(value: Path | None) -> Path | None:
     if not os.access(path, os.R_OK | os.X_OK):
         raise typer.BadParameter(f"folder {str(path)!r} is not readable")
     return value
+
+
+def given(ctx: typer.Context, *names: str) -> list[str]:
+    """The options among ``names`` that were given (on the command line or by an environment
+    variable, not left at their defaults), in that order, each as a message names it:
+    ``'--port'``; a flag as given, ``'--no-realtime'``.
+
+    For a command that refuses an option which its other options would make it ignore::
+
+        if bench is not None and (ignored := check.given(ctx, "host", "port")):
+            raise ParameterError(f"{ignored[0]} is not used with '--bench': …")
+
+    Args:
+        ctx: The command's context (a ``ctx: typer.Context`` parameter of the command).
+        *names: The options' parameter names (``"port"``, ``"json_out"``).
+
+    Returns:
+        The given ones' names, quoted; empty when none was given.
+    """
+    params = {p.name: p for p in ctx.command.params}
+    out = []
+    for name in names:
+        source = ctx.get_parameter_source(name)
+        if source is None or source.name not in ("COMMANDLINE", "ENVIRONMENT"):
+            continue
+        opts, off = params[name].opts, params[name].secondary_opts
+        out.append(f"'{off[0] if off and not ctx.params[name] else opts[0]}'")
+    return out
 
 
 def _values(value: Any) -> list:

@@ -124,6 +124,7 @@ def _device_option(url: str | None) -> str | None:
 
 
 def live(
+    ctx: typer.Context,
     device: Annotated[
         str | None,
         typer.Option(
@@ -172,10 +173,16 @@ def live(
     ] = True,
     db: Annotated[
         str | None,
-        typer.Option("--db", help="Also record the run as a therapy session in this database URL."),
+        typer.Option(
+            "--db",
+            help="The database of --patient's session (default: $REHABCTL_DB or the user data "
+            "directory's rehabctl.db, as for `rehabctl session`).",
+            show_default=False,
+        ),
     ] = None,
     patient: Annotated[
-        str | None, typer.Option(help="Patient code of the session (with --db).")
+        str | None,
+        typer.Option(help="Also record the run as a therapy session of this patient (code)."),
     ] = None,
     bench: Annotated[
         float | None,
@@ -198,6 +205,7 @@ def live(
         raise typer.BadParameter(f"'--robot' {robot} contradicts '--device' {device}")
     url = device or f"sim:{robot or 'panda'}"
     robot = url[4:] if url.startswith("sim:") else "franka"
+    from ..errors import ParameterError
     from .loop import check_hand
 
     check_hand(url, hand, sensor)
@@ -207,6 +215,15 @@ def live(
 
         if not url.startswith("sim:"):
             raise typer.BadParameter("'--bench' runs on sim: devices (rehabctl bench --device)")
+        ignored = check.given(ctx, "host", "port", "db", "patient")
+        if not realtime:
+            ignored.append("'--no-realtime'")
+        if ignored:
+            raise ParameterError(
+                f"{ignored[0]} is not used with '--bench' (the benchmark serves its own page on "
+                "127.0.0.1 on any free port, asks for real-time priority and records no "
+                "session): leave it out, or run without --bench"
+            )
         typer.echo(
             f"benchmark: 10 drags, then {bench:g} s of loop timing with a browser attached "
             "(and the platform floor beside it)…"
@@ -229,21 +246,23 @@ def live(
 
 
 def _recorders(db: str | None, patient: str | None) -> tuple:
-    """The session recorder of ``--db``/``--patient`` (none without ``--db``)."""
-    recorders = ()
-    if db is not None:
-        from ..errors import RehabctlError
-        from ..sessions.cli import open_store
-        from .recording import SessionsRecorder
+    """The session recorder of ``--patient``, in ``--db`` or else the default database
+    ($REHABCTL_DB or the default location, created there on first use: as ``rehabctl session
+    run`` records); none without ``--patient``."""
+    from ..errors import ParameterError, RehabctlError
 
-        if not patient:
-            raise typer.BadParameter("'--patient' is needed with '--db'")
-        try:
-            open_store(db, write=True).close()  # a named database must exist (`db init`)
-            recorders = (SessionsRecorder(db, patient),)
-        except RehabctlError as exc:
-            raise typer.BadParameter(f"'--db': {exc}") from exc
-    return recorders
+    if not patient:
+        if db is not None:  # a database and no patient: nothing would be recorded in it
+            raise ParameterError("'--patient' is needed with '--db'")
+        return ()
+    from ..sessions.cli import open_store
+    from .recording import SessionsRecorder
+
+    try:
+        open_store(db, write=True).close()  # a named database must exist (`db init`)
+        return (SessionsRecorder(db, patient),)
+    except RehabctlError as exc:  # the store's message names --db or $REHABCTL_DB
+        raise ParameterError(f"'--db': {exc}" if db is not None else str(exc)) from exc
 
 
 def _serve(url, hand, sensor, host, port, out, realtime: bool, recorders: tuple) -> None:
@@ -252,13 +271,11 @@ def _serve(url, hand, sensor, host, port, out, realtime: bool, recorders: tuple)
     from .loop import LoopProcess
 
     typer.echo(f"starting the {url} loop (building kernels on first use)…")
-    from ..errors import RehabctlError
-
-    try:
-        loop = LoopProcess(url, realtime=realtime, hand=hand, sensor=sensor)
-    except RehabctlError as exc:
-        typer.echo(f"rehabctl live: {exc}", err=True)
-        raise typer.Exit(2) from None
+    # A loop that does not start raises a RehabctlError: the app's one-line `error: …`, exit
+    # 2. It is the user's to fix, not a bug: what fails here is the device the options name
+    # (a robot or F/T sensor that does not answer, the franka extra not installed, a robot
+    # that refuses to start), as `device check` and `study run --live` report it.
+    loop = LoopProcess(url, realtime=realtime, hand=hand, sensor=sensor)
     app = LiveApp(loop, host, port, out, recorders)
     try:
         page = served_url(app, host, port)

@@ -406,6 +406,7 @@ def _virtual_patient(store, code: str):
 @session_app.command("run")
 @clean_errors
 def session_run(
+    ctx: typer.Context,
     patient: Annotated[str, typer.Option("--patient", help="Patient code.")],
     exercise: Annotated[str, typer.Option("--exercise", help="Exercise name.")],
     repetitions: Annotated[
@@ -450,6 +451,11 @@ def session_run(
     from .adaptation import AssistAsNeeded
     from .simulate import DeviceFaulted, DeviceRuntime, ExerciseRuntime, practice
 
+    if device is not None and not robot and check.given(ctx, "robot"):
+        raise ParameterError(
+            f"'--virtual' (the virtual loop, no device) contradicts '--device {device}': "
+            "leave one out"
+        )
     url = _device_url(device, robot, franka_sim)
     with _open(db, series_dir, write=True) as store:
         ex = store.exercise(exercise)

@@ -148,6 +148,7 @@ def _participant_seed(code: str, seed: int | None) -> int:
 @study_app.command("run")
 @clean_errors
 def study_run(
+    ctx: typer.Context,
     protocol: ProtocolArg,
     participant: Annotated[str, typer.Option("--participant", help="Participant code.")],
     virtual: Annotated[
@@ -161,7 +162,8 @@ def study_run(
     seed: Annotated[
         int | None,
         typer.Option(
-            help="Virtual participant's seed (default: from the code).",
+            help="Virtual participant's seed, or a --person run's simulated movement's "
+            "(default: from the code; not with --live).",
             callback=check.non_negative,
         ),
     ] = None,
@@ -229,12 +231,22 @@ def study_run(
     from .virtual import VirtualParticipant
 
     if live:
+        if ignored := check.given(ctx, "seed"):
+            raise ParameterError(
+                f"{ignored[0]} seeds a virtual participant or a --person run's simulated "
+                "movement; with '--live' a person moves and answers: leave it out"
+            )
         url = _check_live_options(virtual, robot, device, hand, sensor, host, port)
         return _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir)
     if device is not None:
         raise ParameterError(
             "'--device' needs --live (a person in the live app on that device); "
             "`rehabctl session run --device` runs a simulated patient on one"
+        )
+    if ignored := check.given(ctx, "hand", "sensor", "host", "port", "out"):
+        raise ParameterError(
+            f"{ignored[0]} is an option of the live app: it needs '--live' (a person in the "
+            "app); add --live, or leave it out"
         )
     if robot not in (None, "panda"):
         raise ParameterError(
