@@ -313,6 +313,12 @@ def _energy_balance_claim(kept: dict, left_out: str, spec: dict, convergence: di
             "their bound"
         )
     if convergence:
+        # the dt-halving window: the rectangle rule's residual is e(Δt) = aΔt + bΔt² + …, so
+        # halving Δt divides it by 2(1 + x)/(1 + x/2), x = bΔt/a: exactly 2 for a first-order
+        # error; 1.8–2.2 (±10 %) admits a second-order share −0.18 ≤ x ≤ 0.22 at the 1 ms step
+        # and rejects a residual that does not shrink with Δt (ratio 1: a modelling gap, such
+        # as an unaccounted energy term) or a second-order one (ratio 4). The ±10 % itself is
+        # our choice; the run's ratio is in the evidence.
         nan = nan or nan_why("the dt-halving ratio", {convergence["trial"]: convergence["ratio"]})
         first_order = 1.8 <= convergence["ratio"] <= 2.2
         criterion = "≤ 1 and dt-halving ratio 1.8–2.2"

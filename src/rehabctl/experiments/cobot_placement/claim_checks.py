@@ -8,15 +8,25 @@ from .config import PlacementConfig
 from .measures import VARIES_REL
 
 #: "varies significantly": some pair of orientations differs by more than VARIES_REL on at
-#: least this share of the points both reach
+#: least this share of the points both reach. Paper 002 says "significantly" without a number:
+#: a quarter of the common points is our choice, so that a difference confined to a fringe of
+#: the workspace (its boundary, a singular region) does not count. It fails when the
+#: orientation is ignored (share 0; tests/test_claims_can_fail.py).
 VARIES_SHARE = 0.25
 
 
-#: the map estimate is "not optimistic" where π re-computed by IK is ≥ this share of it
+#: the map estimate is "not optimistic" where π re-computed by IK is ≥ this share of it. The
+#: optimiser reads π off an interpolated map layer, and interpolating between grid points can
+#: over-estimate a minimum over the path; 5 % is our allowance for that interpolation error,
+#: not derived from a bound on it. A map 10 % optimistic fails (tests/test_claims_can_fail.py).
 EXACT_SHARE = 0.95
 
 
-#: a random multi-start may reach at most this share of the points flagged unreachable
+#: a random multi-start may reach at most this share of the points flagged unreachable. IK from
+#: a finite set of starts can miss a point just inside the reach boundary, so a few flagged
+#: points may be reachable after all; 5 % is our allowance for such boundary misses (no bound
+#: on them is derived). A map whose IK gives up early on reachable points fails by far (≥ 50 %
+#: recovered, tests/test_claims_can_fail.py).
 RECOVERED_MAX = 0.05
 
 

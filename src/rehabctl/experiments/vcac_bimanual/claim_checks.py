@@ -49,11 +49,19 @@ RECOVERY_REL_TOL = 1e-3
 TRANSVERSAL_VELOCITY_TOL = 1e-4
 
 
-#: the hands must travel this far while held for the rigid-object claim to mean anything [m]
+#: the hands must travel this far while held for the rigid-object claim to mean anything [m].
+#: It guards against a vacuous pass: hands that barely move keep h at its snapshot whatever the
+#: law does. 0.1 m (the task's lateral amplitude, ObjectTask.lateral) is our choice: 1e4× the
+#: rigidity bound h_tol = 1e-5, so a law that did not hold the object would show it. It fails
+#: when either hand's path while held is shorter than 10 cm.
 MIN_TRAVEL_M = 0.1
 
 
-#: after the release the relative hand position must change by this share of the intent's
+#: after the release the relative hand position must change by this share of the intent's.
+#: A rigid coupling keeps the hands' distance fixed (share 0); free hands approach their intents
+#: with the admittance's lag, so the mean over the time left is below 1. 50 %, midway between
+#: the two, is our choice; γ ignored (the object still held) gives < 0.1
+#: (tests/test_claims_can_fail.py).
 RELEASE_SHARE = 0.5
 
 
@@ -61,7 +69,11 @@ RELEASE_SHARE = 0.5
 WORKLESS_J = 1e-3
 
 
-#: … and, with Moore–Penrose, at least this share of the operator's work along Ω
+#: … and, with Moore–Penrose, at least this share of the operator's work along Ω. With Table
+#: I's anisotropic inertias the Moore–Penrose correction is not M-orthogonal to the tangent
+#: space, so it does work there; 1 % is our choice of "does work", well above the numerical
+#: floor (the dynamic inverse's |W| ≤ WORKLESS_J) and far below what it does (docs: ≈ 35 %).
+#: It fails for inertias under which the two inverses coincide (isotropic M: share ≈ 0).
 MP_WORK_SHARE = 0.01
 
 

@@ -92,11 +92,22 @@ ON_CONSTRAINT_M = 1e-6
 ROBOT_ON_CONSTRAINT_M = 5e-3
 
 
-#: each step up in γ must change the RMS deviation / the transversal force by ≥ 10 %
+#: each step up in γ must change the RMS deviation / the transversal force by ≥ 10 %. Paper
+#: 000 states the order (Fig. 5), not a size: the margin is our choice, so that an order decided
+#: by a few percent (two γ that the law treats alike, with the operator's noise ordering them)
+#: is not counted as the paper's order. The same operator noise drives every γ trial of a
+#: seed, so that noise cannot invent a 10 % step on its own. The measured steps are far from it
+#: (8 s trials: worst ratios 0.58 and 1.30). It fails when two successive γ give values within
+#: 10 %, as with γ ignored (ratio ≈ 1; tests/test_claims_can_fail.py).
 ORDER_MARGIN = 0.10
 
 
-#: γ = 0 follows the target: RMS distance to the target ≤ this fraction of that to Ω
+#: γ = 0 follows the target: RMS distance to the target ≤ this fraction of that to Ω. The
+#: paper shows the γ = 0 path on the target (Fig. 5) without a number: a factor 2 is our choice.
+#: It separates "nearer the target" from "between the two ellipses" (ratio ≈ 1) and from
+#: "held on Ω" (ratio ≫ 1, as with γ ignored); the operator's noise and the admittance's lag
+#: keep a following trial off the target by millimetres (8 s trial: 9 mm, against 31 mm from Ω,
+#: ratio 0.29).
 FOLLOW_RATIO = 0.5
 
 

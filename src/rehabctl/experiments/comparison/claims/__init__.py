@@ -296,7 +296,12 @@ def penalty_prediction(cells: dict, cfg: ComparisonConfig) -> Claim:
     )
 
 
-#: transparency: VCAC may cost the operator at most this much more tangential force [N]
+#: transparency: VCAC may cost the operator at most this much more tangential force [N]. In
+#: theory VCAC's correction is transversal and costs nothing along Ω; the margin is our choice,
+#: not derived: about a tenth of the operators' 5–10 N push, and of the order of the baselines'
+#: own extra cost (0.1–0.4 N at 0.05 m/s; VCAC measured 0.76 N against admittance's 0.94 N,
+#: docs/comparison.md). A law that resists motion along Ω with an extra damping above 10 N·s/m
+#: fails at the 0.05 m/s probe (0.5 N / 0.05 m/s).
 TRANSPARENCY_MARGIN = 0.5
 
 
@@ -341,7 +346,12 @@ def transparency(cells: dict, cfg: ComparisonConfig) -> Claim:
 
 
 #: "continuous" tunnel force profile: its largest one-tick step at a tube-wall crossing at most
-#: this many times its largest step elsewhere (a bound of ours: Table II states no number)
+#: this many times its largest step elsewhere (a bound of ours: Table II states no number). A
+#: continuous profile with a slope switch at the wall steps there by about K·|ḋ|·Δt, as it does
+#: anywhere outside the tube (ratio ≈ 1); a force jump at the wall adds its whole height to one
+#: tick's step (the 5 N jump of tests/test_comparison.py fails; docs: 0.17 N at the wall without
+#: it). 3 is our choice between the two, leaving room for a wall crossing at a larger |ḋ| than
+#: the motion elsewhere.
 TUNNEL_STEP_RATIO = 3.0
 
 
