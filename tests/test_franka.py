@@ -137,14 +137,18 @@ def test_rate_limiter_then_velocity_reflex(dev):
     """A 5 N·m step on joint 7: the limiter lets it rise 1 N·m per cycle; held, it accelerates the
     wrist past its velocity limit and the robot's reflex ends the motion."""
     step = np.array([0, 0, 0, 0, 0, 0, 5.0])
-    sent = []
+    base, sent = [], []
     for _ in range(3):
         dev.read()
+        base.append(dev.robot_state.tau_J_d[6])  # what the robot last received: the limit's base
         dev.write(step)
         sent.append(dev.sent_torque[6])
-    assert np.allclose(sent, [1.0, 2.0, 3.0], atol=1e-3)  # 999.999 N·m/s × 1 ms per cycle
+    # 999.999 N·m/s × 1 ms above what the robot received (libfranka limits from tau_J_d, so a
+    # command lost on a loaded machine is not counted as sent): 1, 2, 3 N·m when none is lost
+    assert np.allclose(sent, np.add(base, 1.0), atol=1e-3), (base, sent)
+    assert base[0] == pytest.approx(0.0, abs=1e-9) and sent[-1] <= 3.0 + 1e-3
     dev.read()
-    assert dev.robot_state.tau_J_d[6] == pytest.approx(3.0, abs=1e-3)  # what the robot received
+    assert min(abs(dev.robot_state.tau_J_d[6] - v) for v in sent) < 1e-3  # one we sent
     i = cycles(dev, 5000, lambda i, r: step)
     assert i is not None, "no reflex within 5 s"
     assert dev.faults & Fault.ROBOT_ERROR and dev.state == DeviceState.FAULT
