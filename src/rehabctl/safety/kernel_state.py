@@ -76,9 +76,12 @@ class KernelState:
         The views are made once per state buffer (again only if ``_state`` was rebound).
         """
         if self._views_of is not self._state:
-            self._views = {k: self._state[sl] for k, sl in self.state_layout.slices.items()}
-            self._views_of = self._state
+            self._make_views()  # not inlined: a comprehension here would make a cell per call
         return self._views[name]
+
+    def _make_views(self) -> None:
+        self._views = {k: self._state[sl] for k, sl in self.state_layout.slices.items()}
+        self._views_of = self._state
 
     @property
     def state(self) -> NDArray:
