@@ -31,7 +31,10 @@ class ModelDynamics:
         self._full = robot.n == nv and np.array_equal(self._v, np.arange(nv))
         self.M = self._M if self._full else np.zeros((robot.n, robot.n))
         self.bias = self._b if self._full else np.zeros(robot.n)
-        self._ix = np.ix_(self._v, self._v)
+        # the actuated rows/columns gathered with np.take into M and bias (fancy indexing made
+        # a new array per call; mode="clip": np.take's "raise" copies through a buffer)
+        self._M_flat = self._M.reshape(-1)  # a view
+        self._M_ix = self._v[:, None] * nv + self._v[None, :]
 
     def update(self, q: NDArray, dq: NDArray) -> tuple[NDArray, NDArray]:
         """(M, b) at (q, q̇), joint order of the robot."""
@@ -45,6 +48,6 @@ class ModelDynamics:
         mujoco.mj_rne(m, d, 0, self._b)
         mujoco.mj_fullM(m, d, self._M)
         if not self._full:
-            self.M[:] = self._M[self._ix]
-            self.bias[:] = self._b[self._v]
+            np.take(self._M_flat, self._M_ix, out=self.M, mode="clip")
+            np.take(self._b, self._v, out=self.bias, mode="clip")
         return self.M, self.bias
