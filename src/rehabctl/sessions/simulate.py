@@ -668,7 +668,7 @@ class DeviceRuntime(ExerciseRuntime):
         N, n = plan.steps, 7
         rec = {k: np.zeros((N, 3)) for k in ("x", "v", "f_h", "f_robot", "x_d")}
         S = {k: np.zeros(N) for k in ("s", "s_dot", "f_tan", "nd", "flag", "t_dev")}
-        idle = np.zeros(n)
+        idle, tau_cmd = np.zeros(n), np.zeros(n)  # tau_cmd: the safety layer's out= buffer
         src.begin(plan, model)
         k = 0
         try:
@@ -714,7 +714,7 @@ class DeviceRuntime(ExerciseRuntime):
                     tau = imp.torque(q, dq, M, b, dtheta, acc, f_el, DT)
                 if not running:
                     S["flag"][k] = 1.0
-                dev.write(safe.limit(tau, b))
+                dev.write(safe.limit(tau, b, out=tau_cmd))
                 if dev.faults:
                     break
             else:
