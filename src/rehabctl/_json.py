@@ -8,7 +8,15 @@ import numpy as np
 
 
 def jsonable(x: Any) -> Any:
-    """Dicts, lists, numpy arrays and scalars → plain Python; non-finite floats → strings."""
+    """Dicts, lists, numpy arrays and scalars → plain Python; non-finite floats → strings.
+
+    Args:
+        x: The object to convert; dicts, lists and tuples are converted recursively (dict keys
+            become strings, tuples lists).
+
+    Returns:
+        The same structure made of plain Python objects; anything else is returned unchanged.
+    """
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):

@@ -12,7 +12,20 @@ from .errors import NonFiniteInputError, ParameterError
 
 
 def vector(name: str, value: ArrayLike, size: int | None = None, *, finite: bool = True) -> NDArray:
-    """``value`` as a float64 1-D array (a copy), checked for length and finiteness."""
+    """``value`` as a float64 1-D array (a copy), checked for length and finiteness.
+
+    Args:
+        name: The parameter's name, used in the error message.
+        value: The value to convert; a scalar becomes a length-1 array.
+        size: The required length, or None for any length.
+        finite: Whether NaN/inf are rejected.
+
+    Returns:
+        A new float64 array of shape (size,) (or the value's own length).
+
+    Raises:
+        ParameterError: ``value`` is not numeric, not 1-D, of the wrong length, or not finite.
+    """
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -29,6 +42,19 @@ def vector(name: str, value: ArrayLike, size: int | None = None, *, finite: bool
 
 
 def positive_vector(name: str, value: ArrayLike, size: int | None = None) -> NDArray:
+    """``value`` as a float64 1-D array (a copy), finite and > 0 element-wise.
+
+    Args:
+        name: The parameter's name, used in the error message.
+        value: The value to convert.
+        size: The required length, or None for any length.
+
+    Returns:
+        A new float64 array, every element > 0.
+
+    Raises:
+        ParameterError: As :func:`vector`, or an element is ≤ 0.
+    """
     arr = vector(name, value, size)
     if np.any(arr <= 0.0):
         raise ParameterError(f"{name!r} must be > 0 element-wise, got {arr}")
@@ -45,7 +71,24 @@ def scalar(
     high_open: bool = False,
     allow_inf: bool = False,
 ) -> float:
-    """``value`` as a float within [low, high] (open ends where asked)."""
+    """``value`` as a float within [low, high] (open ends where asked).
+
+    Args:
+        name: The parameter's name, used in the error message.
+        value: The value to convert with ``float()``.
+        low: The lower bound.
+        high: The upper bound.
+        low_open: Whether ``low`` itself is excluded.
+        high_open: Whether ``high`` itself is excluded.
+        allow_inf: Whether ±inf is accepted (NaN never is).
+
+    Returns:
+        The value as a float.
+
+    Raises:
+        ParameterError: ``value`` is not a number, is NaN (or inf unless allowed), or is out of
+            range.
+    """
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
@@ -63,7 +106,18 @@ def scalar(
 
 def time_step(value: Any, name: str = "dt") -> float:
     """A time step [s]: a finite number > 0, else a ParameterError naming it (run-time path:
-    one float conversion and one comparison)."""
+    one float conversion and one comparison).
+
+    Args:
+        value: The time step [s].
+        name: The parameter's name, used in the error message.
+
+    Returns:
+        The time step as a float [s].
+
+    Raises:
+        ParameterError: ``value`` is not a finite number > 0.
+    """
     try:
         h = float(value)
     except (TypeError, ValueError):
@@ -74,11 +128,37 @@ def time_step(value: Any, name: str = "dt") -> float:
 
 
 def positive(name: str, value: Any, *, allow_inf: bool = False) -> float:
+    """``value`` as a float > 0.
+
+    Args:
+        name: The parameter's name, used in the error message.
+        value: The value to convert with ``float()``.
+        allow_inf: Whether +inf is accepted.
+
+    Returns:
+        The value as a float.
+
+    Raises:
+        ParameterError: ``value`` is not a number, is NaN (or inf unless allowed), or is ≤ 0.
+    """
     return scalar(name, value, low=0.0, low_open=True, allow_inf=allow_inf)
 
 
 def runtime_vector(name: str, value: ArrayLike, size: int) -> NDArray:
-    """A run-time input: wrong shape is a ParameterError, NaN/inf a NonFiniteInputError."""
+    """A run-time input: wrong shape is a ParameterError, NaN/inf a NonFiniteInputError.
+
+    Args:
+        name: The input's name, used in the error message.
+        value: The input; not copied when it already is a float64 array.
+        size: The required length.
+
+    Returns:
+        ``value`` as a float64 array of shape (size,).
+
+    Raises:
+        ParameterError: The shape is not (size,).
+        NonFiniteInputError: An element is NaN or inf.
+    """
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (size,):
         raise ParameterError(f"{name!r} must have shape ({size},), got {arr.shape}")
