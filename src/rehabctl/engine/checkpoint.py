@@ -40,12 +40,28 @@ class Checkpoint:
             raise ParameterError(f"'checkpoint' must be a folder, got the file {self.folder}")
 
     def path(self, task: Task) -> Path:
-        """Where the result of ``task`` is (or will be) stored."""
+        """Where the result of ``task`` is (or will be) stored.
+
+        Args:
+            task: the task; its key (made file-name safe, at most 120 characters) and the
+                first 20 hex digits of its :func:`~.task.task_digest` name the file.
+
+        Returns:
+            ``<folder>/<key>.<digest>.pkl`` (the file need not exist).
+        """
         stem = _UNSAFE.sub("_", task.key)[:120]
         return self.folder / f"{stem}.{task_digest(task)[:20]}.pkl"
 
     def load(self, p: Path) -> Any:
-        """The result stored at ``p`` (from :meth:`path`), or :data:`MISSING`."""
+        """The result stored at ``p`` (from :meth:`path`), or :data:`MISSING`.
+
+        Args:
+            p: the result's file, as :meth:`path` gives it.
+
+        Returns:
+            The unpickled result, or :data:`MISSING` when the file does not exist or cannot
+            be unpickled (e.g. written by other code: the task then runs again).
+        """
         try:
             with p.open("rb") as fh:
                 return pickle.load(fh)
@@ -55,7 +71,15 @@ class Checkpoint:
             return MISSING  # unreadable (e.g. written by other code): run the task again
 
     def save(self, p: Path, result: Any) -> Path:
-        """Store ``result`` at ``p`` (from :meth:`path`) atomically: temporary file + rename."""
+        """Store ``result`` at ``p`` (from :meth:`path`) atomically: temporary file + rename.
+
+        Args:
+            p: the result's file, as :meth:`path` gives it.
+            result: the task's result; any picklable object.
+
+        Returns:
+            ``p``, once the file is in place.
+        """
         self.folder.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".tmp-", suffix=".pkl")
         try:

@@ -35,6 +35,17 @@ class TaskFailure:
 
     @classmethod
     def from_exception(cls, key: str, exc: BaseException, attempts: int = 1) -> TaskFailure:
+        """The failure of the task ``key`` that raised ``exc``.
+
+        Args:
+            key: the task's key.
+            exc: the exception the task raised; a worker's traceback that
+                :mod:`concurrent.futures` attached as its cause is put first.
+            attempts: how many times the task ran.
+
+        Returns:
+            The failure, with ``"ExceptionType: message"`` and the formatted traceback.
+        """
         tb = "".join(_tb.format_exception(type(exc), exc, exc.__traceback__))
         cause = exc.__cause__  # concurrent.futures attaches the worker's traceback here
         if cause is not None and type(cause).__name__ == "_RemoteTraceback":
@@ -47,7 +58,17 @@ Failed = Callable[[int, TaskFailure], None]
 
 
 def positive_workers(workers: Any) -> int | None:
-    """``workers`` as an int >= 1 (None stays None: the engine's default)."""
+    """``workers`` as an int >= 1 (None stays None: the engine's default).
+
+    Args:
+        workers: the requested number of workers, or None.
+
+    Returns:
+        ``workers`` as an int, or None.
+
+    Raises:
+        ParameterError: ``workers`` is not an integer (a bool is not one) or is < 1.
+    """
     if workers is None:
         return None
     if isinstance(workers, bool) or not isinstance(workers, int):
@@ -77,7 +98,11 @@ class Executor(ABC):
         """Tasks run at the same time."""
 
     def describe(self) -> dict[str, Any]:
-        """Engine name and workers, for a results file."""
+        """Engine name and workers, for a results file.
+
+        Returns:
+            ``{"engine": name, "workers": workers}``.
+        """
         return {"engine": self.name, "workers": self.workers}
 
     def map(
@@ -95,6 +120,9 @@ class Executor(ABC):
                 finishes, fails, or is found in the checkpoint.
             checkpoint: a folder; finished tasks' results are stored there as they arrive, and
                 tasks already stored (same key, arguments and code) are not run again.
+
+        Returns:
+            One result per task, in the order of ``tasks`` (checkpointed ones loaded).
 
         Raises:
             SweepError: some tasks failed (after the others finished); it lists each failed

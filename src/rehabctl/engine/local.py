@@ -41,7 +41,12 @@ from .task import Task, run_task
 
 
 def available_cores() -> int:
-    """The number of cores this process may use."""
+    """The number of cores this process may use.
+
+    Returns:
+        The size of this process's CPU affinity set (the CPU count where that is not
+        available), at least 1.
+    """
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
@@ -49,7 +54,12 @@ def available_cores() -> int:
 
 
 def start_method() -> str:
-    """``"fork"`` where it is safe (module doc), else ``"spawn"``."""
+    """``"fork"`` where it is safe (module doc), else ``"spawn"``.
+
+    Returns:
+        ``"fork"`` on Linux when this process runs no other thread and no Ray session,
+        else ``"spawn"``.
+    """
     if sys.platform != "linux" or "fork" not in mp.get_all_start_methods():
         return "spawn"
     if threading.active_count() > 1:

@@ -18,10 +18,23 @@ def executor_from_options(
     *,
     max_retries: int = 3,
 ) -> Executor:
-    """An executor for ``engine`` (``"local"`` or ``"ray"``), checked before any work: a bad
-    engine name, ``workers`` < 1, an address for the local engine or a missing Ray installation
-    raise :class:`~rehabctl.errors.ParameterError` naming the option. Nothing is started yet
-    (Ray connects on first use, or on :meth:`RayExecutor.start`)."""
+    """An executor for ``engine``, checked before any work. Nothing is started yet (Ray
+    connects on first use, or on :meth:`RayExecutor.start`).
+
+    Args:
+        engine: ``"local"`` or ``"ray"`` (:data:`ENGINES`).
+        address: the Ray cluster's address (``"auto"``, ``"HOST:6379"``,
+            ``"ray://HOST:10001"``); None starts a local cluster. Ray engine only.
+        workers: tasks run at the same time, >= 1; None: the engine's default.
+        max_retries: re-runs of a task whose worker process died.
+
+    Returns:
+        A :class:`LocalExecutor` or a :class:`RayExecutor`.
+
+    Raises:
+        ParameterError: a bad engine name, ``workers`` < 1, an address for the local engine
+            or a missing Ray installation (the message names the option).
+    """
     if engine not in ENGINES:
         raise ParameterError(f"'engine' must be one of {', '.join(ENGINES)}; got {engine!r}")
     workers = positive_workers(workers)

@@ -35,6 +35,14 @@ def _remote(ray: Any, max_retries: int) -> Any:
 
 
 def import_ray() -> Any:
+    """Import Ray.
+
+    Returns:
+        The ``ray`` module.
+
+    Raises:
+        ParameterError: Ray is not installed.
+    """
     try:
         import ray
     except ImportError as exc:
@@ -90,6 +98,11 @@ class RayExecutor(Executor):
         return max(1, int(self._ray.cluster_resources().get("CPU", 1)))
 
     def describe(self) -> dict[str, Any]:
+        """Engine name, workers and cluster address, for a results file.
+
+        Returns:
+            ``{"engine": "ray", "workers": workers, "address": address}``.
+        """
         return {**super().describe(), "address": self.address}
 
     def _execute(self, tasks: list[Task], todo: list[int], done: Done, failed: Failed) -> None:
@@ -143,7 +156,11 @@ class RayExecutor(Executor):
 
 
 def ray_available() -> bool:
-    """Whether Ray can be imported (without importing it)."""
+    """Whether Ray can be imported (without importing it).
+
+    Returns:
+        True if the ``ray`` package is installed.
+    """
     import importlib.util
 
     return importlib.util.find_spec("ray") is not None
