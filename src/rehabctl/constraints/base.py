@@ -227,7 +227,15 @@ class Constraint(ABC):
         return self._eval(theta, None)[1].reshape(self.k, self.n)
 
     def hdot(self, theta: ArrayLike, dtheta: ArrayLike) -> NDArray:
-        """ḣ = J θ̇, shape (k,)."""
+        """ḣ = J θ̇, numerically.
+
+        Args:
+            theta: θ (n).
+            dtheta: θ̇ (n).
+
+        Returns:
+            ḣ, shape (k,).
+        """
         return self._eval(theta, dtheta)[2].ravel()
 
     def drift(self, theta: ArrayLike, dtheta: ArrayLike) -> NDArray:

@@ -51,6 +51,12 @@ def so3_log(R: ca.SX) -> ca.SX:
     square root or arccos there, whose derivatives are singular at ϑ = 0). At ϑ = π the chart
     is singular (w = 0 for a half turn about any axis): the value is not finite there, which
     the kernels report as an error instead of returning it.
+
+    Args:
+        R: A rotation matrix, symbolic (3, 3).
+
+    Returns:
+        log(R)^∨, the rotation vector [rad], shape (3, 1).
     """
     w = 0.5 * ca.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1])
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
@@ -68,7 +74,14 @@ def so3_log(R: ca.SX) -> ca.SX:
 
 
 def zyx_angles(R: ca.SX) -> ca.SX:
-    """Eq. (24) as printed (see the module docstring for its range and signs)."""
+    """Eq. (24) as printed (see the module docstring for its range and signs).
+
+    Args:
+        R: A rotation matrix, symbolic (3, 3).
+
+    Returns:
+        (α₁, α₂, α₃) [rad], shape (3, 1).
+    """
     cos_pitch = ca.sqrt(1.0 - R[2, 0] ** 2)
     return ca.vertcat(
         ca.asin(-R[1, 0] / cos_pitch), ca.asin(-R[2, 0]), ca.asin(-R[2, 1] / cos_pitch)
@@ -103,6 +116,14 @@ def motion_from_fk(fk: ca.Function) -> ca.Function:
     J = [∂p/∂q; Jω] with column j of Jω = ((∂R/∂q_j) Rᵀ)^∨, twist = J q̇, bias = J̇ q̇ (by
     ``jtimes``). For chains without a MuJoCo model; :func:`rehabctl.robots.frame_motion` gives
     the same from a model by an O(n) recursion at a fraction of the instructions.
+
+    Args:
+        fk: Forward kinematics ``q -> (p, R)`` (position [m] (3, 1), rotation (3, 3)) of an
+            n-joint chain; a function that already has the motion signature is returned as is.
+
+    Returns:
+        A ``casadi.Function`` ``(q, dq) -> (p, R, J, twist, bias)`` with J (6, n), twist and
+        bias (6, 1), linear rows first.
     """
     n, motion = _check_fk("fk", fk)
     if motion:
@@ -436,5 +457,12 @@ class RelativePose(_PoseBase):
         super().__init__([a, b], n, theta0, chart, position, orientation)
 
     def relative_pose(self, theta: ArrayLike) -> tuple[NDArray, NDArray]:
-        """(p_AB, R_AB) at θ, in frame A."""
+        """(p_AB, R_AB) at θ, in frame A.
+
+        Args:
+            theta: θ (n).
+
+        Returns:
+            The position of frame B in frame A [m], shape (3,), and its rotation, shape (3, 3).
+        """
         return self._pose(np.asarray(theta, dtype=float))

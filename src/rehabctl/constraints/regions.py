@@ -45,7 +45,17 @@ _EXP_CUTOFF = 1.0 / 700.0
 
 
 def outside_profile(d: ca.SX, scale: ca.SX, profile: Profile) -> ca.SX:
-    """φ(d) for the distance d ≥ 0 outside a region edge (0 for d ≤ 0), C² at d = 0."""
+    """φ(d) for the distance d ≥ 0 outside a region edge (0 for d ≤ 0), C² at d = 0.
+
+    Args:
+        d: Signed distance past the edge (positive outside), symbolic, in the units of
+            ``scale``.
+        scale: ℓ, the length that makes d/ℓ dimensionless.
+        profile: ``"cubic"`` ((d/ℓ)³) or ``"exp"`` (e^{−ℓ/d}, exactly 0 below d = ℓ/700).
+
+    Returns:
+        φ(d), dimensionless, symbolic.
+    """
     if profile == "cubic":
         return ca.if_else(d > 0, (d / scale) ** 3, 0.0)
     if profile == "exp":
@@ -58,7 +68,18 @@ def outside_profile(d: ca.SX, scale: ca.SX, profile: Profile) -> ca.SX:
 def interval_function(
     x: ca.SX, lower: ca.SX, upper: ca.SX, scale: ca.SX, profile: Profile
 ) -> ca.SX:
-    """b(x) of eq. (28): 0 on [lower, upper], φ(lower − x) below, φ(x − upper) above."""
+    """b(x) of eq. (28): 0 on [lower, upper], φ(lower − x) below, φ(x − upper) above.
+
+    Args:
+        x: The coordinate, symbolic.
+        lower: Lower end of the interval (units of x).
+        upper: Upper end of the interval (units of x).
+        scale: ℓ, the length of :func:`outside_profile` (units of x).
+        profile: ``"cubic"`` or ``"exp"`` (:func:`outside_profile`).
+
+    Returns:
+        b(x), dimensionless, symbolic.
+    """
     return outside_profile(lower - x, scale, profile) + outside_profile(x - upper, scale, profile)
 
 
@@ -92,6 +113,15 @@ class Interval(_Region):
         super().__init__(n, 1, [lo, hi, positive("scale", scale)], [f"interval x{index + 1}"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """h = b(θ_index) of eq. (28); ``p`` = (lower, upper, scale).
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         return interval_function(theta[self.index], p[0], p[1], p[2], self.profile)
 
 
@@ -129,6 +159,15 @@ class Box(_Region):
         )
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """One bump row b(θᵢ) per bounded coordinate i; ``p`` = (lowers, uppers, scale).
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         k = self.k
         rows = [
             interval_function(theta[i], p[j], p[k + j], p[2 * k], self.profile)
@@ -182,6 +221,15 @@ class Segment(_Region):
         )
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """(n̂₁ᵀd, n̂₂ᵀd, b(t̂ᵀd)) with d = θ − p₀ and b zero on [0, L].
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         p0, t, n1, n2, length, scale = p[0:3], p[3:6], p[6:9], p[9:12], p[12], p[13]
         d = theta - p0
         s = ca.dot(t, d)

@@ -40,6 +40,15 @@ class Affine(Constraint):
         super().__init__(n, k, np.concatenate([A_.ravel(), b_]))
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """h = A θ − b, with A unpacked row-major from ``p``.
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         k, n = self._shape
         A = ca.reshape(p[: k * n], n, k).T  # row-major storage
         return ca.mtimes(A, theta) - p[k * n :]
@@ -59,6 +68,15 @@ class Plane(Constraint):
         super().__init__(q.shape[0], 1, np.concatenate([q, nrm]), ["plane"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """h = n̂ᵀ(θ − point), the signed distance [m] to the plane.
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         q, nrm = p[: self.n], p[self.n :]
         return ca.dot(nrm, theta - q)
 
@@ -76,6 +94,15 @@ class Sphere(Constraint):
         super().__init__(c.shape[0], 1, np.concatenate([c, [r]]), ["sphere"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """h = (‖θ − c‖² − r²)/(2r).
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         c, r = p[: self.n], p[self.n]
         return (ca.sumsqr(theta - c) - r**2) / (2 * r)
 
@@ -114,6 +141,15 @@ class Ellipse(Constraint):
         super().__init__(dim, dim - 1, params, names)
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """(h₁, h₂) of eq. (20) (h₁ alone for ``dim = 2``), in the ellipse's rotated axes.
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         c, ax, cs, sn = p[0:2], p[2:4], p[4], p[5]
         d = theta[0:2] - c
         u = cs * d[0] + sn * d[1]  # coordinates in the ellipse's own axes
@@ -122,7 +158,7 @@ class Ellipse(Constraint):
         return h1 if self.n == 2 else ca.vertcat(h1, theta[2] - p[6])
 
     def distance(self, x: ArrayLike) -> np.ndarray:
-        """Exact Euclidean distance [m] from each row of ``x`` (shape (N, dim)) to the ellipse.
+        """Exact Euclidean distance [m] from each row of ``x`` to the ellipse.
 
         The closest point of a planar curve to a point in 3-D is the closest point to the
         point's projection on the curve's plane, so d = √(d_plane² + (x₃ − plane_height)²).
@@ -134,6 +170,12 @@ class Ellipse(Constraint):
         the axis) and y₀ = 0 are closed-form. (SciPy has no vectorised point–ellipse
         distance; this is a few numpy lines.) A first-order estimate |h₁|/‖∇h₁‖ is wrong by
         O(d²) and undefined at the centre.
+
+        Args:
+            x: Points [m], shape (N, dim), finite.
+
+        Returns:
+            The distances [m], shape (N,).
         """
         pts = np.asarray(x, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != self.n or not np.all(np.isfinite(pts)):
@@ -181,7 +223,15 @@ class Ellipse(Constraint):
         return dist
 
     def points(self, count: int = 200) -> np.ndarray:
-        """``count`` points on the ellipse, shape (count, dim), for plots and operators."""
+        """``count`` points on the ellipse, for plots and operators.
+
+        Args:
+            count: Number of points, evenly spaced in the ellipse's angle parameter over
+                [0, 2π] (first and last coincide).
+
+        Returns:
+            The points [m], shape (count, dim); for ``dim = 3`` at x₃ = ``plane_height``.
+        """
         t = np.linspace(0.0, 2 * np.pi, count)
         u, w = self.semi_axes[0] * np.cos(t), self.semi_axes[1] * np.sin(t)
         cs, sn = np.cos(self.angle), np.sin(self.angle)
@@ -204,6 +254,15 @@ class Circle(Constraint):
         super().__init__(3, 2, np.concatenate([c, [r], nrm]), ["h1 (circle)", "h2 (plane)"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
+        """(h₁, h₂): the scaled in-plane circle residual and the distance [m] to the plane.
+
+        Args:
+            theta: Symbolic θ (n).
+            p: Symbolic parameters (n_params), as packed by the constructor.
+
+        Returns:
+            h, shape (k, 1).
+        """
         c, r, nrm = p[0:3], p[3], p[4:7]
         d = theta - c
         dn = ca.dot(nrm, d)
