@@ -39,6 +39,14 @@ class VirtualBounds:
 
     @classmethod
     def unbounded(cls, n: int) -> VirtualBounds:
+        """No bound on any coordinate (every limit ±inf).
+
+        Args:
+            n: Number of coordinates of θ.
+
+        Returns:
+            The bounds, lower = −inf and upper = +inf, shape (n,) each.
+        """
         return cls(np.full(n, -np.inf), np.full(n, np.inf))
 
     @property
@@ -47,7 +55,18 @@ class VirtualBounds:
 
     @staticmethod
     def apply(theta: ca.SX, dtheta: ca.SX, lower: ca.SX, upper: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """Symbolic clamp of (θ, θ̇) into [lower, upper] with the outward velocity removed."""
+        """Symbolic clamp of (θ, θ̇) into [lower, upper] with the outward velocity removed.
+
+        Args:
+            theta: Symbolic θ (n), in the units of the bounds.
+            dtheta: Symbolic θ̇ (n).
+            lower: Symbolic lower bounds (n).
+            upper: Symbolic upper bounds (n).
+
+        Returns:
+            (θ clamped into the box, θ̇ with the components that point out of the box at a bound
+            set to 0), each (n, 1).
+        """
         th = ca.fmin(ca.fmax(theta, lower), upper)
         at_hi = th >= upper
         at_lo = th <= lower

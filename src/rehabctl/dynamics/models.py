@@ -341,9 +341,17 @@ def smin(a, b) -> ca.SX:
 
 
 def reciprocal(x: ca.SX) -> ca.SX:
-    """1/x for reuse in products. CasADi rewrites x·(1/y) as x/y on the fly, which turns one
-    division and k multiplications into k divisions; the (finite) cap keeps the reciprocal a
-    value of its own."""
+    """1/x for reuse in products.
+
+    CasADi rewrites x·(1/y) as x/y on the fly, which turns one division and k
+    multiplications into k divisions; the (finite) cap keeps the reciprocal a value of its own.
+
+    Args:
+        x: A CasADi expression.
+
+    Returns:
+        min(1/x, 1e300).
+    """
     return smin(1.0 / x, 1e300)
 
 
