@@ -26,6 +26,11 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
 def utcnow() -> dt.datetime:
+    """The current time.
+
+    Returns:
+        Now, timezone-aware in UTC.
+    """
     return dt.datetime.now(dt.UTC)
 
 

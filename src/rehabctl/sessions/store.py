@@ -141,6 +141,11 @@ class ConsistencyReport:
         )
 
     def summary(self) -> str:
+        """The report in one line, for a message.
+
+        Returns:
+            ``"integrity: …"`` followed by a count of each non-empty finding, ``;``-separated.
+        """
         parts = [f"integrity: {self.integrity}"]
         for name, items in (
             ("orphan series files", self.orphans),
@@ -159,7 +164,11 @@ OPEN_MODES = ("read", "write", "create")
 
 
 def default_url() -> str:
-    """``$REHABCTL_DB`` or SQLite ``rehabctl.db`` in the user data directory."""
+    """``$REHABCTL_DB`` or SQLite ``rehabctl.db`` in the user data directory.
+
+    Returns:
+        The database URL (``$REHABCTL_DB`` as it is set, else a ``sqlite:///`` URL).
+    """
     env = os.environ.get("REHABCTL_DB")
     if env:
         return env
@@ -169,13 +178,26 @@ def default_url() -> str:
 
 
 def is_default_location(url: str | None) -> bool:
-    """Whether ``url`` means the default location: no URL given and no ``$REHABCTL_DB``."""
+    """Whether ``url`` means the default location: no URL given and no ``$REHABCTL_DB``.
+
+    Args:
+        url: the URL or path the user gave, or None.
+
+    Returns:
+        True if ``url`` is None and ``$REHABCTL_DB`` is unset or empty.
+    """
     return url is None and not os.environ.get("REHABCTL_DB")
 
 
 def describe_url(url: str | None) -> str:
-    """The database as a user should read it in a message: a SQLite file's path, else the URL
-    without its password."""
+    """The database as a user should read it in a message.
+
+    Args:
+        url: a database URL or file path; None: :func:`default_url`.
+
+    Returns:
+        A SQLite file's absolute path, else the URL without its password.
+    """
     u = normalise_url(url)
     if u.get_backend_name() == "sqlite":
         return str(Path(u.database).expanduser().absolute())
@@ -208,7 +230,19 @@ def _sqlite_file_ready(db_file: Path, mode: str, default: bool) -> None:
 
 
 def normalise_url(url: str | None) -> URL:
-    """A SQLAlchemy URL: bare paths → SQLite, ``postgresql://`` → the psycopg 3 driver."""
+    """A SQLAlchemy URL: bare paths → SQLite, ``postgresql://`` → the psycopg 3 driver.
+
+    Args:
+        url: a SQLite or PostgreSQL URL, or a file path (made absolute); None:
+            :func:`default_url`.
+
+    Returns:
+        The parsed URL.
+
+    Raises:
+        ParameterError: not a URL, not SQLite or PostgreSQL, or a SQLite URL without a file
+            (in-memory).
+    """
     raw = default_url() if url is None else str(url)
     if "://" not in raw:
         raw = f"sqlite:///{Path(raw).expanduser().absolute()}"
@@ -241,6 +275,11 @@ def _alembic_config(connection=None):
 
 
 def head_revision() -> str:
+    """The newest revision of the packaged Alembic migrations.
+
+    Returns:
+        The head revision id.
+    """
     from alembic.script import ScriptDirectory
 
     return ScriptDirectory.from_config(_alembic_config()).get_current_head()
@@ -276,6 +315,14 @@ def _fsync_dir(path: Path) -> None:
 
 
 def sha256_file(path: Path) -> str:
+    """The SHA-256 of a file's bytes, read in 1 MiB chunks.
+
+    Args:
+        path: the file.
+
+    Returns:
+        The digest as 64 hex digits.
+    """
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -425,6 +472,11 @@ class SessionStore:
             command.upgrade(_alembic_config(conn), "head")
 
     def schema_revision(self) -> str | None:
+        """The Alembic revision the database is at.
+
+        Returns:
+            The revision id, or None if the database has no Alembic version.
+        """
         from alembic.runtime.migration import MigrationContext
 
         with self.engine.connect() as conn:
@@ -492,8 +544,21 @@ class SessionStore:
         model: dict | None = None,
         cohort_id: int | None = None,
     ) -> PatientRecord:
-        """A new patient under a pseudonymous ``code`` (letters, digits, ``_.:/-``; never a
-        name)."""
+        """A new patient under a pseudonymous ``code`` (never a name).
+
+        Args:
+            code: 1-64 letters, digits or ``_.:/-``, starting with a letter or digit; unique.
+            affected_side: one of ``left``, ``right``, ``both``, ``none``, ``unknown``.
+            notes: free text.
+            model: a virtual patient's model parameters (stored as JSON; NaN/inf as null).
+            cohort_id: the cohort the patient belongs to (from :meth:`add_cohort`).
+
+        Returns:
+            The stored patient.
+
+        Raises:
+            ParameterError: a bad code or side, or a patient with this code exists.
+        """
         if not isinstance(code, str) or not _CODE.match(code):
             raise ParameterError(
                 f"'patient' must be a pseudonymous code of 1-64 letters, digits or _.:/-, got "
@@ -534,10 +599,29 @@ class SessionStore:
         return p
 
     def patient(self, patient: str | int) -> PatientRecord:
+        """One patient.
+
+        Args:
+            patient: the patient's code (str) or database id (int).
+
+        Returns:
+            The patient.
+
+        Raises:
+            NotFoundError: no such patient.
+        """
         with self._session() as s:
             return self._patient_record(self._get_patient(s, patient))
 
     def patients(self, cohort_id: int | None = None) -> list[PatientRecord]:
+        """The patients in id order.
+
+        Args:
+            cohort_id: only this cohort's patients; None: all.
+
+        Returns:
+            The patients.
+        """
         with self._session() as s:
             q = select(m.Patient).order_by(m.Patient.id)
             if cohort_id is not None:
@@ -546,6 +630,17 @@ class SessionStore:
 
     # ------------------------------------------------------------------ exercises
     def add_exercise(self, exercise: Exercise) -> Exercise:
+        """Store an exercise under its name.
+
+        Args:
+            exercise: the exercise; its name must not be stored yet.
+
+        Returns:
+            ``exercise``.
+
+        Raises:
+            ParameterError: not an Exercise, or an exercise of this name is stored.
+        """
         if not isinstance(exercise, Exercise):
             raise ParameterError(f"'exercise' must be an Exercise, got {exercise!r}")
         with self._session(write=True) as s:
@@ -572,7 +667,17 @@ class SessionStore:
         return e
 
     def exercise(self, name: str) -> Exercise:
-        """The stored exercise (a built-in one if it was never stored)."""
+        """The stored exercise (a built-in one if it was never stored).
+
+        Args:
+            name: the exercise's name.
+
+        Returns:
+            The exercise.
+
+        Raises:
+            NotFoundError: neither stored nor built in (the message lists the known names).
+        """
         with self._session() as s:
             e = s.scalar(select(m.Exercise).where(m.Exercise.name == str(name)))
             if e is not None:
@@ -582,6 +687,12 @@ class SessionStore:
             raise self._unknown_exercise(s, name)
 
     def exercises(self) -> list[Exercise]:
+        """All exercises: the built-in ones (a stored version replacing each), then the other
+        stored ones by name.
+
+        Returns:
+            The exercises.
+        """
         with self._session() as s:
             stored = {e.name: Exercise.from_dict(e.spec) for e in s.scalars(select(m.Exercise))}
         return [stored.get(n, b) for n, b in BUILTIN.items()] + [
@@ -590,6 +701,19 @@ class SessionStore:
 
     # ------------------------------------------------------------------ cohorts
     def add_cohort(self, name: str, seed: int, spec: dict) -> int:
+        """Store a cohort of virtual patients.
+
+        Args:
+            name: the cohort's name; unique.
+            seed: the root seed its patients are drawn from.
+            spec: what the cohort was made with (stored as JSON; NaN/inf as null).
+
+        Returns:
+            The cohort's database id.
+
+        Raises:
+            ParameterError: a cohort of this name exists.
+        """
         with self._session(write=True) as s:
             if s.scalar(select(m.Cohort).where(m.Cohort.name == name)) is not None:
                 raise ParameterError(f"cohort {name!r} already exists")
@@ -599,11 +723,25 @@ class SessionStore:
             return c.id
 
     def cohort(self, name: str) -> dict | None:
+        """One cohort.
+
+        Args:
+            name: the cohort's name.
+
+        Returns:
+            ``id``, ``name``, ``seed`` and the keys of its spec; None if there is no such
+            cohort.
+        """
         with self._session() as s:
             c = s.scalar(select(m.Cohort).where(m.Cohort.name == name))
             return None if c is None else {"id": c.id, "name": c.name, "seed": c.seed, **c.spec}
 
     def cohorts(self) -> list[dict]:
+        """All cohorts in id order.
+
+        Returns:
+            One dict per cohort: ``id``, ``name``, ``seed``, ``created_at``.
+        """
         with self._session() as s:
             return [
                 {"id": c.id, "name": c.name, "seed": c.seed, "created_at": c.created_at}
@@ -623,7 +761,25 @@ class SessionStore:
         extra: dict | None = None,
         started_at: dt.datetime | None = None,
     ) -> SessionRecorder:
-        """Open a session (committed at once) and return its recorder."""
+        """Open a session (committed at once) and return its recorder.
+
+        Args:
+            patient: the patient's code (str) or database id (int).
+            exercise: the exercise's name (a built-in one is stored on first use).
+            operator: who runs the session (e.g. a therapist's code).
+            assistance: ``"fixed"`` or ``"adaptive"``.
+            condition: a study condition's name, or None outside a study.
+            source: what recorded it: ``"cli"``, ``"cohort"``, ``"live"`` or ``"api"``.
+            extra: more to store with the session (JSON; NaN/inf as null).
+            started_at: the start time; None: now (UTC).
+
+        Returns:
+            The recorder of the new session.
+
+        Raises:
+            ParameterError: a bad ``assistance`` or ``source``.
+            NotFoundError: unknown patient or exercise.
+        """
         if assistance not in ASSISTANCE:
             raise ParameterError(f"'assistance' must be one of {ASSISTANCE}, got {assistance!r}")
         if source not in SOURCES:
@@ -664,6 +820,17 @@ class SessionStore:
         )
 
     def session(self, session_id: int) -> SessionRecord:
+        """One session.
+
+        Args:
+            session_id: the session's database id.
+
+        Returns:
+            The session, with its number of repetitions.
+
+        Raises:
+            NotFoundError: no such session.
+        """
         with self._session() as s:
             row = s.get(m.Session, int(session_id))
             if row is None:
@@ -678,7 +845,20 @@ class SessionStore:
         condition: str | None = None,
         cohort_id: int | None = None,
     ) -> list[SessionRecord]:
-        """Sessions in start order, optionally of one patient / exercise / condition / cohort."""
+        """Sessions in start order, optionally of one patient / exercise / condition / cohort.
+
+        Args:
+            patient: only this patient's (code or database id); None: any.
+            exercise: only this exercise's (name); None: any.
+            condition: only this study condition's; None: any.
+            cohort_id: only sessions of this cohort's patients; None: any.
+
+        Returns:
+            The sessions.
+
+        Raises:
+            NotFoundError: unknown patient.
+        """
         with self._session() as s:
             q = select(m.Session).order_by(m.Session.started_at, m.Session.id)
             if patient is not None:
@@ -692,7 +872,13 @@ class SessionStore:
             return [self._session_record(s, row) for row in s.scalars(q)]
 
     def end_session(self, session_id: int, status: str) -> None:
-        """Mark a session ended (``complete`` or ``aborted``) now."""
+        """Mark a session ended (``complete`` or ``aborted``) now.
+
+        Args:
+            session_id: the session's database id.
+            status: ``"complete"`` or ``"aborted"`` (not checked here: see
+                :meth:`SessionRecorder.end`).
+        """
         with self._session(write=True) as s:
             row = s.get(m.Session, session_id)
             row.status, row.ended_at = status, m.utcnow()
@@ -714,6 +900,17 @@ class SessionStore:
         )
 
     def repetitions(self, session_id: int) -> list[RepetitionRecord]:
+        """One session's repetitions.
+
+        Args:
+            session_id: the session's database id.
+
+        Returns:
+            The repetitions in index order.
+
+        Raises:
+            NotFoundError: no such session.
+        """
         with self._session() as s:
             if s.get(m.Session, int(session_id)) is None:
                 raise NotFoundError(f"unknown session {session_id} (see `rehabctl session list`)")
@@ -721,7 +918,15 @@ class SessionStore:
             return [self._rep_record(r) for r in s.scalars(q.order_by(m.Repetition.index))]
 
     def all_repetitions(self, session_ids: Sequence[int]) -> dict[int, list[RepetitionRecord]]:
-        """Repetitions of many sessions in one query (session id → in index order)."""
+        """Repetitions of many sessions in one query.
+
+        Args:
+            session_ids: the sessions' database ids.
+
+        Returns:
+            Session id → its repetitions in index order (empty for a session with none or
+            an unknown id).
+        """
         out: dict[int, list[RepetitionRecord]] = {int(i): [] for i in session_ids}
         with self._session() as s:
             q = (
@@ -734,6 +939,14 @@ class SessionStore:
         return out
 
     def events(self, session_id: int) -> list[EventRecord]:
+        """One session's events (session-level and per repetition).
+
+        Args:
+            session_id: the session's database id.
+
+        Returns:
+            The events in the order they were stored.
+        """
         with self._session() as s:
             q = select(m.Event).where(m.Event.session_id == int(session_id)).order_by(m.Event.id)
             return [
@@ -742,11 +955,30 @@ class SessionStore:
             ]
 
     def series_file(self, rep: RepetitionRecord) -> Path:
+        """Where a repetition's series file is.
+
+        Args:
+            rep: the repetition.
+
+        Returns:
+            Its Parquet file under the store's series folder (the file need not exist).
+        """
         return self.series_root / rep.series_path
 
     def load_series(self, rep: RepetitionRecord, verify: bool = True) -> dict[str, np.ndarray]:
-        """The repetition's columns; StoreError if the file is missing or (``verify``) its
-        SHA-256 differs from the recorded one."""
+        """The repetition's columns.
+
+        Args:
+            rep: the repetition.
+            verify: check the file's SHA-256 against the recorded one first.
+
+        Returns:
+            Column name → values.
+
+        Raises:
+            StoreError: the file is missing, cannot be read, or (``verify``) its SHA-256
+                differs from the recorded one.
+        """
         path = self.series_file(rep)
         if not path.is_file():
             raise StoreError(
@@ -786,7 +1018,14 @@ class SessionStore:
     # ------------------------------------------------------------------ checks
     def consistency(self, verify_hashes: bool = False) -> ConsistencyReport:
         """Series files against rows (orphans, partial writes, missing files; with
-        ``verify_hashes`` also changed files) and sessions never ended. Fast without hashes."""
+        ``verify_hashes`` also changed files) and sessions never ended. Fast without hashes.
+
+        Args:
+            verify_hashes: also hash every series file and compare with its row.
+
+        Returns:
+            The findings; ``integrity`` is ``"not checked"`` (see :meth:`check`).
+        """
         with self._session() as s:
             rows = list(
                 s.execute(
@@ -815,8 +1054,13 @@ class SessionStore:
         return report
 
     def integrity(self) -> str:
-        """SQLite's ``PRAGMA integrity_check`` ("ok" or its messages) and foreign-key check;
-        PostgreSQL maintains its own pages (not applicable)."""
+        """SQLite's ``PRAGMA integrity_check`` and foreign-key check; PostgreSQL maintains its
+        own pages (not applicable).
+
+        Returns:
+            ``"ok"``, else the check's messages (and a count of foreign-key violations)
+            ``;``-separated; ``"not applicable (PostgreSQL)"`` for PostgreSQL.
+        """
         if not self.is_sqlite:
             return "not applicable (PostgreSQL)"
         try:
@@ -830,7 +1074,14 @@ class SessionStore:
         return "; ".join(msgs) if msgs else "ok"
 
     def check(self, verify_hashes: bool = True) -> ConsistencyReport:
-        """Integrity check plus :meth:`consistency` (with hashes by default)."""
+        """Integrity check plus :meth:`consistency` (with hashes by default).
+
+        Args:
+            verify_hashes: also hash every series file and compare with its row.
+
+        Returns:
+            The findings, with :meth:`integrity`'s result.
+        """
         report = self.consistency(verify_hashes)
         report.integrity = self.integrity()
         return report
@@ -871,6 +1122,13 @@ class SessionRecorder:
             params: the parameters used (controller, assistance, patient model, …).
             measures: computed from ``series`` with the exercise's path when ``None``.
             events: dicts with ``kind``, ``message`` and optionally ``t`` [s] and ``data``.
+
+        Returns:
+            The stored repetition (its index is the next in this session).
+
+        Raises:
+            ParameterError: the session has ended, bad series columns, or an event without
+                a ``kind``.
         """
         if self.ended:
             raise ParameterError(f"session {self.id} has ended; start a new one")
@@ -922,7 +1180,13 @@ class SessionRecorder:
         return record
 
     def log_event(self, kind: str, message: str = "", data: dict | None = None) -> None:
-        """A session-level event (e.g. an adaptation note), committed at once."""
+        """A session-level event (e.g. an adaptation note), committed at once.
+
+        Args:
+            kind: the event's kind (cut to 32 characters).
+            message: free text.
+            data: more to store (JSON; NaN/inf as null).
+        """
         with self.store._session(write=True) as s:
             s.add(
                 m.Event(
@@ -934,6 +1198,14 @@ class SessionRecorder:
             )
 
     def end(self, status: str = "complete") -> None:
+        """End the session now; no repetition can be added afterwards.
+
+        Args:
+            status: ``"complete"`` or ``"aborted"``.
+
+        Raises:
+            ParameterError: another status.
+        """
         if status not in ("complete", "aborted"):
             raise ParameterError(f"'status' must be 'complete' or 'aborted', got {status!r}")
         self.store.end_session(self.id, status)
