@@ -34,7 +34,16 @@ Plane = Literal["horizontal", "vertical"]
 
 
 def gerono(theta: ArrayLike, width: float = 0.30, height: float = 0.15) -> NDArray:
-    """Plane coordinates (a, b) of the lemniscate of Gerono, shape θ.shape + (2,)."""
+    """Plane coordinates (a, b) = (W/2 cos θ, H/2 sin 2θ) of the lemniscate of Gerono.
+
+    Args:
+        theta: Phase θ [rad], any shape.
+        width: W, the extent along a [m].
+        height: H, the extent along b [m].
+
+    Returns:
+        (a, b) [m], shape θ.shape + (2,).
+    """
     th = np.asarray(theta, dtype=np.float64)
     return np.stack([0.5 * width * np.cos(th), 0.5 * height * np.sin(2.0 * th)], axis=-1)
 
@@ -78,7 +87,8 @@ def figure_eight_demonstration(
     """A figure-eight demonstrated once, sampled at T_s with seeded noise (module doc).
 
     Args:
-        width, height: W, H of the figure-eight [m].
+        width: W of the figure-eight [m].
+        height: H of the figure-eight [m].
         center: its centre (the crossing point) in the robot base frame [m].
         plane: ``"horizontal"`` (x–y) or ``"vertical"`` (x–z).
         period: P, duration of the loop [s].
@@ -88,6 +98,10 @@ def figure_eight_demonstration(
         closed: one loop without the end sample (``closed=True``, for a periodic fit), or
             with the end sample at t = P, which coincides with the start (an open recording).
         seed: seed of the noise generator.
+
+    Returns:
+        The :class:`Demonstration`: P/T_s samples (one more when not ``closed``), with the
+        generator's parameters in ``parameters``.
     """
     w = positive("width", width)
     h = positive("height", height)

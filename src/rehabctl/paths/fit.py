@@ -59,8 +59,14 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 def lam_from_cutoff(cutoff: float, sample_period: float) -> float:
     """λ [s³] of eq. (29) whose smoothing halves a sinusoid of frequency ``cutoff`` [Hz].
 
-    λ = 1/(T_s (2π f_c)⁴), for unit weights and uniform sampling at ``sample_period`` T_s [s]
-    (see the module doc).
+    λ = 1/(T_s (2π f_c)⁴), for unit weights and uniform sampling (see the module doc).
+
+    Args:
+        cutoff: f_c, the half-gain frequency [Hz], > 0.
+        sample_period: T_s [s], > 0.
+
+    Returns:
+        λ [s³].
     """
     fc = positive("cutoff", cutoff)
     ts = positive("sample_period", sample_period)
@@ -130,8 +136,18 @@ class SmoothingFit:
         return float(np.max(np.linalg.norm(self.residuals, axis=1)))
 
     def objective(self, curve: BSpline | None = None) -> float:
-        """J of eq. (29) for ``curve`` (default: the fit). φ″ is piecewise linear, so the
-        2-point Gauss rule per knot interval integrates ‖φ″‖² exactly."""
+        """J of eq. (29) for ``curve`` (default: the fit).
+
+        φ″ is piecewise linear, so the 2-point Gauss rule per knot interval integrates ‖φ″‖²
+        exactly.
+
+        Args:
+            curve: A cubic vector (3) B-spline in u [s] to evaluate against this fit's samples,
+                weights and λ; ``None`` for the fit's own curve.
+
+        Returns:
+            J = Σ w_j ‖φ(u_j*) − q_j‖² + λ ∫ ‖φ″‖² du [m²].
+        """
         f = self.curve if curve is None else curve
         r = f(self.times) - self.samples
         data = float(np.sum(self.weights * np.sum(r**2, axis=1)))
@@ -160,6 +176,10 @@ def smoothing_fit(
         lam: λ ≥ 0 [s³] (:func:`lam_from_cutoff` gives one from a cutoff frequency).
         weights: w_j > 0, shape (n,) (default 1).
         closed: periodic fit (a loop) instead of a natural spline with free ends.
+
+    Returns:
+        The :class:`SmoothingFit`: the cubic φ(u), u = time [s] from 0, with the data it was
+        fitted to.
     """
     q = _samples(positions, 8 if closed else 5)
     ts = positive("sample_period", sample_period)
@@ -264,6 +284,9 @@ def reparameterize(
         max_segments: give up (ParameterError) beyond this many pieces.
         metadata: stored with the path (``speed_error``, ``nodes``,
             ``max_deviation_from_fit`` and ``min_speed`` are added).
+
+    Returns:
+        The path φ(s), s ∈ [0, L] the arc length [m], interpolating the curve at the nodes.
     """
     if not isinstance(curve, BSpline) or np.shape(curve(0.0)) != (3,):
         raise ParameterError("'curve' must be a vector-valued (3) scipy BSpline")
@@ -330,8 +353,9 @@ def path_from_demonstration(
         tolerance: max |‖φ′(s)‖ − 1| of the result.
         spacing: initial node spacing of the arc-length spline [m].
 
-    The path's metadata records the fit: λ, T_s, number of samples, residuals, arc-length
-    error and segments.
+    Returns:
+        The arc-length :class:`~rehabctl.paths.Path`; its metadata records the fit: λ, T_s,
+        number of samples, residuals, arc-length error and segments.
     """
     ts = positive("sample_period", sample_period)
     lam_value = lam_from_cutoff(cutoff, ts) if lam is None else scalar("lam", lam, low=0.0)

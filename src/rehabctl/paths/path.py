@@ -296,6 +296,13 @@ class Path:
         For *initialising* a fixture from the robot's position only (a global search, not for
         real-time loops — the proxy of eq. 7 tracks s without it). Where several points are
         equally close (the crossing of a figure-eight) the smallest such s is returned.
+
+        Args:
+            x: The point [m], shape (3,).
+            samples_per_metre: Density of the dense search [1/m] (at least 16 samples in all).
+
+        Returns:
+            s* [m], in [0, L].
         """
         p = runtime_vector("x", x, 3)
         n = max(16, math.ceil(self._length * samples_per_metre))
@@ -319,6 +326,13 @@ class Path:
         """The path moved rigidly: x ↦ R x + p (B-splines are affine invariant; s unchanged).
 
         For placing a recorded exercise in the workspace (paper 002 §II).
+
+        Args:
+            rotation: R, a proper 3×3 rotation matrix; ``None`` for the identity.
+            translation: p [m], shape (3,).
+
+        Returns:
+            A new :class:`Path` with the same knots, degree, closure and metadata.
         """
         R = np.eye(3) if rotation is None else np.array(rotation, dtype=np.float64)
         if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9):
