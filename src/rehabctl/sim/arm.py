@@ -101,10 +101,19 @@ class TaskSpaceArm:
 
     # ------------------------------------------------------------------ set-up
     def grip_task(self) -> NDArray:
-        """Grip point in task coordinates [m]."""
+        """Grip point in task coordinates [m].
+
+        Returns:
+            The grip (end-effector site) position minus the task origin, shape (3,) [m].
+        """
         return self.data.site_xpos[self._site] - self.origin
 
     def grip_velocity(self) -> NDArray:
+        """The grip point's linear velocity [m/s, world axes].
+
+        Returns:
+            A new array of shape (3,) [m/s].
+        """
         mujoco.mj_objectVelocity(
             self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._site, self._vel6, 0
         )
@@ -120,7 +129,22 @@ class TaskSpaceArm:
         return d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy(), J
 
     def solve_ik(self, x_task: ArrayLike, iterations: int = 200, tol: float = 1e-10) -> NDArray:
-        """Joint configuration placing the grip at ``x_task`` with orientation R_des."""
+        """Joint configuration placing the grip at ``x_task`` with orientation R_des.
+
+        Gauss–Newton iterations from the current joint reference ``q_ref``.
+
+        Args:
+            x_task: The grip target in task coordinates, shape (3,) [m].
+            iterations: The maximum number of iterations.
+            tol: Convergence threshold on the norm of the stacked position [m] and rotation [rad]
+                error.
+
+        Returns:
+            The joint configuration, shape (6,) [rad].
+
+        Raises:
+            NumericalError: The iteration did not converge within ``iterations``.
+        """
         target = vector("x_task", x_task, 3) + self.origin
         q = self.q_ref.copy()
         for _ in range(iterations):
@@ -134,7 +158,11 @@ class TaskSpaceArm:
         )
 
     def reset(self, x_task: ArrayLike) -> None:
-        """Place the arm at rest with its grip at ``x_task``; references follow."""
+        """Place the arm at rest with its grip at ``x_task``; references follow.
+
+        Args:
+            x_task: The grip position in task coordinates, shape (3,) [m].
+        """
         q = self.solve_ik(x_task)
         self.data.qpos[self._q] = q
         self.data.qvel[:] = 0.0
@@ -152,6 +180,9 @@ class TaskSpaceArm:
         The sensor gives the wrench the flange exerts on the handle, in its own frame: in
         equilibrium F_s = R_sᵀ(−f − m g), so f ≈ −R_s F_s − m g (the handle's inertial force
         m·a is the remaining, unmodelled error — as on a real device).
+
+        Returns:
+            The estimated operator force f, shape (3,) [N].
         """
         Fs = self.data.sensordata[self._force_adr]
         Rs = self.data.site_xmat[self._sensor_site].reshape(3, 3)
@@ -165,9 +196,16 @@ class TaskSpaceArm:
     def read_into(
         self, grip: NDArray, grip_vel: NDArray, wrench: NDArray, R_sensor: NDArray, q, dq
     ) -> None:
-        """One cycle's raw readings into preallocated buffers: the grip point [m, world], its
-        velocity [m/s], the F/T sensor's force [N, sensor frame], the sensor frame's rotation
-        (row-major, 9), the joint positions and velocities."""
+        """One cycle's raw readings into preallocated buffers (filled in place).
+
+        Args:
+            grip: Receives the grip point, shape (3,) [m, world].
+            grip_vel: Receives the grip point's linear velocity, shape (3,) [m/s, world].
+            wrench: Receives the F/T sensor's force, shape (3,) [N, sensor frame].
+            R_sensor: Receives the sensor frame's rotation, row-major, shape (9,).
+            q: Receives the joint positions, shape (6,) [rad].
+            dq: Receives the joint velocities, shape (6,) [rad/s].
+        """
         d = self.data
         grip[:] = d.site_xpos[self._site]
         mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self._site, self._vel6, 0)
@@ -197,7 +235,13 @@ class TaskSpaceArm:
         with a controller's graph (:class:`rehabctl.sim.robot_loop.SafeRobotLoop`):
 
         (q_ref, q̇_ref, q, q̇, M (row-major 36), b, x_ref, ẋ_ref, p) → (q_ref⁺, q̇_ref⁺, τ,
-        saturated), x_ref in task coordinates [m], τ [N·m] clipped at the torque limits."""
+        saturated), x_ref in task coordinates [m], τ [N·m] clipped at the torque limits.
+
+        Returns:
+            ``(fn, params)``: the CasADi function above and its parameter vector p, shape (23,):
+            task origin (3) [m], R_des row-major (9), ωₙ², 2ζωₙ, IK gain [1/s], IK damping λ²,
+            dt [s], torque limits (6) [N·m].
+        """
         n = 6
         fk = forward_kinematics(
             self.model, self.robot.ee_site, list(self.robot.joint_ids), jacobian=True
@@ -243,7 +287,16 @@ class TaskSpaceArm:
         return fn, params
 
     def track(self, x_ref: NDArray, dx_ref: NDArray) -> NDArray:
-        """Update the joint reference by differential IK and return the joint torques."""
+        """Update the joint reference by differential IK and return the joint torques.
+
+        Args:
+            x_ref: The grip reference in task coordinates, shape (3,) [m].
+            dx_ref: Its velocity, shape (3,) [m/s].
+
+        Returns:
+            The joint torques τ, shape (6,) [N·m], clipped at the torque limits (the kernel's
+            output buffer, overwritten by the next call).
+        """
         q, dq = self.data.qpos[self._q], self.data.qvel[self._v]
         M, bias = self._dyn.update(q, dq)
         k = self._kernel
@@ -256,7 +309,15 @@ class TaskSpaceArm:
         return o["tau"]
 
     def apply(self, tau: NDArray, operator_force: NDArray) -> None:
-        """Send torques, apply the operator's force at the handle, advance the simulator."""
+        """Send torques, apply the operator's force at the handle, advance the simulator.
+
+        Args:
+            tau: The joint torques, shape (6,) [N·m].
+            operator_force: The operator's force on the handle, shape (3,) [N, world axes].
+
+        Raises:
+            NumericalError: The simulation diverged (non-finite joint positions).
+        """
         self.data.ctrl[self._a] = tau
         self.data.xfrc_applied[self._handle, :3] = operator_force
         mujoco.mj_step(self.model, self.data)

@@ -45,8 +45,12 @@ class LineIntent(Intent):
     """p*(t) = p₀ + v t t̂ + ρ(t) o n̂ (the offset o along n̂ ⊥ t̂ fades in over T_r).
 
     Args:
-        start: p₀ [m]; direction: t̂; normal: n̂ (made orthogonal to t̂).
-        speed: v [m/s] along t̂; offset: o [m] along n̂; ramp: T_r [s].
+        start: p₀ [m], shape (3,).
+        direction: t̂, shape (3,) (normalised).
+        normal: n̂, shape (3,) (made orthogonal to t̂, normalised).
+        speed: v [m/s] along t̂.
+        offset: o [m] along n̂.
+        ramp: T_r [s].
     """
 
     def __init__(
@@ -69,6 +73,14 @@ class LineIntent(Intent):
         self.dim = 3
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(p*(t), v*(t)) along the line (class doc).
+
+        Args:
+            t: Time [s], a CasADi scalar.
+
+        Returns:
+            The intent point (3,) [m] and its velocity (3,) [m/s], as CasADi expressions.
+        """
         rho, drho = _ramp(t, self.ramp)
         t0, n0 = ca.DM(self.direction), ca.DM(self.normal)
         p = ca.DM(self.start) + self.speed * t * t0 + rho * self.offset * n0
@@ -76,6 +88,11 @@ class LineIntent(Intent):
         return p, v
 
     def describe(self) -> dict:
+        """The line's parameters, with units, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "kind": "line",
             "start_m": self.start.tolist(),
@@ -113,12 +130,28 @@ class SphereIntent(Intent):
         self.dim = 3
 
     def direction(self, t):
+        """ŝ(t) = R_x(α) (cos ωt, sin ωt, 0) and its time derivative.
+
+        Args:
+            t: Time [s], a CasADi scalar.
+
+        Returns:
+            (ŝ(t), dŝ/dt), each (3,) as CasADi expressions; dŝ/dt in [1/s].
+        """
         w = 2 * math.pi / self.period
         ca_, sa = math.cos(self.tilt), math.sin(self.tilt)
         c, s = ca.cos(w * t), ca.sin(w * t)
         return ca.vertcat(c, ca_ * s, sa * s), w * ca.vertcat(-s, ca_ * c, sa * c)
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(p*(t), v*(t)) round the loop (class doc).
+
+        Args:
+            t: Time [s], a CasADi scalar.
+
+        Returns:
+            The intent point (3,) [m] and its velocity (3,) [m/s], as CasADi expressions.
+        """
         w = 2 * math.pi / self.period
         rho, drho = _ramp(t, self.ramp)
         shat, dshat = self.direction(t)
@@ -127,6 +160,11 @@ class SphereIntent(Intent):
         return ca.DM(self.center) + radial * shat, dradial * shat + radial * dshat
 
     def describe(self) -> dict:
+        """The loop's parameters, with units, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "kind": "sphere loop",
             "center_m": self.center.tolist(),
@@ -151,6 +189,14 @@ class Ramped(Intent):
         self.dim = base.dim
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(p_b(σ(t)), v_b(σ(t)) ρ(t)) (class doc).
+
+        Args:
+            t: Time [s], a CasADi scalar.
+
+        Returns:
+            The intent point (dim,) [m] and its velocity (dim,) [m/s], as CasADi expressions.
+        """
         T = self.ramp
         rho, _ = _ramp(t, T)
         inside = t / 2.0 - T / (2.0 * math.pi) * ca.sin(math.pi * ca.fmin(t, T) / T)
@@ -159,11 +205,24 @@ class Ramped(Intent):
         return p, v * rho
 
     def describe(self) -> dict:
+        """The base intent's parameters and the smooth start T_r [s].
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {**self.base.describe(), "smooth_start_s": self.ramp}
 
 
 def sample(intent: Intent, t: NDArray) -> tuple[NDArray, NDArray]:
-    """(p*(t), v*(t)) on the grid ``t``, arrays (len(t), dim)."""
+    """(p*(t), v*(t)) on the grid ``t``.
+
+    Args:
+        intent: The intent to evaluate.
+        t: The times [s], shape (steps,).
+
+    Returns:
+        (p*, v*), each of shape (len(t), dim), in [m] and [m/s].
+    """
     ts = ca.SX.sym("t")
     p, v = intent.expression(ts)
     f = ca.Function("intent", [ts], [ca.vertcat(p, v)]).map(len(t))

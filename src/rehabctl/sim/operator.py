@@ -31,7 +31,15 @@ from ..errors import ParameterError
 
 
 def saturate(f: ca.SX, fmax) -> ca.SX:
-    """sat_{fmax}(f): f scaled so that ‖f‖ ≤ fmax."""
+    """sat_{fmax}(f): f scaled so that ‖f‖ ≤ fmax.
+
+    Args:
+        f: The force, a CasADi vector [N].
+        fmax: The bound on ‖f‖ [N] (a number or a CasADi scalar).
+
+    Returns:
+        The saturated force, the shape of ``f`` [N].
+    """
     norm = ca.norm_2(f)
     return ca.if_else(norm > fmax, fmax / norm, 1.0) * f
 
@@ -43,11 +51,22 @@ class Intent(ABC):
 
     @abstractmethod
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """(p*(t), v*(t))."""
+        """(p*(t), v*(t)).
+
+        Args:
+            t: Time [s], a CasADi scalar.
+
+        Returns:
+            The intent point (dim,) [m] and its velocity (dim,) [m/s], as CasADi expressions.
+        """
 
     @abstractmethod
     def describe(self) -> dict:
-        """The intent's parameters, for the outputs."""
+        """The intent's parameters, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
 
     def __call__(self, t: float) -> tuple[NDArray, NDArray]:
         if not hasattr(self, "_f"):
@@ -84,6 +103,14 @@ class EllipseIntent(Intent):
         self.dim = 3
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(p*(t), v*(t)) on the ellipse (class doc).
+
+        Args:
+            t: Time [s], a CasADi scalar.
+
+        Returns:
+            The intent point (3,) [m] and its velocity (3,) [m/s], as CasADi expressions.
+        """
         w = 2 * np.pi / self.period
         phi = self.phase + w * t
         a, b = self.semi_axes
@@ -97,6 +124,11 @@ class EllipseIntent(Intent):
         return p, vel
 
     def describe(self) -> dict:
+        """The ellipse's parameters, with units, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "kind": "ellipse",
             "center_m": self.center.tolist(),
@@ -122,6 +154,18 @@ class BandLimitedNoise:
     order: int = 2
 
     def sample(self, steps: int, dt: float, dim: int, seed: int) -> NDArray:
+        """A seeded noise sequence (the filter's start-up transient discarded).
+
+        Args:
+            steps: The number of samples.
+            dt: The sample step [s]; ``cutoff_hz`` must be below the Nyquist frequency 1/(2 dt).
+            dim: The number of independent axes.
+            seed: Seeds the Gaussian generator.
+
+        Returns:
+            An array of shape (steps, dim), standard deviation ``std`` per axis (zeros when
+            ``std`` is 0).
+        """
         if self.std == 0.0:
             return np.zeros((steps, dim))
         nyq = 0.5 / dt
@@ -168,13 +212,33 @@ class ImpedanceOperator:
         return self.intent.dim
 
     def expression(self, t: ca.SX, x: ca.SX, xdot: ca.SX, noise: ca.SX) -> ca.SX:
-        """F(t, x, ẋ, n) as a CasADi expression."""
+        """F(t, x, ẋ, n) as a CasADi expression.
+
+        Args:
+            t: Time [s].
+            x: The hand's position, (dim,) [m].
+            xdot: Its velocity, (dim,) [m/s].
+            noise: The force noise n, (dim,) [N].
+
+        Returns:
+            The saturated force F, (dim,) [N].
+        """
         p, v = self.intent.expression(t)
         f = self.stiffness * (p - x) + self.damping * (v - xdot) + noise
         return saturate(f, self.max_force)
 
     def force(self, t: float, x: ArrayLike, xdot: ArrayLike, noise: ArrayLike) -> NDArray:
-        """Numeric F (for loops that run outside a compiled rollout)."""
+        """Numeric F (for loops that run outside a compiled rollout).
+
+        Args:
+            t: Time [s].
+            x: The hand's position, shape (dim,) [m].
+            xdot: Its velocity, shape (dim,) [m/s].
+            noise: The force noise n, shape (dim,) [N].
+
+        Returns:
+            The saturated force F, shape (dim,) [N].
+        """
         if not hasattr(self, "_f"):
             d = self.dim
             ts, xs, vs, ns = ca.SX.sym("t"), ca.SX.sym("x", d), ca.SX.sym("v", d), ca.SX.sym("n", d)
@@ -199,9 +263,24 @@ class ImpedanceOperator:
         return build([spec], np.zeros(0))["operator"]
 
     def noise_sequence(self, steps: int, dt: float, seed: int) -> NDArray:
+        """The force noise n of a trial, from :attr:`noise`.
+
+        Args:
+            steps: The number of samples.
+            dt: The sample step [s].
+            seed: Seeds the noise.
+
+        Returns:
+            An array of shape (steps, dim) [N].
+        """
         return self.noise.sample(steps, dt, self.dim, seed)
 
     def describe(self) -> dict:
+        """The model, its parameters with units, and the intent's, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "model": "F = sat_Fmax(K_h (p* - x) + B_h (v* - xdot) + n), n = Butterworth-filtered "
             "Gaussian noise",

@@ -51,13 +51,29 @@ from .operator import BandLimitedNoise, saturate
 
 
 def ramp(t: NDArray, duration: float) -> NDArray:
-    """ρ(t) = ½(1 − cos(π t/T_r)) on [0, T_r], 1 after (C¹ start)."""
+    """ρ(t) = ½(1 − cos(π t/T_r)) on [0, T_r], 1 after (C¹ start).
+
+    Args:
+        t: Times [s], any shape (t < 0 gives 0).
+        duration: T_r, the ramp's duration [s].
+
+    Returns:
+        ρ(t), the same shape as ``t``, in [0, 1].
+    """
     tt = np.clip(np.asarray(t, dtype=np.float64) / duration, 0.0, 1.0)
     return 0.5 * (1.0 - np.cos(math.pi * tt))
 
 
 def ramp_integral(t: NDArray, duration: float) -> NDArray:
-    """∫₀ᵗ ρ: t/2 − T_r/(2π) sin(π t/T_r) on [0, T_r], t − T_r/2 after."""
+    """∫₀ᵗ ρ: t/2 − T_r/(2π) sin(π t/T_r) on [0, T_r], t − T_r/2 after.
+
+    Args:
+        t: Times [s], any shape, t ≥ 0.
+        duration: T_r, the ramp's duration [s].
+
+    Returns:
+        ∫₀ᵗ ρ [s], the same shape as ``t``.
+    """
     t = np.asarray(t, dtype=np.float64)
     inside = t / 2.0 - duration / (2.0 * math.pi) * np.sin(
         math.pi * np.minimum(t, duration) / duration
@@ -88,7 +104,14 @@ class PatientPlan:
 
     def resampled(self, dt: float) -> PatientPlan:
         """The same plan on a grid of step ``dt`` over the same span (linear interpolation of
-        every signal): the same continuous-time patient for a time-step convergence study."""
+        every signal): the same continuous-time patient for a time-step convergence study.
+
+        Args:
+            dt: The new sample step [s].
+
+        Returns:
+            A new plan sampled every ``dt`` from 0 to the last sample time of this one.
+        """
         h = positive("dt", dt)
         t = np.arange(round(self.t[-1] / h) + 1) * h
 
@@ -154,10 +177,14 @@ class PatientModel:
         travel: float | None = None,
         bias: ArrayLike | None = None,
     ) -> PatientPlan:
-        """Sample the intent and the noise of one trial of ``duration`` [s] from arc length
-        ``s0`` on ``path`` (the demonstrated path), seeded by ``seed``.
+        """Sample the intent and the noise of one trial (seeded by ``seed``).
 
         Args:
+            path: The demonstrated path φ.
+            s0: s₀, the arc length where the hand starts [m].
+            duration: The trial's duration [s], at least two steps.
+            dt: The sample step [s].
+            seed: Seeds the deviation and force-noise streams (module doc).
             travel: D [m]: the intent stops after this arc length (a discrete movement: one
                 lap is D = L). The progress then decelerates with the mirrored start ramp,
                 σ(t) = s₀ + v (R(t) − R(t − D/v)), R = ∫ρ (zero for t < 0), so it comes to
@@ -167,6 +194,9 @@ class PatientModel:
             bias: b [m] (3): a constant offset of the intent, projected on the plane normal
                 to the path, d_b(t) = e(t)(I − t̂t̂ᵀ) b (a systematic error, e.g. a hand that
                 sags under the arm's weight). ``None``: no bias.
+
+        Returns:
+            The trial's plan, round(duration/dt) samples.
         """
         if not isinstance(path, Path):
             raise ParameterError(f"'path' must be a rehabctl.paths.Path, got {path!r}")
@@ -224,12 +254,27 @@ class PatientModel:
         return build([spec], np.array([self.stiffness, self.damping, self.max_force]))["patient"]
 
     def force(self, plan: PatientPlan, k: int, x: NDArray, x_dot: NDArray) -> NDArray:
-        """F at sample k (numpy; the loop uses :meth:`kernel`)."""
+        """F at sample k (numpy; the loop uses :meth:`kernel`).
+
+        Args:
+            plan: The trial's plan.
+            k: The sample index.
+            x: The grip point, shape (3,) [m].
+            x_dot: Its velocity, shape (3,) [m/s].
+
+        Returns:
+            F = sat(drive_k − K_h x − B_h ẋ), shape (3,) [N], ‖F‖ ≤ F_max.
+        """
         f = plan.drive[k] - self.stiffness * np.asarray(x) - self.damping * np.asarray(x_dot)
         n = float(np.linalg.norm(f))
         return f * (self.max_force / n) if n > self.max_force else f
 
     def describe(self) -> dict:
+        """The model and its parameters, with units, for an output's metadata.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "model": "F = sat_Fmax(K_h (p* - x) + B_h (v* - xdot) + n); p* = phi(sigma(t)) + d(t), "
             "sigma' = v rho(t), d = rho (I - t t^T) xi, xi and n Butterworth-filtered Gaussian "
@@ -264,17 +309,50 @@ class PlanOperator:
     noise_dim = 6
 
     def expression(self, t: ca.SX, x: ca.SX, xdot: ca.SX, w: ca.SX) -> ca.SX:
+        """The force as a CasADi expression.
+
+        Args:
+            t: Time [s] (unused: the plan carries the time dependence).
+            x: The grip point, (3,) [m].
+            xdot: Its velocity, (3,) [m/s].
+            w: The per-step input (drive (3) [N], K_h [N/m], B_h [N·s/m], F_max [N]).
+
+        Returns:
+            F = sat_{F_max}(drive − K_h x − B_h ẋ), (3,) [N].
+        """
         return saturate(w[0:3] - w[3] * x - w[4] * xdot, w[5])
 
     @staticmethod
     def inputs(plan: PatientPlan, model: PatientModel) -> NDArray:
-        """(steps, 6): the plan's drive and the model's K_h, B_h, F_max."""
+        """The per-step inputs of a plan for the compiled loops.
+
+        Args:
+            plan: The trial's plan.
+            model: The patient model giving K_h, B_h and F_max.
+
+        Returns:
+            An array of shape (steps, 6): the plan's drive [N] and the model's K_h [N/m],
+            B_h [N·s/m], F_max [N].
+        """
         w = np.empty((plan.steps, 6))
         w[:, :3] = plan.drive
         w[:, 3], w[:, 4], w[:, 5] = model.stiffness, model.damping, model.max_force
         return w
 
     def noise_sequence(self, steps: int, dt: float, seed: int) -> NDArray:
+        """Not available: the inputs come from a plan (:meth:`inputs`).
+
+        Args:
+            steps: Unused.
+            dt: Unused.
+            seed: Unused.
+
+        Returns:
+            Nothing: it always raises.
+
+        Raises:
+            ParameterError: Always.
+        """
         raise ParameterError("PlanOperator needs its inputs from a plan: pass noise=inputs(...)")
 
     def kernel(self):
@@ -294,6 +372,11 @@ class PlanOperator:
         return build([spec], np.zeros(0))["operator"]
 
     def describe(self) -> dict:
+        """The operator's model, for an output's metadata.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {"model": "F = sat_Fmax(drive - K_h x - B_h xdot) (rehabctl.sim.patient)"}
 
 
@@ -381,7 +464,11 @@ class VirtualPatient:
     repetitions_done: int = 0
 
     def model(self) -> PatientModel:
-        """The patient model of the next repetition (module doc of :class:`Impairment`)."""
+        """The patient model of the next repetition (module doc of :class:`Impairment`).
+
+        Returns:
+            The healthy model with the current deficit and effort applied.
+        """
         h, imp, D, e = self.healthy, self.impairment, self.deficit, self.effort
         return PatientModel(
             speed=h.speed * (1.0 - (1.0 - imp.speed_factor) * D),
@@ -395,16 +482,33 @@ class VirtualPatient:
         )
 
     def bias(self) -> NDArray:
+        """The intent's bias of the next repetition, D·b.
+
+        Returns:
+            Shape (3,) [m].
+        """
         return self.deficit * np.asarray(self.impairment.bias, dtype=np.float64)
 
     def repetition_seed(self, k: int | None = None) -> int:
-        """Noise seed of repetition k (default: the next one), from (seed, k) only."""
+        """Noise seed of repetition k, from (seed, k) only.
+
+        Args:
+            k: The repetition's index; None for the next one.
+
+        Returns:
+            The seed, an unsigned 32-bit integer.
+        """
         k = self.repetitions_done if k is None else int(k)
         return int(np.random.SeedSequence([int(self.seed), k]).generate_state(1)[0])
 
     def practice(self, error: float, participation: float) -> None:
         """Update effort and deficit after a repetition (:class:`MotorLearning`). Non-finite
-        inputs are a ParameterError (nothing changes)."""
+        inputs are a ParameterError (nothing changes).
+
+        Args:
+            error: e, the repetition's RMS deviation from the path [m], ≥ 0.
+            participation: P, the patient's share of the work along the path, in [0, 1].
+        """
         e = scalar("error", error, low=0.0)
         p = scalar("participation", participation, low=0.0, high=1.0)
         lrn, imp = self.learning, self.impairment
@@ -417,6 +521,11 @@ class VirtualPatient:
         self.repetitions_done += 1
 
     def state(self) -> dict:
+        """The state that practice changes.
+
+        Returns:
+            ``{"deficit": D, "effort": ε, "repetitions_done": int}``.
+        """
         return {
             "deficit": self.deficit,
             "effort": self.effort,
@@ -424,11 +533,22 @@ class VirtualPatient:
         }
 
     def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`state`.
+
+        Args:
+            state: A dict with ``deficit`` and ``effort`` (each in [0, 1]) and
+                ``repetitions_done``.
+        """
         self.deficit = scalar("deficit", state["deficit"], low=0.0, high=1.0)
         self.effort = scalar("effort", state["effort"], low=0.0, high=1.0)
         self.repetitions_done = int(state["repetitions_done"])
 
     def describe(self) -> dict:
+        """The patient's seed, models and state, for an output's metadata.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "seed": self.seed,
             "healthy": self.healthy.describe(),
@@ -441,7 +561,15 @@ class VirtualPatient:
     def sample(cls, seed: int, healthy: PatientModel | None = None) -> VirtualPatient:
         """A patient of a cohort, drawn from ``seed`` (parameters uniform within stated ranges:
         sag 1–3 cm down and up to 1 cm sideways, σ_d 1–2 cm, strength 0.3–0.7, own pace
-        0.5–0.9 of healthy, residual deficit 0.1–0.3, learning rate η 0.02–0.04)."""
+        0.5–0.9 of healthy, residual deficit 0.1–0.3, learning rate η 0.02–0.04).
+
+        Args:
+            seed: Seeds the draw and the patient's repetition noise.
+            healthy: The healthy model; None for the default :class:`PatientModel`.
+
+        Returns:
+            A new patient at deficit 1 and full effort.
+        """
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5EED]))
         bias = (
             float(rng.uniform(-0.01, 0.01)),
