@@ -51,7 +51,17 @@ class Update:
 
 
 def error_of(schedule: Schedule, measures: Mapping[str, float], target_speed: float) -> float:
-    """e of a schedule from a repetition's measures (non-finite when not measurable)."""
+    """e of a schedule from a repetition's measures (non-finite when not measurable).
+
+    Args:
+        schedule: the parameter's schedule; its ``error`` names the measure.
+        measures: the repetition's measures (:func:`~rehabctl.sessions.measures.compute`).
+        target_speed: the exercise's target speed [m/s] (for the speed deficit).
+
+    Returns:
+        The RMS deviation [m], or the speed deficit max(0, 1 − v/v_target) [-]; NaN when
+        the measure is missing or (speed) not finite.
+    """
     if schedule.error == "rms_deviation_m":
         value = measures.get("rms_deviation_m")
         return math.nan if value is None else float(value)
@@ -62,11 +72,29 @@ def error_of(schedule: Schedule, measures: Mapping[str, float], target_speed: fl
 
 
 def normalise(value: float, bounds: tuple[float, float]) -> float:
+    """A parameter value as the normalised assistance a = (p − p_lo)/(p_hi − p_lo).
+
+    Args:
+        value: the parameter value p.
+        bounds: its bounds (p_lo, p_hi).
+
+    Returns:
+        a (not clipped); 0 when the bounds are equal.
+    """
     lo, hi = bounds
     return 0.0 if hi == lo else (value - lo) / (hi - lo)
 
 
 def denormalise(a: float, bounds: tuple[float, float]) -> float:
+    """The inverse of :func:`normalise`: p = p_lo + a (p_hi − p_lo).
+
+    Args:
+        a: the normalised assistance.
+        bounds: the parameter's bounds (p_lo, p_hi).
+
+    Returns:
+        The parameter value p.
+    """
     lo, hi = bounds
     return lo + a * (hi - lo)
 
@@ -81,7 +109,20 @@ class AssistAsNeeded:
 
     def update(self, assistance: Mapping[str, float], measures: Mapping[str, float]) -> Update:
         """The assistance for the next repetition from the current one and the measures of the
-        repetition just done."""
+        repetition just done.
+
+        Args:
+            assistance: the current value of every adaptable parameter (name → value).
+            measures: the measures of the repetition just done
+                (:func:`~rehabctl.sessions.measures.compute`).
+
+        Returns:
+            The next values (within the bounds), the normalised errors, and an
+            ``adaptation`` event for each parameter left unchanged (non-finite error).
+
+        Raises:
+            ParameterError: ``assistance`` lacks an adaptable parameter.
+        """
         ex = self.exercise
         new, errs, events = {}, {}, []
         for name, bounds in ex.bounds.items():
@@ -109,8 +150,15 @@ class AssistAsNeeded:
         return Update(new, errs, events)
 
     def level(self, assistance: Mapping[str, float]) -> float:
-        """Mean normalised assistance over the adaptable parameters ∈ [0, 1] (a summary for
-        figures: 1 = every parameter at its most assistive bound)."""
+        """Mean normalised assistance over the adaptable parameters (a summary for figures).
+
+        Args:
+            assistance: the value of every adaptable parameter (name → value).
+
+        Returns:
+            The mean of :func:`normalise` over the parameters, ∈ [0, 1] within the bounds
+            (1 = every parameter at its most assistive bound); NaN if none is adaptable.
+        """
         ex = self.exercise
         vals = [normalise(float(assistance[k]), b) for k, b in ex.bounds.items()]
         return float(sum(vals) / len(vals)) if vals else math.nan

@@ -176,17 +176,37 @@ class Exercise:
         return self.arc_path.length
 
     def assistance(self) -> dict[str, float]:
-        """The starting values of the adaptable parameters."""
+        """The starting values of the adaptable parameters.
+
+        Returns:
+            Parameter name → its value in ``controller``.
+        """
         return {k: self.controller[k] for k in self.bounds}
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
+        """The exercise as JSON-ready data (the inverse of :meth:`from_dict`).
+
+        Returns:
+            The fields as a dict (bounds as lists, schedules as dicts).
+        """
         d = asdict(self)
         d["bounds"] = {k: list(v) for k, v in self.bounds.items()}
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Exercise:
+        """An exercise from :meth:`to_dict`'s data (checked as the constructor checks it).
+
+        Args:
+            d: the fields; ``d`` itself is not changed.
+
+        Returns:
+            The exercise.
+
+        Raises:
+            ParameterError: unknown or missing fields, or invalid values.
+        """
         d = copy.deepcopy(d)
         d["bounds"] = {k: tuple(v) for k, v in d.get("bounds", {}).items()}
         d["schedules"] = {k: Schedule(**v) for k, v in d.get("schedules", {}).items()}
@@ -242,7 +262,16 @@ def ellipse_path(center, semi_axes, height: float = 0.0) -> Path:
     """The ellipse (x − c)²/a² + (y − c_y)²/b² = 1 in the plane z = height as a closed
     arc-length path starting at its left-most point and running counter-clockwise (the start
     and direction of paper 000's operator). A periodic quintic interpolant of 4096 exact points,
-    reparameterised by arc length (:func:`rehabctl.paths.reparameterize`)."""
+    reparameterised by arc length (:func:`rehabctl.paths.reparameterize`).
+
+    Args:
+        center: (c_x, c_y) [m].
+        semi_axes: (a, b) along x and y [m].
+        height: z of the plane [m].
+
+    Returns:
+        The closed path.
+    """
     from ..paths import reparameterize
 
     (cx, cy), (a, b) = center, semi_axes

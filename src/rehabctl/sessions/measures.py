@@ -106,13 +106,28 @@ class Reference:
         return float(np.sum(np.linalg.norm(self._seg_b - self._seg_a, axis=1)))
 
     def nearest(self, x: ArrayLike) -> NDArray:
-        """Index of the nearest vertex of each row of x (N, 3)."""
+        """Index of the nearest vertex of each row of x (N, 3).
+
+        Args:
+            x: points (N, 3) or one point (3,) [m].
+
+        Returns:
+            Vertex indices (N,).
+        """
         _, idx = self._tree.query(np.atleast_2d(np.asarray(x, dtype=np.float64)))
         return np.asarray(idx)
 
     def distance(self, x: ArrayLike, k: int = 4) -> NDArray:
         """Distance of each row of x (N, 3) to the polyline: the k nearest vertices' adjacent
-        segments, each sample projected on them (clamped to the segment)."""
+        segments, each sample projected on them (clamped to the segment).
+
+        Args:
+            x: points (N, 3) or one point (3,) [m].
+            k: how many nearest vertices' segments to search (at most the vertex count).
+
+        Returns:
+            Distances (N,) [m].
+        """
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         m = len(self.points)
         n_seg = len(self._seg_a)
@@ -147,7 +162,19 @@ def sparc(
     speed: ArrayLike, fs: float, padlevel: int = 4, fc: float = 10.0, amp_th: float = 0.05
 ) -> float:
     """SPARC of a speed profile sampled at ``fs`` [Hz] (module doc; the algorithm of
-    Balasubramanian et al. 2015 with their defaults). NaN for a profile without motion."""
+    Balasubramanian et al. 2015 with their defaults).
+
+    Args:
+        speed: the speed profile (N,) [m/s].
+        fs: sample rate [Hz], > 0.
+        padlevel: zero-padding: the FFT has 2^(⌈log₂N⌉ + padlevel) points.
+        fc: the highest frequency considered, ω_c^max [Hz].
+        amp_th: the amplitude threshold V̄ on the normalised spectrum.
+
+    Returns:
+        SPARC [-] (closer to 0 is smoother); NaN for a profile without motion, shorter than
+        4 samples or not finite.
+    """
     v = np.asarray(speed, dtype=np.float64)
     fs = positive("fs", fs)
     if v.ndim != 1 or len(v) < 4 or not np.all(np.isfinite(v)):
@@ -249,8 +276,18 @@ def ldlj_spline(t: ArrayLike, velocity: ArrayLike, oversample: int = 8) -> float
 
 
 def completion_time(t: ArrayLike, s: ArrayLike, travel: float, tolerance: float) -> float:
-    """First time the progress s − s(0) reaches ``travel − tolerance`` [s], NaN if never
-    (linear interpolation between samples)."""
+    """First time the progress s − s(0) reaches ``travel − tolerance`` (linear interpolation
+    between samples).
+
+    Args:
+        t: sample times (N,) [s].
+        s: progress along the path (N,) [m], unwrapped.
+        travel: the distance to cover [m], > 0.
+        tolerance: how close to ``travel`` counts as done [m], >= 0.
+
+    Returns:
+        The completion time from t[0] [s]; NaN if never reached.
+    """
     t, s = np.asarray(t, dtype=np.float64), np.asarray(s, dtype=np.float64)
     goal = scalar("travel", travel, low=0.0, low_open=True) - scalar(
         "tolerance", tolerance, low=0.0
@@ -267,7 +304,15 @@ def completion_time(t: ArrayLike, s: ArrayLike, travel: float, tolerance: float)
 
 
 def positive_work(power: ArrayLike, dt: float) -> float:
-    """W⁺ = ∫ max(P, 0) dt (rectangle rule on the samples) [J]."""
+    """W⁺ = ∫ max(P, 0) dt (rectangle rule on the samples) [J].
+
+    Args:
+        power: power samples P (N,) [W].
+        dt: sample step [s].
+
+    Returns:
+        W⁺ [J].
+    """
     p = np.asarray(power, dtype=np.float64)
     return float(np.sum(np.maximum(p, 0.0)) * dt)
 
@@ -275,7 +320,19 @@ def positive_work(power: ArrayLike, dt: float) -> float:
 def participation(
     s_dot: ArrayLike, f_patient: ArrayLike, f_robot: ArrayLike, f_assist: ArrayLike, dt: float
 ) -> dict[str, float]:
-    """The patient's share of the work along the path (module doc) and the three works."""
+    """The patient's share of the work along the path (module doc) and the three works.
+
+    Args:
+        s_dot: speed of the progressing object along the path (N,) [m/s].
+        f_patient: the patient's force along the path (N,) [N].
+        f_robot: the controller's force along the path (N,) [N].
+        f_assist: the virtual assist/resist force along the path (N,) [N].
+        dt: sample step [s].
+
+    Returns:
+        ``participation`` (W_h⁺ over the sum; NaN if nobody did any work) and
+        ``work_patient_J``, ``work_robot_J``, ``work_assist_J`` (W⁺ of each) [J].
+    """
     sd = np.asarray(s_dot, dtype=np.float64)
     w_h = positive_work(np.asarray(f_patient) * sd, dt)
     w_r = positive_work(np.asarray(f_robot) * sd, dt)
@@ -311,10 +368,20 @@ def compute(
     """Every measure of the module doc from a repetition's ``series``.
 
     Args:
+        series: the repetition's columns (module doc; ``t`` and ``x_1..3`` required, ``t``
+            uniformly sampled, at least 8 samples).
         reference: the path.
         channel: radius of the channel [m] (time in the channel).
         travel: the distance the repetition should cover along the path [m] (one lap: L).
         completion_tolerance: how close to ``travel`` counts as done [m].
+
+    Returns:
+        Every measure of :data:`MEASURES`, by name (completion time NaN without an ``s``
+        column).
+
+    Raises:
+        ParameterError: ``t`` or ``x_1..3`` missing, ``t`` not uniform, or columns of
+            other lengths.
     """
     if "t" not in series:
         raise ParameterError("the series needs a 't' column")
