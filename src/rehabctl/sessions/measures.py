@@ -380,8 +380,8 @@ def compute(
         column).
 
     Raises:
-        ParameterError: ``t`` or ``x_1..3`` missing, ``t`` not uniform, or columns of
-            other lengths.
+        ParameterError: ``t`` or ``x_1..3`` missing, ``t`` not uniform, or ``x`` / ``v``
+            with another number of rows than ``t``.
     """
     if "t" not in series:
         raise ParameterError("the series needs a 't' column")
