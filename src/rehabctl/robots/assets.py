@@ -39,6 +39,9 @@ class AssetNotFoundError(RehabctlError, FileNotFoundError):
 def robots_dir() -> Path:
     """Absolute path of example-robot-data's ``robots/`` folder (``*_description`` folders).
 
+    Returns:
+        The resolved folder (cached after the first call).
+
     Raises:
         AssetNotFoundError: the distribution ``example-robot-data`` is not installed, or its
             files are not where its install record says (install it with
@@ -69,7 +72,14 @@ def robots_dir() -> Path:
 
 
 def asset_path(relative: str | Path) -> Path:
-    """Absolute path of a file below ``robots_dir()``, e.g. ``"panda_description/urdf/x.urdf"``.
+    """Absolute path of a file below ``robots_dir()``.
+
+    Args:
+        relative: Path relative to :func:`robots_dir`, e.g.
+            ``"panda_description/urdf/x.urdf"``; not absolute, no ``..``.
+
+    Returns:
+        The absolute path of the existing file.
 
     Raises:
         AssetNotFoundError: the file does not exist (the message lists the folder's
@@ -96,6 +106,12 @@ def resolve_package_uris(text: str) -> str:
     a folder in :func:`robots_dir` (e.g. ``panda_description``). The files themselves are not
     checked here: MuJoCo reports a missing mesh when it needs one (visual ``.dae`` meshes are
     discarded before that).
+
+    Args:
+        text: The text of a URDF (or any text containing ``package://`` URIs).
+
+    Returns:
+        The text with the URIs replaced.
 
     Raises:
         AssetNotFoundError: a URI names a package that example-robot-data does not ship.
@@ -133,6 +149,13 @@ def urdf_joint_limits(relative: str | Path) -> dict[str, UrdfJointLimit]:
 
     This is the source of the torque limits of the robot loaders: they are the URDF's
     ``effort`` values, not numbers typed into rehabctl.
+
+    Args:
+        relative: Path of the URDF below :func:`robots_dir`.
+
+    Returns:
+        Joint name → :class:`UrdfJointLimit` (position range [rad or m], effort [N·m or N],
+        velocity [rad/s or m/s]; ``None`` where the URDF has no such attribute).
     """
     root = ET.parse(asset_path(relative)).getroot()
     out: dict[str, UrdfJointLimit] = {}
@@ -172,6 +195,9 @@ def urdf_spec(
         relative: path below :func:`robots_dir`, e.g. ``"ur_description/urdf/ur10_robot.urdf"``.
         discard_visual: drop ``<visual>`` elements (MuJoCo's URDF default).
         fuse_static: merge bodies without joints into their parents (MuJoCo's URDF default).
+
+    Returns:
+        The spec, with ``modelfiledir`` set to the URDF's folder.
     """
     path = asset_path(relative)
     root = ET.fromstring(resolve_package_uris(path.read_text(encoding="utf-8")))

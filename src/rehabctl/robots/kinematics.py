@@ -280,7 +280,15 @@ class KinematicChain:
 
     # ------------------------------------------------------------------------- symbolic
     def expressions(self, q: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """(p (3×1), R (3×3), J (6×n)) of the frame as SX expressions of the vector ``q``."""
+        """(p, R, J) of the frame as SX expressions of the vector ``q``.
+
+        Args:
+            q: Symbolic joint positions [rad or m], shape (n, 1).
+
+        Returns:
+            p [m] (3, 1) and R (3, 3) in the world frame, and the geometric Jacobian J (6, n)
+            (linear rows first).
+        """
         p, R, J, _, _ = self._recurse(q, None)
         return p, R, J
 
@@ -299,6 +307,14 @@ class KinematicChain:
 
         This is what a constraint needs for its drift (∂(Jθ̇)/∂θ)θ̇ without differentiating
         the chain twice (see :class:`rehabctl.constraints.RelativePose`).
+
+        Args:
+            q: Symbolic joint positions [rad or m], shape (n, 1).
+            dq: Symbolic joint velocities [rad/s or m/s], shape (n, 1).
+
+        Returns:
+            p [m] (3, 1), R (3, 3), J (6, n), the twist J q̇ (6, 1) and the bias J̇ q̇ (6, 1),
+            world frame, linear parts first.
         """
         dq = ca.SX(dq)
         if dq.shape != (self.n, 1):
@@ -491,12 +507,26 @@ def forward_kinematics(
 ) -> ca.Function:
     """``f(q) -> (p, R)``: world position [m] and rotation matrix of a site or body frame.
 
-    ``q`` (n×1) holds the positions [rad or m] of ``joints`` in the given order; all other joints
-    are held at ``qpos`` (default ``model.qpos0``). ``p`` is 3×1 in the world frame, ``R`` the
-    3×3 rotation matrix from the frame to the world (columns = frame axes), equal to MuJoCo's
-    ``data.site_xpos``/``site_xmat`` (or ``xpos``/``xmat`` for a body) after ``mj_kinematics``.
-    With ``jacobian=True`` the function also returns the geometric Jacobian ``J`` (6×n) of
-    :func:`geometric_jacobian`, sharing subexpressions.
+    ``p`` is 3×1 in the world frame, ``R`` the 3×3 rotation matrix from the frame to the world
+    (columns = frame axes), equal to MuJoCo's ``data.site_xpos``/``site_xmat`` (or
+    ``xpos``/``xmat`` for a body) after ``mj_kinematics``.
+
+    Args:
+        model: The compiled MuJoCo model (read once; later changes to it are not seen).
+        frame: Name of a site or body.
+        joints: The joint vector q — MuJoCo joint ids or names, each a hinge or slide joint, in
+            the order of q; joints that do not move ``frame`` give zero columns of J.
+        qpos: The full configuration (length ``model.nq``) at which all other joints are held;
+            default ``model.qpos0``.
+        frame_type: ``"site"`` or ``"body"``; needed only when a site and a body share the name.
+        zero_tol: Constant entries within this of 0 or ±1 are snapped (see the module notes).
+        jacobian: Also return the geometric Jacobian ``J`` (6×n) of
+            :func:`geometric_jacobian`, sharing subexpressions.
+        name: The function's name; default ``fk_<frame>``.
+
+    Returns:
+        A ``casadi.Function`` of ``q`` (n×1, the positions [rad or m] of ``joints`` in the given
+        order) with outputs ``p``, ``R`` (and ``J`` with ``jacobian=True``).
 
     Raises:
         ParameterError: unknown frame or joint names (the message lists the available ones),
@@ -531,6 +561,21 @@ def frame_motion(
     classical acceleration of the frame origin and the angular acceleration at q̈ = 0, world
     frame, from one O(n) recursion (see :meth:`KinematicChain.motion`). Differentiating the
     FK twice by AD gives the same numbers at several times the instructions.
+
+    Args:
+        model: The compiled MuJoCo model (read once; later changes to it are not seen).
+        frame: Name of a site or body.
+        joints: The joint vector q — MuJoCo joint ids or names, each a hinge or slide joint, in
+            the order of q; joints that do not move ``frame`` give zero columns of J.
+        qpos: The full configuration (length ``model.nq``) at which all other joints are held;
+            default ``model.qpos0``.
+        frame_type: ``"site"`` or ``"body"``; needed only when a site and a body share the name.
+        zero_tol: Constant entries within this of 0 or ±1 are snapped (see the module notes).
+        name: The function's name; default ``motion_<frame>``.
+
+    Returns:
+        A ``casadi.Function`` of ``q``, ``dq`` (n×1 each) with outputs ``p`` (3×1), ``R`` (3×3),
+        ``J`` (6×n), ``twist`` and ``bias`` (6×1).
     """
     chain = KinematicChain(
         model, frame, joints, qpos=qpos, frame_type=frame_type, zero_tol=zero_tol
@@ -561,6 +606,20 @@ def geometric_jacobian(
     Column k for a hinge with world axis z_k through the point o_k is [z_k × (p − o_k); z_k], for a
     slide [z_k; 0], for a joint that does not move the frame 0 — the same as MuJoCo's
     ``mj_jacSite`` (``jacp`` over ``jacr``) restricted to the columns of ``joints``.
+
+    Args:
+        model: The compiled MuJoCo model (read once; later changes to it are not seen).
+        frame: Name of a site or body.
+        joints: The joint vector q — MuJoCo joint ids or names, each a hinge or slide joint, in
+            the order of q; joints that do not move ``frame`` give zero columns of J.
+        qpos: The full configuration (length ``model.nq``) at which all other joints are held;
+            default ``model.qpos0``.
+        frame_type: ``"site"`` or ``"body"``; needed only when a site and a body share the name.
+        zero_tol: Constant entries within this of 0 or ±1 are snapped (see the module notes).
+        name: The function's name; default ``jac_<frame>``.
+
+    Returns:
+        A ``casadi.Function`` of ``q`` (n×1) with the output ``J`` (6×n).
     """
     chain = KinematicChain(
         model, frame, joints, qpos=qpos, frame_type=frame_type, zero_tol=zero_tol
