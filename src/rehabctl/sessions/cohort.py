@@ -38,7 +38,16 @@ CONDITIONS = ("fixed", "adaptive")
 
 def patient_seed(root_seed: int, index: int) -> int:
     """Seed of patient ``index`` of a cohort with ``root_seed`` (from the task only; the same
-    for both conditions)."""
+    for both conditions).
+
+    Args:
+        root_seed: the cohort's seed.
+        index: the patient's index in the cohort.
+
+    Returns:
+        The seed (:func:`~rehabctl.engine.task_seed` of the root seed and
+        ``"patient/<index>"``).
+    """
     return task_seed(int(root_seed), f"patient/{int(index)}")
 
 
@@ -85,7 +94,14 @@ def _runtime(exercise: Exercise, robot: bool) -> ExerciseRuntime:
 
 
 def patient_course(task: PatientTask) -> CourseResult:
-    """Simulate one patient's course (module doc). Deterministic in the task."""
+    """Simulate one patient's course (module doc). Deterministic in the task.
+
+    Args:
+        task: the patient, condition, exercise and course length.
+
+    Returns:
+        The patient's starting description and every session's repetitions.
+    """
     ex = Exercise.from_dict(task.exercise)
     runtime = _runtime(ex, task.robot)
     patient = VirtualPatient.sample(task.seed)
@@ -113,7 +129,16 @@ def run_tasks(fn: Callable, tasks: list, executor: Executor | None = None) -> It
     """Results of ``fn(task)`` for every task (each with a ``code``), in batches of twice the
     executor's workers (default: in this process). The only parallel call of the cohort
     runner. If some tasks of a batch fail, the finished ones are still yielded, then the
-    :class:`~rehabctl.errors.SweepError` listing the failures is raised."""
+    :class:`~rehabctl.errors.SweepError` listing the failures is raised.
+
+    Args:
+        fn: a top-level (picklable) function of one task.
+        tasks: the tasks, each with a unique ``code`` (the sweep key).
+        executor: where to run them; None: one after the other in this process.
+
+    Yields:
+        ``fn(task)`` for each task, in task order.
+    """
     ex = executor or LocalExecutor(1)
     batch = max(1, 2 * ex.workers)
     for i in range(0, len(tasks), batch):
@@ -136,6 +161,24 @@ def cohort_tasks(
     conditions: Iterable[str],
     robot: bool = False,
 ) -> list[PatientTask]:
+    """The tasks of a cohort: every patient under every condition.
+
+    Args:
+        name: the cohort's name.
+        seed: the cohort's root seed (:func:`patient_seed`).
+        exercise: the exercise practised.
+        patients: patients per condition, >= 1.
+        sessions: sessions per patient, >= 1.
+        repetitions: repetitions per session, >= 1.
+        conditions: ``"fixed"`` and/or ``"adaptive"``.
+        robot: simulate with the robot in the loop.
+
+    Returns:
+        One task per (condition, patient), condition by condition.
+
+    Raises:
+        ParameterError: an unknown condition, or a count that is not an integer >= 1.
+    """
     for c in conditions:
         if c not in CONDITIONS:
             raise ParameterError(f"'assistance' must be one of {CONDITIONS} or 'both', got {c!r}")
@@ -153,7 +196,16 @@ def cohort_tasks(
 
 def write_course(store: SessionStore, cohort_id: int, course: CourseResult) -> str:
     """Write one course: the patient, then each session with one transaction per repetition.
-    Returns the patient code used."""
+
+    Args:
+        store: the database.
+        cohort_id: the cohort's database id.
+        course: the simulated course.
+
+    Returns:
+        The patient code used: the task's code, with ``#2``, ``#3``, … when an earlier,
+        incomplete attempt holds it.
+    """
     t = course.task
     code = t.code
     existing = {p.code for p in store.patients(cohort_id)}
@@ -189,7 +241,17 @@ def write_course(store: SessionStore, cohort_id: int, course: CourseResult) -> s
 
 
 def completed_codes(store: SessionStore, cohort_id: int, sessions: int, repetitions: int) -> set:
-    """Task codes whose whole course is in the database (complete sessions, all repetitions)."""
+    """Task codes whose whole course is in the database (complete sessions, all repetitions).
+
+    Args:
+        store: the database.
+        cohort_id: the cohort's database id.
+        sessions: sessions per course.
+        repetitions: repetitions per session.
+
+    Returns:
+        The task codes (without a ``#n`` suffix).
+    """
     by_patient: dict[str, list[bool]] = {}
     for s in store.sessions(cohort_id=cohort_id):
         ok = s.status == "complete" and s.repetitions == repetitions
@@ -213,7 +275,28 @@ def simulate_cohort(
     executor: Executor | None = None,
     progress: Callable[[PatientTask], None] | None = None,
 ) -> dict:
-    """Run (or resume) a cohort into ``store`` (module doc); returns a summary."""
+    """Run (or resume) a cohort into ``store`` (module doc).
+
+    Args:
+        store: the database.
+        name: the cohort's name; an existing cohort resumes (same settings required).
+        exercise: the exercise practised.
+        patients: patients per condition, >= 1.
+        sessions: sessions per patient, >= 1.
+        repetitions: repetitions per session, >= 1.
+        conditions: ``"fixed"`` and/or ``"adaptive"``.
+        seed: the cohort's root seed.
+        robot: simulate with the robot in the loop.
+        executor: where to run the courses; None: in this process.
+        progress: called with each task once its course is written.
+
+    Returns:
+        A summary: ``cohort``, ``cohort_id``, ``tasks``, ``skipped`` (already complete),
+        ``written`` and ``repetitions`` (written).
+
+    Raises:
+        ParameterError: bad settings, or a cohort of this name with other settings.
+    """
     conditions = list(conditions)
     tasks = cohort_tasks(name, seed, exercise, patients, sessions, repetitions, conditions, robot)
     spec = {
