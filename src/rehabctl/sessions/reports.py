@@ -151,7 +151,16 @@ def _mean_sd(values: Sequence[float]) -> tuple[float, float]:
 
 
 def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float, int]:
-    """(mean, low, high, n) of the Student t interval over the finite values."""
+    """(mean, low, high, n) of the Student t interval over the finite values.
+
+    Args:
+        values: the values; non-finite ones are left out.
+        level: confidence level of the interval, in (0, 1).
+
+    Returns:
+        ``(mean, low, high, n)``, n the number of finite values; low and high NaN for
+        n = 1, everything NaN (n = 0) for none.
+    """
     a = np.asarray(values, dtype=float)
     a = a[np.isfinite(a)]
     n = len(a)
@@ -169,7 +178,17 @@ def clipped(
 ) -> tuple[float, float, float, int]:
     """An interval ``(mean, low, high, n)`` cut at the range the quantity ``key`` can take
     (:data:`RANGES`, times ``scale``); for a difference of two such quantities (``diff``) at
-    ±(high − low). Quantities without a known range are returned unchanged."""
+    ±(high − low). Quantities without a known range are returned unchanged.
+
+    Args:
+        t: the interval ``(mean, low, high, n)`` (:func:`t_interval`).
+        key: the measure's name.
+        scale: the factor the values were multiplied by (e.g. 1000 for m → mm).
+        diff: the interval is of a difference of two such quantities.
+
+    Returns:
+        The interval with low and high cut to the range (mean and n unchanged).
+    """
     if key not in RANGES:
         return t
     r0, r1 = (v * scale for v in RANGES[key])
@@ -201,8 +220,19 @@ def _savefig(fig, path: Path) -> None:
 
 # ----------------------------------------------------------------------------- session report
 def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
-    """Write ``out/index.html`` (and its figures) for one session; returns the page path.
-    Raises StoreError if a series file of the session is missing or changed."""
+    """Write ``out/index.html`` (and its figures) for one session.
+
+    Args:
+        store: the database.
+        session_id: the session's database id.
+        out: the folder to write into (created if needed).
+
+    Returns:
+        The page's path, ``out/index.html``.
+
+    Raises:
+        StoreError: a series file of the session is missing or changed.
+    """
     sess = store.session(session_id)
     exercise = store.exercise(sess.exercise)
     history = [s for s in store.sessions(sess.patient, sess.exercise) if s.id <= sess.id]
@@ -343,7 +373,19 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
 
 # ----------------------------------------------------------------------------- cohort report
 def cohort_data(store: SessionStore, cohort: str) -> dict:
-    """Per condition: patient index → session index → list of repetitions."""
+    """Per condition: patient index → session index → list of repetitions.
+
+    Args:
+        store: the database.
+        cohort: the cohort's name.
+
+    Returns:
+        ``{"cohort": the cohort (:meth:`SessionStore.cohort`), "data": condition → patient
+        index → session index → repetitions}``, of complete sessions only.
+
+    Raises:
+        ParameterError: no such cohort.
+    """
     found = store.cohort(cohort)
     if found is None:
         known = ", ".join(c["name"] for c in store.cohorts()) or "none"
@@ -378,7 +420,15 @@ def _session_means(data: dict, key: str, scale: float) -> dict[str, np.ndarray]:
 def patients_words(data: dict, conds: Sequence[str]) -> str:
     """How many virtual patients a cohort report covers, in words: ``"3, each in both
     conditions (fixed, adaptive)"`` when every condition has the same patients, else the count
-    per condition."""
+    per condition.
+
+    Args:
+        data: condition → patient → … (``cohort_data(...)["data"]``).
+        conds: the conditions the report shows.
+
+    Returns:
+        The sentence fragment.
+    """
     per = {c: set(data[c]) for c in conds}
     sets = list(per.values())
     if len(conds) > 1 and all(x == sets[0] for x in sets):
@@ -390,7 +440,19 @@ def patients_words(data: dict, conds: Sequence[str]) -> str:
 
 
 def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
-    """Write ``out/index.html``, figures, ``table.csv`` and ``summary.json`` (module doc)."""
+    """Write ``out/index.html``, figures, ``table.csv`` and ``summary.json`` (module doc).
+
+    Args:
+        store: the database.
+        cohort: the cohort's name.
+        out: the folder to write into (created if needed).
+
+    Returns:
+        The page's path, ``out/index.html``.
+
+    Raises:
+        ParameterError: no such cohort, or it has no complete sessions yet.
+    """
     cd = cohort_data(store, cohort)
     data = cd["data"]
     if not data:
@@ -543,7 +605,22 @@ def export_patient(
 ) -> list[Path]:
     """``repetitions.{csv,parquet}`` and ``series.{csv,parquet}`` of a patient in ``out``.
     Every series file is verified first; the outputs are written to a temporary folder and
-    moved into ``out`` only when all succeeded (nothing half-written)."""
+    moved into ``out`` only when all succeeded (nothing half-written).
+
+    Args:
+        store: the database.
+        patient: the patient's code.
+        out: the folder to write into (created if needed).
+        formats: ``"csv"`` and/or ``"parquet"``.
+
+    Returns:
+        The files written, in ``out``.
+
+    Raises:
+        ParameterError: an unknown format, or the patient has no repetitions.
+        NotFoundError: no such patient.
+        StoreError: a series file is missing or changed.
+    """
     for f in formats:
         if f not in ("csv", "parquet"):
             raise ParameterError(f"'format' must be 'csv', 'parquet' or 'both', got {f!r}")
