@@ -78,7 +78,16 @@ class Arm:
 
     @classmethod
     def from_robot(cls, robot, site: str | None = None) -> Arm:
-        """From a :class:`rehabctl.robots.Robot`; ``site`` defaults to ``robot.ee_site``."""
+        """From a :class:`rehabctl.robots.Robot`.
+
+        Args:
+            robot: The robot; its joint ranges, URDF torque limits, home pose and current ``qpos``
+                (as :attr:`qpos0`) are copied read-only.
+            site: The force site; default ``robot.ee_site``.
+
+        Returns:
+            The :class:`Arm`.
+        """
         lim = np.asarray(robot.joint_ranges, dtype=np.float64)
         return cls(
             name=robot.name,
@@ -104,7 +113,15 @@ class Arm:
         return int(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, self.site))
 
     def make_data(self, q: ArrayLike | None = None) -> mujoco.MjData:
-        """A fresh ``MjData`` at rest, arm at ``q`` (default home), after ``mj_kinematics``."""
+        """A fresh ``MjData`` at rest, arm at ``q``, after ``mj_kinematics`` and ``mj_comPos``.
+
+        Args:
+            q: Arm joint positions [rad], shape (n,); default :attr:`home`. The other joints are at
+                :attr:`qpos0`.
+
+        Returns:
+            The new ``mujoco.MjData``.
+        """
         data = mujoco.MjData(self.model)
         data.qpos[:] = self.qpos0
         data.qpos[self.qpos_ids] = self.home if q is None else vector("q", q, self.n)
@@ -113,14 +130,29 @@ class Arm:
         return data
 
     def site_pose(self, q: ArrayLike) -> tuple[NDArray, NDArray]:
-        """(p, R) of the force site at arm configuration ``q`` (world frame)."""
+        """(p, R) of the force site at arm configuration ``q`` (world frame).
+
+        Args:
+            q: Arm joint positions [rad], shape (n,).
+
+        Returns:
+            The site position [m], shape (3,), and rotation matrix (site to world), shape (3, 3).
+        """
         d = self.make_data(q)
         sid = self.site_id
         return d.site_xpos[sid].copy(), d.site_xmat[sid].reshape(3, 3).copy()
 
     def reach_bound(self) -> tuple[NDArray, float, NDArray]:
-        """(a_1, r, c) of the module's reach bound: ‖p + R c − a_1‖ ≤ r for every reachable
-        site pose (p, R)."""
+        """(a_1, r, c) of the module's reach bound: ‖p + R c − a_1‖ ≤ r for every reachable site pose
+        (p, R).
+
+        Returns:
+            a_1, the first joint's anchor in the world [m], shape (3,); r = Σ_k ℓ_k [m]; c, the
+            last joint's anchor in the site frame [m], shape (3,).
+
+        Raises:
+            ParameterError: the first arm joint's parent body is not fixed in the world.
+        """
         m = self.model
         parent = int(m.body_parentid[m.jnt_bodyid[self.joint_ids[0]]])
         if m.body_dofnum[parent] != 0 or not _is_fixed(m, parent):
@@ -144,7 +176,15 @@ def _is_fixed(m: mujoco.MjModel, body: int) -> bool:
 
 
 def as_arm(robot_or_arm, site: str | None = None) -> Arm:
-    """An :class:`Arm` from an Arm (returned as is unless ``site`` differs) or a Robot."""
+    """An :class:`Arm` from an Arm (returned as is unless ``site`` differs) or a Robot.
+
+    Args:
+        robot_or_arm: A :class:`rehabctl.robots.Robot` or an :class:`Arm`.
+        site: The force site; default the Arm's own site, or the Robot's ``ee_site``.
+
+    Returns:
+        The :class:`Arm` (a copy with the other site when ``site`` differs).
+    """
     if isinstance(robot_or_arm, Arm):
         if site is None or site == robot_or_arm.site:
             return robot_or_arm

@@ -102,7 +102,14 @@ class IKSolution:
 
 
 def rotation_log(R: NDArray) -> NDArray:
-    """The rotation vector ω (‖ω‖ ≤ π) with exp([ω]×) = R, robust near 0 and π."""
+    """The rotation vector ω (‖ω‖ ≤ π) with exp([ω]×) = R, robust near 0 and π.
+
+    Args:
+        R: A rotation matrix, shape (3, 3).
+
+    Returns:
+        ω = angle × axis [rad], shape (3,).
+    """
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
     v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     s = 0.5 * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
@@ -168,7 +175,15 @@ class PoseIK:
     ) -> IKSolution:
         """Configuration placing the site at ``position`` [m] with ``rotation`` (3×3).
 
-        ``seed`` (default the arm's home pose) is clipped into the limits first.
+        Args:
+            position: Target position p* of the site [m], shape (3,), world frame.
+            rotation: Target rotation R* of the site, a 3×3 rotation matrix (site to world).
+            seed: Initial arm configuration [rad], shape (n,); default the arm's home pose;
+                clipped into the joint limits first.
+
+        Returns:
+            The :class:`IKSolution` (final q [rad], convergence, position/rotation errors [m]/[rad],
+            iterations, distance to the limits).
         """
         p = vector("position", position, 3)
         R = np.asarray(rotation, dtype=np.float64)
@@ -180,7 +195,14 @@ class PoseIK:
         return self.solve_unchecked(p, R, np.clip(q0, self._lo, self._hi))
 
     def forward(self, q: ArrayLike) -> tuple[NDArray, NDArray]:
-        """(p, R) of the site at ``q`` (uses and overwrites :attr:`data`)."""
+        """(p, R) of the site at ``q`` (uses and overwrites :attr:`data`).
+
+        Args:
+            q: Arm joint positions [rad], shape (n,).
+
+        Returns:
+            The site position [m], shape (3,), and rotation matrix, shape (3, 3), world frame.
+        """
         self._set(vector("q", q, self.arm.n))
         return self._xpos.copy(), self._xmat.copy()
 
@@ -191,10 +213,18 @@ class PoseIK:
         mujoco.mj_comPos(self._model, self.data)
 
     def solve_unchecked(self, p: NDArray, R: NDArray, q: NDArray) -> IKSolution:
-        """:meth:`solve` without argument checks (p (3,), R (3, 3), q inside the limits).
+        """:meth:`solve` without argument checks.
 
         On return :attr:`data` holds the kinematics (``mj_kinematics`` + ``mj_comPos``) of the
         returned q.
+
+        Args:
+            p: Target site position [m], shape (3,).
+            R: Target site rotation matrix, shape (3, 3).
+            q: Initial arm configuration [rad], shape (n,), inside the limits.
+
+        Returns:
+            The :class:`IKSolution`.
         """
         o = self.options
         beta, max_it = o.null_gain, o.max_iter
@@ -321,6 +351,18 @@ class MinkIK:
     def solve(
         self, position: ArrayLike, rotation: ArrayLike, seed: ArrayLike | None = None
     ) -> IKSolution:
+        """The same problem as :meth:`PoseIK.solve`, iterated with ``mink.solve_ik``.
+
+        Args:
+            position: Target position p* of the site [m], shape (3,), world frame.
+            rotation: Target rotation R* of the site, a 3×3 rotation matrix (site to world).
+            seed: Initial arm configuration [rad], shape (n,); default the arm's home pose;
+                clipped into the joint limits first.
+
+        Returns:
+            The :class:`IKSolution` (final q [rad], convergence, position/rotation errors [m]/[rad],
+            iterations, distance to the limits).
+        """
         mink, o = self._mink, self.options
         p = vector("position", position, 3)
         R = np.asarray(rotation, dtype=np.float64)

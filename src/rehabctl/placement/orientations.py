@@ -55,7 +55,15 @@ def _ry(a: float) -> NDArray:
 
 
 def flange_down(arm: Arm) -> NDArray:
-    """R_down of the module doc for ``arm``."""
+    """R_down of the module doc for ``arm``.
+
+    Args:
+        arm: The arm; its home pose gives the rotation about the vertical handle axis.
+
+    Returns:
+        R_down, the handle-frame rotation (3, 3) with z_s = −e_z and x_s the home pose's x_s
+        projected onto the horizontal plane (y_s if that is vertical).
+    """
     _, R = arm.site_pose(arm.home)
     x = R[:, 0] - R[2, 0] * np.array([0.0, 0.0, 1.0])
     if np.linalg.norm(x) < 1e-6:  # home x axis vertical: use y instead
@@ -67,7 +75,16 @@ def flange_down(arm: Arm) -> NDArray:
 
 
 def orientation(robot, name: str | ArrayLike) -> FlangeOrientation:
-    """``"down"``, ``"horizontal"`` or ``"up"`` for ``robot`` (module doc), or a 3×3 matrix."""
+    """``"down"``, ``"horizontal"`` or ``"up"`` for ``robot`` (module doc), or a 3×3 matrix.
+
+    Args:
+        robot: A :class:`rehabctl.robots.Robot` or :class:`~rehabctl.placement.arm.Arm`
+            (only used for a named orientation).
+        name: One of :data:`NAMES`, or a 3×3 rotation matrix (named ``"custom"``).
+
+    Returns:
+        The :class:`FlangeOrientation`.
+    """
     if not isinstance(name, str):
         return FlangeOrientation("custom", np.asarray(name, dtype=np.float64))
     if name not in NAMES:
@@ -78,5 +95,13 @@ def orientation(robot, name: str | ArrayLike) -> FlangeOrientation:
 
 
 def orientations(robot, names: tuple[str, ...] = NAMES) -> dict[str, FlangeOrientation]:
-    """Several :func:`orientation` at once, keyed by name."""
+    """Several :func:`orientation` at once, keyed by name.
+
+    Args:
+        robot: A :class:`rehabctl.robots.Robot` or :class:`~rehabctl.placement.arm.Arm`.
+        names: The orientation names.
+
+    Returns:
+        Name → :class:`FlangeOrientation`.
+    """
     return {n: orientation(robot, n) for n in names}

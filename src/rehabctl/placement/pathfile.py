@@ -28,8 +28,16 @@ DEFAULT_SAMPLES = 120
 
 
 def resample(points: NDArray, n: int, closed: bool = False) -> NDArray:
-    """``n`` points evenly spaced in arc length along the polyline (closed: back to start,
-    the start not repeated)."""
+    """``n`` points evenly spaced in arc length along the polyline (piecewise linear).
+
+    Args:
+        points: The polyline's vertices [m], shape (N, 3).
+        n: Number of points, ≥ 2.
+        closed: The polyline closes back to its start (the start is not repeated at the end).
+
+    Returns:
+        The points [m], shape (n, 3), the first one at ``points[0]``.
+    """
     if not isinstance(n, int | np.integer) or n < 2:
         raise ParameterError(f"'n_points' must be an integer >= 2, got {n!r}")
     P = np.vstack([points, points[:1]]) if closed else points
@@ -42,7 +50,16 @@ def resample(points: NDArray, n: int, closed: bool = False) -> NDArray:
 
 
 def load_path_points(file: str | os.PathLike, n_points: int | None = None) -> NDArray:
-    """The (N, 3) points of a path file (module doc)."""
+    """The points of a path file (module doc).
+
+    Args:
+        file: A ``.npy``, ``.csv``, ``.txt`` or ``.json`` (:class:`rehabctl.paths.Path`) file.
+        n_points: Resample tabulated points to this many, evenly in arc length; for ``.json``
+            the number of samples (default 120). ``None`` keeps tabulated points as given.
+
+    Returns:
+        The points in the robot base frame [m], shape (N, 3).
+    """
     f = _FsPath(file)
     if not f.is_file():
         raise ParameterError(f"path file {os.fspath(file)!r} does not exist")
@@ -95,11 +112,21 @@ def figure_eight(
     height: float = 0.15,
     center: tuple[float, float, float] = (0.5, 0.0, 0.3),
 ) -> tuple[NDArray, dict[str, Any]]:
-    """The reproduction's exercise: a horizontal figure-eight (lemniscate of Gerono,
-    ``width`` × ``height`` m) sampled evenly in arc length, and a description of its source.
+    """The reproduction's exercise: a horizontal figure-eight (lemniscate of Gerono) sampled evenly
+    in arc length, and a description of its source.
 
     It is a noise-free simulated demonstration (:mod:`rehabctl.paths`) fitted with the
     smoothing spline and arc-length parameterised, as a therapist's recording would be.
+
+    Args:
+        n_points: Number of points (the closed loop's start is not repeated).
+        width: Extent along x [m].
+        height: Extent along y [m].
+        center: The crossing point in the robot base frame [m].
+
+    Returns:
+        The points [m], shape (n_points, 3), and a dict describing the curve (source, length,
+        size and centre in metres).
     """
     from ..paths import figure_eight_demonstration, path_from_demonstration
 
@@ -127,7 +154,12 @@ def _describe(width: float, height: float, center: tuple[float, float, float]) -
 
 
 def save_points(points: NDArray, file: str | os.PathLike) -> None:
-    """Write points as ``.npy`` or ``.csv`` (with an ``x,y,z`` header) by extension."""
+    """Write points as ``.npy`` or ``.csv`` (with an ``x,y,z`` header) by extension.
+
+    Args:
+        points: The points [m], shape (N, 3).
+        file: Destination ending in ``.npy`` or ``.csv``.
+    """
     P = path_points(points)
     f = _FsPath(file)
     if f.suffix.lower() == ".npy":
