@@ -69,10 +69,20 @@ class BimanualOperator:
     """Two hands as impedances towards their object-carried intents (module docstring).
 
     Args:
-        fk_right, fk_left: ``q7 -> (p, R, J)`` of each wrist (``forward_kinematics(...,
+        fk_right: ``q7 -> (p, R, J)`` of the right wrist (``forward_kinematics(...,
             jacobian=True)``), J the 6×7 world-frame geometric Jacobian (linear; angular).
-        rest_right, rest_left: ((3,), (3, 3)) wrist poses at rest (start of phase 1).
+        fk_left: The same for the left wrist.
+        rest_right: ((3,), (3, 3)) right wrist pose at rest (start of phase 1) [m].
+        rest_left: ((3,), (3, 3)) left wrist pose at rest [m].
         task: the object's motion.
+        stiffness: Translational stiffness per hand [N/m].
+        damping: Translational damping per hand [N·s/m].
+        rot_stiffness: Rotational stiffness per hand [N·m/rad].
+        rot_damping: Rotational damping per hand [N·m·s/rad].
+        max_force: Saturation of ‖F‖ per hand [N].
+        max_torque: Saturation of ‖T‖ per hand [N·m].
+        force_noise: Band-limited force noise [N].
+        torque_noise: Band-limited torque noise [N·m].
     """
 
     fk_right: ca.Function
@@ -94,7 +104,14 @@ class BimanualOperator:
 
     # ------------------------------------------------------------------ the intent
     def object_pose(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """(c(t), R_O(t)) of the object during and after phase 2 (identity before)."""
+        """(c(t), R_O(t)) of the object during and after phase 2 (identity before).
+
+        Args:
+            t: Time [s], a CasADi scalar.
+
+        Returns:
+            The object's centre (3,) [m] and rotation (3, 3), as CasADi expressions.
+        """
         k = self.task
         tau = ca.fmin(ca.fmax(t - k.t_grasp, 0.0), k.t_release - k.t_grasp)
         blend = _smoothstep(tau / k.ramp)
@@ -109,7 +126,16 @@ class BimanualOperator:
         return c, R
 
     def intent(self, t: ca.SX, side: str) -> tuple[ca.SX, ca.SX]:
-        """(p*(t), R*(t)) of one hand (``"right"`` at −y, ``"left"`` at +y)."""
+        """(p*(t), R*(t)) of one hand (``"right"`` at −y, ``"left"`` at +y).
+
+        Args:
+            t: Time [s], a CasADi scalar.
+            side: ``"right"`` or ``"left"`` (anything else is read as left).
+
+        Returns:
+            The hand's intended wrist position (3,) [m] and rotation (3, 3), as CasADi
+            expressions.
+        """
         k = self.task
         sign = -1.0 if side == "right" else 1.0
         rest_p, rest_R = self.rest_right if side == "right" else self.rest_left
@@ -147,7 +173,18 @@ class BimanualOperator:
         return ca.vertcat(saturate(F, self.max_force), saturate(T, self.max_torque)), J
 
     def wrenches(self, t: ca.SX, theta: ca.SX, dtheta: ca.SX, noise: ca.SX):
-        """((F_r; T_r), (F_l; T_l), J_r, J_l) at the wrists, world frame."""
+        """((F_r; T_r), (F_l; T_l), J_r, J_l) at the wrists, world frame.
+
+        Args:
+            t: Time [s].
+            theta: The 14 joint positions (right arm first) [rad].
+            dtheta: The 14 joint velocities [rad/s].
+            noise: (n_F,r, n_T,r, n_F,l, n_T,l), (12,) [N, N·m].
+
+        Returns:
+            The saturated wrenches (6,) [N; N·m] of the right and left hand and the two 6×7
+            Jacobians, as CasADi expressions.
+        """
         wr, Jr = self._hand(t, theta[0:7], dtheta[0:7], "right", noise[0:6])
         wl, Jl = self._hand(t, theta[7:14], dtheta[7:14], "left", noise[6:12])
         return wr, wl, Jr, Jl
@@ -157,7 +194,17 @@ class BimanualOperator:
         return ca.vertcat(ca.mtimes(Jr.T, wr), ca.mtimes(Jl.T, wl))
 
     def expression(self, t: ca.SX, theta: ca.SX, dtheta: ca.SX, noise: ca.SX) -> ca.SX:
-        """τ = J_rᵀ W_r + J_lᵀ W_l (14 joint torques)."""
+        """τ = J_rᵀ W_r + J_lᵀ W_l (14 joint torques).
+
+        Args:
+            t: Time [s].
+            theta: The 14 joint positions (right arm first) [rad].
+            dtheta: The 14 joint velocities [rad/s].
+            noise: (n_F,r, n_T,r, n_F,l, n_T,l), (12,) [N, N·m].
+
+        Returns:
+            The joint torques τ, (14,) [N·m], a CasADi expression.
+        """
         return self._joint_torques(*self.wrenches(t, theta, dtheta, noise))
 
     def kernel(self):
@@ -178,11 +225,26 @@ class BimanualOperator:
         return build([spec], np.zeros(0))["bimanual_operator"]
 
     def noise_sequence(self, steps: int, dt: float, seed: int) -> NDArray:
+        """The per-cycle force and torque noise of both hands.
+
+        Args:
+            steps: The number of cycles.
+            dt: The cycle's time step [s].
+            seed: Seeds the force noise (the torque noise uses ``seed + 7919``).
+
+        Returns:
+            Shape (steps, 12): (n_F,r, n_T,r, n_F,l, n_T,l) [N, N·m].
+        """
         f = self.force_noise.sample(steps, dt, 6, seed)
         tq = self.torque_noise.sample(steps, dt, 6, seed + 7919)
         return np.ascontiguousarray(np.column_stack([f[:, :3], tq[:, :3], f[:, 3:], tq[:, 3:]]))
 
     def describe(self) -> dict:
+        """The model, its parameters with units and the task, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "model": "per hand: F = sat(K (p* - p) + B (v* - v) + n_F), "
             "T = sat(K_r log(R* R^T) - B_r w + n_T); tau = sum J^T [F; T]",

@@ -39,7 +39,19 @@ class ExoGains:
 
 
 def with_cuffs(robot: Robot, cuff_mass: float) -> tuple[Robot, list[str]]:
-    """A copy of the two-arm model with three sensor cuffs per arm."""
+    """A copy of the two-arm model with three sensor cuffs per arm.
+
+    Each cuff is a body on the upper arm, lower arm and hand of each side, carrying an F/T
+    site with a force and a torque sensor.
+
+    Args:
+        robot: The two-arm model (bodies ``{right,left}_{upperarm,lowerarm,hand}``).
+        cuff_mass: Each cuff's mass [kg].
+
+    Returns:
+        ``(robot, cuffs)``: the robot with the recompiled model, and the cuff body names
+        (right arm first).
+    """
     spec = robot.spec.copy() if hasattr(robot.spec, "copy") else robot.spec
     cuffs = []
     for side in ("right", "left"):
@@ -104,6 +116,12 @@ class Exoskeleton:
         self.saturated_steps = 0
 
     def reset(self, q: NDArray) -> None:
+        """At rest at configuration q, holding torques applied (static first sensor readings),
+        no external wrench.
+
+        Args:
+            q: The joint configuration, shape (n,) [rad].
+        """
         d = self.data
         d.qpos[:] = self.robot.qpos(q)
         d.qvel[:] = 0.0
@@ -122,7 +140,14 @@ class Exoskeleton:
         return self.data.qvel[self._v].copy()
 
     def fused_torque(self) -> NDArray:
-        """Σ J_sᵀ W_s from the (noisy) cuff sensor readings, joint order of the robot."""
+        """Σ J_sᵀ W_s from the (noisy) cuff sensor readings, joint order of the robot.
+
+        Each cuff's reading is rotated to world axes and compensated for the cuff's weight;
+        white noise of ``force_noise`` [N] / ``torque_noise`` [N·m] per axis is added first.
+
+        Returns:
+            The operator's estimated joint torques, shape (n,) [N·m].
+        """
         d = self.data
         readings = d.sensordata[self._sensor_idx].reshape(-1, 2, 3)  # (cuffs, force/torque, 3)
         noise = self._rng.normal(size=readings.shape) * self._noise_scale
@@ -136,7 +161,16 @@ class Exoskeleton:
         return tau[self._v]
 
     def track(self, theta: NDArray, dtheta: NDArray) -> NDArray:
-        """Computed-torque joint command towards the virtual state (controller's own model)."""
+        """Computed-torque joint command towards the virtual state (controller's own model).
+
+        Args:
+            theta: The virtual joint positions, shape (n,) [rad].
+            dtheta: The virtual joint velocities, shape (n,) [rad/s] (the feed-forward
+                acceleration is their difference to the previous call's over dt).
+
+        Returns:
+            The joint torques, shape (n,) [N·m], clipped at the torque limits.
+        """
         g = self.gains
         q, dq = self.data.qpos[self._q], self.data.qvel[self._v]
         M, bias = self._dyn.update(q, dq)
@@ -149,6 +183,17 @@ class Exoskeleton:
         return clipped
 
     def apply(self, tau: NDArray, wrench_right: NDArray, wrench_left: NDArray) -> None:
+        """Send torques, apply the operator's wrench at each hand cuff, advance the simulator.
+
+        Args:
+            tau: The joint torques, shape (n,) [N·m].
+            wrench_right: The right hand's wrench (force; torque), shape (6,) [N; N·m], world
+                axes.
+            wrench_left: The left hand's wrench, likewise.
+
+        Raises:
+            NumericalError: The simulation diverged (non-finite joint positions).
+        """
         d = self.data
         d.ctrl[self._a] = tau
         d.xfrc_applied[self._hands[0]] = wrench_right

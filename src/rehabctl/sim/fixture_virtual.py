@@ -190,6 +190,11 @@ class FixtureVirtualLoop:
         )
 
     def describe(self) -> dict:
+        """The loop's model and parameters, with units, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "model": "ideal Cartesian impedance M_A x~'' + K_D x~' + F_el = F_h (paper 002 eq. 15) "
             "with the guiding fixture's proxy; semi-implicit Euler for the grip point",

@@ -78,7 +78,11 @@ class PandaSim:
 
     def reset(self, q: ArrayLike) -> None:
         """At rest at configuration q, holding torques applied (so the first F/T reading is
-        the static one), no operator force."""
+        the static one), no operator force.
+
+        Args:
+            q: The joint configuration, shape (n,) [rad].
+        """
         d = self.data
         mujoco.mj_resetData(self.model, d)
         d.qpos[self._q] = vector("q", q, self.robot.n)
@@ -98,7 +102,15 @@ class PandaSim:
         self.x_dot[:] = self._vel6[3:]
 
     def end_tick(self, tau: NDArray, force: NDArray) -> None:
-        """Apply joint torques and the operator's force at the grip; advance by one step."""
+        """Apply joint torques and the operator's force at the grip; advance by one step.
+
+        Args:
+            tau: The joint torques, shape (n,) [N·m].
+            force: The operator's force at the grip, shape (3,) [N, world axes].
+
+        Raises:
+            NumericalError: The simulation diverged (non-finite joint positions).
+        """
         d = self.data
         d.ctrl[self._a] = tau
         d.xfrc_applied[self._handle, :3] = force
@@ -118,7 +130,24 @@ def inverse_kinematics(
     nullspace_step: float = 0.5,
 ) -> NDArray:
     """A configuration with the grip at ``x`` and orientation R_d, and w(q) of eq. (32) made
-    small in the null space (set-up only; Newton steps from ``q_start``, default home)."""
+    small in the null space (set-up only; Newton steps from ``q_start``, default home).
+
+    Args:
+        robot: The arm.
+        x: The grip position, shape (3,) [m, world].
+        orientation: R_d, the grip's rotation matrix, shape (3, 3).
+        q_start: The first iterate, shape (n,) [rad]; None for the robot's home pose.
+        iterations: The maximum number of Newton steps (the null-space term acts in the
+            first half only).
+        tol: Convergence threshold on the stacked position [m] and rotation [rad] error.
+        nullspace_step: The gain of the null-space descent of w(q).
+
+    Returns:
+        The configuration, shape (n,) [rad], clipped to the joint ranges.
+
+    Raises:
+        NumericalError: The residual is above 1e-9 after ``iterations`` steps.
+    """
     m = robot.model
     d = mujoco.MjData(m)
     site = m.site(robot.ee_site).id
@@ -204,7 +233,11 @@ class TrialLog:
         return len(self.t)
 
     def arc_increments(self) -> NDArray:
-        """s_{k+1} − s_k (unwrapped on a closed path), length N − 1."""
+        """s_{k+1} − s_k (unwrapped on a closed path), length N − 1.
+
+        Returns:
+            The arc-length increments, shape (N − 1,) [m].
+        """
         ds = np.diff(self.s)
         if self.closed:
             L = self.path_length
@@ -259,6 +292,12 @@ class PassivityBalance:
         return bool(np.all(self.margin >= 0.0))
 
     def summary(self) -> dict:
+        """The balance's verdict and final terms (class doc), in joules.
+
+        Returns:
+            A JSON-ready dict: ``holds``, ``tolerance_J``, ``min_margin_J``, ``worst_excess_J``,
+            ``max_abs_residual_J``, the final value of each term and ``limiter_work_abs_J``.
+        """
         return {
             "holds": self.holds,
             "tolerance_J": self.tolerance,
@@ -280,8 +319,18 @@ class PassivityBalance:
 def passivity_balance(
     log: TrialLog, damping: float, K_D: NDArray, f_assist: float, tolerance: float
 ) -> PassivityBalance:
-    """The balance of :class:`PassivityBalance` from a trial log (proxy damping b [N·s/m],
-    Cartesian damping K_D (3×3) [N·s/m], assist force F_a [N], tolerance [J])."""
+    """The balance of :class:`PassivityBalance` from a trial log.
+
+    Args:
+        log: The trial's log.
+        damping: b, the proxy's damping [N·s/m].
+        K_D: The Cartesian damping, shape (3, 3) [N·s/m].
+        f_assist: F_a, the assist force [N].
+        tolerance: The passivity inequality's tolerance [J].
+
+    Returns:
+        The cumulative terms along the trial, each of length N [J].
+    """
     ds = log.arc_increments()
     n = log.steps
 
@@ -370,7 +419,11 @@ class PandaFixtureLoop:
 
     def set_patient(self, patient: PatientModel) -> None:
         """Use another patient's K_h, B_h and F_max from the next :meth:`run` (written into the
-        compiled patient kernel's parameters: no recompilation)."""
+        compiled patient kernel's parameters: no recompilation).
+
+        Args:
+            patient: The new patient model.
+        """
         if not isinstance(patient, PatientModel):
             raise ParameterError(f"'patient' must be a PatientModel, got {patient!r}")
         self.patient = patient
@@ -399,6 +452,7 @@ class PandaFixtureLoop:
         if safe is not None:  # the torque being sent: the one that holds the arm at rest
             safe.reset(r.q.copy(), dyn.update(r.q, np.zeros(n))[1].copy())
         nan, idle = np.full(n, np.nan), np.zeros(n)
+        tau_cmd = np.zeros(n)  # the limited torque, written in place each tick
         z3 = lambda: np.zeros((N, 3))  # noqa: E731
         L = {k: z3() for k in ("x", "x_next", "x_dot", "x_d", "tangent", "f_true", "f_meas")}
         L.update({k: z3() for k in ("f_el", "xe_dot")})
@@ -430,7 +484,7 @@ class PandaFixtureLoop:
                     tau = nan  # a controller fault: the safety layer stops the arm
             if safe is not None:
                 cmd_log[k] = tau if running else np.nan  # stopped: no command
-                tau = safe.limit(tau if running else idle, b)
+                tau = safe.limit(tau if running else idle, b, out=tau_cmd)
             x, x_dot = dev.grip
             status = k_pat.call(drive[k], x, x_dot)
             if status:

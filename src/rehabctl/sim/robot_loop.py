@@ -81,6 +81,15 @@ class RobotTrace(LoopTrace):
         return np.linalg.norm(self.grip - self.theta, axis=1)
 
     def columns(self, stride: int = 1) -> dict[str, NDArray]:
+        """The :class:`~.safe_loop.LoopTrace` columns plus the robot's signals.
+
+        Args:
+            stride: Keep every ``stride``-th cycle.
+
+        Returns:
+            Column name → 1-D array: those of :meth:`LoopTrace.columns` plus ``grip_i`` [m],
+            ``grip_velocity_i`` [m/s], ``force_measured_i`` [N] and ``torque_saturated``.
+        """
         out = super().columns(stride)
         for name in ("grip", "grip_velocity", "force_measured"):
             arr = getattr(self, name)[::stride]

@@ -59,13 +59,38 @@ class DriveOperator:
         return self.dim
 
     def expression(self, t: ca.SX, x: ca.SX, xdot: ca.SX, drive: ca.SX) -> ca.SX:
+        """F = sat_{F_max}(d_t − K_h x − B_h ẋ) as a CasADi expression.
+
+        Args:
+            t: Time [s] (unused: the drive carries the time dependence).
+            x: The hand's position, (dim,) [m].
+            xdot: Its velocity, (dim,) [m/s].
+            drive: d_t, (dim,) [N].
+
+        Returns:
+            The saturated force F, (dim,) [N].
+        """
         return saturate(drive - self.stiffness * x - self.damping * xdot, self.max_force)
 
     def drive(self, intent: NDArray, intent_velocity: NDArray, noise: NDArray) -> NDArray:
-        """d_t from the intent p*, v* and the force noise n, arrays (steps, dim)."""
+        """d_t = K_h p* + B_h v* + n from the intent and the force noise.
+
+        Args:
+            intent: p*, shape (steps, dim) [m].
+            intent_velocity: v*, shape (steps, dim) [m/s].
+            noise: n, shape (steps, dim) [N].
+
+        Returns:
+            d_t, shape (steps, dim) [N].
+        """
         return self.stiffness * intent + self.damping * intent_velocity + noise
 
     def describe(self) -> dict:
+        """The model and its parameters, with units, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "model": "F = sat_Fmax(K_h (p* - x) + B_h (v* - xdot) + n)",
             "stiffness_N_per_m": self.stiffness,
@@ -96,7 +121,15 @@ class LoopTrace:
         return self.u - self.tau
 
     def columns(self, stride: int = 1) -> dict[str, NDArray]:
-        """Flat named columns for a table (Parquet), every ``stride``-th cycle."""
+        """Flat named columns for a table (Parquet), every ``stride``-th cycle.
+
+        Args:
+            stride: Keep every ``stride``-th cycle.
+
+        Returns:
+            Column name → 1-D array: ``t``, ``theta_1`` … , ``dtheta_i``, ``tau_operator_i``,
+            ``tau_i``, ``u_i``, ``z_i`` and ``info_<name>``.
+        """
         out: dict[str, NDArray] = {"t": self.t[::stride]}
         for name in ("theta", "dtheta", "tau_operator", "tau", "u"):
             arr = getattr(self, name)[::stride]
@@ -110,9 +143,22 @@ class LoopTrace:
 
 
 def drive_inputs(operator, noise: NDArray, steps: int, dt: float, t0: float):
-    """The loops' per-cycle input rows w = (t, cycle index, operator data): (t, w).
+    """The loops' per-cycle input rows w = (t, cycle index, operator data).
 
-    ``noise`` must be the operator's data for every cycle, shape (steps, noise_dim)."""
+    Args:
+        operator: The operator (its ``noise_dim`` is checked).
+        noise: The operator's data for every cycle, shape (steps, noise_dim).
+        steps: The number of cycles.
+        dt: The cycle's time step [s].
+        t0: The first cycle's time [s].
+
+    Returns:
+        ``(t, w)``: the cycle times, shape (steps,) [s], and the input rows, shape
+        (steps, 2 + noise_dim).
+
+    Raises:
+        ParameterError: ``noise`` has the wrong shape.
+    """
     noise = np.asarray(noise, dtype=float)
     if noise.ndim != 2 or noise.shape != (steps, int(operator.noise_dim)):
         raise ParameterError(
@@ -123,7 +169,16 @@ def drive_inputs(operator, noise: NDArray, steps: int, dt: float, t0: float):
 
 
 def split_columns(y: NDArray, sizes, info_names) -> tuple[dict, dict]:
-    """The loops' output rows cut into named column blocks, and the info block by name."""
+    """The loops' output rows cut into named column blocks, and the info block by name.
+
+    Args:
+        y: The output rows, shape (steps, Σ sizes).
+        sizes: (name, width) pairs in column order; must include ``"info"``.
+        info_names: The names of the info block's columns, in order.
+
+    Returns:
+        ``(cols, info)``: name → (steps, width) view of ``y``, and info name → (steps,) column.
+    """
     cols, off = {}, 0
     for name, size in sizes:
         cols[name] = y[:, off : off + size]

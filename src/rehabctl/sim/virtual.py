@@ -47,7 +47,12 @@ class Trace:
     final_dtheta: NDArray | None = None
 
     def columns(self) -> dict[str, NDArray]:
-        """Flat named columns for a table (Parquet)."""
+        """Flat named columns for a table (Parquet).
+
+        Returns:
+            Column name → 1-D array per step: ``t``, ``gamma``, ``<signal>_<i>`` for each
+            vector signal (1-based), the flags, and ``speed_limited``/``escaping`` when logged.
+        """
         out: dict[str, NDArray] = {"t": self.t, "gamma": self.gamma}
         for name in (
             "theta",
@@ -98,7 +103,17 @@ class TraceRecorder:
         self.extra = {key: np.zeros((steps, size)) for key, size in (extra or {}).items()}
 
     def record(self, i: int, gamma: float, theta, dtheta, tau, terms, **extra) -> None:
-        """Row i: the state, the measured force and the law's terms (a :class:`LawTerms`)."""
+        """Row i: the state, the measured force and the law's terms (a :class:`LawTerms`).
+
+        Args:
+            i: The step's row.
+            gamma: γ, the constraint strength used at this step.
+            theta: θ, shape (n,).
+            dtheta: θ̇, shape (n,).
+            tau: The operator's force τ, shape (n,).
+            terms: The law's terms at this step (:class:`rehabctl.control.vcac_graph.LawTerms`).
+            **extra: Values of the extra signals named at construction.
+        """
         d = self.data
         d["theta"][i], d["dtheta"][i], d["tau"][i] = theta, dtheta, tau
         d["u"][i], d["restoring"][i], d["removed"][i] = terms.u, terms.restoring, terms.removed
@@ -115,9 +130,24 @@ class TraceRecorder:
             self.extra[key][i] = val
 
     def mark_bound(self, i: int, at_bound: bool) -> None:
+        """Flag row i as (not) at a workspace bound.
+
+        Args:
+            i: The step's row.
+            at_bound: Whether the state was at a bound at this step.
+        """
         self.flags["at_bound"][i] = at_bound
 
     def trace(self, final_theta=None, final_dtheta=None) -> Trace:
+        """The recorded rows as a :class:`Trace`.
+
+        Args:
+            final_theta: θ after the last step, or None.
+            final_dtheta: θ̇ after the last step, or None.
+
+        Returns:
+            A trace over the recorder's arrays (not copied).
+        """
         return Trace(
             t=self.t, **self.flags, **self.data, final_theta=final_theta, final_dtheta=final_dtheta
         )
