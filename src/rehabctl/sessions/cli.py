@@ -71,7 +71,11 @@ def _sides() -> tuple[str, ...]:
 
 
 def register(app: typer.Typer) -> None:
-    """Add the five command groups to the main ``rehabctl`` app."""
+    """Add the five command groups to the main ``rehabctl`` app.
+
+    Args:
+        app: the main app.
+    """
     app.add_typer(patient_app, name="patient")
     app.add_typer(exercise_app, name="exercise")
     app.add_typer(session_app, name="session")
@@ -85,7 +89,14 @@ def _fail(msg: str) -> None:
 
 
 def clean_errors(fn):
-    """Any rehabctl error becomes one line on stderr and exit code 2 (no traceback)."""
+    """Any rehabctl error becomes one line on stderr and exit code 2 (no traceback).
+
+    Args:
+        fn: the command function to wrap.
+
+    Returns:
+        The wrapped function.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -117,7 +128,20 @@ def _missing(exc: NotFoundError, db: str | None) -> NotFoundError:
 def open_store(db: str | None, series_dir: Path | None = None, write: bool = False):
     """The command's store: a command that reads (``write=False``) needs an existing database
     with the rehabctl tables; one that records creates the default location's on first use
-    and needs any other to exist (``rehabctl db init``). Nothing is created when refused."""
+    and needs any other to exist (``rehabctl db init``). Nothing is created when refused.
+
+    Args:
+        db: the ``--db`` option (URL or file path); None: ``$REHABCTL_DB`` or the default
+            location.
+        series_dir: folder of the Parquet series; None: beside a SQLite file.
+        write: the command records (see above).
+
+    Returns:
+        The open :class:`~rehabctl.sessions.store.SessionStore`.
+
+    Raises:
+        NotFoundError: no such database, with what to do about it.
+    """
     from .store import SessionStore, is_default_location
 
     mode = "read" if not write else "create" if is_default_location(db) else "write"

@@ -399,10 +399,12 @@ class SessionStore:
         Returns:
             The open store.
 
-        Raises :class:`~rehabctl.errors.NotFoundError` (no such database, or no rehabctl
-        tables in ``"read"`` mode), :class:`~rehabctl.errors.StoreError` (unreachable, locked,
-        corrupted, a missing folder) or :class:`~rehabctl.errors.SchemaVersionError`; nothing
-        is created or written in any of these cases.
+        Raises:
+            NotFoundError: no such database, or no rehabctl tables in ``"read"`` mode.
+            StoreError: unreachable, locked, corrupted, a missing folder.
+            SchemaVersionError: the database's schema is newer than this rehabctl's.
+
+        Nothing is created or written in any of these cases.
         """
         if mode not in OPEN_MODES:
             raise ParameterError(f"'mode' must be one of {', '.join(OPEN_MODES)}, got {mode!r}")

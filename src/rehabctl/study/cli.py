@@ -53,6 +53,11 @@ ProtocolArg = Annotated[
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``study`` command group to the main ``rehabctl`` app.
+
+    Args:
+        app: the main app.
+    """
     app.add_typer(study_app, name="study")
 
 
