@@ -35,7 +35,17 @@ def williams(n: int) -> list[list[int]]:
     for odd n; each row a permutation of range(n).
 
     First row 0, 1, n−1, 2, n−2, 3, …; row r adds r (mod n) to it; for odd n the reversed rows
-    follow."""
+    follow.
+
+    Args:
+        n: the number of conditions, >= 1.
+
+    Returns:
+        The rows, each a list of condition indices.
+
+    Raises:
+        ParameterError: ``n`` is not an integer >= 1.
+    """
     if not isinstance(n, int) or n < 1:
         raise ParameterError(f"'conditions' must be an integer >= 1, got {n!r}")
     first, lo, hi = [0], 1, n - 1
@@ -62,7 +72,23 @@ def order_for(
     sequence: list[str] | None = None,
 ) -> list[str]:
     """Condition ids in the order participant number ``sequence_index`` (code
-    ``participant``) meets them (module doc)."""
+    ``participant``) meets them (module doc).
+
+    Args:
+        design: ``"fixed"``, ``"latin"`` or ``"random"``.
+        conditions: the condition ids, in the protocol's order.
+        sequence_index: the participant's enrolment number, from 0 (``latin``: the row is
+            this mod the number of rows).
+        participant: the participant's code (``random``: seeds the permutation).
+        seed: the protocol's order seed (``random``).
+        sequence: the fixed order; None: ``conditions`` as listed (``fixed``).
+
+    Returns:
+        The condition ids in the participant's order.
+
+    Raises:
+        ParameterError: an unknown design.
+    """
     if design not in DESIGNS:
         raise ParameterError(f"order 'design' must be one of {DESIGNS}, got {design!r}")
     n = len(conditions)
@@ -77,7 +103,15 @@ def order_for(
 
 def balance(orders: list[list[str]]) -> dict:
     """How balanced a set of orders is: per condition the count at each position, per ordered
-    pair the count of immediate successions, and whether both are uniform."""
+    pair the count of immediate successions, and whether both are uniform.
+
+    Args:
+        orders: the participants' orders, each a permutation of the same condition ids.
+
+    Returns:
+        ``positions`` (condition → count at each position), ``successions`` (``"a->b"`` →
+        count), ``positions_balanced`` and ``carryover_balanced`` (bools).
+    """
     if not orders:
         return {"positions": {}, "successions": {}, "positions_balanced": True,
                 "carryover_balanced": True}  # fmt: skip

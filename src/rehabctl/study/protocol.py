@@ -94,6 +94,17 @@ class Protocol:
     # ------------------------------------------------------------------ parsing
     @classmethod
     def from_dict(cls, d: Any) -> Protocol:
+        """Parse and check a protocol (module doc).
+
+        Args:
+            d: the protocol's keys, as parsed from YAML or JSON.
+
+        Returns:
+            The protocol.
+
+        Raises:
+            ParameterError: a missing or unknown key or a bad value (the message names it).
+        """
         if not isinstance(d, Mapping):
             raise ParameterError("a study protocol must be a mapping of keys (YAML or JSON)")
         unknown = [k for k in d if k not in KEYS]
@@ -166,7 +177,11 @@ class Protocol:
 
     # ------------------------------------------------------------------ data
     def to_dict(self) -> dict[str, Any]:
-        """The normalised protocol (what is snapshotted and hashed)."""
+        """The normalised protocol (what is snapshotted and hashed).
+
+        Returns:
+            Every key, JSON-ready (:meth:`from_dict` reads it back).
+        """
         order: dict[str, Any] = {"design": self.order.design}
         if self.order.design == "fixed":
             order["sequence"] = list(self.order.sequence)
@@ -197,6 +212,17 @@ class Protocol:
         return [c.id for c in self.conditions]
 
     def condition(self, cid: str) -> Condition:
+        """One condition by id.
+
+        Args:
+            cid: the condition's id.
+
+        Returns:
+            The condition.
+
+        Raises:
+            ParameterError: the protocol defines no such condition.
+        """
         for c in self.conditions:
             if c.id == cid:
                 return c
@@ -205,7 +231,15 @@ class Protocol:
         )
 
     def order_for(self, sequence_index: int, participant: str) -> list[str]:
-        """The condition ids in the order participant ``sequence_index`` meets them."""
+        """The condition ids in the order participant ``sequence_index`` meets them.
+
+        Args:
+            sequence_index: the participant's enrolment number, from 0.
+            participant: the participant's code (seeds the ``random`` design).
+
+        Returns:
+            The condition ids (:func:`~.design.order_for` with this protocol's order).
+        """
         return order_for(
             self.order.design,
             self.condition_ids,
@@ -216,11 +250,30 @@ class Protocol:
         )
 
     def exercise_name(self, cid: str) -> str:
+        """The name of a condition's exercise.
+
+        Args:
+            cid: the condition's id.
+
+        Returns:
+            ``"<study>.<cid>"``.
+        """
         return f"{self.study}.{cid}"
 
     def bind(self, base: Exercise) -> dict[str, Exercise]:
         """Each condition's exercise (module doc), validated against ``base``'s controller:
-        an unknown parameter or a bad value names the condition."""
+        an unknown parameter or a bad value names the condition.
+
+        Args:
+            base: the protocol's exercise (its name must be the protocol's ``exercise``).
+
+        Returns:
+            Condition id → its exercise: ``base`` with the protocol's controller and the
+            condition's parameters, named :meth:`exercise_name`, nothing adaptable.
+
+        Raises:
+            ParameterError: another exercise, an unknown parameter or a bad value.
+        """
         if not isinstance(base, Exercise):
             raise ParameterError(f"'base' must be an Exercise, got {base!r}")
         if base.name != self.exercise:
@@ -310,7 +363,11 @@ def _presets_dir():
 
 
 def presets() -> dict[str, str]:
-    """Preset name → its title (the protocol files shipped in the package)."""
+    """Preset name → its title (the protocol files shipped in the package).
+
+    Returns:
+        The presets by name.
+    """
     out = {}
     for f in sorted(_presets_dir().iterdir(), key=lambda p: p.name):
         if f.name.endswith(".yaml"):
@@ -331,7 +388,17 @@ def _parse(text: str, where: str) -> Any:
 
 
 def load_text(source: str | Path) -> tuple[str, str]:
-    """(text, where) of a protocol file or a preset name."""
+    """(text, where) of a protocol file or a preset name.
+
+    Args:
+        source: a ``.yaml``, ``.yml`` or ``.json`` file, or a preset name.
+
+    Returns:
+        The file's text and where it came from (the path, or ``"preset <name>"``).
+
+    Raises:
+        ParameterError: the file cannot be read, or no such preset.
+    """
     p = Path(source)
     if p.suffix in (".yaml", ".yml", ".json"):
         try:
@@ -349,7 +416,17 @@ def load_text(source: str | Path) -> tuple[str, str]:
 
 
 def load(source: str | Path) -> Protocol:
-    """A protocol from a YAML/JSON file or a preset name."""
+    """A protocol from a YAML/JSON file or a preset name.
+
+    Args:
+        source: a ``.yaml``, ``.yml`` or ``.json`` file, or a preset name.
+
+    Returns:
+        The parsed and checked protocol.
+
+    Raises:
+        ParameterError: unreadable, unparsable or invalid (the message says where).
+    """
     text, where = load_text(source)
     try:
         return Protocol.from_dict(_parse(text, where))
@@ -358,6 +435,13 @@ def load(source: str | Path) -> Protocol:
 
 
 def from_snapshot(spec: dict) -> Protocol:
-    """The protocol stored with a study (its normalised dict)."""
+    """The protocol stored with a study (its normalised dict).
+
+    Args:
+        spec: :meth:`Protocol.to_dict` as stored; not changed.
+
+    Returns:
+        The protocol.
+    """
     d = copy.deepcopy(spec)
     return Protocol.from_dict(d)
