@@ -77,9 +77,18 @@ def figure_map_slices(
     index: str = "payload",
     heights: Sequence[float] = (0.0, 0.3, 0.6),
 ):
-    """Fig. 2-like panels: one column per orientation; rows = horizontal slices at
-    ``heights`` [m] (the nearest grid layers) and a vertical x–z slice through the base
-    (y ≈ 0)."""
+    """Fig. 2-like panels: one column per orientation; rows = horizontal slices at ``heights``
+    (the nearest grid layers) and a vertical x–z slice through the base (y ≈ 0).
+
+    Args:
+        maps: Orientation name → :class:`PayloadMap`, one column each.
+        index: ``"payload"`` [N], ``"payload-eq3"`` [N] or ``"manipulability"``, the colour scale
+            (shared by all panels).
+        heights: z of the horizontal slices [m]; heights that pick the same layer give one row.
+
+    Returns:
+        The matplotlib figure.
+    """
     names = list(maps)
     first = maps[names[0]]
     _, y, z = first.grid.axes()
@@ -122,7 +131,17 @@ def figure_map_slices(
 
 def figure_map_3d(maps: Mapping[str, PayloadMap], index: str = "payload", max_points: int = 6000):
     """3-D scatter of the reached points per orientation, coloured by the index, cut open at
-    y = 0 (only y ≤ 0 drawn) so the inside of the reachable volume shows."""
+    y = 0 (only y ≤ 0 drawn) so the inside of the reachable volume shows.
+
+    Args:
+        maps: Orientation name → :class:`PayloadMap`, one panel each.
+        index: ``"payload"`` [N], ``"payload-eq3"`` [N] or ``"manipulability"``, the colour scale
+            (shared by all panels).
+        max_points: At most this many points per panel (a seeded random subset beyond).
+
+    Returns:
+        The matplotlib figure.
+    """
     names = list(maps)
     vmin, vmax = _limits(maps, index)
     fig = plt.figure(figsize=(4.6 * len(names), 4.6), layout="constrained")
@@ -164,7 +183,18 @@ def figure_placement(
 ):
     """Per orientation: the map at the path's height with the optimal placement (red) and
     the runner-ups of that orientation (orange); below, the brute-force landscape
-    max_ψ π(Δx, Δy) over the centroid's position."""
+    max_ψ π(Δx, Δy) over the centroid's position.
+
+    Args:
+        result: The :class:`PlacementResult` of :func:`optimise_placement`.
+        maps: The maps it was found on, by orientation name.
+        points: The path as given to the optimiser [m], shape (N, 3).
+        index: ``"payload"`` [N], ``"payload-eq3"`` [N] or ``"manipulability"``, the colour scale
+            (shared by all panels).
+
+    Returns:
+        The matplotlib figure.
+    """
     names = list(result.per_orientation)
     fig, axes = plt.subplots(
         2, len(names), figsize=(4.3 * len(names), 7.6), squeeze=False, layout="constrained"

@@ -289,7 +289,12 @@ class PayloadMap:
             )
 
     def columns(self) -> dict[str, NDArray]:
-        """One row per grid point (for Parquet): x, y, z, status, indices."""
+        """One row per grid point (for Parquet): x, y, z, status, indices.
+
+        Returns:
+            Column name → flat array: ``x``, ``y``, ``z`` [m], ``status``, ``fz_down`` and
+            ``fz_eq3`` [N], ``manipulability``, ``binding_joint``.
+        """
         pts = self.grid.points().reshape(-1, 3)
         return {
             "x": pts[:, 0],

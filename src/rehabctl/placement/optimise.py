@@ -185,7 +185,21 @@ def search_orientation(
     o: SearchOptions,
 ) -> tuple[OrientationResult, NDArray, NDArray]:
     """The brute-force grid and the optimiser for one orientation (one task of
-    :func:`optimise_placement`); returns the result and the grid's candidates and scores."""
+    :func:`optimise_placement`).
+
+    Args:
+        P: The discretised path [m], shape (N, 3).
+        pmap: The :class:`PayloadMap` of this orientation.
+        name: The orientation's name.
+        index: ``"payload"``, ``"payload-eq3"`` or ``"manipulability"``.
+        include_at_limit: Let points reached only at a joint limit count as feasible.
+        interpolation: ``"corner-min"`` or ``"linear"`` (:class:`IndexField`).
+        o: The :class:`SearchOptions`.
+
+    Returns:
+        The :class:`OrientationResult`, the grid's candidate placements (rows of (dx [m],
+        dy [m], ψ [rad])) and their scores.
+    """
     obj = PlacementObjective(P, IndexField(pmap, index, include_at_limit, interpolation), name)
     cand, scores, land, gaxes, bounds = _search(obj, pmap, o)
     k = int(np.argmax(scores))
@@ -237,6 +251,10 @@ def optimise_placement(
         options: :class:`SearchOptions`.
         executor: runs the orientations' searches as tasks (:mod:`rehabctl.engine`; default:
             one after the other in this process).
+
+    Returns:
+        The :class:`PlacementResult`: the result per orientation, the best placement and its
+        π (``None`` if no orientation has a feasible one), and the runner-ups.
     """
     P = path_points(points)
     if not maps:
@@ -281,7 +299,16 @@ class PathEvaluation:
     q: NDArray  #: (N, n)
 
     def pi(self, index: str = "payload", include_at_limit: bool = False) -> float | None:
-        """min over the path, or None if some point has no value."""
+        """min of the index over the path.
+
+        Args:
+            index: ``"payload"`` (F_z,max downward [N]), ``"payload-eq3"`` [N] or
+                ``"manipulability"``.
+            include_at_limit: Let points reached only at a joint limit count as having a value.
+
+        Returns:
+            The minimum, or None if some point has no value.
+        """
         if not np.all(has_value(self.status, include_at_limit)):
             return None
         return float(np.min(getattr(self, INDEX_FIELDS.get(index, "manipulability"))))
@@ -300,9 +327,18 @@ def evaluate_path(
     Each point is solved from the map's configurations at the corners of its grid cell (if
     ``pmap`` is given: the redundancy branches the map used there) and from the previous
     point's solution (a warm start along the path), then from the home pose if none of those
-    reached it away from the limits. Of these solutions the one with the largest F_z,max is
-    kept (``redundancy="payload"``, as the maps do) or the first away from the limits
-    (``"first"``).
+    reached it away from the limits.
+
+    Args:
+        robot: A :class:`rehabctl.robots.Robot` or :class:`~rehabctl.placement.arm.Arm`.
+        points: The placed path [m], shape (N, 3).
+        rotation: The constant grip-frame rotation, 3×3.
+        pmap: A :class:`PayloadMap` whose configurations seed the IK (optional).
+        redundancy: Of the solutions at a point, keep the one with the largest F_z,max
+            (``"payload"``, as the maps do) or the first away from the limits (``"first"``).
+
+    Returns:
+        The :class:`PathEvaluation` (status, F_z,max [N], manipulability and q [rad] per point).
     """
     arm = as_arm(robot)
     P = path_points(points)

@@ -70,7 +70,15 @@ class Status(IntEnum):
 
 def has_value(status: ArrayLike, include_at_limit: bool = True) -> NDArray:
     """Where :class:`Status` codes ``status`` have a value: OK, and AT_LIMIT unless
-    ``include_at_limit`` is False (a boolean array of ``status``'s shape)."""
+    ``include_at_limit`` is False.
+
+    Args:
+        status: :class:`Status` codes, any shape.
+        include_at_limit: Count AT_LIMIT points as having a value.
+
+    Returns:
+        A boolean array of ``status``'s shape.
+    """
     s = np.asarray(status)
     ok = s == Status.OK
     return ok | (s == Status.AT_LIMIT) if include_at_limit else ok
@@ -101,6 +109,10 @@ def vertical_force_bound(
         j3: J_{3,·}(q) [m/rad], shape (n,).
         torque_limits: τ_max [N·m], shape (n,), > 0.
         zero_tol: |J_{3,i}| ≤ zero_tol counts as 0 [m/rad].
+
+    Returns:
+        The :class:`VerticalForceBound` (forces [N], the binding joint, the status, and b_i
+        per joint).
     """
     g = vector("gravity", gravity)
     j = vector("j3", j3, g.size)
@@ -162,7 +174,14 @@ class PayloadIndex:
         self._bias = np.zeros(nv)
 
     def at(self, q: ArrayLike) -> PayloadPoint:
-        """The indices at arm configuration ``q`` [rad] (limits are not checked here)."""
+        """The indices at arm configuration ``q`` (limits are not checked here).
+
+        Args:
+            q: Arm joint positions [rad], shape (n,); the arm is at rest.
+
+        Returns:
+            The :class:`PayloadPoint`.
+        """
         d = self._data
         d.qpos[self.arm.qpos_ids] = vector("q", q, self.arm.n)
         d.qvel[:] = 0.0
@@ -171,8 +190,15 @@ class PayloadIndex:
         return self.from_data(d)
 
     def from_data(self, d: mujoco.MjData) -> PayloadPoint:
-        """The indices at the configuration held in ``d`` (after ``mj_kinematics`` and
-        ``mj_comPos``; ``d.qvel`` must be zero)."""
+        """The indices at the configuration held in ``d``.
+
+        Args:
+            d: ``MjData`` of the arm's model after ``mj_kinematics`` and ``mj_comPos``, with
+                ``d.qvel`` zero.
+
+        Returns:
+            The :class:`PayloadPoint`.
+        """
         m, arm = self.arm.model, self.arm
         mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._sid)
         mujoco.mj_rne(m, d, 0, self._bias)
@@ -195,7 +221,14 @@ class PayloadIndex:
 
 
 def manipulability(jacobian: ArrayLike) -> float:
-    """m = √det(J Jᵀ) (Yoshikawa), 0 when J J ᵀ is singular (rank-deficient J)."""
+    """m = √det(J Jᵀ) (Yoshikawa), 0 when J Jᵀ is singular (rank-deficient J).
+
+    Args:
+        jacobian: J, shape (k, n) with k ≤ n (here the 6×n geometric Jacobian).
+
+    Returns:
+        m ≥ 0.
+    """
     J = np.asarray(jacobian, dtype=np.float64)
     det = float(np.linalg.det(J @ J.T))
     return float(np.sqrt(det)) if det > 0.0 else 0.0
