@@ -79,15 +79,37 @@ class Scale:
         return round((self.high - self.low) / self.step) + 1
 
     def values(self) -> list[float]:
+        """Every rating on the scale.
+
+        Returns:
+            low, low + step, …, high.
+        """
         return [self.low + k * self.step for k in range(self.points)]
 
     def describe(self) -> str:
+        """The scale in words, for prompts and messages.
+
+        Returns:
+            The ratings listed (up to 7 of them), else ``"<low> to <high> in steps of
+            <step>"``.
+        """
         if self.points <= 7:
             return ", ".join(f"{v:g}" for v in self.values())
         return f"{self.low:g} to {self.high:g} in steps of {self.step:g}"
 
     def check(self, item: str, value: Any) -> float:
-        """The rating as a float on the grid, or AnswerError naming the item."""
+        """The rating as a float on the grid, or AnswerError naming the item.
+
+        Args:
+            item: the item's key (for the message).
+            value: the answer; a number (not a bool) or a numeric string.
+
+        Returns:
+            The rating on the scale's grid.
+
+        Raises:
+            AnswerError: not a number, outside the scale, or between two ratings.
+        """
         try:
             if isinstance(value, bool):
                 raise TypeError
@@ -109,7 +131,14 @@ class Scale:
         return self.low + round(k) * self.step
 
     def snap(self, fraction: float) -> float:
-        """The rating nearest to ``low + fraction·(high − low)`` (fraction clipped to [0, 1])."""
+        """The rating nearest to ``low + fraction·(high − low)`` (fraction clipped to [0, 1]).
+
+        Args:
+            fraction: where on the scale, 0 = low, 1 = high.
+
+        Returns:
+            The rating.
+        """
         f = min(1.0, max(0.0, float(fraction)))
         return self.low + round(f * (self.points - 1)) * self.step
 
@@ -179,13 +208,35 @@ class Questionnaire:
         object.__setattr__(self, "keys", keys)
 
     def item(self, key: str) -> Item:
+        """One item by key.
+
+        Args:
+            key: the item's key.
+
+        Returns:
+            The item.
+
+        Raises:
+            AnswerError: no such item.
+        """
         for i in self.items:
             if i.key == key:
                 return i
         raise AnswerError(f"unknown questionnaire item {key!r}; items: {', '.join(self.keys)}")
 
     def validate(self, answers: Mapping[str, Any]) -> dict[str, float]:
-        """Every item answered on the scale and nothing else, or AnswerError (one line)."""
+        """Every item answered on the scale and nothing else, or AnswerError (one line).
+
+        Args:
+            answers: item key → rating.
+
+        Returns:
+            Item key → rating on the scale's grid, in item order.
+
+        Raises:
+            AnswerError: not a mapping, an unknown item, an item not answered, or a rating
+                not on the scale.
+        """
         if not isinstance(answers, Mapping):
             raise AnswerError("answers must map each item to a rating")
         unknown = [k for k in answers if k not in self.keys]
@@ -201,13 +252,25 @@ class Questionnaire:
         return {k: self.scale.check(k, answers[k]) for k in self.keys}
 
     def overall(self, answers: Mapping[str, float]) -> float | None:
-        """The questionnaire's score (raw TLX: the unweighted mean), else None."""
+        """The questionnaire's score (raw TLX: the unweighted mean), else None.
+
+        Args:
+            answers: item key → rating, every item answered (:meth:`validate`).
+
+        Returns:
+            The raw TLX score for ``score = "raw-tlx"``, else None.
+        """
         if self.score == "raw-tlx":
             return float(sum(answers[k] for k in self.keys) / len(self.keys))
         return None
 
     # ------------------------------------------------------------------ data
     def to_dict(self) -> dict[str, Any]:
+        """The full definition (:meth:`from_spec` reads it back).
+
+        Returns:
+            ``name``, ``scale``, ``score``, ``reference`` and ``items``, JSON-ready.
+        """
         return {
             "name": self.name,
             "scale": asdict(self.scale),
@@ -222,6 +285,15 @@ class Questionnaire:
 
         {name, scale: {low, high, step}, score, items: [{key, label, question, anchors,
          construct, polarity}, …]}
+
+        Args:
+            spec: the preset name or the mapping.
+
+        Returns:
+            The questionnaire.
+
+        Raises:
+            ParameterError: an unknown preset, an unknown key or a bad value.
         """
         if isinstance(spec, str):
             return preset(spec)
@@ -321,6 +393,17 @@ PRESETS = {q.name: q for q in (NASA_TLX, PAPER002)}
 
 
 def preset(name: str) -> Questionnaire:
+    """A questionnaire shipped with rehabctl.
+
+    Args:
+        name: ``"nasa-tlx"`` or ``"paper002"``.
+
+    Returns:
+        The questionnaire (:data:`NASA_TLX` or :data:`PAPER002`).
+
+    Raises:
+        ParameterError: no such preset.
+    """
     if name not in PRESETS:
         raise ParameterError(
             f"unknown questionnaire preset {name!r}; known: {', '.join(sorted(PRESETS))}"
