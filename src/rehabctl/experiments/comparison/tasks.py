@@ -59,7 +59,14 @@ class CurveGeometry:
         return np.maximum(idx - 1, 0), np.minimum(idx + 1, n - 1)
 
     def project(self, x: NDArray) -> tuple[NDArray, NDArray]:
-        """(distance (m,), tangent (m, 3)) for points x (m, 3)."""
+        """Distance to the curve and the unit tangent of the closest segment.
+
+        Args:
+            x: Points [m], shape (m, 3).
+
+        Returns:
+            The distances [m], shape (m,), and the unit tangents, shape (m, 3).
+        """
         _, idx = self.tree.query(x)
         prev, nxt = self._segments(idx)
         best_d = np.full(len(x), np.inf)
@@ -76,12 +83,28 @@ class CurveGeometry:
         return best_d, best_t
 
     def decompose(self, x: NDArray, f: NDArray) -> tuple[NDArray, NDArray]:
-        """(‖f_⊥‖, |f_∥|): f across and along the curve at the closest point."""
+        """(‖f_⊥‖, |f_∥|): f across and along the curve at the closest point.
+
+        Args:
+            x: Positions [m], shape (m, 3).
+            f: Forces at those positions [N], shape (m, 3).
+
+        Returns:
+            ‖f_⊥‖ and |f_∥|, each shape (m,) [N].
+        """
         _, t = self.project(x)
         along = np.sum(f * t, axis=1)
         return np.linalg.norm(f - along[:, None] * t, axis=1), np.abs(along)
 
     def deviation(self, x: NDArray) -> NDArray:
+        """Distance to the curve.
+
+        Args:
+            x: Positions [m], shape (m, 3).
+
+        Returns:
+            The distances [m], shape (m,).
+        """
         return self.project(x)[0]
 
 
@@ -90,9 +113,26 @@ class SphereGeometry:
         self.center, self.radius = np.asarray(center, dtype=float), float(radius)
 
     def deviation(self, x: NDArray) -> NDArray:
+        """Distance to the sphere, |‖x − c‖ − r|.
+
+        Args:
+            x: Positions [m], shape (m, 3).
+
+        Returns:
+            The distances [m], shape (m,).
+        """
         return np.abs(np.linalg.norm(x - self.center, axis=1) - self.radius)
 
     def decompose(self, x: NDArray, f: NDArray) -> tuple[NDArray, NDArray]:
+        """(|f_n|, ‖f_t‖): f along the radial normal and in the tangent plane.
+
+        Args:
+            x: Positions [m], shape (m, 3).
+            f: Forces at those positions [N], shape (m, 3).
+
+        Returns:
+            |f_n| and ‖f_t‖, each shape (m,) [N].
+        """
         n = x - self.center
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
         across = np.sum(f * n, axis=1)
@@ -106,14 +146,39 @@ class LineGeometry:
         self.tangent = t / np.linalg.norm(t)
 
     def deviation(self, x: NDArray) -> NDArray:
+        """Distance to the line through the rail.
+
+        Args:
+            x: Positions [m], shape (m, 3).
+
+        Returns:
+            The distances [m], shape (m,).
+        """
         r = x - self.start
         return np.linalg.norm(r - np.outer(r @ self.tangent, self.tangent), axis=1)
 
     def decompose(self, x: NDArray, f: NDArray) -> tuple[NDArray, NDArray]:
+        """(‖f_⊥‖, |f_∥|): f across and along the line.
+
+        Args:
+            x: Positions [m], shape (m, 3).
+            f: Forces at those positions [N], shape (m, 3).
+
+        Returns:
+            ‖f_⊥‖ and |f_∥|, each shape (m,) [N].
+        """
         along = f @ self.tangent
         return np.linalg.norm(f - np.outer(along, self.tangent), axis=1), np.abs(along)
 
     def normal_velocity(self, v: NDArray) -> NDArray:
+        """The part of v across the line.
+
+        Args:
+            v: Velocities [m/s], shape (m, 3).
+
+        Returns:
+            v minus its component along the rail [m/s], shape (m, 3).
+        """
         return v - np.outer(v @ self.tangent, self.tangent)
 
 
@@ -138,16 +203,41 @@ class PoseGeometry:
         return np.array(h).T, np.array(J).reshape(k, m, n).transpose(1, 0, 2)
 
     def deviation(self, x: NDArray) -> NDArray:
+        """‖position part of h‖ per tick.
+
+        Args:
+            x: Joint configurations θ [rad], shape (m, n).
+
+        Returns:
+            The position deviations [m], shape (m,).
+        """
         h, _ = self._eval(x)
         return np.linalg.norm(h[:, 0:3], axis=1)
 
     def rotation(self, x: NDArray) -> NDArray:
+        """‖orientation part of h‖ per tick.
+
+        Args:
+            x: Joint configurations θ [rad], shape (m, n).
+
+        Returns:
+            The orientation deviations [rad], shape (m,).
+        """
         h, _ = self._eval(x)
         return np.linalg.norm(h[:, 3:6], axis=1)
 
     def decompose(self, x: NDArray, f: NDArray) -> tuple[NDArray, NDArray]:
-        """N τ and the tangential rest per tick, every ``stride``-th tick (statistics only:
-        a pseudo-inverse per tick at 1 kHz would dominate the study's time)."""
+        """N τ and the tangential rest per tick, every ``stride``-th tick (statistics only: a
+        pseudo-inverse per tick at 1 kHz would dominate the study's time).
+
+        Args:
+            x: Joint configurations θ [rad], shape (m, n).
+            f: Joint torques [N·m], shape (m, n).
+
+        Returns:
+            ‖N τ‖ (eq. 25, rows of J normalised) and the norm of τ's part outside the row space
+            of J, each shape (⌈m/stride⌉,).
+        """
         x, f = x[:: self.stride], f[:: self.stride]
         _, J = self._eval(x)
         across = np.empty(len(x))
@@ -168,7 +258,15 @@ PARAMETERISED_TASKS = (*PATH_TASKS, "sphere")
 
 
 def not_applicable(task: str, method: str) -> str | None:
-    """None if ``method`` can express ``task``, else the reason it cannot."""
+    """None if ``method`` can express ``task``, else the reason it cannot.
+
+    Args:
+        task: A task name (:func:`make_task`).
+        method: A method name (``config.METHODS``).
+
+    Returns:
+        The reason, or None.
+    """
     if method == "nearest-point" and task not in PARAMETERISED_TASKS:
         return (
             "needs a low-dimensional parameterisation of the set (a 1-D path or a 2-D "
@@ -199,11 +297,27 @@ class Task:
     extra: dict = field(default_factory=dict)
 
     def applicable(self, method: str) -> str | None:
-        """None if ``method`` can express this task, else the reason it cannot."""
+        """None if ``method`` can express this task, else the reason it cannot.
+
+        Args:
+            method: A method name (``config.METHODS``).
+
+        Returns:
+            The reason, or None.
+        """
         return not_applicable(self.name, method)
 
     def data(self, seed: int, dt: float) -> NDArray:
-        """The operator's per-cycle data for a seed (the same for every method)."""
+        """The operator's per-cycle data for a seed (the same for every method).
+
+        Args:
+            seed: The trial's seed (noise and, for ``figure8``, the patient's plan).
+            dt: Control period [s].
+
+        Returns:
+            One row per cycle of ``duration``: the operator's drive (or, for ``bimanual``, the
+            noise sequence).
+        """
         steps = round(self.duration / dt)
         if self.name == "bimanual":
             return self.operator.noise_sequence(steps, dt, seed)
@@ -214,6 +328,12 @@ class Task:
         return self.operator.drive(p, v, NOISE.sample(steps, dt, 3, seed))
 
     def describe(self) -> dict:
+        """The task for the results' metadata.
+
+        Returns:
+            A JSON-serialisable dict: title, size, duration [s], start, constraint, path,
+            parameterisation, the methods that cannot express it (with the reason) and the operator.
+        """
         out: dict[str, Any] = {
             "title": self.title,
             "n": self.n,
@@ -243,7 +363,15 @@ class Task:
 def gerono(x, p=None):
     """The figure-eight as a level set: h₁ = v² − 4u²(1 − u²) with u = (x₁ − c₁)/(W/2),
     v = (x₂ − c₂)/(H/2) (zero on the lemniscate of Gerono, singular at its crossing),
-    h₂ = x₃ − c₃ (the horizontal plane)."""
+    h₂ = x₃ − c₃ (the horizontal plane).
+
+    Args:
+        x: Position θ [m] (3), symbolic.
+        p: Constraint parameters; unused (the ``constraints.Implicit`` signature).
+
+    Returns:
+        [h₁ (dimensionless), h₂ [m]].
+    """
     (cx, cy, cz), (w, h) = FIGURE8_CENTER, FIGURE8_SIZE
     u = (x[0] - cx) / (0.5 * w)
     v = (x[1] - cy) / (0.5 * h)
@@ -257,7 +385,11 @@ def _dense_ellipse(axes, count: int = 5001) -> NDArray:
 @cache
 def ellipse_path() -> paths.Path:
     """The constraint ellipse of eq. (20) as a closed arc-length path (a fit of 4000 exact
-    samples; within a few µm of the ellipse)."""
+    samples; within a few µm of the ellipse).
+
+    Returns:
+        The path (cached).
+    """
     pts = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES).points(4001)[:-1]
     return paths.path_from_demonstration(pts, 1e-3, closed=True, cutoff=20.0)
 
@@ -265,7 +397,11 @@ def ellipse_path() -> paths.Path:
 @cache
 def figure8_path() -> paths.Path:
     """Paper 002's figure-eight taught by demonstration (clean recording, so that the path
-    and the level set of :func:`gerono` are the same curve to within the fit)."""
+    and the level set of :func:`gerono` are the same curve to within the fit).
+
+    Returns:
+        The closed path (cached).
+    """
     demo = paths.figure_eight_demonstration(
         width=FIGURE8_SIZE[0], height=FIGURE8_SIZE[1], center=FIGURE8_CENTER, noise=0.0
     )
@@ -274,6 +410,11 @@ def figure8_path() -> paths.Path:
 
 @cache
 def rail_path() -> paths.Path:
+    """The contact task's straight rail from ``RAIL_START`` to ``RAIL_END`` as an open arc-length path.
+
+    Returns:
+        The path (cached).
+    """
     a, b = np.array(RAIL_START), np.array(RAIL_END)
     s = np.linspace(0.0, 1.0, 601)[:, None]
     return paths.path_from_demonstration(a + s * (b - a), 1e-3, closed=False, cutoff=20.0)
@@ -287,7 +428,20 @@ def _figure8_points(count: int = 5000) -> NDArray:
 
 
 def make_task(name: str, cfg: ComparisonConfig, speed: float | None = None) -> Task:
-    """The task ``name`` (``speed`` [m/s] selects the transparency probe's speed)."""
+    """The task ``name``.
+
+    Args:
+        name: ``"ellipse"``, ``"transparency"``, ``"figure8"``, ``"sphere"``, ``"contact"`` or
+            ``"bimanual"``.
+        cfg: The study's configuration (durations, dt, contact protocol, …).
+        speed: The transparency probe's speed [m/s]; default ``cfg.transparency_speeds[0]``.
+
+    Returns:
+        The :class:`Task`.
+
+    Raises:
+        KeyError: an unknown task name.
+    """
     dt, mc = cfg.dt, cfg.baselines.max_correction
     ellipse = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES)
     # the filter's limits of the vcac-ellipse robot trials, with a workspace box around the set
@@ -402,7 +556,14 @@ def _bimanual_parts():
 def bimanual_task(cfg: ComparisonConfig) -> Task:
     """Paper 000 §III-B: both hands hold a virtual object; the free phase (γ = 0, 5 s) is run
     once per seed by plain admittance, then each method holds the relative pose snapshot at
-    5 s until 30 s (the vcac-bimanual protocol without the release)."""
+    5 s until 30 s (the vcac-bimanual protocol without the release).
+
+    Args:
+        cfg: The study's configuration (unused: the task follows ``BimanualConfig()``).
+
+    Returns:
+        The ``"bimanual"`` :class:`Task` (θ ∈ R¹⁴).
+    """
     from .. import vcac_bimanual_exo as vbe
 
     bcfg, robot, con, ctrl, op = _bimanual_parts()
@@ -422,6 +583,17 @@ def bimanual_task(cfg: ComparisonConfig) -> Task:
 
 
 def method_list(cfg: ComparisonConfig, task: str) -> list[str]:
+    """The methods run on ``task``: ``cfg.methods``, plus ``"vcac-1-K"`` on ``contact``.
+
+    ``vcac-1-K`` is VCAC with its transversal stiffness m ωₙ² set to the wall's.
+
+    Args:
+        cfg: The study's configuration.
+        task: A task name.
+
+    Returns:
+        The method names.
+    """
     ms = list(cfg.methods)
     if task == "contact" and "vcac-1" in ms:
         ms.append("vcac-1-K")  # VCAC with its transversal stiffness m ωₙ² set to the wall's
