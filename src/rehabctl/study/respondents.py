@@ -54,7 +54,15 @@ class Respondent(Protocol):
     kind: str
 
     def answer(self, questionnaire: Questionnaire, context: ConditionContext) -> Mapping[str, Any]:
-        """One rating per item (validated by the caller)."""
+        """One rating per item (validated by the caller).
+
+        Args:
+            questionnaire: the questionnaire to answer.
+            context: the condition just finished.
+
+        Returns:
+            Item key → raw answer.
+        """
         ...
 
 
@@ -67,6 +75,15 @@ class VirtualRespondent:
         self.model = model
 
     def answer(self, questionnaire: Questionnaire, context: ConditionContext) -> dict[str, float]:
+        """The answer model's ratings for the condition's measured repetitions.
+
+        Args:
+            questionnaire: the questionnaire to answer.
+            context: the condition just finished (its measures and id are used).
+
+        Returns:
+            Item key → rating on the scale.
+        """
         return self.model.answer(questionnaire, context.measures, context.condition.id)
 
 
@@ -93,6 +110,18 @@ class TerminalRespondent:
         self.retry = sys.stdin.isatty() if retry is None else bool(retry)
 
     def answer(self, questionnaire: Questionnaire, context: ConditionContext) -> dict[str, float]:
+        """Ask every item in turn (module doc).
+
+        Args:
+            questionnaire: the questionnaire to ask.
+            context: the condition just finished (shown in the heading).
+
+        Returns:
+            Item key → rating on the scale.
+
+        Raises:
+            AnswerError: end of input, or an invalid answer when not retrying.
+        """
         c, sc = self.console, questionnaire.scale
         c.print(
             f"\n[bold]Questionnaire[/] after condition {context.position + 1}/{context.total} "

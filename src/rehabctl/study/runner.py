@@ -44,7 +44,16 @@ from .virtual import VirtualParticipant
 
 class RepetitionSource(TypingProtocol):
     def run(self, condition: str, position: int, index: int) -> RepetitionResult:
-        """Repetition ``index`` of the condition at ``position`` (series, params, measures)."""
+        """Repetition ``index`` of the condition at ``position`` (series, params, measures).
+
+        Args:
+            condition: the condition's id.
+            position: the condition's 0-based position in the participant's order.
+            index: the repetition's 0-based index in the condition.
+
+        Returns:
+            The repetition.
+        """
         ...
 
 
@@ -57,6 +66,16 @@ class SimulatedSource:
         self.patient, self.runtimes = patient, runtimes
 
     def run(self, condition: str, position: int, index: int) -> RepetitionResult:
+        """Simulate one repetition; the patient then practises from it.
+
+        Args:
+            condition: the condition's id (a key of ``runtimes``).
+            position: the condition's 0-based position in the participant's order.
+            index: the repetition's 0-based index in the condition.
+
+        Returns:
+            The repetition, with the force measures added and ``params["study"]`` set.
+        """
         res = self.runtimes[condition].run(self.patient, {})
         practice(self.patient, res)
         res.measures.update(force_measures(res.series))
@@ -71,12 +90,28 @@ class ReplaySource:
         self.results = results
 
     def run(self, condition: str, position: int, index: int) -> RepetitionResult:
+        """The stored repetition.
+
+        Args:
+            condition: the condition's id (not used: the position identifies it).
+            position: the condition's 0-based position in the participant's order.
+            index: the repetition's 0-based index in the condition.
+
+        Returns:
+            ``results[position][index]``.
+        """
         return self.results[position][index]
 
 
 def restore_patient(store: SessionStore, code: str, patient: VirtualPatient) -> None:
     """Set the virtual patient's state to that after the participant's last recorded
-    repetition (if any)."""
+    repetition (if any).
+
+    Args:
+        store: the database.
+        code: the participant's code.
+        patient: the virtual patient to set (changed in place).
+    """
     sessions = store.sessions(code)
     if not sessions:
         return
@@ -110,7 +145,24 @@ def run_participant(
     respondent: Respondent,
     progress: Callable[[Progress], None] | None = None,
 ) -> list[dict]:
-    """Run (or resume) one participant (module doc). Returns one summary per position."""
+    """Run (or resume) one participant (module doc).
+
+    Args:
+        studies: the study tables.
+        protocol: the study's protocol.
+        participant: the enrolment (:meth:`StudyStore.enrol`).
+        source: where the repetitions come from.
+        respondent: who answers the questionnaire.
+        progress: called with each step (repetition recorded, answered, skipped, aborted).
+
+    Returns:
+        One summary per position: ``position``, ``condition``, ``status`` (``"answered"``
+        or ``"done before"``) and, when answered now, ``answers``.
+
+    Raises:
+        AnswerError: the respondent's answers are invalid (nothing of that questionnaire is
+            stored).
+    """
     say = progress or (lambda _p: None)
     store = studies.sessions
     runs = studies.runs(participant.id)
@@ -163,7 +215,18 @@ def condition_runtimes(
     exercises: dict[str, Exercise], robot: bool = False
 ) -> dict[str, ExerciseRuntime]:
     """One loop per condition, built (and its controller's parameters checked) before any
-    repetition: a bad value fails here, before anything is written."""
+    repetition: a bad value fails here, before anything is written.
+
+    Args:
+        exercises: condition id → its exercise (:meth:`Protocol.bind`).
+        robot: the Franka Panda in MuJoCo instead of the virtual loops.
+
+    Returns:
+        Condition id → its runtime (one per process and exercise).
+
+    Raises:
+        ParameterError: a bad controller value (the message names the condition).
+    """
     out = {}
     for cid, ex in exercises.items():
         try:
@@ -178,11 +241,28 @@ def _make_runtime(exercise_json: str, robot: bool) -> ExerciseRuntime:
 
 
 def participant_seed(root_seed: int, index: int) -> int:
-    """Seed of virtual participant ``index`` of a simulated study."""
+    """Seed of virtual participant ``index`` of a simulated study.
+
+    Args:
+        root_seed: the study's ``--seed``.
+        index: the participant's 0-based number.
+
+    Returns:
+        :func:`~rehabctl.engine.task_seed` of the root seed and ``"participant/<index>"``.
+    """
     return task_seed(int(root_seed), f"participant/{int(index)}")
 
 
 def virtual_code(study: str, index: int) -> str:
+    """The code of a study's virtual participant.
+
+    Args:
+        study: the study's name.
+        index: the participant's 0-based number.
+
+    Returns:
+        ``"<study>/v01"`` for index 0, and so on.
+    """
     return f"{study}/v{index + 1:02d}"
 
 
@@ -201,7 +281,14 @@ class ParticipantTask:
 
 def simulate_participant(task: ParticipantTask) -> dict[int, list[RepetitionResult]]:
     """Every repetition of the participant's course, from its first condition (deterministic
-    in the task; touches no database)."""
+    in the task; touches no database).
+
+    Args:
+        task: the participant's seed, protocol, exercises and order.
+
+    Returns:
+        Position → the condition's repetitions, in order.
+    """
     protocol = from_snapshot(task.protocol)
     exercises = {cid: Exercise.from_dict(d) for cid, d in task.exercises.items()}
     vp = VirtualParticipant.sample(task.seed, protocol.virtual)
@@ -226,7 +313,27 @@ def simulate_participants(
 ) -> dict:
     """Enrol (or resume) ``participants`` virtual participants (codes ``<study>/v01`` …,
     seeds from ``seed`` and their number) and run them; the courses are simulated in
-    parallel, in batches of twice the executor's workers, and written by the parent."""
+    parallel, in batches of twice the executor's workers, and written by the parent.
+
+    Args:
+        studies: the study tables.
+        protocol: the study's protocol.
+        exercises: condition id → its exercise (:meth:`Protocol.bind`).
+        participants: how many virtual participants, >= 1.
+        seed: the root seed of their seeds (:func:`participant_seed`).
+        robot: the Franka Panda in MuJoCo instead of the virtual loops.
+        source_text: the protocol's text, stored with a new study.
+        executor: where to simulate; None: in this process.
+        progress: called with each participant's code once written.
+
+    Returns:
+        A summary: ``study``, ``participants``, ``written`` and ``skipped`` (done before).
+
+    Raises:
+        ParameterError: ``participants`` < 1, a bad controller value, or an enrolment
+            refused (:meth:`StudyStore.enrol`).
+        SweepError: some courses failed (the finished ones are written first).
+    """
     if not isinstance(participants, int) or isinstance(participants, bool) or participants < 1:
         raise ParameterError(f"'--participants' must be an integer >= 1, got {participants!r}")
     condition_runtimes(exercises, robot)  # fail before any write; compile once, here
