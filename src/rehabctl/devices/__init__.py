@@ -41,7 +41,17 @@ def __getattr__(name: str) -> Any:
 
 
 def make_robot(name: str):
-    """The :class:`rehabctl.robots.Robot` of a simulated device name (``ROBOTS``)."""
+    """The :class:`rehabctl.robots.Robot` of a simulated device name (``ROBOTS``).
+
+    Args:
+        name: ``"panda"``, ``"ur10"`` or ``"point"``.
+
+    Returns:
+        A new robot model.
+
+    Raises:
+        ParameterError: ``name`` is not one of ``ROBOTS``.
+    """
     from ..robots import panda, ur10
     from .point import point_robot
 

@@ -42,17 +42,46 @@ RECORD = struct.Struct("!3I6i")
 
 
 def rdt_request(command: int, sample_count: int = 0) -> bytes:
-    """An RDT request packet (module doc)."""
+    """An RDT request packet (module doc).
+
+    Args:
+        command: The command word (``CMD_START_REALTIME``, ``CMD_STOP``, ``CMD_SET_BIAS``).
+        sample_count: Records to stream; 0 streams until stopped.
+
+    Returns:
+        The 8-byte packet, network byte order.
+    """
     return _REQUEST.pack(RDT_HEADER, command, sample_count)
 
 
 def rdt_record(rdt_sequence: int, ft_sequence: int, status: int, counts) -> bytes:
-    """An RDT record packet (what the sensor sends; for tests and fakes)."""
+    """An RDT record packet (what the sensor sends; for tests and fakes).
+
+    Args:
+        rdt_sequence: The RDT sequence number.
+        ft_sequence: The sensor's internal sample number.
+        status: The status word (0 = healthy).
+        counts: Fx, Fy, Fz, Tx, Ty, Tz in counts (6 integers).
+
+    Returns:
+        The 36-byte packet, network byte order.
+    """
     return RECORD.pack(rdt_sequence, ft_sequence, status, *(int(c) for c in counts))
 
 
 def parse_record(packet: bytes) -> tuple[int, int, int, tuple[int, ...]]:
-    """(rdt_sequence, ft_sequence, status, counts[6]) of one 36-byte RDT record."""
+    """(rdt_sequence, ft_sequence, status, counts[6]) of one 36-byte RDT record.
+
+    Args:
+        packet: The received datagram.
+
+    Returns:
+        ``(rdt_sequence, ft_sequence, status, counts)``, counts the six signed integers
+        Fx … Tz.
+
+    Raises:
+        ParameterError: The packet is not 36 bytes long.
+    """
     if len(packet) != RECORD.size:
         raise ParameterError(f"an RDT record is {RECORD.size} bytes, got {len(packet)}")
     v = RECORD.unpack(packet)
@@ -151,6 +180,18 @@ class NetFTSensor(WrenchSource):
 
     # ------------------------------------------------------------------ WrenchSource
     def update(self, t, pose, twist, estimate=None) -> NDArray:
+        """The newest record's wrench (never waits on the network).
+
+        Args:
+            t: The device's time [s] (unused).
+            pose: The flange pose (unused).
+            twist: The flange twist (unused).
+            estimate: The robot's own estimate (unused).
+
+        Returns:
+            (6,) force [N] then torque [N·m] in the sensor frame: the source's buffer,
+            overwritten by the next call (zeros before the first record).
+        """
         with self._lock:
             np.copyto(self._w, self._latest)
         return self._w

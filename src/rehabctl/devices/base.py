@@ -85,15 +85,27 @@ class Device(ABC):
 
     @abstractmethod
     def reset(self, q0: ArrayLike | None = None) -> None:
-        """Bring the device to rest at q0 (default: its home pose), clear faults, RUNNING."""
+        """Bring the device to rest at q0 (default: its home pose), clear faults, RUNNING.
+
+        Args:
+            q0: The joint configuration, shape (n,) [rad]; None for the home pose.
+        """
 
     @abstractmethod
     def read(self) -> Reading:
-        """The next sample (the device's buffers; see the module doc)."""
+        """The next sample (the device's buffers; see the module doc).
+
+        Returns:
+            The sample; its arrays may be the device's own buffers, overwritten by the next read.
+        """
 
     @abstractmethod
     def write(self, tau: ArrayLike) -> None:
-        """The joint torques of this cycle [N·m] (non-finite → fault, zero torque applied)."""
+        """The joint torques of this cycle [N·m] (non-finite → fault, zero torque applied).
+
+        Args:
+            tau: The joint torques, shape (n,) [N·m].
+        """
 
     @property
     @abstractmethod
@@ -182,7 +194,11 @@ class SimulatedDevice(Device):
 
     @abstractmethod
     def apply_hand_force(self, force: ArrayLike) -> None:
-        """The hand's force at the grip point [N, world frame] for the next :meth:`write`."""
+        """The hand's force at the grip point [N, world frame] for the next :meth:`write`.
+
+        Args:
+            force: The force, shape (3,) [N, world frame].
+        """
 
     @property
     @abstractmethod
@@ -191,7 +207,14 @@ class SimulatedDevice(Device):
 
     @abstractmethod
     def body_poses(self, out: NDArray) -> NDArray:
-        """World poses of the displayed bodies, rows (x, y, z, qw, qx, qy, qz), into ``out``."""
+        """World poses of the displayed bodies, rows (x, y, z, qw, qx, qy, qz), into ``out``.
+
+        Args:
+            out: The buffer to fill, shape (bodies, 7): position [m] then unit quaternion.
+
+        Returns:
+            ``out``, filled.
+        """
 
 
 def clip_torque(
@@ -204,8 +227,18 @@ def clip_torque(
     """``out`` ← τ clipped to ±limits; (fault, clipped). A non-finite τ gives
     ``NONFINITE_COMMAND`` and ``out`` = 0 (the caller brakes).
 
-    ``scratch`` (float) and ``flags`` (bool), both the shape of ``out``, hold |τ| and the
-    checks, so that a device's cycle allocates nothing (made here when not given)."""
+    Args:
+        tau: The commanded joint torques, shape (n,) [N·m].
+        limits: The torque limits, shape (n,) [N·m], > 0.
+        out: Receives the command to send, shape (n,) [N·m].
+        scratch: Float workspace for |τ|, the shape of ``out`` (made here when None), so that
+            a device's cycle allocates nothing.
+        flags: Bool workspace for the checks, the shape of ``out`` (made here when None).
+
+    Returns:
+        ``(fault, clipped)``: ``Fault.NONFINITE_COMMAND`` or ``Fault.NONE``, and whether any
+        joint was clipped (False on a fault).
+    """
     np.copyto(out, tau)
     if scratch is None:
         scratch = np.empty_like(out)

@@ -98,12 +98,23 @@ def device_check(
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``rehabctl device …`` to the app."""
+    """Add ``rehabctl device …`` to the app.
+
+    Args:
+        app: The top-level Typer app.
+    """
     app.add_typer(device_app, name="device")
 
 
 def bench_lines(results: list[dict]) -> list[str]:
-    """The report of ``rehabctl bench --device``, one block per device."""
+    """The report of ``rehabctl bench --device``, one block per device.
+
+    Args:
+        results: The result dicts of :func:`rehabctl.devices.bench.run` (timings in ms).
+
+    Returns:
+        The report's lines, a heading first.
+    """
     out = ["rehabctl bench --device: paper 002's Cartesian impedance holding a pose, "
            "state in → torque out [ms]"]  # fmt: skip
     for r in results:
@@ -123,7 +134,16 @@ def bench_lines(results: list[dict]) -> list[str]:
 
 
 def bench_device(url: str, *, quick: bool = False, json_out: bool = False) -> None:
-    """``rehabctl bench --device URL``: :func:`rehabctl.devices.bench.run`, printed."""
+    """``rehabctl bench --device URL``: :func:`rehabctl.devices.bench.run`, printed.
+
+    Args:
+        url: The device URL (``sim:NAME`` or ``franka://HOST``).
+        quick: Run for 5 s of robot time instead of 60 s.
+        json_out: Print the results as JSON instead of the report.
+
+    Raises:
+        ParameterError: ``url`` is not a device URL (named as the ``--device`` option).
+    """
     from ..errors import ParameterError
     from . import parse_device_url
     from .bench import run

@@ -79,8 +79,19 @@ def _pylibfranka():
 def lowpass(
     y: NDArray, y_last: NDArray, cutoff: float, dt: float, out: NDArray, tmp: NDArray
 ) -> NDArray:
-    """libfranka's ``lowpassFilter``: out = a y + (1 − a) y_last, a = dt / (dt + 1/(2π f_c));
-    ``tmp`` (the shape of ``y``) holds (1 − a) y_last, so that nothing is allocated."""
+    """libfranka's ``lowpassFilter``: out = a y + (1 − a) y_last, a = dt / (dt + 1/(2π f_c)).
+
+    Args:
+        y: The new value, shape (n,).
+        y_last: The last filtered value, shape (n,).
+        cutoff: f_c, the cut-off frequency [Hz].
+        dt: The sample time [s].
+        out: Receives the filtered value, shape (n,).
+        tmp: Scratch the shape of ``y`` for (1 − a) y_last, so that nothing is allocated.
+
+    Returns:
+        ``out``.
+    """
     a = dt / (dt + 1.0 / (2.0 * np.pi * cutoff))
     np.multiply(y, a, out=out)
     out += np.multiply(y_last, 1.0 - a, out=tmp)
@@ -90,8 +101,20 @@ def lowpass(
 def limit_rate(
     tau: NDArray, tau_last: NDArray, max_rate: float, dt: float, out: NDArray, bounds: NDArray
 ):
-    """libfranka's ``limitRate`` for torques: |out − tau_last| ≤ max_rate·dt per joint;
-    ``bounds`` (2, n) holds the lower and upper bounds, so that nothing is allocated."""
+    """libfranka's ``limitRate`` for torques: |out − tau_last| ≤ max_rate·dt per joint.
+
+    Args:
+        tau: The torque to limit, shape (n,) [N·m].
+        tau_last: The last commanded torque, shape (n,) [N·m].
+        max_rate: The largest rate of change [N·m/s].
+        dt: The cycle time [s].
+        out: Receives the limited torque, shape (n,) [N·m].
+        bounds: Scratch of shape (2, n) for the lower and upper bounds, so that nothing is
+            allocated.
+
+    Returns:
+        ``out``.
+    """
     step = max_rate * dt
     lo, hi = bounds
     np.subtract(tau_last, step, out=lo)
@@ -253,7 +276,14 @@ class FrankaDevice(Device):
         raise AssertionError("unreachable")  # pragma: no cover
 
     def info(self) -> dict:
-        """Versions and the robot's state and limits (for ``rehabctl device check``)."""
+        """Versions and the robot's state and limits (for ``rehabctl device check``); connects
+        if needed.
+
+        Returns:
+            A JSON-ready dict: ``pylibfranka`` version, ``robot_mode``, ``q`` [rad], ``O_T_EE``
+            (column-major 4×4), ``errors``, ``torque_limits`` [N·m], ``joint_ranges`` [rad],
+            ``max_torque_rate`` [N·m/s] and ``cutoff_frequency`` [Hz].
+        """
         self.connect()
         s = self.robot.read_once()
         return {
@@ -271,7 +301,15 @@ class FrankaDevice(Device):
     # ------------------------------------------------------------------ Device
     def reset(self, q0: ArrayLike | None = None) -> None:
         """Start torque control where the arm stands (a real arm cannot be placed at ``q0``:
-        a given ``q0`` must match the measured q within 0.05 rad)."""
+        a given ``q0`` must match the measured q within 0.05 rad).
+
+        Args:
+            q0: The expected configuration, shape (7,) [rad]; None accepts where it stands.
+
+        Raises:
+            ParameterError: Faults are latched (call :meth:`recover`), or ``q0`` does not match.
+            DeviceUnavailable: Torque control could not be started.
+        """
         if self._faults:
             raise ParameterError(
                 f"franka://{self.host} has latched faults ({self._faults!r}: {self.last_error});"
@@ -303,6 +341,16 @@ class FrankaDevice(Device):
         self._state = DeviceState.RUNNING
 
     def read(self) -> Reading:
+        """``readOnce()``: blocks until the robot's next state (module doc), updates the cycle
+        statistics and the wrench source. After a fault: the robot's state if it still
+        answers, else one cycle's wait.
+
+        Returns:
+            The device's reading, reused and overwritten by every call.
+
+        Raises:
+            ParameterError: :meth:`reset` was never called.
+        """
         if self._state == DeviceState.IDLE:
             raise ParameterError("call reset() before read()")
         if self._state == DeviceState.FAULT:
@@ -368,6 +416,14 @@ class FrankaDevice(Device):
         return self._reading
 
     def write(self, tau: ArrayLike) -> None:
+        """``writeOnce(Torques)``: this cycle's command with libfranka's limits applied (module
+        doc): clipped to the rated torques, plus Jᵀ F_h of a simulated hand, low-pass
+        filtered and rate limited. Ignored unless RUNNING; a non-finite command latches
+        ``NONFINITE_COMMAND``.
+
+        Args:
+            tau: The joint torques without gravity (the robot adds g(q)), shape (7,) [N·m].
+        """
         if self._state != DeviceState.RUNNING:
             return
         t, tmp, flags = self._tau, self._tmp, self._flags
@@ -497,15 +553,27 @@ class FrankaDevice(Device):
         return self._tau_sent
 
     def gravity(self) -> NDArray:
-        """g(q) of the robot's model at the last state [N·m] (the robot adds it itself)."""
+        """g(q) of the robot's model at the last state [N·m] (the robot adds it itself).
+
+        Returns:
+            Shape (7,) [N·m].
+        """
         return np.asarray(self.model.gravity(self._state_obj))
 
     def mass_matrix(self) -> NDArray:
-        """M(q) of the robot's model at the last state (7×7) [kg·m²]."""
+        """M(q) of the robot's model at the last state (7×7) [kg·m²].
+
+        Returns:
+            Shape (7, 7) [kg·m²].
+        """
         return np.asarray(self.model.mass(self._state_obj)).reshape(7, 7, order="F")
 
     def coriolis(self) -> NDArray:
-        """C(q, q̇) q̇ of the robot's model at the last state [N·m]."""
+        """C(q, q̇) q̇ of the robot's model at the last state [N·m].
+
+        Returns:
+            Shape (7,) [N·m].
+        """
         return np.asarray(self.model.coriolis(self._state_obj))
 
 

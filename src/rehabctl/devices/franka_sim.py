@@ -181,7 +181,16 @@ def write_model(
 
 
 def port_open(host: str, port: int = FCI_PORT, timeout: float = 0.2) -> bool:
-    """Whether a TCP connection to (host, port) is accepted right now."""
+    """Whether a TCP connection to (host, port) is accepted right now.
+
+    Args:
+        host: The address.
+        port: The TCP port (default the FCI command port 1337).
+        timeout: How long to wait for the connection [s].
+
+    Returns:
+        True if the connection was accepted.
+    """
     try:
         with socket.create_connection((host, port), timeout=timeout):
             return True
@@ -236,7 +245,11 @@ class FrankaSim:
         return f"franka://{self.host}"
 
     def command(self) -> list[str]:
-        """The server's command line (the environment's python, ``franka_sim.run_server``)."""
+        """The server's command line (the environment's python, ``franka_sim.run_server``).
+
+        Returns:
+            The argument list for :class:`subprocess.Popen`.
+        """
         cmd = [str(_venv_python(self.root)), "-m", "franka_sim.run_server", "--no-gripper"]
         cmd += ["--port", str(FCI_PORT)]
         cmd.append("--enforce-comm-constraints" if self.enforce_comm_constraints else
@@ -294,11 +307,19 @@ class FrankaSim:
     def device_options() -> dict:
         """Options of :class:`~rehabctl.devices.franka.FrankaDevice` for this simulator:
         franka-sim 1.1.7 publishes ``O_T_EE`` at link 7's origin, 0.107 m (the flange offset)
-        before the flange, where libfranka's model and a real robot put it."""
+        before the flange, where libfranka's model and a real robot put it.
+
+        Returns:
+            ``{"ee_offset": FLANGE_OFFSET}`` [m].
+        """
         return {"ee_offset": FLANGE_OFFSET}
 
     def alive(self) -> bool:
-        """Whether the server process runs."""
+        """Whether the server process runs.
+
+        Returns:
+            True while the process has been started and not exited.
+        """
         return self.process is not None and self.process.poll() is None
 
     def kill(self) -> None:
@@ -308,7 +329,12 @@ class FrankaSim:
             self.process.wait(10)
 
     def stop(self, grace: float = 20.0) -> None:
-        """Stop the server (SIGINT, then SIGKILL after ``grace`` seconds)."""
+        """Stop the server (SIGINT, then SIGKILL after ``grace`` seconds), and wait up to 10 s
+        for its port to close. Nothing happens if it does not run.
+
+        Args:
+            grace: How long to wait after SIGINT before SIGKILL [s].
+        """
         p = self.process
         if p is None or p.poll() is not None:
             return
@@ -325,13 +351,24 @@ class FrankaSim:
             time.sleep(0.05)
 
     def log_tail(self, chars: int = 4000) -> str:
-        """The end of the server's output."""
+        """The end of the server's output.
+
+        Args:
+            chars: How many characters to return at most.
+
+        Returns:
+            The last ``chars`` characters of the log ("" before :meth:`start`).
+        """
         if self.log_path is None or not self.log_path.exists():
             return ""
         return self.log_path.read_text(errors="replace")[-chars:]
 
     def realtime_factors(self) -> list[float]:
-        """The real-time factors the server logged ("simulation running at 0.80x real time")."""
+        """The real-time factors the server logged ("simulation running at 0.80x real time").
+
+        Returns:
+            Every factor in the log, in order ([] before :meth:`start`).
+        """
         import re
 
         text = self.log_path.read_text(errors="replace") if self.log_path else ""
@@ -392,7 +429,14 @@ def zero_torque_drift(
 
 
 def main(argv: list[str] | None = None) -> int:  # pragma: no cover - a convenience
-    """``python -m rehabctl.devices.franka_sim``: run franka-sim in the foreground."""
+    """``python -m rehabctl.devices.franka_sim``: run franka-sim in the foreground.
+
+    Args:
+        argv: The command-line arguments (default ``sys.argv[1:]``).
+
+    Returns:
+        The exit status, 0.
+    """
     import argparse
 
     ap = argparse.ArgumentParser(description="run franka-sim on 127.0.0.1:1337 (Ctrl+C stops)")

@@ -72,6 +72,12 @@ class MujocoDevice(SimulatedDevice):
 
     # ------------------------------------------------------------------ Device
     def reset(self, q0: ArrayLike | None = None) -> None:
+        """Bring the simulated robot to rest at q0 with holding torques, clear faults and the
+        hand force, RUNNING.
+
+        Args:
+            q0: The joint configuration, shape (n,) [rad]; None for the home pose.
+        """
         q = self.home if q0 is None else vector("q0", q0, self.n)
         self.sim.reset(q)
         self._hand[:] = 0.0
@@ -82,6 +88,16 @@ class MujocoDevice(SimulatedDevice):
         self._wall0 = time.perf_counter() - float(self.sim.data.time)
 
     def read(self) -> Reading:
+        """The next sample: runs the simulator's position/velocity stage (and, when paced,
+        first waits for wall-clock time to catch up with the simulated time).
+
+        Returns:
+            The device's reading, reused and overwritten by every call (q, q̇ and the
+            one-sample-old F/T wrench are the simulator's buffers).
+
+        Raises:
+            ParameterError: :meth:`reset` was never called.
+        """
         if self._state == DeviceState.IDLE:
             raise ParameterError("call reset() before read()")
         if self.paced:
@@ -96,6 +112,15 @@ class MujocoDevice(SimulatedDevice):
         return r
 
     def write(self, tau: ArrayLike) -> None:
+        """Send this cycle's joint torques (clipped at the limits) and advance the simulator.
+
+        A non-finite command latches ``NONFINITE_COMMAND``; a diverged simulation latches
+        ``DIVERGED`` and puts the robot back at home. While faulted the joints are braked
+        (velocities zeroed, holding torques).
+
+        Args:
+            tau: The joint torques, shape (n,) [N·m].
+        """
         fault, clipped = clip_torque(tau, self._limits, self._tau, self._scratch, self._flags)
         self.clipped_cycles += clipped
         if fault:
@@ -130,6 +155,11 @@ class MujocoDevice(SimulatedDevice):
 
     # ------------------------------------------------------------------ hand port
     def apply_hand_force(self, force: ArrayLike) -> None:
+        """The hand's force at the grip point for the next :meth:`write` (non-finite → zero).
+
+        Args:
+            force: The force, shape (3,) [N, world frame].
+        """
         np.copyto(self._hand, force)
         if not np.isfinite(self._hand, out=self._hand_ok).all():
             self._hand[:] = 0.0
@@ -139,6 +169,15 @@ class MujocoDevice(SimulatedDevice):
         return self.sim.x, self.sim.x_dot
 
     def body_poses(self, out: NDArray) -> NDArray:
+        """World poses of :attr:`display_bodies`, rows (x, y, z, qw, qx, qy, qz), into ``out``.
+
+        Args:
+            out: The buffer to fill, shape (len(display_bodies), 7): position [m] then unit
+                quaternion.
+
+        Returns:
+            ``out``, filled.
+        """
         d, ids = self.sim.data, self.display_bodies
         np.take(d.xpos, ids, axis=0, out=self._pos)
         np.take(d.xquat, ids, axis=0, out=self._quat)

@@ -41,6 +41,9 @@ def point_robot(
         mass: carriage mass [kg] (the handle's 0.2 kg comes on top).
         force_limit: |τ_i| ≤ this [N] per axis.
         travel: joint range ±travel [m].
+
+    Returns:
+        A three-joint (x, y, z prismatic) robot with an F/T handle.
     """
     o = vector("origin", origin, 3)
     m = positive("mass", mass)

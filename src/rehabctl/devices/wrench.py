@@ -92,6 +92,18 @@ class ZeroWrench(WrenchSource):
         self._w = np.zeros(6)
 
     def update(self, t, pose, twist, estimate=None) -> NDArray:
+        """A zero reading.
+
+        Args:
+            t: The device's time [s] (unused).
+            pose: The flange pose, 4×4 homogeneous, base frame [m] (unused).
+            twist: The flange's (v, ω) [m/s, rad/s], base frame (unused).
+            estimate: The robot's external-wrench estimate (force [N], torque [N·m] on the
+                robot, base frame), or None (unused).
+
+        Returns:
+            (6,) zeros: the source's buffer.
+        """
         return self._w
 
 
@@ -108,6 +120,21 @@ class RobotEstimate(WrenchSource):
         self._missing = False
 
     def update(self, t, pose, twist, estimate=None) -> NDArray:
+        """The estimate rotated into the flange frame and negated (times ``scale``): the wrench
+        the flange exerts on the handle. A missing estimate gives zeros and latches
+        :attr:`fault`.
+
+        Args:
+            t: The device's time [s] (unused).
+            pose: The flange pose, 4×4 homogeneous, base frame [m]; its rotation is used.
+            twist: The flange's (v, ω) [m/s, rad/s], base frame (unused).
+            estimate: The robot's external-wrench estimate (force [N], torque [N·m] on the
+                robot, base frame), or None.
+
+        Returns:
+            (6,) force [N] then torque [N·m] in the flange frame: the source's buffer,
+            overwritten by the next call.
+        """
         if estimate is None:
             self._missing = True
             self._w[:] = 0.0
@@ -184,6 +211,23 @@ class SimulatedHand(WrenchSource):
         return self.target
 
     def update(self, t, pose, twist, estimate=None) -> NDArray:
+        """The hand's spring–damper force towards its target at the grip point (saturated at
+        ``max_force``), plus the handle's weight, as the flange sensor reads it.
+
+        Args:
+            t: The device's time [s]; a callable target is evaluated at it.
+            pose: The flange pose, 4×4 homogeneous, base frame [m].
+            twist: The flange's (v, ω) [m/s, rad/s], base frame.
+            estimate: The robot's external-wrench estimate (force [N], torque [N·m] on the
+                robot, base frame), or None (unused).
+
+        Returns:
+            (6,) force [N] then torque [N·m] in the sensor (flange) frame: the source's buffer,
+            overwritten by the next call.
+
+        Raises:
+            ParameterError: A callable target gave no finite (3,) position.
+        """
         x, r, tmp = self.x, self._r, self._tmp
         grip_motion(pose, twist, self.grip_offset, r, x, self._x_dot)  # r: sensor → grip
         target = self._target(t, x)
