@@ -11,6 +11,14 @@ from .grid import TrialKey
 
 
 def cell_name(key: dict | TrialKey) -> str:
+    """The cell's name: ``[robot/]<task>/<method>[/<integrator>/K=<K>][/v=<speed>]``.
+
+    Args:
+        key: A :class:`TrialKey` or its dict (``asdict``); the seed is ignored.
+
+    Returns:
+        The name, e.g. ``"contact/vcac-1/rk4/K=10000"``.
+    """
     k = key if isinstance(key, dict) else key.__dict__
     parts = [k["task"], k["method"]]
     if k["task"] == "contact":
@@ -23,8 +31,21 @@ def cell_name(key: dict | TrialKey) -> str:
 
 
 def aggregate(results: list[dict]) -> dict[str, dict]:
-    """cell name → {"key": ..., "seeds": [...], "stats": {metric: {mean, sd, min, max}},
-    "per_seed": {metric: [...]}} for every numeric metric."""
+    """The per-trial results grouped by cell, with statistics over the seeds.
+
+    Non-finite values are left out of mean, sd, min and max (sd is 0 with one finite value);
+    the ``unstable`` flag becomes ``unstable_fraction``; the safety layer's event counts are
+    summed.
+
+    Args:
+        results: Trial results of :func:`~rehabctl.experiments.comparison.grid.run_trial`
+            (``{"key": ..., "metrics": ...}``).
+
+    Returns:
+        cell name → {"key": ..., "seeds": [...], "stats": {metric: {mean, sd, min, max}},
+        "per_seed": {metric: [...]}, "safety_kinds": ..., "per_seed_safety_kinds": [...]} for
+        every numeric metric.
+    """
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in results:
         groups[cell_name(r["key"])].append(r)
@@ -72,8 +93,15 @@ def aggregate(results: list[dict]) -> dict[str, dict]:
 
 def seed_cells(cells: dict[str, dict], seed: int) -> dict[str, dict]:
     """The cells of one seed alone, in the form of :func:`aggregate` (each statistic is that
-    seed's value, sd 0), so that every claim can be evaluated on each seed by itself; a cell
-    without that seed is left out."""
+    seed's value, sd 0), so that every claim can be evaluated on each seed by itself.
+
+    Args:
+        cells: The output of :func:`aggregate`.
+        seed: The seed to keep.
+
+    Returns:
+        The cells that have that seed; a cell without it is left out.
+    """
     out: dict[str, dict] = {}
     for name, c in cells.items():
         if seed not in c["seeds"]:
@@ -99,7 +127,17 @@ def seed_cells(cells: dict[str, dict], seed: int) -> dict[str, dict]:
 
 
 def stat(cells: dict, name: str, metric: str, what: str = "mean") -> float:
-    """One statistic of one cell (nan when the cell or the metric is missing)."""
+    """One statistic of one cell.
+
+    Args:
+        cells: The output of :func:`aggregate`.
+        name: The cell name (:func:`cell_name`).
+        metric: The metric's name.
+        what: ``"mean"``, ``"sd"``, ``"min"`` or ``"max"``.
+
+    Returns:
+        The value; nan when the cell or the metric is missing.
+    """
     c = cells.get(name)
     if c is None or metric not in c["stats"]:
         return math.nan
@@ -108,7 +146,17 @@ def stat(cells: dict, name: str, metric: str, what: str = "mean") -> float:
 
 def stability_limit(cells: dict, method: str, integrator: str) -> dict:
     """The contact sweep for one method and integrator: the largest K at which every seed was
-    stable below the first K where any seed was unstable, and that first unstable K."""
+    stable below the first K where any seed was unstable, and that first unstable K.
+
+    Args:
+        cells: The output of :func:`aggregate`.
+        method: The method's name.
+        integrator: The integrator's name (``cfg.contact.integrators``).
+
+    Returns:
+        {"stiffnesses": swept K [N/m], "unstable_fraction": per K,
+        "largest_stable_N_per_m": K or None, "first_unstable_N_per_m": K or None}.
+    """
     rows = sorted(
         (c["key"]["stiffness"], c["stats"]["unstable_fraction"]["mean"])
         for c in cells.values()

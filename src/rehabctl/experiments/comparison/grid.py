@@ -48,7 +48,16 @@ class TrialKey:
 
 
 def trial_keys(cfg: ComparisonConfig) -> list[TrialKey]:
-    """Every trial of the study, grouped by compiled loop."""
+    """Every trial of the study, grouped by compiled loop.
+
+    Args:
+        cfg: The study's configuration (tasks, methods, seeds, contact and transparency
+            sweeps, robot tasks).
+
+    Returns:
+        The keys, sorted by loop, then stiffness, speed and seed; methods that cannot express
+        a task are left out.
+    """
     seeds = [cfg.seed * 1000 + s for s in cfg.seeds]
     keys: list[TrialKey] = []
     for task_name in cfg.tasks:
@@ -73,7 +82,17 @@ def trial_keys(cfg: ComparisonConfig) -> list[TrialKey]:
 
 
 def run_trial(key: TrialKey, cfg: ComparisonConfig, keep_series: bool = False) -> dict:
-    """One trial: the metrics (and, if asked, a downsampled series)."""
+    """One trial: the metrics (and, if asked, a downsampled series).
+
+    Args:
+        key: The trial.
+        cfg: The study's configuration.
+        keep_series: Also return the time series (every ``cfg.series_stride``-th tick).
+
+    Returns:
+        {"key": the key as a dict, "metrics": name → value} (and "series" with
+        ``keep_series``).
+    """
     dt = cfg.dt
     if key.loop == "robot":
         tr, task = robot.run(key.method, key.task, key.seed, cfg)
@@ -102,6 +121,18 @@ def run_trial(key: TrialKey, cfg: ComparisonConfig, keep_series: bool = False) -
 
 
 def series(key: TrialKey, tr, task, stride: int) -> dict[str, np.ndarray]:
+    """The downsampled time series of a trial, with its deviation from the set and force norm.
+
+    Args:
+        key: The trial.
+        tr: Its trace (the loop's result).
+        task: The :class:`~rehabctl.experiments.comparison.tasks.Task` it ran.
+        stride: Keep every ``stride``-th tick.
+
+    Returns:
+        Column name → float array: the trace's columns, ``deviation_m`` [m], ``force_norm_N``
+        [N] (and ``grip_deviation_m`` [m] with the robot in the loop).
+    """
     cols = tr.columns(stride)
     cols["deviation_m"] = task.geometry.deviation(tr.theta[::stride])
     cols["force_norm_N"] = np.linalg.norm(tr.force[::stride], axis=1)
@@ -145,9 +176,19 @@ def _bimanual(key: TrialKey, cfg: ComparisonConfig):
 
 # ----------------------------------------------------------------------------- parallel
 def run_chunk(keys: list[TrialKey], cfg: ComparisonConfig, series_seed: int) -> list[dict]:
-    """Trials of one compiled loop, in order (the series kept for ``series_seed``); the first
-    result also carries the method's parameters (``"describe"``) and the job's wall and CPU
-    time (``"timing"``: building the loop included)."""
+    """Trials of one compiled loop, in order.
+
+    The first result also carries the method's parameters (``"describe"``) and the job's wall
+    and CPU time (``"timing"``: building the loop included).
+
+    Args:
+        keys: Trials sharing one compiled loop (one of :func:`chunks`).
+        cfg: The study's configuration.
+        series_seed: The seed whose time series is kept.
+
+    Returns:
+        The results of :func:`run_trial`, one per key.
+    """
     t0, c0 = time.perf_counter(), time.process_time()
     out = [run_trial(k, cfg, keep_series=(k.seed == series_seed)) for k in keys]
     if out:
@@ -171,7 +212,14 @@ def run_chunk(keys: list[TrialKey], cfg: ComparisonConfig, series_seed: int) -> 
 
 
 def chunks(keys: list[TrialKey]) -> list[list[TrialKey]]:
-    """The trials grouped by compiled loop (one job each)."""
+    """The trials grouped by compiled loop (one job each).
+
+    Args:
+        keys: Trials sorted as by :func:`trial_keys` (consecutive keys of a loop are grouped).
+
+    Returns:
+        The groups.
+    """
     return [list(g) for _, g in itertools.groupby(keys, key=lambda k: k.loop_key)]
 
 
@@ -182,10 +230,19 @@ def run_grid(
     executor: Executor | None = None,
     checkpoint=None,
 ) -> list:
-    """Run ``jobs`` — (unique key, top-level function, arguments) — on ``executor`` (default:
-    :class:`rehabctl.engine.LocalExecutor` with ``workers`` processes; ``workers == 1`` runs
-    in this process) and return their results in order; finished jobs are kept in the folder
-    ``checkpoint`` if given (a restarted run loads them)."""
+    """Run ``jobs`` and return their results in order.
+
+    Args:
+        jobs: (unique key, top-level function, arguments) per job.
+        workers: Processes of the default :class:`rehabctl.engine.LocalExecutor`
+            (``workers == 1`` runs in this process); unused with ``executor``.
+        progress: Called with a job's key when it finishes.
+        executor: The executor to use instead of the default.
+        checkpoint: A folder in which finished jobs are kept (a restarted run loads them).
+
+    Returns:
+        The jobs' results, in the order of ``jobs``.
+    """
     tasks = [Task(key, fn, args) for key, fn, args in jobs]
     if executor is not None:
         return executor.map(tasks, progress=progress, checkpoint=checkpoint)
