@@ -110,10 +110,26 @@ class StudyStore:
         return row, proto
 
     def study(self, name: str) -> StudyRecord:
+        """One study.
+
+        Args:
+            name: the study's name.
+
+        Returns:
+            The study, with its protocol as first stored.
+
+        Raises:
+            NotFoundError: no such study (the message lists the known ones).
+        """
         with self.sessions.reader() as s:
             return self._study_record(*self._get_study(s, name))
 
     def studies(self) -> list[StudyRecord]:
+        """Every study in the database.
+
+        Returns:
+            The studies in creation order.
+        """
         with self.sessions.reader() as s:
             names = list(s.scalars(select(m.Study.name).order_by(m.Study.id)))
             return [self._study_record(*self._get_study(s, n)) for n in names]
@@ -188,7 +204,23 @@ class StudyStore:
         participant ``code`` if not yet enrolled — all in one transaction; returns the
         enrolment (the existing one when resuming). Refused (nothing written): a different
         protocol under the study's name, a participant of another study, a virtual
-        participant resumed as a person or the other way round, a changed virtual model."""
+        participant resumed as a person or the other way round, a changed virtual model.
+
+        Args:
+            protocol: the study's protocol.
+            code: the participant's pseudonymous code (1-64 letters, digits or ``_.:/-``).
+            exercises: condition id → its exercise (:meth:`Protocol.bind`), stored with a
+                new study.
+            virtual: a virtual participant (else a person).
+            model: the virtual participant's model (stored with the patient).
+            source: the protocol's text, stored with a new study.
+
+        Returns:
+            The enrolment, with the participant's sequence number and condition order.
+
+        Raises:
+            ParameterError: a bad code, or one of the refusals above.
+        """
         if not isinstance(code, str) or not _CODE.match(code):
             raise ParameterError(
                 f"'--participant' must be a pseudonymous code of 1-64 letters, digits or _.:/-, "
@@ -250,6 +282,17 @@ class StudyStore:
             return self._participant_record(p, code)
 
     def participants(self, study: str) -> list[ParticipantRecord]:
+        """A study's participants.
+
+        Args:
+            study: the study's name.
+
+        Returns:
+            The enrolments in enrolment order.
+
+        Raises:
+            NotFoundError: no such study.
+        """
         with self.sessions.reader() as s:
             row, _ = self._get_study(s, study)
             q = (
@@ -261,6 +304,18 @@ class StudyStore:
             return [self._participant_record(p, code) for p, code in s.execute(q)]
 
     def participant(self, study: str, code: str) -> ParticipantRecord:
+        """One participant's enrolment.
+
+        Args:
+            study: the study's name.
+            code: the participant's code.
+
+        Returns:
+            The enrolment.
+
+        Raises:
+            NotFoundError: no such study, or the participant is not enrolled in it.
+        """
         for p in self.participants(study):
             if p.code == code:
                 return p
@@ -268,7 +323,14 @@ class StudyStore:
 
     # ------------------------------------------------------------------ condition runs
     def runs(self, participant_id: int) -> list[RunRecord]:
-        """Every attempt of the participant, by position then attempt, with its answers."""
+        """Every attempt of the participant, by position then attempt, with its answers.
+
+        Args:
+            participant_id: the enrolment's database id (:attr:`ParticipantRecord.id`).
+
+        Returns:
+            The attempts.
+        """
         with self.sessions.reader() as s:
             rows = list(
                 s.scalars(
@@ -310,7 +372,18 @@ class StudyStore:
         source: str = "cli",
     ) -> tuple[RunRecord, SessionRecorder]:
         """A new attempt at ``position``: its session (committed; ``source`` is the session's:
-        ``cli`` or ``live``) and its run row."""
+        ``cli`` or ``live``) and its run row.
+
+        Args:
+            protocol: the study's protocol.
+            participant: the enrolment.
+            position: the 0-based position in the participant's order.
+            attempt: the attempt's number at this position, from 1.
+            source: the session's source, ``"cli"`` or ``"live"``.
+
+        Returns:
+            The run (status ``running``) and the recorder of its session.
+        """
         cid = participant.order[position]
         rec = self.sessions.start_session(
             participant.code,
@@ -357,18 +430,41 @@ class StudyStore:
                 setattr(row, k, v)
 
     def mark_recorded(self, run_id: int) -> None:
+        """Mark a run's repetitions all recorded (status ``recorded``) now.
+
+        Args:
+            run_id: the run's database id.
+
+        Raises:
+            NotFoundError: no such run.
+        """
         self._set_status(run_id, "recorded", recorded_at=sm.utcnow())
 
     def abort_run(self, run: RunRecord) -> None:
         """Give up an interrupted attempt (its session is ended ``aborted`` if still open;
-        its repetitions stay)."""
+        its repetitions stay).
+
+        Args:
+            run: the interrupted attempt.
+        """
         if self.sessions.session(run.session_id).status == "open":
             self.sessions.end_session(run.session_id, "aborted")
         self._set_status(run.id, "aborted")
 
     def store_answers(self, run_id: int, answers: dict[str, float], respondent: str) -> None:
         """All of a run's answers (already validated) and its ``answered`` status, in one
-        transaction."""
+        transaction.
+
+        Args:
+            run_id: the run's database id; its status must be ``recorded``.
+            answers: item key → rating.
+            respondent: the respondent's kind (a short lower-case word: ``terminal``,
+                ``virtual``, ``live``, …).
+
+        Raises:
+            ParameterError: a bad respondent kind, or the run is not ``recorded``.
+            NotFoundError: no such run.
+        """
         if not re.match(r"^[a-z]{1,16}$", respondent):
             raise ParameterError(
                 f"'respondent' must be a short lower-case word, got {respondent!r}"
