@@ -33,7 +33,16 @@ LIMITER_KINDS = (
 
 
 def path_parameter(method: str, tr: LoopTrace) -> NDArray | None:
-    """The method's position along the path per tick (closest point or proxy), if it has one."""
+    """The method's position along the path per tick (closest point or proxy), if it has one.
+
+    Args:
+        method: The method's name.
+        tr: The trial's trace.
+
+    Returns:
+        s per tick [m] (``sigma_1`` of a 1-D nearest-point search, ``s`` of the tunnel or the
+        proxy), or None for the other methods.
+    """
     if method == "nearest-point" and "sigma_1" in tr.info and "sigma_2" not in tr.info:
         return tr.info["sigma_1"]
     if method == "tunnel":
@@ -44,6 +53,15 @@ def path_parameter(method: str, tr: LoopTrace) -> NDArray | None:
 
 
 def wrapped_diff(s: NDArray, length: float | None) -> NDArray:
+    """Per-tick change of a path parameter, wrapped into [−L/2, L/2) on a closed path.
+
+    Args:
+        s: Path parameter per tick [m], shape (T,).
+        length: L, the closed path's length [m]; None (or 0) for an open path (no wrapping).
+
+    Returns:
+        Δs [m], shape (T − 1,).
+    """
     d = np.diff(s)
     if length:
         d = (d + 0.5 * length) % length - 0.5 * length
@@ -57,7 +75,15 @@ REGIME_FLAGS = ("outside", "barrier_saturated", "breached", "masked_rows", "satu
 
 def boundary_ticks(method: str, tr: LoopTrace) -> NDArray:
     """Ticks (indices into np.diff) where the force profile changes regime at a boundary of
-    its own (the tunnel's wall, the band's saturation or breach)."""
+    its own (the tunnel's wall, the band's saturation or breach).
+
+    Args:
+        method: The method's name (only ``tunnel`` and ``proxy`` have such boundaries).
+        tr: The trial's trace.
+
+    Returns:
+        A boolean mask, shape (T − 1,).
+    """
     keys = {"tunnel": ("outside",), "proxy": ("barrier_saturated", "breached")}.get(method, ())
     mask = np.zeros(len(tr.t) - 1, dtype=bool)
     for k in keys:
@@ -66,7 +92,14 @@ def boundary_ticks(method: str, tr: LoopTrace) -> NDArray:
 
 
 def regime_changes(tr: LoopTrace) -> int:
-    """How often the force law switched regime (any of :data:`REGIME_FLAGS` changed)."""
+    """How often the force law switched regime (any of :data:`REGIME_FLAGS` changed).
+
+    Args:
+        tr: The trial's trace.
+
+    Returns:
+        The number of ticks at which some logged flag changed.
+    """
     mask = np.zeros(len(tr.t) - 1, dtype=bool)
     for k in REGIME_FLAGS:
         if k in tr.info:
@@ -75,8 +108,15 @@ def regime_changes(tr: LoopTrace) -> int:
 
 
 def regime_changes_by_flag(tr: LoopTrace) -> dict[str, int]:
-    """``regime_changes_<flag>``: how often each of :data:`REGIME_FLAGS` the trial logs
-    changed (the reason behind :func:`regime_changes`)."""
+    """How often each of :data:`REGIME_FLAGS` the trial logs changed (the reason behind
+    :func:`regime_changes`).
+
+    Args:
+        tr: The trial's trace.
+
+    Returns:
+        ``regime_changes_<flag>`` → count, for the flags in ``tr.info``.
+    """
     return {
         f"regime_changes_{k}": int(np.sum(np.diff(tr.info[k] > 0.5) != 0))
         for k in REGIME_FLAGS
@@ -86,7 +126,15 @@ def regime_changes_by_flag(tr: LoopTrace) -> dict[str, int]:
 
 def away_from_bounds(tr: LoopTrace, recovery: float = 1.0) -> NDArray:
     """Ticks not at a virtual bound and at least ``recovery`` s after the last contact with
-    one (paper 000 Fig. 8: deviations at a joint limit are the hardware's, not the law's)."""
+    one (paper 000 Fig. 8: deviations at a joint limit are the hardware's, not the law's).
+
+    Args:
+        tr: The trial's trace.
+        recovery: Time after leaving a bound that still counts as at it [s].
+
+    Returns:
+        A boolean mask per tick, shape (T,) (all True if the trace never touched a bound).
+    """
     at = tr.info.get("at_bound", np.zeros(len(tr.t))) > 0.5
     if not at.any():
         return np.ones(len(tr.t), dtype=bool)
@@ -96,6 +144,20 @@ def away_from_bounds(tr: LoopTrace, recovery: float = 1.0) -> NDArray:
 
 
 def common(method: str, tr: LoopTrace, task, dt: float, path_length: float | None) -> dict:
+    """The measures of every trial (module doc): deviation, effort, force continuity, failures,
+    search iterations, from ``task.settle`` on.
+
+    Args:
+        method: The method's name.
+        tr: The trial's trace.
+        task: The :class:`~rehabctl.experiments.comparison.tasks.Task` it ran.
+        dt: Control period [s].
+        path_length: The closed path's length [m], to unwrap the path parameter; None for an
+            open path or none.
+
+    Returns:
+        Metric name → value (names carry their units: ``_m``, ``_N``, ``_N_per_s``, ``_rad``).
+    """
     late = tr.t >= task.settle
     x = tr.theta[late]
     dev = task.geometry.deviation(x)
@@ -166,6 +228,17 @@ def contact_stability(tr: LoopTrace, task, mass: float, growth_threshold: float)
       grows by orders of magnitude per second (the sampled penalty at 1e6 N/m: spectral radius
       1.018 per tick, e^35 per second in energy), while the noise-driven fluctuation of a
       stable contact gives fitted rates of order ±1/s, hence the threshold of 10/s.
+
+    Args:
+        tr: The trial's trace.
+        task: The contact task (its geometry gives v_⊥ and the penetration).
+        mass: m of E_⊥ [kg].
+        growth_threshold: The growth rate above which the contact is unstable [1/s].
+
+    Returns:
+        Metric name → value: ``energy_growth_per_s``, limiter ticks (all and last second),
+        transversal speed [m/s] and energy [J] in the last second, penetration mean and max
+        [m], and ``unstable``.
     """
     late = tr.t >= task.settle
     vn = task.geometry.normal_velocity(tr.dtheta)
@@ -201,7 +274,16 @@ def contact_stability(tr: LoopTrace, task, mass: float, growth_threshold: float)
 
 def transparency(tr: LoopTrace, task) -> dict:
     """The operator's force along the direction of motion (what moving along the set costs)
-    and across it, and the speed reached, in the steady state (t ≥ settle)."""
+    and across it, and the speed reached, in the steady state (t ≥ settle).
+
+    Args:
+        tr: The trial's trace.
+        task: The transparency task.
+
+    Returns:
+        Metric name → value: ``tangential_resistance_N``, ``transversal_support_N``,
+        ``speed_mean_m_per_s``, ``deviation_rms_m``.
+    """
     late = tr.t >= task.settle
     v = tr.dtheta[late]
     speed = np.linalg.norm(v, axis=1)
@@ -221,10 +303,24 @@ def penalty_zoh_threshold(
     mass: float, damping: float, wall_damping: float, hand, dt: float, growth: float = 0.0
 ):
     """The smallest wall stiffness K at which the sampled (force held over the tick) penalty
-    spring on a 1-D mass–damper coupled to the operator's impedance (K_h, B_h) is unstable: the
-    spectral radius ρ of the exact one-tick map exceeds 1 — or, with ``growth`` > 0, its energy
-    grows faster than that, 2 ln ρ / Δt > ``growth`` [1/s] (what the contact experiment can
-    detect). Bisection on K (an independent, linear prediction of the zoh penalty row)."""
+    spring on a 1-D mass–damper coupled to the operator's impedance (K_h, B_h) is unstable.
+
+    Unstable: the spectral radius ρ of the exact one-tick map exceeds 1 — or, with ``growth``
+    > 0, its energy grows faster than that, 2 ln ρ / Δt > ``growth`` (what the contact
+    experiment can detect). Bisection on K (an independent, linear prediction of the zoh
+    penalty row).
+
+    Args:
+        mass: The virtual mass [kg].
+        damping: The virtual damping [N·s/m].
+        wall_damping: The penalty's damping [N·s/m].
+        hand: (K_h [N/m], B_h [N·s/m]) of the operator.
+        dt: The tick Δt [s].
+        growth: The energy growth rate to exceed [1/s]; 0 for plain instability.
+
+    Returns:
+        K [N/m] (searched in [1, 1e9]), or inf when even 1e9 N/m is stable.
+    """
     kh, bh = hand
     a = damping / mass
     E = math.exp(-a * dt)
