@@ -92,6 +92,15 @@ class AnswerModel:
 
     @staticmethod
     def check_settings(settings: Mapping) -> None:
+        """Check the protocol's ``virtual`` settings (module doc).
+
+        Args:
+            settings: setting name → value; names of :data:`DEFAULTS` only.
+
+        Raises:
+            ParameterError: an unknown name, or a value that is not a finite number > 0
+                (>= 0 for ``sensitivity_sd``, ``bias_sd`` and ``rating_noise``).
+        """
         for k, v in settings.items():
             if k not in DEFAULTS:
                 raise ParameterError(
@@ -104,6 +113,19 @@ class AnswerModel:
 
     @classmethod
     def sample(cls, seed: int, settings: Mapping | None = None) -> AnswerModel:
+        """Draw a participant's sensitivity and bias per construct from ``seed``.
+
+        Args:
+            seed: the participant's seed.
+            settings: the protocol's ``virtual`` settings; missing ones take
+                :data:`DEFAULTS`.
+
+        Returns:
+            The model.
+
+        Raises:
+            ParameterError: bad settings (:meth:`check_settings`).
+        """
         cls.check_settings(settings or {})
         st = {**DEFAULTS, **dict(settings or {})}
         rng = np.random.default_rng(task_seed(int(seed), "answer-model"))
@@ -116,7 +138,15 @@ class AnswerModel:
         return cls(int(seed), st, sens, bias)
 
     def features(self, measures: list[Mapping]) -> dict[str, float]:
-        """The normalised features (module doc) from the condition's repetitions."""
+        """The normalised features (module doc) from the condition's repetitions.
+
+        Args:
+            measures: the measures of each of the condition's repetitions.
+
+        Returns:
+            ``error``, ``force``, ``peak`` and ``speed``: the median over the repetitions
+            over its reference, clipped to [1e-3, 1e3]; 1 where not measured.
+        """
         out = {}
         for name, (key, ref) in FEATURES.items():
             v = _median(measures, key) / self.settings[ref]
@@ -124,12 +154,34 @@ class AnswerModel:
         return out
 
     def latent(self, construct: str, features: Mapping[str, float]) -> float:
+        """The latent load z_c of a construct (module doc).
+
+        Args:
+            construct: a construct of :data:`WEIGHTS`.
+            features: the normalised features (:meth:`features`).
+
+        Returns:
+            The weighted sum of the features' logarithms.
+        """
         return float(sum(w * math.log(features[f]) for f, w in WEIGHTS[construct].items()))
 
     def answer(
         self, questionnaire: Questionnaire, measures: list[Mapping], key: str
     ) -> dict[str, float]:
-        """Ratings of every item; ``key`` seeds the answer noise (participant and condition)."""
+        """Ratings of every item (module doc).
+
+        Args:
+            questionnaire: the questionnaire; every item needs a ``construct``.
+            measures: the measures of each of the condition's repetitions.
+            key: seeds the answer noise with the model's seed (the condition's id: one
+                noise draw per participant and condition).
+
+        Returns:
+            Item key → rating on the scale.
+
+        Raises:
+            ParameterError: an item without a construct.
+        """
         for it in questionnaire.items:
             if it.construct is None:
                 raise ParameterError(
@@ -147,6 +199,11 @@ class AnswerModel:
         return out
 
     def describe(self) -> dict:
+        """The model as data, stored with a virtual participant.
+
+        Returns:
+            ``seed``, ``settings``, ``sensitivity`` and ``bias``.
+        """
         return asdict(self)
 
 
@@ -161,9 +218,24 @@ class VirtualParticipant:
 
     @classmethod
     def sample(cls, seed: int, settings: Mapping | None = None) -> VirtualParticipant:
+        """Draw a virtual participant: its patient and answer model from one seed.
+
+        Args:
+            seed: the participant's seed.
+            settings: the protocol's ``virtual`` settings (:meth:`AnswerModel.sample`).
+
+        Returns:
+            The participant.
+        """
         return cls(int(seed), VirtualPatient.sample(int(seed)), AnswerModel.sample(seed, settings))
 
     def describe(self) -> dict:
+        """The participant as data, stored with its enrolment.
+
+        Returns:
+            ``virtual``, ``seed``, the patient's and answer model's descriptions and a
+            note that it is a test device.
+        """
         return {
             "virtual": True,
             "seed": self.seed,
