@@ -31,11 +31,34 @@ TABLE_I_MEAN_INERTIA = 0.24642857142857144
 
 
 def gamma_of(method: str) -> float:
+    """γ of a VCAC method name, ``"vcac-<γ>"`` (e.g. ``"vcac-0.5"`` → 0.5).
+
+    Args:
+        method: A VCAC method's name.
+
+    Returns:
+        γ.
+    """
     return float(method.split("-")[1])
 
 
 def build(method: str, task: Task, cfg: ComparisonConfig, integrator: str = "rk4"):
-    """The controller of ``method`` on ``task`` (tick interface), nominal parameters."""
+    """The controller of ``method`` on ``task`` (tick interface), nominal parameters.
+
+    Args:
+        method: ``"vcac-<γ>"``, ``"vcac-1-K"``, ``"penalty"``, ``"admittance"``,
+            ``"nearest-point"``, ``"tunnel"`` or ``"proxy"``.
+        task: The task (its constraint, path or parameterisation, by method).
+        cfg: The study's configuration (gains and the baselines' parameters).
+        integrator: The virtual dynamics' integrator (Cartesian tasks; the bimanual task uses
+            the vcac-bimanual configuration's).
+
+    Returns:
+        The tick controller.
+
+    Raises:
+        KeyError: an unknown method, or one that cannot express the task.
+    """
     g, b = cfg.gains, cfg.baselines
     K, B = g.stiffness, g.normal_damping
     if task.name == "bimanual":
@@ -126,7 +149,18 @@ def _bimanual(method: str, task: Task, cfg: ComparisonConfig):
 
 
 def set_stiffness(method: str, ctrl, K: float, cfg: ComparisonConfig) -> None:
-    """The contact sweep: the method's wall stiffness is K; its damping stays nominal."""
+    """The contact sweep: the method's wall stiffness is K; its damping stays nominal.
+
+    ``penalty``, ``nearest-point`` and ``tunnel`` take K as their stiffness, ``proxy`` as its χ;
+    ``vcac-1-K`` gets ωₙ = √(K/m), so its gains become (K/m, 2ζ√(K/m)) (the damping scales
+    with K there). Other methods are left unchanged.
+
+    Args:
+        method: The method's name.
+        ctrl: Its controller (from :func:`build`), changed in place.
+        K: The wall stiffness [N/m].
+        cfg: The study's configuration (m and ζ for ``vcac-1-K``).
+    """
     if method in ("penalty", "nearest-point", "tunnel"):
         ctrl.stiffness = K
     elif method == "proxy":
@@ -137,6 +171,15 @@ def set_stiffness(method: str, ctrl, K: float, cfg: ComparisonConfig) -> None:
 
 
 def describe(method: str, ctrl) -> dict:
+    """The controller's parameters, JSON-ready.
+
+    Args:
+        method: The method's name (unused).
+        ctrl: The controller; one without ``describe()`` gives an empty dict.
+
+    Returns:
+        ``ctrl.describe()`` with arrays turned into lists.
+    """
     d = ctrl.describe() if hasattr(ctrl, "describe") else {}
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
 
@@ -147,11 +190,31 @@ _LOOPS: dict = {}
 
 @cache
 def task(name: str, cfg: ComparisonConfig, speed: float | None = None) -> Task:
+    """:func:`~rehabctl.experiments.comparison.tasks.make_task`, cached per process.
+
+    Args:
+        name: The task's name.
+        cfg: The study's configuration.
+        speed: The transparency probe's speed [m/s].
+
+    Returns:
+        The task.
+    """
     return make_task(name, cfg, speed)
 
 
 def loop(method: str, task_name: str, cfg: ComparisonConfig, integrator: str = "rk4"):
-    """(controller, SafeLoop) for a method on a task, built once per process."""
+    """(controller, SafeLoop) for a method on a task, built once per process.
+
+    Args:
+        method: The method's name (:func:`build`).
+        task_name: The task's name (with its default speed).
+        cfg: The study's configuration (dt, gains and baselines are part of the cache key).
+        integrator: The virtual dynamics' integrator.
+
+    Returns:
+        The controller and the :class:`~rehabctl.sim.safe_loop.SafeLoop` that runs it.
+    """
     key = (method, task_name, integrator, cfg.dt, cfg.gains, cfg.baselines)
     if key not in _LOOPS:
         t = task(task_name, cfg)
