@@ -40,7 +40,15 @@ VELOCITY_TOLERANCE = 0.5
 
 
 def safety(task: Task):
-    """The task's filter limits plus the readings' tolerances of a robot in the loop."""
+    """The task's filter limits plus the readings' tolerances of a robot in the loop.
+
+    Args:
+        task: The task (its :class:`~rehabctl.safety.SafetyConfig`).
+
+    Returns:
+        A copy of ``task.safety`` with ``tracking_tolerance`` = 0.05 m and
+        ``velocity_tolerance`` = 0.5 m/s.
+    """
     return replace(
         task.safety,
         tracking_tolerance=TRACKING_TOLERANCE,
@@ -52,9 +60,19 @@ _LOOPS: dict = {}
 
 
 def loop(method: str, task_name: str, cfg: ComparisonConfig) -> SafeRobotLoop:
-    """The robot loop of ``method`` on ``task_name``, built once per process (the controller
-    is built afresh by :func:`.methods.build`: the same law and parameters as the virtual
-    table's, its compiled kernels from the cache)."""
+    """The robot loop of ``method`` on ``task_name``, built once per process.
+
+    The controller is built afresh by :func:`.methods.build`: the same law and parameters as
+    the virtual table's, its compiled kernels from the cache.
+
+    Args:
+        method: The method's name.
+        task_name: ``"ellipse"`` or ``"figure8"`` (a key of :data:`ORIGIN`).
+        cfg: The study's configuration (its dt must be the UR10 model's time step).
+
+    Returns:
+        The :class:`~rehabctl.sim.robot_loop.SafeRobotLoop`.
+    """
     key = (method, task_name, cfg.dt, cfg.gains, cfg.baselines)
     if key not in _LOOPS:
         task = methods.task(task_name, cfg)
@@ -67,7 +85,17 @@ def loop(method: str, task_name: str, cfg: ComparisonConfig) -> SafeRobotLoop:
 
 
 def run(method: str, task_name: str, seed: int, cfg: ComparisonConfig) -> tuple[RobotTrace, Task]:
-    """One robot trial: the task's operator data for ``seed``, from the task's start."""
+    """One robot trial: the task's operator data for ``seed``, from the task's start.
+
+    Args:
+        method: The method's name.
+        task_name: ``"ellipse"`` or ``"figure8"``.
+        seed: The trial's seed.
+        cfg: The study's configuration.
+
+    Returns:
+        The trace and the task.
+    """
     task = methods.task(task_name, cfg)
     lp = loop(method, task_name, cfg)
     tr = lp.run(task.theta0, task.duration, task.data(seed, cfg.dt))
@@ -75,7 +103,15 @@ def run(method: str, task_name: str, seed: int, cfg: ComparisonConfig) -> tuple[
 
 
 def describe(cfg: ComparisonConfig) -> dict:
-    """The robot set-up, for the results' parameters."""
+    """The robot set-up, for the results' parameters.
+
+    Args:
+        cfg: The study's configuration (its ``robot_tasks``).
+
+    Returns:
+        A JSON-ready dict: the robot's summary, task origins [m], arm gains, reading tolerances
+        and the loop's chain.
+    """
     g = ArmGains()
     return {
         "robot": ur10().summary(),
@@ -98,7 +134,15 @@ def describe(cfg: ComparisonConfig) -> dict:
 def measures(tr: RobotTrace, task: Task) -> dict:
     """What the robot adds, after the task's settle time: the handle's distance to the set,
     the tracking error ‖p_g − θ‖ (the robot's own share), the F/T reading's error against
-    the true force, and the ticks at a joint-torque limit."""
+    the true force, and the ticks at a joint-torque limit.
+
+    Args:
+        tr: The robot trial's trace.
+        task: The task it ran.
+
+    Returns:
+        Metric name → value (RMS and max in [m] or [N], and ``torque_saturated_ticks``).
+    """
     late = tr.t >= task.settle
     grip_dev = task.geometry.deviation(tr.grip[late])
     err = tr.tracking_error[late]
