@@ -66,6 +66,12 @@ class StudyData:
         return self.protocol.condition_ids
 
     def variables(self) -> list[Variable]:
+        """What the analysis covers.
+
+        Returns:
+            The questionnaire's items, the raw TLX score (for a ``raw-tlx`` questionnaire)
+            and the objective measures, in that order.
+        """
         q = self.protocol.questionnaire
         out = [Variable(i.key, i.label, "answer") for i in q.items]
         if q.score == "raw-tlx":
@@ -74,7 +80,14 @@ class StudyData:
         return out
 
     def matrix(self, key: str) -> np.ndarray:
-        """participants × conditions (NaN where missing), in the units stored."""
+        """participants × conditions (NaN where missing), in the units stored.
+
+        Args:
+            key: a variable's key (:meth:`variables`).
+
+        Returns:
+            The matrix, rows in enrolment order, columns in the protocol's condition order.
+        """
         out = np.full((len(self.participants), len(self.conditions)), np.nan)
         for i, p in enumerate(self.participants):
             for j, c in enumerate(self.conditions):
@@ -84,9 +97,19 @@ class StudyData:
         return out
 
     def all_virtual(self) -> bool:
+        """Whether every participant is virtual.
+
+        Returns:
+            True if there are participants and all are virtual.
+        """
         return bool(self.virtual) and all(self.virtual.values())
 
     def any_virtual(self) -> bool:
+        """Whether some participant is virtual.
+
+        Returns:
+            True if at least one participant is virtual.
+        """
         return any(self.virtual.values())
 
 
@@ -97,7 +120,19 @@ def _median(values: Sequence) -> float:
 
 
 def collect(studies: StudyStore, name: str) -> StudyData:
-    """Read a study: for each participant and condition the latest answered attempt."""
+    """Read a study: for each participant and condition the latest answered attempt.
+
+    Args:
+        studies: the study tables.
+        name: the study's name.
+
+    Returns:
+        The study's answers, scores, per-condition medians of the measures and long-format
+        rows, with the conditions each participant has not yet done.
+
+    Raises:
+        NotFoundError: no such study.
+    """
     study = studies.study(name)
     protocol = study.protocol
     store = studies.sessions
@@ -170,7 +205,14 @@ def collect(studies: StudyStore, name: str) -> StudyData:
 
 # ----------------------------------------------------------------------------- statistics
 def describe(values: Sequence[float]) -> dict:
-    """n, median, Q1, Q3, IQR of the finite values."""
+    """n, median, Q1, Q3, IQR of the finite values.
+
+    Args:
+        values: the values; non-finite ones are left out.
+
+    Returns:
+        ``n``, ``median``, ``q1``, ``q3`` and ``iqr`` (NaN, n = 0, for no finite value).
+    """
     a = np.asarray(values, dtype=float)
     a = a[np.isfinite(a)]
     if len(a) == 0:
@@ -185,7 +227,14 @@ def holm(p: Sequence[float]) -> list[float]:
 
     Written here because SciPy offers only the false-discovery-rate adjustments
     (``scipy.stats.false_discovery_control``), and the procedure is four lines:
-    p̃_(i) = max_{j ≤ i} min(1, (m − j + 1) p_(j)) for the ascending p_(1) ≤ … ≤ p_(m)."""
+    p̃_(i) = max_{j ≤ i} min(1, (m − j + 1) p_(j)) for the ascending p_(1) ≤ … ≤ p_(m).
+
+    Args:
+        p: the p-values.
+
+    Returns:
+        The adjusted p-values, in the order of ``p``.
+    """
     arr = np.asarray(p, dtype=float)
     ok = np.flatnonzero(np.isfinite(arr))
     out = np.full(len(arr), np.nan)
@@ -199,12 +248,28 @@ def holm(p: Sequence[float]) -> list[float]:
 
 
 def complete_blocks(matrix: np.ndarray) -> np.ndarray:
+    """The rows without a missing value.
+
+    Args:
+        matrix: participants × conditions, NaN where missing.
+
+    Returns:
+        The rows that are finite in every column.
+    """
     return matrix[np.all(np.isfinite(matrix), axis=1)]
 
 
 def friedman(matrix: np.ndarray) -> dict:
     """Friedman test on the complete blocks (rows) of participants × conditions; NaN when
-    fewer than 2 blocks or 3 conditions, or when nothing varies within any block."""
+    fewer than 2 blocks or 3 conditions, or when nothing varies within any block.
+
+    Args:
+        matrix: participants × conditions, NaN where missing.
+
+    Returns:
+        ``test``, ``n`` (complete blocks), ``k`` (conditions), ``df``, ``statistic``, ``p``
+        and ``kendall_w``; a ``note`` says why when the test was not run.
+    """
     blocks = complete_blocks(matrix)
     n, k = blocks.shape
     res = {"test": "Friedman", "n": int(n), "k": int(k), "df": k - 1,
@@ -239,7 +304,15 @@ def signed_rank(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     with a statistic called once per sign vector (≈ 0.3 s a test; a report runs dozens). The
     same ``permutation_test`` with the vectorised statistic :func:`_t_plus` gives the same
     p-value (a test checks it against ``wilcoxon``) in milliseconds; otherwise ``wilcoxon``
-    itself is called."""
+    itself is called.
+
+    Args:
+        x: one condition's values, per participant.
+        y: the other condition's values, for the same participants.
+
+    Returns:
+        ``(statistic, p)``: the smaller of T⁺ and T⁻, and the two-sided p-value.
+    """
     d = np.asarray(x, float) - np.asarray(y, float)
     dz = d[d != 0]
     n = len(dz)
@@ -259,7 +332,16 @@ def signed_rank(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
 
 def wilcoxon_pairs(matrix: np.ndarray, conditions: Sequence[str]) -> list[dict]:
     """Wilcoxon signed-rank test for every pair of conditions on the complete blocks, with
-    Holm's adjustment over the pairs (module doc)."""
+    Holm's adjustment over the pairs (module doc).
+
+    Args:
+        matrix: participants × conditions, NaN where missing.
+        conditions: the conditions' ids, one per column.
+
+    Returns:
+        One row per pair (a, b): ``n``, ``nonzero``, ``median_difference`` (b − a),
+        ``statistic``, ``p``, ``p_holm`` and ``significant`` (p_holm < :data:`ALPHA`).
+    """
     blocks = complete_blocks(matrix)
     rows = []
     for a, b in itertools.combinations(range(len(conditions)), 2):
@@ -289,6 +371,15 @@ class Analysis:
 
 
 def analyse(data: StudyData) -> Analysis:
+    """Summaries and tests of every variable (:meth:`StudyData.variables`).
+
+    Args:
+        data: the study (:func:`collect`).
+
+    Returns:
+        Per variable: :func:`describe` per condition, :func:`friedman` and
+        :func:`wilcoxon_pairs`.
+    """
     conds = data.conditions
     summaries, omnibus, pairs = {}, {}, {}
     for v in data.variables():
