@@ -39,7 +39,15 @@ def _norm(series: Mapping[str, np.ndarray], name: str) -> np.ndarray | None:
 
 def force_measures(series: Mapping[str, np.ndarray]) -> dict[str, float]:
     """The force measures of the module doc from a repetition's series (NaN when a column
-    is absent)."""
+    is absent).
+
+    Args:
+        series: the repetition's columns (``f_h_1..3``, ``f_robot_1..3`` [N] used).
+
+    Returns:
+        ``mean_hand_force_N``, ``peak_hand_force_N`` (of ‖f_h‖) and
+        ``peak_guidance_force_N`` (of ‖f_robot‖) [N].
+    """
     fh, fr = _norm(series, "f_h"), _norm(series, "f_robot")
     nan = math.nan
     return {

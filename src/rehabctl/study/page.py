@@ -56,6 +56,19 @@ class PageRespondent:
         self.modal = None  # the open modal (tests and the app may look at it)
 
     def answer(self, questionnaire: Questionnaire, context: ConditionContext) -> dict[str, float]:
+        """Show the questionnaire as a modal and wait for a valid Submit.
+
+        Args:
+            questionnaire: the questionnaire to ask.
+            context: the condition just finished (shown in the modal's title).
+
+        Returns:
+            Item key → rating on the scale.
+
+        Raises:
+            StudyStopped: ``cancel`` was set before Submit.
+            AnswerError: no Submit within ``timeout``.
+        """
         gui, sc = self.page.gui, questionnaire.scale
         chosen: dict[str, float] = {}
         result: dict[str, float] = {}

@@ -65,13 +65,27 @@ def _superscript(n: int) -> str:
 
 
 def scale_words(scale) -> str:
-    """A rating scale in words: ``"1–6 scale"``, ``"0–100 scale in steps of 5"``."""
+    """A rating scale in words: ``"1–6 scale"``, ``"0–100 scale in steps of 5"``.
+
+    Args:
+        scale: the questionnaire's :class:`~rehabctl.study.questionnaire.Scale`.
+
+    Returns:
+        The words.
+    """
     span = f"{scale.low:g}–{scale.high:g} scale"
     return span if scale.step == 1 else f"{span} in steps of {scale.step:g}"
 
 
 def questionnaire_words(q) -> str:
-    """``"4 items — Physical Demand, Performance, Effort, Frustration — on a 1–6 scale"``."""
+    """``"4 items — Physical Demand, Performance, Effort, Frustration — on a 1–6 scale"``.
+
+    Args:
+        q: the :class:`~rehabctl.study.questionnaire.Questionnaire`.
+
+    Returns:
+        The words.
+    """
     labels = ", ".join(it.label for it in q.items)
     return f"{counted(len(q.items), 'item')} — {labels} — on a {scale_words(q.scale)}"
 
@@ -122,7 +136,12 @@ def _boxes(ax, mat: np.ndarray, ticks: tuple, scale: float, rng: np.random.Gener
 
 
 def questionnaire_figure(data: StudyData, path: Path) -> None:
-    """One panel per item (module doc)."""
+    """One panel per item (module doc).
+
+    Args:
+        data: the study (:func:`~rehabctl.study.analysis.collect`).
+        path: the image file to write.
+    """
     q = data.protocol.questionnaire
     items = list(q.items)
     n = len(items)
@@ -162,6 +181,13 @@ def questionnaire_figure(data: StudyData, path: Path) -> None:
 
 
 def objective_figure(data: StudyData, variables: list[Variable], path: Path) -> None:
+    """One panel per objective measure: each participant's median per condition.
+
+    Args:
+        data: the study (:func:`~rehabctl.study.analysis.collect`).
+        variables: the measures to plot (four panels a row).
+        path: the image file to write.
+    """
     n = len(variables)
     ncols = 4
     nrows = math.ceil(n / ncols)
@@ -441,7 +467,19 @@ def _html(md: str, title: str) -> str:
 
 
 def study_report(studies: StudyStore, name: str, out: Path) -> Path:
-    """Write the report folder of study ``name`` (module doc); returns ``report.md``."""
+    """Write the report folder of study ``name`` (module doc).
+
+    Args:
+        studies: the study tables.
+        name: the study's name.
+        out: the folder to write into (created if needed).
+
+    Returns:
+        The path of ``out/report.md``.
+
+    Raises:
+        NotFoundError: no such study, or no condition answered yet.
+    """
     data = collect(studies, name)
     if not any(data.values):
         raise NotFoundError(
