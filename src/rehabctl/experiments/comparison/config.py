@@ -117,14 +117,28 @@ class ComparisonConfig:
 
 
 def default_config(seed: int | None = None, robot: bool = False) -> ComparisonConfig:
-    """The full study on the virtual dynamics (perfect tracking) for every method alike;
-    ``robot``: also every method on :data:`ROBOT_TASKS` with the UR10 in the loop."""
+    """The full study on the virtual dynamics (perfect tracking) for every method alike.
+
+    Args:
+        seed: Offset of the seeds (``rehabctl reproduce --seed``); None keeps 0.
+        robot: Also every method on :data:`ROBOT_TASKS` with the UR10 in the loop.
+
+    Returns:
+        The configuration.
+    """
     cfg = replace(ComparisonConfig(), robot=bool(robot))
     return cfg if seed is None else replace(cfg, seed=int(seed))
 
 
 def tiny_config(**overrides) -> ComparisonConfig:
-    """A small configuration for tests: two seeds, short trials, no C timing."""
+    """A small configuration for tests: two seeds, short trials, no C timing.
+
+    Args:
+        **overrides: Fields of :class:`ComparisonConfig` to set instead.
+
+    Returns:
+        The configuration.
+    """
     kw: dict = dict(
         seeds=(0, 1),
         ellipse_duration=4.0,

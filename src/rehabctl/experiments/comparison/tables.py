@@ -25,6 +25,17 @@ TASK_LABEL = {
 
 
 def pm(mean: float, sd: float, scale: float = 1.0, digits: int = 3) -> str:
+    """``"mean ± sd"`` for a table cell.
+
+    Args:
+        mean: The mean.
+        sd: The standard deviation.
+        scale: Factor applied to both (e.g. 1e3 for m → mm).
+        digits: Significant digits of the mean (the sd gets 2).
+
+    Returns:
+        The text, or ``"n/a"`` for a non-finite mean.
+    """
     if not math.isfinite(mean):
         return "n/a"
     return f"{mean * scale:.{digits}g} ± {sd * scale:.2g}"
@@ -51,7 +62,17 @@ def _limit(cells, method, integ) -> str:
 def table_rows(cells: dict, compute: dict, cfg: ComparisonConfig) -> tuple[list[str], list[list]]:
     """(header, rows) of the quantitative Table II: per method, generalizability (the tasks
     it expresses and its deviation on each), switching (force rate, regime changes, branch
-    jumps), stiff-contact stability, computation."""
+    jumps), stiff-contact stability, computation.
+
+    Args:
+        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        compute: ``<task>/<method>`` → the timing of that controller (:mod:`.timing`: ``c_median_ns``,
+            ``c_p99_ns``, ``c_worst_ns``, ``instructions``, iterations).
+        cfg: The study's configuration (methods, tasks, sweeps).
+
+    Returns:
+        The column labels and one row of cell texts per method.
+    """
     methods = list(cfg.methods)
     header = [
         "method",
@@ -114,6 +135,16 @@ def table_rows(cells: dict, compute: dict, cfg: ComparisonConfig) -> tuple[list[
 
 
 def markdown(header: list[str], rows: list[list]) -> str:
+    """A Markdown table (``|`` in the cells escaped).
+
+    Args:
+        header: The column labels.
+        rows: The rows' cells (any values, shown with ``str``).
+
+    Returns:
+        The table's text, without a trailing newline.
+    """
+
     def esc(x) -> str:
         return str(x).replace("|", "\\|")
 
@@ -123,7 +154,17 @@ def markdown(header: list[str], rows: list[list]) -> str:
 
 
 def csv_text(cells: dict, compute: dict, cfg: ComparisonConfig) -> str:
-    """Table II as CSV with the mean and the spread in separate columns (machine-readable)."""
+    """Table II as CSV with the mean and the spread in separate columns (machine-readable).
+
+    Args:
+        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        compute: ``<task>/<method>`` → the timing of that controller (:mod:`.timing`: ``c_median_ns``,
+            ``c_p99_ns``, ``c_worst_ns``, ``instructions``, iterations).
+        cfg: The study's configuration (methods, tasks, sweeps).
+
+    Returns:
+        The CSV text (empty fields where a method has no value).
+    """
     metrics = (
         [("deviation_rms_m", t) for t in MAIN_TASKS if t in cfg.tasks]
         + [("deviation_max_m", t) for t in MAIN_TASKS if t in cfg.tasks]
@@ -166,8 +207,18 @@ def csv_text(cells: dict, compute: dict, cfg: ComparisonConfig) -> str:
 
 
 def task_table(cells: dict, task: str, methods: list[str], robot: bool = False) -> str:
-    """Per-task details: deviation, effort, force continuity, failures (``robot``: the robot
-    loop's cells, with the handle's deviation, the tracking error and the F/T error)."""
+    """Per-task details: deviation, effort, force continuity, failures.
+
+    Args:
+        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        task: The task's name.
+        methods: The methods, one row each (in this order; methods without cells are left out).
+        robot: Use the robot loop's cells (``robot/<task>/<method>``), with the handle's
+            deviation, the tracking error and the F/T error as extra columns.
+
+    Returns:
+        The Markdown table.
+    """
     pos = "position " if task == "bimanual" else ""
     header = [
         "method",
@@ -223,6 +274,17 @@ def task_table(cells: dict, task: str, methods: list[str], robot: bool = False) 
 
 
 def contact_table(cells: dict, cfg: ComparisonConfig, methods: list[str]) -> str:
+    """The contact sweep per method and integrator: stable or not (share of seeds), energy
+    growth and mean penetration at each wall stiffness.
+
+    Args:
+        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        cfg: The study's configuration (methods, tasks, sweeps).
+        methods: The methods, one row each per integrator.
+
+    Returns:
+        The Markdown table.
+    """
     header = ["method", "integrator"] + [f"K = {K:.0e} N/m" for K in cfg.contact.stiffnesses]
     rows = []
     for m in methods:
@@ -246,6 +308,16 @@ def contact_table(cells: dict, cfg: ComparisonConfig, methods: list[str]) -> str
 
 
 def transparency_table(cells: dict, cfg: ComparisonConfig, methods: list[str]) -> str:
+    """The transparency probe: the operator's tangential and transversal force [N] per speed.
+
+    Args:
+        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        cfg: The study's configuration (methods, tasks, sweeps).
+        methods: The methods, one row each (in this order; methods without cells are left out).
+
+    Returns:
+        The Markdown table.
+    """
     header = ["method"] + [
         f"{what} at {v:g} m/s [N]"
         for v in cfg.transparency_speeds
@@ -268,6 +340,15 @@ def transparency_table(cells: dict, cfg: ComparisonConfig, methods: list[str]) -
 
 
 def compute_table(compute: dict) -> str:
+    """The controllers' computation per task and method: time per tick, instructions, iterations.
+
+    Args:
+        compute: ``<task>/<method>`` → the timing of that controller (:mod:`.timing`: ``c_median_ns``,
+            ``c_p99_ns``, ``c_worst_ns``, ``instructions``, iterations).
+
+    Returns:
+        The Markdown table.
+    """
     header = [
         "task",
         "method",
@@ -314,7 +395,15 @@ def robot_table_rows(cells: dict, cfg: ComparisonConfig) -> tuple[list[str], lis
     """(header, rows) of the robot table: per method and robot task, the deviation of the
     method's admittance reference in the virtual loop and in the robot loop (the method's
     share), the handle's deviation (what the patient feels) and the robot's tracking error
-    ‖handle − reference‖ (the robot's share); then the robot loop's switching and events."""
+    ‖handle − reference‖ (the robot's share); then the robot loop's switching and events.
+
+    Args:
+        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        cfg: The study's configuration (methods, tasks, sweeps).
+
+    Returns:
+        The column labels and one row per method that ran with the robot.
+    """
     tasks = list(cfg.robot_tasks)
     header = ["method"]
     for t in tasks:
@@ -358,7 +447,15 @@ def robot_table_rows(cells: dict, cfg: ComparisonConfig) -> tuple[list[str], lis
 
 def robot_csv_text(cells: dict, cfg: ComparisonConfig) -> str:
     """The robot table as CSV: mean and sd per metric and robot task (virtual-loop deviation
-    alongside, for the comparison)."""
+    alongside, for the comparison).
+
+    Args:
+        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        cfg: The study's configuration (methods, tasks, sweeps).
+
+    Returns:
+        The CSV text.
+    """
     metrics = (
         "deviation_rms_m",
         "deviation_max_m",

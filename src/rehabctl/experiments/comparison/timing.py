@@ -22,7 +22,16 @@ from ...kernels.timing import best_ns, time_rows
 
 def input_rows(ctrl, trace, dt: float) -> np.ndarray:
     """The step kernel's packed inputs per tick of a recorded trial: (θ, θ̇, z_before, τ, dt)
-    for a baseline, (θ, θ̇, τ, γ, dt) for VCAC."""
+    for a baseline, (θ, θ̇, τ, γ, dt) for VCAC.
+
+    Args:
+        ctrl: The tick controller that recorded the trial (a ``VCACTick`` or a baseline).
+        trace: The trial's trace.
+        dt: Control period [s].
+
+    Returns:
+        One row of kernel inputs per tick, shape (T, n_in).
+    """
     steps = len(trace.t)
     dt_col = np.full((steps, 1), dt)
     if hasattr(ctrl, "gamma"):  # VCACTick
@@ -35,7 +44,20 @@ def input_rows(ctrl, trace, dt: float) -> np.ndarray:
 
 
 def time_controller(ctrl, trace, dt: float, max_rows: int = 20_000, passes: int = 5) -> dict:
-    """C timing (median, p99, worst) and Python call time of ``ctrl``'s step on ``trace``."""
+    """C timing (median, p99, worst) and Python call time of ``ctrl``'s step on ``trace``.
+
+    Args:
+        ctrl: The tick controller.
+        trace: A trial it ran (its inputs are replayed).
+        dt: Control period [s].
+        max_rows: At most this many rows are timed (evenly spread over the trial).
+        passes: Each row is timed this many times; its best is kept.
+
+    Returns:
+        ``c_median_ns``, ``c_p99_ns``, ``c_worst_ns``, ``timer_overhead_ns`` (None without a C
+        compiler), ``python_kernel_ns``, ``instructions``, ``rows``, ``backend`` (and
+        ``iterations_mean``/``_max``/``_cap`` for an iterative search).
+    """
     rows = input_rows(ctrl, trace, dt)
     if len(rows) > max_rows:
         rows = rows[np.linspace(0, len(rows) - 1, max_rows).astype(int)]
@@ -75,7 +97,19 @@ CELLS = (
 
 
 def time_cell(task_name: str, method: str, cfg=None, quick: bool = False) -> dict:
-    """Record a trial of ``method`` on ``task_name`` (seed 0) and time the controller on it."""
+    """Record a trial of ``method`` on ``task_name`` (the study's first seed) and time the
+    controller on it.
+
+    Args:
+        task_name: The task's name (one of :data:`CELLS`).
+        method: The method's name.
+        cfg: The study's configuration; default ``ComparisonConfig()``. The seed is
+            ``cfg.seed·1000 + cfg.seeds[0]`` (0 by default).
+        quick: Short trials, 2000 rows and 3 passes (a smoke run).
+
+    Returns:
+        ``task``, ``method`` and the timing of :func:`time_controller`.
+    """
     from . import config as ccfg
     from . import grid, methods
 
