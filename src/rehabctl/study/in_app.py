@@ -78,9 +78,20 @@ MARGIN = 0.02  # m, the path's clearance inside the safety workspace box
 
 # ----------------------------------------------------------------------------- checks
 def live_parameters(exercise: Exercise, kappa: float, max_force: float) -> dict[str, float]:
-    """The live app's parameter values for one condition's exercise. Refused
-    (:class:`~rehabctl.errors.ParameterError`): a VCAC exercise, a value outside the live
-    app's range, or a κ / barrier saturation other than the live app's fixed ones."""
+    """The live app's parameter values for one condition's exercise.
+
+    Args:
+        exercise: the condition's exercise (a fixture exercise).
+        kappa: the live app's fixed κ [N/m].
+        max_force: the live app's fixed barrier saturation [N].
+
+    Returns:
+        Live app parameter name (:data:`LIVE_NAMES`' values) → value.
+
+    Raises:
+        ParameterError: a VCAC exercise, a value outside the live app's range, or a κ /
+            barrier saturation other than the live app's fixed ones.
+    """
     from ..live.controller import check_parameter
 
     if exercise.kind != "fixture":
@@ -102,7 +113,20 @@ def check_live(
     exercises: dict[str, Exercise], kappa: float = 1000.0, max_force: float = 50.0
 ) -> dict[str, dict[str, float]]:
     """:func:`live_parameters` of every condition (errors name the condition), and the
-    conditions share one path."""
+    conditions share one path.
+
+    Args:
+        exercises: condition id → its exercise (:meth:`Protocol.bind`).
+        kappa: the live app's fixed κ [N/m].
+        max_force: the live app's fixed barrier saturation [N].
+
+    Returns:
+        Condition id → its live app parameter values.
+
+    Raises:
+        ParameterError: a condition the live app cannot run, or the conditions' paths
+            differ.
+    """
     out = {}
     paths = set()
     for cid, ex in exercises.items():
@@ -120,7 +144,20 @@ def place(path: Path, start: NDArray, center: NDArray, half: NDArray) -> tuple[P
     """``path`` translated so that its bounding box is centred on ``center`` and then moved
     (a few cm) so that it passes through ``start`` — its point nearest to ``start`` put on
     it —, and the translation [m] (module doc). Refused if the moved path does not fit the
-    safety box ``center ± half`` with :data:`MARGIN` to spare."""
+    safety box ``center ± half`` with :data:`MARGIN` to spare.
+
+    Args:
+        path: the exercise's path.
+        start: the point the moved path must pass through (the grip's home) (3,) [m].
+        center: the safety box's centre (3,) [m].
+        half: the safety box's half sizes (3,) [m].
+
+    Returns:
+        The moved path and the translation (3,) [m].
+
+    Raises:
+        ParameterError: the moved path does not fit the box.
+    """
     n = max(200, math.ceil(path.length / 1e-3))
     _, pts = path.sample(n)
     centred = np.asarray(center, dtype=float) - 0.5 * (pts.min(axis=0) + pts.max(axis=0))
@@ -153,7 +190,23 @@ def lap_series(
     ``s``: the proxy's arc length, unwrapped, from its value at the lap's start;
     ``f_patient_path`` = tangent(s) · f_h; ``x_d``: the command after the safety limiter;
     ``normal_deviation``: the fixture's; ``safety_event``: 1 where the safety filter's event
-    count rose; ``hand``: 1 where the simulated patient drove, 0 the mouse."""
+    count rose; ``hand``: 1 where the simulated patient drove, 0 the mouse.
+
+    Args:
+        rows: the lap's record rows (N, ``RECORD.size``) at 1 kHz; N − 1 a multiple of
+            ``every``.
+        path: the placed path (:func:`place`).
+        offset: the translation :func:`place` returned (3,) [m].
+        f_assist: the condition's assist force F_a [N] (constant over the lap).
+        every: keep every ``every``-th row.
+
+    Returns:
+        Column name → values (N − 1)/every + 1 long.
+
+    Raises:
+        ParameterError: fewer than two rows, a bad shape, or N − 1 not a multiple of
+            ``every``.
+    """
     from ..live.loop import RECORD
 
     R = RECORD.slices
@@ -245,9 +298,20 @@ class StudyPanel:
             self._stop()
 
     def show(self, text: str) -> None:
+        """Show the study's progress.
+
+        Args:
+            text: Markdown.
+        """
         self.progress.content = text
 
     def show_lap(self, fraction: float | None, note: str = "") -> None:
+        """Show the lap in progress (updated every 5 %) or a note.
+
+        Args:
+            fraction: how much of the lap is done, in [0, 1]; None: no lap, show ``note``.
+            note: Markdown shown with (or, without a lap, instead of) the percentage.
+        """
         if fraction is None:
             self._shown_pct = -1
             if self.lap.content != note:  # the data thread calls this at 10 Hz
@@ -260,6 +324,14 @@ class StudyPanel:
 
 
 def describe_params(values: dict[str, float]) -> str:
+    """Live parameter values in words, for the page.
+
+    Args:
+        values: live app parameter name (a key of :data:`SYMBOLS`) → value.
+
+    Returns:
+        ``"χ = 300 N/m, δ = 0.01 m, …"``.
+    """
     return ", ".join(f"{SYMBOLS[k][0]} = {v:g} {SYMBOLS[k][1]}" for k, v in values.items())
 
 
@@ -377,7 +449,20 @@ class LiveSource:
             raise RehabctlError(f"the robot did not start: {reply[1]}")
 
     def run(self, condition: str, position: int, index: int) -> RepetitionResult:
-        """Repetition ``index`` of ``condition``: the person's next lap (module doc)."""
+        """Repetition ``index`` of ``condition``: the person's next lap (module doc).
+
+        Args:
+            condition: the condition's id.
+            position: the condition's 0-based position in the participant's order.
+            index: the repetition's 0-based index (0 sets the condition up on the page).
+
+        Returns:
+            The lap as a repetition: series, parameters, measures, safety events.
+
+        Raises:
+            StudyStopped: the study was stopped on the page.
+            RehabctlError: the robot did not start.
+        """
         if self.stopped.is_set():
             raise StudyStopped("the study was stopped on the page")
         k = self.protocol.repetitions
@@ -447,7 +532,11 @@ class LiveSource:
             return None
 
     def close(self, text: str | None = None) -> None:
-        """Stop cutting, give the page its controls back, say how it ended."""
+        """Stop cutting, give the page its controls back, say how it ended.
+
+        Args:
+            text: Markdown for the panel; None: leave it as it is.
+        """
         self.cutter.disarm()
         if self._tap in self.app.row_taps:
             self.app.row_taps.remove(self._tap)
@@ -469,6 +558,19 @@ class LiveRespondent:
         self.source, self.timeout = source, timeout
 
     def answer(self, questionnaire: Questionnaire, context: ConditionContext) -> dict[str, float]:
+        """Ask the questionnaire on the page (:class:`~rehabctl.study.page.PageRespondent`).
+
+        Args:
+            questionnaire: the questionnaire to ask.
+            context: the condition just finished.
+
+        Returns:
+            Item key → rating on the scale.
+
+        Raises:
+            StudyStopped: the study was stopped on the page.
+            AnswerError: no answer within the timeout.
+        """
         src = self.source
         if src.stopped.is_set():
             raise StudyStopped("the study was stopped on the page")
@@ -489,10 +591,24 @@ def run_live(
     progress: Callable[[Progress], None] | None = None,
     timeout: float | None = None,
 ) -> list[dict]:
-    """Run (or resume) ``participant`` in the live ``app`` (module doc); returns
-    :func:`~rehabctl.study.runner.run_participant`'s summaries. ``timeout``: seconds the
-    page waits for each questionnaire (None: as long as it takes). Raises
-    :class:`~rehabctl.study.respondents.StudyStopped` when stopped on the page."""
+    """Run (or resume) ``participant`` in the live ``app`` (module doc).
+
+    Args:
+        studies: the study tables.
+        protocol: the study's protocol.
+        participant: the enrolment.
+        app: the running :class:`rehabctl.live.app.LiveApp`.
+        exercises: condition id → its exercise (:meth:`Protocol.bind`).
+        progress: called with each step (:func:`~rehabctl.study.runner.run_participant`).
+        timeout: seconds the page waits for each questionnaire (None: as long as it
+            takes).
+
+    Returns:
+        :func:`~rehabctl.study.runner.run_participant`'s summaries.
+
+    Raises:
+        StudyStopped: stopped on the page.
+    """
     source = LiveSource(app, protocol, exercises, participant)
     end = "the study was interrupted: run the same command again to resume"
     try:
