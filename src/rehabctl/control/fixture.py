@@ -476,13 +476,27 @@ class GuidingFixture:
 
     # ------------------------------------------------------------------ export
     def kernel(self, name: str = "step"):
-        """The underlying :class:`rehabctl.kernels.Kernel` (``step``, ``elastic``, ``storage``,
-        ``path``) for zero-copy loops."""
+        """The underlying :class:`rehabctl.kernels.Kernel`, for zero-copy loops.
+
+        Args:
+            name: ``"step"``, ``"elastic"``, ``"storage"`` or ``"path"``.
+
+        Returns:
+            The kernel.
+        """
         return self._lib[name]
 
     def export_c(self, directory: str, prefix: str = "fixture") -> tuple:
         """Write ``prefix.c``/``prefix.h`` (dependency-free C99); the current parameters become
-        ``prefix_params``, the path is compiled in."""
+        ``prefix_params``, the path is compiled in.
+
+        Args:
+            directory: The folder to write into (created if missing).
+            prefix: The prefix of the files and of every C symbol.
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
         note = (
             f"Guiding virtual fixture (paper 002 eq. 5-8, 24-27), integrator = "
             f"{self.integrator}; path: {self.path!r}.\n"

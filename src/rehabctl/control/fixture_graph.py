@@ -57,9 +57,18 @@ def _clip_norm(v: ca.SX, limit) -> tuple[ca.SX, ca.SX]:
 def elastic_terms(xt: ca.SX, t: ca.SX, p: dict[str, ca.SX]) -> dict[str, ca.SX]:
     """Eq. (24)–(27) with saturation, as CasADi expressions of x̃ (3) and the unit tangent t.
 
-    Returns the force ``F`` (= F_par + F_perp), its parts, the scalar deviations ``y`` = t̂ᵀx̃
-    and ``z`` = ‖x̃_⊥‖, the potentials ``U_par``, ``U_perp`` and the saturation flags (0/1).
     Computed on x̃ scaled by its largest component, so no finite x̃ overflows to NaN.
+
+    Args:
+        xt: x̃ = x − x_d, the deviation from the proxy point, (3,) [m].
+        t: The unit tangent t̂ of the path at the proxy, (3,).
+        p: The fixture's parameters by name (at least ``chi``, ``delta``, ``kappa``,
+            ``max_force``, ``max_tangential_force``), CasADi scalars.
+
+    Returns:
+        The force ``F`` (= F_par + F_perp) [N], its parts ``F_par``, ``F_perp``, ``f_par``,
+        ``x_perp`` [m], the scalar deviations ``y`` = t̂ᵀx̃ and ``z`` = ‖x̃_⊥‖ [m], the
+        potentials ``U_par``, ``U_perp`` [J] and the saturation flags (0/1), by name.
     """
     chi, delta, kappa = p["chi"], p["delta"], p["kappa"]
     fmax, ftmax = p["max_force"], p["max_tangential_force"]

@@ -42,7 +42,16 @@ class LinearTransversal:
 
     @classmethod
     def from_natural_frequency(cls, omega_n: float, zeta: float, k: int) -> LinearTransversal:
-        """Gains for the characteristic polynomial s² + 2ζωₙ s + ωₙ² on every row."""
+        """Gains for the characteristic polynomial s² + 2ζωₙ s + ωₙ² on every row.
+
+        Args:
+            omega_n: ωₙ, the natural frequency [rad/s].
+            zeta: ζ, the damping ratio.
+            k: The number of constraint rows.
+
+        Returns:
+            The law with k_i = (ωₙ², 2ζωₙ) for every row.
+        """
         return cls([omega_n**2, 2.0 * zeta * omega_n], k)
 
     @property
@@ -50,10 +59,24 @@ class LinearTransversal:
         return self.gains.ravel()  # [k11, k12, k21, k22, ...]
 
     def damping_rate(self) -> float:
-        """max_i k_{i,2} [1/s]: the fastest rate at which the law damps ḣ."""
+        """max_i k_{i,2} [1/s]: the fastest rate at which the law damps ḣ.
+
+        Returns:
+            The rate [1/s].
+        """
         return float(np.max(self.gains[:, 1]))
 
     def expression(self, h: ca.SX, hdot: ca.SX, p: ca.SX) -> ca.SX:
+        """v = −k₁ h − k₂ ḣ per row, as a CasADi expression.
+
+        Args:
+            h: The constraint value, (k,).
+            hdot: Its rate ḣ, (k,).
+            p: The gains as :attr:`params`, (2k,): [k11, k12, k21, k22, ...].
+
+        Returns:
+            v, (k,).
+        """
         k1 = p[0::2]
         k2 = p[1::2]
         return -k1 * h - k2 * hdot
@@ -89,7 +112,11 @@ class NonlinearTransversal:
 
     def damping_rate(self) -> float:
         """max_i −∂v_i/∂ḣ_i at the origin [1/s] (the linearised law's damping); 1/s if the law
-        has none there."""
+        has none there.
+
+        Returns:
+            The rate [1/s].
+        """
         h, hd = ca.SX.sym("h", self.k), ca.SX.sym("hdot", self.k)
         jac = ca.Function("dv", [h, hd], [ca.jacobian(self._f(h, hd), hd)])
         d = -np.diag(np.array(jac(np.zeros(self.k), np.zeros(self.k)), dtype=float))
@@ -97,6 +124,16 @@ class NonlinearTransversal:
         return rate if rate > 0.0 else 1.0
 
     def expression(self, h: ca.SX, hdot: ca.SX, p: ca.SX) -> ca.SX:
+        """The user's law v = fn(h, ḣ), as a CasADi expression.
+
+        Args:
+            h: The constraint value, (k,).
+            hdot: Its rate ḣ, (k,).
+            p: The law's parameters (empty; unused).
+
+        Returns:
+            v, (k,).
+        """
         return self._f(h, hdot)
 
 

@@ -57,7 +57,14 @@ def _room_along(c: ca.SX, w: ca.SX, c2: ca.SX, scale: ca.SX, saturated: ca.SX, b
 
 def escape_axis(n: int) -> NDArray:
     """The fixed unit direction e of the escape from critical points: e_j ∝ 1/√j — every
-    component non-zero and no two equal, so e lies in no coordinate plane or diagonal."""
+    component non-zero and no two equal, so e lies in no coordinate plane or diagonal.
+
+    Args:
+        n: The dimension.
+
+    Returns:
+        e, shape (n,), ‖e‖ = 1.
+    """
     e = 1.0 / np.sqrt(np.arange(1.0, n + 1.0))
     return e / np.linalg.norm(e)
 
@@ -66,7 +73,14 @@ def default_max_correction(dynamics: VirtualDynamics) -> float:
     """The default bound B on ‖u − τ‖: a_max ‖M(0)‖_F with a_max = 20 m/s² (rad/s² for
     rotational coordinates), about 2 g — for a diagonal M the force that accelerates every
     coordinate at a_max at once (docs/hardening.md). The paper's 10 kg point in 3-D: 346 N;
-    two Table I arms (n = 14): 22.7 N·m."""
+    two Table I arms (n = 14): 22.7 N·m.
+
+    Args:
+        dynamics: The virtual dynamics (its mass matrix at θ = 0 is used).
+
+    Returns:
+        B, in the units of τ ([N] or [N·m]).
+    """
     M = dynamics.mass_matrix(np.zeros(dynamics.n))
     return DEFAULT_CORRECTION_ACCELERATION * float(np.linalg.norm(M))
 

@@ -57,6 +57,14 @@ class VCACTick:
         return self.controller.backend
 
     def step_function(self) -> ca.Function:
+        """One tick as a CasADi function (the tick interface of the module doc).
+
+        (θ, θ̇, z, τ, dt, p) → (θ⁺, θ̇⁺, z⁺, u, info), z empty, p the controller's parameters
+        then γ, ``info`` the step's diagnostics ending with (saturated, at_bound).
+
+        Returns:
+            The CasADi function.
+        """
         f = self.controller.function("step")
         n = self.n
         n_p = f.numel_in(5)
@@ -67,10 +75,23 @@ class VCACTick:
         return ca.Function("step", [th, dth, z, tau, dt, p], [th1, dth1, ca.SX.zeros(0), u, info])
 
     def initial_state(self, theta: ArrayLike) -> NDArray:
+        """The internal state z for a start at θ (none: this law keeps no state).
+
+        Args:
+            theta: θ, shape (n,) (checked).
+
+        Returns:
+            z, an empty array.
+        """
         runtime_vector("theta", theta, self.n)
         return np.zeros(0)
 
     def describe(self) -> dict:
+        """The law, γ, the inverse, the integrator and the gains (for reports).
+
+        Returns:
+            A JSON-ready dict.
+        """
         c = self.controller
         return {
             "law": "VCAC, paper 000 eq. (12)",

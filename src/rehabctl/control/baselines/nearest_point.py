@@ -51,18 +51,45 @@ class Parameterization(ABC):
 
     @abstractmethod
     def expression(self, sigma: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
-        """(φ (3), Φ′ (3×d), [∇²φ_i (d×d) for i = 1..3])."""
+        """(φ (3), Φ′ (3×d), [∇²φ_i (d×d) for i = 1..3]).
+
+        Args:
+            sigma: σ, the parameters, (d,) (its own units).
+
+        Returns:
+            φ(σ) (3,) [m], its Jacobian Φ′ (3, d) and the Hessians of its three components, as
+            CasADi expressions.
+        """
 
     @abstractmethod
     def wrap(self, sigma: ca.SX) -> ca.SX:
-        """σ mapped into the parameter domain (wrapped or clamped)."""
+        """σ mapped into the parameter domain (wrapped or clamped).
+
+        Args:
+            sigma: σ, (d,) (its own units).
+
+        Returns:
+            The wrapped σ, (d,), a CasADi expression.
+        """
 
     @abstractmethod
     def closest(self, x: ArrayLike) -> NDArray:
-        """A global closest-point search (numeric, for initialising the warm start)."""
+        """A global closest-point search (numeric, for initialising the warm start).
+
+        Args:
+            x: The point, shape (3,) [m].
+
+        Returns:
+            σ of the closest point, shape (d,) (its own units).
+        """
 
     @abstractmethod
-    def describe(self) -> dict: ...
+    def describe(self) -> dict:
+        """The parameterization's kind and parameters, for the outputs.
+
+        Returns:
+            A JSON-ready dict.
+        """
 
 
 class PathParameterization(Parameterization):
@@ -77,10 +104,27 @@ class PathParameterization(Parameterization):
         self._fn = path.casadi_function("nearest_point_path")
 
     def expression(self, sigma: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
+        """(φ (3), Φ′ (3×d), [∇²φ_i (d×d) for i = 1..3]) of the path at arc length σ₁ = s.
+
+        Args:
+            sigma: σ, the parameters, (d,) [m].
+
+        Returns:
+            φ(σ) (3,) [m], its Jacobian Φ′ (3, d) and the Hessians of its three components, as
+            CasADi expressions.
+        """
         phi, d1, d2 = self._fn(sigma[0])
         return phi, d1, [d2[i] for i in range(3)]
 
     def wrap(self, sigma: ca.SX) -> ca.SX:
+        """σ mapped into the parameter domain (wrapped into [0, L) on a closed path, clamped to [0, L] on an open one).
+
+        Args:
+            sigma: σ, (d,) [m].
+
+        Returns:
+            The wrapped σ, (d,), a CasADi expression.
+        """
         L = self.path.length
         s = sigma[0]
         if self.path.closed:
@@ -88,9 +132,22 @@ class PathParameterization(Parameterization):
         return ca.fmin(ca.fmax(s, 0.0), L)
 
     def closest(self, x: ArrayLike) -> NDArray:
+        """A global closest-point search (numeric, for initialising the warm start): the path's closest arc length.
+
+        Args:
+            x: The point, shape (3,) [m].
+
+        Returns:
+            σ of the closest point, shape (d,) [m].
+        """
         return np.array([self.path.closest_arc_length(x)])
 
     def describe(self) -> dict:
+        """The path's length [m] and whether it is closed.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {"kind": "path", "length_m": self.path.length, "closed": self.path.closed}
 
 
@@ -107,6 +164,15 @@ class SphereParameterization(Parameterization):
         self.radius = positive("radius", radius)
 
     def expression(self, sigma: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
+        """(φ (3), Φ′ (3×d), [∇²φ_i (d×d) for i = 1..3]) at latitude σ₁ and longitude σ₂.
+
+        Args:
+            sigma: σ, the parameters, (d,) [rad].
+
+        Returns:
+            φ(σ) (3,) [m], its Jacobian Φ′ (3, d) and the Hessians of its three components, as
+            CasADi expressions.
+        """
         if not hasattr(self, "_fn"):
             sg = ca.SX.sym("sigma", 2)
             lat, lon = sg[0], sg[1]
@@ -120,16 +186,37 @@ class SphereParameterization(Parameterization):
         return phi, D, list(hess)
 
     def wrap(self, sigma: ca.SX) -> ca.SX:
+        """σ mapped into the parameter domain (latitude clamped to [−π/2, π/2], longitude wrapped into [−π, π)).
+
+        Args:
+            sigma: σ, (d,) [rad].
+
+        Returns:
+            The wrapped σ, (d,), a CasADi expression.
+        """
         lat = ca.fmin(ca.fmax(sigma[0], -0.5 * math.pi), 0.5 * math.pi)
         lon = sigma[1] - 2 * math.pi * ca.floor((sigma[1] + math.pi) / (2 * math.pi))
         return ca.vertcat(lat, lon)
 
     def closest(self, x: ArrayLike) -> NDArray:
+        """A global closest-point search (numeric, for initialising the warm start): the latitude and longitude of x − c, in closed form.
+
+        Args:
+            x: The point, shape (3,) [m].
+
+        Returns:
+            σ of the closest point, shape (d,) [rad].
+        """
         d = runtime_vector("x", x, 3) - self.center
         rho = float(np.hypot(d[0], d[1]))
         return np.array([math.atan2(d[2], rho), math.atan2(d[1], d[0])])
 
     def describe(self) -> dict:
+        """The sphere's centre [m] and radius [m].
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             "kind": "sphere (latitude, longitude)",
             "center_m": self.center.tolist(),
@@ -160,7 +247,9 @@ class NearestPointFixture(Baseline):
         iterations: maximum Newton iterations per law evaluation (unrolled; ≥ 1).
         tolerance: a step shorter than this ends the search [σ's units].
         max_step: largest step per iteration [σ's units] (a trust region).
-        integrator, max_correction, backend: see :class:`~.base.Baseline`.
+        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
+        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
+        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
     """
 
     param_names = ("stiffness", "damping", "tolerance", "max_step")
@@ -220,7 +309,17 @@ class NearestPointFixture(Baseline):
 
     # ------------------------------------------------------------------ law
     def search(self, x: ca.SX, sigma0: ca.SX, p: dict[str, ca.SX]):
-        """Warm-started Newton (module doc): (σ*, φ(σ*), Φ′(σ*), iterations used, |g|)."""
+        """Warm-started Newton (module doc): (σ*, φ(σ*), Φ′(σ*), iterations used, |g|).
+
+        Args:
+            x: The point θ, (3,) [m].
+            sigma0: The warm start σ₀, (d,).
+            p: The law's parameters by name (``max_step``, ``tolerance``), CasADi scalars.
+
+        Returns:
+            ``(sigma, phi, D, used, grad)``: σ*, φ(σ*) (3,) [m], Φ′(σ*) (3, d), the iterations
+            used and the gradient norm |Φ′ᵀ(φ − x)| at σ*, as CasADi expressions.
+        """
         par = self.parameterization
         sigma = par.wrap(sigma0)
         used = ca.SX(0.0)
@@ -271,9 +370,22 @@ class NearestPointFixture(Baseline):
         return ForceLaw(force, sigma, info)
 
     def initial_state(self, theta: ArrayLike) -> NDArray:
+        """The controller's initial state: σ of the closest point to θ.
+
+        Args:
+            theta: θ, shape (3,) [m].
+
+        Returns:
+            σ, shape (d,).
+        """
         return self.parameterization.closest(runtime_vector("theta", theta, 3))
 
     def describe(self) -> dict:
+        """The baseline's parameters, the iteration limit and the parameterization.
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             **super().describe(),
             "iterations_max": self.iterations,

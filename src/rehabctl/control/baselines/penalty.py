@@ -37,7 +37,9 @@ class PenaltySpring(Baseline):
         stiffness: K [N/m] (N·m/rad in joint space).
         damping: B [N·s/m] (N·m·s/rad).
         row_threshold: rows with ‖J_i‖² ≤ this are dropped (no force from them).
-        integrator, max_correction, backend: see :class:`~.base.Baseline`.
+        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
+        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
+        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
     """
 
     param_names = ("stiffness", "damping", "row_threshold")
@@ -83,7 +85,11 @@ class PenaltySpring(Baseline):
     row_threshold = law_param("row_threshold", high=math.inf)
 
     def set_constraint_params(self, params: ArrayLike) -> None:
-        """Change the constraint's parameters (e.g. a pose snapshot); no recompile."""
+        """Change the constraint's parameters (e.g. a pose snapshot); no recompile.
+
+        Args:
+            params: The constraint's new parameter vector (its size unchanged).
+        """
         from ..._validate import vector
 
         sl = self._slices["con"]
@@ -109,6 +115,14 @@ class PenaltySpring(Baseline):
         return ForceLaw(force, ca.SX.zeros(0), info)
 
     def initial_state(self, theta: ArrayLike) -> NDArray:
+        """The internal state z for a start at θ (none: this law keeps no state).
+
+        Args:
+            theta: θ, shape (n,) (checked).
+
+        Returns:
+            z, an empty array.
+        """
         runtime_vector("theta", theta, self.n)
         return np.zeros(0)
 
@@ -131,5 +145,13 @@ class PlainAdmittance(Baseline):
         return ForceLaw(ca.SX.zeros(self.n), ca.SX.zeros(0), ca.SX.zeros(0))
 
     def initial_state(self, theta: ArrayLike) -> NDArray:
+        """The internal state z for a start at θ (none: this law keeps no state).
+
+        Args:
+            theta: θ, shape (n,) (checked).
+
+        Returns:
+            z, an empty array.
+        """
         runtime_vector("theta", theta, self.n)
         return np.zeros(0)

@@ -40,7 +40,9 @@ class ProxyFixture(Baseline):
             integrator are used; its parameters are copied at construction — change them
             through :meth:`set_fixture_param`).
         error_damping: K_D [N·s/m] on x̃̇ = θ̇ − φ′ṡ.
-        integrator, max_correction, backend: see :class:`~.base.Baseline`.
+        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
+        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
+        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
     """
 
     nz = 2
@@ -76,7 +78,15 @@ class ProxyFixture(Baseline):
 
     def set_fixture_param(self, name: str, value: float) -> None:
         """Set a fixture parameter (χ, δ, κ, m, b, F_a, ...), validated by the fixture's own
-        setter, and use it from the next tick on."""
+        setter, and use it from the next tick on.
+
+        Args:
+            name: The parameter's name, one of ``PARAMS`` (:mod:`rehabctl.control.fixture_graph`).
+            value: The new value, in that parameter's units.
+
+        Raises:
+            ParameterError: ``name`` is not a fixture parameter.
+        """
         if name not in PARAMS:
             raise ParameterError(f"unknown fixture parameter {name!r}; known: {PARAMS}")
         setattr(self.fixture, name, value)
@@ -97,5 +107,13 @@ class ProxyFixture(Baseline):
         return ForceLaw(force, state1, diag)
 
     def initial_state(self, theta: ArrayLike) -> NDArray:
+        """The internal state z for a start at θ: the proxy at the path's closest point, at rest.
+
+        Args:
+            theta: θ, shape (3,) [m].
+
+        Returns:
+            z = (s, ṡ), shape (2,) [m, m/s].
+        """
         x = runtime_vector("theta", theta, 3)
         return np.array([self.path.closest_arc_length(x), 0.0])

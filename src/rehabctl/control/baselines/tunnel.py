@@ -44,7 +44,9 @@ class TunnelFixture(Baseline):
         inner_stiffness: K_in, the slope inside the tube [N/m] (0: free inside).
         assist: F_t along the path's direction of increasing s [N].
         samples: N, segments of the sampled path.
-        integrator, max_correction, backend: see :class:`~.base.Baseline`.
+        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
+        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
+        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
     """
 
     param_names = ("radius", "stiffness", "damping", "inner_stiffness", "assist")
@@ -134,12 +136,29 @@ class TunnelFixture(Baseline):
         return self._search
 
     def closest(self, x: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-        """Sampling search over the polyline: (p*, unit direction t̂, s*, d²)."""
+        """Sampling search over the polyline: (p*, unit direction t̂, s*, d²).
+
+        Args:
+            x: The point, (3,) [m].
+
+        Returns:
+            The closest point p* (3,) [m], the closest segment's unit direction t̂ (3,), its arc
+            length s* [m] and the squared distance d² [m²], as CasADi expressions.
+        """
         r = self._search_fn()(x)
         return r[1:4], r[4:7], r[7], r[0]
 
     def profile(self, d: ca.SX, p: dict[str, ca.SX]) -> ca.SX:
-        """f(d) of the module doc (override to study other profiles)."""
+        """f(d) of the module doc (override to study other profiles).
+
+        Args:
+            d: The distance from the path [m].
+            p: The law's parameters by name (``radius`` [m], ``inner_stiffness`` and
+                ``stiffness`` [N/m]), CasADi scalars.
+
+        Returns:
+            The magnitude of the restoring force [N].
+        """
         rho = p["radius"]
         inside = p["inner_stiffness"] * d
         outside = p["inner_stiffness"] * rho + p["stiffness"] * (d - rho)
@@ -164,10 +183,23 @@ class TunnelFixture(Baseline):
         return ForceLaw(force, ca.SX.zeros(0), info)
 
     def initial_state(self, theta: ArrayLike) -> NDArray:
+        """The internal state z for a start at θ (none: the search runs every tick).
+
+        Args:
+            theta: θ, shape (3,) [m] (checked).
+
+        Returns:
+            z, an empty array.
+        """
         runtime_vector("theta", theta, 3)
         return np.zeros(0)
 
     def describe(self) -> dict:
+        """The baseline's parameters, the polyline's sample count and chord [m].
+
+        Returns:
+            A JSON-ready dict.
+        """
         return {
             **super().describe(),
             "samples": self.samples,
