@@ -330,7 +330,7 @@ def describe_params(values: dict[str, float]) -> str:
         values: live app parameter name (a key of :data:`SYMBOLS`) → value.
 
     Returns:
-        ``"χ = 300 N/m, δ = 0.01 m, …"``.
+        ``"<symbol> = <value> <unit>"`` per parameter, comma-separated.
     """
     return ", ".join(f"{SYMBOLS[k][0]} = {v:g} {SYMBOLS[k][1]}" for k, v in values.items())
 
