@@ -47,9 +47,19 @@ from .on_robot import (
 
 
 def generalizability(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Claim:
-    """One law holds every set at γ = 1: the worst max deviation over the tasks < 1 mm. A
-    task whose deviation is NaN or missing leaves the claim not evaluated (naming it): it is
-    never dropped from the claim."""
+    """One law holds every set at γ = 1: the worst max deviation over the tasks < 1 mm.
+
+    A task whose deviation is NaN or missing leaves the claim not evaluated (naming it): it is
+    never dropped from the claim.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+        cfg: The study's configuration (unused).
+        tasks: The tasks the claim covers (those of ``BASE_TASKS`` in the configuration).
+
+    Returns:
+        The claim; its figure is the worst max deviation [m].
+    """
     worst = {t: stat(cells, f"{t}/vcac-1", _worst_deviation_metric(t), "max") for t in tasks}
     bad = [t for t, v in worst.items() if not math.isfinite(v)]
     why = ""
@@ -116,7 +126,16 @@ COMPUTATION_STATS = ("c_median_ns", "c_p99_ns")
 def computation(cells: dict, compute: dict) -> Claim:
     """VCAC costs less per tick than the iterative and the sampled closest-point methods: its
     median and p99 per-tick C cost below each of theirs (:data:`COMPUTATION_STATS`) on both
-    paths; the worst tick is reported as a number only."""
+    paths; the worst tick is reported as a number only.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics); only the
+            nearest-point search's iterations are read from them (reported, not judged).
+        compute: ``<task>/<method>`` → the controller's timing (:mod:`..timing`).
+
+    Returns:
+        The claim; its figure is the largest ratio VCAC / baseline of the median and the p99.
+    """
     rows, ratios, fails, untimed, nan = [], [], [], [], []
     for t in ("ellipse", "figure8"):
         v = compute.get(f"{t}/vcac-1")
@@ -181,6 +200,17 @@ def computation(cells: dict, compute: dict) -> Claim:
 
 
 def stiff_contact(cells: dict, cfg: ComparisonConfig) -> Claim:
+    """VCAC at γ = 1 (default gains and ``vcac-1-K``) holds the rigid rail stably at every wall
+    stiffness of the contact sweep, for every integrator.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+        cfg: The study's configuration.
+
+    Returns:
+        The claim; its figure is the number of VCAC cells (variant × integrator × K) with an
+        unstable seed.
+    """
     text = (
         "Stiff contact ('does not suffer from instability of contacting high-stiffness "
         "objects'): VCAC at γ = 1 holds the rigid rail stably at 1 kHz at every wall "
@@ -258,7 +288,17 @@ def _nan_growth(cells: dict, method: str, integrator: str) -> list[str]:
 
 
 def penalty_prediction(cells: dict, cfg: ComparisonConfig) -> Claim:
-    """The sampled penalty wall's measured threshold against the linear discrete-time one."""
+    """The sampled penalty wall's measured threshold against the linear discrete-time one.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+        cfg: The study's configuration.
+
+    Returns:
+        The claim; its figure is the predicted K [N/m] (:func:`~..measures.penalty_zoh_threshold`
+        at the detection threshold), to lie between the largest stable and the first unstable
+        K of the ``zoh`` sweep.
+    """
     text = (
         "The sampled penalty wall (force held over the tick) loses stability where the linear "
         "discrete-time analysis of the wall + hand + mass–damper predicts: its energy grows "
@@ -306,6 +346,16 @@ TRANSPARENCY_MARGIN = 0.5
 
 
 def transparency(cells: dict, cfg: ComparisonConfig) -> Claim:
+    """Moving along the ellipse at γ = 1 costs the operator no more tangential force than plain
+    admittance, within :data:`TRANSPARENCY_MARGIN`, at every probe speed.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+        cfg: The study's configuration.
+
+    Returns:
+        The claim; its figure is the largest excess of VCAC over admittance [N].
+    """
     text = (
         "Transparency along Ω ('remaining transparent to permissible motions'): moving along "
         "the ellipse at γ = 1 costs the operator no more tangential force than plain "
@@ -356,6 +406,15 @@ TUNNEL_STEP_RATIO = 3.0
 
 
 def tunnel_continuity(cells: dict) -> Claim:
+    """The tunnel's force profile is continuous: on the ellipse, its largest one-tick force step at
+    a tube-wall crossing is at most :data:`TUNNEL_STEP_RATIO` times its largest step elsewhere.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+
+    Returns:
+        The claim; its figure is that ratio.
+    """
     name = "ellipse/tunnel"
     text = (
         "Asl [14]'s tunnel has continuous force profiles (Table II: switching '=' ours): on the "
@@ -392,6 +451,14 @@ def tunnel_continuity(cells: dict) -> Claim:
 
 
 def crossing(cells: dict) -> Claim:
+    """At the figure-eight's crossing the proxy keeps its branch: no jump of its s.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+
+    Returns:
+        The claim.
+    """
     return _crossing(
         cells,
         "",
@@ -408,6 +475,14 @@ FAULT_KINDS = ("CONTROLLER_FAULT", "STOP_TRIGGERED", "KERNEL_FAULT", "READING_RE
 
 
 def safety(cells: dict) -> Claim:
+    """Every trial ran behind the safety filter without an event of :data:`FAULT_KINDS`.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+
+    Returns:
+        The claim; its figure is the number of such events (None without cells).
+    """
     bad = {}
     for name, c in cells.items():
         k = c.get("safety_kinds", {})
@@ -431,7 +506,14 @@ def safety(cells: dict) -> Claim:
 
 def claim_specs(cfg: ComparisonConfig) -> tuple[ClaimSpec, ...]:
     """The study's claims, declared up front: the virtual loop's (always) and, with
-    ``cfg.robot``, the robot loop's. Every report lists each, evaluated or not."""
+    ``cfg.robot``, the robot loop's. Every report lists each, evaluated or not.
+
+    Args:
+        cfg: The study's configuration.
+
+    Returns:
+        The claim specifications, in report order.
+    """
     paper = Source.paper
     specs = [
         ClaimSpec("generalizability", paper("000", "Table II, §V-A items 1–2"), "Generalizability"),
@@ -484,7 +566,16 @@ def claim_specs(cfg: ComparisonConfig) -> tuple[ClaimSpec, ...]:
 
 def all_claims(cells: dict, compute: dict, cfg: ComparisonConfig) -> list[Claim]:
     """Every claim of :func:`claim_specs` on ``cells`` (all seeds, or one seed's
-    :func:`~.aggregate.seed_cells`) and the timing ``compute``."""
+    :func:`~.aggregate.seed_cells`) and the timing ``compute``.
+
+    Args:
+        cells: The study's cells (``task/method`` → per-seed metrics), all seeds or one seed's.
+        compute: ``<task>/<method>`` → the controller's timing (:mod:`..timing`).
+        cfg: The study's configuration.
+
+    Returns:
+        One claim per specification (settled: a spec without an evaluation is "not evaluated").
+    """
     base_tasks = [t for t in BASE_TASKS if t in cfg.tasks]
     out = [
         generalizability(cells, cfg, base_tasks),
