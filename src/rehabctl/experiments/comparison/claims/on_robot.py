@@ -28,6 +28,17 @@ ROBOT_CARRY_OVER_ABS = 0.5e-3  # m: the order of the robot's RMS tracking error
 
 
 def generalizability_robot(cells: dict, tasks: list[str]) -> Claim:
+    """With the UR10 in the loop, VCAC at γ = 1 keeps its admittance reference within
+    ``DEVIATION_LIMIT`` of the set and the handle within :data:`ROBOT_GRIP_LIMIT`, on every
+    robot task and seed.
+
+    Args:
+        cells: The study's cells (``robot/task/method`` and ``task/method`` → per-seed metrics).
+        tasks: The robot tasks the claim covers.
+
+    Returns:
+        The claim; its figure is the worst share of its bound over both bounds and tasks.
+    """
     ref = {t: stat(cells, f"robot/{t}/vcac-1", "deviation_max_m", "max") for t in tasks}
     grip = {t: stat(cells, f"robot/{t}/vcac-1", "grip_deviation_max_m", "max") for t in tasks}
     trk = {t: stat(cells, f"robot/{t}/vcac-1", "tracking_error_max_m", "max") for t in tasks}
@@ -90,6 +101,18 @@ def switching_robot(cells: dict, tasks: list[str]) -> Claim:
 
 
 def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> Claim:
+    """The robot loop does not change the comparison: every method's RMS deviation with the UR10
+    in the loop is within :data:`ROBOT_CARRY_OVER_REL` (or :data:`ROBOT_CARRY_OVER_ABS`) of its
+    virtual-loop value, on every robot task.
+
+    Args:
+        cells: The study's cells (``robot/task/method`` and ``task/method`` → per-seed metrics).
+        cfg: The study's configuration (its methods).
+        tasks: The robot tasks the claim covers.
+
+    Returns:
+        The claim; its figure is the largest change over its allowance.
+    """
     rows, missing, n = [], [], 0
     worst_rel: tuple | None = None  # largest relative change where the 10 % rule applies
     worst_abs: tuple | None = None  # largest change where the 0.5 mm floor applies
@@ -150,6 +173,14 @@ def robot_carries_over(cells: dict, cfg: ComparisonConfig, tasks: list[str]) -> 
 
 
 def crossing_robot(cells: dict) -> Claim:
+    """With the robot in the loop, too, the proxy keeps its branch at the figure-eight's crossing.
+
+    Args:
+        cells: The study's cells (``robot/task/method`` and ``task/method`` → per-seed metrics).
+
+    Returns:
+        The claim.
+    """
     return _crossing(
         cells,
         "robot/",
@@ -162,7 +193,16 @@ def crossing_robot(cells: dict) -> Claim:
 
 def robot_claims(cells: dict, cfg: ComparisonConfig) -> list[Claim]:
     """The claims also checked with the robot in the loop (docs/comparison.md says which and
-    why: the stiff-contact, transparency and computation claims are not)."""
+    why: the stiff-contact, transparency and computation claims are not).
+
+    Args:
+        cells: The study's cells (``robot/task/method`` and ``task/method`` → per-seed metrics).
+        cfg: The study's configuration.
+
+    Returns:
+        Generalizability, switching, carry-over and crossing with the robot; empty unless
+        ``cfg.robot``.
+    """
     if not cfg.robot:
         return []
     tasks = list(cfg.robot_tasks)
