@@ -204,6 +204,23 @@ def _c_double(v: float) -> str:
 def generate_source(
     specs: Sequence[KernelSpec], prefix: str, params: NDArray | None = None, header: str = ""
 ) -> str:
+    """The C99 source of a kernel library: CasADi's generated functions, then rehabctl's
+    packed-buffer wrappers (and a rollout loop for each rollout kernel).
+
+    Args:
+        specs: The kernels.
+        prefix: The prefix of every C symbol.
+        params: Written as ``const double prefix_params[]`` (at least one entry); None
+            writes none.
+        header: The header to ``#include`` (e.g. ``"prefix.h"``); "" includes ``<math.h>``
+            only.
+
+    Returns:
+        The source text.
+
+    Raises:
+        KernelError: A parameter is NaN.
+    """
     parts = [_casadi_source(specs, prefix), "/* ---- rehabctl packed-buffer wrappers ---- */"]
     if header:
         parts.append(f'#include "{header}"')

@@ -91,6 +91,14 @@ class KernelSpec:
         return sum(p.size for p in self.outputs)
 
     def offsets(self, ports: Sequence[Port]) -> list[int]:
+        """The start of each port in its packed buffer.
+
+        Args:
+            ports: The ports, in buffer order (e.g. :attr:`inputs`).
+
+        Returns:
+            The offsets [doubles], one per port.
+        """
         off, out = 0, []
         for p in ports:
             out.append(off)

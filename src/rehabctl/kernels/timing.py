@@ -75,7 +75,24 @@ class TickTiming:
 
 def time_rows(export, rows: np.ndarray, passes: int = 5) -> TickTiming | None:
     """Per-call C timing of the step kernel that ``export(folder, "bench")`` writes, on the
-    packed input ``rows`` (rows × n_in); None without a C compiler."""
+    packed input ``rows`` (rows × n_in); None without a C compiler.
+
+    Each row's time is the best over ``passes`` passes; the statistics are over the rows,
+    less the median cost of an empty timer call.
+
+    Args:
+        export: ``export(folder, prefix) -> (c_path, h_path)``, e.g. a controller's
+            ``export_c``; its ``bench_step`` kernel is timed.
+        rows: The packed inputs, shape (rows, n_in).
+        passes: How many times every row is timed.
+
+    Returns:
+        The median, 99th-percentile and worst time per call and the timer overhead [ns], or
+        None without a C compiler.
+
+    Raises:
+        RuntimeError: The benchmark did not compile.
+    """
     comp = _compiler()
     if comp is None:
         return None
