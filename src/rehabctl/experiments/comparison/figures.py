@@ -35,8 +35,20 @@ def trajectories(
     title: str,
     handle: bool = False,
 ):
-    """x₁–x₂ paths of one seed per method over the set (grey); ``handle``: ``task`` names
-    robot-loop series ("robot/<task>") and the robot's handle is drawn too (a dark halo)."""
+    """x₁–x₂ paths of one seed per method over the set (grey).
+
+    Args:
+        series: ``<task>/<method>`` (or ``robot/<task>/<method>``) → one seed's downsampled
+            series (:func:`~.grid.series`).
+        task: The series' task prefix: ``"<task>"``, or ``"robot/<task>"`` with ``handle``.
+        methods: The methods to draw (those without data are skipped).
+        reference: Points of the set [m], shape (N, ≥ 2), drawn in grey.
+        title: The figure's title.
+        handle: Also draw the robot's handle (a dark halo; robot-loop series).
+
+    Returns:
+        The matplotlib figure.
+    """
     ms = [m for m in methods if f"{task}/{m}" in series]
     cols = min(4, len(ms)) or 1
     rows = math.ceil(len(ms) / cols) or 1
@@ -65,7 +77,17 @@ def trajectories(
 
 def crossing(series: dict, methods: list[str], length: float):
     """The path parameter of the path-based methods on the figure-eight (one seed): a jump of
-    the closest point at the crossing shows as a vertical step."""
+    the closest point at the crossing shows as a vertical step.
+
+    Args:
+        series: ``<task>/<method>`` (or ``robot/<task>/<method>``) → one seed's downsampled
+            series (:func:`~.grid.series`).
+        methods: The methods whose deviation is drawn (and whose s, for the path-based ones).
+        length: The figure-eight path's length [m] (the crossing is at L/4 and 3L/4).
+
+    Returns:
+        The matplotlib figure.
+    """
     ms = [
         m for m in ("nearest-point", "tunnel", "proxy") if f"figure8/{m}" in series and m in methods
     ]
@@ -95,7 +117,16 @@ def crossing(series: dict, methods: list[str], length: float):
 
 
 def deviation_effort(cells: dict, tasks: list[str], methods: list[str]):
-    """RMS deviation against mean transversal effort per task (mean ± sd over seeds)."""
+    """RMS deviation against mean transversal effort per task (mean ± sd over seeds).
+
+    Args:
+        cells: The aggregated cells (:func:`~.aggregate.aggregate`).
+        tasks: The tasks, one panel each (tasks without cells are skipped).
+        methods: The methods to draw (those without data are skipped).
+
+    Returns:
+        The matplotlib figure.
+    """
     ts = [t for t in tasks if any(f"{t}/{m}" in cells for m in methods)]
     fig, axes = plt.subplots(1, len(ts), figsize=(4.2 * len(ts), 3.8), squeeze=False)
     for ax, t in zip(axes[0], ts, strict=True):
@@ -137,7 +168,16 @@ def deviation_effort(cells: dict, tasks: list[str], methods: list[str]):
 def contact(cells: dict, cfg: ComparisonConfig, methods: list[str]):
     """Transversal speed in the last second of the contact (log) against the wall stiffness:
     a stable contact rests on the rail (noise-driven motion only), an unstable one oscillates
-    (a limit cycle bounded by the safety limiter)."""
+    (a limit cycle bounded by the safety limiter).
+
+    Args:
+        cells: The aggregated cells (:func:`~.aggregate.aggregate`).
+        cfg: The study's configuration (the contact sweep's integrators, one panel each).
+        methods: The methods to draw (those without data are skipped).
+
+    Returns:
+        The matplotlib figure.
+    """
     integs = list(cfg.contact.integrators)
     fig, axes = plt.subplots(
         1, len(integs), figsize=(5.0 * len(integs) + 1.8, 4.0), squeeze=False, sharey=True
@@ -167,7 +207,15 @@ def contact(cells: dict, cfg: ComparisonConfig, methods: list[str]):
 
 
 def compute(results: dict):
-    """C time per tick (median, worst) per method and task, log scale."""
+    """C time per tick (median, worst) per method and task, log scale.
+
+    Args:
+        results: ``<task>/<method>`` → timing (:func:`~.timing.time_cell`); without C timing the
+            instruction counts are drawn.
+
+    Returns:
+        The matplotlib figure.
+    """
     tasks = sorted(
         {k.split("/")[0] for k in results}, key=["ellipse", "figure8", "sphere", "bimanual"].index
     )
@@ -199,6 +247,16 @@ def compute(results: dict):
 
 
 def transparency(cells: dict, cfg: ComparisonConfig, methods: list[str]):
+    """The operator's force along and across the motion against the probe's speed, per method.
+
+    Args:
+        cells: The aggregated cells (:func:`~.aggregate.aggregate`).
+        cfg: The study's configuration (the probe speeds).
+        methods: The methods to draw (those without data are skipped).
+
+    Returns:
+        The matplotlib figure.
+    """
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     vs = list(cfg.transparency_speeds)
     for m in methods:
@@ -237,7 +295,16 @@ ROBOT_BARS = (
 def robot_split(cells: dict, tasks: list[str], methods: list[str]):
     """Per robot task and method: the RMS deviation of the admittance reference in the
     virtual and in the robot loop, of the robot's handle, and the robot's RMS tracking error
-    (log scale; mean ± sd over seeds)."""
+    (log scale; mean ± sd over seeds).
+
+    Args:
+        cells: The aggregated cells (:func:`~.aggregate.aggregate`).
+        tasks: The robot tasks, one panel each.
+        methods: The methods to draw (those without data are skipped).
+
+    Returns:
+        The matplotlib figure.
+    """
     fig, axes = plt.subplots(len(tasks), 1, figsize=(10, 3.6 * len(tasks)), squeeze=False)
     width = 0.8 / len(ROBOT_BARS)
     for ax, t in zip(axes[:, 0], tasks, strict=True):
@@ -274,7 +341,17 @@ def robot_split(cells: dict, tasks: list[str], methods: list[str]):
 
 
 def robot_tracking(series: dict, tasks: list[str], methods: list[str]):
-    """The robot's tracking error ‖handle − reference‖ over time, one seed, per task."""
+    """The robot's tracking error ‖handle − reference‖ over time, one seed, per task.
+
+    Args:
+        series: ``<task>/<method>`` (or ``robot/<task>/<method>``) → one seed's downsampled
+            series (:func:`~.grid.series`).
+        tasks: The robot tasks, one panel each.
+        methods: The methods to draw (those without data are skipped).
+
+    Returns:
+        The matplotlib figure.
+    """
     fig, axes = plt.subplots(len(tasks), 1, figsize=(10, 2.8 * len(tasks)), squeeze=False)
     for ax, t in zip(axes[:, 0], tasks, strict=True):
         for m in methods:
