@@ -154,7 +154,16 @@ SEED_MODE = "each seed alone"
 def seed_study(cells: dict, compute: dict, cfg: ComparisonConfig) -> dict[str, ClaimOverSeeds]:
     """Every claim but the computation claim (timed on one recorded trial, not per seed) on
     the cells of each seed alone (:func:`aggregate.seed_cells`): seeds holding, and the
-    spread of each claim's figure over the seeds."""
+    spread of each claim's figure over the seeds.
+
+    Args:
+        cells: The aggregated cells, all seeds (:func:`aggregate.aggregate`).
+        compute: ``<task>/<method>`` → the controller's timing (passed to the claims).
+        cfg: The study's configuration.
+
+    Returns:
+        Claim key → its :class:`ClaimOverSeeds`; empty without cells.
+    """
     seeds = sorted({s for c in cells.values() for s in c["seeds"]})
     per = {s: claims.all_claims(aggregate.seed_cells(cells, s), compute, cfg) for s in seeds}
     keys = [c.key for c in claims.claim_specs(cfg) if c.key != "computation"]
