@@ -29,6 +29,18 @@ class Source:
 
     @classmethod
     def paper(cls, paper_id: str, where: str) -> Source:
+        """A statement of one of the :data:`PAPERS`.
+
+        Args:
+            paper_id: ``"000"`` or ``"002"`` (a key of :data:`PAPERS`).
+            where: The section, figure or equation, e.g. ``"§IV-A, Fig. 4"``; not empty.
+
+        Returns:
+            The source.
+
+        Raises:
+            ValueError: an unknown paper or an empty ``where``.
+        """
         if paper_id not in PAPERS:
             raise ValueError(f"'paper_id' must be one of {sorted(PAPERS)}, got {paper_id!r}")
         if not where:
@@ -37,6 +49,17 @@ class Source:
 
     @classmethod
     def own(cls, about: str) -> Source:
+        """A check of our own.
+
+        Args:
+            about: What the check is about, e.g. ``"the safety layer"``; not empty.
+
+        Returns:
+            The source (``paper_id`` None).
+
+        Raises:
+            ValueError: an empty ``about``.
+        """
         if not about:
             raise ValueError("'about' must say what the own check is about")
         return cls(None, about)
@@ -51,6 +74,11 @@ class Source:
         )
 
     def as_dict(self) -> dict:
+        """The source for the JSON results.
+
+        Returns:
+            {"kind": "paper" or "own", "paper": the paper's id or None, "where": ...}.
+        """
         return {
             "kind": "paper" if self.is_paper else "own",
             "paper": self.paper_id,
@@ -134,6 +162,12 @@ class Claim:
         return "holds" if self.holds else "fails"
 
     def as_dict(self) -> dict:
+        """The claim for the JSON results.
+
+        Returns:
+            Its fields (the statement under ``claim``, ``source`` as :meth:`Source.as_dict`), with
+            ``evaluated`` and ``not_evaluated_why`` (None when evaluated).
+        """
         return {
             "key": self.key,
             "claim": self.text,
@@ -171,8 +205,16 @@ class ClaimSpec:
             raise TypeError(f"'source' must be a Source, got {self.source!r}")
 
     def not_evaluated(self, why: str, evidence: str = "") -> Claim:
-        """This claim, not evaluated, for the reason ``why`` (``evidence``: what numbers
-        there are, default the reason)."""
+        """This claim, not evaluated, for the reason ``why``.
+
+        Args:
+            why: The reason it could not be evaluated; required.
+            evidence: What numbers there are, if any (default: the reason).
+
+        Returns:
+            The claim (:meth:`Claim.not_evaluated` with this spec's key, text, source, unit and
+            criterion).
+        """
         return Claim.not_evaluated(
             self.key, self.text, self.source, why, self.unit, self.criterion, evidence
         )
@@ -274,6 +316,12 @@ class ClaimOverSeeds:
         return float(np.percentile(v, 95)) if len(v) else None
 
     def as_dict(self) -> dict:
+        """The claim over seeds for the JSON results.
+
+        Returns:
+            Its fields, with ``holds_count``, ``n`` and the figure's ``median``, ``p5`` and ``p95``
+            (None without a finite figure).
+        """
         return {
             "key": self.key,
             "mode": self.mode,
@@ -290,7 +338,11 @@ class ClaimOverSeeds:
         }
 
     def spread(self) -> str:
-        """ "median [5–95 %] unit" of the figure, or "—"."""
+        """The figure's spread over the seeds.
+
+        Returns:
+            "median [5 % – 95 %] unit" of the finite figures, or "—" when there is none.
+        """
         if self.median is None:
             return "—"
         u = f" {self.unit}" if self.unit else ""
