@@ -70,6 +70,18 @@ def _claim_row(result: ExperimentResult, c: Claim, about: str, spread: bool) -> 
 
 
 def markdown_section(result: ExperimentResult, level: int = 2, image_prefix: str = "") -> str:
+    """A result as a Markdown section: title, summary, the paper claims' table (with their
+    spread over seeds), the own checks' table, the extra sections, figures and notes.
+
+    Args:
+        result: The experiment's result.
+        level: Heading level of the title (its subsections one deeper).
+        image_prefix: Prefix of the figures' and data files' paths (the folder of the
+            result relative to the Markdown file).
+
+    Returns:
+        The section's Markdown text.
+    """
     h = "#" * level
     lines = [f"{h} {result.title}", "", result.summary, ""]
     lines += [f"{h}# Claims of the papers ({_heading_count(result)})", ""]

@@ -47,6 +47,9 @@ def run_seeds(
         key: prefix of the task keys, ``"<key>-<seed>"``: distinct per seed study, so that the
             studies of one experiment (e.g. virtual and robot) never share a key.
         label: appended to the progress text (e.g. ``" (robot)"``).
+
+    Returns:
+        seed → the task's result, in the order of ``seeds`` (empty for no seeds).
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
