@@ -65,13 +65,33 @@ def default_config(seed: int | None = None, robot: bool = True) -> CobotConfig:
 
 
 def condition_name(group: str, chi, delta, mass, damping, f_assist=0.0) -> str:
-    """The key of a condition: ``{group}_chi{χ}_delta{δ}_m{m}_b{b}`` (+ ``_fa{±F_a}``)."""
+    """The key of a condition: ``{group}_chi{χ}_delta{δ}_m{m}_b{b}`` (+ ``_fa{±F_a}``).
+
+    Args:
+        group: ``"sweep"``, ``"light"`` or ``"assist"``.
+        chi: χ, the barrier's stiffness [N/m].
+        delta: δ, the barrier's half-width [m].
+        mass: The proxy's mass m [kg].
+        damping: The proxy's damping b [N·s/m].
+        f_assist: The virtual assist force F_a [N] (0: no suffix).
+
+    Returns:
+        The key.
+    """
     extra = f"_fa{f_assist:+g}" if f_assist else ""
     return f"{group}_chi{chi:g}_delta{delta:g}_m{mass:g}_b{damping:g}{extra}"
 
 
 def n_workers(cfg: CobotConfig, n_specs: int) -> int:
-    """Processes for ``n_specs`` trials: ``cfg.workers``, at most the CPUs and the trials."""
+    """Processes for ``n_specs`` trials: ``cfg.workers``, at most the CPUs and the trials.
+
+    Args:
+        cfg: The configuration.
+        n_specs: Number of trials.
+
+    Returns:
+        The count, ≥ 1.
+    """
     return max(1, min(int(cfg.workers), os.cpu_count() or 1, n_specs))
 
 
@@ -135,7 +155,15 @@ def n_trials(cfg: CobotConfig) -> int:
 
 
 def trial_duration(cfg: CobotConfig, path_length: float) -> float:
-    """T_r + laps·L/v, rounded to whole steps [s]."""
+    """T_r + laps·L/v, rounded to whole steps.
+
+    Args:
+        cfg: The configuration (the patient's ramp time T_r and speed v, laps, dt).
+        path_length: L [m].
+
+    Returns:
+        The duration [s].
+    """
     p = cfg.patient
     T = p.ramp_time + cfg.laps * path_length / p.speed
     return round(T / cfg.dt) * cfg.dt

@@ -26,7 +26,16 @@ def _channel(path: paths.Path, delta: float, n: int = 1500):
 def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
     """Executed grip paths per χ, δ. A trial the torque safety layer stopped is drawn solid up
     to the stop, marked there (black ×, named in the panel and the legend) and dotted
-    afterwards: after the stop the arm is braked and held, no longer guided by the fixture."""
+    afterwards: after the stop the arm is braked and held, no longer guided by the fixture.
+
+    Args:
+        cfg: The configuration.
+        path: The taught path (drawn dashed, with its ±δ channel).
+        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+
+    Returns:
+        The matplotlib figure.
+    """
     nr, nc = len(cfg.deltas), len(cfg.chis)
     fig, axes = plt.subplots(nr, nc, figsize=(4.2 * nc, 2.6 * nr), squeeze=False)
     stops = []
@@ -144,6 +153,17 @@ def _gather(cfg, results, key: str, per_trial: str | None = None) -> dict:
 
 
 def figure_box(cfg, results, which: str):
+    """Box plots per χ and δ over the sweep's trials (paper 002 Fig. 9–11).
+
+    Args:
+        cfg: The configuration.
+        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+        which: ``"deviation"`` (normal deviation, Fig. 9), ``"normal_force"`` (all samples,
+            Fig. 10) or anything else for the peak normal force per trial (Fig. 11).
+
+    Returns:
+        The matplotlib figure.
+    """
     fig, ax = plt.subplots(figsize=(7.5, 4.0))
     if which == "deviation":
         _box_by_chi(ax, cfg, _gather(cfg, results, "normal_deviation"), "‖x̃⊥‖ [mm]", 1e3, True)
@@ -175,6 +195,15 @@ def _samples(results, group: str, m: float, b: float, fa: float, chi: float, del
 
 
 def figure12(cfg, results):
+    """The tangential user force with the standard and the light proxy (paper 002 Fig. 12).
+
+    Args:
+        cfg: The configuration.
+        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+
+    Returns:
+        The matplotlib figure.
+    """
     c, d = cfg.condition_chi, cfg.condition_delta
     std = _samples(results, "sweep", cfg.mass, cfg.damping, 0.0, c, d)
     lt = _samples(results, "light", cfg.light_mass, cfg.light_damping, 0.0, c, d)
@@ -197,6 +226,16 @@ def figure12(cfg, results):
 
 
 def figure13(cfg, results):
+    """The tangential user force without and with the virtual assist/resist force (paper 002
+    Fig. 13).
+
+    Args:
+        cfg: The configuration.
+        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+
+    Returns:
+        The matplotlib figure.
+    """
     c, d = cfg.condition_chi, cfg.condition_delta
     groups = [("standard", _samples(results, "sweep", cfg.mass, cfg.damping, 0.0, c, d))]
     for fa in cfg.assist:
@@ -222,7 +261,15 @@ def figure13(cfg, results):
 def figure_passivity(cfg, results):
     """Left: the energy balance of one assisted trial. Middle: per trial, eq. (20) as printed
     (max over t of S(t) − S(0) − ∫ẋᵀF_h dt, ≤ 0 holds). Right: per trial, the balance residual
-    with every term accounted and its first-order bound (Δt/2)·TV(P)."""
+    with every term accounted and its first-order bound (Δt/2)·TV(P).
+
+    Args:
+        cfg: The configuration.
+        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+
+    Returns:
+        The matplotlib figure.
+    """
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     label = next(
         (

@@ -21,7 +21,16 @@ def residual_bound(bal, dt: float) -> float:
     simulator integrates with a first-order step, so the balance closes only to first order in
     Δt; for the rectangle rule the error is bounded by (Δt/2) times the total variation of the
     integrand, which makes this the a-priori tolerance of the balance (the dt-halving check of
-    :func:`dt_convergence` confirms the order)."""
+    :func:`dt_convergence` confirms the order).
+
+    Args:
+        bal: The trial's passivity balance (``supplied`` and ``dissipated`` energies per step
+            [J]).
+        dt: The step Δt [s].
+
+    Returns:
+        The bound [J] (0 for fewer than three samples).
+    """
     P = np.diff(bal.supplied - bal.dissipated) / dt
     return float(0.5 * dt * np.sum(np.abs(np.diff(P)))) if len(P) > 1 else 0.0
 
@@ -33,7 +42,14 @@ def _normal_force(log: TrialLog, force: np.ndarray) -> np.ndarray:
 
 def stop_tick(log: TrialLog) -> int | None:
     """The first tick at which the torque safety layer no longer ran the controller (a
-    controlled stop, or a controller fault it stopped the arm for), or None."""
+    controlled stop, or a controller fault it stopped the arm for), or None.
+
+    Args:
+        log: The trial's log (``tau_command`` NaN where the controller did not run).
+
+    Returns:
+        The tick index, or None (also without a safety layer).
+    """
     if log.tau_command is None:
         return None
     idle = np.isnan(log.tau_command).any(axis=1)
@@ -41,8 +57,17 @@ def stop_tick(log: TrialLog) -> int | None:
 
 
 def path_distance(path: paths.Path, x: np.ndarray, n: int = 4000) -> np.ndarray:
-    """Distance [m] of each row of ``x`` to the path, against ``n`` samples of it (the
-    samples lie ≤ L/n apart, so the error is ≤ L/(2n): 0.1 mm for a 0.8 m path)."""
+    """Distance of each row of ``x`` to the path, against ``n`` samples of it (the samples lie
+    ≤ L/n apart, so the error is ≤ L/(2n): 0.1 mm for a 0.8 m path).
+
+    Args:
+        path: The path.
+        x: Points [m], shape (N, 3).
+        n: Number of path samples.
+
+    Returns:
+        The distances [m], shape (N,).
+    """
     _, p = path.sample(n)
     out = np.empty(len(x))
     for i in range(0, len(x), 128):  # blocks of (128 × n × 3) doubles
@@ -239,7 +264,14 @@ def _cond(per: dict, group: str, chi, delta, m, b, fa=0.0) -> dict:
 
 def barrier_shell(cfg: CobotConfig) -> dict:
     """Per (χ, δ): the saturation radius z_s and the energy F_max(δ − z_s) the saturated barrier
-    can absorb between z_s and δ (a moving robot with more normal kinetic energy crosses δ)."""
+    can absorb between z_s and δ (a moving robot with more normal kinetic energy crosses δ).
+
+    Args:
+        cfg: The configuration (χ, δ and F_max).
+
+    Returns:
+        ``chi<χ>_delta<δ>`` → {``saturation_radius_m``, ``shell_m``, ``shell_energy_J``}.
+    """
     out = {}
     for c, d in itertools.product(cfg.chis, cfg.deltas):
         zs = saturation_radius(c, d, cfg.max_force)

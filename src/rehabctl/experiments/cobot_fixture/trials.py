@@ -50,6 +50,14 @@ class TrialRunner:
         self.K_D = imp.damping_matrix
 
     def run(self, spec: TrialSpec) -> dict:
+        """One trial of ``spec`` on this runner's loop (the fixture's parameters set from the spec).
+
+        Args:
+            spec: The trial (condition and seed of the patient's plan).
+
+        Returns:
+            The trial's summary (:func:`~.measures.summarize`).
+        """
         cfg = self.cfg
         fx = self.controller.fixture
         fx.mass, fx.damping = spec.mass, spec.damping
@@ -137,7 +145,16 @@ def dt_convergence(runner: TrialRunner, spec: TrialSpec) -> dict:
     controller's rigid-body model does not contain); (B) dt without joint damping (the
     controller's model is then exact); (C) as B at dt/2. ratio = max|r_B| / max|r_C| ≈ 2 shows
     that B's residual is first-order discretisation; r_A − r_B at the end is the share of the
-    unmodelled joint damping."""
+    unmodelled joint damping.
+
+    Args:
+        runner: The runner whose path, start and duration are used.
+        spec: The trial to re-run (the three runs have no safety layer).
+
+    Returns:
+        {"trial", "runs": A/B/C → dt [s], joint damping, max and final residual [J], "ratio",
+        "joint_damping_share_J", "joint_damping_Nms_per_rad"}.
+    """
     cfg = runner.cfg
     plan = cfg.patient.plan(runner.path, cfg.s0, runner.duration, cfg.dt, spec.seed)
     runs = {}
