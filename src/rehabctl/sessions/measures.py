@@ -286,7 +286,7 @@ def completion_time(t: ArrayLike, s: ArrayLike, travel: float, tolerance: float)
         tolerance: how close to ``travel`` counts as done [m], >= 0.
 
     Returns:
-        The completion time from t[0] [s]; NaN if never reached.
+        The completion time [s], counted from t[0]; NaN if never reached.
     """
     t, s = np.asarray(t, dtype=np.float64), np.asarray(s, dtype=np.float64)
     goal = scalar("travel", travel, low=0.0, low_open=True) - scalar(
