@@ -14,14 +14,31 @@ from .trials import wrist_fk
 
 
 def at_limit_mask(robot: Robot, theta: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-    """(steps, 14) True where a virtual joint sits on its bound."""
+    """True where a virtual joint sits on its bound.
+
+    Args:
+        robot: The two arms (their joint ranges [rad]).
+        theta: Joint positions θ [rad], shape (steps, 14).
+        tol: Distance to a bound that counts as on it [rad].
+
+    Returns:
+        A boolean mask, shape (steps, 14).
+    """
     lo, hi = robot.joint_ranges[:, 0], robot.joint_ranges[:, 1]
     return (np.abs(theta - lo) <= tol) | (np.abs(theta - hi) <= tol)
 
 
 def intervals(mask: np.ndarray, merge_gap: int = 0) -> list[tuple[int, int]]:
     """(start, stop) index pairs of the runs of True in ``mask``; runs separated by at most
-    ``merge_gap`` samples are merged (a joint chattering on its limit is one contact)."""
+    ``merge_gap`` samples are merged (a joint chattering on its limit is one contact).
+
+    Args:
+        mask: A boolean series, shape (steps,).
+        merge_gap: Largest gap [samples] between two runs that are merged.
+
+    Returns:
+        The runs, ``stop`` exclusive.
+    """
     edges = np.diff(np.r_[0, mask.astype(int), 0])
     runs = list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
     merged: list[tuple[int, int]] = []
@@ -36,7 +53,18 @@ def intervals(mask: np.ndarray, merge_gap: int = 0) -> list[tuple[int, int]]:
 def closed_form_h(
     e0: np.ndarray, de0: np.ndarray, k1: float, k2: float, t: np.ndarray
 ) -> np.ndarray:
-    """Solution of ë = −k₁e − k₂ė per row, from (e0, de0) at t = 0 (critically damped or not)."""
+    """Solution of ë = −k₁e − k₂ė per row, from (e0, de0) at t = 0 (critically damped or not).
+
+    Args:
+        e0: The initial error e(0), shape (k,).
+        de0: The initial rate ė(0), shape (k,).
+        k1: k₁ [1/s²].
+        k2: k₂ [1/s].
+        t: Times from the start [s], shape (T,).
+
+    Returns:
+        e(t), shape (T, k).
+    """
     # e^{At}, A = [[0, 1], [−k₁, −k₂]], in closed form (Putzer): with σ = −k₂/2 and
     # q = √(σ² − k₁) (imaginary when underdamped), e^{At} = e^{σt}[(cosh qt − σ sinh(qt)/q) I +
     # sinh(qt)/q A]; sinh(qt)/q → t as q → 0 (critical damping, the default). A per-sample
@@ -59,13 +87,26 @@ RECOVERY_END = 0.01
 
 def recovery_windows(tr: Trace, starts: list[int], stops: list[int], cfg: BimanualConfig, k1, k2):
     """After each event (the switch to γ = 1, the end of a limit contact) the transversal error
-    must decay as the linear error system predicts (eq. 17–19). A window lasts until that
-    prediction stays below :data:`RECOVERY_END` × ``h_tol`` for good (the integrator's level,
-    so the boundary does not decide the rigid-object claim); the comparison with the
-    prediction runs until the window ends or the next limit contact starts (``stops``).
+    must decay as the linear error system predicts (eq. 17–19).
 
-    Returns [(i0, i1, max |h − prediction|, scale)], scale = max_i max(|e0_i|, |ė0_i|/ωₙ) the
-    size of the deviation the window starts from (ωₙ = √k₁)."""
+    A window lasts until that prediction stays below :data:`RECOVERY_END` × ``h_tol`` for good
+    (the integrator's level, so the boundary does not decide the rigid-object claim); the
+    comparison with the prediction runs until the window ends or the next limit contact starts
+    (``stops``).
+
+    Args:
+        tr: The trial's trace (h and ḣ per step).
+        starts: Step indices of the events a window starts at.
+        stops: Step indices at which limit contacts start (they cut the comparison short).
+        cfg: The configuration (dt and ``h_tol``).
+        k1: k₁ of the error system [1/s²] (ωₙ = √k₁).
+        k2: k₂ of the error system [1/s].
+
+    Returns:
+        [(i0, i1, max |h − prediction|, scale)] per start: the window's steps, the largest
+        difference from the prediction, and scale = max_i max(|e0_i|, |ė0_i|/ωₙ), the size of
+        the deviation the window starts from.
+    """
     out = []
     horizon = np.arange(round(6.0 / cfg.dt)) * cfg.dt
     wn = math.sqrt(k1)
@@ -87,7 +128,19 @@ def tangent_work(
 ) -> tuple[float, float, float]:
     """(∫ (u−τ)ᵀ P θ̇ dt, ∫ τᵀ P θ̇ dt, max ‖Jθ̇‖/(‖J‖‖θ̇‖)) over ``mask``, P = I − J⁺J the
     projector on the tangent space of Ω: the work the constraint forces and the operator do on
-    motion along Ω [J], sampled every ``stride`` steps (×stride in the sum)."""
+    motion along Ω, sampled every ``stride`` steps (×stride in the sum).
+
+    Args:
+        ctrl: The controller (its constraint at its current parameters).
+        tr: The trial's trace.
+        mask: The steps to integrate over, shape (steps,).
+        dt: The step [s].
+        stride: Use every ``stride``-th step of ``mask``.
+
+    Returns:
+        The constraint forces' work [J], the operator's work [J], and the largest relative
+        transversal velocity (0 where nothing moves); all 0 for an empty mask.
+    """
     import casadi as ca
 
     con = ctrl.constraint.with_params(ctrl.constraint_params)
@@ -114,11 +167,28 @@ def tangent_work(
 
 
 def correction_work(tr: Trace, dt: float) -> float:
-    """∫ θ̇ᵀ(u − τ) dt: the energy the constraint forces put into the virtual system [J]."""
+    """∫ θ̇ᵀ(u − τ) dt: the energy the constraint forces put into the virtual system.
+
+    Args:
+        tr: The trial's trace.
+        dt: The step [s].
+
+    Returns:
+        The energy [J].
+    """
     return float(np.sum(np.einsum("ij,ij->i", tr.dtheta, tr.u - tr.tau)) * dt)
 
 
 def hand_positions(robot: Robot, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The wrists' positions along a trial, from the two arms' forward kinematics.
+
+    Args:
+        robot: The two arms.
+        theta: Joint positions θ [rad], shape (steps, 14) (right arm first).
+
+    Returns:
+        The right and the left wrist positions [m], shape (steps, 3) each.
+    """
     fr, fl = wrist_fk(robot, "right"), wrist_fk(robot, "left")
     fr_map, fl_map = fr.map(theta.shape[0]), fl.map(theta.shape[0])
     pr = np.array(fr_map(theta[:, :7].T)[0]).T
@@ -127,7 +197,15 @@ def hand_positions(robot: Robot, theta: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def intended_separation(op: BimanualOperator, t: np.ndarray) -> np.ndarray:
-    """p*_l(t) − p*_r(t): the operator's intended left-minus-right hand position [m]."""
+    """p*_l(t) − p*_r(t): the operator's intended left-minus-right hand position.
+
+    Args:
+        op: The bimanual operator (its intent).
+        t: Times [s], shape (T,).
+
+    Returns:
+        The separation [m], shape (T, 3).
+    """
     import casadi as ca
 
     ts = ca.SX.sym("t")
@@ -136,6 +214,14 @@ def intended_separation(op: BimanualOperator, t: np.ndarray) -> np.ndarray:
 
 
 def path_length(p: np.ndarray) -> float:
+    """Length of the polyline through ``p``.
+
+    Args:
+        p: Points [m], shape (N, 3).
+
+    Returns:
+        Σ ‖p_{i+1} − p_i‖ [m].
+    """
     return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
 
 
