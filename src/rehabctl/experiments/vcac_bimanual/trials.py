@@ -19,7 +19,14 @@ from .config import TABLE_I_DAMPING, TABLE_I_INERTIA, WRIST_FLEXION, BimanualCon
 
 
 def exo_arms(cfg: BimanualConfig) -> Robot:
-    """The human model's arms with the right wrist's flexion limit of the EXO-UL8."""
+    """The human model's arms with the right wrist's flexion limit of the EXO-UL8.
+
+    Args:
+        cfg: The configuration (``wrist_flexion_lower_deg`` [deg]).
+
+    Returns:
+        The ``human_arms`` robot, recompiled with that lower limit.
+    """
     base = human_arms(visual=False)
     spec = base.spec.copy() if hasattr(base.spec, "copy") else base.spec
     j = spec.joint(WRIST_FLEXION)
@@ -33,13 +40,31 @@ def exo_arms(cfg: BimanualConfig) -> Robot:
 
 
 def wrist_fk(robot: Robot, side: str, jacobian: bool = False):
+    """Forward kinematics of a wrist in its arm's 7 joints (:func:`rehabctl.robots.forward_kinematics`).
+
+    Args:
+        robot: The two arms.
+        side: ``"right"`` or ``"left"``.
+        jacobian: Also return the 6×7 geometric Jacobian.
+
+    Returns:
+        The CasADi function ``q -> (p, R)`` (``(p, R, J)`` with ``jacobian``).
+    """
     idx = robot.groups[side]
     joints = [int(robot.joint_ids[i]) for i in idx]
     return forward_kinematics(robot.model, f"{side}_wrist", joints, jacobian=jacobian)
 
 
 def wrist_motion(robot: Robot, side: str):
-    """(q, dq) -> (p, R, J, twist, bias) of a wrist: the constraint's closed-form derivatives."""
+    """(q, dq) -> (p, R, J, twist, bias) of a wrist: the constraint's closed-form derivatives.
+
+    Args:
+        robot: The two arms.
+        side: ``"right"`` or ``"left"``.
+
+    Returns:
+        The CasADi function of :func:`rehabctl.robots.frame_motion` in that arm's 7 joints.
+    """
     idx = robot.groups[side]
     joints = [int(robot.joint_ids[i]) for i in idx]
     return frame_motion(robot.model, f"{side}_wrist", joints)
@@ -81,6 +106,14 @@ def build(cfg: BimanualConfig):
 
 
 def concat(traces: list[Trace]) -> Trace:
+    """Consecutive trace segments as one trace.
+
+    Args:
+        traces: The segments, in time order.
+
+    Returns:
+        The trace with every series concatenated; its final state is the last segment's.
+    """
     keys = [k for k in Trace.__dataclass_fields__ if not k.startswith("final_")]
     return Trace(
         **{k: np.concatenate([getattr(t, k) for t in traces]) for k in keys},
