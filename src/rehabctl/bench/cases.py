@@ -96,7 +96,18 @@ def relpose14(backend: str = "auto", inverse: str = "dynamic", integrator: str =
     """Paper 000 §III-B: relative wrist pose of two 7-joint human-model arms — FK of both chains,
     J and drift in closed form (frame_motion), eq. 12 — on Table I dynamics; the bimanual
     reproduction's own configuration. No numpy oracle (FK would be MuJoCo's; the constraint's
-    derivatives are checked against AD and MuJoCo in the tests)."""
+    derivatives are checked against AD and MuJoCo in the tests).
+
+    Args:
+        backend: Accepted for the case registry's common signature; unused (the controller
+            is the bimanual reproduction's, built from its configuration).
+        inverse: Generalized inverse ("dynamic" or "moore-penrose").
+        integrator: The controller's integrator (``"rk4"``, ``"midpoint"``, ``"zoh"``);
+            targets are set for all but RK4.
+
+    Returns:
+        The benchmark case.
+    """
     from dataclasses import replace
 
     from ..experiments import vcac_bimanual as vb

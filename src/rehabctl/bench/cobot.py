@@ -42,7 +42,19 @@ def _runner(duration: float = 1.0):
 
 
 def step_timing(number: int = 5000, repeat: int = 7) -> dict:
-    """µs per call of the controller tick and its parts (see the module doc)."""
+    """µs per call of the controller tick and its parts (see the module doc).
+
+    Timed at the state reached at the end of a 1 s trial (moving, interacting).
+
+    Args:
+        number: Calls per timing run.
+        repeat: Runs; the fastest counts.
+
+    Returns:
+        µs per call by part (``controller_step_us``, ``sense_us``, ``fixture_step_us``,
+        ``impedance_torque_us``, ``kernels_only_us``, ``controller_model_us``,
+        ``simulated_tick_us``, ``controller_tick_with_model_us``) and the ``backend``.
+    """
     from ..sim.panda import ControllerModel
 
     cfg, runner = _runner()
@@ -83,7 +95,15 @@ def step_timing(number: int = 5000, repeat: int = 7) -> dict:
 
 
 def trial(duration: float = 10.0) -> dict:
-    """Wall time of one Panda-in-the-loop trial (χ = 500 N/m, δ = 0.02 m, m = 5, b = 15)."""
+    """Wall time of one Panda-in-the-loop trial (χ = 500 N/m, δ = 0.02 m, m = 5, b = 15).
+
+    Args:
+        duration: The simulated duration [s].
+
+    Returns:
+        The trial table's row (:func:`rehabctl.bench.runner.trial_result`), target 10× real
+        time.
+    """
     from .runner import trial_result
 
     cfg, runner, plan = _setup(duration)

@@ -26,7 +26,15 @@ from ..sim.panda import ControllerModel, PandaSim, inverse_kinematics
 
 def cobot_target() -> TorqueTarget:
     """The cobot-fixture reproduction's controller (sweep condition χ = 500 N/m, δ = 0.03 m,
-    m = 5 kg, b = 15 N·s/m) on the Panda, behind :func:`rehabctl.safety.presets.panda_torque`."""
+    m = 5 kg, b = 15 N·s/m) on the Panda, behind :func:`rehabctl.safety.presets.panda_torque`.
+
+    Each fuzz trial runs the simulated Panda with the scenario's corrupted readings through
+    the torque layer's guard and limit kernels, under a 20 N push of random direction and
+    frequency (0.1–1 Hz).
+
+    Returns:
+        The fuzz target ``"cobot"``.
+    """
     from ..control.fixture import GuidingFixture
     from ..experiments import cobot_fixture as cf
     from ..robots import panda

@@ -29,7 +29,18 @@ MODES = {
 
 
 def throughput(mode: str, repetitions: int) -> dict:
-    """One mode of the module doc."""
+    """One mode of the module doc.
+
+    Args:
+        mode: One of ``MODES``: ``"fixture-virtual"``, ``"vcac-virtual"`` or
+            ``"fixture-panda"``.
+        repetitions: The number of timed repetitions (after one untimed warm-up).
+
+    Returns:
+        The mode's row: ``reps_per_core_s``, ``reps_per_core_s_with_db`` and ``x_real_time``
+        (module doc), with the CPU and wall times [s], the simulated seconds per repetition
+        and the database write's CPU and wall ms per repetition.
+    """
     from ..sessions.exercises import BUILTIN
     from ..sessions.simulate import ExerciseRuntime, practice
     from ..sessions.store import SessionStore
@@ -74,6 +85,15 @@ def throughput(mode: str, repetitions: int) -> dict:
 
 
 def run(quick: bool = False, modes: list[str] | None = None) -> list[dict]:
+    """The modes of the module doc, each with its own number of repetitions.
+
+    Args:
+        quick: Fewer repetitions (4, 4, 1 instead of 20, 20, 3).
+        modes: The modes to run; None for all of ``MODES``.
+
+    Returns:
+        One :func:`throughput` row per mode.
+    """
     n = {"fixture-virtual": 20, "vcac-virtual": 20, "fixture-panda": 3}
     if quick:
         n = {"fixture-virtual": 4, "vcac-virtual": 4, "fixture-panda": 1}
@@ -81,7 +101,14 @@ def run(quick: bool = False, modes: list[str] | None = None) -> list[dict]:
 
 
 def table(results: list[dict]):
-    """A rich table of :func:`run` results (for ``rehabctl bench``)."""
+    """A rich table of :func:`run` results (for ``rehabctl bench``).
+
+    Args:
+        results: The rows of :func:`run`.
+
+    Returns:
+        A :class:`rich.table.Table`.
+    """
     from rich.table import Table
 
     t = Table(title="cohort throughput — one lap per repetition, 1 kHz (higher is better)")

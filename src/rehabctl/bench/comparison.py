@@ -11,11 +11,27 @@ __all__ = ["CELLS", "run", "table", "time_cell"]
 
 
 def run(quick: bool = False, cells=CELLS) -> list[dict]:
+    """Time every cell of the comparison (:func:`time_cell`).
+
+    Args:
+        quick: Shorter trials and timings (passed to :func:`time_cell`).
+        cells: The (task, method) pairs to time; default all of ``CELLS``.
+
+    Returns:
+        One :func:`time_cell` row per cell.
+    """
     return [time_cell(t, m, quick=quick) for t, m in cells]
 
 
 def table(results: list[dict]):
-    """A rich table of :func:`run`'s results."""
+    """A rich table of :func:`run`'s results.
+
+    Args:
+        results: The rows of :func:`run`.
+
+    Returns:
+        A :class:`rich.table.Table` (ns per tick).
+    """
     from rich.table import Table
 
     t = Table(title="comparison controllers — ns per tick from C (lower is better)")

@@ -40,6 +40,18 @@ OFFSET_DIRECTION = np.array([0.8, 0.36, 0.48])
 
 
 def shape(name: str) -> constraints.Constraint:
+    """The constraint of a shape of the module doc, about ``CENTRE``.
+
+    Args:
+        name: ``"ellipse"`` (semi-axes 0.15, 0.20 m), ``"circle"`` or ``"sphere"`` (radius
+            0.15 m).
+
+    Returns:
+        The constraint.
+
+    Raises:
+        ValueError: ``name`` is not one of ``SHAPES``.
+    """
     if name == "ellipse":  # paper 000 eq. (20), the README's
         return constraints.Ellipse(CENTRE[:2], (0.15, 0.20))
     if name == "circle":
@@ -51,7 +63,17 @@ def shape(name: str) -> constraints.Constraint:
 
 @cache
 def controller(name: str, **kw) -> VirtualConstraintController:
-    """The shape's controller with the default settings (and ``kw``), built once."""
+    """The shape's controller with the default settings (and ``kw``), built once.
+
+    Args:
+        name: One of ``SHAPES``.
+        **kw: Passed to :class:`~rehabctl.control.VirtualConstraintController` (e.g.
+            ``max_correction``, ``speed_rule``).
+
+    Returns:
+        The controller for the 10 kg / 15 N·s/m point with gains ``GAINS`` (cached: the same
+        object for the same arguments).
+    """
     dyn = MassDamper([MASS] * 3, [DAMPING] * 3)
     return VirtualConstraintController(dyn, shape(name), GAINS, **kw)
 
@@ -85,7 +107,21 @@ def critical_point_run(
     duration: float = 8.0,
     direction=OFFSET_DIRECTION,
 ) -> dict:
-    """One run from rest at ``CENTRE + offset·direction`` (module doc)."""
+    """One run from rest at ``CENTRE + offset·direction`` (module doc), γ = 1.
+
+    Args:
+        name: The shape, one of ``SHAPES``.
+        dt: The time step [s].
+        offset: The start's distance from the centre [m].
+        force: Whether the operator pushes with ``CONSTANT_FORCE`` (else no force).
+        duration: The run's duration [s].
+        direction: The offset's unit direction, shape (3,).
+
+    Returns:
+        The run's row: the time to max|h| < 1e-6 and staying there [s] (None if not
+        reached), the final max|h|, the largest ‖u − τ‖ and the bound B [N], whether all
+        stayed finite, and the steps with each event (saturated, speed limited, escaping).
+    """
     ctrl = controller(name)
     ctrl.strength = 1.0
     bound = float(ctrl.params[ctrl.param_slices["limits"]][1])
@@ -119,7 +155,14 @@ def critical_point_run(
 
 def critical_point_table(quick: bool = False) -> list[dict]:
     """Every shape × dt ∈ {1e-4, 1e-3, 1e-2, 0.1} × offset ∈ {0, 1e-12, 1e-9, 1e-6, 1e-3} ×
-    (no force, constant force); ``quick``: dt ≥ 1e-3 and offsets 0, 1e-12, 1e-3."""
+    (no force, constant force); ``quick``: dt ≥ 1e-3 and offsets 0, 1e-12, 1e-3.
+
+    Args:
+        quick: Run the smaller grid.
+
+    Returns:
+        One :func:`critical_point_run` row per combination.
+    """
     dts = (1e-3, 1e-2, 0.1) if quick else (1e-4, 1e-3, 1e-2, 0.1)
     offsets = (0.0, 1e-12, 1e-3) if quick else (0.0, 1e-12, 1e-9, 1e-6, 1e-3)
     return [
@@ -139,7 +182,20 @@ def sustained_push(
     bound: float = 200.0,
     dt: float = 1e-3,
 ) -> dict:
-    """The README ellipse, a ``force`` N push turning at ``freq`` Hz in the plane (module doc)."""
+    """The README ellipse, a ``force`` N push turning at ``freq`` Hz in the plane (module doc).
+
+    Args:
+        freq: The push direction's turning rate [Hz].
+        speed_rule: Whether the controller's speed rule acts.
+        duration: The run's duration [s].
+        force: The push's magnitude [N].
+        bound: B, the controller's ``max_correction`` [N].
+        dt: The time step [s].
+
+    Returns:
+        The run's row: max|h|, the top speed [m/s], the largest ‖u − τ‖ and B [N], the
+        steps speed-limited and saturated, the number of steps and whether it stayed finite.
+    """
     ctrl = controller("ellipse", max_correction=bound, speed_rule=speed_rule)
     ctrl.strength = 1.0
     steps = round(duration / dt)
@@ -165,6 +221,12 @@ def sustained_push(
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m rehabctl.bench.hardening [--quick]``: print both tables as JSON.
+
+    Args:
+        argv: The command-line arguments (default ``sys.argv[1:]``); ``--quick`` runs the
+            smaller critical-point grid.
+    """
     quick = "--quick" in (argv if argv is not None else sys.argv[1:])
     pushes = [sustained_push(f, rule) for f in (0.1, 0.2, 0.3) for rule in (True, False)]
     report = {"sustained_push": pushes, "critical_points": critical_point_table(quick)}

@@ -54,9 +54,21 @@ def payload_throughput(
 ) -> dict[str, Any]:
     """Points/s/core of IK (warm-started from the previous, neighbouring point) + F_z,max.
 
-    Default: a 10×10 patch at the 40×40 map's spacing (4.6 cm between neighbours) around
-    ``PATCH_CENTRES[orientation]``. Only the IK from the neighbour's solution is tried (no
-    retries): points it misses are counted in ``reached``."""
+    Only the IK from the neighbour's solution is tried (no retries): points it misses are
+    counted in ``reached``.
+
+    Args:
+        orientation: The hand orientation's name (:data:`rehabctl.placement.NAMES`).
+        n: The patch is n×n points (default 10×10).
+        spacing: The distance between neighbours [m] (default the 40×40 map's, 4.6 cm).
+        repeat: Timed runs; the fastest counts.
+        centre: The patch's (x, y) centre at z = 0.3 m [m]; None for
+            ``PATCH_CENTRES[orientation]``.
+
+    Returns:
+        ``orientation``, ``points``, ``spacing_m``, ``reached``, ``iterations_per_point``,
+        ``seconds`` (the best run's wall time) and ``points_per_second_per_core``.
+    """
     arm = pl.Arm.from_robot(panda())
     pts, R = _patch(orientation, n, spacing, centre)
     ik, pay = pl.PoseIK(arm), pl.PayloadIndex(arm)
@@ -98,7 +110,18 @@ def map_timing(
     orientations: tuple[str, ...] = pl.NAMES,
     workers: int | None = None,
 ) -> list[dict[str, Any]]:
-    """Wall time of whole maps (default grid 40×40×20) per orientation."""
+    """Wall time of whole maps (default grid 40×40×20) per orientation.
+
+    Args:
+        grid: The workspace grid; None for the default :class:`~rehabctl.placement.WorkspaceGrid`.
+        orientations: The orientations' names.
+        workers: Worker processes for :func:`rehabctl.placement.compute_map`; None for its
+            default.
+
+    Returns:
+        One row per orientation: grid shape, points, workers, ``seconds``, points per second
+        (and per core), and the reached/unreachable/beyond-reach counts and mean iterations.
+    """
     arm = pl.Arm.from_robot(panda())
     grid = grid or pl.WorkspaceGrid()
     out = []
@@ -154,12 +177,22 @@ def mink_comparison(
 
     mink runs twice: as its examples set it up (frame task + configuration limits, no posture
     task) and with a light posture task towards the home pose (cost :data:`MINK_POSTURE_COST`),
-    which competes with the pose target. A solver "reaches" a target when its position error
-    ≤ ``reach_tol`` m and rotation error ≤ 10·``reach_tol`` rad (looser than the 1e-5 m stopping
-    tolerance, which mink's limit dampers often approach only slowly); "converged" counts the
-    solves that met the stopping tolerances. Per solver: reached, converged, pose errors of the
-    reached targets, the closest approach to a joint limit (negative = a violation), mean
-    iterations and wall-clock time per solve, plus the targets reached by one and not the other.
+    which competes with the pose target. "converged" counts the solves that met the stopping
+    tolerances.
+
+    Args:
+        samples: The number of targets (every solver starts from the home pose).
+        orientation: The hand orientation's name.
+        seed: Seeds the random target configurations.
+        reach_tol: A solver "reaches" a target when its position error ≤ ``reach_tol`` [m]
+            and rotation error ≤ 10·``reach_tol`` [rad] (looser than the 1e-5 m stopping
+            tolerance, which mink's limit dampers often approach only slowly).
+
+    Returns:
+        The set-up, and per solver (``solvers``): reached, converged, pose errors of the
+        reached targets, the closest approach to a joint limit [rad] (negative = a
+        violation), mean iterations and wall-clock ms per solve; plus the targets reached by
+        one and not the other.
     """
     arm = pl.Arm.from_robot(panda())
     R = pl.orientation(arm, orientation).rotation
@@ -200,7 +233,16 @@ def mink_comparison(
 
 
 def run(quick: bool = False, workers: int | None = None) -> dict[str, Any]:
-    """All three (``quick``: a 20×20×10 map grid and fewer samples)."""
+    """All three (``quick``: a 20×20×10 map grid and fewer samples).
+
+    Args:
+        quick: The smaller map grid, fewer timing runs and 15 mink samples instead of 40.
+        workers: Worker processes for the maps; None for the default.
+
+    Returns:
+        ``throughput`` (:func:`payload_throughput` rows), ``maps`` (:func:`map_timing`),
+        ``mink`` (:func:`mink_comparison`) and ``cores``.
+    """
     grid = pl.WorkspaceGrid(z=(-0.3, 1.2, 20))
     if quick:
         grid = pl.WorkspaceGrid((-0.9, 0.9, 20), (-0.9, 0.9, 20), (-0.3, 1.2, 10))

@@ -22,19 +22,52 @@ class EllipseRef:
     height: float = 0.0
 
     def h(self, x: NDArray) -> NDArray:
+        """h(x) of eq. (20).
+
+        Args:
+            x: The point, shape (3,).
+
+        Returns:
+            h, shape (2,).
+        """
         (c1, c2), (a, b) = self.center, self.semi_axes
         return np.array([((x[0] - c1) / a) ** 2 + ((x[1] - c2) / b) ** 2 - 1.0, x[2] - self.height])
 
     def jacobian(self, x: NDArray) -> NDArray:
+        """The Jacobian ∂h/∂x.
+
+        Args:
+            x: The point, shape (3,).
+
+        Returns:
+            J, shape (2, 3).
+        """
         (c1, c2), (a, b) = self.center, self.semi_axes
         return np.array([[2 * (x[0] - c1) / a**2, 2 * (x[1] - c2) / b**2, 0.0], [0.0, 0.0, 1.0]])
 
     def drift(self, x: NDArray, v: NDArray) -> NDArray:
+        """The drift term of ḧ, (∂²h/∂x²)(v, v) per row (ḧ = J θ̈ + drift): (2v₁²/a² + 2v₂²/b², 0).
+
+        Args:
+            x: The point, shape (3,).
+            v: The velocity, shape (3,).
+
+        Returns:
+            Shape (2,).
+        """
         a, b = self.semi_axes
         return np.array([2 * v[0] ** 2 / a**2 + 2 * v[1] ** 2 / b**2, 0.0])
 
     def curvature_along(self, x: NDArray, e: NDArray) -> NDArray:
-        """Rows ∇²h_i e: h₁'s Hessian is diag(2/a², 2/b², 0), h₂ is affine."""
+        """Rows ∇²h_i e: h₁'s Hessian is diag(2/a², 2/b², 0), h₂ is affine.
+
+        Args:
+            x: The point, shape (3,).
+            e: The direction, shape (3,).
+
+        Returns:
+            Shape (2, 3): row i is ∇²h_i(x) e.
+        """
         a, b = self.semi_axes
         return np.array([[2 * e[0] / a**2, 2 * e[1] / b**2, 0.0], [0.0, 0.0, 0.0]])
 
@@ -48,16 +81,49 @@ class SineQuadraticRef:
     c: NDArray
 
     def h(self, x: NDArray) -> NDArray:
+        """h(x).
+
+        Args:
+            x: The point, shape (n,).
+
+        Returns:
+            h, shape (k,).
+        """
         return self.A @ np.sin(x) + 0.5 * self.B @ (x * x) - self.c
 
     def jacobian(self, x: NDArray) -> NDArray:
+        """The Jacobian ∂h/∂x: A_ij cos θ_j + B_ij θ_j.
+
+        Args:
+            x: The point, shape (n,).
+
+        Returns:
+            J, shape (k, n).
+        """
         return self.A * np.cos(x) + self.B * x
 
     def drift(self, x: NDArray, v: NDArray) -> NDArray:
+        """The drift term of ḧ, (∂²h/∂x²)(v, v) per row (ḧ = J θ̈ + drift): Σ_j (−A_ij sin θ_j + B_ij) v_j².
+
+        Args:
+            x: The point, shape (n,).
+            v: The velocity, shape (n,).
+
+        Returns:
+            Shape (k,).
+        """
         return (-self.A * np.sin(x) + self.B) @ (v * v)
 
     def curvature_along(self, x: NDArray, e: NDArray) -> NDArray:
-        """Rows ∇²h_i e: the Hessians are diagonal, diag(−A_i sin θ + B_i)."""
+        """Rows ∇²h_i e: the Hessians are diagonal, diag(−A_i sin θ + B_i).
+
+        Args:
+            x: The point, shape (n,).
+            e: The direction, shape (n,).
+
+        Returns:
+            Shape (k, n): row i is ∇²h_i(x) e.
+        """
         return (-self.A * np.sin(x) + self.B) * e
 
 
@@ -80,7 +146,29 @@ def vcac_input(
     """(u, held) of eq. (12) for a diagonal mass–damper M = diag(m), C = b θ̇, G = 0: the
     correction bounded by B and — with ``rules`` — the escape from critical points and the speed
     rule, whose force ``held`` the step holds with τ (same defaults as the controller:
-    B = 20·‖m‖, β = max k_{i,2}); the rules are stated in :mod:`rehabctl.control.vcac`."""
+    B = 20·‖m‖, β = max k_{i,2}); the rules are stated in :mod:`rehabctl.control.vcac`.
+
+    Args:
+        constraint: An object with ``h``, ``jacobian``, ``drift`` and ``curvature_along``
+            (:class:`EllipseRef`, :class:`SineQuadraticRef`).
+        theta: θ, shape (n,).
+        dtheta: θ̇, shape (n,).
+        tau: The operator's force τ, shape (n,).
+        gamma: γ ∈ [0, 1]; 0 returns (τ, 0).
+        mass: The diagonal of M, shape (n,).
+        damping: b, the diagonal damping, shape (n,).
+        gains: The transversal gains k_i, shape (k, 2).
+        inverse: ``"dynamic"`` or ``"moore-penrose"``.
+        row_threshold: Rows with ‖A_i‖² ≤ this are dropped (eq. 26).
+        max_correction: B, the bound on the correction; None for 20·‖m‖.
+        speed_onset: The speed rule acts once the curvature term exceeds this share of the
+            room B − γ‖τ‖.
+        speed_damping: β of the speed rule [1/s]; None for max k_{i,2}.
+        rules: Whether the escape and the speed rule act.
+
+    Returns:
+        ``(u, held)``: the command to the virtual dynamics and the rules' force, each (n,).
+    """
     B = 20.0 * float(np.linalg.norm(mass)) if max_correction is None else float(max_correction)
     beta = float(np.max(gains[:, 1])) if speed_damping is None else float(speed_damping)
     n = len(theta)
@@ -155,7 +243,23 @@ def rk4_step(
     **kw,
 ) -> tuple[NDArray, NDArray]:
     """One RK4 step of M θ̈ + b θ̇ = u(θ, θ̇, τ): the whole law at the first stage, then the
-    bounded law re-evaluated per stage on τ + held (held from the first stage)."""
+    bounded law re-evaluated per stage on τ + held (held from the first stage).
+
+    Args:
+        constraint: As for :func:`vcac_input`.
+        theta: θ, shape (n,).
+        dtheta: θ̇, shape (n,).
+        tau: The operator's force τ, shape (n,), held over the step.
+        dt: The step [s].
+        gamma: γ ∈ [0, 1].
+        mass: The diagonal of M, shape (n,).
+        damping: b, the diagonal damping, shape (n,).
+        gains: The transversal gains k_i, shape (k, 2).
+        **kw: Passed to :func:`vcac_input` (``inverse``, ``max_correction``, ...).
+
+    Returns:
+        The new (θ, θ̇), each (n,).
+    """
 
     def law(th, dth, f, rules):
         return vcac_input(constraint, th, dth, f, gamma, mass, damping, gains, rules=rules, **kw)

@@ -83,7 +83,17 @@ int main(int argc, char **argv) {
 def time_safe_controller(
     sc: SafeController, wrench: np.ndarray, steps: int = 200_000, repeat: int = 5
 ) -> float | None:
-    """ns per cycle of the SafeController kernel in a C loop."""
+    """ns per cycle of the SafeController kernel in a C loop.
+
+    Args:
+        sc: The safe controller (reset; its state starts the loop).
+        wrench: The operator's wrench fed every cycle, shape (n,).
+        steps: Cycles per timed run.
+        repeat: Timed runs; the fastest counts.
+
+    Returns:
+        ns per cycle, or None without a C compiler.
+    """
     k = sc.kernel()
     x, v = sc.command
     k.call(sc.state, wrench, 0.0, x, v, float(sc.controller.strength), 0.0, 0.0)
@@ -96,7 +106,17 @@ def time_safe_controller(
 def time_filter(
     filt: SafetyFilter, wrench: np.ndarray, steps: int = 200_000, repeat: int = 5
 ) -> float | None:
-    """ns per cycle of the standalone filter (guard + limit) in a C loop."""
+    """ns per cycle of the standalone filter (guard + limit) in a C loop.
+
+    Args:
+        filt: The safety filter (reset; its state starts the loop).
+        wrench: The operator's wrench fed every cycle, shape (n,).
+        steps: Cycles per timed run.
+        repeat: Timed runs; the fastest counts.
+
+    Returns:
+        ns per cycle, or None without a C compiler.
+    """
     lay = filt.state_layout
     kg = filt._k_guard
     x, v = filt.command
@@ -111,7 +131,17 @@ def time_filter(
 
 
 def run_case(name: str, quick: bool = False) -> dict:
-    """Time the filter, the controller and the filtered controller of one preset case."""
+    """Time the filter, the controller and the filtered controller of one preset case.
+
+    Args:
+        name: The case's name (a key of both ``CASES`` and ``PRESETS``).
+        quick: Fewer cycles (20 000 × 3 runs instead of 200 000 × 5).
+
+    Returns:
+        The case's row: ``n``, ``k``, ns per cycle from C of the filter, the controller step
+        and the safe controller (None without a C compiler) and the difference of the last
+        two, the safe controller's Python step [ns], and the CasADi instruction counts.
+    """
     case = CASES[name]()
     cfg: SafetyConfig = PRESETS[name]()
     ctrl = case.controller
@@ -143,12 +173,27 @@ def run_case(name: str, quick: bool = False) -> dict:
 
 
 def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
-    """Benchmark the safety layer on the preset cases (default: all of them)."""
+    """Benchmark the safety layer on the preset cases (default: all of them).
+
+    Args:
+        cases: The case names; None for every preset.
+        quick: Fewer cycles per timing.
+
+    Returns:
+        One :func:`run_case` row per case.
+    """
     return [run_case(name, quick) for name in (cases or list(PRESETS))]
 
 
 def table(results: list[dict]):
-    """A rich table of :func:`run` results (for ``rehabctl bench``)."""
+    """A rich table of :func:`run` results (for ``rehabctl bench``).
+
+    Args:
+        results: The rows of :func:`run`.
+
+    Returns:
+        A :class:`rich.table.Table` (ns per cycle).
+    """
     from rich.table import Table
 
     t = Table(title="rehabctl bench — safety layer, ns per cycle from C (lower is better)")

@@ -35,7 +35,14 @@ _CPU_FIELDS = ("user", "system", "children_user", "children_system")
 
 
 def noop(i: int) -> int:
-    """An empty task."""
+    """An empty task.
+
+    Args:
+        i: Any value.
+
+    Returns:
+        ``i``.
+    """
     return i
 
 
@@ -51,7 +58,19 @@ def _sweep_config(quick: bool):
 def scaling(
     quick: bool = False, repeat: int = 2, methods: tuple[str, ...] = ("fork", "spawn")
 ) -> dict[str, Any]:
-    """t(1 worker) / t(2 workers) of the cobot-fixture sweep (module doc)."""
+    """t(1 worker) / t(2 workers) of the cobot-fixture sweep (module doc).
+
+    Args:
+        quick: 2 repetitions of shortened trials instead of the full sweep.
+        repeat: Rounds of every variant; the best counts.
+        methods: The local pools' start methods.
+
+    Returns:
+        The sweep's description, trial count, simulated seconds, the 1-worker times [s], the
+        load averages, ``two_workers`` (one row per start method and Ray: times [s],
+        ``speedup``, ``cpu_bound_speedup``), ``cores``, ``repeat`` and ``ray_error`` (None
+        when Ray was measured).
+    """
     from ..experiments import cobot_fixture as cf
 
     cfg = _sweep_config(quick)
@@ -171,7 +190,15 @@ def _per_task(ex, n: int) -> tuple[float, float]:
 
 
 def overhead(n: int = 400) -> list[dict[str, Any]]:
-    """Per-task overhead and start-up of the engines on empty tasks (module doc)."""
+    """Per-task overhead and start-up of the engines on empty tasks (module doc).
+
+    Args:
+        n: The number of empty tasks timed on each warm engine.
+
+    Returns:
+        One row per engine (local fork, local spawn, in process, Ray when installed):
+        ``start_s``, ``per_task_ms``, ``total_s``, or ``error`` when Ray could not start.
+    """
     rows = []
     for method in ("fork", "spawn"):
         t0 = time.perf_counter()
@@ -222,7 +249,18 @@ def overhead(n: int = 400) -> list[dict[str, Any]]:
 
 
 def extrapolate(n: int, task_s: float, workers: int, per_task_ms: float, start_s: float) -> float:
-    """Wall time [s] of ``n`` tasks of ``task_s`` s on ``workers`` (module doc)."""
+    """Wall time [s] of ``n`` tasks of ``task_s`` s on ``workers`` (module doc).
+
+    Args:
+        n: The number of tasks.
+        task_s: Each task's duration [s].
+        workers: The number of workers.
+        per_task_ms: The engine's overhead per task [ms].
+        start_s: The engine's start-up [s].
+
+    Returns:
+        start_s + ceil(n / workers) · (task_s + per_task_ms / 1000) [s].
+    """
     return start_s + math.ceil(n / workers) * (task_s + per_task_ms / 1e3)
 
 
@@ -235,7 +273,15 @@ def cohort(result: dict[str, Any]) -> list[dict[str, Any]]:
     Ray workers, from this run: τ = the wall time per trial on each of the 2 Ray workers of the
     scaling run (everything included: the trial, the engine, the workers' set-up spread over
     the sweep), the Ray start-up of the overhead run, ``extrapolate`` with that τ. Assumes each
-    added worker as fast as these two (no shared-memory contention beyond what 2 showed)."""
+    added worker as fast as these two (no shared-memory contention beyond what 2 showed).
+
+    Args:
+        result: ``{"scaling": scaling(...), "overhead": overhead(...)}``.
+
+    Returns:
+        One row per cluster size of ``COHORT`` (``trial_s``, ``wall_s`` [s]); [] when Ray
+        was not measured.
+    """
     s = result["scaling"]
     ray_row = next((r for r in s["two_workers"] if r["start_method"] == "ray"), None)
     ray_over = next((r for r in result["overhead"] if r["engine"].startswith("ray")), None)
@@ -256,13 +302,28 @@ def cohort(result: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def run(quick: bool = False) -> dict[str, Any]:
+    """:func:`scaling`, :func:`overhead` and the :func:`cohort` extrapolation.
+
+    Args:
+        quick: The quick sweep and 100 instead of 400 empty tasks.
+
+    Returns:
+        ``{"scaling": ..., "overhead": ..., "cohort": ...}``.
+    """
     out = {"scaling": scaling(quick=quick), "overhead": overhead(100 if quick else 400)}
     out["cohort"] = cohort(out)
     return out
 
 
 def tables(result: dict[str, Any]):
-    """The two tables ``rehabctl bench --case engine`` prints."""
+    """The tables ``rehabctl bench --case engine`` prints.
+
+    Args:
+        result: The result of :func:`run`.
+
+    Returns:
+        Three rich tables: the scaling, the engine overhead and the cohort extrapolation.
+    """
     from rich.table import Table
 
     s = result["scaling"]

@@ -9,7 +9,15 @@ from .runner import best_ns, trial_result
 
 
 def ellipse_virtual(duration: float = 30.0, repeat: int = 3) -> dict:
-    """Best-of-``repeat`` wall time of one virtual-only ellipse trial (compiled rollout)."""
+    """Best-of-``repeat`` wall time of one virtual-only ellipse trial (compiled rollout).
+
+    Args:
+        duration: Simulated time of the trial [s].
+        repeat: Timed runs; the fastest counts.
+
+    Returns:
+        The row of the trial table (target 300× real time).
+    """
     from ..experiments import vcac_ellipse as ve
     from ..sim.virtual import VirtualLoop
 
@@ -21,7 +29,14 @@ def ellipse_virtual(duration: float = 30.0, repeat: int = 3) -> dict:
 
 
 def ellipse_robot(duration: float = 30.0) -> dict:
-    """Wall time of one UR10-in-the-loop ellipse trial (Python loop, compiled kernels)."""
+    """Wall time of one UR10-in-the-loop ellipse trial (Python loop, compiled kernels).
+
+    Args:
+        duration: Simulated time of the trial [s].
+
+    Returns:
+        The row of the trial table (target 10× real time).
+    """
     from ..experiments import vcac_ellipse as ve
     from ..experiments import vcac_ellipse_robot as vr
     from ..robots import ur10
