@@ -22,7 +22,16 @@ SCALE = np.array([1e3, 1e3, 1e3, *([np.degrees(1.0)] * 3)])
 
 
 def relative_coordinates(con, snapshot, theta: np.ndarray) -> np.ndarray:
-    """h of eq. (22) w.r.t. the snapshot at every row of θ (also while γ = 0)."""
+    """h of eq. (22) w.r.t. the snapshot at every row of θ (also while γ = 0).
+
+    Args:
+        con: The relative-pose constraint.
+        snapshot: Its parameters at the snapshot (``con.snapshot(θ_on)``).
+        theta: Joint positions θ [rad], shape (steps, 14).
+
+    Returns:
+        h per row, shape (steps, 6): position [m], then the chart's angles [rad].
+    """
     import casadi as ca
 
     th = ca.SX.sym("theta", con.n)
@@ -31,6 +40,14 @@ def relative_coordinates(con, snapshot, theta: np.ndarray) -> np.ndarray:
 
 
 def shade(ax, cfg: BimanualConfig, t_end: float, contacts_s=()):
+    """Shade the free phases (γ = 0, grey) and the limit contacts (red) of an axes.
+
+    Args:
+        ax: The matplotlib axes (time on x [s]).
+        cfg: The configuration (t_on, t_off [s]).
+        t_end: The trial's end [s].
+        contacts_s: (start, stop) [s] of each limit contact.
+    """
     ax.axvspan(0, cfg.t_on, color="0.88", zorder=0)
     ax.axvspan(cfg.t_off, t_end, color="0.88", zorder=0)
     for a, b in contacts_s:
@@ -38,6 +55,19 @@ def shade(ax, cfg: BimanualConfig, t_end: float, contacts_s=()):
 
 
 def figure7(cfg, tr: Trace, rel: np.ndarray, metrics: dict):
+    """The relative pose of the hands w.r.t. the snapshot, with the transversal operator force
+    (paper 000 Fig. 7).
+
+    Args:
+        cfg: The configuration (t_on, t_off [s]).
+        tr: The trial's trace.
+        rel: h of eq. (22) per step (:func:`relative_coordinates`): position [m], angles [rad].
+        metrics: The trial's metrics (:func:`~.measures.analyse`; ``limit_contacts_s`` shades the
+            limit contacts).
+
+    Returns:
+        The matplotlib figure.
+    """
     fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
     for i, ax in enumerate(axes.T.ravel()):
         shade(ax, cfg, tr.t[-1], metrics["limit_contacts_s"])
@@ -64,7 +94,19 @@ def figure7(cfg, tr: Trace, rel: np.ndarray, metrics: dict):
 
 def figure8(cfg, robot: Robot, tr: Trace, rel: np.ndarray, metrics: dict):
     """Z and α₂ of the relative pose with every joint that reaches a limit while held, each
-    contact band labelled with its joints (the title names the joints of all contacts)."""
+    contact band labelled with its joints (the title names the joints of all contacts).
+
+    Args:
+        cfg: The configuration (t_on, t_off [s]).
+        robot: The two arms (joint names and ranges).
+        tr: The trial's trace.
+        rel: h of eq. (22) per step (:func:`relative_coordinates`): position [m], angles [rad].
+        metrics: The trial's metrics (:func:`~.measures.analyse`; ``limit_contacts_s`` shades the
+            limit contacts).
+
+    Returns:
+        The matplotlib figure.
+    """
     names = metrics.get("joints_at_limit") or [WRIST_FLEXION]
     fig, axes = plt.subplots(2 + len(names), 1, figsize=(9, 4.4 + 1.9 * len(names)), sharex=True)
     for ax in axes:
@@ -116,6 +158,16 @@ def _short(joint: str) -> str:
 
 
 def arm_points(robot: Robot, theta: np.ndarray) -> dict[str, np.ndarray]:
+    """Shoulder, elbow, wrist and ≈ fingertip positions of each arm at one configuration.
+
+    Args:
+        robot: The two arms.
+        theta: Joint positions θ [rad], shape (14,).
+
+    Returns:
+        ``"right"``/``"left"`` → points [m], shape (4, 3) (the upper arm, lower arm and hand
+        bodies' origins, and the hand's COM offset doubled).
+    """
     d = mujoco.MjData(robot.model)
     d.qpos[:] = robot.qpos(theta)
     mujoco.mj_kinematics(robot.model, d)
@@ -129,6 +181,17 @@ def arm_points(robot: Robot, theta: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def figure6(cfg, robot: Robot, tr: Trace):
+    """Four keyframes of the arms in 3-D (paper 000 Fig. 6): hands free, holding the virtual
+    object (twice), released.
+
+    Args:
+        cfg: The configuration (t_on, t_off [s]).
+        robot: The two arms.
+        tr: The trial's trace.
+
+    Returns:
+        The matplotlib figure.
+    """
     times = [cfg.t_on - 0.5, cfg.t_on + 8.0, cfg.t_on + 17.0, cfg.t_off + 4.0]
     fig = plt.figure(figsize=(13, 3.8))
     for k, t in enumerate(times):
@@ -176,7 +239,16 @@ def _add_object(scene, a: np.ndarray, b: np.ndarray, radius: float = 0.025) -> N
 
 
 def render_keyframes(cfg, robot_visual: Robot, tr: Trace) -> tuple[object | None, str]:
-    """MuJoCo offscreen renders of the keyframes, or (None, reason) where no GL is available."""
+    """MuJoCo offscreen renders of the keyframes, or (None, reason) where no GL is available.
+
+    Args:
+        cfg: The configuration (t_on, t_off [s]).
+        robot_visual: The two arms with their visual meshes.
+        tr: The trial's trace.
+
+    Returns:
+        (the matplotlib figure, "") or (None, why rendering is unavailable).
+    """
     times = [cfg.t_on - 0.5, cfg.t_on + 8.0, cfg.t_on + 17.0, cfg.t_off + 4.0]
     try:
         renderer = mujoco.Renderer(robot_visual.model, 360, 320)
