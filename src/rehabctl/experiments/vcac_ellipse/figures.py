@@ -16,6 +16,15 @@ from .config import EllipseConfig
 
 
 def figure4(traces: dict[float, Trace], cfg: EllipseConfig):
+    """Transversal states h₁, h₂ and the transversal operator force per γ (paper 000 Fig. 4).
+
+    Args:
+        traces: γ → the trial's trace, one column each.
+        cfg: The configuration (the settle time is shaded).
+
+    Returns:
+        The matplotlib figure.
+    """
     gs = list(traces)
     fig, axes = plt.subplots(3, len(gs), figsize=(3.6 * len(gs), 7.5), sharex=True, squeeze=False)
     for j, g in enumerate(gs):
@@ -46,6 +55,19 @@ def figure5(
     ctrl: VirtualConstraintController,
     ee: dict[float, np.ndarray] | None = None,
 ):
+    """Trajectories over the constraint and target ellipses per γ, with the restoring and the
+    operator's transversal force as arrows (paper 000 Fig. 5).
+
+    Args:
+        traces: γ → the trial's trace, one column each.
+        cfg: The configuration (the ellipses, settle time and dt).
+        ctrl: The controller (unused).
+        ee: γ → the robot's grip positions [m], shape (steps, ≥ 2), drawn dashed; None for the
+            virtual trials.
+
+    Returns:
+        The matplotlib figure.
+    """
     gs = list(traces)
     con = constraints.Ellipse(cfg.center, cfg.constraint_axes)
     tgt = constraints.Ellipse(cfg.center, cfg.target_axes)

@@ -12,12 +12,33 @@ from .config import EllipseConfig
 
 
 def distance_to(ellipse: constraints.Ellipse, x: np.ndarray) -> np.ndarray:
-    """Exact distance [m] of each row of x to an ellipse (:meth:`Ellipse.distance`)."""
+    """Exact distance of each row of x to an ellipse (:meth:`Ellipse.distance`).
+
+    Args:
+        ellipse: The ellipse (3-D: with its plane).
+        x: Points [m], shape (N, 3).
+
+    Returns:
+        The distances [m], shape (N,).
+    """
     return ellipse.distance(x)
 
 
 def trial_metrics(tr: Trace, cfg: EllipseConfig, target: constraints.Ellipse, con) -> dict:
-    """Per-trial statistics (t ≥ ``cfg.settle`` unless named otherwise); distances exact [m]."""
+    """Per-trial statistics (t ≥ ``cfg.settle`` unless named otherwise); distances exact [m].
+
+    Args:
+        tr: The trial's trace.
+        cfg: The configuration (``settle`` and ``converged`` [s]).
+        target: The operator's target ellipse.
+        con: The constraint ellipse.
+
+    Returns:
+        Metric name → value: RMS and max of h₁, h₂; max |h| and distance after
+        ``cfg.converged`` (None if the trial is shorter); RMS distances to the constraint and the
+        target [m]; mean and peak transversal operator force, mean restoring and operator force
+        [N]; the largest correction at γ = 0 [N] (None otherwise); saturated and masked steps.
+    """
     late = tr.t >= cfg.settle
     conv = tr.t >= cfg.converged
     ntau = np.linalg.norm(tr.transversal_force, axis=1)
@@ -64,9 +85,17 @@ def restoring_comparison(a: Trace, b: Trace, settle: float) -> dict:
 
     Samples (t ≥ ``settle``) are grouped in cells of (h₁, ḣ₁) of :data:`RESTORING_CELL`; in
     every cell both trials visit with ≥ :data:`RESTORING_MIN_SAMPLES` samples, the ratio of the
-    mean in-plane restoring force ‖A#(v − L_f²h)‖ of trial ``a`` to that of ``b``. Returns the
-    median and 10–90 % of the ratios, the cells compared, and both trials' plain means (which
-    differ because the trials visit different states).
+    mean in-plane restoring force ‖A#(v − L_f²h)‖ of trial ``a`` to that of ``b``.
+
+    Args:
+        a: The first trial's trace (the ratio's numerator).
+        b: The second trial's trace.
+        settle: Start of the compared samples [s].
+
+    Returns:
+        ``cells_compared``; the median and 10–90 % of the ratios (None without a cell
+        compared); both trials' plain mean restoring forces [N] (which differ because the trials
+        visit different states).
     """
     cells: dict[tuple[int, ...], dict[str, tuple[float, int]]] = {}
     means = {}
