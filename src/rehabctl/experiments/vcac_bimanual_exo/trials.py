@@ -100,7 +100,17 @@ def exo_trial(
 
 def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
     """Work of the constraint forces along Ω, dynamic vs Moore–Penrose inverse, on the
-    virtual-only run of the same task (a property of the law, not of the exoskeleton)."""
+    virtual-only run of the same task (a property of the law, not of the exoskeleton).
+
+    Args:
+        cfg: The configuration (its ``inverse`` and ``robot`` are overridden).
+        robot: The two arms.
+        progress: Called once with ``"inverse comparison (virtual)"`` when done.
+
+    Returns:
+        ``tangent_work_dynamic_J``, ``tangent_work_moore_penrose_J`` [J], the operator's
+        tangent work with the other inverse [J] (if measured) and ``inverse_comparison_mode``.
+    """
     _, con_v, ctrl_v, op_v = build(replace(cfg, inverse="dynamic", robot=False))
     _, _, ctrl_mp, _ = build(replace(cfg, inverse="moore-penrose", robot=False))
     tr, _, mp = run_virtual(cfg, robot, ctrl_v, con_v, op_v, inverse_ctrl=ctrl_mp)

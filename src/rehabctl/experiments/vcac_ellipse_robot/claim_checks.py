@@ -15,7 +15,14 @@ SAFETY_SOURCE = Source.own("the safety layer in the loop (docs: Safety layer)")
 
 
 def safety_spec(subject: str) -> ClaimSpec:
-    """The declaration of the safety check, ``subject`` as in :func:`safety_claim`."""
+    """The declaration of the safety check, ``subject`` as in :func:`safety_claim`.
+
+    Args:
+        subject: The claim's subject with its verb ("nominal trials need").
+
+    Returns:
+        The :class:`ClaimSpec` ``no_safety_intervention``.
+    """
     return ClaimSpec(
         "no_safety_intervention",
         SAFETY_SOURCE,
@@ -33,6 +40,9 @@ def safety_claim(subject: str, summaries: dict[str, dict], suffix: str) -> Claim
         summaries: label → :meth:`EventLog.summary`; the evidence lists each as
             "<label>N events (KIND ×c, …)", joined by "; ".
         suffix: appended to the evidence.
+
+    Returns:
+        The claim; its figure is the number of intervention episodes (holds at 0).
     """
     fired = {label: interventions(s) for label, s in summaries.items()}
 

@@ -11,13 +11,31 @@ from ..vcac_ellipse import EllipseConfig, analyse, distance_to
 def interventions(summary: dict) -> dict:
     """Episodes per kind of intervention in an :meth:`EventLog.summary` (it lists the kinds
     with any; no soft start is configured, so every event of a nominal trial is the filter
-    changing a signal)."""
+    changing a signal).
+
+    Args:
+        summary: The safety filter's event summary (its ``by_kind``).
+
+    Returns:
+        Kind name → number of episodes.
+    """
     return {n: c["events"] for n, c in summary["by_kind"].items()}
 
 
 def robot_metrics(cfg: EllipseConfig, traces, logs, saturated=None) -> dict:
     """:func:`~.vcac_ellipse.analyse` of the virtual states plus, per γ, the grip point's exact
-    distance to Ω, the tracking and force-measurement errors and the safety summary."""
+    distance to Ω, the tracking and force-measurement errors and the safety summary.
+
+    Args:
+        cfg: The configuration.
+        traces: γ → the virtual state's trace.
+        logs: γ → the robot log (``ee``, ``theta``, ``tau``, ``force_true``, ``safety``).
+        saturated: γ → the arm's torque-saturated steps (optional).
+
+    Returns:
+        The metrics of :func:`~.vcac_ellipse.analyse`, ``per_gamma`` extended with the robot's
+        (errors and deviations [m], force error [N]).
+    """
     metrics = analyse(cfg, traces)
     con = constraints.Ellipse(cfg.center, cfg.constraint_axes)
     for g, tr in traces.items():

@@ -102,13 +102,28 @@ class RobotTrials:
         self.filt = SafetyFilter(self.scfg)
 
     def run(self, cfg: EllipseConfig, gamma: float):
-        """One trial on a fresh arm: (trace, log, the arm's torque-saturated steps)."""
+        """One trial on a fresh arm.
+
+        Args:
+            cfg: The configuration.
+            gamma: γ of the trial.
+
+        Returns:
+            (trace, log, the arm's torque-saturated steps).
+        """
         arm = TaskSpaceArm(self.robot, TASK_ORIGIN, gains=self.gains)
         tr, log = robot_trial(cfg, gamma, arm, self.ctrl, self.opk, self.noise, self.filt)
         return tr, log, arm.saturated_steps
 
     def setup(self, saturated: dict) -> dict:
-        """The set-up of :func:`robot_trials` (arm gains, robot, safety, operator)."""
+        """The set-up of :func:`robot_trials` (arm gains, robot, safety, operator).
+
+        Args:
+            saturated: γ → the arm's torque-saturated steps.
+
+        Returns:
+            {"robot", "gains", "safety", "operator", "torque_saturated_steps"}.
+        """
         return {
             "robot": self.robot,
             "gains": self.gains,
@@ -119,7 +134,15 @@ class RobotTrials:
 
 
 def robot_gamma_trial(cfg: EllipseConfig, gamma: float):
-    """A task of the robot γ sweep, on this worker's :class:`RobotTrials` of ``cfg``."""
+    """A task of the robot γ sweep, on this worker's :class:`RobotTrials` of ``cfg``.
+
+    Args:
+        cfg: The configuration.
+        gamma: γ of the trial.
+
+    Returns:
+        As :meth:`RobotTrials.run`.
+    """
     return per_worker(RobotTrials, cfg).run(cfg, gamma)
 
 
@@ -131,13 +154,17 @@ def _collect(cfg: EllipseConfig, found) -> tuple[dict, dict, dict]:
 
 
 def robot_trials(cfg: EllipseConfig, ctrl=None):
-    """The four γ trials with the UR10 in the loop on one operator-noise seed (cfg.seed), one
-    after the other in this process (a seed of the seed study; :func:`run_robot` runs the main
+    """The γ trials with the UR10 in the loop on one operator-noise seed (cfg.seed), one after
+    the other in this process (a seed of the seed study; :func:`run_robot` runs the main
     seed's γ trials as engine tasks instead, with the same results).
 
-    Returns (traces by γ, logs by γ, set-up) — the set-up holds the arm gains, the robot's
-    summary and the safety configuration. ``ctrl`` (default :func:`build_controller`) lets a
-    test run a modified law.
+    Args:
+        cfg: The configuration (its ``gammas`` and ``seed``).
+        ctrl: The controller (default :func:`build_controller`); lets a test run a modified law.
+
+    Returns:
+        (traces by γ, logs by γ, set-up): the set-up holds the robot, the arm gains, the
+        safety configuration, the operator and the torque-saturated steps per γ.
     """
     shared = RobotTrials(cfg, ctrl)
     traces, logs, saturated = _collect(cfg, [shared.run(cfg, g) for g in cfg.gammas])
@@ -150,9 +177,18 @@ def gamma_sweep(
     executor: Executor | None = None,
     checkpoint: str | os.PathLike | None = None,
 ):
-    """:func:`robot_trials` of the main seed with each γ trial a task (key ``gamma_<γ>_robot``)
-    on ``executor`` (default: in this process), ``progress("γ = … (robot)")`` as each
-    finishes. Returns (traces, logs, set-up) as :func:`robot_trials`."""
+    """:func:`robot_trials` of the main seed with each γ trial a task (key ``gamma_<γ>_robot``).
+
+    Args:
+        cfg: The configuration.
+        progress: Called as ``progress("γ = … (robot)")`` as each trial finishes.
+        executor: Where the trials run (default: a one-process local executor).
+        checkpoint: The folder finished trials are kept in (or None).
+
+    Returns:
+        (traces by γ, logs by γ, set-up): the set-up holds the robot, the arm gains, the
+        safety configuration, the operator and the torque-saturated steps per γ.
+    """
     tasks = [Task(f"gamma_{g:g}_robot", robot_gamma_trial, (cfg, g)) for g in cfg.gammas]
     names = {t.key: f"γ = {g} (robot)" for t, g in zip(tasks, cfg.gammas, strict=True)}
     tick = (lambda key: progress(names[key])) if progress else None
