@@ -40,7 +40,10 @@ def live(tmp_path_factory):
     sim = FrankaSim(enforce_comm_constraints=True, enforce_motion_limits=True).start()
     out = tmp_path_factory.mktemp("live-franka")
     try:
-        loop = LoopProcess("franka://127.0.0.1", realtime=False, hand="simulated")
+        # real-time, as `rehabctl live` runs a robot's loop by default: at normal priority the
+        # page's start-up (Chromium on 2 cores) held the loop > 20 ms, and the robot (franka-sim
+        # enforcing the FCI's communication constraints) aborted the motion, as a real one would
+        loop = LoopProcess("franka://127.0.0.1", realtime=True, hand="simulated")
         app = LiveApp(loop, "127.0.0.1", free_port(), out)
         with playwright_api.sync_playwright() as pw:
             ctx = launch(pw)
@@ -65,6 +68,7 @@ def test_the_robot_moves_under_a_drag_of_the_handle(live):
     page, loop, app = live["page"], live["loop"], live["app"]
     s = snap(loop)
     assert loop.info["clock"] == "the robot's"
+    assert loop.info["scheduler"] == "SCHED_FIFO 50"  # the CI runs as root: granted
     assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0  # RUNNING, no fault
     loop.set_hand_target(s["x"])
     app._hand_target = s["x"].copy()
