@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -443,12 +444,21 @@ def main(argv: list[str] | None = None) -> int:  # pragma: no cover - a convenie
     ap.add_argument("--no-enforce-comm-constraints", action="store_true")
     ap.add_argument("--no-enforce-motion-limits", action="store_true")
     a = ap.parse_args(argv)
+    # SIGTERM (kill, a process manager) and SIGINT (also when started in the background, where
+    # the shell ignores it) both end the wait below, so that the server is stopped with us:
+    # killed alone, this process left franka-sim holding port 1337
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     sim = FrankaSim(
         enforce_comm_constraints=not a.no_enforce_comm_constraints,
         enforce_motion_limits=not a.no_enforce_motion_limits,
     ).start()
-    print(f"franka-sim ready: {sim.url} (log {sim.log_path}); Ctrl+C stops", flush=True)
-    try:
+    try:  # from here on a signal stops the server (the ready line included)
+        print(
+            f"franka-sim ready: {sim.url} (pid {sim.process.pid}, log {sim.log_path}); "
+            "Ctrl+C stops",
+            flush=True,
+        )
         sim.process.wait()
     except KeyboardInterrupt:
         pass
