@@ -143,10 +143,10 @@ def test_rate_limiter_then_velocity_reflex(dev):
         base.append(dev.robot_state.tau_J_d[6])  # what the robot last received: the limit's base
         dev.write(step)
         sent.append(dev.sent_torque[6])
-    # 999.999 N·m/s × 1 ms above what the robot received (libfranka limits from tau_J_d, so a
+    # 999.9 N·m/s × 1 ms above what the robot received (libfranka limits from tau_J_d, so a
     # command lost on a loaded machine is not counted as sent): 1, 2, 3 N·m when none is lost
-    assert np.allclose(sent, np.add(base, 1.0), atol=1e-3), (base, sent)
-    assert base[0] == pytest.approx(0.0, abs=1e-9) and sent[-1] <= 3.0 + 1e-3
+    assert np.allclose(sent, np.add(base, 0.9999), atol=1e-5), (base, sent)
+    assert base[0] == pytest.approx(0.0, abs=1e-9) and sent[-1] <= 3.0
     dev.read()
     assert min(abs(dev.robot_state.tau_J_d[6] - v) for v in sent) < 1e-3  # one we sent
     i = cycles(dev, 5000, lambda i, r: step)

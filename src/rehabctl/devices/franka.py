@@ -13,8 +13,9 @@ bindings (``pip install rehabctl[franka]``, pylibfranka ≥ 0.21):
   limits of libfranka's own control loop applied as ``Robot::control`` applies them (the
   active-control interface pylibfranka exposes sends the command as given): clipped to the
   rated torques, libfranka's ``lowpassFilter`` (first order, 100 Hz cut-off,
-  ``kDefaultCutoffFrequency``) and ``limitRate`` (|Δτ| ≤ 1000 N·m/s per joint against the
-  last commanded torque ``tau_J_d``, ``kMaxTorqueRate``). The robot compensates gravity
+  ``kDefaultCutoffFrequency``) and ``limitRate`` (|Δτ| ≤ 999.9 N·m/s per joint against the
+  last commanded torque ``tau_J_d``: ``kMaxTorqueRate`` less a margin for the state's single
+  precision, see :data:`MAX_TORQUE_RATE`). The robot compensates gravity
   itself: the torque written is the controller's torque without g(q). With a simulated wrench
   source the hand's joint torques Jᵀ F_h (libfranka's ``zero_jacobian`` at the flange) are
   added: nothing physical pushes the handle.
@@ -42,8 +43,14 @@ from .._validate import positive, positive_vector, scalar
 from ..errors import ParameterError, RehabctlError
 from .base import Device, DeviceState, Fault, Reading, WrenchSource
 
-#: libfranka's kMaxTorqueRate [N·m/s] (rate_limiting.h: 1000 − kLimitEps)
-MAX_TORQUE_RATE = 1000.0 - 1e-3
+#: The torque-rate limit [N·m/s]: the robot's 1000 less a margin of 0.1. libfranka limits to
+#: 1000 − kLimitEps (1e-3) against the state's ``tau_J_d``; the state reports ``tau_J_d`` in
+#: single precision (franka-sim 1.1.7: 3.5e-9 N·m off at 0.117 N·m), one ulp of a torque above
+#: 16 N·m is 1.9e-6 N·m, i.e. 1.9e-3 N·m/s over 1 ms, and a step saturated at 999.999 N·m/s
+#: then came out at 1000 against the robot's check: franka-sim aborted a figure-eight exercise
+#: after 35 s with ``controller_torque_discontinuity``. 0.1 N·m/s covers the rounding up to
+#: the 87 N·m rated torque (7.6e-3 N·m/s) with room to spare, and costs 0.01 % of the rate.
+MAX_TORQUE_RATE = 1000.0 - 0.1
 #: libfranka's kDefaultCutoffFrequency [Hz] of the low-pass filter of Robot::control
 DEFAULT_CUTOFF = 100.0
 #: libfranka's command port (research_interface::robot::kCommandPort; not configurable)
