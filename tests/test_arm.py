@@ -7,6 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from rehabctl.devices.mujoco_device import MujocoDevice
+from rehabctl.errors import NumericalError, ParameterError
 from rehabctl.experiments import vcac_ellipse, vcac_ellipse_robot
 from rehabctl.experiments.vcac_ellipse_robot import TASK_ORIGIN
 from rehabctl.robots import ur10
@@ -19,7 +21,7 @@ def robot():
 
 
 def test_reset_places_grip_and_sensor_reads_zero_at_rest(robot):
-    arm = TaskSpaceArm(robot, TASK_ORIGIN)
+    arm = TaskSpaceArm(MujocoDevice(robot), TASK_ORIGIN)
     arm.reset([-0.2, -0.45, 0.0])
     np.testing.assert_allclose(arm.grip_task(), [-0.2, -0.45, 0.0], atol=1e-9)
     x = arm.grip_task()
@@ -30,7 +32,7 @@ def test_reset_places_grip_and_sensor_reads_zero_at_rest(robot):
 
 
 def test_sensor_measures_the_applied_force(robot):
-    arm = TaskSpaceArm(robot, TASK_ORIGIN)
+    arm = TaskSpaceArm(MujocoDevice(robot), TASK_ORIGIN)
     arm.reset([0.0, -0.3, 0.0])
     x = arm.grip_task()
     f = np.array([5.0, -8.0, 12.0])
@@ -42,7 +44,7 @@ def test_sensor_measures_the_applied_force(robot):
 
 
 def test_tracking_follows_a_moving_reference(robot):
-    arm = TaskSpaceArm(robot, TASK_ORIGIN)
+    arm = TaskSpaceArm(MujocoDevice(robot), TASK_ORIGIN)
     x0 = np.array([-0.2, -0.45, 0.0])
     arm.reset(x0)
     worst = 0.0
@@ -73,3 +75,12 @@ def test_robot_mode_reproduction_short():
     assert per["0"]["mean_restoring_force_N"] == 0.0
     assert {c.key for c in res.claims} >= {"robot_on_constraint", "no_safety_intervention"}
     assert "ee_1" in res.series["gamma_1"]
+
+
+def test_the_arm_takes_a_device_and_stops_on_its_fault(robot):
+    with pytest.raises(ParameterError, match="MujocoDevice"):
+        TaskSpaceArm(robot, TASK_ORIGIN)  # sim cannot build the device: the caller passes it
+    arm = TaskSpaceArm(MujocoDevice(robot), TASK_ORIGIN)
+    arm.reset([0.0, -0.3, 0.0])
+    with pytest.raises(NumericalError, match="NONFINITE_COMMAND"):
+        arm.apply(np.full(6, np.nan), np.zeros(3))

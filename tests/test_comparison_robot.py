@@ -18,11 +18,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from rehabctl.devices.mujoco_device import MujocoDevice
 from rehabctl.errors import ParameterError
 from rehabctl.experiments import comparison, write
 from rehabctl.experiments.comparison import aggregate, claims, grid, robot
 from rehabctl.experiments.comparison.config import BaselineConfig, default_config, tiny_config
-from rehabctl.sim.arm import ArmGains, TaskSpaceArm
+from rehabctl.sim.arm import ArmGains
 
 CFG = tiny_config(
     tasks=("ellipse", "figure8"),
@@ -117,16 +118,17 @@ def test_carry_over_claim_fails_for_an_unrotated_force_reading(monkeypatch, stud
     cfg = replace(ONE, methods=("proxy",))
     virtual = {k: v for k, v in study.metrics["cells"].items() if not k.startswith("robot/")}
 
-    class Unrotated(TaskSpaceArm):  # the F/T force taken in the sensor's axes, not the task's
-        def read_into(self, grip, grip_vel, wrench, R_sensor, q, dq):
-            super().read_into(grip, grip_vel, wrench, R_sensor, q, dq)
-            R_sensor[:] = np.eye(3).ravel()
+    class Unrotated(MujocoDevice):  # the F/T force taken in the sensor's axes, not the task's
+        def read(self):
+            r = super().read()
+            r.pose[:3, :3] = np.eye(3)
+            return r
 
     seed0 = lambda cells: aggregate.seed_cells(cells, 0)  # noqa: E731 (as the robot cells)
 
     good = claims.robot_carries_over({**seed0(virtual), **_cells(cfg)}, cfg, ["figure8"])
     assert good.holds
-    monkeypatch.setattr(robot, "TaskSpaceArm", Unrotated)
+    monkeypatch.setattr(robot, "MujocoDevice", Unrotated)
     monkeypatch.setattr(robot, "_LOOPS", {})
     bad = claims.robot_carries_over({**seed0(virtual), **_cells(cfg)}, cfg, ["figure8"])
     assert not bad.holds and "outside" in bad.evidence

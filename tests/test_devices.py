@@ -88,3 +88,33 @@ def test_arms_behind_the_seam(name, n):
     assert r.q.shape == (n,) and r.wrench.shape == (6,)
     poses = d.body_poses(np.zeros((len(d.display_bodies), 7)))
     assert np.all(np.isfinite(poses)) and np.allclose(np.linalg.norm(poses[:, 3:], axis=1), 1)
+
+
+def test_reading_pose_is_the_sensor_frame_at_the_readings_q():
+    """The pose of a reading is the F/T sensor frame's at that reading's q (and the grip the
+    ground truth of the same state), also after steps that moved the arm — not the state
+    before the last step."""
+    import mujoco
+
+    from rehabctl.robots import ur10
+
+    d = MujocoDevice(ur10())
+    d.reset()
+    r = d.read()
+    buf = r.pose
+    for _ in range(50):  # a torque that moves the arm: q changes every step
+        d.apply_hand_force(np.array([20.0, -10.0, 5.0]))
+        d.write(np.full(6, 5.0))
+        r = d.read()
+    assert r.pose is buf  # the device's own buffer, refilled
+    m = d.robot.model
+    ref = mujoco.MjData(m)
+    ref.qpos[d.robot.qpos_ids] = r.q
+    mujoco.mj_kinematics(m, ref)
+    s = m.site(d.robot.sensor_site).id
+    assert np.linalg.norm(r.dq) > 1e-2  # the arm is moving
+    np.testing.assert_allclose(r.pose[:3, :3], ref.site_xmat[s].reshape(3, 3), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.pose[:3, 3], ref.site_xpos[s], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(r.pose[3], [0.0, 0.0, 0.0, 1.0])
+    grip = ref.site_xpos[m.site(d.robot.ee_site).id]
+    np.testing.assert_allclose(d.grip[0], grip, rtol=0, atol=1e-12)

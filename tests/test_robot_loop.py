@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from rehabctl.control.baselines import VCACTick
+from rehabctl.devices.mujoco_device import MujocoDevice
 from rehabctl.errors import NumericalError, ParameterError
 from rehabctl.experiments import vcac_ellipse_robot as ver
 from rehabctl.experiments.vcac_ellipse import EllipseConfig, build_controller
@@ -29,7 +30,7 @@ CFG = replace(EllipseConfig(), duration=2.0, gammas=(1.0,), robot=True)
 def parts():
     ctrl = build_controller(CFG)
     op = ver.build_operator(CFG)
-    arm = TaskSpaceArm(ur10(), ver.TASK_ORIGIN, gains=ArmGains())
+    arm = TaskSpaceArm(MujocoDevice(ur10()), ver.TASK_ORIGIN, gains=ArmGains())
     loop = SafeRobotLoop(VCACTick(ctrl, 1.0), op, arm, ver.safety_config(CFG))
     noise = op.noise_sequence(round(CFG.duration / CFG.dt), CFG.dt, CFG.seed)
     return ctrl, op, arm, loop, noise
@@ -37,7 +38,7 @@ def parts():
 
 def test_matches_the_reproductions_robot_trial(parts):
     ctrl, op, _, loop, noise = parts
-    arm = TaskSpaceArm(ur10(), ver.TASK_ORIGIN, gains=ArmGains())
+    arm = TaskSpaceArm(MujocoDevice(ur10()), ver.TASK_ORIGIN, gains=ArmGains())
     _, ref = ver.robot_trial(CFG, 1.0, arm, ctrl, op.kernel(), noise, ver.safety_config(CFG))
     tr = loop.run(CFG.start, CFG.duration, noise)
     # rounding only: 1e-9 m and 1e-8 N are > 1000× what the two evaluation orders give

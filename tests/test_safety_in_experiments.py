@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from rehabctl.devices.mujoco_device import MujocoDevice
 from rehabctl.experiments import vcac_bimanual as vb
 from rehabctl.experiments import vcac_bimanual_exo as vx
 from rehabctl.experiments import vcac_ellipse as ve
@@ -29,7 +30,7 @@ def ellipse_setup():
 
 def _trial(setup, gamma, **kw):
     cfg, ctrl, opk, noise, robot = setup
-    arm = TaskSpaceArm(robot, vr.TASK_ORIGIN, gains=ArmGains())
+    arm = TaskSpaceArm(MujocoDevice(robot), vr.TASK_ORIGIN, gains=ArmGains())
     return vr.robot_trial(cfg, gamma, arm, ctrl, opk, noise, **kw)
 
 

@@ -37,6 +37,7 @@ def ellipse_robot(duration: float = 30.0) -> dict:
     Returns:
         The row of the trial table (target 10× real time).
     """
+    from ..devices.mujoco_device import MujocoDevice
     from ..experiments import vcac_ellipse as ve
     from ..experiments import vcac_ellipse_robot as vr
     from ..robots import ur10
@@ -46,7 +47,7 @@ def ellipse_robot(duration: float = 30.0) -> dict:
     ctrl, op = ve.build_controller(cfg), ve.build_operator(cfg)
     opk = op.kernel()
     noise = op.noise_sequence(round(duration / cfg.dt), cfg.dt, cfg.seed)
-    arm = TaskSpaceArm(ur10(), vr.TASK_ORIGIN)
+    arm = TaskSpaceArm(MujocoDevice(ur10()), vr.TASK_ORIGIN)
     t0 = time.perf_counter()
     vr.robot_trial(cfg, 1.0, arm, ctrl, opk, noise)
     wall = time.perf_counter() - t0

@@ -2,8 +2,9 @@
 
 :class:`MujocoDevice` wraps the simulator of the reproductions, :class:`rehabctl.sim.panda.
 PandaSim` (which works for any :class:`rehabctl.robots.Robot` with an F/T handle): each
-:meth:`~MujocoDevice.read` runs MuJoCo's position/velocity stages and hands out q, q̇ and the F/T
-reading (one sample old, as a sensor sampled with the controller); each
+:meth:`~MujocoDevice.read` runs MuJoCo's position/velocity stages and hands out q, q̇, the F/T
+reading (one sample old, as a sensor sampled with the controller) and the pose of the F/T
+sensor's frame at the flange (the frame the wrench is given in, from the same q); each
 :meth:`~MujocoDevice.write` applies the joint torques (clipped to the URDF efforts) and the
 hand's force at the grip point and finishes the step (1 ms). A non-finite command or a diverged
 simulation latches a fault: the "brakes" hold the joints where they are (velocities zeroed every
@@ -68,7 +69,14 @@ class MujocoDevice(SimulatedDevice):
         )
         self._pos = np.zeros((len(self.display_bodies), 3))
         self._quat = np.zeros((len(self.display_bodies), 4))
-        self._reading = Reading(0.0, 0, self.sim.q, self.sim.dq, self.sim.wrench)
+        # the F/T sensor frame's pose: copied from MuJoCo's site arrays through views made here
+        # (MjData's buffers live as long as the data), so read() allocates nothing
+        sid = m.site(robot.sensor_site or robot.flange_site).id
+        self._pose = np.eye(4)
+        self._pose_R, self._pose_p = self._pose[:3, :3], self._pose[:3, 3]
+        self._site_R = self.sim.data.site_xmat[sid].reshape(3, 3)
+        self._site_p = self.sim.data.site_xpos[sid]
+        self._reading = Reading(0.0, 0, self.sim.q, self.sim.dq, self.sim.wrench, self._pose)
 
     # ------------------------------------------------------------------ Device
     def reset(self, q0: ArrayLike | None = None) -> None:
@@ -93,7 +101,8 @@ class MujocoDevice(SimulatedDevice):
 
         Returns:
             The device's reading, reused and overwritten by every call (q, q̇ and the
-            one-sample-old F/T wrench are the simulator's buffers).
+            one-sample-old F/T wrench are the simulator's buffers; ``pose`` is the F/T sensor
+            frame's 4×4 pose in the world [m], at this sample's q).
 
         Raises:
             ParameterError: :meth:`reset` was never called.
@@ -105,6 +114,8 @@ class MujocoDevice(SimulatedDevice):
             if wait > 0.0:
                 time.sleep(wait)
         self.sim.begin_tick()
+        np.copyto(self._pose_R, self._site_R)
+        np.copyto(self._pose_p, self._site_p)
         self._sample += 1
         r = self._reading
         r.t = float(self.sim.data.time)

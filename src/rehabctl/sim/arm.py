@@ -1,4 +1,4 @@
-"""An arm in MuJoCo tracking an admittance reference in task space (the V-Rex set-up).
+"""An arm tracking an admittance reference in task space (the V-Rex set-up), over a device.
 
 Paper 000 §III-A.1: the admittance output (the virtual point) is turned into joint references by
 inverse kinematics and tracked by the arm's own joint controller; the force/torque sensor at the
@@ -10,9 +10,15 @@ end effector measures the operator. Here, for any 6-DoF arm model from :mod:`reh
 * a computed-torque joint controller τ = M(q)(q̈_r + K_d(q̇_r − q̇) + K_p(q_r − q)) + b(q, q̇) with
   M and b from the controller's *own* copy of the model (never the simulator's state),
   saturated at the URDF torque limits;
-* the operator's force applied at the handle (``xfrc_applied``) and *measured* through the
-  simulated F/T sensor, compensated for the handle's known weight — that reading, not the
-  true force, feeds the admittance controller.
+* the operator's force applied at the handle (the simulated device's hand port) and *measured*
+  through the device's F/T reading, compensated for the handle's known weight and rotated by
+  the sensor frame's pose from the same reading — that reading, not the true force, feeds the
+  admittance controller.
+
+:class:`TaskSpaceArm` is the controller side only: the robot is a
+:class:`rehabctl.devices.SimulatedDevice` (for the reproductions
+:class:`rehabctl.devices.mujoco_device.MujocoDevice` of the UR10), whose every reading has q,
+q̇, the grip point and the sensor pose of one and the same state.
 """
 
 from __future__ import annotations
@@ -55,69 +61,86 @@ class ArmGains:
 
 
 class TaskSpaceArm:
-    """A simulated arm whose grip point follows a task-space reference.
+    """The controller side of an arm whose grip point follows a task-space reference, over a
+    simulated device.
+
+    The arm is seen through the device seam only (issue 22): :meth:`reset` calls the device's
+    ``reset(q)`` and ``read()``; each cycle :meth:`track` turns the reference into joint
+    torques from the last reading's q, q̇ (and the controller's own model), :meth:`measured_force`
+    compensates the reading's F/T force with its sensor-frame pose, and :meth:`apply` hands the
+    operator's force to the device's hand port, sends the torques (``write``) and reads the
+    next sample. :mod:`rehabctl.sim` ranks below :mod:`rehabctl.devices`, so the arm takes the
+    device rather than building one: pass ``MujocoDevice(ur10())``.
 
     Args:
-        robot: a 6-DoF arm from :mod:`rehabctl.robots` with an F/T handle (e.g. ``ur10()``).
+        device: the simulated robot, a :class:`rehabctl.devices.SimulatedDevice` of a 6-DoF arm
+            with an F/T handle whose reading carries the sensor frame's ``pose`` (e.g.
+            :class:`rehabctl.devices.mujoco_device.MujocoDevice` of :func:`rehabctl.robots.ur10`).
         task_origin: world position of the task frame's origin [m]; task axes = world axes.
-        q0: initial joint configuration (default: the robot's home pose).
+        q0: the configuration the tool orientation R_des is taken at and the first IK starts
+            from (default: the robot's home pose).
         gains: tracking and IK gains.
+        robot: the model the controller's own kinematics and dynamics are computed from
+            (default: ``device.robot``).
     """
 
     def __init__(
         self,
-        robot: Robot,
+        device,
         task_origin: ArrayLike,
         q0: ArrayLike | None = None,
         gains: ArmGains | None = None,
+        *,
+        robot: Robot | None = None,
     ) -> None:
-        if robot.n != 6:
+        if isinstance(device, Robot):
+            raise ParameterError(
+                "'device' must be a simulated device, e.g. "
+                f"rehabctl.devices.mujoco_device.MujocoDevice({device.name}()), got a Robot"
+            )
+        if not all(hasattr(type(device), a) for a in ("read", "write", "apply_hand_force", "grip")):
+            raise ParameterError(f"'device' must be a SimulatedDevice, got {device!r}")
+        robot = device.robot if robot is None else robot
+        if robot.n != 6 or device.n != 6:
             raise ParameterError(f"TaskSpaceArm needs a 6-DoF arm, got {robot.name} with {robot.n}")
         if robot.force_sensor is None or robot.handle_body is None:
             raise ParameterError(f"robot {robot.name!r} has no F/T sensor and handle")
+        self.device = device
         self.robot, self.model = robot, robot.model
         self.origin = vector("task_origin", task_origin, 3)
         self.gains = gains or ArmGains()
-        self.dt = float(self.model.opt.timestep)
-        self.data = robot.make_data(q0)  # the simulator
+        self.dt = float(device.dt)
         self._dyn = ModelDynamics(robot)  # controller's own
         self._ik = mujoco.MjData(self.model)  # reference configuration for IK
         m = self.model
-        self._q, self._v, self._a = robot.qpos_ids, robot.dof_ids, robot.actuator_ids
+        self._q, self._v = robot.qpos_ids, robot.dof_ids
         self._site = m.site(robot.ee_site).id
-        self._sensor_site = m.site(robot.sensor_site).id
-        self._handle = m.body(robot.handle_body).id
-        self._handle_gravity = float(m.body_subtreemass[self._handle]) * GRAVITY  # m g
-        sid = m.sensor(robot.force_sensor).id
-        self._force_adr = slice(int(m.sensor_adr[sid]), int(m.sensor_adr[sid]) + 3)
+        self._handle_gravity = float(m.body_subtreemass[m.body(robot.handle_body).id]) * GRAVITY
         self._tau_max = np.asarray(robot.torque_limits)
-        self.q_ref = self.data.qpos[self._q].copy()
-        self.dq_ref = np.zeros(6)
-        self.R_des = self.data.site_xmat[self._site].reshape(3, 3).copy()
         self._jac = np.zeros((6, m.nv))
-        self._vel6 = np.zeros(6)
+        self.q_ref = np.array(robot.home if q0 is None else vector("q0", q0, 6), dtype=float)
+        self.dq_ref = np.zeros(6)
+        self.R_des = self._ik_eval(self.q_ref)[1]
+        self.reading = None  # the device's last sample (after reset)
         self.saturated_steps = 0
         self._kernel = self._build_kernel()
 
     # ------------------------------------------------------------------ set-up
     def grip_task(self) -> NDArray:
-        """Grip point in task coordinates [m].
+        """Grip point in task coordinates [m] (the device's ground truth at the last read).
 
         Returns:
             The grip (end-effector site) position minus the task origin, shape (3,) [m].
         """
-        return self.data.site_xpos[self._site] - self.origin
+        return self.device.grip[0] - self.origin
 
     def grip_velocity(self) -> NDArray:
-        """The grip point's linear velocity [m/s, world axes].
+        """The grip point's linear velocity [m/s, world axes] at the last read.
 
         Returns:
             A new array of shape (3,) [m/s].
         """
-        mujoco.mj_objectVelocity(
-            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._site, self._vel6, 0
-        )
-        return self._vel6[3:].copy()
+        return self.device.grip[1].copy()
 
     def _ik_eval(self, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         d = self._ik
@@ -158,62 +181,42 @@ class TaskSpaceArm:
         )
 
     def reset(self, x_task: ArrayLike) -> None:
-        """Place the arm at rest with its grip at ``x_task``; references follow.
+        """Bring the device to rest (holding torques) with its grip at ``x_task`` and read the
+        first sample; the joint references follow.
 
         Args:
             x_task: The grip position in task coordinates, shape (3,) [m].
+
+        Raises:
+            ParameterError: The device's reading has no pose (the F/T compensation needs the
+                sensor frame's rotation).
         """
         q = self.solve_ik(x_task)
-        self.data.qpos[self._q] = q
-        self.data.qvel[:] = 0.0
-        self.data.xfrc_applied[:] = 0.0
-        mujoco.mj_forward(self.model, self.data)
-        # start in equilibrium: holding torques, so the first sensor reading is static
-        self.data.ctrl[self._a] = self.data.qfrc_bias[self._v]
-        mujoco.mj_forward(self.model, self.data)
+        self.device.reset(q)
+        self.reading = self.device.read()
+        if self.reading.pose is None:
+            raise ParameterError(f"the device {self.device.name!r} reports no pose")
         self.q_ref, self.dq_ref = q.copy(), np.zeros(6)
 
     # ------------------------------------------------------------------ one control cycle
     def measured_force(self) -> NDArray:
-        """Operator force on the handle [N, task/world axes] from the F/T sensor reading.
+        """Operator force on the handle [N, task/world axes] from the last reading's F/T force.
 
         The sensor gives the wrench the flange exerts on the handle, in its own frame: in
-        equilibrium F_s = R_sᵀ(−f − m g), so f ≈ −R_s F_s − m g (the handle's inertial force
-        m·a is the remaining, unmodelled error — as on a real device).
+        equilibrium F_s = R_sᵀ(−f − m g), so f ≈ −R_s F_s − m g with R_s the rotation of the
+        reading's ``pose`` (the handle's inertial force m·a is the remaining, unmodelled error —
+        as on a real device).
 
         Returns:
             The estimated operator force f, shape (3,) [N].
         """
-        Fs = self.data.sensordata[self._force_adr]
-        Rs = self.data.site_xmat[self._sensor_site].reshape(3, 3)
-        return -(Rs @ Fs) - self._handle_gravity
+        r = self.reading
+        return -(r.pose[:3, :3] @ r.wrench[:3]) - self._handle_gravity
 
     @property
     def handle_weight(self) -> NDArray:
         """m g of the handle [N, world axes] (what :meth:`measured_force` compensates)."""
         return self._handle_gravity.copy()
-
-    def read_into(
-        self, grip: NDArray, grip_vel: NDArray, wrench: NDArray, R_sensor: NDArray, q, dq
-    ) -> None:
-        """One cycle's raw readings into preallocated buffers (filled in place).
-
-        Args:
-            grip: Receives the grip point, shape (3,) [m, world].
-            grip_vel: Receives the grip point's linear velocity, shape (3,) [m/s, world].
-            wrench: Receives the F/T sensor's force, shape (3,) [N, sensor frame].
-            R_sensor: Receives the sensor frame's rotation, row-major, shape (9,).
-            q: Receives the joint positions, shape (6,) [rad].
-            dq: Receives the joint velocities, shape (6,) [rad/s].
-        """
-        d = self.data
-        grip[:] = d.site_xpos[self._site]
-        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self._site, self._vel6, 0)
-        grip_vel[:] = self._vel6[3:]
-        wrench[:] = d.sensordata[self._force_adr]
-        R_sensor[:] = d.site_xmat[self._sensor_site]
-        q[:] = d.qpos[self._q]
-        dq[:] = d.qvel[self._v]
 
     def _build_kernel(self):
         """IK update + computed torque as one compiled kernel (M and b come in from MuJoCo)."""
@@ -287,7 +290,8 @@ class TaskSpaceArm:
         return fn, params
 
     def track(self, x_ref: NDArray, dx_ref: NDArray) -> NDArray:
-        """Update the joint reference by differential IK and return the joint torques.
+        """Update the joint reference by differential IK and return the joint torques (from
+        the last reading's q, q̇ and the controller's own M(q), b(q, q̇)).
 
         Args:
             x_ref: The grip reference in task coordinates, shape (3,) [m].
@@ -297,7 +301,7 @@ class TaskSpaceArm:
             The joint torques τ, shape (6,) [N·m], clipped at the torque limits (the kernel's
             output buffer, overwritten by the next call).
         """
-        q, dq = self.data.qpos[self._q], self.data.qvel[self._v]
+        q, dq = self.reading.q, self.reading.dq
         M, bias = self._dyn.update(q, dq)
         k = self._kernel
         status = k.call(self.q_ref, self.dq_ref, q, dq, M.ravel(), bias, x_ref, dx_ref)
@@ -309,17 +313,20 @@ class TaskSpaceArm:
         return o["tau"]
 
     def apply(self, tau: NDArray, operator_force: NDArray) -> None:
-        """Send torques, apply the operator's force at the handle, advance the simulator.
+        """The operator's force to the device's hand port, the torques to the device (which
+        advances the simulation), then the next sample.
 
         Args:
             tau: The joint torques, shape (6,) [N·m].
             operator_force: The operator's force on the handle, shape (3,) [N, world axes].
 
         Raises:
-            NumericalError: The simulation diverged (non-finite joint positions).
+            NumericalError: The device latched a fault (a non-finite command or a diverged
+                simulation).
         """
-        self.data.ctrl[self._a] = tau
-        self.data.xfrc_applied[self._handle, :3] = operator_force
-        mujoco.mj_step(self.model, self.data)
-        if not np.all(np.isfinite(self.data.qpos)):
-            raise NumericalError("the simulation diverged (non-finite joint positions)")
+        dev = self.device
+        dev.apply_hand_force(operator_force)
+        dev.write(tau)
+        if dev.faults:
+            raise NumericalError(f"the device faulted: {dev.faults!r}")
+        self.reading = dev.read()

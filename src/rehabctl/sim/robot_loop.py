@@ -1,9 +1,13 @@
-"""A robot-in-the-loop cycle for any controller behind the safety filter: the arm in MuJoCo.
+"""A robot-in-the-loop cycle for any controller behind the safety filter: an arm over a device.
 
 The virtual loop of :mod:`.safe_loop` assumes perfect tracking (the hand is at the command).
 Here the controller's output is the reference of a simulated arm (:class:`~.arm.TaskSpaceArm`,
-paper 000 §III-A.1: the V-Rex set-up), and the operator pushes the arm's real handle. Each
-cycle of Δt (the simulator's time step):
+paper 000 §III-A.1: the V-Rex set-up), and the operator pushes the arm's real handle. The loop
+sees the robot through the device seam only (the arm's ``device``, a
+:class:`rehabctl.devices.SimulatedDevice`, e.g. ``MujocoDevice(ur10())``): per cycle one
+``read()`` (q, q̇, the F/T wrench and the sensor frame's pose R_s), the ground-truth grip point
+the simulated operator couples to (``grip``), ``apply_hand_force(F_op)`` and ``write(τ_j)``.
+Each cycle of Δt (the device's cycle time):
 
     F_op  = operator(t, p_g, ṗ_g, w_t)               (the person, on the handle: grip point p_g)
     F_m   = −R_s F_s − m_h g                          (the F/T reading, the handle's weight
@@ -12,16 +16,16 @@ cycle of Δt (the simulator's time step):
     θ_p, θ̇_p, z⁺, u = controller(θ, θ̇, z, τ, Δt)     (the law and the virtual dynamics)
     θ, θ̇  = limit(θ_p, θ̇_p)                          (SafetyFilter's output limiter)
     q_r, q̇_r, τ_j = track(q_r, q̇_r, q, q̇, M, b, θ, θ̇)   (differential IK + computed torque)
-    MuJoCo: τ_j at the joints, F_op at the handle, one step
+    device: F_op at the handle (hand port), τ_j at the joints (write: one step), read
 
-Everything but the simulator step is one compiled kernel (the guard and limiter are the very
+Everything but the device's step is one compiled kernel (the guard and limiter are the very
 graphs :class:`rehabctl.safety.SafetyFilter` compiles, the tracking law the arm's own,
-:meth:`~.arm.TaskSpaceArm.tracking_function`); per cycle Python copies the readings into the
-kernel's preallocated input buffer, calls it, and steps MuJoCo (the controller's own model
-M(q), b(q, q̇) comes from :class:`~.model_dynamics.ModelDynamics`, never the simulator's
-state). MuJoCo cannot run inside a compiled graph, so this loop cannot be one rollout kernel
-as :class:`~.safe_loop.SafeLoop` is; fusing the rest into one call per cycle is what makes
-it cheap (one kernel call instead of six).
+:meth:`~.arm.TaskSpaceArm.tracking_function`); per cycle Python copies the reading into the
+kernel's preallocated input buffers, calls it, and hands the force and torques to the device
+(the controller's own model M(q), b(q, q̇) comes from :class:`~.model_dynamics.ModelDynamics`,
+never the simulator's state). The device's simulator cannot run inside a compiled graph, so
+this loop cannot be one rollout kernel as :class:`~.safe_loop.SafeLoop` is; fusing the rest
+into one call per cycle is what makes it cheap (one kernel call instead of six).
 """
 
 from __future__ import annotations
@@ -29,7 +33,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -55,8 +58,8 @@ from .safe_loop import (
 READINGS = (
     ("grip", 3),
     ("grip_velocity", 3),
-    ("wrench", 3),
-    ("R_sensor", 9),
+    ("wrench", 6),  # the reading's: force [N], torque [N·m], sensor frame
+    ("pose", 16),  # the reading's sensor-frame pose, row-major 4×4
     ("q", 6),
     ("dq", 6),
     ("M", 36),
@@ -107,8 +110,9 @@ class SafeRobotLoop(CompiledLoop):
             :mod:`rehabctl.control.baselines.adapter` in task space (n = 3).
         operator: the simulated person acting on the handle (``expression(t, x, ẋ, w)``,
             ``noise_dim``; e.g. :class:`~.safe_loop.DriveOperator`).
-        arm: the arm tracking the controller's command; its time step is the cycle time.
-        safety: the filter's limits (``cycle_time`` = the arm's time step, n = 3).
+        arm: the arm tracking the controller's command, over its simulated device; the
+            device's cycle time is the loop's.
+        safety: the filter's limits (``cycle_time`` = the device's cycle time, n = 3).
         backend: see :func:`rehabctl.kernels.build`.
     """
 
@@ -133,7 +137,7 @@ class SafeRobotLoop(CompiledLoop):
         if abs(safety.cycle_time - self.dt) > 1e-15:
             raise ParameterError(
                 f"the safety filter's cycle_time ({safety.cycle_time}) must equal the "
-                f"simulator's time step ({self.dt})"
+                f"device's cycle time ({self.dt})"
             )
         self.controller, self.operator, self.arm, self.safety = controller, operator, arm, safety
         self.n, self.nz = n, int(controller.nz)
@@ -167,8 +171,8 @@ class SafeRobotLoop(CompiledLoop):
         origin, weight = p[sl["origin"]], p[sl["weight"]]
         grip = r["grip"] - origin
         f_op = self.operator.expression(w[0], grip, r["grip_velocity"], w[2:])
-        R_s = ca.reshape(r["R_sensor"], 3, 3).T  # row-major from MuJoCo
-        f_meas = -ca.mtimes(R_s, r["wrench"]) - weight
+        R_s = ca.reshape(r["pose"], 4, 4).T[:3, :3]  # row-major from the reading
+        f_meas = -ca.mtimes(R_s, r["wrench"][:3]) - weight
         th, dth = st[lay.slices["x"]], st[lay.slices["v"]]
         st1, tau, fl1 = guard_f(st, f_meas, w[1], grip, r["grip_velocity"], 0.0, 0.0, p[sl["safe"]])
         th_p, dth_p, z1, u, info = step(th, dth, z, tau, self.dt, p[sl["ctrl"]])
@@ -216,6 +220,9 @@ class SafeRobotLoop(CompiledLoop):
     ) -> RobotTrace:
         """Simulate ``duration`` seconds from the arm at rest with its grip at θ₀.
 
+        The device is reset to that rest (:meth:`~.arm.TaskSpaceArm.reset`) and then stepped
+        once per cycle through ``apply_hand_force``/``write``/``read``.
+
         Args:
             theta0: the start [m, task coordinates] (the command and the grip point).
             noise: the operator's per-cycle data, shape (steps, noise_dim).
@@ -224,6 +231,10 @@ class SafeRobotLoop(CompiledLoop):
         Returns:
             The trial's :class:`RobotTrace`, one row per cycle, with the grip point, its
             velocity, the F/T reading and the torque saturation.
+
+        Raises:
+            NumericalError: The kernel failed (e.g. non-finite operator data) or the device
+                latched a fault.
         """
         th0 = vector("theta0", theta0, 3)
         steps = round(positive("duration", duration) / self.dt)
@@ -237,15 +248,20 @@ class SafeRobotLoop(CompiledLoop):
         y = np.zeros((steps, int(k.spec.outputs[3].size)))
         ins, outs = k.inputs, k.outputs
         w_in, x_out, y_out = ins["w"], outs["x"], outs["y"]
-        grip, vel, wrench, R = ins["grip"], ins["grip_velocity"], ins["wrench"], ins["R_sensor"]
+        grip, vel, wrench = ins["grip"], ins["grip_velocity"], ins["wrench"]
+        pose = ins["pose"].reshape(4, 4)  # a view of the kernel's input buffer
         q, dq, M_in, b_in = ins["q"], ins["dq"], ins["M"], ins["bias"]
         tau_out, f_out = outs["tau"], outs["force"]
-        data, model = arm.data, arm.model
-        ctrl_ids = np.asarray(arm.robot.actuator_ids)
-        handle = arm.model.body(arm.robot.handle_body).id
+        dev, r = arm.device, arm.reading
         M_flat = self._dyn.M.reshape(-1)  # a view: ModelDynamics rewrites it in place
         for i in range(steps):
-            arm.read_into(grip, vel, wrench, R, q, dq)
+            x_g, v_g = dev.grip  # ground truth at this sample: what the operator's hand feels
+            grip[:] = x_g
+            vel[:] = v_g
+            wrench[:] = r.wrench
+            pose[:] = r.pose
+            q[:] = r.q
+            dq[:] = r.dq
             self._dyn.update(q, dq)
             M_in[:] = M_flat
             b_in[:] = self._dyn.bias
@@ -257,9 +273,14 @@ class SafeRobotLoop(CompiledLoop):
                 )
             x[:] = x_out
             y[i] = y_out
-            data.ctrl[ctrl_ids] = tau_out
-            data.xfrc_applied[handle, :3] = f_out
-            mujoco.mj_step(model, data)
+            dev.apply_hand_force(f_out)
+            dev.write(tau_out)
+            if dev.faults:
+                raise NumericalError(
+                    f"the device faulted at cycle {i} (t = {t[i]:.3f} s): {dev.faults!r}"
+                )
+            r = dev.read()
+        arm.reading = r
         cols, info = split_columns(y, self._sizes, self.info_names)
         return RobotTrace(
             **trace_fields(t, cols, info),

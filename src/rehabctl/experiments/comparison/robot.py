@@ -17,6 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ...devices.mujoco_device import MujocoDevice
 from ...errors import ParameterError
 from ...robots import ur10
 from ...sim.arm import ArmGains, TaskSpaceArm
@@ -77,7 +78,7 @@ def loop(method: str, task_name: str, cfg: ComparisonConfig) -> SafeRobotLoop:
     if key not in _LOOPS:
         task = methods.task(task_name, cfg)
         ctrl = methods.build(method, task, cfg)
-        arm = TaskSpaceArm(ur10(), ORIGIN[task_name], gains=ArmGains())
+        arm = TaskSpaceArm(MujocoDevice(ur10()), ORIGIN[task_name], gains=ArmGains())
         if abs(arm.dt - cfg.dt) > 1e-15:
             raise ParameterError(f"the UR10's time step {arm.dt} differs from the study's {cfg.dt}")
         _LOOPS[key] = SafeRobotLoop(ctrl, task.operator, arm, safety(task))
@@ -127,7 +128,7 @@ def describe(cfg: ComparisonConfig) -> dict:
             "velocity_m_per_s": VELOCITY_TOLERANCE,
         },
         "loop": "operator on the handle -> F/T reading (weight compensated) -> safety guard -> "
-        "controller -> safety limiter -> differential IK + computed torque -> MuJoCo step",
+        "controller -> safety limiter -> differential IK + computed torque -> device (MuJoCo) step",
     }
 
 

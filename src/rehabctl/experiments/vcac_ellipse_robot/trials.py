@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ...devices.mujoco_device import MujocoDevice
 from ...engine import Executor, LocalExecutor, Task, per_worker
 from ...robots import ur10
 from ...safety import SafetyConfig, SafetyFilter
@@ -32,6 +33,7 @@ def robot_trial(
     :meth:`EventLog.summary` and ``log["safety_events"]`` its events (a snapshot list).
 
     Args:
+        arm: the arm's controller side over its simulated device (reset here to ``cfg.start``).
         safety: the filter's limits (default :func:`safety_config`) or a built filter.
         use_safety: False runs without the filter (the reference for the pass-through test).
         force_fault: (cycle, reading) → reading: corrupts the F/T reading (fault injection).
@@ -102,7 +104,7 @@ class RobotTrials:
         self.filt = SafetyFilter(self.scfg)
 
     def run(self, cfg: EllipseConfig, gamma: float):
-        """One trial on a fresh arm.
+        """One trial on a fresh arm (a fresh simulated UR10, :class:`MujocoDevice`).
 
         Args:
             cfg: The configuration.
@@ -111,7 +113,7 @@ class RobotTrials:
         Returns:
             (trace, log, the arm's torque-saturated steps).
         """
-        arm = TaskSpaceArm(self.robot, TASK_ORIGIN, gains=self.gains)
+        arm = TaskSpaceArm(MujocoDevice(self.robot), TASK_ORIGIN, gains=self.gains)
         tr, log = robot_trial(cfg, gamma, arm, self.ctrl, self.opk, self.noise, self.filt)
         return tr, log, arm.saturated_steps
 
