@@ -283,3 +283,24 @@ def test_franka_device_rejects_bad_options():
         FrankaDevice("h", late_limit=0.0)
     with pytest.raises(ValueError, match="wrench"):
         FrankaDevice("h", wrench=object())
+    with pytest.raises(ValueError, match="priority"):
+        FrankaDevice("h", priority=0)
+
+
+def test_the_driving_thread_is_real_time_for_the_session_only(sim):
+    """From reset to close the thread that drives the robot runs SCHED_FIFO 50 (the CI runs as
+    root: permitted); close gives back the caller's scheduling, so nothing started afterwards
+    (a browser, a database) inherits a real-time priority."""
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    assert before[0] == os.SCHED_OTHER
+    d = open_device(sim.url, **sim.device_options())
+    try:
+        d.reset()
+        assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == (
+            os.SCHED_FIFO,
+            50,
+        )
+        assert cycles(d, 50) is None
+    finally:
+        d.close()
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before

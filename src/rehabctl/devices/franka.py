@@ -34,6 +34,7 @@ explicit user action) runs libfranka's automatic error recovery and restarts tor
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -152,6 +153,11 @@ class FrankaDevice(Device):
             (:meth:`rehabctl.devices.franka_sim.FrankaSim.device_options` sets it).
         connect_timeout: how long to wait for the robot's command port before calling it
             unreachable [s] (libfranka itself waits much longer).
+        priority: the SCHED_FIFO priority of the thread that drives the robot, from
+            :meth:`reset` to :meth:`close` (where permitted; a thread already real-time keeps
+            its own; None leaves the caller's scheduling). The robot expects a command every
+            millisecond: at normal priority a session run on 2 cores lost 20 commands in a row
+            and the robot aborted the motion (``communication_constraints_violation``).
     """
 
     name = "franka"
@@ -170,6 +176,7 @@ class FrankaDevice(Device):
         collision_thresholds: tuple | None = None,
         ee_offset: float = 0.0,
         connect_timeout: float = 3.0,
+        priority: int | None = 50,
     ) -> None:
         if not isinstance(host, str) or not host or "/" in host:
             raise ParameterError(
@@ -190,6 +197,10 @@ class FrankaDevice(Device):
         self.collision_thresholds = collision_thresholds
         self.ee_offset = scalar("ee_offset", ee_offset)
         self.connect_timeout = positive("connect_timeout", connect_timeout)
+        if priority is not None and not (isinstance(priority, int) and 1 <= priority <= 99):
+            raise ParameterError(f"'priority' must be an int in [1, 99] or None, got {priority!r}")
+        self.priority = priority
+        self._saved_sched: tuple | None = None  # the caller's scheduling while we drive
         self._limits = positive_vector("torque_limits", FRANKA_TORQUE_LIMITS, 7)
         self.joint_ranges = np.array(FR3_JOINT_RANGES)
         self._pf = None
@@ -339,6 +350,7 @@ class FrankaDevice(Device):
                 self._ctl = self.robot.start_torque_control()
         except Exception as exc:
             raise DeviceUnavailable(f"franka://{self.host}: {_one_line(exc)}") from exc
+        self._drive_realtime()
         self._tau_last[:] = 0.0
         self._sample = 0
         self._t_last = None
@@ -530,6 +542,30 @@ class FrankaDevice(Device):
             self._state = DeviceState.IDLE
         self.wrench_source.close()
         self.robot = self.model = self._ctl = None
+        self._restore_scheduling()
+
+    def _drive_realtime(self) -> None:
+        """The driving thread to SCHED_FIFO :attr:`priority` for the control session (class
+        doc), the caller's scheduling saved for :meth:`close`."""
+        import os
+
+        if self.priority is None or not hasattr(os, "sched_setscheduler"):
+            return
+        if os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR):
+            return  # already real-time (e.g. the live loop's process): keep its own
+        if self._saved_sched is None:
+            self._saved_sched = (os.sched_getscheduler(0), os.sched_getparam(0))
+        with contextlib.suppress(OSError):  # not permitted: normal scheduling, as asked before
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+
+    def _restore_scheduling(self) -> None:
+        """Give the caller back the scheduling it had before :meth:`reset` raised it."""
+        import os
+
+        if self._saved_sched is not None:
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(0, *self._saved_sched)
+            self._saved_sched = None
 
     @property
     def state(self) -> DeviceState:
