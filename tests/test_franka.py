@@ -43,9 +43,10 @@ from rehabctl.devices.wrench import SimulatedHand
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def franka_sim():
-    """One franka-sim for the session (the FCI port 1337 is fixed: one robot per host)."""
+    """One franka-sim for this module (the FCI port 1337 is fixed: one robot per host), stopped
+    at its end: the later modules start their own on the same port."""
     sim = FrankaSim(enforce_comm_constraints=True, enforce_motion_limits=True).start()
     yield sim
     sim.stop()

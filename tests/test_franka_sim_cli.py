@@ -20,6 +20,9 @@ from rehabctl.devices.franka_sim import port_open
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_to_the_harness_stops_franka_sim(sig):
+    deadline = time.monotonic() + 30  # an earlier test's server may still be closing
+    while port_open("127.0.0.1") and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert not port_open("127.0.0.1"), "another robot or franka-sim is on 127.0.0.1:1337"
     proc = subprocess.Popen(
         [sys.executable, "-m", "rehabctl.devices.franka_sim"],
@@ -30,8 +33,13 @@ def test_a_signal_to_the_harness_stops_franka_sim(sig):
     )
     server = None
     try:
-        line = proc.stdout.readline()
-        assert line.startswith("franka-sim ready"), line
+        seen = []  # the ready line, after whatever the harness printed before it
+        while not (seen and seen[-1].startswith("franka-sim ready")) and len(seen) < 200:
+            line = proc.stdout.readline()
+            assert line, "the harness ended before it was ready:\n" + "".join(seen)
+            seen.append(line)
+        line = seen[-1]
+        assert line.startswith("franka-sim ready"), "".join(seen)
         server = int(re.search(r"\(pid (\d+),", line).group(1))
         assert port_open("127.0.0.1")
         proc.send_signal(sig)
