@@ -37,6 +37,7 @@ from ..errors import NumericalError, ParameterError
 from ..kernels import KernelSpec, Port, build
 from ..robots.kinematics import forward_kinematics
 from ..robots.models import Robot
+from .device_check import require_simulated_device
 from .model_dynamics import ModelDynamics
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -93,13 +94,7 @@ class TaskSpaceArm:
         *,
         robot: Robot | None = None,
     ) -> None:
-        if isinstance(device, Robot):
-            raise ParameterError(
-                "'device' must be a simulated device, e.g. "
-                f"rehabctl.devices.mujoco_device.MujocoDevice({device.name}()), got a Robot"
-            )
-        if not all(hasattr(type(device), a) for a in ("read", "write", "apply_hand_force", "grip")):
-            raise ParameterError(f"'device' must be a SimulatedDevice, got {device!r}")
+        require_simulated_device(device)
         robot = device.robot if robot is None else robot
         if robot.n != 6 or device.n != 6:
             raise ParameterError(f"TaskSpaceArm needs a 6-DoF arm, got {robot.name} with {robot.n}")

@@ -34,6 +34,7 @@ from ..control.impedance import FixtureImpedanceController, joint_range_objectiv
 from ..errors import NumericalError, ParameterError, RehabctlError
 from ..robots.models import Robot
 from ..safety.torque import TorqueSafetyFilter
+from .device_check import require_simulated_device
 from .model_dynamics import ModelDynamics
 from .patient import PatientModel, PatientPlan
 
@@ -397,13 +398,7 @@ class PandaFixtureLoop:
         *,
         robot: Robot | None = None,
     ) -> None:
-        if isinstance(device, Robot):
-            raise ParameterError(
-                "'device' must be a simulated device, e.g. "
-                f"rehabctl.devices.mujoco_device.MujocoDevice({device.name}()), got a Robot"
-            )
-        if not all(hasattr(type(device), a) for a in ("read", "write", "apply_hand_force", "grip")):
-            raise ParameterError(f"'device' must be a SimulatedDevice, got {device!r}")
+        require_simulated_device(device)
         if safety is not None and not isinstance(safety, TorqueSafetyFilter):
             raise ParameterError(f"'safety' must be a TorqueSafetyFilter, got {safety!r}")
         self.device = device
