@@ -21,6 +21,7 @@ What is checked, with numbers:
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -290,10 +291,12 @@ def test_franka_device_rejects_bad_options():
 
 def test_the_driving_thread_is_real_time_for_the_session_only(sim):
     """From reset to close the thread that drives the robot runs SCHED_FIFO 50 (the CI runs as
-    root: permitted); close gives back the caller's scheduling, so nothing started afterwards
-    (a browser, a database) inherits a real-time priority."""
+    root: permitted) and Python's cyclic collector is off (no collection pause in a cycle);
+    close gives back the caller's scheduling and collector, so nothing started afterwards
+    (a browser, a database) inherits a real-time priority and garbage is collected again."""
     before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
     assert before[0] == os.SCHED_OTHER
+    assert gc.isenabled()
     d = open_device(sim.url, **sim.device_options())
     try:
         d.reset()
@@ -301,7 +304,23 @@ def test_the_driving_thread_is_real_time_for_the_session_only(sim):
             os.SCHED_FIFO,
             50,
         )
+        assert not gc.isenabled()
         assert cycles(d, 50) is None
     finally:
         d.close()
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    assert gc.isenabled()
+
+
+def test_a_caller_that_disabled_the_collector_keeps_it_disabled(sim):
+    """The live loop's process runs with the collector off: the device leaves it off."""
+    gc.disable()
+    d = open_device(sim.url, **sim.device_options())
+    try:
+        d.reset()
+        assert cycles(d, 20) is None
+        d.close()
+        assert not gc.isenabled()
+    finally:
+        d.close()
+        gc.enable()

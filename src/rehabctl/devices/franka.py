@@ -35,6 +35,7 @@ explicit user action) runs libfranka's automatic error recovery and restarts tor
 from __future__ import annotations
 
 import contextlib
+import gc
 import time
 
 import numpy as np
@@ -158,6 +159,11 @@ class FrankaDevice(Device):
             its own; None leaves the caller's scheduling). The robot expects a command every
             millisecond: at normal priority a session run on 2 cores lost 20 commands in a row
             and the robot aborted the motion (``communication_constraints_violation``).
+            The same span runs without pauses of Python's cyclic garbage collector (disabled,
+            as in the live loop's process; enabled again at :meth:`close`): one full
+            collection in a large process (a test run's, 1000 tests in) takes longer than the
+            robot's 20 ms and aborted a VCAC session the same way. The loop allocates little
+            and frees it by reference counting; what cycles it makes wait for :meth:`close`.
     """
 
     name = "franka"
@@ -201,6 +207,7 @@ class FrankaDevice(Device):
             raise ParameterError(f"'priority' must be an int in [1, 99] or None, got {priority!r}")
         self.priority = priority
         self._saved_sched: tuple | None = None  # the caller's scheduling while we drive
+        self._paused_gc = False  # we disabled the collector (put back at close)
         self._limits = positive_vector("torque_limits", FRANKA_TORQUE_LIMITS, 7)
         self.joint_ranges = np.array(FR3_JOINT_RANGES)
         self._pf = None
@@ -345,10 +352,12 @@ class FrankaDevice(Device):
                     f"(measured q = {np.round(s.q, 3).tolist()})"
                 )
         self.wrench_source.start()
+        self._pause_collector()  # before torque control: from then on a command every 1 ms
         try:
             with self._keep_scheduling():
                 self._ctl = self.robot.start_torque_control()
         except Exception as exc:
+            self._restore_scheduling()
             raise DeviceUnavailable(f"franka://{self.host}: {_one_line(exc)}") from exc
         self._drive_realtime()
         self._tau_last[:] = 0.0
@@ -558,9 +567,22 @@ class FrankaDevice(Device):
         with contextlib.suppress(OSError):  # not permitted: normal scheduling, as asked before
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
 
+    def _pause_collector(self) -> None:
+        """No cyclic-collector pauses while we drive (class doc, ``priority``): the collector
+        is off until :meth:`close`. A caller that disabled it already (the live loop's
+        process) keeps its own setting."""
+        if gc.isenabled():
+            gc.disable()
+            self._paused_gc = True
+
     def _restore_scheduling(self) -> None:
-        """Give the caller back the scheduling it had before :meth:`reset` raised it."""
+        """Give the caller back the scheduling it had before :meth:`reset` raised it, and
+        the garbage collector as it was."""
         import os
+
+        if self._paused_gc:
+            gc.enable()
+            self._paused_gc = False
 
         if self._saved_sched is not None:
             with contextlib.suppress(OSError):
