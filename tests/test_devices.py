@@ -118,3 +118,19 @@ def test_reading_pose_is_the_sensor_frame_at_the_readings_q():
     np.testing.assert_array_equal(r.pose[3], [0.0, 0.0, 0.0, 1.0])
     grip = ref.site_xpos[m.site(d.robot.ee_site).id]
     np.testing.assert_allclose(d.grip[0], grip, rtol=0, atol=1e-12)
+
+
+def test_move_to_refuses_a_device_that_is_not_running_and_a_bad_target():
+    from rehabctl.devices.motion import move_to
+
+    dev = make_device("panda")
+    with pytest.raises(ParameterError, match="running"):
+        move_to(dev, np.zeros(dev.n))
+    dev.reset()
+    with pytest.raises(ParameterError, match="q_target"):
+        move_to(dev, np.zeros(3))
+    with pytest.raises(ParameterError, match="q_target"):
+        move_to(dev, np.full(dev.n, np.nan))
+    with pytest.raises(ParameterError, match="speed"):
+        move_to(dev, np.zeros(dev.n), speed=0.0)
+    dev.close()

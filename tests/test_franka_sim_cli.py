@@ -41,6 +41,7 @@ def test_a_signal_to_the_harness_stops_franka_sim(sig):
         line = seen[-1]
         assert line.startswith("franka-sim ready"), "".join(seen)
         server = int(re.search(r"\(pid (\d+),", line).group(1))
+        assert "SCHED_FIFO 40" in line, line  # a robot's own computer, emulated (CI: root)
         assert port_open("127.0.0.1")
         proc.send_signal(sig)
         assert proc.wait(timeout=60) == 0

@@ -202,3 +202,55 @@ def test_a_sim_device_is_seen_through_the_seam_only(lc):
     restart_free(lc)
     run(lc, 10)
     np.testing.assert_allclose(lc.x_sensed, lc.device.grip[0], atol=1e-9)
+
+
+def test_a_patient_waits_while_the_robot_is_stopped(lc):
+    """The patient's drive advances only while the robot runs: stopped, the hand holds the
+    drive it has reached instead of walking on along its plan against a held handle (on
+    franka-sim the walk built up 50 N before Start, and the arm then jumped)."""
+    from rehabctl.sim.patient import PatientModel
+
+    restart_free(lc)
+    k_h = PatientModel().stiffness
+    drive = np.tile(k_h * lc.device.grip[0], (20_000, 1))  # holds the hand where it is
+    lc.set_hand("patient", drive)
+    run(lc, 200)
+    assert lc.hand_model.drive_index >= 199
+    lc.stop()
+    run(lc, lc.safety_config.stop_cycles + 20)
+    assert lc.safety_mode == Mode.STOPPED
+    held = lc.hand_model.drive_index
+    run(lc, 500)
+    assert lc.hand_model.drive_index == held
+    lc.start()
+    run(lc, 300)
+    assert lc.safety_mode == Mode.RUN and lc.hand_model.drive_index > held + 200
+    lc.set_hand("mouse")
+
+
+def test_the_loop_takes_no_set_point_before_the_ui_wrote_one(lc):
+    """The set-point block the UI has not written yet (id 0, zeros) is no set-point: taken as
+    one, the mouse coupling pulled the handle towards the origin with its 60 N maximum in the
+    first cycles of a robot's session."""
+    from rehabctl.live.cycle import Cycle
+    from rehabctl.live.layouts import SETPOINT
+
+    class Block:
+        def __init__(self):
+            self.buf = np.zeros(SETPOINT.size)
+
+        def read(self, out):
+            out[:] = self.buf
+            return out
+
+    restart_free(lc)
+    block = Block()
+    cycle = Cycle(lc, None, block, None, np.zeros(8), None, 1.0)
+    before = lc.setpoint.copy()
+    cycle._inputs(0.0)
+    assert np.array_equal(lc.setpoint, before)
+    block.buf[SETPOINT["id"]] = 1.0  # the UI's first set-point
+    block.buf[SETPOINT["x"]] = before + 0.01
+    cycle._inputs(0.0)
+    assert np.allclose(lc.setpoint, before + 0.01)
+    restart_free(lc)

@@ -199,13 +199,33 @@ def port_open(host: str, port: int = FCI_PORT, timeout: float = 0.2) -> bool:
         return False
 
 
-def _default_sigint() -> None:
-    """In the child: SIGINT back to its default, so that franka-sim's Python installs its
-    Ctrl+C handler (a process started in the background inherits SIGINT ignored, and then
-    :meth:`FrankaSim.stop`'s SIGINT would wait out its grace period)."""
-    import signal
+def _child_setup(priority: int | None):
+    """What the child runs before franka-sim starts (:class:`subprocess.Popen`'s
+    ``preexec_fn``).
 
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    * SIGINT back to its default, so that franka-sim's Python installs its Ctrl+C handler (a
+      process started in the background inherits SIGINT ignored, and then
+      :meth:`FrankaSim.stop`'s SIGINT would wait out its grace period);
+    * SCHED_FIFO ``priority`` where permitted (every thread franka-sim starts inherits it).
+
+    Args:
+        priority: the real-time priority, or None for normal scheduling.
+
+    Returns:
+        The function to run in the child.
+    """
+
+    def setup() -> None:
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if priority is not None and hasattr(os, "sched_setscheduler"):
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            except OSError:  # not permitted: normal scheduling (FrankaSim.scheduler says so)
+                pass
+
+    return setup
 
 
 class FrankaSim:
@@ -218,6 +238,14 @@ class FrankaSim:
         model: the MJCF for ``$FR3_MJCF`` (default :func:`write_model`'s checked model).
         root: the cache folder (default :func:`cache_dir`).
         host: the address to bind (loopback by default).
+        priority: SCHED_FIFO priority of the server where permitted, None for normal
+            scheduling. A robot has a computer of its own; franka-sim shares this one. At
+            normal priority a browser loading the live page on 2 cores starved the server's
+            threads: it received our commands after the cycles they answered and aborted the
+            motion (``communication_constraints_violation``) although the loop had answered
+            every state in time. 40 is below the control loop's 50
+            (:func:`rehabctl.live.rt.make_realtime`), which must win. franka-sim sleeps
+            between its cycles (~0.3 of a core), so it leaves the other processes their share.
 
     Use as a context manager, or :meth:`start` / :meth:`stop`. :attr:`log_path` holds the
     server's output (its "x real time" lines among it).
@@ -231,7 +259,11 @@ class FrankaSim:
         model: Path | None = None,
         root: Path | None = None,
         host: str = "127.0.0.1",
+        priority: int | None = 40,
     ) -> None:
+        if priority is not None and not (isinstance(priority, int) and 1 <= priority <= 99):
+            raise ParameterError(f"'priority' must be an int in [1, 99] or None, got {priority!r}")
+        self.priority = priority
         self.enforce_comm_constraints = bool(enforce_comm_constraints)
         self.enforce_motion_limits = bool(enforce_motion_limits)
         self.root = cache_dir() if root is None else Path(root)
@@ -239,6 +271,18 @@ class FrankaSim:
         self.host = host
         self.process: subprocess.Popen | None = None
         self.log_path: Path | None = None
+
+    @property
+    def scheduler(self) -> str:
+        """The running server's scheduling: ``SCHED_FIFO 40``, ``normal`` or ``not running``."""
+        if self.process is None or self.process.poll() is not None:
+            return "not running"
+        try:
+            if os.sched_getscheduler(self.process.pid) == os.SCHED_FIFO:
+                return f"SCHED_FIFO {os.sched_getparam(self.process.pid).sched_priority}"
+        except OSError:
+            return "not running"
+        return "normal"
 
     @property
     def url(self) -> str:
@@ -287,7 +331,7 @@ class FrankaSim:
                 stderr=subprocess.STDOUT,
                 env=env,
                 start_new_session=True,  # its own process group: a Ctrl+C aimed at us stays ours
-                preexec_fn=_default_sigint,  # a parent started in the background ignores SIGINT
+                preexec_fn=_child_setup(self.priority),  # SIGINT default, the priority
             )
         deadline = time.monotonic() + timeout
         while not port_open(self.host):
@@ -455,8 +499,8 @@ def main(argv: list[str] | None = None) -> int:  # pragma: no cover - a convenie
     ).start()
     try:  # from here on a signal stops the server (the ready line included)
         print(
-            f"franka-sim ready: {sim.url} (pid {sim.process.pid}, log {sim.log_path}); "
-            "Ctrl+C stops",
+            f"franka-sim ready: {sim.url} (pid {sim.process.pid}, {sim.scheduler}, log "
+            f"{sim.log_path}); Ctrl+C stops",
             flush=True,
         )
         sim.process.wait()

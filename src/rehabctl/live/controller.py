@@ -32,12 +32,15 @@ clears it.
 
 from __future__ import annotations
 
+import contextlib
+import time
+
 import numpy as np
 from numpy.typing import NDArray
 
 from ..control.impedance import ImpedanceGains
-from ..devices import Device, DeviceState, SimulatedDevice
-from ..errors import ParameterError
+from ..devices import Device, DeviceState, Fault, SimulatedDevice
+from ..errors import ParameterError, RehabctlError
 from ..paths import Path
 from ..safety import Mode as SafetyMode
 from ..safety import SafetyFilter
@@ -154,6 +157,8 @@ class LiveController:
         self.constraint = "ellipse"
         self.user_stopped = self.watchdog_tripped = False
         self.device_fault = 0  # latched device faults (Fault bits) until recover()
+        self.device_error: str | None = None  # why, when the controller latched it itself
+        self.tau_idle = np.zeros(self.device.n)
         self._pending: tuple | None = None
         self._reset_next = False
         self.hand_force = self.hand_model.force if self.hand_model else np.zeros(3)
@@ -225,6 +230,7 @@ class LiveController:
         command at rest where the robot stands; the filter stays stopped until :meth:`start`."""
         self.device.recover()
         self.device_fault = 0
+        self.device_error = None
         self._anchor()  # at rest where the robot stands (no command was sent meanwhile)
         self.user_stopped = True  # held: Start restarts
 
@@ -303,6 +309,11 @@ class LiveController:
     def tick(self) -> NDArray:
         """One cycle (module doc); returns the joint torques sent to the device."""
         dev, filt = self.device, self.filter
+        if filt.mode == SafetyMode.STOPPED and self._pending is not None:
+            self._apply_pending()  # at rest; before the read (a robot may be released meanwhile)
+        if dev.state == DeviceState.IDLE:  # a released robot that did not start again
+            time.sleep(self.dt)
+            return self.tau_idle
         r = dev.read()
         self.q = r.q
         if dev.state == DeviceState.FAULT and not self.device_fault:
@@ -315,10 +326,6 @@ class LiveController:
         self.f_sensed[:] = sensed.force
         # guard (stop requests; restart once at rest)
         stopped = filt.mode == SafetyMode.STOPPED
-        if stopped and self._pending is not None:
-            self._apply_pending()
-            mode = self.modes[self.mode]
-            imp = self.fixture_impedance if mode.exercise else self.tracker
         if self.stopping and self._stop_t0 is None and filt.mode == SafetyMode.RUN:
             self._stop_t0 = self._ticks  # a stop was asked for in this cycle
         reset = stopped and self._reset_next and not self.stopping
@@ -344,6 +351,8 @@ class LiveController:
         M, b = self.dynamics.update(r.q, r.dq)
         tau_j = imp.torque(r.q, r.dq, M, b, vc, self.accel, self.f_el, self.dt)
         dev.write(tau_j)
+        if self.hand_model is not None:  # read by the next cycle's hand (a patient waits)
+            self.hand_model.waiting = filt.mode != SafetyMode.RUN
         self._ticks += 1
         return tau_j
 
@@ -351,7 +360,8 @@ class LiveController:
         p, self._pending = self._pending, None
         if p[0] == "path":
             self.path = p[1]
-            self.modes[LiveMode.EXERCISE] = FixtureMode(self.path, self.values, self.cfg)
+            with self._released():
+                self.modes[LiveMode.EXERCISE] = FixtureMode(self.path, self.values, self.cfg)
             self.mode = LiveMode.EXERCISE
         else:
             self.mode, self.constraint = p[1], p[2]
@@ -359,6 +369,28 @@ class LiveController:
         self.fixture_impedance.reset()
         if not (self.user_stopped or self.watchdog_tripped):
             self._reset_next = True
+
+    @contextlib.contextmanager
+    def _released(self):
+        """Around work that outlasts a cycle (a new path's fixture: ~0.1 s of symbolic graph
+        and kernel loading). A robot wants a command every millisecond and aborts the motion
+        after 20 missed ones, so a robot is released first — its motion ended at rest (the stop
+        before the switch), the arm held by the robot's own controller — and started again
+        afterwards where it stands. A simulated device waits for the loop. A robot that does
+        not start again is a device fault (CONNECTION_LOST): Recover retries."""
+        dev = self.device
+        if isinstance(dev, HandPort):
+            yield
+            return
+        dev.close()
+        try:
+            yield
+        finally:
+            try:
+                dev.reset()
+            except RehabctlError as exc:
+                self.device_fault = int(Fault.CONNECTION_LOST)
+                self.device_error = str(exc)
 
     # ------------------------------------------------------------------ reporting
     @property

@@ -178,7 +178,9 @@ class Cycle:
         self.lc, self.clock, self.sp, self.rec = lc, clock, setpoint, recorder
         self.hist, self.conn, self.timeout = hist, conn, timeout
         self.spbuf = np.zeros(SETPOINT.size)
-        self.sp_id = -1.0
+        # the UI's set-point ids start at 1: a block it has not written yet (id 0, zeros) is
+        # no set-point (taken as one, the hand's coupling pulled at the origin with 60 N)
+        self.sp_id = 0.0
         self.k = 0
         self.t_prev = 0.0
         self.n_periods, self.max_err, self.busy_max, self.hb_max = 0, 0.0, 0.0, 0.0

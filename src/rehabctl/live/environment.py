@@ -30,6 +30,9 @@ from ..errors import ParameterError
 from .coupling import VirtualCoupling
 
 HANDS = ("mouse", "patient")
+#: how long a change of hand takes to take hold [s], and the cycle it is counted in [s]
+GRAB_S = 0.25
+DT = 1e-3
 
 
 class Hand:
@@ -42,8 +45,20 @@ class Hand:
         self.kind = "mouse"
         self.force = np.zeros(3)  # this cycle's force on the grip point [N, world]
         self.patient_done = False
+        #: the robot is not running (stopped, stopping, faulted): a patient waits, holding the
+        #: drive it has reached, instead of walking on along its plan against a held handle
+        self.waiting = False
         self._patient: list | None = None  # [drive, kernel, index]
-        self._kernel = None
+        from ..sim.patient import PatientModel
+
+        # built here, before the loop runs: the first build in a process takes ~0.1 s, and a
+        # robot aborts its motion after 20 ms without a command
+        self._kernel = PatientModel().kernel()
+        #: a change of hand takes hold over GRAB_S: the force blends from the old hand's
+        #: (held at the switch) to the new one's, as a hand closing on the handle does (a
+        #: step of the simulated force is a step of the robot's command)
+        self._grab = 1.0
+        self._grab_from, self._grab_tmp = np.zeros(3), np.zeros(3)
 
     def set(self, kind: str, drive: NDArray | None = None) -> None:
         """``mouse`` or ``patient`` with its drive signal (steps, 3), sampled every cycle — the
@@ -59,15 +74,18 @@ class Hand:
             d = None if drive is None else np.asarray(drive, dtype=np.float64)
             if d is None or d.ndim != 2 or d.shape[1] != 3 or not np.all(np.isfinite(d)):
                 raise ParameterError("'drive' must be a finite (steps, 3) array")
-            if self._kernel is None:
-                from ..sim.patient import PatientModel
-
-                self._kernel = PatientModel().kernel()
             self._patient = [d, self._kernel, 0]
             self.patient_done = False
         else:
             self._patient = None
         self.kind = kind
+        self._grab_from[:] = self.force
+        self._grab = 0.0
+
+    @property
+    def drive_index(self) -> int:
+        """How many cycles of the patient's drive have been used (0 for ``mouse``)."""
+        return 0 if self._patient is None else int(self._patient[2])
 
     def update(self, x: NDArray, xd: NDArray) -> NDArray:
         """The force of this cycle at grip point ``x`` moving at ``xd`` [N, world].
@@ -82,15 +100,20 @@ class Hand:
         pat = self._patient
         if pat is None:
             self.force[:] = self.coupling.force(self.setpoint, x, xd)
-            return self.force
-        drive, kernel, i = pat
-        if i < len(drive):
-            kernel.call(drive[i], x, xd)
-            self.force[:] = kernel.outputs["force"]
-            pat[2] = i + 1
         else:
-            self.force[:] = 0.0
-            self.patient_done = True
+            drive, kernel, i = pat
+            if i < len(drive):
+                kernel.call(drive[i], x, xd)
+                self.force[:] = kernel.outputs["force"]
+                if not self.waiting:
+                    pat[2] = i + 1
+            else:
+                self.force[:] = 0.0
+                self.patient_done = True
+        if self._grab < 1.0:  # taking hold (set): from the old hand's force to this one's
+            self._grab = min(1.0, self._grab + DT / GRAB_S)
+            self.force *= self._grab
+            self.force += np.multiply(self._grab_from, 1.0 - self._grab, out=self._grab_tmp)
         return self.force
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ..devices.motion import APPROACH_REST_S, APPROACH_SPEED
 from ..errors import ParameterError, RehabctlError
 from ..sim.patient import PatientPlan, PlanOperator, VirtualPatient
 from . import measures as _measures
@@ -327,11 +328,9 @@ def practice(patient: VirtualPatient, result: RepetitionResult) -> None:
 #: point (the live app's admittance-family tracking, rehabctl.live.controller.LiveConfig)
 VCAC_TRACKING_STIFFNESS = 3000.0
 VCAC_TRACKING_DAMPING = 150.0
-#: the approach to a repetition's start (a real arm starts where it stands): libfranka's
-#: joint-impedance example gains (rehabctl.devices.bench.HOLD_*), a minimum-jerk move at
-#: most this joint speed [rad/s], then this long at rest [s]
-APPROACH_SPEED = 0.3
-APPROACH_REST_S = 0.5
+#: the approach to a repetition's start (a real arm starts where it stands):
+#: :func:`rehabctl.devices.motion.move_to` at its defaults, APPROACH_SPEED [rad/s] at most,
+#: then APPROACH_REST_S [s] at rest
 
 
 def _on_device_clock(cols: dict[str, NDArray], t_dev: NDArray, every: int) -> dict[str, NDArray]:
@@ -576,29 +575,12 @@ class DeviceRuntime(ExerciseRuntime):
 
     def _approach(self) -> NDArray:
         """A Franka: start torque control and move to q0 (class doc); the last torque sent."""
-        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
+        from ..devices.motion import move_to
 
-        dev = self.device
-        dev.reset()
-        K, D = np.asarray(HOLD_STIFFNESS), np.asarray(HOLD_DAMPING)
-        r = dev.read()
-        qa = r.q.copy()
-        span = self.q0 - qa
-        dq_max = float(np.max(np.abs(span)))
-        T = max(1.0, 1.875 * dq_max / APPROACH_SPEED)  # min-jerk peak speed 1.875 Δq / T
-        t0 = r.t
-        tau, q_ref, tmp = np.zeros(7), np.zeros(7), np.zeros(7)
-        while dev.faults == 0:
-            u = min(1.0, (r.t - t0) / T)
-            sj = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-            np.add(qa, np.multiply(span, sj, out=q_ref), out=q_ref)
-            hold_torque(q_ref, r.q, r.dq, K, D, tau, tmp)
-            dev.write(tau)
-            if dev.faults or r.t - t0 >= T + APPROACH_REST_S:
-                break
-            r = dev.read()
+        self.device.reset()
+        tau = move_to(self.device, self.q0, speed=APPROACH_SPEED, rest=APPROACH_REST_S)
         self._raise_fault(-1)
-        return tau.copy()
+        return tau
 
     def _release(self) -> None:
         """A Franka after a repetition: hold the arm where it is with the joint impedance for
