@@ -266,7 +266,11 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
 
     def view_points(self) -> np.ndarray:
         """World points the initial camera keeps in view: the robot's geometry at its current
-        pose, the hand, and the workspace (the constraints' extent round the centre)."""
+        pose, the hand, and the workspace (the constraints' extent round the centre).
+
+        Returns:
+            The points [m], shape (n, 3).
+        """
         s = self.loop.snapshot()
         c, cfg = self.loop.center, self.loop.cfg
         ext = max(*cfg.ellipse_axes, cfg.radius)
@@ -278,7 +282,11 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
 
     def frame_camera(self, client: viser.ClientHandle) -> None:
         """Point the tab's camera at the robot and workspace, all of it in view for the tab's
-        aspect ratio (:func:`.scene.frame_view`)."""
+        aspect ratio (:func:`.scene.frame_view`).
+
+        Args:
+            client: the browser tab.
+        """
         cam = client.camera
         aspect = float(cam.aspect) if cam.image_height > 0 else 1.0
         pos, look = frame_view(self.view_points(), VIEW_DIRECTION, float(cam.fov), aspect)
@@ -467,7 +475,11 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
         return factory(page or self.server, timeout, cancel)
 
     def close(self) -> Path | None:
-        """Controlled stop, recordings closed, server stopped; returns metrics.json's path."""
+        """Controlled stop, recordings closed, server stopped.
+
+        Returns:
+            The path of the results folder's metrics.json.
+        """
         self._stop.set()
         for t in self._threads:
             t.join(2.0)
@@ -500,6 +512,14 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
 
 
 def default_out(robot: str) -> Path:
+    """The default results folder of a live run.
+
+    Args:
+        robot: the robot's name (``panda``, ``ur10``, ``point`` or ``franka``).
+
+    Returns:
+        ``results/live/<YYYYmmdd-HHMMSS>-<robot>``, relative to the working directory.
+    """
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("results") / "live" / f"{stamp}-{robot}"
 

@@ -175,8 +175,15 @@ class TeachingMixin:
         """Apply ``values`` (names of :data:`PARAMETERS`) through the loop and hold them: their
         sliders are disabled and any change from the page (slider, typed value) is refused
         naming ``by``, as are mode, constraint, teaching and path changes, until
-        :meth:`release`. Raises :class:`~rehabctl.errors.RehabctlError` if the loop refuses a
-        value (the values before it stay applied)."""
+        :meth:`release`.
+
+        Args:
+            values: parameter values by name, in the units of :data:`PARAMETERS`.
+            by: who holds them (e.g. a study), named when a change is refused.
+
+        Raises:
+            RehabctlError: the loop refused a value (the values before it stay applied).
+        """
         checked = {name: check_parameter(name, v) for name, v in values.items()}
         with self.lock:
             self.held_by = str(by) or "a study"
@@ -203,8 +210,15 @@ class TeachingMixin:
 
     def exercise_on(self, path: ExercisePath, timeout: float = 60.0) -> None:
         """Switch the robot to the exercise on ``path`` (through a controlled stop), with the
-        parameters applied now; the fixture's kernels are built here first. Raises
-        :class:`~rehabctl.errors.RehabctlError` if the loop refuses."""
+        parameters applied now; the fixture's kernels are built here first.
+
+        Args:
+            path: the exercise path.
+            timeout: how long to wait for the loop's reply [s].
+
+        Raises:
+            RehabctlError: the loop refused the path.
+        """
         from ..control.fixture import GuidingFixture
 
         a = self.applied

@@ -91,7 +91,14 @@ class UpdatesMixin:
 
     def fault_text(self, s) -> str:
         """The page's device line for snapshot ``s``: a fault (controlled stop, the run is
-        aborted, Recover), a recovered one, or nothing."""
+        aborted, Recover), a recovered one, or nothing.
+
+        Args:
+            s: a snapshot of the loop (:func:`rehabctl.live.layouts.snapshot_layout`).
+
+        Returns:
+            The line (Markdown), or ``""``.
+        """
         from ..devices import Fault
 
         bits = int(s["faults"][0])
@@ -107,7 +114,14 @@ class UpdatesMixin:
 
     def events_text(self, s) -> str:
         """The page's safety line for snapshot ``s``: events since the start-up (module doc),
-        device faults, and the reason of a stop that followed the start-up."""
+        device faults, and the reason of a stop that followed the start-up.
+
+        Args:
+            s: a snapshot of the loop (:func:`rehabctl.live.layouts.snapshot_layout`).
+
+        Returns:
+            The line (Markdown).
+        """
         n = int(s["events"][0]) - self._events_base
         text = f"**safety events** {n} · device faults {int(s['faults'][0])}"
         bits = int(s["stop_reason"][0])

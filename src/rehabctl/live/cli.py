@@ -60,6 +60,11 @@ def served_url(app, host: str, port: int) -> str:
     """The page's URL, checked: the port asked for, or for ``--port 0`` the one chosen (said
     after the URL).
 
+    Args:
+        app: the started :class:`~rehabctl.live.app.LiveApp`.
+        host: the address served on.
+        port: the port asked for (0: any free port).
+
     Returns:
         ``http://HOST:PORT`` (followed by ``(--port 0: PORT chosen)`` for port 0).
 
@@ -87,7 +92,11 @@ def _robots() -> tuple[str, ...]:
 
 
 def wrench_sources() -> tuple[str, ...]:
-    """The values of ``--hand`` (:data:`rehabctl.live.loop.WRENCH_SOURCES`), loaded on use."""
+    """The values of ``--hand`` (:data:`rehabctl.live.loop.WRENCH_SOURCES`), loaded on use.
+
+    Returns:
+        The wrench source names.
+    """
     from .loop import WRENCH_SOURCES
 
     return WRENCH_SOURCES

@@ -44,7 +44,18 @@ PARAMETERS: dict[str, tuple[float, float, float, str, str]] = {
 
 def check_parameter(name: str, value: object) -> float:
     """``value`` as a float if ``name`` is a known parameter and the value is finite and in
-    range; otherwise :class:`~rehabctl.errors.ParameterError` naming both."""
+    range.
+
+    Args:
+        name: a key of :data:`PARAMETERS`.
+        value: the value, in the parameter's unit.
+
+    Returns:
+        The value as a float.
+
+    Raises:
+        ParameterError: unknown name, not a number, not finite or out of range (naming both).
+    """
     if name not in PARAMETERS:
         raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(PARAMETERS)}")
     lo, hi, _, unit, what = PARAMETERS[name]
@@ -81,7 +92,16 @@ def safety_config(center: NDArray, cfg: LiveConfig, dt: float) -> SafetyConfig:
     reproduction's (0.5 m/s, 5 m/s², 2500 m/s³; ±500 N range, 100 N rated, 5 N per cycle), a
     box of ±workspace_half around the constraints' centre, readings within 0.2 m / 1 m/s of the
     command (the fixture's channel plus the barrier's saturation fit in it), soft start 0.5 s
-    with 100 N·s/m."""
+    with 100 N·s/m.
+
+    Args:
+        center: the constraints' centre [m].
+        cfg: the live configuration (``workspace_half``, ``max_correction``).
+        dt: the control period [s].
+
+    Returns:
+        The safety filter's configuration.
+    """
     half = np.asarray(cfg.workspace_half)
     return presets.cartesian_robot(
         dt,

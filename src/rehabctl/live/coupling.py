@@ -71,7 +71,16 @@ class VirtualCoupling:
         )
 
     def force(self, target: NDArray, x: NDArray, x_dot: NDArray) -> NDArray:
-        """The coupling force [N] (into :attr:`force_out`, returned); 0 for non-finite input."""
+        """The coupling force [N] (into :attr:`force_out`, returned); 0 for non-finite input.
+
+        Args:
+            target: the hand's target position [m].
+            x: the handle's position [m].
+            x_dot: the handle's velocity [m/s].
+
+        Returns:
+            :attr:`force_out` [N], saturated at :attr:`max_force`.
+        """
         f = self.force_out
         np.subtract(target, x, out=f)
         f *= self._k

@@ -37,7 +37,14 @@ def _work(n: int) -> int:
 
 
 def calibrate(target_s: float) -> int:
-    """Iterations of :func:`_work` that take about ``target_s`` seconds here (median of 20)."""
+    """Iterations of :func:`_work` that take about ``target_s`` seconds here (median of 20).
+
+    Args:
+        target_s: the work's duration [s].
+
+    Returns:
+        The number of iterations (at least 1).
+    """
     n = 1000
     times = []
     for _ in range(20):
@@ -49,7 +56,14 @@ def calibrate(target_s: float) -> int:
 
 
 def run_floor(name: str, seconds: float, work_s: float, realtime: bool = True) -> None:
-    """The floor loop (module doc); writes into the shared block ``name`` (see ``_HEAD``)."""
+    """The floor loop (module doc); writes into the shared block ``name`` (see ``_HEAD``).
+
+    Args:
+        name: the shared memory block's name.
+        seconds: how long to run [s].
+        work_s: the fixed work per period [s].
+        realtime: ask for SCHED_FIFO 50 and locked memory.
+    """
     from .rt import make_realtime
 
     blk = _Block(_HEAD + HIST_BINS, name, create=False)
@@ -119,7 +133,15 @@ class FloorProcess:
 
     def result(self, timeout: float | None = None) -> dict:
         """Wait for the floor loop to end (at most ``timeout`` s) and return its timing, in the
-        keys of :meth:`rehabctl.live.loop.LoopProcess.timing` plus the platform counts."""
+        keys of :meth:`rehabctl.live.loop.LoopProcess.timing` plus the platform counts.
+
+        Args:
+            timeout: the longest wait [s], or None to wait for the end.
+
+        Returns:
+            The timing, plus ``finished``, ``max_ms``, ``missed``, ``wake_late_over_1ms`` and
+            ``work_stalls_over_1ms``.
+        """
         self.process.join(timeout)
         b = self._blk.buf.copy()
         out = timing_from_histogram(b[_HEAD:])
@@ -140,7 +162,15 @@ class FloorProcess:
 
 
 def timing_from_histogram(h: np.ndarray) -> dict:
-    """Period error percentiles [ms] and counts from a 1 µs histogram (last bin ≥ 5 ms)."""
+    """Period error percentiles [ms] and counts from a 1 µs histogram (last bin ≥ 5 ms).
+
+    Args:
+        h: the counts per 1 µs bin of period error.
+
+    Returns:
+        ``periods``, and if any: ``p50_ms``, ``p99_ms``, ``p999_ms``, ``over_0.2ms``,
+        ``over_1ms`` and ``over_2ms``.
+    """
     h = np.asarray(h, dtype=np.float64)
     n = float(h.sum())
     out: dict = {"periods": int(n)}

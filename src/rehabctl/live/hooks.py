@@ -29,5 +29,9 @@ def register_respondent(factory: Callable[..., Any]) -> None:
 
 
 def respondent_factory() -> Callable[..., Any] | None:
-    """The registered factory, or None when no study has registered one."""
+    """The registered factory, or None when no study has registered one.
+
+    Returns:
+        The factory, or None.
+    """
     return _respondent[0] if _respondent else None

@@ -94,7 +94,11 @@ class LapCutter:
     # ------------------------------------------------------------------ control
     def arm(self, after_wall: float) -> None:
         """Cut laps from the rows after ``after_wall`` (perf_counter seconds, the records'
-        ``wall`` clock), once a stopped row has been seen after it (module doc)."""
+        ``wall`` clock), once a stopped row has been seen after it (module doc).
+
+        Args:
+            after_wall: the start [s, perf_counter].
+        """
         with self._lock:
             self._after = float(after_wall)
             self.state = "armed"
@@ -129,7 +133,14 @@ class LapCutter:
 
     # ------------------------------------------------------------------ rows
     def feed(self, rows: NDArray) -> list[NDArray]:
-        """The laps completed by these rows (module doc)."""
+        """The laps completed by these rows (module doc).
+
+        Args:
+            rows: records of the loop (:data:`rehabctl.live.loop.RECORD`), shape (n, size).
+
+        Returns:
+            The rows of each lap completed, oldest first.
+        """
         rows = np.asarray(rows, dtype=np.float64)
         if rows.ndim != 2 or rows.shape[1] != RECORD.size or len(rows) == 0:
             return []

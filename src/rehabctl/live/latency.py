@@ -63,7 +63,15 @@ _WATCH = """() => {
 
 
 def launch(playwright, viewport=(1100, 720)):
-    """Headless Debian Chromium with a fresh user-data dir (never a browser download)."""
+    """Headless Debian Chromium with a fresh user-data dir (never a browser download).
+
+    Args:
+        playwright: the started Playwright (``sync_playwright()``).
+        viewport: the page's size (width, height) [px].
+
+    Returns:
+        The browser context.
+    """
     return playwright.chromium.launch_persistent_context(
         tempfile.mkdtemp(prefix="rehabctl-chromium-"),
         executable_path=CHROMIUM,
@@ -74,7 +82,16 @@ def launch(playwright, viewport=(1100, 720)):
 
 
 def axis_pixels(png: bytes, rgb: tuple[int, int, int], tol: int = 40) -> np.ndarray:
-    """(row, col) of the pixels near an axis colour of the gizmo, in the 3-D view."""
+    """(row, col) of the pixels near an axis colour of the gizmo, in the 3-D view.
+
+    Args:
+        png: a screenshot of the page (PNG).
+        rgb: the axis colour.
+        tol: the largest sum of absolute channel differences to the colour.
+
+    Returns:
+        The pixels' (row, col), shape (n, 2), the control panel excluded.
+    """
     import io
 
     from PIL import Image
@@ -87,7 +104,18 @@ def axis_pixels(png: bytes, rgb: tuple[int, int, int], tol: int = 40) -> np.ndar
 
 
 def y_arrow(png: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """(grab point (row, col) on the y arrow's shaft, unit screen direction base → tip)."""
+    """Where to grab the gizmo's y arrow, and which way it points on the screen.
+
+    Args:
+        png: a screenshot of the page (PNG).
+
+    Returns:
+        The grab point (row, col) on the y arrow's shaft [px] and the unit screen direction
+        base → tip.
+
+    Raises:
+        RuntimeError: the y arrow is not visible.
+    """
     px = axis_pixels(png, Y_AXIS_RGB)
     if len(px) < 30:
         raise RuntimeError(f"the gizmo's y arrow is not visible ({len(px)} pixels)")
@@ -242,7 +270,18 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
     that holds it (snapshots at 250 Hz, read at 30 Hz) → that scene update sent to the
     browser → the browser showing it (its position read-out, applied with the meshes in one
     frame). The browser's frame times during the
-    trials are reported too: the last part is waiting for and rendering frames."""
+    trials are reported too: the last part is waiting for and rendering frames.
+
+    Args:
+        app: the running :class:`~rehabctl.live.app.LiveApp`.
+        page: the Playwright page showing the app.
+        drags: the number of trials.
+        step_px: the length of each drag [px].
+
+    Returns:
+        The counts, the browser's frame times, and the medians and maxima of each part and of
+        the total [ms], with every trial.
+    """
     loop = app.loop
     offset = time.time() - time.perf_counter()  # perf_counter → epoch
     got: list[np.ndarray] = []
@@ -335,7 +374,15 @@ CAUSES = {
 
 def classify(row: np.ndarray, prev: np.ndarray) -> str:
     """The cause (a key of :data:`CAUSES`) of a late period, from its cycle's record and the
-    one before (:data:`rehabctl.live.loop.RECORD`)."""
+    one before (:data:`rehabctl.live.loop.RECORD`).
+
+    Args:
+        row: the late cycle's record.
+        prev: the record of the cycle before it.
+
+    Returns:
+        The cause.
+    """
     from .loop import RECORD
 
     def v(r, name):
@@ -377,7 +424,17 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
     """The benchmark of the module doc; returns (and writes to ``out``/bench.json) the numbers.
 
     While the loop is timed, the platform floor (:mod:`.floor`: the same schedule with a
-    fixed 0.2 ms of work) runs beside it, so both see the same load."""
+    fixed 0.2 ms of work) runs beside it, so both see the same load.
+
+    Args:
+        robot: the simulated robot (``point``, ``panda`` or ``ur10``).
+        seconds: how long the loop is timed [s].
+        drags: the number of latency trials (:func:`latency`).
+        out: the folder of bench.json (default: the run's default folder's ``bench``).
+
+    Returns:
+        The results, as written to bench.json (``verdict`` among them).
+    """
     import os
 
     try:
@@ -451,7 +508,14 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
 
 
 def verdict(result: dict) -> dict:
-    """Each target of the issue: the value measured and whether it is met."""
+    """Each target of the issue: the value measured and whether it is met.
+
+    Args:
+        result: the benchmark's results (:func:`run`).
+
+    Returns:
+        Per target measured: ``target``, ``measured`` and ``met``.
+    """
     t = result.get("timing", {})
     lat = result.get("latency", {}).get("total_ms", {})
     out = {}
@@ -476,7 +540,14 @@ def verdict(result: dict) -> dict:
 
 
 def summary(result: dict) -> str:
-    """A few plain lines: each target met or missed, and why (printed by the CLI)."""
+    """A few plain lines: each target met or missed, and why (printed by the CLI).
+
+    Args:
+        result: the benchmark's results (:func:`run`).
+
+    Returns:
+        The lines, joined by newlines.
+    """
     lines = [
         f"rehabctl live benchmark: robot {result['robot']}, {result['seconds']:g} s, "
         f"{result['scheduler']}, memory {result.get('realtime', {}).get('memory', '?')}",

@@ -75,7 +75,14 @@ RECORD_COLUMNS = [
 
 
 def snapshot_layout(n_bodies: int) -> Layout:
-    """The snapshot's fields for a robot of ``n_bodies`` displayed bodies (7 numbers each)."""
+    """The snapshot's fields for a robot of ``n_bodies`` displayed bodies (7 numbers each).
+
+    Args:
+        n_bodies: the number of displayed bodies.
+
+    Returns:
+        The snapshot's layout.
+    """
     return Layout(
         [
             ("tick", 1),

@@ -302,7 +302,17 @@ class LoopProcess:
 
     # set-point and heartbeat
     def set_hand_target(self, x: NDArray) -> int:
-        """New hand set-point (world frame, m); returns its id (echoed in the snapshot)."""
+        """New hand set-point.
+
+        Args:
+            x: the hand's target, world frame [m].
+
+        Returns:
+            The set-point's id (echoed in the snapshot).
+
+        Raises:
+            ParameterError: ``x`` is not 3 finite numbers.
+        """
         x = np.asarray(x, dtype=np.float64)
         if x.shape != (3,) or not np.all(np.isfinite(x)):
             raise ParameterError(f"'hand target' must be 3 finite numbers, got {x!r}")
@@ -316,7 +326,11 @@ class LoopProcess:
             return self._sp_id
 
     def set_connected(self, connected: bool) -> None:
-        """A driving client is (not) connected; ``False`` trips the watchdog at once."""
+        """A driving client is (not) connected; ``False`` trips the watchdog at once.
+
+        Args:
+            connected: whether a driving client is connected.
+        """
         self._connected = bool(connected)
         with self._lock:
             self._sp[SETPOINT["connected"]] = 1.0 if connected else 0.0
@@ -335,7 +349,15 @@ class LoopProcess:
 
     # commands
     def send(self, *cmd, timeout: float = 5.0) -> tuple:
-        """Send a command and wait for its reply (``("ok", …)`` or ``("error", message)``)."""
+        """Send a command and wait for its reply.
+
+        Args:
+            cmd: the command (:func:`rehabctl.live.cycle.apply_command`).
+            timeout: how long to wait for the reply [s].
+
+        Returns:
+            The reply: ``("ok", …)`` or ``("error", message)`` (also when none came in time).
+        """
         with self._pipe_lock:  # not the set-point lock: the heartbeat goes on meanwhile
             self._conn.send(cmd)
             if not self._conn.poll(timeout):
@@ -344,13 +366,23 @@ class LoopProcess:
 
     # reading
     def snapshot(self) -> dict[str, NDArray] | None:
+        """The loop's latest snapshot (:func:`rehabctl.live.layouts.snapshot_layout`).
+
+        Returns:
+            A copy of each field by name, or None before the first snapshot.
+        """
         v = self.snap.read()
         if v is None:
             return None
         return {n: v[s].copy() for n, s in self.snapshot_layout.slices.items()}
 
     def timing(self) -> dict:
-        """Period error percentiles [ms] from the histogram, counts, max."""
+        """Period error percentiles [ms] from the histogram, counts, max.
+
+        Returns:
+            The keys of :func:`rehabctl.live.floor.timing_from_histogram`, plus ``max_ms``,
+            ``missed``, ``busy_max_ms`` and ``heartbeat_age_max_ms`` once a snapshot exists.
+        """
         from .floor import timing_from_histogram
 
         out = timing_from_histogram(self._hist.buf.copy())
@@ -363,15 +395,26 @@ class LoopProcess:
         return out
 
     def reset_timing(self) -> int:
-        """Start the timing statistics afresh (histogram and maxima); returns the loop's
-        cycle count k at the reset (the statistics count the periods of cycles k + 1 on)."""
+        """Start the timing statistics afresh (histogram and maxima).
+
+        Returns:
+            The loop's cycle count k at the reset (the statistics count the periods of cycles
+            k + 1 on).
+
+        Raises:
+            RehabctlError: the loop did not reset.
+        """
         reply = self.send("reset_timing")
         if reply[0] != "ok":
             raise RehabctlError(f"the loop did not reset its timing: {reply[1]}")
         return int(reply[2])
 
     def drain(self) -> NDArray:
-        """New record rows since the last call (see :data:`RECORD`)."""
+        """New record rows since the last call (see :data:`RECORD`).
+
+        Returns:
+            The rows, shape (n, RECORD.size).
+        """
         return self.ring.drain()
 
     def close(self, timeout: float = 10.0) -> dict | None:
@@ -380,6 +423,9 @@ class LoopProcess:
         The rows not drained yet stay in ``final_rows``; when the loop ended on its own
         ("bye"), its last snapshot and :meth:`timing` stay in ``final_snapshot`` and
         ``final_timing``.
+
+        Args:
+            timeout: how long to wait for the loop's farewell [s].
 
         Returns:
             The loop's farewell (its mode and last cycle count ``ticks``), or None.

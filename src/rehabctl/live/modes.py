@@ -109,7 +109,12 @@ class AdmittanceFamily:
         self._cmd = (np.zeros(3), np.zeros(3))  # the filter's command the proposal starts from
 
     def set_field(self, omega_n: float, zeta: float) -> None:
-        """The restoring field's ωₙ [rad/s] and ζ of every constraint (live, no stop)."""
+        """The restoring field's ωₙ [rad/s] and ζ of every constraint (live, no stop).
+
+        Args:
+            omega_n: the natural frequency ωₙ [rad/s].
+            zeta: the damping ratio ζ.
+        """
         for ctrl in self.vcac.values():
             ctrl.gains = LinearTransversal.from_natural_frequency(omega_n, zeta, ctrl.k).gains
 
@@ -127,11 +132,22 @@ class FreeMode:
         self.family = family
 
     def gamma(self, values: dict) -> float:
-        """The constraint strength this mode applies."""
+        """The constraint strength this mode applies.
+
+        Args:
+            values: the live parameters.
+
+        Returns:
+            γ: 0 (no constraint).
+        """
         return 0.0
 
     def reset(self, filt) -> None:
-        """Nothing to re-anchor: the admittance starts from the filter's command."""
+        """Nothing to re-anchor: the admittance starts from the filter's command.
+
+        Args:
+            filt: the safety filter.
+        """
 
     def step(self, lc, filt, dt: float) -> tuple[NDArray, NDArray]:
         """One proposal through the limiter; fills ``lc.f_el``, ``lc.metrics``, ``lc.reference``.
@@ -165,6 +181,14 @@ class VcacMode(FreeMode):
     """Admittance on the constraint with γ from the parameters (module doc)."""
 
     def gamma(self, values: dict) -> float:
+        """The constraint strength this mode applies.
+
+        Args:
+            values: the live parameters.
+
+        Returns:
+            γ: the parameter ``gamma``.
+        """
         return values["gamma"]
 
 
@@ -195,14 +219,35 @@ class FixtureMode:
         self._tmp = np.zeros(3)
 
     def gamma(self, values: dict) -> float:
+        """The constraint strength this mode applies.
+
+        Args:
+            values: the live parameters.
+
+        Returns:
+            γ: 0 (the fixture constrains).
+        """
         return 0.0
 
     def reset(self, filt) -> None:
-        """Put the proxy at the path point closest to the filter's command, at rest."""
+        """Put the proxy at the path point closest to the filter's command, at rest.
+
+        Args:
+            filt: the safety filter.
+        """
         self.fixture.reset(self.path.closest_arc_length(filt.command[0]), 0.0)
 
     def step(self, lc, filt, dt: float) -> tuple[NDArray, NDArray]:
-        """As :meth:`FreeMode.step`; also fills ``lc.proxy`` (s, ṡ)."""
+        """As :meth:`FreeMode.step`; also fills ``lc.proxy`` (s, ṡ).
+
+        Args:
+            lc: the controller (its sensed state, guarded force, buffers).
+            filt: the safety filter.
+            dt: the cycle time [s].
+
+        Returns:
+            The limited command (x_c, ẋ_c): ``lc.command``'s buffers, written in place.
+        """
         fx = self.fixture
         out = fx.step(lc.x_sensed, lc.tau_guard, dt, self._out)
         self._out = out

@@ -69,7 +69,14 @@ class ThreadProbe:
             self._fd = -1
 
     def sample(self, out: NDArray) -> NDArray:
-        """``out[:4]`` ← (cpu [s], faults, switches, run_delay [s]), cumulative."""
+        """``out[:4]`` ← (cpu [s], faults, switches, run_delay [s]), cumulative.
+
+        Args:
+            out: the output array (:func:`new_sample`).
+
+        Returns:
+            ``out``; zeros if the probe is not available.
+        """
         if not self.available:
             out[:4] = 0.0
             return out
@@ -90,5 +97,9 @@ class ThreadProbe:
 
 
 def new_sample() -> NDArray:
-    """An output array for :meth:`ThreadProbe.sample`."""
+    """An output array for :meth:`ThreadProbe.sample`.
+
+    Returns:
+        Zeros, one per field.
+    """
     return np.zeros(len(FIELDS))

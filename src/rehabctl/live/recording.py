@@ -26,11 +26,30 @@ from .._json import jsonable
 class Recorder(Protocol):
     """Where a live run goes (module doc)."""
 
-    def begin(self, parameters: dict[str, Any]) -> None: ...
+    def begin(self, parameters: dict[str, Any]) -> None:
+        """The run starts.
 
-    def append(self, rows: NDArray) -> None: ...
+        Args:
+            parameters: the run's parameters (robot, live parameters, configuration).
+        """
 
-    def finish(self, metrics: dict[str, Any], notes: list[str]) -> Path | None: ...
+    def append(self, rows: NDArray) -> None:
+        """More of the loop's records.
+
+        Args:
+            rows: record rows (:data:`rehabctl.live.loop.RECORD`), shape (n, RECORD.size).
+        """
+
+    def finish(self, metrics: dict[str, Any], notes: list[str]) -> Path | None:
+        """The run ended: write what is left.
+
+        Args:
+            metrics: the run's metrics (timing, aborted, per mode, …).
+            notes: free-text notes on the run.
+
+        Returns:
+            The file written, or None.
+        """
 
 
 class ResultsRecorder:
@@ -53,6 +72,11 @@ class ResultsRecorder:
         self.parameters: dict[str, Any] = {}
 
     def begin(self, parameters: dict[str, Any]) -> None:
+        """Open ``series/live.parquet``.
+
+        Args:
+            parameters: the run's parameters (kept for metrics.json).
+        """
         (self.folder / "series").mkdir(parents=True, exist_ok=True)
         self.parameters = parameters
         schema = pa.schema([(c, pa.float64()) for c in self.columns])
@@ -61,6 +85,11 @@ class ResultsRecorder:
         )
 
     def append(self, rows: NDArray) -> None:
+        """Buffer record rows; a full row group is written.
+
+        Args:
+            rows: record rows, shape (n, len(columns)).
+        """
         if len(rows) == 0:
             return
         self._buf.append(rows)
@@ -78,7 +107,11 @@ class ResultsRecorder:
         self._writer.write_table(table)
 
     def close_series(self) -> dict[str, NDArray] | None:
-        """Write what is buffered, close the Parquet file and return its columns (or None)."""
+        """Write what is buffered and close the Parquet file.
+
+        Returns:
+            The file's columns by name, or None if no row was recorded.
+        """
         self._flush()
         if self._writer is not None:
             self._writer.close()
@@ -89,6 +122,15 @@ class ResultsRecorder:
         return {k: np.asarray(v) for k, v in pq.read_table(f).to_pydict().items()}
 
     def finish(self, metrics: dict[str, Any], notes: list[str]) -> Path:
+        """Close the series and write metrics.json (metrics, parameters, notes, provenance).
+
+        Args:
+            metrics: the run's metrics (``rows`` is added).
+            notes: free-text notes on the run.
+
+        Returns:
+            The path of metrics.json.
+        """
         from ..experiments.results import _provenance
 
         self.close_series()
@@ -112,14 +154,33 @@ class MultiRecorder:
         self.recorders = recorders
 
     def begin(self, parameters: dict[str, Any]) -> None:
+        """:meth:`Recorder.begin` of every recorder.
+
+        Args:
+            parameters: the run's parameters.
+        """
         for r in self.recorders:
             r.begin(parameters)
 
     def append(self, rows: NDArray) -> None:
+        """:meth:`Recorder.append` of every recorder.
+
+        Args:
+            rows: record rows.
+        """
         for r in self.recorders:
             r.append(rows)
 
     def finish(self, metrics: dict[str, Any], notes: list[str]) -> Path | None:
+        """:meth:`Recorder.finish` of every recorder.
+
+        Args:
+            metrics: the run's metrics.
+            notes: free-text notes on the run.
+
+        Returns:
+            The first file written, or None.
+        """
         out = None
         for r in self.recorders:
             p = r.finish(metrics, notes)
@@ -128,7 +189,15 @@ class MultiRecorder:
 
 
 def run_metrics(table: dict[str, NDArray]) -> dict[str, Any]:
-    """Per-mode summary of a run's records (columns as in the Parquet file)."""
+    """Per-mode summary of a run's records (columns as in the Parquet file).
+
+    Args:
+        table: the run's columns by name (:meth:`ResultsRecorder.close_series`).
+
+    Returns:
+        Per mode run in (``free``, ``vcac``, ``exercise``; running cycles only): ``seconds``,
+        the deviation's RMS and maximum [m] and the mean normal and tangential forces [N].
+    """
     out: dict[str, Any] = {}
     mode = table["mode"]
     names = {0: "free", 1: "vcac", 2: "exercise"}
@@ -154,7 +223,15 @@ def one_loop(points: NDArray, leave: float = 0.03) -> NDArray:
     A person's loop does not end exactly where it began: it stops short or runs on. The
     smoothing fit of a closed path (:func:`rehabctl.paths.path_from_demonstration`) needs one
     loop, so the recording is cut at the sample closest to the start after the hand has gone
-    at least ``leave`` [m] away from it (and past the recording's first third)."""
+    at least ``leave`` [m] away from it (and past the recording's first third).
+
+    Args:
+        points: the demonstration's samples [m], shape (n, 3).
+        leave: how far the hand must have gone from the start [m].
+
+    Returns:
+        The samples of one loop (all of them if too few, or if the hand never left).
+    """
     p = np.asarray(points, dtype=np.float64)
     if len(p) < 8:
         return p
@@ -171,7 +248,15 @@ def drop_pauses(points: NDArray, min_step: float = 5e-4) -> NDArray:
     """The samples with pauses removed: a sample closer than ``min_step`` [m] to the last kept
     one is dropped. A hand at rest makes the recorded curve stop (zero speed), and a stopped
     curve has no arc-length parameterisation (the fit then fails or needs tens of thousands of
-    segments); the kept samples keep their order and their time spacing is taken as uniform."""
+    segments); the kept samples keep their order and their time spacing is taken as uniform.
+
+    Args:
+        points: the samples [m], shape (n, 3).
+        min_step: the smallest distance to the last kept sample [m].
+
+    Returns:
+        The kept samples.
+    """
     p = np.asarray(points, dtype=np.float64)
     if len(p) == 0:
         return p
@@ -214,13 +299,33 @@ class SessionsRecorder:
             self.store.add_patient(patient)
 
     def begin(self, parameters: dict[str, Any]) -> None:
+        """The run starts.
+
+        Args:
+            parameters: the run's parameters (stored with the repetition).
+        """
         self.parameters = parameters
 
     def append(self, rows: NDArray) -> None:
+        """Keep every 10th record row (100 Hz, as the sessions' series).
+
+        Args:
+            rows: record rows (:data:`rehabctl.live.loop.RECORD`).
+        """
         if len(rows):
             self._rows.append(rows[::10])  # 100 Hz, as the sessions' series
 
     def finish(self, metrics: dict[str, Any], notes: list[str]) -> Path | None:
+        """Store the run as a session with one repetition (aborted after a robot fault), and
+        close the store.
+
+        Args:
+            metrics: the run's metrics (``timing``, ``per_mode``, ``rows``, ``aborted``).
+            notes: free-text notes on the run.
+
+        Returns:
+            None (the session is in the database, not a file).
+        """
         from .loop import RECORD
 
         try:

@@ -76,7 +76,11 @@ def make_realtime(
 
 
 def timer_slack_ns() -> int:
-    """The calling thread's timer slack [ns] (Linux; -1 elsewhere)."""
+    """The calling thread's timer slack [ns] (Linux; -1 elsewhere).
+
+    Returns:
+        The timer slack [ns], or -1 off Linux.
+    """
     if not sys.platform.startswith("linux"):
         return -1
     PR_GET_TIMERSLACK = 30

@@ -29,7 +29,11 @@ def configure_rendering(server) -> None:
     Timing): the default lights without shadow maps; no environment map (image-based
     lighting costs a texture look-up chain per pixel) but an ambient and a sky/ground light
     instead, which light the robot evenly at almost no cost; the control panel docked beside
-    the 3-D view, so that no pixels are rendered under it."""
+    the 3-D view, so that no pixels are rendered under it.
+
+    Args:
+        server: the viser server.
+    """
     sc = server.scene
     sc.configure_default_lights(True, cast_shadow=False)
     sc.configure_environment_map(None)
@@ -89,7 +93,17 @@ def _transform(v: NDArray, pos: NDArray, quat: NDArray) -> NDArray:
 
 
 def add_robot(scene, model: mujoco.MjModel, bodies: NDArray, handle_body: int) -> list:
-    """One frame per displayed body with its geoms as meshes; returns the frame handles."""
+    """One frame per displayed body with its geoms as meshes.
+
+    Args:
+        scene: the viser scene.
+        model: the robot's MuJoCo model.
+        bodies: the ids of the displayed bodies.
+        handle_body: the id of the handle's body (drawn in the handle's colour).
+
+    Returns:
+        The frame handles, one per displayed body.
+    """
     frames = []
     for i, b in enumerate(bodies):
         fr = scene.add_frame(f"/robot/b{i}", show_axes=False)
@@ -119,7 +133,16 @@ def add_robot(scene, model: mujoco.MjModel, bodies: NDArray, handle_body: int) -
 
 def body_points(model: mujoco.MjModel, bodies: NDArray, per_body: int = 400) -> list[NDArray]:
     """Points of each displayed body's geometry in the body's frame (at most ``per_body``
-    vertices each, evenly picked): what :func:`frame_view` keeps in view."""
+    vertices each, evenly picked): what :func:`frame_view` keeps in view.
+
+    Args:
+        model: the robot's MuJoCo model.
+        bodies: the ids of the displayed bodies.
+        per_body: the most points per body.
+
+    Returns:
+        Per body, its points [m] in the body's frame, shape (n, 3).
+    """
     out = []
     for b in bodies:
         pts = [np.zeros((1, 3))]  # the body's origin
@@ -140,7 +163,15 @@ def body_points(model: mujoco.MjModel, bodies: NDArray, per_body: int = 400) -> 
 
 def world_points(points: list[NDArray], poses: NDArray) -> NDArray:
     """``points`` (per body, body frame) in the world at ``poses`` (per body: x, y, z, qw, qx,
-    qy, qz)."""
+    qy, qz).
+
+    Args:
+        points: per body, its points [m] in the body's frame (:func:`body_points`).
+        poses: the bodies' poses, 7 numbers each [m, unit quaternion].
+
+    Returns:
+        All the points in the world frame [m], shape (n, 3).
+    """
     return np.vstack(
         [_transform(v, p[:3], p[3:]) for v, p in zip(points, poses.reshape(-1, 7), strict=True)]
     )
@@ -196,13 +227,31 @@ def frame_view(
 
 
 def polyline(points: NDArray, closed: bool = False) -> NDArray:
-    """Segments (N, 2, 3) joining consecutive points."""
+    """Segments (N, 2, 3) joining consecutive points.
+
+    Args:
+        points: the points, shape (n, 3).
+        closed: also join the last point to the first.
+
+    Returns:
+        The segments, shape (N, 2, 3).
+    """
     p = np.vstack([points, points[:1]]) if closed else points
     return np.stack([p[:-1], p[1:]], axis=1)
 
 
 def tube(points: NDArray, tangents: NDArray, radius: float, sides: int = 14):
-    """(vertices, faces) of a tube of ``radius`` around a polyline (the fixture's channel)."""
+    """(vertices, faces) of a tube of ``radius`` around a polyline (the fixture's channel).
+
+    Args:
+        points: the polyline's points [m], shape (n, 3).
+        tangents: the tangents at the points (any length), shape (n, 3).
+        radius: the tube's radius [m].
+        sides: the vertices round each point.
+
+    Returns:
+        The vertices (n·sides, 3) and triangle faces (int64 indices).
+    """
     n = len(points)
     t = tangents / np.linalg.norm(tangents, axis=1, keepdims=True)
     ref = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
@@ -224,7 +273,17 @@ def tube(points: NDArray, tangents: NDArray, radius: float, sides: int = 14):
 
 
 def constraint_geometry(name: str, center: NDArray, axes: tuple[float, float], radius: float):
-    """Points of the constraint's curve for drawing (closed polyline), or None for surfaces."""
+    """Points of the constraint's curve for drawing (closed polyline), or None for surfaces.
+
+    Args:
+        name: the constraint's name.
+        center: the constraints' centre [m].
+        axes: the ellipse's semi-axes [m].
+        radius: the circle's radius [m].
+
+    Returns:
+        120 points [m], shape (120, 3), for ``ellipse`` and ``circle``; None otherwise.
+    """
     a = np.linspace(0, 2 * np.pi, 121)[:-1]
     if name == "ellipse":
         return np.column_stack(
@@ -246,7 +305,15 @@ def constraint_geometry(name: str, center: NDArray, axes: tuple[float, float], r
 
 
 def path_points(path: Path, n: int = 400) -> tuple[NDArray, NDArray]:
-    """(points, tangents) along a path, evenly in arc length."""
+    """(points, tangents) along a path, evenly in arc length.
+
+    Args:
+        path: the path.
+        n: the number of points.
+
+    Returns:
+        The points [m] and the tangents dφ/ds, each shape (n, 3).
+    """
     s = np.linspace(0.0, path.length, n)
     phi, d1, _ = path.evaluate(s)
     return phi, d1

@@ -49,7 +49,11 @@ class DeadlineScheduler:
 
     def advance(self, period: float) -> None:
         """The next deadline; re-anchored (and counted as missed) when more than a period
-        behind."""
+        behind.
+
+        Args:
+            period: the last period [s] (unused: the deadlines are absolute).
+        """
         self.t_next += self.dt
         now = time.perf_counter()
         if now > self.t_next + self.dt:

@@ -35,12 +35,23 @@ _lock = threading.Lock()
 
 
 def new_key() -> str:
-    """A fresh per-run key (URL-safe, 32 characters, 192 bits)."""
+    """A fresh per-run key (URL-safe, 32 characters, 192 bits).
+
+    Returns:
+        The key.
+    """
     return secrets.token_urlsafe(24)
 
 
 def cookie_name(port: int) -> str:
-    """The cookie that carries the key for the app on ``port``."""
+    """The cookie that carries the key for the app on ``port``.
+
+    Args:
+        port: the app's port.
+
+    Returns:
+        The cookie's name.
+    """
     return f"rehabctl_live_{int(port)}"
 
 
@@ -94,7 +105,14 @@ def _guard(inner, key: str):
 
 
 def check_viser_version() -> str:
-    """viser's version, if the hook supports it; a :class:`RehabctlError` otherwise."""
+    """viser's version, if the hook supports it.
+
+    Returns:
+        The version string.
+
+    Raises:
+        RehabctlError: the key check is not written for this viser version.
+    """
     import viser
 
     version = getattr(viser, "__version__", "?")

@@ -64,7 +64,11 @@ class SeqLock(_Block):
 
     def write(self, values: NDArray | None = None) -> None:
         """Publish ``values`` (or, with ``None``, what the writer already put in :attr:`data`
-        between :meth:`begin` and this call)."""
+        between :meth:`begin` and this call).
+
+        Args:
+            values: the values (at most :attr:`size`), or None.
+        """
         if values is not None:
             self.begin()
             self.data[: len(values)] = values
@@ -76,7 +80,15 @@ class SeqLock(_Block):
 
     def read(self, out: NDArray | None = None, tries: int = 1000) -> NDArray | None:
         """A consistent copy (into ``out`` or an internal buffer), or ``None`` if the writer
-        kept it busy for ``tries`` attempts (it writes for microseconds, so this is rare)."""
+        kept it busy for ``tries`` attempts (it writes for microseconds, so this is rare).
+
+        Args:
+            out: where to copy (``size`` values), or None for the internal buffer.
+            tries: the attempts before giving up.
+
+        Returns:
+            ``out`` or the internal buffer (overwritten by the next call), or None.
+        """
         dst = self._copy if out is None else out
         for _ in range(tries):
             s0 = self.buf[0]
@@ -106,10 +118,22 @@ class Ring(_Block):
 
     # producer
     def slot(self, k: int) -> NDArray:
-        """The row for record k (write it, then :meth:`publish` k + 1)."""
+        """The row for record k (write it, then :meth:`publish` k + 1).
+
+        Args:
+            k: the record's index (0, 1, … ; wraps round the ring).
+
+        Returns:
+            The row, a view into the ring.
+        """
         return self.rows[k % self.capacity]
 
     def publish(self, count: int) -> None:
+        """Make the rows before ``count`` visible to the consumer.
+
+        Args:
+            count: the number of records written so far.
+        """
         self.buf[0] = float(count)
 
     # consumer
@@ -118,7 +142,13 @@ class Ring(_Block):
         return int(self.buf[0])
 
     def drain(self) -> NDArray:
-        """The rows written since the last call, oldest first (a new array)."""
+        """The rows written since the last call, oldest first (a new array).
+
+        Rows overwritten before they were read are counted in :attr:`lost`.
+
+        Returns:
+            The rows, shape (n, width).
+        """
         end = self.written
         start = self._next
         if end - start > self.capacity:

@@ -48,6 +48,17 @@ class PointImpedance:
         self.saturated_steps = 0
 
     def sense(self, q: NDArray, dq: NDArray, wrench: NDArray) -> SenseOutput:
+        """Grip position/velocity and operator force from q, q̇ and the handle's wrench.
+
+        Args:
+            q: the grip's displacement [m].
+            dq: the grip's velocity [m/s].
+            wrench: the F/T reading (force then torque) [N, N·m]; the operator's wrench is its
+                negative, the handle's weight removed from the force.
+
+        Returns:
+            :attr:`sensed` (views, overwritten by the next call).
+        """
         o = self._out
         np.add(self._x0, q, out=o["x"])
         o["x_dot"][:] = dq
@@ -67,6 +78,22 @@ class PointImpedance:
         elastic_force: NDArray,
         dt: float,
     ) -> NDArray:
+        """Joint forces τ = M ẍ_d − K_D (q̇ − ẋ_d) − F_el + b, saturated at the torque limits.
+
+        Args:
+            q: the grip's displacement [m] (unused: J = I).
+            dq: the grip's velocity [m/s].
+            mass_matrix: M, (3, 3) [kg].
+            bias: the bias forces b [N].
+            xd_dot: the reference velocity [m/s].
+            xd_ddot: the reference acceleration [m/s²].
+            elastic_force: F_el [N].
+            dt: control period [s] (unused).
+
+        Returns:
+            :attr:`tau` [N] (overwritten by the next call); a saturated step is counted in
+            :attr:`saturated_steps`.
+        """
         a = self._a
         np.dot(mass_matrix, xd_ddot, out=self.tau)
         np.subtract(dq, xd_dot, out=a)
@@ -84,7 +111,16 @@ class PointImpedance:
 def make_impedance(
     robot: Robot, gains: ImpedanceGains, orientation: NDArray | None = None
 ) -> CartesianImpedance | PointImpedance:
-    """The Cartesian impedance of the robot (module doc): K_D from ``gains.damping``."""
+    """The Cartesian impedance of the robot (module doc): K_D from ``gains.damping``.
+
+    Args:
+        robot: the robot.
+        gains: the impedance gains (for the point robot, the mean of the damping's diagonal).
+        orientation: the grip orientation held (3×3), or None for the grip's initial one.
+
+    Returns:
+        :class:`PointImpedance` for the point robot, else :class:`CartesianImpedance`.
+    """
     if robot.name == "point":
         return PointImpedance(robot, float(np.mean(np.diag(np.atleast_2d(gains.damping)))))
     return CartesianImpedance.from_robot(robot, orientation, gains)
