@@ -96,7 +96,14 @@ def reflow(text: str | None) -> str | None:
 
     Today's typer prints a help text's single line breaks as they are, so a docstring wrapped
     at 100 columns came out in an 80-column terminal as lines broken twice; rich wraps the
-    joined lines to the terminal instead."""
+    joined lines to the terminal instead.
+
+    Args:
+        text: A docstring or help text, or None.
+
+    Returns:
+        The reflowed text; ``text`` itself when it is None or empty.
+    """
     if not text:
         return text
     out = []

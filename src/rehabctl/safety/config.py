@@ -298,7 +298,12 @@ class SafetyConfig:
         return self.gains.stop_cycles
 
     def describe(self) -> dict[str, Any]:
-        """Every field and derived gain as plain Python values (for metrics.json / reports)."""
+        """Every field and derived gain as plain Python values (for metrics.json / reports).
+
+        Returns:
+            The fields by name (arrays as lists; ``gains`` left out) and, under ``"derived"``,
+            the derived gains and bounds by name.
+        """
         out: dict[str, Any] = {}
         for f in fields(self):
             if f.name == "gains":

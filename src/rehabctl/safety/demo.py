@@ -59,6 +59,11 @@ class TankRun:
     final_tank: float
 
     def as_dict(self) -> dict:
+        """The run as plain Python values (for JSON).
+
+        Returns:
+            The fields by name, numpy floats as Python floats.
+        """
         return {
             k: (float(v) if isinstance(v, np.floating) else v) for k, v in self.__dict__.items()
         }
@@ -67,7 +72,14 @@ class TankRun:
 def demo_config(tank: float | None) -> SafetyConfig:
     """The sine14 preset with kinematic limits that this operator never reaches (so that the
     energy numbers show the tank alone; the limiter's event counts are reported to prove it):
-    5 rad/s, 1000 rad/s², no jerk limit; no soft start."""
+    5 rad/s, 1000 rad/s², no jerk limit; no soft start.
+
+    Args:
+        tank: The tank's initial energy E₀ [J], or None for no tank.
+
+    Returns:
+        The configuration.
+    """
     return sine14_config(
         velocity_limit=5.0,
         acceleration_limit=1000.0,
@@ -80,7 +92,17 @@ def demo_config(tank: float | None) -> SafetyConfig:
 
 
 def run(inverse: str, tank: float | None, seed: int = 0, duration: float = DURATION) -> TankRun:
-    """One 14-DoF run of the operator above through a :class:`SafeController`."""
+    """One 14-DoF run of the operator above through a :class:`SafeController`.
+
+    Args:
+        inverse: The controller's generalized inverse (``"dynamic"`` or ``"moore-penrose"``).
+        tank: The tank's initial energy E₀ [J], or None for no tank.
+        seed: Seed of the operator's amplitudes, frequencies and phases.
+        duration: Length of the run [s].
+
+    Returns:
+        The run's energies, constraint error and event counts.
+    """
     # the controller's own kernels are not needed (the SafeController compiles its own graph)
     case = sine14(backend="interpreted", inverse=inverse)
     ctrl = case.controller
@@ -130,7 +152,16 @@ def run(inverse: str, tank: float | None, seed: int = 0, duration: float = DURAT
 
 
 def passivity_demo(tank: float = 0.5, seed: int = 0, duration: float = DURATION) -> list[TankRun]:
-    """dynamic (no tank), Moore–Penrose without and with a tank of ``tank`` J."""
+    """dynamic (no tank), Moore–Penrose without and with a tank of ``tank`` J.
+
+    Args:
+        tank: The initial energy E₀ of the third run's tank [J].
+        seed: Seed of the operator (the same for the three runs).
+        duration: Length of each run [s].
+
+    Returns:
+        The three runs, in that order.
+    """
     return [
         run("dynamic", None, seed, duration),
         run("moore-penrose", None, seed, duration),

@@ -544,7 +544,15 @@ class SafetyFilter(_FilterBase):
         return self.read_command(out)
 
     def export_c(self, directory: str, prefix: str = "safety") -> tuple:
-        """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99."""
+        """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99.
+
+        Args:
+            directory: The folder to write into.
+            prefix: The prefix of the files and of every C symbol.
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
         return self._export_kernels(
             directory,
             prefix,

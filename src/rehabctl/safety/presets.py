@@ -20,6 +20,14 @@ if TYPE_CHECKING:
 
 
 def ellipse(**overrides) -> SafetyConfig:
+    """The filter's limits for the ``ellipse`` case (module doc).
+
+    Args:
+        **overrides: Further :class:`SafetyConfig` fields, or replacements of the preset's.
+
+    Returns:
+        The configuration.
+    """
     kw = dict(
         n=3,
         cycle_time=1e-3,
@@ -44,6 +52,14 @@ def ellipse(**overrides) -> SafetyConfig:
 
 
 def sine14(**overrides) -> SafetyConfig:
+    """The filter's limits for the ``sine14`` case (module doc).
+
+    Args:
+        **overrides: Further :class:`SafetyConfig` fields, or replacements of the preset's.
+
+    Returns:
+        The configuration.
+    """
     kw = dict(
         n=14,
         cycle_time=1e-3,
@@ -148,7 +164,16 @@ def panda_torque(joint_lower=None, joint_upper=None, **overrides) -> TorqueSafet
     ±500 N / ±50 N·m, rated ±150 N / ±15 N·m (a patient's push on a handle is well below), slew
     20 N (2 N·m) per cycle (20 kN/s: a step of the rated force takes 7.5 ms); 10 invalid or 20
     missing samples in a row stop the arm; braking damping 5 N·m·s/rad, hold 50 N·m/rad. The
-    joint range defaults to the Panda's (datasheet = URDF)."""
+    joint range defaults to the Panda's (datasheet = URDF).
+
+    Args:
+        joint_lower: Joint range, lower bounds [rad, 7 values], or None for the Panda's.
+        joint_upper: Joint range, upper bounds [rad, 7 values], or None for the Panda's.
+        **overrides: Further :class:`TorqueSafetyConfig` fields, or replacements of the above.
+
+    Returns:
+        The configuration.
+    """
     from .torque import (
         FRANKA_JOINT_LOWER,
         FRANKA_JOINT_UPPER,

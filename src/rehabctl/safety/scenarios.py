@@ -60,7 +60,15 @@ class Scenario:
 
 
 def random_segments(rng: np.random.Generator, steps: int) -> list[Segment]:
-    """Segments covering ``steps`` cycles, kinds drawn uniformly (for the soak)."""
+    """Segments covering ``steps`` cycles, kinds drawn uniformly (for the soak).
+
+    Args:
+        rng: The random generator (kinds, lengths of 1–399 cycles and levels).
+        steps: Cycles to cover.
+
+    Returns:
+        The segments, in order; their lengths sum to ``steps``.
+    """
     out, total = [], 0
     while total < steps:
         length = int(min(steps - total, rng.integers(1, 400)))
@@ -70,7 +78,16 @@ def random_segments(rng: np.random.Generator, steps: int) -> list[Segment]:
 
 
 def build_scenario(cfg: SafetyConfig, segments: Sequence[Segment], seed: int) -> Scenario:
-    """Fill the inputs of a run from its segments (seeded)."""
+    """Fill the inputs of a run from its segments (seeded).
+
+    Args:
+        cfg: The filter's configuration (``n``, ``cycle_time``, rated force and sensor range).
+        segments: The run's segments, in order; the run lasts their total length.
+        seed: Seed of the smooth forces and of each segment's draws.
+
+    Returns:
+        The per-cycle inputs, with ``segments`` attached.
+    """
     rng = np.random.default_rng(seed)
     n = cfg.n
     steps = sum(s.length for s in segments)

@@ -60,7 +60,17 @@ def torque_scenario(
     cfg: TorqueSafetyConfig, rng: np.random.Generator, steps: int
 ) -> TorqueScenario:
     """Random segments (:func:`rehabctl.safety.fuzz.random_segments`) for the wrench and, drawn
-    independently, for the readings and the controller."""
+    independently, for the readings and the controller.
+
+    Args:
+        cfg: The torque layer's configuration (``n``, ``cycle_time``, torque limits, the
+            wrench sensor's rated force and range).
+        rng: The random generator (segments, their seeds and the torque steps).
+        steps: Cycles.
+
+    Returns:
+        The per-cycle inputs of the run.
+    """
     w_cfg = SimpleNamespace(
         n=WRENCH, max_force=cfg.max_force, sensor_range=cfg.sensor_range, cycle_time=cfg.cycle_time
     )
@@ -91,7 +101,16 @@ def torque_scenario(
 
 
 def readings_invalid(cfg: TorqueSafetyConfig, q: NDArray, dq: NDArray) -> NDArray:
-    """Cycles whose joint reading the guard must reject (an independent statement of its rule)."""
+    """Cycles whose joint reading the guard must reject (an independent statement of its rule).
+
+    Args:
+        cfg: The torque layer's configuration (joint range, its tolerance, velocity limits).
+        q: Joint readings [rad], one row per cycle.
+        dq: Joint velocity readings [rad/s], one row per cycle.
+
+    Returns:
+        One bool per cycle: True where the reading is out of range or too fast (or not finite).
+    """
     lo, hi = cfg.joint_lower - cfg.range_tolerance, cfg.joint_upper + cfg.range_tolerance
     ok = (q >= lo) & (q <= hi) & (np.abs(dq) <= cfg.velocity_limit)
     return ~ok.all(axis=1)
@@ -106,7 +125,20 @@ def check_torque(
     dq_read: NDArray,
 ) -> Report:
     """The invariants of the module docstring on one run. ``q_read``/``dq_read`` are the
-    readings given to the filter; ``out`` also holds the inputs ``tau_p`` and ``bias``."""
+    readings given to the filter; ``out`` also holds the inputs ``tau_p`` and ``bias``.
+
+    Args:
+        cfg: The torque layer's configuration.
+        out: The run's per-cycle outputs (:func:`split_torque_outputs`) plus the proposal
+            ``tau_p`` [N·m] and the model's ``bias`` [N·m].
+        state0: The filter's state before the first cycle.
+        sc: The run's inputs.
+        q_read: Joint readings given to the filter [rad], one row per cycle.
+        dq_read: Joint velocity readings given to the filter [rad/s], one row per cycle.
+
+    Returns:
+        The violations found, the stops and the longest time to the braking law [cycles].
+    """
     viol: list[str] = []
     k = N_KERNEL_KINDS
     lay = torque_state_layout(cfg.n)
@@ -204,6 +236,15 @@ class TorqueTarget(Target):
         return None
 
     def trial(self, rng: np.random.Generator, length: int) -> tuple[Report, NDArray]:
+        """One fuzzed run of ``length`` cycles.
+
+        Args:
+            rng: The random generator (scenario and runner).
+            length: Cycles.
+
+        Returns:
+            (the report of :func:`check_torque`, the start joint position [rad]).
+        """
         sc = torque_scenario(self.config, rng, length)
         out, s0, q_read, dq_read = self._runner(sc, rng)
         rep = check_torque(self.config, out, s0, sc, q_read, dq_read)
@@ -246,6 +287,16 @@ class FilterHarness:
         self.kernel = self._lib["harness"]
 
     def run(self, state0: NDArray, w: NDArray) -> dict[str, NDArray]:
+        """Roll the harness out over the rows of ``w``.
+
+        Args:
+            state0: The filter's state before the first cycle.
+            w: Per-cycle inputs, one row a cycle: wrench (6), sample id, q, q̇, stop, reset,
+                the proposal and the model's b(q, q̇) (n each).
+
+        Returns:
+            The per-cycle outputs by name (:func:`split_torque_outputs`).
+        """
         y, status, _ = self.kernel.rollout(state0, w)
         if status:
             raise RuntimeError(f"torque harness failed with status {status}")
@@ -253,6 +304,16 @@ class FilterHarness:
 
 
 def split_torque_outputs(y: NDArray, n: int) -> dict[str, NDArray]:
+    """The harness's output rows by name.
+
+    Args:
+        y: The harness's outputs, one row per cycle.
+        n: Joints.
+
+    Returns:
+        ``tau`` (the command), ``desired``, ``used``, ``run``, ``flags`` (activity flags then
+        values) and ``trace`` (the state after the cycle), each one row per cycle (views).
+    """
     k = 2 * N_KERNEL_KINDS
     return {
         "tau": y[:, :n],
@@ -266,7 +327,14 @@ def split_torque_outputs(y: NDArray, n: int) -> dict[str, NDArray]:
 
 def filter_target(config: TorqueSafetyConfig | None = None) -> TorqueTarget:
     """The filter (the Panda preset on its URDF joint range) around a controller that
-    misbehaves in every way, with smooth true joint motion, readings and model corrupted."""
+    misbehaves in every way, with smooth true joint motion, readings and model corrupted.
+
+    Args:
+        config: The torque layer's configuration, or None for :func:`~.presets.panda_torque`.
+
+    Returns:
+        The target (named ``"cobot-filter"``).
+    """
     from . import presets
 
     if config is None:

@@ -37,7 +37,16 @@ class ModelDynamics:
         self._M_ix = self._v[:, None] * nv + self._v[None, :]
 
     def update(self, q: NDArray, dq: NDArray) -> tuple[NDArray, NDArray]:
-        """(M, b) at (q, q̇), joint order of the robot."""
+        """(M, b) at (q, q̇), joint order of the robot.
+
+        Args:
+            q: Positions of the actuated joints [rad or m], robot joint order.
+            dq: Their velocities [rad/s or m/s].
+
+        Returns:
+            (M [kg·m² or kg], b = C + G [N·m or N]): the arrays :attr:`M` and :attr:`bias`,
+            overwritten by the next call.
+        """
         m, d = self.model, self._d
         d.qpos[self._q] = q
         d.qvel[self._v] = dq
