@@ -52,6 +52,26 @@ PROGRESS = (
     ("time_in_channel", "time in the channel [-]", 1.0),
     ("assist_force_mean_N", "mean guidance force [N]", 1.0),
 )
+#: the measures per repetition in the session's figure
+SESSION_FIGURES = (
+    ("rms_deviation_m", "RMS deviation [mm]", 1e3),
+    ("sparc", "SPARC [-]", 1.0),
+    ("participation", "participation [-]", 1.0),
+    ("assistance_level", "assistance level [-]", 1.0),
+)
+#: the measures of the session's table of repetitions
+SESSION_TABLE = (
+    ("rms_deviation_m", "RMS dev. [mm]", 1e3),
+    ("max_deviation_m", "max dev. [mm]", 1e3),
+    ("completion_time_s", "completion [s]", 1.0),
+    ("mean_speed_m_per_s", "speed [m/s]", 1.0),
+    ("sparc", "SPARC", 1.0),
+    ("ldlj", "LDLJ", 1.0),
+    ("participation", "participation", 1.0),
+    ("assist_force_mean_N", "guidance [N]", 1.0),
+    ("time_in_channel", "in channel", 1.0),
+    ("safety_events", "safety events", 1.0),
+)
 COHORT_FIGURES = (
     ("rms_deviation_m", "error: RMS deviation from the path [mm]", 1e3),
     ("sparc", "smoothness: SPARC [-] (higher is smoother)", 1.0),
@@ -69,6 +89,11 @@ COHORT_TABLE = (
     ("time_in_channel", "time in channel", 1.0),
     ("deficit", "deficit D (model state)", 1.0),
     ("effort", "effort ε (model state)", 1.0),
+)
+#: the virtual patients' latent state in the cohort's second figure
+MODEL_STATE_FIGURES = (
+    ("deficit", "deficit D at session start (model state)"),
+    ("effort", "effort ε at session start (model state)"),
 )
 #: the range each quantity can take (in SI units, before any plotting scale): intervals and
 #: ± SD bars are cut at these bounds, where a symmetric interval about a mean near a bound
@@ -218,29 +243,66 @@ def _savefig(fig, path: Path) -> None:
     plt.close(fig)
 
 
-# ----------------------------------------------------------------------------- session report
-def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
-    """Write ``out/index.html`` (and its figures) for one session.
+def _dl(items: Sequence[tuple[str, str]]) -> str:
+    """An HTML definition list.
 
     Args:
-        store: the database.
-        session_id: the session's database id.
-        out: the folder to write into (created if needed).
+        items: (term, description) pairs; the terms are escaped, the descriptions are HTML.
 
     Returns:
-        The page's path, ``out/index.html``.
-
-    Raises:
-        StoreError: a series file of the session is missing or changed.
+        The ``<dl>`` element.
     """
-    sess = store.session(session_id)
-    exercise = store.exercise(sess.exercise)
-    history = [s for s in store.sessions(sess.patient, sess.exercise) if s.id <= sess.id]
-    reps_by = store.all_repetitions([s.id for s in history])
-    reps = reps_by[sess.id]
-    series = [store.load_series(r) for r in reps]  # verifies every file first
-    out.mkdir(parents=True, exist_ok=True)
-    # progress over sessions
+    return "<dl>" + "".join(f"<dt>{html.escape(k)}</dt><dd>{v}</dd>" for k, v in items) + "</dl>"
+
+
+def _html_table(first: str, heads: Sequence[str], rows: str) -> str:
+    """An HTML table of a first column ``first``, the columns ``heads`` and rows ``rows``.
+
+    Args:
+        first: the first column's heading.
+        heads: the other headings (escaped here).
+        rows: the ``<tr>`` rows, HTML.
+
+    Returns:
+        The ``<table>`` element.
+    """
+    ths = "".join(f"<th>{html.escape(h)}</th>" for h in heads)
+    return f"<table><tr><th>{first}</th>{ths}</tr>{rows}</table>"
+
+
+def _publish(out: Path, title: str, body: str) -> Path:
+    """Write the report's page ``out/index.html``.
+
+    Args:
+        out: the report's folder.
+        title: the page's title.
+        body: the page's body, HTML.
+
+    Returns:
+        The page's path.
+    """
+    page = out / "index.html"
+    _write_page(page, title, body)
+    return page
+
+
+def _ticks(x: np.ndarray) -> np.ndarray:
+    """Every index up to 12 of them, else about 10."""
+    return x if len(x) <= 12 else x[:: max(1, len(x) // 10)]
+
+
+# ----------------------------------------------------------------------------- session report
+def _progress_figure(
+    sess: SessionRecord, history: list[SessionRecord], reps_by: dict, path: Path
+) -> None:
+    """Every measure per session of the patient and exercise (mean ± SD over repetitions).
+
+    Args:
+        sess: the session reported.
+        history: the patient's sessions of that exercise up to this one.
+        reps_by: session id → its repetitions.
+        path: the PNG to write.
+    """
     fig, axes = plt.subplots(2, 4, figsize=(16, 6.5), squeeze=False)
     x = np.arange(1, len(history) + 1)
     for ax, (key, label, scale) in zip(axes.ravel(), PROGRESS, strict=True):
@@ -254,15 +316,25 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("session")
         ax.grid(alpha=0.3)
-        ax.set_xticks(x if len(x) <= 12 else x[:: max(1, len(x) // 10)])
+        ax.set_xticks(_ticks(x))
     fig.suptitle(
         f"Patient {sess.patient}, exercise {sess.exercise}: progress over "
         f"{counted(len(history), 'session')} (mean ± SD over repetitions; dotted: this session)",
         fontsize=11,
     )
     fig.tight_layout()
-    _savefig(fig, out / "progress.png")
-    # this session: paths and per-repetition measures
+    _savefig(fig, path)
+
+
+def _session_figure(exercise, reps: list[RepetitionRecord], series: list, path: Path) -> None:
+    """The session's hand paths over the exercise's path, and measures per repetition.
+
+    Args:
+        exercise: the session's exercise.
+        reps: the session's repetitions.
+        series: their time series (columns by name).
+        path: the PNG to write.
+    """
     fig = plt.figure(figsize=(15, 5.5))
     grid = fig.add_gridspec(2, 4)
     ax0 = fig.add_subplot(grid[:, :2])
@@ -285,44 +357,52 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
     ax0.set_title("hand paths of this session (viridis: first → last)", fontsize=10)
     ax0.grid(alpha=0.3)
     idx = np.arange(1, len(reps) + 1)
-    for k, (key, label, scale) in enumerate(
-        (
-            ("rms_deviation_m", "RMS deviation [mm]", 1e3),
-            ("sparc", "SPARC [-]", 1.0),
-            ("participation", "participation [-]", 1.0),
-            ("assistance_level", "assistance level [-]", 1.0),
-        )
-    ):
+    for k, (key, label, scale) in enumerate(SESSION_FIGURES):
         ax = fig.add_subplot(grid[k // 2, 2 + k % 2])
         ax.plot(idx, [_value(r, key) * scale for r in reps], "o-", ms=4)
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("repetition", fontsize=8)
-        ax.set_xticks(idx if len(idx) <= 12 else idx[:: max(1, len(idx) // 10)])
+        ax.set_xticks(_ticks(idx))
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    _savefig(fig, out / "session.png")
-    # page
+    _savefig(fig, path)
+
+
+def _session_head(sess: SessionRecord, exercise, n_reps: int) -> str:
+    """The page's heading and the session's particulars.
+
+    Args:
+        sess: the session.
+        exercise: its exercise.
+        n_reps: its number of repetitions.
+
+    Returns:
+        HTML.
+    """
     e = html.escape
-    head = (
-        f"<h1>Session {sess.id}: patient {e(sess.patient)}, {e(sess.exercise)}</h1><dl>"
-        f"<dt>started</dt><dd>{sess.started_at:%Y-%m-%d %H:%M:%S} UTC</dd>"
-        f"<dt>status</dt><dd>{e(sess.status)}</dd><dt>operator</dt><dd>{e(sess.operator or '—')}</dd>"
-        f"<dt>assistance</dt><dd>{e(sess.assistance)}</dd><dt>source</dt><dd>{e(sess.source)}</dd>"
-        f"<dt>repetitions</dt><dd>{len(reps)}</dd>"
-        f"<dt>exercise</dt><dd>{e(exercise.kind)}: {e(exercise.description)}</dd></dl>"
+    return f"<h1>Session {sess.id}: patient {e(sess.patient)}, {e(sess.exercise)}</h1>" + _dl(
+        [
+            ("started", f"{sess.started_at:%Y-%m-%d %H:%M:%S} UTC"),
+            ("status", e(sess.status)),
+            ("operator", e(sess.operator or "—")),
+            ("assistance", e(sess.assistance)),
+            ("source", e(sess.source)),
+            ("repetitions", str(n_reps)),
+            ("exercise", f"{e(exercise.kind)}: {e(exercise.description)}"),
+        ]
     )
-    cols = [
-        ("rms_deviation_m", "RMS dev. [mm]", 1e3),
-        ("max_deviation_m", "max dev. [mm]", 1e3),
-        ("completion_time_s", "completion [s]", 1.0),
-        ("mean_speed_m_per_s", "speed [m/s]", 1.0),
-        ("sparc", "SPARC", 1.0),
-        ("ldlj", "LDLJ", 1.0),
-        ("participation", "participation", 1.0),
-        ("assist_force_mean_N", "guidance [N]", 1.0),
-        ("time_in_channel", "in channel", 1.0),
-        ("safety_events", "safety events", 1.0),
-    ]
+
+
+def _repetition_table(exercise, reps: list[RepetitionRecord]) -> str:
+    """One row per repetition: its assistance parameters and its measures.
+
+    Args:
+        exercise: the session's exercise (its adaptable parameters).
+        reps: the session's repetitions.
+
+    Returns:
+        The HTML table.
+    """
     assist_keys = sorted(exercise.bounds)
     rows = "".join(
         f"<tr><td>{r.index + 1}</td>"
@@ -330,18 +410,27 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
             f"<td>{fmt(float(r.params.get('assistance', {}).get(k, math.nan)), 4)}</td>"
             for k in assist_keys
         )
-        + "".join(f"<td>{fmt(_value(r, k) * s)}</td>" for k, _, s in cols)
+        + "".join(f"<td>{fmt(_value(r, k) * s)}</td>" for k, _, s in SESSION_TABLE)
         + "</tr>"
         for r in reps
     )
-    table = (
-        "<table><tr><th>rep</th>"
-        + "".join(f"<th>{e(k)}</th>" for k in assist_keys)
-        + "".join(f"<th>{e(lbl)}</th>" for _, lbl, _ in cols)
-        + f"</tr>{rows}</table>"
-    )
-    events = store.events(sess.id)
-    ev = (
+    return _html_table("rep", [*assist_keys, *(lbl for _, lbl, _ in SESSION_TABLE)], rows)
+
+
+def _events_html(events: list, reps: list[RepetitionRecord]) -> str:
+    """The session's events (the first 200), with the repetition each belongs to.
+
+    Args:
+        events: the session's events.
+        reps: the session's repetitions.
+
+    Returns:
+        HTML.
+    """
+    if not events:
+        return "<p>No events.</p>"
+    e = html.escape
+    return (
         "<ul>"
         + "".join(
             f"<li>[{e(x.kind)}] rep {next((r.index + 1 for r in reps if r.id == x.repetition_id), '–')}:"
@@ -349,26 +438,51 @@ def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
             for x in events[:200]
         )
         + "</ul>"
-        if events
-        else "<p>No events.</p>"
     )
+
+
+def session_report(store: SessionStore, session_id: int, out: Path) -> Path:
+    """Write ``out/index.html`` (and its figures) for one session.
+
+    Args:
+        store: the database.
+        session_id: the session's database id.
+        out: the folder to write into (created if needed).
+
+    Returns:
+        The page's path, ``out/index.html``.
+
+    Raises:
+        StoreError: a series file of the session is missing or changed.
+    """
+    sess = store.session(session_id)
+    exercise = store.exercise(sess.exercise)
+    history = [s for s in store.sessions(sess.patient, sess.exercise) if s.id <= sess.id]
+    reps_by = store.all_repetitions([s.id for s in history])
+    reps = reps_by[sess.id]
+    series = [store.load_series(r) for r in reps]  # verifies every file first
+    out.mkdir(parents=True, exist_ok=True)
+    _progress_figure(sess, history, reps_by, out / "progress.png")
+    _session_figure(exercise, reps, series, out / "session.png")
+    e = html.escape
     body = (
-        head + "<h2>Progress over sessions</h2><figure><img src='progress.png' alt='progress'>"
+        _session_head(sess, exercise, len(reps))
+        + "<h2>Progress over sessions</h2><figure><img src='progress.png' alt='progress'>"
         "<figcaption>Every measure per session of this patient and exercise (mean ± SD over the "
         "session's repetitions); the assistance level is the mean normalised assistance "
         "(0 = each adaptable parameter at its least assistive bound, 1 = at its most). "
         f"{SESSION_BOUNDS_NOTE}</figcaption>"
         "</figure><h2>This session</h2><figure><img src='session.png' alt='session'>"
         "<figcaption>Hand paths over the exercise's path, and measures per repetition."
-        "</figcaption></figure>" + f"<h2>Repetitions</h2>{table}<h2>Events</h2>{ev}"
-        "<h2>Measures</h2><dl>"
-        + "".join(f"<dt>{e(k)}</dt><dd>{e(v)}</dd>" for k, v in MEASURE_WORDS)
-        + f"</dl><p>Formulas and references: {e(DOCS_WORDS)}. Every series file was checked "
+        "</figcaption></figure>"
+        f"<h2>Repetitions</h2>{_repetition_table(exercise, reps)}"
+        f"<h2>Events</h2>{_events_html(store.events(sess.id), reps)}"
+        "<h2>Measures</h2>"
+        + _dl([(k, e(v)) for k, v in MEASURE_WORDS])
+        + f"<p>Formulas and references: {e(DOCS_WORDS)}. Every series file was checked "
         "against its SHA-256 before this page was written.</p>"
     )
-    page = out / "index.html"
-    _write_page(page, f"rehabctl session {sess.id}", body)
-    return page
+    return _publish(out, f"rehabctl session {sess.id}", body)
 
 
 # ----------------------------------------------------------------------------- cohort report
@@ -439,6 +553,142 @@ def patients_words(data: dict, conds: Sequence[str]) -> str:
     return ", ".join(f"{c}: {len(per[c])}" for c in conds) + " (with complete sessions)"
 
 
+def _conditions(data: dict) -> list[str]:
+    """The cohort's conditions: fixed, adaptive, then any other."""
+    return [c for c in ("fixed", "adaptive") if c in data] + [
+        c for c in data if c not in ("fixed", "adaptive")
+    ]
+
+
+def _bands(ax, data: dict, conds: Sequence[str], key: str, label: str, scale: float, n: bool):
+    """One quantity over sessions per condition: the mean over patients and its 95 % band.
+
+    Args:
+        ax: the axes to draw on.
+        data: condition → patient → session → repetitions.
+        conds: the conditions to draw.
+        key: the quantity.
+        label: the axes' title.
+        scale: the factor to the plotted unit.
+        n: say the number of patients in the legend.
+    """
+    means = _session_means(data, key, scale)
+    for c in conds:
+        _, arr = means[c]
+        x = np.arange(1, arr.shape[1] + 1)
+        ci = [clipped(t_interval(arr[:, k]), key, scale) for k in range(arr.shape[1])]
+        col = COLORS.get(c)
+        name = f"{c} (n = {arr.shape[0]})" if n else c
+        ax.plot(x, np.array([a[0] for a in ci]), "o-", color=col, ms=4, label=name)
+        lo = np.array([a[1] for a in ci])
+        hi = np.array([a[2] for a in ci])
+        ax.fill_between(x, lo, hi, color=col, alpha=0.2, lw=0)
+    ax.set_title(label, fontsize=10)
+    ax.set_xlabel("session")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+def _cohort_figures(data: dict, conds: Sequence[str], cohort: str, spec: dict, out: Path) -> None:
+    """Write ``cohort.png`` (the measures over sessions) and ``model_state.png`` (the virtual
+    patients' latent state).
+
+    Args:
+        data: condition → patient → session → repetitions.
+        conds: the conditions to draw.
+        cohort: the cohort's name.
+        spec: the cohort (:meth:`SessionStore.cohort`).
+        out: the report's folder.
+    """
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), squeeze=False)
+    for ax, (key, label, scale) in zip(axes.ravel(), COHORT_FIGURES, strict=True):
+        _bands(ax, data, conds, key, label, scale, n=True)
+    fig.suptitle(
+        f"Cohort {cohort!r}: {spec.get('exercise')}, fixed vs adaptive assistance "
+        "(mean over patients of each session's mean; band: 95 % t interval)",
+        fontsize=11,
+    )
+    fig.tight_layout()
+    _savefig(fig, out / "cohort.png")
+    # latent state of the virtual patients (what the measures try to see)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), squeeze=False)
+    for ax, (key, label) in zip(axes.ravel(), MODEL_STATE_FIGURES, strict=True):
+        _bands(ax, data, conds, key, label, 1.0, n=False)
+    fig.tight_layout()
+    _savefig(fig, out / "model_state.png")
+
+
+def _cohort_table(data: dict, conds: Sequence[str]) -> list[tuple[str, str, dict]]:
+    """Per quantity of :data:`COHORT_TABLE`: the first and last session's interval per
+    condition and the paired difference adaptive − fixed.
+
+    Args:
+        data: condition → patient → session → repetitions.
+        conds: the conditions of the table.
+
+    Returns:
+        ``(key, label, entry)`` per quantity, entry ``"<condition>_first"``,
+        ``"<condition>_last"``, ``"diff_first"``, ``"diff_last"`` → ``(mean, low, high, n)``.
+    """
+    rows = []
+    for key, label, scale in COHORT_TABLE:
+        means = _session_means(data, key, scale)
+        entry = {}
+        for which, col in (("first", 0), ("last", -1)):
+            for c in conds:
+                _, arr = means[c]
+                entry[f"{c}_{which}"] = clipped(t_interval(arr[:, col]), key, scale)
+            if "fixed" in means and "adaptive" in means:
+                pf, af = means["fixed"]
+                pa_, aa = means["adaptive"]
+                common = sorted(set(pf) & set(pa_))
+                d = [aa[pa_.index(p), col] - af[pf.index(p), col] for p in common]
+                entry[f"diff_{which}"] = clipped(t_interval(d), key, scale, diff=True)
+        rows.append((key, label, entry))
+    return rows
+
+
+def _cell(t: tuple[float, float, float, int]) -> str:
+    """An interval as ``mean [low, high]``."""
+    m_, lo, hi, _ = t
+    return f"{fmt(m_)} [{fmt(lo)}, {fmt(hi)}]"
+
+
+def _cohort_table_files(rows: list, conds: Sequence[str], with_diff: bool, out: Path) -> str:
+    """Write ``table.csv`` and return the same table in HTML.
+
+    Args:
+        rows: :func:`_cohort_table`'s rows.
+        conds: the conditions of the table.
+        with_diff: add the column of the paired difference in the last session.
+        out: the report's folder.
+
+    Returns:
+        The HTML table.
+    """
+    heads = [f"{c}, session 1" for c in conds] + [f"{c}, last session" for c in conds]
+    if with_diff:
+        heads += ["adaptive − fixed, last (paired)"]
+    trs = ""
+    csv_rows = []
+    for _, label, entry in rows:
+        vals = [entry[f"{c}_first"] for c in conds] + [entry[f"{c}_last"] for c in conds]
+        if with_diff:
+            vals.append(entry["diff_last"])
+        trs += (
+            f"<tr><td>{html.escape(label)}</td>"
+            + "".join(f"<td>{_cell(v)}</td>" for v in vals)
+            + "</tr>"
+        )
+        csv_rows.append([label] + [_cell(v) for v in vals])
+    pacsv.write_csv(
+        pa.table({name: [r[i] for r in csv_rows] for i, name in enumerate(["measure", *heads])}),
+        out / "table.csv",
+    )
+    return _html_table("measure", heads, trs)
+
+
 def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
     """Write ``out/index.html``, figures, ``table.csv`` and ``summary.json`` (module doc).
 
@@ -458,105 +708,13 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
     if not data:
         raise ParameterError(f"cohort {cohort!r} has no complete sessions yet")
     out.mkdir(parents=True, exist_ok=True)
-    conds = [c for c in ("fixed", "adaptive") if c in data] + [
-        c for c in data if c not in ("fixed", "adaptive")
-    ]
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8), squeeze=False)
-    for ax, (key, label, scale) in zip(axes.ravel(), COHORT_FIGURES, strict=True):
-        means = _session_means(data, key, scale)
-        for c in conds:
-            _, arr = means[c]
-            x = np.arange(1, arr.shape[1] + 1)
-            ci = [clipped(t_interval(arr[:, k]), key, scale) for k in range(arr.shape[1])]
-            m_ = np.array([a[0] for a in ci])
-            lo = np.array([a[1] for a in ci])
-            hi = np.array([a[2] for a in ci])
-            col = COLORS.get(c, None)
-            ax.plot(x, m_, "o-", color=col, ms=4, label=f"{c} (n = {arr.shape[0]})")
-            ax.fill_between(x, lo, hi, color=col, alpha=0.2, lw=0)
-        ax.set_title(label, fontsize=10)
-        ax.set_xlabel("session")
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    conds = _conditions(data)
     spec = cd["cohort"]
-    fig.suptitle(
-        f"Cohort {cohort!r}: {spec.get('exercise')}, fixed vs adaptive assistance "
-        "(mean over patients of each session's mean; band: 95 % t interval)",
-        fontsize=11,
-    )
-    fig.tight_layout()
-    _savefig(fig, out / "cohort.png")
-    # latent state of the virtual patients (what the measures try to see)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), squeeze=False)
-    for ax, (key, label) in zip(
-        axes.ravel(),
-        (
-            ("deficit", "deficit D at session start (model state)"),
-            ("effort", "effort ε at session start (model state)"),
-        ),
-        strict=True,
-    ):
-        means = _session_means(data, key, 1.0)
-        for c in conds:
-            _, arr = means[c]
-            x = np.arange(1, arr.shape[1] + 1)
-            ci = [clipped(t_interval(arr[:, k]), key) for k in range(arr.shape[1])]
-            ax.plot(x, [a[0] for a in ci], "o-", color=COLORS.get(c), ms=4, label=c)
-            ax.fill_between(
-                x, [a[1] for a in ci], [a[2] for a in ci], color=COLORS.get(c), alpha=0.2, lw=0
-            )
-        ax.set_title(label, fontsize=10)
-        ax.set_xlabel("session")
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    _savefig(fig, out / "model_state.png")
+    _cohort_figures(data, conds, cohort, spec, out)
     # table: first and last session per condition, paired difference adaptive − fixed
-    rows, summary = [], {}
-    for key, label, scale in COHORT_TABLE:
-        means = _session_means(data, key, scale)
-        entry = {}
-        for which, col in (("first", 0), ("last", -1)):
-            for c in conds:
-                _, arr = means[c]
-                entry[f"{c}_{which}"] = clipped(t_interval(arr[:, col]), key, scale)
-            if "fixed" in means and "adaptive" in means:
-                pf, af = means["fixed"]
-                pa_, aa = means["adaptive"]
-                common = sorted(set(pf) & set(pa_))
-                d = [aa[pa_.index(p), col] - af[pf.index(p), col] for p in common]
-                entry[f"diff_{which}"] = clipped(t_interval(d), key, scale, diff=True)
-        summary[key] = entry
-        rows.append((label, entry))
-    with_diff = "fixed" in data and "adaptive" in data
-    heads = [f"{c}, session 1" for c in conds] + [f"{c}, last session" for c in conds]
-    if with_diff:
-        heads += ["adaptive − fixed, last (paired)"]
-
-    def cell(t):
-        m_, lo, hi, _ = t
-        return f"{fmt(m_)} [{fmt(lo)}, {fmt(hi)}]"
-
-    e = html.escape
-    trs = ""
-    csv_rows = []
-    for label, entry in rows:
-        vals = [entry[f"{c}_first"] for c in conds] + [entry[f"{c}_last"] for c in conds]
-        if with_diff:
-            vals.append(entry["diff_last"])
-        trs += f"<tr><td>{e(label)}</td>" + "".join(f"<td>{cell(v)}</td>" for v in vals) + "</tr>"
-        csv_rows.append([label] + [cell(v) for v in vals])
-    table = (
-        "<table><tr><th>measure</th>"
-        + "".join(f"<th>{e(h)}</th>" for h in heads)
-        + f"</tr>{trs}</table>"
-    )
-    pacsv.write_csv(
-        pa.table({name: [r[i] for r in csv_rows] for i, name in enumerate(["measure", *heads])}),
-        out / "table.csv",
-    )
+    rows = _cohort_table(data, conds)
+    table = _cohort_table_files(rows, conds, "fixed" in data and "adaptive" in data, out)
+    summary = {key: entry for key, _, entry in rows}
     (out / "summary.json").write_text(
         json.dumps(
             jsonable({"cohort": spec, "ci": "95 % Student t over patients", "table": summary}),
@@ -565,13 +723,20 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
         )
         + "\n"
     )
+    e = html.escape
+    loop = "Franka Panda in MuJoCo" if spec.get("robot") else "virtual dynamics"
     body = (
-        f"<h1>Cohort {e(cohort)}</h1><dl><dt>exercise</dt><dd>{e(str(spec.get('exercise')))}</dd>"
-        f"<dt>patients</dt><dd>{e(patients_words(data, conds))}</dd>"
-        f"<dt>sessions × repetitions</dt><dd>{spec.get('sessions')} × {spec.get('repetitions')}</dd>"
-        f"<dt>loop</dt><dd>{'Franka Panda in MuJoCo' if spec.get('robot') else 'virtual dynamics'}</dd>"
-        f"<dt>root seed</dt><dd>{spec.get('seed')}</dd></dl>"
-        "<figure><img src='cohort.png' alt='cohort'><figcaption>Fixed vs adaptive assistance over "
+        f"<h1>Cohort {e(cohort)}</h1>"
+        + _dl(
+            [
+                ("exercise", e(str(spec.get("exercise")))),
+                ("patients", e(patients_words(data, conds))),
+                ("sessions × repetitions", f"{spec.get('sessions')} × {spec.get('repetitions')}"),
+                ("loop", loop),
+                ("root seed", f"{spec.get('seed')}"),
+            ]
+        )
+        + "<figure><img src='cohort.png' alt='cohort'><figcaption>Fixed vs adaptive assistance over "
         "sessions: each patient's session mean over its repetitions, then the mean over patients "
         f"with a 95 % Student t confidence interval (band). {COHORT_BOUNDS_NOTE}</figcaption></figure>"
         "<figure><img src='model_state.png' alt='model state'><figcaption>The virtual patients' "
@@ -584,9 +749,7 @@ def cohort_report(store: SessionStore, cohort: str, out: Path) -> Path:
         f"described in {e(DOCS_WORDS)}: these numbers show what the model implies, not "
         "clinical evidence.</p><p>Files: table.csv, summary.json.</p>"
     )
-    page = out / "index.html"
-    _write_page(page, f"rehabctl cohort {cohort}", body)
-    return page
+    return _publish(out, f"rehabctl cohort {cohort}", body)
 
 
 # ----------------------------------------------------------------------------- export

@@ -272,11 +272,17 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(out)
 
 
-def _markdown(an: Analysis, files: dict[str, str]) -> str:
-    data, pr = an.data, an.data.protocol
+def _md_header(data: StudyData) -> list[str]:
+    """The title, the virtual-participants note, the description and the study in one line.
+
+    Args:
+        data: the study's data.
+
+    Returns:
+        The report's lines.
+    """
+    pr = data.protocol
     q = pr.questionnaire
-    conds = data.conditions
-    labels = {c.id: c.label for c in pr.conditions}
     L = [f"# {pr.title}", ""]
     if data.any_virtual():
         L += [
@@ -297,6 +303,21 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
         f"({questionnaire_words(q)}). {counted(len(data.participants), 'participant')} "
         f"enrolled, {n_done} complete.",
         "",
+    ]
+    return L
+
+
+def _md_conditions(data: StudyData) -> list[str]:
+    """The conditions' table, their common parameters, the orders and who is incomplete.
+
+    Args:
+        data: the study's data.
+
+    Returns:
+        The report's lines.
+    """
+    pr = data.protocol
+    L = [
         "## Conditions",
         "",
         _md_table(
@@ -313,10 +334,30 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
             "Common to all: " + ", ".join(f"{k} = {v:g}" for k, v in pr.controller.items()) + ".",
             "",
         ]
+    L += _md_orders(data)
+    if data.incomplete:
+        L += [
+            "Incomplete participants (left out of the tests, kept in the summaries): "
+            + "; ".join(f"{p} ({', '.join(c)} missing)" for p, c in data.incomplete.items()),
+            "",
+        ]
+    return L
+
+
+def _md_orders(data: StudyData) -> list[str]:
+    """The order design in words, with the balance a Williams design reached.
+
+    Args:
+        data: the study's data.
+
+    Returns:
+        The report's lines.
+    """
+    pr, conds = data.protocol, data.conditions
     bal = balance([data.orders[p] for p in data.participants])
     if pr.order.design == "latin":
         rows = len(williams(len(conds)))
-        L += [
+        return [
             f"Orders: Williams design with {rows} sequences; "
             + (
                 "positions and first-order carry-over are balanced over these participants."
@@ -326,23 +367,58 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
             ),
             "",
         ]
-    elif pr.order.design == "fixed":
-        L += [
+    if pr.order.design == "fixed":
+        return [
             "Order: fixed, "
             + " → ".join(pr.order.sequence or conds)
             + " for everyone (condition and position are confounded: learning or fatigue "
             "shows up as a condition effect).",
             "",
         ]
-    else:
-        L += [f"Order: random per participant (seed {pr.order.seed}).", ""]
-    if data.incomplete:
-        L += [
-            "Incomplete participants (left out of the tests, kept in the summaries): "
-            + "; ".join(f"{p} ({', '.join(c)} missing)" for p, c in data.incomplete.items()),
-            "",
-        ]
-    L += [
+    return [f"Order: random per participant (seed {pr.order.seed}).", ""]
+
+
+def _md_summary_table(an: Analysis, measures: bool) -> str:
+    """The table of medians [Q1, Q3] per condition with Friedman's p and Kendall's W.
+
+    Args:
+        an: the analysis.
+        measures: the objective measures (else the questionnaire's variables).
+
+    Returns:
+        The Markdown table.
+    """
+    conds = an.data.conditions
+    header = ["variable", *[f"{c}" for c in conds], "Friedman p", "Kendall W"]
+
+    def row(v: Variable) -> list[str]:
+        cells = [v.label]
+        for c in conds:
+            s = an.summaries[v.key][c]
+            cells.append(
+                f"{fmt(s['median'] * v.scale)} [{fmt(s['q1'] * v.scale)}, {fmt(s['q3'] * v.scale)}]"
+            )
+        f = an.omnibus[v.key]
+        return [*cells, _p(f["p"]), fmt(f["kendall_w"], 2)]
+
+    variables = an.data.variables()
+    return _md_table(header, [row(v) for v in variables if (v.kind == "measure") == measures])
+
+
+def _md_questionnaire(an: Analysis, files: dict[str, str]) -> list[str]:
+    """The questionnaire's figure, its items and the table of its ratings.
+
+    Args:
+        an: the analysis.
+        files: the figures' file names.
+
+    Returns:
+        The report's lines.
+    """
+    pr, conds = an.data.protocol, an.data.conditions
+    q = pr.questionnaire
+    labels = {c.id: c.label for c in pr.conditions}
+    L = [
         "## Questionnaire",
         "",
         f"![questionnaire]({files['questionnaire']})",
@@ -356,27 +432,60 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
         for it in q.items
     ]
     L += ["", "### Medians [Q1, Q3] per condition", ""]
-    variables = data.variables()
-    header = ["variable", *[f"{c}" for c in conds], "Friedman p", "Kendall W"]
-
-    def row(v: Variable) -> list[str]:
-        cells = [v.label]
-        for c in conds:
-            s = an.summaries[v.key][c]
-            cells.append(
-                f"{fmt(s['median'] * v.scale)} [{fmt(s['q1'] * v.scale)}, {fmt(s['q3'] * v.scale)}]"
-            )
-        f = an.omnibus[v.key]
-        return [*cells, _p(f["p"]), fmt(f["kendall_w"], 2)]
-
-    L += [_md_table(header, [row(v) for v in variables if v.kind != "measure"]), ""]
+    L += [_md_summary_table(an, measures=False), ""]
     L += ["Conditions: " + "; ".join(f"{c} = {labels[c]}" for c in conds) + ".", ""]
-    L += [
+    return L
+
+
+def _md_comparison(an: Analysis, v: Variable) -> str:
+    """One variable's Friedman test and the pairs that differ after Holm's correction.
+
+    Args:
+        an: the analysis.
+        v: the variable.
+
+    Returns:
+        The list item.
+    """
+    f = an.omnibus[v.key]
+    sig = [r for r in an.pairs[v.key] if r["significant"]]
+    head = (
+        f"* **{v.label}** — Friedman χ²({f['df']}) = {fmt(f['statistic'])}, "
+        f"{_p_eq(f['p'])}, W = {fmt(f['kendall_w'], 2)}, n = {f['n']}"
+    )
+    if f.get("note"):
+        head += f" ({f['note']})"
+    if not sig:
+        head += "; no pair differs after Holm's correction"
+    elif v.kind == "measure":
+        head += f"; {len(sig)} of {len(an.pairs[v.key])} pairs differ after Holm's correction"
+    else:
+        head += "; pairs that differ: " + ", ".join(
+            f"{r['a']}–{r['b']} (Δ median {fmt(r['median_difference'] * v.scale)}, "
+            f"p_Holm {_p(r['p_holm'])})"
+            for r in sig
+        )
+    return head
+
+
+def _md_comparisons(an: Analysis, files: dict[str, str]) -> list[str]:
+    """The objective measures' figure and table, and the paired comparisons.
+
+    Args:
+        an: the analysis.
+        files: the figures' file names.
+
+    Returns:
+        The report's lines.
+    """
+    conds = an.data.conditions
+    variables = an.data.variables()
+    L = [
         "## Objective measures",
         "",
         f"![objective measures]({files['objective']})",
         "",
-        _md_table(header, [row(v) for v in variables if v.kind == "measure"]),
+        _md_summary_table(an, measures=True),
         "",
         "## Paired comparisons",
         "",
@@ -386,26 +495,7 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
         "differ after the correction are listed (Δ median: second − first).",
         "",
     ]
-    for v in variables:
-        f = an.omnibus[v.key]
-        sig = [r for r in an.pairs[v.key] if r["significant"]]
-        head = (
-            f"* **{v.label}** — Friedman χ²({f['df']}) = {fmt(f['statistic'])}, "
-            f"{_p_eq(f['p'])}, W = {fmt(f['kendall_w'], 2)}, n = {f['n']}"
-        )
-        if f.get("note"):
-            head += f" ({f['note']})"
-        if not sig:
-            head += "; no pair differs after Holm's correction"
-        elif v.kind == "measure":
-            head += f"; {len(sig)} of {len(an.pairs[v.key])} pairs differ after Holm's correction"
-        else:
-            head += "; pairs that differ: " + ", ".join(
-                f"{r['a']}–{r['b']} (Δ median {fmt(r['median_difference'] * v.scale)}, "
-                f"p_Holm {_p(r['p_holm'])})"
-                for r in sig
-            )
-        L.append(head)
+    L += [_md_comparison(an, v) for v in variables]
     n_min = min((an.omnibus[v.key]["n"] for v in variables), default=0)
     pairs = len(conds) * (len(conds) - 1) // 2
     if 0 < n_min <= 25 and pairs > 1:
@@ -418,31 +508,46 @@ def _markdown(an: Analysis, files: dict[str, str]) -> str:
             f"can fall below {_p(min(1.0, floor))}; pairs at that value differed in every "
             "participant the same way.",
         ]
-    L += [
-        "",
-        "Every test, with raw and adjusted p-values, is in `tests.csv`.",
-        "",
-        "## Methods",
-        "",
-        "Each participant contributes one value per condition: the questionnaire rating, and "
-        "for each objective measure the median over that condition's repetitions. Summaries "
-        "are medians and quartiles (linear interpolation). Ratings are ordinal and the "
-        "measures need not be normal, and the design is within-subject, so the tests are "
-        "rank-based and paired: the Friedman test (χ² approximation with ties corrected; "
-        "Kendall's W = χ²/(n(k−1)) as effect size) across all conditions and Wilcoxon "
-        "signed-rank tests (SciPy, two-sided; zero differences discarded; exact or "
-        "permutation null distribution for small n) for the pairs, with Holm's step-down "
-        "adjustment, which controls the family-wise error rate over a variable's pairs "
-        "without assuming independence.",
-        "",
-        "## Files",
-        "",
-        "`answers.csv` (one row per rating), `repetitions.csv` (one row per repetition, every "
-        "measure), `participant_conditions.csv` (the values tested), `summary.csv` (n, median, "
-        "Q1, Q3, IQR per variable and condition), `tests.csv`, `summary.json`.",
-        "",
-    ]
-    return "\n".join(L)
+    return L
+
+
+#: the closing sections (tests.csv, methods, files), the same for every study
+_MD_METHODS = (
+    "",
+    "Every test, with raw and adjusted p-values, is in `tests.csv`.",
+    "",
+    "## Methods",
+    "",
+    "Each participant contributes one value per condition: the questionnaire rating, and "
+    "for each objective measure the median over that condition's repetitions. Summaries "
+    "are medians and quartiles (linear interpolation). Ratings are ordinal and the "
+    "measures need not be normal, and the design is within-subject, so the tests are "
+    "rank-based and paired: the Friedman test (χ² approximation with ties corrected; "
+    "Kendall's W = χ²/(n(k−1)) as effect size) across all conditions and Wilcoxon "
+    "signed-rank tests (SciPy, two-sided; zero differences discarded; exact or "
+    "permutation null distribution for small n) for the pairs, with Holm's step-down "
+    "adjustment, which controls the family-wise error rate over a variable's pairs "
+    "without assuming independence.",
+    "",
+    "## Files",
+    "",
+    "`answers.csv` (one row per rating), `repetitions.csv` (one row per repetition, every "
+    "measure), `participant_conditions.csv` (the values tested), `summary.csv` (n, median, "
+    "Q1, Q3, IQR per variable and condition), `tests.csv`, `summary.json`.",
+    "",
+)
+
+
+def _markdown(an: Analysis, files: dict[str, str]) -> str:
+    return "\n".join(
+        [
+            *_md_header(an.data),
+            *_md_conditions(an.data),
+            *_md_questionnaire(an, files),
+            *_md_comparisons(an, files),
+            *_MD_METHODS,
+        ]
+    )
 
 
 _STYLE = (
