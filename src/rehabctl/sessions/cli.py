@@ -473,7 +473,6 @@ def session_run(
     runs through the device; a device fault stops the arm, and the session is marked aborted
     with the repetitions recorded so far kept (exit code 1)."""
     from .adaptation import AssistAsNeeded
-    from .simulate import DeviceFaulted, DeviceRuntime, ExerciseRuntime, practice
 
     if device is not None and not robot and check.given(ctx, "robot"):
         raise ParameterError(
@@ -486,62 +485,11 @@ def session_run(
         vp = _virtual_patient(store, patient)
         store.check_writable()
         aan = AssistAsNeeded(ex)
-        assist = ex.assistance()
-        if assistance == "adaptive":  # continue where the last session of this exercise ended
-            prev = store.sessions(patient, ex.name)
-            reps = store.all_repetitions([s.id for s in prev])
-            for s in reversed(prev):
-                if reps[s.id]:
-                    last = reps[s.id][-1].params
-                    assist = dict(last.get("assistance_next") or last.get("assistance") or assist)
-                    break
+        assist = _starting_assistance(store, patient, ex, assistance)
         n = repetitions or ex.repetitions
-        if url is None:
-            runtime = ExerciseRuntime.create(ex, False)
-        else:
-            opts = {}
-            if franka_sim:
-                from ..devices.franka_sim import FrankaSim
-
-                opts = FrankaSim.device_options()
-            runtime = DeviceRuntime(ex, url, opts)
-            dev = runtime.open()
-            if hasattr(dev, "connect"):
-                dev.connect()  # an unreachable robot: one line, exit 2, no session
+        runtime = _session_runtime(ex, url, franka_sim)
         rec = store.start_session(patient, ex.name, operator, assistance=assistance, source="cli")
-        aborted, kept = None, 0
-        with (
-            rec,
-            contextlib.closing(runtime) if url else contextlib.nullcontext(),
-            check.progress_bar(console) as bar,
-        ):
-            task = bar.add_task(f"session {rec.id}", total=n)
-            for _ in range(n):
-                try:
-                    res = runtime.run(vp, assist)
-                except DeviceFaulted as exc:
-                    aborted = exc
-                    rec.log_event("fault", str(exc), exc.info)
-                    rec.end("aborted")
-                    break
-                practice(vp, res)
-                res.params["assistance_level"] = aan.level(assist)
-                if assistance == "adaptive":
-                    up = aan.update(assist, res.measures)
-                    assist = up.assistance
-                    res.params["assistance_next"] = dict(assist)
-                    res.events.extend(up.events)
-                r = rec.add_repetition(res.series, res.params, res.measures, res.events)
-                kept += 1
-                m = r.measures
-                bar.update(
-                    task,
-                    advance=1,
-                    description=(
-                        f"session {rec.id}: rep {r.index + 1} RMS {m['rms_deviation_m'] * 1e3:.1f} mm, "
-                        f"SPARC {m['sparc'] if m['sparc'] is not None else math.nan:.2f}"
-                    ),
-                )
+        aborted, kept = _record_repetitions(rec, runtime, url, vp, aan, assist, assistance, n)
     if aborted is not None:
         err_console.print(
             f"session {rec.id} aborted: {aborted}; {counted(kept, 'repetition')} kept",
@@ -551,6 +499,82 @@ def session_run(
         )
         raise typer.Exit(1)
     console.print(f"session [bold]{rec.id}[/] complete: {n} repetitions of {ex.name} for {patient}")
+
+
+def _starting_assistance(store, patient: str, ex, assistance: str) -> dict:
+    """The session's first assistance: the exercise's, or with adaptive assistance where the
+    last session of this exercise ended."""
+    assist = ex.assistance()
+    if assistance == "adaptive":  # continue where the last session of this exercise ended
+        prev = store.sessions(patient, ex.name)
+        reps = store.all_repetitions([s.id for s in prev])
+        for s in reversed(prev):
+            if reps[s.id]:
+                last = reps[s.id][-1].params
+                assist = dict(last.get("assistance_next") or last.get("assistance") or assist)
+                break
+    return assist
+
+
+def _session_runtime(ex, url: str | None, franka_sim: bool):
+    """The session's runtime: the virtual loop, or the device at ``url`` opened (and a robot
+    connected: an unreachable one is one line, exit 2, no session)."""
+    from .simulate import DeviceRuntime, ExerciseRuntime
+
+    if url is None:
+        return ExerciseRuntime.create(ex, False)
+    opts = {}
+    if franka_sim:
+        from ..devices.franka_sim import FrankaSim
+
+        opts = FrankaSim.device_options()
+    runtime = DeviceRuntime(ex, url, opts)
+    dev = runtime.open()
+    if hasattr(dev, "connect"):
+        dev.connect()  # an unreachable robot: one line, exit 2, no session
+    return runtime
+
+
+def _record_repetitions(rec, runtime, url, vp, aan, assist, assistance: str, n: int):
+    """The session's ``n`` repetitions, each recorded as it finishes, under a progress bar; a
+    device fault logs it, ends the session aborted and stops. Returns (the fault or None, the
+    repetitions kept)."""
+    from .simulate import DeviceFaulted, practice
+
+    aborted, kept = None, 0
+    with (
+        rec,
+        contextlib.closing(runtime) if url else contextlib.nullcontext(),
+        check.progress_bar(console) as bar,
+    ):
+        task = bar.add_task(f"session {rec.id}", total=n)
+        for _ in range(n):
+            try:
+                res = runtime.run(vp, assist)
+            except DeviceFaulted as exc:
+                aborted = exc
+                rec.log_event("fault", str(exc), exc.info)
+                rec.end("aborted")
+                break
+            practice(vp, res)
+            res.params["assistance_level"] = aan.level(assist)
+            if assistance == "adaptive":
+                up = aan.update(assist, res.measures)
+                assist = up.assistance
+                res.params["assistance_next"] = dict(assist)
+                res.events.extend(up.events)
+            r = rec.add_repetition(res.series, res.params, res.measures, res.events)
+            kept += 1
+            m = r.measures
+            bar.update(
+                task,
+                advance=1,
+                description=(
+                    f"session {rec.id}: rep {r.index + 1} RMS {m['rms_deviation_m'] * 1e3:.1f} mm, "
+                    f"SPARC {m['sparc'] if m['sparc'] is not None else math.nan:.2f}"
+                ),
+            )
+    return aborted, kept
 
 
 def _device_url(device: str | None, robot: bool, franka_sim: bool) -> str | None:

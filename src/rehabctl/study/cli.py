@@ -228,21 +228,32 @@ def study_run(
 ) -> None:
     """Run (or resume) one participant: every condition in their order, each repetition
     recorded as it finishes, the questionnaire after each condition."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    url = _check_run_options(ctx, live, virtual, robot, device, hand, sensor, host, port)
+    if url is not None:
+        return _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir)
+    _run_simulated(protocol, participant, virtual, seed, robot, db, series_dir)
 
-    from .respondents import TerminalRespondent, VirtualRespondent
-    from .runner import SimulatedSource, condition_runtimes, restore_patient, run_participant
-    from .store import StudyStore
-    from .virtual import VirtualParticipant
 
+def _check_run_options(
+    ctx: typer.Context,
+    live: bool,
+    virtual: bool,
+    robot: str | None,
+    device: str | None,
+    hand: str,
+    sensor: str | None,
+    host: str,
+    port: int,
+) -> str | None:
+    """Checks of ``study run`` (nothing started); the live app's device URL with --live, else
+    None (the simulated movement)."""
     if live:
         if ignored := check.given(ctx, "seed"):
             raise ParameterError(
                 f"{ignored[0]} seeds a virtual participant or a --person run's simulated "
                 "movement; with '--live' a person moves and answers: leave it out"
             )
-        url = _check_live_options(virtual, robot, device, hand, sensor, host, port)
-        return _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir)
+        return _check_live_options(virtual, robot, device, hand, sensor, host, port)
     if device is not None:
         raise ParameterError(
             "'--device' needs --live (a person in the live app on that device); "
@@ -258,6 +269,25 @@ def study_run(
             f"'--robot' without --live must be 'panda' (the Franka Panda in MuJoCo) or left "
             f"out (the virtual loop), got {robot!r}"
         )
+    return None
+
+
+def _run_simulated(
+    protocol: str,
+    participant: str,
+    virtual: bool,
+    seed: int | None,
+    robot: str | None,
+    db: str | None,
+    series_dir: Path | None,
+) -> None:
+    """``study run`` without --live: the participant enrolled (or resumed), their conditions
+    run on the simulated movement, answered by the virtual participant or at the terminal."""
+    from .respondents import TerminalRespondent, VirtualRespondent
+    from .runner import SimulatedSource, condition_runtimes, restore_patient, run_participant
+    from .store import StudyStore
+    from .virtual import VirtualParticipant
+
     with _open(db, series_dir, write=True) as store:
         p, text, exercises = _bound(store, protocol)
         runtimes = condition_runtimes(exercises, robot == "panda")
@@ -271,33 +301,42 @@ def study_run(
         restore_patient(store, participant, vp.patient)
         respondent = VirtualRespondent(vp.answers) if virtual else TerminalRespondent(console)
         source = SimulatedSource(vp.patient, runtimes)
-        done = sum(1 for r in studies.runs(part.id) if r.status == "answered")
-        total = len(part.order) * p.repetitions
-
         line = _lines(participant, part, p)
         if not virtual:  # a person answers at the terminal: plain lines, no live display
             run_participant(studies, p, part, source, respondent, line)
         else:
-            with Progress(
-                TextColumn("{task.description}"),
-                BarColumn(),
-                TextColumn("{task.completed}/{task.total} repetitions"),
-                TimeElapsedColumn(),
-                console=console,
-            ) as bar:
-                task = bar.add_task(participant, total=total, completed=done * p.repetitions)
-
-                def show(ev) -> None:
-                    if ev.kind == "repetition":
-                        bar.update(task, advance=1, description=f"{participant} {ev.condition}")
-                    else:
-                        line(ev)
-
-                run_participant(studies, p, part, source, respondent, show)
+            _run_with_bar(studies, p, part, source, respondent, participant, line)
     console.print(
         f"participant [bold]{participant}[/] complete: {len(part.order)} conditions of study "
         f"{p.study} → `rehabctl study report {p.study}`"
     )
+
+
+def _run_with_bar(studies, p, part, source, respondent, participant: str, line) -> None:
+    """A virtual participant's run under a live progress bar of its repetitions; the other
+    events as plain lines."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .runner import run_participant
+
+    done = sum(1 for r in studies.runs(part.id) if r.status == "answered")
+    total = len(part.order) * p.repetitions
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} repetitions"),
+        TimeElapsedColumn(),
+        console=console,
+    ) as bar:
+        task = bar.add_task(participant, total=total, completed=done * p.repetitions)
+
+        def show(ev) -> None:
+            if ev.kind == "repetition":
+                bar.update(task, advance=1, description=f"{participant} {ev.condition}")
+            else:
+                line(ev)
+
+        run_participant(studies, p, part, source, respondent, show)
 
 
 def _lines(participant: str, part, p):
