@@ -763,6 +763,79 @@ def _flatten(prefix: str, d, out: dict) -> None:
         out[prefix] = d
 
 
+def _repetition_row(code: str, s: SessionRecord, number: int, r: RepetitionRecord) -> dict:
+    """Repetition ``r`` of session ``s`` (patient ``code``'s ``number``-th) as one flat row."""
+    flat: dict = {
+        "patient": code,
+        "session_id": s.id,
+        "session_number": number,
+        "exercise": s.exercise,
+        "assistance_mode": s.assistance,
+        "condition": s.condition or "",
+        "repetition": r.index + 1,
+        "started_at": str(r.started_at),
+        "duration_s": r.duration_s,
+        "series_file": r.series_path,
+        "series_sha256": r.series_sha256,
+    }
+    _flatten("measures", r.measures, flat)
+    _flatten("params", {k2: v for k2, v in r.params.items() if k2 != "patient"}, flat)
+    return flat
+
+
+def _series_part(store: SessionStore, s: SessionRecord, r: RepetitionRecord) -> pa.Table:
+    """Repetition ``r``'s verified series, each sample tagged with its session and repetition."""
+    cols = store.load_series(r)
+    n = len(cols["t"])
+    return pa.table(
+        {
+            "session_id": np.full(n, s.id),
+            "repetition": np.full(n, r.index + 1),
+            **cols,
+        }
+    )
+
+
+def _repetitions_table(rows: list[dict]) -> pa.Table:
+    """The rows as one table: every key a column (first-seen order), non-finite floats null."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    return pa.table(
+        {
+            k: [
+                None if (isinstance(r.get(k), float) and not math.isfinite(r[k])) else r.get(k)
+                for r in rows
+            ]
+            for k in keys
+        }
+    )
+
+
+def _write_all(
+    out: Path, formats: Sequence[str], tables: Sequence[tuple[str, pa.Table]]
+) -> list[Path]:
+    """Write ``tables`` in every format to a temporary folder in ``out``, then move them into
+    ``out`` (sorted by name); the temporary folder is removed whatever happens."""
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".export-", dir=out))
+    written = []
+    try:
+        for f in formats:
+            for name, table in tables:
+                target = tmp / f"{name}.{f}"
+                if f == "csv":
+                    pacsv.write_csv(table, target)
+                else:
+                    pq.write_table(table, target, compression="zstd")
+        for f in sorted(tmp.iterdir()):
+            dest = out / f.name
+            os.replace(f, dest)
+            written.append(dest)
+    finally:
+        with contextlib.suppress(OSError):
+            shutil.rmtree(tmp)
+    return written
+
+
 def export_patient(
     store: SessionStore, patient: str, out: Path, formats: Sequence[str] = ("csv", "parquet")
 ) -> list[Path]:
@@ -793,62 +866,10 @@ def export_patient(
     rows, series_parts = [], []
     for k, s in enumerate(sessions):
         for r in reps[s.id]:
-            flat: dict = {
-                "patient": p.code,
-                "session_id": s.id,
-                "session_number": k + 1,
-                "exercise": s.exercise,
-                "assistance_mode": s.assistance,
-                "condition": s.condition or "",
-                "repetition": r.index + 1,
-                "started_at": str(r.started_at),
-                "duration_s": r.duration_s,
-                "series_file": r.series_path,
-                "series_sha256": r.series_sha256,
-            }
-            _flatten("measures", r.measures, flat)
-            _flatten("params", {k2: v for k2, v in r.params.items() if k2 != "patient"}, flat)
-            rows.append(flat)
-            cols = store.load_series(r)
-            n = len(cols["t"])
-            series_parts.append(
-                pa.table(
-                    {
-                        "session_id": np.full(n, s.id),
-                        "repetition": np.full(n, r.index + 1),
-                        **cols,
-                    }
-                )
-            )
+            rows.append(_repetition_row(p.code, s, k + 1, r))
+            series_parts.append(_series_part(store, s, r))
     if not rows:
         raise ParameterError(f"patient {p.code!r} has no repetitions to export")
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    rep_table = pa.table(
-        {
-            k: [
-                None if (isinstance(r.get(k), float) and not math.isfinite(r[k])) else r.get(k)
-                for r in rows
-            ]
-            for k in keys
-        }
-    )
+    rep_table = _repetitions_table(rows)
     series = pa.concat_tables(series_parts, promote_options="default")
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".export-", dir=out))
-    written = []
-    try:
-        for f in formats:
-            for name, table in (("repetitions", rep_table), ("series", series)):
-                target = tmp / f"{name}.{f}"
-                if f == "csv":
-                    pacsv.write_csv(table, target)
-                else:
-                    pq.write_table(table, target, compression="zstd")
-        for f in sorted(tmp.iterdir()):
-            dest = out / f.name
-            os.replace(f, dest)
-            written.append(dest)
-    finally:
-        with contextlib.suppress(OSError):
-            shutil.rmtree(tmp)
-    return written
+    return _write_all(out, formats, (("repetitions", rep_table), ("series", series)))
