@@ -427,6 +427,121 @@ def _figure8_points(count: int = 5000) -> NDArray:
     return np.column_stack([c[0] + ab[:, 0], c[1] + ab[:, 1], np.full(count, c[2])])
 
 
+def _box(cfg: ComparisonConfig, center, half) -> SafetyConfig:
+    """The filter's limits of the vcac-ellipse robot trials, with a workspace box of
+    half-widths ``half`` around ``center``."""
+    c = np.asarray(center)
+    return presets.cartesian_robot(cfg.dt, c - half, c + half, cfg.baselines.max_correction)
+
+
+def _ellipse_task(cfg: ComparisonConfig) -> Task:
+    """The ``"ellipse"`` task of :func:`make_task`."""
+    ellipse = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES)
+    path = ellipse_path()
+    return Task(
+        "ellipse",
+        "paper 000's ellipse (eq. 20), operator on the target ellipse turned 90°",
+        3,
+        cfg.ellipse_duration,
+        np.array(ELLIPSE_START),
+        cfg.settle,
+        _box(cfg, (0.0, -0.45, 0.0), (0.4, 0.4, 0.2)),
+        OPERATOR,
+        CurveGeometry(_dense_ellipse(ELLIPSE_AXES), True),
+        ellipse,
+        path,
+        PathParameterization(path),
+        EllipseIntent(ELLIPSE_CENTER, TARGET_AXES, period=30.0, phase=math.pi),
+    )
+
+
+def _transparency_task(cfg: ComparisonConfig, speed: float | None) -> Task:
+    """The ``"transparency"`` task of :func:`make_task`."""
+    ellipse = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES)
+    path = ellipse_path()
+    v = float(speed if speed is not None else cfg.transparency_speeds[0])
+    return Task(
+        "transparency",
+        f"transparency probe: the intent moves along the ellipse itself at {v:g} m/s",
+        3,
+        cfg.transparency_duration,
+        np.array([-ELLIPSE_AXES[0], ELLIPSE_CENTER[1], 0.0]),
+        5.0,
+        _box(cfg, (0.0, -0.45, 0.0), (0.4, 0.4, 0.2)),
+        OPERATOR,
+        CurveGeometry(_dense_ellipse(ELLIPSE_AXES), True),
+        ellipse,
+        path,
+        PathParameterization(path),
+        Ramped(EllipseIntent(ELLIPSE_CENTER, ELLIPSE_AXES, period=path.length / v, phase=math.pi)),
+        extra={"speed": v},
+    )
+
+
+def _figure8_task(cfg: ComparisonConfig) -> Task:
+    """The ``"figure8"`` task of :func:`make_task`."""
+    path = figure8_path()
+    con = constraints.Implicit(gerono, 3, row_names=["h1 (Gerono)", "h2 (plane)"])
+    return Task(
+        "figure8",
+        "paper 002's figure-eight (self-crossing), patient model following the path",
+        3,
+        cfg.figure8_duration,
+        path.position(0.0),
+        1.0,
+        _box(cfg, FIGURE8_CENTER, (0.35, 0.25, 0.2)),
+        OPERATOR,
+        CurveGeometry(_figure8_points(), True),
+        con,
+        path,
+        PathParameterization(path),
+        extra={"patient": PatientModel()},
+    )
+
+
+def _sphere_task(cfg: ComparisonConfig) -> Task:
+    """The ``"sphere"`` task of :func:`make_task`."""
+    intent = Ramped(SphereIntent(SPHERE_CENTER, SPHERE_RADIUS, 0.8, cfg.sphere_duration, 0.02))
+    return Task(
+        "sphere",
+        "a sphere (2-D manifold), the intent round a tilted great circle, ±2 cm radially",
+        3,
+        cfg.sphere_duration,
+        np.array(SPHERE_CENTER) + np.array([SPHERE_RADIUS, 0.0, 0.0]),
+        cfg.settle,
+        _box(cfg, SPHERE_CENTER, (0.35, 0.35, 0.35)),
+        OPERATOR,
+        SphereGeometry(SPHERE_CENTER, SPHERE_RADIUS),
+        constraints.Sphere(SPHERE_CENTER, SPHERE_RADIUS),
+        None,
+        SphereParameterization(SPHERE_CENTER, SPHERE_RADIUS),
+        intent,
+    )
+
+
+def _contact_task(cfg: ComparisonConfig) -> Task:
+    """The ``"contact"`` task of :func:`make_task`."""
+    c = cfg.contact
+    path = rail_path()
+    con = constraints.Affine([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [RAIL_START[1], 0.0])
+    intent = LineIntent(c.start, (1.0, 0.0, 0.0), (0.0, -1.0, 0.0), c.speed, c.offset)
+    return Task(
+        "contact",
+        "stiff contact: a rigid straight rail, pressed sideways (15 N) while sliding along",
+        3,
+        c.duration,
+        np.array(c.start),
+        c.settle,
+        _box(cfg, (0.05, -0.45, 0.0), (0.4, 0.3, 0.2)),
+        OPERATOR,
+        LineGeometry(RAIL_START, RAIL_END),
+        con,
+        path,
+        PathParameterization(path),
+        intent,
+    )
+
+
 def make_task(name: str, cfg: ComparisonConfig, speed: float | None = None) -> Task:
     """The task ``name``.
 
@@ -442,105 +557,17 @@ def make_task(name: str, cfg: ComparisonConfig, speed: float | None = None) -> T
     Raises:
         KeyError: an unknown task name.
     """
-    dt, mc = cfg.dt, cfg.baselines.max_correction
-    ellipse = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES)
-    # the filter's limits of the vcac-ellipse robot trials, with a workspace box around the set
-    box = lambda c, r: presets.cartesian_robot(dt, np.asarray(c) - r, np.asarray(c) + r, mc)  # noqa: E731
-    if name == "ellipse":
-        path = ellipse_path()
-        return Task(
-            name,
-            "paper 000's ellipse (eq. 20), operator on the target ellipse turned 90°",
-            3,
-            cfg.ellipse_duration,
-            np.array(ELLIPSE_START),
-            cfg.settle,
-            box((0.0, -0.45, 0.0), (0.4, 0.4, 0.2)),
-            OPERATOR,
-            CurveGeometry(_dense_ellipse(ELLIPSE_AXES), True),
-            ellipse,
-            path,
-            PathParameterization(path),
-            EllipseIntent(ELLIPSE_CENTER, TARGET_AXES, period=30.0, phase=math.pi),
-        )
     if name == "transparency":
-        path = ellipse_path()
-        v = float(speed if speed is not None else cfg.transparency_speeds[0])
-        return Task(
-            name,
-            f"transparency probe: the intent moves along the ellipse itself at {v:g} m/s",
-            3,
-            cfg.transparency_duration,
-            np.array([-ELLIPSE_AXES[0], ELLIPSE_CENTER[1], 0.0]),
-            5.0,
-            box((0.0, -0.45, 0.0), (0.4, 0.4, 0.2)),
-            OPERATOR,
-            CurveGeometry(_dense_ellipse(ELLIPSE_AXES), True),
-            ellipse,
-            path,
-            PathParameterization(path),
-            Ramped(
-                EllipseIntent(ELLIPSE_CENTER, ELLIPSE_AXES, period=path.length / v, phase=math.pi)
-            ),
-            extra={"speed": v},
-        )
-    if name == "figure8":
-        path = figure8_path()
-        con = constraints.Implicit(gerono, 3, row_names=["h1 (Gerono)", "h2 (plane)"])
-        return Task(
-            name,
-            "paper 002's figure-eight (self-crossing), patient model following the path",
-            3,
-            cfg.figure8_duration,
-            path.position(0.0),
-            1.0,
-            box(FIGURE8_CENTER, (0.35, 0.25, 0.2)),
-            OPERATOR,
-            CurveGeometry(_figure8_points(), True),
-            con,
-            path,
-            PathParameterization(path),
-            extra={"patient": PatientModel()},
-        )
-    if name == "sphere":
-        intent = Ramped(SphereIntent(SPHERE_CENTER, SPHERE_RADIUS, 0.8, cfg.sphere_duration, 0.02))
-        return Task(
-            name,
-            "a sphere (2-D manifold), the intent round a tilted great circle, ±2 cm radially",
-            3,
-            cfg.sphere_duration,
-            np.array(SPHERE_CENTER) + np.array([SPHERE_RADIUS, 0.0, 0.0]),
-            cfg.settle,
-            box(SPHERE_CENTER, (0.35, 0.35, 0.35)),
-            OPERATOR,
-            SphereGeometry(SPHERE_CENTER, SPHERE_RADIUS),
-            constraints.Sphere(SPHERE_CENTER, SPHERE_RADIUS),
-            None,
-            SphereParameterization(SPHERE_CENTER, SPHERE_RADIUS),
-            intent,
-        )
-    if name == "contact":
-        c = cfg.contact
-        path = rail_path()
-        con = constraints.Affine([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [RAIL_START[1], 0.0])
-        intent = LineIntent(c.start, (1.0, 0.0, 0.0), (0.0, -1.0, 0.0), c.speed, c.offset)
-        return Task(
-            name,
-            "stiff contact: a rigid straight rail, pressed sideways (15 N) while sliding along",
-            3,
-            c.duration,
-            np.array(c.start),
-            c.settle,
-            box((0.05, -0.45, 0.0), (0.4, 0.3, 0.2)),
-            OPERATOR,
-            LineGeometry(RAIL_START, RAIL_END),
-            con,
-            path,
-            PathParameterization(path),
-            intent,
-        )
-    if name == "bimanual":
-        return bimanual_task(cfg)
+        return _transparency_task(cfg, speed)
+    for task, build in (
+        ("ellipse", _ellipse_task),
+        ("figure8", _figure8_task),
+        ("sphere", _sphere_task),
+        ("contact", _contact_task),
+        ("bimanual", bimanual_task),
+    ):
+        if name == task:
+            return build(cfg)
     raise KeyError(f"unknown task {name!r}")
 
 
