@@ -74,6 +74,62 @@ from .filter import (
 OUTPUTS = ("theta", "dtheta", "u", "tau", "theta_p", "dtheta_p")
 
 
+def _channel_damping(law, P, th, dth, tau, gamma, pc, e_bar, tank_on):
+    """The law at the cycle's start and the tank damping through the operator channel (module
+    docstring, 1): τ' = τ − αθ̇. The law is affine in τ, so u(τ − αθ̇) = u(τ) − αq with
+    q = u(τ) − u(τ − θ̇) = (I − γA#A)θ̇; for γ = 1 the law removes the transversal part, so the
+    damping cannot pull the state off Ω.
+
+    Returns:
+        u(τ), the law's info, its held terms (escape + speed rule, held over the cycle), q, the
+        power over the tank's budget and α.
+    """
+    out0 = law(th, dth, tau, gamma, pc)
+    u0, info0 = out0[0], out0[LAW_OUTPUTS.index("info")]
+    held = out0[LAW_OUTPUTS.index("held")]  # escape + speed rule, held over the cycle
+    q = u0 - law(th, dth, tau - dth, gamma, pc)[0]
+    p0 = ca.dot(dth, u0 - tau)
+    qq = ca.dot(dth, q)
+    v2 = ca.dot(dth, dth)
+    can = ca.logic_and(tank_on, qq > 1e-12 * v2)  # else the per-stage net acts
+    need = ca.if_else(tank_on, _max(p0 - e_bar, 0.0), 0.0)
+    alpha = ca.if_else(can, need / _max(qq, 1e-300), 0.0)
+    alpha = _min(alpha, P["C"] / ca.sqrt(_max(v2, 1e-300)))  # ‖αθ̇‖ ≤ C
+    finite0 = ca.dot(u0, u0) + ca.dot(q, q) <= BIG * BIG
+    alpha = ca.if_else(finite0, alpha, 0.0)
+    return u0, info0, held, q, need, alpha
+
+
+def _advance(ctrl, accel, th, dth, b1, aux, dt, p_dyn):
+    """One step of the controller's integrator from stage 1 (acceleration ``b1``, ``aux``).
+
+    Returns:
+        θ and θ̇ at the step's end (before the virtual bounds), and whether every stage was
+        finite.
+    """
+    finite = aux["finite"]
+    if ctrl.integrator == "zoh":
+        th1, dth1 = ctrl.dynamics.zoh_step(th, dth, aux["u"], dt, p_dyn)
+    elif ctrl.integrator == "midpoint":
+        b2, a2 = accel(th + 0.5 * dt * dth, dth + 0.5 * dt * b1)
+        finite = ca.logic_and(finite, a2["finite"])
+        th1, dth1 = th + dt * (dth + 0.5 * dt * b1), dth + dt * b2
+    else:  # classical RK4, as in VirtualConstraintController (τ held, law at every stage)
+        a1 = dth
+        a2 = dth + 0.5 * dt * b1
+        b2, x2 = accel(th + 0.5 * dt * a1, a2)
+        a3 = dth + 0.5 * dt * b2
+        b3, x3 = accel(th + 0.5 * dt * a2, a3)
+        a4 = dth + dt * b3
+        b4, x4 = accel(th + dt * a3, a4)
+        finite = ca.logic_and(
+            ca.logic_and(finite, x2["finite"]), ca.logic_and(x3["finite"], x4["finite"])
+        )
+        th1 = th + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        dth1 = dth + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
+    return th1, dth1, finite
+
+
 class SafeController(_FilterBase):
     """:class:`~rehabctl.VirtualConstraintController` + safety filter + energy tank, one kernel.
 
@@ -220,29 +276,15 @@ class SafeController(_FilterBase):
         # the law's own bound — and with it the escape and the speed rule — at min(its own, C)
         i_b = sl["limits"].start + LIMITS.index("max_correction")
         pc = ca.vertcat(pc[:i_b], _min(pc[i_b], P["C"]), pc[i_b + 1 :])
-        i_info = LAW_OUTPUTS.index("info")
         gamma, dt = st["gamma"], P["dt"]
         e_bar = st["tank"] * P["inv_dt"]
         tank_on = P["tank_on"] > 0.5
         th, dth = st["x"], st["v"]
         # soft-start damping at the start-of-cycle velocity (|v| ≤ V), held like τ
         tau = tau_base - b_x * dth
-        # tank damping through the operator channel: τ' = τ − αθ̇. The law is affine in τ, so
-        # u(τ − αθ̇) = u(τ) − αq with q = u(τ) − u(τ − θ̇) = (I − γA#A)θ̇; for γ = 1 the law
-        # removes the transversal part, so the damping cannot pull the state off Ω.
-        out0 = law(th, dth, tau, gamma, pc)
-        u0, info0 = out0[0], out0[i_info]
-        held = out0[LAW_OUTPUTS.index("held")]  # escape + speed rule, held over the cycle
-        q = u0 - law(th, dth, tau - dth, gamma, pc)[0]
-        p0 = ca.dot(dth, u0 - tau)
-        qq = ca.dot(dth, q)
-        v2 = ca.dot(dth, dth)
-        can = ca.logic_and(tank_on, qq > 1e-12 * v2)  # else the per-stage net below acts
-        need = ca.if_else(tank_on, _max(p0 - e_bar, 0.0), 0.0)
-        alpha = ca.if_else(can, need / _max(qq, 1e-300), 0.0)
-        alpha = _min(alpha, P["C"] / ca.sqrt(_max(v2, 1e-300)))  # ‖αθ̇‖ ≤ C
-        finite0 = ca.dot(u0, u0) + ca.dot(q, q) <= BIG * BIG
-        alpha = ca.if_else(finite0, alpha, 0.0)
+        u0, info0, held, q, need, alpha = _channel_damping(
+            law, P, th, dth, tau, gamma, pc, e_bar, tank_on
+        )
         tau_d = tau - alpha * dth
 
         def force(th, dth, u=None, info=None):
@@ -284,26 +326,7 @@ class SafeController(_FilterBase):
         # stage 1 from linearity in τ (exact unless the law's bound or speed rule acts; the
         # net and the finite check below see the value actually used)
         b1, aux = accel(th, dth, u0 - alpha * q, info0)
-        finite = aux["finite"]
-        if ctrl.integrator == "zoh":
-            th1, dth1 = ctrl.dynamics.zoh_step(th, dth, aux["u"], dt, p_dyn)
-        elif ctrl.integrator == "midpoint":
-            b2, a2 = accel(th + 0.5 * dt * dth, dth + 0.5 * dt * b1)
-            finite = ca.logic_and(finite, a2["finite"])
-            th1, dth1 = th + dt * (dth + 0.5 * dt * b1), dth + dt * b2
-        else:  # classical RK4, as in VirtualConstraintController (τ held, law at every stage)
-            a1 = dth
-            a2 = dth + 0.5 * dt * b1
-            b2, x2 = accel(th + 0.5 * dt * a1, a2)
-            a3 = dth + 0.5 * dt * b2
-            b3, x3 = accel(th + 0.5 * dt * a2, a3)
-            a4 = dth + dt * b3
-            b4, x4 = accel(th + dt * a3, a4)
-            finite = ca.logic_and(
-                ca.logic_and(finite, x2["finite"]), ca.logic_and(x3["finite"], x4["finite"])
-            )
-            th1 = th + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-            dth1 = dth + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
+        th1, dth1, finite = _advance(ctrl, accel, th, dth, b1, aux, dt, p_dyn)
         th1, dth1 = VirtualBounds.apply(th1, dth1, pc[sl["lower"]], pc[sl["upper"]])
         aux = dict(aux)
         aux["finite"] = finite
