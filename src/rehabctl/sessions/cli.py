@@ -278,6 +278,59 @@ def _pairs(items: list[str] | None, what: str) -> dict[str, str]:
     return out
 
 
+def _exercise_path_spec(kind: str, path: Path | None, ellipse: str | None) -> dict:
+    """The exercise's path spec from '--path'/'--ellipse' (a fixture with neither gets the
+    built-in figure-eight)."""
+    import json
+
+    if kind == "fixture" and path is None and ellipse is None:
+        return {"builtin": "figure-eight"}
+    if path is not None and ellipse is not None:
+        raise ParameterError("give either '--path' or '--ellipse', not both")
+    if path is not None:
+        try:
+            return {"path": json.loads(path.read_text())}
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"'--path' {path}: {exc}") from exc
+    if ellipse is not None:
+        return {"ellipse": _ellipse_spec(ellipse)}
+    raise ParameterError("a vcac exercise needs '--ellipse cx,cy,a,b'")
+
+
+def _ellipse_spec(ellipse: str) -> dict:
+    """'cx,cy,a,b[,height]' as the ellipse part of a path spec."""
+    try:
+        v = [float(x) for x in ellipse.split(",")]
+    except ValueError as exc:
+        raise ParameterError(f"'--ellipse' must be cx,cy,a,b[,height], got {ellipse!r}") from exc
+    if len(v) not in (4, 5):
+        raise ParameterError(f"'--ellipse' must be cx,cy,a,b[,height], got {ellipse!r}")
+    return {"center": v[:2], "semi_axes": v[2:4], "height": v[4] if len(v) == 5 else 0.0}
+
+
+def _controller_params(param: list[str] | None) -> dict[str, float]:
+    """'--param NAME=VALUE' entries as numbers."""
+    ctrl = {}
+    for k, v in _pairs(param, "--param").items():
+        try:
+            ctrl[k] = float(v)
+        except ValueError as exc:
+            raise ParameterError(f"'--param {k}' must be a number, got {v!r}") from exc
+    return ctrl
+
+
+def _assistance_bounds(bounds: list[str] | None) -> dict[str, tuple[float, float]]:
+    """'--bounds NAME=LOW:HIGH' entries as (low, high) pairs."""
+    bnds = {}
+    for k, v in _pairs(bounds, "--bounds").items():
+        try:
+            lo, hi = (float(x) for x in v.split(":"))
+        except ValueError as exc:
+            raise ParameterError(f"'--bounds {k}' must be LOW:HIGH, got {v!r}") from exc
+        bnds[k] = (lo, hi)
+    return bnds
+
+
 @exercise_app.command("add")
 @clean_errors
 def exercise_add(
@@ -320,55 +373,11 @@ def exercise_add(
     series_dir: SeriesOpt = None,
 ) -> None:
     """Add an exercise (a taught path with the fixture, or an ellipse with VCAC)."""
-    import json
-
     from .exercises import Exercise
 
-    if (
-        (path is None) == (ellipse is None)
-        and kind == "fixture"
-        and path is None
-        and ellipse is None
-    ):
-        spec_path = {"builtin": "figure-eight"}
-    elif path is not None and ellipse is not None:
-        raise ParameterError("give either '--path' or '--ellipse', not both")
-    elif path is not None:
-        try:
-            spec_path = {"path": json.loads(path.read_text())}
-        except (OSError, ValueError) as exc:
-            raise ParameterError(f"'--path' {path}: {exc}") from exc
-    elif ellipse is not None:
-        try:
-            v = [float(x) for x in ellipse.split(",")]
-        except ValueError as exc:
-            raise ParameterError(
-                f"'--ellipse' must be cx,cy,a,b[,height], got {ellipse!r}"
-            ) from exc
-        if len(v) not in (4, 5):
-            raise ParameterError(f"'--ellipse' must be cx,cy,a,b[,height], got {ellipse!r}")
-        spec_path = {
-            "ellipse": {
-                "center": v[:2],
-                "semi_axes": v[2:4],
-                "height": v[4] if len(v) == 5 else 0.0,
-            }
-        }
-    else:
-        raise ParameterError("a vcac exercise needs '--ellipse cx,cy,a,b'")
-    ctrl = {}
-    for k, v in _pairs(param, "--param").items():
-        try:
-            ctrl[k] = float(v)
-        except ValueError as exc:
-            raise ParameterError(f"'--param {k}' must be a number, got {v!r}") from exc
-    bnds = {}
-    for k, v in _pairs(bounds, "--bounds").items():
-        try:
-            lo, hi = (float(x) for x in v.split(":"))
-        except ValueError as exc:
-            raise ParameterError(f"'--bounds {k}' must be LOW:HIGH, got {v!r}") from exc
-        bnds[k] = (lo, hi)
+    spec_path = _exercise_path_spec(kind, path, ellipse)
+    ctrl = _controller_params(param)
+    bnds = _assistance_bounds(bounds)
     ex = Exercise(
         name=name,
         kind=kind,
