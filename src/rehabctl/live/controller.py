@@ -71,7 +71,14 @@ def controller_robot(name: str):
 def builtin_path(center: NDArray) -> Path:
     """The cobot reproduction's figure-eight (0.30 m × 0.15 m, horizontal, taught by a
     simulated therapist and fitted as there, :func:`rehabctl.paths.demo.build_path`), centred
-    at ``center``."""
+    at ``center``.
+
+    Args:
+        center: the figure's centre, shape (3,) [m], base frame.
+
+    Returns:
+        The fitted :class:`rehabctl.paths.Path`.
+    """
     from ..paths.demo import DemoConfig, build_path
 
     return build_path(DemoConfig(center=tuple(float(v) for v in center)))
@@ -236,7 +243,15 @@ class LiveController:
 
     # ------------------------------------------------------------------ commands (UI)
     def set_parameter(self, name: str, value: object) -> float:
-        """Validate and apply one parameter live (no stop); returns the value applied."""
+        """Validate and apply one parameter live (no stop).
+
+        Args:
+            name: a key of :data:`PARAMETERS`.
+            value: the value, in the parameter's unit.
+
+        Returns:
+            The value applied, as a float (:func:`rehabctl.live.config.check_parameter`).
+        """
         v = check_parameter(name, value)
         self.values[name] = v
         if name in ("omega_n", "zeta"):
@@ -252,7 +267,12 @@ class LiveController:
         return v
 
     def request_mode(self, mode: str, constraint: str | None = None) -> None:
-        """Switch mode (``free``, ``vcac``, ``exercise``) and constraint, through a stop."""
+        """Switch mode (``free``, ``vcac``, ``exercise``) and constraint, through a stop.
+
+        Args:
+            mode: one of :data:`MODES`.
+            constraint: one of :data:`CONSTRAINTS`, or None to keep the current one.
+        """
         if mode not in MODES:
             raise ParameterError(f"'mode' must be one of {', '.join(MODES)}, got {mode!r}")
         con = self.constraint if constraint is None else constraint
@@ -265,13 +285,22 @@ class LiveController:
     def request_path(self, path: Path) -> None:
         """Use ``path`` for the exercise mode (switches to it, through a stop). Building the
         fixture's kernels takes a while the first time (the UI process builds them first, so
-        here they load from the kernel cache)."""
+        here they load from the kernel cache).
+
+        Args:
+            path: the exercise's :class:`rehabctl.paths.Path`.
+        """
         if not isinstance(path, Path):
             raise ParameterError(f"'path' must be a rehabctl.paths.Path, got {path!r}")
         self._pending = ("path", path)
 
     def set_hand(self, hand: str, drive: NDArray | None = None) -> None:
-        """``mouse`` or ``patient`` with its drive signal (:meth:`.environment.Hand.set`)."""
+        """``mouse`` or ``patient`` with its drive signal (:meth:`.environment.Hand.set`).
+
+        Args:
+            hand: one of :data:`HANDS`.
+            drive: the patient's drive, shape (steps, 3) [N] per cycle (``patient`` only).
+        """
         if self.hand_model is None:
             raise ParameterError("'hand': this device has no simulated hand (a person acts)")
         if hand not in HANDS:
@@ -307,7 +336,12 @@ class LiveController:
 
     # ------------------------------------------------------------------ the cycle
     def tick(self) -> NDArray:
-        """One cycle (module doc); returns the joint torques sent to the device."""
+        """One cycle (module doc).
+
+        Returns:
+            The joint torques sent to the device, shape (n,) [N·m] (zeros, not sent, while the
+            device is idle).
+        """
         dev, filt = self.device, self.filter
         if filt.mode == SafetyMode.STOPPED and self._pending is not None:
             self._apply_pending()  # at rest; before the read (a robot may be released meanwhile)
@@ -398,7 +432,12 @@ class LiveController:
         return self.vcac[self.constraint].strength if self.mode != LiveMode.EXERCISE else 0.0
 
     def describe(self) -> dict:
-        """Everything fixed about this session, for metrics.json."""
+        """Everything fixed about this session, for metrics.json.
+
+        Returns:
+            The robot, device, config, centre and home grip [m], safety limits, path, coupling
+            law and hand, as JSON-ready values.
+        """
         from dataclasses import asdict
 
         return {

@@ -92,7 +92,16 @@ class Recorder:
         self.display = ModelPoses(lc.robot)
 
     def record(self, k: int, c: Cycle, t0: float) -> np.ndarray:
-        """The record row of cycle ``k`` (its cost fields are filled by :meth:`Cycle.finish`)."""
+        """The record row of cycle ``k`` (its cost fields are filled by ``Cycle._finish``).
+
+        Args:
+            k: the cycle's index (from 0).
+            c: the loop's state (period error, wake-up lateness, set-point id).
+            t0: :func:`time.perf_counter` at the cycle's start [s].
+
+        Returns:
+            The row, the ring's slot for cycle ``k`` (published once its cost fields are filled).
+        """
         lc, R = self.lc, RECORD.slices
         row = self.ring.slot(k)
         row[R["t"]] = k * lc.dt
@@ -121,7 +130,13 @@ class Recorder:
         return row
 
     def snapshot(self, k: int, c: Cycle, q: np.ndarray) -> None:
-        """The page's snapshot after cycle ``k``."""
+        """The page's snapshot after cycle ``k``.
+
+        Args:
+            k: the cycle's index (from 0).
+            c: the loop's state (timing statistics, aborted).
+            q: the joint positions read in this cycle, shape (n,) [rad] (the displayed poses).
+        """
         lc, S, sv = self.lc, self.S, self.snap.data
         self.snap.begin()
         sv[S["tick"]] = k
@@ -276,7 +291,12 @@ class Cycle:
         return busy
 
     def farewell(self) -> dict:
-        """The loop's last word: its safety mode, cycle count, device state and faults."""
+        """The loop's last word: its safety mode, cycle count, device state and faults.
+
+        Returns:
+            ``mode`` (the filter's safety mode), ``ticks``, ``aborted``, ``device_state`` (its
+            name) and ``device_faults`` (the fault bits).
+        """
         lc = self.lc
         return {
             "mode": int(lc.filter.mode),

@@ -135,6 +135,11 @@ class HandPort(Device):
         self.name, self.n, self.dt = device.name, device.n, device.dt
 
     def reset(self, q0: ArrayLike | None = None) -> None:
+        """The wrapped device's :meth:`~rehabctl.devices.Device.reset`.
+
+        Args:
+            q0: the joint configuration, shape (n,) [rad]; None for the home pose.
+        """
         self.inner.reset(q0)
 
     def read(self):
@@ -144,6 +149,11 @@ class HandPort(Device):
         return r
 
     def write(self, tau: ArrayLike) -> None:
+        """The wrapped device's :meth:`~rehabctl.devices.Device.write`.
+
+        Args:
+            tau: the joint torques, shape (n,) [N·m].
+        """
         self.inner.write(tau)
 
     @property
@@ -170,6 +180,14 @@ class HandPort(Device):
         return self.inner.grip
 
     def body_poses(self, out: NDArray) -> NDArray:
+        """The wrapped device's world poses of the displayed bodies (display only).
+
+        Args:
+            out: the buffer to fill, shape (bodies, 7): position [m] then unit quaternion.
+
+        Returns:
+            ``out``, filled.
+        """
         return self.inner.body_poses(out)
 
 
@@ -214,6 +232,17 @@ class HandWrench(WrenchSource):
         self._f_world, self._tmp = np.zeros(3), np.zeros(3)
 
     def update(self, t, pose, twist, estimate=None) -> NDArray:
+        """The sensor reading under the hand's force this cycle (class doc).
+
+        Args:
+            t: the device's time [s] (unused).
+            pose: the measured flange pose, 4×4 homogeneous, base frame [m].
+            twist: the flange's (v, ω) [m/s, rad/s], base frame.
+            estimate: the robot's own external-wrench estimate (unused).
+
+        Returns:
+            (6,) force [N] then torque [N·m] in the sensor frame (a buffer reused every cycle).
+        """
         R, p, tmp = pose[:3, :3], pose[:3, 3], self._tmp
         grip_motion(pose, twist, self._fg, self._r, self.x, self.x_dot)
         f = self.hand.update(self.x, self.x_dot)

@@ -85,6 +85,15 @@ class ExerciseRuntime:
 
     @staticmethod
     def create(exercise: Exercise, robot: bool = False) -> ExerciseRuntime:
+        """The runtime for ``exercise``'s kind (fixture or VCAC).
+
+        Args:
+            exercise: the exercise.
+            robot: run a fixture exercise with the Franka Panda in MuJoCo (``--robot``).
+
+        Returns:
+            A :class:`FixtureRuntime` or a :class:`VcacRuntime`.
+        """
         if exercise.kind == "fixture":
             return FixtureRuntime(exercise, robot)
         if robot:
@@ -95,6 +104,14 @@ class ExerciseRuntime:
         return VcacRuntime(exercise)
 
     def plan(self, patient: VirtualPatient) -> tuple[PatientPlan, object]:
+        """The patient's intent for one lap (module doc), sampled at :data:`DT`.
+
+        Args:
+            patient: the virtual patient (its current model, seed and bias).
+
+        Returns:
+            The plan (one lap plus :data:`SETTLE_S` [s]) and the patient model it came from.
+        """
         model = patient.model()
         L = self.path.length
         duration = L / model.speed + model.ramp_time + SETTLE_S
@@ -110,7 +127,15 @@ class ExerciseRuntime:
         return plan, model
 
     def run(self, patient: VirtualPatient, assistance: dict[str, float]) -> RepetitionResult:
-        """One repetition with the assistance given (the exercise's adaptable parameters)."""
+        """One repetition with the assistance given (the exercise's adaptable parameters).
+
+        Args:
+            patient: the virtual patient (not changed: :func:`practice` lets it learn).
+            assistance: a value per name of the exercise's ``bounds``.
+
+        Returns:
+            The recorded series, the parameters used, the measures and the safety events.
+        """
         for name in self.exercise.bounds:
             if name not in assistance:
                 raise ParameterError(f"'assistance' lacks {name!r}")
@@ -315,7 +340,12 @@ class VcacRuntime(ExerciseRuntime):
 
 def practice(patient: VirtualPatient, result: RepetitionResult) -> None:
     """Let the virtual patient learn from the repetition (its RMS deviation and
-    participation; a repetition in which nobody did work along the path counts as none)."""
+    participation; a repetition in which nobody did work along the path counts as none).
+
+    Args:
+        patient: the virtual patient that did the repetition.
+        result: the repetition's result (its ``params["patient"]`` gains ``state_after``).
+    """
     m = result.measures
     p = m.get("participation")
     part = 0.0 if p is None or not math.isfinite(p) else float(p)
@@ -785,6 +815,15 @@ class DeviceRuntime(ExerciseRuntime):
         return series, controller, events
 
     def run(self, patient: VirtualPatient, assistance: dict[str, float]) -> RepetitionResult:
+        """One repetition on the device (:meth:`ExerciseRuntime.run`).
+
+        Args:
+            patient: the virtual patient.
+            assistance: a value per name of the exercise's ``bounds``.
+
+        Returns:
+            The repetition's result, its ``params`` with ``mode = "device"`` and the device.
+        """
         res = super().run(patient, assistance)
         res.params["mode"] = "device"
         res.params["device"] = self.url
