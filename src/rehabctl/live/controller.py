@@ -153,10 +153,18 @@ class LiveController:
 
     def _start_pose(self) -> NDArray:
         """q where the robot starts: a simulated device at its home, a robot where it stands
-        (read once, then released while the kernels are built)."""
-        self.device.reset()
-        q0 = self.device.read().q.copy()
-        self.device.close()
+        (its state read without starting a motion, ``info()``; torque control starts at
+        :meth:`reset`, right before the first cycle)."""
+        dev = self.device
+        info = getattr(dev, "info", None)
+        if not isinstance(dev, HandPort) and callable(info):
+            # a robot's state without starting a motion: a motion that only read and then
+            # ended right before the loop's own start was followed, on franka-sim, by faults in
+            # the loop's first milliseconds
+            return np.asarray(info()["q"], dtype=np.float64)
+        dev.reset()
+        q0 = dev.read().q.copy()
+        dev.close()
         return q0
 
     def _init_state(self) -> None:
