@@ -436,8 +436,6 @@ def _box(cfg: ComparisonConfig, center, half) -> SafetyConfig:
 
 def _ellipse_task(cfg: ComparisonConfig) -> Task:
     """The ``"ellipse"`` task of :func:`make_task`."""
-    ellipse = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES)
-    path = ellipse_path()
     return Task(
         "ellipse",
         "paper 000's ellipse (eq. 20), operator on the target ellipse turned 90°",
@@ -445,19 +443,35 @@ def _ellipse_task(cfg: ComparisonConfig) -> Task:
         cfg.ellipse_duration,
         np.array(ELLIPSE_START),
         cfg.settle,
+        *_on_the_ellipse(cfg),
+        EllipseIntent(ELLIPSE_CENTER, TARGET_AXES, period=30.0, phase=math.pi),
+    )
+
+
+def _on_the_ellipse(cfg: ComparisonConfig) -> tuple:
+    """What the ``ellipse`` and ``transparency`` tasks share, in :class:`Task`'s order: the
+    workspace box, the operator, the geometry, paper 000's ellipse, its path and the path's
+    parameterization.
+
+    Args:
+        cfg: the comparison's configuration.
+
+    Returns:
+        The six fields, to be unpacked into :class:`Task`.
+    """
+    path = ellipse_path()
+    return (
         _box(cfg, (0.0, -0.45, 0.0), (0.4, 0.4, 0.2)),
         OPERATOR,
         CurveGeometry(_dense_ellipse(ELLIPSE_AXES), True),
-        ellipse,
+        constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES),
         path,
         PathParameterization(path),
-        EllipseIntent(ELLIPSE_CENTER, TARGET_AXES, period=30.0, phase=math.pi),
     )
 
 
 def _transparency_task(cfg: ComparisonConfig, speed: float | None) -> Task:
     """The ``"transparency"`` task of :func:`make_task`."""
-    ellipse = constraints.Ellipse(ELLIPSE_CENTER, ELLIPSE_AXES)
     path = ellipse_path()
     v = float(speed if speed is not None else cfg.transparency_speeds[0])
     return Task(
@@ -467,12 +481,7 @@ def _transparency_task(cfg: ComparisonConfig, speed: float | None) -> Task:
         cfg.transparency_duration,
         np.array([-ELLIPSE_AXES[0], ELLIPSE_CENTER[1], 0.0]),
         5.0,
-        _box(cfg, (0.0, -0.45, 0.0), (0.4, 0.4, 0.2)),
-        OPERATOR,
-        CurveGeometry(_dense_ellipse(ELLIPSE_AXES), True),
-        ellipse,
-        path,
-        PathParameterization(path),
+        *_on_the_ellipse(cfg),
         Ramped(EllipseIntent(ELLIPSE_CENTER, ELLIPSE_AXES, period=path.length / v, phase=math.pi)),
         extra={"speed": v},
     )
