@@ -40,6 +40,7 @@ from rehabctl.devices import DeviceState, Fault, open_device
 from rehabctl.devices.franka import FrankaDevice
 from rehabctl.devices.franka_sim import FLANGE_OFFSET, FrankaSim
 from rehabctl.devices.wrench import SimulatedHand
+from robot_timing import ATTEMPTS, host_stall
 
 pytestmark = pytest.mark.slow
 
@@ -111,10 +112,17 @@ def test_pose_and_jacobian_match_rehabctl_kinematics(dev):
 
 
 def test_device_check_against_franka_sim(sim):
-    res = CliRunner().invoke(app, ["device", "check", sim.url, "--json"])
+    for attempt in range(ATTEMPTS):  # again only when the host stalled the hold (robot_timing)
+        res = CliRunner().invoke(app, ["device", "check", sim.url, "--json"])
+        report = json.loads(res.stdout)
+        h = report["hold"]
+        why = host_stall(h) if res.exit_code == 1 else None
+        if why is None:
+            break
+        print(f"attempt {attempt + 1}: the host stalled the hold ({why}); again")
+        if not sim.alive():
+            sim.start()
     assert res.exit_code == 0, res.output
-    report = json.loads(res.stdout)
-    h = report["hold"]
     assert h["state"] == "RUNNING" and h["faults"] == "NONE"
     assert h["seconds"] >= 2.0 and h["max_drift_rad"] <= 1e-3
     assert 0.0 < h["success_rate"] <= 1.0
@@ -204,8 +212,37 @@ def test_a_stalled_loop_is_a_fault(dev):
     cycles(dev, 50)
     assert dev.faults & Fault.LATE_CYCLE, (dev.faults, dev.last_error)
     assert dev.state == DeviceState.FAULT
+    # asleep, off the CPU: the wait was the host's by robot_timing's rule
+    assert dev.longest_wait >= 0.3 and dev.longest_wait_cpu < 0.1, dev.wait_report
+    assert host_stall(wait_info(dev)) is not None
     dev.recover()
     assert cycles(dev, 100) is None
+
+
+def wait_info(d) -> dict:
+    """What a session's fault record holds of the device's wait (DeviceFaulted.info)."""
+    return {
+        "error": d.last_error,
+        "longest_wait_ms": d.longest_wait * 1e3,
+        "longest_wait_cpu_ms": d.longest_wait_cpu * 1e3,
+    }
+
+
+def test_a_busy_stall_is_the_process_not_the_host(dev):
+    """0.1 s of work between read and write (a garbage collection, a slow computation): lost
+    commands as in a sleep, but on the CPU, so the tests' retry rule (robot_timing) does not
+    excuse it."""
+    cycles(dev, 20)
+    dev.read()
+    t = time.perf_counter()
+    while time.perf_counter() - t < 0.1:
+        pass
+    dev.write(np.zeros(7))
+    cycles(dev, 50)
+    assert dev.faults & Fault.LATE_CYCLE, (dev.faults, dev.last_error)
+    assert "communication_constraints_violation" in dev.last_error
+    assert dev.longest_wait >= 0.1 and dev.longest_wait_cpu >= 0.08, dev.wait_report
+    assert host_stall(wait_info(dev)) is None
 
 
 def test_late_cycle_is_caught_when_the_robot_does_not_enforce(franka_sim):

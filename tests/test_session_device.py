@@ -29,6 +29,7 @@ from rehabctl.devices.franka import FrankaDevice
 from rehabctl.devices.franka_sim import FrankaSim
 from rehabctl.sessions.exercises import BUILTIN, Exercise
 from rehabctl.sessions.store import SessionRecorder, SessionStore
+from robot_timing import ATTEMPTS, host_stall
 
 pytestmark = pytest.mark.slow
 runner = CliRunner()
@@ -129,11 +130,37 @@ def measures(url: str) -> tuple[list[dict], list[dict]]:
         return [r.measures for r in reps], [r.params for r in reps]
 
 
+def fault(url: str) -> dict:
+    """The fault record of the one (aborted) session in ``url``."""
+    with SessionStore.open(url) as st:
+        (s,) = st.sessions()
+        return next(e.data for e in st.events(s.id) if e.kind == "fault")
+
+
+def robot_session(tmp_path, sim, name: str, exercise: str, reps: int, before=None):
+    """``session run`` on franka-sim, run again (up to :data:`robot_timing.ATTEMPTS` times, each
+    in a fresh database, after ``before()``) only when the host stalled the robot's loop
+    (:func:`robot_timing.host_stall`). Returns (the database, the CLI result) of the first run
+    the host did not stall."""
+    for attempt in range(ATTEMPTS):
+        if before is not None:
+            before()
+        url = new_db(tmp_path / f"{name}-{attempt}.db")
+        r = run(url, exercise, sim.url, reps)
+        why = host_stall(fault(url)) if r.exit_code == 1 else None
+        if why is None:
+            return url, r
+        print(f"attempt {attempt + 1}: the host stalled the robot's loop ({why}); again")
+        if not sim.alive():
+            sim.start()
+    raise AssertionError(f"the host stalled all {ATTEMPTS} attempts: {r.output}")
+
+
 def compare(tmp_path, sim, exercise: str, reps: int) -> None:
-    a, b = new_db(tmp_path / "panda.db"), new_db(tmp_path / "franka.db")
+    a = new_db(tmp_path / "panda.db")
     r = run(a, exercise, "sim:panda", reps)
     assert r.exit_code == 0, r.output
-    r = run(b, exercise, sim.url, reps)
+    b, r = robot_session(tmp_path, sim, "franka", exercise, reps)
     assert r.exit_code == 0, r.output
     (ma, pa), (mb, pb) = measures(a), measures(b)
     assert len(ma) == len(mb) == reps
@@ -199,9 +226,13 @@ def after_first_repetition(monkeypatch) -> dict:
     return seen
 
 
+def rearm(seen: dict) -> None:
+    """A fresh count for another attempt (:func:`robot_session`)."""
+    seen.update(cycles=0, armed=False, sent=[])
+
+
 def test_simulator_killed_mid_session(tmp_path, sim, monkeypatch):
     """franka-sim SIGKILLed about 2 s into the second repetition."""
-    url = new_db(tmp_path / "kill.db")
     read = FrankaDevice.read
     seen = after_first_repetition(monkeypatch)
     at = 3500
@@ -213,7 +244,7 @@ def test_simulator_killed_mid_session(tmp_path, sim, monkeypatch):
         return read(self)
 
     monkeypatch.setattr(FrankaDevice, "read", read_then_kill)
-    r = run(url, SMALL["name"], sim.url, 3)
+    url, r = robot_session(tmp_path, sim, "kill", SMALL["name"], 3, lambda: rearm(seen))
     assert r.exit_code == 1, r.output
     assert "aborted" in r.stderr and "1 repetition kept" in r.stderr
     aborted_session(url, 1, "CONNECTION_LOST")
@@ -222,7 +253,6 @@ def test_simulator_killed_mid_session(tmp_path, sim, monkeypatch):
 def test_torque_step_caught_by_rate_limiter_then_reflex(tmp_path, sim, monkeypatch):
     """5 N·m added on joint 7 about 1.5 s into the second repetition (after its approach of
     1.5 s), after the safety layer."""
-    url = new_db(tmp_path / "step.db")
     write = FrankaDevice.write
     seen = after_first_repetition(monkeypatch)
     start = 3000
@@ -237,7 +267,7 @@ def test_torque_step_caught_by_rate_limiter_then_reflex(tmp_path, sim, monkeypat
             seen["sent"].append(float(self.sent_torque[6]))
 
     monkeypatch.setattr(FrankaDevice, "write", faulty_write)
-    r = run(url, SMALL["name"], sim.url, 3)
+    url, r = robot_session(tmp_path, sim, "step", SMALL["name"], 3, lambda: rearm(seen))
     assert r.exit_code == 1, r.output
     assert "aborted" in r.stderr and "1 repetition kept" in r.stderr
     steps = np.diff(seen["sent"][:6])

@@ -89,6 +89,9 @@ def _device_report(dev: Device, periods, wall: float, robot_time: float) -> dict
     for key in keys:
         if hasattr(dev, key):
             out[key] = getattr(dev, key)
+    for key in ("longest_wait", "longest_wait_cpu"):  # a robot: whose time a lost cycle was
+        if hasattr(dev, key):
+            out[f"{key}_ms"] = float(getattr(dev, key)) * 1e3
     return out
 
 

@@ -643,10 +643,16 @@ class DeviceRuntime(ExerciseRuntime):
             "t": None if k < 0 else k * DT,
             "phase": {-1: "approach", -2: "release"}.get(k, "repetition"),
         }
+        wait = ""
+        if hasattr(dev, "longest_wait"):  # a robot: whose time a lost command was
+            info["longest_wait_ms"] = dev.longest_wait * 1e3
+            info["longest_wait_cpu_ms"] = dev.longest_wait_cpu * 1e3
+            wait = f" ({dev.wait_report})"
         dev.close()
         where = f"the {info['phase']}" if k < 0 else f"t = {k * DT:.3f} s of the repetition"
         raise DeviceFaulted(
-            f"{self.url}: {info['faults']} ({info['error']}) at {where}: controlled stop", info
+            f"{self.url}: {info['faults']} ({info['error']}) at {where}: controlled stop{wait}",
+            info,
         )
 
     def _simulate(self, plan, model, assistance):
@@ -753,6 +759,9 @@ class DeviceRuntime(ExerciseRuntime):
             v = getattr(dev, key, None)
             if v is not None:
                 out[key] = float(v) if isinstance(v, float) else int(v)
+        for key in ("longest_wait", "longest_wait_cpu"):
+            if hasattr(dev, key):
+                out[f"{key}_ms"] = float(getattr(dev, key)) * 1e3
         return out
 
     def _series(self, plan, rec, S, fixture):

@@ -1,0 +1,45 @@
+"""Whose time a lost command was: the tests that drive franka-sim at 1 kHz on a shared machine.
+
+The robot aborts a motion when 20 commands in a row miss their 1 ms cycle
+(``communication_constraints_violation``). On a real set-up the robot has a computer of its own
+and the controller a real-time kernel; here franka-sim, the controller and the test run share
+two cores of a virtual machine, whose hypervisor can take a core away for tens of
+milliseconds. Such a fault says nothing about rehabctl, and a test that failed on it would fail
+for the machine. A fault that *is* rehabctl's — the loop busy for 20 ms (a garbage-collector
+pause, a slow kernel) — must still fail the test. :class:`rehabctl.devices.franka.FrankaDevice`
+records the longest wall time between two states it read and this process's CPU time (every
+thread) within it, and :func:`host_stall` tells the two apart from them.
+"""
+
+from __future__ import annotations
+
+#: the robot's bound: 20 lost cycles of 1 ms
+ROBOT_WINDOW_MS = 20.0
+#: a wait spent less than this share on the CPU was not the process working
+CPU_SHARE = 0.5
+#: how many times a test may run a robot motion that the host stalled
+ATTEMPTS = 3
+
+
+def host_stall(info: dict) -> str | None:
+    """Why a device fault was the host's, or None when it may be the process's (or a reflex).
+
+    Args:
+        info: a session's fault record (``DeviceFaulted.info``): ``error``, ``longest_wait_ms``
+            and ``longest_wait_cpu_ms``.
+
+    Returns:
+        A one-line reason when the fault is a lost-command abort in which this process either
+        answered every state within the robot's window (the server missed commands that were
+        sent) or waited mostly off the CPU (it was not running); else None.
+    """
+    if "communication_constraints_violation" not in str(info.get("error")):
+        return None
+    wait, cpu = info.get("longest_wait_ms"), info.get("longest_wait_cpu_ms")
+    if wait is None or cpu is None:
+        return None
+    if wait < ROBOT_WINDOW_MS:
+        return f"lost commands, yet the loop answered every state within {wait:.1f} ms"
+    if cpu < CPU_SHARE * wait:
+        return f"lost commands while the process waited {wait:.1f} ms, {cpu:.1f} ms on the CPU"
+    return None
