@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 from playwright import sync_api as playwright_api
 
-from live_browser import click_button, free_port, launch, wait_for, y_arrow
+from live_browser import click_button, free_port, launch, select, wait_for, y_arrow
+from rehabctl.paths import Path as ExercisePath
 
 pytest.importorskip("pylibfranka")
 pytestmark = pytest.mark.slow
@@ -102,6 +103,58 @@ def test_the_robot_moves_under_a_drag_of_the_handle(live):
     live["drag"] = {"dy": float(dy), "target_dy": float(moved[1])}
 
 
+def wrapped_progress(loop, seconds: float) -> tuple[float, float]:
+    """Sample the proxy's arc length and the deviation for ``seconds``: (how far the proxy went
+    along the closed path [m], the largest deviation from the path [m])."""
+    L = ExercisePath.from_dict(loop.info["path"]).length
+    s_prev, went, dev = snap(loop)["proxy"][0], 0.0, 0.0
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        time.sleep(0.05)
+        s = snap(loop)
+        ds = (s["proxy"][0] - s_prev + 0.5 * L) % L - 0.5 * L
+        went, s_prev = went + ds, s["proxy"][0]
+        dev = max(dev, float(s["metrics"][0]))
+    return went, dev
+
+
+def test_an_exercise_on_the_figure_eight_with_the_patient_through_libfranka(live):
+    """The issue's "done when": the exercise on the built-in figure-eight through libfranka.
+    The switch stops the robot, releases it while the fixture is built, and moves the arm to
+    the path point nearest the handle (pending = 2 meanwhile); the simulated patient then
+    drives the handle round the figure-eight inside the fixture's channel."""
+    page, loop, app = live["page"], live["loop"], live["app"]
+    assert snap(loop)["safety_mode"][0] == 0
+    click_button(page, "Exercise on built-in figure-eight")
+    assert wait_for(lambda: snap(loop)["pending"][0] == 2, 60.0), "no move to the start"
+    t0 = time.monotonic()
+    assert wait_for(lambda: snap(loop)["pending"][0] == 0, 60.0), "the move never ended"
+    live["approach_s"] = time.monotonic() - t0
+    s = snap(loop)
+    assert int(s["mode"][0]) == 2 and int(s["faults"][0]) == 0, (s["mode"], s["faults"])
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "the exercise did not run"
+    delta = app.applied["delta"]
+    assert snap(loop)["metrics"][0] < 0.25 * delta  # the move ended on the path
+    select(page, "Hand", "patient")
+    assert wait_for(lambda: snap(loop)["hand"][0] == 1, 30.0), app.messages
+    went, dev = wrapped_progress(loop, 12.0)
+    s = snap(loop)
+    assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0, s["faults"]
+    # the patient's plan walks the path at ~0.07 m/s: in 12 s of wall time (franka-sim may
+    # run slower than real time) more than 0.25 m of the 0.9 m figure-eight
+    assert abs(went) > 0.25, went
+    assert dev < delta + 0.01, (dev, delta)  # inside the channel (the band's barrier at δ)
+    live["exercise"] = {"went_m": went, "max_deviation_m": dev, "delta_m": delta}
+    x = snap(loop)["x"].copy()  # the mouse takes the handle where the patient left it
+    loop.set_hand_target(x)
+    app._hand_target = x
+    select(page, "Hand", "mouse")
+    select(page, "Mode", "free")
+    assert wait_for(lambda: int(snap(loop)["mode"][0]) == 0, 30.0)
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0)
+    assert int(snap(loop)["faults"][0]) == 0
+
+
 def test_a_killed_simulator_ends_in_a_controlled_stop_shown_on_the_page(live):
     from rehabctl.devices import Fault
 
@@ -117,6 +170,7 @@ def test_a_killed_simulator_ends_in_a_controlled_stop_shown_on_the_page(live):
     page.locator("text=robot fault").first.wait_for(timeout=30_000)
     page.locator("button:visible", has_text="Recover").first.wait_for(timeout=30_000)
     live["fault_after_s"] = time.monotonic() - t_kill
+    print(f"exercise {live.get('exercise')}, approach {live.get('approach_s')} s")
     print(f"drag {live.get('drag')}, fault shown {live['fault_after_s']:.2f} s after the kill")
 
 

@@ -208,6 +208,28 @@ class TeachingMixin:
             for h in [*self.params.values(), *self._held_controls()]:
                 h.disabled = False
 
+    def _check_reach(self, path: ExercisePath) -> None:
+        """On a robot, which moves to the exercise's start (the path point nearest the handle,
+        :mod:`rehabctl.live.controller`): that start must be in the arm's reach with the
+        handle held as now.
+
+        Raises:
+            RehabctlError: it is not.
+        """
+        R = self.loop.info.get("grip_rotation")
+        snap = self.loop.snapshot()
+        if R is None or snap is None:
+            return
+        from ..sim.panda import inverse_kinematics
+
+        x = path.position(path.closest_arc_length(np.asarray(snap["x"], dtype=float)))
+        try:
+            inverse_kinematics(self.loop.robot, x, np.asarray(R))
+        except RehabctlError as exc:
+            raise RehabctlError(
+                f"the path's start {np.round(x, 3).tolist()} m is out of the arm's reach: {exc}"
+            ) from exc
+
     def exercise_on(self, path: ExercisePath, timeout: float = 60.0) -> None:
         """Switch the robot to the exercise on ``path`` (through a controlled stop), with the
         parameters applied now; the fixture's kernels are built here first.
@@ -225,6 +247,7 @@ class TeachingMixin:
         GuidingFixture(
             path, a["proxy_mass"], a["proxy_damping"], a["chi"], a["delta"], self.loop.cfg.kappa
         )
+        self._check_reach(path)
         reply = self.loop.send("path", path.to_dict(), timeout=timeout)
         if reply[0] != "ok":
             raise RehabctlError(f"the loop refused the exercise path: {reply[1]}")

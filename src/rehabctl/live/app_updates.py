@@ -65,7 +65,7 @@ class UpdatesMixin:
         if s["watchdog"][0]:
             why.append("watchdog: no driving tab / stale input")
         if s["pending"][0]:
-            why.append("switching")
+            why.append("moving to the exercise's start" if s["pending"][0] > 1.5 else "switching")
         if safety == "stopped" and not s["pending"][0]:
             why.append("press Start")
         mode = MODE_NAMES[int(s["mode"][0])]

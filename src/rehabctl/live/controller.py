@@ -19,6 +19,17 @@ robot's estimate measures the real person. Per cycle (:meth:`LiveController.tick
    → joint torques → the device. A robot that compensates gravity itself (a Franka) gets the
    torque without g(q).
 
+On a robot, a switch to an exercise path also moves the arm to the path's start: the path point
+nearest the handle, reached in a configuration that keeps the joints away from their limits
+(w(q) of the impedance's null space made small, as a session's start is chosen), on a slow
+minimum-jerk joint move (:class:`rehabctl.devices.motion.JointMove`); the mouse hand lets go
+meanwhile. At the arm's start pose the null-space term pulled the joints towards mid-range
+with up to ~1 N·m from the first cycle, the elbow's self-motion reached 0.9 rad/s and the robot
+aborted the motion (``controller_torque_discontinuity``); at the chosen start it has nothing to
+pull. The built-in figure-eight on a robot is where the sessions put it (centre
+(0.5, 0, 0.3) m, :class:`rehabctl.paths.demo.DemoConfig`): relative to franka-sim's start pose
+its far end was 0.82 m from the shoulder, at the edge of the reach.
+
 Mode and constraint switches go through a controlled stop: the command is braked to rest
 (within the filter's ``stop_cycles``), the new mode is put in place and the filter is
 restarted from rest (the ``reset`` input) with its soft start. γ, gains, χ, δ, m, b and the
@@ -40,6 +51,7 @@ from numpy.typing import NDArray
 
 from ..control.impedance import ImpedanceGains
 from ..devices import Device, DeviceState, Fault, SimulatedDevice
+from ..devices.motion import APPROACH_SPEED, JointMove
 from ..errors import ParameterError, RehabctlError
 from ..paths import Path
 from ..safety import Mode as SafetyMode
@@ -135,6 +147,9 @@ class LiveController:
         self.robot = robot = controller_robot(device.name)
         q0 = self._start_pose()
         R0 = None if robot.name == "point" else np.array(robot.fk(jacobian=True)(q0)[1])
+        self.R0 = R0
+        #: a robot (not a simulation): the exercise's start is approached (module doc)
+        self.on_robot = not isinstance(device, HandPort)
         self.tracker = make_impedance(robot, ImpedanceGains(damping=cfg.tracking_damping), R0)
         self.fixture_impedance = make_impedance(robot, cfg.fixture_gains, R0)
         self.home_grip = self.tracker.sense(q0, np.zeros_like(q0), np.zeros(6)).x.copy()
@@ -145,7 +160,11 @@ class LiveController:
         self.values = {k: v[2] for k, v in PARAMETERS.items()}
         self.family = AdmittanceFamily(self.center, cfg)
         self.modes = {LiveMode.FREE: FreeMode(self.family), LiveMode.VCAC: VcacMode(self.family)}
-        self.path = path or builtin_path(self.center)
+        if path is None:  # on a robot where the sessions put it (module doc)
+            from ..paths.demo import DemoConfig
+
+            path = builtin_path(np.array(DemoConfig().center) if self.on_robot else self.center)
+        self.path = path
         self.modes[LiveMode.EXERCISE] = FixtureMode(self.path, self.values, cfg)
         self._init_state()
         if start:
@@ -176,6 +195,9 @@ class LiveController:
         self.tau_idle = np.zeros(self.device.n)
         self._pending: tuple | None = None
         self._reset_next = False
+        self.approach: JointMove | None = None  # a robot moving to the exercise's start
+        #: why the last switch was refused ("" if it was not)
+        self.refused = ""
         self.hand_force = self.hand_model.force if self.hand_model else np.zeros(3)
         if self.hand_model is not None:
             self.hand_model.setpoint[:] = self.home_grip
@@ -231,8 +253,9 @@ class LiveController:
         #: cycles from the last stop request (button, watchdog, switch) to rest, −1: none yet
         self.last_stop_cycles = -1
 
-    def _anchor(self) -> None:
-        r = self.device.read()
+    def _anchor(self, r=None) -> None:
+        """The command at rest where the robot stands (this reading, or the next)."""
+        r = self.device.read() if r is None else r
         x = self.tracker.sense(r.q, r.dq, r.wrench).x.copy()
         self.filter.reset(x)
         self.filter.read_command(out=self.command)
@@ -330,6 +353,11 @@ class LiveController:
         self.watchdog_tripped = True
 
     @property
+    def switching(self) -> int:
+        """0: no switch; 1: a switch waits for rest; 2: a robot moves to the exercise's start."""
+        return 2 if self.approach is not None else int(self._pending is not None)
+
+    @property
     def stopping(self) -> bool:
         return (
             self.user_stopped
@@ -360,6 +388,8 @@ class LiveController:
         self.q = r.q
         if dev.state == DeviceState.FAULT and not self.device_fault:
             self.device_fault = int(dev.faults) or 1  # latched: a controlled stop follows
+        if self.approach is not None:
+            return self._approach_tick(r)
         mode = self.modes[self.mode]
         imp = self.fixture_impedance if mode.exercise else self.tracker
         sensed = imp.sense(r.q, r.dq, r.wrench)
@@ -398,13 +428,54 @@ class LiveController:
         self._ticks += 1
         return tau_j
 
+    def _approach_tick(self, r) -> NDArray:
+        """A cycle of the move to the exercise's start (module doc): the joint move's torque;
+        the mouse hand follows the handle (no force), a patient waits; at the end the command
+        is at rest where the arm stands and the exercise starts as after any switch."""
+        mv, dev = self.approach, self.device
+        x = self.fixture_impedance.sense(r.q, r.dq, r.wrench).x
+        self.x_sensed[:] = x
+        if self.hand_model is not None:
+            self.hand_model.waiting = True
+            if self.hand_model.kind == "mouse":
+                self.setpoint[:] = x
+        if self.device_fault or dev.state != DeviceState.RUNNING:
+            self.approach = None  # the fault's controlled stop; Recover starts from rest
+            return self.tau_idle
+        tau = mv.torque(r)
+        dev.write(tau)
+        self._ticks += 1
+        if mv.done or self.user_stopped or self.watchdog_tripped:  # a stop ends the move too
+            self.approach = None
+            self._anchor(r)  # the filter started at rest where the arm is
+            self.modes[self.mode].reset(self.filter)  # the proxy at the nearest path point
+            self._reset_next = False
+        return tau
+
+    def _exercise_start(self, path: Path) -> NDArray:
+        """The configuration a robot starts ``path`` in (module doc; set-up work, ~0.1 s)."""
+        from ..sim.panda import inverse_kinematics
+
+        x = path.position(path.closest_arc_length(self.x_sensed))
+        return inverse_kinematics(self.robot, x, self.R0, q_start=self.q.copy())
+
     def _apply_pending(self) -> None:
         p, self._pending = self._pending, None
         if p[0] == "path":
-            self.path = p[1]
+            q_start, self.refused = None, ""
             with self._released():
-                self.modes[LiveMode.EXERCISE] = FixtureMode(self.path, self.values, self.cfg)
-            self.mode = LiveMode.EXERCISE
+                mode = FixtureMode(p[1], self.values, self.cfg)
+                if self.on_robot:
+                    try:
+                        q_start = self._exercise_start(p[1])
+                    except RehabctlError as exc:
+                        self.refused = f"the path's start is out of the arm's reach ({exc})"
+            if not self.refused:
+                self.path = p[1]
+                self.modes[LiveMode.EXERCISE] = mode
+                self.mode = LiveMode.EXERCISE
+                if q_start is not None and self.device.state == DeviceState.RUNNING:
+                    self.approach = JointMove(q_start, speed=APPROACH_SPEED)
         else:
             self.mode, self.constraint = p[1], p[2]
         self.tracker.reset()

@@ -148,7 +148,7 @@ class Recorder:
         sv[S["stop_reason"]] = int(lc.filter.stop_reason)
         sv[S["user_stopped"]] = lc.user_stopped
         sv[S["watchdog"]] = lc.watchdog_tripped
-        sv[S["pending"]] = lc._pending is not None
+        sv[S["pending"]] = lc.switching
         sv[S["gamma"]] = lc.gamma_applied
         sv[S["setpoint_id"]] = c.sp_id
         sv[S["setpoint"]] = lc.setpoint

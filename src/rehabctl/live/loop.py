@@ -200,6 +200,8 @@ def run_loop(
         "realtime": granted,
         "stop_cycles": lc.safety_config.stop_cycles,
         "clock": "the robot's" if paced else "the loop's deadlines",
+        # a robot moves to an exercise's start: the page checks the start is in reach first
+        "grip_rotation": None if lc.R0 is None or not lc.on_robot else lc.R0.tolist(),
     }
     gc.collect()
     gc.freeze()
