@@ -134,3 +134,36 @@ def test_move_to_refuses_a_device_that_is_not_running_and_a_bad_target():
     with pytest.raises(ParameterError, match="speed"):
         move_to(dev, np.zeros(dev.n), speed=0.0)
     dev.close()
+
+
+def test_joint_move_reaches_the_target_at_the_set_speed_and_then_rests():
+    """JointMove on seven decoupled joints of 1 kg·m² (q̈ = τ, no gravity: as a robot that
+    compensates it), 1 ms cycles: the reference's peak speed is the set speed (a quintic's
+    1.875 Δq / T) and the arm's stays within 3 % of it; it ends at rest within 1e-3 rad of the
+    target, and ``done`` comes only after the rest."""
+    from types import SimpleNamespace
+
+    from rehabctl.devices.motion import JointMove
+
+    q0 = np.array([0.0, -0.3, 0.1, -2.0, 0.0, 1.6, 0.8])
+    q1 = q0 + np.array([0.6, -0.2, 0.0, 0.4, -0.3, 0.1, 0.0])
+    mv = JointMove(q1, speed=0.3, rest=0.5)
+    r = SimpleNamespace(t=10.0, q=q0.copy(), dq=np.zeros(7))
+    peak, k, dt = 0.0, 0, 1e-3
+    while not mv.done:
+        tau = mv.torque(r)
+        r.dq += tau * dt  # semi-implicit Euler of q̈ = τ
+        r.q += r.dq * dt
+        r.t += dt
+        peak = max(peak, float(np.max(np.abs(r.dq))))
+        k += 1
+    T = 1.875 * 0.6 / 0.3
+    assert mv.duration == pytest.approx(T)
+    assert k == pytest.approx((T + 0.5) / dt, abs=2)
+    assert peak <= 0.3 * 1.03  # the set speed, tracked
+    np.testing.assert_allclose(r.q, q1, atol=1e-3)  # at the target at the end
+    assert np.max(np.abs(r.dq)) < 0.01  # and at rest
+    with pytest.raises(ParameterError, match="q_target"):
+        JointMove([0.0, np.inf])
+    with pytest.raises(ParameterError, match="speed"):
+        JointMove(q1, speed=-1.0)

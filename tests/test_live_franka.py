@@ -70,7 +70,8 @@ def test_the_robot_moves_under_a_drag_of_the_handle(live):
     s = snap(loop)
     assert loop.info["clock"] == "the robot's"
     assert loop.info["scheduler"] == "SCHED_FIFO 50"  # the CI runs as root: granted
-    assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0  # RUNNING, no fault
+    why = (app.fault_text(s), live["sim"].log_path.read_text()[-1500:])
+    assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0, why  # RUNNING, no fault
     loop.set_hand_target(s["x"])
     app._hand_target = s["x"].copy()
     app.gizmo.position = tuple(s["x"])
