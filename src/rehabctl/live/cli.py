@@ -210,37 +210,57 @@ def live(
     (series/live.parquet, metrics.json) and exits.
     """
     # the option values are checked while the command line is parsed (cli_checks callbacks)
-    if device is not None and robot is not None and device != f"sim:{robot}":
-        raise typer.BadParameter(f"'--robot' {robot} contradicts '--device' {device}")
-    url = device or f"sim:{robot or 'panda'}"
-    robot = url[4:] if url.startswith("sim:") else "franka"
-    from ..errors import ParameterError
+    url, robot = _device_and_robot(device, robot)
     from .loop import check_hand
 
     check_hand(url, hand, sensor)
     if bench is not None:
-        from .latency import run as run_bench
-        from .latency import summary
-
-        if not url.startswith("sim:"):
-            raise typer.BadParameter("'--bench' runs on sim: devices (rehabctl bench --device)")
-        ignored = check.given(ctx, "host", "port", "db", "patient")
-        if not realtime:
-            ignored.append("'--no-realtime'")
-        if ignored:
-            raise ParameterError(
-                f"{ignored[0]} is not used with '--bench' (the benchmark serves its own page on "
-                "127.0.0.1 on any free port, asks for real-time priority and records no "
-                "session): leave it out, or run without --bench"
-            )
-        typer.echo(
-            f"benchmark: 10 drags, then {bench:g} s of loop timing with a browser attached "
-            "(and the platform floor beside it)…"
-        )
-        res = run_bench(robot, bench, out=out)
-        typer.echo(summary(res))
+        _run_bench(ctx, url, robot, bench, realtime, out)
         return
     check_port(host, port)
+    _warn_unless_loopback(host)
+    from .app import default_out
+
+    recorders = _recorders(db, patient)
+    _serve(url, hand, sensor, host, port, out or default_out(robot), realtime, recorders)
+
+
+def _device_and_robot(device: str | None, robot: str | None) -> tuple[str, str]:
+    """The device URL of ``--device``/``--robot`` (default sim:panda) and the robot's name
+    (``franka`` for a franka:// device); the two options must agree when both are given."""
+    if device is not None and robot is not None and device != f"sim:{robot}":
+        raise typer.BadParameter(f"'--robot' {robot} contradicts '--device' {device}")
+    url = device or f"sim:{robot or 'panda'}"
+    return url, (url[4:] if url.startswith("sim:") else "franka")
+
+
+def _run_bench(ctx: typer.Context, url: str, robot: str, bench: float, realtime: bool, out):
+    """``--bench``: refuse the options the benchmark does not use, run it, print its summary."""
+    from ..errors import ParameterError
+    from .latency import run as run_bench
+    from .latency import summary
+
+    if not url.startswith("sim:"):
+        raise typer.BadParameter("'--bench' runs on sim: devices (rehabctl bench --device)")
+    ignored = check.given(ctx, "host", "port", "db", "patient")
+    if not realtime:
+        ignored.append("'--no-realtime'")
+    if ignored:
+        raise ParameterError(
+            f"{ignored[0]} is not used with '--bench' (the benchmark serves its own page on "
+            "127.0.0.1 on any free port, asks for real-time priority and records no "
+            "session): leave it out, or run without --bench"
+        )
+    typer.echo(
+        f"benchmark: 10 drags, then {bench:g} s of loop timing with a browser attached "
+        "(and the platform floor beside it)…"
+    )
+    res = run_bench(robot, bench, out=out)
+    typer.echo(summary(res))
+
+
+def _warn_unless_loopback(host: str) -> None:
+    """Warn (on stderr) that a page served on a non-loopback address can be reached by others."""
     if not is_loopback(host):
         typer.echo(
             f"warning: serving on {host}, not a loopback address: anyone who reaches this "
@@ -248,10 +268,6 @@ def live(
             "or TLS behind a reverse proxy (docs/live.md)",
             err=True,
         )
-    from .app import default_out
-
-    recorders = _recorders(db, patient)
-    _serve(url, hand, sensor, host, port, out or default_out(robot), realtime, recorders)
 
 
 def _recorders(db: str | None, patient: str | None) -> tuple:
