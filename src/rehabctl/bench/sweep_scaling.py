@@ -78,74 +78,15 @@ def scaling(
     tasks = [Task(s.label, cf.run_trial, (cfg, s)) for s in specs]
     per_worker(cf.TrialRunner, cfg)  # kernels compiled (and the runner built) before timing
 
-    cpu: dict[str, list[float]] = {}
-
-    def once(make, name: str = "") -> float:
-        clear_worker_state()  # every run builds its runners inside the timing
-        c0, t0 = os.times(), time.perf_counter()
-        with make() as ex:
-            ex.map(tasks)
-        wall, c1 = time.perf_counter() - t0, os.times()
-        # CPU seconds of this process and of its (joined) worker processes; Ray's workers are
-        # not children of this process, so their CPU time is not in it
-        used = sum(getattr(c1, f) - getattr(c0, f) for f in _CPU_FIELDS)
-        cpu.setdefault(name, []).append(used)
-        return wall
-
-    def rounds(variants: dict) -> tuple[dict[str, list[float]], list[float]]:
-        """``repeat`` rounds of every variant in turn, so that a change of the machine's load
-        hits all of them alike; the 1-minute load average after each round."""
-        times: dict[str, list[float]] = {k: [] for k in variants}
-        load = []
-        for _ in range(repeat):
-            for name, make in variants.items():
-                times[name].append(once(make, name))
-            load.append(os.getloadavg()[0])
-        return times, load
-
-    def rows(times: dict[str, list[float]]) -> list[dict[str, Any]]:
-        t1 = min(times["1 worker"])
-        c1 = min(cpu["1 worker"][-repeat:])
-        return [
-            {
-                "start_method": name,
-                "t1_s": t1,
-                "t2_s": min(ts),
-                "t2_first_s": ts[0],
-                "speedup": t1 / min(ts),
-                "runs_s": ts,
-                "t1_runs_s": times["1 worker"],
-                # load-independent: CPU of 1 worker / (CPU of the 2-worker run / 2) — the
-                # speed-up on an idle 2-core machine if the workers' work divides evenly
-                "cpu_bound_speedup": None if name == "ray" else c1 / (min(cpu[name]) / 2),
-            }
-            for name, ts in times.items()
-            if name != "1 worker"
-        ]
-
+    timer = _SweepTimer(tasks, repeat)
     local = {"1 worker": lambda: LocalExecutor(1)}
     local.update({m: (lambda m=m: LocalExecutor(2, start_method=m)) for m in methods})
-    times, load = rounds(local)
-    out = rows(times)
+    times, load = timer.rounds(local)
+    out = timer.rows(times)
     t1, t1_first = min(times["1 worker"]), times["1 worker"][0]
-    ray_error = None if ray_available() else "Ray is not installed"
-    if ray_error is None:  # after the local pools (no fork with Ray's threads), own rounds
-        import ray
-
-        # a running local Ray (started outside the timing), 2 CPUs
-        started, ray_error = _start_ray()
-    if ray_error is None:
-        try:
-            # the Ray workers live on between rounds: the first builds their runners, the
-            # later ones find them built (as on a long-running cluster); both are reported
-            times, ray_load = rounds(
-                {"1 worker": lambda: LocalExecutor(1), "ray": lambda: RayExecutor(workers=2)}
-            )
-            load += ray_load
-            out += rows(times)
-        finally:
-            if started:
-                ray.shutdown()
+    ray_rows, ray_load, ray_error = _ray_rounds(timer)
+    load += ray_load
+    out += ray_rows
     sim = len(specs) * cf.trial_duration(cfg, per_worker(cf.TrialRunner, cfg).path.length)
     return {
         "sweep": f"cobot-fixture, {len(specs)} trials ({'quick' if quick else 'full'})",
@@ -160,6 +101,85 @@ def scaling(
         "repeat": repeat,
         "ray_error": ray_error,
     }
+
+
+class _SweepTimer:
+    """Times the sweep's ``tasks`` on executors, in ``repeat`` rounds, and keeps the CPU time
+    of every run (per variant, over all rounds) for the CPU-bound speed-up."""
+
+    def __init__(self, tasks: list[Task], repeat: int) -> None:
+        self.tasks = tasks
+        self.repeat = repeat
+        self.cpu: dict[str, list[float]] = {}
+
+    def once(self, make, name: str = "") -> float:
+        """One run of the sweep on the executor ``make()`` builds: its wall time [s]."""
+        clear_worker_state()  # every run builds its runners inside the timing
+        c0, t0 = os.times(), time.perf_counter()
+        with make() as ex:
+            ex.map(self.tasks)
+        wall, c1 = time.perf_counter() - t0, os.times()
+        # CPU seconds of this process and of its (joined) worker processes; Ray's workers are
+        # not children of this process, so their CPU time is not in it
+        used = sum(getattr(c1, f) - getattr(c0, f) for f in _CPU_FIELDS)
+        self.cpu.setdefault(name, []).append(used)
+        return wall
+
+    def rounds(self, variants: dict) -> tuple[dict[str, list[float]], list[float]]:
+        """``repeat`` rounds of every variant in turn, so that a change of the machine's load
+        hits all of them alike; the 1-minute load average after each round."""
+        times: dict[str, list[float]] = {k: [] for k in variants}
+        load = []
+        for _ in range(self.repeat):
+            for name, make in variants.items():
+                times[name].append(self.once(make, name))
+            load.append(os.getloadavg()[0])
+        return times, load
+
+    def rows(self, times: dict[str, list[float]]) -> list[dict[str, Any]]:
+        """One row per variant other than "1 worker": its times and speed-ups against it."""
+        t1 = min(times["1 worker"])
+        c1 = min(self.cpu["1 worker"][-self.repeat :])
+        return [
+            {
+                "start_method": name,
+                "t1_s": t1,
+                "t2_s": min(ts),
+                "t2_first_s": ts[0],
+                "speedup": t1 / min(ts),
+                "runs_s": ts,
+                "t1_runs_s": times["1 worker"],
+                # load-independent: CPU of 1 worker / (CPU of the 2-worker run / 2) — the
+                # speed-up on an idle 2-core machine if the workers' work divides evenly
+                "cpu_bound_speedup": None if name == "ray" else c1 / (min(self.cpu[name]) / 2),
+            }
+            for name, ts in times.items()
+            if name != "1 worker"
+        ]
+
+
+def _ray_rounds(timer: _SweepTimer) -> tuple[list[dict[str, Any]], list[float], str | None]:
+    """The Ray rounds, after the local pools (no fork with Ray's threads): 1 worker and a
+    running local Ray with 2 CPUs (started outside the timing, shut down after if started
+    here). Returns (rows, load averages, error); no rows when Ray is missing or cannot start.
+    """
+    if not ray_available():
+        return [], [], "Ray is not installed"
+    import ray
+
+    started, error = _start_ray()
+    if error is not None:
+        return [], [], error
+    try:
+        # the Ray workers live on between rounds: the first builds their runners, the
+        # later ones find them built (as on a long-running cluster); both are reported
+        times, load = timer.rounds(
+            {"1 worker": lambda: LocalExecutor(1), "ray": lambda: RayExecutor(workers=2)}
+        )
+        return timer.rows(times), load, None
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def _start_ray() -> tuple[bool, str | None]:
