@@ -139,84 +139,161 @@ def check_torque(
     Returns:
         The violations found, the stops and the longest time to the braking law [cycles].
     """
-    viol: list[str] = []
-    k = N_KERNEL_KINDS
-    lay = torque_state_layout(cfg.n)
-    flags = out["flags"]
-    act = flags[:, :k] != 0
-    steps = sc.steps
+    act = out["flags"][:, :N_KERNEL_KINDS] != 0
+    bad = _first_non_finite(out)
+    if bad is not None:
+        return Report(sc.steps, [f"non-finite {bad}"], 0, 0, act.sum(axis=0))
+    r = _run_arrays(cfg, out, state0, act)
+    viol = _limit_violations(cfg, r)
+    viol += _proposal_violations(r, out["tau_p"])
+    viol += _trigger_violations(cfg, r, state0, sc, readings_invalid(cfg, q_read, dq_read))
+    viol += _tracking_violations(cfg, r)
+    viol += _law_violations(cfg, r, state0, out["bias"], out["tau_p"])
+    stops, worst = _cycles_to_law(r)
+    if _stopped_while_moving(cfg, r):
+        viol.append("STOPPED while moving")
+    return Report(sc.steps, viol, stops, worst, act.sum(axis=0))
+
+
+def _first_non_finite(out: dict[str, NDArray]) -> str | None:
+    """The first of the run's outputs with a non-finite entry, or None."""
     for name in ("tau", "desired", "used", "run", "flags", "trace"):
         if not np.all(np.isfinite(out[name])):
-            viol.append(f"non-finite {name}")
-            return Report(steps, viol, 0, 0, act.sum(axis=0))
-    tau, desired, tr = out["tau"], out["desired"], out["trace"]
-    tau_prev = np.vstack([state0[lay.slices["tau"]], tau[:-1]])
+            return name
+    return None
+
+
+def _run_arrays(
+    cfg: TorqueSafetyConfig, out: dict[str, NDArray], state0: NDArray, act: NDArray
+) -> SimpleNamespace:
+    """The per-cycle arrays the invariants are stated on: the command and the one before it,
+    the desired torque and its clip to ±τ_max (``target``), the mode before each cycle, the
+    proposal used / running flags, the guarded readings and the activity flags ``act``."""
+    lay = torque_state_layout(cfg.n)
+    tau, tr = out["tau"], out["trace"]
+    mode = tr[:, lay.slices["mode"]][:, 0]
+    tl = cfg.torque_limit
+    return SimpleNamespace(
+        lay=lay,
+        act=act,
+        tau=tau,
+        tau_prev=np.vstack([state0[lay.slices["tau"]], tau[:-1]]),
+        desired=out["desired"],
+        target=np.clip(out["desired"], -tl, tl),
+        tol=1e-12 * tl,
+        trace=tr,
+        mode_before=np.concatenate([[state0[lay.slices["mode"]][0]], mode[:-1]]),
+        used=out["used"][:, 0] > 0.5,
+        running=out["run"][:, 0] > 0.5,
+        q_g=tr[:, lay.slices["q"]],
+        dq_g=tr[:, lay.slices["dq"]],
+    )
+
+
+def _limit_violations(cfg: TorqueSafetyConfig, r: SimpleNamespace) -> list[str]:
+    """|τ| ≤ τ_max and |τ − τ⁻| ≤ τ̇_max Δt every cycle."""
+    viol = []
+    tau = r.tau
     if np.any(np.abs(tau) > cfg.torque_limit * (1 + 1e-12)):
         viol.append(f"torque above its limit by {np.max(np.abs(tau) - cfg.torque_limit)}")
-    step = np.abs(tau - tau_prev)
+    step = np.abs(tau - r.tau_prev)
     if np.any(step > cfg.torque_step * (1 + 1e-9)):
         i = int(np.argmax(np.max(step - cfg.torque_step, axis=1)))
         viol.append(f"torque rate above its limit at cycle {i}")
-    mode = tr[:, lay.slices["mode"]][:, 0]
-    mode_before = np.concatenate([[state0[lay.slices["mode"]][0]], mode[:-1]])
-    used = out["used"][:, 0] > 0.5
-    running = out["run"][:, 0] > 0.5
-    if np.any(used & ~running):
+    return viol
+
+
+def _proposal_violations(r: SimpleNamespace, tau_p: NDArray) -> list[str]:
+    """The proposal used only while running, and never changed without a flag."""
+    viol = []
+    used, act = r.used, r.act
+    if np.any(used & ~r.running):
         viol.append("the proposal was used while not running")
-    changed = used & np.any(tau != out["tau_p"], axis=1)
+    changed = used & np.any(r.tau != tau_p, axis=1)
     flagged = act[:, [EventKind.TORQUE_RATE_LIMITED, EventKind.TORQUE_LIMITED]].any(axis=1)
     if np.any(changed & ~flagged):
         viol.append(f"{int(np.sum(changed & ~flagged))} cycles changed the proposal silently")
-    # stop triggers: the re-counted guard (up to the first honoured reset) or a controller fault
+    return viol
+
+
+def _trigger_violations(
+    cfg: TorqueSafetyConfig,
+    r: SimpleNamespace,
+    state0: NDArray,
+    sc: TorqueScenario,
+    invalid: NDArray,
+) -> list[str]:
+    """A stop begins exactly when its cause is complete: the re-counted guard (up to the
+    first honoured reset; ``invalid`` the cycles of rejected joint readings) or a controller
+    fault."""
+    viol = []
+    act, lay, steps = r.act, r.lay, sc.steps
     resets = np.flatnonzero(act[:, EventKind.RESET])
     end = int(resets[0]) if len(resets) else steps
     s0 = {n: float(state0[lay.slices[n]][0]) for n in ("last_id", "bad_w", "stale", "bad_q")}
     sub = SimpleNamespace(
         wrench=sc.wrench[:end], sample_id=sc.sample_id[:end], stop=sc.stop[:end], steps=end
     )
-    bits = _expected_stop_bits(cfg, sub, readings_invalid(cfg, q_read, dq_read)[:end], s0)
+    bits = _expected_stop_bits(cfg, sub, invalid[:end], s0)
     got = act[:end, EventKind.STOP_TRIGGERED]
     fault = act[:end, EventKind.CONTROLLER_FAULT]
-    want = (mode_before[:end] == Mode.RUN) & (bits > 0)
+    want = (r.mode_before[:end] == Mode.RUN) & (bits > 0)
     if np.any(want & ~got):
         viol.append(f"stop not triggered at cycle {int(np.argmax(want & ~got))}")
     if np.any(got & ~want & ~fault):
         viol.append(f"unexpected stop at cycle {int(np.argmax(got & ~want & ~fault))}")
-    # the command steps towards clip(desired) by at most τ̇_max Δt, reaching it when it can —
-    # desired being the proposal while running, else the braking/hold law, recomputed here
-    tl, dtau = cfg.torque_limit, cfg.torque_step
-    target = np.clip(desired, -tl, tl)
-    expect = tau_prev + np.clip(target - tau_prev, -dtau, dtau)
-    tol = 1e-12 * tl
-    if np.any(np.abs(tau - expect) > tol):
-        i = int(np.argmax(np.max(np.abs(tau - expect), axis=1)))
-        viol.append(f"the command does not track clip(desired) at the rate limit (cycle {i})")
-    q_g, dq_g = tr[:, lay.slices["q"]], tr[:, lay.slices["dq"]]
+    return viol
+
+
+def _tracking_violations(cfg: TorqueSafetyConfig, r: SimpleNamespace) -> list[str]:
+    """The command steps towards clip(desired) by at most τ̇_max Δt, reaching it when it can."""
+    dtau = cfg.torque_step
+    expect = r.tau_prev + np.clip(r.target - r.tau_prev, -dtau, dtau)
+    if np.any(np.abs(r.tau - expect) > r.tol):
+        i = int(np.argmax(np.max(np.abs(r.tau - expect), axis=1)))
+        return [f"the command does not track clip(desired) at the rate limit (cycle {i})"]
+    return []
+
+
+def _law_violations(
+    cfg: TorqueSafetyConfig, r: SimpleNamespace, state0: NDArray, bias: NDArray, tau_p: NDArray
+) -> list[str]:
+    """The desired torque is the proposal while running and, during a stop, the braking or
+    hold law, recomputed here from the model's ``bias`` and the guarded readings."""
+    viol = []
+    lay, tr, desired, used = r.lay, r.trace, r.desired, r.used
     stop_before = np.vstack([state0[lay.slices["q_stop"]], tr[:-1, lay.slices["q_stop"]]])
-    bias = out["bias"]
     b_ok = np.sum(bias * bias, axis=1, keepdims=True) <= 1e300
-    brake = np.where(b_ok, bias, tau_prev) - cfg.stop_damping * dq_g
+    brake = np.where(b_ok, bias, r.tau_prev) - cfg.stop_damping * r.dq_g
     law = np.where(
-        (mode_before == Mode.STOPPED)[:, None],
-        brake + cfg.hold_stiffness * (stop_before - q_g),
+        (r.mode_before == Mode.STOPPED)[:, None],
+        brake + cfg.hold_stiffness * (stop_before - r.q_g),
         brake,
     )
-    braking = ~running
+    braking = ~r.running
     scale = np.abs(law) + np.abs(desired) + 1.0
     if np.any(np.abs(desired - law)[braking] > 1e-12 * scale[braking]):
         viol.append("the stop's desired torque is not the braking/hold law")
-    if np.any(desired[used] != out["tau_p"][used]):
+    if np.any(desired[used] != tau_p[used]):
         viol.append("while running, the desired torque is not the proposal")
-    trig = np.flatnonzero(act[:, EventKind.STOP_TRIGGERED])
-    on_law = np.all(np.abs(tau - target) <= tol, axis=1)
+    return viol
+
+
+def _cycles_to_law(r: SimpleNamespace) -> tuple[int, int]:
+    """(stops, the longest time from a stop to the command on clip(desired) [cycles])."""
+    trig = np.flatnonzero(r.act[:, EventKind.STOP_TRIGGERED])
+    on_law = np.all(np.abs(r.tau - r.target) <= r.tol, axis=1)
     worst = 0
-    for t0 in trig:  # reported: cycles from a stop to the braking law
+    for t0 in trig:
         after = np.flatnonzero(on_law[t0:])
         worst = max(worst, int(after[0]) + 1 if len(after) else 0)
-    rest = np.flatnonzero(act[:, EventKind.STOPPED])
-    if len(rest) and np.any(np.abs(dq_g[rest]) > cfg.rest_velocity):
-        viol.append("STOPPED while moving")
-    return Report(steps, viol, len(trig), worst, act.sum(axis=0))
+    return len(trig), worst
+
+
+def _stopped_while_moving(cfg: TorqueSafetyConfig, r: SimpleNamespace) -> bool:
+    """Whether the arm was flagged STOPPED in a cycle it moved faster than the rest velocity."""
+    rest = np.flatnonzero(r.act[:, EventKind.STOPPED])
+    return bool(len(rest) and np.any(np.abs(r.dq_g[rest]) > cfg.rest_velocity))
 
 
 class TorqueTarget(Target):
