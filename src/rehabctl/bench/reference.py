@@ -171,9 +171,30 @@ def vcac_input(
     """
     B = 20.0 * float(np.linalg.norm(mass)) if max_correction is None else float(max_correction)
     beta = float(np.max(gains[:, 1])) if speed_damping is None else float(speed_damping)
-    n = len(theta)
-    zero = np.zeros(n)
-    M, Minv = np.diag(mass), np.diag(1.0 / mass)
+    zero = np.zeros(len(theta))
+    J, A, need = _transversal(constraint, theta, dtheta, mass, damping, gains)
+    if gamma == 0.0:
+        return tau.copy(), zero
+    rows = _KeptRows.of(J, A, row_threshold, inverse)
+    corr = rows.sharp(need[rows.keep] - gamma * (rows.A @ tau))
+    norm = float(np.linalg.norm(corr))
+    c_s = corr * (B / norm) if norm > B else corr
+    held = zero.copy()
+    if not rules:
+        return tau + c_s, held
+    escape = _escape(constraint, theta, need, rows, B, norm)
+    if escape is not None:
+        held += escape
+    t = _speed_rule(constraint, theta, dtheta, tau, gamma, mass, beta, speed_onset, B, rows)
+    if t is not None and escape is None:  # the escape takes what the bound leaves
+        held += _within(c_s, t, B)
+    return tau + c_s + held, held
+
+
+def _transversal(constraint, theta, dtheta, mass, damping, gains) -> tuple:
+    """(J, A = J M⁻¹, need = v − L_f²h): the constraint's Jacobian, its mass-weighted form
+    and what the correction must supply for the transversal dynamics v = −k₁h − k₂ḣ."""
+    Minv = np.diag(1.0 / mass)
     bias = damping * dtheta
     h = constraint.h(theta)
     J = constraint.jacobian(theta)
@@ -181,53 +202,74 @@ def vcac_input(
     A = J @ Minv
     lf2h = constraint.drift(theta, dtheta) - A @ bias
     v = -gains[:, 0] * h - gains[:, 1] * hdot
-    if gamma == 0.0:
-        return tau.copy(), zero
-    need = v - lf2h
-    keep = np.sum(A * A, axis=1) > row_threshold  # eq. (26)
-    Ak, Jk = A[keep], J[keep]
-    R = Jk.T if inverse == "dynamic" else Ak.T
+    return J, A, v - lf2h
 
-    def sharp(rhs):  # R (A R)⁻¹ rhs over the kept rows
-        return R @ np.linalg.solve(Ak @ R, rhs) if keep.any() else np.zeros(n)
 
-    def within(base, f):  # λf, the largest λ ∈ [0, 1] with ‖base + λf‖ ≤ B
-        ff, bf = f @ f, base @ f
-        if ff == 0.0:
-            return f
-        lam = (np.sqrt(bf * bf + ff * max(B * B - base @ base, 0.0)) - bf) / ff
-        return min(max(lam, 0.0), 1.0) * f
+@dataclass(frozen=True)
+class _KeptRows:
+    """The rows of A kept by eq. (26) (``keep``), A's and J's kept rows and the inverse's R
+    (Jᵀ for the dynamic inverse, Aᵀ for Moore–Penrose, over the kept rows)."""
 
-    corr = sharp(need[keep] - gamma * (Ak @ tau))
-    norm = float(np.linalg.norm(corr))
-    c_s = corr * (B / norm) if norm > B else corr
-    held = zero.copy()
-    if not rules:
-        return tau + c_s, held
-    escaping = False
-    if np.isfinite(B) and not keep.all():  # escape
-        e = 1.0 / np.sqrt(np.arange(1.0, n + 1.0))
-        e /= np.linalg.norm(e)
-        H = constraint.curvature_along(theta, e)
-        d = H[~keep & (need != 0.0)].sum(axis=0)
-        d = d - sharp(Ak @ d)  # off the live rows
-        if np.linalg.norm(d) > 0.0:  # with what the bound leaves: ‖c + p‖ ≤ ‖c‖ + ‖p‖ = B
-            held += (B - min(norm, B)) * d / np.linalg.norm(d)
-            escaping = True
+    keep: NDArray
+    A: NDArray
+    J: NDArray
+    R: NDArray
+
+    @classmethod
+    def of(cls, J: NDArray, A: NDArray, row_threshold: float, inverse: str) -> _KeptRows:
+        keep = np.sum(A * A, axis=1) > row_threshold  # eq. (26)
+        Ak, Jk = A[keep], J[keep]
+        return cls(keep, Ak, Jk, Jk.T if inverse == "dynamic" else Ak.T)
+
+    def sharp(self, rhs: NDArray) -> NDArray:
+        """R (A R)⁻¹ rhs over the kept rows (zero when none is kept)."""
+        R = self.R
+        return R @ np.linalg.solve(self.A @ R, rhs) if self.keep.any() else np.zeros(len(R))
+
+
+def _within(base: NDArray, f: NDArray, B: float) -> NDArray:
+    """λf, the largest λ ∈ [0, 1] with ‖base + λf‖ ≤ B."""
+    ff, bf = f @ f, base @ f
+    if ff == 0.0:
+        return f
+    lam = (np.sqrt(bf * bf + ff * max(B * B - base @ base, 0.0)) - bf) / ff
+    return min(max(lam, 0.0), 1.0) * f
+
+
+def _escape(constraint, theta, need, rows: _KeptRows, B: float, norm: float) -> NDArray | None:
+    """The escape from a critical point (rows dropped): a push along the dropped rows'
+    curvature, off the live rows, with what the bound leaves; None when it does not act."""
+    keep = rows.keep
+    if not (np.isfinite(B) and not keep.all()):
+        return None
+    n = len(theta)
+    e = 1.0 / np.sqrt(np.arange(1.0, n + 1.0))
+    e /= np.linalg.norm(e)
+    H = constraint.curvature_along(theta, e)
+    d = H[~keep & (need != 0.0)].sum(axis=0)
+    d = d - rows.sharp(rows.A @ d)  # off the live rows
+    if np.linalg.norm(d) > 0.0:  # with what the bound leaves: ‖c + p‖ ≤ ‖c‖ + ‖p‖ = B
+        return (B - min(norm, B)) * d / np.linalg.norm(d)
+    return None
+
+
+def _speed_rule(
+    constraint, theta, dtheta, tau, gamma, mass, beta, onset, B, rows: _KeptRows
+) -> NDArray | None:
+    """The speed rule's force −σ (I − A#A) f with f = τ + β M θ̇, or None when σ ≤ 0: σ grows
+    from 0 where the curvature term is ``onset`` of the room B − γ‖τ‖ to 1 where it fills it."""
     room = B - gamma * float(np.linalg.norm(tau))
-    c_v = float(np.linalg.norm(sharp(constraint.drift(theta, dtheta)[keep])))  # curvature term
-    on = speed_onset * room
+    c_v = float(np.linalg.norm(rows.sharp(constraint.drift(theta, dtheta)[rows.keep])))
+    on = onset * room
     if room <= 0.0:
         sigma = 1.0 if c_v > 0.0 else 0.0
     else:
         sigma = (c_v**2 - on**2) / (room**2 - on**2)
-    if sigma > 0.0:  # speed rule
-        sigma = min(sigma, 1.0)
-        f = tau + beta * (M @ dtheta)
-        t = -sigma * (f - sharp(Ak @ tau + beta * (Jk @ dtheta)))  # −σ (I − A#A) f
-        if not escaping:  # the escape takes what the bound leaves
-            held += within(c_s, t)
-    return tau + c_s + held, held
+    if not sigma > 0.0:  # (σ is NaN without a bound: B = ∞)
+        return None
+    sigma = min(sigma, 1.0)
+    f = tau + beta * (np.diag(mass) @ dtheta)
+    return -sigma * (f - rows.sharp(rows.A @ tau + beta * (rows.J @ dtheta)))  # −σ (I − A#A) f
 
 
 def rk4_step(
