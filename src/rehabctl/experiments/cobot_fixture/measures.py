@@ -110,54 +110,12 @@ def summarize(
     nd = log.normal_deviation
     k_stop = stop_tick(log)
     in_loop = log.steps if k_stop is None else max(k_stop, 1)  # ticks the fixture ran
-    after_stop = None
-    if k_stop is not None and path is not None:
-        after_stop = float(np.max(path_distance(path, log.x[k_stop :: cfg.series_every])))
     fn_meas = _normal_force(log, log.f_meas)
-    fn_true = _normal_force(log, log.f_true)
-    f_tan_true = np.sum(log.tangent * log.f_true, axis=1)
-    fmeas_norm = np.linalg.norm(log.f_meas, axis=1)
-    ratio = np.max(np.abs(log.tau) / np.asarray(torque_limits), axis=1)
     metrics = {
-        "normal_deviation_mean_m": float(np.mean(nd[win])),
-        "normal_deviation_max_m": float(np.max(nd[:in_loop])),
-        "normal_deviation_p95_m": float(np.percentile(nd[win], 95)),
-        "tangential_deviation_mean_abs_m": float(np.mean(np.abs(log.tangential_deviation[win]))),
-        "normal_force_mean_N": float(np.mean(fn_meas[win])),
-        "normal_force_peak_N": float(np.max(fn_meas[win])),
-        "normal_force_true_mean_N": float(np.mean(fn_true[win])),
-        "normal_force_true_peak_N": float(np.max(fn_true[win])),
-        "force_peak_N": float(np.max(fmeas_norm[win])),
-        "tangential_force_mean_N": float(np.mean(log.f_tan[win])),
-        "tangential_force_mean_abs_N": float(np.mean(np.abs(log.f_tan[win]))),
-        "tangential_force_true_mean_N": float(np.mean(f_tan_true[win])),
-        "proxy_speed_mean_m_per_s": float(np.mean(log.s_dot[win])),
-        # the fixture's flags while it is in the loop (after a stop its output is frozen)
-        "barrier_saturated_steps": int(np.sum(log.barrier_saturated[:in_loop])),
-        "breached_steps": int(np.sum(log.breached[:in_loop])),
-        "force_clipped_steps": int(np.sum(log.force_clipped[:in_loop])),
-        "fixture_ticks": int(in_loop),
-        "torque_saturated_steps": int(np.sum(log.torque_saturated)),
-        "max_torque_ratio": float(np.max(ratio)),
-        "w_start": float(log.w[0]),
-        "w_max": float(np.max(log.w)),
-        "orientation_error_max_rad": float(np.max(log.orientation_error)),
-        "force_measurement_error_rms_N": float(
-            np.sqrt(np.mean(np.sum((log.f_meas - log.f_true)[win] ** 2, axis=1)))
-        ),
-        "passivity": {
-            **bal.summary(),
-            # eq. (20) as printed: S(t) − S(0) ≤ ∫ẋᵀF_h dt (no assist, curvature or sensing)
-            "printed_worst_excess_J": float(np.max((bal.stored - bal.human)[1:]))
-            if log.steps > 1
-            else 0.0,
-            "residual_bound_J": residual_bound(bal, log.dt),
-        },
-        "safety_layer": log.parameters.get("safety"),  # torque guard/limiter events (counts)
-        "stopped_at_s": None if k_stop is None else float(log.t[k_stop]),
-        "path_distance_after_stop_max_m": after_stop,
-        "wall_s": wall,
-        "simulated_s": float(log.steps * log.dt),
+        **_deviation_and_force_metrics(log, win, in_loop, nd, fn_meas),
+        **_fixture_and_robot_metrics(log, win, in_loop, torque_limits),
+        "passivity": _passivity_metrics(log, bal),
+        **_run_metrics(log, cfg, k_stop, wall, path),
     }
     e = cfg.series_every
     sl = slice(0, None, e)
@@ -173,6 +131,81 @@ def summarize(
         "metrics": metrics,
         "samples": samples,
         "series": series,
+    }
+
+
+def _deviation_and_force_metrics(
+    log: TrialLog, win: np.ndarray, in_loop: int, nd: np.ndarray, fn_meas: np.ndarray
+) -> dict:
+    """The path deviations and the handle's forces (after the patient's ramp, ``win``; the
+    largest normal deviation over the ticks the fixture ran) and the proxy's mean speed."""
+    fn_true = _normal_force(log, log.f_true)
+    f_tan_true = np.sum(log.tangent * log.f_true, axis=1)
+    fmeas_norm = np.linalg.norm(log.f_meas, axis=1)
+    return {
+        "normal_deviation_mean_m": float(np.mean(nd[win])),
+        "normal_deviation_max_m": float(np.max(nd[:in_loop])),
+        "normal_deviation_p95_m": float(np.percentile(nd[win], 95)),
+        "tangential_deviation_mean_abs_m": float(np.mean(np.abs(log.tangential_deviation[win]))),
+        "normal_force_mean_N": float(np.mean(fn_meas[win])),
+        "normal_force_peak_N": float(np.max(fn_meas[win])),
+        "normal_force_true_mean_N": float(np.mean(fn_true[win])),
+        "normal_force_true_peak_N": float(np.max(fn_true[win])),
+        "force_peak_N": float(np.max(fmeas_norm[win])),
+        "tangential_force_mean_N": float(np.mean(log.f_tan[win])),
+        "tangential_force_mean_abs_N": float(np.mean(np.abs(log.f_tan[win]))),
+        "tangential_force_true_mean_N": float(np.mean(f_tan_true[win])),
+        "proxy_speed_mean_m_per_s": float(np.mean(log.s_dot[win])),
+    }
+
+
+def _fixture_and_robot_metrics(log: TrialLog, win: np.ndarray, in_loop: int, torque_limits) -> dict:
+    """The fixture's flags while it is in the loop, the robot's torques, manipulability,
+    orientation error and the force sensor's error."""
+    ratio = np.max(np.abs(log.tau) / np.asarray(torque_limits), axis=1)
+    return {
+        # the fixture's flags while it is in the loop (after a stop its output is frozen)
+        "barrier_saturated_steps": int(np.sum(log.barrier_saturated[:in_loop])),
+        "breached_steps": int(np.sum(log.breached[:in_loop])),
+        "force_clipped_steps": int(np.sum(log.force_clipped[:in_loop])),
+        "fixture_ticks": int(in_loop),
+        "torque_saturated_steps": int(np.sum(log.torque_saturated)),
+        "max_torque_ratio": float(np.max(ratio)),
+        "w_start": float(log.w[0]),
+        "w_max": float(np.max(log.w)),
+        "orientation_error_max_rad": float(np.max(log.orientation_error)),
+        "force_measurement_error_rms_N": float(
+            np.sqrt(np.mean(np.sum((log.f_meas - log.f_true)[win] ** 2, axis=1)))
+        ),
+    }
+
+
+def _passivity_metrics(log: TrialLog, bal) -> dict:
+    """The energy balance's summary, eq. (20) as printed and the balance's a-priori bound."""
+    return {
+        **bal.summary(),
+        # eq. (20) as printed: S(t) − S(0) ≤ ∫ẋᵀF_h dt (no assist, curvature or sensing)
+        "printed_worst_excess_J": float(np.max((bal.stored - bal.human)[1:]))
+        if log.steps > 1
+        else 0.0,
+        "residual_bound_J": residual_bound(bal, log.dt),
+    }
+
+
+def _run_metrics(
+    log: TrialLog, cfg: CobotConfig, k_stop: int | None, wall: float, path: paths.Path | None
+) -> dict:
+    """The safety layer's events, the stop (when, and given the ``path`` how far the braked
+    arm went from it after, every ``series_every`` ticks), wall and simulated time."""
+    after_stop = None
+    if k_stop is not None and path is not None:
+        after_stop = float(np.max(path_distance(path, log.x[k_stop :: cfg.series_every])))
+    return {
+        "safety_layer": log.parameters.get("safety"),  # torque guard/limiter events (counts)
+        "stopped_at_s": None if k_stop is None else float(log.t[k_stop]),
+        "path_distance_after_stop_max_m": after_stop,
+        "wall_s": wall,
+        "simulated_s": float(log.steps * log.dt),
     }
 
 
