@@ -26,6 +26,7 @@ import pytest
 from playwright import sync_api as playwright_api
 
 from live_browser import click_button, free_port, launch, select, wait_for, y_arrow
+from rehabctl.devices import Fault
 from rehabctl.paths import Path as ExercisePath
 
 pytest.importorskip("pylibfranka")
@@ -119,33 +120,68 @@ def wrapped_progress(loop, seconds: float) -> tuple[float, float]:
     return went, dev
 
 
-def test_an_exercise_on_the_figure_eight_with_the_patient_through_libfranka(live):
-    """The issue's "done when": the exercise on the built-in figure-eight through libfranka.
-    The switch stops the robot, releases it while the fixture is built, and moves the arm to
-    the path point nearest the handle (pending = 2 meanwhile); the simulated patient then
-    drives the handle round the figure-eight inside the fixture's channel."""
-    page, loop, app = live["page"], live["loop"], live["app"]
-    assert snap(loop)["safety_mode"][0] == 0
+#: the robot's abort on 20 lost commands (ROBOT_ERROR | LATE_CYCLE), the one fault the exercise
+#: test runs again after: on a shared 2-core machine the host can stall franka-sim or the loop
+#: for 20 ms (tests/robot_timing.py); a reflex or any other fault fails the test
+COMM_FAULT = int(Fault.ROBOT_ERROR | Fault.LATE_CYCLE)
+
+
+def faulted(loop) -> int:
+    """The device's fault bits now (0: none); a fault other than COMM_FAULT fails here."""
+    bits = int(snap(loop)["faults"][0])
+    assert bits in (0, COMM_FAULT), f"device fault {bits}"
+    return bits
+
+
+def exercise(page, loop, app, live) -> int:
+    """One exercise on the built-in figure-eight (the test's doc); 0, or COMM_FAULT."""
+    events = snap(loop)["events"][0]
     click_button(page, "Exercise on built-in figure-eight")
     assert wait_for(lambda: snap(loop)["pending"][0] == 2, 60.0), "no move to the start"
     t0 = time.monotonic()
-    assert wait_for(lambda: snap(loop)["pending"][0] == 0, 60.0), "the move never ended"
+    assert wait_for(lambda: snap(loop)["pending"][0] == 0 or faulted(loop), 60.0), "no end"
     live["approach_s"] = time.monotonic() - t0
+    if faulted(loop):
+        return COMM_FAULT
     s = snap(loop)
-    assert int(s["mode"][0]) == 2 and int(s["faults"][0]) == 0, (s["mode"], s["faults"])
+    assert int(s["mode"][0]) == 2, s["mode"]
+    assert s["events"][0] >= events  # the run's safety events are kept through the move
     assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "the exercise did not run"
     delta = app.applied["delta"]
     assert snap(loop)["metrics"][0] < 0.25 * delta  # the move ended on the path
     select(page, "Hand", "patient")
     assert wait_for(lambda: snap(loop)["hand"][0] == 1, 30.0), app.messages
     went, dev = wrapped_progress(loop, 12.0)
-    s = snap(loop)
-    assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0, s["faults"]
+    if faulted(loop):
+        return COMM_FAULT
+    assert int(snap(loop)["device_state"][0]) == 1
     # the patient's plan walks the path at ~0.07 m/s: in 12 s of wall time (franka-sim may
     # run slower than real time) more than 0.25 m of the 0.9 m figure-eight
     assert abs(went) > 0.25, went
     assert dev < delta + 0.01, (dev, delta)  # inside the channel (the band's barrier at δ)
     live["exercise"] = {"went_m": went, "max_deviation_m": dev, "delta_m": delta}
+    return 0
+
+
+def test_an_exercise_on_the_figure_eight_with_the_patient_through_libfranka(live):
+    """The issue's "done when": the exercise on the built-in figure-eight through libfranka.
+    The switch stops the robot, releases it while the fixture is built, and moves the arm to
+    the path point nearest the handle (pending = 2 meanwhile); the simulated patient then
+    drives the handle round the figure-eight inside the fixture's channel. Run again (once),
+    after Recover and Start as a user would, only if the robot aborted on lost commands."""
+    page, loop, app = live["page"], live["loop"], live["app"]
+    assert snap(loop)["safety_mode"][0] == 0
+    for attempt in range(2):
+        if exercise(page, loop, app, live) == 0:
+            break
+        print(f"attempt {attempt + 1}: the robot aborted on 20 lost commands; Recover, again")
+        select(page, "Hand", "mouse")
+        click_button(page, "Recover")
+        assert wait_for(lambda: int(snap(loop)["device_state"][0]) == 1, 30.0), app.messages
+        click_button(page, "Start")
+        assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "no restart"
+    else:
+        raise AssertionError("the robot aborted both exercises on lost commands")
     x = snap(loop)["x"].copy()  # the mouse takes the handle where the patient left it
     loop.set_hand_target(x)
     app._hand_target = x
@@ -157,7 +193,6 @@ def test_an_exercise_on_the_figure_eight_with_the_patient_through_libfranka(live
 
 
 def test_a_killed_simulator_ends_in_a_controlled_stop_shown_on_the_page(live):
-    from rehabctl.devices import Fault
 
     page, loop, sim = live["page"], live["loop"], live["sim"]
     assert snap(loop)["safety_mode"][0] == 0

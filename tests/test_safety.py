@@ -544,3 +544,22 @@ def test_bench_harness_runs(monkeypatch):
     # without a compiler it says so (None), it does not guess a number
     monkeypatch.setattr(bench.runner, "_compiler", lambda: None)
     assert bench.time_filter(filt(), np.array([1.0, 2.0, 3.0]), steps=1000, repeat=1) is None
+
+
+def test_a_restart_within_a_run_keeps_the_event_log():
+    """reset(θ₀, keep_events=True) (the live app after a recovery or a move to an exercise's
+    start) starts at rest at θ₀ with the events and the cycle count kept; a plain reset starts
+    them again."""
+    f = filt(hold_cycles=3)
+    for k in range(4):
+        tau = f.guard([np.nan, 0, 0], k)
+        f.limit(*md_step(f, tau))
+    total, cycle = f.events.total, f.cycle
+    assert total > 0 and cycle == 4
+    x1 = np.asarray(X0) + 0.01
+    f.reset(x1, keep_events=True)
+    assert f.events.total == total and f.cycle == cycle
+    assert np.array_equal(f.command[0], x1) and not np.any(f.command[1])
+    assert f.mode == Mode.RUN
+    f.reset(X0)
+    assert f.events.total == 0 and f.cycle == 0

@@ -243,7 +243,7 @@ class LiveController:
         if self.hand_model is not None:
             self.hand_model.set("mouse")
         self.device.reset()
-        self._anchor()
+        self._anchor(keep_events=False)
         self.mode = LiveMode.FREE
         self._pending = None
         self._reset_next = False
@@ -253,11 +253,12 @@ class LiveController:
         #: cycles from the last stop request (button, watchdog, switch) to rest, −1: none yet
         self.last_stop_cycles = -1
 
-    def _anchor(self, r=None) -> None:
-        """The command at rest where the robot stands (this reading, or the next)."""
+    def _anchor(self, r=None, keep_events: bool = True) -> None:
+        """The command at rest where the robot stands (this reading, or the next); the run's
+        safety events are kept (a restart within the run), except at set-up."""
         r = self.device.read() if r is None else r
         x = self.tracker.sense(r.q, r.dq, r.wrench).x.copy()
-        self.filter.reset(x)
+        self.filter.reset(x, keep_events=keep_events)
         self.filter.read_command(out=self.command)
         self.setpoint[:] = x
         self.tracker.reset()

@@ -342,11 +342,13 @@ class _FilterBase(KernelState):
         """(net, positive part) of the energy the controller's correction injected [J]."""
         return float(self._get("w_net")[0]), float(self._get("w_pos")[0])
 
-    def _start(self, theta0: ArrayLike, gamma: float = 1.0) -> None:
-        """Start at rest at θ₀ with constraint strength γ (the body of the ``reset`` methods)."""
+    def _start(self, theta0: ArrayLike, gamma: float = 1.0, keep_events: bool = False) -> None:
+        """Start at rest at θ₀ with constraint strength γ (the body of the ``reset`` methods);
+        the event log and the cycle count start again unless ``keep_events``."""
         self._state[:] = initial_state(self.config, theta0, gamma)
-        self.events.clear()
-        self.cycle = 0
+        if not keep_events:
+            self.events.clear()
+            self.cycle = 0
         self._started = True
 
     def _kernel_fault(self, status: int) -> None:
@@ -465,7 +467,7 @@ class SafetyFilter(_FilterBase):
         ]
 
     # ------------------------------------------------------------------ run time
-    def reset(self, theta0: ArrayLike) -> None:
+    def reset(self, theta0: ArrayLike, *, keep_events: bool = False) -> None:
         """Start at rest at θ₀.
 
         Setup only: this jumps the command; the ``reset`` input of :meth:`guard` is the real-time
@@ -473,8 +475,11 @@ class SafetyFilter(_FilterBase):
 
         Args:
             theta0: θ₀.
+            keep_events: keep the event log and the cycle count (a restart within one run,
+                after the arm was moved by something else: a recovery, a move to a start);
+                by default they start again.
         """
-        self._start(theta0)
+        self._start(theta0, keep_events=keep_events)
 
     @property
     def params(self) -> NDArray:
