@@ -262,30 +262,38 @@ def analyse(
     held, i_on, contacts, windows, lim, recovering = _held_windows(cfg, robot, ctrl, tr)
     excused = lim | recovering
     free = held & ~excused
-    habs = np.abs(tr.h)
-    pos, rot = slice(0, 3), slice(3, 6)
-    joint_names = sorted(
-        {
-            robot.joint_names[j]
-            for j in np.flatnonzero(at_limit_mask(robot, tr.theta)[held].any(axis=0))
-        }
-    )
-    pr, pl = hand_positions(robot, tr.theta)
-    mid = 0.5 * (pr + pl)
-    after = tr.t >= cfg.t_off + 2.0
-    # the tangent space: rank J at the snapshot; velocities away from limits lie in null(J)
-    J = ctrl.constraint.with_params(ctrl.constraint_params).jacobian(tr.theta[i_on])
-    sv_J = np.linalg.svd(J, compute_uv=False)
-    w_own, w_op, rel_v = tangent_work(ctrl, tr, free, cfg.dt)
     n_held = max(int(held.sum()), 1)
+    pr, pl = hand_positions(robot, tr.theta)
+    w_own, w_op, rel_v = tangent_work(ctrl, tr, free, cfg.dt)
+    rel_change, intended = _release_growth(op, tr, pr, pl, tr.t >= cfg.t_off + 2.0, i_on)
+    metrics = {
+        "held_window_s": [cfg.t_on, cfg.t_off],
+        **_deviation_metrics(np.abs(tr.h), held, free, lim, recovering),
+        **_contact_metrics(cfg, robot, tr, held, contacts, windows),
+        "fraction_of_window_excused": float(excused[held].mean()),
+        "fraction_of_window_at_limits": float(lim[held].sum() / n_held),
+        "fraction_of_window_recovering": float(recovering[held].sum() / n_held),
+        **_travel_metrics(pr, pl, held, i_on),
+        "tangent_space_dimension": _tangent_space_dimension(ctrl, tr.theta[i_on]),
+        "max_relative_transversal_velocity_away_from_limits": rel_v,
+        "hand_distance_growth_after_release_m": rel_change,
+        "intended_hand_distance_growth_after_release_m": intended,
+        **_work_metrics(cfg, ctrl, tr, held, w_own, w_op),
+    }
+    if mp is not None:
+        metrics.update(_other_inverse(cfg, robot, mp, mp_ctrl))
+    return metrics
+
+
+def _deviation_metrics(habs, held, free, lim, recovering) -> dict:
+    """|h| away from limits (None where there is no such sample), at a limit contact, while
+    recovering and over the whole held window; ``habs`` = |h| per cycle and row."""
+    pos, rot = slice(0, 3), slice(3, 6)
 
     def peak(mask, rows=slice(None)):
         return float(habs[mask][:, rows].max()) if mask.any() else None
 
-    rel_change, intended = _release_growth(op, tr, pr, pl, after, i_on)
-    recov_rel = max((e / max(sc, cfg.h_tol) for *_, e, sc in windows), default=0.0)
-    metrics = {
-        "held_window_s": [cfg.t_on, cfg.t_off],
+    return {
         "max_abs_h_away_from_limits": peak(free),
         "max_abs_h_position_away_from_limits_m": peak(free, pos),
         "max_abs_h_orientation_away_from_limits_rad": peak(free, rot),
@@ -294,6 +302,20 @@ def analyse(
         "rms_h_with_limit_contact": float(np.sqrt(np.mean(habs[lim] ** 2))) if lim.any() else 0.0,
         "max_abs_h_while_recovering": peak(recovering) or 0.0,
         "max_abs_h_whole_window": float(habs[held].max()),
+    }
+
+
+def _contact_metrics(cfg: BimanualConfig, robot: Robot, tr: Trace, held, contacts, windows):
+    """The joint-limit contacts (times, joints), the joints at a limit in the held window and
+    the recovery windows with their error against the closed form."""
+    joint_names = sorted(
+        {
+            robot.joint_names[j]
+            for j in np.flatnonzero(at_limit_mask(robot, tr.theta)[held].any(axis=0))
+        }
+    )
+    recov_rel = max((e / max(sc, cfg.h_tol) for *_, e, sc in windows), default=0.0)
+    return {
         "limit_contacts_s": [[float(tr.t[a]), float(tr.t[b - 1])] for a, b in contacts],
         "limit_contact_joints": _contact_joints(robot, tr.theta, contacts),
         "joints_at_limit": joint_names,
@@ -302,17 +324,32 @@ def analyse(
         ],
         "recovery_max_error_vs_closed_form": max((e for *_, e, _ in windows), default=0.0),
         "recovery_max_relative_error_vs_closed_form": recov_rel,
-        "fraction_of_window_excused": float(excused[held].mean()),
-        "fraction_of_window_at_limits": float(lim[held].sum() / n_held),
-        "fraction_of_window_recovering": float(recovering[held].sum() / n_held),
+    }
+
+
+def _travel_metrics(pr: np.ndarray, pl: np.ndarray, held, i_on: int) -> dict:
+    """How far the hands and the object between them (their midpoint) moved while held."""
+    mid = 0.5 * (pr + pl)
+    return {
         "right_hand_travel_m": path_length(pr[held]),
         "left_hand_travel_m": path_length(pl[held]),
         "object_travel_m": path_length(mid[held]),
         "object_max_displacement_m": float(np.max(np.linalg.norm(mid[held] - mid[i_on], axis=1))),
-        "tangent_space_dimension": int(14 - np.sum(sv_J > 1e-9 * sv_J[0])),
-        "max_relative_transversal_velocity_away_from_limits": rel_v,
-        "hand_distance_growth_after_release_m": rel_change,
-        "intended_hand_distance_growth_after_release_m": intended,
+    }
+
+
+def _tangent_space_dimension(ctrl, theta: np.ndarray) -> int:
+    """14 − rank J at the snapshot ``theta``: velocities away from limits lie in null(J)."""
+    J = ctrl.constraint.with_params(ctrl.constraint_params).jacobian(theta)
+    sv_J = np.linalg.svd(J, compute_uv=False)
+    return int(14 - np.sum(sv_J > 1e-9 * sv_J[0]))
+
+
+def _work_metrics(cfg: BimanualConfig, ctrl, tr: Trace, held, w_own, w_op) -> dict:
+    """The correction's and the operator's work, the tangent work under this controller's
+    inverse, the other inverse's placeholder (:func:`_other_inverse` fills it) and the
+    operator's transversal force."""
+    return {
         "correction_work_held_window_J": correction_work(_slice(tr, held), cfg.dt),
         "operator_tangent_work_J": w_op,
         "tangent_work_dynamic_J": w_own if ctrl.inverse == "dynamic" else None,
@@ -322,9 +359,6 @@ def analyse(
             np.sqrt(np.mean(np.sum(tr.transversal_force[held] ** 2, axis=1)))
         ),
     }
-    if mp is not None:
-        metrics.update(_other_inverse(cfg, robot, mp, mp_ctrl))
-    return metrics
 
 
 def _held_windows(cfg: BimanualConfig, robot: Robot, ctrl, tr: Trace):
