@@ -51,6 +51,43 @@ def result(
         The experiment's result.
     """
     rel = relative_coordinates(con, snapshot, tr.theta)
+    figures, captions, render_notes = _figures(cfg, robot, tr, rel, metrics)
+    return ExperimentResult(
+        name=NAME,
+        title="VCAC bimanual virtual rigid object (paper 000, Fig. 6–8, Table I)"
+        + (", exoskeleton in the loop" if mode == "exo" else ""),
+        summary=_summary(cfg, mode),
+        parameters={
+            "config": asdict(cfg),
+            "operator_model": op.describe(),
+            "mode": mode,
+            "robot": robot.summary(),
+            "snapshot": np.asarray(snapshot).tolist(),
+        },
+        metrics=metrics,
+        claims=list(claims_),
+        figures=figures,
+        captions=captions,
+        series={"trial": _series(tr, rel, extra_series)},
+        notes=[*_NOTES, *render_notes, *notes],
+        declared=declared or CLAIMS,
+    )
+
+
+#: the notes of every vcac-bimanual report (before the render's and the caller's)
+_NOTES = (
+    "The transversal gains are not printed in the paper; ωₙ = 10 rad/s, ζ = 1 on all six rows are ours.",
+    "The tray's pitch amplitude (46°) is part of the task design: it exceeds what the right "
+    "wrist's −30° flexion limit allows, reproducing the limit contacts of the paper's Fig. 8.",
+    "Away from limits means: outside limit contacts and outside the recovery windows after the "
+    "switch and after each contact, during which h must follow the closed-form decay of the "
+    "linear error system (the error against it is reported).",
+)
+
+
+def _figures(cfg: BimanualConfig, robot: Robot, tr: Trace, rel: np.ndarray, metrics: dict):
+    """(figures, captions, notes): Fig. 6–8 and, where MuJoCo renders offscreen, the
+    keyframes' renders (else a note saying why not)."""
     figures = {
         "fig6_keyframes": figure6(cfg, robot, tr),
         "fig7_relative_pose": figure7(cfg, tr, rel, metrics),
@@ -70,43 +107,26 @@ def result(
         captions["fig6_render"] = "MuJoCo offscreen renders of the same keyframes."
     else:
         render_notes.append(why)
+    return figures, captions, render_notes
+
+
+def _series(tr: Trace, rel: np.ndarray, extra_series: dict | None) -> dict:
+    """The trace's columns, the six relative coordinates (``rel_x`` … ``rel_a3``) and any
+    ``extra_series``."""
     series_cols = tr.columns()
     for i, lab in enumerate(("x", "y", "z", "a1", "a2", "a3")):
         series_cols[f"rel_{lab}"] = rel[:, i]
     if extra_series:
         series_cols.update(extra_series)
-    return ExperimentResult(
-        name=NAME,
-        title="VCAC bimanual virtual rigid object (paper 000, Fig. 6–8, Table I)"
-        + (", exoskeleton in the loop" if mode == "exo" else ""),
-        summary=(
-            f"Two 7-joint arms (example-robot-data human model; right wrist flexion ≥ "
-            f"{cfg.wrist_flexion_lower_deg:g}°), joint-space mass–dampers from Table I, the relative "
-            f"wrist pose held by eq. (12) with the {cfg.chart} chart, inverse '{cfg.inverse}', "
-            f"ωₙ = {cfg.omega_n} rad/s, {cfg.integrator} step at {1 / cfg.dt:g} Hz. γ = 0 until {cfg.t_on:g} s, 1 until {cfg.t_off:g} s, then "
-            f"0; virtual joint bounds at the model's limits. Mode: {mode}."
-        ),
-        parameters={
-            "config": asdict(cfg),
-            "operator_model": op.describe(),
-            "mode": mode,
-            "robot": robot.summary(),
-            "snapshot": np.asarray(snapshot).tolist(),
-        },
-        metrics=metrics,
-        claims=list(claims_),
-        figures=figures,
-        captions=captions,
-        series={"trial": series_cols},
-        notes=[
-            "The transversal gains are not printed in the paper; ωₙ = 10 rad/s, ζ = 1 on all six rows are ours.",
-            "The tray's pitch amplitude (46°) is part of the task design: it exceeds what the right "
-            "wrist's −30° flexion limit allows, reproducing the limit contacts of the paper's Fig. 8.",
-            "Away from limits means: outside limit contacts and outside the recovery windows after the "
-            "switch and after each contact, during which h must follow the closed-form decay of the "
-            "linear error system (the error against it is reported).",
-            *render_notes,
-            *notes,
-        ],
-        declared=declared or CLAIMS,
+    return series_cols
+
+
+def _summary(cfg: BimanualConfig, mode: str) -> str:
+    """The report's one-paragraph description of the trial's set-up."""
+    return (
+        f"Two 7-joint arms (example-robot-data human model; right wrist flexion ≥ "
+        f"{cfg.wrist_flexion_lower_deg:g}°), joint-space mass–dampers from Table I, the relative "
+        f"wrist pose held by eq. (12) with the {cfg.chart} chart, inverse '{cfg.inverse}', "
+        f"ωₙ = {cfg.omega_n} rad/s, {cfg.integrator} step at {1 / cfg.dt:g} Hz. γ = 0 until {cfg.t_on:g} s, 1 until {cfg.t_off:g} s, then "
+        f"0; virtual joint bounds at the model's limits. Mode: {mode}."
     )
