@@ -221,11 +221,7 @@ class StudyStore:
         Raises:
             ParameterError: a bad code, or one of the refusals above.
         """
-        if not isinstance(code, str) or not _CODE.match(code):
-            raise ParameterError(
-                f"'--participant' must be a pseudonymous code of 1-64 letters, digits or _.:/-, "
-                f"got {code!r}"
-            )
+        _check_code(code)
         with self.sessions.transaction() as s:
             study = self._ensure_study(s, protocol, source, exercises)
             patient = s.scalar(select(sm.Patient).where(sm.Patient.code == code))
@@ -234,51 +230,12 @@ class StudyStore:
                 enrolled = s.scalar(
                     select(m.StudyParticipant).where(m.StudyParticipant.patient_id == patient.id)
                 )
-            if enrolled is not None and enrolled.study_id != study.id:
-                other = s.get(m.Study, enrolled.study_id)
-                raise ParameterError(
-                    f"participant {code!r} is enrolled in study {other.name!r}; a participant id "
-                    f"belongs to one study: choose another id for study {protocol.study!r}"
-                )
             if enrolled is not None:
-                if bool(enrolled.virtual) != bool(virtual):
-                    was = "a virtual participant" if enrolled.virtual else "a person"
-                    flag = "with" if enrolled.virtual else "without"
-                    raise ParameterError(
-                        f"participant {code!r} was enrolled as {was}: resume it {flag} --virtual"
-                    )
-                if virtual and model is not None and (enrolled.model or {}) != _finite_json(model):
-                    raise ParameterError(
-                        f"participant {code!r} was enrolled with another virtual model (seed "
-                        f"{(enrolled.model or {}).get('seed')}); resume it with that seed"
-                    )
+                _check_resume(s, enrolled, study, protocol, code, virtual, model)
                 return self._participant_record(enrolled, code)
             if patient is None:
-                patient = sm.Patient(
-                    code=code,
-                    affected_side="unknown",
-                    notes=f"participant of study {protocol.study!r}",
-                    model=_finite_json(model) if virtual and model is not None else None,
-                )
-                s.add(patient)
-                s.flush()
-            seq = s.scalar(
-                select(func.max(m.StudyParticipant.sequence)).where(
-                    m.StudyParticipant.study_id == study.id
-                )
-            )
-            seq = 0 if seq is None else int(seq) + 1
-            order = protocol.order_for(seq, code)
-            p = m.StudyParticipant(
-                study_id=study.id,
-                patient_id=patient.id,
-                sequence=seq,
-                condition_order={"design": protocol.order.design, "conditions": order},
-                virtual=bool(virtual),
-                model=_finite_json(model) if model is not None else None,
-            )
-            s.add(p)
-            s.flush()
+                patient = _new_patient(s, protocol, code, virtual, model)
+            p = _new_enrolment(s, study, patient, protocol, code, virtual, model)
             return self._participant_record(p, code)
 
     def participants(self, study: str) -> list[ParticipantRecord]:
@@ -480,3 +437,72 @@ class StudyStore:
             for k, v in answers.items():
                 s.add(m.Answer(run_id=row.id, item=k, value=float(v), respondent=respondent))
             row.status, row.answered_at = "answered", sm.utcnow()
+
+
+def _check_code(code) -> None:
+    """Refuse a participant code that is not 1-64 letters, digits or ``_.:/-``."""
+    if not isinstance(code, str) or not _CODE.match(code):
+        raise ParameterError(
+            f"'--participant' must be a pseudonymous code of 1-64 letters, digits or _.:/-, "
+            f"got {code!r}"
+        )
+
+
+def _check_resume(
+    s, enrolled: m.StudyParticipant, study: m.Study, protocol: Protocol, code, virtual, model
+) -> None:
+    """Refuse resuming ``enrolled`` in another study, as a person when it was virtual (or the
+    other way round), or with another virtual model."""
+    if enrolled.study_id != study.id:
+        other = s.get(m.Study, enrolled.study_id)
+        raise ParameterError(
+            f"participant {code!r} is enrolled in study {other.name!r}; a participant id "
+            f"belongs to one study: choose another id for study {protocol.study!r}"
+        )
+    if bool(enrolled.virtual) != bool(virtual):
+        was = "a virtual participant" if enrolled.virtual else "a person"
+        flag = "with" if enrolled.virtual else "without"
+        raise ParameterError(
+            f"participant {code!r} was enrolled as {was}: resume it {flag} --virtual"
+        )
+    if virtual and model is not None and (enrolled.model or {}) != _finite_json(model):
+        raise ParameterError(
+            f"participant {code!r} was enrolled with another virtual model (seed "
+            f"{(enrolled.model or {}).get('seed')}); resume it with that seed"
+        )
+
+
+def _new_patient(s, protocol: Protocol, code: str, virtual: bool, model) -> sm.Patient:
+    """The patient of a new participant ``code`` (with the virtual model, if any), flushed."""
+    patient = sm.Patient(
+        code=code,
+        affected_side="unknown",
+        notes=f"participant of study {protocol.study!r}",
+        model=_finite_json(model) if virtual and model is not None else None,
+    )
+    s.add(patient)
+    s.flush()
+    return patient
+
+
+def _new_enrolment(
+    s, study: m.Study, patient: sm.Patient, protocol: Protocol, code, virtual, model
+) -> m.StudyParticipant:
+    """Enrol ``patient`` as the study's next participant (sequence number, condition order
+    of the protocol's design), flushed."""
+    seq = s.scalar(
+        select(func.max(m.StudyParticipant.sequence)).where(m.StudyParticipant.study_id == study.id)
+    )
+    seq = 0 if seq is None else int(seq) + 1
+    order = protocol.order_for(seq, code)
+    p = m.StudyParticipant(
+        study_id=study.id,
+        patient_id=patient.id,
+        sequence=seq,
+        condition_order={"design": protocol.order.design, "conditions": order},
+        virtual=bool(virtual),
+        model=_finite_json(model) if model is not None else None,
+    )
+    s.add(p)
+    s.flush()
+    return p
