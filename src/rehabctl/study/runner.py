@@ -337,6 +337,28 @@ def simulate_participants(
     if not isinstance(participants, int) or isinstance(participants, bool) or participants < 1:
         raise ParameterError(f"'--participants' must be an integer >= 1, got {participants!r}")
     condition_runtimes(exercises, robot)  # fail before any write; compile once, here
+    enrolled = _enrol_virtual(studies, protocol, exercises, participants, seed, source_text)
+    todo = [(p, vp) for p, vp in enrolled if _unfinished(studies, p)]
+    ex = executor or LocalExecutor(1)
+    written = _simulate_and_write(studies, protocol, exercises, todo, robot, ex, progress)
+    return {
+        "study": protocol.study,
+        "participants": participants,
+        "written": written,
+        "skipped": participants - len(todo),
+    }
+
+
+def _enrol_virtual(
+    studies: StudyStore,
+    protocol: Protocol,
+    exercises: dict[str, Exercise],
+    participants: int,
+    seed: int,
+    source_text: str,
+) -> list[tuple[ParticipantRecord, VirtualParticipant]]:
+    """Enrol (or resume) the virtual participants 0 … ``participants`` − 1, each with the
+    model sampled from its seed: (enrolment, virtual participant) in order."""
     enrolled = []
     for i in range(participants):
         s = participant_seed(seed, i)
@@ -346,13 +368,27 @@ def simulate_participants(
             protocol, code, exercises, virtual=True, model=vp.describe(), source=source_text
         )
         enrolled.append((p, vp))
-    todo = []
-    for p, vp in enrolled:
-        runs = studies.runs(p.id)
-        done = {r.position for r in runs if r.status == "answered"}
-        if len(done) < len(p.order):
-            todo.append((p, vp))
-    ex = executor or LocalExecutor(1)
+    return enrolled
+
+
+def _unfinished(studies: StudyStore, p: ParticipantRecord) -> bool:
+    """Whether some of the participant's conditions are not answered yet."""
+    runs = studies.runs(p.id)
+    done = {r.position for r in runs if r.status == "answered"}
+    return len(done) < len(p.order)
+
+
+def _simulate_and_write(
+    studies: StudyStore,
+    protocol: Protocol,
+    exercises: dict[str, Exercise],
+    todo: list[tuple[ParticipantRecord, VirtualParticipant]],
+    robot: bool,
+    ex: Executor,
+    progress: Callable[[str], None] | None,
+) -> int:
+    """Simulate the ``todo`` courses on ``ex`` in batches of twice its workers and write each
+    batch's (on a failure: what finished, then the SweepError); the number written."""
     batch = max(1, 2 * ex.workers)
     proto_dict = protocol.to_dict()
     ex_dicts = {cid: e.to_dict() for cid, e in exercises.items()}
@@ -380,12 +416,7 @@ def simulate_participants(
             written += 1
             if progress:
                 progress(p.code)
-    return {
-        "study": protocol.study,
-        "participants": participants,
-        "written": written,
-        "skipped": participants - len(todo),
-    }
+    return written
 
 
 def _write(studies, protocol, participant, vp: VirtualParticipant, results) -> None:
