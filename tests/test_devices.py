@@ -167,3 +167,35 @@ def test_joint_move_reaches_the_target_at_the_set_speed_and_then_rests():
         JointMove([0.0, np.inf])
     with pytest.raises(ParameterError, match="speed"):
         JointMove(q1, speed=-1.0)
+
+
+def test_the_exoskeleton_is_a_device_whose_reading_carries_the_fused_cuff_torques():
+    """ExoDevice (the vcac-bimanual exoskeleton): a Device; read() gives q, q̇ and tau_ext, the
+    cuffs' fused joint torques, which at rest under the holding torques are the sensor noise
+    and the cuff dynamics only (< 0.5 N·m RMS, as the reproduction's bound), and follow a
+    hand's wrench: 10 N down at the right hand gives Jᵀ F on the right arm's joints."""
+    from rehabctl.devices import Device, DeviceState
+    from rehabctl.devices.exo import ExoDevice
+    from rehabctl.robots.models import human_arms
+    from rehabctl.sim.exo import ExoGains, JointTracker
+
+    robot = human_arms(visual=False)
+    dev = ExoDevice(robot, ExoGains(), seed=3)
+    assert isinstance(dev, Device) and dev.state == DeviceState.IDLE
+    dev.write(np.ones(dev.n))  # ignored before reset
+    dev.reset()
+    r = dev.read()
+    assert r.t == 0.0 and r.q.shape == r.dq.shape == r.tau_ext.shape == (dev.n,)
+    assert np.sqrt(np.mean(r.tau_ext**2)) < 0.5
+    tracker = JointTracker(dev.robot, dev.gains, dev.dt)
+    hold = r.q.copy()
+    push = np.array([0.0, 0.0, -10.0, 0.0, 0.0, 0.0])
+    taus = []
+    for _ in range(200):
+        dev.apply_hand_wrenches(push, np.zeros(6))
+        dev.write(tracker.torque(hold, np.zeros(dev.n), r.q, r.dq))
+        r = dev.read()
+        taus.append(r.tau_ext.copy())
+    assert r.t == pytest.approx(200 * dev.dt) and dev.state == DeviceState.RUNNING
+    right = np.mean(taus[-50:], axis=0)[: dev.n // 2]
+    assert np.linalg.norm(right) > 1.0  # the push is sensed on the right arm

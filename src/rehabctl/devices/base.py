@@ -63,7 +63,9 @@ class Fault(IntFlag):
 @dataclass(slots=True)
 class Reading:
     """One sample of the robot: time [s], sample counter, q, q̇, wrench (6: F [N], T [N·m]) and,
-    where the device reports it, the flange pose (4×4 homogeneous, base frame [m])."""
+    where the device reports them, the flange pose (4×4 homogeneous, base frame [m]) and the
+    external joint torques it measures or estimates, ``tau_ext`` (n, [N·m]: an exoskeleton's
+    fused cuff sensors, :class:`rehabctl.devices.exo.ExoDevice`)."""
 
     t: float
     sample_id: int
@@ -71,6 +73,7 @@ class Reading:
     dq: NDArray
     wrench: NDArray
     pose: NDArray | None = None
+    tau_ext: NDArray | None = None
 
 
 class Device(ABC):

@@ -98,7 +98,7 @@ def run_exo(
     """
     robot, con, ctrl, op = build(cfg)
     scfg = safety_config(cfg, robot)
-    tr, log, snapshot, exo = exo_trial(cfg, robot, con, ctrl, op, scfg, progress=progress)
+    tr, log, snapshot, tracker = exo_trial(cfg, robot, con, ctrl, op, scfg, progress=progress)
     if progress:
         progress("released")
     metrics = analyse(cfg, robot, ctrl, tr, None, op=op)
@@ -113,8 +113,8 @@ def run_exo(
             "fused_torque_error_rms_Nm": float(
                 np.sqrt(np.mean((log["tau"] - log["tau_true"]) ** 2))
             ),
-            "torque_saturated_steps": exo.saturated_steps,
-            "exo_gains": asdict(exo.gains),
+            "torque_saturated_steps": tracker.saturated_steps,
+            "exo_gains": asdict(tracker.gains),
             "physical_relative_pose_max_abs_h_held": float(np.abs(rel_q).max()),
             "safety": log["safety"],
         }

@@ -7,8 +7,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from ...devices import Fault
+from ...devices.exo import ExoDevice
+from ...errors import NumericalError
 from ...safety import SafetyConfig, SafetyFilter
-from ...sim.exo import ExoGains, Exoskeleton
+from ...sim.exo import ExoGains, JointTracker
 from ...sim.virtual import TraceRecorder
 from ..vcac_bimanual import BimanualConfig, analyse, build, run_virtual
 from .config import safety_config
@@ -25,7 +28,8 @@ def exo_trial(
     use_safety: bool = True,
     progress: Callable[[str], None] | None = None,
 ):
-    """The loop; returns (trace, log, snapshot, exo). ``log["safety"]`` is the filter's
+    """The loop, through the device seam (:class:`rehabctl.devices.exo.ExoDevice`); returns
+    (trace, log, snapshot, tracker). ``log["safety"]`` is the filter's
     :meth:`EventLog.summary` (None with ``use_safety=False``, the pass-through reference).
 
     Args:
@@ -41,13 +45,14 @@ def exo_trial(
     Returns:
         (trace, log, snapshot, exoskeleton).
     """
-    exo = Exoskeleton(robot, ExoGains(), seed=cfg.seed + 1)
+    dev = ExoDevice(robot, ExoGains(), seed=cfg.seed + 1)
+    tracker = JointTracker(dev.robot, dev.gains, dev.dt)
     opk = op.kernel()
     steps = round(cfg.duration / cfg.dt)
     noise = op.noise_sequence(steps, cfg.dt, cfg.seed)
     n = robot.n
     rec = TraceRecorder(steps, cfg.dt, n, 6, extra={"q": n, "tau_true": n, "tau_meas": n})
-    exo.reset(robot.home)
+    dev.reset(robot.home)
     filt = None
     if use_safety:
         filt = SafetyFilter(safety or safety_config(cfg, robot))
@@ -70,9 +75,9 @@ def exo_trial(
             ctrl.strength = 0.0
             if progress:
                 progress("object held (γ = 1)")
-        q, dq = exo.q, exo.dq
+        r = dev.read()
+        q, dq, tau_meas = r.q, r.dq, r.tau_ext
         opk.call(i * cfg.dt, q, dq, noise[i])
-        tau_meas = exo.fused_torque()
         tau = tau_meas if filt is None else filt.guard(tau_meas, float(i), q, dq)
         terms = ctrl.evaluate(theta, dtheta, tau)
         rec.record(
@@ -90,12 +95,15 @@ def exo_trial(
         if filt is not None:
             theta, dtheta = filt.limit(theta, dtheta)
         rec.mark_bound(i, step_info[2])
-        exo.apply(exo.track(theta, dtheta), wr, wl)
+        dev.apply_hand_wrenches(wr, wl)
+        dev.write(tracker.torque(theta, dtheta, q, dq))
+        if dev.faults & Fault.DIVERGED:
+            raise NumericalError("the exoskeleton simulation diverged")
     tr = rec.trace(theta, dtheta)
     log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
     log["safety"] = filt.events.summary() if filt is not None else None
     log["safety_events"] = list(filt.events.events) if filt is not None else None
-    return tr, log, snapshot, exo
+    return tr, log, snapshot, tracker
 
 
 def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
