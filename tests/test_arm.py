@@ -55,6 +55,11 @@ def test_tracking_follows_a_moving_reference(robot):
         arm.apply(arm.track(xr, dxr), np.zeros(3))
         worst = max(worst, float(np.linalg.norm(arm.grip_task() - xr)))
     assert worst < 1e-3  # 0.2 m/s along a circle, computed torque ωn = 150 rad/s
+    # what the controller knows (its kinematics at the reading's q, q̇) is the simulation's grip
+    x_s, v_s = arm.sensed_grip()
+    np.testing.assert_allclose(x_s, arm.grip_task(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v_s, arm.grip_velocity(), rtol=0, atol=1e-12)
+    assert np.linalg.norm(v_s) > 0.1  # moving
 
 
 def test_robot_mode_reproduction_short():

@@ -120,8 +120,8 @@ def test_device_check_against_franka_sim(sim):
         if why is None:
             break
         print(f"attempt {attempt + 1}: the host stalled the hold ({why}); again")
-        if not sim.alive():
-            sim.start()
+        sim.stop()  # a fresh robot, at rest
+        sim.start()
     assert res.exit_code == 0, res.output
     assert h["state"] == "RUNNING" and h["faults"] == "NONE"
     assert h["seconds"] >= 2.0 and h["max_drift_rad"] <= 1e-3

@@ -137,9 +137,18 @@ def fault(url: str) -> dict:
         return next(e.data for e in st.events(s.id) if e.kind == "fault")
 
 
+def restart(sim) -> None:
+    """A fresh simulated robot for another attempt: the aborted motion may have left the arm
+    moving (a torque step's joint 7 spinning up when the host stalled), and the next approach
+    then started on a moving arm and tripped the velocity reflex (seen in CI)."""
+    sim.stop()
+    sim.start()
+
+
 def robot_session(tmp_path, sim, name: str, exercise: str, reps: int, before=None):
     """``session run`` on franka-sim, run again (up to :data:`robot_timing.ATTEMPTS` times, each
-    in a fresh database, after ``before()``) only when the host stalled the robot's loop
+    in a fresh database and on a fresh franka-sim, after ``before()``) only when the host
+    stalled the robot's loop
     (:func:`robot_timing.host_stall`). Returns (the database, the CLI result) of the first run
     the host did not stall."""
     for attempt in range(ATTEMPTS):
@@ -151,8 +160,7 @@ def robot_session(tmp_path, sim, name: str, exercise: str, reps: int, before=Non
         if why is None:
             return url, r
         print(f"attempt {attempt + 1}: the host stalled the robot's loop ({why}); again")
-        if not sim.alive():
-            sim.start()
+        restart(sim)
     raise AssertionError(f"the host stalled all {ATTEMPTS} attempts: {r.output}")
 
 

@@ -107,6 +107,9 @@ class TaskSpaceArm:
         self.dt = float(device.dt)
         self._dyn = ModelDynamics(robot)  # controller's own
         self._ik = mujoco.MjData(self.model)  # reference configuration for IK
+        self._sense = mujoco.MjData(self.model)  # the grip from the reading's q, q̇
+        self._sjac = np.zeros((3, self.model.nv))
+        self._x_sensed, self._v_sensed = np.zeros(3), np.zeros(3)
         m = self.model
         self._q, self._v = robot.qpos_ids, robot.dof_ids
         self._site = m.site(robot.ee_site).id
@@ -136,6 +139,23 @@ class TaskSpaceArm:
             A new array of shape (3,) [m/s].
         """
         return self.device.grip[1].copy()
+
+    def sensed_grip(self) -> tuple[NDArray, NDArray]:
+        """The grip point as the controller knows it: its own kinematics at the last reading's
+        q and q̇ (what a real arm's controller has; :meth:`grip_task` is the simulation's
+        ground truth, for the simulated operator).
+
+        Returns:
+            (x [m, task coordinates], ẋ [m/s, world axes]), buffers overwritten by the next call.
+        """
+        r, m, d = self.reading, self.model, self._sense
+        d.qpos[self._q] = r.q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_jacSite(m, d, self._sjac, None, self._site)
+        np.subtract(d.site_xpos[self._site], self.origin, out=self._x_sensed)
+        np.matmul(self._sjac[:, self._v], r.dq, out=self._v_sensed)
+        return self._x_sensed, self._v_sensed
 
     def _ik_eval(self, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         d = self._ik

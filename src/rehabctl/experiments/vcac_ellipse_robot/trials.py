@@ -61,7 +61,9 @@ def robot_trial(
         f_meas = arm.measured_force()
         if force_fault is not None:
             f_meas = force_fault(i, f_meas)
-        tau = f_meas if filt is None else filt.guard(f_meas, float(i), x_ee, v_ee)
+        if filt is not None:  # the guard sees what the controller knows: the reading's q, q̇
+            x_s, v_s = arm.sensed_grip()
+        tau = f_meas if filt is None else filt.guard(f_meas, float(i), x_s, v_s)
         terms = ctrl.evaluate(theta, dtheta, tau)
         rec.record(
             i,
