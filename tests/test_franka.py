@@ -290,6 +290,42 @@ def test_simulated_hand_moves_the_arm_through_the_robot(sim):
         d.close()
 
 
+def test_a_simulated_hand_at_the_grip_adds_its_force_and_moment(sim):
+    """A hand's force at a grip point 0.1 m beyond the flange enters the command as J_gᵀ F,
+    J_g the grip point's Jacobian (by finite differences of rehabctl's Panda kinematics here):
+    the force at the flange and its moment about it. Filter and rate limiter off, so the sent
+    torque is that and nothing else."""
+    from rehabctl.robots import panda
+
+    d = open_device(sim.url, limit_rate=False, cutoff_frequency=1000.0, **sim.device_options())
+    d.connect()
+    offset = np.array([0.0, 0.0, 0.1])
+    p0 = np.asarray(d.info()["O_T_EE"][12:15]) + FLANGE_OFFSET * np.array([0.0, 0.0, -1.0])
+    hand = SimulatedHand(p0 + np.array([0.03, -0.04, 0.12]), grip_offset=offset, max_force=100)
+    d.wrench_source = hand
+    d.reset()
+    try:
+        r = d.read()
+        d.write(np.zeros(7))
+        F, q = hand.applied_force.copy(), r.q.copy()
+        assert np.linalg.norm(F) > 5.0
+        fk = panda().fk("flange")
+
+        def grip(q):
+            p, R = (np.array(a) for a in fk(q)[:2])
+            return p.ravel() + R @ offset
+
+        J = np.zeros((3, 7))
+        for i in range(7):
+            e = np.zeros(7)
+            e[i] = 1e-6
+            J[:, i] = (grip(q + e) - grip(q - e)) / 2e-6
+        np.testing.assert_allclose(d.sent_torque, J.T @ F, rtol=0, atol=1e-6)
+        assert np.linalg.norm(d._jac[:3].T @ F - J.T @ F) > 0.1  # the moment matters here
+    finally:
+        d.close()
+
+
 def test_stopped_simulator_is_a_timeout(dev, sim):
     cycles(dev, 20)
     os.kill(sim.process.pid, signal.SIGSTOP)

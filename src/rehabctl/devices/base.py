@@ -146,8 +146,9 @@ class WrenchSource(ABC):
     sensor-frame reading (force [N], then torque [N·m], what the flange exerts on the handle —
     the convention of :class:`Reading`). A *simulated* source (:attr:`simulated`) also states
     the force its hand applies (:attr:`applied_force`, world frame, at the grip point): no
-    physical hand pushes the robot, so the device adds that force's joint torques Jᵀ F to the
-    command it sends.
+    physical hand pushes the robot, so the device adds that force's joint torques to the command
+    it sends: Jᵀ [F; (x − p) × F], the force and its moment about the flange p, for a force at
+    the grip point x (:attr:`applied_at`).
     """
 
     #: True when the force is not physical (a simulated hand): the device must apply it
@@ -181,6 +182,12 @@ class WrenchSource(ABC):
     @property
     def applied_force(self) -> NDArray | None:
         """For a simulated source: the hand's force on the grip point [N, world], else None."""
+        return None
+
+    @property
+    def applied_at(self) -> NDArray | None:
+        """For a simulated source: the grip point the force acts on [m, world] (the device then
+        adds the force's moment about the flange, (x − p) × F, with it), else None."""
         return None
 
     @property

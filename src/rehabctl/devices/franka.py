@@ -17,7 +17,8 @@ bindings (``pip install rehabctl[franka]``, pylibfranka ≥ 0.21):
   last commanded torque ``tau_J_d``: ``kMaxTorqueRate`` less a margin for the state's single
   precision, see :data:`MAX_TORQUE_RATE`). The robot compensates gravity
   itself: the torque written is the controller's torque without g(q). With a simulated wrench
-  source the hand's joint torques Jᵀ F_h (libfranka's ``zero_jacobian`` at the flange) are
+  source the hand's joint torques Jᵀ [F_h; (x − p) × F_h] (libfranka's ``zero_jacobian`` at the
+  flange p; the force acts at the grip point x, so its moment about the flange counts too) are
   added: nothing physical pushes the handle.
 
 Faults. libfranka's ``ControlException`` (an error or a reflex the robot reports: ``joint_reflex``,
@@ -252,6 +253,7 @@ class FrankaDevice(Device):
         self._pose_t = self._pose.T  # O_T_EE is column-major: row-major into the transpose
         self._jac_t = self._jac.T  # zero_jacobian likewise
         self._ee_shift = np.zeros(3)
+        self._lever, self._moment = np.zeros(3), np.zeros(3)
         self._reading = Reading(0.0, 0, self._q, self._dq, self._wrench, self._pose)
 
     # ------------------------------------------------------------------ connection
@@ -491,6 +493,13 @@ class FrankaDevice(Device):
             f = src.applied_force
             if f is not None:
                 t += np.matmul(self._jac[:3].T, f, out=tmp)
+                x = src.applied_at
+                if x is not None:  # and the force's moment about the flange: (x − p) × F
+                    r, m = np.subtract(x, self._pose[:3, 3], out=self._lever), self._moment
+                    m[0] = r[1] * f[2] - r[2] * f[1]
+                    m[1] = r[2] * f[0] - r[0] * f[2]
+                    m[2] = r[0] * f[1] - r[1] * f[0]
+                    t += np.matmul(self._jac[3:].T, m, out=tmp)
         if self.cutoff_frequency < 1000.0:
             lowpass(t, self._tau_last, self.cutoff_frequency, self.dt, self._tau_f, tmp)
         else:

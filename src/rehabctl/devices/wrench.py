@@ -244,3 +244,7 @@ class SimulatedHand(WrenchSource):
     @property
     def applied_force(self) -> NDArray:
         return self._force
+
+    @property
+    def applied_at(self) -> NDArray:
+        return self.x

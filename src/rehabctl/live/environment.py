@@ -257,5 +257,9 @@ class HandWrench(WrenchSource):
     def applied_force(self) -> NDArray:
         return self.hand.force
 
+    @property
+    def applied_at(self) -> NDArray:
+        return self.x
+
 
 __all__ = ["HANDS", "Hand", "HandPort", "HandWrench"]

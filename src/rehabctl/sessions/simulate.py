@@ -483,6 +483,10 @@ def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
         def applied_force(self) -> NDArray:
             return self._force
 
+        @property
+        def applied_at(self) -> NDArray:
+            return self.x
+
     return _PatientWrench()
 
 
