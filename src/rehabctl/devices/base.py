@@ -199,6 +199,28 @@ class WrenchSource(ABC):
         """Stop and release the source; idempotent."""
 
 
+class StoredStatus:
+    """:attr:`Device.state`, :attr:`Device.faults` and :attr:`Device.torque_limits` read from
+    the attributes ``_state``, ``_faults`` and ``_limits`` that the device keeps itself; list
+    it before :class:`Device` in the bases."""
+
+    _state: DeviceState
+    _faults: Fault
+    _limits: NDArray
+
+    @property
+    def state(self) -> DeviceState:
+        return self._state
+
+    @property
+    def faults(self) -> Fault:
+        return self._faults
+
+    @property
+    def torque_limits(self) -> NDArray:
+        return self._limits
+
+
 class SimulatedDevice(Device):
     """A :class:`Device` in simulation, with the hand port (module doc)."""
 

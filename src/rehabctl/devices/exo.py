@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from ..errors import NumericalError
 from ..robots.models import Robot
 from ..sim.exo import ExoGains
-from .base import Device, DeviceState, Fault, Reading
+from .base import Device, DeviceState, Fault, Reading, StoredStatus
 
 SEGMENTS = ("upperarm", "lowerarm", "hand")
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -67,7 +67,7 @@ def with_cuffs(robot: Robot, cuff_mass: float) -> tuple[Robot, list[str]]:
     return replace(robot, model=model, spec=spec), cuffs
 
 
-class ExoDevice(Device):
+class ExoDevice(StoredStatus, Device):
     """The simulated exoskeleton behind the device seam (module doc): sensing and fusion in
     ``read()``, one physics step in ``write()``.
 
@@ -105,7 +105,7 @@ class ExoDevice(Device):
         self._hands = [m.body(f"{side}_hand_cuff").id for side in ("right", "left")]
         self._jac = np.zeros((6, m.nv))
         self._rng = np.random.default_rng(seed)
-        self._tau_max = np.asarray(self.robot.torque_limits)
+        self._limits = np.asarray(self.robot.torque_limits)
         self._wrenches = np.zeros((2, 6))  # the hands' wrenches for the next write
         self._k = 0
         self._state, self._faults = DeviceState.IDLE, Fault.NONE
@@ -170,18 +170,6 @@ class ExoDevice(Device):
             self._faults |= Fault.DIVERGED
             self._state = DeviceState.FAULT
         self._k += 1
-
-    @property
-    def state(self) -> DeviceState:
-        return self._state
-
-    @property
-    def faults(self) -> Fault:
-        return self._faults
-
-    @property
-    def torque_limits(self) -> NDArray:
-        return self._tau_max
 
     def fused_torque(self) -> NDArray:
         """Σ J_sᵀ W_s from the (noisy) cuff sensor readings, joint order of the robot.

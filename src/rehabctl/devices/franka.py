@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import positive, positive_vector, scalar
 from ..errors import ParameterError, RehabctlError
-from .base import Device, DeviceState, Fault, Reading, WrenchSource
+from .base import Device, DeviceState, Fault, Reading, StoredStatus, WrenchSource
 
 #: The torque-rate limit [N·m/s]: the robot's 1000 less a margin of 0.1. libfranka limits to
 #: 1000 − kLimitEps (1e-3) against the state's ``tau_J_d``; the state reports ``tau_J_d`` in
@@ -133,7 +133,7 @@ def limit_rate(
     return out
 
 
-class FrankaDevice(Device):
+class FrankaDevice(StoredStatus, Device):
     """A Franka arm through pylibfranka (module doc).
 
     Args:
@@ -621,18 +621,6 @@ class FrankaDevice(Device):
             with contextlib.suppress(OSError):
                 os.sched_setscheduler(0, *self._saved_sched)
             self._saved_sched = None
-
-    @property
-    def state(self) -> DeviceState:
-        return self._state
-
-    @property
-    def faults(self) -> Fault:
-        return self._faults
-
-    @property
-    def torque_limits(self) -> NDArray:
-        return self._limits
 
     @property
     def mean_success_rate(self) -> float:

@@ -28,10 +28,10 @@ from .._validate import vector
 from ..errors import NumericalError, ParameterError
 from ..robots.models import Robot
 from ..sim.panda import PandaSim
-from .base import DeviceState, Fault, Reading, SimulatedDevice, clip_torque
+from .base import DeviceState, Fault, Reading, SimulatedDevice, StoredStatus, clip_torque
 
 
-class MujocoDevice(SimulatedDevice):
+class MujocoDevice(StoredStatus, SimulatedDevice):
     """A :class:`rehabctl.robots.Robot` with an F/T handle, simulated in MuJoCo (module doc).
 
     Args:
@@ -151,18 +151,6 @@ class MujocoDevice(SimulatedDevice):
     def _latch(self, fault: Fault) -> None:
         self._faults |= fault
         self._state = DeviceState.FAULT
-
-    @property
-    def state(self) -> DeviceState:
-        return self._state
-
-    @property
-    def faults(self) -> Fault:
-        return self._faults
-
-    @property
-    def torque_limits(self) -> NDArray:
-        return self._limits
 
     # ------------------------------------------------------------------ hand port
     def apply_hand_force(self, force: ArrayLike) -> None:
