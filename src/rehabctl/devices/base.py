@@ -34,6 +34,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from enum import IntEnum, IntFlag
+from operator import attrgetter
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -208,17 +209,9 @@ class StoredStatus:
     _faults: Fault
     _limits: NDArray
 
-    @property
-    def state(self) -> DeviceState:
-        return self._state
-
-    @property
-    def faults(self) -> Fault:
-        return self._faults
-
-    @property
-    def torque_limits(self) -> NDArray:
-        return self._limits
+    state = property(attrgetter("_state"))
+    faults = property(attrgetter("_faults"))
+    torque_limits = property(attrgetter("_limits"))
 
 
 class SimulatedDevice(Device):
