@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..._validate import scalar, time_step
+from ..._validate import runtime_vector, scalar, time_step
 from ...dynamics.bounds import VirtualBounds
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
@@ -85,6 +85,25 @@ class BaselineTerms:
     z_next: NDArray  # internal state the evaluation would leave
     info: dict[str, float]
     saturated: bool
+
+
+class Stateless:
+    """For a controller that keeps no internal state: ``nz = 0`` and an empty z."""
+
+    nz = 0
+    n: int
+
+    def initial_state(self, theta: ArrayLike) -> NDArray:
+        """The internal state z for a start at θ (none: this law keeps no state).
+
+        Args:
+            theta: θ, shape (n,) (checked).
+
+        Returns:
+            z, an empty array.
+        """
+        runtime_vector("theta", theta, self.n)
+        return np.zeros(0)
 
 
 class Baseline(ABC):

@@ -21,14 +21,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..._validate import runtime_vector
 from ...constraints.base import Constraint
 from ...dynamics.models import VirtualDynamics, spd_solve
 from .._runtime import check_constraint
-from .base import Baseline, ForceLaw, law_param
+from .base import Baseline, ForceLaw, Stateless, law_param
 
 
-class PenaltySpring(Baseline):
+class PenaltySpring(Stateless, Baseline):
     """Spring–damper towards h(θ) = 0 along the constraint's normals (module doc).
 
     Args:
@@ -43,7 +42,6 @@ class PenaltySpring(Baseline):
     """
 
     param_names = ("stiffness", "damping", "row_threshold")
-    nz = 0
     label = "penalty spring-damper"
 
     def __init__(
@@ -114,24 +112,11 @@ class PenaltySpring(Baseline):
         info = ca.vertcat(self.k - ca.sum1(mask), h)
         return ForceLaw(force, ca.SX.zeros(0), info)
 
-    def initial_state(self, theta: ArrayLike) -> NDArray:
-        """The internal state z for a start at θ (none: this law keeps no state).
 
-        Args:
-            theta: θ, shape (n,) (checked).
-
-        Returns:
-            z, an empty array.
-        """
-        runtime_vector("theta", theta, self.n)
-        return np.zeros(0)
-
-
-class PlainAdmittance(Baseline):
+class PlainAdmittance(Stateless, Baseline):
     """The virtual dynamics alone, u = τ (no constraint; paper 000's γ = 0)."""
 
     param_names = ()
-    nz = 0
     info_names = ()
     label = "plain admittance"
 
@@ -143,15 +128,3 @@ class PlainAdmittance(Baseline):
 
     def _force(self, theta, dtheta, z, tau, p, pre) -> ForceLaw:
         return ForceLaw(ca.SX.zeros(self.n), ca.SX.zeros(0), ca.SX.zeros(0))
-
-    def initial_state(self, theta: ArrayLike) -> NDArray:
-        """The internal state z for a start at θ (none: this law keeps no state).
-
-        Args:
-            theta: θ, shape (n,) (checked).
-
-        Returns:
-            z, an empty array.
-        """
-        runtime_vector("theta", theta, self.n)
-        return np.zeros(0)
