@@ -16,18 +16,19 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from ..._validate import runtime_vector, scalar
+from ..._validate import scalar
 from ...errors import ParameterError
 from ..vcac import STEP_INFO, VirtualConstraintController
+from .base import Stateless
 
 #: the step's info entries, reordered so that they end with (saturated, at_bound)
 _BOUND_INFO = ("saturated", "at_bound")
 _TICK_INFO = (*(k for k in STEP_INFO if k not in _BOUND_INFO), *_BOUND_INFO)
 
 
-class VCACTick:
+class VCACTick(Stateless):
     """A :class:`~rehabctl.VirtualConstraintController` at a fixed γ as a tick function.
 
     Args:
@@ -35,7 +36,6 @@ class VCACTick:
         gamma: the constraint strength γ ∈ [0, 1] (the last entry of :attr:`params`).
     """
 
-    nz = 0
     step_info_names = _TICK_INFO  # masked rows, speed rule, escape, event bits, then the bound's
 
     def __init__(self, controller: VirtualConstraintController, gamma: float) -> None:
@@ -73,18 +73,6 @@ class VCACTick:
         th1, dth1, u, info = f(th, dth, tau, p[n_p], dt, p[:n_p])
         info = ca.vertcat(*(info[STEP_INFO.index(k)] for k in _TICK_INFO))
         return ca.Function("step", [th, dth, z, tau, dt, p], [th1, dth1, ca.SX.zeros(0), u, info])
-
-    def initial_state(self, theta: ArrayLike) -> NDArray:
-        """The internal state z for a start at θ (none: this law keeps no state).
-
-        Args:
-            theta: θ, shape (n,) (checked).
-
-        Returns:
-            z, an empty array.
-        """
-        runtime_vector("theta", theta, self.n)
-        return np.zeros(0)
 
     def describe(self) -> dict:
         """The law, γ, the inverse, the integrator and the gains (for reports).
