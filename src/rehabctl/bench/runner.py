@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..kernels.codegen import _compiler, compile_flags
-from ..kernels.timing import C_HEAD, best_ns
+from ..kernels.codegen import _compiler
+from ..kernels.timing import best_ns, compile_timing_program
 from . import reference
 from .cases import CASES, Case
 
@@ -80,19 +80,8 @@ def c_program(
         yield None
         return
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        c_src, _ = export(d, "bench")
         head = "".join(f"#define {k} {v}\n" for k, v in defines.items())
-        (d / "main.c").write_text(head + C_HEAD + main)
-        exe = d / "bench"
-        flags = compile_flags(c_src.read_text(), shared=False)
-        proc = subprocess.run(
-            [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if proc.returncode:
-            raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
+        exe = compile_timing_program(Path(tmp), comp[0], export, main, head)
         text_in = " ".join(repr(float(x)) for x in stdin)
 
         def run(steps: int, repeat: int) -> float:

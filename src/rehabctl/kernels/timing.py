@@ -73,6 +73,39 @@ class TickTiming:
     timer_overhead_ns: float
 
 
+def compile_timing_program(d: Path, compiler: str, export, main: str, defines: str = "") -> Path:
+    """Export kernels into ``d`` and compile a timing program against them.
+
+    The kernels are written by ``export(d, "bench")``; ``main.c`` is ``defines``, then
+    :data:`C_HEAD`, then ``main``, compiled with the kernels' own flags.
+
+    Args:
+        d: The (temporary) folder to build in.
+        compiler: The C compiler's command.
+        export: Writes the kernels: ``export(folder, prefix) -> (c_path, h_path)``.
+        main: The C program's body.
+        defines: Text put before :data:`C_HEAD` (e.g. ``#define`` lines).
+
+    Returns:
+        The path of the executable.
+
+    Raises:
+        RuntimeError: The benchmark did not compile.
+    """
+    c_src, _ = export(d, "bench")
+    (d / "main.c").write_text(defines + C_HEAD + main)
+    exe = d / "bench"
+    flags = compile_flags(c_src.read_text(), shared=False)
+    proc = subprocess.run(
+        [compiler, *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
+        capture_output=True,
+        text=True,
+    )
+    if proc.returncode:
+        raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
+    return exe
+
+
 def time_rows(export, rows: np.ndarray, passes: int = 5) -> TickTiming | None:
     """Per-call C timing of the step kernel that ``export(folder, "bench")`` writes, on the
     packed input ``rows`` (rows × n_in); None without a C compiler.
@@ -97,18 +130,7 @@ def time_rows(export, rows: np.ndarray, passes: int = 5) -> TickTiming | None:
     if comp is None:
         return None
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        c_src, _ = export(d, "bench")
-        (d / "main.c").write_text(C_HEAD + _PER_ROW_MAIN)
-        exe = d / "bench"
-        flags = compile_flags(c_src.read_text(), shared=False)
-        proc = subprocess.run(
-            [comp[0], *flags, "-I", str(d), str(d / "main.c"), str(c_src), "-o", str(exe), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if proc.returncode:
-            raise RuntimeError(f"compiling the C benchmark failed:\n{proc.stderr[-2000:]}")
+        exe = compile_timing_program(Path(tmp), comp[0], export, _PER_ROW_MAIN)
         proc = subprocess.run(
             [str(exe), str(len(rows)), str(passes)],
             input=" ".join(repr(float(x)) for x in rows.ravel()),
