@@ -1,11 +1,13 @@
 """Small pieces every controller of this package shares: the argument check of a constraint
-against its dynamics, and handing a step's (θ, θ̇) back."""
+against its dynamics, handing a step's (θ, θ̇) back, and the constraint's parameters in the
+kernel parameter vector."""
 
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from .._validate import vector
 from ..constraints.base import Constraint
 from ..errors import ParameterError
 
@@ -51,3 +53,22 @@ def step_result(
     np.copyto(out[0], outputs["theta"])  # not out[0][:] = …, which makes a view per call
     np.copyto(out[1], outputs["dtheta"])
     return out
+
+
+class ConstraintParams:
+    """The constraint's parameters of a controller whose kernel parameter vector
+    ``self._lib.params`` holds them at ``self._slices["con"]``: read, and changed at run time."""
+
+    @property
+    def constraint_params(self) -> NDArray:
+        """The constraint's parameter vector in use (a copy)."""
+        return self._lib.params[self._slices["con"]].copy()
+
+    def set_constraint_params(self, params: ArrayLike) -> None:
+        """Change the constraint's parameters at run time (e.g. a pose snapshot); no recompile.
+
+        Args:
+            params: The constraint's new parameter vector (its size unchanged).
+        """
+        sl = self._slices["con"]
+        self._lib.params[sl] = vector("params", params, sl.stop - sl.start)

@@ -67,13 +67,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import positive, scalar, time_step, vector
+from .._validate import positive, scalar, time_step
 from ..constraints.base import Constraint
 from ..dynamics.bounds import VirtualBounds
 from ..dynamics.models import VirtualDynamics
 from ..errors import ParameterError
 from ..kernels import KernelLibrary, build, export_c
-from ._runtime import check_constraint, step_result
+from ._runtime import ConstraintParams, check_constraint, step_result
 from .transversal import LinearTransversal, NonlinearTransversal, TransversalLaw
 from .vcac_graph import (  # noqa: F401  (re-exported)
     _LAW_INFO_KEYS,
@@ -99,7 +99,7 @@ from .vcac_graph import (  # noqa: F401  (re-exported)
 )
 
 
-class VirtualConstraintController(_LawGraph):
+class VirtualConstraintController(ConstraintParams, _LawGraph):
     """Eq. (12) plus the virtual dynamics, generated as C and called on preallocated buffers.
 
     Args:
@@ -233,20 +233,6 @@ class VirtualConstraintController(_LawGraph):
         if not isinstance(self.law, LinearTransversal):
             raise ParameterError("this controller uses a nonlinear transversal law (no gains)")
         self._lib.params[self._slices["law"]] = LinearTransversal(value, self.k).params
-
-    @property
-    def constraint_params(self) -> NDArray:
-        """The constraint's parameter vector in use (a copy)."""
-        return self._lib.params[self._slices["con"]].copy()
-
-    def set_constraint_params(self, params: ArrayLike) -> None:
-        """Change the constraint's parameters at run time (e.g. a pose snapshot); no recompile.
-
-        Args:
-            params: The constraint's new parameter vector (its size unchanged).
-        """
-        sl = self._slices["con"]
-        self._lib.params[sl] = vector("params", params, sl.stop - sl.start)
 
     @property
     def params(self) -> NDArray:

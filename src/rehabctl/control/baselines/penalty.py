@@ -19,15 +19,15 @@ import math
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ...constraints.base import Constraint
 from ...dynamics.models import VirtualDynamics, spd_solve
-from .._runtime import check_constraint
+from .._runtime import ConstraintParams, check_constraint
 from .base import Baseline, ForceLaw, Stateless, law_param
 
 
-class PenaltySpring(Stateless, Baseline):
+class PenaltySpring(ConstraintParams, Stateless, Baseline):
     """Spring–damper towards h(θ) = 0 along the constraint's normals (module doc).
 
     Args:
@@ -81,21 +81,6 @@ class PenaltySpring(Stateless, Baseline):
     damping = law_param("damping")
 
     row_threshold = law_param("row_threshold", high=math.inf)
-
-    def set_constraint_params(self, params: ArrayLike) -> None:
-        """Change the constraint's parameters (e.g. a pose snapshot); no recompile.
-
-        Args:
-            params: The constraint's new parameter vector (its size unchanged).
-        """
-        from ..._validate import vector
-
-        sl = self._slices["con"]
-        self._lib.params[sl] = vector("params", params, sl.stop - sl.start)
-
-    @property
-    def constraint_params(self) -> NDArray:
-        return self._lib.params[self._slices["con"]].copy()
 
     def _symbols(self, pv: ca.SX) -> dict[str, ca.SX]:
         p = super()._symbols(pv)
