@@ -7,21 +7,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..safety.layout import Layout as _Blocks
+
 HIST_BINS = 5001  # |period error| in µs, 0 … 5000 (the last bin: ≥ 5 ms)
 RING_ROWS = 16384  # 16 s of records at 1 kHz
 HEARTBEAT_PERIOD = 0.02  # s, the UI's heartbeat
 
 
-class Layout:
-    """Named slices of a float64 vector."""
+class Layout(_Blocks):
+    """Named slices of a float64 vector: the safety filter's :class:`~rehabctl.safety.layout.Layout`
+    (``slices``, ``size``) with the field names in order and ``layout[name]`` for a slice."""
 
     def __init__(self, fields: list[tuple[str, int]]) -> None:
-        self.slices: dict[str, slice] = {}
-        off = 0
-        for name, size in fields:
-            self.slices[name] = slice(off, off + size)
-            off += size
-        self.size = off
+        super().__init__(fields)
         self.names = [n for n, _ in fields]
 
     def __getitem__(self, name: str) -> slice:
