@@ -68,7 +68,7 @@ from .._validate import positive, positive_vector, scalar, time_step, vector
 from ..constraints.kinematic import so3_log
 from ..dynamics.models import spd_solve
 from ..errors import ParameterError
-from ..kernels import KernelLibrary, KernelSpec, Port, build, export_c
+from ..kernels import KernelLibrary, KernelLibraryOwner, KernelSpec, Port, build
 from .fixture import FixtureOutput, GuidingFixture
 
 #: layout of the shared parameter vector (n = number of joints)
@@ -158,7 +158,7 @@ class SenseOutput:
         self.force, self.torque = outputs["force"], outputs["torque"]
 
 
-class CartesianImpedance:
+class CartesianImpedance(KernelLibraryOwner):
     """The law of the module doc as two compiled kernels, ``sense`` and ``control``.
 
     Args:
@@ -327,10 +327,6 @@ class CartesianImpedance:
     @property
     def handle_mass(self) -> float:
         return float(self._get("handle_mass")[0])
-
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
 
     # ------------------------------------------------------------------ symbolic graph
     def _specs(self, fk: ca.Function, sensor_fk: ca.Function) -> list[KernelSpec]:
@@ -519,8 +515,7 @@ class CartesianImpedance:
             f"Cartesian impedance (paper 002 eq. 9-15, 30-32, corrected) for n = {self.n} "
             f"joints.\nParameter layout p[i]: {layout} (3x3 matrices column-major)."
         )
-        specs = [k.spec for k in self._lib.kernels.values()]
-        return export_c(specs, directory, prefix, self._lib.params, note)
+        return self._export_library(directory, prefix, note)
 
     def __repr__(self) -> str:
         return f"CartesianImpedance(n={self.n}, gains={self.gains}, backend={self.backend!r})"

@@ -17,7 +17,16 @@ is scratch of ``PREFIX_NAME_SZ_WORK`` doubles. Returns 0 on success; ``i > 0`` w
 is left untouched.
 """
 
-from .codegen import Kernel, KernelLibrary, build, cache_dir, export_c
+from .codegen import Kernel, KernelLibrary, KernelLibraryOwner, build, cache_dir, export_c
 from .spec import KernelSpec, Port
 
-__all__ = ["Kernel", "KernelLibrary", "KernelSpec", "Port", "build", "cache_dir", "export_c"]
+__all__ = [
+    "Kernel",
+    "KernelLibrary",
+    "KernelLibraryOwner",
+    "KernelSpec",
+    "Port",
+    "build",
+    "cache_dir",
+    "export_c",
+]

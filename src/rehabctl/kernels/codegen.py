@@ -539,3 +539,34 @@ def export_c(
     h.write_text(_header_source(specs, prefix, params, note))
     c.write_text(generate_source(specs, prefix, params, header=h.name))
     return c, h
+
+
+class KernelLibraryOwner:
+    """What an object that runs its kernels from one :class:`KernelLibrary` (``_lib``) shares:
+    the backend they run on and writing them out as C."""
+
+    _lib: KernelLibrary
+
+    @property
+    def backend(self) -> str:
+        """``"compiled"`` or ``"interpreted"``: how the kernels run."""
+        return self._lib.backend
+
+    def _export_library(
+        self, directory: str, prefix: str, note: str, specs: Sequence[KernelSpec] | None = None
+    ) -> tuple[Path, Path]:
+        """:func:`export_c` of the library's kernels (or of ``specs``) with its current
+        parameters.
+
+        Args:
+            directory: The folder to write into.
+            prefix: The C symbols' and the files' prefix.
+            note: The header's note.
+            specs: The kernels to write (default: all of the library's).
+
+        Returns:
+            The paths of the .c and the .h file.
+        """
+        if specs is None:
+            specs = [k.spec for k in self._lib.kernels.values()]
+        return export_c(specs, directory, prefix, self._lib.params, note)

@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..control.vcac import LAW_INFO, LAW_OUTPUTS, LIMITS, VirtualConstraintController
 from ..dynamics.bounds import VirtualBounds
 from ..errors import NumericalError, ParameterError
-from ..kernels import KernelSpec, Port, build, export_c
+from ..kernels import KernelSpec, Port, build
 from .config import SafetyConfig
 from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
 from .filter import (
@@ -349,15 +349,6 @@ class SafeController(_FilterBase):
         return self._k
 
     # ------------------------------------------------------------------ parameters
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
-
-    @property
-    def params(self) -> NDArray:
-        """Kernel parameters: the safety parameters, then the controller's (a copy)."""
-        return self._lib.params.copy()
-
     def sync_controller_params(self) -> None:
         """Pick up run-time changes of the controller's parameters (gains, constraint)."""
         self._lib.params[self._n_safety :] = self.controller.params
@@ -485,7 +476,7 @@ class SafeController(_FilterBase):
             + f"\nFlags: {N_KERNEL_KINDS} activity flags then {N_KERNEL_KINDS} values, "
             "in the order of rehabctl.safety.EventKind."
         )
-        return export_c([self._k.spec], directory, prefix, self._lib.params, note)
+        return self._export_library(directory, prefix, note, [self._k.spec])
 
     def __repr__(self) -> str:
         return (

@@ -481,10 +481,6 @@ class SafetyFilter(_FilterBase):
         """
         self._start(theta0, keep_events=keep_events)
 
-    @property
-    def params(self) -> NDArray:
-        return self._lib.params.copy()
-
     def guard(
         self,
         wrench: ArrayLike,
@@ -568,4 +564,4 @@ class SafetyFilter(_FilterBase):
         )
 
     def __repr__(self) -> str:
-        return f"SafetyFilter(n={self.n}, mode={self.mode.name}, backend={self._lib.backend!r})"
+        return f"SafetyFilter(n={self.n}, mode={self.mode.name}, backend={self.backend!r})"

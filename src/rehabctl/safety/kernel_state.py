@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..kernels import export_c
-from ..kernels.codegen import Kernel
+from ..kernels.codegen import Kernel, KernelLibraryOwner
 from .events import EventLog, Mode, StopReason
 from .layout import Layout
 
@@ -32,7 +31,7 @@ def copy_into(src: NDArray, out: NDArray | None) -> NDArray:
     return out
 
 
-class KernelState:
+class KernelState(KernelLibraryOwner):
     """State accessors of a filter run by compiled kernels.
 
     :meth:`_init_state` makes ``_state`` (the flat state vector; each cycle's result is
@@ -89,6 +88,11 @@ class KernelState:
         return self._state.copy()
 
     @property
+    def params(self) -> NDArray:
+        """The kernels' parameter vector (a copy)."""
+        return self._lib.params.copy()
+
+    @property
     def mode(self) -> Mode:
         """The filter's mode (run, stopping, stopped, …)."""
         return Mode(int(self._get("mode")[0]))
@@ -138,8 +142,7 @@ class KernelState:
             + ", ".join(f"{k} [{s.start}:{s.stop})" for k, s in play.slices.items())
             + tail
         )
-        specs = [k.spec for k in self._lib.kernels.values()]
-        return export_c(specs, directory, prefix, self._lib.params, note)
+        return self._export_library(directory, prefix, note)
 
     def _kernel_fault(self, status: int) -> None:  # pragma: no cover - overridden
         raise NotImplementedError

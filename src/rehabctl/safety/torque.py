@@ -566,14 +566,6 @@ class TorqueSafetyFilter(KernelState):
         """
         return copy_into(self._get("tau"), out)
 
-    @property
-    def params(self) -> NDArray:
-        return self._lib.params.copy()
-
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
-
     def export_c(self, directory: str, prefix: str = "torque_safety") -> tuple:
         """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99.
 
