@@ -1,13 +1,14 @@
 """Small pieces every controller of this package shares: the argument check of a constraint
-against its dynamics, handing a step's (θ, θ̇) back, and the constraint's parameters in the
-kernel parameter vector."""
+against its dynamics, handing a step's (θ, θ̇) back, the run-time face of a controller
+compiled to a kernel library (its step, parameter vector and backend), and the constraint's
+parameters in that vector."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import vector
+from .._validate import time_step, vector
 from ..constraints.base import Constraint
 from ..errors import ParameterError
 
@@ -53,6 +54,55 @@ def step_result(
     np.copyto(out[0], outputs["theta"])  # not out[0][:] = …, which makes a view per call
     np.copyto(out[1], outputs["dtheta"])
     return out
+
+
+class KernelController:
+    """The run-time face of a controller compiled to a kernel library ``self._lib`` (parameter
+    layout ``self._slices``) whose step kernel ``self._k_step`` advances (θ, θ̇): the step, the
+    parameter vector and the backend. A subclass gives :meth:`_advance`, one call of the step
+    kernel with its own further inputs and the bookkeeping after it."""
+
+    @property
+    def backend(self) -> str:
+        """``"compiled"`` or ``"interpreted"``."""
+        return self._lib.backend
+
+    @property
+    def params(self) -> NDArray:
+        """The whole kernel parameter vector (a copy); layout in :attr:`param_slices`."""
+        return self._lib.params.copy()
+
+    @property
+    def param_slices(self) -> dict[str, slice]:
+        return dict(self._slices)
+
+    def step(
+        self,
+        theta: ArrayLike,
+        dtheta: ArrayLike,
+        tau: ArrayLike,
+        dt: float,
+        out: tuple[NDArray, NDArray] | None = None,
+    ) -> tuple[NDArray, NDArray]:
+        """Advance the virtual dynamics by ``dt`` [s] with τ held (by the controller's law);
+        updates the controller's state.
+
+        Args:
+            theta: θ [n].
+            dtheta: θ̇ [n].
+            tau: The operator's wrench τ [n], held over the step.
+            dt: The step [s].
+            out: Arrays to fill in place with the new (θ, θ̇), or None.
+
+        Returns:
+            The new (θ, θ̇): new arrays, or ``out`` filled in place (no allocation).
+        """
+        self._advance(theta, dtheta, tau, time_step(dt))
+        return step_result(self._k_step.outputs, out)
+
+    def _advance(self, theta: ArrayLike, dtheta: ArrayLike, tau: ArrayLike, dt: float) -> None:
+        """Call the step kernel once (``dt`` checked); raise on a bad status."""
+        raise NotImplementedError
 
 
 class ConstraintParams:

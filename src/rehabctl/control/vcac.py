@@ -67,13 +67,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import positive, scalar, time_step
+from .._validate import positive, scalar
 from ..constraints.base import Constraint
 from ..dynamics.bounds import VirtualBounds
 from ..dynamics.models import VirtualDynamics
 from ..errors import ParameterError
 from ..kernels import KernelLibrary, build, export_c
-from ._runtime import ConstraintParams, check_constraint, step_result
+from ._runtime import ConstraintParams, KernelController, check_constraint
 from .transversal import LinearTransversal, NonlinearTransversal, TransversalLaw
 from .vcac_graph import (  # noqa: F401  (re-exported)
     _LAW_INFO_KEYS,
@@ -99,7 +99,7 @@ from .vcac_graph import (  # noqa: F401  (re-exported)
 )
 
 
-class VirtualConstraintController(ConstraintParams, _LawGraph):
+class VirtualConstraintController(ConstraintParams, KernelController, _LawGraph):
     """Eq. (12) plus the virtual dynamics, generated as C and called on preallocated buffers.
 
     Args:
@@ -205,11 +205,6 @@ class VirtualConstraintController(ConstraintParams, _LawGraph):
 
     # ------------------------------------------------------------------ parameters
     @property
-    def backend(self) -> str:
-        """``"compiled"`` or ``"interpreted"``."""
-        return self._lib.backend
-
-    @property
     def strength(self) -> float:
         """Constraint strength γ ∈ [0, 1]. Setting NaN or a value outside raises; the old value stays."""
         return self._strength
@@ -234,44 +229,16 @@ class VirtualConstraintController(ConstraintParams, _LawGraph):
             raise ParameterError("this controller uses a nonlinear transversal law (no gains)")
         self._lib.params[self._slices["law"]] = LinearTransversal(value, self.k).params
 
-    @property
-    def params(self) -> NDArray:
-        """The whole kernel parameter vector (a copy); layout in :attr:`param_slices`."""
-        return self._lib.params.copy()
-
-    @property
-    def param_slices(self) -> dict[str, slice]:
-        return dict(self._slices)
-
     # ------------------------------------------------------------------ run time
-    def step(
-        self,
-        theta: ArrayLike,
-        dtheta: ArrayLike,
-        tau: ArrayLike,
-        dt: float,
-        out: tuple[NDArray, NDArray] | None = None,
-    ) -> tuple[NDArray, NDArray]:
-        """Advance the constrained virtual dynamics by ``dt`` [s] with τ held (eq. 12).
-
-        Args:
-            theta: θ [n].
-            dtheta: θ̇ [n].
-            tau: The operator's wrench τ [n], held over the step.
-            dt: The step [s].
-            out: Arrays to fill in place with the new (θ, θ̇), or None.
-
-        Returns:
-            The new (θ, θ̇) on the constraint: new arrays, or ``out`` filled in place.
-        """
+    def _advance(self, theta: ArrayLike, dtheta: ArrayLike, tau: ArrayLike, dt: float) -> None:
+        """:meth:`step`'s law: the constrained virtual dynamics at the strength γ (eq. 12), the
+        new (θ, θ̇) on the constraint; counts the step's events."""
         k = self._k_step
-        status = k.call(theta, dtheta, tau, self._strength, time_step(dt))
+        status = k.call(theta, dtheta, tau, self._strength, dt)
         if status:
             k.raise_for_status(status)
         if self._events_flag.item(0):  # .item: no numpy scalar per step
             self._count_events()
-        o = k.outputs
-        return step_result(o, out)
 
     @property
     def last_step_info(self) -> dict[str, float]:

@@ -41,7 +41,7 @@ from ...dynamics.bounds import VirtualBounds
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ...kernels import KernelLibrary, KernelSpec, Port, build, export_c
-from .._runtime import step_result
+from .._runtime import KernelController
 
 Integrator = Literal["rk4", "midpoint", "zoh"]
 INTEGRATORS = ("rk4", "midpoint", "zoh")
@@ -106,7 +106,7 @@ class Stateless:
         return np.zeros(0)
 
 
-class Baseline(ABC):
+class Baseline(KernelController, ABC):
     """A correction-force law on virtual dynamics, with compiled ``step`` and ``law`` kernels.
 
     Subclasses set ``nz`` (internal state size), ``info_names`` and ``param_names`` (scalar
@@ -331,19 +331,6 @@ class Baseline(ABC):
         return self._max_correction
 
     @property
-    def params(self) -> NDArray:
-        """The kernel parameter vector (a copy); layout in :attr:`param_slices`."""
-        return self._lib.params.copy()
-
-    @property
-    def param_slices(self) -> dict[str, slice]:
-        return dict(self._slices)
-
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
-
-    @property
     def step_info_names(self) -> tuple[str, ...]:
         """Names of the step kernel's ``info`` entries."""
         return (*self.info_names, "saturated", "at_bound")
@@ -372,33 +359,13 @@ class Baseline(ABC):
         self._z = zz.copy()
 
     # ------------------------------------------------------------------ run time
-    def step(
-        self,
-        theta: ArrayLike,
-        dtheta: ArrayLike,
-        tau: ArrayLike,
-        dt: float,
-        out: tuple[NDArray, NDArray] | None = None,
-    ) -> tuple[NDArray, NDArray]:
-        """Advance the virtual dynamics by ``dt`` [s] with τ held; updates the internal state.
-
-        Args:
-            theta: θ [n].
-            dtheta: θ̇ [n].
-            tau: The operator's wrench τ [n], held over the step.
-            dt: The step [s].
-            out: Arrays to fill in place with the new (θ, θ̇), or None.
-
-        Returns:
-            The new (θ, θ̇): new arrays, or ``out`` filled in place (no allocation).
-        """
+    def _advance(self, theta: ArrayLike, dtheta: ArrayLike, tau: ArrayLike, dt: float) -> None:
+        """:meth:`step`'s law: u = τ + F_c on the virtual dynamics; updates the internal state."""
         k = self._k_step
-        status = k.call(theta, dtheta, self._z, tau, time_step(dt))
+        status = k.call(theta, dtheta, self._z, tau, dt)
         if status:
             k.raise_for_status(status)
-        o = k.outputs
-        np.copyto(self._z, o["z"])
-        return step_result(o, out)
+        np.copyto(self._z, k.outputs["z"])
 
     @property
     def last_step_info(self) -> dict[str, float]:
