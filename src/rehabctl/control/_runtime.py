@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import time_step, vector
 from ..constraints.base import Constraint
 from ..errors import ParameterError
+from ..kernels import KernelLibraryOwner
 
 
 def check_constraint(constraint: object, dynamics) -> Constraint:
@@ -56,16 +57,12 @@ def step_result(
     return out
 
 
-class KernelController:
+class KernelController(KernelLibraryOwner):
     """The run-time face of a controller compiled to a kernel library ``self._lib`` (parameter
     layout ``self._slices``) whose step kernel ``self._k_step`` advances (θ, θ̇): the step, the
-    parameter vector and the backend. A subclass gives :meth:`_advance`, one call of the step
-    kernel with its own further inputs and the bookkeeping after it."""
-
-    @property
-    def backend(self) -> str:
-        """``"compiled"`` or ``"interpreted"``."""
-        return self._lib.backend
+    parameter vector and (:class:`~rehabctl.kernels.KernelLibraryOwner`) the backend. A
+    subclass gives :meth:`_advance`, one call of the step kernel with its own further inputs
+    and the bookkeeping after it."""
 
     @property
     def params(self) -> NDArray:
