@@ -94,30 +94,43 @@ def test_the_robot_moves_under_a_drag_of_the_handle(live):
     page.mouse.up()
     moved = app._hand_target - target0
     assert abs(moved[1]) > 0.03, f"the drag did not move the gizmo along y: {moved}"
-    time.sleep(3.0)
+    robot_seconds(loop, 3.0)
     s = snap(loop)
     dy = s["x"][1] - x0[1]
     # free mode (γ = 0): the admittance follows the hand's coupling force; in 3 s of the
-    # robot's time (franka-sim may run slower than real time) more than 2 cm of the drag
+    # robot's time more than 2 cm of the drag
     assert np.sign(dy) == np.sign(moved[1]) and abs(dy) > 0.02, (x0, moved, s["x"])
     assert int(s["device_state"][0]) == 1 and int(s["faults"][0]) == 0
     assert s["safety_mode"][0] == 0
     live["drag"] = {"dy": float(dy), "target_dy": float(moved[1])}
 
 
-def wrapped_progress(loop, seconds: float) -> tuple[float, float]:
-    """Sample the proxy's arc length and the deviation for ``seconds``: (how far the proxy went
-    along the closed path [m], the largest deviation from the path [m])."""
-    L = ExercisePath.from_dict(loop.info["path"]).length
-    s_prev, went, dev = snap(loop)["proxy"][0], 0.0, 0.0
-    t_end = time.monotonic() + seconds
-    while time.monotonic() < t_end:
+def robot_seconds(loop, seconds: float, each=None) -> None:
+    """Wait until the robot's clock (the snapshot's ``t_sim``) has advanced ``seconds``,
+    calling ``each(snapshot)`` every 50 ms of wall time: what the assertions after it measure
+    is the robot's time, whatever franka-sim's real-time factor. The wall-clock bound (20 ×)
+    only catches a robot whose clock stopped."""
+    t0 = snap(loop)["t_sim"][0]
+    t_end = time.monotonic() + 20.0 * seconds
+    while snap(loop)["t_sim"][0] - t0 < seconds:
+        assert time.monotonic() < t_end, f"the robot's clock did not advance {seconds} s"
         time.sleep(0.05)
-        s = snap(loop)
-        ds = (s["proxy"][0] - s_prev + 0.5 * L) % L - 0.5 * L
-        went, s_prev = went + ds, s["proxy"][0]
-        dev = max(dev, float(s["metrics"][0]))
-    return went, dev
+        if each is not None:
+            each(snap(loop))
+
+
+def wrapped_progress(loop, seconds: float) -> tuple[float, float]:
+    """Sample the proxy's arc length and the deviation over ``seconds`` of the robot's time:
+    (how far the proxy went along the closed path [m], the largest deviation from it [m])."""
+    L = ExercisePath.from_dict(loop.info["path"]).length
+    acc = {"s": snap(loop)["proxy"][0], "went": 0.0, "dev": 0.0}
+
+    def sample(s) -> None:
+        ds = (s["proxy"][0] - acc["s"] + 0.5 * L) % L - 0.5 * L
+        acc.update(s=s["proxy"][0], went=acc["went"] + ds, dev=max(acc["dev"], s["metrics"][0]))
+
+    robot_seconds(loop, seconds, sample)
+    return acc["went"], float(acc["dev"])
 
 
 #: the robot's abort on 20 lost commands (ROBOT_ERROR | LATE_CYCLE), the one fault the exercise
@@ -155,8 +168,8 @@ def exercise(page, loop, app, live) -> int:
     if faulted(loop):
         return COMM_FAULT
     assert int(snap(loop)["device_state"][0]) == 1
-    # the patient's plan walks the path at ~0.07 m/s: in 12 s of wall time (franka-sim may
-    # run slower than real time) more than 0.25 m of the 0.9 m figure-eight
+    # the patient's plan walks the path at ~0.07 m/s: in 12 s of the robot's time more than
+    # 0.25 m of the 0.9 m figure-eight
     assert abs(went) > 0.25, went
     assert dev < delta + 0.01, (dev, delta)  # inside the channel (the band's barrier at δ)
     live["exercise"] = {"went_m": went, "max_deviation_m": dev, "delta_m": delta}
