@@ -43,3 +43,28 @@ def host_stall(info: dict) -> str | None:
     if cpu < CPU_SHARE * wait:
         return f"lost commands while the process waited {wait:.1f} ms, {cpu:.1f} ms on the CPU"
     return None
+
+
+def without_host_stalls(sim, attempt):
+    """Run ``attempt(k)`` (k = 0, 1, …) until a run the host did not stall, at most
+    :data:`ATTEMPTS` times, each repeat on a fresh franka-sim (an aborted motion may leave the
+    arm moving: a repeat of a torque-step session once began its approach on a spinning joint 7
+    and tripped the velocity reflex).
+
+    Args:
+        sim: the :class:`rehabctl.devices.franka_sim.FrankaSim` the runs use.
+        attempt: ``k → (result, fault record or None)``; None for a run without a fault.
+
+    Returns:
+        The result of the first run the host did not stall (which may still have failed:
+        the caller asserts on it).
+    """
+    for k in range(ATTEMPTS):
+        result, info = attempt(k)
+        why = None if info is None else host_stall(info)
+        if why is None:
+            return result
+        print(f"attempt {k + 1}: the host stalled the robot's loop ({why}); again")
+        sim.stop()
+        sim.start()
+    raise AssertionError(f"the host stalled all {ATTEMPTS} attempts; the last: {result!r}")

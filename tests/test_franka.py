@@ -40,7 +40,7 @@ from rehabctl.devices import DeviceState, Fault, open_device
 from rehabctl.devices.franka import FrankaDevice
 from rehabctl.devices.franka_sim import FLANGE_OFFSET, FrankaSim
 from rehabctl.devices.wrench import SimulatedHand
-from robot_timing import ATTEMPTS, host_stall
+from robot_timing import host_stall, without_host_stalls
 
 pytestmark = pytest.mark.slow
 
@@ -112,16 +112,13 @@ def test_pose_and_jacobian_match_rehabctl_kinematics(dev):
 
 
 def test_device_check_against_franka_sim(sim):
-    for attempt in range(ATTEMPTS):  # again only when the host stalled the hold (robot_timing)
+    def attempt(k):  # again only when the host stalled the hold (robot_timing)
         res = CliRunner().invoke(app, ["device", "check", sim.url, "--json"])
         report = json.loads(res.stdout)
-        h = report["hold"]
-        why = host_stall(h) if res.exit_code == 1 else None
-        if why is None:
-            break
-        print(f"attempt {attempt + 1}: the host stalled the hold ({why}); again")
-        sim.stop()  # a fresh robot, at rest
-        sim.start()
+        return (res, report), (report["hold"] if res.exit_code == 1 else None)
+
+    res, report = without_host_stalls(sim, attempt)
+    h = report["hold"]
     assert res.exit_code == 0, res.output
     assert h["state"] == "RUNNING" and h["faults"] == "NONE"
     assert h["seconds"] >= 2.0 and h["max_drift_rad"] <= 1e-3

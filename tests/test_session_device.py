@@ -29,7 +29,7 @@ from rehabctl.devices.franka import FrankaDevice
 from rehabctl.devices.franka_sim import FrankaSim
 from rehabctl.sessions.exercises import BUILTIN, Exercise
 from rehabctl.sessions.store import SessionRecorder, SessionStore
-from robot_timing import ATTEMPTS, host_stall
+from robot_timing import without_host_stalls
 
 pytestmark = pytest.mark.slow
 runner = CliRunner()
@@ -137,31 +137,19 @@ def fault(url: str) -> dict:
         return next(e.data for e in st.events(s.id) if e.kind == "fault")
 
 
-def restart(sim) -> None:
-    """A fresh simulated robot for another attempt: the aborted motion may have left the arm
-    moving (a torque step's joint 7 spinning up when the host stalled), and the next approach
-    then started on a moving arm and tripped the velocity reflex (seen in CI)."""
-    sim.stop()
-    sim.start()
-
-
 def robot_session(tmp_path, sim, name: str, exercise: str, reps: int, before=None):
-    """``session run`` on franka-sim, run again (up to :data:`robot_timing.ATTEMPTS` times, each
-    in a fresh database and on a fresh franka-sim, after ``before()``) only when the host
-    stalled the robot's loop
-    (:func:`robot_timing.host_stall`). Returns (the database, the CLI result) of the first run
-    the host did not stall."""
-    for attempt in range(ATTEMPTS):
+    """``session run`` on franka-sim, in a fresh database after ``before()``, run again only
+    when the host stalled the robot's loop (:func:`robot_timing.without_host_stalls`). Returns
+    (the database, the CLI result) of the first run the host did not stall."""
+
+    def attempt(k):
         if before is not None:
             before()
-        url = new_db(tmp_path / f"{name}-{attempt}.db")
+        url = new_db(tmp_path / f"{name}-{k}.db")
         r = run(url, exercise, sim.url, reps)
-        why = host_stall(fault(url)) if r.exit_code == 1 else None
-        if why is None:
-            return url, r
-        print(f"attempt {attempt + 1}: the host stalled the robot's loop ({why}); again")
-        restart(sim)
-    raise AssertionError(f"the host stalled all {ATTEMPTS} attempts: {r.output}")
+        return (url, r), (fault(url) if r.exit_code == 1 else None)
+
+    return without_host_stalls(sim, attempt)
 
 
 def compare(tmp_path, sim, exercise: str, reps: int) -> None:
