@@ -220,14 +220,15 @@ class TeachingMixin:
         snap = self.loop.snapshot()
         if R is None or snap is None:
             return
-        from ..sim.panda import inverse_kinematics
+        from .controller import exercise_start
 
-        x = path.position(path.closest_arc_length(np.asarray(snap["x"], dtype=float)))
+        x = np.asarray(snap["x"], dtype=float)
         try:
-            inverse_kinematics(self.loop.robot, x, np.asarray(R))
+            exercise_start(self.loop.robot, path, x, np.asarray(R))
         except RehabctlError as exc:
+            start = np.round(path.position(path.closest_arc_length(x)), 3).tolist()
             raise RehabctlError(
-                f"the path's start {np.round(x, 3).tolist()} m is out of the arm's reach: {exc}"
+                f"the path's start {start} m is out of the arm's reach: {exc}"
             ) from exc
 
     def exercise_on(self, path: ExercisePath, timeout: float = 60.0) -> None:

@@ -115,6 +115,29 @@ def _dynamics(name: str, robot):
     return ModelDynamics(robot)
 
 
+def exercise_start(robot, path: Path, x: NDArray, R: NDArray, q_start=None) -> NDArray:
+    """Where a robot starts an exercise on ``path`` (module doc): the path point nearest the
+    grip point ``x``, reached with the grip's rotation ``R`` and w(q) made small.
+
+    Args:
+        robot: the controller's model.
+        path: the exercise path.
+        x: the grip point now [m, base frame].
+        R: the grip's rotation to keep, (3, 3).
+        q_start: the first IK iterate [rad] (None: the robot's home).
+
+    Returns:
+        The joint configuration [rad].
+
+    Raises:
+        NumericalError: the point is out of reach with that rotation.
+    """
+    from ..sim.panda import inverse_kinematics
+
+    target = path.position(path.closest_arc_length(x))
+    return inverse_kinematics(robot, target, R, q_start=q_start)
+
+
 class LiveController:
     """The cycle of the module doc over one device.
 
@@ -453,13 +476,6 @@ class LiveController:
             self._reset_next = False
         return tau
 
-    def _exercise_start(self, path: Path) -> NDArray:
-        """The configuration a robot starts ``path`` in (module doc; set-up work, ~0.1 s)."""
-        from ..sim.panda import inverse_kinematics
-
-        x = path.position(path.closest_arc_length(self.x_sensed))
-        return inverse_kinematics(self.robot, x, self.R0, q_start=self.q.copy())
-
     def _apply_pending(self) -> None:
         p, self._pending = self._pending, None
         if p[0] == "path":
@@ -468,7 +484,10 @@ class LiveController:
                 mode = FixtureMode(p[1], self.values, self.cfg)
                 if self.on_robot:
                     try:
-                        q_start = self._exercise_start(p[1])
+                        # set-up work (~0.1 s), while the robot is released
+                        q_start = exercise_start(
+                            self.robot, p[1], self.x_sensed, self.R0, self.q.copy()
+                        )
                     except RehabctlError as exc:
                         self.refused = f"the path's start is out of the arm's reach ({exc})"
             if not self.refused:
@@ -544,5 +563,6 @@ __all__ = [
     "builtin_path",
     "check_parameter",
     "controller_robot",
+    "exercise_start",
     "safety_config",
 ]
