@@ -19,6 +19,10 @@ plugins:
           paths: [src]
           options:
             docstring_style: google
+            # an override without a docstring shows its base's (as Python's inspect.getdoc does),
+            # so an override documents only what it changes
+            extensions:
+              - griffe_inherited_docstrings
             # the docstrings document paired arguments together ("q, dq: …") and state units
             # in words rather than annotations: no warnings for those (broken cross-references
             # still fail the strict build)
