@@ -254,3 +254,27 @@ def test_the_loop_takes_no_set_point_before_the_ui_wrote_one(lc):
     cycle._inputs(0.0)
     assert np.allclose(lc.setpoint, before + 0.01)
     restart_free(lc)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 2.5e-3])
+def test_a_change_of_hand_takes_hold_over_grab_s_of_the_devices_time(dt):
+    """The switch from the mouse's force to the patient's blends linearly over GRAB_S seconds of
+    the device's time, whatever its cycle: half-way at GRAB_S / 2, the new hand's alone after."""
+    from rehabctl.live.environment import GRAB_S, Hand
+
+    hand = Hand()
+    x, xd = np.zeros(3), np.zeros(3)
+    hand.setpoint[:] = [0.01, 0.0, 0.0]
+    f_mouse = hand.update(x, xd, 0.0).copy()
+    assert f_mouse[0] > 0.0
+    drive = np.tile([0.0, 5.0, 0.0], (2000, 1))
+    hand.set("patient", drive)
+    t0 = 1.0
+    seen = {}
+    for k in range(round(1.2 * GRAB_S / dt)):
+        t = t0 + k * dt
+        seen[round((t - t0) / GRAB_S, 6)] = hand.update(x, xd, t).copy()
+    f_patient = seen[max(seen)]
+    assert np.allclose(seen[0.0], f_mouse)  # the first cycle after the switch: the old force
+    assert np.allclose(seen[0.5], 0.5 * f_mouse + 0.5 * f_patient)
+    assert np.allclose(seen[1.0], f_patient) and f_patient[1] > 0.0 and f_patient[0] == 0.0

@@ -30,9 +30,8 @@ from ..errors import ParameterError
 from .coupling import VirtualCoupling
 
 HANDS = ("mouse", "patient")
-#: how long a change of hand takes to take hold [s], and the cycle it is counted in [s]
+#: how long a change of hand takes to take hold [s of the device's time]
 GRAB_S = 0.25
-DT = 1e-3
 
 
 class Hand:
@@ -58,6 +57,7 @@ class Hand:
         #: (held at the switch) to the new one's, as a hand closing on the handle does (a
         #: step of the simulated force is a step of the robot's command)
         self._grab = 1.0
+        self._grab_t0: float | None = None  # the device's time of the first cycle after a switch
         self._grab_from, self._grab_tmp = np.zeros(3), np.zeros(3)
 
     def set(self, kind: str, drive: NDArray | None = None) -> None:
@@ -80,6 +80,7 @@ class Hand:
             self._patient = None
         self.kind = kind
         self._grab_from[:] = self.force
+        self._grab_t0 = None
         self._grab = 0.0
 
     @property
@@ -87,12 +88,14 @@ class Hand:
         """How many cycles of the patient's drive have been used (0 for ``mouse``)."""
         return 0 if self._patient is None else int(self._patient[2])
 
-    def update(self, x: NDArray, xd: NDArray) -> NDArray:
+    def update(self, x: NDArray, xd: NDArray, t: float) -> NDArray:
         """The force of this cycle at grip point ``x`` moving at ``xd`` [N, world].
 
         Args:
             x: the grip point [m].
             xd: its velocity [m/s].
+            t: the device's time [s] (a change of hand takes hold over :data:`GRAB_S` of it,
+                whatever the device's cycle time).
 
         Returns:
             :attr:`force` (overwritten every cycle).
@@ -111,7 +114,9 @@ class Hand:
                 self.force[:] = 0.0
                 self.patient_done = True
         if self._grab < 1.0:  # taking hold (set): from the old hand's force to this one's
-            self._grab = min(1.0, self._grab + DT / GRAB_S)
+            if self._grab_t0 is None:
+                self._grab_t0 = t
+            self._grab = min(1.0, (t - self._grab_t0) / GRAB_S)
             self.force *= self._grab
             self.force += np.multiply(self._grab_from, 1.0 - self._grab, out=self._grab_tmp)
         return self.force
@@ -145,7 +150,7 @@ class HandPort(Device):
     def read(self):
         r = self.inner.read()
         x, xd = self.inner.grip
-        self.inner.apply_hand_force(self.hand.update(x, xd))
+        self.inner.apply_hand_force(self.hand.update(x, xd, r.t))
         return r
 
     def write(self, tau: ArrayLike) -> None:
@@ -235,7 +240,7 @@ class HandWrench(WrenchSource):
         """The sensor reading under the hand's force this cycle (class doc).
 
         Args:
-            t: the device's time [s] (unused).
+            t: the device's time [s] (the hand's, :meth:`Hand.update`).
             pose: the measured flange pose, 4×4 homogeneous, base frame [m].
             twist: the flange's (v, ω) [m/s, rad/s], base frame.
             estimate: the robot's own external-wrench estimate (unused).
@@ -245,7 +250,7 @@ class HandWrench(WrenchSource):
         """
         R, p, tmp = pose[:3, :3], pose[:3, 3], self._tmp
         grip_motion(pose, twist, self._fg, self._r, self.x, self.x_dot)
-        f = self.hand.update(self.x, self.x_dot)
+        f = self.hand.update(self.x, self.x_dot, t)
         R_s = np.matmul(R, self._fs[:3, :3], out=self._R_s)
         p_s = np.add(p, np.matmul(R, self._fs[:3, 3], out=tmp), out=self._p_s)
         f_world = np.negative(f, out=self._f_world)  # R_s f_s
