@@ -502,8 +502,7 @@ class CartesianImpedance(KernelLibraryOwner):
         """Write ``prefix.c``/``prefix.h`` (dependency-free C99) with the current parameters.
 
         Args:
-            directory: The folder to write into.
-            prefix: The prefix of the files and of every C symbol.
+            directory, prefix: As in :func:`rehabctl.kernels.export_c`.
 
         Returns:
             The paths of the .c and the .h file.

@@ -75,6 +75,25 @@ def _vec(
     return arr
 
 
+def _loop_fields(cfg: Any) -> tuple[int, float]:
+    """Validate and normalise the fields every safety configuration starts with: ``n`` (a
+    positive integer) and ``cycle_time`` (Δt in (0, 0.1] s), set on the frozen ``cfg``.
+
+    Args:
+        cfg: The configuration being constructed (in its ``__post_init__``).
+
+    Returns:
+        (n, Δt).
+    """
+    n = cfg.n
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ParameterError(f"'n' must be a positive integer, got {n!r}")
+    object.__setattr__(cfg, "n", int(n))
+    dt = scalar("cycle_time", cfg.cycle_time, low=0.0, high=0.1, low_open=True)
+    object.__setattr__(cfg, "cycle_time", dt)
+    return int(n), dt
+
+
 def _count(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
         raise ParameterError(f"{name!r} must be an integer number of cycles >= 0, got {value!r}")
@@ -155,13 +174,8 @@ class SafetyConfig:
     gains: LimiterGains = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        n = self.n
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise ParameterError(f"'n' must be a positive integer, got {n!r}")
+        n, dt = _loop_fields(self)
         s = object.__setattr__
-        s(self, "n", int(n))
-        dt = scalar("cycle_time", self.cycle_time, low=0.0, high=0.1, low_open=True)
-        s(self, "cycle_time", dt)
         lo = _vec("lower", self.lower, n, low=-math.inf, low_open=False)
         hi = _vec("upper", self.upper, n, low=-math.inf, low_open=False)
         if np.any(lo >= hi):

@@ -410,11 +410,10 @@ class SafeController(_FilterBase):
             gamma: constraint strength γ for this cycle (default: the controller's).
             stop: request a controlled (soft) stop.
             reset: restart from rest after a stop (ignored unless STOPPED).
-            out: two float64 arrays of shape (n,) to write the command (θ, θ̇) into (then
-                nothing is allocated; they may be the inputs); by default new arrays.
+            out: As in :meth:`~rehabctl.safety.SafetyFilter.limit`.
 
         Returns:
-            The command (θ, θ̇): ``out`` itself when given, else new arrays.
+            The command (θ, θ̇), as from :meth:`~rehabctl.safety.SafetyFilter.limit`.
         """
         self._require_started()
         k = self._k
@@ -461,11 +460,10 @@ class SafeController(_FilterBase):
         """Write ``prefix.c``/``prefix.h``: the cycle kernel (and its rollout) as C99.
 
         Args:
-            directory: Folder of the output.
-            prefix: File name stem, also the C symbols' prefix.
+            directory, prefix: As in :func:`rehabctl.kernels.export_c`.
 
         Returns:
-            Both written files, source first.
+            The paths of the .c and the .h file.
         """
         lay = self.state_layout
         note = (

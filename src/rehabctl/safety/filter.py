@@ -548,8 +548,7 @@ class SafetyFilter(_FilterBase):
         """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99.
 
         Args:
-            directory: The folder to write into.
-            prefix: The prefix of the files and of every C symbol.
+            directory, prefix: As in :func:`rehabctl.kernels.export_c`.
 
         Returns:
             The paths of the .c and the .h file.

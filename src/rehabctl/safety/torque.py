@@ -54,7 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import scalar
 from ..errors import ParameterError
 from ..kernels import KernelSpec, Port, build
-from .config import MAX_SAMPLE_ID, _count, _vec
+from .config import MAX_SAMPLE_ID, _count, _loop_fields, _vec
 from .events import N_KERNEL_KINDS, EventKind, Mode, StopReason
 from .kernel_state import KernelState, copy_into
 from .kernel_terms import (
@@ -121,13 +121,8 @@ class TorqueSafetyConfig:
     stop_cycles: int = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        n = self.n
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise ParameterError(f"'n' must be a positive integer, got {n!r}")
+        n, dt = _loop_fields(self)
         s = object.__setattr__
-        s(self, "n", int(n))
-        dt = scalar("cycle_time", self.cycle_time, low=0.0, high=0.1, low_open=True)
-        s(self, "cycle_time", dt)
         for name in ("torque_limit", "torque_rate_limit", "velocity_limit"):
             s(self, name, _vec(name, getattr(self, name), n))
         lo = _vec("joint_lower", self.joint_lower, n, low=-math.inf, low_open=False)
@@ -570,8 +565,7 @@ class TorqueSafetyFilter(KernelState):
         """Write ``prefix.c``/``prefix.h``: the guard and limit kernels as C99.
 
         Args:
-            directory: The folder to write into.
-            prefix: The prefix of the files and of every C symbol.
+            directory, prefix: As in :func:`rehabctl.kernels.export_c`.
 
         Returns:
             The paths of the .c and the .h file.
