@@ -2,49 +2,36 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ..control import VirtualConstraintController, presets
+from ..control import presets
 from . import reference
 
 
 @dataclass
-class Case:
-    name: str
-    description: str
-    controller: VirtualConstraintController
-    reference: Any
-    mass: NDArray
-    damping: NDArray
-    gains: NDArray
-    theta: NDArray
-    dtheta: NDArray
-    tau: NDArray
+class Case(presets.ControllerCase):
+    """A controller case (:class:`~rehabctl.control.presets.ControllerCase`) with what the
+    benchmark adds.
+
+    Attributes:
+        reference: The independent numpy oracle of the controller, or None.
+        dt: The step's Δt [s].
+        targets: The issues' speed targets for this case: result key → bound
+            (``"speedup_vs_oracle"`` is a lower bound, the ns figures upper bounds); reported by
+            ``rehabctl bench``, never a test.
+    """
+
+    reference: Any = None
     dt: float = 1e-3
-    # the issues' speed targets for this case: result key -> bound ("speedup_vs_oracle" is a
-    # lower bound, the ns figures upper bounds); reported by `rehabctl bench`, never a test
     targets: dict[str, float] = field(default_factory=dict)
 
 
 def _case(pc: presets.ControllerCase, ref: Any, targets: dict[str, float]) -> Case:
     """A benchmark case of a controller case, with its oracle and speed targets."""
-    return Case(
-        pc.name,
-        pc.description,
-        pc.controller,
-        ref,
-        pc.mass,
-        pc.damping,
-        pc.gains,
-        pc.theta,
-        pc.dtheta,
-        pc.tau,
-        targets=targets,
-    )
+    return Case(**{f.name: getattr(pc, f.name) for f in fields(pc)}, reference=ref, targets=targets)
 
 
 def ellipse(backend: str = "auto", inverse: str = "dynamic", rules: bool = True) -> Case:
@@ -120,7 +107,6 @@ def relpose14(backend: str = "auto", inverse: str = "dynamic", integrator: str =
         f"relpose14-{integrator}",
         f"n=14, k=6: relative pose (SO(3) log), Table I, {integrator} step",
         ctrl,
-        None,
         np.tile(vb.TABLE_I_INERTIA, 2),
         np.tile(vb.TABLE_I_DAMPING, 2),
         ctrl.gains,

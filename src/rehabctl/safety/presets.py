@@ -20,7 +20,9 @@ if TYPE_CHECKING:
 
 
 def ellipse(**overrides) -> SafetyConfig:
-    """The filter's limits for the ``ellipse`` case (module doc).
+    """The filter's limits for the ``ellipse`` case (module doc): the grip point's
+    (:func:`cartesian_robot`) at 1 kHz in the box around the ellipses, with a softer jerk
+    limit, a soft start and an energy tank.
 
     Args:
         **overrides: Further :class:`SafetyConfig` fields, or replacements of the preset's.
@@ -29,26 +31,17 @@ def ellipse(**overrides) -> SafetyConfig:
         The configuration.
     """
     kw = dict(
-        n=3,
-        cycle_time=1e-3,
         lower=[-0.4, -0.85, -0.2],
         upper=[0.4, -0.05, 0.2],
-        velocity_limit=0.5,
-        acceleration_limit=5.0,
-        jerk_limit=500.0,
-        sensor_range=500.0,
-        max_force=100.0,
-        max_force_change=5.0,
-        hold_cycles=10,
-        stale_cycles=20,
         max_correction=200.0,
+        jerk_limit=500.0,
         soft_start_time=0.5,
         soft_start_damping=100.0,
         tank_energy=2.0,
         tank_max=10.0,
     )
     kw.update(overrides)
-    return SafetyConfig(**kw)
+    return cartesian_robot(1e-3, **kw)
 
 
 def sine14(**overrides) -> SafetyConfig:
