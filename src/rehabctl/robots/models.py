@@ -326,6 +326,33 @@ def _handle_args(mass: float, length: float, radius: float) -> tuple[float, floa
     return m, L, r
 
 
+def _arm_with_handle(
+    name: str,
+    spec: mujoco.MjSpec,
+    source: str,
+    joints: Sequence[str],
+    home: ArrayLike,
+    flange: str,
+    mount: str,
+    handle: tuple[float, float, float],
+) -> Robot:
+    """One arm with the F/T handle (Panda, UR10): site ``flange`` on body ``flange``, the handle
+    (mass, length, radius) on body ``mount``, the grip point its end effector, every joint in
+    group ``"arm"``."""
+    spec.body(flange).add_site(name=FLANGE_SITE, size=[0.01, 0.0, 0.0])
+    _add_handle(spec, mount, *handle)
+    return _build(
+        name=name,
+        spec=spec,
+        source=source,
+        joints=joints,
+        home=home,
+        ee_sites=(HANDLE_SITE,),
+        groups={"arm": range(len(joints))},
+        with_handle=True,
+    )
+
+
 # ----------------------------------------------------------------------------- the robots
 PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 #: Franka's "ready" pose (q4 must stay in [−3.07, −0.07] rad, so qpos0 = 0 is outside the range)
@@ -367,17 +394,8 @@ def panda(
     else:
         spec.delete(spec.body("panda_hand"))
         mount = "panda_link8"
-    spec.body("panda_link8").add_site(name=FLANGE_SITE, size=[0.01, 0.0, 0.0])
-    _add_handle(spec, mount, m, L, r)
-    return _build(
-        name="panda",
-        spec=spec,
-        source=PANDA_URDF,
-        joints=PANDA_JOINTS,
-        home=PANDA_HOME,
-        ee_sites=(HANDLE_SITE,),
-        groups={"arm": range(7)},
-        with_handle=True,
+    return _arm_with_handle(
+        "panda", spec, PANDA_URDF, PANDA_JOINTS, PANDA_HOME, "panda_link8", mount, (m, L, r)
     )
 
 
@@ -407,26 +425,15 @@ def ur10(
     mounted there; :attr:`Robot.ee_site` is the grip point ``grip``.
 
     Args:
-        handle_mass: The F/T handle's mass [kg].
-        handle_length: Its length [m].
-        handle_radius: Its radius [m].
+        handle_mass, handle_length, handle_radius: As in :func:`panda`.
 
     Returns:
         The robot: its MuJoCo model, joints, limits, F/T site and grip.
     """
     m, L, r = _handle_args(handle_mass, handle_length, handle_radius)
     spec = urdf_spec(UR10_URDF)
-    spec.body("tool0").add_site(name=FLANGE_SITE, size=[0.01, 0.0, 0.0])
-    _add_handle(spec, "tool0", m, L, r)
-    return _build(
-        name="ur10",
-        spec=spec,
-        source=UR10_URDF,
-        joints=UR10_JOINTS,
-        home=UR10_HOME,
-        ee_sites=(HANDLE_SITE,),
-        groups={"arm": range(6)},
-        with_handle=True,
+    return _arm_with_handle(
+        "ur10", spec, UR10_URDF, UR10_JOINTS, UR10_HOME, "tool0", "tool0", (m, L, r)
     )
 
 
