@@ -145,7 +145,7 @@ def _bimanual(key: TrialKey, cfg: ComparisonConfig):
     """Free phase by plain admittance (the same for every method), snapshot, then the method."""
     from dataclasses import replace
 
-    from .tasks import PoseGeometry
+    from .geometry import PoseGeometry
 
     task = methods.task("bimanual", cfg)
     dt = cfg.dt
