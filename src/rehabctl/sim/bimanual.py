@@ -197,10 +197,7 @@ class BimanualOperator:
         """τ = J_rᵀ W_r + J_lᵀ W_l (14 joint torques).
 
         Args:
-            t: Time [s].
-            theta: The 14 joint positions (right arm first) [rad].
-            dtheta: The 14 joint velocities [rad/s].
-            noise: (n_F,r, n_T,r, n_F,l, n_T,l), (12,) [N, N·m].
+            t, theta, dtheta, noise: As in :meth:`wrenches`.
 
         Returns:
             The joint torques τ, (14,) [N·m], a CasADi expression.

@@ -73,14 +73,6 @@ class LineIntent(Intent):
         self.dim = 3
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """(p*(t), v*(t)) along the line (class doc).
-
-        Args:
-            t: Time [s], a CasADi scalar.
-
-        Returns:
-            The intent point (3,) [m] and its velocity (3,) [m/s], as CasADi expressions.
-        """
         rho, drho = _ramp(t, self.ramp)
         t0, n0 = ca.DM(self.direction), ca.DM(self.normal)
         p = ca.DM(self.start) + self.speed * t * t0 + rho * self.offset * n0
@@ -88,11 +80,6 @@ class LineIntent(Intent):
         return p, v
 
     def describe(self) -> dict:
-        """The line's parameters, with units, for the outputs.
-
-        Returns:
-            A JSON-ready dict.
-        """
         return {
             "kind": "line",
             "start_m": self.start.tolist(),
@@ -144,14 +131,6 @@ class SphereIntent(Intent):
         return ca.vertcat(c, ca_ * s, sa * s), w * ca.vertcat(-s, ca_ * c, sa * c)
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """(p*(t), v*(t)) round the loop (class doc).
-
-        Args:
-            t: Time [s], a CasADi scalar.
-
-        Returns:
-            The intent point (3,) [m] and its velocity (3,) [m/s], as CasADi expressions.
-        """
         w = 2 * math.pi / self.period
         rho, drho = _ramp(t, self.ramp)
         shat, dshat = self.direction(t)
@@ -160,11 +139,6 @@ class SphereIntent(Intent):
         return ca.DM(self.center) + radial * shat, dradial * shat + radial * dshat
 
     def describe(self) -> dict:
-        """The loop's parameters, with units, for the outputs.
-
-        Returns:
-            A JSON-ready dict.
-        """
         return {
             "kind": "sphere loop",
             "center_m": self.center.tolist(),
@@ -189,14 +163,6 @@ class Ramped(Intent):
         self.dim = base.dim
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """(p_b(σ(t)), v_b(σ(t)) ρ(t)) (class doc).
-
-        Args:
-            t: Time [s], a CasADi scalar.
-
-        Returns:
-            The intent point (dim,) [m] and its velocity (dim,) [m/s], as CasADi expressions.
-        """
         T = self.ramp
         rho, _ = _ramp(t, T)
         inside = t / 2.0 - T / (2.0 * math.pi) * ca.sin(math.pi * ca.fmin(t, T) / T)

@@ -51,7 +51,7 @@ class Intent(ABC):
 
     @abstractmethod
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """(p*(t), v*(t)).
+        """(p*(t), v*(t)), as the intent's class docstring states them.
 
         Args:
             t: Time [s], a CasADi scalar.
@@ -62,7 +62,7 @@ class Intent(ABC):
 
     @abstractmethod
     def describe(self) -> dict:
-        """The intent's parameters, for the outputs.
+        """The intent's kind and parameters, with units, for the outputs.
 
         Returns:
             A JSON-ready dict.
@@ -103,14 +103,6 @@ class EllipseIntent(Intent):
         self.dim = 3
 
     def expression(self, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """(p*(t), v*(t)) on the ellipse (class doc).
-
-        Args:
-            t: Time [s], a CasADi scalar.
-
-        Returns:
-            The intent point (3,) [m] and its velocity (3,) [m/s], as CasADi expressions.
-        """
         w = 2 * np.pi / self.period
         phi = self.phase + w * t
         a, b = self.semi_axes
@@ -124,11 +116,6 @@ class EllipseIntent(Intent):
         return p, vel
 
     def describe(self) -> dict:
-        """The ellipse's parameters, with units, for the outputs.
-
-        Returns:
-            A JSON-ready dict.
-        """
         return {
             "kind": "ellipse",
             "center_m": self.center.tolist(),
