@@ -135,35 +135,14 @@ def collect(studies: StudyStore, name: str) -> StudyData:
     """
     study = studies.study(name)
     protocol = study.protocol
-    store = studies.sessions
     parts = studies.participants(name)
+    chosen, incomplete = _latest_answered(studies, parts)
+    sessions = studies.sessions.all_repetitions([r.session_id for r in chosen.values()])
     values: dict[tuple[str, str], dict[str, float]] = {}
     reps_rows, answer_rows = [], []
-    incomplete = {}
-    measure_keys = [k for k, _, _ in OBJECTIVE]
-    chosen = {}
-    for p in parts:
-        runs = studies.runs(p.id)
-        done = {}
-        for r in runs:
-            if r.status == "answered":
-                done[r.position] = r  # the latest answered attempt of each position
-        missing = [c for pos, c in enumerate(p.order) if pos not in done]
-        if missing:
-            incomplete[p.code] = missing
-        for _pos, r in sorted(done.items()):
-            chosen[(p.code, r.condition)] = r
-    sessions = store.all_repetitions([r.session_id for r in chosen.values()])
     for (code, cid), r in chosen.items():
         reps = sessions[r.session_id]
-        v = dict(r.answers)
-        q = protocol.questionnaire
-        score = q.overall(r.answers) if set(r.answers) == set(q.keys) else None
-        if score is not None:
-            v["raw_tlx"] = score
-        for k in {*measure_keys, *(k for rep in reps for k in rep.measures)}:
-            v[k] = _median([rep.measures.get(k) for rep in reps])
-        values[(code, cid)] = v
+        values[(code, cid)] = _condition_values(protocol.questionnaire, r, reps)
         for item, val in r.answers.items():
             answer_rows.append(
                 {
@@ -201,6 +180,40 @@ def collect(studies: StudyStore, name: str) -> StudyData:
         answer_rows,
         incomplete,
     )
+
+
+def _latest_answered(studies: StudyStore, parts: list) -> tuple[dict, dict[str, list[str]]]:
+    """Each participant's latest answered attempt of each position in their order, by
+    (participant code, condition id) in position order, and the conditions each participant
+    has not answered yet (participants with all answered left out)."""
+    chosen = {}
+    incomplete = {}
+    for p in parts:
+        runs = studies.runs(p.id)
+        done = {}
+        for r in runs:
+            if r.status == "answered":
+                done[r.position] = r  # the latest answered attempt of each position
+        missing = [c for pos, c in enumerate(p.order) if pos not in done]
+        if missing:
+            incomplete[p.code] = missing
+        for _pos, r in sorted(done.items()):
+            chosen[(p.code, r.condition)] = r
+    return chosen, incomplete
+
+
+def _condition_values(q, r, reps: list) -> dict[str, float]:
+    """One participant's values of one condition: the ratings of the answered run ``r``, the
+    questionnaire ``q``'s score if every item is rated, and each measure's median over the
+    condition's repetitions ``reps``."""
+    v = dict(r.answers)
+    score = q.overall(r.answers) if set(r.answers) == set(q.keys) else None
+    if score is not None:
+        v["raw_tlx"] = score
+    measure_keys = [k for k, _, _ in OBJECTIVE]
+    for k in {*measure_keys, *(k for rep in reps for k in rep.measures)}:
+        v[k] = _median([rep.measures.get(k) for rep in reps])
+    return v
 
 
 # ----------------------------------------------------------------------------- statistics

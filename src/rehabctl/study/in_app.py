@@ -52,6 +52,7 @@ from ..sessions import measures as _measures
 from ..sessions.exercises import Exercise
 from ..sessions.simulate import RECORD_HZ, RepetitionResult
 from .measures import force_measures
+from .protocol import SYMBOLS as PARAMETER_SYMBOLS
 from .protocol import Protocol
 from .questionnaire import Questionnaire
 from .respondents import ConditionContext, StudyStopped
@@ -66,13 +67,8 @@ LIVE_NAMES = {
     "damping": "proxy_damping",
     "f_assist": "assist",
 }
-SYMBOLS = {
-    "chi": ("χ", "N/m"),
-    "delta": ("δ", "m"),
-    "proxy_mass": ("m", "kg"),
-    "proxy_damping": ("b", "N·s/m"),
-    "assist": ("F_a", "N"),
-}
+#: live app parameter → its symbol and unit (:data:`~rehabctl.study.protocol.SYMBOLS`)
+SYMBOLS = {live: PARAMETER_SYMBOLS[ex] for ex, live in LIVE_NAMES.items()}
 MARGIN = 0.02  # m, the path's clearance inside the safety workspace box
 
 

@@ -56,6 +56,18 @@ KEYS = (
     "virtual",
 )
 REQUIRED = ("study", "exercise", "repetitions", "conditions", "questionnaire")
+#: symbol and unit of the controller parameters a condition may set (the report's axis
+#: captions, the live app's study panel)
+SYMBOLS = {
+    "chi": ("χ", "N/m"),
+    "delta": ("δ", "m"),
+    "gamma": ("γ", "-"),
+    "f_assist": ("F_a", "N"),
+    "mass": ("m", "kg"),
+    "damping": ("b", "N·s/m"),
+    "kappa": ("κ", "N/m"),
+    "max_force": ("F_max", "N"),
+}
 
 
 @dataclass(frozen=True)
@@ -124,34 +136,8 @@ class Protocol:
         if not isinstance(reps, int) or isinstance(reps, bool) or reps < 1:
             raise ParameterError(f"'repetitions' must be an integer >= 1, got {reps!r}")
         controller = _params("controller", d.get("controller") or {})
-        raw = d["conditions"]
-        if not isinstance(raw, list) or not raw:
-            raise ParameterError("'conditions' must be a non-empty list")
-        conds = []
-        for k, c in enumerate(raw):
-            if not isinstance(c, Mapping):
-                raise ParameterError(f"condition {k + 1} must be a mapping {{id, label, params}}")
-            bad = set(c) - {"id", "label", "params"}
-            if bad:
-                raise ParameterError(
-                    f"condition {k + 1}: unknown key {sorted(bad)[0]!r} (use id, label, params)"
-                )
-            cid = c.get("id")
-            if not isinstance(cid, str) or not _COND.match(cid):
-                raise ParameterError(
-                    f"condition {k + 1}: 'id' must be 1-16 letters, digits, '_' or '-', got {cid!r}"
-                )
-            conds.append(
-                Condition(
-                    cid,
-                    str(c.get("label") or cid),
-                    _params(f"condition {cid!r}", c.get("params") or {}),
-                )
-            )
+        conds = _conditions(d["conditions"])
         ids = [c.id for c in conds]
-        dup = sorted({i for i in ids if ids.count(i) > 1})
-        if dup:
-            raise ParameterError(f"condition ids must be unique, repeated: {', '.join(dup)}")
         order = _order(d.get("order") or {"design": "fixed"}, ids)
         q = Questionnaire.from_spec(d["questionnaire"])
         virtual = d.get("virtual") or {}
@@ -305,6 +291,48 @@ class Protocol:
             except ParameterError as exc:
                 raise ParameterError(f"condition {c.id!r}: {exc}") from exc
         return out
+
+
+def _conditions(raw: Any) -> list[Condition]:
+    """The protocol's ``conditions`` list parsed and checked (unique ids).
+
+    Args:
+        raw: the list, as parsed from YAML or JSON.
+
+    Returns:
+        The conditions.
+
+    Raises:
+        ParameterError: not a non-empty list, a bad condition or a repeated id.
+    """
+    if not isinstance(raw, list) or not raw:
+        raise ParameterError("'conditions' must be a non-empty list")
+    conds = []
+    for k, c in enumerate(raw):
+        if not isinstance(c, Mapping):
+            raise ParameterError(f"condition {k + 1} must be a mapping {{id, label, params}}")
+        bad = set(c) - {"id", "label", "params"}
+        if bad:
+            raise ParameterError(
+                f"condition {k + 1}: unknown key {sorted(bad)[0]!r} (use id, label, params)"
+            )
+        cid = c.get("id")
+        if not isinstance(cid, str) or not _COND.match(cid):
+            raise ParameterError(
+                f"condition {k + 1}: 'id' must be 1-16 letters, digits, '_' or '-', got {cid!r}"
+            )
+        conds.append(
+            Condition(
+                cid,
+                str(c.get("label") or cid),
+                _params(f"condition {cid!r}", c.get("params") or {}),
+            )
+        )
+    ids = [c.id for c in conds]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise ParameterError(f"condition ids must be unique, repeated: {', '.join(dup)}")
+    return conds
 
 
 def _params(where: str, p: Any) -> dict[str, float]:

@@ -1,4 +1,5 @@
-"""A study's report folder (``rehabctl study report STUDY``):
+"""A study's report folder (``rehabctl study report STUDY``; the figures are drawn by
+:mod:`.report_figures`):
 
 * ``questionnaire.png`` — one panel per questionnaire item, a box plot per condition in the
   protocol's order with every participant's rating on it (the layout of paper 002's Fig. 14:
@@ -22,17 +23,13 @@ import math
 import os
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import numpy as np
-
 from .._json import jsonable
 from ..errors import NotFoundError
 from ..sessions.text import counted, fmt
 from .analysis import ALPHA, Analysis, StudyData, Variable, analyse, collect
 from .design import balance, williams
+from .protocol import SYMBOLS  # noqa: F401  (where it was)
+from .report_figures import objective_figure, questionnaire_figure
 from .store import StudyStore
 
 
@@ -45,19 +42,6 @@ def _p(v: float) -> str:
     if v is None or not math.isfinite(v):
         return "—"
     return "< 0.001" if v < 1e-3 else f"{v:.3f}"
-
-
-#: symbol and unit of the controller parameters a condition may set (axis captions)
-SYMBOLS = {
-    "chi": ("χ", "N/m"),
-    "delta": ("δ", "m"),
-    "gamma": ("γ", "-"),
-    "f_assist": ("F_a", "N"),
-    "mass": ("m", "kg"),
-    "damping": ("b", "N·s/m"),
-    "kappa": ("κ", "N/m"),
-    "max_force": ("F_max", "N"),
-}
 
 
 def _superscript(n: int) -> str:
@@ -88,126 +72,6 @@ def questionnaire_words(q) -> str:
     """
     labels = ", ".join(it.label for it in q.items)
     return f"{counted(len(q.items), 'item')} — {labels} — on a {scale_words(q.scale)}"
-
-
-def _ticks(data: StudyData) -> tuple[list[str], str]:
-    """Tick labels (condition id over its parameter values) and the axis caption naming the
-    parameters, for compact axes with many conditions."""
-    conds = data.protocol.conditions
-    keys = list(conds[0].params)
-    if not keys or any(list(c.params) != keys for c in conds):
-        return [c.id for c in conds], "condition (see the table)"
-    ticks = ["\n".join([c.id, *(f"{c.params[k]:g}" for k in keys)]) for c in conds]
-    names = [f"{SYMBOLS.get(k, (k, ''))[0]} [{SYMBOLS.get(k, (k, '?'))[1]}]" for k in keys]
-    return ticks, "condition: " + ", ".join(names)
-
-
-def _boxes(ax, mat: np.ndarray, ticks: tuple, scale: float, rng: np.random.Generator):
-    labels, caption = ticks
-    data = [col[np.isfinite(col)] * scale for col in mat.T]
-    pos = np.arange(1, len(labels) + 1)
-    keep = [i for i, d in enumerate(data) if len(d)]
-    if keep:
-        ax.boxplot(
-            [data[i] for i in keep],
-            positions=pos[keep],
-            widths=0.55,
-            whis=1.5,
-            showfliers=False,
-            medianprops={"color": "C3", "linewidth": 2},
-            boxprops={"color": "0.25"},
-            whiskerprops={"color": "0.25"},
-            capprops={"color": "0.25"},
-        )
-    for i, d in enumerate(data):
-        ax.scatter(
-            pos[i] + rng.uniform(-0.17, 0.17, len(d)),
-            d,
-            s=12,
-            color="C0",
-            alpha=0.6,
-            zorder=3,
-            linewidths=0,
-        )
-    ax.set_xticks(pos, labels, fontsize=7)
-    ax.set_xlabel(caption, fontsize=7)
-    ax.set_xlim(0.4, len(labels) + 0.6)
-    ax.grid(axis="y", alpha=0.3)
-
-
-def questionnaire_figure(data: StudyData, path: Path) -> None:
-    """One panel per item (module doc).
-
-    Args:
-        data: the study (:func:`~rehabctl.study.analysis.collect`).
-        path: the image file to write.
-    """
-    q = data.protocol.questionnaire
-    items = list(q.items)
-    n = len(items)
-    ncols = n if n <= 3 else (2 if n == 4 else 3)
-    nrows = math.ceil(n / ncols)
-    labels = _ticks(data)
-    fig, axes = plt.subplots(
-        nrows, ncols, figsize=(3.3 * ncols + 0.8, 3.0 * nrows + 0.9), squeeze=False
-    )
-    rng = np.random.default_rng(0)  # jitter of the dots only
-    sc = q.scale
-    pad = 0.5 * sc.step
-    for k, it in enumerate(items):
-        ax = axes[k // ncols][k % ncols]
-        _boxes(ax, data.matrix(it.key), labels, 1.0, rng)
-        ax.set_title(it.label, fontsize=10, fontweight="bold")
-        ax.set_ylim(sc.low - pad, sc.high + pad)
-        ticks = sc.values() if sc.points <= 11 else np.linspace(sc.low, sc.high, 6)
-        ax.set_yticks(ticks)
-        ax.set_ylabel(f"{sc.low:g} = {it.anchors[0]}, {sc.high:g} = {it.anchors[1]}", fontsize=8)
-    for k in range(n, nrows * ncols):
-        axes[k // ncols][k % ncols].set_visible(False)
-    n_part = len(data.participants)
-    who = (
-        f"{counted(n_part, 'virtual participant')} (a test device, not data)"
-        if data.all_virtual()
-        else counted(n_part, "participant")
-    )
-    fig.suptitle(
-        f"{data.protocol.title}\n{who}; box: quartiles, red: median, "
-        "whiskers: 1.5 IQR, dots: each rating",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def objective_figure(data: StudyData, variables: list[Variable], path: Path) -> None:
-    """One panel per objective measure: each participant's median per condition.
-
-    Args:
-        data: the study (:func:`~rehabctl.study.analysis.collect`).
-        variables: the measures to plot (four panels a row).
-        path: the image file to write.
-    """
-    n = len(variables)
-    ncols = 4
-    nrows = math.ceil(n / ncols)
-    labels = _ticks(data)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 3.0 * nrows + 0.6), squeeze=False)
-    rng = np.random.default_rng(0)
-    for k, v in enumerate(variables):
-        ax = axes[k // ncols][k % ncols]
-        _boxes(ax, data.matrix(v.key), labels, v.scale, rng)
-        ax.set_title(v.label, fontsize=9)
-    for k in range(n, nrows * ncols):
-        axes[k // ncols][k % ncols].set_visible(False)
-    fig.suptitle(
-        f"{data.protocol.title}: objective measures (each dot a participant's median over the "
-        "condition's repetitions)",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # ----------------------------------------------------------------------------- tables
@@ -266,6 +130,9 @@ def _value_rows(data: StudyData) -> list[dict]:
     return rows
 
 
+# ----------------------------------------------------------------------------- report.md
+# Each _md_ section returns its lines of report.md, from the study's data (StudyData) or its
+# analysis (Analysis, with ``files``: the figures' file names by figure).
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
     out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     out += ["| " + " | ".join(r) + " |" for r in rows]
@@ -273,14 +140,7 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def _md_header(data: StudyData) -> list[str]:
-    """The title, the virtual-participants note, the description and the study in one line.
-
-    Args:
-        data: the study's data.
-
-    Returns:
-        The report's lines.
-    """
+    """The title, the virtual-participants note, the description and the study in one line."""
     pr = data.protocol
     q = pr.questionnaire
     L = [f"# {pr.title}", ""]
@@ -308,14 +168,7 @@ def _md_header(data: StudyData) -> list[str]:
 
 
 def _md_conditions(data: StudyData) -> list[str]:
-    """The conditions' table, their common parameters, the orders and who is incomplete.
-
-    Args:
-        data: the study's data.
-
-    Returns:
-        The report's lines.
-    """
+    """The conditions' table, their common parameters, the orders and who is incomplete."""
     pr = data.protocol
     L = [
         "## Conditions",
@@ -345,14 +198,7 @@ def _md_conditions(data: StudyData) -> list[str]:
 
 
 def _md_orders(data: StudyData) -> list[str]:
-    """The order design in words, with the balance a Williams design reached.
-
-    Args:
-        data: the study's data.
-
-    Returns:
-        The report's lines.
-    """
+    """The order design in words, with the balance a Williams design reached."""
     pr, conds = data.protocol, data.conditions
     bal = balance([data.orders[p] for p in data.participants])
     if pr.order.design == "latin":
@@ -379,15 +225,8 @@ def _md_orders(data: StudyData) -> list[str]:
 
 
 def _md_summary_table(an: Analysis, measures: bool) -> str:
-    """The table of medians [Q1, Q3] per condition with Friedman's p and Kendall's W.
-
-    Args:
-        an: the analysis.
-        measures: the objective measures (else the questionnaire's variables).
-
-    Returns:
-        The Markdown table.
-    """
+    """The table (Markdown) of medians [Q1, Q3] per condition with Friedman's p and Kendall's
+    W: of the objective measures if ``measures``, else of the questionnaire's variables."""
     conds = an.data.conditions
     header = ["variable", *[f"{c}" for c in conds], "Friedman p", "Kendall W"]
 
@@ -406,15 +245,7 @@ def _md_summary_table(an: Analysis, measures: bool) -> str:
 
 
 def _md_questionnaire(an: Analysis, files: dict[str, str]) -> list[str]:
-    """The questionnaire's figure, its items and the table of its ratings.
-
-    Args:
-        an: the analysis.
-        files: the figures' file names.
-
-    Returns:
-        The report's lines.
-    """
+    """The questionnaire's figure, its items and the table of its ratings."""
     pr, conds = an.data.protocol, an.data.conditions
     q = pr.questionnaire
     labels = {c.id: c.label for c in pr.conditions}
@@ -438,15 +269,8 @@ def _md_questionnaire(an: Analysis, files: dict[str, str]) -> list[str]:
 
 
 def _md_comparison(an: Analysis, v: Variable) -> str:
-    """One variable's Friedman test and the pairs that differ after Holm's correction.
-
-    Args:
-        an: the analysis.
-        v: the variable.
-
-    Returns:
-        The list item.
-    """
+    """The list item of variable ``v``: its Friedman test and the pairs that differ after
+    Holm's correction."""
     f = an.omnibus[v.key]
     sig = [r for r in an.pairs[v.key] if r["significant"]]
     head = (
@@ -469,15 +293,7 @@ def _md_comparison(an: Analysis, v: Variable) -> str:
 
 
 def _md_comparisons(an: Analysis, files: dict[str, str]) -> list[str]:
-    """The objective measures' figure and table, and the paired comparisons.
-
-    Args:
-        an: the analysis.
-        files: the figures' file names.
-
-    Returns:
-        The report's lines.
-    """
+    """The objective measures' figure and table, and the paired comparisons."""
     conds = an.data.conditions
     variables = an.data.variables()
     L = [
