@@ -151,7 +151,63 @@ class RobotEstimate(WrenchSource):
         return "the device reports no external-wrench estimate" if self._missing else None
 
 
-class SimulatedHand(WrenchSource):
+class GripHand(WrenchSource):
+    """A simulated hand on the grip point, the base of :class:`SimulatedHand` and of the virtual
+    patient's source (:func:`rehabctl.sessions.simulate.patient_source`).
+
+    Each cycle a subclass finds the grip point (:meth:`_grip`), computes the hand's force F
+    [N, base frame] on it into :attr:`applied_force` and returns :meth:`_reading`: what the
+    flange's sensor reads under F and the weight of a handle of mass m_h at the grip point
+    (module doc). Being simulated, the device applies F itself.
+
+    Args:
+        grip_offset: the grip point in the flange frame [m] (0: the flange itself).
+        handle_mass: m_h [kg] of the handle beyond the sensor (its weight enters the reading).
+        gravity: g [m/s²], base frame.
+    """
+
+    simulated = True
+
+    def __init__(self, grip_offset: ArrayLike, handle_mass: float, gravity: ArrayLike) -> None:
+        self.grip_offset = vector("grip_offset", grip_offset, 3)
+        self.handle_mass = scalar("handle_mass", handle_mass, low=0.0)
+        self.gravity = vector("gravity", gravity, 3)
+        self._force = np.zeros(3)
+        self._w = np.zeros(6)
+        self.x = np.zeros(3)  # the grip point of the last cycle [m]
+        self.x_dot = np.zeros(3)  # its velocity [m/s]
+        self._r, self._f_world, self._tmp = np.zeros(3), np.zeros(3), np.zeros(3)
+
+    def _grip(self, pose: NDArray, twist: NDArray) -> None:
+        """The grip point and its velocity (:attr:`x`, :attr:`x_dot`) and the lever sensor →
+        grip, from the flange's pose and twist (:func:`grip_motion`)."""
+        grip_motion(pose, twist, self.grip_offset, self._r, self.x, self.x_dot)
+
+    def _reading(self, pose: NDArray, f: NDArray) -> NDArray:
+        """The sensor's reading under the hand's force ``f`` [N, base frame] at the grip point
+        and the handle's weight: R f_s = −F − m_h g, R t_s = (x − s) × (R f_s).
+
+        Args:
+            pose: the flange pose (4×4), as given to :meth:`_grip` this cycle.
+            f: the hand's force.
+
+        Returns:
+            (6,) the source's buffer, overwritten by the next call.
+        """
+        f_world = np.negative(f, out=self._f_world)  # R f_s: the flange on the handle
+        f_world -= np.multiply(self.gravity, self.handle_mass, out=self._tmp)
+        return sensor_reading(pose[:3, :3], self._r, f_world, self._w, self._tmp)
+
+    @property
+    def applied_force(self) -> NDArray:
+        return self._force
+
+    @property
+    def applied_at(self) -> NDArray:
+        return self.x
+
+
+class SimulatedHand(GripHand):
     """A simulated person's hand on the handle: a spring–damper towards a target (module doc).
 
     Args:
@@ -164,8 +220,6 @@ class SimulatedHand(WrenchSource):
         handle_mass: m_h [kg] of the handle beyond the sensor (its weight enters the reading).
         gravity: g [m/s²], base frame.
     """
-
-    simulated = True
 
     def __init__(
         self,
@@ -184,15 +238,8 @@ class SimulatedHand(WrenchSource):
         self.stiffness = scalar("stiffness", stiffness, low=0.0)
         self.damping = scalar("damping", damping, low=0.0)
         self.max_force = positive("max_force", max_force)
-        self.grip_offset = vector("grip_offset", grip_offset, 3)
-        self.handle_mass = scalar("handle_mass", handle_mass, low=0.0)
-        self.gravity = vector("gravity", gravity, 3)
+        super().__init__(grip_offset, handle_mass, gravity)
         self._hold: NDArray | None = None
-        self._force = np.zeros(3)
-        self._w = np.zeros(6)
-        self.x = np.zeros(3)  # the grip point of the last cycle [m]
-        self._x_dot, self._r = np.zeros(3), np.zeros(3)
-        self._f_world, self._tmp = np.zeros(3), np.zeros(3)
 
     def reset(self) -> None:
         """Forget the held target (a None target re-captures on the next cycle)."""
@@ -228,23 +275,13 @@ class SimulatedHand(WrenchSource):
         Raises:
             ParameterError: A callable target gave no finite (3,) position.
         """
-        x, r, tmp = self.x, self._r, self._tmp
-        grip_motion(pose, twist, self.grip_offset, r, x, self._x_dot)  # r: sensor → grip
+        x = self.x
+        self._grip(pose, twist)
         target = self._target(t, x)
         f = np.subtract(target, x, out=self._force)
         f *= self.stiffness
-        f -= np.multiply(self._x_dot, self.damping, out=tmp)
+        f -= np.multiply(self.x_dot, self.damping, out=self._tmp)
         norm = float(np.linalg.norm(f))
         if norm > self.max_force:
             f *= self.max_force / norm
-        f_world = np.negative(f, out=self._f_world)  # R f_s
-        f_world -= np.multiply(self.gravity, self.handle_mass, out=tmp)
-        return sensor_reading(pose[:3, :3], r, f_world, self._w, tmp)
-
-    @property
-    def applied_force(self) -> NDArray:
-        return self._force
-
-    @property
-    def applied_at(self) -> NDArray:
-        return self.x
+        return self._reading(pose, f)

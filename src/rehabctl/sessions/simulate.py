@@ -413,7 +413,7 @@ class PatientWrench:
     point x (the measured flange pose × the grip offset), k the device's cycle since
     :meth:`begin` (the plan's drive, :class:`rehabctl.sim.patient.PatientPlan`); zero outside
     a repetition. The reading is what the flange's sensor gives under that force and the
-    handle's weight (the convention of :class:`rehabctl.devices.wrench.SimulatedHand`); a
+    handle's weight (:class:`rehabctl.devices.wrench.GripHand`, as for a ``SimulatedHand``); a
     ``franka://`` device adds Jᵀ F to its command, a ``sim:`` device gets F through its hand
     port (:meth:`force_at`)."""
 
@@ -430,23 +430,14 @@ def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
     Returns:
         The wrench source (``begin(plan, model)``, ``end()``, ``force_at(x, ẋ)``).
     """
-    from ..devices.base import WrenchSource
-    from ..devices.wrench import grip_motion, sensor_reading
+    from ..devices.wrench import GripHand
 
-    class _PatientWrench(WrenchSource, PatientWrench):
-        simulated = True
-
+    class _PatientWrench(GripHand, PatientWrench):
         def __init__(self) -> None:
-            self.grip_offset = np.asarray(grip_offset, dtype=np.float64)
-            self.weight = float(handle_mass) * np.asarray(gravity, dtype=np.float64)
+            super().__init__(grip_offset, handle_mass, gravity)
             self._drive: NDArray | None = None
             self._kernel = None
             self.k = 0
-            self._force = np.zeros(3)
-            self._w = np.zeros(6)
-            self.x = np.zeros(3)
-            self.x_dot = np.zeros(3)
-            self._r, self._f_world, self._tmp = np.zeros(3), np.zeros(3), np.zeros(3)
 
         def begin(self, plan: PatientPlan, model) -> None:
             if self._kernel is None:
@@ -473,19 +464,8 @@ def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
             return self._force
 
         def update(self, t, pose, twist, estimate=None) -> NDArray:
-            grip_motion(pose, twist, self.grip_offset, self._r, self.x, self.x_dot)
-            f = self.force_at(self.x, self.x_dot)
-            f_world = np.negative(f, out=self._f_world)  # R f_s: the flange on the handle
-            f_world -= self.weight
-            return sensor_reading(pose[:3, :3], self._r, f_world, self._w, self._tmp)
-
-        @property
-        def applied_force(self) -> NDArray:
-            return self._force
-
-        @property
-        def applied_at(self) -> NDArray:
-            return self.x
+            self._grip(pose, twist)
+            return self._reading(pose, self.force_at(self.x, self.x_dot))
 
     return _PatientWrench()
 
