@@ -32,8 +32,8 @@ from typing import Protocol as TypingProtocol
 from ..engine import Executor, LocalExecutor, Task, per_worker, task_seed
 from ..errors import ParameterError, SweepError
 from ..sessions.exercises import Exercise
+from ..sessions.patients import restore_patient  # noqa: F401  (importable from here)
 from ..sessions.simulate import ExerciseRuntime, RepetitionResult, practice
-from ..sessions.store import SessionStore
 from ..sim.patient import VirtualPatient
 from .measures import force_measures
 from .protocol import Protocol, from_snapshot
@@ -101,27 +101,6 @@ class ReplaySource:
             ``results[position][index]``.
         """
         return self.results[position][index]
-
-
-def restore_patient(store: SessionStore, code: str, patient: VirtualPatient) -> None:
-    """Set the virtual patient's state to that after the participant's last recorded
-    repetition (if any).
-
-    Args:
-        store: the database.
-        code: the participant's code.
-        patient: the virtual patient to set (changed in place).
-    """
-    sessions = store.sessions(code)
-    if not sessions:
-        return
-    reps = store.all_repetitions([s.id for s in sessions])
-    for s in reversed(sessions):
-        if reps[s.id]:
-            state = (reps[s.id][-1].params.get("patient") or {}).get("state_after")
-            if state:
-                patient.set_state(state)
-            return
 
 
 @dataclass(frozen=True)
