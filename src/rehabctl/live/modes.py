@@ -4,6 +4,7 @@ Every mode takes the sensed grip state and the guarded force of this cycle and r
 limited command (x_c, ẋ_c) and the elastic force F_el the Cartesian impedance renders
 (:mod:`.tracking`):
 
+* :class:`ControlMode` — what every mode provides (``gamma``, ``reset``, ``step``);
 * :class:`FreeMode` — the admittance step of eq. (12) with γ = 0 (also used while teaching: the
   UI records the handle's path meanwhile);
 * :class:`VcacMode` — the same admittance on a constraint, γ ∈ [0, 1]
@@ -119,31 +120,28 @@ class AdmittanceFamily:
             ctrl.gains = LinearTransversal.from_natural_frequency(omega_n, zeta, ctrl.k).gains
 
 
-class FreeMode:
-    """Admittance with γ = 0 (module doc) on the constraint held by ``state.constraint``.
+class ControlMode:
+    """What every mode provides (module doc): the controller calls :meth:`reset` when it
+    switches to the mode and :meth:`step` every cycle."""
 
-    Args:
-        family: the shared controllers.
-    """
-
+    #: whether the mode runs an exercise on a path (the fixture's impedance renders it)
     exercise = False
 
-    def __init__(self, family: AdmittanceFamily) -> None:
-        self.family = family
-
     def gamma(self, values: dict) -> float:
-        """The constraint strength this mode applies.
+        """The constraint strength this mode applies: 0 unless the mode takes it from the
+        parameters.
 
         Args:
             values: the live parameters.
 
         Returns:
-            γ: 0 (no constraint).
+            γ.
         """
         return 0.0
 
     def reset(self, filt) -> None:
-        """Nothing to re-anchor: the admittance starts from the filter's command.
+        """Re-anchor the mode when the controller switches to it; by default nothing (the
+        admittance starts from the filter's command).
 
         Args:
             filt: the safety filter.
@@ -160,6 +158,20 @@ class FreeMode:
         Returns:
             The limited command (x_c, ẋ_c): ``lc.command``'s buffers, written in place.
         """
+        raise NotImplementedError
+
+
+class FreeMode(ControlMode):
+    """Admittance with γ = 0 (module doc) on the constraint held by ``state.constraint``.
+
+    Args:
+        family: the shared controllers.
+    """
+
+    def __init__(self, family: AdmittanceFamily) -> None:
+        self.family = family
+
+    def step(self, lc, filt, dt: float) -> tuple[NDArray, NDArray]:
         fam = self.family
         ctrl = fam.vcac[lc.constraint]
         g = self.gamma(lc.values)
@@ -181,19 +193,12 @@ class VcacMode(FreeMode):
     """Admittance on the constraint with γ from the parameters (module doc)."""
 
     def gamma(self, values: dict) -> float:
-        """The constraint strength this mode applies.
-
-        Args:
-            values: the live parameters.
-
-        Returns:
-            γ: the parameter ``gamma``.
-        """
+        """γ from the live parameters: ``values["gamma"]``."""
         return values["gamma"]
 
 
-class FixtureMode:
-    """The guiding fixture on a path (module doc).
+class FixtureMode(ControlMode):
+    """The guiding fixture on a path (module doc); γ = 0 (the fixture constrains).
 
     Args:
         path: the exercise path.
@@ -218,36 +223,13 @@ class FixtureMode:
         self._out = None
         self._tmp = np.zeros(3)
 
-    def gamma(self, values: dict) -> float:
-        """The constraint strength this mode applies.
-
-        Args:
-            values: the live parameters.
-
-        Returns:
-            γ: 0 (the fixture constrains).
-        """
-        return 0.0
-
     def reset(self, filt) -> None:
-        """Put the proxy at the path point closest to the filter's command, at rest.
-
-        Args:
-            filt: the safety filter.
-        """
+        """Put the proxy at the path point closest to the command of the safety filter
+        ``filt``, at rest."""
         self.fixture.reset(self.path.closest_arc_length(filt.command[0]), 0.0)
 
     def step(self, lc, filt, dt: float) -> tuple[NDArray, NDArray]:
-        """As :meth:`FreeMode.step`; also fills ``lc.proxy`` (s, ṡ).
-
-        Args:
-            lc: the controller (its sensed state, guarded force, buffers).
-            filt: the safety filter.
-            dt: the cycle time [s].
-
-        Returns:
-            The limited command (x_c, ẋ_c): ``lc.command``'s buffers, written in place.
-        """
+        """As :meth:`ControlMode.step`; also fills ``lc.proxy`` (s, ṡ)."""
         fx = self.fixture
         out = fx.step(lc.x_sensed, lc.tau_guard, dt, self._out)
         self._out = out
@@ -271,6 +253,7 @@ class FixtureMode:
 __all__ = [
     "CONSTRAINTS",
     "AdmittanceFamily",
+    "ControlMode",
     "FixtureMode",
     "FreeMode",
     "VcacMode",
