@@ -168,14 +168,7 @@ class _LawGraph:
         lf2h = drift - ca.mtimes(A, dyn.bias)  # L_f² h
         v = self.law.expression(h, hdot, s.p_law)
         gamma = smin(smax(s.gamma, 0.0), 1.0)  # the Python API rejects others; C clamps
-        # Right inverse A# = R (G)⁻¹: dynamic R = Jᵀ, G = J M⁻¹ Jᵀ = A Jᵀ; Moore–Penrose R = Aᵀ,
-        # G = A Aᵀ. Only G's lower triangle is read (spd_solve), so only it is computed.
-        R = J.T if self.inverse == "dynamic" else A.T
-        G = ca.mtimes(A, R)
-        # Eq. (26): drop rows with ‖A_i‖² ≤ threshold. Masked rows and columns of G become the
-        # identity and their right-hand sides 0, so their Y_i = 0 and Rᵀ needs no masking.
-        mask = ca.if_else(ca.sum2(A * A) > s.row_threshold, 1.0, 0.0)
-        G = G * ca.mtimes(mask, mask.T) + ca.diag(1.0 - mask) + s.damping * ca.SX.eye(self.k)
+        R, G, mask = self._gram(s, J, A)
         active = gamma > 0  # sgn(γ) for γ ∈ [0, 1]
         need = v - lf2h  # the transversal acceleration eq. (12) asks for, per row
         restoring_rhs = mask * need
@@ -207,7 +200,6 @@ class _LawGraph:
         norm = ca.sqrt(norm2)
         saturated = norm > bound
         scale = ca.if_else(saturated, bound / norm, 1.0)
-        c_s = scale * correction
         out = {
             "h": h,
             "hdot": hdot,
@@ -218,44 +210,93 @@ class _LawGraph:
             "correction_norm": ca.if_else(active, smin(norm, 1e300), 0.0),
             "dynamics": dyn,
         }
-        held, used = ca.SX.zeros(self.n), c_s
+        held = ca.SX.zeros(self.n)
         escaping, sigma = ca.SX(0.0), ca.SX(0.0)
         if not rules:  # where would the escape or the speed rule act? (the fast step's flag)
-            want = ca.SX(0.0)
-            if self.escape and self.constraint.has_critical_points:
-                want = ca.if_else(ca.sum1(mask) < self.k - 0.5, 1.0, want)
-            if self.speed_rule:  # σ > 0, or a superset of it (then the full graph says σ)
-                want = ca.if_else(self._speed_wanted(s, tau, curvature, gamma, bound), 1.0, want)
+            want = self._rules_wanted(s, mask, tau, curvature, gamma, bound)
             out["rules"] = ca.if_else(active, want, 0.0)
         if escape_dir is not None:  # the masked rows' escape, off the live rows
-            d = escape_dir - ca.mtimes(R, Y[:, -1])
-            dn = ca.norm_2(d)
-            go = ca.logic_and(active, ca.logic_and(dn > 0.0, bound < ca.inf))
-            # what the bound leaves after c: ‖c + p‖ ≤ ‖c‖ + ‖p‖ = B
-            size = (bound - smin(norm, bound)) / ca.if_else(go, dn, 1.0)
-            push = ca.if_else(go, size * d, 0.0)
-            held, used = held + push, used + push
-            escaping = ca.if_else(go, 1.0, 0.0)
-        if rules and self.speed_rule:
-            ramp = self._speed_ramp(s, tau, curvature, gamma, bound)
-            sigma = ca.if_else(
-                ca.logic_and(active, ramp > 0.0), ca.if_else(ramp < 1.0, ramp, 1.0), 0.0
+            push, escaping = self._escape_push(
+                escape_dir - ca.mtimes(R, Y[:, -1]), active, bound, norm
             )
-            # t = −σ w, w = (I − A#A)(τ + βMθ̇); the rule gets what the bound leaves after c:
-            # μ = min(σ, μ_max), μ_max the largest μ with ‖c_s − μ w‖ ≤ B, computed from the
-            # unscaled c alongside the saturation (module doc), 0 while the escape pushes
+            held = held + push
+        if rules and self.speed_rule:
+            # w = (I − A#A)(τ + βMθ̇), the tangential motion the rule damps
             w = tau + s.speed_damping * ca.mtimes(dyn.M, dtheta) - ca.mtimes(R, Y[:, 4])
-            mu_max = _room_along(correction, w, norm2, scale, saturated, bound)
-            mu = smin(sigma, ca.if_else(escaping > 0.5, 0.0, mu_max))
-            held = held + ca.if_else(sigma > 0.0, -mu * w, 0.0)
+            ramp = self._speed_ramp(s, tau, curvature, gamma, bound)
+            sigma, hold = self._speed_hold(
+                ramp, w, active, correction, norm2, scale, saturated, bound, escaping
+            )
+            held = held + hold
         out["held"] = ca.if_else(active, held, 0.0)
         out["speed_limited"] = sigma
         out["escaping"] = escaping
-        out["u"] = ca.if_else(active, tau + c_s + held, tau)
+        out["u"] = ca.if_else(active, tau + scale * correction + held, tau)
+        out["ntau"] = self._transversal_force(J, tau)
+        return out
+
+    def _gram(self, s: _Sym, J: ca.SX, A: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The right inverse A# = R G⁻¹ of eq. (12) and the row mask of eq. (26).
+
+        Dynamic inverse: R = Jᵀ, G = J M⁻¹ Jᵀ = A Jᵀ; Moore–Penrose: R = Aᵀ, G = A Aᵀ. Only G's
+        lower triangle is read (spd_solve), so only it is computed. Rows with ‖A_i‖² ≤ the
+        threshold are dropped: their rows and columns of G become the identity and their
+        right-hand sides 0, so their Y_i = 0 and Rᵀ needs no masking.
+
+        Returns:
+            R, G (masked, with the damping λI added) and the mask (1: row kept).
+        """
+        R = J.T if self.inverse == "dynamic" else A.T
+        G = ca.mtimes(A, R)
+        mask = ca.if_else(ca.sum2(A * A) > s.row_threshold, 1.0, 0.0)
+        G = G * ca.mtimes(mask, mask.T) + ca.diag(1.0 - mask) + s.damping * ca.SX.eye(self.k)
+        return R, G, mask
+
+    def _rules_wanted(self, s: _Sym, mask, tau, curvature, gamma, bound) -> ca.SX:
+        """1 where the escape or the speed rule might act, else 0 (the fast step's flag: where
+        it is 1 the full graph runs): a masked row of a constraint with critical points, or
+        :meth:`_speed_wanted` (σ > 0, or a superset of it; the full graph then says σ)."""
+        want = ca.SX(0.0)
+        if self.escape and self.constraint.has_critical_points:
+            want = ca.if_else(ca.sum1(mask) < self.k - 0.5, 1.0, want)
+        if self.speed_rule:
+            want = ca.if_else(self._speed_wanted(s, tau, curvature, gamma, bound), 1.0, want)
+        return want
+
+    @staticmethod
+    def _escape_push(d, active, bound, norm) -> tuple[ca.SX, ca.SX]:
+        """The escape's force along ``d`` (the escape direction less its part in the live rows'
+        span), of the size the bound leaves after the correction c: ‖c + p‖ ≤ ‖c‖ + ‖p‖ = B.
+
+        Returns:
+            The push (0 where it does not act) and whether it acts (0/1).
+        """
+        dn = ca.norm_2(d)
+        go = ca.logic_and(active, ca.logic_and(dn > 0.0, bound < ca.inf))
+        size = (bound - smin(norm, bound)) / ca.if_else(go, dn, 1.0)
+        return ca.if_else(go, size * d, 0.0), ca.if_else(go, 1.0, 0.0)
+
+    @staticmethod
+    def _speed_hold(ramp, w, active, c, c2, scale, saturated, bound, escaping):
+        """The speed rule's force t = −μ w (module doc): σ = ``ramp`` clipped to [0, 1], and the
+        rule gets what the bound leaves after the scaled correction c_s: μ = min(σ, μ_max),
+        μ_max the largest μ with ‖c_s − μ w‖ ≤ B, computed from the unscaled ``c`` (‖c‖² =
+        ``c2``) alongside the saturation; μ = 0 while the escape pushes.
+
+        Returns:
+            σ and the force t.
+        """
+        sigma = ca.if_else(ca.logic_and(active, ramp > 0.0), ca.if_else(ramp < 1.0, ramp, 1.0), 0.0)
+        mu_max = _room_along(c, w, c2, scale, saturated, bound)
+        mu = smin(sigma, ca.if_else(escaping > 0.5, 0.0, mu_max))
+        return sigma, ca.if_else(sigma > 0.0, -mu * w, 0.0)
+
+    @staticmethod
+    def _transversal_force(J, tau) -> ca.SX:
+        """Eq. (25): the operator force along each constraint normal, J_i τ/‖J_i‖ (0 where J_i = 0)."""
         jn = ca.sqrt(ca.sum2(J * J))
         jt = ca.mtimes(J, tau)
-        out["ntau"] = ca.if_else(jn > 1e-300, jt / smax(jn, 1e-300), 0.0)  # eq. (25)
-        return out
+        return ca.if_else(jn > 1e-300, jt / smax(jn, 1e-300), 0.0)
 
     @staticmethod
     def _speed_ramp(s: _Sym, tau, curvature, gamma, bound) -> ca.SX:
