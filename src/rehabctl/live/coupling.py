@@ -30,8 +30,31 @@ DAMPING_RANGE = (0.0, 200.0)  # N·s/m
 MAX_FORCE_RANGE = (1.0, 100.0)  # N
 
 
+class _Ranged:
+    """A float attribute checked on every set against a closed range (:func:`scalar`: a
+    value outside, NaN or a non-number raises and the old value stays), kept in the
+    instance's attribute ``slot`` (what :meth:`VirtualCoupling.force` reads)."""
+
+    def __init__(self, name: str, bounds: tuple[float, float], slot: str) -> None:
+        self.name, self.bounds, self.slot = name, bounds, slot
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else getattr(obj, self.slot)
+
+    def __set__(self, obj, value: float) -> None:
+        low, high = self.bounds
+        setattr(obj, self.slot, scalar(self.name, value, low=low, high=high))
+
+
 class VirtualCoupling:
     """F = sat(K_c (p_g − x) − B_c ẋ) (module doc); :meth:`force` allocates nothing."""
+
+    stiffness = _Ranged("coupling_stiffness", STIFFNESS_RANGE, "_k")
+    """K_c [N/m], in :data:`STIFFNESS_RANGE`."""
+    damping = _Ranged("coupling_damping", DAMPING_RANGE, "_b")
+    """B_c [N·s/m], in :data:`DAMPING_RANGE`."""
+    max_force = _Ranged("coupling_max_force", MAX_FORCE_RANGE, "_f")
+    """F_max [N], in :data:`MAX_FORCE_RANGE`."""
 
     def __init__(
         self, stiffness: float = 300.0, damping: float = 30.0, max_force: float = 60.0
@@ -41,34 +64,6 @@ class VirtualCoupling:
         self.max_force = max_force
         self.force_out = np.zeros(3)
         self.saturated = False
-
-    @property
-    def stiffness(self) -> float:
-        return self._k
-
-    @stiffness.setter
-    def stiffness(self, value: float) -> None:
-        self._k = scalar(
-            "coupling_stiffness", value, low=STIFFNESS_RANGE[0], high=STIFFNESS_RANGE[1]
-        )
-
-    @property
-    def damping(self) -> float:
-        return self._b
-
-    @damping.setter
-    def damping(self, value: float) -> None:
-        self._b = scalar("coupling_damping", value, low=DAMPING_RANGE[0], high=DAMPING_RANGE[1])
-
-    @property
-    def max_force(self) -> float:
-        return self._f
-
-    @max_force.setter
-    def max_force(self, value: float) -> None:
-        self._f = scalar(
-            "coupling_max_force", value, low=MAX_FORCE_RANGE[0], high=MAX_FORCE_RANGE[1]
-        )
 
     def force(self, target: NDArray, x: NDArray, x_dot: NDArray) -> NDArray:
         """The coupling force [N] (into :attr:`force_out`, returned); 0 for non-finite input.
