@@ -24,16 +24,13 @@ from ..safety.torque_fuzz import TorqueScenario, TorqueTarget
 from ..sim.panda import ControllerModel, PandaSim, inverse_kinematics
 
 
-def cobot_target() -> TorqueTarget:
-    """The cobot-fixture reproduction's controller (sweep condition χ = 500 N/m, δ = 0.03 m,
-    m = 5 kg, b = 15 N·s/m) on the Panda, behind :func:`rehabctl.safety.presets.panda_torque`.
-
-    Each fuzz trial runs the simulated Panda with the scenario's corrupted readings through
-    the torque layer's guard and limit kernels, under a 20 N push of random direction and
-    frequency (0.1–1 Hz).
+def _cobot_parts():
+    """The parts of :func:`cobot_target`: the simulated Panda and the controller's model of it,
+    the fixture + impedance controller, the torque safety configuration and filter, and the
+    start posture (the path's start in the demonstrated orientation).
 
     Returns:
-        The fuzz target ``"cobot"``.
+        ``(sim, model, controller, config, filter, q0)``.
     """
     from ..control.fixture import GuidingFixture
     from ..experiments import cobot_fixture as cf
@@ -51,7 +48,22 @@ def cobot_target() -> TorqueTarget:
     config = presets.panda_torque(lo, hi)
     safe = TorqueSafetyFilter(config, event_capacity=10)
     q0 = inverse_kinematics(robot, path.position(0.0), R_d)
-    n, k = robot.n, N_KERNEL_KINDS
+    return sim, model, ctl, config, safe, q0
+
+
+def cobot_target() -> TorqueTarget:
+    """The cobot-fixture reproduction's controller (sweep condition χ = 500 N/m, δ = 0.03 m,
+    m = 5 kg, b = 15 N·s/m) on the Panda, behind :func:`rehabctl.safety.presets.panda_torque`.
+
+    Each fuzz trial runs the simulated Panda with the scenario's corrupted readings through
+    the torque layer's guard and limit kernels, under a 20 N push of random direction and
+    frequency (0.1–1 Hz).
+
+    Returns:
+        The fuzz target ``"cobot"``.
+    """
+    sim, model, ctl, config, safe, q0 = _cobot_parts()
+    n, k = sim.robot.n, N_KERNEL_KINDS
     dt = sim.dt
 
     def runner(sc: TorqueScenario, rng: np.random.Generator):

@@ -6,6 +6,7 @@ shown as a table. Numbers depend on the machine and its load: compare methods wi
 from __future__ import annotations
 
 from ..experiments.comparison.timing import CELLS, time_cell
+from .rich_tables import new_table, number
 
 __all__ = ["CELLS", "run", "table", "time_cell"]
 
@@ -32,15 +33,11 @@ def table(results: list[dict]):
     Returns:
         A :class:`rich.table.Table` (ns per tick).
     """
-    from rich.table import Table
-
-    t = Table(title="comparison controllers — ns per tick from C (lower is better)")
-    for col in ("task", "method", "median", "p99", "worst", "Python", "iterations"):
-        t.add_column(col, justify="left" if col in ("task", "method") else "right")
-
-    def f(x):
-        return "—" if x is None else f"{x:.0f}"
-
+    t = new_table(
+        "comparison controllers — ns per tick from C (lower is better)",
+        ("task", "method", "median", "p99", "worst", "Python", "iterations"),
+        left=2,
+    )
     for r in results:
         its = (
             f"{r['iterations_mean']:.2f} (max {r['iterations_max']}/{r['iterations_cap']})"
@@ -50,10 +47,10 @@ def table(results: list[dict]):
         t.add_row(
             r["task"],
             r["method"],
-            f(r["c_median_ns"]),
-            f(r["c_p99_ns"]),
-            f(r["c_worst_ns"]),
-            f(r["python_kernel_ns"]),
+            number(r["c_median_ns"]),
+            number(r["c_p99_ns"]),
+            number(r["c_worst_ns"]),
+            number(r["python_kernel_ns"]),
             its,
         )
     return t

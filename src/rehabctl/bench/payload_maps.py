@@ -22,6 +22,7 @@ import numpy as np
 
 from .. import placement as pl
 from ..robots import panda
+from .rich_tables import new_table
 
 #: the 40×40 map's grid spacing over 1.8 m
 MAP_SPACING = 1.8 / 39
@@ -264,12 +265,11 @@ def tables(r: dict[str, Any]) -> list:
     Returns:
         Two rich tables.
     """
-    from rich.table import Table
-
     tables = []
-    t = Table(title=f"payload index, warm-started IK ({r['cores']} cores)")
-    for col in ("orientation", "spacing [m]", "reached", "it/point", "points/s/core"):
-        t.add_column(col, justify="left" if col == "orientation" else "right")
+    t = new_table(
+        f"payload index, warm-started IK ({r['cores']} cores)",
+        ("orientation", "spacing [m]", "reached", "it/point", "points/s/core"),
+    )
     for row in r["throughput"]:
         t.add_row(
             row["orientation"],
@@ -279,9 +279,7 @@ def tables(r: dict[str, Any]) -> list:
             f"{row['points_per_second_per_core']:.0f}",
         )
     tables.append(t)
-    t = Table(title="whole maps")
-    for col in ("orientation", "grid", "workers", "seconds", "points/s"):
-        t.add_column(col, justify="left" if col == "orientation" else "right")
+    t = new_table("whole maps", ("orientation", "grid", "workers", "seconds", "points/s"))
     for row in r["maps"]:
         t.add_row(
             row["orientation"],

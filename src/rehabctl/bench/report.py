@@ -16,6 +16,7 @@ from . import cobot, runner, trials
 from . import cohort_throughput as sessions_bench
 from . import comparison as comparison_bench
 from . import safety_timing as safety_bench
+from .rich_tables import number
 
 
 def run(
@@ -98,18 +99,17 @@ def _step_table(results: list[dict]) -> Table:
         else:
             table.add_column(col, justify="left" if col == "backend" else "right")
     for r in results:
-        c = "—" if r["c_ns"] is None else f"{r['c_ns']:.0f}"
         table.add_row(
             r["case"],
             str(r["n"]),
             str(r["k"]),
             r["backend"],
-            c,
-            "—" if r.get("c_law_ns") is None else f"{r['c_law_ns']:.0f}",
+            number(r["c_ns"]),
+            number(r.get("c_law_ns")),
             f"{r['python_kernel_ns']:.0f}",
             f"{r['python_step_ns']:.0f}",
-            "—" if r["numpy_oracle_ns"] is None else f"{r['numpy_oracle_ns']:.0f}",
-            "—" if r["speedup_vs_oracle"] is None else f"{r['speedup_vs_oracle']:.0f}×",
+            number(r["numpy_oracle_ns"]),
+            number(r["speedup_vs_oracle"], suffix="×"),
             _targets_cell(r),
         )
     return table

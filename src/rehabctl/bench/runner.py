@@ -15,45 +15,64 @@ from ..kernels.timing import best_ns, compile_timing_program
 from . import reference
 from .cases import CASES, Case
 
+
+def timing_main(
+    buffers: str, n_in: str, inputs: str, loop: str, counters: str = "i, r", clock: str = "cpu_now"
+) -> str:
+    """The ``main`` of a C timing program: read the kernel's inputs from stdin, run ``reps``
+    timed loops of ``n`` cycles (``argv[1]``, ``argv[2]``) and print the best ns per cycle.
+
+    Args:
+        buffers: The C declarations of the static buffers.
+        n_in: The C name of the input count; ``inputs`` is the buffer they are read into.
+        inputs: See ``n_in``.
+        loop: The C text of one timed loop of ``n`` cycles (a nonzero kernel status returns
+            from ``main``).
+        counters: The loop counters declared with ``n`` and ``reps``.
+        clock: The C clock: ``cpu_now`` (the process's CPU time) or ``now`` (wall time).
+
+    Returns:
+        The C source of ``main``.
+    """
+    return (
+        f"\n{buffers}\n"
+        "int main(int argc, char **argv) {\n"
+        f"  long n = atol(argv[1]), reps = atol(argv[2]), {counters};\n"
+        f'  for (i = 0; i < {n_in}; ++i) if (scanf("%lf", &{inputs}[i]) != 1) return 2;\n'
+        "  double best = 1e300;\n"
+        "  for (r = 0; r < reps; ++r) {\n"
+        f"    double t0 = {clock}();\n"
+        f"{loop}"
+        f"    double dt = ({clock}() - t0) / n;\n"
+        "    if (dt < best) best = dt;\n"
+        "  }\n"
+        '  printf("%.3f\\n", best);\n'
+        "  return 0;\n"
+        "}\n"
+    )
+
+
 # Both loops time with the process's CPU time (cpu_now): on a shared machine the time spent
 # waiting for a core is not the kernel's cost; best of ``reps`` loops of ``n`` calls.
-_STEP_MAIN = r"""
-static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];
-int main(int argc, char **argv) {
-  long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
-  for (i = 0; i < BENCH_STEP_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
-  double best = 1e300;
-  for (r = 0; r < reps; ++r) {
-    double t0 = cpu_now();
-    for (i = 0; i < n; ++i) {
+_STEP_MAIN = timing_main(
+    "static double in_[BENCH_STEP_N_IN], out_[BENCH_STEP_N_OUT], work_[BENCH_STEP_SZ_WORK];",
+    "BENCH_STEP_N_IN",
+    "in_",
+    r"""    for (i = 0; i < n; ++i) {
       if (bench_step(in_, bench_params, out_, work_)) return 3;
       for (j = 0; j < 2 * NDOF; ++j) in_[j] = out_[j]; /* feed the state back */
     }
-    double dt = (cpu_now() - t0) / n;
-    if (dt < best) best = dt;
-  }
-  printf("%.3f\n", best);
-  return 0;
-}
-"""
+""",
+    counters="i, r, j",
+)
 
 # eq. (12) as a C user with their own integrator calls it: the ``law`` kernel on one state
-_LAW_MAIN = r"""
-static double in_[BENCH_LAW_N_IN], out_[BENCH_LAW_N_OUT], work_[BENCH_LAW_SZ_WORK];
-int main(int argc, char **argv) {
-  long n = atol(argv[1]), reps = atol(argv[2]), i, r;
-  for (i = 0; i < BENCH_LAW_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
-  double best = 1e300;
-  for (r = 0; r < reps; ++r) {
-    double t0 = cpu_now();
-    for (i = 0; i < n; ++i) if (bench_law(in_, bench_params, out_, work_)) return 3;
-    double dt = (cpu_now() - t0) / n;
-    if (dt < best) best = dt;
-  }
-  printf("%.3f\n", best);
-  return 0;
-}
-"""
+_LAW_MAIN = timing_main(
+    "static double in_[BENCH_LAW_N_IN], out_[BENCH_LAW_N_OUT], work_[BENCH_LAW_SZ_WORK];",
+    "BENCH_LAW_N_IN",
+    "in_",
+    "    for (i = 0; i < n; ++i) if (bench_law(in_, bench_params, out_, work_)) return 3;\n",
+)
 
 
 @contextlib.contextmanager

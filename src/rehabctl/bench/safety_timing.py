@@ -20,16 +20,13 @@ from ..safety import SafeController, SafetyConfig, SafetyFilter
 from ..safety.presets import PRESETS
 from . import runner
 from .cases import CASES
+from .rich_tables import new_table, number
 
-_CYCLE_MAIN = r"""
-static double in_[BENCH_CYCLE_N_IN], out_[BENCH_CYCLE_N_OUT], work_[BENCH_CYCLE_SZ_WORK];
-int main(int argc, char **argv) {
-  long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
-  for (i = 0; i < BENCH_CYCLE_N_IN; ++i) if (scanf("%lf", &in_[i]) != 1) return 2;
-  double best = 1e300;
-  for (r = 0; r < reps; ++r) {
-    double t0 = now();
-    for (i = 0; i < n; ++i) {
+_CYCLE_MAIN = runner.timing_main(
+    "static double in_[BENCH_CYCLE_N_IN], out_[BENCH_CYCLE_N_OUT], work_[BENCH_CYCLE_SZ_WORK];",
+    "BENCH_CYCLE_N_IN",
+    "in_",
+    r"""    for (i = 0; i < n; ++i) {
       if (bench_cycle(in_, bench_params, out_, work_)) return 3;
       for (j = 0; j < NS; ++j) in_[j] = out_[j];                 /* state fed back */
       in_[BENCH_CYCLE_IN_SAMPLE_ID] += 1.0;                        /* a new sample */
@@ -38,25 +35,18 @@ int main(int argc, char **argv) {
         in_[BENCH_CYCLE_IN_DTHETA_M + j] = out_[BENCH_CYCLE_OUT_DTHETA + j];
       }
     }
-    double dt = (now() - t0) / n;
-    if (dt < best) best = dt;
-  }
-  printf("%.3f\n", best);
-  return 0;
-}
-"""
+""",
+    counters="i, r, j",
+    clock="now",
+)
 
-_FILTER_MAIN = r"""
-static double gin[BENCH_GUARD_N_IN], gout[BENCH_GUARD_N_OUT], lin[BENCH_LIMIT_N_IN],
+_FILTER_MAIN = runner.timing_main(
+    """static double gin[BENCH_GUARD_N_IN], gout[BENCH_GUARD_N_OUT], lin[BENCH_LIMIT_N_IN],
     lout[BENCH_LIMIT_N_OUT], work_[BENCH_GUARD_SZ_WORK > BENCH_LIMIT_SZ_WORK ?
-                                    BENCH_GUARD_SZ_WORK : BENCH_LIMIT_SZ_WORK];
-int main(int argc, char **argv) {
-  long n = atol(argv[1]), reps = atol(argv[2]), i, r, j;
-  for (i = 0; i < BENCH_GUARD_N_IN; ++i) if (scanf("%lf", &gin[i]) != 1) return 2;
-  double best = 1e300;
-  for (r = 0; r < reps; ++r) {
-    double t0 = now();
-    for (i = 0; i < n; ++i) {
+                                    BENCH_GUARD_SZ_WORK : BENCH_LIMIT_SZ_WORK];""",
+    "BENCH_GUARD_N_IN",
+    "gin",
+    r"""    for (i = 0; i < n; ++i) {
       if (bench_guard(gin, bench_params, gout, work_)) return 3;
       for (j = 0; j < NS; ++j) lin[j] = gout[j];
       for (j = 0; j < NDOF; ++j) {            /* proposal: a small step of the command */
@@ -71,13 +61,10 @@ int main(int argc, char **argv) {
         gin[BENCH_GUARD_IN_DTHETA_M + j] = lout[BENCH_LIMIT_OUT_DTHETA + j];
       }
     }
-    double dt = (now() - t0) / n;
-    if (dt < best) best = dt;
-  }
-  printf("%.3f\n", best);
-  return 0;
-}
-"""
+""",
+    counters="i, r, j",
+    clock="now",
+)
 
 
 def time_safe_controller(
@@ -110,9 +97,7 @@ def time_filter(
 
     Args:
         filt: The safety filter (reset; its state starts the loop).
-        wrench: The operator's wrench fed every cycle, shape (n,).
-        steps: Cycles per timed run.
-        repeat: Timed runs; the fastest counts.
+        wrench, steps, repeat: As in :func:`time_safe_controller`.
 
     Returns:
         ns per cycle, or None without a C compiler.
@@ -194,23 +179,17 @@ def table(results: list[dict]):
     Returns:
         A :class:`rich.table.Table` (ns per cycle).
     """
-    from rich.table import Table
-
-    t = Table(title="rehabctl bench — safety layer, ns per cycle from C (lower is better)")
-    cols = ("case", "n", "filter", "controller step", "safe controller", "overhead")
-    for col in cols:
-        t.add_column(col, justify="left" if col == "case" else "right")
-
-    def fmt(x):
-        return "—" if x is None else f"{x:.0f}"
-
+    t = new_table(
+        "rehabctl bench — safety layer, ns per cycle from C (lower is better)",
+        ("case", "n", "filter", "controller step", "safe controller", "overhead"),
+    )
     for r in results:
         t.add_row(
             r["case"],
             str(r["n"]),
-            fmt(r["filter_c_ns"]),
-            fmt(r["controller_c_ns"]),
-            fmt(r["safe_controller_c_ns"]),
-            fmt(r["overhead_c_ns"]),
+            number(r["filter_c_ns"]),
+            number(r["controller_c_ns"]),
+            number(r["safe_controller_c_ns"]),
+            number(r["overhead_c_ns"]),
         )
     return t

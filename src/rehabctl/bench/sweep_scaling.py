@@ -30,6 +30,7 @@ from typing import Any
 
 from ..engine import LocalExecutor, RayExecutor, Task, per_worker, ray_available
 from ..engine.task import clear_worker_state
+from .rich_tables import new_table, number
 
 _CPU_FIELDS = ("user", "system", "children_user", "children_system")
 
@@ -347,21 +348,23 @@ def tables(result: dict[str, Any]):
     from rich.table import Table
 
     s = result["scaling"]
-    t = Table(title=f"engine scaling: {s['sweep']}, best of {s['repeat']} rounds (first)")
-    for col in ("2 workers on", "1 worker [s]", "2 workers [s]", "speed-up", "CPU-bound", "≥ 1.7×"):
-        t.add_column(col, justify="left" if col == "2 workers on" else "right")
+    t = new_table(
+        f"engine scaling: {s['sweep']}, best of {s['repeat']} rounds (first)",
+        ("2 workers on", "1 worker [s]", "2 workers [s]", "speed-up", "CPU-bound", "≥ 1.7×"),
+    )
     for row in s["two_workers"]:
         t.add_row(
             row["start_method"],
             f"{row['t1_s']:.1f}",
             f"{row['t2_s']:.1f} ({row['t2_first_s']:.1f})",
             f"{row['speedup']:.2f}×",
-            "—" if row["cpu_bound_speedup"] is None else f"{row['cpu_bound_speedup']:.2f}×",
+            number(row["cpu_bound_speedup"], ".2f", "×"),
             "✓" if row["speedup"] >= 1.7 else "✗",
         )
-    o = Table(title="engine overhead: empty tasks on a warm engine")
-    for col in ("engine", "workers", "start-up [s]", "per task [ms]"):
-        o.add_column(col, justify="left" if col == "engine" else "right")
+    o = new_table(
+        "engine overhead: empty tasks on a warm engine",
+        ("engine", "workers", "start-up [s]", "per task [ms]"),
+    )
     for row in result["overhead"]:
         if "error" in row:  # the engine could not start (the reason is in the last column)
             o.add_row(row["engine"], str(row["workers"]), "—", f"— ({row['error']})")
