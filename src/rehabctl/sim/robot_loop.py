@@ -245,6 +245,26 @@ class SafeRobotLoop(CompiledLoop):
         st = initial_state(self.safety, th0)
         x = k.inputs["x"]
         x[:] = np.concatenate([st, self.controller.initial_state(th0), arm.q_ref, arm.dq_ref])
+        return self._trace(t, self._cycles(t, w_all))
+
+    def _cycles(self, t: NDArray, w_all: NDArray) -> NDArray:
+        """Step the kernel and the device once per cycle of :meth:`run` (the kernel's state
+        input ``x`` set up): the grip's ground truth, the reading and the arm's dynamics in,
+        the hand force and the joint torques out.
+
+        Args:
+            t: The cycles' times [s].
+            w_all: The operator's inputs per cycle (:func:`~.safe_loop.drive_inputs`).
+
+        Returns:
+            The kernel's output ``y`` per cycle, shape (steps, size of y).
+
+        Raises:
+            NumericalError: As in :meth:`run`.
+        """
+        steps = len(w_all)
+        arm, k = self.arm, self._kernel
+        x = k.inputs["x"]
         y = np.zeros((steps, int(k.spec.outputs[3].size)))
         ins, outs = k.inputs, k.outputs
         w_in, x_out, y_out = ins["w"], outs["x"], outs["y"]
@@ -281,6 +301,12 @@ class SafeRobotLoop(CompiledLoop):
                 )
             r = dev.read()
         arm.reading = r
+        return y
+
+    def _trace(self, t: NDArray, y: NDArray) -> RobotTrace:
+        """The :class:`RobotTrace` of :meth:`run`'s cycles ``y`` (the final state from the
+        kernel's state input)."""
+        x = self._kernel.inputs["x"]
         cols, info = split_columns(y, self._sizes, self.info_names)
         return RobotTrace(
             **trace_fields(t, cols, info),

@@ -23,62 +23,50 @@ def _channel(path: paths.Path, delta: float, n: int = 1500):
     return p, p + delta * nrm, p - delta * nrm
 
 
-def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
-    """Executed grip paths per χ, δ. A trial the torque safety layer stopped is drawn solid up
-    to the stop, marked there (black ×, named in the panel and the legend) and dotted
-    afterwards: after the stop the arm is braked and held, no longer guided by the fixture.
+def _executed_paths(ax, cfg: CobotConfig, results: dict[str, dict], c, d, stops: list[str]):
+    """The executed grip paths of the sweep's repetitions at χ = ``c``, δ = ``d`` in one panel
+    of :func:`figure8`: solid up to a safety stop, a black × there, dotted after it.
 
     Args:
-        cfg: The configuration.
-        path: The taught path (drawn dashed, with its ±δ channel).
-        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+        ax: The panel.
+        cfg, results: As in :func:`figure8`.
+        c: χ [N/m].
+        d: δ [m].
+        stops: The legend's list of stops; each stop here is appended to it.
 
     Returns:
-        The matplotlib figure.
+        The panel's notes on its stops.
     """
-    nr, nc = len(cfg.deltas), len(cfg.chis)
-    fig, axes = plt.subplots(nr, nc, figsize=(4.2 * nc, 2.6 * nr), squeeze=False)
-    stops = []
-    for i, d in enumerate(cfg.deltas):
-        p, lo, hi = _channel(path, d)
-        for j, c in enumerate(cfg.chis):
-            ax = axes[i, j]
-            ax.fill(np.r_[lo[:, 0], hi[::-1, 0]], np.r_[lo[:, 1], hi[::-1, 1]], color="0.92", lw=0)
-            ax.plot(lo[:, 0], lo[:, 1], color="0.6", lw=0.5)
-            ax.plot(hi[:, 0], hi[:, 1], color="0.6", lw=0.5)
-            here = []
-            for r in range(cfg.repetitions):
-                key = TrialSpec("sweep", c, d, cfg.mass, cfg.damping, 0.0, r, 0).label
-                if key not in results:
-                    continue
-                sr = results[key]["series"]
-                colour = "C0" if r else "C3"
-                t_stop = results[key]["metrics"].get("stopped_at_s")
-                k = len(sr["t"]) if t_stop is None else int(np.searchsorted(sr["t"], t_stop))
-                ax.plot(sr["x_1"][: k + 1], sr["x_2"][: k + 1], lw=0.5, color=colour, alpha=0.6)
-                if t_stop is not None:
-                    ax.plot(sr["x_1"][k:], sr["x_2"][k:], lw=0.7, ls=":", color=colour)
-                    kk = min(k, len(sr["t"]) - 1)
-                    ax.plot(sr["x_1"][kk], sr["x_2"][kk], "x", color="k", ms=7, mew=1.5, zorder=5)
-                    here.append(f"rep. {r} stopped at {t_stop:.2f} s")
-                    stops.append(f"χ = {c:g} N/m, δ = {d * 100:g} cm, rep. {r} at {t_stop:.2f} s")
-            ax.plot(p[:, 0], p[:, 1], color="k", lw=0.8, ls="--")
-            ax.set_aspect("equal")
-            ax.set_title(f"χ = {c:g} N/m, δ = {d * 100:g} cm", fontsize=9)
-            if here:
-                ax.text(
-                    0.02,
-                    0.02,
-                    "× " + "; ".join(here) + " by the safety layer",
-                    transform=ax.transAxes,
-                    fontsize=6.5,
-                    va="bottom",
-                    bbox={"fc": "white", "ec": "0.5", "lw": 0.5, "alpha": 0.85},
-                )
-            ax.tick_params(labelsize=7)
-            ax.set_xlabel("x [m]", fontsize=7)
-            ax.set_ylabel("y [m]", fontsize=7)
-    n = cfg.repetitions  # repetition 0 in C3, the others in C0 (none when n = 1)
+    here = []
+    for r in range(cfg.repetitions):
+        key = TrialSpec("sweep", c, d, cfg.mass, cfg.damping, 0.0, r, 0).label
+        if key not in results:
+            continue
+        sr = results[key]["series"]
+        colour = "C0" if r else "C3"
+        t_stop = results[key]["metrics"].get("stopped_at_s")
+        k = len(sr["t"]) if t_stop is None else int(np.searchsorted(sr["t"], t_stop))
+        ax.plot(sr["x_1"][: k + 1], sr["x_2"][: k + 1], lw=0.5, color=colour, alpha=0.6)
+        if t_stop is not None:
+            ax.plot(sr["x_1"][k:], sr["x_2"][k:], lw=0.7, ls=":", color=colour)
+            kk = min(k, len(sr["t"]) - 1)
+            ax.plot(sr["x_1"][kk], sr["x_2"][kk], "x", color="k", ms=7, mew=1.5, zorder=5)
+            here.append(f"rep. {r} stopped at {t_stop:.2f} s")
+            stops.append(f"χ = {c:g} N/m, δ = {d * 100:g} cm, rep. {r} at {t_stop:.2f} s")
+    return here
+
+
+def _figure8_legend(n: int, stops: list[str]) -> list:
+    """The legend of :func:`figure8`.
+
+    Args:
+        n: The repetitions (repetition 0 is drawn in C3, the others in C0: none when n = 1).
+        stops: The trials the safety layer stopped (their entry, and the dotted line's, only
+            if there are any).
+
+    Returns:
+        The legend's handles.
+    """
     others = "repetition 1" if n == 2 else f"repetitions 1–{n - 1}"
     handles = [
         Line2D([], [], color="C0", lw=0.8, label=f"executed grip path ({others})"),
@@ -104,6 +92,50 @@ def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
                 [], [], color="0.3", lw=0.8, ls=":", label="after the stop (braked, not guided)"
             ),
         ]
+    return handles
+
+
+def figure8(cfg: CobotConfig, path: paths.Path, results: dict[str, dict]):
+    """Executed grip paths per χ, δ. A trial the torque safety layer stopped is drawn solid up
+    to the stop, marked there (black ×, named in the panel and the legend) and dotted
+    afterwards: after the stop the arm is braked and held, no longer guided by the fixture.
+
+    Args:
+        cfg: The configuration.
+        path: The taught path (drawn dashed, with its ±δ channel).
+        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+
+    Returns:
+        The matplotlib figure.
+    """
+    nr, nc = len(cfg.deltas), len(cfg.chis)
+    fig, axes = plt.subplots(nr, nc, figsize=(4.2 * nc, 2.6 * nr), squeeze=False)
+    stops = []
+    for i, d in enumerate(cfg.deltas):
+        p, lo, hi = _channel(path, d)
+        for j, c in enumerate(cfg.chis):
+            ax = axes[i, j]
+            ax.fill(np.r_[lo[:, 0], hi[::-1, 0]], np.r_[lo[:, 1], hi[::-1, 1]], color="0.92", lw=0)
+            ax.plot(lo[:, 0], lo[:, 1], color="0.6", lw=0.5)
+            ax.plot(hi[:, 0], hi[:, 1], color="0.6", lw=0.5)
+            here = _executed_paths(ax, cfg, results, c, d, stops)
+            ax.plot(p[:, 0], p[:, 1], color="k", lw=0.8, ls="--")
+            ax.set_aspect("equal")
+            ax.set_title(f"χ = {c:g} N/m, δ = {d * 100:g} cm", fontsize=9)
+            if here:
+                ax.text(
+                    0.02,
+                    0.02,
+                    "× " + "; ".join(here) + " by the safety layer",
+                    transform=ax.transAxes,
+                    fontsize=6.5,
+                    va="bottom",
+                    bbox={"fc": "white", "ec": "0.5", "lw": 0.5, "alpha": 0.85},
+                )
+            ax.tick_params(labelsize=7)
+            ax.set_xlabel("x [m]", fontsize=7)
+            ax.set_ylabel("y [m]", fontsize=7)
+    handles = _figure8_legend(cfg.repetitions, stops)
     fig.suptitle("Executed grip paths in the horizontal plane (cf. paper 002 Fig. 8)")
     fig.tight_layout(rect=(0, 0.07 if stops else 0.04, 1, 1))
     fig.legend(handles=handles, loc="lower center", ncol=4 if not stops else 3, fontsize=8)
@@ -156,8 +188,7 @@ def figure_box(cfg, results, which: str):
     """Box plots per χ and δ over the sweep's trials (paper 002 Fig. 9–11).
 
     Args:
-        cfg: The configuration.
-        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+        cfg, results: As in :func:`figure8`.
         which: ``"deviation"`` (normal deviation, Fig. 9), ``"normal_force"`` (all samples,
             Fig. 10) or anything else for the peak normal force per trial (Fig. 11).
 
@@ -198,8 +229,7 @@ def figure12(cfg, results):
     """The tangential user force with the standard and the light proxy (paper 002 Fig. 12).
 
     Args:
-        cfg: The configuration.
-        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+        cfg, results: As in :func:`figure8`.
 
     Returns:
         The matplotlib figure.
@@ -230,8 +260,7 @@ def figure13(cfg, results):
     Fig. 13).
 
     Args:
-        cfg: The configuration.
-        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
+        cfg, results: As in :func:`figure8`.
 
     Returns:
         The matplotlib figure.
@@ -258,19 +287,13 @@ def figure13(cfg, results):
     return fig
 
 
-def figure_passivity(cfg, results):
-    """Left: the energy balance of one assisted trial. Middle: per trial, eq. (20) as printed
-    (max over t of S(t) − S(0) − ∫ẋᵀF_h dt, ≤ 0 holds). Right: per trial, the balance residual
-    with every term accounted and its first-order bound (Δt/2)·TV(P).
+def _balance_panel(ax, results) -> None:
+    """The energy balance of one assisted trial (the first trial if none is assisted).
 
     Args:
-        cfg: The configuration.
-        results: Trial label → the trial's summary (:func:`~.measures.summarize`).
-
-    Returns:
-        The matplotlib figure.
+        ax: The panel.
+        results: As in :func:`figure_passivity`.
     """
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     label = next(
         (
             k
@@ -280,7 +303,6 @@ def figure_passivity(cfg, results):
         next(iter(results)),
     )
     sr = results[label]["series"]
-    ax = axes[0]
     ax.plot(sr["t"], sr["stored_minus_initial"], label="S(t) − S(0)")
     ax.plot(sr["t"], sr["human_work"], label="∫ẋᵀF_h dt")
     ax.plot(sr["t"], sr["supplied"], label="+ assist, curvature, sensing", ls="--")
@@ -290,15 +312,20 @@ def figure_passivity(cfg, results):
     ax.set_title(f"Energy balance of {label}", fontsize=8)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    labels = list(results)
-    pas = [results[k]["metrics"]["passivity"] for k in labels]
-    # trials the torque safety layer stopped (left out of both claims) or limited (the
-    # balance is of the controller's command: counted apart), marked as such
-    stopped = {i for i, k in enumerate(labels) if _stopped_by_safety(results[k])}
-    limited = {i for i, k in enumerate(labels) if _limited_by_safety(results[k])} - stopped
+
+
+def _printed_eq20_panel(ax, results, labels: list[str], pas: list[dict], stopped: set) -> None:
+    """Eq. (20) as printed per trial without assist force (the claim's trials).
+
+    Args:
+        ax: The panel.
+        results: As in :func:`figure_passivity`.
+        labels: The trials' labels, in the order they are plotted.
+        pas: The trials' passivity metrics, in the same order.
+        stopped: The indices of the trials the torque safety layer stopped (not shown).
+    """
     plain_all = [i for i, k in enumerate(labels) if results[k]["spec"]["f_assist"] == 0]
     plain = [i for i in plain_all if i not in stopped]
-    ax = axes[1]
     ex = np.array([p["printed_worst_excess_J"] for p in pas])
     ax.plot(plain, ex[plain] * 1e6, ".", ms=4, label="trials without assist force (the claim)")
     off = [i for i in plain_all if i in stopped]
@@ -317,9 +344,19 @@ def figure_passivity(cfg, results):
     ax.set_title("Eq. (20) as printed, per trial (≤ 0 holds)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    ax = axes[2]
+
+
+def _residual_panel(ax, pas: list[dict], stopped: set, limited: set) -> None:
+    """Per trial, the balance residual with every term accounted and its first-order bound.
+
+    Args:
+        ax: The panel.
+        pas: As in :func:`_printed_eq20_panel`.
+        stopped: As in :func:`_printed_eq20_panel` (marked ×).
+        limited: The indices of the torque-limited trials that were not stopped (marked ▲).
+    """
     res = np.array([max(p["max_abs_residual_J"], 1e-12) for p in pas])
-    kept = [i for i in range(len(labels)) if i not in stopped | limited]
+    kept = [i for i in range(len(pas)) if i not in stopped | limited]
     ax.semilogy(kept, res[kept], ".", ms=4, label="|residual|")
     if limited:
         idx = sorted(limited)
@@ -339,5 +376,28 @@ def figure_passivity(cfg, results):
     ax.set_title("Balance with every term accounted: residual vs first-order bound", fontsize=9)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
+
+
+def figure_passivity(cfg, results):
+    """Left: the energy balance of one assisted trial. Middle: per trial, eq. (20) as printed
+    (max over t of S(t) − S(0) − ∫ẋᵀF_h dt, ≤ 0 holds). Right: per trial, the balance residual
+    with every term accounted and its first-order bound (Δt/2)·TV(P).
+
+    Args:
+        cfg, results: As in :func:`figure8`.
+
+    Returns:
+        The matplotlib figure.
+    """
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    _balance_panel(axes[0], results)
+    labels = list(results)
+    pas = [results[k]["metrics"]["passivity"] for k in labels]
+    # trials the torque safety layer stopped (left out of both claims) or limited (the
+    # balance is of the controller's command: counted apart), marked as such
+    stopped = {i for i, k in enumerate(labels) if _stopped_by_safety(results[k])}
+    limited = {i for i, k in enumerate(labels) if _limited_by_safety(results[k])} - stopped
+    _printed_eq20_panel(axes[1], results, labels, pas, stopped)
+    _residual_panel(axes[2], pas, stopped, limited)
     fig.tight_layout()
     return fig

@@ -170,6 +170,53 @@ def seed_study(cells: dict, compute: dict, cfg: ComparisonConfig) -> dict[str, C
     return over_seeds(per, SEED_MODE, keys) if per else {}
 
 
+def _summary(cfg, robot_tasks: list[str]) -> str:
+    """The result's one-paragraph summary: methods, tasks, seeds, the loop and, if run, the
+    robot table's tasks."""
+    return (
+        f"{len(cfg.methods)} methods × the tasks {', '.join(cfg.tasks)}, {len(cfg.seeds)} "
+        f"seeds each (common random numbers), at {1 / cfg.dt:g} Hz on the same virtual "
+        f"dynamics (m = {cfg.gains.mass} kg, b = {cfg.gains.damping} N·s/m in task space; "
+        "Table I in joint space) behind the same safety filter"
+        + (
+            f"; and every method on {', '.join(robot_tasks)} with the UR10 in the loop "
+            "(the robot table)"
+            if robot_tasks
+            else ""
+        )
+        + ". Each cell of the tables is the mean ± sd over the seeds."
+    )
+
+
+def _seed_note(cfg) -> str:
+    """What the report's 'holds' and 'holds over seeds' columns mean in this study."""
+    return (
+        f"the 'holds' column is each criterion over all {len(cfg.seeds)} seeds of the "
+        "operator noise at once (the worst seed, or the mean over seeds, as each claim "
+        f"states); 'holds over seeds' is the same criterion on each seed alone "
+        f"({len(cfg.seeds)} seeds, common random numbers: every method sees the same "
+        "operator data), with the median and 5–95 % of its figure. The computation claim "
+        "is timed on one recorded trial (seed "
+        f"{cfg.seed * 1000 + cfg.seeds[0]}), so it has no per-seed row."
+    )
+
+
+def _files(cfg, cells, compute, header, rows, robot_tasks: list[str]) -> dict[str, str]:
+    """The result's extra files: Table II (and the robot table, if run) as CSV and markdown."""
+    return {
+        "table2.csv": tables.csv_text(cells, compute, cfg),
+        "table2.md": tables.markdown(header, rows) + "\n",
+        **(
+            {
+                "robot_table.csv": tables.robot_csv_text(cells, cfg),
+                "robot_table.md": tables.markdown(*tables.robot_table_rows(cells, cfg)) + "\n",
+            }
+            if robot_tasks
+            else {}
+        ),
+    }
+
+
 def _result(cfg, cells, compute, series, timing, n_results, described) -> ExperimentResult:
     wall = timing["total"]["wall_s"]
     tasks = {t: methods.task(t, cfg) for t in cfg.tasks if t != "transparency"}
@@ -205,19 +252,7 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
     return ExperimentResult(
         name=NAME,
         title="Comparison study: VCAC against nearest-point, tunnel, proxy and penalty guidance (paper 000 Table II, measured)",
-        summary=(
-            f"{len(cfg.methods)} methods × the tasks {', '.join(cfg.tasks)}, {len(cfg.seeds)} "
-            f"seeds each (common random numbers), at {1 / cfg.dt:g} Hz on the same virtual "
-            f"dynamics (m = {cfg.gains.mass} kg, b = {cfg.gains.damping} N·s/m in task space; "
-            "Table I in joint space) behind the same safety filter"
-            + (
-                f"; and every method on {', '.join(robot_tasks)} with the UR10 in the loop "
-                "(the robot table)"
-                if robot_tasks
-                else ""
-            )
-            + ". Each cell of the tables is the mean ± sd over the seeds."
-        ),
+        summary=_summary(cfg, robot_tasks),
         parameters={
             "config": asdict(cfg),
             "tasks": {t: task.describe() for t, task in tasks.items()},
@@ -234,25 +269,6 @@ def _result(cfg, cells, compute, series, timing, n_results, described) -> Experi
         sections=sections,
         seed_study=seed_study(cells, compute, cfg),
         declared=claims.claim_specs(cfg),
-        seed_note=(
-            f"the 'holds' column is each criterion over all {len(cfg.seeds)} seeds of the "
-            "operator noise at once (the worst seed, or the mean over seeds, as each claim "
-            f"states); 'holds over seeds' is the same criterion on each seed alone "
-            f"({len(cfg.seeds)} seeds, common random numbers: every method sees the same "
-            "operator data), with the median and 5–95 % of its figure. The computation claim "
-            "is timed on one recorded trial (seed "
-            f"{cfg.seed * 1000 + cfg.seeds[0]}), so it has no per-seed row."
-        ),
-        files={
-            "table2.csv": tables.csv_text(cells, compute, cfg),
-            "table2.md": tables.markdown(header, rows) + "\n",
-            **(
-                {
-                    "robot_table.csv": tables.robot_csv_text(cells, cfg),
-                    "robot_table.md": tables.markdown(*tables.robot_table_rows(cells, cfg)) + "\n",
-                }
-                if robot_tasks
-                else {}
-            ),
-        },
+        seed_note=_seed_note(cfg),
+        files=_files(cfg, cells, compute, header, rows, robot_tasks),
     )

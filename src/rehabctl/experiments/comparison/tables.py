@@ -157,10 +157,7 @@ def csv_text(cells: dict, compute: dict, cfg: ComparisonConfig) -> str:
     """Table II as CSV with the mean and the spread in separate columns (machine-readable).
 
     Args:
-        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
-        compute: ``<task>/<method>`` → the timing of that controller (:mod:`.timing`: ``c_median_ns``,
-            ``c_p99_ns``, ``c_worst_ns``, ``instructions``, iterations).
-        cfg: The study's configuration (methods, tasks, sweeps).
+        cells, compute, cfg: As in :func:`table_rows`.
 
     Returns:
         The CSV text (empty fields where a method has no value).
@@ -210,7 +207,7 @@ def task_table(cells: dict, task: str, methods: list[str], robot: bool = False) 
     """Per-task details: deviation, effort, force continuity, failures.
 
     Args:
-        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
+        cells: As in :func:`table_rows`.
         task: The task's name.
         methods: The methods, one row each (in this order; methods without cells are left out).
         robot: Use the robot loop's cells (``robot/<task>/<method>``), with the handle's
@@ -278,8 +275,7 @@ def contact_table(cells: dict, cfg: ComparisonConfig, methods: list[str]) -> str
     growth and mean penetration at each wall stiffness.
 
     Args:
-        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
-        cfg: The study's configuration (methods, tasks, sweeps).
+        cells, cfg: As in :func:`table_rows`.
         methods: The methods, one row each per integrator.
 
     Returns:
@@ -311,8 +307,7 @@ def transparency_table(cells: dict, cfg: ComparisonConfig, methods: list[str]) -
     """The transparency probe: the operator's tangential and transversal force [N] per speed.
 
     Args:
-        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
-        cfg: The study's configuration (methods, tasks, sweeps).
+        cells, cfg: As in :func:`table_rows`.
         methods: The methods, one row each (in this order; methods without cells are left out).
 
     Returns:
@@ -343,8 +338,7 @@ def compute_table(compute: dict) -> str:
     """The controllers' computation per task and method: time per tick, instructions, iterations.
 
     Args:
-        compute: ``<task>/<method>`` → the timing of that controller (:mod:`.timing`: ``c_median_ns``,
-            ``c_p99_ns``, ``c_worst_ns``, ``instructions``, iterations).
+        compute: As in :func:`table_rows`.
 
     Returns:
         The Markdown table.
@@ -398,8 +392,7 @@ def robot_table_rows(cells: dict, cfg: ComparisonConfig) -> tuple[list[str], lis
     ‖handle − reference‖ (the robot's share); then the robot loop's switching and events.
 
     Args:
-        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
-        cfg: The study's configuration (methods, tasks, sweeps).
+        cells, cfg: As in :func:`table_rows`.
 
     Returns:
         The column labels and one row per method that ran with the robot.
@@ -450,8 +443,7 @@ def robot_csv_text(cells: dict, cfg: ComparisonConfig) -> str:
     alongside, for the comparison).
 
     Args:
-        cells: The aggregated cells (:func:`~rehabctl.experiments.comparison.aggregate.aggregate`).
-        cfg: The study's configuration (methods, tasks, sweeps).
+        cells, cfg: As in :func:`table_rows`.
 
     Returns:
         The CSV text.

@@ -97,12 +97,8 @@ def figure8(cfg, robot: Robot, tr: Trace, rel: np.ndarray, metrics: dict):
     contact band labelled with its joints (the title names the joints of all contacts).
 
     Args:
-        cfg: The configuration (t_on, t_off [s]).
+        cfg, tr, rel, metrics: As in :func:`figure7`.
         robot: The two arms (joint names and ranges).
-        tr: The trial's trace.
-        rel: h of eq. (22) per step (:func:`relative_coordinates`): position [m], angles [rad].
-        metrics: The trial's metrics (:func:`~.measures.analyse`; ``limit_contacts_s`` shades the
-            limit contacts).
 
     Returns:
         The matplotlib figure.
@@ -180,6 +176,18 @@ def arm_points(robot: Robot, theta: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
+def keyframe_times(cfg) -> list[float]:
+    """The times of Fig. 6's four keyframes: hands free, holding the object (twice), released.
+
+    Args:
+        cfg: The configuration (t_on, t_off [s]).
+
+    Returns:
+        The times [s].
+    """
+    return [cfg.t_on - 0.5, cfg.t_on + 8.0, cfg.t_on + 17.0, cfg.t_off + 4.0]
+
+
 def figure6(cfg, robot: Robot, tr: Trace):
     """Four keyframes of the arms in 3-D (paper 000 Fig. 6): hands free, holding the virtual
     object (twice), released.
@@ -192,7 +200,7 @@ def figure6(cfg, robot: Robot, tr: Trace):
     Returns:
         The matplotlib figure.
     """
-    times = [cfg.t_on - 0.5, cfg.t_on + 8.0, cfg.t_on + 17.0, cfg.t_off + 4.0]
+    times = keyframe_times(cfg)
     fig = plt.figure(figsize=(13, 3.8))
     for k, t in enumerate(times):
         i = min(int(np.searchsorted(tr.t, t)), len(tr.t) - 1)
@@ -242,14 +250,13 @@ def render_keyframes(cfg, robot_visual: Robot, tr: Trace) -> tuple[object | None
     """MuJoCo offscreen renders of the keyframes, or (None, reason) where no GL is available.
 
     Args:
-        cfg: The configuration (t_on, t_off [s]).
+        cfg, tr: As in :func:`figure6`.
         robot_visual: The two arms with their visual meshes.
-        tr: The trial's trace.
 
     Returns:
         (the matplotlib figure, "") or (None, why rendering is unavailable).
     """
-    times = [cfg.t_on - 0.5, cfg.t_on + 8.0, cfg.t_on + 17.0, cfg.t_off + 4.0]
+    times = keyframe_times(cfg)
     try:
         renderer = mujoco.Renderer(robot_visual.model, 360, 320)
     except Exception as exc:  # no OpenGL context (headless without EGL/OSMesa)

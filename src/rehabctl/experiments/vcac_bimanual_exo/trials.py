@@ -65,16 +65,8 @@ def exo_trial(
     wr, wl = opk.outputs["right"], opk.outputs["left"]  # rewritten by each call
     step_info = ctrl.kernel("step").outputs["info"]  # (masked rows, saturated, at bound)
     for i in range(steps):
-        if i == i_on:
-            snapshot = con.snapshot(theta)
-            ctrl.set_constraint_params(snapshot)
-            ctrl.strength = 1.0
-            if progress:
-                progress("free motion")
-        elif i == i_off:
-            ctrl.strength = 0.0
-            if progress:
-                progress("object held (γ = 1)")
+        if i in (i_on, i_off):
+            snapshot = _segment_starts(i == i_on, con, ctrl, theta, snapshot, progress)
         r = dev.read()
         q, dq, tau_meas = r.q, r.dq, r.tau_ext
         opk.call(i * cfg.dt, q, dq, noise[i])
@@ -99,11 +91,43 @@ def exo_trial(
         dev.write(tracker.torque(theta, dtheta, q, dq))
         if dev.faults & Fault.DIVERGED:
             raise NumericalError("the exoskeleton simulation diverged")
-    tr = rec.trace(theta, dtheta)
+    return rec.trace(theta, dtheta), _log(rec, filt), snapshot, tracker
+
+
+def _segment_starts(hold: bool, con, ctrl, theta, snapshot, progress):
+    """A segment of :func:`exo_trial` starts: with ``hold`` the constraint is the snapshot of θ
+    and γ = 1 (the object held), else γ = 0 (released); ``progress`` hears of the segment
+    that ended.
+
+    Args:
+        hold: True at ``t_on``, False at ``t_off``.
+        con, ctrl, progress: As in :func:`exo_trial`.
+        theta: The virtual joint state θ now.
+        snapshot: The constraint's parameters so far.
+
+    Returns:
+        The constraint's parameters from now on.
+    """
+    if hold:
+        snapshot = con.snapshot(theta)
+        ctrl.set_constraint_params(snapshot)
+        ctrl.strength = 1.0
+        if progress:
+            progress("free motion")
+    else:
+        ctrl.strength = 0.0
+        if progress:
+            progress("object held (γ = 1)")
+    return snapshot
+
+
+def _log(rec: TraceRecorder, filt: SafetyFilter | None) -> dict:
+    """The log of :func:`exo_trial`: θ and τ per tick, the recorder's extra columns and the
+    filter's events (None without the filter)."""
     log = {"theta": rec.data["theta"], "tau": rec.data["tau"], **rec.extra}
     log["safety"] = filt.events.summary() if filt is not None else None
     log["safety_events"] = list(filt.events.events) if filt is not None else None
-    return tr, log, snapshot, tracker
+    return log
 
 
 def inverse_comparison(cfg: BimanualConfig, robot, progress=None) -> dict:
