@@ -68,6 +68,32 @@ def _scales(lo: float, hi: float) -> dict:
     }
 
 
+def _time_plot(gui, title: str, lines: list[tuple[str, str]], aspect: float, scales: dict):
+    """A uPlot of traces over t [s], empty until the first update.
+
+    Args:
+        gui: the server's GUI.
+        title: the plot's title.
+        lines: (label, colour) of each trace.
+        aspect: width / height.
+        scales: :func:`_scales`.
+
+    Returns:
+        The plot handle.
+    """
+    empty = np.zeros(1)
+    return gui.add_uplot(
+        (empty,) * (len(lines) + 1),
+        (
+            viser.uplot.Series(label="t [s]"),
+            *(viser.uplot.Series(label=label, stroke=colour) for label, colour in lines),
+        ),
+        title=title,
+        aspect=aspect,
+        scales=scales,
+    )
+
+
 class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
     """The app over a running :class:`LoopProcess` (module doc).
 
@@ -171,35 +197,24 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
         """The read-out, the three plots and the status lines."""
         gui = self.server.gui
         self.readout = gui.add_markdown("handle (x, y, z) = —")
-        empty = np.zeros(1)
-        self.plot_dev = gui.add_uplot(
-            (empty, empty),
-            (
-                viser.uplot.Series(label="t [s]"),
-                viser.uplot.Series(label="deviation [mm]", stroke="red"),
-            ),
-            title="Deviation from Ω / the path",
+        self.plot_dev = _time_plot(
+            gui,
+            "Deviation from Ω / the path",
+            [("deviation [mm]", "red")],
             aspect=2.0,
             scales=_scales(0.0, 1.0),  # mm
         )
-        self.plot_force = gui.add_uplot(
-            (empty, empty, empty),
-            (
-                viser.uplot.Series(label="t [s]"),
-                viser.uplot.Series(label="normal [N]", stroke="orange"),
-                viser.uplot.Series(label="tangential [N]", stroke="blue"),
-            ),
-            title="Measured hand force",
+        self.plot_force = _time_plot(
+            gui,
+            "Measured hand force",
+            [("normal [N]", "orange"), ("tangential [N]", "blue")],
             aspect=2.0,
             scales=_scales(-1.0, 1.0),  # N
         )
-        self.plot_gamma = gui.add_uplot(
-            (empty, empty),
-            (
-                viser.uplot.Series(label="t [s]"),
-                viser.uplot.Series(label="γ / χ·10⁻³", stroke="green"),
-            ),
-            title="γ (VCAC) or χ [kN/m] (exercise)",
+        self.plot_gamma = _time_plot(
+            gui,
+            "γ (VCAC) or χ [kN/m] (exercise)",
+            [("γ / χ·10⁻³", "green")],
             aspect=2.5,
             scales=_scales(0.0, 1.0),
         )
