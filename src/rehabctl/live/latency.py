@@ -24,12 +24,24 @@ Browser and server clocks are the same machine's (epoch time in both); the loop'
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .latency_results import (  # noqa: F401  (re-exported: where they were)
+    CAUSES,
+    TARGET_LATENCY_MS,
+    TARGET_OVER_2MS,
+    TARGET_P99_MS,
+    OverrunTap,
+    _causes,
+    classify,
+    summary,
+    verdict,
+)
 from .layouts import RECORD
 
 CHROMIUM = "/usr/bin/chromium"
@@ -155,10 +167,6 @@ def _wait(cond, timeout: float) -> bool:
     return bool(cond())
 
 
-#: the issue's targets
-TARGET_P99_MS = 0.2
-TARGET_OVER_2MS = 0
-TARGET_LATENCY_MS = 100.0
 #: a drag "arrives" when the handle has moved this far [m]
 MOVED_M = 5e-4
 
@@ -332,74 +340,6 @@ def latency(app, page, drags: int = 10, step_px: float = 60.0) -> dict:
     return _summary(drags, trials, skipped, frames)
 
 
-class OverrunTap:
-    """Keeps, from the loop's records, every cycle that started > ``limit_ms`` late and the
-    cycle before it (fed by :attr:`rehabctl.live.app.LiveApp.row_taps`)."""
-
-    def __init__(self, limit_ms: float = 2.0) -> None:
-        self.limit_ms = float(limit_ms)
-        self.pairs: list[tuple[np.ndarray, np.ndarray]] = []
-        #: records of ticks in [start_tick, end_tick) are looked at (None: none yet / no end)
-        self.start_tick: int | None = None
-        self.end_tick: float = float("inf")
-        self._last: np.ndarray | None = None
-
-    def __call__(self, rows: np.ndarray) -> None:
-        from .loop import RECORD
-
-        if len(rows) == 0:
-            return
-        if self.start_tick is not None:
-            err = rows[:, RECORD["period_error_ms"].start]
-            tick = rows[:, RECORD["tick"].start]
-            inside = (tick >= self.start_tick) & (tick < self.end_tick)
-            for i in np.flatnonzero((err > self.limit_ms) & inside):
-                prev = rows[i - 1] if i > 0 else self._last
-                if prev is not None:
-                    self.pairs.append((rows[i].copy(), prev.copy()))
-        self._last = rows[-1].copy()
-
-
-#: why a period was late, in the order they are tested (:func:`classify`)
-CAUSES = {
-    "long_compute": "the cycle before computed > 1 ms of CPU time (interrupts included)",
-    "not_running": "the cycle before was not running for > 1 ms (preempted, or the "
-    "hypervisor ran something else)",
-    "waited_for_cpu": "the sleep ended on time but the thread waited > 0.5 ms for a CPU",
-    "late_wakeup": "the sleep's timer fired > 1 ms late while nothing else ran "
-    "(the timer interrupt or the virtual CPU itself was delayed)",
-    "other": "none of these (a stall between two measured points)",
-}
-
-
-def classify(row: np.ndarray, prev: np.ndarray) -> str:
-    """The cause (a key of :data:`CAUSES`) of a late period, from its cycle's record and the
-    one before (:data:`rehabctl.live.loop.RECORD`).
-
-    Args:
-        row: the late cycle's record.
-        prev: the record of the cycle before it.
-
-    Returns:
-        The cause.
-    """
-    from .loop import RECORD
-
-    def v(r, name):
-        return float(r[RECORD[name].start])
-
-    busy, cpu = v(prev, "busy_ms"), v(prev, "cpu_ms")
-    if busy > 1.0 and cpu > 1.0 and cpu >= 0.5 * busy:
-        return "long_compute"
-    if busy > 1.0:
-        return "not_running"
-    if v(row, "run_delay_ms") > 0.5:
-        return "waited_for_cpu"
-    if v(row, "wake_late_ms") > 1.0:
-        return "late_wakeup"
-    return "other"
-
-
 def _patient_on(app, duration: float) -> None:
     """The simulated patient drives round the VCAC ellipse for ``duration`` [s]."""
     from .shm import _Block
@@ -412,12 +352,56 @@ def _patient_on(app, duration: float) -> None:
     app.loop.send("hand", "patient", blk.name, len(drive))
 
 
-def _causes(tap) -> dict:
-    """The count of each cause among the tapped late periods."""
-    counts = dict.fromkeys(CAUSES, 0)
-    for row, prev in tap.pairs:
-        counts[classify(row, prev)] += 1
-    return counts
+def _sync_playwright():
+    """Playwright's ``sync_playwright`` (an extra: the benchmark drives the page in a real
+    browser).
+
+    Raises:
+        ParameterError: Playwright is not installed (the message says how to install it).
+    """
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        from ..errors import ParameterError
+
+        raise ParameterError(
+            "the live benchmark drives the page in Chromium through Playwright: "
+            "pip install 'rehabctl[bench]' (and a Chromium, e.g. Debian's 'chromium')"
+        ) from None
+    return sync_playwright
+
+
+def _started_page(app, pw):
+    """A headless Chromium showing ``app``, its tab driving and the robot started: the
+    browser context and the page."""
+    ctx = launch(pw)
+    page = ctx.new_page()
+    page.goto(app.url)
+    if not _wait(lambda: app.driver is not None, 60.0):
+        raise RuntimeError("the browser did not connect")
+    page.locator("button:visible", has_text="Start").first.click(timeout=60_000)
+    _wait(lambda: app.loop.snapshot()["safety_mode"][0] == 0, 30.0)
+    return ctx, page
+
+
+def _timed(app, tap, floor, seconds: float) -> dict:
+    """The loop timed for ``seconds`` with the platform floor beside it (the late periods
+    between the two ticks go to ``tap``): ``timing``, ``hypervisor_steal_s``,
+    ``load_average``, ``events`` and the floor's result, in this order."""
+    loop = app.loop
+    time.sleep(2.0)
+    tap.start_tick = loop.reset_timing()
+    steal0 = _steal_ticks()
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        time.sleep(1.0)
+    out = {"timing": loop.timing()}
+    tap.end_tick = float(loop.snapshot()["tick"][0])
+    out["hypervisor_steal_s"] = (_steal_ticks() - steal0) / 100.0
+    out["load_average"] = list(os.getloadavg())
+    out["events"] = int(loop.snapshot()["events"][0])
+    out["floor"] = floor.result(timeout=30.0)
+    return out
 
 
 def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path | None = None):
@@ -435,18 +419,7 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
     Returns:
         The results, as written to bench.json (``verdict`` among them).
     """
-    import os
-
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:  # an extra: the benchmark drives the page in a real browser
-        from ..errors import ParameterError
-
-        raise ParameterError(
-            "the live benchmark drives the page in Chromium through Playwright: "
-            "pip install 'rehabctl[bench]' (and a Chromium, e.g. Debian's 'chromium')"
-        ) from None
-
+    sync_playwright = _sync_playwright()
     from .app import LiveApp, default_out
     from .floor import FloorProcess
     from .loop import LoopProcess
@@ -465,13 +438,7 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
     floor = None
     try:
         with sync_playwright() as pw:
-            ctx = launch(pw)
-            page = ctx.new_page()
-            page.goto(app.url)
-            if not _wait(lambda: app.driver is not None, 60.0):
-                raise RuntimeError("the browser did not connect")
-            page.locator("button:visible", has_text="Start").first.click(timeout=60_000)
-            _wait(lambda: loop.snapshot()["safety_mode"][0] == 0, 30.0)
+            ctx, page = _started_page(app, pw)
             result["load_average_before"] = list(os.getloadavg())
             result["latency"] = latency(app, page, drags)
             # timing: the simulated patient drives round the VCAC ellipse, browser attached
@@ -482,18 +449,7 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
             )
             _patient_on(app, seconds + 30.0)
             floor = FloorProcess(seconds + 2.0)
-            time.sleep(2.0)
-            tap.start_tick = loop.reset_timing()
-            steal0 = _steal_ticks()
-            t_end = time.monotonic() + seconds
-            while time.monotonic() < t_end:
-                time.sleep(1.0)
-            result["timing"] = loop.timing()
-            tap.end_tick = float(loop.snapshot()["tick"][0])
-            result["hypervisor_steal_s"] = (_steal_ticks() - steal0) / 100.0
-            result["load_average"] = list(os.getloadavg())
-            result["events"] = int(loop.snapshot()["events"][0])
-            result["floor"] = floor.result(timeout=30.0)
+            result.update(_timed(app, tap, floor, seconds))
             ctx.close()
     finally:
         if floor is not None:
@@ -505,107 +461,3 @@ def run(robot: str = "point", seconds: float = 300.0, drags: int = 10, out: Path
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
-
-
-def verdict(result: dict) -> dict:
-    """Each target of the issue: the value measured and whether it is met.
-
-    Args:
-        result: the benchmark's results (:func:`run`).
-
-    Returns:
-        Per target measured: ``target``, ``measured`` and ``met``.
-    """
-    t = result.get("timing", {})
-    lat = result.get("latency", {}).get("total_ms", {})
-    out = {}
-    if "p99_ms" in t:
-        out["period_p99"] = {
-            "target": f"<= {TARGET_P99_MS} ms",
-            "measured": t["p99_ms"],
-            "met": t["p99_ms"] <= TARGET_P99_MS,
-        }
-        out["overruns_over_2ms"] = {
-            "target": f"{TARGET_OVER_2MS}",
-            "measured": t["over_2ms"],
-            "met": t["over_2ms"] <= TARGET_OVER_2MS,
-        }
-    if lat:
-        out["drag_to_display"] = {
-            "target": f"<= {TARGET_LATENCY_MS:g} ms (median)",
-            "measured": lat["median"],
-            "met": lat["median"] <= TARGET_LATENCY_MS,
-        }
-    return out
-
-
-def summary(result: dict) -> str:
-    """A few plain lines: each target met or missed, and why (printed by the CLI).
-
-    Args:
-        result: the benchmark's results (:func:`run`).
-
-    Returns:
-        The lines, joined by newlines.
-    """
-    lines = [
-        f"rehabctl live benchmark: robot {result['robot']}, {result['seconds']:g} s, "
-        f"{result['scheduler']}, memory {result.get('realtime', {}).get('memory', '?')}",
-    ]
-    la = result.get("load_average")
-    if la:
-        lines.append(
-            f"machine: load average {la[0]:.2f} (1 min) / {la[1]:.2f} (5 min), "
-            f"hypervisor steal {result.get('hypervisor_steal_s', 0):.2f} s"
-        )
-    t, f = result.get("timing", {}), result.get("floor", {})
-    names = {
-        "period_p99": "loop period error p99",
-        "overruns_over_2ms": "loop periods > 2 ms late",
-        "drag_to_display": "drag -> display latency",
-    }
-    for key, v in result.get("verdict", {}).items():
-        m = v["measured"]
-        ms = (
-            f"{m:.3f} ms"
-            if key == "period_p99"
-            else (f"{m:.0f} ms" if key != "overruns_over_2ms" else f"{m}")
-        )
-        lines.append(
-            f"  {'MET   ' if v['met'] else 'MISSED'} {names[key]}: {ms} (target {v['target']})"
-        )
-    if t:
-        lines.append(
-            f"loop: {t.get('periods', 0)} periods, p50 {t.get('p50_ms', 0):.3f} / p99 "
-            f"{t.get('p99_ms', 0):.3f} / p99.9 {t.get('p999_ms', 0):.3f} ms, max "
-            f"{t.get('max_ms', 0):.1f} ms; > 0.2 ms {t.get('over_0.2ms', 0)}, > 1 ms "
-            f"{t.get('over_1ms', 0)}, > 2 ms {t.get('over_2ms', 0)}; slowest cycle "
-            f"{t.get('busy_max_ms', 0):.1f} ms"
-        )
-    if f:
-        lines.append(
-            f"platform floor (same schedule, fixed 0.2 ms of work, same time): p99 "
-            f"{f.get('p99_ms', 0):.3f} ms, > 1 ms {f.get('over_1ms', 0)}, > 2 ms "
-            f"{f.get('over_2ms', 0)}, max {f.get('max_ms', 0):.1f} ms; sleeps > 1 ms late "
-            f"{f.get('wake_late_over_1ms', 0)}, work stalls > 1 ms "
-            f"{f.get('work_stalls_over_1ms', 0)}"
-        )
-    c = result.get("over_2ms_causes")
-    if c and sum(c.values()):
-        lines.append("loop periods > 2 ms late, by cause:")
-        lines += [f"  {n:4d}  {k}: {CAUSES[k]}" for k, n in c.items() if n]
-    lat = result.get("latency", {})
-    if lat.get("parts_ms"):
-        p = lat["parts_ms"]
-        lines.append(
-            f"latency ({lat['measured']}/{lat['drags']} drags; median ms): "
-            + ", ".join(f"{k.replace('_', ' ')} {v['median']:.1f}" for k, v in p.items())
-        )
-        fr = lat.get("browser_frame_ms", {})
-        lines.append(
-            f"browser: {lat.get('browser_frames_per_s', 0):.1f} frames/s, frame time median "
-            f"{fr.get('median', 0):.0f} ms, p90 {fr.get('p90', 0):.0f} ms"
-        )
-    if lat.get("skipped"):
-        lines.append(f"latency trials skipped: {'; '.join(lat['skipped'])}")
-    return "\n".join(lines)
