@@ -87,6 +87,20 @@ class BaselineTerms:
     saturated: bool
 
 
+def require_task_space(dynamics: VirtualDynamics, law: str) -> None:
+    """Check that ``dynamics`` is 3-D: the path and surface laws act in task space.
+
+    Args:
+        dynamics: The virtual dynamics.
+        law: The law's name, for the message (e.g. ``"tunnel"``).
+
+    Raises:
+        ParameterError: Naming the law and ``n`` when ``n`` is not 3.
+    """
+    if dynamics.n != 3:
+        raise ParameterError(f"the {law} acts in 3-D, got n = {dynamics.n}")
+
+
 class Stateless:
     """For a controller that keeps no internal state: ``nz = 0`` and an empty z."""
 

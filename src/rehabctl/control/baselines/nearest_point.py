@@ -41,7 +41,7 @@ from ..._validate import positive, runtime_vector, vector
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ...paths import Path
-from .base import Baseline, ForceLaw, law_param
+from .base import Baseline, ForceLaw, law_param, require_task_space
 
 
 class Parameterization(ABC):
@@ -54,7 +54,7 @@ class Parameterization(ABC):
         """(φ (3), Φ′ (3×d), [∇²φ_i (d×d) for i = 1..3]).
 
         Args:
-            sigma: σ, the parameters, (d,) (its own units).
+            sigma: σ, the parameters, (d,) (in the units its class states).
 
         Returns:
             φ(σ) (3,) [m], its Jacobian Φ′ (3, d) and the Hessians of its three components, as
@@ -66,7 +66,7 @@ class Parameterization(ABC):
         """σ mapped into the parameter domain (wrapped or clamped).
 
         Args:
-            sigma: σ, (d,) (its own units).
+            sigma: σ, (d,) (in the units its class states).
 
         Returns:
             The wrapped σ, (d,), a CasADi expression.
@@ -80,12 +80,12 @@ class Parameterization(ABC):
             x: The point, shape (3,) [m].
 
         Returns:
-            σ of the closest point, shape (d,) (its own units).
+            σ of the closest point, shape (d,) (in the units its class states).
         """
 
     @abstractmethod
     def describe(self) -> dict:
-        """The parameterization's kind and parameters, for the outputs.
+        """The parameterization's kind and parameters, with units, for the outputs.
 
         Returns:
             A JSON-ready dict.
@@ -93,7 +93,9 @@ class Parameterization(ABC):
 
 
 class PathParameterization(Parameterization):
-    """An arc-length path φ(s) (:class:`rehabctl.paths.Path`), d = 1."""
+    """An arc-length path φ(s) (:class:`rehabctl.paths.Path`), d = 1: σ₁ = s [m], wrapped into
+    [0, L) on a closed path and clamped to [0, L] on an open one; the global search is the path's
+    closest arc length."""
 
     d = 1
 
@@ -104,27 +106,10 @@ class PathParameterization(Parameterization):
         self._fn = path.casadi_function("nearest_point_path")
 
     def expression(self, sigma: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
-        """(φ (3), Φ′ (3×d), [∇²φ_i (d×d) for i = 1..3]) of the path at arc length σ₁ = s.
-
-        Args:
-            sigma: σ, the parameters, (d,) [m].
-
-        Returns:
-            φ(σ) (3,) [m], its Jacobian Φ′ (3, d) and the Hessians of its three components, as
-            CasADi expressions.
-        """
         phi, d1, d2 = self._fn(sigma[0])
         return phi, d1, [d2[i] for i in range(3)]
 
     def wrap(self, sigma: ca.SX) -> ca.SX:
-        """σ mapped into the parameter domain (wrapped into [0, L) on a closed path, clamped to [0, L] on an open one).
-
-        Args:
-            sigma: σ, (d,) [m].
-
-        Returns:
-            The wrapped σ, (d,), a CasADi expression.
-        """
         L = self.path.length
         s = sigma[0]
         if self.path.closed:
@@ -132,29 +117,19 @@ class PathParameterization(Parameterization):
         return ca.fmin(ca.fmax(s, 0.0), L)
 
     def closest(self, x: ArrayLike) -> NDArray:
-        """A global closest-point search (numeric, for initialising the warm start): the path's closest arc length.
-
-        Args:
-            x: The point, shape (3,) [m].
-
-        Returns:
-            σ of the closest point, shape (d,) [m].
-        """
         return np.array([self.path.closest_arc_length(x)])
 
     def describe(self) -> dict:
-        """The path's length [m] and whether it is closed.
-
-        Returns:
-            A JSON-ready dict.
-        """
         return {"kind": "path", "length_m": self.path.length, "closed": self.path.closed}
 
 
 class SphereParameterization(Parameterization):
-    """A sphere by latitude σ₁ and longitude σ₂ (d = 2, singular at the poles σ₁ = ±π/2):
+    """A sphere by latitude σ₁ and longitude σ₂ [rad] (d = 2, singular at the poles σ₁ = ±π/2):
 
-    φ(σ) = c + r (cos σ₁ cos σ₂, cos σ₁ sin σ₂, sin σ₁).
+    φ(σ) = c + r (cos σ₁ cos σ₂, cos σ₁ sin σ₂, sin σ₁),
+
+    the latitude clamped to [−π/2, π/2], the longitude wrapped into [−π, π); the global search
+    is the latitude and longitude of x − c, in closed form.
     """
 
     d = 2
@@ -164,15 +139,6 @@ class SphereParameterization(Parameterization):
         self.radius = positive("radius", radius)
 
     def expression(self, sigma: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX]]:
-        """(φ (3), Φ′ (3×d), [∇²φ_i (d×d) for i = 1..3]) at latitude σ₁ and longitude σ₂.
-
-        Args:
-            sigma: σ, the parameters, (d,) [rad].
-
-        Returns:
-            φ(σ) (3,) [m], its Jacobian Φ′ (3, d) and the Hessians of its three components, as
-            CasADi expressions.
-        """
         if not hasattr(self, "_fn"):
             sg = ca.SX.sym("sigma", 2)
             lat, lon = sg[0], sg[1]
@@ -186,37 +152,16 @@ class SphereParameterization(Parameterization):
         return phi, D, list(hess)
 
     def wrap(self, sigma: ca.SX) -> ca.SX:
-        """σ mapped into the parameter domain (latitude clamped to [−π/2, π/2], longitude wrapped into [−π, π)).
-
-        Args:
-            sigma: σ, (d,) [rad].
-
-        Returns:
-            The wrapped σ, (d,), a CasADi expression.
-        """
         lat = ca.fmin(ca.fmax(sigma[0], -0.5 * math.pi), 0.5 * math.pi)
         lon = sigma[1] - 2 * math.pi * ca.floor((sigma[1] + math.pi) / (2 * math.pi))
         return ca.vertcat(lat, lon)
 
     def closest(self, x: ArrayLike) -> NDArray:
-        """A global closest-point search (numeric, for initialising the warm start): the latitude and longitude of x − c, in closed form.
-
-        Args:
-            x: The point, shape (3,) [m].
-
-        Returns:
-            σ of the closest point, shape (d,) [rad].
-        """
         d = runtime_vector("x", x, 3) - self.center
         rho = float(np.hypot(d[0], d[1]))
         return np.array([math.atan2(d[2], rho), math.atan2(d[1], d[0])])
 
     def describe(self) -> dict:
-        """The sphere's centre [m] and radius [m].
-
-        Returns:
-            A JSON-ready dict.
-        """
         return {
             "kind": "sphere (latitude, longitude)",
             "center_m": self.center.tolist(),
@@ -247,9 +192,7 @@ class NearestPointFixture(Baseline):
         iterations: maximum Newton iterations per law evaluation (unrolled; ≥ 1).
         tolerance: a step shorter than this ends the search [σ's units].
         max_step: largest step per iteration [σ's units] (a trust region).
-        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
-        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
-        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
+        integrator, max_correction, backend: As in :class:`~.base.Baseline`.
     """
 
     param_names = ("stiffness", "damping", "tolerance", "max_step")
@@ -273,8 +216,7 @@ class NearestPointFixture(Baseline):
             raise ParameterError(
                 f"'parameterization' must be a Parameterization, got {parameterization!r}"
             )
-        if dynamics.n != 3:
-            raise ParameterError(f"the nearest-point fixture acts in 3-D, got n = {dynamics.n}")
+        require_task_space(dynamics, "nearest-point fixture")
         if (
             isinstance(iterations, bool)
             or not isinstance(iterations, int)

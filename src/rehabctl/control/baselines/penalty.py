@@ -36,9 +36,7 @@ class PenaltySpring(ConstraintParams, Stateless, Baseline):
         stiffness: K [N/m] (N·m/rad in joint space).
         damping: B [N·s/m] (N·m·s/rad).
         row_threshold: rows with ‖J_i‖² ≤ this are dropped (no force from them).
-        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
-        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
-        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
+        integrator, max_correction, backend: As in :class:`~.base.Baseline`.
     """
 
     param_names = ("stiffness", "damping", "row_threshold")

@@ -26,7 +26,7 @@ from ..._validate import runtime_vector
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ..fixture import INFO, PARAMS, GuidingFixture
-from .base import Baseline, ForceLaw, law_param
+from .base import Baseline, ForceLaw, law_param, require_task_space
 
 _INFO_INDEX = {name: i for i, name in enumerate(INFO)}
 
@@ -40,9 +40,7 @@ class ProxyFixture(Baseline):
             integrator are used; its parameters are copied at construction — change them
             through :meth:`set_fixture_param`).
         error_damping: K_D [N·s/m] on x̃̇ = θ̇ − φ′ṡ.
-        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
-        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
-        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
+        integrator, max_correction, backend: As in :class:`~.base.Baseline`.
     """
 
     nz = 2
@@ -61,8 +59,7 @@ class ProxyFixture(Baseline):
     ) -> None:
         if not isinstance(fixture, GuidingFixture):
             raise ParameterError(f"'fixture' must be a GuidingFixture, got {fixture!r}")
-        if dynamics.n != 3:
-            raise ParameterError(f"the proxy fixture acts in 3-D, got n = {dynamics.n}")
+        require_task_space(dynamics, "proxy fixture")
         self.fixture = fixture
         self.path = fixture.path
         self.param_names = (*PARAMS, "error_damping")

@@ -29,7 +29,7 @@ from ..._validate import runtime_vector, scalar
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
 from ...paths import Path
-from .base import Baseline, ForceLaw, law_param
+from .base import Baseline, ForceLaw, law_param, require_task_space
 
 
 class TunnelFixture(Baseline):
@@ -44,9 +44,7 @@ class TunnelFixture(Baseline):
         inner_stiffness: K_in, the slope inside the tube [N/m] (0: free inside).
         assist: F_t along the path's direction of increasing s [N].
         samples: N, segments of the sampled path.
-        integrator: ``"rk4"`` (default), ``"midpoint"`` or ``"zoh"`` (:class:`~.base.Baseline`).
-        max_correction: bound on ‖F_c‖ [N, or N·m in joint space]; ``inf`` for none.
-        backend: ``"auto"``, ``"compiled"`` or ``"interpreted"``.
+        integrator, max_correction, backend: As in :class:`~.base.Baseline`.
     """
 
     param_names = ("radius", "stiffness", "damping", "inner_stiffness", "assist")
@@ -71,8 +69,7 @@ class TunnelFixture(Baseline):
     ) -> None:
         if not isinstance(path, Path):
             raise ParameterError(f"'path' must be a rehabctl.paths.Path, got {path!r}")
-        if dynamics.n != 3:
-            raise ParameterError(f"the tunnel acts in 3-D, got n = {dynamics.n}")
+        require_task_space(dynamics, "tunnel")
         if isinstance(samples, bool) or not isinstance(samples, int) or not 4 <= samples <= 4096:
             raise ParameterError(f"'samples' must be an integer in [4, 4096], got {samples!r}")
         self.path, self.samples = path, samples
