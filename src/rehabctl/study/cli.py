@@ -15,17 +15,24 @@ code 2; nothing committed is lost, and what was checked before any work wrote no
 
 from __future__ import annotations
 
-import hashlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
 from .. import cli_checks as check
 from ..errors import ParameterError
 from ..live.cli import wrench_sources
-from ..sessions.cli import DbOpt, SeriesOpt, _open, clean_errors, console
+from ..sessions.cli import (
+    DbOpt,
+    SeriesOpt,
+    _open,
+    clean_errors,
+    console,
+    print_table,
+    write_report,
+)
 from ..sessions.text import counted
 
 study_app = typer.Typer(
@@ -119,14 +126,14 @@ def study_check(
         with store:
             p, _, exercises = _bound(store, protocol)
     condition_runtimes(exercises)
-    t = Table(title=f"study {p.study}: {p.title}")
-    for c in ("id", "label", "exercise", "controller"):
-        t.add_column(c)
-    for c in p.conditions:
-        ex = exercises[c.id]
-        shown = {k: ex.controller[k] for k in ex.controller}
-        t.add_row(c.id, c.label, ex.name, ", ".join(f"{k}={v:g}" for k, v in shown.items()))
-    console.print(t)
+    print_table(
+        f"study {p.study}: {p.title}",
+        ("id", "label", "exercise", "controller"),
+        [
+            (c.id, c.label, exercises[c.id].name, _controller_text(exercises[c.id]))
+            for c in p.conditions
+        ],
+    )
     q = p.questionnaire
     console.print(
         f"{p.repetitions} repetitions per condition; questionnaire {q.name}: "
@@ -144,10 +151,15 @@ def study_check(
     )
 
 
+def _controller_text(ex) -> str:
+    """A condition's controller parameters, for ``study check``."""
+    return ", ".join(f"{k}={v:g}" for k, v in ex.controller.items())
+
+
 def _participant_seed(code: str, seed: int | None) -> int:
-    if seed is not None:
-        return int(seed)
-    return int.from_bytes(hashlib.sha256(code.encode()).digest()[:4], "little")
+    from ..sessions.patients import code_seed
+
+    return code_seed(code) if seed is None else int(seed)
 
 
 @study_app.command("run")
@@ -228,22 +240,28 @@ def study_run(
 ) -> None:
     """Run (or resume) one participant: every condition in their order, each repetition
     recorded as it finishes, the questionnaire after each condition."""
-    url = _check_run_options(ctx, live, virtual, robot, device, hand, sensor, host, port)
-    if url is not None:
-        return _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir)
+    opts = _LiveOptions(robot, device, hand, sensor, host, port, out)
+    if url := _check_run_options(ctx, live, virtual, opts):  # the live app's device
+        return _run_live(protocol, participant, url, opts, db, series_dir)
     _run_simulated(protocol, participant, virtual, seed, robot, db, series_dir)
 
 
+@dataclass(frozen=True)
+class _LiveOptions:
+    """The options of ``study run`` for the live app (``--robot`` also means the simulated
+    movement's robot without ``--live``)."""
+
+    robot: str | None
+    device: str | None
+    hand: str
+    sensor: str | None
+    host: str
+    port: int
+    out: Path | None
+
+
 def _check_run_options(
-    ctx: typer.Context,
-    live: bool,
-    virtual: bool,
-    robot: str | None,
-    device: str | None,
-    hand: str,
-    sensor: str | None,
-    host: str,
-    port: int,
+    ctx: typer.Context, live: bool, virtual: bool, opts: _LiveOptions
 ) -> str | None:
     """Checks of ``study run`` (nothing started); the live app's device URL with --live, else
     None (the simulated movement)."""
@@ -253,8 +271,8 @@ def _check_run_options(
                 f"{ignored[0]} seeds a virtual participant or a --person run's simulated "
                 "movement; with '--live' a person moves and answers: leave it out"
             )
-        return _check_live_options(virtual, robot, device, hand, sensor, host, port)
-    if device is not None:
+        return _check_live_options(virtual, opts)
+    if opts.device is not None:
         raise ParameterError(
             "'--device' needs --live (a person in the live app on that device); "
             "`rehabctl session run --device` runs a simulated patient on one"
@@ -264,10 +282,10 @@ def _check_run_options(
             f"{ignored[0]} is an option of the live app: it needs '--live' (a person in the "
             "app); add --live, or leave it out"
         )
-    if robot not in (None, "panda"):
+    if opts.robot not in (None, "panda"):
         raise ParameterError(
             f"'--robot' without --live must be 'panda' (the Franka Panda in MuJoCo) or left "
-            f"out (the virtual loop), got {robot!r}"
+            f"out (the virtual loop), got {opts.robot!r}"
         )
     return None
 
@@ -283,8 +301,9 @@ def _run_simulated(
 ) -> None:
     """``study run`` without --live: the participant enrolled (or resumed), their conditions
     run on the simulated movement, answered by the virtual participant or at the terminal."""
+    from ..sessions.patients import restore_patient
     from .respondents import TerminalRespondent, VirtualRespondent
-    from .runner import SimulatedSource, condition_runtimes, restore_patient, run_participant
+    from .runner import SimulatedSource, condition_runtimes, run_participant
     from .store import StudyStore
     from .virtual import VirtualParticipant
 
@@ -315,19 +334,11 @@ def _run_simulated(
 def _run_with_bar(studies, p, part, source, respondent, participant: str, line) -> None:
     """A virtual participant's run under a live progress bar of its repetitions; the other
     events as plain lines."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .runner import run_participant
 
     done = sum(1 for r in studies.runs(part.id) if r.status == "answered")
     total = len(part.order) * p.repetitions
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total} repetitions"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as bar:
+    with check.progress_bar(console, "repetitions") as bar:
         task = bar.add_task(participant, total=total, completed=done * p.repetitions)
 
         def show(ev) -> None:
@@ -370,15 +381,7 @@ def _lines(participant: str, part, p):
     return line
 
 
-def _check_live_options(
-    virtual: bool,
-    robot: str | None,
-    device: str | None,
-    hand: str,
-    sensor: str | None,
-    host: str,
-    port: int,
-) -> str:
+def _check_live_options(virtual: bool, opts: _LiveOptions) -> str:
     """Checks of ``study run --live`` (nothing started); the device URL."""
     from ..devices import ROBOTS, parse_device_url
     from ..live.cli import check_port
@@ -388,6 +391,7 @@ def _check_live_options(
         raise ParameterError(
             "'--live' records a person in the live app; a virtual participant runs without it"
         )
+    robot, device = opts.robot, opts.device
     if robot is not None and robot not in ROBOTS:
         raise ParameterError(f"'--robot' must be one of {', '.join(ROBOTS)}, got {robot!r}")
     if device is not None:
@@ -398,12 +402,12 @@ def _check_live_options(
         if robot is not None and device != f"sim:{robot}":
             raise ParameterError(f"'--robot' {robot} contradicts '--device' {device}")
     url = device or f"sim:{robot or 'panda'}"
-    check_hand(url, hand, sensor)  # --port and --out: checked while parsing, as for `live`
-    check_port(host, port)  # a taken port is an error, not a silent move to the next one
+    check_hand(url, opts.hand, opts.sensor)  # --port, --out: checked while parsing (as `live`)
+    check_port(opts.host, opts.port)  # a taken port is an error, not a silent move to the next one
     return url
 
 
-def _run_live(protocol, participant, url, hand, sensor, host, port, out, db, series_dir) -> None:
+def _run_live(protocol, participant, url, opts: _LiveOptions, db, series_dir) -> None:
     """``study run --live``: checks (nothing written on bad input), the live app, the
     participant's conditions on its page (docs/study.md, "Running")."""
     from ..live.controller import LiveConfig
@@ -423,11 +427,11 @@ def _run_live(protocol, participant, url, hand, sensor, host, port, out, db, ser
 
         robot = url[4:] if url.startswith("sim:") else "franka"
         console.print(f"starting the {url} loop (building kernels on first use)…")
-        loop = LoopProcess(url, cfg=cfg, hand=hand, sensor=sensor)
+        loop = LoopProcess(url, cfg=cfg, hand=opts.hand, sensor=opts.sensor)
         app = None
         try:
-            app = LiveApp(loop, host, port, out or default_out(robot))
-            url = served_url(app, host, port)
+            app = LiveApp(loop, opts.host, opts.port, opts.out or default_out(robot))
+            url = served_url(app, opts.host, opts.port)
             path = next(iter(exercises.values())).arc_path
             place(path, loop.home_grip, loop.center, cfg.workspace_half)  # before enrolling
             part = studies.enrol(
@@ -487,8 +491,6 @@ def study_simulate(
 ) -> None:
     """Run N virtual participants (codes STUDY/v01 …) through the study, in parallel;
     resumes if some are already done."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from ..engine import executor_from_options
     from .runner import simulate_participants
     from .store import StudyStore
@@ -497,13 +499,7 @@ def study_simulate(
     with executor, _open(db, series_dir, write=True) as store:
         p, text, exercises = _bound(store, protocol)
         store.check_writable()
-        with Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total} participants"),
-            TimeElapsedColumn(),
-            console=console,
-        ) as bar:
+        with check.progress_bar(console, "participants") as bar:
             task = bar.add_task(f"study {p.study}", total=participants)
             res = simulate_participants(
                 StudyStore(store),
@@ -539,18 +535,18 @@ def study_status(
         parts = studies.participants(study)
         runs = {p.code: studies.runs(p.id) for p in parts}
     n = len(rec.protocol.conditions)
-    t = Table(title=f"study {rec.name}: {counted(len(parts), 'participant')}")
-    t.add_column("participant")
-    t.add_column("virtual")
-    for k in range(n):
-        t.add_column(f"{k + 1}")
     mark = {"answered": "✓", "recorded": "?", "running": "!", "aborted": "!"}
+    rows = []
     for p in parts:
         last = {r.position: r for r in runs[p.code]}
         cells = [f"{c} {mark.get(last[k].status, '·') if k in last else '·'}"
                  for k, c in enumerate(p.order)]  # fmt: skip
-        t.add_row(p.code, "yes" if p.virtual else "", *cells)
-    console.print(t)
+        rows.append((p.code, "yes" if p.virtual else "", *cells))
+    print_table(
+        f"study {rec.name}: {counted(len(parts), 'participant')}",
+        ("participant", "virtual", *(f"{k + 1}" for k in range(n))),
+        rows,
+    )
 
 
 @study_app.command("list")
@@ -587,6 +583,11 @@ def study_report_cmd(
     from .report import study_report
     from .store import StudyStore
 
-    with _open(db, series_dir) as store:
-        path = study_report(StudyStore(store), study, out or Path(f"study-{study}"))
-    console.print(f"report: {path} (and index.html, PNG and CSV beside it)")
+    write_report(
+        lambda store, name, folder: study_report(StudyStore(store), name, folder),
+        study,
+        out or Path(f"study-{study}"),
+        db,
+        series_dir,
+        note=" (and index.html, PNG and CSV beside it)",
+    )
