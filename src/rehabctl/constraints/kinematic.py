@@ -281,10 +281,9 @@ def _pose_derivatives(motion, par: ca.SX, chart: Chart, position: bool, orientat
     if position:
         parts.append((r - par[0:3], Jr, rdot, rddot))
     if orientation:
-        o = 3 if position else 0
+        target = _orientation_target(par, chart, position)
         if chart == "log":
-            R0 = ca.reshape(par[o : o + 9], 3, 3).T
-            L, dL, Ldot, Lddot = _log_chart(ca.mtimes(R0.T, Rrel), xidot, xiddot)
+            L, dL, Ldot, Lddot = _log_chart(ca.mtimes(target.T, Rrel), xidot, xiddot)
         else:
             xi = ca.SX.sym("xi", 3)
             W = ca.skew(xi)
@@ -292,7 +291,7 @@ def _pose_derivatives(motion, par: ca.SX, chart: Chart, position: bool, orientat
             dLx = ca.jacobian(Lx, xi)
             second = ca.jtimes(ca.jtimes(Lx, xi, xidot), xi, xidot)
             L, dL, second = ca.substitute([Lx, dLx, second], [xi], [ca.SX.zeros(3)])
-            L = L - par[o : o + 3]
+            L = L - target
             Ldot, Lddot = ca.mtimes(dL, xidot), ca.mtimes(dL, xiddot) + second
         # J_ξ = Rot · Jw: multiply the 3×3 factors first (27 products, not 3·3·n)
         parts.append((L, ca.mtimes(ca.mtimes(dL, Rot), Jw), Ldot, Lddot))
@@ -318,13 +317,21 @@ def _pose_residual(p: ca.SX, R: ca.SX, par: ca.SX, chart: Chart, position: bool,
     if position:
         rows.append(p - par[0:3])
     if orientation:
-        o = 3 if position else 0
+        target = _orientation_target(par, chart, position)
         if chart == "log":
-            R0 = ca.reshape(par[o : o + 9], 3, 3).T
-            rows.append(so3_log(ca.mtimes(R0.T, R)))
+            rows.append(so3_log(ca.mtimes(target.T, R)))
         else:
-            rows.append(zyx_angles(R) - par[o : o + 3])
+            rows.append(zyx_angles(R) - target)
     return ca.vertcat(*rows)
+
+
+def _orientation_target(par: ca.SX, chart: Chart, position: bool) -> ca.SX:
+    """The orientation part of the parameters (after p₀ when the position is held): R₀ (3×3,
+    stored row-major) for the log chart, α₀ (3×1) for ZYX."""
+    o = 3 if position else 0
+    if chart == "log":
+        return ca.reshape(par[o : o + 9], 3, 3).T
+    return par[o : o + 3]
 
 
 def _pose_params(
@@ -408,6 +415,7 @@ class FramePose(_PoseBase):
         fk: ``q -> (p, R)`` of the chain (or a ``frame_motion`` function, see the module doc);
             ``indices``: where q sits in θ ∈ Rⁿ.
         theta0: configuration whose pose is the target (the snapshot).
+        n, chart, position, orientation: As in :class:`RelativePose`.
     """
 
     def __init__(
@@ -437,6 +445,8 @@ class RelativePose(_PoseBase):
         theta0: configuration whose relative pose is the snapshot (p₀, α₀); re-take it at run
             time with ``controller.set_constraint_params(constraint.snapshot(theta))``.
         chart: ``"log"`` (default) or ``"zyx"`` (as printed).
+        position, orientation: Which rows to hold: the position (3), the orientation (3) or
+            both (at least one).
     """
 
     def __init__(

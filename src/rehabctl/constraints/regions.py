@@ -13,7 +13,9 @@ Two profiles (docs/math.md, “Region functions”):
   controller needs (h, ∇h and the drift are continuous), and the gradient grows with distance,
   so the region attracts from anywhere.
 
-ℓ (``scale``) is a length that sets the units; h is dimensionless.
+ℓ (``scale``) is a length that sets the units; h is dimensionless. Each region's
+``expression(theta, p)`` is :meth:`rehabctl.constraints.base.Constraint.expression` (symbolic θ,
+the parameters as packed by the constructor, h of shape (k, 1)); its docstring gives the formula.
 """
 
 from __future__ import annotations
@@ -113,15 +115,7 @@ class Interval(_Region):
         super().__init__(n, 1, [lo, hi, positive("scale", scale)], [f"interval x{index + 1}"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """h = b(θ_index) of eq. (28); ``p`` = (lower, upper, scale).
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """h = b(θ_index) of eq. (28); ``p`` = (lower, upper, scale)."""
         return interval_function(theta[self.index], p[0], p[1], p[2], self.profile)
 
 
@@ -159,15 +153,7 @@ class Box(_Region):
         )
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """One bump row b(θᵢ) per bounded coordinate i; ``p`` = (lowers, uppers, scale).
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """One bump row b(θᵢ) per bounded coordinate i; ``p`` = (lowers, uppers, scale)."""
         k = self.k
         rows = [
             interval_function(theta[i], p[j], p[k + j], p[2 * k], self.profile)
@@ -221,15 +207,7 @@ class Segment(_Region):
         )
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """(n̂₁ᵀd, n̂₂ᵀd, b(t̂ᵀd)) with d = θ − p₀ and b zero on [0, L].
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """(n̂₁ᵀd, n̂₂ᵀd, b(t̂ᵀd)) with d = θ − p₀ and b zero on [0, L]."""
         p0, t, n1, n2, length, scale = p[0:3], p[3:6], p[6:9], p[9:12], p[12], p[13]
         d = theta - p0
         s = ca.dot(t, d)

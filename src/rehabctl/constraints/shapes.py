@@ -1,4 +1,9 @@
-"""Equality constraints of common shapes: affine sets, planes, spheres, circles, ellipses."""
+"""Equality constraints of common shapes: affine sets, planes, spheres, circles, ellipses.
+
+Each shape's ``expression(theta, p)`` is :meth:`rehabctl.constraints.base.Constraint.expression`
+(symbolic θ, the parameters as packed by the constructor, h of shape (k, 1)); its docstring gives
+the formula.
+"""
 
 from __future__ import annotations
 
@@ -40,15 +45,7 @@ class Affine(Constraint):
         super().__init__(n, k, np.concatenate([A_.ravel(), b_]))
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """h = A θ − b, with A unpacked row-major from ``p``.
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """h = A θ − b, with A unpacked row-major from ``p``."""
         k, n = self._shape
         A = ca.reshape(p[: k * n], n, k).T  # row-major storage
         return ca.mtimes(A, theta) - p[k * n :]
@@ -68,15 +65,7 @@ class Plane(Constraint):
         super().__init__(q.shape[0], 1, np.concatenate([q, nrm]), ["plane"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """h = n̂ᵀ(θ − point), the signed distance [m] to the plane.
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """h = n̂ᵀ(θ − point), the signed distance [m] to the plane."""
         q, nrm = p[: self.n], p[self.n :]
         return ca.dot(nrm, theta - q)
 
@@ -94,15 +83,7 @@ class Sphere(Constraint):
         super().__init__(c.shape[0], 1, np.concatenate([c, [r]]), ["sphere"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """h = (‖θ − c‖² − r²)/(2r).
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """h = (‖θ − c‖² − r²)/(2r)."""
         c, r = p[: self.n], p[self.n]
         return (ca.sumsqr(theta - c) - r**2) / (2 * r)
 
@@ -141,15 +122,7 @@ class Ellipse(Constraint):
         super().__init__(dim, dim - 1, params, names)
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """(h₁, h₂) of eq. (20) (h₁ alone for ``dim = 2``), in the ellipse's rotated axes.
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """(h₁, h₂) of eq. (20) (h₁ alone for ``dim = 2``), in the ellipse's rotated axes."""
         c, ax, cs, sn = p[0:2], p[2:4], p[4], p[5]
         d = theta[0:2] - c
         u = cs * d[0] + sn * d[1]  # coordinates in the ellipse's own axes
@@ -254,15 +227,7 @@ class Circle(Constraint):
         super().__init__(3, 2, np.concatenate([c, [r], nrm]), ["h1 (circle)", "h2 (plane)"])
 
     def expression(self, theta: ca.SX, p: ca.SX) -> ca.SX:
-        """(h₁, h₂): the scaled in-plane circle residual and the distance [m] to the plane.
-
-        Args:
-            theta: Symbolic θ (n).
-            p: Symbolic parameters (n_params), as packed by the constructor.
-
-        Returns:
-            h, shape (k, 1).
-        """
+        """(h₁, h₂): the scaled in-plane circle residual and the distance [m] to the plane."""
         c, r, nrm = p[0:3], p[3], p[4:7]
         d = theta - c
         dn = ca.dot(nrm, d)
