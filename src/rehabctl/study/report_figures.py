@@ -63,6 +63,17 @@ def _boxes(ax, mat: np.ndarray, ticks: tuple, scale: float, rng: np.random.Gener
     ax.grid(axis="y", alpha=0.3)
 
 
+def _save(fig, axes: np.ndarray, n: int, title: str, path: Path, dpi: int) -> None:
+    """Hide the panels after the first ``n``, title the figure, write it to ``path``, close it."""
+    ncols = axes.shape[1]
+    for k in range(n, axes.size):
+        axes[k // ncols][k % ncols].set_visible(False)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def questionnaire_figure(data: StudyData, path: Path) -> None:
     """One panel per item (module doc).
 
@@ -90,22 +101,17 @@ def questionnaire_figure(data: StudyData, path: Path) -> None:
         ticks = sc.values() if sc.points <= 11 else np.linspace(sc.low, sc.high, 6)
         ax.set_yticks(ticks)
         ax.set_ylabel(f"{sc.low:g} = {it.anchors[0]}, {sc.high:g} = {it.anchors[1]}", fontsize=8)
-    for k in range(n, nrows * ncols):
-        axes[k // ncols][k % ncols].set_visible(False)
     n_part = len(data.participants)
     who = (
         f"{counted(n_part, 'virtual participant')} (a test device, not data)"
         if data.all_virtual()
         else counted(n_part, "participant")
     )
-    fig.suptitle(
+    title = (
         f"{data.protocol.title}\n{who}; box: quartiles, red: median, "
-        "whiskers: 1.5 IQR, dots: each rating",
-        fontsize=9,
+        "whiskers: 1.5 IQR, dots: each rating"
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, axes, n, title, path, dpi=120)
 
 
 def objective_figure(data: StudyData, variables: list[Variable], path: Path) -> None:
@@ -126,13 +132,8 @@ def objective_figure(data: StudyData, variables: list[Variable], path: Path) -> 
         ax = axes[k // ncols][k % ncols]
         _boxes(ax, data.matrix(v.key), labels, v.scale, rng)
         ax.set_title(v.label, fontsize=9)
-    for k in range(n, nrows * ncols):
-        axes[k // ncols][k % ncols].set_visible(False)
-    fig.suptitle(
+    title = (
         f"{data.protocol.title}: objective measures (each dot a participant's median over the "
-        "condition's repetitions)",
-        fontsize=9,
+        "condition's repetitions)"
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, axes, n, title, path, dpi=110)
