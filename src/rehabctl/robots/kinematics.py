@@ -46,9 +46,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import scalar, vector
 from ..errors import ParameterError
+from ._sparse_sx import Num, _add, _cross, _lincomb, _sum3, _to_sx
 
 FrameType = Literal["site", "body"]
-Num = float | ca.SX
 _FREE, _BALL, _SLIDE, _HINGE = (
     int(mujoco.mjtJoint.mjJNT_FREE),
     int(mujoco.mjtJoint.mjJNT_BALL),
@@ -129,59 +129,21 @@ class _Var:
     index: int
 
 
-# ----------------------------------------------------------------------------- symbolic helpers
-def _is_num(x: Num) -> bool:
-    return isinstance(x, float)
-
-
-def _lincomb(plus: Sequence[tuple[Num, Num]], minus: Sequence[tuple[Num, Num]] = ()) -> Num:
-    """Σ aᵢbᵢ (``plus``) − Σ aⱼbⱼ (``minus``), skipping zero products, copying ±1 factors and
-    folding numbers; negation only when every symbolic term is subtracted."""
-    const = 0.0
-    terms: list[tuple[bool, ca.SX]] = []
-    for sign, pairs in ((1.0, plus), (-1.0, minus)):
-        for a, b in pairs:
-            if _is_num(a) and _is_num(b):
-                const += sign * a * b
-                continue
-            if _is_num(a):
-                a, b = b, a
-            if _is_num(b):
-                if b == 0.0:
-                    continue
-                terms.append((sign * b > 0.0, a if abs(b) == 1.0 else a * abs(b)))
-            else:
-                terms.append((sign > 0.0, a * b))
-    terms.sort(key=lambda t: not t[0])  # positive terms first
-    out: Num | None = None
-    for positive, e in terms:
-        if out is None:
-            out = e if positive else -e
-        else:
-            out = out + e if positive else out - e
-    if out is None:
-        return float(const)
-    return out + const if const != 0.0 else out
-
-
-def _to_sx(entries: Sequence[Num]) -> ca.SX:
-    return ca.vertcat(*[ca.SX(e) for e in entries])
-
-
 # ----------------------------------------------------------------------------- the chain
 class KinematicChain:
     """The kinematic chain of one frame of a MuJoCo model, as alternating constants/variables.
 
     Args:
-        model: the compiled model (read once; later changes to it are not seen).
-        frame: name of a site or body.
-        joints: the joint vector q — MuJoCo joint ids or names, each a hinge or slide joint; it
-            may contain joints that do not move ``frame`` (their columns of J are zero), so the
-            same q can drive several frames (e.g. both wrists of ``human_arms``).
-        qpos: the full configuration (length ``model.nq``) at which all other joints are held;
+        model: The compiled MuJoCo model (read once; later changes to it are not seen).
+        frame: Name of a site or body.
+        joints: The joint vector q — MuJoCo joint ids or names, each a hinge or slide joint, in
+            the order of q. It may contain joints that do not move ``frame`` (their columns of
+            J are zero), so the same q can drive several frames (e.g. both wrists of
+            ``human_arms``).
+        qpos: The full configuration (length ``model.nq``) at which all other joints are held;
             default ``model.qpos0``.
         frame_type: ``"site"`` or ``"body"``; needed only when a site and a body share the name.
-        zero_tol: constant entries within this of 0 or ±1 are snapped (see the module notes).
+        zero_tol: Constant entries within this of 0 or ±1 are snapped (see the module notes).
     """
 
     def __init__(
@@ -396,31 +358,6 @@ class KinematicChain:
         return p_sx, R_sx, J_sx, _to_sx(v + w), _to_sx(a + dw)
 
 
-def _sum3(*vectors: Sequence[Num]) -> list[Num]:
-    out = list(vectors[0])
-    for vec in vectors[1:]:
-        out = [_add(out[i], vec[i]) for i in range(3)]
-    return out
-
-
-def _add(a: Num, b: Num) -> Num:
-    if _is_num(a) and _is_num(b):
-        return a + b
-    if _is_num(a) and a == 0.0:
-        return b
-    if _is_num(b) and b == 0.0:
-        return a
-    return a + b
-
-
-def _cross(a: Sequence[Num], b: Sequence[Num]) -> list[Num]:
-    return [
-        _lincomb([(a[1], b[2])], [(a[2], b[1])]),
-        _lincomb([(a[2], b[0])], [(a[0], b[2])]),
-        _lincomb([(a[0], b[1])], [(a[1], b[0])]),
-    ]
-
-
 def _resolve_frame(
     model: mujoco.MjModel, frame: str, frame_type: FrameType | None
 ) -> tuple[FrameType, int, _Const]:
@@ -512,14 +449,8 @@ def forward_kinematics(
     ``xpos``/``xmat`` for a body) after ``mj_kinematics``.
 
     Args:
-        model: The compiled MuJoCo model (read once; later changes to it are not seen).
-        frame: Name of a site or body.
-        joints: The joint vector q — MuJoCo joint ids or names, each a hinge or slide joint, in
-            the order of q; joints that do not move ``frame`` give zero columns of J.
-        qpos: The full configuration (length ``model.nq``) at which all other joints are held;
-            default ``model.qpos0``.
-        frame_type: ``"site"`` or ``"body"``; needed only when a site and a body share the name.
-        zero_tol: Constant entries within this of 0 or ±1 are snapped (see the module notes).
+        model, frame, joints, qpos, frame_type, zero_tol: The frame and its joint vector q, as
+            in :class:`KinematicChain`.
         jacobian: Also return the geometric Jacobian ``J`` (6×n) of
             :func:`geometric_jacobian`, sharing subexpressions.
         name: The function's name; default ``fk_<frame>``.
@@ -563,14 +494,8 @@ def frame_motion(
     FK twice by AD gives the same numbers at several times the instructions.
 
     Args:
-        model: The compiled MuJoCo model (read once; later changes to it are not seen).
-        frame: Name of a site or body.
-        joints: The joint vector q — MuJoCo joint ids or names, each a hinge or slide joint, in
-            the order of q; joints that do not move ``frame`` give zero columns of J.
-        qpos: The full configuration (length ``model.nq``) at which all other joints are held;
-            default ``model.qpos0``.
-        frame_type: ``"site"`` or ``"body"``; needed only when a site and a body share the name.
-        zero_tol: Constant entries within this of 0 or ±1 are snapped (see the module notes).
+        model, frame, joints, qpos, frame_type, zero_tol: The frame and its joint vector q, as
+            in :class:`KinematicChain`.
         name: The function's name; default ``motion_<frame>``.
 
     Returns:
@@ -608,14 +533,8 @@ def geometric_jacobian(
     ``mj_jacSite`` (``jacp`` over ``jacr``) restricted to the columns of ``joints``.
 
     Args:
-        model: The compiled MuJoCo model (read once; later changes to it are not seen).
-        frame: Name of a site or body.
-        joints: The joint vector q — MuJoCo joint ids or names, each a hinge or slide joint, in
-            the order of q; joints that do not move ``frame`` give zero columns of J.
-        qpos: The full configuration (length ``model.nq``) at which all other joints are held;
-            default ``model.qpos0``.
-        frame_type: ``"site"`` or ``"body"``; needed only when a site and a body share the name.
-        zero_tol: Constant entries within this of 0 or ±1 are snapped (see the module notes).
+        model, frame, joints, qpos, frame_type, zero_tol: The frame and its joint vector q, as
+            in :class:`KinematicChain`.
         name: The function's name; default ``jac_<frame>``.
 
     Returns:
