@@ -5,7 +5,7 @@ plumbing that cuts a map into slabs."""
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -85,6 +85,43 @@ class _Candidate:
         if by == "first" or self.rank < other.rank:
             return False
         return self.value > other.value + IMPROVEMENT
+
+
+@dataclass
+class _LayerWork:
+    """One :meth:`LayerSolver.solve` in progress: the layer being filled, the candidate kept
+    at each point, the layer's grid and orientation, and the improvement passes' bookkeeping
+    (``version`` counts the changes per point, ``tried`` the neighbour version a point was
+    last solved from)."""
+
+    layer: _Layer
+    xs: NDArray
+    ys: NDArray
+    z: float
+    R: NDArray
+    version: NDArray
+    cands: dict[tuple[int, int], _Candidate] = field(default_factory=dict)
+    tried: dict[tuple[int, int, int, int], int] = field(default_factory=dict)
+
+    def point(self, ix: int, iy: int) -> NDArray:
+        """The grip position [m] of grid point (ix, iy)."""
+        return np.array([self.xs[ix], self.ys[iy], self.z])
+
+    def store(self, ix: int, iy: int, c: _Candidate) -> None:
+        """Keep ``c`` at (ix, iy) and write its numbers into the layer."""
+        L = self.layer
+        self.cands[ix, iy] = c
+        L.pos_err[ix, iy] = c.sol.position_error
+        L.rot_err[ix, iy] = c.sol.rotation_error
+        L.status[ix, iy] = c.status
+        if c.rank < 0:
+            return
+        L.q[ix, iy] = c.sol.q
+        L.manip[ix, iy] = c.manip
+        if c.rank >= 1:
+            L.fz_down[ix, iy] = c.value
+            L.fz_eq3[ix, iy] = c.fz_eq3
+            L.binding[ix, iy] = c.binding
 
 
 class LayerSolver:
@@ -242,100 +279,67 @@ class LayerSolver:
             rot_err=np.full((nx, ny), nan),
             iters=np.zeros((nx, ny), dtype=np.int32),
         )
-        cands: dict[tuple[int, int], _Candidate] = {}
+        w = _LayerWork(L, xs, ys, z, R, version=np.zeros((nx, ny), dtype=np.int64))
+        self._sweep(w)
+        rng = np.random.default_rng(seed)
+        self._improve(w)
+        # probes: random seeds at every UNREACHABLE point find regions (islands) the warm
+        # starts never entered; the next improvement pass grows them
+        if self._reseed(w, rng, Status.UNREACHABLE, self.probes):
+            self._improve(w)
+        # restarts: any solution away from the limits beats an AT_LIMIT one (UNREACHABLE
+        # points had their probes already)
+        self._reseed(w, rng, Status.AT_LIMIT, self.restarts)
+        return L
+
+    def _sweep(self, w: _LayerWork) -> None:
+        """The first pass: a serpentine over the layer, each point warm-started from the last
+        point solved (and the point before it in x on another branch), then from home."""
+        L, cands = w.layer, w.cands
+        nx, ny = L.status.shape
         home = np.array(self.arm.home, dtype=np.float64)
         last = home
         for ix in range(nx):
             order = range(ny) if ix % 2 == 0 else range(ny - 1, -1, -1)
             for iy in order:
-                p = np.array([xs[ix], ys[iy], z])
-                if self.beyond_reach(p, R):
+                p = w.point(ix, iy)
+                if self.beyond_reach(p, w.R):
                     L.status[ix, iy] = Status.BEYOND_REACH
                     continue
                 seeds = [last]
                 prev = cands.get((ix - 1, iy))
                 if prev is not None and prev.rank >= 1 and not _same_branch(prev.sol.q, last):
                     seeds.append(prev.sol.q)
-                c, spent = self.solve_point(p, R, seeds, home)
+                c, spent = self.solve_point(p, w.R, seeds, home)
                 L.iters[ix, iy] += spent
                 if c is not None:
-                    self._store(L, cands, ix, iy, c)
+                    w.store(ix, iy, c)
                     if c.rank >= 0:
                         last = c.sol.q
-        version = np.zeros((nx, ny), dtype=np.int64)
-        tried: dict[tuple[int, int, int, int], int] = {}
-        rng = np.random.default_rng(seed)
-        self._improve(L, cands, xs, ys, z, R, version, tried)
-        # probes: random seeds at every UNREACHABLE point find regions (islands) the warm
-        # starts never entered; the next improvement pass grows them
-        if self._reseed(L, cands, xs, ys, z, R, rng, Status.UNREACHABLE, self.probes, version):
-            self._improve(L, cands, xs, ys, z, R, version, tried)
-        # restarts: any solution away from the limits beats an AT_LIMIT one (UNREACHABLE
-        # points had their probes already)
-        self._reseed(L, cands, xs, ys, z, R, rng, Status.AT_LIMIT, self.restarts, version)
-        return L
 
-    def _reseed(
-        self,
-        L: _Layer,
-        cands: dict[tuple[int, int], _Candidate],
-        xs: NDArray,
-        ys: NDArray,
-        z: float,
-        R: NDArray,
-        rng: np.random.Generator,
-        status: Status,
-        count: int,
-        version: NDArray,
-    ) -> bool:
+    def _reseed(self, w: _LayerWork, rng: np.random.Generator, status: Status, count: int) -> bool:
         """``count`` random seeds (uniform in the limits) at every point of ``status``; True if
         any point improved."""
         if count == 0:
             return False
         lo, hi = np.asarray(self.arm.lower), np.asarray(self.arm.upper)
         found = False
-        for ix, iy in np.argwhere(L.status == status):
-            p = np.array([xs[ix], ys[iy], z])
+        for ix, iy in np.argwhere(w.layer.status == status):
             seeds = [rng.uniform(lo, hi) for _ in range(count)]
-            c, spent = self.best_of(p, R, seeds, cands.get((ix, iy)))
-            L.iters[ix, iy] += spent
+            c, spent = self.best_of(w.point(ix, iy), w.R, seeds, w.cands.get((ix, iy)))
+            w.layer.iters[ix, iy] += spent
             if c is not None:
-                self._store(L, cands, ix, iy, c)
-                version[ix, iy] += 1
+                w.store(ix, iy, c)
+                w.version[ix, iy] += 1
                 found = True
         return found
 
-    def _store(
-        self, L: _Layer, cands: dict[tuple[int, int], _Candidate], ix: int, iy: int, c: _Candidate
-    ) -> None:
-        cands[ix, iy] = c
-        L.pos_err[ix, iy] = c.sol.position_error
-        L.rot_err[ix, iy] = c.sol.rotation_error
-        L.status[ix, iy] = c.status
-        if c.rank < 0:
-            return
-        L.q[ix, iy] = c.sol.q
-        L.manip[ix, iy] = c.manip
-        if c.rank >= 1:
-            L.fz_down[ix, iy] = c.value
-            L.fz_eq3[ix, iy] = c.fz_eq3
-            L.binding[ix, iy] = c.binding
-
-    def _improve(
-        self,
-        L: _Layer,
-        cands: dict[tuple[int, int], _Candidate],
-        xs: NDArray,
-        ys: NDArray,
-        z: float,
-        R: NDArray,
-        version: NDArray,
-        tried: dict[tuple[int, int, int, int], int],
-    ) -> None:
+    def _improve(self, w: _LayerWork) -> None:
         """Re-solve points from their neighbours' solutions (class doc): ``"payload"`` keeps
-        any improvement, ``"first"`` only fills points without an OK solution. ``version``
-        counts the changes per point and ``tried`` remembers which neighbour version a point
+        any improvement, ``"first"`` only fills points without an OK solution. ``w.version``
+        counts the changes per point and ``w.tried`` remembers which neighbour version a point
         was already solved from, so a repeated call only does new work."""
+        L, cands, version, tried = w.layer, w.cands, w.version, w.tried
         nx, ny = L.status.shape
         limit = self.passes if self.redundancy == "payload" else 10**9
         for _ in range(max(limit, 1)):
@@ -361,11 +365,10 @@ class LayerSolver:
                         seeds.append(nb.sol.q)
                     if not seeds:
                         continue
-                    p = np.array([xs[ix], ys[iy], z])
-                    c, spent = self.best_of(p, R, seeds, here)
+                    c, spent = self.best_of(w.point(ix, iy), w.R, seeds, here)
                     L.iters[ix, iy] += spent
                     if c is not None:
-                        self._store(L, cands, ix, iy, c)
+                        w.store(ix, iy, c)
                         version[ix, iy] += 1
                         changed = True
             if not changed:
