@@ -354,14 +354,10 @@ class MinkIK:
         """The same problem as :meth:`PoseIK.solve`, iterated with ``mink.solve_ik``.
 
         Args:
-            position: Target position p* of the site [m], shape (3,), world frame.
-            rotation: Target rotation R* of the site, a 3×3 rotation matrix (site to world).
-            seed: Initial arm configuration [rad], shape (n,); default the arm's home pose;
-                clipped into the joint limits first.
+            position, rotation, seed: As in :meth:`PoseIK.solve`.
 
         Returns:
-            The :class:`IKSolution` (final q [rad], convergence, position/rotation errors [m]/[rad],
-            iterations, distance to the limits).
+            The :class:`IKSolution`, as from :meth:`PoseIK.solve`.
         """
         mink, o = self._mink, self.options
         p = vector("position", position, 3)

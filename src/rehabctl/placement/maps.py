@@ -83,6 +83,21 @@ from .payload import Status, has_value
 
 MAP_FORMAT = "rehabctl.payload_map"
 MAP_VERSION = 1
+#: the :class:`PayloadMap` arrays a map file holds under their own names (with the grid's axes
+#: ``x``, ``y``, ``z``, the orientation's name and the meta data): :meth:`PayloadMap.save`
+#: writes them, :meth:`PayloadMap.load` reads them
+_FILE_ARRAYS = (
+    "rotation",
+    "status",
+    "fz_down",
+    "fz_eq3",
+    "manipulability",
+    "binding_joint",
+    "q",
+    "position_error",
+    "rotation_error",
+    "iterations",
+)
 #: the value array of each index name (attributes of :class:`PayloadMap` and
 #: :class:`~.optimise.PathEvaluation`)
 INDEX_FIELDS = {"payload": "fz_down", "payload-eq3": "fz_eq3", "manipulability": "manipulability"}
@@ -244,16 +259,7 @@ class PayloadMap:
             x=x,
             y=y,
             z=z,
-            rotation=self.rotation,
-            status=self.status,
-            fz_down=self.fz_down,
-            fz_eq3=self.fz_eq3,
-            manipulability=self.manipulability,
-            binding_joint=self.binding_joint,
-            q=self.q,
-            position_error=self.position_error,
-            rotation_error=self.rotation_error,
-            iterations=self.iterations,
+            **{name: getattr(self, name) for name in _FILE_ARRAYS},
             orientation=np.array(self.orientation),
             meta=np.array(json.dumps(jsonable(meta))),
         )
@@ -275,16 +281,7 @@ class PayloadMap:
             return cls(
                 grid=WorkspaceGrid.from_axes(f["x"], f["y"], f["z"]),
                 orientation=str(f["orientation"]),
-                rotation=f["rotation"],
-                status=f["status"],
-                fz_down=f["fz_down"],
-                fz_eq3=f["fz_eq3"],
-                manipulability=f["manipulability"],
-                binding_joint=f["binding_joint"],
-                q=f["q"],
-                position_error=f["position_error"],
-                rotation_error=f["rotation_error"],
-                iterations=f["iterations"],
+                **{name: f[name] for name in _FILE_ARRAYS},
                 meta=meta,
             )
 
