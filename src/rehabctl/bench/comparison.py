@@ -24,6 +24,15 @@ def run(quick: bool = False, cells=CELLS) -> list[dict]:
     return [time_cell(t, m, quick=quick) for t, m in cells]
 
 
+#: The table's ns columns: header → key of a :func:`time_cell` row.
+_NS_COLUMNS = {
+    "median": "c_median_ns",
+    "p99": "c_p99_ns",
+    "worst": "c_worst_ns",
+    "Python": "python_kernel_ns",
+}
+
+
 def table(results: list[dict]):
     """A rich table of :func:`run`'s results.
 
@@ -35,7 +44,7 @@ def table(results: list[dict]):
     """
     t = new_table(
         "comparison controllers — ns per tick from C (lower is better)",
-        ("task", "method", "median", "p99", "worst", "Python", "iterations"),
+        ("task", "method", *_NS_COLUMNS, "iterations"),
         left=2,
     )
     for r in results:
@@ -44,13 +53,5 @@ def table(results: list[dict]):
             if "iterations_mean" in r
             else "0"
         )
-        t.add_row(
-            r["task"],
-            r["method"],
-            number(r["c_median_ns"]),
-            number(r["c_p99_ns"]),
-            number(r["c_worst_ns"]),
-            number(r["python_kernel_ns"]),
-            its,
-        )
+        t.add_row(r["task"], r["method"], *(number(r[k]) for k in _NS_COLUMNS.values()), its)
     return t

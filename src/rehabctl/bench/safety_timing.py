@@ -170,6 +170,15 @@ def run(cases: list[str] | None = None, quick: bool = False) -> list[dict]:
     return [run_case(name, quick) for name in (cases or list(PRESETS))]
 
 
+#: The table's ns columns: header → key of a :func:`run_case` row.
+_NS_COLUMNS = {
+    "filter": "filter_c_ns",
+    "controller step": "controller_c_ns",
+    "safe controller": "safe_controller_c_ns",
+    "overhead": "overhead_c_ns",
+}
+
+
 def table(results: list[dict]):
     """A rich table of :func:`run` results (for ``rehabctl bench``).
 
@@ -181,15 +190,8 @@ def table(results: list[dict]):
     """
     t = new_table(
         "rehabctl bench — safety layer, ns per cycle from C (lower is better)",
-        ("case", "n", "filter", "controller step", "safe controller", "overhead"),
+        ("case", "n", *_NS_COLUMNS),
     )
     for r in results:
-        t.add_row(
-            r["case"],
-            str(r["n"]),
-            number(r["filter_c_ns"]),
-            number(r["controller_c_ns"]),
-            number(r["safe_controller_c_ns"]),
-            number(r["overhead_c_ns"]),
-        )
+        t.add_row(r["case"], str(r["n"]), *(number(r[key]) for key in _NS_COLUMNS.values()))
     return t
