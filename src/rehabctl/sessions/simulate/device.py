@@ -1,359 +1,27 @@
-"""One repetition of an exercise with a virtual patient: the existing controllers and loops,
-the common series columns (:mod:`rehabctl.sessions.measures`) and the measures.
-
-* fixture exercises: :class:`~rehabctl.control.GuidingFixture` in the virtual loop
-  :class:`~rehabctl.sim.fixture_virtual.FixtureVirtualLoop` (ideal impedance, one compiled
-  rollout), or with ``robot=True`` the Franka Panda in MuJoCo under the Cartesian impedance
-  (:class:`~rehabctl.sim.panda.PandaFixtureLoop`, the paper 002 reproduction's loop);
-* VCAC exercises: :class:`~rehabctl.control.VirtualConstraintController` in the compiled
-  virtual loop :class:`~rehabctl.sim.virtual.VirtualLoop` (perfect tracking).
-
-A repetition is one lap: the patient's intent starts at rest at s = 0, goes once round the
-path at the patient's own pace and stops (:meth:`rehabctl.sim.patient.PatientModel.plan` with
-``travel = L``), then 2 s more are recorded for the hand to settle. The loops run at 1 kHz;
-the series keep every 10th sample (100 Hz: the motion and every modelled force have their
-power below 10 Hz, the band SPARC looks at). Measures are computed from that recorded series,
-exactly as they would be from a stored one.
-"""
+"""An exercise through the device seam (:class:`DeviceRuntime`): ``sim:panda`` or a Franka,
+the virtual patient as the wrench source (:func:`patient_source`)."""
 
 from __future__ import annotations
-
-import math
-import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..devices.motion import APPROACH_REST_S, APPROACH_SPEED
-from ..errors import ParameterError, RehabctlError
-from ..sim.patient import PatientPlan, PlanOperator, VirtualPatient
-from . import measures as _measures
-from .exercises import Exercise
+from ...devices.motion import APPROACH_REST_S, APPROACH_SPEED
+from ...errors import ParameterError, RehabctlError
+from ...sim.patient import PatientPlan, VirtualPatient
+from ..exercises import Exercise
+from .runtimes import (
+    DT,
+    ORIENTATION,
+    ExerciseRuntime,
+    RepetitionResult,
+    VcacRuntime,
+    _safety_events,
+    _vec,
+    fixture_assistance,
+    vcac_assistance,
+)
 
-DT = 1e-3  # s, the loops' step (1 kHz)
-RECORD_HZ = 100.0
-SETTLE_S = 2.0
-#: handle pointing down, flange axes parallel to the base (the paper 002 reproduction's)
-ORIENTATION = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
-
-
-@dataclass
-class RepetitionResult:
-    """What a repetition produced: the recorded series, the parameters used, the measures
-    (from the series) and events (safety flags)."""
-
-    series: dict[str, NDArray]
-    params: dict
-    measures: dict
-    events: list[dict] = field(default_factory=list)
-    wall_s: float = 0.0
-
-
-def _vec(name: str, arr: NDArray) -> dict[str, NDArray]:
-    return {f"{name}_{i + 1}": np.ascontiguousarray(arr[:, i]) for i in range(3)}
-
-
-def _safety_events(t: NDArray, flags: dict[str, NDArray]) -> list[dict]:
-    """One event per kind of flag that was raised: first time and the number of steps."""
-    out = []
-    for kind, f in flags.items():
-        on = np.asarray(f) > 0.5
-        if np.any(on):
-            k = int(np.argmax(on))
-            out.append(
-                {
-                    "kind": "safety",
-                    "message": f"{kind}: {int(on.sum())} control steps, first at t = {t[k]:.3f} s",
-                    "t": float(t[k]),
-                    "data": {"flag": kind, "steps": int(on.sum())},
-                }
-            )
-    return out
-
-
-class ExerciseRuntime:
-    """The loop objects of one exercise, built once per process (compiled kernels reused)."""
-
-    def __init__(self, exercise: Exercise, robot: bool = False) -> None:
-        if not isinstance(exercise, Exercise):
-            raise ParameterError(f"'exercise' must be an Exercise, got {exercise!r}")
-        self.exercise = exercise
-        self.robot = bool(robot)
-        self.path = exercise.arc_path
-        self.every = round(1.0 / (DT * RECORD_HZ))
-
-    @staticmethod
-    def create(exercise: Exercise, robot: bool = False) -> ExerciseRuntime:
-        """The runtime for ``exercise``'s kind (fixture or VCAC).
-
-        Args:
-            exercise: the exercise.
-            robot: run a fixture exercise with the Franka Panda in MuJoCo (``--robot``).
-
-        Returns:
-            A :class:`FixtureRuntime` or a :class:`VcacRuntime`.
-        """
-        if exercise.kind == "fixture":
-            return FixtureRuntime(exercise, robot)
-        if robot:
-            raise ParameterError(
-                "'--robot' (the Panda in the loop) is available for fixture exercises; "
-                f"{exercise.name!r} is a VCAC exercise (virtual dynamics only)"
-            )
-        return VcacRuntime(exercise)
-
-    def plan(self, patient: VirtualPatient) -> tuple[PatientPlan, object]:
-        """The patient's intent for one lap (module doc), sampled at :data:`DT`.
-
-        Args:
-            patient: the virtual patient (its current model, seed and bias).
-
-        Returns:
-            The plan (one lap plus :data:`SETTLE_S` [s]) and the patient model it came from.
-        """
-        model = patient.model()
-        L = self.path.length
-        duration = L / model.speed + model.ramp_time + SETTLE_S
-        plan = model.plan(
-            self.path,
-            0.0,
-            round(duration / DT) * DT,
-            DT,
-            patient.repetition_seed(),
-            travel=L,
-            bias=patient.bias(),
-        )
-        return plan, model
-
-    def run(self, patient: VirtualPatient, assistance: dict[str, float]) -> RepetitionResult:
-        """One repetition with the assistance given (the exercise's adaptable parameters).
-
-        Args:
-            patient: the virtual patient (not changed: :func:`practice` lets it learn).
-            assistance: a value per name of the exercise's ``bounds``.
-
-        Returns:
-            The recorded series, the parameters used, the measures and the safety events.
-        """
-        for name in self.exercise.bounds:
-            if name not in assistance:
-                raise ParameterError(f"'assistance' lacks {name!r}")
-        t0 = time.perf_counter()
-        state_before = patient.state()
-        plan, model = self.plan(patient)
-        series, controller, events = self._simulate(plan, model, assistance)
-        ex = self.exercise
-        meas = _measures.compute(series, ex.reference, channel=ex.channel, travel=ex.travel)
-        params = {
-            "mode": "robot" if self.robot else "virtual",
-            "controller": controller,
-            "assistance": dict(assistance),
-            "patient": {
-                "seed": patient.seed,
-                "repetition_seed": plan.seed,
-                "state_before": state_before,
-                "model": model.describe(),
-                "bias_m": patient.bias().tolist(),
-            },
-            "dt_s": DT,
-            "record_hz": RECORD_HZ,
-        }
-        return RepetitionResult(series, params, meas, events, time.perf_counter() - t0)
-
-
-class FixtureRuntime(ExerciseRuntime):
-    """Guiding fixture on the exercise's path: virtual loop, or the Panda (``robot``)."""
-
-    def __init__(self, exercise: Exercise, robot: bool = False) -> None:
-        super().__init__(exercise, robot)
-        from ..control.fixture import GuidingFixture
-
-        c = exercise.controller
-        self.fixture = GuidingFixture(
-            self.path,
-            c["mass"],
-            c["damping"],
-            c["chi"],
-            c["delta"],
-            c["kappa"],
-            c["f_assist"],
-            c["max_force"],
-        )
-        if robot:
-            from ..control.impedance import CartesianImpedance, FixtureImpedanceController
-            from ..devices.mujoco_device import MujocoDevice
-            from ..robots import panda
-            from ..sim.panda import PandaFixtureLoop, inverse_kinematics
-            from ..sim.patient import PatientModel
-
-            self.robot_model = panda()
-            R_d = np.array(ORIENTATION)
-            imp = CartesianImpedance.from_robot(self.robot_model, R_d)
-            self.controller = FixtureImpedanceController(self.fixture, imp)
-            self.loop = PandaFixtureLoop(
-                MujocoDevice(self.robot_model), self.controller, PatientModel()
-            )
-            self.q0 = inverse_kinematics(self.robot_model, self.path.position(0.0), R_d)
-        else:
-            from ..sim.fixture_virtual import FixtureVirtualLoop
-
-            self.loop = FixtureVirtualLoop(self.fixture, DT)
-
-    def _simulate(self, plan, model, assistance):
-        fx = self.fixture
-        fx.chi = assistance.get("chi", self.exercise.controller["chi"])
-        fx.f_assist = assistance.get("f_assist", self.exercise.controller["f_assist"])
-        L = self.path.length
-        sl = slice(0, None, self.every)
-        if self.robot:
-            self.loop.set_patient(model)
-            log = self.loop.run(self.q0, plan, s0=0.0)
-            s = np.r_[0.0, np.cumsum(log.arc_increments())] + log.s[0]
-            cols = {
-                "t": log.t,
-                **_vec("x", log.x),
-                **_vec("v", log.x_dot),
-                "s": s,
-                "s_dot": log.s_dot,
-                **_vec("f_h", log.f_true),
-                **_vec("f_robot", -log.f_el),
-                "f_patient_path": log.f_tan,
-                "f_robot_path": np.zeros(log.steps),
-                "f_assist_path": np.full(log.steps, fx.f_assist),
-                **_vec("x_d", log.x_d),
-                **_vec("intent", log.intent),
-                "normal_deviation": log.normal_deviation,
-            }
-            flags = {
-                "barrier_saturated": log.barrier_saturated,
-                "breached": log.breached,
-                "force_clipped": log.force_clipped,
-                "torque_saturated": log.torque_saturated,
-            }
-            loop_info = {"loop": "Franka Panda in MuJoCo, Cartesian impedance (paper 002)"}
-        else:
-            tr = self.loop.run(plan, model, s0=0.0)
-            laps = np.r_[0.0, np.cumsum(tr.info["laps"][:-1])]
-            cols = {
-                "t": tr.t,
-                **_vec("x", tr.x),
-                **_vec("v", tr.x_dot),
-                "s": tr.s + L * laps,
-                "s_dot": tr.s_dot,
-                **_vec("f_h", tr.force),
-                **_vec("f_robot", -tr.elastic_force),
-                "f_patient_path": np.sum(tr.tangent * tr.force, axis=1),
-                "f_robot_path": np.zeros(tr.steps),
-                "f_assist_path": np.full(tr.steps, fx.f_assist),
-                **_vec("x_d", tr.x_d),
-                **_vec("intent", plan.intent),
-                "normal_deviation": tr.info["normal_deviation"],
-            }
-            flags = {k: tr.info[k] for k in ("barrier_saturated", "breached", "force_clipped")}
-            loop_info = self.loop.describe()
-        cols["safety_event"] = np.maximum.reduce([np.asarray(f) for f in flags.values()])
-        series = {k: np.ascontiguousarray(np.asarray(v)[sl]) for k, v in cols.items()}
-        events = _safety_events(np.asarray(cols["t"]), flags)
-        controller = {"kind": "fixture", **fx.params, **loop_info}
-        return series, controller, events
-
-
-class VcacRuntime(ExerciseRuntime):
-    """VCAC on the exercise's ellipse in the compiled virtual loop (perfect tracking)."""
-
-    def __init__(self, exercise: Exercise) -> None:
-        super().__init__(exercise, False)
-        from .. import constraints
-        from ..control import LinearTransversal, VirtualConstraintController
-        from ..dynamics import MassDamper
-        from ..sim.virtual import VirtualLoop
-
-        c = exercise.controller
-        e = exercise.path["ellipse"]
-        self.ellipse = constraints.Ellipse(
-            tuple(e["center"]), tuple(e["semi_axes"]), plane_height=e.get("height", 0.0)
-        )
-        gains = LinearTransversal.from_natural_frequency(c["omega_n"], c["zeta"], 2).gains
-        self.controller = VirtualConstraintController(
-            MassDamper([c["mass"]] * 3, [c["damping"]] * 3),
-            self.ellipse,
-            gains,
-            strength=c["gamma"],
-            max_correction=c["max_correction"],
-        )
-        self.loop = VirtualLoop(self.controller, PlanOperator(), DT)
-        ref = exercise.reference
-        self._ref_s = np.arange(len(ref.points)) * (self.path.length / len(ref.points))
-
-    def _progress(self, x: NDArray) -> NDArray:
-        """Unwrapped arc length of the nearest reference vertex (uniform in arc length)."""
-        L = self.path.length
-        s = self._ref_s[self.exercise.reference.nearest(x)]
-        jumps = np.diff(s)
-        s = s + L * np.r_[0.0, np.cumsum(np.round(-jumps / L))]
-        return s - s[0] + 0.0
-
-    def _simulate(self, plan, model, assistance):
-        gamma = float(assistance.get("gamma", self.exercise.controller["gamma"]))
-        if not 0.0 <= gamma <= 1.0:
-            raise ParameterError(f"'gamma' must lie in [0, 1], got {gamma}")
-        self.controller.strength = gamma
-        w = PlanOperator.inputs(plan, model)
-        theta0 = self.path.position(0.0)
-        tr = self.loop.run(theta0, plan.steps * DT, gamma, seed=plan.seed, noise=w)
-        sl = slice(0, None, self.every)
-        x, v = tr.theta[sl], tr.dtheta[sl]
-        tau, u = tr.tau[sl], tr.u[sl]
-        s = self._progress(x)
-        tangent = self.path.tangent(self.path.wrap(s))
-        f_rob = u - tau
-        series = {
-            "t": np.ascontiguousarray(tr.t[sl]),
-            **_vec("x", x),
-            **_vec("v", v),
-            "s": s,
-            "s_dot": np.sum(tangent * v, axis=1),
-            **_vec("f_h", tau),
-            **_vec("f_robot", f_rob),
-            "f_patient_path": np.sum(tangent * tau, axis=1),
-            "f_robot_path": np.sum(tangent * f_rob, axis=1),
-            "f_assist_path": np.zeros(len(s)),
-            **_vec("intent", plan.intent[sl]),
-            "h_1": np.ascontiguousarray(tr.h[sl, 0]),
-            "h_2": np.ascontiguousarray(tr.h[sl, 1]),
-            "gamma": np.ascontiguousarray(tr.gamma[sl]),
-            "safety_event": np.ascontiguousarray(tr.saturated[sl]),
-        }
-        events = _safety_events(tr.t, {"correction_saturated": tr.saturated})
-        c = self.exercise.controller
-        controller = {
-            "kind": "vcac",
-            **{k: c[k] for k in ("mass", "damping", "omega_n", "zeta", "max_correction")},
-            "gamma": gamma,
-            "inverse": self.controller.inverse,
-            "integrator": self.controller.integrator,
-            "loop": "virtual dynamics, perfect tracking (paper 000's analysis)",
-        }
-        return series, controller, events
-
-
-def practice(patient: VirtualPatient, result: RepetitionResult) -> None:
-    """Let the virtual patient learn from the repetition (its RMS deviation and
-    participation; a repetition in which nobody did work along the path counts as none).
-
-    Args:
-        patient: the virtual patient that did the repetition.
-        result: the repetition's result (its ``params["patient"]`` gains ``state_after``).
-    """
-    m = result.measures
-    p = m.get("participation")
-    part = 0.0 if p is None or not math.isfinite(p) else float(p)
-    patient.practice(float(m["rms_deviation_m"]), min(1.0, max(0.0, part)))
-    result.params["patient"]["state_after"] = patient.state()
-
-
-# ----------------------------------------------------------------------------- on a device
 #: K_t [N/m] and K_D [N·s/m] of the Cartesian tracking that makes the arm follow the VCAC
 #: point (the live app's admittance-family tracking, rehabctl.live.controller.LiveConfig)
 VCAC_TRACKING_STIFFNESS = 3000.0
@@ -430,7 +98,7 @@ def patient_source(grip_offset: NDArray, handle_mass: float, gravity: NDArray):
     Returns:
         The wrench source (``begin(plan, model)``, ``end()``, ``force_at(x, ẋ)``).
     """
-    from ..devices.wrench import GripHand
+    from ...devices.wrench import GripHand
 
     class _PatientWrench(GripHand, PatientWrench):
         def __init__(self) -> None:
@@ -504,15 +172,15 @@ class DeviceRuntime(ExerciseRuntime):
 
     def __init__(self, exercise: Exercise, url: str, device_options: dict | None = None) -> None:
         super().__init__(exercise, False)
-        from ..control.impedance import (
+        from ...control.impedance import (
             CartesianImpedance,
             FixtureImpedanceController,
             ImpedanceGains,
         )
-        from ..devices import parse_device_url
-        from ..robots import panda
-        from ..safety import TorqueSafetyFilter, presets
-        from ..sim.panda import inverse_kinematics
+        from ...devices import parse_device_url
+        from ...robots import panda
+        from ...safety import TorqueSafetyFilter, presets
+        from ...sim.panda import inverse_kinematics
 
         scheme, target = parse_device_url(url)
         if (scheme, target) not in (("sim", "panda"),) and scheme != "franka":
@@ -527,7 +195,7 @@ class DeviceRuntime(ExerciseRuntime):
         self.R_d = np.array(ORIENTATION)
         c = exercise.controller
         if exercise.kind == "fixture":
-            from ..control.fixture import GuidingFixture
+            from ...control.fixture import GuidingFixture
 
             self.fixture = GuidingFixture(
                 self.path, c["mass"], c["damping"], c["chi"], c["delta"], c["kappa"],
@@ -558,7 +226,7 @@ class DeviceRuntime(ExerciseRuntime):
         self.source = patient_source(grip_offset, handle_mass, np.asarray(m.opt.gravity))
         self.dynamics = None
         if not self.franka:
-            from ..sim.model_dynamics import ModelDynamics
+            from ...sim.model_dynamics import ModelDynamics
 
             self.dynamics = ModelDynamics(rob)
         self.device = None
@@ -568,7 +236,7 @@ class DeviceRuntime(ExerciseRuntime):
     def open(self):
         """Open the device (once; a Franka connects at :meth:`start`)."""
         if self.device is None:
-            from ..devices import open_device
+            from ...devices import open_device
 
             if self.franka:
                 self.device = open_device(self.url, wrench=self.source, **self.device_options)
@@ -589,7 +257,7 @@ class DeviceRuntime(ExerciseRuntime):
 
     def _approach(self) -> NDArray:
         """A Franka: start torque control and move to q0 (class doc); the last torque sent."""
-        from ..devices.motion import move_to
+        from ...devices.motion import move_to
 
         self.device.reset()
         tau = move_to(self.device, self.q0, speed=APPROACH_SPEED, rest=APPROACH_REST_S)
@@ -601,7 +269,7 @@ class DeviceRuntime(ExerciseRuntime):
         0.5 s (the patient gone, the controller's torques fade under the rate limiter and the arm
         comes to rest), then end the motion, whose final command (zero) is then continuous; the
         robot holds the arm while the repetition is stored."""
-        from ..devices.bench import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
+        from ...devices.bench import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
 
         dev = self.device
         K, D = np.asarray(HOLD_STIFFNESS), np.asarray(HOLD_DAMPING)
@@ -639,19 +307,17 @@ class DeviceRuntime(ExerciseRuntime):
             info,
         )
 
-    def _simulate(self, plan, model, assistance):
-        ex, dev = self.exercise, self.open()
-        fixture = ex.kind == "fixture"
-        if fixture:
-            fx = self.fixture
-            fx.chi = assistance.get("chi", ex.controller["chi"])
-            fx.f_assist = assistance.get("f_assist", ex.controller["f_assist"])
-        else:
-            gamma = float(assistance.get("gamma", ex.controller["gamma"]))
-            if not 0.0 <= gamma <= 1.0:
-                raise ParameterError(f"'gamma' must lie in [0, 1], got {gamma}")
-            self.controller.strength = gamma
-        src, imp, safe = self.source, self.impedance, self.safety
+    def _start(self, fixture: bool):
+        """Bring the device to the repetition's start at rest (class doc) and reset the safety
+        layer, the impedance and the fixture there.
+
+        Args:
+            fixture: a fixture exercise (else VCAC).
+
+        Returns:
+            ``(r, M, b)``: the device's reading at the start and the model's M(q), b(q, q̇).
+        """
+        dev, imp, safe = self.device, self.impedance, self.safety
         if self.franka:
             tau0 = self._approach()
         else:
@@ -663,6 +329,17 @@ class DeviceRuntime(ExerciseRuntime):
         imp.reset()
         if fixture:
             self.controller.reset(r.q, 0.0)
+        return r, M, b
+
+    def _simulate(self, plan, model, assistance):
+        ex, dev = self.exercise, self.open()
+        fixture = ex.kind == "fixture"
+        if fixture:
+            fixture_assistance(self.fixture, ex, assistance)
+        else:
+            vcac_assistance(self.controller, ex, assistance)
+        src, imp, safe = self.source, self.impedance, self.safety
+        r, M, b = self._start(fixture)
         sensed = imp.sense(r.q, r.dq, r.wrench)
         theta, dtheta = sensed.x.copy(), np.zeros(3)
         th_out = (np.zeros(3), np.zeros(3))
@@ -723,13 +400,28 @@ class DeviceRuntime(ExerciseRuntime):
                 k = N
         finally:
             src.end()
-        self.last_device = self._device_report(S["t_dev"][: max(k, 1)])
-        self.last_device["physics_per_clock"] = _clock_ratio(rec["x"][:k], rec["v"][:k])
+        self._finish(k, N, rec["x"], rec["v"], S["t_dev"])
+        return self._series(plan, rec, S, fixture)
+
+    def _finish(self, k: int, N: int, x: NDArray, v: NDArray, t_dev: NDArray) -> None:
+        """After the loop: the device's report (:attr:`last_device`), then a fault's
+        :class:`DeviceFaulted` or a Franka's release.
+
+        Args:
+            k: the cycles run (``N`` when the repetition completed).
+            N: the repetition's cycles.
+            x, v: the grip point's recorded position and velocity (N, 3).
+            t_dev: the device's time of each cycle (N,).
+
+        Raises:
+            DeviceFaulted: the device faulted at cycle ``k``.
+        """
+        self.last_device = self._device_report(t_dev[: max(k, 1)])
+        self.last_device["physics_per_clock"] = _clock_ratio(x[:k], v[:k])
         if k < N:
             self._raise_fault(k)
         if self.franka:
             self._release()
-        return self._series(plan, rec, S, fixture)
 
     def _device_report(self, t_dev: NDArray) -> dict:
         dev = self.device
