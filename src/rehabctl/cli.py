@@ -27,6 +27,13 @@ app = typer.Typer(
 )
 console = Console()
 
+#: ``--json`` of the commands that print results (bench, soak, placement bench)
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the results as JSON.")]
+#: ``--out`` of the commands that write a results folder (reproduce, placement reproduce)
+ResultsOpt = Annotated[
+    Path, typer.Option("--out", help="Results folder.", callback=check.output_folder)
+]
+
 
 def _case_names() -> list[str]:
     from .bench.cases import CASES
@@ -77,7 +84,7 @@ def _load_controller(spec: str):
 @app.command()
 def bench(
     ctx: typer.Context,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    json_out: JsonOpt = False,
     case: Annotated[
         list[str] | None,
         typer.Option(
@@ -215,9 +222,7 @@ def reproduce(
             callback=check.one_of(_experiment_names, "experiment"),
         ),
     ] = "all",
-    out: Annotated[
-        Path, typer.Option("--out", help="Results folder.", callback=check.output_folder)
-    ] = Path("results"),
+    out: ResultsOpt = Path("results"),
     seed: Annotated[
         int | None,
         typer.Option(help="Override the experiments' seed.", callback=check.non_negative),
@@ -240,8 +245,7 @@ def reproduce(
     --engine (finished tasks are kept in RESULTS/NAME/.checkpoint until the experiment is
     written, so an interrupted run started again resumes).
     """
-    from .errors import SweepError
-    from .experiments import REGISTRY, run_experiment, write_index
+    from .experiments import REGISTRY, write_index
 
     if experiment == "list":
         for name, mod in REGISTRY.items():
@@ -262,17 +266,25 @@ def reproduce(
             def tick(what: str, task=task, name=name) -> None:
                 bar.update(task, advance=1, description=f"{name}: {what}")
 
-            try:
-                res = run_experiment(mod, cfg, out / name, tick, executor, workers)
-            except SweepError as err:
-                raise sweep_failed(err) from None
-            results.append(res)
+            results.append(_run_experiment(mod, cfg, out / name, tick, executor, workers))
             bar.update(task, description=f"{name}: done")
     for r in results:
         console.print(f"{_claims_line(r)} → {out / r.name / 'report.md'}")
     if experiment == "all":
         md, page = write_index(results, out)
         console.print(f"index: {md} and {page}")
+
+
+def _run_experiment(mod, cfg, folder: Path, tick, executor, workers):
+    """:func:`rehabctl.experiments.run_experiment`; a failed sweep prints its failed tasks and
+    exits with code 1 (:func:`rehabctl.cli_engine.sweep_failed`)."""
+    from .errors import SweepError
+    from .experiments import run_experiment
+
+    try:
+        return run_experiment(mod, cfg, folder, tick, executor, workers)
+    except SweepError as err:
+        raise sweep_failed(err) from None
 
 
 def _claims_line(r) -> str:
@@ -334,7 +346,7 @@ def soak(
     seed: Annotated[
         int, typer.Option(help="Seed of the scenario generator.", callback=check.non_negative)
     ] = 0,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Fuzz the safety layer and check every command: finite, within its limits, stops in time.
 
@@ -387,9 +399,7 @@ _register_placement(placement_app, console)  # placement map|optimise
 @placement_app.command("reproduce")
 def placement_reproduce(
     fine: Annotated[bool, typer.Option("--fine", help="40×40×20 maps and a 0.02 m layer.")] = False,
-    out: Annotated[
-        Path, typer.Option("--out", help="Results folder.", callback=check.output_folder)
-    ] = Path("results"),
+    out: ResultsOpt = Path("results"),
     seed: Annotated[
         int | None, typer.Option(help="Override the seed.", callback=check.non_negative)
     ] = None,
@@ -398,9 +408,7 @@ def placement_reproduce(
     workers: WorkersOpt = None,
 ) -> None:
     """`rehabctl reproduce cobot-placement`, optionally with the fine maps."""
-    from .errors import SweepError
     from .experiments import cobot_placement as cp
-    from .experiments import run_experiment
 
     cfg = cp.default_config(seed=seed, fine=fine)
     executor = executor_or_exit(engine, address, workers)
@@ -409,17 +417,14 @@ def placement_reproduce(
     with Progress(console=console) as bar:
         task = bar.add_task(cp.NAME, total=cp.n_trials(cfg))
         tick = lambda w: bar.update(task, advance=1, description=w)  # noqa: E731
-        try:
-            res = run_experiment(cp, cfg, out / cp.NAME, tick, executor, workers)
-        except SweepError as err:
-            raise sweep_failed(err) from None
+        res = _run_experiment(cp, cfg, out / cp.NAME, tick, executor, workers)
     console.print(f"{_claims_line(res)} → {out / cp.NAME / 'report.md'}")
 
 
 @placement_app.command("bench")
 def placement_bench(
     quick: Annotated[bool, typer.Option(help="A 20×20×10 map grid, fewer samples.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Payload index points/s/core (warm-started IK), map times, PoseIK against mink."""
     from .bench import payload_maps as pb
