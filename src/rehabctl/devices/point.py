@@ -16,7 +16,7 @@ from types import MappingProxyType
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .._validate import positive, vector
 from ..robots import models as _m
@@ -53,7 +53,16 @@ def point_robot(
     spec.option.timestep = _m.TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = [0.0, 0.0, -9.81]
-    base = spec.worldbody.add_body(name="point_base", pos=(o - [0.0, 0.0, 0.05]).tolist())
+    _add_carriage(spec, o, m, r)
+    _m._add_handle(spec, "carriage", 0.2, 0.10, 0.02)
+    _m._add_motors(spec, POINT_JOINTS, [f, f, f])
+    return _point(spec, spec.compile(), f, r)
+
+
+def _add_carriage(spec: mujoco.MjSpec, origin: NDArray, mass: float, travel: float) -> None:
+    """The base plate and the carriage on its three slide joints (±``travel``), with the flange
+    site at the carriage; ``origin`` is the grip point at q = 0."""
+    base = spec.worldbody.add_body(name="point_base", pos=(origin - [0.0, 0.0, 0.05]).tolist())
     base.add_geom(
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[0.04, 0.04, 0.005],
@@ -64,11 +73,11 @@ def point_robot(
     )
     cart = base.add_body(name="carriage")
     cart.explicitinertial = True
-    cart.mass = m
+    cart.mass = mass
     cart.inertia = [1e-3, 1e-3, 1e-3]
     for name, axis in zip(POINT_JOINTS, np.eye(3), strict=True):
         j = cart.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis.tolist())
-        j.range = [-r, r]
+        j.range = [-travel, travel]
         j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
     cart.add_geom(
         type=mujoco.mjtGeom.mjGEOM_SPHERE,
@@ -79,13 +88,10 @@ def point_robot(
         conaffinity=0,
     )
     cart.add_site(name=_m.FLANGE_SITE, size=[0.01, 0.0, 0.0])
-    _m._add_handle(spec, "carriage", 0.2, 0.10, 0.02)
-    for name in POINT_JOINTS:
-        act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_motor()
-        act.ctrlrange = [-f, f]
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    model = spec.compile()
+
+
+def _point(spec: mujoco.MjSpec, model: mujoco.MjModel, f: float, r: float) -> Robot:
+    """The compiled point robot as a :class:`Robot` (force limit ``f``, travel ``r``)."""
     jids = np.array([model.joint(j).id for j in POINT_JOINTS], dtype=np.int64)
     ro = _m._readonly
     return Robot(
