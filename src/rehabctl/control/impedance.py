@@ -337,14 +337,22 @@ class CartesianImpedance(KernelLibraryOwner):
         q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
         p_grip, R, J = fk(q)[:3]
         v = ca.mtimes(J, dq)
+        return [
+            self._sense_spec(P, pv, q, dq, p_grip, v, sensor_fk),
+            self._control_spec(P, pv, q, dq, R, J, v),
+        ]
 
-        # ---- sense: kinematics of the grip and the compensated operator wrench
+    def _sense_spec(self, P, pv, q, dq, p_grip, v, sensor_fk: ca.Function) -> KernelSpec:
+        """The ``sense`` kernel: the grip's position ``p_grip`` and twist ``v`` = J q̇, and the
+        operator's wrench at the grip (the handle's weight compensated) from the F/T sensor's
+        (in the frame of ``sensor_fk``); ``P``, ``pv``: the parameters by name, as one vector."""
+        n, S = self.n, self._slices
         wrench = ca.SX.sym("wrench", 6)
         p_s, R_s = sensor_fk(q)[:2]
         f_world = ca.mtimes(R_s, wrench[:3])
         force = -f_world - P["handle_mass"] * P["gravity"]
         torque = -ca.mtimes(R_s, wrench[3:]) + ca.cross(p_grip - p_s, f_world)
-        sense = KernelSpec(
+        return KernelSpec(
             "sense",
             ca.Function("sense", [q, dq, wrench, pv], [p_grip, v[:3], force, torque]),
             (Port("q", n), Port("dq", n), Port("wrench", 6)),
@@ -354,7 +362,11 @@ class CartesianImpedance(KernelLibraryOwner):
             "compensated) from q, dq and the F/T sensor wrench (sensor frame)",
         )
 
-        # ---- control: eq. (9)-(10) with the sign fixes, null space eq. (30)-(32)
+    def _control_spec(self, P, pv, q, dq, R, J, v) -> KernelSpec:
+        """The ``control`` kernel: eq. (9)-(10) with the sign fixes, the orientation held, the
+        null-space joint-range objective eq. (30)-(32), the torque saturated; ``R``, ``J``, ``v``:
+        the grip's rotation, Jacobian and twist at (q, q̇), the rest as in :meth:`_sense_spec`."""
+        n, S = self.n, self._slices
         Mv, bias = ca.SX.sym("M", n * n), ca.SX.sym("bias", n)
         xd_dot, xd_ddot, f_el = (ca.SX.sym(k, 3) for k in ("xd_dot", "xd_ddot", "f_el"))
         a_prev, rate = ca.SX.sym("a_prev", 9), ca.SX.sym("rate")
@@ -392,7 +404,7 @@ class CartesianImpedance(KernelLibraryOwner):
         info = ca.vertcat(ca.if_else(ratio > 1.0, 1.0, 0.0), w, ca.norm_2(e_o), ratio)
         names = ("q", "dq", "M", "bias", "xd_dot", "xd_ddot", "f_el", "a_prev", "rate")
         sym = [q, dq, Mv, bias, xd_dot, xd_ddot, f_el, a_prev, rate]
-        control = KernelSpec(
+        return KernelSpec(
             "control",
             ca.Function(
                 "control",
@@ -411,7 +423,6 @@ class CartesianImpedance(KernelLibraryOwner):
             "orientation held, null-space joint-range objective eq. (30)-(32); info = "
             + ", ".join(CONTROL_INFO),
         )
-        return [sense, control]
 
     # ------------------------------------------------------------------ run time
     def reset(self) -> None:

@@ -130,6 +130,50 @@ def _advance(ctrl, accel, th, dth, b1, aux, dt, p_dyn):
     return th1, dth1, finite
 
 
+def _account_energy(P, st, aux, use, fl) -> None:
+    """The energy tank and the injected-energy accounting of one cycle, from the stage-1
+    power (module docstring), with the events of the tank, the correction's bound and the
+    speed rule; ``st`` is updated in place, nothing changes unless ``use`` (running with a
+    usable proposal)."""
+    dt = P["dt"]
+    p1 = aux["power"]
+    gain, loss = _max(p1, 0.0), _max(-p1, 0.0)
+    tank = _min(P["Emax"], _max(st["tank"] - dt * gain + P["eta"] * dt * loss, 0.0))
+    st["tank"] = ca.if_else(ca.logic_and(use, P["tank_on"] > 0.5), tank, st["tank"])
+    st["w_net"] = ca.if_else(use, st["w_net"] + dt * p1, st["w_net"])
+    st["w_pos"] = ca.if_else(use, st["w_pos"] + dt * gain, st["w_pos"])
+    fl.set(EventKind.TANK_DAMPING, ca.logic_and(use, aux["excess"] > 0), aux["excess"])
+    fl.set(EventKind.CORRECTION_SATURATED, ca.logic_and(use, aux["saturated"]), aux["norm"])
+    fl.set(
+        EventKind.SPEED_LIMITED,
+        ca.logic_and(use, aux["speed_limited"] > 0),
+        aux["speed_limited"],
+    )
+
+
+def _cycle_ports(n: int, state_size: int) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
+    """The cycle kernel's inputs (the state, then the raw run-time inputs: any value, NaN
+    included, is guarded) and outputs (the state, :data:`OUTPUTS`, the flags, the trace)."""
+    raw = lambda name, size: Port(name, size, finite=False)  # noqa: E731
+    inputs = (
+        Port("state", state_size),
+        raw("wrench", n),
+        raw("sample_id", 1),
+        raw("theta_m", n),
+        raw("dtheta_m", n),
+        raw("gamma", 1),
+        raw("stop", 1),
+        raw("reset", 1),
+    )
+    outputs = (
+        Port("state", state_size),
+        *(Port(name, n) for name in OUTPUTS),
+        Port("flags", 2 * N_KERNEL_KINDS),
+        Port("trace", state_size),
+    )
+    return inputs, outputs
+
+
 class SafeController(_FilterBase):
     """:class:`~rehabctl.VirtualConstraintController` + safety filter + energy tank, one kernel.
 
@@ -201,21 +245,7 @@ class SafeController(_FilterBase):
         fl.set(EventKind.CONTROLLER_FAULT, ca.logic_not(ok))
         run, _, _ = _mode_bits(st["mode"])
         use = ca.logic_and(run, ok)
-        # energy tank and the injected-energy accounting (stage-1 power, see module doc)
-        dt = P["dt"]
-        p1 = aux["power"]
-        gain, loss = _max(p1, 0.0), _max(-p1, 0.0)
-        tank = _min(P["Emax"], _max(st["tank"] - dt * gain + P["eta"] * dt * loss, 0.0))
-        st["tank"] = ca.if_else(ca.logic_and(use, P["tank_on"] > 0.5), tank, st["tank"])
-        st["w_net"] = ca.if_else(use, st["w_net"] + dt * p1, st["w_net"])
-        st["w_pos"] = ca.if_else(use, st["w_pos"] + dt * gain, st["w_pos"])
-        fl.set(EventKind.TANK_DAMPING, ca.logic_and(use, aux["excess"] > 0), aux["excess"])
-        fl.set(EventKind.CORRECTION_SATURATED, ca.logic_and(use, aux["saturated"]), aux["norm"])
-        fl.set(
-            EventKind.SPEED_LIMITED,
-            ca.logic_and(use, aux["speed_limited"] > 0),
-            aux["speed_limited"],
-        )
+        _account_energy(P, st, aux, use, fl)
         st = limit(P, st, th1, dth1, ok, fl)
         u_out = ca.if_else(use, aux["u"], 0.0)
         tau_out = ca.if_else(use, aux["tau"], 0.0)
@@ -236,31 +266,10 @@ class SafeController(_FilterBase):
                 lay.pack(st),
             ],
         )
-        raw = lambda name, size: Port(name, size, finite=False)  # noqa: E731
         return KernelSpec(
             "cycle",
             f,
-            (
-                Port("state", lay.size),
-                raw("wrench", n),
-                raw("sample_id", 1),
-                raw("theta_m", n),
-                raw("dtheta_m", n),
-                raw("gamma", 1),
-                raw("stop", 1),
-                raw("reset", 1),
-            ),
-            (
-                Port("state", lay.size),
-                Port("theta", n),
-                Port("dtheta", n),
-                Port("u", n),
-                Port("tau", n),
-                Port("theta_p", n),
-                Port("dtheta_p", n),
-                Port("flags", 2 * N_KERNEL_KINDS),
-                Port("trace", lay.size),
-            ),
+            *_cycle_ports(n, lay.size),
             n_params,
             doc="safety-filtered VCAC cycle: guard, eq. (12) with tank, limiter",
             rollout=True,
