@@ -36,10 +36,11 @@ from numpy.typing import NDArray
 from .._validate import positive
 from ..control.fixture import INFO, GuidingFixture
 from ..errors import NumericalError, ParameterError
-from ..kernels import KernelSpec, Port, build
+from ..kernels import KernelLibraryOwner, KernelSpec, Port, build
 from .operator import saturate
 from .patient import PatientModel, PatientPlan
 
+#: the rollout's outputs per step: the :class:`FixtureTrace` fields, each (name, size)
 _OUT = (
     ("s", 1),
     ("s_dot", 1),
@@ -77,7 +78,7 @@ class FixtureTrace:
         return len(self.t)
 
 
-class FixtureVirtualLoop:
+class FixtureVirtualLoop(KernelLibraryOwner):
     """Patient + guiding fixture + ideal impedance as one rollout kernel (module doc).
 
     Args:
@@ -130,10 +131,6 @@ class FixtureVirtualLoop:
     def _params(self) -> NDArray:
         return np.r_[list(self.fixture.params.values()), self.apparent_mass, self.damping]
 
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
-
     def run(
         self,
         plan: PatientPlan,
@@ -171,20 +168,12 @@ class FixtureVirtualLoop:
         for name, size in _OUT:
             cols[name] = y[:, off : off + size] if size > 1 else y[:, off]
             off += size
-        info = {name: cols["info"][:, i] for i, name in enumerate(INFO)}
+        info = cols.pop("info")
         fx.reset(x_end[0], x_end[1])
         return FixtureTrace(
             t=plan.t.copy(),
-            s=cols["s"],
-            s_dot=cols["s_dot"],
-            x=cols["x"],
-            x_dot=cols["x_dot"],
-            force=cols["force"],
-            x_d=cols["x_d"],
-            xd_dot=cols["xd_dot"],
-            elastic_force=cols["elastic_force"],
-            tangent=cols["tangent"],
-            info=info,
+            **cols,
+            info={name: info[:, i] for i, name in enumerate(INFO)},
             f_assist=fx.f_assist,
             dt=self.dt,
         )

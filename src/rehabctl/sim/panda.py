@@ -364,6 +364,60 @@ def passivity_balance(
     )
 
 
+class _TrialArrays:
+    """The per-tick arrays of one :meth:`PandaFixtureLoop.run`, named as the :class:`TrialLog`
+    fields they become: 3-vectors in ``L``, scalars in ``S``; a row of each is written by
+    :meth:`record` every tick."""
+
+    def __init__(self, steps: int, n: int, guarded: bool) -> None:
+        z3 = lambda: np.zeros((steps, 3))  # noqa: E731
+        L = {k: z3() for k in ("x", "x_next", "x_dot", "x_d", "tangent", "f_true", "f_meas")}
+        L.update({k: z3() for k in ("f_el", "xe_dot")})
+        self.L = L
+        self.S = {
+            k: np.zeros(steps)
+            for k in (
+                "s",
+                "s_dot",
+                "f_tan",
+                "normal_deviation",
+                "tangential_deviation",
+                "w",
+                "orientation_error",
+            )
+        }
+        #: torque_saturated, barrier_saturated, breached, force_clipped
+        self.flags = np.zeros((steps, 4))
+        self.storage = np.zeros((steps, 6))
+        self.tau, self.q = np.zeros((steps, n)), np.zeros((steps, n))
+        #: the controller's torque before the safety layer (written by the loop; None unguarded)
+        self.tau_command = np.zeros((steps, n)) if guarded else None
+
+    def record(self, k, x, x_dot, f, out, sensed, state, info, storage, tau, q) -> None:
+        """Row ``k``: the grip (x, ẋ), the patient's force ``f``, the fixture's outputs ``out``,
+        the impedance's ``sensed`` grip and ``info``, the proxy ``state`` (s, ṡ), the storage
+        terms, the torque sent and q."""
+        L, S = self.L, self.S
+        L["x"][k] = x
+        L["x_dot"][k] = x_dot
+        L["x_d"][k] = out.x_d
+        L["tangent"][k] = out.tangent
+        L["f_true"][k] = f
+        L["f_meas"][k] = sensed.force
+        L["f_el"][k] = out.elastic_force
+        L["xe_dot"][k] = sensed.x_dot - out.xd_dot
+        S["s"][k], S["s_dot"][k] = state
+        S["f_tan"][k] = out.tangential_force
+        S["normal_deviation"][k] = out.normal_deviation
+        S["tangential_deviation"][k] = out.tangential_deviation
+        S["w"][k] = info[1]
+        S["orientation_error"][k] = info[2]
+        self.flags[k] = (info[0], out.barrier_saturated, out.breached, out.force_clipped)
+        self.storage[k] = storage
+        self.tau[k] = tau
+        self.q[k] = q
+
+
 class PandaFixtureLoop:
     """Device + controller + patient for one trial at a time (module doc).
 
@@ -448,14 +502,8 @@ class PandaFixtureLoop:
             safe.reset(r.q.copy(), dyn.update(r.q, np.zeros(n))[1].copy())
         nan, idle = np.full(n, np.nan), np.zeros(n)
         tau_cmd = np.zeros(n)  # the limited torque, written in place each tick
-        z3 = lambda: np.zeros((N, 3))  # noqa: E731
-        L = {k: z3() for k in ("x", "x_next", "x_dot", "x_d", "tangent", "f_true", "f_meas")}
-        L.update({k: z3() for k in ("f_el", "xe_dot")})
-        S = {k: np.zeros(N) for k in ("s", "s_dot", "f_tan", "nd", "td", "w", "eo")}
-        flags = np.zeros((N, 4))
-        storage = np.zeros((N, 6))
-        tau_log, q_log = np.zeros((N, n)), np.zeros((N, n))
-        cmd_log = np.zeros((N, n)) if safe is not None else None
+        rows = _TrialArrays(N, n, guarded=safe is not None)
+        cmd_log = rows.tau_command
         k_store = fx.kernel("storage")
         k_pat = self._patient_kernel
         out = ctl.fixture_output
@@ -489,63 +537,32 @@ class PandaFixtureLoop:
             status = k_store.call(state, sensed.x, sensed.x_dot, imp.cartesian_inertia)
             if status:
                 k_store.raise_for_status(status)
-            storage[k] = k_store.outputs["values"]
-            L["x"][k] = x
-            L["x_dot"][k] = x_dot
-            L["x_d"][k] = out.x_d
-            L["tangent"][k] = out.tangent
-            L["f_true"][k] = f
-            L["f_meas"][k] = sensed.force
-            L["f_el"][k] = out.elastic_force
-            L["xe_dot"][k] = sensed.x_dot - out.xd_dot
-            S["s"][k], S["s_dot"][k] = state
-            S["f_tan"][k] = out.tangential_force
-            S["nd"][k] = out.normal_deviation
-            S["td"][k] = out.tangential_deviation
-            S["w"][k] = info[1]
-            S["eo"][k] = info[2]
-            flags[k] = (info[0], out.barrier_saturated, out.breached, out.force_clipped)
-            tau_log[k] = tau
-            q_log[k] = q
+            rows.record(k, x, x_dot, f, out, sensed, state, info, k_store.outputs["values"], tau, q)
             dev.apply_hand_force(f)
             dev.write(tau)
             if dev.faults:
                 raise NumericalError(f"the device faulted at tick {k}: {dev.faults!r}")
             r = dev.read()  # the next tick's sample (after the last tick: x_next)
-        L["x_next"][:-1] = L["x"][1:]
-        L["x_next"][-1] = dev.grip[0]
-        return self._trial_log(plan, q0, L, S, flags, storage, tau_log, q_log, cmd_log)
+        rows.L["x_next"][:-1] = rows.L["x"][1:]
+        rows.L["x_next"][-1] = dev.grip[0]
+        return self._trial_log(plan, q0, rows)
 
-    def _trial_log(self, plan, q0, L, S, flags, storage, tau_log, q_log, cmd_log) -> TrialLog:
+    def _trial_log(self, plan, q0, rows: _TrialArrays) -> TrialLog:
         """The :class:`TrialLog` of a finished trial from the per-tick arrays of :meth:`run`."""
-        fx, safe, dt = self.controller.fixture, self.safety, self.dt
+        fx, safe, flags = self.controller.fixture, self.safety, rows.flags
         return TrialLog(
             t=plan.t.copy(),
-            s=S["s"],
-            s_dot=S["s_dot"],
-            x=L["x"],
-            x_next=L["x_next"],
-            x_dot=L["x_dot"],
-            x_d=L["x_d"],
-            tangent=L["tangent"],
-            f_true=L["f_true"],
-            f_meas=L["f_meas"],
-            f_el=L["f_el"],
-            f_tan=S["f_tan"],
-            normal_deviation=S["nd"],
-            tangential_deviation=S["td"],
-            storage=storage,
-            xe_dot=L["xe_dot"],
-            tau=tau_log,
-            q=q_log,
-            w=S["w"],
-            orientation_error=S["eo"],
+            **rows.L,
+            **rows.S,
+            storage=rows.storage,
+            tau=rows.tau,
+            q=rows.q,
             torque_saturated=flags[:, 0],
             barrier_saturated=flags[:, 1],
             breached=flags[:, 2],
             force_clipped=flags[:, 3],
             intent=plan.intent.copy(),
-            dt=dt,
+            dt=self.dt,
             path_length=fx.path.length,
             closed=fx.path.closed,
             parameters={
@@ -553,5 +570,5 @@ class PandaFixtureLoop:
                 "w0": joint_range_objective(q0, self.robot.joint_ranges),
                 "safety": None if safe is None else safe.events.summary(),
             },
-            tau_command=cmd_log,
+            tau_command=rows.tau_command,
         )

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import positive, vector
 from ..control.vcac import LAW_OUTPUTS, STEP_INFO, VirtualConstraintController
 from ..errors import NumericalError, ParameterError
-from ..kernels import KernelSpec, Port, build
+from ..kernels import KernelLibraryOwner, KernelSpec, Port, build
 from .operator import ImpedanceOperator
 
 _FLAGS = ("masked_rows", "saturated", "at_bound", "speed_limited", "escaping")
@@ -153,7 +153,7 @@ class TraceRecorder:
         )
 
 
-class VirtualLoop:
+class VirtualLoop(KernelLibraryOwner):
     """Operator force on the virtual point, eq. (12), integration — as one rollout kernel.
 
     The operator acts in the controller's coordinates (``operator.dim == n``): any object with
@@ -211,10 +211,6 @@ class VirtualLoop:
         )
         self._lib = build([spec], controller.params, controller.backend)
         self._kernel = self._lib["loop"]
-
-    @property
-    def backend(self) -> str:
-        return self._lib.backend
 
     def run(
         self,
