@@ -35,8 +35,6 @@ explicit user action) runs libfranka's automatic error recovery and restarts tor
 
 from __future__ import annotations
 
-import contextlib
-import gc
 import time
 
 import numpy as np
@@ -45,31 +43,18 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import positive, positive_vector, scalar
 from ..errors import ParameterError, RehabctlError
 from .base import Device, DeviceState, Fault, Reading, StoredStatus, WrenchSource
+from .franka_command import (  # re-exported: part of this module's interface
+    DEFAULT_CUTOFF,
+    FR3_JOINT_RANGES,
+    FRANKA_TORQUE_LIMITS,
+    MAX_TORQUE_RATE,
+    limit_rate,
+    lowpass,
+)
+from .franka_thread import _DrivingThread
 
-#: The torque-rate limit [N·m/s]: the robot's 1000 less a margin of 0.1. libfranka limits to
-#: 1000 − kLimitEps (1e-3) against the state's ``tau_J_d``; the state reports ``tau_J_d`` in
-#: single precision (franka-sim 1.1.7: 3.5e-9 N·m off at 0.117 N·m), one ulp of a torque above
-#: 16 N·m is 1.9e-6 N·m, i.e. 1.9e-3 N·m/s over 1 ms, and a step saturated at 999.999 N·m/s
-#: then came out at 1000 against the robot's check: franka-sim aborted a figure-eight exercise
-#: after 35 s with ``controller_torque_discontinuity``. 0.1 N·m/s covers the rounding up to
-#: the 87 N·m rated torque (7.6e-3 N·m/s) with room to spare, and costs 0.01 % of the rate.
-MAX_TORQUE_RATE = 1000.0 - 0.1
-#: libfranka's kDefaultCutoffFrequency [Hz] of the low-pass filter of Robot::control
-DEFAULT_CUTOFF = 100.0
 #: libfranka's command port (research_interface::robot::kCommandPort; not configurable)
 FCI_PORT = 1337
-#: the rated joint torques of the Panda and the FR3 [N·m]
-FRANKA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
-#: the FR3's joint ranges [rad] (the franka_description FR3 URDF)
-FR3_JOINT_RANGES = (
-    (-2.7501, 2.7501),
-    (-1.7918, 1.7918),
-    (-2.9065, 2.9065),
-    (-3.0481, -0.1458),
-    (-2.8101, 2.8101),
-    (0.54092, 4.5205),
-    (-3.0196, 3.0196),
-)
 
 
 class DeviceUnavailable(RehabctlError, ConnectionError):
@@ -86,54 +71,7 @@ def _pylibfranka():
     return pylibfranka
 
 
-def lowpass(
-    y: NDArray, y_last: NDArray, cutoff: float, dt: float, out: NDArray, tmp: NDArray
-) -> NDArray:
-    """libfranka's ``lowpassFilter``: out = a y + (1 − a) y_last, a = dt / (dt + 1/(2π f_c)).
-
-    Args:
-        y: The new value, shape (n,).
-        y_last: The last filtered value, shape (n,).
-        cutoff: f_c, the cut-off frequency [Hz].
-        dt: The sample time [s].
-        out: Receives the filtered value, shape (n,).
-        tmp: Scratch the shape of ``y`` for (1 − a) y_last, so that nothing is allocated.
-
-    Returns:
-        ``out``.
-    """
-    a = dt / (dt + 1.0 / (2.0 * np.pi * cutoff))
-    np.multiply(y, a, out=out)
-    out += np.multiply(y_last, 1.0 - a, out=tmp)
-    return out
-
-
-def limit_rate(
-    tau: NDArray, tau_last: NDArray, max_rate: float, dt: float, out: NDArray, bounds: NDArray
-):
-    """libfranka's ``limitRate`` for torques: |out − tau_last| ≤ max_rate·dt per joint.
-
-    Args:
-        tau: The torque to limit, shape (n,) [N·m].
-        tau_last: The last commanded torque, shape (n,) [N·m].
-        max_rate: The largest rate of change [N·m/s].
-        dt: The cycle time [s].
-        out: Receives the limited torque, shape (n,) [N·m].
-        bounds: Scratch of shape (2, n) for the lower and upper bounds, so that nothing is
-            allocated.
-
-    Returns:
-        ``out``.
-    """
-    step = max_rate * dt
-    lo, hi = bounds
-    np.subtract(tau_last, step, out=lo)
-    np.add(tau_last, step, out=hi)
-    np.clip(tau, lo, hi, out=out)
-    return out
-
-
-class FrankaDevice(StoredStatus, Device):
+class FrankaDevice(StoredStatus, _DrivingThread, Device):
     """A Franka arm through pylibfranka (module doc).
 
     Args:
@@ -211,6 +149,11 @@ class FrankaDevice(StoredStatus, Device):
         self._paused_gc = False  # we disabled the collector (put back at close)
         self._limits = positive_vector("torque_limits", FRANKA_TORQUE_LIMITS, 7)
         self.joint_ranges = np.array(FR3_JOINT_RANGES)
+        self._init_cycle_state()
+
+    def _init_cycle_state(self) -> None:
+        """No connection yet, the counters at zero, and the cycle's buffers, allocated once
+        (:meth:`write` and :meth:`_fill` allocate nothing per cycle)."""
         self._pf = None
         self.robot = None
         self.model = None
@@ -272,27 +215,6 @@ class FrankaDevice(StoredStatus, Device):
         except Exception as exc:  # NetworkException, IncompatibleVersion, RealtimeException
             self.robot = self.model = None
             raise DeviceUnavailable(f"franka://{self.host}: {_one_line(exc)}") from exc
-
-    def _keep_scheduling(self):
-        """libfranka raises the calling thread to SCHED_FIFO 99 when it can, even with
-        ``RealtimeConfig.kIgnore``; unless ``realtime=True`` was asked for, the caller's policy
-        is put back (a FIFO-99 thread starves every other process on a small machine)."""
-        import contextlib
-        import os
-
-        @contextlib.contextmanager
-        def keep():
-            if self.realtime or not hasattr(os, "sched_getscheduler"):
-                yield
-                return
-            policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
-            try:
-                yield
-            finally:
-                with contextlib.suppress(OSError):
-                    os.sched_setscheduler(0, policy, param)
-
-        return keep()
 
     def _open_robot(self, pf, cfg, attempts: int = 3):
         """``Robot(host, cfg)``, retried on a connection timeout: the FCI serves one client at a
@@ -585,42 +507,6 @@ class FrankaDevice(StoredStatus, Device):
         self.wrench_source.close()
         self.robot = self.model = self._ctl = None
         self._restore_scheduling()
-
-    def _drive_realtime(self) -> None:
-        """The driving thread to SCHED_FIFO :attr:`priority` for the control session (class
-        doc), the caller's scheduling saved for :meth:`close`."""
-        import os
-
-        if self.priority is None or not hasattr(os, "sched_setscheduler"):
-            return
-        if os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR):
-            return  # already real-time (e.g. the live loop's process): keep its own
-        if self._saved_sched is None:
-            self._saved_sched = (os.sched_getscheduler(0), os.sched_getparam(0))
-        with contextlib.suppress(OSError):  # not permitted: normal scheduling, as asked before
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
-
-    def _pause_collector(self) -> None:
-        """No cyclic-collector pauses while we drive (class doc, ``priority``): the collector
-        is off until :meth:`close`. A caller that disabled it already (the live loop's
-        process) keeps its own setting."""
-        if gc.isenabled():
-            gc.disable()
-            self._paused_gc = True
-
-    def _restore_scheduling(self) -> None:
-        """Give the caller back the scheduling it had before :meth:`reset` raised it, and
-        the garbage collector as it was."""
-        import os
-
-        if self._paused_gc:
-            gc.enable()
-            self._paused_gc = False
-
-        if self._saved_sched is not None:
-            with contextlib.suppress(OSError):
-                os.sched_setscheduler(0, *self._saved_sched)
-            self._saved_sched = None
 
     @property
     def mean_success_rate(self) -> float:
