@@ -3,8 +3,9 @@ architecture page: every subpackage and top-level module of ``rehabctl`` has a r
 unit imports only units of lower rank (its own modules aside) — function-level imports count
 too, so there is no cycle between subpackages. Besides the ranks: the control layer never
 imports the simulator, the reproductions never import the benchmarks, the virtual variant of an
-experiment never imports its robot-in-the-loop variant, and the live loop's process (the loop
-and the controller it runs) reaches no experiment and no plotting library."""
+experiment never imports its robot-in-the-loop variant, the live loop's process (the loop
+and the controller it runs) reaches no experiment and no plotting library, and no module is named
+like one of the package's subpackages."""
 
 from __future__ import annotations
 
@@ -222,3 +223,16 @@ def test_the_scanner_sees_imports(tmp_path, monkeypatch):
         assert "rehabctl.experiments.trial" in reach("rehabctl.sim.loop")
     finally:
         reach.cache_clear()
+
+
+def test_no_module_is_named_like_a_sibling_subpackage():
+    """``devices/bench.py`` beside ``rehabctl/bench/`` makes a reader (and ``from . import``)
+    guess which one is meant: a module inside a subpackage never takes the name of one of the
+    package's subpackages."""
+    subpackages = {p.name for p in SRC.iterdir() if (p / "__init__.py").exists()}
+    clashes = [
+        str(f.relative_to(SRC))
+        for f in all_files()
+        if len(f.relative_to(SRC).parts) > 1 and f.stem in subpackages
+    ]
+    assert not clashes, f"modules named like a subpackage of rehabctl: {clashes}"

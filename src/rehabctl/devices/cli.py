@@ -41,7 +41,7 @@ def device_check(
     """
     from .. import __version__
     from . import open_device, parse_device_url
-    from .bench import hold
+    from .timing import hold
 
     scheme, _ = parse_device_url(url)
     dev = open_device(url, **({"paced": True} if scheme == "sim" else {}))
@@ -113,7 +113,7 @@ def bench_lines(results: list[dict]) -> list[str]:
     """The report of ``rehabctl bench --device``, one block per device.
 
     Args:
-        results: The result dicts of :func:`rehabctl.devices.bench.run` (timings in ms).
+        results: The result dicts of :func:`rehabctl.devices.timing.run` (timings in ms).
 
     Returns:
         The report's lines, a heading first.
@@ -137,7 +137,7 @@ def bench_lines(results: list[dict]) -> list[str]:
 
 
 def bench_device(url: str, *, quick: bool = False, json_out: bool = False) -> None:
-    """``rehabctl bench --device URL``: :func:`rehabctl.devices.bench.run`, printed.
+    """``rehabctl bench --device URL``: :func:`rehabctl.devices.timing.run`, printed.
 
     Args:
         url: The device URL (``sim:NAME`` or ``franka://HOST``).
@@ -149,7 +149,7 @@ def bench_device(url: str, *, quick: bool = False, json_out: bool = False) -> No
     """
     from ..errors import ParameterError
     from . import parse_device_url
-    from .bench import run
+    from .timing import run
 
     try:
         parse_device_url(url)

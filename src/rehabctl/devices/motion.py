@@ -5,7 +5,7 @@ over: a real arm starts where it stands, and an exercise starts where the exerci
 the live app's, calls :meth:`JointMove.torque` with each reading); :func:`move_to` runs one to
 the end. The move is a minimum-jerk joint trajectory from where the arm stands to ``q_target``
 (peak joint speed at most ``speed``: a quintic's peak speed is 1.875 Δq / T), tracked by the
-joint impedance of libfranka's example (:data:`rehabctl.devices.bench.HOLD_STIFFNESS`,
+joint impedance of libfranka's example (:data:`rehabctl.devices.timing.HOLD_STIFFNESS`,
 ``HOLD_DAMPING``; the robot compensates gravity itself), then holds the target for ``rest``
 seconds so the arm is at rest when the controller starts. It stops at the first device fault;
 the caller decides what the fault means.
@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import positive, scalar
 from ..errors import ParameterError
 from .base import Device, DeviceState
-from .bench import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
+from .timing import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
 
 #: the default peak joint speed of :func:`move_to` [rad/s] (a slow, visible move)
 APPROACH_SPEED = 0.3

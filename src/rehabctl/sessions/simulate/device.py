@@ -269,7 +269,7 @@ class DeviceRuntime(ExerciseRuntime):
         0.5 s (the patient gone, the controller's torques fade under the rate limiter and the arm
         comes to rest), then end the motion, whose final command (zero) is then continuous; the
         robot holds the arm while the repetition is stored."""
-        from ...devices.bench import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
+        from ...devices.timing import HOLD_DAMPING, HOLD_STIFFNESS, hold_torque
 
         dev = self.device
         K, D = np.asarray(HOLD_STIFFNESS), np.asarray(HOLD_DAMPING)
