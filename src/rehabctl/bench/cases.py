@@ -19,7 +19,7 @@ class Case(presets.ControllerCase):
     Attributes:
         reference: The independent numpy oracle of the controller, or None.
         dt: The step's Δt [s].
-        targets: The issues' speed targets for this case: result key → bound
+        targets: The project's speed targets for this case (docs/kernels.md): result key → bound
             (``"speedup_vs_oracle"`` is a lower bound, the ns figures upper bounds); reported by
             ``rehabctl bench``, never a test.
     """
@@ -53,7 +53,7 @@ def ellipse(backend: str = "auto", inverse: str = "dynamic", rules: bool = True)
     # 71–76 ns, step() 1.48–1.54 µs at a load of 5–6 (157–190 / 70–83 ns at 8–12); the
     # targets leave 20–30 % above that so the verdict does not flip with the load. The
     # escape's and the rule's cost is bounded by the same-run ratio instead
-    # (runner.MAX_OVERHEAD); the oracle ratio is the first issue's.
+    # (runner.MAX_OVERHEAD); the oracle ratio is the one set for the first kernels.
     targets = (
         {"c_ns": 200.0, "c_law_ns": 100.0, "python_step_ns": 2000.0, "speedup_vs_oracle": 20.0}
         if rules

@@ -16,7 +16,8 @@ device) in the browser.
   — the viser UI; :mod:`.secret` — the per-run key of the page and its websocket;
   :mod:`.hooks` — where a study plugs in its questionnaire; :mod:`.recording` — Parquet +
   metrics.json;
-* :mod:`.latency` — loop timing and drag-to-display latency with a real browser attached;
+* :mod:`.latency` — loop timing and drag-to-display latency with a real browser attached
+  (:mod:`.latency_results`: the causes of late periods, the targets met or missed, the summary);
 * ``rehabctl live`` (:mod:`.cli`). How to use it: docs/live.md.
 
 Importing this package imports neither viser (only :mod:`.app` does) nor the simulation: the

@@ -1,13 +1,14 @@
 """What the live benchmark (:mod:`.latency`) makes of its numbers, without a browser: the
 cause of every loop period late by > 2 ms (:class:`OverrunTap` keeps them, :func:`classify`
-names the cause), each of the issue's targets met or missed (:func:`verdict`), and the plain
+names the cause), each of the benchmark's targets met or missed (:func:`verdict`), and the plain
 lines the CLI prints (:func:`summary`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-#: the issue's targets
+#: the live app's timing targets (docs/live.md): p99 of the loop's period error, periods late
+#: by > 2 ms, drag-to-display latency (median) [ms]
 TARGET_P99_MS = 0.2
 TARGET_OVER_2MS = 0
 TARGET_LATENCY_MS = 100.0
@@ -90,7 +91,7 @@ def _causes(tap) -> dict:
 
 
 def verdict(result: dict) -> dict:
-    """Each target of the issue: the value measured and whether it is met.
+    """Each timing target (:data:`TARGET_P99_MS` …): the value measured and whether it is met.
 
     Args:
         result: the benchmark's results (:func:`run`).

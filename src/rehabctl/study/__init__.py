@@ -10,7 +10,10 @@ the session database (:mod:`.models`, created by the sessions layer's Alembic hi
 
 Modules: :mod:`.protocol`, :mod:`.questionnaire`, :mod:`.design` (orders: fixed, Williams
 Latin squares, random), :mod:`.store`, :mod:`.runner`, :mod:`.respondents` (terminal,
-virtual), :mod:`.page` (the questionnaire on a viser page: the live app's), :mod:`.virtual`, :mod:`.measures`, :mod:`.analysis`, :mod:`.report`, :mod:`.cli`.
+virtual), :mod:`.page` (the questionnaire on a viser page: the live app's), :mod:`.in_app` (a
+study run inside the live app) with :mod:`.in_app_data` (its checks, the path's placement and
+the lap series, no running app needed), :mod:`.virtual`, :mod:`.measures`, :mod:`.analysis`,
+:mod:`.report` with :mod:`.report_figures`, :mod:`.cli`.
 """
 
 from .design import williams
