@@ -16,7 +16,6 @@ class _DrivingThread:
         """libfranka raises the calling thread to SCHED_FIFO 99 when it can, even with
         ``RealtimeConfig.kIgnore``; unless ``realtime=True`` was asked for, the caller's policy
         is put back (a FIFO-99 thread starves every other process on a small machine)."""
-        import contextlib
         import os
 
         @contextlib.contextmanager
