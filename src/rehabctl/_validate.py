@@ -165,3 +165,55 @@ def runtime_vector(name: str, value: ArrayLike, size: int) -> NDArray:
     if not np.all(np.isfinite(arr)):
         raise NonFiniteInputError(name, f"got {arr}")
     return arr
+
+
+class Checked(property):
+    """A float attribute checked on every set by :func:`scalar` (a value out of ``low``/``high``,
+    NaN or a non-number raises :class:`~rehabctl.errors.ParameterError` naming it, and the old
+    value stays) — a property, so ``fget``/``fset`` work as on any other.
+
+    The value lives where its owner keeps it: in the instance attribute ``slot`` when given
+    (e.g. a buffer the hot path reads directly), otherwise through the owner's ``_get(name)`` /
+    ``_set(name, value)`` (a slot of a kernel's parameter vector). Document it with an attribute
+    docstring under the assignment::
+
+        class Spring:
+            stiffness = Checked("stiffness", low=0.0, slot="_k")
+            \"\"\"K [N/m].\"\"\"
+
+    Args:
+        name: The parameter's name (in error messages, and the owner's key for ``_get``/``_set``).
+        low, high, low_open: The accepted range, as in :func:`scalar`.
+        slot: The instance attribute holding the value, or None for ``_get``/``_set``.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        low: float = -math.inf,
+        high: float = math.inf,
+        low_open: bool = False,
+        slot: str | None = None,
+    ) -> None:
+        def check(value: Any) -> float:
+            return scalar(name, value, low=low, high=high, low_open=low_open)
+
+        if slot is None:
+
+            def fget(obj: Any) -> float:
+                return obj._get(name)
+
+            def fset(obj: Any, value: Any) -> None:
+                obj._set(name, check(value))
+
+        else:
+
+            def fget(obj: Any) -> float:
+                return getattr(obj, slot)
+
+            def fset(obj: Any, value: Any) -> None:
+                setattr(obj, slot, check(value))
+
+        super().__init__(fget, fset)
+        self.name, self.slot = name, slot

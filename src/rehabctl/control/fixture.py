@@ -77,7 +77,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import runtime_vector, scalar, time_step
+from .._validate import Checked, runtime_vector, scalar, time_step
 from ..errors import ParameterError
 from ..kernels import KernelLibrary, KernelSpec, build, export_c
 from ..paths import Path
@@ -209,71 +209,22 @@ class GuidingFixture:
     def _set(self, name: str, value: float) -> None:
         self._params[self._index[name]] = value
 
-    @property
-    def mass(self) -> float:
-        """m [kg]."""
-        return self._get("mass")
-
-    @mass.setter
-    def mass(self, value: float) -> None:
-        self._set("mass", scalar("mass", value, low=0.0, low_open=True))
-
-    @property
-    def damping(self) -> float:
-        """b [N·s/m]."""
-        return self._get("damping")
-
-    @damping.setter
-    def damping(self, value: float) -> None:
-        self._set("damping", scalar("damping", value, low=0.0, low_open=True))
-
-    @property
-    def chi(self) -> float:
-        """χ [N/m]."""
-        return self._get("chi")
-
-    @chi.setter
-    def chi(self, value: float) -> None:
-        self._set("chi", scalar("chi", value, low=0.0, low_open=True, high=1e9))
-
-    @property
-    def delta(self) -> float:
-        """δ [m]."""
-        return self._get("delta")
-
-    @delta.setter
-    def delta(self, value: float) -> None:
-        self._set("delta", scalar("delta", value, low=0.0, low_open=True, high=1e3))
-
-    @property
-    def kappa(self) -> float:
-        """κ [N/m]."""
-        return self._get("kappa")
-
-    @kappa.setter
-    def kappa(self, value: float) -> None:
-        self._set("kappa", scalar("kappa", value, low=0.0, high=1e9))
-
-    @property
-    def max_force(self) -> float:
-        """F_max, saturation of the barrier force [N]."""
-        return self._get("max_force")
-
-    @max_force.setter
-    def max_force(self, value: float) -> None:
-        self._set(
-            "max_force", scalar("max_force", value, low=0.0, low_open=True, high=_FORCE_LIMIT)
-        )
-
-    @property
-    def max_tangential_force(self) -> float:
-        """Saturation of the tangential spring force [N]."""
-        return self._get("max_tangential_force")
-
-    @max_tangential_force.setter
-    def max_tangential_force(self, value: float) -> None:
-        v = scalar("max_tangential_force", value, low=0.0, low_open=True, high=_FORCE_LIMIT)
-        self._set("max_tangential_force", v)
+    mass = Checked("mass", low=0.0, low_open=True)
+    """m [kg]."""
+    damping = Checked("damping", low=0.0, low_open=True)
+    """b [N·s/m]."""
+    chi = Checked("chi", low=0.0, low_open=True, high=1e9)
+    """χ [N/m]."""
+    delta = Checked("delta", low=0.0, low_open=True, high=1e3)
+    """δ [m]."""
+    kappa = Checked("kappa", low=0.0, high=1e9)
+    """κ [N/m]."""
+    max_force = Checked("max_force", low=0.0, low_open=True, high=_FORCE_LIMIT)
+    """F_max, saturation of the barrier force [N]."""
+    max_tangential_force = Checked(
+        "max_tangential_force", low=0.0, low_open=True, high=_FORCE_LIMIT
+    )
+    """Saturation of the tangential spring force [N]."""
 
     @property
     def force_range(self) -> float:

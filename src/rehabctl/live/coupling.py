@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import scalar
+from .._validate import Checked
 
 #: accepted ranges (the GUI's sliders span them; typed values outside are rejected)
 STIFFNESS_RANGE = (0.0, 2000.0)  # N/m
@@ -30,30 +30,18 @@ DAMPING_RANGE = (0.0, 200.0)  # N·s/m
 MAX_FORCE_RANGE = (1.0, 100.0)  # N
 
 
-class _Ranged:
-    """A float attribute checked on every set against a closed range (:func:`scalar`: a
-    value outside, NaN or a non-number raises and the old value stays), kept in the
-    instance's attribute ``slot`` (what :meth:`VirtualCoupling.force` reads)."""
-
-    def __init__(self, name: str, bounds: tuple[float, float], slot: str) -> None:
-        self.name, self.bounds, self.slot = name, bounds, slot
-
-    def __get__(self, obj, owner=None):
-        return self if obj is None else getattr(obj, self.slot)
-
-    def __set__(self, obj, value: float) -> None:
-        low, high = self.bounds
-        setattr(obj, self.slot, scalar(self.name, value, low=low, high=high))
-
-
 class VirtualCoupling:
     """F = sat(K_c (p_g − x) − B_c ẋ) (module doc); :meth:`force` allocates nothing."""
 
-    stiffness = _Ranged("coupling_stiffness", STIFFNESS_RANGE, "_k")
+    stiffness = Checked(
+        "coupling_stiffness", low=STIFFNESS_RANGE[0], high=STIFFNESS_RANGE[1], slot="_k"
+    )
     """K_c [N/m], in :data:`STIFFNESS_RANGE`."""
-    damping = _Ranged("coupling_damping", DAMPING_RANGE, "_b")
+    damping = Checked("coupling_damping", low=DAMPING_RANGE[0], high=DAMPING_RANGE[1], slot="_b")
     """B_c [N·s/m], in :data:`DAMPING_RANGE`."""
-    max_force = _Ranged("coupling_max_force", MAX_FORCE_RANGE, "_f")
+    max_force = Checked(
+        "coupling_max_force", low=MAX_FORCE_RANGE[0], high=MAX_FORCE_RANGE[1], slot="_f"
+    )
     """F_max [N], in :data:`MAX_FORCE_RANGE`."""
 
     def __init__(

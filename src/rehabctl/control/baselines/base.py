@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..._validate import runtime_vector, scalar, time_step
+from ..._validate import Checked, runtime_vector, scalar, time_step
 from ...dynamics.bounds import VirtualBounds
 from ...dynamics.models import VirtualDynamics
 from ...errors import ParameterError
@@ -503,24 +503,17 @@ def positive_param(name: str, value: float, *, allow_zero: bool = False, high=ma
     return scalar(name, value, low=0.0, low_open=not allow_zero, high=high)
 
 
-def law_param(name: str, doc: str | None = None, *, allow_zero: bool = True, high=1e9) -> property:
-    """A law parameter as a property: read from and written to the kernels' parameter vector,
-    validated by :func:`positive_param` on every write.
+def law_param(name: str, *, allow_zero: bool = True, high: float = 1e9) -> Checked:
+    """A law parameter as an attribute: read from and written to the kernels' parameter vector
+    (the baseline's ``_get``/``_set``), checked as :func:`positive_param` checks it on every
+    write. Its docstring is the attribute docstring under the assignment.
 
     Args:
         name: The parameter's name in ``param_names``.
-        doc: The property's docstring.
         allow_zero: Whether 0 is allowed.
         high: The largest value allowed.
 
     Returns:
-        The property.
+        The attribute (a ``rehabctl._validate.Checked``).
     """
-
-    def fget(self) -> float:
-        return self._get(name)
-
-    def fset(self, value: float) -> None:
-        self._set(name, positive_param(name, value, allow_zero=allow_zero, high=high))
-
-    return property(fget, fset, doc=doc)
+    return Checked(name, low=0.0, low_open=not allow_zero, high=high)

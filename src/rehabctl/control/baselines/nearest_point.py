@@ -242,12 +242,13 @@ class NearestPointFixture(Baseline):
 
     # ------------------------------------------------------------------ parameters
     stiffness = law_param("stiffness")
-
+    """K [N/m] of the spring towards the closest point."""
     damping = law_param("damping")
-
+    """B [N·s/m] on the velocity normal to the set."""
     tolerance = law_param("tolerance", allow_zero=False, high=math.inf)
-
+    """A step shorter than this ends the search [σ's units]."""
     max_step = law_param("max_step", allow_zero=False, high=math.inf)
+    """Largest step per iteration [σ's units] (a trust region)."""
 
     # ------------------------------------------------------------------ law
     def search(self, x: ca.SX, sigma0: ca.SX, p: dict[str, ca.SX]):

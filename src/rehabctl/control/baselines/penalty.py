@@ -75,10 +75,11 @@ class PenaltySpring(ConstraintParams, Stateless, Baseline):
         return np.concatenate([super()._param_values(), self._con_params])
 
     stiffness = law_param("stiffness")
-
+    """K [N/m] (N·m/rad in joint space)."""
     damping = law_param("damping")
-
+    """B [N·s/m] (N·m·s/rad)."""
     row_threshold = law_param("row_threshold", high=math.inf)
+    """Rows with ‖J_i‖² ≤ this are dropped (no force from them)."""
 
     def _symbols(self, pv: ca.SX) -> dict[str, ca.SX]:
         p = super()._symbols(pv)

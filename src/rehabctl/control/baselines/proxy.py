@@ -71,7 +71,8 @@ class ProxyFixture(Baseline):
         self._fx_elastic = fixture.kernel("elastic").spec.function
         self._build(backend)
 
-    error_damping = law_param("error_damping", "K_D [N·s/m].", high=math.inf)
+    error_damping = law_param("error_damping", high=math.inf)
+    """K_D [N·s/m]."""
 
     def set_fixture_param(self, name: str, value: float) -> None:
         """Set a fixture parameter (χ, δ, κ, m, b, F_a, ...), validated by the fixture's own

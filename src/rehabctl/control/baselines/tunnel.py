@@ -85,10 +85,14 @@ class TunnelFixture(Baseline):
         self._build(backend)
 
     # ------------------------------------------------------------------ parameters
-    radius = law_param("radius", "ρ [m]", allow_zero=False)
-    stiffness = law_param("stiffness", "K outside the tube [N/m]")
-    damping = law_param("damping", "B on the normal velocity [N·s/m]")
-    inner_stiffness = law_param("inner_stiffness", "K_in inside the tube [N/m]")
+    radius = law_param("radius", allow_zero=False)
+    """ρ [m]."""
+    stiffness = law_param("stiffness")
+    """K outside the tube [N/m]."""
+    damping = law_param("damping")
+    """B on the normal velocity [N·s/m]."""
+    inner_stiffness = law_param("inner_stiffness")
+    """K_in inside the tube [N/m]."""
 
     @property
     def assist(self) -> float:
