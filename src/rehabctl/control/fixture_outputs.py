@@ -19,6 +19,13 @@ _SAT, _BREACH, _CLIP, _LAPS = (
 )
 
 
+def _packed(name: str, kind: type = float) -> property:
+    """A read-only attribute of :class:`FixtureOutput`: the packed output ``name`` as ``kind``
+    (its docstring is the attribute docstring under the assignment)."""
+    i = _I[name]
+    return property(lambda self: kind(self._buf[i]))
+
+
 @dataclass(frozen=True)
 class ElasticTerms:
     """Eq. (24)–(27) at one (s, x): force, potential, deviations and flags."""
@@ -68,52 +75,24 @@ class FixtureOutput:
         self.elastic_force, self.tangent = b[11:14], b[14:17]
         self.s = self.s_dot = 0.0
 
-    def _info(self, name: str) -> float:
-        return float(self._buf[_I[name]])
-
-    @property
-    def s_ddot(self) -> float:
-        """s̈ [m/s²] (0 while resting against an end of an open path)."""
-        return self._info("s_ddot")
-
-    @property
-    def tangential_force(self) -> float:
-        """F_∥ = t̂ᵀF̂_h [N] (eq. 8; of the clipped reading if ``force_clipped``)."""
-        return self._info("tangential_force")
-
-    @property
-    def normal_deviation(self) -> float:
-        """‖x̃_⊥‖ [m]."""
-        return self._info("normal_deviation")
-
-    @property
-    def tangential_deviation(self) -> float:
-        """t̂ᵀx̃ [m]."""
-        return self._info("tangential_deviation")
-
-    @property
-    def barrier_saturated(self) -> bool:
-        """‖x̃_⊥‖ ≥ z_s: the barrier force is at ``max_force``."""
-        return bool(self._buf[_I["barrier_saturated"]])
-
-    @property
-    def breached(self) -> bool:
-        """‖x̃_⊥‖ ≥ δ: outside the channel."""
-        return bool(self._buf[_I["breached"]])
-
-    @property
-    def tangential_saturated(self) -> bool:
-        return bool(self._buf[_I["tangential_saturated"]])
-
-    @property
-    def force_clipped(self) -> bool:
-        """‖F̂_h‖ > ``force_range``: the reading was scaled down to it."""
-        return bool(self._buf[_I["force_clipped"]])
-
-    @property
-    def at_end(self) -> bool:
-        """The proxy hit an end of an open path during the step (velocity zeroed)."""
-        return bool(self._buf[_I["at_end"]])
+    s_ddot = _packed("s_ddot")
+    """s̈ [m/s²] (0 while resting against an end of an open path)."""
+    tangential_force = _packed("tangential_force")
+    """F_∥ = t̂ᵀF̂_h [N] (eq. 8; of the clipped reading if ``force_clipped``)."""
+    normal_deviation = _packed("normal_deviation")
+    """‖x̃_⊥‖ [m]."""
+    tangential_deviation = _packed("tangential_deviation")
+    """t̂ᵀx̃ [m]."""
+    barrier_saturated = _packed("barrier_saturated", bool)
+    """‖x̃_⊥‖ ≥ z_s: the barrier force is at ``max_force``."""
+    breached = _packed("breached", bool)
+    """‖x̃_⊥‖ ≥ δ: outside the channel."""
+    tangential_saturated = _packed("tangential_saturated", bool)
+    """The tangential spring force is at ``max_tangential_force``."""
+    force_clipped = _packed("force_clipped", bool)
+    """‖F̂_h‖ > ``force_range``: the reading was scaled down to it."""
+    at_end = _packed("at_end", bool)
+    """The proxy hit an end of an open path during the step (velocity zeroed)."""
 
     @property
     def restoring_force(self) -> NDArray:
