@@ -443,22 +443,24 @@ def _values(value: Any) -> list:
     return [value]
 
 
-def progress_bar(console, unit: str = ""):
+def progress_bar(console, unit: str = "", *, thousands: bool = False):
     """The progress bar of long commands: description, bar, done/total [unit], elapsed.
 
     Args:
         console: The rich console to draw on.
         unit: The unit of the counts (e.g. "points"); none by default.
+        thousands: Group the counts' digits in thousands (1,000,000: for cycle counts).
 
     Returns:
         A rich ``Progress``, to be used as a context manager.
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    n = "{task.completed:,}/{task.total:,}" if thousands else "{task.completed}/{task.total}"
     return Progress(
         TextColumn("{task.description}"),
         BarColumn(),
-        TextColumn("{task.completed}/{task.total}" + (f" {unit}" if unit else "")),
+        TextColumn(n + (f" {unit}" if unit else "")),
         TimeElapsedColumn(),
         console=console,
     )

@@ -387,15 +387,9 @@ def run_soak(
         for i, name in enumerate(targets):
             results.append(soak(make(name), per, seed + i))
         return results
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from ..cli_checks import progress_bar
 
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed:,}/{task.total:,}"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as bar:
+    with progress_bar(console, thousands=True) as bar:
         for i, name in enumerate(targets):
             task = bar.add_task(f"{name}: compiling", total=per)
             tgt = make(name)
