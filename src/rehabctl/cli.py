@@ -135,17 +135,7 @@ def bench(
     from .bench import report
 
     if case and "engine" in case:
-        from .bench import sweep_scaling as engine_bench
-
-        with (
-            console.status("benchmarking the engine…") if not json_out else contextlib.nullcontext()
-        ):
-            r = engine_bench.run(quick=quick)
-        if json_out:
-            typer.echo(json.dumps(r, indent=2))
-        else:
-            for table in engine_bench.tables(r):
-                console.print(table)
+        _bench_engine(quick, json_out)
         case = [c for c in case if c != "engine"]
         if not case:
             return
@@ -273,6 +263,20 @@ def reproduce(
     if experiment == "all":
         md, page = write_index(results, out)
         console.print(f"index: {md} and {page}")
+
+
+def _bench_engine(quick: bool, json_out: bool) -> None:
+    """``bench --case engine``: the sweep engine's scaling and per-task overhead, printed as
+    tables or JSON (:func:`rehabctl.bench.sweep_scaling.run`)."""
+    from .bench import sweep_scaling as engine_bench
+
+    with console.status("benchmarking the engine…") if not json_out else contextlib.nullcontext():
+        r = engine_bench.run(quick=quick)
+    if json_out:
+        typer.echo(json.dumps(r, indent=2))
+    else:
+        for table in engine_bench.tables(r):
+            console.print(table)
 
 
 def _run_experiment(mod, cfg, folder: Path, tick, executor, workers):
