@@ -118,9 +118,35 @@ def reflow(text: str | None) -> str | None:
     return "\n\n".join(out)
 
 
+def plain_help(text: str | None) -> str | None:
+    """A help text as written, with its brackets escaped for rich: typer renders help as rich
+    markup, where a unit such as ``[s]`` or ``[m]`` is a style tag and vanishes ("How long to
+    hold the robot still ." instead of "… still [s].").
+
+    Args:
+        text: A help text, or None.
+
+    Returns:
+        The text for typer (rich prints it back as given); ``text`` itself when it is None or
+        empty.
+    """
+    from rich.markup import escape
+
+    return escape(text) if text else text
+
+
 def _reflow_help(group: Any) -> None:
-    """:func:`reflow` the help of ``group`` and of every command and sub-group under it."""
-    group.help = reflow(group.help)
+    """:func:`reflow` the help of ``group`` and of every command and sub-group under it, and
+    make every command's and option's help print as written (:func:`plain_help`). Once per
+    command: ``main`` runs again for every invocation in a process (tests), and escaping is not
+    idempotent."""
+    if getattr(group, "_rehabctl_help", False):
+        return
+    group.help = plain_help(reflow(group.help))
+    for param in getattr(group, "params", []):
+        if getattr(param, "help", None):
+            param.help = plain_help(param.help)
+    group._rehabctl_help = True
     for cmd in getattr(group, "commands", {}).values():
         _reflow_help(cmd)
 
