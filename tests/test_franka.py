@@ -211,6 +211,7 @@ def test_a_stalled_loop_is_a_fault(dev):
     assert dev.state == DeviceState.FAULT
     # asleep, off the CPU: the wait was the host's by robot_timing's rule
     assert dev.longest_wait >= 0.3 and dev.longest_wait_cpu < 0.1, dev.wait_report
+    assert dev.longest_wait_thread_cpu <= dev.longest_wait_cpu + 1e-3, dev.wait_report
     assert host_stall(wait_info(dev)) is not None
     dev.recover()
     assert cycles(dev, 100) is None
@@ -239,6 +240,7 @@ def test_a_busy_stall_is_the_process_not_the_host(dev):
     assert dev.faults & Fault.LATE_CYCLE, (dev.faults, dev.last_error)
     assert "communication_constraints_violation" in dev.last_error
     assert dev.longest_wait >= 0.1 and dev.longest_wait_cpu >= 0.08, dev.wait_report
+    assert dev.longest_wait_thread_cpu >= 0.08, dev.wait_report  # the driving thread's work
     assert host_stall(wait_info(dev)) is None
 
 

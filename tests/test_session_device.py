@@ -17,6 +17,9 @@ on ``sim:panda``, and device faults that abort a session.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -116,10 +119,21 @@ def new_db(path) -> str:
     return url
 
 
-def run(url: str, exercise: str, device: str, reps: int):
+def run(url: str, exercise: str, device: str, reps: int, own_process: bool = False):
+    """``rehabctl session run`` of ``exercise`` on ``device``: in this process (the fault tests
+    patch the recorder and the device), or with ``own_process`` as a user runs it, a process of
+    its own. The long robot runs take their own process: in this one, a thousand earlier tests
+    leave threads behind (servers, pools) that would share the GIL with the 1 kHz loop, and a
+    lost-command abort while this process was busy on the CPU counts as rehabctl's
+    (:func:`robot_timing.host_stall`)."""
     args = ["session", "run", "--patient", "P-7", "--exercise", exercise, "--repetitions", reps]
     args += ["--assistance", "fixed", "--device", device, "--db", url]
-    return cli(*args, *(["--franka-sim"] if device.startswith("franka") else []))
+    args += ["--franka-sim"] if device.startswith("franka") else []
+    if not own_process:
+        return cli(*args)
+    cmd = [sys.executable, "-m", "rehabctl", *(str(a) for a in args)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    return SimpleNamespace(exit_code=p.returncode, output=p.stdout + p.stderr)
 
 
 def measures(url: str) -> tuple[list[dict], list[dict]]:
@@ -137,16 +151,18 @@ def fault(url: str) -> dict:
         return next(e.data for e in st.events(s.id) if e.kind == "fault")
 
 
-def robot_session(tmp_path, sim, name: str, exercise: str, reps: int, before=None):
-    """``session run`` on franka-sim, in a fresh database after ``before()``, run again only
-    when the host stalled the robot's loop (:func:`robot_timing.without_host_stalls`). Returns
-    (the database, the CLI result) of the first run the host did not stall."""
+def robot_session(
+    tmp_path, sim, name: str, exercise: str, reps: int, before=None, own_process: bool = False
+):
+    """``session run`` on franka-sim (:func:`run`), in a fresh database after ``before()``, run
+    again only when the host stalled the robot's loop (:func:`robot_timing.without_host_stalls`).
+    Returns (the database, the CLI result) of the first run the host did not stall."""
 
     def attempt(k):
         if before is not None:
             before()
         url = new_db(tmp_path / f"{name}-{k}.db")
-        r = run(url, exercise, sim.url, reps)
+        r = run(url, exercise, sim.url, reps, own_process)
         return (url, r), (fault(url) if r.exit_code == 1 else None)
 
     return without_host_stalls(sim, attempt)
@@ -156,7 +172,7 @@ def compare(tmp_path, sim, exercise: str, reps: int) -> None:
     a = new_db(tmp_path / "panda.db")
     r = run(a, exercise, "sim:panda", reps)
     assert r.exit_code == 0, r.output
-    b, r = robot_session(tmp_path, sim, "franka", exercise, reps)
+    b, r = robot_session(tmp_path, sim, "franka", exercise, reps, own_process=True)
     assert r.exit_code == 0, r.output
     (ma, pa), (mb, pb) = measures(a), measures(b)
     assert len(ma) == len(mb) == reps

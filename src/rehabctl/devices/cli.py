@@ -95,7 +95,9 @@ def device_check(
                       + (f" ({h['error']})" if h.get("error") else ""), highlight=False)  # fmt: skip
         if h.get("error") and "longest_wait_ms" in h:
             console.print(f"longest wait between two states {h['longest_wait_ms']:.1f} ms, "
-                          f"{h['longest_wait_cpu_ms']:.1f} ms of it on the CPU", highlight=False)  # fmt: skip
+                          f"{h['longest_wait_cpu_ms']:.1f} ms of it on the CPU, "
+                          f"{h['longest_wait_thread_cpu_ms']:.1f} ms in the driving thread",
+                          highlight=False)  # fmt: skip
     if h["state"] != "RUNNING":
         raise typer.Exit(1)
 

@@ -172,12 +172,14 @@ class FrankaDevice(StoredStatus, _DrivingThread, Device):
         self.late_cycles = 0  # reads whose gap exceeded one cycle (1.5 dt)
         self.clipped_cycles = 0
         self.rate_limited_cycles = 0
-        #: the longest wall time between two states this process read [s], and this process's
-        #: CPU time (all its threads) in it [s]: a wait spent mostly off the CPU was the host
-        #: (the process not scheduled, or the robot late), one spent on it was the process
+        #: the longest wall time between two states this process read [s], this process's
+        #: CPU time (all its threads) in it [s] and the driving thread's own [s]: a wait spent
+        #: mostly off the CPU was the host (the process not scheduled, or the robot late), one
+        #: spent on it was the process — the loop itself, or another of its threads
         self.longest_wait = 0.0
         self.longest_wait_cpu = 0.0
-        self._wall_last = self._cpu_last = 0.0
+        self.longest_wait_thread_cpu = 0.0
+        self._wall_last = self._cpu_last = self._thread_last = 0.0
         self._q = np.zeros(7)
         self._dq = np.zeros(7)
         self._pose = np.eye(4)
@@ -296,7 +298,7 @@ class FrankaDevice(StoredStatus, _DrivingThread, Device):
         self.cycles = self.late_cycles = self.clipped_cycles = self.rate_limited_cycles = 0
         self.min_success_rate = float("nan")
         self._rate_sum, self._rate_n = 0.0, 0
-        self.longest_wait = self.longest_wait_cpu = 0.0
+        self.longest_wait = self.longest_wait_cpu = self.longest_wait_thread_cpu = 0.0
         self._wall_last = 0.0
         self._state = DeviceState.RUNNING
 
@@ -347,18 +349,23 @@ class FrankaDevice(StoredStatus, _DrivingThread, Device):
         return self._reading
 
     def _wait_until_now(self) -> None:
-        """The wall and process CPU time since the last state (:attr:`longest_wait`)."""
-        wall, cpu = time.perf_counter(), time.process_time()
+        """The wall, process and thread CPU time since the last state (:attr:`longest_wait`)."""
+        wall, cpu, own = time.perf_counter(), time.process_time(), time.thread_time()
         if self._wall_last and wall - self._wall_last > self.longest_wait:
             self.longest_wait = wall - self._wall_last
             self.longest_wait_cpu = cpu - self._cpu_last
-        self._wall_last, self._cpu_last = wall, cpu
+            self.longest_wait_thread_cpu = own - self._thread_last
+        self._wall_last, self._cpu_last, self._thread_last = wall, cpu, own
 
     @property
     def wait_report(self) -> str:
         """One line on :attr:`longest_wait` for a fault's message: whose time it was."""
         w, c = self.longest_wait * 1e3, self.longest_wait_cpu * 1e3
-        return f"this process's longest wait between two states: {w:.1f} ms, {c:.1f} ms on the CPU"
+        own = self.longest_wait_thread_cpu * 1e3
+        return (
+            f"this process's longest wait between two states: {w:.1f} ms, {c:.1f} ms on the CPU "
+            f"({own:.1f} ms in the driving thread)"
+        )
 
     def _fill(self, s) -> None:
         self._state_obj = s

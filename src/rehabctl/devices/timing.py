@@ -89,10 +89,26 @@ def _device_report(dev: Device, periods, wall: float, robot_time: float) -> dict
     for key in keys:
         if hasattr(dev, key):
             out[key] = getattr(dev, key)
-    for key in ("longest_wait", "longest_wait_cpu"):  # a robot: whose time a lost cycle was
-        if hasattr(dev, key):
-            out[f"{key}_ms"] = float(getattr(dev, key)) * 1e3
+    out.update(wait_times_ms(dev))
     return out
+
+
+#: a robot device's record of its longest wait between two states (FrankaDevice)
+WAIT_KEYS = ("longest_wait", "longest_wait_cpu", "longest_wait_thread_cpu")
+
+
+def wait_times_ms(dev: Device) -> dict[str, float]:
+    """Whose time a lost cycle was: the device's longest wall time between two states, this
+    process's CPU time in it and the driving thread's, as ``<key>_ms`` (empty for a device that
+    does not record them, e.g. ``sim:``).
+
+    Args:
+        dev: the device.
+
+    Returns:
+        ``{"longest_wait_ms": …, "longest_wait_cpu_ms": …, "longest_wait_thread_cpu_ms": …}``.
+    """
+    return {f"{k}_ms": float(getattr(dev, k)) * 1e3 for k in WAIT_KEYS if hasattr(dev, k)}
 
 
 def hold(dev: Device, seconds: float = 2.0) -> dict:

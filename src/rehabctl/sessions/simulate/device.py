@@ -7,6 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...devices.motion import APPROACH_REST_S, APPROACH_SPEED
+from ...devices.timing import wait_times_ms
 from ...errors import ParameterError, RehabctlError
 from ...sim.patient import PatientPlan, VirtualPatient
 from ..exercises import Exercise
@@ -297,8 +298,7 @@ class DeviceRuntime(ExerciseRuntime):
         }
         wait = ""
         if hasattr(dev, "longest_wait"):  # a robot: whose time a lost command was
-            info["longest_wait_ms"] = dev.longest_wait * 1e3
-            info["longest_wait_cpu_ms"] = dev.longest_wait_cpu * 1e3
+            info.update(wait_times_ms(dev))
             wait = f" ({dev.wait_report})"
         dev.close()
         where = f"the {info['phase']}" if k < 0 else f"t = {k * DT:.3f} s of the repetition"
@@ -435,9 +435,7 @@ class DeviceRuntime(ExerciseRuntime):
             v = getattr(dev, key, None)
             if v is not None:
                 out[key] = float(v) if isinstance(v, float) else int(v)
-        for key in ("longest_wait", "longest_wait_cpu"):
-            if hasattr(dev, key):
-                out[f"{key}_ms"] = float(getattr(dev, key)) * 1e3
+        out.update(wait_times_ms(dev))
         return out
 
     def _series(self, plan, rec, S, fixture):
