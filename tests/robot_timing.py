@@ -25,15 +25,24 @@ def host_stall(info: dict) -> str | None:
     """Why a device fault was the host's, or None when it may be the process's (or a reflex).
 
     Args:
-        info: a session's fault record (``DeviceFaulted.info``): ``error``, ``longest_wait_ms``
-            and ``longest_wait_cpu_ms``.
+        info: a session's fault record (``DeviceFaulted.info``): ``error``, ``longest_wait_ms``,
+            ``longest_wait_cpu_ms`` and ``late_cycles`` (states read more than 1.5 ms apart in
+            the robot's clock).
 
     Returns:
         A one-line reason when the fault is a lost-command abort in which this process either
         answered every state within the robot's window (the server missed commands that were
-        sent) or waited mostly off the CPU (it was not running); else None.
+        sent) or waited mostly off the CPU (it was not running), or a torque discontinuity
+        after the robot's clock skipped a cycle; else None.
     """
-    if "communication_constraints_violation" not in str(info.get("error")):
+    error = str(info.get("error"))
+    late = info.get("late_cycles") or 0
+    if "controller_torque_discontinuity" in error and late > 0:
+        # rehabctl limits each command's rate against the state's tau_J_d, as libfranka does;
+        # after a skipped cycle franka-sim extrapolates the missed command at its last rate
+        # and checks the next one against that, which the state did not report
+        return f"a torque discontinuity after the robot's clock skipped {late} cycle(s)"
+    if "communication_constraints_violation" not in error:
         return None
     wait, cpu = info.get("longest_wait_ms"), info.get("longest_wait_cpu_ms")
     if wait is None or cpu is None:

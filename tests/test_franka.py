@@ -223,6 +223,7 @@ def wait_info(d) -> dict:
         "error": d.last_error,
         "longest_wait_ms": d.longest_wait * 1e3,
         "longest_wait_cpu_ms": d.longest_wait_cpu * 1e3,
+        "late_cycles": d.late_cycles,
     }
 
 
@@ -267,26 +268,32 @@ def test_late_cycle_is_caught_when_the_robot_does_not_enforce(franka_sim):
 
 
 def test_simulated_hand_moves_the_arm_through_the_robot(sim):
-    d = open_device(sim.url, **sim.device_options())
-    d.connect()
-    p0 = np.asarray(d.info()["O_T_EE"][12:15]) + FLANGE_OFFSET * np.array([0.0, 0.0, -1.0])
-    target = p0 + np.array([0.0, 0.05, 0.0])
-    hand = SimulatedHand(target, stiffness=300.0, damping=30.0)
-    d.wrench_source = hand
-    d.reset()
-    try:
-        r = d.read()
-        assert np.linalg.norm(hand.x - target) == pytest.approx(0.05, abs=1e-3)
-        # the sensor reading is what the flange exerts on the handle: −F_h in the flange frame
-        assert np.allclose(r.pose[:3, :3] @ r.wrench[:3], -hand.applied_force, atol=1e-9)
-        t0 = r.t
-        while r.t - t0 < 3.0 and d.state == DeviceState.RUNNING:
-            d.write(np.zeros(7))
+    def attempt(k):
+        d = open_device(sim.url, **sim.device_options())
+        d.connect()
+        p0 = np.asarray(d.info()["O_T_EE"][12:15]) + FLANGE_OFFSET * np.array([0.0, 0.0, -1.0])
+        target = p0 + np.array([0.0, 0.05, 0.0])
+        hand = SimulatedHand(target, stiffness=300.0, damping=30.0)
+        d.wrench_source = hand
+        d.reset()
+        try:
             r = d.read()
-        assert d.state == DeviceState.RUNNING, d.last_error
-        assert np.linalg.norm(hand.x - target) < 0.01
-    finally:
-        d.close()
+            assert np.linalg.norm(hand.x - target) == pytest.approx(0.05, abs=1e-3)
+            # the sensor reading is what the flange exerts on the handle: −F_h in the flange frame
+            assert np.allclose(r.pose[:3, :3] @ r.wrench[:3], -hand.applied_force, atol=1e-9)
+            t0 = r.t
+            while r.t - t0 < 3.0 and d.state == DeviceState.RUNNING:
+                d.write(np.zeros(7))
+                r = d.read()
+            result = (d.state, d.last_error, float(np.linalg.norm(hand.x - target)))
+            info = None if d.state == DeviceState.RUNNING else wait_info(d)
+            return result, info
+        finally:
+            d.close()
+
+    state, error, distance = without_host_stalls(sim, attempt)
+    assert state == DeviceState.RUNNING, error
+    assert distance < 0.01
 
 
 def test_a_simulated_hand_at_the_grip_adds_its_force_and_moment(sim):
@@ -396,3 +403,14 @@ def test_a_caller_that_disabled_the_collector_keeps_it_disabled(sim):
     finally:
         d.close()
         gc.enable()
+
+
+def test_a_torque_discontinuity_is_the_hosts_only_after_a_skipped_cycle():
+    """robot_timing's rule: rehabctl limits the rate against the state's tau_J_d as libfranka
+    does, so a discontinuity with every state read 1 ms apart is rehabctl's (it fails the
+    test); after a skipped cycle franka-sim extrapolated the missed command, and it is not."""
+    err = 'libfranka: Move command aborted: motion aborted by reflex! ["controller_torque_discontinuity"]'
+    assert host_stall({"error": err, "late_cycles": 0}) is None
+    assert host_stall({"error": err}) is None
+    assert "skipped 2 cycle" in host_stall({"error": err, "late_cycles": 2})
+    assert host_stall({"error": "joint_velocity_violation", "late_cycles": 5}) is None

@@ -298,7 +298,7 @@ class DeviceRuntime(ExerciseRuntime):
         }
         wait = ""
         if hasattr(dev, "longest_wait"):  # a robot: whose time a lost command was
-            info.update(wait_times_ms(dev))
+            info.update(wait_times_ms(dev), late_cycles=int(getattr(dev, "late_cycles", 0)))
             wait = f" ({dev.wait_report})"
         dev.close()
         where = f"the {info['phase']}" if k < 0 else f"t = {k * DT:.3f} s of the repetition"
