@@ -38,9 +38,11 @@ def host_stall(info: dict) -> str | None:
     error = str(info.get("error"))
     late = info.get("late_cycles") or 0
     if "controller_torque_discontinuity" in error and late > 0:
-        # rehabctl limits each command's rate against the state's tau_J_d, as libfranka does;
-        # after a skipped cycle franka-sim extrapolates the missed command at its last rate
-        # and checks the next one against that, which the state did not report
+        # every command rehabctl sent was within 1 N·m of the tau_J_d of the state it answered
+        # (its rate limiter, against the state as libfranka's is); the robot found a larger
+        # step against its own record of the commands, and after a skipped cycle that record
+        # and the states are out of step (franka-sim applies a command that answered late
+        # but does not record it). Where exactly the two parted is not visible from here
         return f"a torque discontinuity after the robot's clock skipped {late} cycle(s)"
     if "communication_constraints_violation" not in error:
         return None

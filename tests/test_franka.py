@@ -408,7 +408,8 @@ def test_a_caller_that_disabled_the_collector_keeps_it_disabled(sim):
 def test_a_torque_discontinuity_is_the_hosts_only_after_a_skipped_cycle():
     """robot_timing's rule: rehabctl limits the rate against the state's tau_J_d as libfranka
     does, so a discontinuity with every state read 1 ms apart is rehabctl's (it fails the
-    test); after a skipped cycle franka-sim extrapolated the missed command, and it is not."""
+    test); after a skipped cycle the robot's record of the commands and the states were out of
+    step, and it is not."""
     err = 'libfranka: Move command aborted: motion aborted by reflex! ["controller_torque_discontinuity"]'
     assert host_stall({"error": err, "late_cycles": 0}) is None
     assert host_stall({"error": err}) is None
