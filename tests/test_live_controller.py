@@ -1,11 +1,13 @@
 """The live cycle without a browser (rehabctl.live.controller): modes, switching, safety."""
 
+import mujoco
 import numpy as np
 import pytest
 
-from rehabctl.devices import make_device
+from rehabctl.devices import Device, MujocoDevice, make_device
 from rehabctl.errors import ParameterError
 from rehabctl.live.controller import LiveController, LiveMode, check_parameter
+from rehabctl.robots import panda
 from rehabctl.safety import EventKind, Mode
 
 
@@ -278,3 +280,92 @@ def test_a_change_of_hand_takes_hold_over_grab_s_of_the_devices_time(dt):
     assert np.allclose(seen[0.0], f_mouse)  # the first cycle after the switch: the old force
     assert np.allclose(seen[0.5], 0.5 * f_mouse + 0.5 * f_patient)
     assert np.allclose(seen[1.0], f_patient) and f_patient[1] > 0.0 and f_patient[0] == 0.0
+
+
+class CompensatedArm(Device):
+    """A robot as the controller sees a Franka (name ``franka``: it sends torques without
+    g(q)): a simulated Panda that adds g(q) to every command itself (the handle's weight
+    included, which its F/T sensor still measures, as a robot with its load configured does).
+    Like a robot, it starts again where it stands (only the first reset puts it at home), and
+    it is not a :class:`~rehabctl.devices.SimulatedDevice`: the controller treats it as a
+    robot. Its joints carry 0.1 kg·m² of rotor inertia (armature), as the MuJoCo FR3 model
+    franka-sim simulates does: without it the wrist's inertia is so small that the 1 kHz joint
+    hold of a move (D = 15 N·m·s/rad on joint 7, libfranka's example gains) is unstable."""
+
+    name = "franka"
+
+    def __init__(self) -> None:
+        robot = panda()
+        robot.model.dof_armature[:] = 0.1
+        self.arm = MujocoDevice(robot)
+        self.n, self.dt = self.arm.n, self.arm.dt
+        self._model = self.arm.sim.model
+        self._data = mujoco.MjData(self._model)  # g(q): the bias forces at rest
+        self._bias = np.zeros(self._model.nv)
+        self._dofs = self.arm.robot.dof_ids
+        self._started = False
+
+    def reset(self, q0=None) -> None:
+        self.arm.reset(self.arm.sim.q.copy() if self._started and q0 is None else q0)
+        self._started = True
+
+    def read(self):
+        return self.arm.read()
+
+    def write(self, tau) -> None:
+        m, d = self._model, self._data
+        d.qpos[:] = self.arm.sim.data.qpos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_rne(m, d, 0, self._bias)  # q̇ = 0 in this data: gravity only
+        self.arm.write(np.asarray(tau) + self._bias[self._dofs])
+
+    @property
+    def state(self):
+        return self.arm.state
+
+    @property
+    def faults(self):
+        return self.arm.faults
+
+    @property
+    def torque_limits(self):
+        return self.arm.torque_limits
+
+
+def test_the_move_to_the_exercise_start_reports_its_own_metrics():
+    """On a robot a switch to the exercise moves the arm to the path's start first. Every
+    cycle of that move says how far it still has to go (the grip point's distance from the
+    start; the hand's force split along the path's tangent there), not the previous mode's
+    deviation from its constraint: the move's last cycle is already in the exercise mode and
+    running, and its stale value was once on the page and in the records (CI saw 58 mm
+    against the 7.5 mm the move ends within)."""
+    lc = LiveController(CompensatedArm())
+    assert lc.on_robot
+    run(lc, 200)
+    assert lc.safety_mode == Mode.RUN and lc.mode == LiveMode.FREE
+    lc.request_path(lc.path)
+    rows = []
+    for _ in range(20000):
+        lc.tick()
+        if lc.approach is not None or rows:
+            rows.append(
+                (lc.x_sensed.copy(), lc.metrics.copy(), lc.approach is None, lc.f_sensed.copy())
+            )
+        if rows and rows[-1][2]:
+            break
+    assert rows and rows[-1][2], "the move did not end"
+    start, tangent = lc.path.position(lc.proxy[0]), lc.path.tangent(lc.proxy[0])
+    tangent /= np.linalg.norm(tangent)
+    for x, metrics, _, f in rows:
+        assert metrics[0] == pytest.approx(np.linalg.norm(x - start), abs=1e-12)
+        f_t = f @ tangent
+        assert metrics[2] == pytest.approx(abs(f_t), abs=1e-12)
+        assert metrics[1] == pytest.approx(np.linalg.norm(f - f_t * tangent), abs=1e-9)
+    distance0, distance_end = rows[0][1][0], rows[-1][1][0]
+    delta = lc.values["delta"]
+    assert distance0 > 0.05  # a move long enough that a stale value cannot pass for it
+    assert distance_end < 0.25 * delta, distance_end  # the move ended on the path
+    assert lc.mode == LiveMode.EXERCISE and lc.safety_mode == Mode.RUN
+    lc.tick()  # the fixture's first cycle: its deviation from the path, from the start
+    assert lc.metrics[0] < 0.25 * delta

@@ -28,7 +28,12 @@ with up to ~1 N·m from the first cycle, the elbow's self-motion reached 0.9 rad
 aborted the motion (``controller_torque_discontinuity``); at the chosen start it has nothing to
 pull. The built-in figure-eight on a robot is where the sessions put it (centre
 (0.5, 0, 0.3) m, :class:`rehabctl.paths.demo.DemoConfig`): relative to franka-sim's start pose
-its far end was 0.82 m from the shoulder, at the edge of the reach.
+its far end was 0.82 m from the shoulder, at the edge of the reach. During the move the
+fixture does not act yet, and the metrics say how far the move still has to go: the deviation
+is the grip point's distance from the path's start, the normal and tangential forces split the
+hand's sensed force along the path's tangent there. (They kept the previous mode's values
+until the first fixture cycle: the last cycle of the move, already in the exercise mode and
+running, showed and recorded the free mode's deviation from its constraint.)
 
 Mode and constraint switches go through a controlled stop: the command is braked to rest
 (within the filter's ``stop_cycles``), the new mode is put in place and the filter is
@@ -44,7 +49,9 @@ clears it.
 from __future__ import annotations
 
 import contextlib
+import math
 import time
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -115,7 +122,15 @@ def _dynamics(name: str, robot):
     return ModelDynamics(robot)
 
 
-def exercise_start(robot, path: Path, x: NDArray, R: NDArray, q_start=None) -> NDArray:
+class ExerciseStart(NamedTuple):
+    """Where a robot starts an exercise (:func:`exercise_start`)."""
+
+    q: NDArray  #: the joint configuration [rad]
+    s: float  #: the start's arc length on the path [m]
+    x: NDArray  #: the start point [m, base frame]
+
+
+def exercise_start(robot, path: Path, x: NDArray, R: NDArray, q_start=None) -> ExerciseStart:
     """Where a robot starts an exercise on ``path`` (module doc): the path point nearest the
     grip point ``x``, reached with the grip's rotation ``R`` and w(q) made small.
 
@@ -127,15 +142,16 @@ def exercise_start(robot, path: Path, x: NDArray, R: NDArray, q_start=None) -> N
         q_start: the first IK iterate [rad] (None: the robot's home).
 
     Returns:
-        The joint configuration [rad].
+        The configuration, the start's arc length and the start point.
 
     Raises:
         NumericalError: the point is out of reach with that rotation.
     """
     from ..sim.panda import inverse_kinematics
 
-    target = path.position(path.closest_arc_length(x))
-    return inverse_kinematics(robot, target, R, q_start=q_start)
+    s = path.closest_arc_length(x)
+    target = path.position(s)
+    return ExerciseStart(inverse_kinematics(robot, target, R, q_start=q_start), s, target)
 
 
 class LiveController:
@@ -219,6 +235,10 @@ class LiveController:
         self._pending: tuple | None = None
         self._reset_next = False
         self.approach: JointMove | None = None  # a robot moving to the exercise's start
+        #: the start the move goes to: point [m] and the path's unit tangent there
+        self._start_x, self._start_t = np.zeros(3), np.zeros(3)
+        self._start_s = 0.0
+        self._gap = np.zeros(3)
         #: why the last switch was refused ("" if it was not)
         self.refused = ""
         self.hand_force = self.hand_model.force if self.hand_model else np.zeros(3)
@@ -457,8 +477,13 @@ class LiveController:
         the mouse hand follows the handle (no force), a patient waits; at the end the command
         is at rest where the arm stands and the exercise starts as after any switch."""
         mv, dev = self.approach, self.device
-        x = self.fixture_impedance.sense(r.q, r.dq, r.wrench).x
-        self.x_sensed[:] = x
+        sensed = self.fixture_impedance.sense(r.q, r.dq, r.wrench)
+        x = self.x_sensed
+        x[:] = sensed.x
+        self.xd_sensed[:] = sensed.x_dot
+        f = self.f_sensed
+        f[:] = sensed.force
+        self._move_metrics()
         if self.hand_model is not None:
             self.hand_model.waiting = True
             if self.hand_model.kind == "mouse":
@@ -476,6 +501,18 @@ class LiveController:
             self._reset_next = False
         return tau
 
+    def _move_metrics(self) -> None:
+        """The metrics of a cycle of the move to the start (module doc), allocation-free."""
+        np.subtract(self.x_sensed, self._start_x, out=self._gap)
+        m, f = self.metrics, self.f_sensed
+        m[0] = math.sqrt(float(self._gap @ self._gap))
+        ft = float(f @ self._start_t)
+        m[1] = math.sqrt(max(float(f @ f) - ft * ft, 0.0))
+        m[2] = abs(ft)
+        self.proxy[0], self.proxy[1] = self._start_s, 0.0
+        self.reference[:] = self._start_x
+        self.f_el[:] = 0.0
+
     def _apply_pending(self) -> None:
         p, self._pending = self._pending, None
         if p[0] == "path":
@@ -485,9 +522,13 @@ class LiveController:
                 if self.on_robot:
                     try:
                         # set-up work (~0.1 s), while the robot is released
-                        q_start = exercise_start(
+                        start = exercise_start(
                             self.robot, p[1], self.x_sensed, self.R0, self.q.copy()
                         )
+                        q_start = start.q
+                        self._start_s, self._start_x[:] = start.s, start.x
+                        tangent = p[1].tangent(start.s)
+                        self._start_t[:] = tangent / np.linalg.norm(tangent)
                     except RehabctlError as exc:
                         self.refused = f"the path's start is out of the arm's reach ({exc})"
             if not self.refused:
@@ -557,6 +598,7 @@ __all__ = [
     "HANDS",
     "MODES",
     "PARAMETERS",
+    "ExerciseStart",
     "LiveConfig",
     "LiveController",
     "LiveMode",
