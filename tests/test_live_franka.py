@@ -66,6 +66,19 @@ def snap(loop):
     return wait_for(loop.snapshot, 2.0)
 
 
+def state(app) -> dict:
+    """Why the robot is where it is, for a failed wait: the page's status and device lines,
+    the snapshot's stop fields and the app's last messages."""
+    s = snap(app.loop)
+    keys = ("mode", "safety_mode", "stop_reason", "user_stopped", "watchdog", "pending")
+    return {
+        "status": app.status.content,
+        "device": app.fault_text(s),
+        **{k: float(s[k][0]) for k in (*keys, "faults", "device_state", "heartbeat_age_max")},
+        "messages": app.messages,
+    }
+
+
 def test_the_robot_moves_under_a_drag_of_the_handle(live):
     page, loop, app = live["page"], live["loop"], live["app"]
     s = snap(loop)
@@ -77,7 +90,7 @@ def test_the_robot_moves_under_a_drag_of_the_handle(live):
     app._hand_target = s["x"].copy()
     app.gizmo.position = tuple(s["x"])
     click_button(page, "Start")
-    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "the robot did not start"
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), state(app)
     for client in app.server.get_clients().values():  # look along +x: the y arrow lies across
         client.camera.position = tuple(loop.center + np.array([-0.75, 0.0, 0.35]))
         client.camera.look_at = tuple(loop.center)
@@ -123,13 +136,20 @@ def wrapped_progress(loop, seconds: float) -> tuple[float, float]:
     """Sample the proxy's arc length and the deviation over ``seconds`` of the robot's time:
     (how far the proxy went along the closed path [m], the largest deviation from it [m])."""
     L = ExercisePath.from_dict(loop.info["path"]).length
-    acc = {"s": snap(loop)["proxy"][0], "went": 0.0, "dev": 0.0}
+    acc = {"s": snap(loop)["proxy"][0], "went": 0.0, "dev": 0.0, "stopped": []}
 
     def sample(s) -> None:
         ds = (s["proxy"][0] - acc["s"] + 0.5 * L) % L - 0.5 * L
         acc.update(s=s["proxy"][0], went=acc["went"] + ds, dev=max(acc["dev"], s["metrics"][0]))
+        if s["safety_mode"][0] != 0 and not acc["stopped"]:
+            acc["stopped"] = [float(s[k][0]) for k in ("t_sim", "safety_mode", "stop_reason")]
+            acc["stopped"] += [s["x"].tolist(), s["command"].tolist(), s["reference"].tolist()]
 
     robot_seconds(loop, seconds, sample)
+    print(
+        "first stop in the exercise (t, safety mode, reason, x, command, reference):",
+        acc["stopped"],
+    )
     return acc["went"], float(acc["dev"])
 
 
@@ -159,9 +179,9 @@ def exercise(page, loop, app, live) -> int:
     s = snap(loop)
     assert int(s["mode"][0]) == 2, s["mode"]
     assert s["events"][0] >= events  # the run's safety events are kept through the move
-    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "the exercise did not run"
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), state(app)
     delta = app.applied["delta"]
-    assert snap(loop)["metrics"][0] < 0.25 * delta  # the move ended on the path
+    assert snap(loop)["metrics"][0] < 0.25 * delta, state(app)  # the move ended on the path
     select(page, "Hand", "patient")
     assert wait_for(lambda: snap(loop)["hand"][0] == 1, 30.0), app.messages
     went, dev = wrapped_progress(loop, 12.0)
@@ -192,7 +212,7 @@ def test_an_exercise_on_the_figure_eight_with_the_patient_through_libfranka(live
         click_button(page, "Recover")
         assert wait_for(lambda: int(snap(loop)["device_state"][0]) == 1, 30.0), app.messages
         click_button(page, "Start")
-        assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), "no restart"
+        assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), state(app)
     else:
         raise AssertionError("the robot aborted both exercises on lost commands")
     x = snap(loop)["x"].copy()  # the mouse takes the handle where the patient left it
@@ -200,9 +220,9 @@ def test_an_exercise_on_the_figure_eight_with_the_patient_through_libfranka(live
     app._hand_target = x
     select(page, "Hand", "mouse")
     select(page, "Mode", "free")
-    assert wait_for(lambda: int(snap(loop)["mode"][0]) == 0, 30.0)
-    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0)
-    assert int(snap(loop)["faults"][0]) == 0
+    assert wait_for(lambda: int(snap(loop)["mode"][0]) == 0, 30.0), state(app)
+    assert wait_for(lambda: snap(loop)["safety_mode"][0] == 0, 10.0), state(app)
+    assert int(snap(loop)["faults"][0]) == 0, state(app)
 
 
 def test_a_killed_simulator_ends_in_a_controlled_stop_shown_on_the_page(live):
