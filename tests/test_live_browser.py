@@ -278,6 +278,34 @@ def test_a_second_tab_watches_and_cannot_drive(live):
     assert running(loop)  # a watcher leaving does not stop the robot
 
 
+def test_a_switch_the_loop_refused_is_said_on_the_page(live, monkeypatch):
+    """A robot's loop refuses an exercise whose start it cannot reach from where the arm stands
+    at the switch (the page checks the reach first, at the request; the arm may move
+    meanwhile). The refusal count grows in the snapshot; the page fetches the loop's reason,
+    says it, and shows the mode the loop kept. The point robot never refuses, so the loop's
+    reply is the one a robot's loop gives (``tests/test_live_controller.py`` has the loop's
+    side)."""
+    page, loop, app = live["page"], live["loop"], live["app"]
+    start_free(live)
+    why = "the path's start is out of the arm's reach (IK residual 0.31 m)"
+    send = loop.send
+    monkeypatch.setattr(
+        loop,
+        "send",
+        lambda *cmd, **kw: ("ok", "refused", why) if cmd == ("refused",) else send(*cmd, **kw),
+    )
+    with app.lock:
+        app.mode.value = "exercise"  # as the page shows it after the request was accepted
+    s = dict(snap(loop))
+    s["refusals"] = s["refusals"] + app._refusals_seen + 1
+    app._update_status(s)
+    assert app.mode.value == "free" and app._applied_mode[0] == "free"
+    page.get_by_text("the exercise was refused", exact=False).first.wait_for(timeout=30_000)
+    assert why in app.messages[-1] and "stays in free mode" in app.messages[-1]
+    app._update_status(s)  # the same count again: said once
+    assert sum("refused" in m for m in app.messages) == 1
+
+
 def test_closing_the_page_triggers_the_watchdog(live):
     loop, ctx, app = live["loop"], live["ctx"], live["app"]
     start_free(live)

@@ -7,6 +7,7 @@ import pytest
 from rehabctl.devices import Device, MujocoDevice, make_device
 from rehabctl.errors import ParameterError
 from rehabctl.live.controller import LiveController, LiveMode, check_parameter
+from rehabctl.live.cycle import apply_command
 from rehabctl.robots import panda
 from rehabctl.safety import EventKind, Mode
 
@@ -369,3 +370,17 @@ def test_the_move_to_the_exercise_start_reports_its_own_metrics():
     assert lc.mode == LiveMode.EXERCISE and lc.safety_mode == Mode.RUN
     lc.tick()  # the fixture's first cycle: its deviation from the path, from the start
     assert lc.metrics[0] < 0.25 * delta
+
+
+def test_an_exercise_out_of_reach_is_refused_and_the_loop_says_why():
+    """On a robot the loop checks at the switch, at rest, that the arm reaches the path's
+    start: a path 1 m further out is refused, the robot stays in free mode and runs again,
+    the refusal count grows (the page watches it in the snapshot) and ``("refused",)`` gives
+    the reason."""
+    lc = LiveController(CompensatedArm())
+    run(lc, 200)
+    lc.request_path(lc.path.transformed(translation=(1.0, 0.0, 0.0)))
+    run(lc, 300)
+    assert lc.refusals == 1 and lc.refused.startswith("the path's start is out of the arm's reach")
+    assert lc.mode == LiveMode.FREE and lc.approach is None and lc.safety_mode == Mode.RUN
+    assert apply_command(lc, ("refused",)) == ("ok", "refused", lc.refused)

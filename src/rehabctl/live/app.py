@@ -229,6 +229,7 @@ class LiveApp(SceneMixin, TeachingMixin, UpdatesMixin):
         self.params = {}
         self.applied = {k: v[2] for k, v in PARAMETERS.items()}  # what the loop uses
         self._applied_mode = ("free", "ellipse")
+        self._refusals_seen = 0  # the loop's refused switches shown so far (_update_status)
         groups = {
             "VCAC": ("gamma", "omega_n", "zeta"),
             "Exercise (guiding fixture)": ("chi", "delta", "proxy_mass", "proxy_damping", "assist"),

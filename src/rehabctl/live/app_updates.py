@@ -56,6 +56,8 @@ class UpdatesMixin:
                 self._update_status(s)
 
     def _update_status(self, s) -> None:
+        if int(s["refusals"][0]) > self._refusals_seen:
+            self._show_refusal(s)
         safety = SAFETY_NAMES[int(s["safety_mode"][0])]
         self.fault_md.content = self.fault_text(s)
         self.recover_btn.visible = int(s["device_state"][0]) == FAULT_STATE
@@ -88,6 +90,28 @@ class UpdatesMixin:
                 f"{t['over_0.2ms']}, > 2 ms: {t['over_2ms']} · missed {t.get('missed', 0)}"
             )
         self.events_md.content = self.events_text(s)
+
+    def _show_refusal(self, s) -> None:
+        """The loop refused a switch it had accepted (a robot's exercise whose start it cannot
+        reach from where the arm stands at the switch; the page checked the reach first, at
+        the request): say why, on the page and to the driving tab, and show the mode the loop
+        kept instead of the one asked for.
+
+        Args:
+            s: the snapshot whose refusal count grew.
+        """
+        self._refusals_seen = int(s["refusals"][0])
+        reply = self.loop.send("refused")
+        why = reply[2] if reply[0] == "ok" else str(reply[1])
+        kept = MODE_NAMES[int(s["mode"][0])]
+        with self.lock:
+            self.mode.value = kept
+            self._applied_mode = (kept, self.constraint.value)
+        text = f"the exercise was refused: {why}; the robot stays in {kept} mode"
+        self._say(text)
+        client = self.server.get_clients().get(self.driver) if self.driver is not None else None
+        if client is not None:
+            client.add_notification("Refused", text, color="red", auto_close_seconds=10.0)
 
     def fault_text(self, s) -> str:
         """The page's device line for snapshot ``s``: a fault (controlled stop, the run is

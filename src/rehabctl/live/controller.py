@@ -239,8 +239,10 @@ class LiveController:
         self._start_x, self._start_t = np.zeros(3), np.zeros(3)
         self._start_s = 0.0
         self._gap = np.zeros(3)
-        #: why the last switch was refused ("" if it was not)
+        #: why the last switch was refused ("" if it was not), and how many were (the page
+        #: asks for the text when the count in the snapshot grows)
         self.refused = ""
+        self.refusals = 0
         self.hand_force = self.hand_model.force if self.hand_model else np.zeros(3)
         if self.hand_model is not None:
             self.hand_model.setpoint[:] = self.home_grip
@@ -531,6 +533,7 @@ class LiveController:
                         self._start_t[:] = tangent / np.linalg.norm(tangent)
                     except RehabctlError as exc:
                         self.refused = f"the path's start is out of the arm's reach ({exc})"
+                        self.refusals += 1
             if not self.refused:
                 self.path = p[1]
                 self.modes[LiveMode.EXERCISE] = mode

@@ -35,8 +35,8 @@ def apply_command(lc: LiveController, cmd: tuple) -> tuple:
     Args:
         lc: the controller.
         cmd: ``("set", name, value)``, ``("mode", mode, constraint)``, ``("path", dict)``,
-            ``("hand", kind[, block, steps])``, ``("stop",)``, ``("start",)`` or
-            ``("recover",)``.
+            ``("hand", kind[, block, steps])``, ``("stop",)``, ``("start",)``,
+            ``("recover",)`` or ``("refused",)`` (why the last switch was refused).
 
     Returns:
         The reply tuple.
@@ -47,6 +47,8 @@ def apply_command(lc: LiveController, cmd: tuple) -> tuple:
     if kind == "mode":
         lc.request_mode(cmd[1], cmd[2])
         return ("ok", "mode", cmd[1], cmd[2])
+    if kind == "refused":
+        return ("ok", "refused", lc.refused)
     if kind == "path":
         from ..paths import Path
 
@@ -149,6 +151,7 @@ class Recorder:
         sv[S["user_stopped"]] = lc.user_stopped
         sv[S["watchdog"]] = lc.watchdog_tripped
         sv[S["pending"]] = lc.switching
+        sv[S["refusals"]] = lc.refusals
         sv[S["gamma"]] = lc.gamma_applied
         sv[S["setpoint_id"]] = c.sp_id
         sv[S["setpoint"]] = lc.setpoint

@@ -94,6 +94,7 @@ def snapshot_layout(n_bodies: int) -> Layout:
             ("user_stopped", 1),
             ("watchdog", 1),
             ("pending", 1),
+            ("refusals", 1),
             ("gamma", 1),
             ("setpoint_id", 1),
             ("setpoint", 3),
