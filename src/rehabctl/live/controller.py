@@ -235,9 +235,9 @@ class LiveController:
         self._pending: tuple | None = None
         self._reset_next = False
         self.approach: JointMove | None = None  # a robot moving to the exercise's start
-        #: the start the move goes to: point [m] and the path's unit tangent there
-        self._start_x, self._start_t = np.zeros(3), np.zeros(3)
-        self._start_s = 0.0
+        #: the start the move goes to (set at the switch), and the path's unit tangent there
+        self._start: ExerciseStart | None = None
+        self._start_t = np.zeros(3)
         self._gap = np.zeros(3)
         #: why the last switch was refused ("" if it was not), and how many were (the page
         #: asks for the text when the count in the snapshot grows)
@@ -505,14 +505,15 @@ class LiveController:
 
     def _move_metrics(self) -> None:
         """The metrics of a cycle of the move to the start (module doc), allocation-free."""
-        np.subtract(self.x_sensed, self._start_x, out=self._gap)
+        start = self._start
+        np.subtract(self.x_sensed, start.x, out=self._gap)
         m, f = self.metrics, self.f_sensed
         m[0] = math.sqrt(float(self._gap @ self._gap))
         ft = float(f @ self._start_t)
         m[1] = math.sqrt(max(float(f @ f) - ft * ft, 0.0))
         m[2] = abs(ft)
-        self.proxy[0], self.proxy[1] = self._start_s, 0.0
-        self.reference[:] = self._start_x
+        self.proxy[0], self.proxy[1] = start.s, 0.0
+        self.reference[:] = start.x
         self.f_el[:] = 0.0
 
     def _apply_pending(self) -> None:
@@ -524,11 +525,10 @@ class LiveController:
                 if self.on_robot:
                     try:
                         # set-up work (~0.1 s), while the robot is released
-                        start = exercise_start(
+                        self._start = start = exercise_start(
                             self.robot, p[1], self.x_sensed, self.R0, self.q.copy()
                         )
                         q_start = start.q
-                        self._start_s, self._start_x[:] = start.s, start.x
                         tangent = p[1].tangent(start.s)
                         self._start_t[:] = tangent / np.linalg.norm(tangent)
                     except RehabctlError as exc:
